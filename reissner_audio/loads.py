@@ -1,0 +1,66 @@
+"""Spatial-frame loads on the nodes (DESIGN.md §3 "Forcing").
+
+A load is a force direction times a signal. It reaches the kernels as a sparse map:
+``node[i]`` receives ``vec[i] * signals[chan[i], step]`` newtons. A point load between
+two nodes is shared linearly between them; a distributed load of full width
+``width_m`` uses a raised-cosine (Hann) window whose node weights sum to one, so the
+total force is the same whatever the mesh.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import Beam
+from .errors import ParameterError
+
+
+def node_weights(beam: Beam, position_m: float, width_m: float = 0.0, field: str = "position_m") -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights (summing to 1) that carry a load at ``position_m`` (m).
+
+    ``width_m = 0`` gives a point load interpolated between the two nearest nodes;
+    otherwise a Hann window of full width ``width_m`` centred at ``position_m``
+    (clipped to the beam, renormalised).
+    """
+    j, t = beam.node_index(position_m, field)
+    if not (isinstance(width_m, (int, float)) and math.isfinite(width_m) and width_m >= 0):
+        raise ParameterError(field.rsplit(".", 1)[0] + ".width_m" if "." in field else "width_m", width_m, "a finite number >= 0 (m)")
+    if width_m <= beam.spacing_m:
+        nodes = np.array([j, j + 1])
+        w = np.array([1.0 - t, t])
+    else:
+        s = np.arange(beam.nodes) * beam.spacing_m
+        u = (s - position_m) / width_m
+        w = np.where(np.abs(u) < 0.5, np.cos(np.pi * u) ** 2, 0.0) * beam.node_weights
+        nodes = np.flatnonzero(w > 0)
+        w = w[nodes]
+    keep = w > 0
+    nodes, w = nodes[keep], w[keep]
+    return nodes.astype(np.int64), w / w.sum()
+
+
+@dataclass
+class LoadMap:
+    """Sparse node load map for the kernels (arrays of equal length m)."""
+
+    node: np.ndarray  # (m,) int64
+    vec: np.ndarray  # (m, 3) float64, N per unit signal
+    chan: np.ndarray  # (m,) int64
+
+    @classmethod
+    def empty(cls) -> "LoadMap":
+        return cls(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64))
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.chan.max()) + 1 if self.chan.size else 0
+
+    def add(self, beam: Beam, position_m: float, direction: np.ndarray, channel: int, width_m: float = 0.0, field: str = "position_m") -> None:
+        """Add a load of spatial force ``direction`` (N per unit signal) on ``channel``."""
+        direction = np.asarray(direction, dtype=np.float64)
+        nodes, w = node_weights(beam, position_m, width_m, field)
+        self.node = np.concatenate([self.node, nodes])
+        self.vec = np.concatenate([self.vec, w[:, None] * direction[None, :]])
+        self.chan = np.concatenate([self.chan, np.full(len(nodes), channel, np.int64)])

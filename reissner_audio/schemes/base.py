@@ -1,0 +1,203 @@
+"""The interface that every time scheme implements, and the scheme registry.
+
+Like ``scipy.integrate.solve_ivp``'s methods, schemes are classes registered by name;
+the front-end (:func:`reissner_audio.schemes.solve`) and the synth drive any of them
+through this interface only.
+
+Every scheme keeps the configuration of the recorded nodes in one layout, a row of 13
+numbers per node: position ``r`` (3, m), unit quaternion ``q`` (4) and body velocity
+``ξ = (Ω, V)`` (6, rad/s and m/s), so pickups read all schemes alike.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ..errors import InstabilityError, ParameterError
+from ..loads import LoadMap
+
+RECORD_WIDTH = 13
+
+SCHEMES: dict[str, type["Scheme"]] = {}
+
+
+def register_scheme(cls: type["Scheme"]) -> type["Scheme"]:
+    """Class decorator: make a scheme available by its ``name``."""
+    SCHEMES[cls.name] = cls
+    return cls
+
+
+def get_scheme(name: str) -> type["Scheme"]:
+    """The scheme class registered as ``name`` (a ParameterError names the choices)."""
+    try:
+        return SCHEMES[name]
+    except (KeyError, TypeError):
+        close = difflib.get_close_matches(str(name), SCHEMES, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError("render.scheme", name, f"one of {sorted(SCHEMES)}{hint}") from None
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Invariants of the current state (spatial frame).
+
+    Attributes
+    ----------
+    energy_j : float
+        Kinetic + elastic energy (J).
+    angular_momentum : ndarray (3,)
+        About the origin (N·m·s).
+    linear_momentum : ndarray (3,)
+        (N·s).
+    """
+
+    energy_j: float
+    angular_momentum: np.ndarray
+    linear_momentum: np.ndarray
+
+
+class Scheme(ABC):
+    """A fixed-step time scheme for one beam.
+
+    Parameters
+    ----------
+    beam : Beam
+    dt_s : float
+        Time step (s).
+    """
+
+    name: ClassVar[str]
+    #: True when the scheme carries the geometric nonlinearity.
+    nonlinear: ClassVar[bool]
+
+    def __init__(self, beam: Beam, dt_s: float) -> None:
+        if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0:
+            raise ParameterError("dt_s", dt_s, "a positive finite time step (s)")
+        self.beam = beam
+        self.dt_s = float(dt_s)
+        self.step_count = 0
+        self._failed: InstabilityError | None = None
+        self.loads = LoadMap.empty()
+        self.record_nodes = np.zeros(0, np.int64)
+
+    # ---------------------------------------------------------------- lifecycle
+    @abstractmethod
+    def reset(self) -> None:
+        """Back to the rest state at step 0, keeping the beam, step, loads and recording."""
+
+    @abstractmethod
+    def set_velocity(self, body_velocity: np.ndarray) -> None:
+        """Set the body velocity of every node, ``(N+1, 6)`` (rad/s, m/s)."""
+
+    @abstractmethod
+    def _advance(self, n_steps: int, signals: np.ndarray, rec_out: np.ndarray) -> tuple[int, int]:
+        """Kernel call; returns ``(-1, -1)`` or the failing ``(step, node)``."""
+
+    @abstractmethod
+    def diagnostics(self) -> Diagnostics:
+        """Energy and momenta of the current state."""
+
+    @abstractmethod
+    def get_state(self) -> dict[str, np.ndarray]:
+        """Copies of the state arrays (restore with :meth:`set_state`)."""
+
+    @abstractmethod
+    def _set_state_arrays(self, state: dict[str, np.ndarray]) -> None: ...
+
+    # ---------------------------------------------------------------- shared
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return self.step_count * self.dt_s
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Restore a state from :meth:`get_state` (bit-exact)."""
+        self._set_state_arrays(state)
+        self.step_count = int(state["step_count"])
+        self._failed = None
+
+    def set_loads(self, loads: LoadMap) -> None:
+        """Use this sparse load map from now on."""
+        if loads.node.size and (loads.node.min() < 0 or loads.node.max() >= self.beam.nodes):
+            raise ParameterError("loads.node", loads.node, f"node indices in [0, {self.beam.nodes - 1}]")
+        self.loads = loads
+
+    def set_recording(self, nodes) -> None:
+        """Record the state of these nodes after every step (see module docstring)."""
+        nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+        if nodes.size and (nodes.min() < 0 or nodes.max() >= self.beam.nodes):
+            raise ParameterError("record_nodes", nodes.tolist(), f"node indices in [0, {self.beam.nodes - 1}]")
+        self.record_nodes = nodes
+
+    def advance(self, n_steps: int, signals: np.ndarray | None = None, rec_out: np.ndarray | None = None) -> None:
+        """Advance ``n_steps`` steps.
+
+        Parameters
+        ----------
+        n_steps : int
+            Steps to take (0 allowed).
+        signals : ndarray (n_channels, ≥ n_steps), optional
+            Load signals of these steps; missing means no load.
+        rec_out : ndarray (≥ n_steps, len(record_nodes), 13), optional
+            Receives the recorded node states (preallocated by the caller).
+
+        Raises
+        ------
+        InstabilityError
+            If the state leaves its finite range; the scheme then refuses to step
+            again until :meth:`reset` or :meth:`set_state`.
+        """
+        if self._failed is not None:
+            raise self._failed
+        if n_steps == 0:
+            return
+        if signals is None:
+            signals = np.zeros((max(self.loads.n_channels, 1), n_steps))
+        if rec_out is None:
+            rec_out = np.zeros((n_steps, len(self.record_nodes), RECORD_WIDTH))
+        step, node = self._advance(n_steps, signals, rec_out)
+        if step >= 0:
+            self.step_count += step
+            self._failed = InstabilityError(self.step_count, self.time_s, node, self.name)
+            raise self._failed
+        self.step_count += n_steps
+
+
+@dataclass
+class Solution:
+    """Result of :func:`solve` (cf. ``scipy.integrate.OdeResult``).
+
+    Attributes
+    ----------
+    t_s : ndarray (n,)
+        Times of the recorded states (s).
+    records : ndarray (n, k, 13)
+        Recorded node states (see :mod:`reissner_audio.schemes.base`).
+    diag_t_s, energy_j, momentum : ndarray
+        Diagnostics times (s), energy (J) and spatial momentum ``(n_d, 6)``
+        (angular about the origin N·m·s, then linear N·s).
+    status : int
+        0 success, −1 the scheme became unstable.
+    message : str
+    scheme : Scheme
+        The scheme object, in its final state.
+    """
+
+    t_s: np.ndarray
+    records: np.ndarray
+    diag_t_s: np.ndarray
+    energy_j: np.ndarray
+    momentum: np.ndarray
+    status: int
+    message: str
+    scheme: Scheme
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0

@@ -1,0 +1,122 @@
+"""The explicit discrete variational Lie-group integrator (DESIGN.md §3), scheme ``"lgvi"``."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..beam import Beam, rest_configuration
+from ..errors import ParameterError
+from ..linear import linear_model
+from ._lgvi_kernels import compute_strains, lgvi_advance, lgvi_diagnostics
+from .base import Diagnostics, Scheme, register_scheme
+
+
+@register_scheme
+class LieGroupScheme(Scheme):
+    """Explicit-in-space variational integrator on SE(3), Cayley time map.
+
+    Conserves the discrete spatial momentum exactly (to the node solve's tolerance) and
+    keeps the energy bounded. Stable for ``ω_max Δt < 2`` with ``ω_max`` the largest
+    frequency of the linearised discrete model; a larger step is refused.
+
+    Parameters
+    ----------
+    beam : Beam
+    dt_s : float
+        Time step (s), below ``2/ω_max``.
+    n_iter : int
+        Fixed-point iterations of each node's implicit solve (cost per step is fixed).
+    check_stability : bool
+        Refuse a step at or beyond the linear stability limit.
+
+    Examples
+    --------
+    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> s = LieGroupScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 16), 1e-6)
+    >>> s.advance(100)
+    """
+
+    name = "lgvi"
+    nonlinear = True
+
+    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 3, check_stability: bool = True) -> None:
+        super().__init__(beam, dt_s)
+        if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
+            raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
+        self.n_iter = int(n_iter)
+        if check_stability:
+            w = linear_model(beam).omega_max
+            if not self.dt_s * w < 2.0:
+                raise ParameterError(
+                    "dt_s", dt_s, f"below the stability limit 2/ω_max = {2.0 / w:.6g} s (ω_max = {w:.6g} rad/s)"
+                )
+        n = beam.nodes
+        self.q = np.zeros((n, 4))
+        self.r = np.zeros((n, 3))
+        self.xi = np.zeros((n, 6))
+        self.strain_prev = np.zeros((n - 1, 6))
+        self._fwd = np.zeros((n - 1, 6))
+        self._bwd = np.zeros((n - 1, 6))
+        self._node_force = np.zeros((n, 3))
+        self._hw = beam.spacing_m * beam.node_weights
+        self._inv_hw = 1.0 / self._hw
+        self._J = beam.inertia
+        self._C = beam.stiffness
+        self._eps0 = beam.stress_free_strain
+        alpha, eta = beam.loss_coefficients
+        self._drag, self._kv_over_dt = alpha, eta / self.dt_s
+        self._bc = beam.boundary.codes
+        self._diag = np.zeros(7)
+        self.reset()
+
+    def reset(self) -> None:
+        q, r = rest_configuration(self.beam)
+        self.set_configuration(q, r)
+        self.xi[:] = 0.0
+        self.step_count = 0
+        self._failed = None
+
+    def set_configuration(self, q: np.ndarray, r: np.ndarray) -> None:
+        """Place the nodes at quaternions ``q (N+1, 4)`` and positions ``r (N+1, 3)`` (m)."""
+        self.q[:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+        self.r[:] = r
+        compute_strains(self.q, self.r, self.strain_prev)
+
+    def set_velocity(self, body_velocity: np.ndarray) -> None:
+        v = np.asarray(body_velocity, dtype=np.float64)
+        if v.shape != self.xi.shape:
+            raise ParameterError("body_velocity", v.shape, f"an array of shape {self.xi.shape}")
+        self.xi[:] = v
+        self._zero_held()
+
+    def _zero_held(self) -> None:
+        for node, code in ((0, self._bc[0]), (-1, self._bc[1])):
+            if code == 1:
+                self.xi[node] = 0.0
+            elif code == 2:
+                self.xi[node, 3:] = 0.0
+
+    def _advance(self, n_steps, signals, rec_out):
+        b = self.beam
+        return lgvi_advance(
+            self.q, self.r, self.xi, self.strain_prev, self._fwd, self._bwd, self._node_force,
+            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter,
+            self.loads.node, self.loads.vec, self.loads.chan, signals,
+            self.record_nodes, rec_out,
+        )  # fmt: skip
+
+    def diagnostics(self) -> Diagnostics:
+        lgvi_diagnostics(
+            self.q, self.r, self.xi, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0, self._diag
+        )
+        return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        return {
+            "q": self.q.copy(), "r": self.r.copy(), "xi": self.xi.copy(),
+            "strain_prev": self.strain_prev.copy(), "step_count": np.array(self.step_count),
+        }  # fmt: skip
+
+    def _set_state_arrays(self, state):
+        for key in ("q", "r", "xi", "strain_prev"):
+            getattr(self, key)[:] = state[key]
