@@ -2,12 +2,12 @@
 from .beam import Beam, Boundary, Losses, Material, Section
 from .errors import InstabilityError, ParameterError, PresetError, ReissnerError
 from .linear import LinearModel, linear_model
-from .schemes import SCHEMES, get_scheme
+from .schemes import SCHEMES, Load, get_scheme, solve
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Beam", "Boundary", "Losses", "Material", "Section",
     "InstabilityError", "ParameterError", "PresetError", "ReissnerError",
-    "LinearModel", "linear_model", "SCHEMES", "get_scheme",
+    "LinearModel", "linear_model", "SCHEMES", "Load", "get_scheme", "solve",
 ]

@@ -303,6 +303,8 @@ def log_se3(G: np.ndarray) -> np.ndarray:
         t2 = theta * theta
         d = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
     else:
-        d = (1.0 - theta * math.sin(theta) / (2.0 * (1.0 - math.cos(theta)))) / (theta * theta)
+        # 1 − cos θ = 2 sin²(θ/2) avoids the cancellation just above the series switch
+        half = 0.5 * theta
+        d = (1.0 - half * math.cos(half) / math.sin(half)) / (theta * theta)
     Vinv = np.eye(3) - 0.5 * W + d * (W @ W)
     return np.concatenate([w, Vinv @ G[:3, 3]])

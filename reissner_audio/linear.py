@@ -18,7 +18,7 @@ import scipy.linalg
 
 from .beam import Beam, rest_configuration
 from .lie import cay_s, qmul_s, qrot_s
-from .schemes._lgvi_kernels import CLAMPED, PINNED, element_forces
+from ._discrete import CLAMPED, PINNED, element_forces
 
 
 def _perturbed(q0, r0, node, x):

@@ -1,7 +1,7 @@
 """Spatial-frame loads on the nodes (DESIGN.md §3 "Forcing").
 
-A load is a force direction times a signal. It reaches the kernels as a sparse map:
-``node[i]`` receives ``vec[i] * signals[chan[i], step]`` newtons. A point load between
+A load is a spatial wrench (moment N·m, force N) times a signal. It reaches the kernels
+as a sparse map: ``node[i]`` receives ``vec[i] * signals[chan[i], step]``. A point load between
 two nodes is shared linearly between them; a distributed load of full width
 ``width_m`` uses a raised-cosine (Hann) window whose node weights sum to one, so the
 total force is the same whatever the mesh.
@@ -46,20 +46,24 @@ class LoadMap:
     """Sparse node load map for the kernels (arrays of equal length m)."""
 
     node: np.ndarray  # (m,) int64
-    vec: np.ndarray  # (m, 3) float64, N per unit signal
+    vec: np.ndarray  # (m, 6) float64: moment (N·m) and force (N) per unit signal
     chan: np.ndarray  # (m,) int64
 
     @classmethod
     def empty(cls) -> "LoadMap":
-        return cls(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64))
+        return cls(np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64))
 
     @property
     def n_channels(self) -> int:
         return int(self.chan.max()) + 1 if self.chan.size else 0
 
-    def add(self, beam: Beam, position_m: float, direction: np.ndarray, channel: int, width_m: float = 0.0, field: str = "position_m") -> None:
-        """Add a load of spatial force ``direction`` (N per unit signal) on ``channel``."""
-        direction = np.asarray(direction, dtype=np.float64)
+    def add(
+        self, beam: Beam, position_m: float, force_n, channel: int, width_m: float = 0.0,
+        field: str = "position_m", moment_nm=(0.0, 0.0, 0.0),
+    ) -> None:
+        """Add a spatial force ``force_n`` (N) and moment ``moment_nm`` (N·m) per unit
+        signal on ``channel``."""
+        direction = np.concatenate([np.asarray(moment_nm, np.float64), np.asarray(force_n, np.float64)])
         nodes, w = node_weights(beam, position_m, width_m, field)
         self.node = np.concatenate([self.node, nodes])
         self.vec = np.concatenate([self.vec, w[:, None] * direction[None, :]])

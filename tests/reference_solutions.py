@@ -28,8 +28,8 @@ Sources
 * H. Fletcher (1964), "Normal vibration frequencies of a stiff piano string",
   JASA 36, 203-209.
 * Elliptic-function solution of the undamped Duffing oscillator: e.g.
-  A. H. Nayfeh, D. T. Mook (1979), "Nonlinear Oscillations", sec. 2.1;
-  I. Kovacic, M. J. Brennan (2011), "The Duffing Equation", ch. 2.
+  A. H. Nayfeh, D. T. Mook (1979), "Nonlinear Oscillations";
+  I. Kovacic, M. J. Brennan (eds., 2011), "The Duffing Equation".
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def _check_positive(**values: float) -> None:
 
 
 def cowper_shear_coefficient(shape: str, poisson: float, inner_ratio: float | None = None) -> float:
-    """Timoshenko shear coefficient k of Cowper (1966), Table 1.
+    """Timoshenko shear coefficient k of Cowper (1966).
 
     * ``"circle"`` (solid circle):     k = 6(1+nu) / (7+6nu)
     * ``"rectangle"`` (solid):         k = 10(1+nu) / (12+11nu)
@@ -114,9 +114,9 @@ def cowper_shear_coefficient(shape: str, poisson: float, inner_ratio: float | No
 # Euler-Bernoulli (for limits / comparison)
 # ---------------------------------------------------------------------------
 
-# Roots beta_n L of the Euler-Bernoulli frequency equations (e.g. Blevins,
-# "Formulas for Natural Frequency and Mode Shape", Table 8-1).  Higher roots
-# use the standard asymptotic forms, which are accurate to < 1e-9 beyond n = 4.
+# Roots beta_n L of the Euler-Bernoulli frequency equations (classical tabulated
+# values, e.g. Blevins, "Formulas for Natural Frequency and Mode Shape").  They
+# are only used as documentation; every root is (re)computed with brentq.
 _EB_ROOTS = {
     "free-free": (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464),
     "clamped-clamped": (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464),
@@ -156,7 +156,7 @@ def euler_bernoulli_bending_frequencies(bc, n, length_m, density, young, area, i
 # Timoshenko beam
 # ---------------------------------------------------------------------------
 #
-# Equations (Timoshenko 1921; notation of Han, Benaroya & Wei 1999, sec. 5):
+# Equations (Timoshenko 1921; as in Han, Benaroya & Wei 1999):
 #     rho A w_tt   = kGA (w'' - psi')
 #     rho I psi_tt = EI psi'' + kGA (w' - psi)
 # Harmonic motion w = W(x) e^{i omega t}, psi = Psi(x) e^{i omega t}; with the
@@ -297,7 +297,7 @@ def timoshenko_frequency_determinant(bc, omega, length_m, density, young, shear_
 
     Zeros in omega (rad/s) are the natural circular frequencies.  The equations
     and boundary conditions are those of Timoshenko (1921) / Han, Benaroya &
-    Wei (1999), sec. 5: free (EI psi' = 0, kGA(w' - psi) = 0), clamped
+    Wei (1999): free (EI psi' = 0, kGA(w' - psi) = 0), clamped
     (w = psi = 0), pinned (w = 0, EI psi' = 0).  |D| <= 1; D is continuous in
     omega > 0 (including at the cut-off omega_c = sqrt(kGA/(rho I))).
     """
@@ -328,7 +328,7 @@ def timoshenko_bending_frequencies(
     Timoshenko (1921) equations with rotary inertia and shear,
         rho A w_tt = kGA (w'' - psi'),  rho I psi_tt = EI psi'' + kGA (w' - psi),
     solved exactly by the four-term general solution (Huang 1961; Han,
-    Benaroya & Wei 1999, sec. 5) for both regimes below and above the cut-off
+    Benaroya & Wei 1999) for both regimes below and above the cut-off
     omega_c = sqrt(kGA/(rho I)).  The frequency equation is the 4x4 boundary
     determinant (see :func:`timoshenko_frequency_determinant`); its roots are
     bracketed by sign changes on a grid with step ``resolution`` in the
@@ -336,7 +336,10 @@ def timoshenko_bending_frequencies(
     Brackets whose "root" is not a genuine small value of the determinant are
     rejected.  Modes of the second spectrum (above omega_c) are included, as
     is the pure-rotation mode at exactly omega_c of the pinned-pinned beam.
-    Rigid-body (zero) modes of the free-free beam are excluded.
+    Rigid-body (zero) modes of the free-free beam are excluded.  Two roots
+    closer together than one grid step could cancel each other's sign change;
+    lower ``resolution`` if that is a concern (the default resolves all
+    spectra checked in the self-tests, including above the cut-off).
 
     ``bc``: "free-free", "clamped-free", "pinned-pinned", "clamped-clamped".
     """
@@ -388,7 +391,7 @@ def timoshenko_pinned_pinned_closed_form(n, length_m, density, young, shear_modu
 
     With w = sin(kappa x), psi ~ cos(kappa x), kappa = k pi / L, the Timoshenko
     equations give for each k the quadratic in Omega = omega^2 (Timoshenko 1921;
-    Huang 1961; Han, Benaroya & Wei 1999, sec. 5):
+    Huang 1961; Han, Benaroya & Wei 1999):
         rho A rho I Omega^2 - [rho A kGA + kappa^2 (rho I kGA + rho A EI)] Omega
           + kGA EI kappa^4 = 0
     (evaluated in dimensionless form, lower root as 2c/(b + sqrt(b^2 - 4ac))
@@ -420,8 +423,8 @@ def timoshenko_pinned_pinned_closed_form(n, length_m, density, young, shear_modu
 
 def _wave_frequencies(bc, n, length_m, speed):
     """Wave equation u_tt = c^2 u_xx: fixed-fixed / free-free f_k = k c/(2L),
-    fixed-free f_k = (2k - 1) c/(4L) (e.g. Rayleigh, Theory of Sound, sec. 151;
-    Graff, Wave Motion in Elastic Solids, sec. 2.3).  Zero mode excluded."""
+    fixed-free f_k = (2k - 1) c/(4L) (e.g. Rayleigh, Theory of Sound;
+    Graff, Wave Motion in Elastic Solids).  Zero mode excluded."""
     n = _check_n(n)
     k = np.arange(1, n + 1, dtype=float)
     if bc in ("free-free", "clamped-clamped"):
@@ -442,7 +445,7 @@ def torsional_frequencies(bc, n, length_m, density, shear_modulus, polar_inertia
     """Torsional bar frequencies (Hz) from rho I_p theta_tt = G I_t theta_xx,
     c = sqrt(G I_t / (rho I_p)) (I_p polar second moment, I_t Saint-Venant
     torsion constant; equal for a circle).  Same end-condition formulas as the
-    axial bar (Timoshenko, Vibration Problems in Engineering, sec. 42)."""
+    axial bar (e.g. Timoshenko, Vibration Problems in Engineering)."""
     _check_positive(
         length_m=length_m,
         density=density,
@@ -493,7 +496,7 @@ def duffing_frequency_ratio(eps_amp2):
     solution is a = A cn(omega t, m) with omega^2 = omega_0^2 (1 + eps A^2),
     m = eps A^2 / (2 (1 + eps A^2)); cn has period 4 K(m), hence
         omega_nl / omega_0 = pi sqrt(1 + eps A^2) / (2 K(m))
-    (Nayfeh & Mook 1979, sec. 2.1; Kovacic & Brennan 2011, ch. 2).
+    (e.g. Nayfeh & Mook 1979; Kovacic & Brennan 2011).
     K is the complete elliptic integral of the first kind with *parameter* m
     (scipy.special.ellipk).  Valid for eps A^2 > -1 (softening below the
     separatrix gives m < 0, which ellipk also handles).  Vectorised.

@@ -1,8 +1,10 @@
 """Time schemes behind one front-end (cf. ``scipy.integrate.solve_ivp``).
 
-``SCHEMES`` maps a name to its class; :func:`get_scheme` looks one up.
+``SCHEMES`` maps a name to its class; :func:`get_scheme` looks one up and
+:func:`solve` runs one.
 """
 from .base import SCHEMES, Diagnostics, Scheme, Solution, get_scheme, register_scheme
 from . import lgvi  # noqa: F401  (registers "lgvi")
+from .solve import Load, solve
 
-__all__ = ["SCHEMES", "Diagnostics", "Scheme", "Solution", "get_scheme", "register_scheme"]
+__all__ = ["SCHEMES", "Diagnostics", "Load", "Scheme", "Solution", "get_scheme", "register_scheme", "solve"]

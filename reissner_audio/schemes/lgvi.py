@@ -6,7 +6,8 @@ import numpy as np
 from ..beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..linear import linear_model
-from ._lgvi_kernels import compute_strains, lgvi_advance, lgvi_diagnostics
+from .._discrete import compute_strains
+from ._lgvi_kernels import lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
 
@@ -54,9 +55,8 @@ class LieGroupScheme(Scheme):
         self.r = np.zeros((n, 3))
         self.xi = np.zeros((n, 6))
         self.strain_prev = np.zeros((n - 1, 6))
-        self._fwd = np.zeros((n - 1, 6))
-        self._bwd = np.zeros((n - 1, 6))
-        self._node_force = np.zeros((n, 3))
+        self._node_force = np.zeros((n, 6))
+        self._node_loaded = np.zeros(n, dtype=np.bool_)
         self._hw = beam.spacing_m * beam.node_weights
         self._inv_hw = 1.0 / self._hw
         self._J = beam.inertia
@@ -98,7 +98,7 @@ class LieGroupScheme(Scheme):
     def _advance(self, n_steps, signals, rec_out):
         b = self.beam
         return lgvi_advance(
-            self.q, self.r, self.xi, self.strain_prev, self._fwd, self._bwd, self._node_force,
+            self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
