@@ -1,0 +1,142 @@
+"""The linearised beam stepped mode by mode (DESIGN.md §5), scheme ``"modal"``."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from ..beam import Beam, rest_configuration
+from ..errors import ParameterError
+from ..lie import coad_group_inv, quat_to_matrix
+from ..linear import linear_model
+from ..loads import LoadMap
+from ._modal_kernels import modal_advance
+from .base import Diagnostics, Scheme, register_scheme
+
+
+@register_scheme
+class ModalScheme(Scheme):
+    """Modes of the linearised discrete model, each a damped two-pole resonator.
+
+    Parameters
+    ----------
+    beam : Beam
+    dt_s : float
+        Time step (s).
+    time_map : {"exact", "leapfrog"}
+        ``"exact"`` steps every mode exactly (force held over the step): the pitch
+        reference, stable for any step. ``"leapfrog"`` uses the explicit scheme's own
+        time discretisation (numerical frequency ``(2/Δt) asin(ωΔt/2)``), so that a
+        sample-by-sample comparison with ``"lgvi"`` at small amplitude isolates the
+        nonlinearity; it needs ``ω_max Δt < 2``.
+    max_freq_hz : float, optional
+        Keep only the modes below this frequency (Hz).
+
+    Notes
+    -----
+    Losses: mode k decays at ``α/2 + η ω_k²/2``, the same rates as the drag and
+    Kelvin–Voigt damping of the nonlinear scheme (DESIGN.md §7).
+    """
+
+    name = "modal"
+    nonlinear = False
+
+    def __init__(self, beam: Beam, dt_s: float, time_map: str = "exact", max_freq_hz: float | None = None) -> None:
+        super().__init__(beam, dt_s)
+        if time_map not in ("exact", "leapfrog"):
+            raise ParameterError("time_map", time_map, "'exact' or 'leapfrog'")
+        lm = linear_model(beam)
+        w, Phi = lm.angular_frequencies, lm.mode_shapes
+        if max_freq_hz is not None:
+            keep = w <= 2 * math.pi * float(max_freq_hz)
+            w, Phi = w[keep], Phi[:, keep]
+        if time_map == "leapfrog" and not self.dt_s * w.max(initial=0.0) < 2.0:
+            raise ParameterError("dt_s", dt_s, f"below 2/ω_max = {2.0 / w.max():.6g} s for the leapfrog time map")
+        self.time_map = time_map
+        self.omega = w
+        self.shapes = Phi
+        alpha, eta = beam.loss_coefficients
+        self.decay = 0.5 * alpha + 0.5 * eta * w * w
+        self._A, self._B = self._transitions()
+        self._q0, self._r0 = rest_configuration(beam)
+        self._R0 = np.array([quat_to_matrix(q) for q in self._q0])
+        M = len(w)
+        self.qm = np.zeros(M)
+        self.vm = np.zeros(M)
+        self._force = np.zeros(M)
+        self._load_modal = np.zeros((0, M))
+        # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j J φ_j)
+        mom = (lm.mass_diagonal[:, None] * Phi).reshape(beam.nodes, 6, M)
+        self._momentum_map = sum(
+            np.stack([coad_group_inv(self._q0[j], self._r0[j], mom[j, :, k]) for k in range(M)], axis=1)
+            for j in range(beam.nodes)
+        )
+        self._rec_shape = np.zeros((0, 6, M))
+        self._rec_q = np.zeros((0, 4))
+        self._rec_r = np.zeros((0, 3))
+
+    def _transitions(self) -> tuple[np.ndarray, np.ndarray]:
+        dt, M = self.dt_s, len(self.omega)
+        A, B = np.zeros((M, 2, 2)), np.zeros((M, 2))
+        for k, (w, g) in enumerate(zip(self.omega, self.decay)):
+            if self.time_map == "exact":
+                # [q, v]' = S [q, v] + [0, p]: exact with p held, via the augmented exponential
+                S = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * g, 1.0], [0.0, 0.0, 0.0]])
+                E = scipy.linalg.expm(S * dt)
+                A[k], B[k] = E[:2, :2], E[:2, 2]
+            else:
+                # v⁺ = v + Δt(−ω² q − 2γ v + p); q⁺ = q + Δt v⁺  (symplectic Euler / leapfrog)
+                c = 1.0 - 2 * g * dt
+                A[k] = [[1.0 - (w * dt) ** 2, dt * c], [-w * w * dt, c]]
+                B[k] = [dt * dt, dt]
+        return A, B
+
+    def reset(self) -> None:
+        self.qm[:] = 0.0
+        self.vm[:] = 0.0
+        self.step_count = 0
+        self._failed = None
+
+    def set_velocity(self, body_velocity: np.ndarray) -> None:
+        v = np.asarray(body_velocity, dtype=np.float64)
+        if v.shape != (self.beam.nodes, 6):
+            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        # mass-weighted projection: φᵀ M v
+        self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_diagonal * v.ravel())
+
+    def set_loads(self, loads: LoadMap) -> None:
+        super().set_loads(loads)
+        m = len(loads.node)
+        P = np.zeros((m, len(self.omega)))
+        for i in range(m):
+            j = loads.node[i]
+            R = self._R0[j]
+            body = np.concatenate([R.T @ loads.vec[i, :3], R.T @ loads.vec[i, 3:]])
+            P[i] = body @ self.shapes[6 * j : 6 * j + 6]
+        self._load_modal = P
+
+    def set_recording(self, nodes) -> None:
+        super().set_recording(nodes)
+        idx = self.record_nodes
+        self._rec_shape = np.ascontiguousarray(self.shapes.reshape(self.beam.nodes, 6, -1)[idx])
+        self._rec_q = self._q0[idx].copy()
+        self._rec_r = self._r0[idx].copy()
+
+    def _advance(self, n_steps, signals, rec_out):
+        return modal_advance(
+            self.qm, self.vm, self._A, self._B, n_steps, self._load_modal, self.loads.chan, signals,
+            self._rec_shape, self._rec_q, self._rec_r, rec_out, self._force,
+        )  # fmt: skip
+
+    def diagnostics(self) -> Diagnostics:
+        e = 0.5 * float(np.sum(self.vm**2 + (self.omega * self.qm) ** 2))
+        p = self._momentum_map @ self.vm
+        return Diagnostics(e, p[:3].copy(), p[3:].copy())
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        return {"qm": self.qm.copy(), "vm": self.vm.copy(), "step_count": np.array(self.step_count)}
+
+    def _set_state_arrays(self, state):
+        self.qm[:] = state["qm"]
+        self.vm[:] = state["vm"]

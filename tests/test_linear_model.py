@@ -1,0 +1,111 @@
+"""Linear frequencies of the discrete model against exact Timoshenko / closed forms."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import reference_solutions as ref
+import reissner_audio as ra
+
+STEEL = ra.Material.steel()
+SECTIONS = {
+    "circle": ra.Section.circle(0.005),
+    "rectangle": ra.Section.rectangle(width_m=0.012, thickness_m=0.004),
+}
+BOUNDARIES = {
+    "free-free": ra.Boundary("free", "free"),
+    "clamped-free": ra.Boundary("clamped", "free"),
+    "pinned-pinned": ra.Boundary("pinned", "pinned"),
+}
+# (family of the discrete model, index of the second moment it bends with)
+PLANES = {"bend2": 0, "bend3": 1}
+
+
+def beam(section: str, bc: str, n: int, length: float = 0.5) -> ra.Beam:
+    return ra.Beam(length, SECTIONS[section], STEEL, elements=n, boundary=BOUNDARIES[bc])
+
+
+def exact_bending(section: str, bc: str, plane: str, n_modes: int, length: float = 0.5) -> np.ndarray:
+    s = SECTIONS[section]
+    return np.asarray(
+        ref.timoshenko_bending_frequencies(
+            bc, n_modes, length, STEEL.density_kg_m3, STEEL.young_pa, STEEL.shear_modulus_pa,
+            s.area_m2, s.second_moments_m4[PLANES[plane]], s.shear_coefficient(STEEL.poisson),
+        )
+    )  # fmt: skip
+
+
+def model_bending(b: ra.Beam, plane: str, n_modes: int) -> np.ndarray:
+    f = ra.linear_model(b).modes_of(plane)
+    return f[:n_modes]
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+@pytest.mark.parametrize("bc", BOUNDARIES)
+@pytest.mark.parametrize("plane", PLANES)
+def test_bending_partials_within_half_percent_at_64_elements(section, bc, plane):
+    exact = exact_bending(section, bc, plane, 6)
+    got = model_bending(beam(section, bc, 64), plane, 6)
+    err = np.abs(got / exact - 1)
+    assert err.max() < 5e-3, f"relative errors {err}"
+
+
+def test_reference_bar_matches_design_figures():
+    """DESIGN.md §4: free–free, N = 32, first six partials within 0.35 %."""
+    got = model_bending(beam("circle", "free-free", 32), "bend3", 6)
+    exact = np.array([179.5, 493.9, 965.5, 1590.0, 2364.1, 3283.6])
+    assert np.abs(got / exact - 1).max() < 3.5e-3
+
+
+@pytest.mark.parametrize("bc", BOUNDARIES)
+def test_bending_error_is_second_order_in_h(bc):
+    exact = exact_bending("circle", bc, "bend3", 4)
+    e32 = np.abs(model_bending(beam("circle", bc, 32), "bend3", 4) / exact - 1)
+    e64 = np.abs(model_bending(beam("circle", bc, 64), "bend3", 4) / exact - 1)
+    ratio = e32 / e64
+    assert np.all((ratio > 3.0) & (ratio < 5.5)), f"error ratios {ratio}"
+
+
+@pytest.mark.parametrize("bc", ["free-free", "clamped-free"])
+def test_axial_and_torsional_partials(bc):
+    b = beam("circle", bc, 64)
+    lm = ra.linear_model(b)
+    s = SECTIONS["circle"]
+    ax = ref.axial_frequencies(bc, 3, 0.5, STEEL.density_kg_m3, STEEL.young_pa)
+    to = ref.torsional_frequencies(
+        bc, 3, 0.5, STEEL.density_kg_m3, STEEL.shear_modulus_pa, s.polar_moment_m4, s.torsion_constant_m4
+    )
+    assert np.abs(lm.modes_of("axial")[:3] / ax - 1).max() < 2e-3
+    assert np.abs(lm.modes_of("torsion")[:3] / to - 1).max() < 2e-3
+
+
+def test_free_beam_has_six_rigid_modes_and_clamped_none():
+    f_free = ra.linear_model(beam("circle", "free-free", 16)).frequencies_hz
+    assert np.all(f_free[:6] < 1e-2) and f_free[6] > 100
+    f_cl = ra.linear_model(beam("circle", "clamped-free", 16)).frequencies_hz
+    assert f_cl[0] > 10
+
+
+def test_stiffness_is_symmetric_and_mass_is_the_lumped_mass():
+    lm = ra.linear_model(beam("rectangle", "free-free", 8))
+    K = lm.stiffness_matrix
+    assert np.abs(K - K.T).max() <= 1e-12 * np.abs(K).max()
+    b = lm.beam
+    m = lm.mass_diagonal.reshape(b.nodes, 6)
+    assert np.isclose(m[:, 3].sum(), b.mass_kg, rtol=1e-14)
+
+
+def test_pretension_gives_the_string_partials():
+    """A thin steel wire under tension, pinned at both ends: Fletcher's stiff-string
+    partials within 0.5 % at N = 64, converging at second order."""
+    wire = ra.Section.circle(0.0005)
+    T = 600.0
+    mu = STEEL.density_kg_m3 * wire.area_m2
+    exact = ref.string_frequencies(4, 0.65, T, mu, young=STEEL.young_pa, inertia=wire.second_moments_m4[0])
+    err = {}
+    for n in (32, 64):
+        b = ra.Beam(0.65, wire, STEEL, elements=n, boundary=ra.Boundary("pinned", "pinned", tension_n=T))
+        err[n] = np.abs(ra.linear_model(b).modes_of("bend3")[:4] / exact - 1)
+    assert err[64].max() < 5e-3
+    ratio = err[32] / err[64]
+    assert np.all((ratio > 3.0) & (ratio < 5.5)), ratio
