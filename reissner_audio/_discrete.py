@@ -7,40 +7,45 @@ both call these, so they see one and the same discrete beam.
 from __future__ import annotations
 
 from ._numba import helper, kernel
-from .lie import cayinv_s, dcayinvT_s, qconjmul_s, qrotT_s
+from .lie import cayinv_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
+CAYLEY, EXP = 0, 1  # strain maps
 
 
 @helper
-def element_strain(q, r, j):
-    """Cayley coordinates ``x = τ⁻¹(H_j⁻¹ H_{j+1}) = h ε_j`` of element ``j`` (§3)."""
+def element_strain(q, r, j, strain_map):
+    """Local coordinates ``x = h ε_j`` of element ``j``: ``τ⁻¹(H_j⁻¹ H_{j+1})`` (Cayley)
+    or ``log(H_j⁻¹ H_{j+1})`` (exp), DESIGN.md §3 "Strain map"."""
     rw, rx, ry, rz = qconjmul_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], q[j + 1, 0], q[j + 1, 1], q[j + 1, 2], q[j + 1, 3])
     if rw < 0.0:
         rw, rx, ry, rz = -rw, -rx, -ry, -rz
     p0, p1, p2 = qrotT_s(
         q[j, 0], q[j, 1], q[j, 2], q[j, 3], r[j + 1, 0] - r[j, 0], r[j + 1, 1] - r[j, 1], r[j + 1, 2] - r[j, 2]
     )
+    if strain_map == EXP:
+        return logrel_s(rw, rx, ry, rz, p0, p1, p2)
     return cayinv_s(rw, rx, ry, rz, p0, p1, p2)
 
 
 @kernel
-def compute_strains(q, r, out):
+def compute_strains(q, r, strain_map, out):
     """Write ``h ε_j`` of every element into ``out[N, 6]``."""
     for j in range(out.shape[0]):
-        x = element_strain(q, r, j)
+        x = element_strain(q, r, j, strain_map)
         for k in range(6):
             out[j, k] = x[k]
 
 
 @helper
-def element_stress(q, r, strain_prev, j, Ch, Ce0, kv):
+def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
     """``D(hε_j)ᵀσ_j`` and ``D(−hε_j)ᵀσ_j`` of element ``j`` from ``H^n`` (§3 step 1).
 
     ``σ = C(ε − ε0) + η C (ε^n − ε^{n−1})/Δt`` (Kelvin–Voigt, §7) with ``Ch = C/h``,
-    ``Ce0 = C ε0`` and ``kv = η/Δt``; ``strain_prev[j]`` is updated to ``h ε^n``.
+    ``Ce0 = C ε0`` and ``kv = η/Δt``; ``strain_prev[j]`` is updated to ``h ε^n``
+    (when ``kv ≠ 0``). ``D`` is ``dτ⁻¹`` or ``dexp⁻¹`` to match the strain map.
     """
-    x0, x1, x2, x3, x4, x5 = element_strain(q, r, j)
+    x0, x1, x2, x3, x4, x5 = element_strain(q, r, j, strain_map)
     if kv != 0.0:
         k1 = 1.0 + kv
         s0 = Ch[0] * (k1 * x0 - kv * strain_prev[j, 0]) - Ce0[0]
@@ -62,36 +67,26 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv):
         s3 = Ch[3] * x3 - Ce0[3]
         s4 = Ch[4] * x4 - Ce0[4]
         s5 = Ch[5] * x5 - Ce0[5]
+    if strain_map == EXP:
+        return dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
     f = dcayinvT_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
     g = dcayinvT_s(-x0, -x1, -x2, -x3, -x4, -x5, s0, s1, s2, s3, s4, s5)
     return f, g
 
 
 @kernel
-def element_forces(q, r, h, inv_hw, C, eps0, bc_left, bc_right, out):
+def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
     """Elastic right-hand side ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every
-    node into ``out[N+1, 6]`` (zero at clamped nodes). Used to build the linearised
-    stiffness (DESIGN.md §5) from the very same discrete forces the scheme uses."""
+    node into ``out[N+1, 6]``. Used to build the linearised stiffness (DESIGN.md §5)
+    from the very same discrete forces the schemes use."""
     n_el = q.shape[0] - 1
+    Ch = C / h
+    Ce0 = C * eps0
     for j in range(n_el + 1):
         for k in range(6):
             out[j, k] = 0.0
     for j in range(n_el):
-        x = element_strain(q, r, j)
-        s0 = C[0] * (x[0] / h - eps0[0])
-        s1 = C[1] * (x[1] / h - eps0[1])
-        s2 = C[2] * (x[2] / h - eps0[2])
-        s3 = C[3] * (x[3] / h - eps0[3])
-        s4 = C[4] * (x[4] / h - eps0[4])
-        s5 = C[5] * (x[5] / h - eps0[5])
-        f = dcayinvT_s(x[0], x[1], x[2], x[3], x[4], x[5], s0, s1, s2, s3, s4, s5)
-        g = dcayinvT_s(-x[0], -x[1], -x[2], -x[3], -x[4], -x[5], s0, s1, s2, s3, s4, s5)
+        f, g = element_stress(q, r, out, j, Ch, Ce0, 0.0, strain_map)  # kv = 0: no rate term
         for k in range(6):
             out[j, k] += f[k] * inv_hw[j]
             out[j + 1, k] -= g[k] * inv_hw[j + 1]
-    if bc_left == CLAMPED:
-        for k in range(6):
-            out[0, k] = 0.0
-    if bc_right == CLAMPED:
-        for k in range(6):
-            out[n_el, k] = 0.0

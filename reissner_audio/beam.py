@@ -23,6 +23,7 @@ from .errors import ParameterError
 
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
+STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1}
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
 
@@ -319,6 +320,10 @@ class Beam:
     curvature_per_m : tuple of 3 floats
         Initial (rest) curvature and twist ``κ0`` (1/m) in the material frame:
         ``(twist, κ2, κ3)``. The rest shape is a helix of constant strain.
+    strain_map : {"cayley", "exp"}
+        Local coordinates of the element strain (DESIGN.md §3): ``"cayley"`` is cheap
+        and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
+        exact at any N, at about twice the cost of the element stress.
     """
 
     length_m: float
@@ -328,9 +333,12 @@ class Beam:
     boundary: Boundary = field(default_factory=Boundary)
     losses: Losses | None = None
     curvature_per_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    strain_map: Literal["cayley", "exp"] = "cayley"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "length_m", _positive("beam.length_m", self.length_m))
+        if self.strain_map not in STRAIN_MAPS:
+            raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp'")
         n = self.elements
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > 100_000:
             raise ParameterError("beam.elements", n, "an integer from 2 to 100000")
@@ -402,6 +410,11 @@ class Beam:
         """``(α, η)`` of the losses, (0, 0) when lossless."""
         return (0.0, 0.0) if self.losses is None else self.losses.coefficients()
 
+    @property
+    def strain_map_code(self) -> int:
+        """Kernel code of the strain map (0 Cayley, 1 exp)."""
+        return STRAIN_MAPS[self.strain_map]
+
     def node_index(self, position_m: float, field_name: str = "position_m") -> tuple[int, float]:
         """Element index and fraction ``(j, t)`` of a position along the beam (m)."""
         try:
@@ -419,16 +432,22 @@ def rest_configuration(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """Quaternions ``(N+1, 4)`` and positions ``(N+1, 3)`` (m) of the rest shape.
 
     Node 0 sits at the origin with the material frame on the spatial axes, and
-    ``H_{j+1} = H_j τ(h ε_ref)`` (DESIGN.md §3), so every element has exactly the
-    reference strain: a straight beam along x, or a helix for a curved one.
+    ``H_{j+1} = H_j τ(h ε_ref)`` (or ``exp``, with the exp strain map; DESIGN.md §3),
+    so every element has exactly the reference strain: a straight beam along x, or a
+    helix for a curved one.
     """
-    from .lie import cay_s, qmul_s, qrot_s
+    from .lie import cay_s, exp_se3, matrix_to_quat, qmul_s, qrot_s
 
     n = beam.nodes
     q = np.zeros((n, 4))
     r = np.zeros((n, 3))
     q[0, 0] = 1.0
-    t = cay_s(*(beam.spacing_m * beam.reference_strain))
+    x = beam.spacing_m * beam.reference_strain
+    if beam.strain_map == "exp":
+        G = exp_se3(x)
+        t = (*matrix_to_quat(G[:3, :3]), *G[:3, 3])
+    else:
+        t = cay_s(*x)
     for j in range(n - 1):
         q[j + 1] = qmul_s(*q[j], *t[:4])
         q[j + 1] /= np.linalg.norm(q[j + 1])

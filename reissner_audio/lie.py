@@ -308,3 +308,84 @@ def log_se3(G: np.ndarray) -> np.ndarray:
         d = (1.0 - half * math.cos(half) / math.sin(half)) / (theta * theta)
     Vinv = np.eye(3) - 0.5 * W + d * (W @ W)
     return np.concatenate([w, Vinv @ G[:3, 3]])
+
+
+# --------------------------------------------------- exponential strain map (§3)
+
+# B_k / k! for even k = 2 … 16 (Bernoulli numbers): dexp⁻¹_x = Σ_k B_k/k! ad_x^k
+_BERNOULLI_OVER_FACTORIAL = (
+    1.0 / 12.0,
+    -1.0 / 720.0,
+    1.0 / 30240.0,
+    -1.0 / 1209600.0,
+    1.0 / 47900160.0,
+    -691.0 / 1307674368000.0,
+    1.0 / 74724249600.0,
+    -3617.0 / 10670622842880000.0,
+)
+
+
+@helper
+def logrel_s(qw, qx, qy, qz, p0, p1, p2):
+    """Group logarithm of ``G = (R(q), p)``, ``q_w ≥ 0``: returns ``x = (ω, v)``.
+
+    ``ω = θ n`` from the quaternion, ``v = V⁻¹ p`` with
+    ``V⁻¹ = I − ½ ω̂ + d ω̂²``, ``d = (1 − (θ/2) cot(θ/2))/θ²`` (series near 0).
+    """
+    s = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if s < 1e-4:
+        k = 2.0 / qw * (1.0 - s * s / (3.0 * qw * qw))
+    else:
+        k = 2.0 * math.atan2(s, qw) / s
+    w0, w1, w2 = k * qx, k * qy, k * qz
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    if t2 < 1e-4:
+        d = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    else:
+        half = 0.5 * math.sqrt(t2)
+        d = (1.0 - half * math.cos(half) / math.sin(half)) / t2
+    c0, c1, c2 = cross_s(w0, w1, w2, p0, p1, p2)
+    e0, e1, e2 = cross_s(w0, w1, w2, c0, c1, c2)
+    return w0, w1, w2, p0 - 0.5 * c0 + d * e0, p1 - 0.5 * c1 + d * e1, p2 - 0.5 * c2 + d * e2
+
+
+@helper
+def coad_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
+    """``ad*_(ω,v)(m, f) = (m×ω + f×v, f×ω)``."""
+    a0, a1, a2 = cross_s(m0, m1, m2, w0, w1, w2)
+    b0, b1, b2 = cross_s(f0, f1, f2, v0, v1, v2)
+    c0, c1, c2 = cross_s(f0, f1, f2, w0, w1, w2)
+    return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
+
+
+@helper
+def dexpinvT_pair_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
+    """``(dexp⁻¹_x)ᵀ μ`` and ``(dexp⁻¹_{−x})ᵀ μ`` (right-trivialised), by the Bernoulli
+    series ``Σ B_k/k! (ad*_x)^k μ`` to order 16 (relative error below 1e-13 for
+    rotations under 1 rad). The two share every even term; only ``B_1 = −½`` flips."""
+    a0, a1, a2, a3, a4, a5 = coad_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2)
+    h0, h1, h2, h3, h4, h5 = 0.5 * a0, 0.5 * a1, 0.5 * a2, 0.5 * a3, 0.5 * a4, 0.5 * a5
+    s0, s1, s2, s3, s4, s5 = m0, m1, m2, f0, f1, f2
+    for c in _BERNOULLI_OVER_FACTORIAL:
+        # a holds (ad*)^(k−1) μ; one application gives the even power k
+        a0, a1, a2, a3, a4, a5 = coad_s(w0, w1, w2, v0, v1, v2, a0, a1, a2, a3, a4, a5)
+        s0 += c * a0
+        s1 += c * a1
+        s2 += c * a2
+        s3 += c * a3
+        s4 += c * a4
+        s5 += c * a5
+        a0, a1, a2, a3, a4, a5 = coad_s(w0, w1, w2, v0, v1, v2, a0, a1, a2, a3, a4, a5)
+    return (s0 - h0, s1 - h1, s2 - h2, s3 - h3, s4 - h4, s5 - h5), (s0 + h0, s1 + h1, s2 + h2, s3 + h3, s4 + h4, s5 + h5)
+
+
+def dexpinv_T(x: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """``(dexp⁻¹_x)ᵀ μ`` (right-trivialised inverse differential of the exponential)."""
+    return np.array(dexpinvT_pair_s(*_vec6(x), *_vec6(mu))[0])
+
+
+def log_rel(G: np.ndarray) -> np.ndarray:
+    """Group logarithm of a 4×4 SE(3) matrix via the kernel helper (angle below π)."""
+    G = np.asarray(G, dtype=np.float64)
+    q = matrix_to_quat(G[:3, :3])
+    return np.array(logrel_s(q[0], q[1], q[2], q[3], G[0, 3], G[1, 3], G[2, 3]))

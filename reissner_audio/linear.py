@@ -79,14 +79,14 @@ class LinearModel:
         h = b.spacing_m
         hw = h * b.node_weights
         inv_hw = 1.0 / hw
-        C, eps0, codes = b.stiffness, b.stress_free_strain, b.boundary.codes
+        C, eps0 = b.stiffness, b.stress_free_strain
         out = np.empty((n, 6))
         K = np.zeros((6 * n, 6 * n))
         scale = np.array([1.0, 1.0, 1.0, h, h, h])  # angular (rad) and linear (m) steps
 
         def forces(node, x):
             q, r = _perturbed(q0, r0, node, x)
-            element_forces(q, r, h, inv_hw, C, eps0, 0, 0, out)
+            element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
             return (out * hw[:, None]).ravel()
 
         for node in range(n):
@@ -98,7 +98,6 @@ class LinearModel:
                 c1 = (forces(node, d) - forces(node, -d)) / (2 * d[k])
                 c2 = (forces(node, d / 2) - forces(node, -d / 2)) / d[k]
                 K[rows, 6 * node + k] = -((4 * c2 - c1) / 3)[rows]
-        del codes
         return 0.5 * (K + K.T)
 
     @cached_property

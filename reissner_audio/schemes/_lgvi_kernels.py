@@ -60,7 +60,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinn
 @kernel
 def lgvi_advance(
     q, r, xi, strain_prev, node_force, node_loaded,
-    n_steps, dt, h, inv_hw, J, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter,
+    n_steps, dt, h, inv_hw, J, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     rec_node, rec_out,
 ):  # fmt: skip
@@ -94,6 +94,8 @@ def lgvi_advance(
         Boundary codes of node 0 and node N.
     n_iter : int
         Fixed-point iterations of the node solve.
+    strain_map : int
+        0 Cayley, 1 exponential (``_discrete.CAYLEY``, ``EXP``).
     load_node, load_vec, load_chan : (m,), (m, 6), (m,)
         Sparse loads: node ``load_node[i]`` receives the spatial wrench (moment N·m,
         force N) ``load_vec[i] * signals[load_chan[i], step]``.
@@ -131,7 +133,7 @@ def lgvi_advance(
         for j in range(n_el + 1):
             e0 = e1 = e2 = e3 = e4 = e5 = 0.0
             if j < n_el:
-                f, gn = element_stress(q, r, strain_prev, j, Ch, Ce0, kv_over_dt)
+                f, gn = element_stress(q, r, strain_prev, j, Ch, Ce0, kv_over_dt, strain_map)
                 e0, e1, e2, e3, e4, e5 = f
             else:
                 gn = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -214,7 +216,7 @@ def lgvi_advance(
 
 
 @kernel
-def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, out):
+def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
     """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (DESIGN.md §3).
 
     ``out[0]`` energy (J): ``Σ h w ½ ξᵀJξ + Σ h ½ (ε−ε0)ᵀC(ε−ε0)``;
@@ -226,7 +228,7 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, out):
         out[k] = 0.0
     n_el = q.shape[0] - 1
     for j in range(n_el):
-        x = element_strain(q, r, j)
+        x = element_strain(q, r, j, strain_map)
         for k in range(6):
             e = x[k] / h - eps0[k]
             out[0] += 0.5 * h * C[k] * e * e

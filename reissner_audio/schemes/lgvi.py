@@ -79,7 +79,7 @@ class LieGroupScheme(Scheme):
         """Place the nodes at quaternions ``q (N+1, 4)`` and positions ``r (N+1, 3)`` (m)."""
         self.q[:] = q / np.linalg.norm(q, axis=1, keepdims=True)
         self.r[:] = r
-        compute_strains(self.q, self.r, self.strain_prev)
+        compute_strains(self.q, self.r, self.beam.strain_map_code, self.strain_prev)
 
     def set_velocity(self, body_velocity: np.ndarray) -> None:
         v = np.asarray(body_velocity, dtype=np.float64)
@@ -100,14 +100,15 @@ class LieGroupScheme(Scheme):
         return lgvi_advance(
             self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
-            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
             self.record_nodes, rec_out,
         )  # fmt: skip
 
     def diagnostics(self) -> Diagnostics:
         lgvi_diagnostics(
-            self.q, self.r, self.xi, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0, self._diag
+            self.q, self.r, self.xi, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0,
+            self.beam.strain_map_code, self._diag,
         )
         return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
 
