@@ -137,8 +137,8 @@ class LinearModel:
         """Largest step with ``ω_max Δt ≤ margin`` (s); ``margin < 2``."""
         return margin / self.omega_max
 
-    def modes_of(self, family: str, tol: float = 0.5) -> np.ndarray:
-        """Frequencies (Hz) of the elastic modes dominated by one motion family.
+    def family_indices(self, family: str, tol: float = 0.5) -> np.ndarray:
+        """Indices of the elastic modes dominated by one motion family, ascending.
 
         ``family`` is one of ``"torsion"``, ``"bend2"`` (rotation about e2, i.e.
         displacement along e3), ``"bend3"``, ``"axial"``; a mode belongs to the family
@@ -151,8 +151,11 @@ class LinearModel:
         w, V = self._eig
         m = self.mass_diagonal[:, None] * V * V
         share = m.reshape(self.beam.nodes, 6, -1).sum(axis=0)[groups[family]].sum(axis=0) / m.sum(axis=0)
-        pick = (share > tol) & (w > 1e-6 * max(w[-1], 1.0))
-        return w[pick] / (2 * math.pi)
+        return np.flatnonzero((share > tol) & (w > 1e-6 * max(w[-1], 1.0)))
+
+    def modes_of(self, family: str, tol: float = 0.5) -> np.ndarray:
+        """Frequencies (Hz) of the modes of :meth:`family_indices`."""
+        return self._eig[0][self.family_indices(family, tol)] / (2 * math.pi)
 
 
 @lru_cache(maxsize=32)

@@ -21,8 +21,9 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinn
     """Solve ``D(Δt ξ)ᵀ J ξ = b`` for ``ξ = (ω, v)`` (§3 step 4).
 
     The linear rows give ``g = b_f`` exactly, so ``v = (I + ½Δt ω̂)⁻¹ b_f / ρA`` for a
-    given ω; the angular rows are iterated ``n_iter`` times (fixed cost) from the guess
-    ``g``. A pinned node has ``v = 0`` and only the angular rows are solved.
+    given ω; the angular rows are iterated from the guess ``g`` until the correction
+    is at round-off (|δω| ≤ 1e-16 |ω|), at most ``n_iter`` times (bounded cost; at
+    audio steps 2–3 iterations suffice). A pinned node has ``v = 0`` and only the angular rows are solved.
     """
     a = 0.5 * dt
     w0, w1, w2 = g0, g1, g2
@@ -44,9 +45,15 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinn
         if not pinned:
             e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
         # residual of the angular rows: m + a ω×m + a² ω(ω·m) + a v×b_f − b_m
-        w0 -= (m0 + a * c0 + wm * w0 + a * e0 - b0) / Jw0
-        w1 -= (m1 + a * c1 + wm * w1 + a * e1 - b1) / Jw1
-        w2 -= (m2 + a * c2 + wm * w2 + a * e2 - b2) / Jw2
+        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) / Jw0
+        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) / Jw1
+        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) / Jw2
+        w0 -= d0
+        w1 -= d1
+        w2 -= d2
+        # converged to round-off: stop early (cost stays bounded by n_iter)
+        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+            break
     if not pinned:
         c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
         wu = w0 * u0 + w1 * u1 + w2 * u2

@@ -76,6 +76,13 @@ class Scheme(ABC):
     #: True when the scheme carries the geometric nonlinearity.
     nonlinear: ClassVar[bool]
 
+    @classmethod
+    def default_step_s(cls, beam: Beam) -> float:
+        """A step (s) this scheme runs well at for ``beam`` (a margin below any limit)."""
+        from ..linear import linear_model
+
+        return linear_model(beam).stable_step_s()
+
     def __init__(self, beam: Beam, dt_s: float) -> None:
         if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0:
             raise ParameterError("dt_s", dt_s, "a positive finite time step (s)")

@@ -25,7 +25,8 @@ class LieGroupScheme(Scheme):
     dt_s : float
         Time step (s), below ``2/ω_max``.
     n_iter : int
-        Fixed-point iterations of each node's implicit solve (cost per step is fixed).
+        Most fixed-point iterations of each node's implicit solve (it stops earlier at
+        round-off), so the cost per step is bounded.
     check_stability : bool
         Refuse a step at or beyond the linear stability limit.
 
@@ -39,16 +40,17 @@ class LieGroupScheme(Scheme):
     name = "lgvi"
     nonlinear = True
 
-    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 3, check_stability: bool = True) -> None:
+    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
         super().__init__(beam, dt_s)
         if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
             raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
         self.n_iter = int(n_iter)
         if check_stability:
-            w = linear_model(beam).omega_max
-            if not self.dt_s * w < 2.0:
+            limit = self.stability_limit_s(beam)
+            if not self.dt_s < limit:
+                w = linear_model(beam).omega_max
                 raise ParameterError(
-                    "dt_s", dt_s, f"below the stability limit 2/ω_max = {2.0 / w:.6g} s (ω_max = {w:.6g} rad/s)"
+                    "dt_s", dt_s, f"below the stability limit {limit:.6g} s (ω_max = {w:.6g} rad/s, ω_max·limit = {w * limit:.4g})"
                 )
         n = beam.nodes
         self.q = np.zeros((n, 4))
@@ -67,6 +69,25 @@ class LieGroupScheme(Scheme):
         self._bc = beam.boundary.codes
         self._diag = np.zeros(7)
         self.reset()
+
+    @staticmethod
+    def stability_limit_s(beam: Beam) -> float:
+        """Largest stable step (s) of the linearised scheme (DESIGN.md §3 "Stability").
+
+        Mode ω of the explicit scheme with explicit damping ``c = α + η ω²`` obeys
+        ``z² + (ω²Δt² + cΔt − 2) z + (1 − cΔt) = 0``; both roots stay in the unit
+        disc iff ``ω²Δt² + 2cΔt < 4`` (Jury), i.e. ``Δt < (√(c² + 4ω²) − c)/ω²`` at
+        ``ω = ω_max``. Without losses this is ``2/ω_max``.
+        """
+        w = linear_model(beam).omega_max
+        alpha, eta = beam.loss_coefficients
+        c = alpha + eta * w * w
+        return float((np.sqrt(c * c + 4 * w * w) - c) / (w * w))
+
+    @classmethod
+    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
+        """``margin`` times :meth:`stability_limit_s` (``ω_max Δt = 1.6`` when lossless)."""
+        return margin * cls.stability_limit_s(beam)
 
     def reset(self) -> None:
         q, r = rest_configuration(self.beam)

@@ -9,7 +9,6 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import InstabilityError, ParameterError
-from ..linear import linear_model
 from ..loads import LoadMap
 from .base import RECORD_WIDTH, Solution, get_scheme
 
@@ -64,7 +63,8 @@ def solve(
     method : str
         A registered scheme name (``reissner_audio.SCHEMES``).
     dt_s : float, optional
-        Step (s); default: the stable step with margin, ``1.6/ω_max``.
+        Step (s); default: the scheme's ``default_step_s`` (for ``"lgvi"`` 0.8 × its
+        stability limit, ``ω_max Δt = 1.6`` when lossless).
     initial_velocity : ndarray (N+1, 6) or callable s_m -> (N+1, 6), optional
         Body velocity of every node (rad/s, m/s); the callable gets node positions
         along the beam (m).
@@ -86,7 +86,7 @@ def solve(
         raise ParameterError("duration_s", duration_s, "a finite number >= 0 (s)")
     cls = get_scheme(method)
     if dt_s is None:
-        dt_s = linear_model(beam).stable_step_s()
+        dt_s = cls.default_step_s(beam)
     scheme = cls(beam, dt_s, **options)
     n_steps = int(round(duration_s / scheme.dt_s))
     s_m = np.arange(beam.nodes) * beam.spacing_m
