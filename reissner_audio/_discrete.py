@@ -7,7 +7,7 @@ both call these, so they see one and the same discrete beam.
 from __future__ import annotations
 
 from ._numba import helper, kernel
-from .lie import cayinv_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrotT_s
+from .lie import cayinv_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
 CAYLEY, EXP = 0, 1  # strain maps
@@ -69,9 +69,7 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s5 = Ch[5] * x5 - Ce0[5]
     if strain_map == EXP:
         return dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-    f = dcayinvT_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-    g = dcayinvT_s(-x0, -x1, -x2, -x3, -x4, -x5, s0, s1, s2, s3, s4, s5)
-    return f, g
+    return dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
 
 
 @kernel

@@ -13,4 +13,4 @@ import numba
 kernel = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
 #: Decorator for small helpers called from kernels (inlined by LLVM).
-helper = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="never")
+helper = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")

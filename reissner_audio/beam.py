@@ -14,6 +14,7 @@ Examples
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -27,24 +28,30 @@ STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1}
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
 
+def _real(value: object) -> float | None:
+    """``float(value)`` for a real number (not bool, not str), else None."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return None
+    return float(value)
+
+
 def _positive(field_name: str, value: float) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(field_name, value, "a positive finite number") from None
-    if isinstance(value, bool) or not math.isfinite(x) or x <= 0.0:
+    x = _real(value)
+    if x is None or not math.isfinite(x) or x <= 0.0:
         raise ParameterError(field_name, value, "a positive finite number")
     return x
 
 
 def _nonnegative(field_name: str, value: float) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(field_name, value, "a finite number >= 0") from None
-    if isinstance(value, bool) or not math.isfinite(x) or x < 0.0:
+    x = _real(value)
+    if x is None or not math.isfinite(x) or x < 0.0:
         raise ParameterError(field_name, value, "a finite number >= 0")
     return x
+
+
+def _instance(field_name: str, value: object, cls: type, allowed: str) -> None:
+    if not isinstance(value, cls):
+        raise ParameterError(field_name, value, allowed)
 
 
 # --------------------------------------------------------------------------- material
@@ -61,29 +68,38 @@ class Material:
     young_pa : float
         Young's modulus E (Pa), > 0.
     poisson : float, optional
-        Poisson's ratio ν in (−1, 0.5). Give it or ``shear_pa``.
+        Poisson's ratio ν in (−1, 0.5); default 0.3, or the one implied by ``shear_pa``.
     shear_pa : float, optional
-        Shear modulus G (Pa), > 0. Defaults to ``E / (2(1+ν))``.
+        Shear modulus G (Pa), > 0. Defaults to ``E / (2(1+ν))``; if both are given they
+        must agree (to 1e-3 in ν).
     """
 
     density_kg_m3: float
     young_pa: float
-    poisson: float | None = 0.3
+    poisson: float | None = None
     shear_pa: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "density_kg_m3", _positive("beam.material.density_kg_m3", self.density_kg_m3))
-        object.__setattr__(self, "young_pa", _positive("beam.material.young_pa", self.young_pa))
+        p = "beam.material."
+        object.__setattr__(self, "density_kg_m3", _positive(p + "density_kg_m3", self.density_kg_m3))
+        object.__setattr__(self, "young_pa", _positive(p + "young_pa", self.young_pa))
         if self.shear_pa is not None:
-            object.__setattr__(self, "shear_pa", _positive("beam.material.shear_pa", self.shear_pa))
-            nu = self.young_pa / (2.0 * self.shear_pa) - 1.0
-            if self.poisson is None:
-                object.__setattr__(self, "poisson", nu)
+            object.__setattr__(self, "shear_pa", _positive(p + "shear_pa", self.shear_pa))
+        implied = None if self.shear_pa is None else self.young_pa / (2.0 * self.shear_pa) - 1.0
         if self.poisson is None:
-            raise ParameterError("beam.material.poisson", None, "a number in (-1, 0.5) (or give shear_pa)")
-        nu = self.poisson
-        if isinstance(nu, bool) or not isinstance(nu, (int, float)) or not math.isfinite(nu) or not -1.0 < nu < 0.5:
-            raise ParameterError("beam.material.poisson", nu, "a number in (-1, 0.5)")
+            nu = 0.3 if implied is None else implied
+            name, value = (p + "shear_pa", self.shear_pa) if implied is not None else (p + "poisson", nu)
+        else:
+            nu = _real(self.poisson)
+            name, value = p + "poisson", self.poisson
+            if nu is not None and implied is not None and abs(nu - implied) > 1e-3:
+                raise ParameterError(
+                    p + "shear_pa", self.shear_pa,
+                    f"consistent with young_pa and poisson (E/(2(1+ν)) = {self.young_pa / (2 * (1 + nu)):.6g} Pa), "
+                    "or give only one of poisson and shear_pa",
+                )  # fmt: skip
+        if nu is None or not math.isfinite(nu) or not -1.0 < nu < 0.5:
+            raise ParameterError(name, value, "a Poisson's ratio in (-1, 0.5)")
         object.__setattr__(self, "poisson", float(nu))
 
     @property
@@ -131,6 +147,8 @@ class Section:
 
     def __post_init__(self) -> None:
         p = "beam.section."
+        if not isinstance(self.shape, str):
+            raise ParameterError(p + "shape", self.shape, "one of 'circle', 'rectangle', 'tube'")
         if self.shape == "circle":
             object.__setattr__(self, "radius_m", _positive(p + "radius_m", self.radius_m))
         elif self.shape == "rectangle":
@@ -246,6 +264,13 @@ class Losses:
             raise ParameterError(p + "freq_high_hz", self.freq_high_hz, f"above freq_low_hz = {self.freq_low_hz!r}")
         if self.t60_high_s > self.t60_low_s:
             raise ParameterError(p + "t60_high_s", self.t60_high_s, f"at most t60_low_s = {self.t60_low_s!r}")
+        # the drag α ≥ 0 iff decay(f_high) ≤ decay(f_low) (f_high/f_low)²
+        shortest = self.t60_low_s * (self.freq_low_hz / self.freq_high_hz) ** 2
+        if self.t60_high_s < shortest * (1 - 1e-12):
+            raise ParameterError(
+                p + "t60_high_s", self.t60_high_s,
+                f"at least t60_low_s·(freq_low_hz/freq_high_hz)² = {shortest:.6g} s (faster decay needs negative air drag)",
+            )  # fmt: skip
 
     def coefficients(self) -> tuple[float, float]:
         """``(α, η)``: drag rate (1/s) and Kelvin–Voigt time (s)."""
@@ -253,7 +278,7 @@ class Losses:
         w1, w2 = 2 * math.pi * self.freq_low_hz, 2 * math.pi * self.freq_high_hz
         eta = 2.0 * (g2 - g1) / (w2 * w2 - w1 * w1)
         alpha = 2.0 * g1 - eta * w1 * w1
-        return max(alpha, 0.0), eta
+        return max(alpha, 0.0), eta  # α < 0 only by round-off (checked above)
 
     def decay_rate(self, freq_hz: float) -> float:
         """Amplitude decay rate (1/s) of a partial at ``freq_hz``."""
@@ -284,7 +309,7 @@ class Boundary:
 
     def __post_init__(self) -> None:
         for side in ("left", "right"):
-            if getattr(self, side) not in BOUNDARY_CODES:
+            if not isinstance(getattr(self, side), str) or getattr(self, side) not in BOUNDARY_CODES:
                 raise ParameterError(f"boundary.{side}", getattr(self, side), "one of 'free', 'clamped', 'pinned'")
         t = _nonnegative("boundary.tension_n", self.tension_n)
         object.__setattr__(self, "tension_n", t)
@@ -337,7 +362,12 @@ class Beam:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "length_m", _positive("beam.length_m", self.length_m))
-        if self.strain_map not in STRAIN_MAPS:
+        _instance("beam.section", self.section, Section, "a Section (circle, rectangle or tube)")
+        _instance("beam.material", self.material, Material, "a Material")
+        _instance("boundary", self.boundary, Boundary, "a Boundary")
+        if self.losses is not None:
+            _instance("beam.loss", self.losses, Losses, "a Losses (T60 targets) or None")
+        if not isinstance(self.strain_map, str) or self.strain_map not in STRAIN_MAPS:
             raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp'")
         n = self.elements
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > 100_000:

@@ -79,7 +79,7 @@ def cay_s(w0, w1, w2, v0, v1, v2):
     """
     ww = w0 * w0 + w1 * w1 + w2 * w2
     s = 1.0 / math.sqrt(1.0 + 0.25 * ww)
-    c = 4.0 / (4.0 + ww)
+    c = s * s  # = 4/(4+|ω|²)
     wv = w0 * v0 + w1 * v1 + w2 * v2
     x0, x1, x2 = cross_s(w0, w1, w2, v0, v1, v2)
     return (
@@ -129,6 +129,29 @@ def dcayinvT_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
         g0,
         g1,
         g2,
+    )
+
+
+@helper
+def dcayinvT_pair_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
+    """``D(x)ᵀ μ`` and ``D(−x)ᵀ μ`` together (they share every product).
+
+    With ``a = ω×f``, ``b = ω×m``, ``c1 = v×f``, ``c2 = v×a``:
+    ``D(±x)ᵀμ = (m + ¼ω(ω·m) + ¼ c2 ± ½(b + c1), f ± ½ a)``.
+    """
+    a0, a1, a2 = cross_s(w0, w1, w2, f0, f1, f2)
+    b0, b1, b2 = cross_s(w0, w1, w2, m0, m1, m2)
+    c0, c1, c2 = cross_s(v0, v1, v2, f0, f1, f2)
+    d0, d1, d2 = cross_s(v0, v1, v2, a0, a1, a2)
+    wm = 0.25 * (w0 * m0 + w1 * m1 + w2 * m2)
+    e0 = m0 + wm * w0 + 0.25 * d0
+    e1 = m1 + wm * w1 + 0.25 * d1
+    e2 = m2 + wm * w2 + 0.25 * d2
+    o0, o1, o2 = 0.5 * (b0 + c0), 0.5 * (b1 + c1), 0.5 * (b2 + c2)
+    h0, h1, h2 = 0.5 * a0, 0.5 * a1, 0.5 * a2
+    return (
+        (e0 + o0, e1 + o1, e2 + o2, f0 + h0, f1 + h1, f2 + h2),
+        (e0 - o0, e1 - o1, e2 - o2, f0 - h0, f1 - h1, f2 - h2),
     )
 
 

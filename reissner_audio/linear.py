@@ -107,7 +107,8 @@ class LinearModel:
         s = 1.0 / np.sqrt(m)
         A = self.stiffness_matrix[np.ix_(dofs, dofs)] * s[:, None] * s[None, :]
         lam, V = scipy.linalg.eigh(A)
-        lam = np.clip(lam, 0.0, None)
+        # rigid-body modes: exactly 0 in exact arithmetic, ~1e-16 λ_max from round-off
+        lam[lam < 1e-13 * lam.max()] = 0.0
         modes = np.zeros((6 * self.beam.nodes, len(dofs)))
         modes[dofs] = V * s[:, None]  # mass-normalised: φᵀ M φ = I
         return np.sqrt(lam), modes
@@ -136,6 +137,20 @@ class LinearModel:
     def stable_step_s(self, margin: float = 1.6) -> float:
         """Largest step with ``ω_max Δt ≤ margin`` (s); ``margin < 2``."""
         return margin / self.omega_max
+
+    def explicit_stability_limit_s(self, omega: float | None = None) -> float:
+        """Largest stable step (s) of an explicit (leapfrog-type) scheme on this model
+        with its losses (DESIGN.md §3 "Stability").
+
+        Mode ω with explicit damping ``c = α + η ω²`` steps as
+        ``z² + (ω²Δt² + cΔt − 2) z + (1 − cΔt) = 0``; both roots stay in the unit disc
+        iff ``ω²Δt² + 2cΔt < 4`` (Jury), i.e. ``Δt < (√(c² + 4ω²) − c)/ω²`` at the
+        highest ω (``omega``, default ``ω_max``). Without losses: ``2/ω``.
+        """
+        w = self.omega_max if omega is None else float(omega)
+        alpha, eta = self.beam.loss_coefficients
+        c = alpha + eta * w * w
+        return float((math.sqrt(c * c + 4 * w * w) - c) / (w * w))
 
     def family_indices(self, family: str, tol: float = 0.5) -> np.ndarray:
         """Indices of the elastic modes dominated by one motion family, ascending.

@@ -17,7 +17,7 @@ from .._discrete import CLAMPED, FREE, PINNED, element_strain, element_stress
 
 
 @helper
-def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinned, n_iter):
+def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, g0, g1, g2, pinned, n_iter):
     """Solve ``D(Δt ξ)ᵀ J ξ = b`` for ``ξ = (ω, v)`` (§3 step 4).
 
     The linear rows give ``g = b_f`` exactly, so ``v = (I + ½Δt ω̂)⁻¹ b_f / ρA`` for a
@@ -28,7 +28,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinn
     a = 0.5 * dt
     w0, w1, w2 = g0, g1, g2
     v0 = v1 = v2 = 0.0
-    u0, u1, u2 = b3 / rhoA, b4 / rhoA, b5 / rhoA
+    u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
     for _ in range(n_iter):
         if not pinned:
             # (I + a ω̂)⁻¹ u = (u − a ω×u + a² ω(ω·u)) / (1 + a²|ω|²)
@@ -45,9 +45,9 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, g0, g1, g2, pinn
         if not pinned:
             e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
         # residual of the angular rows: m + a ω×m + a² ω(ω·m) + a v×b_f − b_m
-        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) / Jw0
-        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) / Jw1
-        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) / Jw2
+        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJ0
+        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJ1
+        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJ2
         w0 -= d0
         w1 -= d1
         w2 -= d2
@@ -121,6 +121,7 @@ def lgvi_advance(
     """
     n_el = q.shape[0] - 1
     Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
+    iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
     Ch = C / h
     Ce0 = C * eps0
     n_loads = load_node.shape[0]
@@ -186,8 +187,8 @@ def lgvi_advance(
             b5 = p[5] + c * e5 - ad * rhoA * u2
             # 4. local solve, first guess ω = b_m / J
             w0, w1, w2, v0, v1, v2 = solve_node(
-                b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA,
-                b0 / Jw0, b1 / Jw1, b2 / Jw2, bc == PINNED, n_iter,
+                b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA,
+                b0 * iJ0, b1 * iJ1, b2 * iJ2, bc == PINNED, n_iter,
             )  # fmt: skip
             # runaway guard (also catches NaN): no step turns a section by a radian or
             # moves it by an element length
@@ -206,7 +207,8 @@ def lgvi_advance(
             r[j, 1] += d1
             r[j, 2] += d2
             nw, nx, ny, nz = qmul_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], t[0], t[1], t[2], t[3])
-            inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+            # |q ⊗ t| = 1 up to round-off: one Newton step of 1/√n² keeps it there
+            inv = 1.5 - 0.5 * (nw * nw + nx * nx + ny * ny + nz * nz)
             q[j, 0] = nw * inv
             q[j, 1] = nx * inv
             q[j, 2] = ny * inv

@@ -72,17 +72,9 @@ class LieGroupScheme(Scheme):
 
     @staticmethod
     def stability_limit_s(beam: Beam) -> float:
-        """Largest stable step (s) of the linearised scheme (DESIGN.md §3 "Stability").
-
-        Mode ω of the explicit scheme with explicit damping ``c = α + η ω²`` obeys
-        ``z² + (ω²Δt² + cΔt − 2) z + (1 − cΔt) = 0``; both roots stay in the unit
-        disc iff ``ω²Δt² + 2cΔt < 4`` (Jury), i.e. ``Δt < (√(c² + 4ω²) − c)/ω²`` at
-        ``ω = ω_max``. Without losses this is ``2/ω_max``.
-        """
-        w = linear_model(beam).omega_max
-        alpha, eta = beam.loss_coefficients
-        c = alpha + eta * w * w
-        return float((np.sqrt(c * c + 4 * w * w) - c) / (w * w))
+        """Largest stable step (s): the explicit limit of the linearised model with its
+        losses, ``2/ω_max`` when lossless (:meth:`LinearModel.explicit_stability_limit_s`)."""
+        return linear_model(beam).explicit_stability_limit_s()
 
     @classmethod
     def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:

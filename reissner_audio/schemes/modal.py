@@ -8,7 +8,7 @@ import scipy.linalg
 
 from ..beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..lie import coad_group_inv, quat_to_matrix
+from ..lie import quat_to_matrix
 from ..linear import linear_model
 from ..loads import LoadMap
 from ._modal_kernels import modal_advance
@@ -47,12 +47,17 @@ class ModalScheme(Scheme):
         if time_map not in ("exact", "leapfrog"):
             raise ParameterError("time_map", time_map, "'exact' or 'leapfrog'")
         lm = linear_model(beam)
-        w, Phi = lm.angular_frequencies, lm.mode_shapes
+        w, Phi = lm.angular_frequencies.copy(), lm.mode_shapes.copy()
         if max_freq_hz is not None:
-            keep = w <= 2 * math.pi * float(max_freq_hz)
+            fmax = None if isinstance(max_freq_hz, bool) or not isinstance(max_freq_hz, (int, float)) else float(max_freq_hz)
+            if fmax is None or not math.isfinite(fmax) or fmax < w[0] / (2 * math.pi):
+                raise ParameterError("max_freq_hz", max_freq_hz, f"a frequency (Hz) >= the lowest mode, {w[0] / (2 * math.pi):.6g} Hz")
+            keep = w <= 2 * math.pi * fmax
             w, Phi = w[keep], Phi[:, keep]
-        if time_map == "leapfrog" and not self.dt_s * w.max(initial=0.0) < 2.0:
-            raise ParameterError("dt_s", dt_s, f"below 2/ω_max = {2.0 / w.max():.6g} s for the leapfrog time map")
+        if time_map == "leapfrog":
+            limit = lm.explicit_stability_limit_s(w.max())
+            if not self.dt_s < limit:
+                raise ParameterError("dt_s", dt_s, f"below the leapfrog stability limit {limit:.6g} s (ω_max = {w.max():.6g} rad/s)")
         self.time_map = time_map
         self.omega = w
         self.shapes = Phi
@@ -68,28 +73,42 @@ class ModalScheme(Scheme):
         self._load_modal = np.zeros((0, M))
         # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j J φ_j)
         mom = (lm.mass_diagonal[:, None] * Phi).reshape(beam.nodes, 6, M)
-        self._momentum_map = sum(
-            np.stack([coad_group_inv(self._q0[j], self._r0[j], mom[j, :, k]) for k in range(M)], axis=1)
-            for j in range(beam.nodes)
-        )
+        ang = np.einsum("jab,jbk->ak", self._R0, mom[:, :3])
+        lin = np.einsum("jab,jbk->jak", self._R0, mom[:, 3:])
+        ang += np.cross(self._r0[:, :, None], lin, axisa=1, axisb=1, axisc=1).sum(axis=0)
+        self._momentum_map = np.vstack([ang, lin.sum(axis=0)])  # Ad*_{H0⁻¹} per node, summed
         self._rec_shape = np.zeros((0, 6, M))
         self._rec_q = np.zeros((0, 4))
         self._rec_r = np.zeros((0, 3))
 
     def _transitions(self) -> tuple[np.ndarray, np.ndarray]:
-        dt, M = self.dt_s, len(self.omega)
+        dt, w, g = self.dt_s, self.omega, self.decay
+        M = len(w)
         A, B = np.zeros((M, 2, 2)), np.zeros((M, 2))
-        for k, (w, g) in enumerate(zip(self.omega, self.decay)):
-            if self.time_map == "exact":
-                # [q, v]' = S [q, v] + [0, p]: exact with p held, via the augmented exponential
-                S = np.array([[0.0, 1.0, 0.0], [-w * w, -2 * g, 1.0], [0.0, 0.0, 0.0]])
-                E = scipy.linalg.expm(S * dt)
-                A[k], B[k] = E[:2, :2], E[:2, 2]
-            else:
-                # v⁺ = v + Δt(−ω² q − 2γ v + p); q⁺ = q + Δt v⁺  (symplectic Euler / leapfrog)
-                c = 1.0 - 2 * g * dt
-                A[k] = [[1.0 - (w * dt) ** 2, dt * c], [-w * w * dt, c]]
-                B[k] = [dt * dt, dt]
+        if self.time_map == "leapfrog":
+            # v⁺ = v + Δt(−ω² q − 2γ v + p); q⁺ = q + Δt v⁺  (symplectic Euler / leapfrog)
+            c = 1.0 - 2 * g * dt
+            A[:, 0, 0], A[:, 0, 1] = 1.0 - (w * dt) ** 2, dt * c
+            A[:, 1, 0], A[:, 1, 1] = -w * w * dt, c
+            B[:, 0], B[:, 1] = dt * dt, dt
+            return A, B
+        # exact: [q, v]' = S [q, v] + [0, p], S = [[0, 1], [−ω², −2γ]], p held over the step.
+        # Under-damped modes in closed form; the rest (rigid, over-damped) via expm.
+        wd2 = w * w - g * g
+        ok = wd2 > (1e-3 * w) ** 2
+        wd = np.sqrt(np.where(ok, wd2, 1.0))
+        e, cs, sn = np.exp(-g * dt), np.cos(wd * dt), np.sin(wd * dt)
+        A[:, 0, 0] = e * (cs + g / wd * sn)
+        A[:, 0, 1] = e * sn / wd
+        A[:, 1, 0] = -e * w * w / wd * sn
+        A[:, 1, 1] = e * (cs - g / wd * sn)
+        w2 = np.where(ok, w * w, 1.0)
+        B[:, 0] = (1.0 - A[:, 1, 1] - 2 * g * A[:, 0, 1]) / w2  # S⁻¹(A − I) e2
+        B[:, 1] = A[:, 0, 1]
+        for k in np.flatnonzero(~ok):
+            S = np.array([[0.0, 1.0, 0.0], [-w[k] ** 2, -2 * g[k], 1.0], [0.0, 0.0, 0.0]])
+            E = scipy.linalg.expm(S * dt)
+            A[k], B[k] = E[:2, :2], E[:2, 2]
         return A, B
 
     def reset(self) -> None:
