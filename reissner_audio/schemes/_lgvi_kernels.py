@@ -14,6 +14,7 @@ import math
 from .._numba import helper, kernel
 from ..lie import cay_s, cross_s, dcayinvT_s, qmul_s, qrot_s, qrotT_s
 from .._discrete import CLAMPED, FREE, PINNED, element_strain, element_stress
+from .._excitation_kernels import hammer_force
 
 
 @helper
@@ -69,6 +70,7 @@ def lgvi_advance(
     q, r, xi, strain_prev, node_force, node_loaded,
     n_steps, dt, h, inv_hw, J, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
+    step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
 ):  # fmt: skip
     """Advance the beam ``n_steps`` steps of size ``dt`` (DESIGN.md §3, "One step").
@@ -108,6 +110,12 @@ def lgvi_advance(
         force N) ``load_vec[i] * signals[load_chan[i], step]``.
     signals : (n_channels, ≥ n_steps)
         Load signals for these steps.
+    step0 : int
+        Global index of the first step of this call (hammer start times).
+    ham_node, ham_w, ham_dir : (n_h, 2), (n_h, 2), (n_h, 3)
+        Contact nodes, their weights and the direction of each hammer.
+    ham_par, ham_state : (n_h, 5), (n_h, 3)
+        Hammer parameters and state (``_excitation_kernels``), state updated in place.
     rec_node : (k,)
         Nodes whose state is recorded after every step.
     rec_out : (≥ n_steps, k, 13)
@@ -125,9 +133,13 @@ def lgvi_advance(
     Ch = C / h
     Ce0 = C * eps0
     n_loads = load_node.shape[0]
-    has_loads = n_loads > 0
+    n_ham = ham_node.shape[0]
+    has_loads = n_loads > 0 or n_ham > 0
     for i in range(n_loads):
         node_loaded[load_node[i]] = True
+    for i in range(n_ham):
+        node_loaded[ham_node[i, 0]] = True
+        node_loaded[ham_node[i, 1]] = True
     ad = dt * drag
     h2 = h * h
     for step in range(n_steps):
@@ -136,6 +148,17 @@ def lgvi_advance(
             nd = load_node[i]
             for k in range(6):
                 node_force[nd, k] += a * load_vec[i, k]
+        for i in range(n_ham):
+            a, b = ham_node[i, 0], ham_node[i, 1]
+            dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
+            surface = ham_w[i, 0] * (r[a, 0] * dx + r[a, 1] * dy + r[a, 2] * dz) + ham_w[i, 1] * (
+                r[b, 0] * dx + r[b, 1] * dy + r[b, 2] * dz
+            )
+            f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
+            if f != 0.0:
+                for k in range(3):
+                    node_force[a, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
+                    node_force[b, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
         # bwd term of element j−1, carried from the previous iteration
         g0 = g1 = g2 = g3 = g4 = g5 = 0.0
         for j in range(n_el + 1):

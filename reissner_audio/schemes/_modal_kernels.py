@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import math
 
+from .._excitation_kernels import hammer_force
 from .._numba import kernel
 
 
 @kernel
 def modal_advance(
-    qm, vm, A, B, n_steps, load_modal, load_chan, signals, rec_shape, rec_rest_q, rec_rest_r, rec_out, force_buf,
+    qm, vm, A, B, dt, n_steps, load_modal, load_chan, signals,
+    step0, ham_modal, ham_rest, ham_par, ham_state,
+    rec_shape, rec_rest_q, rec_rest_r, rec_out, force_buf,
 ):  # fmt: skip
     """Advance ``n_steps`` steps.
 
@@ -23,11 +26,20 @@ def modal_advance(
         Modal displacement and velocity, updated in place.
     A : (M, 2, 2), B : (M, 2)
         Per-mode transition of ``[q, v]`` and response to a unit modal force.
+    dt : float
+        Step (s), for the hammers.
     load_modal : (m, M)
         Modal force of load entry ``i`` per unit signal.
     load_chan : (m,)
         Signal channel of each load entry.
     signals : (n_channels, ≥ n_steps)
+    step0 : int
+        Global index of the first step (hammer start times).
+    ham_modal, ham_rest : (n_h, M), (n_h,)
+        Contact position of each hammer along its direction: ``rest + ham_modal · q``;
+        its felt force enters the modes as ``F ham_modal``.
+    ham_par, ham_state : (n_h, 5), (n_h, 3)
+        Hammer parameters and state (``_excitation_kernels``).
     rec_shape : (k, 6, M)
         Mode-shape rows of the recorded nodes.
     rec_rest_q, rec_rest_r : (k, 4), (k, 3)
@@ -52,6 +64,14 @@ def modal_advance(
             if a != 0.0:
                 for k in range(M):
                     force_buf[k] += a * load_modal[i, k]
+        for i in range(ham_modal.shape[0]):
+            surface = ham_rest[i]
+            for k in range(M):
+                surface += ham_modal[i, k] * qm[k]
+            f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
+            if f != 0.0:
+                for k in range(M):
+                    force_buf[k] += f * ham_modal[i, k]
         total = 0.0
         for k in range(M):
             q, v, p = qm[k], vm[k], force_buf[k]

@@ -92,6 +92,12 @@ class Scheme(ABC):
         self._failed: InstabilityError | None = None
         self.loads = LoadMap.empty()
         self.record_nodes = np.zeros(0, np.int64)
+        self.hammers: list = []
+        self.ham_node = np.zeros((0, 2), np.int64)
+        self.ham_w = np.zeros((0, 2))
+        self.ham_dir = np.zeros((0, 3))
+        self.ham_par = np.zeros((0, 5))
+        self.ham_state = np.zeros((0, 3))
 
     # ---------------------------------------------------------------- lifecycle
     @abstractmethod
@@ -127,13 +133,45 @@ class Scheme(ABC):
         """Restore a state from :meth:`get_state` (bit-exact)."""
         self._set_state_arrays(state)
         self.step_count = int(state["step_count"])
+        if "hammer_state" in state:
+            self.ham_state[:] = state["hammer_state"]
         self._failed = None
+
+    def state(self) -> dict[str, np.ndarray]:
+        """:meth:`get_state` plus the hammers' state (what :meth:`set_state` restores)."""
+        st = self.get_state()
+        st["hammer_state"] = self.ham_state.copy()
+        return st
 
     def set_loads(self, loads: LoadMap) -> None:
         """Use this sparse load map from now on."""
         if loads.node.size and (loads.node.min() < 0 or loads.node.max() >= self.beam.nodes):
             raise ParameterError("loads.node", loads.node, f"node indices in [0, {self.beam.nodes - 1}]")
         self.loads = loads
+
+    def set_hammers(self, hammers: list) -> None:
+        """Couple these :class:`~reissner_audio.excitation.Hammer` s to the beam (each
+        touches it at its ``time_s``, rounded up to a step). Resets their state."""
+        from ..loads import node_weights
+
+        n = len(hammers)
+        self.hammers = list(hammers)
+        self.ham_node = np.zeros((n, 2), np.int64)
+        self.ham_w = np.zeros((n, 2))
+        self.ham_dir = np.zeros((n, 3))
+        self.ham_par = np.zeros((n, 5))
+        self.ham_state = np.zeros((n, 3))
+        for i, hm in enumerate(hammers):
+            nodes, w = node_weights(self.beam, hm.position_m, 0.0, hm.name + ".position_m")
+            self.ham_node[i, : len(nodes)] = nodes
+            self.ham_node[i, len(nodes) :] = nodes[-1]
+            self.ham_w[i, : len(w)] = w
+            self.ham_dir[i] = hm.direction
+            self.ham_par[i] = [hm.mass_kg, hm.stiffness, hm.exponent, math.ceil(hm.time_s / self.dt_s - 1e-9), hm.speed_m_s]
+        self._hammers_changed()
+
+    def _hammers_changed(self) -> None:
+        """Hook for schemes that precompute hammer data."""
 
     def set_recording(self, nodes) -> None:
         """Record the state of these nodes after every step (see module docstring)."""

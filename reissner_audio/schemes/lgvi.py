@@ -85,6 +85,7 @@ class LieGroupScheme(Scheme):
         q, r = rest_configuration(self.beam)
         self.set_configuration(q, r)
         self.xi[:] = 0.0
+        self.ham_state[:] = 0.0
         self.step_count = 0
         self._failed = None
 
@@ -115,6 +116,7 @@ class LieGroupScheme(Scheme):
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
+            self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out,
         )  # fmt: skip
 

@@ -77,6 +77,8 @@ class ModalScheme(Scheme):
         lin = np.einsum("jab,jbk->jak", self._R0, mom[:, 3:])
         ang += np.cross(self._r0[:, :, None], lin, axisa=1, axisb=1, axisc=1).sum(axis=0)
         self._momentum_map = np.vstack([ang, lin.sum(axis=0)])  # Ad*_{H0⁻¹} per node, summed
+        self._ham_modal = np.zeros((0, M))
+        self._ham_rest = np.zeros(0)
         self._rec_shape = np.zeros((0, 6, M))
         self._rec_q = np.zeros((0, 4))
         self._rec_r = np.zeros((0, 3))
@@ -111,9 +113,22 @@ class ModalScheme(Scheme):
             A[k], B[k] = E[:2, :2], E[:2, 2]
         return A, B
 
+    def _hammers_changed(self) -> None:
+        # contact position along d: Σ_i w_i d·(r0_i + R0_i Φ_lin,i q)
+        n = len(self.hammers)
+        self._ham_modal = np.zeros((n, len(self.omega)))
+        self._ham_rest = np.zeros(n)
+        shapes = self.shapes.reshape(self.beam.nodes, 6, -1)
+        for i in range(n):
+            d = self.ham_dir[i]
+            for node, w in zip(self.ham_node[i], self.ham_w[i]):
+                self._ham_modal[i] += w * (d @ self._R0[node]) @ shapes[node, 3:]
+                self._ham_rest[i] += w * d @ self._r0[node]
+
     def reset(self) -> None:
         self.qm[:] = 0.0
         self.vm[:] = 0.0
+        self.ham_state[:] = 0.0
         self.step_count = 0
         self._failed = None
 
@@ -144,7 +159,8 @@ class ModalScheme(Scheme):
 
     def _advance(self, n_steps, signals, rec_out):
         return modal_advance(
-            self.qm, self.vm, self._A, self._B, n_steps, self._load_modal, self.loads.chan, signals,
+            self.qm, self.vm, self._A, self._B, self.dt_s, n_steps, self._load_modal, self.loads.chan, signals,
+            self.step_count, self._ham_modal, self._ham_rest, self.ham_par, self.ham_state,
             self._rec_shape, self._rec_q, self._rec_r, rec_out, self._force,
         )  # fmt: skip
 

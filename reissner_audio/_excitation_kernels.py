@@ -1,0 +1,100 @@
+"""Numba kernels of the load signals (array-only; see ``excitation.py``).
+
+Every kernel writes, for global steps ``step0 + i``, the force of the cell
+``[t_i, t_i + Δt)`` with ``t_i = (step0 + i) Δt``: the exact cell average of the
+analytic profile, so the impulse delivered does not depend on the step or on how a
+render is cut into blocks.
+"""
+from __future__ import annotations
+
+import math
+
+from ._numba import helper, kernel
+
+
+@kernel
+def raised_cosine_cells(t0, duration, impulse, step0, dt, out):
+    """Cell averages of ``F(t) = (I/T)(1 − cos 2π(t−t0)/T)`` on ``[t0, t0+T]`` (N).
+
+    Antiderivative ``(I/T)(t − (T/2π) sin 2π(t−t0)/T)``; ``Σ F_i Δt = I`` exactly.
+    """
+    t_end = t0 + duration
+    k = 2.0 * math.pi / duration
+    for i in range(out.shape[0]):
+        a = (step0 + i) * dt
+        b = a + dt
+        if b <= t0 or a >= t_end:
+            out[i] = 0.0
+            continue
+        a = max(a, t0) - t0
+        b = min(b, t_end) - t0
+        out[i] = impulse / duration * ((b - a) - (math.sin(k * b) - math.sin(k * a)) / k) / dt
+
+
+@kernel
+def pull_release_cells(t0, duration, force, step0, dt, out):
+    """Cell averages of a half-cosine pull ``F ½(1 − cos π(t−t0)/T)`` on ``[t0, t0+T)``,
+    released to 0 at ``t0 + T`` (N)."""
+    t_end = t0 + duration
+    k = math.pi / duration
+    for i in range(out.shape[0]):
+        a = (step0 + i) * dt
+        b = a + dt
+        if b <= t0 or a >= t_end:
+            out[i] = 0.0
+            continue
+        a = max(a, t0) - t0
+        b = min(b, t_end) - t0
+        out[i] = 0.5 * force * ((b - a) - (math.sin(k * b) - math.sin(k * a)) / k) / dt
+
+
+@kernel
+def force_cells(samples, rate_hz, t0, step0, dt, out):
+    """A sampled force signal starting at ``t0``, linearly interpolated at each cell's
+    midpoint (N); zero before ``t0`` and after the last sample."""
+    n = samples.shape[0]
+    for i in range(out.shape[0]):
+        u = ((step0 + i + 0.5) * dt - t0) * rate_hz
+        if u < 0.0 or u > n - 1:
+            out[i] = 0.0
+            continue
+        k = int(u)
+        if k >= n - 1:
+            out[i] = samples[n - 1]
+            continue
+        f = u - k
+        out[i] = (1.0 - f) * samples[k] + f * samples[k + 1]
+
+
+# hammer parameters and state columns (see Hammer in excitation.py)
+H_MASS, H_STIFF, H_EXP, H_START, H_SPEED = 0, 1, 2, 3, 4
+H_POS, H_VEL, H_PHASE = 0, 1, 2  # phase: 0 waiting, 1 in flight/contact, 2 gone
+
+
+@helper
+def hammer_force(par, state, h, global_step, surface_m, dt):
+    """Felt force (N, along the hammer's direction) of hammer ``h`` in this step, and
+    the hammer's own symplectic-Euler update (``v −= Δt F/m``, ``y += Δt v``).
+
+    ``surface_m`` is the beam's contact point along the direction (m). The hammer
+    appears touching the beam at its start step with its speed, and is gone once
+    the felt is released (``y ≤ surface``) while it moves back.
+    """
+    if state[h, H_PHASE] == 0.0:
+        if global_step < par[h, H_START]:
+            return 0.0
+        state[h, H_PHASE] = 1.0
+        state[h, H_POS] = surface_m
+        state[h, H_VEL] = par[h, H_SPEED]
+    elif state[h, H_PHASE] == 2.0:
+        return 0.0
+    compression = state[h, H_POS] - surface_m
+    force = 0.0
+    if compression > 0.0:
+        force = par[h, H_STIFF] * compression ** par[h, H_EXP]
+    elif state[h, H_VEL] <= 0.0:
+        state[h, H_PHASE] = 2.0
+        return 0.0
+    state[h, H_VEL] -= dt * force / par[h, H_MASS]
+    state[h, H_POS] += dt * state[h, H_VEL]
+    return force
