@@ -75,6 +75,8 @@ class Scheme(ABC):
     name: ClassVar[str]
     #: True when the scheme carries the geometric nonlinearity.
     nonlinear: ClassVar[bool]
+    #: Fixed oversampling for ``render.oversample = "auto"`` (None: from the step).
+    auto_oversample: ClassVar[int | None] = None
 
     @classmethod
     def default_step_s(cls, beam: Beam) -> float:

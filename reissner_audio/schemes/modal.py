@@ -41,6 +41,7 @@ class ModalScheme(Scheme):
 
     name = "modal"
     nonlinear = False
+    auto_oversample = 2
 
     def __init__(self, beam: Beam, dt_s: float, time_map: str = "exact", max_freq_hz: float | None = None) -> None:
         super().__init__(beam, dt_s)

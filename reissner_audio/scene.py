@@ -1,0 +1,193 @@
+"""A scene: one beam, its excitations and pickups, and how to render it (validated).
+
+The scene is where the pieces are checked against each other: positions on the beam,
+a pluck only on a held beam, an oversampling that the scheme can run stably.
+
+Examples
+--------
+>>> import reissner_audio as ra
+>>> from reissner_audio.scene import Scene, RenderSettings
+>>> from reissner_audio.excitation import Strike
+>>> from reissner_audio.pickup import Pickup
+>>> bar = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=16)
+>>> scene = Scene(bar, [Strike(position_m=0.02, impulse_ns=1e-3)], [Pickup(0.0)],
+...               RenderSettings(duration_s=0.1))
+>>> scene.oversampling()[0] >= 1
+True
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from .beam import Beam
+from .errors import ParameterError
+from .excitation import Excitation, Hammer, Pluck
+from .linear import linear_model
+from .pickup import Pickup
+from .schemes import get_scheme
+
+MODELS = {"nonlinear": "lgvi", "linear": "modal"}
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How a scene becomes audio.
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        Output sample rate (Hz), 8 kHz … 384 kHz.
+    duration_s : float
+        Length of the render (s), > 0 and at most 600.
+    model : {"nonlinear", "linear"}
+        The geometrically exact beam, or its linearisation (same discretisation).
+    scheme : str, optional
+        A registered scheme; default ``"lgvi"`` for nonlinear, ``"modal"`` for linear.
+    oversample : "auto" or int
+        Simulation steps per output sample, ``Δt = 1/(K fs)``. ``"auto"`` picks the
+        smallest K that runs at ``ω_max Δt ≤ 1.6`` (DESIGN.md §8).
+    normalize : {"peak", "none"}
+        ``"peak"`` scales the finished render to −1 dBFS (the gain is reported);
+        ``"none"`` keeps physical units (m, m/s, m/s², strain) in a float WAV.
+    """
+
+    sample_rate_hz: float = 48_000.0
+    duration_s: float = 2.0
+    model: Literal["nonlinear", "linear"] = "nonlinear"
+    scheme: str | None = None
+    oversample: int | Literal["auto"] = "auto"
+    normalize: Literal["peak", "none"] = "peak"
+
+    def __post_init__(self) -> None:
+        p = "render."
+        fs = self.sample_rate_hz
+        if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or not 8000 <= fs <= 384_000:
+            raise ParameterError(p + "sample_rate_hz", fs, "a sample rate from 8000 to 384000 Hz")
+        d = self.duration_s
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or not 0 < d <= 600:
+            raise ParameterError(p + "duration_s", d, "a duration > 0 and <= 600 s")
+        if self.model not in MODELS:
+            raise ParameterError(p + "model", self.model, f"one of {sorted(MODELS)}")
+        if self.scheme is not None:
+            get_scheme(self.scheme)
+        k = self.oversample
+        if k != "auto" and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 4096):
+            raise ParameterError(p + "oversample", k, "'auto' or an integer from 1 to 4096")
+        if self.normalize not in ("peak", "none"):
+            raise ParameterError(p + "normalize", self.normalize, "'peak' or 'none'")
+
+    @property
+    def scheme_name(self) -> str:
+        """The scheme that renders: the given one, or the model's default."""
+        return self.scheme or MODELS[self.model]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A beam, what excites it, what listens, and how to render.
+
+    Parameters
+    ----------
+    beam : Beam
+    excitations : sequence of Excitation
+        Strikes, hammers, plucks and forces, each at its own ``time_s``.
+    pickups : sequence of Pickup
+        One output channel each (at least one).
+    render : RenderSettings
+    name, description : str
+    """
+
+    beam: Beam
+    excitations: tuple[Excitation, ...] = ()
+    pickups: tuple[Pickup, ...] = ()
+    render: RenderSettings = field(default_factory=RenderSettings)
+    name: str = "scene"
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "excitations", tuple(self.excitations))
+        object.__setattr__(self, "pickups", tuple(self.pickups))
+        if not isinstance(self.beam, Beam):
+            raise ParameterError("beam", self.beam, "a Beam")
+        if not isinstance(self.render, RenderSettings):
+            raise ParameterError("render", self.render, "a RenderSettings")
+        L = self.beam.length_m
+        held = self.beam.boundary.left != "free" or self.beam.boundary.right != "free"
+        ex = []
+        for e in self.excitations:
+            if not isinstance(e, Excitation):
+                raise ParameterError("excitation", e, "a Strike, Hammer, Pluck or Force")
+            if e.position_m > L:
+                raise ParameterError(e.name + ".position_m", e.position_m, f"a position in [0, {L:g}] m (on the beam)")
+            if isinstance(e, Pluck):
+                if not held:
+                    raise ParameterError(e.name + ".kind", "pluck", "strike, hammer or force on a free–free beam (a pluck needs a held end)")
+                if e.force_n == 0.0:
+                    e = dataclasses.replace(e, force_n=e.displacement_m / self.compliance_m_n(e.position_m, e.direction))
+            ex.append(e)
+        object.__setattr__(self, "excitations", tuple(ex))
+        if not self.pickups:
+            raise ParameterError("pickup", [], "at least one [[pickup]]")
+        for pk in self.pickups:
+            if not isinstance(pk, Pickup):
+                raise ParameterError("pickup", pk, "a Pickup")
+            if pk.position_m > L:
+                raise ParameterError(pk.name + ".position_m", pk.position_m, f"a position in [0, {L:g}] m (on the beam)")
+        self.oversampling()  # refuses an oversampling below the stable limit
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def hammers(self) -> list[Hammer]:
+        return [e for e in self.excitations if isinstance(e, Hammer)]
+
+    @property
+    def loads(self) -> list[Excitation]:
+        """Excitations that act as load signals (all but hammers)."""
+        return [e for e in self.excitations if not isinstance(e, Hammer)]
+
+    def compliance_m_n(self, position_m: float, direction) -> float:
+        """Static compliance (m/N) of the linearised beam at a point along a spatial
+        direction: ``Σ_k (φ_k·d)²/ω_k²`` over the elastic modes."""
+        import numpy as np
+
+        from .loads import node_weights
+
+        lm = linear_model(self.beam)
+        nodes, w = node_weights(self.beam, position_m)
+        d = np.asarray(direction, float)
+        shapes = lm.mode_shapes.reshape(self.beam.nodes, 6, -1)
+        # straight rest shape: body linear axes = spatial axes up to the rest rotation
+        from .beam import rest_configuration
+        from .lie import quat_to_matrix
+
+        q0, _ = rest_configuration(self.beam)
+        proj = sum(wi * (d @ quat_to_matrix(q0[j])) @ shapes[j, 3:] for j, wi in zip(nodes, w))
+        om = lm.angular_frequencies
+        el = om > 1e-6 * om.max()
+        return float(np.sum(proj[el] ** 2 / om[el] ** 2))
+
+    def oversampling(self) -> tuple[int, float]:
+        """``(K, Δt)``: steps per output sample and the step (s).
+
+        ``"auto"``: the smallest K with ``Δt = 1/(K fs)`` at most the scheme's default
+        step (0.8 × its stability limit for the explicit scheme), or the scheme's fixed
+        ``auto_oversample`` (2 for the exact modal scheme, which drops the modes above
+        the oversampled Nyquist so that nothing folds). A given K whose step
+        is beyond the scheme's stability limit is refused.
+        """
+        fs = float(self.render.sample_rate_hz)
+        cls = get_scheme(self.render.scheme_name)
+        limit = getattr(cls, "stability_limit_s", None)
+        if self.render.oversample == "auto" and cls.auto_oversample is not None:
+            k = cls.auto_oversample
+        elif self.render.oversample == "auto":
+            k = max(1, math.ceil(1.0 / (fs * cls.default_step_s(self.beam)) - 1e-9))
+        else:
+            k = int(self.render.oversample)
+            if limit is not None and not 1.0 / (k * fs) < limit(self.beam):
+                k_min = math.floor(1.0 / (fs * limit(self.beam))) + 1
+                raise ParameterError("render.oversample", k, f"at least {k_min} for a stable step at {fs:g} Hz (or 'auto')")
+        return k, 1.0 / (k * fs)

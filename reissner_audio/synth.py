@@ -1,0 +1,295 @@
+"""The plugin-style lifecycle (JUCE / pedalboard): prepare, process, reset, state.
+
+``prepare(sample_rate, max_block)`` allocates everything (and compiles); ``process``
+takes any block size, zero included, and allocates nothing; ``reset()`` clears the
+state and keeps the parameters. The output is bit-identical however a render is cut
+into blocks: every load is a function of the global step index, and every stage
+(scheme, pickups, decimator) carries its state across calls.
+
+Examples
+--------
+>>> import reissner_audio as ra
+>>> synth = ra.Synth.from_preset("steel-bar", {"beam.elements": 8})
+>>> synth.prepare(48_000, 256)
+>>> block = synth.process(256)          # (256, n_channels), physical units
+>>> synth.strike(position_m=0.25, impulse_ns=1e-3)   # a live event, now
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ._pickup_kernels import pickup_signals
+from .beam import rest_configuration
+from .decimate import Decimator
+from .errors import ParameterError
+from .excitation import Excitation, Force, Strike
+from .loads import LoadMap
+from .scene import Scene
+from .schemes import Diagnostics, get_scheme
+from .schemes.base import RECORD_WIDTH
+
+
+class Synth:
+    """A beam instrument with a block-processing API.
+
+    Parameters
+    ----------
+    scene : Scene
+        The beam, excitations, pickups and render settings. The scene's
+        ``render.sample_rate_hz`` is only the default of :meth:`prepare`.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        if not isinstance(scene, Scene):
+            raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
+        self.scene = scene
+        self._prepared = False
+        self._live: list[Excitation] = []
+
+    @classmethod
+    def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
+        """Build from a preset name or TOML path, with dotted-key ``overrides``
+        (e.g. ``{"render.duration_s": 0.5}``)."""
+        from .presets import load_preset
+
+        return cls(load_preset(name_or_path, overrides))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def n_channels(self) -> int:
+        """One channel per pickup."""
+        return len(self.scene.pickups)
+
+    @property
+    def latency_frames(self) -> float:
+        """Delay of the anti-alias filter (output frames); :func:`render` removes it."""
+        self._require_prepared()
+        return self._decimator.delay_samples_out
+
+    @property
+    def frames_done(self) -> int:
+        """Output frames produced since the last reset."""
+        return self._frames
+
+    # ------------------------------------------------------------------- lifecycle
+    def prepare(self, sample_rate_hz: float | None = None, max_block: int = 512) -> None:
+        """Allocate and compile for blocks of at most ``max_block`` frames.
+
+        Parameters
+        ----------
+        sample_rate_hz : float, optional
+            Output rate (Hz); default the scene's ``render.sample_rate_hz``.
+        max_block : int
+            Largest block :meth:`process` will be asked for without an ``out`` array.
+        """
+        if isinstance(max_block, bool) or not isinstance(max_block, (int, np.integer)) or not 1 <= max_block <= 1 << 20:
+            raise ParameterError("max_block", max_block, "an integer from 1 to 1048576")
+        fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
+        if fs != self.scene.render.sample_rate_hz:
+            render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
+            self.scene = dataclasses.replace(self.scene, render=render)
+        scene, beam = self.scene, self.scene.beam
+        self.sample_rate_hz = float(fs)
+        self.oversample, self.dt_s = scene.oversampling()
+        cls = get_scheme(scene.render.scheme_name)
+        options = {}
+        if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
+            options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
+        self._scheme = cls(beam, self.dt_s, **options)
+        self.max_block = int(max_block)
+        n_steps = self.max_block * self.oversample
+        # pickups: the two nodes around each position, recorded every step
+        nodes, col_a, col_b, frac = [], [], [], []
+        for pk in scene.pickups:
+            j, t = beam.node_index(pk.position_m, pk.name + ".position_m")
+            for nd in (j, j + 1):
+                if nd not in nodes:
+                    nodes.append(nd)
+            col_a.append(nodes.index(j))
+            col_b.append(nodes.index(j + 1))
+            frac.append(t)
+        self._scheme.set_recording(nodes)
+        self._col_a = np.array(col_a, np.int64)
+        self._col_b = np.array(col_b, np.int64)
+        self._frac = np.array(frac)
+        self._code = np.array([pk.code for pk in scene.pickups], np.int64)
+        axes = [pk.axis_vector() for pk in scene.pickups]
+        self._axis = np.array([a for a, _ in axes], np.int64)
+        self._dir = np.array([d for _, d in axes]).reshape(-1, 3)
+        self._surface = np.array([self._surface_distance(pk) for pk in scene.pickups])
+        q0, r0 = rest_configuration(beam)
+        self._rest = np.array([(1 - t) * r0[j] + t * r0[j + 1] for j, t in (beam.node_index(pk.position_m) for pk in scene.pickups)])
+        self._prev = np.zeros(self.n_channels)
+        self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
+        self._pk = np.zeros((n_steps, self.n_channels))
+        self._out = np.zeros((self.max_block, self.n_channels))
+        self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz)
+        self._scheme.set_hammers(scene.hammers)
+        self._build_loads()
+        self._prepared = True
+        self.reset()
+        self.process(1)  # compile every kernel now, not in the first real block
+        self.reset()
+
+    def _surface_distance(self, pk) -> float:
+        """Distance (m) from the neutral axis to the surface fibre on the pickup's axis."""
+        s = self.scene.beam.section
+        if s.shape == "circle":
+            return s.radius_m
+        if s.shape == "tube":
+            return s.outer_radius_m
+        return 0.5 * (s.width_m if pk.direction == "e2" else s.thickness_m)
+
+    def _build_loads(self) -> None:
+        """One signal channel per load excitation (scene first, then live events)."""
+        beam = self.scene.beam
+        self._load_list = list(self.scene.loads) + self._live
+        lm = LoadMap.empty()
+        for i, e in enumerate(self._load_list):
+            lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m")
+        self._scheme.set_loads(lm)
+        n_steps = self.max_block * self.oversample
+        if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
+            self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
+        self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
+
+    def reset(self) -> None:
+        """Rest state, time 0, live events dropped; the scene's parameters are kept."""
+        self._require_prepared()
+        self._scheme.reset()
+        self._scheme.set_hammers(self.scene.hammers)
+        self._decimator.reset()
+        self._prev[:] = 0.0
+        self._frames = 0
+        if self._live:
+            self._live = []
+            self._build_loads()
+
+    def process(self, n_frames: int, force: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+        """Render the next ``n_frames`` output frames.
+
+        Parameters
+        ----------
+        n_frames : int
+            Any number ≥ 0. Above ``max_block`` it is processed in chunks (give ``out``
+            to avoid an allocation).
+        force : ndarray (n_frames,), optional
+            Live force (N) for a ``force`` excitation with ``signal = "input"``, held
+            over each output frame.
+        out : ndarray (≥ n_frames, n_channels), optional
+            Where to write; default an internal buffer (valid until the next call).
+
+        Returns
+        -------
+        ndarray (n_frames, n_channels)
+            Pickup signals in physical units (m, m/s, m/s², strain).
+
+        Raises
+        ------
+        InstabilityError
+            If the scheme blows up (no non-finite value is returned).
+        """
+        self._require_prepared()
+        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
+            raise ParameterError("n_frames", n_frames, "an integer >= 0")
+        if force is not None:
+            if not self._live_force_chan:
+                raise ParameterError("force", "array", "None: the scene has no force excitation with signal = 'input'")
+            force = np.asarray(force, dtype=np.float64)
+            if force.shape != (n_frames,) or not np.all(np.isfinite(force)):
+                raise ParameterError("force", force.shape, f"{n_frames} finite samples (N)")
+        if out is None:
+            out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
+        elif out.shape[0] < n_frames or out.shape[1:] != (self.n_channels,):
+            raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
+        done = 0
+        while done < n_frames:
+            m = min(self.max_block, n_frames - done)
+            self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
+            done += m
+        return out[:n_frames]
+
+    def _process_chunk(self, frames: int, force, out) -> None:
+        k = self.oversample
+        n = frames * k
+        step0 = self._frames * k
+        t0, t1 = step0 * self.dt_s, (step0 + n) * self.dt_s
+        for i, e in enumerate(self._load_list):
+            row = self._signals[i, :n]
+            if e.time_s < t1 and e.end_s > t0:
+                e.fill(step0, self.dt_s, row)
+            else:
+                row[:] = 0.0
+        for i in self._live_force_chan:
+            row = self._signals[i, :n].reshape(frames, k)
+            if force is None:
+                row[:] = 0.0
+            else:
+                row[:] = force[:, None]
+        self._scheme.advance(n, self._signals, self._rec)
+        pickup_signals(
+            self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
+            self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
+        )  # fmt: skip
+        self._decimator.process(self._pk[:n], out)
+        self._frames += frames
+
+    # ---------------------------------------------------------------- live events
+    def strike(
+        self,
+        position_m: float,
+        impulse_ns: float,
+        direction=(0.0, 0.0, 1.0),
+        duration_s: float = 5e-4,
+        width_m: float = 0.0,
+        offset_frames: int = 0,
+    ) -> None:
+        """Strike the beam ``offset_frames`` output frames from now (a live event).
+
+        Finished live strikes are dropped, so a long performance keeps a bounded load.
+        """
+        self._require_prepared()
+        if isinstance(offset_frames, bool) or not isinstance(offset_frames, (int, np.integer)) or offset_frames < 0:
+            raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
+        t = (self._frames + offset_frames) / self.sample_rate_hz
+        e = Strike(time_s=t, position_m=position_m, direction=direction, width_m=width_m,
+                   impulse_ns=impulse_ns, duration_s=duration_s, name="strike")  # fmt: skip
+        if e.position_m > self.scene.beam.length_m:
+            raise ParameterError("strike.position_m", position_m, f"a position in [0, {self.scene.beam.length_m:g}] m")
+        now = self._frames / self.sample_rate_hz
+        self._live = [x for x in self._live if x.end_s > now] + [e]
+        self._build_loads()
+
+    # ---------------------------------------------------------------------- state
+    def get_state(self) -> dict:
+        """Everything that evolves (copies): restore with :meth:`set_state`."""
+        self._require_prepared()
+        return {
+            "scheme": self._scheme.state(),
+            "decimator": self._decimator.get_state(),
+            "pickup_prev": self._prev.copy(),
+            "frames": self._frames,
+            "live": list(self._live),
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` snapshot bit-exactly (same scene and rate)."""
+        self._require_prepared()
+        self._scheme.set_state(state["scheme"])
+        self._decimator.set_state(state["decimator"])
+        self._prev[:] = state["pickup_prev"]
+        self._frames = int(state["frames"])
+        self._live = list(state["live"])
+        self._build_loads()
+
+    def diagnostics(self) -> Diagnostics:
+        """Energy and momenta of the beam now (spatial frame)."""
+        self._require_prepared()
+        return self._scheme.diagnostics()
+
+    def _require_prepared(self) -> None:
+        if not self._prepared:
+            raise ParameterError("Synth", "not prepared", "prepared first: call prepare(sample_rate_hz, max_block)")
+
