@@ -1,0 +1,157 @@
+"""The plugin-style block API: block-size invariance, lifecycle, live events, rates,
+anti-aliasing — on scenes built in code."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.analysis import fit_sinusoids
+
+
+def bar_scene(model="nonlinear", fs=48_000.0, duration=0.05, n=12, **render):
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=n, losses=ra.Losses(4.0, 1.0))
+    ex = [
+        ra.Strike(time_s=0.0, position_m=0.02, impulse_ns=2e-3, duration_s=2e-4, name="excitation[0]"),
+        ra.Hammer(time_s=0.01, position_m=0.31, direction=(0, 0.6, 0.8), mass_kg=0.01, speed_m_s=1.0,
+                  stiffness=1e8, exponent=2.0, name="excitation[1]"),
+    ]  # fmt: skip
+    pk = [ra.Pickup(0.0, "velocity", (0, 0, 1)), ra.Pickup(0.37, "acceleration", "e2"), ra.Pickup(0.2, "strain", "e3")]
+    return ra.Scene(beam, ex, pk, ra.RenderSettings(sample_rate_hz=fs, duration_s=duration, model=model, **render))
+
+
+def render_blocks(synth: ra.Synth, sizes) -> np.ndarray:
+    return np.concatenate([synth.process(int(m)).copy() for m in sizes], axis=0)
+
+
+@pytest.mark.parametrize("model", ["nonlinear", "linear"])
+def test_output_is_bit_identical_whatever_the_block_sizes(model):
+    synth = ra.Synth(bar_scene(model))
+    synth.prepare(48_000, 1000)
+    total = 2400
+    ref = render_blocks(synth, [total])
+    rng = np.random.default_rng(0)
+    for sizes in ([1] * total, [7] * (total // 7) + [total % 7], [64] * (total // 64) + [total % 64], [1000, 1000, 400]):
+        synth.reset()
+        assert np.array_equal(render_blocks(synth, sizes), ref)
+    sizes = []
+    while sum(sizes) < total:
+        sizes.append(min(int(rng.choice([0, 0, 1, 3, 50, 333, 1000])), total - sum(sizes)))
+    synth.reset()
+    assert np.array_equal(render_blocks(synth, sizes), ref)
+    assert np.all(np.isfinite(ref)) and np.abs(ref).max() > 0
+
+
+def test_reset_and_second_prepare_match_a_fresh_instance():
+    a = ra.Synth(bar_scene())
+    a.prepare(48_000, 256)
+    x = render_blocks(a, [600])
+    a.reset()
+    assert np.array_equal(render_blocks(a, [600]), x)
+    a.prepare(48_000, 128)
+    assert np.array_equal(render_blocks(a, [600]), x)
+    b = ra.Synth(bar_scene())
+    b.prepare(48_000, 512)
+    assert np.array_equal(render_blocks(b, [600]), x)
+
+
+def test_state_round_trip_mid_render():
+    s = ra.Synth(bar_scene())
+    s.prepare(48_000, 256)
+    s.process(500)  # through the strike, into the hammer's flight
+    state = s.get_state()
+    rest = render_blocks(s, [700])
+    s.process(100)
+    s.set_state(state)
+    assert np.array_equal(render_blocks(s, [700]), rest)
+
+
+def test_process_accepts_zero_frames_and_larger_than_max_block():
+    s = ra.Synth(bar_scene())
+    s.prepare(48_000, 64)
+    assert s.process(0).shape == (0, 3)
+    out = np.zeros((300, 3))
+    y = s.process(300, out=out)
+    assert y.shape == (300, 3) and np.shares_memory(y, out)
+    s.reset()
+    assert np.array_equal(render_blocks(s, [64] * 4 + [44]), out)
+
+
+def test_live_strike_equals_the_same_strike_in_the_scene():
+    beam = bar_scene().beam
+    pk = [ra.Pickup(0.0)]
+    quiet = ra.Scene(beam, [], pk, ra.RenderSettings(duration_s=0.05))
+    s = ra.Synth(quiet)
+    s.prepare(48_000, 100)
+    s.process(100)
+    s.strike(position_m=0.25, impulse_ns=1e-3, offset_frames=23)
+    live = render_blocks(s, [1, 99, 300])
+    t = 123 / 48_000
+    scripted = ra.Scene(beam, [ra.Strike(time_s=t, position_m=0.25, impulse_ns=1e-3)], pk, ra.RenderSettings(duration_s=0.05))
+    s2 = ra.Synth(scripted)
+    s2.prepare(48_000, 100)
+    s2.process(100)
+    assert np.array_equal(render_blocks(s2, [400]), live)
+    assert np.abs(live).max() > 0
+
+
+def test_live_force_input_drives_the_beam():
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=8)
+    scene = ra.Scene(beam, [ra.Force(signal="input", position_m=0.1)], [ra.Pickup(0.0)], ra.RenderSettings(duration_s=0.05))
+    s = ra.Synth(scene)
+    s.prepare(48_000, 64)
+    silent = s.process(64).copy()
+    assert np.all(silent == 0)
+    y = s.process(64, force=np.sin(np.arange(64) * 0.3))
+    assert np.abs(y).max() > 0
+    with pytest.raises(ra.ParameterError, match="force"):
+        s.process(10, force=np.zeros(3))
+
+
+def partials(audio: np.ndarray, fs: float, guesses) -> np.ndarray:
+    t = np.arange(len(audio)) / fs
+    return fit_sinusoids(t, audio, guesses)[0]
+
+
+def test_same_pitch_at_every_sample_rate():
+    """The fundamental (and a high partial) within 1 cent at 44.1, 48 and 96 kHz."""
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=12)
+    f = {}
+    for fs in (44_100.0, 48_000.0, 96_000.0):
+        scene = ra.Scene(beam, [ra.Strike(position_m=0.0, impulse_ns=1e-4)], [ra.Pickup(0.25)],
+                         ra.RenderSettings(sample_rate_hz=fs, duration_s=0.06, normalize="none"))  # fmt: skip
+        audio = ra.render(scene).audio[:, 0]  # centre pickup: only the symmetric modes
+        sym = ra.linear_model(beam).modes_of("bend3")[0:6:2]
+        f[fs] = partials(audio, fs, sym)
+    cents = np.array([1200 * np.log2(f[a] / f[48_000.0]) for a in f])
+    assert np.abs(cents).max() < 1.0, cents
+
+
+def test_modes_above_nyquist_do_not_fold_into_the_band():
+    """At fs = 8 kHz the bar's partials above 4 kHz must not alias: the decimator removes
+    them (a plain sub-sampling of the same simulation shows them folded)."""
+    fs, k = 8_000.0, 8
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=16)
+    scene = ra.Scene(beam, [ra.Strike(position_m=0.0, impulse_ns=1e-3, duration_s=2e-5)], [ra.Pickup(0.0)],
+                     ra.RenderSettings(sample_rate_hz=fs, duration_s=0.5, model="linear", oversample=k, normalize="none"))  # fmt: skip
+    audio = ra.render(scene).audio[:, 0]
+    partials = ra.linear_model(beam).modes_of("bend3")
+    above = partials[(partials > fs / 2) & (partials < 1.5 * fs)]
+    aliases = fs - above[above < fs]
+    # judge only aliases clear of every real partial (window leakage would mask them)
+    aliases = [a for a in aliases if np.abs(partials - a).min() > 60]
+    assert len(aliases) >= 2
+    spec = np.abs(np.fft.rfft(audio * np.hanning(len(audio))))
+    freqs = np.fft.rfftfreq(len(audio), 1 / fs)
+
+    def level(f0):
+        band = np.abs(freqs - f0) < 15
+        return 20 * np.log10(spec[band].max() / spec.max())
+
+    for a in aliases:
+        assert level(a) < -90, (a, level(a))
+    # the in-band partials are there
+    for p in partials[partials < 0.4 * fs][:4]:
+        assert level(p) > -60
