@@ -97,12 +97,12 @@ def cmd_render(args) -> int:
     if not args.quiet and scene.render.duration_s / est > 3.0:
         from tqdm import tqdm
 
-        bar = tqdm(total=1, unit="frame", unit_scale=True, desc="render", file=sys.stderr, leave=False)
+        bar = tqdm(total=None, unit="frame", unit_scale=True, desc="render", file=sys.stderr, leave=False,
+                   disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
 
         def progress(done: int, total: int) -> None:
             bar.total = total
-            bar.n = done
-            bar.refresh()
+            bar.update(done - bar.n)
 
     try:
         result = render_to_wav(scene, args.output, progress=progress, diagnostics_path=args.diagnostics)
