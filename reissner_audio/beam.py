@@ -373,8 +373,11 @@ class Beam:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > 100_000:
             raise ParameterError("beam.elements", n, "an integer from 2 to 100000")
         object.__setattr__(self, "elements", int(n))
-        k = tuple(float(c) for c in self.curvature_per_m)
-        if len(k) != 3 or not all(math.isfinite(c) for c in k):
+        try:
+            k = tuple(_real(c) for c in self.curvature_per_m)
+        except TypeError:
+            k = ()
+        if len(k) != 3 or not all(c is not None and math.isfinite(c) for c in k):
             raise ParameterError("beam.curvature_per_m", self.curvature_per_m, "three finite numbers (1/m)")
         if self.spacing_m * math.sqrt(sum(c * c for c in k)) >= 1.0:
             raise ParameterError("beam.curvature_per_m", self.curvature_per_m, "below 1/h: refine the mesh")

@@ -8,6 +8,7 @@ Several pickups are several output channels.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Literal
 
@@ -46,9 +47,10 @@ class Pickup:
     def __post_init__(self) -> None:
         p = self.name + "."
         x = self.position_m
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
+        if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) or x < 0:
             raise ParameterError(p + "position_m", x, "a finite position >= 0 (m) on the beam")
-        if self.quantity not in QUANTITIES:
+        object.__setattr__(self, "position_m", float(x))
+        if not isinstance(self.quantity, str) or self.quantity not in QUANTITIES:
             raise ParameterError(p + "quantity", self.quantity, f"one of {sorted(QUANTITIES)}")
         d = self.direction
         if isinstance(d, str):

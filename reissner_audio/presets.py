@@ -135,7 +135,7 @@ KIND_KEYS: dict[str, tuple[str, ...]] = {
     "force": ("signal", "gain_n"),
 }
 PICKUP_KEYS = ("position_m", "quantity", "direction")
-RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize")
+RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz")
 
 assert set(KIND_KEYS) == set(KINDS), "presets.KIND_KEYS is out of step with excitation.KINDS"
 
@@ -288,6 +288,7 @@ _RENDER_TYPES: dict[str, Validator] = {
     "sample_rate_hz": _number, "duration_s": _number,
     "model": lambda f, v: _choice(f, v, MODELS), "scheme": _string,
     "oversample": _auto_or_int, "normalize": lambda f, v: _choice(f, v, ("peak", "none")),
+    "highpass_hz": _number,
 }  # fmt: skip
 
 

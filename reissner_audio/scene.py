@@ -52,6 +52,10 @@ class RenderSettings:
     normalize : {"peak", "none"}
         ``"peak"`` scales the finished render to −1 dBFS (the gain is reported);
         ``"none"`` keeps physical units (m, m/s, m/s², strain) in a float WAV.
+    highpass_hz : float
+        Corner (Hz) of a 2nd-order Butterworth high-pass on the output that removes
+        the inaudible rigid-body drift of a free beam (a ramp in displacement, an
+        offset in velocity); 0 turns it off.
     """
 
     sample_rate_hz: float = 48_000.0
@@ -60,6 +64,7 @@ class RenderSettings:
     scheme: str | None = None
     oversample: int | Literal["auto"] = "auto"
     normalize: Literal["peak", "none"] = "peak"
+    highpass_hz: float = 10.0
 
     def __post_init__(self) -> None:
         p = "render."
@@ -69,15 +74,21 @@ class RenderSettings:
         d = self.duration_s
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or not 0 < d <= 600:
             raise ParameterError(p + "duration_s", d, "a duration > 0 and <= 600 s")
-        if self.model not in MODELS:
+        if not isinstance(self.model, str) or self.model not in MODELS:
             raise ParameterError(p + "model", self.model, f"one of {sorted(MODELS)}")
         if self.scheme is not None:
-            get_scheme(self.scheme)
+            cls = get_scheme(self.scheme)
+            if cls.nonlinear != (self.model == "nonlinear"):
+                kind = "nonlinear" if cls.nonlinear else "linear"
+                raise ParameterError(p + "scheme", self.scheme, f"a {self.model} scheme ({self.scheme!r} is {kind}; or set render.model = {kind!r})")
         k = self.oversample
         if k != "auto" and (isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 4096):
             raise ParameterError(p + "oversample", k, "'auto' or an integer from 1 to 4096")
-        if self.normalize not in ("peak", "none"):
+        if not isinstance(self.normalize, str) or self.normalize not in ("peak", "none"):
             raise ParameterError(p + "normalize", self.normalize, "'peak' or 'none'")
+        hp = self.highpass_hz
+        if isinstance(hp, bool) or not isinstance(hp, (int, float)) or not math.isfinite(hp) or not 0 <= hp <= 0.1 * fs:
+            raise ParameterError(p + "highpass_hz", hp, f"a frequency from 0 (off) to {0.1 * fs:g} Hz")
 
     @property
     def scheme_name(self) -> str:
@@ -126,7 +137,10 @@ class Scene:
                 if not held:
                     raise ParameterError(e.name + ".kind", "pluck", "strike, hammer or force on a free–free beam (a pluck needs a held end)")
                 if e.force_n == 0.0:
-                    e = dataclasses.replace(e, force_n=e.displacement_m / self.compliance_m_n(e.position_m, e.direction))
+                    c = self.compliance_m_n(e.position_m, e.direction)
+                    if not c > 1e-300:
+                        raise ParameterError(e.name + ".position_m", e.position_m, "a point the supports do not hold (the beam cannot be pulled there)")
+                    e = dataclasses.replace(e, force_n=e.displacement_m / c)
             ex.append(e)
         object.__setattr__(self, "excitations", tuple(ex))
         if not self.pickups:

@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from ._filter_kernels import biquad_inplace
 from ._pickup_kernels import pickup_signals
 from .beam import rest_configuration
 from .decimate import Decimator
@@ -126,6 +127,8 @@ class Synth:
         self._pk = np.zeros((n_steps, self.n_channels))
         self._out = np.zeros((self.max_block, self.n_channels))
         self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz)
+        self._hp_coef = _butterworth_highpass(scene.render.highpass_hz, self.sample_rate_hz)
+        self._hp_state = np.zeros((self.n_channels, 2))
         self._scheme.set_hammers(scene.hammers)
         self._build_loads()
         self._prepared = True
@@ -161,6 +164,7 @@ class Synth:
         self._scheme.reset()
         self._scheme.set_hammers(self.scene.hammers)
         self._decimator.reset()
+        self._hp_state[:] = 0.0
         self._prev[:] = 0.0
         self._frames = 0
         if self._live:
@@ -234,6 +238,8 @@ class Synth:
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
         )  # fmt: skip
         self._decimator.process(self._pk[:n], out)
+        if self._hp_coef is not None:
+            biquad_inplace(out, frames, self._hp_coef, self._hp_state)
         self._frames += frames
 
     # ---------------------------------------------------------------- live events
@@ -269,6 +275,7 @@ class Synth:
         return {
             "scheme": self._scheme.state(),
             "decimator": self._decimator.get_state(),
+            "highpass": self._hp_state.copy(),
             "pickup_prev": self._prev.copy(),
             "frames": self._frames,
             "live": list(self._live),
@@ -279,6 +286,7 @@ class Synth:
         self._require_prepared()
         self._scheme.set_state(state["scheme"])
         self._decimator.set_state(state["decimator"])
+        self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
         self._frames = int(state["frames"])
         self._live = list(state["live"])
@@ -293,3 +301,12 @@ class Synth:
         if not self._prepared:
             raise ParameterError("Synth", "not prepared", "prepared first: call prepare(sample_rate_hz, max_block)")
 
+
+def _butterworth_highpass(corner_hz: float, fs: float) -> np.ndarray | None:
+    """Biquad ``(b0, b1, b2, a1, a2)`` of a 2nd-order Butterworth high-pass (None if 0)."""
+    if corner_hz <= 0:
+        return None
+    import scipy.signal
+
+    b, a = scipy.signal.butter(2, corner_hz, btype="highpass", fs=fs)
+    return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]

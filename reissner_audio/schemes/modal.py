@@ -176,3 +176,25 @@ class ModalScheme(Scheme):
     def _set_state_arrays(self, state):
         self.qm[:] = state["qm"]
         self.vm[:] = state["vm"]
+
+
+@register_scheme
+class LeapfrogModalScheme(ModalScheme):
+    """The modal model with the explicit scheme's time map (``time_map="leapfrog"``):
+    at the same step as ``"lgvi"`` it differs from it only by the nonlinearity, so a
+    sample-by-sample comparison isolates what geometry does (DESIGN.md §5)."""
+
+    name = "modal-leapfrog"
+    auto_oversample = None  # the explicit step, like "lgvi"
+
+    def __init__(self, beam: Beam, dt_s: float, max_freq_hz: float | None = None) -> None:
+        super().__init__(beam, dt_s, time_map="leapfrog", max_freq_hz=max_freq_hz)
+
+    @staticmethod
+    def stability_limit_s(beam: Beam) -> float:
+        """The explicit limit of the linearised model (the same as ``"lgvi"``'s)."""
+        return linear_model(beam).explicit_stability_limit_s()
+
+    @classmethod
+    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
+        return margin * cls.stability_limit_s(beam)
