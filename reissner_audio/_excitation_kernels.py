@@ -13,13 +13,14 @@ from ._numba import helper, kernel
 
 
 @kernel
-def raised_cosine_cells(t0, duration, impulse, step0, dt, out):
-    """Cell averages of ``F(t) = (I/T)(1 − cos 2π(t−t0)/T)`` on ``[t0, t0+T]`` (N).
+def one_minus_cosine_cells(t0, duration, amplitude, wavenumber, step0, dt, out):
+    """Cell averages of ``A (1 − cos k(t − t0))`` on ``[t0, t0 + T)``, 0 elsewhere (N).
 
-    Antiderivative ``(I/T)(t − (T/2π) sin 2π(t−t0)/T)``; ``Σ F_i Δt = I`` exactly.
+    Antiderivative ``A (t − sin(k(t − t0))/k)``. A strike is ``A = I/T, k = 2π/T``
+    (a raised-cosine pulse, ``Σ F_i Δt = I`` exactly); a pluck's pull is
+    ``A = F/2, k = π/T`` (a half-cosine ramp to F, released to 0 at ``t0 + T``).
     """
     t_end = t0 + duration
-    k = 2.0 * math.pi / duration
     for i in range(out.shape[0]):
         a = (step0 + i) * dt
         b = a + dt
@@ -28,24 +29,7 @@ def raised_cosine_cells(t0, duration, impulse, step0, dt, out):
             continue
         a = max(a, t0) - t0
         b = min(b, t_end) - t0
-        out[i] = impulse / duration * ((b - a) - (math.sin(k * b) - math.sin(k * a)) / k) / dt
-
-
-@kernel
-def pull_release_cells(t0, duration, force, step0, dt, out):
-    """Cell averages of a half-cosine pull ``F ½(1 − cos π(t−t0)/T)`` on ``[t0, t0+T)``,
-    released to 0 at ``t0 + T`` (N)."""
-    t_end = t0 + duration
-    k = math.pi / duration
-    for i in range(out.shape[0]):
-        a = (step0 + i) * dt
-        b = a + dt
-        if b <= t0 or a >= t_end:
-            out[i] = 0.0
-            continue
-        a = max(a, t0) - t0
-        b = min(b, t_end) - t0
-        out[i] = 0.5 * force * ((b - a) - (math.sin(k * b) - math.sin(k * a)) / k) / dt
+        out[i] = amplitude * ((b - a) - (math.sin(wavenumber * b) - math.sin(wavenumber * a)) / wavenumber) / dt
 
 
 @kernel

@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ._excitation_kernels import force_cells, pull_release_cells, raised_cosine_cells
+from ._excitation_kernels import force_cells, one_minus_cosine_cells
 from .errors import ParameterError
 
 
@@ -104,7 +104,8 @@ class Strike(Excitation):
         return self.time_s + self.duration_s
 
     def fill(self, step0: int, dt_s: float, out: np.ndarray) -> None:
-        raised_cosine_cells(self.time_s, self.duration_s, self.impulse_ns, step0, dt_s, out)
+        T = self.duration_s
+        one_minus_cosine_cells(self.time_s, T, self.impulse_ns / T, 2 * math.pi / T, step0, dt_s, out)
 
 
 @dataclass(frozen=True)
@@ -132,7 +133,8 @@ class Pluck(Excitation):
         return self.time_s + self.duration_s
 
     def fill(self, step0: int, dt_s: float, out: np.ndarray) -> None:
-        pull_release_cells(self.time_s, self.duration_s, self.force_n, step0, dt_s, out)
+        T = self.duration_s
+        one_minus_cosine_cells(self.time_s, T, 0.5 * self.force_n, math.pi / T, step0, dt_s, out)
 
 
 @dataclass(frozen=True)

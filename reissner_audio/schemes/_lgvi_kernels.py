@@ -18,6 +18,15 @@ from .._excitation_kernels import hammer_force
 
 
 @helper
+def cayley_solve_s(a, w0, w1, w2, u0, u1, u2):
+    """``(I + a ω̂)⁻¹ u = (u − a ω×u + a² ω(ω·u)) / (1 + a²|ω|²)``."""
+    c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
+    wu = w0 * u0 + w1 * u1 + w2 * u2
+    den = 1.0 / (1.0 + a * a * (w0 * w0 + w1 * w1 + w2 * w2))
+    return (u0 - a * c0 + a * a * w0 * wu) * den, (u1 - a * c1 + a * a * w1 * wu) * den, (u2 - a * c2 + a * a * w2 * wu) * den
+
+
+@helper
 def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, g0, g1, g2, pinned, n_iter):
     """Solve ``D(Δt ξ)ᵀ J ξ = b`` for ``ξ = (ω, v)`` (§3 step 4).
 
@@ -32,13 +41,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
     for _ in range(n_iter):
         if not pinned:
-            # (I + a ω̂)⁻¹ u = (u − a ω×u + a² ω(ω·u)) / (1 + a²|ω|²)
-            c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
-            wu = w0 * u0 + w1 * u1 + w2 * u2
-            den = 1.0 / (1.0 + a * a * (w0 * w0 + w1 * w1 + w2 * w2))
-            v0 = (u0 - a * c0 + a * a * w0 * wu) * den
-            v1 = (u1 - a * c1 + a * a * w1 * wu) * den
-            v2 = (u2 - a * c2 + a * a * w2 * wu) * den
+            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
         m0, m1, m2 = Jw0 * w0, Jw1 * w1, Jw2 * w2
         c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
         wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
@@ -56,12 +59,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
             break
     if not pinned:
-        c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
-        wu = w0 * u0 + w1 * u1 + w2 * u2
-        den = 1.0 / (1.0 + a * a * (w0 * w0 + w1 * w1 + w2 * w2))
-        v0 = (u0 - a * c0 + a * a * w0 * wu) * den
-        v1 = (u1 - a * c1 + a * a * w1 * wu) * den
-        v2 = (u2 - a * c2 + a * a * w2 * wu) * den
+        v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
     return w0, w1, w2, v0, v1, v2
 
 
