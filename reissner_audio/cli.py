@@ -134,8 +134,28 @@ def cmd_presets(args) -> int:
     return 0
 
 
+def plan_info(scene, tolerance_cents: float, band_hz: float | None) -> dict:
+    """The planner's choice for a scene, as printed by ``info --plan``."""
+    from .planner import plan
+
+    p = plan(scene, tolerance_cents, band_hz)
+    return {
+        "model": p.model, "scheme": p.scheme, "elements": p.elements, "oversample": p.oversample,
+        "planar": p.planar, "errors_cents": p.errors_cents, "node_steps_per_audio_s": p.node_steps_per_s,
+        "estimated_realtime_factor": NODE_STEPS_PER_S / p.node_steps_per_s, "reasons": p.reasons,
+    }  # fmt: skip
+
+
 def cmd_info(args) -> int:
-    info = scene_info(_scene(args))
+    scene = _scene(args)
+    want_plan = args.plan or scene.render.model == "auto"
+    if scene.render.model == "auto":
+        import dataclasses
+
+        scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, model="nonlinear"))
+    info = scene_info(scene)
+    if want_plan:
+        info["plan"] = plan_info(scene, args.tolerance_cents, args.band_hz)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -152,6 +172,13 @@ def cmd_info(args) -> int:
           f"{info['sample_rate_hz']:g} Hz: dt = {info['step_s'] * 1e6:.4g} us, omega_max*dt = {info['omega_max_dt']:.3f}")  # fmt: skip
     print(f"  cost      {info['node_steps_per_audio_s']:.3g} node-steps per audio second, "
           f"about {info['estimated_realtime_factor']:.2f}x real time on one core")  # fmt: skip
+    if "plan" in info:
+        p = info["plan"]
+        print(f"  plan      {p['model']} with {p['scheme']!r}, {p['elements']} elements, oversample {p['oversample']}: "
+              f"about {p['estimated_realtime_factor']:.2f}x real time; errors (cents) "
+              + ", ".join(f"{k} {v:.3g}" for k, v in p["errors_cents"].items()))  # fmt: skip
+        for r in p["reasons"]:
+            print(f"            - {r}")
     return 0
 
 
@@ -171,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("preset")
     i.add_argument("--set", action="append", metavar="KEY=VALUE")
     i.add_argument("--json", action="store_true", help="machine-readable output")
+    i.add_argument("--plan", action="store_true", help="also run the scene planner (always when render.model = auto)")
+    i.add_argument("--tolerance-cents", type=float, default=1.0, help="planner pitch tolerance (cents)")
+    i.add_argument("--band-hz", type=float, default=None, help="planner band: highest partial that matters (Hz)")
     i.set_defaults(func=cmd_info)
     return p
 

@@ -286,7 +286,7 @@ _EXCITATION_TYPES: dict[str, Validator] = {
 }  # fmt: skip
 _RENDER_TYPES: dict[str, Validator] = {
     "sample_rate_hz": _number, "duration_s": _number,
-    "model": lambda f, v: _choice(f, v, MODELS), "scheme": _string,
+    "model": lambda f, v: _choice(f, v, (*MODELS, "auto")), "scheme": _string,
     "oversample": _auto_or_int, "normalize": lambda f, v: _choice(f, v, ("peak", "none")),
     "highpass_hz": _number,
 }  # fmt: skip

@@ -163,10 +163,10 @@ def render(
         peak=norm.peak,
         oversample=synth.oversample,
         dt_s=synth.dt_s,
-        scheme=scene.render.scheme_name,
+        scheme=synth.scene.render.scheme_name,  # after planning, for model = "auto"
         diagnostics=np.array(rows) if every is not None else None,
         wall_time_s=wall,
-        normalize=scene.render.normalize,
+        normalize=synth.scene.render.normalize,
     )
 
 

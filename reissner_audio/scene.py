@@ -42,8 +42,10 @@ class RenderSettings:
         Output sample rate (Hz), 8 kHz … 384 kHz.
     duration_s : float
         Length of the render (s), > 0 and at most 600.
-    model : {"nonlinear", "linear"}
-        The geometrically exact beam, or its linearisation (same discretisation).
+    model : {"nonlinear", "linear", "auto"}
+        The geometrically exact beam, or its linearisation (same discretisation), or
+        ``"auto"``: the cheapest model that meets a 1-cent tolerance on the partials
+        below 5 kHz (:func:`reissner_audio.planner.plan`).
     scheme : str, optional
         A registered scheme; default ``"lgvi"`` for nonlinear, ``"modal"`` for linear.
     oversample : "auto" or int
@@ -74,8 +76,10 @@ class RenderSettings:
         d = self.duration_s
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or not 0 < d <= 600:
             raise ParameterError(p + "duration_s", d, "a duration > 0 and <= 600 s")
-        if not isinstance(self.model, str) or self.model not in MODELS:
-            raise ParameterError(p + "model", self.model, f"one of {sorted(MODELS)}")
+        if not isinstance(self.model, str) or self.model not in (*MODELS, "auto"):
+            raise ParameterError(p + "model", self.model, f"one of {sorted(MODELS) + ['auto']}")
+        if self.model == "auto" and (self.scheme is not None or self.oversample != "auto"):
+            raise ParameterError(p + "model", self.model, "'nonlinear' or 'linear' when a scheme or an oversampling is given ('auto' plans both)")
         if self.scheme is not None:
             cls = get_scheme(self.scheme)
             if cls.nonlinear != (self.model == "nonlinear"):
@@ -93,7 +97,7 @@ class RenderSettings:
     @property
     def scheme_name(self) -> str:
         """The scheme that renders: the given one, or the model's default."""
-        return self.scheme or MODELS[self.model]
+        return self.scheme or MODELS.get(self.model, "lgvi")
 
 
 @dataclass(frozen=True)
@@ -150,7 +154,8 @@ class Scene:
                 raise ParameterError("pickup", pk, "a Pickup")
             if pk.position_m > L:
                 raise ParameterError(pk.name + ".position_m", pk.position_m, f"a position in [0, {L:g}] m (on the beam)")
-        self.oversampling()  # refuses an oversampling below the stable limit
+        if self.render.model != "auto":
+            self.oversampling()  # refuses an oversampling below the stable limit
 
     # ---------------------------------------------------------------- derived
     @property

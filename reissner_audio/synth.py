@@ -91,6 +91,10 @@ class Synth:
         if fs != self.scene.render.sample_rate_hz:
             render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
             self.scene = dataclasses.replace(self.scene, render=render)
+        if self.scene.render.model == "auto":
+            from .planner import auto_scene
+
+            self.scene = auto_scene(self.scene)
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
         self.oversample, self.dt_s = scene.oversampling()

@@ -1,0 +1,63 @@
+"""The scene planner: the model it picks meets its tolerance against references the
+code did not produce (exact Timoshenko partials), and it models no more than needed."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import reference_solutions as ref
+import reissner_audio as ra
+from reissner_audio.planner import nonlinear_shift_cents, plan
+
+
+def bar_scene(impulse_ns, boundary=("free", "free"), n=16):
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=n, boundary=ra.Boundary(*boundary))
+    return ra.Scene(beam, [ra.Strike(position_m=0.13, impulse_ns=impulse_ns)], [ra.Pickup(0.0 if boundary[0] == "free" else 0.2)],
+                    ra.RenderSettings(duration_s=0.1))  # fmt: skip
+
+
+def test_a_quiet_scene_gets_the_linear_model_and_a_loud_held_one_the_nonlinear():
+    assert plan(bar_scene(1e-5), band_hz=2000).model == "linear"
+    loud = plan(bar_scene(0.3, ("pinned", "pinned")), band_hz=2000)
+    assert loud.model == "nonlinear" and loud.scheme in ra.SCHEMES
+    assert any("nonlinear model is needed" in r for r in loud.reasons)
+
+
+def test_the_chosen_mesh_meets_the_tolerance_against_exact_timoshenko():
+    """Free–free bar, partials below 3 kHz: the planned mesh's partials are within the
+    tolerance of the exact Timoshenko values, and half as many elements are not."""
+    tol = 2.0
+    p = plan(bar_scene(1e-5), tolerance_cents=tol, band_hz=3000)
+    m, s = ra.Material.steel(), ra.Section.circle(0.005)
+    exact = np.asarray(ref.timoshenko_bending_frequencies(
+        "free-free", 8, 0.5, m.density_kg_m3, m.young_pa, m.shear_modulus_pa, s.area_m2,
+        s.second_moments_m4[1], s.shear_coefficient(m.poisson)))  # fmt: skip
+    exact = exact[exact < 3000]
+
+    def worst(n):
+        f = ra.linear_model(ra.Beam(0.5, s, m, elements=n)).modes_of("bend3")[: len(exact)]
+        return np.abs(1200 * np.log2(f / exact)).max()
+
+    assert worst(p.elements) < tol
+    assert worst(p.elements // 2) > 0.5 * tol  # the plan is not wastefully fine
+
+
+def test_nonlinear_estimate_follows_woinowsky_krieger_to_first_order():
+    scene = bar_scene(1e-3, ("pinned", "pinned"))
+    rg = scene.beam.section.radius_of_gyration_m[0]
+    for a in (0.1, 0.3):
+        est = nonlinear_shift_cents(scene, a * rg)
+        exact = 1200 * np.log2(float(ref.woinowsky_krieger_frequency_ratio(a)))
+        assert est == pytest.approx(exact, rel=0.02)
+
+
+def test_model_auto_renders_with_the_planned_scheme():
+    scene = bar_scene(1e-5)
+    auto = ra.Scene(scene.beam, scene.excitations, scene.pickups, ra.RenderSettings(duration_s=0.02, model="auto"))
+    r = ra.render(auto)
+    assert r.scheme == plan(scene).scheme and np.all(np.isfinite(r.audio))
+
+
+def test_bad_tolerance_is_refused():
+    with pytest.raises(ra.ParameterError, match="tolerance_cents"):
+        plan(bar_scene(1e-5), tolerance_cents=0)
