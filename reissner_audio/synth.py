@@ -32,6 +32,9 @@ from .schemes import Diagnostics, get_scheme
 from .schemes.base import RECORD_WIDTH
 
 
+CHUNK_STEPS = 16_384  # simulation steps per internal chunk
+
+
 class Synth:
     """A beam instrument with a block-processing API.
 
@@ -104,7 +107,9 @@ class Synth:
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)
         self.max_block = int(max_block)
-        n_steps = self.max_block * self.oversample
+        # internal chunks of at most CHUNK_STEPS simulation steps keep the buffers small
+        self._chunk_frames = max(1, min(self.max_block, CHUNK_STEPS // self.oversample))
+        n_steps = self._chunk_frames * self.oversample
         # pickups: the two nodes around each position, recorded every step
         nodes, col_a, col_b, frac = [], [], [], []
         for pk in scene.pickups:
@@ -157,7 +162,7 @@ class Synth:
         for i, e in enumerate(self._load_list):
             lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m")
         self._scheme.set_loads(lm)
-        n_steps = self.max_block * self.oversample
+        n_steps = self._chunk_frames * self.oversample
         if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
             self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
         self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
@@ -214,7 +219,7 @@ class Synth:
             raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
         done = 0
         while done < n_frames:
-            m = min(self.max_block, n_frames - done)
+            m = min(self._chunk_frames, n_frames - done)
             self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
             done += m
         return out[:n_frames]
