@@ -1,0 +1,363 @@
+"""The Lie-group variational integrator restricted to the plane, scheme ``"lgvi-planar"``.
+
+A straight (or in-plane curved) beam whose loads, supports and initial state all lie in
+the x–y plane moves in that plane: reflection ``z → −z`` is a symmetry of the problem,
+so the out-of-plane components of every node stay exactly zero. The scheme ``"lgvi"``
+(DESIGN.md §3) keeps them exactly zero too, in floating point, so on such a scene it
+computes three of its six unknowns per node only to carry zeros around. This scheme is
+the same discrete Euler–Poincaré step on SE(2): a node is ``H = (R_z(θ), (x, y))`` and
+its velocity ``ξ = (ω, v1, v2)`` (rotation about ``e3 = z``, linear along e1, e2).
+
+Its kernels (``_planar_kernels``) are the 3D ones with the vanishing products dropped
+and the order of the surviving operations kept, so the result equals ``"lgvi"`` on the
+same planar problem bit for bit (tests/test_planar.py). A third of the arithmetic, and
+a step organised as SIMD sweeps over the nodes instead of one latency-bound node at a
+time, make it about 8× faster on the reference bar (benchmarks/bench_planar.py). Its
+stable step is set by the in-plane modes only (:func:`inplane_omega_max`): the same as
+in 3D for a circular section, up to ~3× larger for a flat bar bent edgewise.
+Records, diagnostics, states and velocities use the 3D layouts with zeros out of plane,
+so pickups, the Synth and :func:`~reissner_audio.solve` work unchanged, and a state can
+move between the two schemes.
+
+A planar motion can be unstable to out-of-plane perturbations that neither scheme sees
+(both keep them exactly zero): a driven string whirls, a deep section loaded in its
+stiff plane buckles laterally. The planar model is the planar *solution*, not a proof
+that nature stays in the plane.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+from ..beam import Beam, rest_configuration
+from ..errors import ParameterError
+from ..linear import linear_model
+from ..loads import LoadMap
+from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
+from .base import Diagnostics, Scheme, register_scheme
+
+#: Body twist / wrench components that live in the plane: rotation about e3, linear e1, e2.
+IN_PLANE = np.array([2, 3, 4])
+#: ... and those that must vanish.
+OUT_OF_PLANE = np.array([0, 1, 5])
+#: Relative size of an out-of-plane component that is refused.
+PLANAR_TOL = 1e-12
+
+
+@lru_cache(maxsize=32)
+def inplane_modes(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
+    """Angular frequencies (rad/s, ascending) and mass-normalised shapes ``(6(N+1), k)``
+    of the in-plane modes of the linearised discrete model: ``K φ = ω² M φ`` of
+    :func:`~reissner_audio.linear.linear_model` restricted to the unknowns 2, 3, 4
+    (rotation about e3, linear e1, e2) of every free node. About a planar rest shape the
+    in-plane and out-of-plane unknowns decouple, so these are exactly the model's
+    ``bend3`` and ``axial`` modes (and the in-plane rigid-body modes), with shapes that
+    have no out-of-plane part even where a circular section makes bend2 and bend3
+    degenerate."""
+    lm = linear_model(beam)
+    dofs = lm.free_dofs
+    dofs = dofs[np.isin(dofs % 6, IN_PLANE)]
+    s = 1.0 / np.sqrt(lm.mass_diagonal[dofs])
+    A = lm.stiffness_matrix[np.ix_(dofs, dofs)] * s[:, None] * s[None, :]
+    lam, V = scipy.linalg.eigh(A)
+    lam[lam < 1e-13 * lam.max()] = 0.0  # rigid-body modes (round-off)
+    shapes = np.zeros((6 * beam.nodes, len(dofs)))
+    shapes[dofs] = V * s[:, None]
+    omega = np.sqrt(lam)
+    omega.setflags(write=False)
+    shapes.setflags(write=False)
+    return omega, shapes
+
+
+def inplane_omega_max(beam: Beam) -> float:
+    """Largest in-plane angular frequency (rad/s) of the linearised discrete model
+    (:func:`inplane_modes`): what limits the planar scheme's step."""
+    return float(inplane_modes(beam)[0][-1])
+
+
+def _out_of_plane_share(v: np.ndarray, weights: np.ndarray) -> float:
+    """``max |w·v_out| / max |w·v|`` over the rows of ``v`` (…, 6); 0 for v = 0."""
+    a = np.abs(v * weights)
+    top = a.max() if a.size else 0.0
+    return float(a[..., OUT_OF_PLANE].max() / top) if top > 0 else 0.0
+
+
+@register_scheme
+class PlanarLieGroupScheme(Scheme):
+    """The explicit Lie-group variational integrator on SE(2) (motion in the x–y plane).
+
+    Reproduces :class:`~reissner_audio.schemes.lgvi.LieGroupScheme` exactly on planar
+    motion. The beam's rest shape must lie in the plane: straight along x, or curved
+    about e3 only (``curvature_per_m = (0, 0, κ3)``); any boundaries, both strain maps,
+    Kelvin–Voigt and drag losses. Loads, hammers, velocities and configurations with
+    out-of-plane components are refused (:class:`ParameterError`).
+
+    Parameters
+    ----------
+    beam : Beam
+    dt_s : float
+        Time step (s), below the in-plane limit :meth:`stability_limit_s`.
+    n_iter : int
+        Most fixed-point iterations of each node's implicit solve.
+    check_stability : bool
+        Refuse a step at or beyond the linear stability limit.
+
+    Attributes
+    ----------
+    qp, rp, xip : ndarray (2, N+1), (2, N+1), (3, N+1)
+        The state, component-major: half-angle quaternions ``(w, z)``, positions
+        ``(x, y)`` (m), body velocities ``(ω, v1, v2)``. The properties ``q``, ``r``,
+        ``xi`` give copies in the 3D layout.
+
+    Examples
+    --------
+    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> s = PlanarLieGroupScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 16), 1e-6)
+    >>> s.advance(100)
+    """
+
+    name = "lgvi-planar"
+    nonlinear = True
+
+    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
+        super().__init__(beam, dt_s)
+        if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
+            raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
+        k = beam.curvature_per_m
+        if k[0] != 0.0 or k[1] != 0.0:
+            raise ParameterError(
+                "beam.curvature_per_m", k, "(0, 0, κ3) for the planar scheme (a rest shape in the x–y plane); use 'lgvi'"
+            )
+        self.n_iter = int(n_iter)
+        if check_stability:
+            limit = self.stability_limit_s(beam)
+            if not self.dt_s < limit:
+                w = inplane_omega_max(beam)
+                raise ParameterError(
+                    "dt_s", dt_s,
+                    f"below the in-plane stability limit {limit:.6g} s (ω_max = {w:.6g} rad/s, ω_max·limit = {w * limit:.4g})",
+                )  # fmt: skip
+        n = beam.nodes
+        self.qp = np.zeros((2, n))
+        self.rp = np.zeros((2, n))
+        self.xip = np.zeros((3, n))
+        self.strain_prev = np.zeros((3, n - 1))
+        self._node_force = np.zeros((3, n))
+        self._work = np.zeros((WORK_ROWS, n))
+        self._load_vec = np.zeros((0, 3))
+        self._loaded = np.zeros(0, np.int64)
+        self._hw = beam.spacing_m * beam.node_weights
+        self._inv_hw = 1.0 / self._hw
+        self._J = beam.inertia
+        self._C = beam.stiffness
+        self._eps0 = beam.stress_free_strain
+        # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
+        self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
+        self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
+        alpha, eta = beam.loss_coefficients
+        self._drag, self._kv_over_dt = alpha, eta / self.dt_s
+        self._bc = beam.boundary.codes
+        self._diag = np.zeros(7)
+        self.reset()
+
+    # ------------------------------------------------------------------ stability
+    @staticmethod
+    def stability_limit_s(beam: Beam) -> float:
+        """Largest stable step (s): the explicit limit, with the beam's losses, of the
+        in-plane linearised modes (:func:`inplane_omega_max`); at least the 3D limit."""
+        return linear_model(beam).explicit_stability_limit_s(inplane_omega_max(beam))
+
+    @classmethod
+    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
+        """``margin`` times :meth:`stability_limit_s`."""
+        return margin * cls.stability_limit_s(beam)
+
+    # ------------------------------------------------------------------ planarity
+    @classmethod
+    def is_planar(cls, scene) -> tuple[bool, str]:
+        """Whether a :class:`~reissner_audio.scene.Scene` keeps the motion in the x–y plane
+        (and its pickups listen in it), so that this scheme renders it exactly like
+        ``"lgvi"``.
+
+        Checks: a rest shape in the plane (straight along x, or curved about e3 only);
+        every excitation (strike, pluck, force, hammer) directed in the plane; every
+        pickup listening in the plane (a spatial direction without z, a material axis
+        e1/e2, or a strain fibre). Boundaries, pretension (axial), load widths (along
+        the beam) and the sections (principal axes e2, e3) never break the symmetry.
+
+        Returns
+        -------
+        (bool, str)
+            The verdict and the reason (the first offending field when not planar).
+        """
+        beam = scene.beam
+        k = beam.curvature_per_m
+        if k[0] != 0.0 or k[1] != 0.0:
+            return False, f"beam.curvature_per_m = {k}: twist or curvature about e2 takes the rest shape out of the x–y plane"
+        for e in scene.excitations:
+            d = np.asarray(e.direction, float)
+            if abs(d[2]) > PLANAR_TOL:
+                return False, f"{e.name}.direction = {tuple(e.direction)} has a z component (out-of-plane {e.kind})"
+        for pk in scene.pickups:
+            d = pk.direction
+            if pk.quantity == "strain":
+                continue  # axial stretch ± in-plane bending (κ2 = 0 in the plane)
+            if isinstance(d, str):
+                if d == "e3":
+                    return False, f"{pk.name}.direction = 'e3' listens out of the plane (it would read zero)"
+            elif abs(d[2]) > PLANAR_TOL:
+                return False, f"{pk.name}.direction = {tuple(d)} has a z component (it listens out of the plane)"
+        shape = "straight along x" if k[2] == 0.0 else f"curved in the plane (κ3 = {k[2]:g} 1/m)"
+        return True, f"beam {shape}, every excitation and pickup in the x–y plane"
+
+    # ---------------------------------------------------------------- 3D layouts
+    @property
+    def q(self) -> np.ndarray:
+        """Quaternions ``(N+1, 4)`` in the 3D layout ``(w, 0, 0, z)`` (a copy)."""
+        out = np.zeros((self.beam.nodes, 4))
+        out[:, 0], out[:, 3] = self.qp
+        return out
+
+    @property
+    def r(self) -> np.ndarray:
+        """Positions ``(N+1, 3)`` (m), ``z = 0`` (a copy)."""
+        out = np.zeros((self.beam.nodes, 3))
+        out[:, :2] = self.rp.T
+        return out
+
+    @property
+    def xi(self) -> np.ndarray:
+        """Body velocities ``(N+1, 6)`` in the 3D layout (a copy)."""
+        out = np.zeros((self.beam.nodes, 6))
+        out[:, IN_PLANE] = self.xip.T
+        return out
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self) -> None:
+        q, r = rest_configuration(self.beam)
+        self.set_configuration(q, r)
+        self.xip[:] = 0.0
+        self._node_force[:] = 0.0  # scratch: stale only after a failed step
+        self.ham_state[:] = 0.0
+        self.step_count = 0
+        self._failed = None
+
+    def set_configuration(self, q: np.ndarray, r: np.ndarray) -> None:
+        """Place the nodes at quaternions ``q (N+1, 4)`` and positions ``r (N+1, 3)`` (m),
+        which must describe rotations about z and positions with ``z = 0``."""
+        n = self.beam.nodes
+        q = np.asarray(q, dtype=np.float64)
+        r = np.asarray(r, dtype=np.float64)
+        if q.shape != (n, 4):
+            raise ParameterError("q", q.shape, f"an array of shape {(n, 4)}")
+        if r.shape != (n, 3):
+            raise ParameterError("r", r.shape, f"an array of shape {(n, 3)}")
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)  # as the 3D scheme does
+        if not np.all(np.isfinite(q)) or np.abs(q[:, 1:3]).max() > PLANAR_TOL:
+            raise ParameterError("q", "out-of-plane rotation", "rotations about z only, (w, 0, 0, z), for the planar scheme")
+        scale = max(np.abs(r).max(), self.beam.length_m)
+        if not np.all(np.isfinite(r)) or np.abs(r[:, 2]).max() > PLANAR_TOL * scale:
+            raise ParameterError("r", "z ≠ 0", "positions in the x–y plane (z = 0) for the planar scheme")
+        self.qp[0] = q[:, 0]
+        self.qp[1] = q[:, 3]
+        self.rp[:] = r[:, :2].T
+        compute_strains_p(self.qp, self.rp, self.beam.strain_map_code, self.strain_prev)
+
+    def set_velocity(self, body_velocity: np.ndarray) -> None:
+        """Set the body velocity ``(N+1, 6)`` of every node; the out-of-plane components
+        (0, 1, 5) must vanish: above 1e-12 of the largest component (each weighted by
+        ``√J``, so rad/s and m/s compare as kinetic energy) they are refused."""
+        v = np.asarray(body_velocity, dtype=np.float64)
+        if v.shape != (self.beam.nodes, 6):
+            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        share = _out_of_plane_share(v, np.sqrt(self._J))
+        if not np.all(np.isfinite(v)) or share > PLANAR_TOL:
+            raise ParameterError(
+                "body_velocity", f"out-of-plane share {share:.3g}",
+                "in-plane velocities (components 0, 1, 5 zero) for the planar scheme; use 'lgvi'",
+            )  # fmt: skip
+        self.xip[:] = v[:, IN_PLANE].T
+        self._zero_held()
+
+    def _zero_held(self) -> None:
+        for node, code in ((0, self._bc[0]), (-1, self._bc[1])):
+            if code == 1:
+                self.xip[:, node] = 0.0
+            elif code == 2:
+                self.xip[1:, node] = 0.0
+
+    def set_loads(self, loads: LoadMap) -> None:
+        """Use this load map; every wrench must lie in the plane (moment about z, force
+        in x–y): out-of-plane parts above 1e-12 of the largest component (moments
+        counted as the force couple ``M/h`` across an element) are refused."""
+        vec = np.asarray(loads.vec, dtype=np.float64).reshape(-1, 6)
+        h = self.beam.spacing_m
+        share = _out_of_plane_share(vec, np.array([1 / h, 1 / h, 1 / h, 1.0, 1.0, 1.0]))
+        if share > PLANAR_TOL:
+            i = int(np.argmax(np.abs(vec[:, OUT_OF_PLANE]).max(axis=1)))
+            raise ParameterError(
+                "loads.vec", vec[i].tolist(),
+                "in-plane wrenches (moment about z, force in x–y) for the planar scheme; use 'lgvi'",
+            )  # fmt: skip
+        super().set_loads(loads)
+        self._load_vec = np.ascontiguousarray(vec[:, IN_PLANE])
+        self._loads_changed()
+
+    def _loads_changed(self) -> None:
+        """The distinct nodes that loads or hammers reach (the kernel's ``loaded``)."""
+        self._node_force[:] = 0.0
+        self._loaded = np.unique(np.concatenate([self.loads.node, self.ham_node.ravel()])).astype(np.int64)
+
+    def _hammers_changed(self) -> None:
+        self._loads_changed()
+
+    def set_hammers(self, hammers: list) -> None:
+        """As :meth:`Scheme.set_hammers`; every hammer must move in the x–y plane."""
+        for hm in hammers:
+            if abs(hm.direction[2]) > PLANAR_TOL:
+                raise ParameterError(
+                    hm.name + ".direction", tuple(hm.direction), "a direction in the x–y plane (z = 0) for the planar scheme"
+                )
+        super().set_hammers(hammers)
+
+    # ------------------------------------------------------------------ stepping
+    def _advance(self, n_steps, signals, rec_out):
+        b = self.beam
+        return planar_advance(
+            self.qp, self.rp, self.xip, self.strain_prev, self._node_force, self._loaded, self._work,
+            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._Ch, self._Ce0,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
+            self.loads.node, self._load_vec, self.loads.chan, signals,
+            self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
+            self.record_nodes, rec_out,
+        )  # fmt: skip
+
+    def diagnostics(self) -> Diagnostics:
+        planar_diagnostics(
+            self.qp, self.rp, self.xip, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0,
+            self.beam.strain_map_code, self._diag,
+        )
+        return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
+
+    # --------------------------------------------------------------------- state
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The state in the 3D layout of ``"lgvi"`` (``q, r, xi, strain_prev``), so it can
+        be restored into either scheme."""
+        sp = np.zeros((self.beam.elements, 6))
+        sp[:, IN_PLANE] = self.strain_prev.T
+        return {"q": self.q, "r": self.r, "xi": self.xi, "strain_prev": sp, "step_count": np.array(self.step_count)}
+
+    def _set_state_arrays(self, state):
+        q, r, xi, sp = (np.asarray(state[k], dtype=np.float64) for k in ("q", "r", "xi", "strain_prev"))
+        n = self.beam.nodes
+        if q.shape != (n, 4) or r.shape != (n, 3) or xi.shape != (n, 6) or sp.shape != (n - 1, 6):
+            raise ParameterError("state", {k: np.shape(state[k]) for k in ("q", "r", "xi", "strain_prev")}, "arrays of this beam's shapes")
+        if np.abs(q[:, 1:3]).max() > PLANAR_TOL or np.abs(r[:, 2]).max() > PLANAR_TOL * max(np.abs(r).max(), 1.0) \
+                or _out_of_plane_share(xi, np.sqrt(self._J)) > PLANAR_TOL:  # fmt: skip
+            raise ParameterError("state", "out-of-plane state", "a planar state (rotations about z, z = 0, in-plane velocities)")
+        self.qp[0], self.qp[1] = q[:, 0], q[:, 3]
+        self.rp[:] = r[:, :2].T
+        self.xip[:] = xi[:, IN_PLANE].T
+        self.strain_prev[:] = sp[:, IN_PLANE].T
