@@ -1,7 +1,9 @@
-"""Command line: ``reissner-audio render | presets | info``.
+"""Command line: ``reissner-audio render | presets | info | compare | validate``.
 
 Exit codes: 0 success; 2 bad input (one line naming the field, no traceback);
 3 the scheme became unstable (no file written); 130 interrupted (no file written).
+``validate``: 0 every check held, 1 a check failed, 2 bad input.
+``compare`` writes a whole folder or nothing.
 This is the only module that prints.
 """
 from __future__ import annotations
@@ -182,6 +184,134 @@ def cmd_info(args) -> int:
     return 0
 
 
+def _number_list(field: str, items: list[str], allowed: str) -> list[float]:
+    from .errors import ParameterError
+
+    out = []
+    for item in items:
+        try:
+            out.append(float(item))
+        except ValueError:
+            raise ParameterError(field, items, allowed) from None
+    return out
+
+
+def cmd_compare(args) -> int:
+    from .compare import check_amplitudes, compare, default_amplitudes
+    from .errors import ParameterError
+
+    if args.amplitudes is None:
+        amplitudes = default_amplitudes(args.preset)
+    else:
+        amplitudes = check_amplitudes(_number_list("--amplitudes", args.amplitudes, "one or more numbers > 0"))
+    duration = None
+    if args.duration is not None:
+        try:
+            duration = float(args.duration)
+        except ValueError:
+            raise ParameterError("--duration", args.duration, "a duration > 0 s") from None
+        if not (math.isfinite(duration) and duration > 0):
+            raise ParameterError("--duration", args.duration, "a duration > 0 s")
+    bar = None
+    progress = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=None, unit="frame", unit_scale=True, desc="compare", file=sys.stderr, leave=False,
+                   disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+    try:
+        result = compare(args.preset, amplitudes, args.output, _overrides(args.set), duration, progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.quiet:
+        return 0
+    print(f"compared {result.preset}: {result.scheme_nonlinear} against {result.scheme_linear}, both at "
+          f"{result.oversample}x ({result.dt_s * 1e6:.3g} us), {result.duration_s:g} s at {result.sample_rate_hz:g} Hz; "
+          f"fundamental {result.fundamental_model_hz:.2f} Hz (linear model), pickup {result.channel} ({result.unit})")  # fmt: skip
+    for r in result.rows:
+        extra = "none" if not math.isfinite(r.extra_level_db) else f"{r.extra_level_db:.1f} dB ({len(r.extra_partials_hz)})"
+        print(f"  A = {r.amplitude:<8g} shift {r.shift_cents:+9.2f} cents ({r.f_nonlinear_hz:.3f} vs {r.f_linear_hz:.3f} Hz), "
+              f"glide {r.glide_start_cents:+.1f} -> {r.glide_end_cents:+.1f} cents, difference {r.difference_db:7.1f} dB, "
+              f"extra partials {extra}")  # fmt: skip
+    for nl, lin in result.wav_paths:
+        print(f"wrote {nl}")
+        print(f"wrote {lin}")
+    for path in result.figures.values():
+        print(f"wrote {path}")
+    print(f"wrote {result.summary}")
+    return 0
+
+
+def _strictness(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer from 1 to 10") from None
+    if not 1 <= v <= 10:
+        raise argparse.ArgumentTypeError(f"{v} is not an integer from 1 to 10")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 0") from None
+    if not 0 <= v < 2**32:
+        raise argparse.ArgumentTypeError(f"{v} is not an integer from 0 to 4294967295")
+    return v
+
+
+def cmd_validate(args) -> int:
+    """Run the validation suite; one line per check with its figure."""
+    from .validate import Context, check_names, iter_validation
+
+    only = None
+    if args.only:
+        only = [c.strip() for item in args.only for c in item.split(",") if c.strip()]
+    names = check_names(only)
+    ctx = Context(args.preset, _overrides(args.set), seed=args.seed, strictness=args.strictness)
+    width = max(len(n) for n in names)
+    print(f"validate {ctx.name} ({ctx.path}), strictness {ctx.strictness}, seed {ctx.seed}: "
+          f"{ctx.scene.beam.elements} elements, K = {ctx.scene.oversampling()[0]} at {ctx.scene.render.sample_rate_hz:g} Hz")  # fmt: skip
+    failed = []
+    total = 0.0
+    for r in iter_validation(ctx, only):
+        total += r.seconds
+        mark = "PASS" if r.passed else "FAIL"
+        skipped = f", {r.skipped} skipped" if r.skipped else ""
+        print(f"{mark} {r.name:<{width}}  {r.cases:5d} cases, {r.failures:3d} failures{skipped}  {r.figure}  [{r.seconds:.1f} s]", flush=True)
+        if r.detail and (args.verbose or not r.passed):
+            print(f"     {'':<{width}}  {r.detail}", flush=True)
+        if not r.passed:
+            failed.append(r.name)
+    n = len(names)
+    if failed:
+        print(f"{len(failed)} of {n} checks failed ({', '.join(failed)}) in {total:.1f} s")
+        return 1
+    print(f"all {n} checks passed in {total:.1f} s")
+    return 0
+
+
+def _add_validate_parser(sub) -> None:
+    v = sub.add_parser("validate", help="run the validation suite (block sizes, lifecycle, rates, automation, values, "
+                                         "guards, allocation, fuzzing, WAV, long runs) on a preset")  # fmt: skip
+    v.add_argument("preset", help="a preset name (see 'presets') or a .toml path")
+    v.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (default 0)")
+    v.add_argument("--strictness", type=_strictness, default=5, metavar="1..10",
+                   help="more cases and longer excerpts as it grows (default 5)")  # fmt: skip
+    v.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a preset value before every check")
+    v.add_argument("--only", action="append", metavar="CHECK[,CHECK]", help="run only these checks")
+    v.add_argument("-v", "--verbose", action="store_true", help="print every check's detail line")
+    v.set_defaults(func=cmd_validate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description="Sound from the nonlinear physics of Reissner beams.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -202,6 +332,17 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--tolerance-cents", type=float, default=1.0, help="planner pitch tolerance (cents)")
     i.add_argument("--band-hz", type=float, default=None, help="planner band: highest partial that matters (Hz)")
     i.set_defaults(func=cmd_info)
+    c = sub.add_parser("compare", help="the nonlinear model against its linearisation: WAV pairs, figures, numbers")
+    c.add_argument("preset", help="a preset name (see 'presets') or a .toml path")
+    c.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="output folder (an existing one, or a new one in an existing folder)")
+    c.add_argument("--amplitudes", nargs="*", metavar="A",
+                   help="factors on every excitation's strength (default: a set that shows the effect for the preset)")
+    c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a preset value, e.g. beam.elements=16")
+    c.add_argument("--duration", metavar="S", help="length of every render (s); default the preset's")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    c.set_defaults(func=cmd_compare)
+    _add_validate_parser(sub)
     return p
 
 

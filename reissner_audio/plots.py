@@ -1,0 +1,435 @@
+"""Figures of the nonlinear-against-linear comparison (PNG, matplotlib's "Agg" backend).
+
+This is the only module that imports matplotlib. Every function takes numbers
+(arrays in physical units), draws one figure and writes it to ``path`` atomically (a
+temporary file in the same folder, then a rename), and returns the path. Axes carry
+their units, both models share one colour or level scale so that a difference in
+loudness stays visible, and every figure has a title and a legend.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy.signal  # noqa: E402
+
+__all__ = [
+    "UNITS", "spectrogram_pair", "pitch_glide", "extra_partials", "backbone",
+    "energy", "spectrum_pair", "orbit",
+]
+
+#: Unit of each pickup quantity, for axis labels.
+UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s²", "strain": "strain"}
+
+NONLINEAR_COLOR = "tab:red"
+LINEAR_COLOR = "tab:blue"
+DPI = 110
+
+
+def _save(fig, path: str | os.PathLike) -> Path:
+    """Write ``fig`` to ``path`` as PNG atomically and close it."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=f".{path.name}.", suffix=".png.part")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=DPI)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _colors(n: int) -> list:
+    cmap = plt.get_cmap("viridis")
+    return [cmap(0.85 * i / max(n - 1, 1)) for i in range(n)]
+
+
+def _amp_label(a: float) -> str:
+    return f"A = {a:g}"
+
+
+def spectrogram_pair(
+    x_linear: np.ndarray,
+    x_nonlinear: np.ndarray,
+    fs: float,
+    path: str | os.PathLike,
+    *,
+    title: str = "",
+    unit: str = "m/s",
+    fmin_hz: float = 20.0,
+    fmax_hz: float | None = None,
+    range_db: float = 100.0,
+) -> Path:
+    """Spectrograms of the two models side by side (linear | nonlinear), one level scale.
+
+    Parameters
+    ----------
+    x_linear, x_nonlinear : ndarray (n,)
+        The two renders of the same pickup (physical unit ``unit``), at ``fs`` (Hz).
+    path : path
+        PNG to write.
+    title : str
+        Figure title (the scene and the excitation strength).
+    unit : str
+        Unit of the samples; levels are dB re 1 of it.
+    fmin_hz, fmax_hz : float
+        Frequency axis (Hz, logarithmic); ``fmax_hz`` defaults to ``fs/2``.
+    range_db : float
+        Levels shown below the common maximum (dB).
+    """
+    n = min(len(x_linear), len(x_nonlinear))
+    nper = int(2 ** np.clip(np.round(np.log2(n / 12)), 8, 13))
+    specs = []
+    for x in (x_linear, x_nonlinear):
+        f, t, S = scipy.signal.spectrogram(np.asarray(x[:n], float), fs, window="hann", nperseg=nper,
+                                           noverlap=3 * nper // 4, scaling="spectrum", mode="magnitude")
+        specs.append(20 * np.log10(2 * S + 1e-300))  # dB re 1 unit (amplitude of a sinusoid)
+    top = max(s.max() for s in specs)
+    fmax = 0.5 * fs if fmax_hz is None else fmax_hz
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), sharey=True, constrained_layout=True)
+    keep = (f >= fmin_hz) & (f <= fmax)
+    im = None
+    for ax, s, name in zip(axes, specs, ("linearised model", "geometrically exact (nonlinear)")):
+        im = ax.pcolormesh(t, f[keep], s[keep], vmin=top - range_db, vmax=top, cmap="magma", shading="auto")
+        ax.set_yscale("log")
+        ax.set_ylim(max(fmin_hz, f[keep][0] if keep.any() else fmin_hz), fmax)
+        ax.set_xlabel("time (s)")
+        ax.set_title(name)
+    axes[0].set_ylabel("frequency (Hz)")
+    cb = fig.colorbar(im, ax=axes, shrink=0.95)
+    cb.set_label(f"level (dB re 1 {unit})")
+    fig.suptitle(title or "Spectrograms, linear | nonlinear")
+    return _save(fig, path)
+
+
+def pitch_glide(
+    times_s: Sequence[np.ndarray],
+    cents: Sequence[np.ndarray],
+    amplitudes: Sequence[float],
+    f_ref_hz: float,
+    path: str | os.PathLike,
+    *,
+    linear_times_s: Sequence[np.ndarray] | None = None,
+    linear_cents: Sequence[np.ndarray] | None = None,
+    title: str = "",
+) -> Path:
+    """The fundamental's pitch against time, in cents from the linear model's, per
+    excitation strength (nonlinear solid; the linear model dashed).
+
+    Parameters
+    ----------
+    times_s, cents : sequences of ndarray
+        One partial track per strength: frame times (s) and the deviation (cents) from
+        ``f_ref_hz``; NaN where the track is absent.
+    amplitudes : sequence of float
+        The excitation factor of each track (legend).
+    f_ref_hz : float
+        The linear fundamental (Hz), 0 cents; the right axis reads Hz.
+    linear_times_s, linear_cents : sequences of ndarray, optional
+        The linear model's tracks, drawn dashed.
+    """
+    fig, ax = plt.subplots(figsize=(8, 4.6), constrained_layout=True)
+    cols = _colors(len(amplitudes))
+    for k, (t, c, a) in enumerate(zip(times_s, cents, amplitudes)):
+        ax.plot(t, c, "-", color=cols[k], lw=2, label=f"nonlinear, {_amp_label(a)}")
+    if linear_times_s is not None:
+        for k, (t, c) in enumerate(zip(linear_times_s, linear_cents)):
+            ax.plot(t, c, "--", color=cols[k], lw=1.2, label="linear model" if k == len(cols) - 1 else None)
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(f"fundamental − linear fundamental (cents)")
+    sec = ax.secondary_yaxis("right", functions=(lambda c: f_ref_hz * 2.0 ** (np.asarray(c) / 1200.0),
+                                                 lambda f: 1200.0 * np.log2(np.maximum(np.asarray(f), 1e-12) / f_ref_hz)))
+    sec.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter(useOffset=False))
+    sec.set_ylabel("fundamental (Hz)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or f"Pitch glide of the fundamental (linear {f_ref_hz:.2f} Hz)")
+    return _save(fig, path)
+
+
+def extra_partials(
+    amplitudes: Sequence[float],
+    total_db: Sequence[float],
+    partial_amplitudes: Sequence[float],
+    partial_levels_db: Sequence[float],
+    difference_db: Sequence[float],
+    path: str | os.PathLike,
+    *,
+    floor_db: float = -100.0,
+    title: str = "",
+) -> Path:
+    """Left: the level of the partials the linear model lacks against excitation
+    strength (their power sum, and each one). Right: the difference between the two
+    renders, ``10 log10(Σ(nl − lin)² / Σ lin²)``, against excitation strength.
+
+    Parameters
+    ----------
+    amplitudes : sequence of float
+        Excitation factors A (dimensionless, the preset's strength × A).
+    total_db : sequence of float
+        Power sum of the extra partials per A (dB re the strongest peak); −inf if none.
+    partial_amplitudes, partial_levels_db : sequences of float
+        Every extra partial as (A, level dB re the strongest peak), for the scatter.
+    difference_db : sequence of float
+        Per A (dB).
+    floor_db : float
+        Where "none found" (−inf) is drawn (dB).
+    """
+    a = np.asarray(amplitudes, float)
+    tot = np.asarray(total_db, float)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    if len(partial_amplitudes):
+        ax.scatter(partial_amplitudes, partial_levels_db, s=14, color="0.45", alpha=0.7, label="each extra partial")
+    shown = np.where(np.isfinite(tot), tot, floor_db)
+    ax.plot(a, shown, "o-", color=NONLINEAR_COLOR, lw=2, label="all extra partials (power sum)")
+    if np.any(~np.isfinite(tot)):
+        ax.plot(a[~np.isfinite(tot)], shown[~np.isfinite(tot)], "v", color=NONLINEAR_COLOR, ms=9,
+                label=f"none above {floor_db:g} dB")
+    ax.set_xscale("log")
+    ax.set_xlabel("excitation strength A (× the preset's)")
+    ax.set_ylabel("level (dB re the strongest partial)")
+    ax.set_title("Partials the linear model does not have")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    d = np.asarray(difference_db, float)
+    bx.plot(a, np.where(np.isfinite(d), d, np.nan), "s-", color="k", lw=2, label="nonlinear − linear")
+    bx.set_xscale("log")
+    bx.set_xlabel("excitation strength A (× the preset's)")
+    bx.set_ylabel("difference energy / linear energy (dB)")
+    bx.set_title("How far the two renders differ")
+    bx.grid(alpha=0.3, which="both")
+    bx.legend(fontsize=8)
+    fig.suptitle(title or "Nonlinear against linear")
+    return _save(fig, path)
+
+
+def backbone(
+    mode_amplitude_nonlinear: Sequence[float],
+    freqs_nonlinear_hz: Sequence[float],
+    mode_amplitude_linear: Sequence[float],
+    freqs_linear_hz: Sequence[float],
+    amplitudes: Sequence[float],
+    path: str | os.PathLike,
+    *,
+    unit: str = "m/s",
+    title: str = "",
+) -> Path:
+    """The backbone of the fundamental: its early frequency against its amplitude, for
+    both models, each point labelled with its excitation factor and its shift (cents).
+
+    Parameters
+    ----------
+    mode_amplitude_nonlinear, freqs_nonlinear_hz : sequences of float
+        Per render: the mode's amplitude (``unit``) and early frequency (Hz).
+    mode_amplitude_linear, freqs_linear_hz : sequences of float
+        The same for the linear model.
+    amplitudes : sequence of float
+        The excitation factors (labels).
+    """
+    an, fn = np.asarray(mode_amplitude_nonlinear, float), np.asarray(freqs_nonlinear_hz, float)
+    al, fl = np.asarray(mode_amplitude_linear, float), np.asarray(freqs_linear_hz, float)
+    fig, ax = plt.subplots(figsize=(8, 4.6), constrained_layout=True)
+    ax.plot(al, fl, "o--", color=LINEAR_COLOR, mfc="white", lw=1.5, label="linearised model")
+    ax.plot(an, fn, "o-", color=NONLINEAR_COLOR, lw=2, label="geometrically exact (nonlinear)")
+    for x, f, f0, a in zip(an, fn, fl, amplitudes):
+        if np.isfinite(f) and np.isfinite(f0) and f0 > 0:
+            ax.annotate(f"A={a:g}\n{1200 * math.log2(f / f0):+.2f} c", (x, f), textcoords="offset points",
+                        xytext=(6, 6), fontsize=8)
+    ax.set_xscale("log")
+    ax.margins(x=0.12, y=0.15)
+    ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter(useOffset=False))
+    ax.ticklabel_format(axis="y", style="plain", useOffset=False)
+    ax.set_xlabel(f"amplitude of the mode over the first periods ({unit})")
+    ax.set_ylabel("early frequency of the fundamental (Hz)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=9)
+    ax.set_title(title or "Backbone of the fundamental")
+    return _save(fig, path)
+
+
+def energy(
+    times_s: Sequence[np.ndarray],
+    energy_nonlinear_j: Sequence[np.ndarray],
+    energy_linear_j: Sequence[np.ndarray],
+    amplitudes: Sequence[float],
+    path: str | os.PathLike,
+    *,
+    title: str = "",
+) -> Path:
+    """Total energy of the beam against time, both models (nonlinear solid, linear
+    dashed), one colour per excitation strength; below, their relative difference
+    ``E_nonlinear / E_linear − 1``.
+
+    Parameters
+    ----------
+    times_s : sequence of ndarray
+        Times of the diagnostics (s), per strength.
+    energy_nonlinear_j, energy_linear_j : sequences of ndarray
+        Energy (J) of each model at those times.
+    amplitudes : sequence of float
+        The excitation factors (legend).
+    """
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, constrained_layout=True,
+                                 gridspec_kw={"height_ratios": [3, 2]})
+    cols = _colors(len(amplitudes))
+    lows, highs = [], []
+    for k, (t, en, el, a) in enumerate(zip(times_s, energy_nonlinear_j, energy_linear_j, amplitudes)):
+        en, el = np.asarray(en, float), np.asarray(el, float)
+        ax.plot(t, np.where(en > 0, en, np.nan), "-", color=cols[k], lw=2, label=f"nonlinear, {_amp_label(a)}")
+        ax.plot(t, np.where(el > 0, el, np.nan), "--", color="k", lw=0.9, label="linear" if k == len(cols) - 1 else None)
+        loud = el > 1e-3 * np.max(el, initial=0.0)  # once the excitation has put energy in
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(loud, en / el - 1.0, np.nan)
+        bx.plot(t, rel, "-", color=cols[k], lw=1.5, label=_amp_label(a))
+        if loud.any():
+            lows.append(min(en[loud].min(), el[loud].min()))
+            highs.append(max(en.max(), el.max()))
+    if lows:
+        ax.set_ylim(0.3 * min(lows), 3.0 * max(highs))
+    ax.set_yscale("log")
+    ax.set_ylabel("energy of the beam (J)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, ncol=2)
+    ax.set_title(title or "Energy against time")
+    bx.axhline(0.0, color="0.5", lw=0.8)
+    bx.set_xlabel("time (s)")
+    bx.set_ylabel("E_nonlinear / E_linear − 1")
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=8, ncol=len(amplitudes))
+    return _save(fig, path)
+
+
+def spectrum_pair(
+    freqs_hz: np.ndarray,
+    level_nonlinear_db: np.ndarray,
+    level_linear_db: np.ndarray,
+    path: str | os.PathLike,
+    *,
+    marks_hz: Sequence[float] = (),
+    marks_label: str = "",
+    unit: str = "m/s",
+    fmin_hz: float | None = None,
+    fmax_hz: float | None = None,
+    floor_db: float | None = None,
+    title: str = "",
+    panels: Sequence[tuple] = (),
+) -> Path:
+    """Spectra of the two models overlaid, with vertical marks (e.g. closed-form
+    frequencies).
+
+    Parameters
+    ----------
+    freqs_hz : ndarray (m,)
+        Frequencies (Hz).
+    level_nonlinear_db, level_linear_db : ndarray (m,)
+        Amplitude spectra (dB re 1 ``unit``).
+    marks_hz : sequence of float
+        Frequencies to mark (Hz), labelled ``marks_label`` in the legend.
+    fmin_hz, fmax_hz : float, optional
+        Frequency range (Hz).
+    floor_db : float, optional
+        Lowest level shown (dB re 1 ``unit``).
+    panels : sequence of (name, nonlinear_db, linear_db[, unit])
+        More pickups drawn below, each in its own panel (same frequencies, the unit
+        ``unit`` unless given); the first panel is named by ``title``.
+    """
+    rows = [("", level_nonlinear_db, level_linear_db, unit), *[(*p, unit)[:4] for p in panels]]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(10, 3.4 * len(rows) + 0.6), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    for ax, (name, ln, ll, u) in zip(axes[:, 0], rows):
+        ax.plot(freqs_hz, ll, color=LINEAR_COLOR, lw=1.0, label="linearised model")
+        ax.plot(freqs_hz, ln, color=NONLINEAR_COLOR, lw=1.0, alpha=0.85, label="geometrically exact (nonlinear)")
+        for i, f in enumerate(marks_hz):
+            ax.axvline(f, color="k", ls=":", lw=1.0, label=marks_label if i == 0 and marks_label else None)
+        ax.set_ylabel(f"level (dB re 1 {u})")
+        ax.grid(alpha=0.3)
+        top = np.nanmax(np.concatenate([ln[np.isfinite(ln)], ll[np.isfinite(ll)]]))
+        ax.set_ylim(floor_db if floor_db is not None and u == unit else top - 120, top + 5)
+        if name:
+            ax.set_title(name, fontsize=10)
+        ax.legend(fontsize=8, loc="upper right")
+    ax = axes[-1, 0]
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_xlim(fmin_hz if fmin_hz is not None else freqs_hz[0], fmax_hz if fmax_hz is not None else freqs_hz[-1])
+    fig.suptitle(title or "Spectra, nonlinear against linear")
+    return _save(fig, path)
+
+
+def orbit(
+    y_nonlinear: np.ndarray,
+    z_nonlinear: np.ndarray,
+    y_linear: np.ndarray,
+    z_linear: np.ndarray,
+    path: str | os.PathLike,
+    *,
+    unit: str = "mm",
+    scale: float = 1e3,
+    title: str = "",
+    time_s: np.ndarray | None = None,
+    ellipse: tuple | None = None,
+) -> Path:
+    """The tip's trajectory in the cross-section plane (z against y), both models, and
+    optionally the orientation of the orbit's ellipse against time.
+
+    Parameters
+    ----------
+    y_nonlinear, z_nonlinear, y_linear, z_linear : ndarray (n,)
+        Displacements (m) along y and z.
+    unit, scale : str, float
+        Axis unit and the factor from metres to it (default mm, 1e3).
+    time_s : ndarray (n,), optional
+        Times (s); the orbits are then coloured by time.
+    ellipse : tuple (t_s, angle_nonlinear_deg, angle_linear_deg), optional
+        The major axis' direction per period (degrees from y), drawn in a third panel
+        (see :func:`reissner_audio.analysis.orbit_ellipse`).
+    """
+    n_panels = 3 if ellipse is not None else 2
+    fig, axes = plt.subplots(1, n_panels, figsize=(5.2 * n_panels + 1.0, 5.0), constrained_layout=True)
+    pts = None
+    lim = 1.05 * scale * max(np.max(np.abs(v)) for v in (y_nonlinear, z_nonlinear, y_linear, z_linear))
+    for ax, (y, z, name, col) in zip(axes[:2], ((y_linear, z_linear, "linearised model", LINEAR_COLOR),
+                                                 (y_nonlinear, z_nonlinear, "geometrically exact (nonlinear)", NONLINEAR_COLOR))):
+        y, z = np.asarray(y) * scale, np.asarray(z) * scale
+        if time_s is not None:
+            pts = ax.scatter(y, z, c=time_s, s=0.4, cmap="viridis", rasterized=True)
+        else:
+            ax.plot(y, z, color=col, lw=0.6)
+        ax.plot(y[:1], z[:1], "k^", ms=7, label="start")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel(f"tip displacement along y ({unit})")
+        ax.set_ylabel(f"tip displacement along z ({unit})")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    if time_s is not None:
+        cb = fig.colorbar(pts, ax=axes[:2], shrink=0.85, location="bottom", aspect=40)
+        cb.set_label("time (s)")
+    if ellipse is not None:
+        t, a_nl, a_lin = ellipse
+        cx = axes[2]
+        cx.plot(t, a_lin, "o--", color=LINEAR_COLOR, ms=3, lw=1.2, label="linearised model")
+        cx.plot(t, a_nl, "o-", color=NONLINEAR_COLOR, ms=3, lw=2, label="geometrically exact")
+        cx.set_xlabel("time (s)")
+        cx.set_ylabel("direction of the orbit's major axis (degrees from y)")
+        cx.set_title("Precession of the orbit (first mode)")
+        cx.grid(alpha=0.3)
+        cx.legend(fontsize=8)
+    fig.suptitle(title or "Tip trajectory in the cross-section plane")
+    return _save(fig, path)
