@@ -14,7 +14,10 @@ DISPLACEMENT, VELOCITY, ACCELERATION, STRAIN = 0, 1, 2, 3
 
 
 @kernel
-def pickup_signals(rec, n_steps, col_a, col_b, frac, code, axis, direction, surface_m, rest, inv_h, dt, prev, out):
+def pickup_signals(
+    rec, n_steps, col_a, col_b, frac, code, axis, direction, surface_m, rest, inv_h, dt, prev, out,
+    linear, rest_qa, rest_qb, rest_ra, rest_rb,
+):  # fmt: skip
     """Write ``out[i, p]`` for steps ``i < n_steps`` and pickups ``p``.
 
     Parameters
@@ -39,6 +42,12 @@ def pickup_signals(rec, n_steps, col_a, col_b, frac, code, axis, direction, surf
     prev : (P,)
         Velocity signal of the previous step (for acceleration), updated in place.
     out : (≥ n_steps, P)
+    linear : bool
+        Read a linearised model linearly: directions and velocities are turned by the
+        *rest* rotations, and the strain is ``(δ_b − δ_a)/h`` of the rest-frame
+        perturbations (straight beam), so every output is linear in the state.
+    rest_qa, rest_qb, rest_ra, rest_rb : (P, 4), (P, 4), (P, 3), (P, 3)
+        Rest quaternions and positions of the two nodes of each pickup.
     """
     n_p = col_a.shape[0]
     for i in range(n_steps):
@@ -47,6 +56,20 @@ def pickup_signals(rec, n_steps, col_a, col_b, frac, code, axis, direction, surf
             B = rec[i, col_b[p]]
             t = frac[p]
             c = code[p]
+            if c == STRAIN and linear:
+                # δω = 2 vec(q0⁻¹ q)/w and δu = R0ᵀ(r − r0) at both nodes
+                aw, ax, ay, az = qconjmul_s(rest_qa[p, 0], rest_qa[p, 1], rest_qa[p, 2], rest_qa[p, 3], A[3], A[4], A[5], A[6])
+                bw, bx, by, bz = qconjmul_s(rest_qb[p, 0], rest_qb[p, 1], rest_qb[p, 2], rest_qb[p, 3], B[3], B[4], B[5], B[6])
+                ua = qrotT_s(rest_qa[p, 0], rest_qa[p, 1], rest_qa[p, 2], rest_qa[p, 3],
+                             A[0] - rest_ra[p, 0], A[1] - rest_ra[p, 1], A[2] - rest_ra[p, 2])  # fmt: skip
+                ub = qrotT_s(rest_qb[p, 0], rest_qb[p, 1], rest_qb[p, 2], rest_qb[p, 3],
+                             B[0] - rest_rb[p, 0], B[1] - rest_rb[p, 1], B[2] - rest_rb[p, 2])  # fmt: skip
+                stretch = (ub[0] - ua[0]) * inv_h
+                if axis[p] == 1:
+                    out[i, p] = stretch - surface_m[p] * 2.0 * (bz / bw - az / aw) * inv_h
+                else:
+                    out[i, p] = stretch + surface_m[p] * 2.0 * (by / bw - ay / aw) * inv_h
+                continue
             if c == STRAIN:
                 rw, rx, ry, rz = qconjmul_s(A[3], A[4], A[5], A[6], B[3], B[4], B[5], B[6])
                 if rw < 0.0:
@@ -60,12 +83,19 @@ def pickup_signals(rec, n_steps, col_a, col_b, frac, code, axis, direction, surf
                     out[i, p] = stretch + surface_m[p] * x[1] * inv_h
                 continue
             # direction: spatial, or a material axis of the interpolated section
+            # the rotations that turn body vectors: the current ones, or the rest ones
+            if linear:
+                qa0, qa1, qa2, qa3 = rest_qa[p, 0], rest_qa[p, 1], rest_qa[p, 2], rest_qa[p, 3]
+                qb0, qb1, qb2, qb3 = rest_qb[p, 0], rest_qb[p, 1], rest_qb[p, 2], rest_qb[p, 3]
+            else:
+                qa0, qa1, qa2, qa3 = A[3], A[4], A[5], A[6]
+                qb0, qb1, qb2, qb3 = B[3], B[4], B[5], B[6]
             if axis[p] >= 0:
-                s = 1.0 if A[3] * B[3] + A[4] * B[4] + A[5] * B[5] + A[6] * B[6] >= 0.0 else -1.0
-                qw = (1.0 - t) * A[3] + t * s * B[3]
-                qx = (1.0 - t) * A[4] + t * s * B[4]
-                qy = (1.0 - t) * A[5] + t * s * B[5]
-                qz = (1.0 - t) * A[6] + t * s * B[6]
+                s = 1.0 if qa0 * qb0 + qa1 * qb1 + qa2 * qb2 + qa3 * qb3 >= 0.0 else -1.0
+                qw = (1.0 - t) * qa0 + t * s * qb0
+                qx = (1.0 - t) * qa1 + t * s * qb1
+                qy = (1.0 - t) * qa2 + t * s * qb2
+                qz = (1.0 - t) * qa3 + t * s * qb3
                 inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
                 e0 = 1.0 if axis[p] == 0 else 0.0
                 e1 = 1.0 if axis[p] == 1 else 0.0
@@ -79,8 +109,8 @@ def pickup_signals(rec, n_steps, col_a, col_b, frac, code, axis, direction, surf
                 x2 = (1.0 - t) * A[2] + t * B[2] - rest[p, 2]
                 out[i, p] = x0 * u0 + x1 * u1 + x2 * u2
                 continue
-            va0, va1, va2 = qrot_s(A[3], A[4], A[5], A[6], A[10], A[11], A[12])
-            vb0, vb1, vb2 = qrot_s(B[3], B[4], B[5], B[6], B[10], B[11], B[12])
+            va0, va1, va2 = qrot_s(qa0, qa1, qa2, qa3, A[10], A[11], A[12])
+            vb0, vb1, vb2 = qrot_s(qb0, qb1, qb2, qb3, B[10], B[11], B[12])
             v = ((1.0 - t) * va0 + t * vb0) * u0 + ((1.0 - t) * va1 + t * vb1) * u1 + ((1.0 - t) * va2 + t * vb2) * u2
             if c == VELOCITY:
                 out[i, p] = v

@@ -131,6 +131,11 @@ class Synth:
         self._surface = np.array([self._surface_distance(pk) for pk in scene.pickups])
         q0, r0 = rest_configuration(beam)
         self._rest = np.array([(1 - t) * r0[j] + t * r0[j + 1] for j, t in (beam.node_index(pk.position_m) for pk in scene.pickups)])
+        ja = [nodes[c] for c in col_a]
+        jb = [nodes[c] for c in col_b]
+        self._rest_qa, self._rest_qb = q0[ja].copy(), q0[jb].copy()
+        self._rest_ra, self._rest_rb = r0[ja].copy(), r0[jb].copy()
+        self._linear = not cls.nonlinear  # a linearised model is read linearly
         self._prev = np.zeros(self.n_channels)
         self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
         self._pk = np.zeros((n_steps, self.n_channels))
@@ -245,6 +250,7 @@ class Synth:
         pickup_signals(
             self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
+            self._linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb,
         )  # fmt: skip
         self._decimator.process(self._pk[:n], out)
         if self._hp_coef is not None:

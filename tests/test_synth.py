@@ -155,3 +155,19 @@ def test_modes_above_nyquist_do_not_fold_into_the_band():
     # the in-band partials are there
     for p in partials[partials < 0.4 * fs][:4]:
         assert level(p) > -60
+
+
+@pytest.mark.parametrize("pickup", [ra.Pickup(0.0, "velocity", (0, 0.6, 0.8)), ra.Pickup(0.1, "acceleration", "e2"),
+                                    ra.Pickup(0.2, "strain", "e3"), ra.Pickup(0.5, "displacement", "e3")])  # fmt: skip
+def test_the_linear_model_is_heard_linearly(pickup):
+    """Superposition: the linear render of a strike 100× stronger is exactly 100× the
+    render (to round-off) for every pickup quantity and direction."""
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=8)
+
+    def render(impulse):
+        scene = ra.Scene(beam, [ra.Strike(position_m=0.1, direction=(0, 0.6, 0.8), impulse_ns=impulse)], [pickup],
+                         ra.RenderSettings(duration_s=0.05, model="linear", normalize="none"))  # fmt: skip
+        return ra.render(scene).audio[:, 0]
+
+    small, big = render(1e-3), render(1e-1)
+    assert np.abs(big - 100 * small).max() < 1e-9 * np.abs(big).max()
