@@ -42,6 +42,14 @@ def _positive(field_name: str, value: float) -> float:
     return x
 
 
+def _dimension(field_name: str, value: float) -> float:
+    """A section dimension (m): from 1 µm to 10 m (the model's step underflows below)."""
+    x = _real(value)
+    if x is None or not math.isfinite(x) or not 1e-6 <= x <= 10.0:
+        raise ParameterError(field_name, value, "a positive dimension from 1e-06 to 10 m")
+    return x
+
+
 def _nonnegative(field_name: str, value: float) -> float:
     x = _real(value)
     if x is None or not math.isfinite(x) or x < 0.0:
@@ -150,15 +158,15 @@ class Section:
         if not isinstance(self.shape, str):
             raise ParameterError(p + "shape", self.shape, "one of 'circle', 'rectangle', 'tube'")
         if self.shape == "circle":
-            object.__setattr__(self, "radius_m", _positive(p + "radius_m", self.radius_m))
+            object.__setattr__(self, "radius_m", _dimension(p + "radius_m", self.radius_m))
         elif self.shape == "rectangle":
-            object.__setattr__(self, "width_m", _positive(p + "width_m", self.width_m))
-            object.__setattr__(self, "thickness_m", _positive(p + "thickness_m", self.thickness_m))
+            object.__setattr__(self, "width_m", _dimension(p + "width_m", self.width_m))
+            object.__setattr__(self, "thickness_m", _dimension(p + "thickness_m", self.thickness_m))
         elif self.shape == "tube":
-            ro = _positive(p + "outer_radius_m", self.outer_radius_m)
+            ro = _dimension(p + "outer_radius_m", self.outer_radius_m)
             ri = _nonnegative(p + "inner_radius_m", self.inner_radius_m)
-            if not ri < ro:
-                raise ParameterError(p + "inner_radius_m", self.inner_radius_m, f"below outer_radius_m = {ro!r}")
+            if not ri < ro or (ri > 0 and ro - ri < 1e-6):
+                raise ParameterError(p + "inner_radius_m", self.inner_radius_m, f"0, or a wall of at least 1e-06 m below outer_radius_m = {ro!r}")
             object.__setattr__(self, "outer_radius_m", ro)
             object.__setattr__(self, "inner_radius_m", ri)
         else:

@@ -138,6 +138,7 @@ def design_antialias_fir(
     limit_stop = 0.98 * delta_s  # margin for sidelobe peaks between grid points
     limit_pass_db = 0.5 * rip
     max_taps = int(1.5 * numtaps) + 11
+    step = 2 * max(1, numtaps // 200)  # long filters: grow by ~1 % a try, not 2 taps
     while numtaps <= max_taps:
         h = _finish_taps(scipy.signal.firwin(numtaps, cutoff, window=("kaiser", beta), fs=fs_in))
         n_grid = 1 << max(15, int(math.ceil(math.log2(16 * numtaps))))
@@ -148,7 +149,7 @@ def design_antialias_fir(
         pass_db = np.abs(20.0 * np.log10(pass_h)).max()
         if stop <= limit_stop and pass_db <= limit_pass_db:
             return h
-        numtaps += 2
+        numtaps += step
     raise ParameterError(  # pragma: no cover - the Kaiser estimate is within a few taps
         "decimator.stopband_attenuation_db", stopband_attenuation_db, "a specification the Kaiser design can meet"
     )
@@ -311,7 +312,7 @@ class Decimator:
         L = self.n_taps
         p = int(self._istate[0])
         # the next write goes to p (and p+L); the last L-1 frames are ring[:, p+1 : p+L]
-        history = np.ascontiguousarray(self._ring[:, p + 1 : p + L].T)
+        history = self._ring[:, p + 1 : p + L].T.copy()  # a snapshot, also for one channel
         return {"history": history, "phase": np.array(self._istate[1], dtype=np.int64)}
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:

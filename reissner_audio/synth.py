@@ -299,6 +299,11 @@ class Synth:
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` snapshot bit-exactly (same scene and rate)."""
         self._require_prepared()
+        for key in ("pickup_prev", "highpass"):
+            if not np.all(np.isfinite(state[key])):
+                raise ParameterError(f"state.{key}", "non-finite", "finite values (a state from get_state)")
+        if not np.all(np.isfinite(state["decimator"]["history"])):
+            raise ParameterError("state.decimator.history", "non-finite", "finite values (a state from get_state)")
         self._scheme.set_state(state["scheme"])
         self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
