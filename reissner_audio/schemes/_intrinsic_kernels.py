@@ -25,21 +25,41 @@ import math
 
 from .._excitation_kernels import hammer_force
 from .._numba import helper, kernel
-from ..lie import cay_s, coad_s, cross_s, qmul_s, qrot_s, qrotT_s
+from ..lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
 
 CLAMPED, PINNED = 1, 2
 
 
-@helper
+# The two products of the right-hand side are small compiled functions of their own
+# (``kernel``, inlined by LLVM, not by numba's IR inliner): that keeps the compile
+# time of the step kernel down at no cost in speed.
+@kernel
 def ad_s(a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
     """``ad_a b = (ω_a×ω_b, ω_a×v_b − ω_b×v_a)``."""
-    w0, w1, w2 = cross_s(a0, a1, a2, b0, b1, b2)
-    x0, x1, x2 = cross_s(a0, a1, a2, b3, b4, b5)
-    y0, y1, y2 = cross_s(b0, b1, b2, a3, a4, a5)
-    return w0, w1, w2, x0 - y0, x1 - y1, x2 - y2
+    return (
+        a1 * b2 - a2 * b1,
+        a2 * b0 - a0 * b2,
+        a0 * b1 - a1 * b0,
+        a1 * b5 - a2 * b4 - (b1 * a5 - b2 * a4),
+        a2 * b3 - a0 * b5 - (b2 * a3 - b0 * a5),
+        a0 * b4 - a1 * b3 - (b0 * a4 - b1 * a3),
+    )
 
 
-@helper
+@kernel
+def coad_k(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
+    """``ad*_(ω,v)(m, f) = (m×ω + f×v, f×ω)`` (as ``lie.coad_s``)."""
+    return (
+        m1 * w2 - m2 * w1 + f1 * v2 - f2 * v1,
+        m2 * w0 - m0 * w2 + f2 * v0 - f0 * v2,
+        m0 * w1 - m1 * w0 + f0 * v1 - f1 * v0,
+        f1 * w2 - f2 * w1,
+        f2 * w0 - f0 * w2,
+        f0 * w1 - f1 * w0,
+    )
+
+
+@kernel
 def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, nonlinear,
          node_force, node_loaded, has_loads, q):  # fmt: skip
     """``out = dt (Ã Y + B̃(Ys) + f0 + loads)`` (see module docstring), held rows zero.
@@ -76,7 +96,7 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
         S3 = C3 * (e3 + eta * d3)
         S4 = C4 * (e4 + eta * d4)
         S5 = C5 * (e5 + eta * d5)
-        p0, p1, p2, p3, p4, p5 = coad_s(e0, e1, e2, e3, e4, e5, sb0, sb1, sb2, sb3, sb4, sb5)
+        p0, p1, p2, p3, p4, p5 = coad_k(e0, e1, e2, e3, e4, e5, sb0, sb1, sb2, sb3, sb4, sb5)
         if nonlinear:
             a0, a1, a2, a3, a4, a5 = Ys[k, 0], Ys[k, 1], Ys[k, 2], Ys[k, 3], Ys[k, 4], Ys[k, 5]
             b0, b1, b2, b3, b4, b5 = Ys[k + 1, 0], Ys[k + 1, 1], Ys[k + 1, 2], Ys[k + 1, 3], Ys[k + 1, 4], Ys[k + 1, 5]
@@ -103,7 +123,7 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
                 S5 += eta * C5 * n5
             else:
                 u0, u1, u2, u3, u4, u5 = C0 * e0, C1 * e1, C2 * e2, C3 * e3, C4 * e4, C5 * e5
-            g0, g1, g2, g3, g4, g5 = coad_s(e0, e1, e2, e3, e4, e5, u0, u1, u2, u3, u4, u5)
+            g0, g1, g2, g3, g4, g5 = coad_k(e0, e1, e2, e3, e4, e5, u0, u1, u2, u3, u4, u5)
             p0 += g0
             p1 += g1
             p2 += g2
@@ -123,7 +143,7 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
             out[k, 9] = dt * d3
             out[k, 10] = dt * d4
             out[k, 11] = dt * d5
-        q0, q1, q2, q3, q4, q5 = coad_s(er0, er1, er2, er3, er4, er5, S0, S1, S2, S3, S4, S5)
+        q0, q1, q2, q3, q4, q5 = coad_k(er0, er1, er2, er3, er4, er5, S0, S1, S2, S3, S4, S5)
         # Q = ad*_ε σ (all but the constant ad*_{ε_ref} σ̄, which is in f0)
         p0 = 0.5 * (p0 + q0)
         p1 = 0.5 * (p1 + q1)
@@ -161,7 +181,7 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
         m5 = out[j, 5] - drag * J[5] * x5
         if nonlinear:
             x0, x1, x2, x3, x4, x5 = Ys[j, 0], Ys[j, 1], Ys[j, 2], Ys[j, 3], Ys[j, 4], Ys[j, 5]
-            g0, g1, g2, g3, g4, g5 = coad_s(x0, x1, x2, x3, x4, x5, J[0] * x0, J[1] * x1, J[2] * x2,
+            g0, g1, g2, g3, g4, g5 = coad_k(x0, x1, x2, x3, x4, x5, J[0] * x0, J[1] * x1, J[2] * x2,
                                             J[3] * x3, J[4] * x4, J[5] * x5)  # fmt: skip
             m0 += g0
             m1 += g1
@@ -214,62 +234,122 @@ def _zero_held(out, bc_l, bc_r):
                 out[node, k] = 0.0
 
 
-@kernel
-def intrinsic_rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, nonlinear,
-                  node_force, node_loaded, has_loads, q):  # fmt: skip
-    """Kernel wrapper of ``_rhs`` (set-up, tests): ``out = dt (Ã Y + B̃(Ys) + f0 + loads)``."""
-    _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, nonlinear,
-         node_force, node_loaded, has_loads, q)  # fmt: skip
+#: ``out = dt (Ã Y + B̃(Ys) + f0 + loads)`` for set-up code and tests.
+intrinsic_rhs = _rhs
 
 
 @helper
-def _band_solve(x, c_start, c_n, c_kl, c_kd, c_idx, lut, dinv, ipiv, work):
-    """Solve ``M δ = x`` in place (``x`` flat, the interleaved unknowns).
-
-    ``M`` is a direct sum of banded blocks (the components of the linear operator's
-    graph, e.g. torsion / axial / two bending planes of a straight beam). Block ``c``
-    has ``c_n[c]`` unknowns ``x[c_idx[c_start[c] + i]]`` and its LAPACK ``dgbtrf``
-    factors (partial pivoting) transposed in ``lut[c_start[c] + j, :]``: the
-    multipliers of column j at ``kd+1 … kd+kl``, ``U`` above the diagonal at
-    ``kd−1 … 0`` (``kd = kl + ku``), the inverse pivots in ``dinv``. Unknowns outside
-    every block (held ones) are left as they are (zero). No allocation.
-    """
-    for c in range(c_n.shape[0]):
-        s = c_start[c]
-        n = c_n[c]
-        kl = c_kl[c]
-        kd = c_kd[c]
-        for i in range(n):
-            work[i] = x[c_idx[s + i]]
-        # forward: L with the row interchanges of dgbtrf
+def _solve_one(x, s, n, kl, kd, ke, piv, c_idx, c_sc, lut, dinv, ipiv, w):
+    """One banded block of ``_band_solve``."""
+    for i in range(n):
+        w[i] = x[c_idx[s + i]] * c_sc[s + i]
+    # forward: L (with the row interchanges of dgbtrf if the block is pivoted)
+    if piv:
         for j in range(n - 1):
             p = ipiv[s + j]
-            bj = work[p]
-            if p != j:
-                work[p] = work[j]
-                work[j] = bj
-            if bj != 0.0:
-                lm = min(kl, n - 1 - j)
-                col = lut[s + j]
-                for i in range(1, lm + 1):
-                    work[j + i] -= col[kd + i] * bj
-        # back: U x = b, U of upper bandwidth kd
-        for j in range(n - 1, -1, -1):
-            bj = work[j] * dinv[s + j]
-            work[j] = bj
-            if bj != 0.0:
-                col = lut[s + j]
-                i0 = max(0, j - kd)
-                for i in range(i0, j):
-                    work[i] -= col[kd + i - j] * bj
-        for i in range(n):
-            x[c_idx[s + i]] = work[i]
+            bj = w[p]
+            w[p] = w[j]
+            w[j] = bj
+            for i in range(1, min(kl, n - 1 - j) + 1):
+                w[j + i] -= lut[s + j, kd + i] * bj
+    else:
+        for j in range(n - 1):
+            bj = w[j]
+            for i in range(1, min(kl, n - 1 - j) + 1):
+                w[j + i] -= lut[s + j, kd + i] * bj
+    # back: U x = b
+    for j in range(n - 1, -1, -1):
+        bj = w[j] * dinv[s + j]
+        w[j] = bj
+        for i in range(max(0, j - ke), j):
+            w[i] -= lut[s + j, kd + i - j] * bj
+    for i in range(n):
+        x[c_idx[s + i]] = w[i] / c_sc[s + i]
+
+
+@helper
+def _solve_two(x, s1, s2, n, kl, kd, ke, piv, c_idx, c_sc, lut, dinv, ipiv, w1, w2):
+    """Two banded blocks of the same shape in lockstep (twice the independent work per
+    step of the serial substitution chains: about 1.5× faster than one after the other)."""
+    for i in range(n):
+        w1[i] = x[c_idx[s1 + i]] * c_sc[s1 + i]
+        w2[i] = x[c_idx[s2 + i]] * c_sc[s2 + i]
+    if piv:
+        for j in range(n - 1):
+            p = ipiv[s1 + j]
+            b1 = w1[p]
+            w1[p] = w1[j]
+            w1[j] = b1
+            p = ipiv[s2 + j]
+            b2 = w2[p]
+            w2[p] = w2[j]
+            w2[j] = b2
+            for i in range(1, min(kl, n - 1 - j) + 1):
+                w1[j + i] -= lut[s1 + j, kd + i] * b1
+                w2[j + i] -= lut[s2 + j, kd + i] * b2
+    else:
+        for j in range(n - 1):
+            b1 = w1[j]
+            b2 = w2[j]
+            for i in range(1, min(kl, n - 1 - j) + 1):
+                w1[j + i] -= lut[s1 + j, kd + i] * b1
+                w2[j + i] -= lut[s2 + j, kd + i] * b2
+    for j in range(n - 1, -1, -1):
+        b1 = w1[j] * dinv[s1 + j]
+        w1[j] = b1
+        b2 = w2[j] * dinv[s2 + j]
+        w2[j] = b2
+        for i in range(max(0, j - ke), j):
+            w1[i] -= lut[s1 + j, kd + i - j] * b1
+            w2[i] -= lut[s2 + j, kd + i - j] * b2
+    for i in range(n):
+        x[c_idx[s1 + i]] = w1[i] / c_sc[s1 + i]
+        x[c_idx[s2 + i]] = w2[i] / c_sc[s2 + i]
 
 
 @kernel
-def band_solve(x, c_start, c_n, c_kl, c_kd, c_idx, lut, dinv, ipiv, work):
-    """Kernel wrapper of ``_band_solve`` (tests)."""
-    _band_solve(x, c_start, c_n, c_kl, c_kd, c_idx, lut, dinv, ipiv, work)
+def _band_solve(x, grp, c_start, c_n, c_kl, c_kd, c_ke, c_piv, c_idx, c_sc, lut, dinv, ipiv, work):
+    """Solve ``M δ = x`` in place (``x`` flat, the interleaved unknowns).
+
+    ``M`` is a direct sum of banded blocks (the components of the linear operator's
+    graph, e.g. torsion / axial / two bending planes of a straight beam), factored in
+    the energy scaling ``x̂ = c_sc x`` (``c_sc = √G``: there ``Ã`` is skew and ``M``
+    normal, so well conditioned). Block ``c`` has ``c_n[c]`` unknowns
+    ``x[c_idx[c_start[c] + i]]`` and LU factors transposed in ``lut[c_start[c] + j, :]``:
+    the multipliers of column j at ``kd+1 … kd+kl``, ``U`` above the diagonal at
+    ``kd−1 … kd−ke`` (``ke ≤ kd``: the farthest superdiagonal of U that is not zero),
+    the inverse pivots in ``dinv``; ``c_piv[c]`` says whether the factors carry the
+    row interchanges ``ipiv`` of LAPACK's ``dgbtrf`` (``kd = kl + ku``) or are a
+    verified factorisation without pivoting (``kd = ku``). ``grp (g, 2)`` lists the
+    blocks solved together (``grp[g, 1] = −1``: alone); ``work (2, n_max)`` is scratch.
+    Unknowns outside every block (held ones) are left as they are (zero). No allocation.
+    """
+    for g in range(grp.shape[0]):
+        a = grp[g, 0]
+        b = grp[g, 1]
+        if b < 0:
+            _solve_one(x, c_start[a], c_n[a], c_kl[a], c_kd[a], c_ke[a], c_piv[a] != 0, c_idx, c_sc, lut, dinv,
+                       ipiv, work[0])  # fmt: skip
+        else:
+            _solve_two(x, c_start[a], c_start[b], c_n[a], c_kl[a], c_kd[a], max(c_ke[a], c_ke[b]),
+                       c_piv[a] != 0, c_idx, c_sc, lut, dinv, ipiv, work[0], work[1])  # fmt: skip
+
+
+@kernel
+def band_lu_nopivot(ab, kl, ku):
+    """In-place LU without pivoting of a band matrix in LAPACK storage without the
+    fill rows (``A[i, j]`` at ``ab[ku + i − j, j]``): multipliers below, U above."""
+    n = ab.shape[1]
+    for k in range(n):
+        p = ab[ku, k]
+        for i in range(k + 1, min(n, k + kl + 1)):
+            m = ab[ku + i - k, k] / p
+            ab[ku + i - k, k] = m
+            for j in range(k + 1, min(n, k + ku + 1)):
+                ab[ku + i - j, j] -= m * ab[ku + k - j, j]
+
+
+band_solve = _band_solve
 
 
 @kernel
@@ -277,7 +357,7 @@ def intrinsic_advance(
     Y, Yp, Ys, R, Rf, R2, R2f, q, r, track,
     n_steps, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
     time_map, midpoint_iters,
-    c_start, c_n, c_kl, c_kd, c_idx, lut, dinv, ipiv, work,
+    grp, c_start, c_n, c_kl, c_kd, c_ke, c_piv, c_idx, c_sc, lut, dinv, ipiv, work,
     node_force, node_loaded,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
@@ -304,7 +384,7 @@ def intrinsic_advance(
         Configurations, updated only at the nodes listed in ``track``.
     time_map : int
         0 Crank–Nicolson, 1 (2,2) Padé, 2 (2,3) Padé (selects the ``R`` polynomial).
-    c_start … work
+    grp, c_start … work
         The factored matrix (see ``_band_solve``).
     node_force, node_loaded : (N+1, 6), (N+1,) bool
         Scratch for the spatial wrench of each loaded node (left zeroed).
@@ -331,6 +411,9 @@ def intrinsic_advance(
         node_loaded[ham_node[i, 0]] = True
         node_loaded[ham_node[i, 1]] = True
     h2 = h * h
+    # run-time flags (a literal True/False would compile _rhs once per literal)
+    on = n_steps >= 0
+    off = not on
     for step in range(n_steps):
         for i in range(n_loads):
             a = signals[load_chan[i], step]
@@ -356,21 +439,21 @@ def intrinsic_advance(
                 for j in range(n_el + 1):
                     for k in range(12):
                         Ys[j, k] = Y[j, k] + 0.5 * R[j, k]
-            _rhs(Y, Ys, R, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, True,
+            _rhs(Y, Ys, R, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, on,
                  node_force, node_loaded, has_loads, q)  # fmt: skip
             if time_map == 2:
                 # R ← (I − Z/10 + Z²/60) R, Z = ΔtÃ (two applications of the linear part)
-                _rhs(R, R, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, False, False,
-                     node_force, node_loaded, False, q)  # fmt: skip
+                _rhs(R, R, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
+                     node_force, node_loaded, off, q)  # fmt: skip
                 for j in range(n_el + 1):
                     for k in range(12):
                         Ys[j, k] = R2[j, k]
-                _rhs(Ys, Ys, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, False, False,
-                     node_force, node_loaded, False, q)  # fmt: skip
+                _rhs(Ys, Ys, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
+                     node_force, node_loaded, off, q)  # fmt: skip
                 for j in range(n_el + 1):
                     for k in range(12):
                         R[j, k] += R2[j, k] * (1.0 / 60.0) - Ys[j, k] * 0.1
-            _band_solve(Rf, c_start, c_n, c_kl, c_kd, c_idx, lut, dinv, ipiv, work)
+            _band_solve(Rf, grp, c_start, c_n, c_kl, c_kd, c_ke, c_piv, c_idx, c_sc, lut, dinv, ipiv, work)
         if has_loads:
             for j in range(n_el + 1):
                 if node_loaded[j]:

@@ -18,15 +18,16 @@ constructor:
 
 (``M = I − Z/2 + Z²/12``, ``c = I`` for the (2,2) Padé map, the default;
 ``M = I − Z/2`` for Crank–Nicolson; ``M = I − 3Z/5 + 3Z²/20 − Z³/60``,
-``c = I − Z/10 + Z²/60`` for the L-stable (2,3) Padé map). For the linear part this
-is exactly ``yⁿ⁺¹ = R(ΔtÃ) yⁿ`` with ``R`` the Padé approximant of ``exp``.
+``c = I − Z/10 + Z²/60`` for the L-stable (2,3) Padé map), then (by default once) the
+same solve with ``B̃`` at the midpoint ``yⁿ + δ/2`` of the last iterate. For the linear
+part this is exactly ``yⁿ⁺¹ = R(ΔtÃ) yⁿ`` with ``R`` the rational approximant of
+``exp`` (``c`` makes ``(R − I)/Z`` the matching approximant of ``φ₁``, so a force held
+over the step is integrated to the same order).
 
 Positions are not part of the state: the nodes that are recorded or loaded (and
 node 0) carry ``H_j``, moved by their own velocity ``H_j ← H_j τ(Δt χ_j^{n+½})``.
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import scipy.sparse
@@ -38,6 +39,8 @@ from ..errors import ParameterError
 from ..lie import coad
 from ..loads import LoadMap
 from ._intrinsic_kernels import (
+    band_lu_nopivot,
+    band_solve,
     intrinsic_advance,
     intrinsic_diagnostics,
     intrinsic_rhs,
@@ -53,8 +56,8 @@ _CLAMPED, _PINNED = 1, 2
 class IntrinsicScheme(Scheme):
     """Linearly implicit scheme in the intrinsic variables ``(χ, ε)`` (DESIGN.md §6).
 
-    No stability limit from the stiff waves: one step per output sample at 48 kHz is
-    the intended use (``auto_oversample = 1``). Pitch accuracy, not stability, sets
+    No stability limit from the stiff waves: one or two steps per output sample at
+    48 kHz (``auto_oversample = 2``: the robust default, see below). Pitch accuracy, not stability, sets
     the step: a partial at ``ω`` is flattened by about ``(ωΔt)²/12`` with
     Crank–Nicolson and ``(ωΔt)⁴/720`` with the (2,2) Padé map.
 
@@ -67,14 +70,22 @@ class IntrinsicScheme(Scheme):
         Time step (s); any positive step is stable for the linear part.
     time_map : {"pade22", "cn", "pade23"}
         Rational approximant of ``exp(ΔtÃ)`` for the linear part. ``"pade22"``
-        (default) is fourth order and energy-conserving but maps a mode far above
-        Nyquist (``ωΔt ≫ 1``) to a low numerical frequency ``≈ 12/(ωΔt²)``;
-        ``"cn"`` puts it near Nyquist; ``"pade23"`` (L-stable) damps it.
+        (default): fourth order and energy-conserving, but it maps a mode far above
+        Nyquist (``ωΔt ≫ 1``) to a low numerical frequency ``≈ 12/(ωΔt²)`` (3.7 kHz
+        for the Timoshenko cut-off of the 10 mm steel bar at 48 kHz), where at very
+        large amplitude (≈ 3 r_g, weak or no losses) the quadratic part can couple it
+        resonantly to a physical mode. ``"cn"``: second order, flattens a partial by
+        ``(ωΔt)²/12`` and puts such modes near Nyquist. ``"pade23"``: L-stable, the
+        pitch of ``"pade22"`` in the audio band, damps such modes (|R| ≈ 3/(ωΔt) per
+        step); the robust choice for strongly nonlinear lossless scenes, ~1.4× the cost.
     midpoint_iters : int
-        0 (default): the quadratic part at the extrapolated midpoint
-        ``(3yⁿ − yⁿ⁻¹)/2``. ``m > 0``: then m more solves with it at the midpoint
-        ``yⁿ + δ/2`` of the last iterate (with ``"cn"`` and m → ∞ the implicit
-        midpoint rule, which conserves the energy exactly).
+        Evaluations of the quadratic part per step after the first, which uses the
+        extrapolated midpoint ``y* = (3yⁿ − yⁿ⁻¹)/2``: each repeats the solve with it
+        at the midpoint ``yⁿ + δ/2`` of the last iterate. Default 1: the extrapolation
+        alone (0, half the cost) is unstable without losses from about 0.5–1 r_g on (a
+        pinned–pinned bar at 0.95 r_g blows up within 1.5 s), one iteration is stable.
+        With ``"cn"`` and m → ∞ this is the implicit midpoint rule, which conserves
+        the energy exactly.
 
     Examples
     --------
@@ -85,14 +96,18 @@ class IntrinsicScheme(Scheme):
 
     name = "intrinsic"
     nonlinear = True
-    auto_oversample = 1
+    # two steps per output sample: at one, the (2,2) Padé map aliases the stiff modes
+    # into the audio band where a very large amplitude couples them (tests/test_intrinsic.py)
+    auto_oversample = 2
+    #: Factor without pivoting where that is verified accurate (False: always pivot).
+    _try_unpivoted = True
 
     @classmethod
     def default_step_s(cls, beam: Beam) -> float:
         """One sample at 48 kHz (s): the scheme is stable at any step."""
         return 1.0 / 48000.0
 
-    def __init__(self, beam: Beam, dt_s: float, time_map: str = "pade22", midpoint_iters: int = 0) -> None:
+    def __init__(self, beam: Beam, dt_s: float, time_map: str = "pade22", midpoint_iters: int = 1) -> None:
         super().__init__(beam, dt_s)
         if not isinstance(time_map, str) or time_map not in TIME_MAPS:
             raise ParameterError("time_map", time_map, f"one of {sorted(TIME_MAPS)}")
@@ -143,8 +158,7 @@ class IntrinsicScheme(Scheme):
         for k in range(n - 1):
             force[k] += (sb / h - 0.5 * q) * self._iw[k]
             force[k + 1] += (-sb / h - 0.5 * q) * self._iw[k + 1]
-        out = force / self._J
-        out[np.abs(out) < 1e-12 * (np.abs(sb / h).max() / self._J.min() + 1e-300)] = 0.0  # uniform σ̄ cancels
+        out = force / self._J  # a uniform σ̄ cancels exactly between neighbours
         for node, code in ((0, self._bc[0]), (n - 1, self._bc[1])):
             if code == _CLAMPED:
                 out[node] = 0.0
@@ -179,7 +193,8 @@ class IntrinsicScheme(Scheme):
         """``Ã`` on the free unknowns (1/s), as applied by the step kernel.
 
         Probed column by column from the kernel itself (Ã couples blocks at most two
-        apart in the interleaved order, so 5 colours × 12 components suffice)."""
+        apart in the interleaved order of 6-blocks, so 5 colours × 6 components, 30
+        probes, suffice)."""
         n = self.beam.nodes
         size = 12 * n
         rows, cols, vals = [], [], []
@@ -207,8 +222,14 @@ class IntrinsicScheme(Scheme):
         return A[free][:, free].tocsr()
 
     def _factorise(self) -> None:
-        """Build ``M(ΔtÃ)``, split it into its independent blocks and LU-factor each
-        (LAPACK ``dgbtrf``, partial pivoting) in the interleaved order."""
+        """Build ``M(ΔtÃ)``, split it into its independent blocks and LU-factor each in
+        the interleaved order and the energy scaling ``x̂ = √G x`` (there ``Ã`` is skew
+        and ``M`` normal: condition numbers ~1e2–1e3 instead of ~1e13 in SI units).
+
+        Each block is first factored without pivoting (U keeps the bandwidth ku, and
+        the substitution has no row interchanges); the factors are kept only if the
+        growth is small and a solve of random right-hand sides has a residual below
+        1e-13, else the block is refactored by LAPACK ``dgbtrf`` (partial pivoting)."""
         A = self.linear_operator()
         free = self.free_dofs
         nf = len(free)
@@ -224,47 +245,115 @@ class IntrinsicScheme(Scheme):
         M = M.tocsr()
         M.eliminate_zeros()
         self._M = M
+        sc = np.sqrt(self.energy_weights().ravel()[free])
+        Ms = (scipy.sparse.diags(sc) @ M @ scipy.sparse.diags(1.0 / sc)).tocsr()
         pattern = (abs(Z) + abs(Z.T) + I).tocsr()
         n_comp, labels = scipy.sparse.csgraph.connected_components(pattern, directed=False)
-        starts, sizes, kls, kds, idx_all, blocks = [], [], [], [], [], []
+        locs = [np.flatnonzero(labels == c) for c in range(n_comp)]
+        blocks = [Ms[loc][:, loc].tocoo() for loc in locs]
+        pivot = np.full(n_comp, not self._try_unpivoted)
+        rng = np.random.default_rng(12345)
+        for attempt in range(2):
+            self._build_factors(blocks, pivot, [free[loc] for loc in locs], sc[np.concatenate(locs)])
+            if pivot.all():
+                break
+            bad = []
+            for c, Mc in enumerate(blocks):
+                if pivot[c]:
+                    continue
+                s0, n_c = self._c_start[c], self._c_n[c]
+                lu = self._lut[s0 : s0 + n_c]
+                growth = np.abs(lu[:, : self._c_kd[c] + 1]).max() / np.abs(Mc.data).max()
+                b = rng.standard_normal((2, n_c))
+                x = np.zeros((2, 12 * self.beam.nodes))
+                x[:, self._c_idx[s0 : s0 + n_c]] = b / self._c_sc[s0 : s0 + n_c]
+                ok = bool(np.isfinite(growth) and growth < 1e4)
+                for k in range(2):
+                    if not ok:
+                        break
+                    y = self.solve(x[k])[self._c_idx[s0 : s0 + n_c]] * self._c_sc[s0 : s0 + n_c]
+                    res = np.linalg.norm(Mc @ y - b[k]) / np.linalg.norm(b[k])
+                    ok = bool(np.isfinite(res) and res < 1e-13)
+                if not ok:
+                    bad.append(c)
+            if not bad:
+                break
+            pivot[bad] = True
+
+    def _build_factors(self, blocks, pivot, idx, sc) -> None:
+        starts, sizes, kls, kds, kes, factors = [], [], [], [], [], []
         start = 0
-        for c in range(n_comp):
-            loc = np.flatnonzero(labels == c)
-            Mc = M[loc][:, loc].tocoo()
+        for Mc, piv in zip(blocks, pivot):
+            n_c = Mc.shape[0]
             d = Mc.row - Mc.col
             kl, ku = max(int(d.max()), 0), max(int(-d.min()), 0)
-            ab = np.zeros((2 * kl + ku + 1, len(loc)))
-            ab[kl + ku + Mc.row - Mc.col, Mc.col] = Mc.data
-            lu, piv, info = lapack.dgbtrf(ab, kl, ku)
-            if info != 0:
-                raise ParameterError("dt_s", self.dt_s, f"a step for which the {self.time_map} matrix is regular")
-            blocks.append((lu, piv, kl, ku))
+            if piv:
+                ab = np.zeros((2 * kl + ku + 1, n_c))
+                ab[kl + ku + Mc.row - Mc.col, Mc.col] = Mc.data
+                lu, ipiv, info = lapack.dgbtrf(ab, kl, ku)
+                if info != 0:
+                    raise ParameterError("dt_s", self.dt_s, f"a step for which the {self.time_map} matrix is regular")
+                kd = kl + ku
+                used = np.flatnonzero((lu[:kd] != 0.0).any(axis=1))
+                ke = kd - int(used.min()) if used.size else 0  # pivoting fills fewer rows
+            else:
+                lu = np.zeros((kl + ku + 1, n_c))
+                lu[ku + Mc.row - Mc.col, Mc.col] = Mc.data
+                band_lu_nopivot(lu, kl, ku)
+                ipiv = np.arange(n_c)
+                kd = ke = ku
+            factors.append((lu, ipiv))
             starts.append(start)
-            sizes.append(len(loc))
+            sizes.append(n_c)
             kls.append(kl)
-            kds.append(kl + ku)
-            idx_all.append(free[loc])
-            start += len(loc)
-        ld = max(2 * kl + ku + 1 for _, _, kl, ku in blocks)
+            kds.append(kd)
+            kes.append(ke)
+            start += n_c
+        ld = max(lu.shape[0] for lu, _ in factors)
         self._lut = np.zeros((start, ld))
         self._dinv = np.zeros(start)
         self._ipiv = np.zeros(start, np.int64)
-        for (lu, piv, kl, ku), s in zip(blocks, starts):
+        for (lu, ipiv), s0, kd in zip(factors, starts, kds):
             n_c = lu.shape[1]
-            self._lut[s : s + n_c, : lu.shape[0]] = lu.T
-            self._dinv[s : s + n_c] = 1.0 / lu[kl + ku]
-            self._ipiv[s : s + n_c] = piv
+            self._lut[s0 : s0 + n_c, : lu.shape[0]] = lu.T
+            with np.errstate(divide="ignore"):
+                self._dinv[s0 : s0 + n_c] = 1.0 / lu[kd]
+            self._ipiv[s0 : s0 + n_c] = ipiv
         self._c_start = np.array(starts, np.int64)
         self._c_n = np.array(sizes, np.int64)
         self._c_kl = np.array(kls, np.int64)
         self._c_kd = np.array(kds, np.int64)
-        self._c_idx = np.concatenate(idx_all).astype(np.int64)
-        self._work = np.zeros(max(sizes))
+        self._c_ke = np.array(kes, np.int64)
+        self._c_piv = np.asarray(pivot, np.int64).copy()
+        self._c_idx = np.concatenate(idx).astype(np.int64)
+        self._c_sc = np.asarray(sc, np.float64).copy()
+        # pair blocks of one shape so that two substitutions run in lockstep
+        groups, waiting = [], {}
+        for c in range(len(blocks)):
+            key = (sizes[c], kls[c], kds[c], bool(pivot[c]))
+            if key in waiting:
+                groups.append((waiting.pop(key), c))
+            else:
+                waiting[key] = c
+        groups += [(c, -1) for c in waiting.values()]
+        self._grp = np.array(groups, np.int64).reshape(-1, 2)
+        self._work = np.zeros((2, max(sizes)))
 
     @property
-    def bandwidths(self) -> list[tuple[int, int, int]]:
-        """``(size, kl, ku)`` of each independent block of the factored matrix."""
-        return [(int(n), int(kl), int(kd - kl)) for n, kl, kd in zip(self._c_n, self._c_kl, self._c_kd)]
+    def bandwidths(self) -> list[tuple[int, int, int, bool]]:
+        """``(size, kl, ku, pivoted)`` of each independent block of the factored ``M``."""
+        return [
+            (int(n), int(kl), int(kd - kl) if p else int(kd), bool(p))
+            for n, kl, kd, p in zip(self._c_n, self._c_kl, self._c_kd, self._c_piv)
+        ]
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """``M⁻¹ x`` with the step kernel's banded solver, for a flat ``x`` over all
+        ``12(N+1)`` unknowns (held entries must be 0)."""
+        x = np.array(x, dtype=np.float64).ravel()
+        band_solve(x, self._grp, self._c_start, self._c_n, self._c_kl, self._c_kd, self._c_ke, self._c_piv,
+                   self._c_idx, self._c_sc, self._lut, self._dinv, self._ipiv, self._work)  # fmt: skip
+        return x
 
     def rhs(self, Y: np.ndarray) -> np.ndarray:
         """The semi-discrete right-hand side ``f(y) = Ãy + B̃(y) + f0`` (§6) at a state
@@ -355,7 +444,9 @@ class IntrinsicScheme(Scheme):
             n_steps, self.dt_s, self._h, self._iw, self._J, self._C, self._er, self._sb,
             self._drag, self._eta, self._bc[0], self._bc[1], self._f0, self._has_f0,
             TIME_MAPS[self.time_map], self.midpoint_iters,
-            self._c_start, self._c_n, self._c_kl, self._c_kd, self._c_idx, self._lut, self._dinv, self._ipiv,
+            self._grp, self._c_start, self._c_n, self._c_kl, self._c_kd, self._c_ke, self._c_piv, self._c_idx,
+            self._c_sc, self._lut, self._dinv,
+            self._ipiv,
             self._work, self._node_force, self._node_loaded,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
@@ -396,16 +487,18 @@ class IntrinsicScheme(Scheme):
         self._node_force[:] = 0.0
 
 
-def padé_phase(z: np.ndarray | float, time_map: str = "pade22") -> np.ndarray:
-    """Numerical phase per step (rad) of an undamped mode ``ωΔt = z`` under a time map
-    (``(2/Δt)·atan(z/2)·Δt`` for CN; ``2·atan2(z/2, 1 − z²/12)`` for (2,2) Padé)."""
+def numerical_phase(z, time_map: str = "pade22") -> np.ndarray:
+    """Phase per step (rad, in (−π, π]) of an undamped mode with ``ωΔt = z`` under a
+    time map: ``arg R(iz)`` with ``R`` the map's rational approximant of ``exp``
+    (CN: ``2 atan(z/2)``; (2,2) Padé: ``2 atan2(z/2, 1 − z²/12)``, which wraps for
+    ``z > √12`` and tends to ``−12/z``)."""
     z = np.asarray(z, dtype=float)
     if time_map == "cn":
-        return 2.0 * np.arctan(0.5 * z)
-    if time_map == "pade22":
-        return 2.0 * np.arctan2(0.5 * z, 1.0 - z * z / 12.0)
-    R = (1 + 0.4j * z - z * z / 20) / (1 - 0.6j * z - 0.15 * z * z + 1j * z**3 / 60)
+        R = (1 + 0.5j * z) / (1 - 0.5j * z)
+    elif time_map == "pade22":
+        R = (1 + 0.5j * z - z * z / 12) / (1 - 0.5j * z - z * z / 12)
+    elif time_map == "pade23":
+        R = (1 + 0.4j * z - z * z / 20) / (1 - 0.6j * z - 0.15 * z * z + 1j * z**3 / 60)
+    else:
+        raise ParameterError("time_map", time_map, f"one of {sorted(TIME_MAPS)}")
     return np.angle(R)
-
-
-del math
