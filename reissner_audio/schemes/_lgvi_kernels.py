@@ -5,15 +5,26 @@ Array-only: no presets, files or plotting. State of node ``j``: unit quaternion
 half-step body velocity ``xi[j] = (Ω, V)`` of the step that led to it. The kernels
 write into preallocated arrays and allocate nothing.
 
+A step of :func:`lgvi_advance` is a few sweeps over all the nodes (element stresses,
+right-hand sides and ``b``, the fixed-point iterations of every node together, the
+velocities and the runaway guard, the moves), each a loop of independent iterations
+over component-major ("structure of arrays") scratch rows, which LLVM turns into SIMD
+code: the node solve, a chain of dependent operations, no longer runs at the latency of
+one node at a time. Every node sees exactly the floating-point operations of the fused
+single-pass kernel this replaced, in the same order (tests/test_lgvi_kernel_equivalence.py
+checks the results bit for bit against a copy of it); see :func:`lgvi_advance`.
+
 Boundary codes: 0 free, 1 clamped, 2 pinned.
 """
 from __future__ import annotations
 
-import math
+import numpy as np
 
 from .._numba import helper, kernel
-from ..lie import cay_s, cross_s, dcayinvT_s, qmul_s, qrot_s, qrotT_s
-from .._discrete import CLAMPED, FREE, PINNED, element_strain, element_stress
+from ..lie import (
+    cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
+)  # fmt: skip
+from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, element_strain
 from .._excitation_kernels import hammer_force
 
 
@@ -27,6 +38,24 @@ def cayley_solve_s(a, w0, w1, w2, u0, u1, u2):
 
 
 @helper
+def node_correction_s(a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, pinned):
+    """One fixed-point correction ``δω`` of the node solve (:func:`solve_node`) at the
+    iterate ``ω`` with ``v = (I + a ω̂)⁻¹ b_f/ρA``, ``a = ½Δt``: the residual of the
+    angular rows ``m + a ω×m + a² ω(ω·m) + a v×b_f − b_m`` over ``J``, ``m = J ω``
+    (a pinned node has ``v = 0`` and drops the ``v×b_f`` term)."""
+    m0, m1, m2 = Jw0 * w0, Jw1 * w1, Jw2 * w2
+    c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
+    wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
+    e0 = e1 = e2 = 0.0
+    if not pinned:
+        e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
+    d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJ0
+    d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJ1
+    d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJ2
+    return d0, d1, d2
+
+
+@helper
 def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, g0, g1, g2, pinned, n_iter):
     """Solve ``D(Δt ξ)ᵀ J ξ = b`` for ``ξ = (ω, v)`` (§3 step 4).
 
@@ -34,6 +63,9 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     given ω; the angular rows are iterated from the guess ``g`` until the correction
     is at round-off (|δω| ≤ 1e-16 |ω|), at most ``n_iter`` times (bounded cost; at
     audio steps 2–3 iterations suffice). A pinned node has ``v = 0`` and only the angular rows are solved.
+
+    :func:`lgvi_advance` runs this node by node only for a pinned end; the free nodes
+    go through the same operations sweep-wise, all nodes at once.
     """
     a = 0.5 * dt
     w0, w1, w2 = g0, g1, g2
@@ -42,16 +74,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     for _ in range(n_iter):
         if not pinned:
             v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
-        m0, m1, m2 = Jw0 * w0, Jw1 * w1, Jw2 * w2
-        c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
-        wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
-        e0 = e1 = e2 = 0.0
-        if not pinned:
-            e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
-        # residual of the angular rows: m + a ω×m + a² ω(ω·m) + a v×b_f − b_m
-        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJ0
-        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJ1
-        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJ2
+        d0, d1, d2 = node_correction_s(a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, pinned)
         w0 -= d0
         w1 -= d1
         w2 -= d2
@@ -63,9 +86,136 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     return w0, w1, w2, v0, v1, v2
 
 
+# ------------------------------------------------------------- component-major sweeps
+# During a call the kernel keeps the state in rows of one scratch array ``work``
+# (WORK_ROWS, N+1): row ``W_Q + k`` holds component k of every node's quaternion, and so
+# on, so that the sweeps below read and write contiguous rows. The body velocities and
+# the strains are double-buffered (the previous step's and this one's rows swap roles
+# every step), which keeps the sweeps free of copies.
+#
+# Notes on what LLVM needs to vectorise a sweep (checked with its optimisation remarks):
+# * the rows are addressed as ``work[row, j]``, never through row views made inside the
+#   step loop: every numba array view costs an atomic reference-count update, which
+#   dominated a step of a few dozen nodes;
+# * it cannot tell that two rows of one array do not overlap, so it vectorises a loop
+#   behind a run-time check of every pair of rows the loop writes and touches, and only
+#   while there are at most ~128 such pairs (w written and r read rows need
+#   w(w−1)/2 + w·r); the sweeps are cut to stay below that;
+# * the index must be provably non-negative (numba wraps negative indices around); an
+#   element sweep, which also reads node j + 1, therefore runs an unsigned index.
+
+W_Q = 0  # 4 rows: quaternion (w, x, y, z)
+W_R = 4  # 3 rows: position
+W_X = 7  # 2 × 6 rows: body velocity (Ω, V) of the previous step and of this one
+W_S = 19  # 2 × 6 rows: h ε of the previous step and of this one (element j in column j)
+W_E = 31  # 6 rows: rhs of node j (times h w_j), then its b
+W_RUN = 37  # 1 row: 1.0 while the node's fixed point still runs
+WORK_ROWS = 38
+
+#: The fixed-point sweeps over all free nodes stop once at most 1/FEW_RUNNING of them
+#: still run; those are finished one by one.
+FEW_RUNNING = 8
+
+
+@helper
+def strain_sweep(work, sn, n_el, strain_map):
+    """``_discrete.element_strain`` of every element into rows ``sn … sn+5``."""
+    for j in range(np.uint64(n_el)):
+        k = j + np.uint64(1)
+        qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+        rw, rx, ry, rz = qconjmul_s(qw, qx, qy, qz, work[W_Q, k], work[W_Q + 1, k], work[W_Q + 2, k], work[W_Q + 3, k])
+        if rw < 0.0:
+            rw, rx, ry, rz = -rw, -rx, -ry, -rz
+        p0, p1, p2 = qrotT_s(
+            qw, qx, qy, qz, work[W_R, k] - work[W_R, j], work[W_R + 1, k] - work[W_R + 1, j], work[W_R + 2, k] - work[W_R + 2, j]
+        )
+        if strain_map == EXP:
+            x = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+        else:
+            x = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+        work[sn, j] = x[0]
+        work[sn + 1, j] = x[1]
+        work[sn + 2, j] = x[2]
+        work[sn + 3, j] = x[3]
+        work[sn + 4, j] = x[4]
+        work[sn + 5, j] = x[5]
+
+
+@helper
+def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
+    """``_discrete.element_stress`` of every element from its strain (rows ``sn …``;
+    the previous strain in rows ``so …`` for Kelvin–Voigt), and the rhs
+    ``D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}`` of every node into rows ``W_E …``: the
+    ``D(−hε)ᵀσ`` of the element before is carried in registers, as in the fused pass (a
+    first-order recurrence, which LLVM vectorises)."""
+    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    for j in range(np.uint64(n_el)):
+        x0, x1, x2 = work[sn, j], work[sn + 1, j], work[sn + 2, j]
+        x3, x4, x5 = work[sn + 3, j], work[sn + 4, j], work[sn + 5, j]
+        if kv != 0.0:
+            k1 = 1.0 + kv
+            s0 = ch[0] * (k1 * x0 - kv * work[so, j]) - ce[0]
+            s1 = ch[1] * (k1 * x1 - kv * work[so + 1, j]) - ce[1]
+            s2 = ch[2] * (k1 * x2 - kv * work[so + 2, j]) - ce[2]
+            s3 = ch[3] * (k1 * x3 - kv * work[so + 3, j]) - ce[3]
+            s4 = ch[4] * (k1 * x4 - kv * work[so + 4, j]) - ce[4]
+            s5 = ch[5] * (k1 * x5 - kv * work[so + 5, j]) - ce[5]
+        else:
+            s0 = ch[0] * x0 - ce[0]
+            s1 = ch[1] * x1 - ce[1]
+            s2 = ch[2] * x2 - ce[2]
+            s3 = ch[3] * x3 - ce[3]
+            s4 = ch[4] * x4 - ce[4]
+            s5 = ch[5] * x5 - ce[5]
+        if strain_map == EXP:
+            f, g = dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+        else:
+            f, g = dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+        work[W_E, j] = f[0] - g0
+        work[W_E + 1, j] = f[1] - g1
+        work[W_E + 2, j] = f[2] - g2
+        work[W_E + 3, j] = f[3] - g3
+        work[W_E + 4, j] = f[4] - g4
+        work[W_E + 5, j] = f[5] - g5
+        g0, g1, g2, g3, g4, g5 = g
+    work[W_E, n_el] = 0.0 - g0
+    work[W_E + 1, n_el] = 0.0 - g1
+    work[W_E + 2, n_el] = 0.0 - g2
+    work[W_E + 3, n_el] = 0.0 - g3
+    work[W_E + 4, n_el] = 0.0 - g4
+    work[W_E + 5, n_el] = 0.0 - g5
+
+
+@helper
+def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
+    """§3 steps 1–2: the strains into rows ``sn …``, then stresses and rhs into ``W_E …``.
+    One loop per (strain map, Kelvin–Voigt) case, so the branches fold away and the
+    loops vectorise (all but the exponential map's logarithm, which calls libm)."""
+    if strain_map == EXP:
+        strain_sweep(work, sn, n_el, EXP)
+        if kv != 0.0:
+            rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
+        else:
+            rhs_sweep(work, sn, so, n_el, ch, ce, 0.0, EXP)
+    else:
+        strain_sweep(work, sn, n_el, CAYLEY)
+        if kv != 0.0:
+            rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
+        else:
+            rhs_sweep(work, sn, so, n_el, ch, ce, 0.0, CAYLEY)
+
+
+@helper
+def runaway(dt2, h2, w0, w1, w2, v0, v1, v2):
+    """The runaway guard (also catches NaN): a step turns a section by a radian or
+    moves it by an element length."""
+    # ``&``, not ``and``: no branch, so that the sweeps stay branch-free
+    return not ((dt2 * (w0 * w0 + w1 * w1 + w2 * w2) < 1.0) & (dt2 * (v0 * v0 + v1 * v1 + v2 * v2) < h2))
+
+
 @kernel
 def lgvi_advance(
-    q, r, xi, strain_prev, node_force, node_loaded,
+    q, r, xi, strain_prev, node_force, node_loaded, work, loaded,
     n_steps, dt, h, inv_hw, J, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
@@ -73,9 +223,18 @@ def lgvi_advance(
 ):  # fmt: skip
     """Advance the beam ``n_steps`` steps of size ``dt`` (DESIGN.md §3, "One step").
 
-    One fused pass over the nodes per step: element ``j`` only needs ``H_j`` and
-    ``H_{j+1}`` at step n, so node ``j`` is solved and moved as soon as elements
-    ``j−1`` and ``j`` are known (carried in registers, no scratch arrays).
+    The state is copied into component-major rows of ``work`` on entry and back on
+    return. Each step is then a sequence of sweeps over all nodes, each a loop of
+    independent iterations (SIMD code): the element strains; the stresses and the
+    right-hand sides; the sparse loads; ``b``; the fixed-point iterations of all free
+    nodes together, each node frozen once its own correction is at round-off (the sweep
+    ends when no node runs, or after ``n_iter``); the velocities and the runaway guard;
+    the moves. A pinned end is solved on its own by :func:`solve_node`. Every node sees
+    exactly the operations, in the same order, of the fused single pass that preceded
+    this kernel (node ``j`` solved and moved as soon as elements ``j−1`` and ``j`` were
+    known), so the results are the same bit for bit, including a blow-up: the nodes
+    before the failing one have moved, the elements up to it have their new strain, and
+    the loads of the later nodes stay in ``node_force``.
 
     Parameters
     ----------
@@ -87,6 +246,10 @@ def lgvi_advance(
         Scratch: spatial moment (N·m) and force (N) on each node (left zeroed).
     node_loaded : (N+1,) bool
         Scratch: which nodes carry a load.
+    work : (WORK_ROWS, N+1) float64
+        Scratch rows (see ``W_Q`` …).
+    loaded : (N+1,) int64
+        Scratch: the loaded nodes that move.
     dt, h : float
         Time step (s) and element length (m).
     inv_hw : (N+1,)
@@ -100,7 +263,7 @@ def lgvi_advance(
     bc_left, bc_right : int
         Boundary codes of node 0 and node N.
     n_iter : int
-        Fixed-point iterations of the node solve.
+        Fixed-point iterations of the node solve (≥ 1).
     strain_map : int
         0 Cayley, 1 exponential (``_discrete.CAYLEY``, ``EXP``).
     load_node, load_vec, load_chan : (m,), (m, 6), (m,)
@@ -130,6 +293,8 @@ def lgvi_advance(
     iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
     Ch = C / h
     Ce0 = C * eps0
+    ch = (Ch[0], Ch[1], Ch[2], Ch[3], Ch[4], Ch[5])
+    ce = (Ce0[0], Ce0[1], Ce0[2], Ce0[3], Ce0[4], Ce0[5])
     n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
     has_loads = n_loads > 0 or n_ham > 0
@@ -139,110 +304,230 @@ def lgvi_advance(
         node_loaded[ham_node[i, 0]] = True
         node_loaded[ham_node[i, 1]] = True
     ad = dt * drag
+    ad0, ad1, ad2, ad3 = ad * Jw0, ad * Jw1, ad * Jw2, ad * rhoA
     h2 = h * h
+    dt2 = dt * dt
+    a = 0.5 * dt
+    kv = kv_over_dt
+    # the moving nodes are lo … hi−1; the free ones (the fixed-point sweep) lo_f … hi_f−1
+    lo = 1 if bc_left == CLAMPED else 0
+    hi = n_el if bc_right == CLAMPED else n_el + 1
+    lo_f = 0 if bc_left == FREE else 1
+    hi_f = n_el + 1 if bc_right == FREE else n_el
+    n_loaded = 0
+    if has_loads:
+        for j in range(lo, hi):
+            if node_loaded[j]:
+                loaded[n_loaded] = j
+                n_loaded += 1
+    for j in range(n_el + 1):
+        for k in range(4):
+            work[W_Q + k, j] = q[j, k]
+        for k in range(3):
+            work[W_R + k, j] = r[j, k]
+        for k in range(6):
+            work[W_X + k, j] = xi[j, k]
+            work[W_X + 6 + k, j] = xi[j, k]
+    for j in range(n_el):
+        for k in range(6):
+            work[W_S + k, j] = strain_prev[j, k]
+    xo, xn = W_X, W_X + 6  # rows of ξ^{n−1} and of ξ^n
+    so, sn = W_S, W_S + 6  # rows of h ε^{n−1} and of h ε^n
+    fail_step, fail_node = -1, -1
     for step in range(n_steps):
         for i in range(n_loads):
-            a = signals[load_chan[i], step]
+            s = signals[load_chan[i], step]
             nd = load_node[i]
             for k in range(6):
-                node_force[nd, k] += a * load_vec[i, k]
+                node_force[nd, k] += s * load_vec[i, k]
         for i in range(n_ham):
-            a, b = ham_node[i, 0], ham_node[i, 1]
+            ia, ib = ham_node[i, 0], ham_node[i, 1]
             dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
-            surface = ham_w[i, 0] * (r[a, 0] * dx + r[a, 1] * dy + r[a, 2] * dz) + ham_w[i, 1] * (
-                r[b, 0] * dx + r[b, 1] * dy + r[b, 2] * dz
-            )
+            surface = ham_w[i, 0] * (work[W_R, ia] * dx + work[W_R + 1, ia] * dy + work[W_R + 2, ia] * dz) + ham_w[
+                i, 1
+            ] * (work[W_R, ib] * dx + work[W_R + 1, ib] * dy + work[W_R + 2, ib] * dz)
             f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
             if f != 0.0:
                 for k in range(3):
-                    node_force[a, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
-                    node_force[b, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
-        # bwd term of element j−1, carried from the previous iteration
-        g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-        for j in range(n_el + 1):
-            e0 = e1 = e2 = e3 = e4 = e5 = 0.0
-            if j < n_el:
-                f, gn = element_stress(q, r, strain_prev, j, Ch, Ce0, kv_over_dt, strain_map)
-                e0, e1, e2, e3, e4, e5 = f
-            else:
-                gn = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            # rhs_j h w_j = D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}
-            e0 -= g0
-            e1 -= g1
-            e2 -= g2
-            e3 -= g3
-            e4 -= g4
-            e5 -= g5
-            g0, g1, g2, g3, g4, g5 = gn
-            bc = FREE
-            if j == 0:
-                bc = bc_left
-            elif j == n_el:
-                bc = bc_right
-            if bc == CLAMPED:
-                continue
-            # material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
-            if has_loads and node_loaded[j]:
-                l0, l1, l2 = qrotT_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], node_force[j, 0], node_force[j, 1], node_force[j, 2])
-                l3, l4, l5 = qrotT_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], node_force[j, 3], node_force[j, 4], node_force[j, 5])
-                e0 += l0
-                e1 += l1
-                e2 += l2
-                e3 += l3
-                e4 += l4
-                e5 += l5
-                for k in range(6):
-                    node_force[j, k] = 0.0
-            o0, o1, o2, u0, u1, u2 = xi[j, 0], xi[j, 1], xi[j, 2], xi[j, 3], xi[j, 4], xi[j, 5]
-            # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1})
+                    node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
+                    node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+        # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
+        element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
+        # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
+        for i in range(n_loaded):
+            j = loaded[i]
+            qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+            l0, l1, l2 = qrotT_s(qw, qx, qy, qz, node_force[j, 0], node_force[j, 1], node_force[j, 2])
+            l3, l4, l5 = qrotT_s(qw, qx, qy, qz, node_force[j, 3], node_force[j, 4], node_force[j, 5])
+            work[W_E, j] += l0
+            work[W_E + 1, j] += l1
+            work[W_E + 2, j] += l2
+            work[W_E + 3, j] += l3
+            work[W_E + 4, j] += l4
+            work[W_E + 5, j] += l5
+        # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
+        for j in range(lo, hi):
+            o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
+            u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
             p = dcayinvT_s(
                 -dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2,
                 Jw0 * o0, Jw1 * o1, Jw2 * o2, rhoA * u0, rhoA * u1, rhoA * u2,
             )  # fmt: skip
             c = dt * inv_hw[j]
-            b0 = p[0] + c * e0 - ad * Jw0 * o0
-            b1 = p[1] + c * e1 - ad * Jw1 * o1
-            b2 = p[2] + c * e2 - ad * Jw2 * o2
-            b3 = p[3] + c * e3 - ad * rhoA * u0
-            b4 = p[4] + c * e4 - ad * rhoA * u1
-            b5 = p[5] + c * e5 - ad * rhoA * u2
-            # 4. local solve, first guess ω = b_m / J
-            w0, w1, w2, v0, v1, v2 = solve_node(
-                b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA,
-                b0 * iJ0, b1 * iJ1, b2 * iJ2, bc == PINNED, n_iter,
-            )  # fmt: skip
-            # runaway guard (also catches NaN): no step turns a section by a radian or
-            # moves it by an element length
-            if not (dt * dt * (w0 * w0 + w1 * w1 + w2 * w2) < 1.0 and dt * dt * (v0 * v0 + v1 * v1 + v2 * v2) < h2):
-                return step, j
-            xi[j, 0] = w0
-            xi[j, 1] = w1
-            xi[j, 2] = w2
-            xi[j, 3] = v0
-            xi[j, 4] = v1
-            xi[j, 5] = v2
-            # 5. H_j^{n+1} = H_j^n τ(Δt ξ_j^n), quaternion renormalised
+            work[W_E, j] = p[0] + c * work[W_E, j] - ad0 * o0
+            work[W_E + 1, j] = p[1] + c * work[W_E + 1, j] - ad1 * o1
+            work[W_E + 2, j] = p[2] + c * work[W_E + 2, j] - ad2 * o2
+            work[W_E + 3, j] = p[3] + c * work[W_E + 3, j] - ad3 * u0
+            work[W_E + 4, j] = p[4] + c * work[W_E + 4, j] - ad3 * u1
+            work[W_E + 5, j] = p[5] + c * work[W_E + 5, j] - ad3 * u2
+        # 4. the local solve into rows xn …: a pinned end on its own (angular rows
+        #    only, v = 0) ...
+        bad = 0
+        for j, code in ((0, bc_left), (n_el, bc_right)):
+            if code == PINNED:
+                b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+                w0, w1, w2, v0, v1, v2 = solve_node(
+                    b0, b1, b2, work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j], dt, Jw0, Jw1, Jw2,
+                    iJ0, iJ1, iJ2, irhoA, b0 * iJ0, b1 * iJ1, b2 * iJ2, True, n_iter,
+                )  # fmt: skip
+                work[xn, j], work[xn + 1, j], work[xn + 2, j] = w0, w1, w2
+                work[xn + 3, j], work[xn + 4, j], work[xn + 5, j] = v0, v1, v2
+                bad += 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+        # ... and the free nodes all together, each stopping at its own round-off;
+        # the first iteration starts from the guess ω = b_m / J
+        running = 0
+        for j in range(lo_f, hi_f):
+            b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+            b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+            w0, w1, w2 = b0 * iJ0, b1 * iJ1, b2 * iJ2
+            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
+            d0, d1, d2 = node_correction_s(
+                a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+            )
+            n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
+            work[xn, j] = n0
+            work[xn + 1, j] = n1
+            work[xn + 2, j] = n2
+            more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (n0 * n0 + n1 * n1 + n2 * n2))
+            work[W_RUN, j] = 1.0 if more else 0.0
+            running += 1 if more else 0
+        done = 1  # iterations made by every free node
+        while done < n_iter and running > 0:
+            if running * FEW_RUNNING <= hi_f - lo_f:
+                # few nodes still run (often one that dithers at round-off until
+                # n_iter): finish them one by one, no more sweeps over all nodes
+                for j in range(lo_f, hi_f):
+                    if work[W_RUN, j] != 0.0:
+                        b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+                        b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+                        u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
+                        w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+                        for _ in range(n_iter - done):
+                            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
+                            d0, d1, d2 = node_correction_s(
+                                a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+                            )
+                            w0, w1, w2 = w0 - d0, w1 - d1, w2 - d2
+                            if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+                                break
+                        work[xn, j] = w0
+                        work[xn + 1, j] = w1
+                        work[xn + 2, j] = w2
+                break
+            done += 1
+            running = 0
+            for j in range(lo_f, hi_f):
+                b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+                b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+                w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+                v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
+                d0, d1, d2 = node_correction_s(
+                    a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+                )
+                n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
+                go = work[W_RUN, j] != 0.0
+                work[xn, j] = n0 if go else w0
+                work[xn + 1, j] = n1 if go else w1
+                work[xn + 2, j] = n2 if go else w2
+                more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (n0 * n0 + n1 * n1 + n2 * n2)))
+                work[W_RUN, j] = 1.0 if more else 0.0
+                running += 1 if more else 0
+        # the velocities from the final ω, and the runaway guard
+        for j in range(lo_f, hi_f):
+            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+            u0, u1, u2 = work[W_E + 3, j] * irhoA, work[W_E + 4, j] * irhoA, work[W_E + 5, j] * irhoA
+            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
+            work[xn + 3, j] = v0
+            work[xn + 4, j] = v1
+            work[xn + 5, j] = v2
+            bad += 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+        stop = hi
+        if bad:
+            for j in range(lo, hi):
+                if runaway(
+                    dt2, h2, work[xn, j], work[xn + 1, j], work[xn + 2, j], work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
+                ):
+                    stop = j
+                    break
+        # 5. H_j^{n+1} = H_j^n τ(Δt ξ_j^n), quaternion renormalised
+        for j in range(lo, stop):
+            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+            v0, v1, v2 = work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
             t = cay_s(dt * w0, dt * w1, dt * w2, dt * v0, dt * v1, dt * v2)
-            d0, d1, d2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], t[4], t[5], t[6])
-            r[j, 0] += d0
-            r[j, 1] += d1
-            r[j, 2] += d2
-            nw, nx, ny, nz = qmul_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], t[0], t[1], t[2], t[3])
+            qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+            d0, d1, d2 = qrot_s(qw, qx, qy, qz, t[4], t[5], t[6])
+            work[W_R, j] += d0
+            work[W_R + 1, j] += d1
+            work[W_R + 2, j] += d2
+            nw, nx, ny, nz = qmul_s(qw, qx, qy, qz, t[0], t[1], t[2], t[3])
             # |q ⊗ t| = 1 up to round-off: one Newton step of 1/√n² keeps it there
             inv = 1.5 - 0.5 * (nw * nw + nx * nx + ny * ny + nz * nz)
-            q[j, 0] = nw * inv
-            q[j, 1] = nx * inv
-            q[j, 2] = ny * inv
-            q[j, 3] = nz * inv
+            work[W_Q, j] = nw * inv
+            work[W_Q + 1, j] = nx * inv
+            work[W_Q + 2, j] = ny * inv
+            work[W_Q + 3, j] = nz * inv
+        # the loads of the nodes reached are used up
+        last = stop if bad else n_el
+        for i in range(n_loaded):
+            j = loaded[i]
+            if j <= last:
+                for k in range(6):
+                    node_force[j, k] = 0.0
+        if bad:
+            # the failing node and those after it keep ξ^{n−1}, the elements after it
+            # their old strain
+            for j in range(stop, n_el + 1):
+                for k in range(6):
+                    work[xn + k, j] = work[xo + k, j]
+            if kv != 0.0:
+                for j in range(stop + 1, n_el):
+                    for k in range(6):
+                        work[sn + k, j] = work[so + k, j]
+        xo, xn = xn, xo
+        if kv != 0.0:
+            so, sn = sn, so
+        if bad:
+            fail_step, fail_node = step, stop
+            break
         for k in range(rec_node.shape[0]):
             nd = rec_node[k]
-            for c3 in range(3):
-                rec_out[step, k, c3] = r[nd, c3]
-            for c4 in range(4):
-                rec_out[step, k, 3 + c4] = q[nd, c4]
-            for c6 in range(6):
-                rec_out[step, k, 7 + c6] = xi[nd, c6]
-    return -1, -1
+            for c in range(3):
+                rec_out[step, k, c] = work[W_R + c, nd]
+            for c in range(4):
+                rec_out[step, k, 3 + c] = work[W_Q + c, nd]
+            for c in range(6):
+                rec_out[step, k, 7 + c] = work[xo + c, nd]
+    for j in range(n_el + 1):
+        for k in range(4):
+            q[j, k] = work[W_Q + k, j]
+        for k in range(3):
+            r[j, k] = work[W_R + k, j]
+        for k in range(6):
+            xi[j, k] = work[xo + k, j]
+    for j in range(n_el):
+        for k in range(6):
+            strain_prev[j, k] = work[so + k, j]
+    return fail_step, fail_node
 
 
 @kernel

@@ -7,7 +7,7 @@ from ..beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..linear import linear_model
 from .._discrete import compute_strains
-from ._lgvi_kernels import lgvi_advance, lgvi_diagnostics
+from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
 
@@ -59,6 +59,8 @@ class LieGroupScheme(Scheme):
         self.strain_prev = np.zeros((n - 1, 6))
         self._node_force = np.zeros((n, 6))
         self._node_loaded = np.zeros(n, dtype=np.bool_)
+        self._work = np.zeros((WORK_ROWS, n))  # kernel scratch (component-major rows)
+        self._loaded = np.zeros(n, dtype=np.int64)
         self._hw = beam.spacing_m * beam.node_weights
         self._inv_hw = 1.0 / self._hw
         self._J = beam.inertia
@@ -86,6 +88,7 @@ class LieGroupScheme(Scheme):
         self.set_configuration(q, r)
         self.xi[:] = 0.0
         self.ham_state[:] = 0.0
+        self._node_force[:] = 0.0  # a blow-up returns mid-step with loads accumulated
         self.step_count = 0
         self._failed = None
 
@@ -112,7 +115,7 @@ class LieGroupScheme(Scheme):
     def _advance(self, n_steps, signals, rec_out):
         b = self.beam
         return lgvi_advance(
-            self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded,
+            self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded, self._work, self._loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
