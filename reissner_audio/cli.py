@@ -17,7 +17,7 @@ from .errors import InstabilityError, ReissnerError
 PROG = "reissner-audio"
 #: Node-steps per second of the explicit kernel on one core (benchmarks/bench_lgvi.py),
 #: used only to estimate render times in ``info``.
-NODE_STEPS_PER_S = 9.0e6
+NODE_STEPS_PER_S = 4.0e7
 
 
 def _overrides(pairs: list[str] | None) -> dict:
@@ -56,8 +56,10 @@ def scene_info(scene) -> dict:
     from .schemes import get_scheme
 
     cls = get_scheme(scene.render.scheme_name)
+    from .planner import NODE_STEP_COST
+
     if cls.nonlinear:
-        work = beam.nodes * k * fs
+        work = beam.nodes * k * fs * NODE_STEP_COST.get(cls.name, 1.0)  # in lgvi node-steps
     else:
         work = int((lm.frequencies_hz <= 0.45 * k * fs).sum()) * k * fs / 3.0  # a mode ~ 1/3 node
     limit = getattr(cls, "stability_limit_s", None)

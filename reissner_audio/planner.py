@@ -33,8 +33,9 @@ from .schemes import SCHEMES
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 
-#: Relative cost of one node-step (lgvi = 1), from benchmarks/ (see README "Speed").
-NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.45, "intrinsic": 2.0, "modal": 0.4, "modal-leapfrog": 0.4}
+#: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
+#: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed").
+NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4}
 
 #: Frequency warping of each scheme's time map: cents as a function of ωΔt.
 WARP = {
