@@ -314,6 +314,21 @@ def _add_validate_parser(sub) -> None:
     v.set_defaults(func=cmd_validate)
 
 
+def cmd_bench(args) -> int:
+    from .presets import list_presets
+    from .timing import block_timing
+
+    names = args.presets or [n for n, _ in list_presets()]
+    print(f"{'preset':<18} {'scheme':<14} {'K':>4} {'RTF':>7} {'p50 ms':>8} {'p99 ms':>8} {'budget':>7}  (blocks of {args.block})")
+    for name in names:
+        from .presets import load_preset
+
+        scene = load_preset(name, _overrides(args.set))
+        t = block_timing(scene, args.seconds, args.block)
+        print(f"{name:<18} {t.scheme:<14} {t.oversample:>4} {t.realtime_factor:>7.2f} {t.p50_ms:>8.3f} {t.p99_ms:>8.3f} {t.budget_ms:>7.3f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description="Sound from the nonlinear physics of Reissner beams.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -345,6 +360,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     c.set_defaults(func=cmd_compare)
     _add_validate_parser(sub)
+    b = sub.add_parser("bench", help="real-time factor and 99th-percentile block time of presets")
+    b.add_argument("presets", nargs="*", help="preset names (default: all shipped presets)")
+    b.add_argument("--seconds", type=float, default=0.5, help="audio rendered per preset (s)")
+    b.add_argument("--block", type=int, default=64, help="block size (frames)")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE", help="override applied to every preset")
+    b.set_defaults(func=cmd_bench)
     return p
 
 

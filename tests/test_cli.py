@@ -118,3 +118,11 @@ def test_entry_point_runs(tmp_path):
     r = subprocess.run([sys.executable, "-m", "reissner_audio.cli", "render", "nope", "-o", str(tmp_path / "a.wav")],
                        capture_output=True, text=True)  # fmt: skip
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_bench_prints_realtime_factor_and_block_percentiles(capsys):
+    code, out, err = run(["bench", "steel-bar", "--seconds", "0.01", "--set", "beam.elements=6"], capsys)
+    assert code == 0, err
+    row = [line for line in out.splitlines() if line.startswith("steel-bar")][0].split()
+    rtf, p50, p99, budget = map(float, row[3:7])
+    assert rtf > 0 and 0 < p50 <= p99 and budget == pytest.approx(64 / 48, rel=1e-3)
