@@ -35,9 +35,7 @@ CHEAP_CHECKS = ("values", "guard", "fuzz", "long-runs")
 
 #: Failure notes that the suite reports today, each a real bug in the package
 #: (reproduced by the strict xfail tests at the end of this file).
-KNOWN_BUGS = {
-    "allocation": ("NRT allocations inside kernels: _lgvi_kernels.lgvi_advance",),  # test_lgvi_process_allocates_nothing
-}
+KNOWN_BUGS: dict[str, tuple[str, ...]] = {}  # every bug the suite found is fixed
 
 
 def unexplained(result: V.CheckResult) -> list[str]:
@@ -447,8 +445,6 @@ def test_reset_after_an_instability_equals_a_fresh_instance():
     assert np.array_equal(s.process(64), fresh)
 
 
-@pytest.mark.xfail(strict=True, reason="lgvi_advance allocates two arrays per call in the NRT "
-                                       "(Ch = C / h, Ce0 = C * eps0): two mallocs per internal chunk of process()")  # fmt: skip
 def test_lgvi_process_allocates_nothing():
     r = run_one("allocation")
     assert r.passed, r.notes

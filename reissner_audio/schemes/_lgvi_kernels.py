@@ -189,20 +189,15 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
 @helper
 def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     """§3 steps 1–2: the strains into rows ``sn …``, then stresses and rhs into ``W_E …``.
-    One loop per (strain map, Kelvin–Voigt) case, so the branches fold away and the
-    loops vectorise (all but the exponential map's logarithm, which calls libm)."""
+    One pair of loops per strain map, so its branches fold away and the loops vectorise
+    (all but the exponential map's logarithm, which calls libm; the Kelvin–Voigt branch
+    is the same for every element)."""
     if strain_map == EXP:
         strain_sweep(work, sn, n_el, EXP)
-        if kv != 0.0:
-            rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
-        else:
-            rhs_sweep(work, sn, so, n_el, ch, ce, 0.0, EXP)
+        rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
-        if kv != 0.0:
-            rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
-        else:
-            rhs_sweep(work, sn, so, n_el, ch, ce, 0.0, CAYLEY)
+        rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
 
 
 @helper
@@ -211,6 +206,139 @@ def runaway(dt2, h2, w0, w1, w2, v0, v1, v2):
     moves it by an element length."""
     # ``&``, not ``and``: no branch, so that the sweeps stay branch-free
     return not ((dt2 * (w0 * w0 + w1 * w1 + w2 * w2) < 1.0) & (dt2 * (v0 * v0 + v1 * v1 + v2 * v2) < h2))
+
+
+# ------------------------------------------------------------------ cold paths
+# Separate kernels, not inlined: numba's compile time grows faster than the size of a
+# function, and these run rarely or once per call.
+
+
+@kernel
+def load_state(q, r, xi, strain_prev, work):
+    """Copy the state into the rows of ``work`` (both ξ buffers)."""
+    n_el = q.shape[0] - 1
+    for j in range(n_el + 1):
+        for k in range(4):
+            work[W_Q + k, j] = q[j, k]
+        for k in range(3):
+            work[W_R + k, j] = r[j, k]
+        for k in range(6):
+            work[W_X + k, j] = xi[j, k]
+            work[W_X + 6 + k, j] = xi[j, k]
+    for j in range(n_el):
+        for k in range(6):
+            work[W_S + k, j] = strain_prev[j, k]
+
+
+@kernel
+def store_state(work, xo, so, q, r, xi, strain_prev):
+    """Copy the state back from the rows of ``work`` (ξ from rows ``xo …``, h ε from ``so …``)."""
+    n_el = q.shape[0] - 1
+    for j in range(n_el + 1):
+        for k in range(4):
+            q[j, k] = work[W_Q + k, j]
+        for k in range(3):
+            r[j, k] = work[W_R + k, j]
+        for k in range(6):
+            xi[j, k] = work[xo + k, j]
+    for j in range(n_el):
+        for k in range(6):
+            strain_prev[j, k] = work[so + k, j]
+
+
+@kernel
+def gather_loads(
+    work, node_force, step, signals, load_node, load_vec, load_chan,
+    global_step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
+):  # fmt: skip
+    """Add this step's sparse loads and hammer forces to ``node_force`` (spatial)."""
+    for i in range(load_node.shape[0]):
+        s = signals[load_chan[i], step]
+        nd = load_node[i]
+        for k in range(6):
+            node_force[nd, k] += s * load_vec[i, k]
+    for i in range(ham_node.shape[0]):
+        ia, ib = ham_node[i, 0], ham_node[i, 1]
+        dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
+        surface = ham_w[i, 0] * (work[W_R, ia] * dx + work[W_R + 1, ia] * dy + work[W_R + 2, ia] * dz) + ham_w[
+            i, 1
+        ] * (work[W_R, ib] * dx + work[W_R + 1, ib] * dy + work[W_R + 2, ib] * dz)
+        f = hammer_force(ham_par, ham_state, i, global_step, surface, dt)
+        if f != 0.0:
+            for k in range(3):
+                node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
+                node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+
+
+@kernel
+def apply_loads(work, node_force, loaded, n_loaded):
+    """Add the material load ``(Rᵀ M, Rᵀ F)`` of the spatial moment M and force F on each
+    loaded node to its rhs (rows ``W_E …``)."""
+    for i in range(n_loaded):
+        j = loaded[i]
+        qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+        l0, l1, l2 = qrotT_s(qw, qx, qy, qz, node_force[j, 0], node_force[j, 1], node_force[j, 2])
+        l3, l4, l5 = qrotT_s(qw, qx, qy, qz, node_force[j, 3], node_force[j, 4], node_force[j, 5])
+        work[W_E, j] += l0
+        work[W_E + 1, j] += l1
+        work[W_E + 2, j] += l2
+        work[W_E + 3, j] += l3
+        work[W_E + 4, j] += l4
+        work[W_E + 5, j] += l5
+
+
+@kernel
+def pinned_end(work, xn, j, dt, J, n_iter, dt2, h2):
+    """Solve pinned node ``j`` (b in rows ``W_E …``) into rows ``xn …``; 1 if it ran away."""
+    Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
+    iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
+    b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+    w0, w1, w2, v0, v1, v2 = solve_node(
+        b0, b1, b2, work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j], dt, Jw0, Jw1, Jw2,
+        iJ0, iJ1, iJ2, irhoA, b0 * iJ0, b1 * iJ1, b2 * iJ2, True, n_iter,
+    )  # fmt: skip
+    work[xn, j], work[xn + 1, j], work[xn + 2, j] = w0, w1, w2
+    work[xn + 3, j], work[xn + 4, j], work[xn + 5, j] = v0, v1, v2
+    return 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+
+
+@kernel
+def finish_one_by_one(work, xn, lo_f, hi_f, n_more, dt, J):
+    """The free nodes whose fixed point still runs (row ``W_RUN``), each finished on its
+    own with at most ``n_more`` further iterations: the sweep's operations, node by node."""
+    Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
+    iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
+    a = 0.5 * dt
+    for j in range(lo_f, hi_f):
+        if work[W_RUN, j] != 0.0:
+            b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+            b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+            u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
+            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+            for _ in range(n_more):
+                v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
+                d0, d1, d2 = node_correction_s(
+                    a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+                )
+                w0, w1, w2 = w0 - d0, w1 - d1, w2 - d2
+                if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+                    break
+            work[xn, j] = w0
+            work[xn + 1, j] = w1
+            work[xn + 2, j] = w2
+
+
+@kernel
+def undo_after(work, stop, n_el, xo, xn, so, sn, kv):
+    """A blow-up at node ``stop``: that node and those after it keep ξ^{n−1}, the elements
+    after it their old strain."""
+    for j in range(stop, n_el + 1):
+        for k in range(6):
+            work[xn + k, j] = work[xo + k, j]
+    if kv != 0.0:
+        for j in range(stop + 1, n_el):
+            for k in range(6):
+                work[sn + k, j] = work[so + k, j]
 
 
 @kernel
@@ -291,10 +419,9 @@ def lgvi_advance(
     n_el = q.shape[0] - 1
     Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
     iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
-    Ch = C / h
-    Ce0 = C * eps0
-    ch = (Ch[0], Ch[1], Ch[2], Ch[3], Ch[4], Ch[5])
-    ce = (Ce0[0], Ce0[1], Ce0[2], Ce0[3], Ce0[4], Ce0[5])
+    # C/h and C ε0 as tuples: no array is allocated inside the kernel
+    ch = (C[0] / h, C[1] / h, C[2] / h, C[3] / h, C[4] / h, C[5] / h)
+    ce = (C[0] * eps0[0], C[1] * eps0[1], C[2] * eps0[2], C[3] * eps0[3], C[4] * eps0[4], C[5] * eps0[5])
     n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
     has_loads = n_loads > 0 or n_ham > 0
@@ -320,51 +447,21 @@ def lgvi_advance(
             if node_loaded[j]:
                 loaded[n_loaded] = j
                 n_loaded += 1
-    for j in range(n_el + 1):
-        for k in range(4):
-            work[W_Q + k, j] = q[j, k]
-        for k in range(3):
-            work[W_R + k, j] = r[j, k]
-        for k in range(6):
-            work[W_X + k, j] = xi[j, k]
-            work[W_X + 6 + k, j] = xi[j, k]
-    for j in range(n_el):
-        for k in range(6):
-            work[W_S + k, j] = strain_prev[j, k]
+    load_state(q, r, xi, strain_prev, work)
     xo, xn = W_X, W_X + 6  # rows of ξ^{n−1} and of ξ^n
     so, sn = W_S, W_S + 6  # rows of h ε^{n−1} and of h ε^n
     fail_step, fail_node = -1, -1
     for step in range(n_steps):
-        for i in range(n_loads):
-            s = signals[load_chan[i], step]
-            nd = load_node[i]
-            for k in range(6):
-                node_force[nd, k] += s * load_vec[i, k]
-        for i in range(n_ham):
-            ia, ib = ham_node[i, 0], ham_node[i, 1]
-            dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
-            surface = ham_w[i, 0] * (work[W_R, ia] * dx + work[W_R + 1, ia] * dy + work[W_R + 2, ia] * dz) + ham_w[
-                i, 1
-            ] * (work[W_R, ib] * dx + work[W_R + 1, ib] * dy + work[W_R + 2, ib] * dz)
-            f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
-            if f != 0.0:
-                for k in range(3):
-                    node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
-                    node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+        if has_loads:
+            gather_loads(
+                work, node_force, step, signals, load_node, load_vec, load_chan,
+                step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
+            )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
         element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
-        for i in range(n_loaded):
-            j = loaded[i]
-            qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
-            l0, l1, l2 = qrotT_s(qw, qx, qy, qz, node_force[j, 0], node_force[j, 1], node_force[j, 2])
-            l3, l4, l5 = qrotT_s(qw, qx, qy, qz, node_force[j, 3], node_force[j, 4], node_force[j, 5])
-            work[W_E, j] += l0
-            work[W_E + 1, j] += l1
-            work[W_E + 2, j] += l2
-            work[W_E + 3, j] += l3
-            work[W_E + 4, j] += l4
-            work[W_E + 5, j] += l5
+        if n_loaded:
+            apply_loads(work, node_force, loaded, n_loaded)
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
         for j in range(lo, hi):
             o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
@@ -385,14 +482,7 @@ def lgvi_advance(
         bad = 0
         for j, code in ((0, bc_left), (n_el, bc_right)):
             if code == PINNED:
-                b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
-                w0, w1, w2, v0, v1, v2 = solve_node(
-                    b0, b1, b2, work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j], dt, Jw0, Jw1, Jw2,
-                    iJ0, iJ1, iJ2, irhoA, b0 * iJ0, b1 * iJ1, b2 * iJ2, True, n_iter,
-                )  # fmt: skip
-                work[xn, j], work[xn + 1, j], work[xn + 2, j] = w0, w1, w2
-                work[xn + 3, j], work[xn + 4, j], work[xn + 5, j] = v0, v1, v2
-                bad += 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+                bad += pinned_end(work, xn, j, dt, J, n_iter, dt2, h2)
         # ... and the free nodes all together, each stopping at its own round-off;
         # the first iteration starts from the guess ω = b_m / J
         running = 0
@@ -416,23 +506,7 @@ def lgvi_advance(
             if running * FEW_RUNNING <= hi_f - lo_f:
                 # few nodes still run (often one that dithers at round-off until
                 # n_iter): finish them one by one, no more sweeps over all nodes
-                for j in range(lo_f, hi_f):
-                    if work[W_RUN, j] != 0.0:
-                        b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
-                        b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
-                        u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
-                        w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
-                        for _ in range(n_iter - done):
-                            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
-                            d0, d1, d2 = node_correction_s(
-                                a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
-                            )
-                            w0, w1, w2 = w0 - d0, w1 - d1, w2 - d2
-                            if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
-                                break
-                        work[xn, j] = w0
-                        work[xn + 1, j] = w1
-                        work[xn + 2, j] = w2
+                finish_one_by_one(work, xn, lo_f, hi_f, n_iter - done, dt, J)
                 break
             done += 1
             running = 0
@@ -494,15 +568,7 @@ def lgvi_advance(
                 for k in range(6):
                     node_force[j, k] = 0.0
         if bad:
-            # the failing node and those after it keep ξ^{n−1}, the elements after it
-            # their old strain
-            for j in range(stop, n_el + 1):
-                for k in range(6):
-                    work[xn + k, j] = work[xo + k, j]
-            if kv != 0.0:
-                for j in range(stop + 1, n_el):
-                    for k in range(6):
-                        work[sn + k, j] = work[so + k, j]
+            undo_after(work, stop, n_el, xo, xn, so, sn, kv)
         xo, xn = xn, xo
         if kv != 0.0:
             so, sn = sn, so
@@ -517,16 +583,7 @@ def lgvi_advance(
                 rec_out[step, k, 3 + c] = work[W_Q + c, nd]
             for c in range(6):
                 rec_out[step, k, 7 + c] = work[xo + c, nd]
-    for j in range(n_el + 1):
-        for k in range(4):
-            q[j, k] = work[W_Q + k, j]
-        for k in range(3):
-            r[j, k] = work[W_R + k, j]
-        for k in range(6):
-            xi[j, k] = work[xo + k, j]
-    for j in range(n_el):
-        for k in range(6):
-            strain_prev[j, k] = work[so + k, j]
+    store_state(work, xo, so, q, r, xi, strain_prev)
     return fail_step, fail_node
 
 
