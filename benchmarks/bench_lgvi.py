@@ -20,6 +20,7 @@ Run from the repository root:  PYTHONPATH=. python3 benchmarks/bench_lgvi.py [--
 import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
 
 import argparse
 import datetime
