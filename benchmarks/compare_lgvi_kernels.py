@@ -47,7 +47,7 @@ def reference_advance(s, scratch, n_steps, signals, rec_out):
 
 
 def case(n_el, n_iter, repeats, target_s):
-    beam = ra.Beam(length_m=0.5, section=ra.Section.circle(radius_m=0.005), material=ra.Material.steel(), elements=n_el)
+    beam = ra.Beam(length_m=0.5, section=ra.Section.circle(radius_m=0.005), material=ra.Material.steel(), elements=n_el, inertia_lumping="point")
     w_max = ra.linear_model(beam).omega_max
     dt = DESIGN_DT_S if DESIGN_DT_S * w_max < 2.0 else 1.6 / w_max
     v = np.zeros((n_el + 1, 6))

@@ -25,6 +25,7 @@ from .errors import ParameterError
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
 STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1}
+INERTIA_LUMPINGS = ("segment", "point")
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
 
@@ -357,6 +358,14 @@ class Beam:
         Local coordinates of the element strain (DESIGN.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
         exact at any N, at about twice the cost of the element stress.
+    inertia_lumping : {"segment", "point"}
+        What each node carries (DESIGN.md §3, corrected). ``"segment"``: the exact inertia
+        of the rigid piece of beam it stands for — the interior node's segment
+        ``[x_j − h/2, x_j + h/2]`` adds ``ρA h²/12`` to the bending rotary inertia, and
+        an end node's half segment has its centre of mass ``h/4`` inside the beam. This
+        cancels the leading O(h²) error of the bending partials (about 10× smaller
+        errors at the same N) and halves the highest (shear cut-off) frequency, hence
+        the explicit step count. ``"point"``: the lumped ``h w_j J`` of DESIGN.md §3.
     """
 
     length_m: float
@@ -367,9 +376,12 @@ class Beam:
     losses: Losses | None = None
     curvature_per_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     strain_map: Literal["cayley", "exp"] = "cayley"
+    inertia_lumping: Literal["segment", "point"] = "segment"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "length_m", _positive("beam.length_m", self.length_m))
+        if not isinstance(self.inertia_lumping, str) or self.inertia_lumping not in INERTIA_LUMPINGS:
+            raise ParameterError("beam.inertia_lumping", self.inertia_lumping, "'segment' or 'point'")
         _instance("beam.section", self.section, Section, "a Section (circle, rectangle or tube)")
         _instance("beam.material", self.material, Material, "a Material")
         _instance("boundary", self.boundary, Boundary, "a Boundary")
@@ -423,6 +435,41 @@ class Beam:
         i2, i3 = s.second_moments_m4
         a = s.area_m2
         return np.array([rho * (i2 + i3), rho * i2, rho * i3, rho * a, rho * a, rho * a])
+
+    @property
+    def node_inertia(self) -> np.ndarray:
+        """Diagonal of each node's inertia about the node, per unit length (kg·m, kg):
+        :attr:`inertia` plus, for ``"segment"`` lumping, ``ρA h²/12`` on the two bending
+        axes — the rotary inertia of a segment of length h about its centre, and that of
+        an end's half segment about its end (``ρA (h/2)(h²/48 + h²/16) = ρA (h/2) h²/12``).
+        The same for every node; the nodes' masses are ``h w_j`` times this."""
+        j = self.inertia.copy()
+        if self.inertia_lumping == "segment":
+            j[1:3] += j[3] * self.spacing_m**2 / 12.0
+        return j
+
+    @property
+    def end_offset_m(self) -> float:
+        """Distance (m) from an end node to the centre of mass of its half segment,
+        inward along the material axis e1: ``h/4`` for ``"segment"`` lumping, else 0.
+        The left end's centre is at ``+h/4 e1``, the right end's at ``−h/4 e1``."""
+        return 0.25 * self.spacing_m if self.inertia_lumping == "segment" else 0.0
+
+    def node_mass_matrices(self) -> np.ndarray:
+        """Each node's 6×6 body-frame inertia ``h w_j 𝕁_j``, shape (N+1, 6, 6), angular
+        first (kg·m², kg·m, kg). Diagonal but at the two ends, where a centre of mass at
+        ``c e1`` couples rotation and translation: ``𝕁 = [[J, ρA ĉ], [ρA ĉᵀ, ρA I]]``
+        with ``J`` about the node (:attr:`node_inertia`)."""
+        hw = self.spacing_m * self.node_weights
+        out = np.zeros((self.nodes, 6, 6))
+        idx = np.arange(6)
+        out[:, idx, idx] = hw[:, None] * self.node_inertia[None, :]
+        rho_a = self.inertia[3]
+        for j, c in ((0, self.end_offset_m), (self.nodes - 1, -self.end_offset_m)):
+            m_c = hw[j] * rho_a * c  # ρA ĉ with ĉ = c hat(e1): entries (1, 5) = −mc, (2, 4) = +mc
+            out[j, 1, 5] = out[j, 5, 1] = -m_c
+            out[j, 2, 4] = out[j, 4, 2] = m_c
+        return out
 
     @property
     def stiffness(self) -> np.ndarray:

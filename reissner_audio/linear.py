@@ -1,6 +1,7 @@
 """The linearised model of the discrete action about the rest state (DESIGN.md §5).
 
-The mass matrix is ``M = diag(h w_j J)``; the stiffness ``K`` is the Jacobian of the
+The mass matrix is block diagonal, ``M = diag(h w_j 𝕁_j)`` (:meth:`Beam.node_mass_matrices`;
+diagonal but for the two ends' rotation–translation coupling); the stiffness ``K`` is the Jacobian of the
 *same* discrete elastic forces the Lie-group integrator uses (kernel
 ``element_forces``), so the modes here are the modes of the discrete model and the
 nonlinear scheme must reproduce them at small amplitude. Unknowns are the
@@ -60,10 +61,14 @@ class LinearModel:
         return np.flatnonzero(keep)
 
     @cached_property
+    def mass_matrix(self) -> np.ndarray:
+        """M over all 6(N+1) unknowns (kg·m², kg·m, kg), block diagonal."""
+        return scipy.linalg.block_diag(*self.beam.node_mass_matrices())
+
+    @cached_property
     def mass_diagonal(self) -> np.ndarray:
-        """Diagonal of M over all 6(N+1) unknowns: ``h w_j J`` (kg·m², kg)."""
-        b = self.beam
-        return np.kron(b.spacing_m * b.node_weights, b.inertia)
+        """Diagonal of M over all 6(N+1) unknowns: ``h w_j`` × :attr:`Beam.node_inertia`."""
+        return np.diagonal(self.mass_matrix).copy()
 
     @cached_property
     def stiffness_matrix(self) -> np.ndarray:
@@ -103,14 +108,9 @@ class LinearModel:
     @cached_property
     def _eig(self) -> tuple[np.ndarray, np.ndarray]:
         dofs = self.free_dofs
-        m = self.mass_diagonal[dofs]
-        s = 1.0 / np.sqrt(m)
-        A = self.stiffness_matrix[np.ix_(dofs, dofs)] * s[:, None] * s[None, :]
-        lam, V = scipy.linalg.eigh(A)
-        # rigid-body modes: exactly 0 in exact arithmetic, ~1e-16 λ_max from round-off
-        lam[lam < 1e-13 * lam.max()] = 0.0
+        lam, V = generalized_modes(self.stiffness_matrix[np.ix_(dofs, dofs)], self.mass_matrix[np.ix_(dofs, dofs)])
         modes = np.zeros((6 * self.beam.nodes, len(dofs)))
-        modes[dofs] = V * s[:, None]  # mass-normalised: φᵀ M φ = I
+        modes[dofs] = V  # mass-normalised: φᵀ M φ = I
         return np.sqrt(lam), modes
 
     @property
@@ -164,13 +164,21 @@ class LinearModel:
         if family not in groups:
             raise ValueError(f"family must be one of {sorted(groups)}")
         w, V = self._eig
-        m = self.mass_diagonal[:, None] * V * V
+        m = V * (self.mass_matrix @ V)  # kinetic-energy density of each unknown
         share = m.reshape(self.beam.nodes, 6, -1).sum(axis=0)[groups[family]].sum(axis=0) / m.sum(axis=0)
         return np.flatnonzero((share > tol) & (w > 1e-6 * max(w[-1], 1.0)))
 
     def modes_of(self, family: str, tol: float = 0.5) -> np.ndarray:
         """Frequencies (Hz) of the modes of :meth:`family_indices`."""
         return self._eig[0][self.family_indices(family, tol)] / (2 * math.pi)
+
+
+def generalized_modes(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``K φ = λ M φ`` for symmetric K and the (block-)diagonal M: λ ascending (the
+    rigid-body round-off, below 1e-13 λ_max, set to 0) and M-normalised φ."""
+    lam, V = scipy.linalg.eigh(K, M)
+    lam[lam < 1e-13 * lam.max()] = 0.0  # rigid-body modes: ~1e-16 λ_max from round-off
+    return lam, V
 
 
 @lru_cache(maxsize=32)

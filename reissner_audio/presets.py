@@ -11,6 +11,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     length_m = 0.5
     elements = 32
     strain_map = "cayley"               # optional: "cayley" | "exp"
+    inertia_lumping = "segment"         # optional: "segment" | "point" (DESIGN §3's lumping)
     curvature_per_m = [0.0, 0.0, 0.0]   # optional: (twist, κ2, κ3)
 
     [beam.section]
@@ -82,7 +83,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Callable
 
-from .beam import BOUNDARY_CODES, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
+from .beam import BOUNDARY_CODES, INERTIA_LUMPINGS, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
 from .errors import ParameterError, PresetError, ReissnerError
 from .excitation import KINDS
 from .pickup import QUANTITIES, Pickup
@@ -118,7 +119,7 @@ class PresetFieldError(PresetError):
 # ------------------------------------------------------------------------ the schema
 
 TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render")
-BEAM_KEYS = ("length_m", "elements", "strain_map", "curvature_per_m", "section", "material", "loss")
+BEAM_KEYS = ("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m", "section", "material", "loss")
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("radius_m",),
     "rectangle": ("width_m", "thickness_m"),
@@ -157,7 +158,7 @@ def _leaves(keys: Iterable[str]) -> dict[str, None]:
 _TREE: dict[str, Any] = {
     "schema": None, "name": None, "description": None,
     "beam": {
-        **_leaves(("length_m", "elements", "strain_map", "curvature_per_m")),
+        **_leaves(("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m")),
         "section": _leaves(_union(("shape",), *SHAPE_KEYS.values())),
         "material": _leaves(MATERIAL_KEYS),
         "loss": _leaves(LOSS_KEYS),
@@ -417,13 +418,14 @@ def _beam(data: dict) -> Beam:
     length = _number("beam.length_m", _require(t, w, "length_m", "a number (m)"))
     elements = _integer("beam.elements", _require(t, w, "elements", "an integer from 2 to 100000"))
     strain_map = _get(t, w, "strain_map", lambda f, v: _choice(f, v, STRAIN_MAPS), "cayley")
+    lumping = _get(t, w, "inertia_lumping", lambda f, v: _choice(f, v, INERTIA_LUMPINGS), "segment")
     curvature = _get(t, w, "curvature_per_m", _vector3, (0.0, 0.0, 0.0))
     section = _section(_table("beam.section", t.get("section")))
     material = _material(_table("beam.material", t.get("material")))
     loss_t = _table("beam.loss", t.get("loss"), required=False)
     losses = None if loss_t is None else _losses(loss_t)
     boundary = _boundary(_table("boundary", data.get("boundary")))
-    return Beam(length, section, material, elements, boundary, losses, curvature, strain_map)
+    return Beam(length, section, material, elements, boundary, losses, curvature, strain_map, lumping)
 
 
 def _excitation(t: dict, i: int, base_dir: Path | None) -> object:

@@ -62,7 +62,7 @@ def make_beam(n_el, left, right, strain_map, losses):
         0.5, ra.Section.rectangle(0.012, 0.006), SOFT, elements=n_el,
         boundary=ra.Boundary(left, right, tension_n=5.0 if held else 0.0),
         losses=ra.Losses(1.5, 0.3) if losses else None, strain_map=strain_map,
-        curvature_per_m=(0.5, 1.0, -1.5),
+        curvature_per_m=(0.5, 1.0, -1.5), inertia_lumping="point",  # the reference's lumping
     )  # fmt: skip
 
 

@@ -21,8 +21,8 @@ BOUNDARIES = {
 PLANES = {"bend2": 0, "bend3": 1}
 
 
-def beam(section: str, bc: str, n: int, length: float = 0.5) -> ra.Beam:
-    return ra.Beam(length, SECTIONS[section], STEEL, elements=n, boundary=BOUNDARIES[bc])
+def beam(section: str, bc: str, n: int, length: float = 0.5, lumping: str = "segment") -> ra.Beam:
+    return ra.Beam(length, SECTIONS[section], STEEL, elements=n, boundary=BOUNDARIES[bc], inertia_lumping=lumping)
 
 
 def exact_bending(section: str, bc: str, plane: str, n_modes: int, length: float = 0.5) -> np.ndarray:
@@ -58,12 +58,45 @@ def test_reference_bar_matches_design_figures():
 
 
 @pytest.mark.parametrize("bc", BOUNDARIES)
-def test_bending_error_is_second_order_in_h(bc):
+def test_point_lumped_bending_error_is_second_order_in_h(bc):
+    """DESIGN.md §3's lumped node inertia ``h w_j J``: O(h²)."""
     exact = exact_bending("circle", bc, "bend3", 4)
-    e32 = np.abs(model_bending(beam("circle", bc, 32), "bend3", 4) / exact - 1)
-    e64 = np.abs(model_bending(beam("circle", bc, 64), "bend3", 4) / exact - 1)
+    e32 = np.abs(model_bending(beam("circle", bc, 32, lumping="point"), "bend3", 4) / exact - 1)
+    e64 = np.abs(model_bending(beam("circle", bc, 64, lumping="point"), "bend3", 4) / exact - 1)
     ratio = e32 / e64
     assert np.all((ratio > 3.0) & (ratio < 5.5)), f"error ratios {ratio}"
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+@pytest.mark.parametrize("bc", BOUNDARIES)
+@pytest.mark.parametrize("plane", PLANES)
+def test_segment_lumping_cancels_the_leading_bending_error(section, bc, plane):
+    """Each node carrying its rigid segment's inertia (``ρA h²/12`` rotary, the end's
+    centre of mass at h/4) cancels the O(h²) interior term ``+(kh)²/24`` of the
+    staggered shear strain and the free end's closure error: against exact Timoshenko,
+    the first seven partials are ≥ 3.5× closer at N = 32 (a clamp keeps an O(h²) term
+    of its own), ≥ 4.5× closer and converging faster than second order without one."""
+    exact = exact_bending(section, bc, plane, 7)
+    err = {
+        (lump, n): np.abs(model_bending(beam(section, bc, n, lumping=lump), plane, 7) / exact - 1).max()
+        for lump in ("point", "segment") for n in (32, 64)
+    }  # fmt: skip
+    gain = err["point", 32] / err["segment", 32]
+    assert gain > 3.5, f"errors {err}"
+    if "clamped" not in bc:
+        assert gain > 4.5, f"errors {err}"
+        assert err["segment", 32] / err["segment", 64] > 4.5, f"errors {err}"
+
+
+def test_reference_bar_within_one_cent_below_5khz_at_32_elements():
+    """The steel-bar scene's seven bending partials below 5 kHz, N = 32, segment
+    lumping: within 1 cent of exact Timoshenko (point lumping: 8 cents)."""
+    exact = exact_bending("circle", "free-free", "bend3", 7)
+    assert exact[-1] < 5000.0
+    cents = 1200 * np.log2(model_bending(beam("circle", "free-free", 32), "bend3", 7) / exact)
+    assert np.abs(cents).max() < 1.0, cents
+    point = 1200 * np.log2(model_bending(beam("circle", "free-free", 32, lumping="point"), "bend3", 7) / exact)
+    assert np.abs(point).max() > 5.0
 
 
 @pytest.mark.parametrize("bc", ["free-free", "clamped-free"])

@@ -186,10 +186,12 @@ def test_leapfrog_map_is_the_explicit_recursion(which, w_dt):
     theta = 2 * math.asin(w * dt / 2)
     amp = dt / math.sin(theta)
     n_chunk, chunks = 50, 20
+    # round-off of the recursion grows like n ε / sin θ: 1e-12 at ωΔt ≤ 1.6, 5e-12 at 1.99
+    tol = 1e-12 * max(1.0, 1.0 / math.sin(theta))
     for c in range(1, chunks + 1):
         s.advance(n_chunk)
         n = c * n_chunk
-        assert abs(s.qm[k] - amp * math.sin(n * theta)) < 1e-12 * amp
+        assert abs(s.qm[k] - amp * math.sin(n * theta)) < tol * amp
     # it is not the exact oscillator (except at tiny ωΔt)
     if w * dt > 0.5:
         assert abs(s.qm[k] - math.sin(w * n * dt) / w) > 1e-3 * amp

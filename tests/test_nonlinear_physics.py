@@ -136,6 +136,8 @@ def test_energy_decays_monotonically_with_losses_and_is_kept_without(model):
     assert np.all(np.diff(after) < 0), "energy must fall at every 10 ms sample"
     assert after[-1] < 0.2 * after[0]
     lossless = ra.Beam(0.5, ra.Section.circle(0.005), STEEL, elements=8)
-    kept = ra.render(ra.Scene(lossless, ex, pk, ra.RenderSettings(duration_s=0.3, model=model)), diagnostics_every_s=0.01)
+    # the half-step energy oscillates O(Δt): at a 1.3 µs step (oversample 16) within 1 %
+    settings = ra.RenderSettings(duration_s=0.3, model=model, oversample=16)
+    kept = ra.render(ra.Scene(lossless, ex, pk, settings), diagnostics_every_s=0.01)
     e = kept.diagnostics[1:, 1]
     assert (e.max() - e.min()) < 0.01 * e.mean()  # the scheme's O(Δt) bound

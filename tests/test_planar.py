@@ -270,7 +270,9 @@ def test_tiny_amplitude_partials_match_the_3d_linear_model(family, index):
 def test_inplane_step_limit_and_a_flat_bar_bent_edgewise():
     circle = bar(32)
     assert PlanarLieGroupScheme.stability_limit_s(circle) == pytest.approx(LieGroupScheme.stability_limit_s(circle), rel=1e-9)
-    flat = ra.Beam(0.5, ra.Section.rectangle(0.03, 0.005), STEEL, elements=32)  # stiff plane = x–y
+    # stiff plane = x–y; with point lumping the out-of-plane shear cut-off ρ k G A/(ρ I)
+    # of the thin direction limits the 3D step (segment lumping's ρA h²/12 lowers it)
+    flat = ra.Beam(0.5, ra.Section.rectangle(0.03, 0.005), STEEL, elements=32, inertia_lumping="point")
     lim_p, lim_3 = PlanarLieGroupScheme.stability_limit_s(flat), LieGroupScheme.stability_limit_s(flat)
     assert lim_p > 2.5 * lim_3  # the out-of-plane shear cut-off no longer limits the step
     assert inplane_omega_max(flat) * lim_p == pytest.approx(2.0)

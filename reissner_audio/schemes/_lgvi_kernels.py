@@ -86,6 +86,72 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     return w0, w1, w2, v0, v1, v2
 
 
+@helper
+def offset_momentum_s(Jw0, Jw1, Jw2, rhoA, c, w0, w1, w2, v0, v1, v2):
+    """``μ = 𝕁 ξ`` of a node whose centre of mass sits at ``c e1`` (an end node with
+    ``"segment"`` lumping, :meth:`Beam.node_mass_matrices`; ``J`` about the node):
+    ``m = J ω + ρA c e1×v``, ``f = ρA (v + ω×c e1)``. ``c = 0``: ``(J ω, ρA v)``."""
+    rc = rhoA * c
+    return Jw0 * w0, Jw1 * w1 - rc * v2, Jw2 * w2 + rc * v1, rhoA * v0, rhoA * v1 + rc * w2, rhoA * v2 - rc * w1
+
+
+@helper
+def solve_offset_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, c, n_iter):
+    """Solve ``D(Δt ξ)ᵀ 𝕁 ξ = b`` for a free node with its centre of mass at ``c e1``.
+
+    The linear rows still give the momentum ``f = (I + ½Δt ω̂)⁻¹ b_f`` for a given ω;
+    then ``v = f/ρA − ω×c e1`` and ``m = J_c ω + c e1×f`` with ``J_c = J − ρA c²`` on
+    the bending axes (the inertia about the centre of mass). The angular rows
+    ``m + a ω×m + a² ω(ω·m) + a v×b_f − b_m`` are iterated over ``J_c`` from the
+    linear solution ``ω = (b_m − c e1×b_f)/J_c`` (:func:`solve_node`'s stopping rule)."""
+    a = 0.5 * dt
+    irhoA = 1.0 / rhoA
+    rc = rhoA * c
+    Jc0, Jc1, Jc2 = Jw0, Jw1 - rc * c, Jw2 - rc * c
+    iJc0, iJc1, iJc2 = 1.0 / Jc0, 1.0 / Jc1, 1.0 / Jc2
+    w0, w1, w2 = b0 * iJc0, (b1 + c * b5) * iJc1, (b2 - c * b4) * iJc2
+    for _ in range(n_iter):
+        p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
+        v0, v1, v2 = p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
+        m0, m1, m2 = Jc0 * w0, Jc1 * w1 - c * p2, Jc2 * w2 + c * p1
+        c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
+        wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
+        e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
+        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJc0
+        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJc1
+        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJc2
+        w0 -= d0
+        w1 -= d1
+        w2 -= d2
+        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+            break
+    p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
+    return w0, w1, w2, p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
+
+
+@kernel
+def offset_end(work, xo, xn, j, c, dt, inv_hw_j, J, ad, n_iter, dt2, h2):
+    """Step 3 and the solve of a free end node ``j`` whose centre of mass sits at
+    ``c e1`` (``"segment"`` lumping): ``b = D(−Δt ξ^{n−1})ᵀ 𝕁 ξ^{n−1} + Δt (rhs − α 𝕁
+    ξ^{n−1})`` from the rhs in rows ``W_E …``, then :func:`solve_offset_node` into rows
+    ``xn …``; 1 if it ran away."""
+    o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
+    u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
+    mu = offset_momentum_s(J[0], J[1], J[2], J[3], c, o0, o1, o2, u0, u1, u2)
+    p = dcayinvT_s(-dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2, mu[0], mu[1], mu[2], mu[3], mu[4], mu[5])
+    k = dt * inv_hw_j
+    b0 = p[0] + k * work[W_E, j] - ad * mu[0]
+    b1 = p[1] + k * work[W_E + 1, j] - ad * mu[1]
+    b2 = p[2] + k * work[W_E + 2, j] - ad * mu[2]
+    b3 = p[3] + k * work[W_E + 3, j] - ad * mu[3]
+    b4 = p[4] + k * work[W_E + 4, j] - ad * mu[4]
+    b5 = p[5] + k * work[W_E + 5, j] - ad * mu[5]
+    w0, w1, w2, v0, v1, v2 = solve_offset_node(b0, b1, b2, b3, b4, b5, dt, J[0], J[1], J[2], J[3], c, n_iter)
+    work[xn, j], work[xn + 1, j], work[xn + 2, j] = w0, w1, w2
+    work[xn + 3, j], work[xn + 4, j], work[xn + 5, j] = v0, v1, v2
+    return 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+
+
 # ------------------------------------------------------------- component-major sweeps
 # During a call the kernel keeps the state in rows of one scratch array ``work``
 # (WORK_ROWS, N+1): row ``W_Q + k`` holds component k of every node's quaternion, and so
@@ -344,7 +410,7 @@ def undo_after(work, stop, n_el, xo, xn, so, sn, kv):
 @kernel
 def lgvi_advance(
     q, r, xi, strain_prev, node_force, node_loaded, work, loaded,
-    n_steps, dt, h, inv_hw, J, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
+    n_steps, dt, h, inv_hw, J, end_c, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
@@ -382,8 +448,13 @@ def lgvi_advance(
         Time step (s) and element length (m).
     inv_hw : (N+1,)
         ``1/(h w_j)`` (1/m).
-    J, C, eps0 : (6,)
-        Inertia per length, stiffness, stress-free strain.
+    J : (6,)
+        Diagonal inertia per length of every node about itself (``Beam.node_inertia``).
+    end_c : float
+        Centre-of-mass offset (m) of node 0 along e1 (node N: ``−end_c``): a free end
+        with ``end_c ≠ 0`` is solved by :func:`offset_end`; 0 for point lumping.
+    C, eps0 : (6,)
+        Stiffness, stress-free strain.
     kv_over_dt : float
         Kelvin–Voigt time η divided by ``dt`` (§7).
     drag : float
@@ -441,6 +512,13 @@ def lgvi_advance(
     hi = n_el if bc_right == CLAMPED else n_el + 1
     lo_f = 0 if bc_left == FREE else 1
     hi_f = n_el + 1 if bc_right == FREE else n_el
+    # free ends with an offset centre of mass are solved on their own (offset_end)
+    off_l = bc_left == FREE and end_c != 0.0
+    off_r = bc_right == FREE and end_c != 0.0
+    if off_l:
+        lo_f = 1
+    if off_r:
+        hi_f = n_el
     n_loaded = 0
     if has_loads:
         for j in range(lo, hi):
@@ -463,7 +541,13 @@ def lgvi_advance(
         if n_loaded:
             apply_loads(work, node_force, loaded, n_loaded)
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
-        for j in range(lo, hi):
+        #    (an offset end: with 𝕁, in offset_end below)
+        bad = 0
+        if off_l:
+            bad += offset_end(work, xo, xn, 0, end_c, dt, inv_hw[0], J, ad, n_iter, dt2, h2)
+        if off_r:
+            bad += offset_end(work, xo, xn, n_el, -end_c, dt, inv_hw[n_el], J, ad, n_iter, dt2, h2)
+        for j in range(lo + (1 if off_l else 0), hi - (1 if off_r else 0)):
             o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
             u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
             p = dcayinvT_s(
@@ -479,7 +563,6 @@ def lgvi_advance(
             work[W_E + 5, j] = p[5] + c * work[W_E + 5, j] - ad3 * u2
         # 4. the local solve into rows xn …: a pinned end on its own (angular rows
         #    only, v = 0) ...
-        bad = 0
         for j, code in ((0, bc_left), (n_el, bc_right)):
             if code == PINNED:
                 bad += pinned_end(work, xn, j, dt, J, n_iter, dt2, h2)
@@ -588,10 +671,11 @@ def lgvi_advance(
 
 
 @kernel
-def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
+def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
     """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (DESIGN.md §3).
 
-    ``out[0]`` energy (J): ``Σ h w ½ ξᵀJξ + Σ h ½ (ε−ε0)ᵀC(ε−ε0)``;
+    ``out[0]`` energy (J): ``Σ h w ½ ξᵀ𝕁ξ + Σ h ½ (ε−ε0)ᵀC(ε−ε0)`` (𝕁 of
+    :func:`offset_momentum_s`, the end nodes' centre of mass at ``±end_c e1``);
     ``out[1:4]`` angular momentum about the origin (N·m·s) and ``out[4:7]`` linear
     momentum (N·s): ``Σ h w Ad*_{H^{n+1}⁻¹} D(−Δt ξ^n)ᵀ J ξ^n``, which equals the
     §3 form ``Σ h w Ad*_{H^n⁻¹} D(Δt ξ^n)ᵀ J ξ^n`` because ``H^{n+1} = H^n τ(Δt ξ^n)``.
@@ -606,8 +690,8 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
             out[0] += 0.5 * h * C[k] * e * e
     for j in range(n_el + 1):
         o0, o1, o2, u0, u1, u2 = xi[j, 0], xi[j, 1], xi[j, 2], xi[j, 3], xi[j, 4], xi[j, 5]
-        m0, m1, m2 = J[0] * o0, J[1] * o1, J[2] * o2
-        f0, f1, f2 = J[3] * u0, J[4] * u1, J[5] * u2
+        c = end_c if j == 0 else (-end_c if j == n_el else 0.0)
+        m0, m1, m2, f0, f1, f2 = offset_momentum_s(J[0], J[1], J[2], J[3], c, o0, o1, o2, u0, u1, u2)
         out[0] += 0.5 * hw[j] * (m0 * o0 + m1 * o1 + m2 * o2 + f0 * u0 + f1 * u1 + f2 * u2)
         p = dcayinvT_s(-dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2, m0, m1, m2, f0, f1, f2)
         a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], p[0], p[1], p[2])

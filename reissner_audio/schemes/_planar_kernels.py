@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 
 from .._numba import helper, kernel
-from .._discrete import CAYLEY, CLAMPED, EXP, PINNED
+from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED
 from .._excitation_kernels import hammer_force
 from ..lie import _BERNOULLI_OVER_FACTORIAL
 
@@ -204,6 +204,41 @@ def solve_node_p(b2, b3, b4, dt, Jw2, iJ2, irhoA, pinned, n_iter):
     return w, v0, v1
 
 
+@helper
+def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_iter):
+    """A free end node with its centre of mass at ``c e1`` (``_lgvi_kernels.offset_end``
+    and ``solve_offset_node`` on SE(2), the same operations): ``b`` with
+    ``μ = (J ω + ρA c v2, ρA v1, ρA (v2 + c ω))``, then the fixed point over
+    ``J_c = J − ρA c²``. Returns ``(ω, v1, v2)``."""
+    o2, u0, u1 = xw[j], xv0[j], xv1[j]
+    rc = rhoA * c
+    m2 = Jw2 * o2 + rc * u1
+    f0 = rhoA * u0
+    f1 = rhoA * u1 + rc * o2
+    p2, p3, p4 = dcayinvT_p(-dt * o2, -dt * u0, -dt * u1, m2, f0, f1)
+    k = dt * inv_hw_j
+    b2 = p2 + k * E2[j] - ad * m2
+    b3 = p3 + k * E3[j] - ad * f0
+    b4 = p4 + k * E4[j] - ad * f1
+    a = 0.5 * dt
+    irhoA = 1.0 / rhoA
+    Jc2 = Jw2 - rc * c
+    iJc2 = 1.0 / Jc2
+    w = (b2 - c * b4) * iJc2
+    for _ in range(n_iter):
+        q0, q1 = cayley_solve_p(a, w, b3, b4)
+        v0, v1 = q0 * irhoA, q1 * irhoA - c * w
+        m2 = Jc2 * w + c * q1
+        wm = a * a * (w * m2)
+        e2 = v0 * b4 - v1 * b3
+        d = (m2 + wm * w + a * e2 - b2) * iJc2
+        w -= d
+        if d * d <= 1e-32 * (w * w):
+            break
+    q0, q1 = cayley_solve_p(a, w, b3, b4)
+    return w, q0 * irhoA, q1 * irhoA - c * w
+
+
 # ------------------------------------------------------------- spatial discretisation
 # Node arrays are component-major ("structure of arrays"): q[0] = w, q[1] = z, r[0] = x,
 # r[1] = y, xi[0] = ω, xi[1] = v1, xi[2] = v2, each of length N+1, so that the sweeps
@@ -291,7 +326,7 @@ WORK_ROWS = 18
 @kernel
 def planar_advance(
     q, r, xi, strain_prev, node_force, loaded, work,
-    n_steps, dt, h, inv_hw, Jw2, rhoA, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
+    n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
@@ -326,7 +361,10 @@ def planar_advance(
     inv_hw : (N+1,)
         ``1/(h w_j)``.
     Jw2, rhoA : float
-        ``ρ I3`` and ``ρ A`` per length.
+        ``ρ I3`` (plus ``ρA h²/12`` for segment lumping) and ``ρ A`` per length.
+    end_c : float
+        Centre-of-mass offset (m) of node 0 along e1 (node N: ``−end_c``); a free end
+        with ``end_c ≠ 0`` is solved by :func:`offset_end_p`.
     Ch, Ce0 : (3,)
         ``(C2, C3, C4)/h`` and ``(C ε0)`` of those entries.
     kv_over_dt, drag : float
@@ -359,6 +397,12 @@ def planar_advance(
     # only the end nodes can be held: the moving nodes are lo … hi−1
     lo = 1 if bc_left == CLAMPED else 0
     hi = n_el if bc_right == CLAMPED else n_el + 1
+    # ... of which the sweeps take lo_s … hi_s−1: free ends with an offset centre of
+    # mass are solved on their own
+    off_l = bc_left == FREE and end_c != 0.0
+    off_r = bc_right == FREE and end_c != 0.0
+    lo_s = lo + (1 if off_l else 0)
+    hi_s = hi - (1 if off_r else 0)
     qw, qz, rx, ry = q[0], q[1], r[0], r[1]
     xw, xv0, xv1 = xi[0], xi[1], xi[2]
     F2, F3, F4 = work[W_F], work[W_F + 1], work[W_F + 2]
@@ -407,7 +451,16 @@ def planar_advance(
             for k in range(3):
                 node_force[k, j] = 0.0
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}); first guess ω = b_m/J
-        for j in range(lo, hi):
+        #    (an offset end: b with 𝕁 and its whole solve, offset_end_p)
+        if off_l:
+            W[0], V0[0], V1[0] = offset_end_p(xw, xv0, xv1, E2, E3, E4, 0, end_c, dt, inv_hw[0], Jw2, rhoA, ad, n_iter)
+            RUN[0] = 0.0
+        if off_r:
+            W[n_el], V0[n_el], V1[n_el] = offset_end_p(
+                xw, xv0, xv1, E2, E3, E4, n_el, -end_c, dt, inv_hw[n_el], Jw2, rhoA, ad, n_iter
+            )
+            RUN[n_el] = 0.0
+        for j in range(lo_s, hi_s):
             o2, u0, u1 = xw[j], xv0[j], xv1[j]
             p2, p3, p4 = dcayinvT_p(-dt * o2, -dt * u0, -dt * u1, Jw2 * o2, rhoA * u0, rhoA * u1)
             c = dt * inv_hw[j]
@@ -428,7 +481,7 @@ def planar_advance(
         # 4. the fixed point of every node, each stopping at its own round-off
         for _ in range(n_iter):
             running = 0
-            for j in range(lo, hi):
+            for j in range(lo_s, hi_s):
                 w = W[j]
                 d = solve_correction_p(a, w, U0[j], U1[j], B2[j], B3[j], B4[j], Jw2, iJ2)
                 wn = w - d
@@ -444,9 +497,12 @@ def planar_advance(
         bad = 0
         for j in range(lo, hi):
             w = W[j]
-            v0, v1 = cayley_solve_p(a, w, U0[j], U1[j])
-            V0[j] = v0
-            V1[j] = v1
+            if lo_s <= j < hi_s:
+                v0, v1 = cayley_solve_p(a, w, U0[j], U1[j])
+                V0[j] = v0
+                V1[j] = v1
+            else:
+                v0, v1 = V0[j], V1[j]
             ok = dt2 * (w * w) < 1.0 and dt2 * (v0 * v0 + v1 * v1) < h2
             bad += 0 if ok else 1
         stop = hi
@@ -492,7 +548,7 @@ def planar_advance(
 
 
 @kernel
-def planar_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
+def planar_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
     """Energy and spatial momentum (``_lgvi_kernels.lgvi_diagnostics`` on SE(2)).
 
     ``out`` has the 3D layout: ``out[0]`` energy (J), ``out[1:4]`` angular momentum
@@ -509,8 +565,10 @@ def planar_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
             out[0] += 0.5 * h * C[2 + k] * e * e
     for j in range(n_el + 1):
         o2, u0, u1 = xi[0, j], xi[1, j], xi[2, j]
-        m2 = J[2] * o2
-        f0, f1 = J[3] * u0, J[4] * u1
+        c = end_c if j == 0 else (-end_c if j == n_el else 0.0)
+        rc = J[3] * c
+        m2 = J[2] * o2 + rc * u1
+        f0, f1 = J[3] * u0, J[4] * u1 + rc * o2
         out[0] += 0.5 * hw[j] * (m2 * o2 + f0 * u0 + f1 * u1)
         p2, p3, p4 = dcayinvT_p(-dt * o2, -dt * u0, -dt * u1, m2, f0, f1)
         l0, l1 = qrot_p(q[0, j], q[1, j], p3, p4)

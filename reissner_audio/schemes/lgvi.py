@@ -63,7 +63,8 @@ class LieGroupScheme(Scheme):
         self._loaded = np.zeros(n, dtype=np.int64)
         self._hw = beam.spacing_m * beam.node_weights
         self._inv_hw = 1.0 / self._hw
-        self._J = beam.inertia
+        self._J = beam.node_inertia
+        self._end_c = beam.end_offset_m
         self._C = beam.stiffness
         self._eps0 = beam.stress_free_strain
         alpha, eta = beam.loss_coefficients
@@ -116,7 +117,7 @@ class LieGroupScheme(Scheme):
         b = self.beam
         return lgvi_advance(
             self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded, self._work, self._loaded,
-            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._C, self._eps0,
+            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._end_c, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
@@ -125,7 +126,7 @@ class LieGroupScheme(Scheme):
 
     def diagnostics(self) -> Diagnostics:
         lgvi_diagnostics(
-            self.q, self.r, self.xi, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0,
+            self.q, self.r, self.xi, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._end_c, self._C, self._eps0,
             self.beam.strain_map_code, self._diag,
         )
         return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())

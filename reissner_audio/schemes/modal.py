@@ -72,8 +72,8 @@ class ModalScheme(Scheme):
         self.vm = np.zeros(M)
         self._force = np.zeros(M)
         self._load_modal = np.zeros((0, M))
-        # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j J φ_j)
-        mom = (lm.mass_diagonal[:, None] * Phi).reshape(beam.nodes, 6, M)
+        # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j 𝕁_j φ_j)
+        mom = (lm.mass_matrix @ Phi).reshape(beam.nodes, 6, M)
         ang = np.einsum("jab,jbk->ak", self._R0, mom[:, :3])
         lin = np.einsum("jab,jbk->jak", self._R0, mom[:, 3:])
         ang += np.cross(self._r0[:, :, None], lin, axisa=1, axisb=1, axisc=1).sum(axis=0)
@@ -138,7 +138,7 @@ class ModalScheme(Scheme):
         if v.shape != (self.beam.nodes, 6):
             raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
         # mass-weighted projection: φᵀ M v
-        self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_diagonal * v.ravel())
+        self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_matrix @ v.ravel())
 
     def set_loads(self, loads: LoadMap) -> None:
         super().set_loads(loads)

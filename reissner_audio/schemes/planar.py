@@ -33,7 +33,7 @@ import scipy.linalg
 
 from ..beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..linear import linear_model
+from ..linear import generalized_modes, linear_model
 from ..loads import LoadMap
 from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
@@ -59,12 +59,9 @@ def inplane_modes(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     lm = linear_model(beam)
     dofs = lm.free_dofs
     dofs = dofs[np.isin(dofs % 6, IN_PLANE)]
-    s = 1.0 / np.sqrt(lm.mass_diagonal[dofs])
-    A = lm.stiffness_matrix[np.ix_(dofs, dofs)] * s[:, None] * s[None, :]
-    lam, V = scipy.linalg.eigh(A)
-    lam[lam < 1e-13 * lam.max()] = 0.0  # rigid-body modes (round-off)
+    lam, V = generalized_modes(lm.stiffness_matrix[np.ix_(dofs, dofs)], lm.mass_matrix[np.ix_(dofs, dofs)])
     shapes = np.zeros((6 * beam.nodes, len(dofs)))
-    shapes[dofs] = V * s[:, None]
+    shapes[dofs] = V
     omega = np.sqrt(lam)
     omega.setflags(write=False)
     shapes.setflags(write=False)
@@ -150,7 +147,8 @@ class PlanarLieGroupScheme(Scheme):
         self._loaded = np.zeros(0, np.int64)
         self._hw = beam.spacing_m * beam.node_weights
         self._inv_hw = 1.0 / self._hw
-        self._J = beam.inertia
+        self._J = beam.node_inertia
+        self._end_c = beam.end_offset_m
         self._C = beam.stiffness
         self._eps0 = beam.stress_free_strain
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
@@ -327,7 +325,7 @@ class PlanarLieGroupScheme(Scheme):
         b = self.beam
         return planar_advance(
             self.qp, self.rp, self.xip, self.strain_prev, self._node_force, self._loaded, self._work,
-            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._Ch, self._Ce0,
+            n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._end_c, self._Ch, self._Ce0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self._load_vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
@@ -336,7 +334,7 @@ class PlanarLieGroupScheme(Scheme):
 
     def diagnostics(self) -> Diagnostics:
         planar_diagnostics(
-            self.qp, self.rp, self.xip, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._C, self._eps0,
+            self.qp, self.rp, self.xip, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._end_c, self._C, self._eps0,
             self.beam.strain_map_code, self._diag,
         )
         return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
