@@ -14,7 +14,10 @@ of a candidate (all in cents, for the partials below ``band_hz``):
   ``(ωΔt)²/24``, Crank–Nicolson ``(ωΔt)²/12``, (2,2) Padé ``(ωΔt)⁴/720``, exact modal 0.
 
 Among the registered schemes it keeps those whose errors fit the tolerance and returns
-the cheapest by an operation-count estimate, with the reasons.
+the cheapest by an operation-count estimate, with the reasons. A scene whose motion
+stays in the x–z plane (a bar struck along z) is planned as the same scene turned 90°
+about the beam's axis (:func:`turn_about_axis`): the planar scheme works in x–y, and
+every pickup reads the same signal in the turned scene.
 """
 from __future__ import annotations
 
@@ -80,6 +83,36 @@ class Plan:
     reasons: list[str] = field(default_factory=list)
 
 
+def _turn_vector(d) -> tuple[float, float, float]:
+    """``R d`` for ``R`` the quarter turn about e1 taking z to y: ``(x, y, z) → (x, z, −y)``."""
+    return (float(d[0]), float(d[2]), -float(d[1]) + 0.0)
+
+
+def turn_about_axis(scene: Scene) -> Scene:
+    """The scene turned a quarter turn about the beam's axis e1, taking z to y.
+
+    Everything turns together, so the physics, and every pickup's signal, are the same:
+    spatial directions map ``(x, y, z) → (x, z, −y)``; the material frame's e2, e3
+    become −e3′, e2′, so the section's principal axes swap (a rectangle's width and
+    thickness), the rest curvature ``(κ1, κ2, κ3) → (κ1, κ3, −κ2)``, and a pickup on a
+    material axis ``e2``/``e3`` moves to ``e3``/``e2`` (the axis −e3′ is read as e3′,
+    which only a motion out of the turned plane could tell apart).
+    """
+    beam = scene.beam
+    sec = beam.section
+    if sec.shape == "rectangle":
+        sec = dataclasses.replace(sec, width_m=sec.thickness_m, thickness_m=sec.width_m)
+    k1, k2, k3 = beam.curvature_per_m
+    beam = dataclasses.replace(beam, section=sec, curvature_per_m=(k1, k3, -k2 + 0.0))
+    excitations = tuple(dataclasses.replace(e, direction=_turn_vector(e.direction)) for e in scene.excitations)
+    axes = {"e1": "e1", "e2": "e3", "e3": "e2"}
+    pickups = tuple(
+        dataclasses.replace(p, direction=axes[p.direction] if isinstance(p.direction, str) else _turn_vector(p.direction))
+        for p in scene.pickups
+    )
+    return dataclasses.replace(scene, beam=beam, excitations=excitations, pickups=pickups)
+
+
 def excitation_amplitude_m(scene: Scene) -> float:
     """Estimated peak transverse displacement (m) of the lowest modes from the scene's
     excitations, by the linearised model (impulses into mass-normalised modes)."""
@@ -138,7 +171,10 @@ def space_error_cents(beam, band_hz: float) -> float:
     return float(err.max())
 
 
-def plan(scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = None, max_elements: int = 128) -> Plan:
+def plan(
+    scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = None, max_elements: int = 128,
+    allow_linear: bool = True,
+) -> Plan:  # fmt: skip
     """Cheapest model of ``scene`` whose partials below ``band_hz`` stay within
     ``tolerance_cents`` of the converged nonlinear model (module docstring).
 
@@ -151,6 +187,8 @@ def plan(scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = Non
         Highest partial that matters (Hz); default ``min(5 kHz, 0.45 fs)``.
     max_elements : int
         Largest mesh considered.
+    allow_linear : bool
+        False: a nonlinear scheme even where the linear model would meet the tolerance.
 
     Returns
     -------
@@ -187,9 +225,15 @@ def plan(scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = Non
     beam = dataclasses.replace(scene.beam, elements=n_pick)
     planar = False
     if "lgvi-planar" in SCHEMES:
-        planar, why = SCHEMES["lgvi-planar"].is_planar(dataclasses.replace(scene, beam=beam))
+        is_planar = SCHEMES["lgvi-planar"].is_planar
+        planar, why = is_planar(dataclasses.replace(scene, beam=beam))
+        if not planar:
+            turned = turn_about_axis(dataclasses.replace(scene, beam=beam))
+            if is_planar(turned)[0]:
+                planar, why = True, "every excitation and pickup in the x–z plane: planned turned 90° about x (z → y)"
+                scene, beam = turned, turned.beam
         reasons.append(("planar: " if planar else "not planar: ") + why)
-    candidates = ["modal"] if linear_ok else []
+    candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
     w_band = 2 * math.pi * band
     best = None

@@ -7,7 +7,7 @@ import pytest
 
 import reference_solutions as ref
 import reissner_audio as ra
-from reissner_audio.planner import nonlinear_shift_cents, plan
+from reissner_audio.planner import nonlinear_shift_cents, plan, turn_about_axis
 
 
 def bar_scene(impulse_ns, boundary=("free", "free"), n=16):
@@ -61,3 +61,29 @@ def test_model_auto_renders_with_the_planned_scheme():
 def test_bad_tolerance_is_refused():
     with pytest.raises(ra.ParameterError, match="tolerance_cents"):
         plan(bar_scene(1e-5), tolerance_cents=0)
+
+
+def test_a_scene_moving_in_x_z_is_planned_planar_and_renders_the_same_turned():
+    """The steel bar is struck along z: turned a quarter turn about x it moves in x–y, and
+    the planar scheme's render equals the 3D scheme's render of the original scene."""
+    scene = ra.load_preset("steel-bar", overrides={"render.duration_s": 0.03, "render.normalize": "none"})
+    p = plan(scene, allow_linear=False)
+    assert p.model == "nonlinear" and p.scheme == "lgvi-planar" and p.planar
+    k = p.oversample
+    a = ra.render(ra.load_preset("steel-bar", overrides={
+        "render.duration_s": 0.03, "render.normalize": "none", "render.scheme": "lgvi", "render.oversample": k,
+        "beam.elements": p.elements,
+    })).audio  # fmt: skip
+    b = ra.render(p.scene).audio
+    assert np.abs(a).max() > 0
+    assert np.abs(a - b).max() < 1e-9 * np.abs(a).max()
+
+
+def test_turning_swaps_a_rectangles_bending_planes():
+    scene = ra.load_preset("pinned-strip")
+    turned = turn_about_axis(scene)
+    f, g = ra.linear_model(scene.beam), ra.linear_model(turned.beam)
+    assert np.allclose(f.modes_of("bend2")[:4], g.modes_of("bend3")[:4], rtol=1e-9)
+    assert np.allclose(f.modes_of("bend3")[:4], g.modes_of("bend2")[:4], rtol=1e-9)
+    assert all(e.direction[1] == 1.0 for e in turned.excitations)  # struck along z → along y
+    assert turn_about_axis(turned).beam.section == scene.beam.section  # a half turn: the same section
