@@ -30,7 +30,7 @@ V_PEAK_M_S = 0.01
 #: Width (m) of the Gaussian velocity profile centred on the end s = 0.
 V_WIDTH_M = 0.04
 #: Rate (Hz) at which both codes' end displacement is sampled for the analysis.
-RECORD_RATE_HZ = 48_000.0
+RECORD_RATE_HZ = 12_000.0
 
 
 # ------------------------------------------------------------------------ the bar
@@ -114,24 +114,43 @@ def build_pyelastica(beam, n_elem):
     -------
     sim, rod, stepper
         The finalised ``BaseSystemCollection``, its ``CosseratRod`` along x (initial
-        y velocity set by :func:`initial_velocity_y`) and a ``PositionVerlet`` stepper.
+        y velocity set by :func:`initial_velocity_y`) and a ``PositionVerlet`` stepper
+        with ``step(sim, t, dt) -> t`` (tested with PyElastica 1.0.0).
     """
     import elastica as ea
 
-    class _Bar(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
-        pass  # free–free and lossless: no constraint, forcing or damping is added
-
+    mixins = tuple(getattr(ea, m) for m in ("Constraints", "Forcing", "Damping") if hasattr(ea, m))
+    # free–free and lossless: no constraint, forcing or damping is added
+    sim = type("_Bar", (ea.BaseSystemCollection, *mixins), {})()
     b = bar_numbers(beam)
-    sim = _Bar()
-    rod = ea.CosseratRod.straight_rod(
-        n_elem, np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
-        b["length_m"], b["radius_m"], b["density"],
-        youngs_modulus=b["young"], shear_modulus=b["shear_modulus"])  # fmt: skip
+    args = (n_elem, np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
+            b["length_m"], b["radius_m"], b["density"])
+    kw = {"youngs_modulus": b["young"], "shear_modulus": b["shear_modulus"]}
+    try:
+        rod = ea.CosseratRod.straight_rod(*args, **kw)
+    except TypeError:  # PyElastica < 0.3.2 wants the (Rayleigh) damping nu positionally
+        rod = ea.CosseratRod.straight_rod(*args, 0.0, **kw)
     sim.append(rod)
     sim.finalize()
     s = np.linspace(0.0, b["length_m"], n_elem + 1)
     rod.velocity_collection[1, :] = initial_velocity_y(s, b["length_m"])
-    return sim, rod, ea.PositionVerlet()
+    return sim, rod, _Stepper(ea, sim)
+
+
+class _Stepper:
+    """``PositionVerlet`` with one call, ``step(sim, t, dt) -> t``, in old and new PyElastica."""
+
+    def __init__(self, ea, sim):
+        self._pv = ea.PositionVerlet()
+        if hasattr(self._pv, "step"):
+            self.step = self._pv.step  # bound directly: no wrapper cost per step
+        else:  # older releases: the do_step interface
+            from elastica.timestepper import extend_stepper_interface
+
+            self._do, self._stages = extend_stepper_interface(self._pv, sim)
+
+    def step(self, sim, t, dt):
+        return self._do(self._pv, self._stages, sim, t, dt)
 
 
 def pyelastica_shear_coefficient(beam, n_elem=8):
