@@ -18,8 +18,11 @@ coefficient (Cowper's for ours, the one PyElastica's rod carries).
   whole ``solve`` call is timed (set-up included), best of ``--repeats``.
 
 For each code, the cheapest configuration whose worst error over the four partials is
-within a tolerance (1 and 5 cents) is chosen, and the ratio of CPU seconds per
-simulated second is reported. Results: a table on stdout and
+within a tolerance (1 cent, 5 cents, and the tightest both reach) is chosen, and the
+ratio of CPU seconds per simulated second is reported, for three sets of our
+configurations: the 3D ``"lgvi"`` alone (the like-for-like comparison: a nonlinear 3D
+rod, as PyElastica's), the nonlinear schemes with the planar one allowed, and any
+scheme (the planner's linear modal pick included). Results: a table on stdout and
 ``benchmarks/results/pyelastica.json``.
 
 Run from the repository root:
@@ -60,9 +63,17 @@ def _row(code, label, n_elem, dt_s, duration_s, t, y, cpu, wall, ref, pm, **extr
             "cpu_s_per_sim_s": cpu / duration_s, "wall_s_per_sim_s": wall / duration_s, **extra}
 
 
-def cheapest(rows, tol, codes):
-    """The row of ``codes`` with the least CPU per simulated second within ``tol`` cents."""
-    ok = [r for r in rows if r["code"] in codes and r["max_abs_err_cents"] <= tol]
+#: Which of our rows compete: (label, predicate on a row).
+OUR_CLASSES = (
+    ("3D lgvi, like PyElastica", lambda r: r.get("scheme") == "lgvi"),
+    ("nonlinear, planar allowed", lambda r: r["code"] == "ours"),
+    ("any scheme, the planner's linear pick included", lambda r: r["code"].startswith("ours")),
+)
+
+
+def cheapest(rows, tol, keep):
+    """The row passing ``keep`` with the least CPU per simulated second within ``tol`` cents."""
+    ok = [r for r in rows if keep(r) and r["max_abs_err_cents"] <= tol]
     return min(ok, key=lambda r: r["cpu_s_per_sim_s"]) if ok else None
 
 
@@ -84,8 +95,8 @@ def main(argv=None):
     from reissner_audio.planner import plan
 
     duration = 0.1 if args.quick else 0.3
-    pe_elems = (16, 32, 64) if args.quick else (16, 32, 64, 128, 256)
-    our_elems = (16, 32, 64, 96) if args.quick else (16, 32, 48, 64, 96, 128)
+    pe_elems = (16, 32, 64) if args.quick else (16, 32, 64, 96, 128, 192, 224, 256)
+    our_elems = (16, 32, 48, 64, 96) if args.quick else (16, 24, 32, 40, 48, 64, 80, 96, 128)
     repeats = args.repeats or (1 if args.quick else 3)
 
     scene = pm.reference_scene()
@@ -113,7 +124,7 @@ def main(argv=None):
         r = _row("pyelastica", "PositionVerlet", n, dt, duration, t, y, cpu, wall, ref_pe, pm,
                  stable_dt_found_s=dt_lim)
         rows.append(r)
-        print(f"  pyelastica n={n:4d} dt={dt * 1e6:.3f} us: max err {r['max_abs_err_cents']:.2f} c, "
+        print(f"  pyelastica n={n:4d} dt={dt * 1e6:.3f} us (stable up to {dt_lim * 1e6:.3f}): max err {r['max_abs_err_cents']:.2f} c, "
               f"{r['cpu_s_per_sim_s']:.1f} cpu-s/s", flush=True)
 
     # ---- reissner_audio: the planner's picks, then a sweep of the explicit schemes
@@ -151,9 +162,9 @@ def main(argv=None):
     common = max(pe_best, our_best) * 1.0001
     print()
     for tol, kind in [(t, "fixed") for t in TOLERANCES_CENTS] + [(common, "tightest common")]:
-        pe = cheapest(rows, tol, ("pyelastica",))
-        for codes, what in ((("ours",), "nonlinear (lgvi, lgvi-planar)"), (("ours", "ours-linear"), "any scheme, planner's linear pick included")):
-            us = cheapest(rows, tol, codes)
+        pe = cheapest(rows, tol, lambda r: r["code"] == "pyelastica")
+        for what, keep in OUR_CLASSES:
+            us = cheapest(rows, tol, keep)
             ratio = pe["cpu_s_per_sim_s"] / us["cpu_s_per_sim_s"] if pe and us else None
             summary.append({"tolerance_cents": tol, "kind": kind, "ours_schemes": what,
                             "pyelastica": pe and {k: pe[k] for k in ("n_elem", "dt_s", "max_abs_err_cents", "cpu_s_per_sim_s")},
