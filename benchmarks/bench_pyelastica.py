@@ -28,7 +28,9 @@ scheme (the planner's linear modal pick included). Results: a table on stdout an
 Run from the repository root:
     PYTHONPATH=. python3 benchmarks/bench_pyelastica.py [--quick] [--out PATH]
 Needs PyElastica (``pip install -e '.[bench]'``); without it, it says so and exits 0.
-The full run takes about 5–8 minutes on a 2-core machine; ``--quick`` about 1–2.
+The full run takes about 4.5 minutes of CPU (9 minutes of wall-clock time on a shared,
+busy 2-core machine), almost all of it PyElastica's; ``--quick`` (0.1 s simulated,
+n_elem ≤ 64 for PyElastica, so it cannot reach 1 cent) about 20 s of CPU.
 """
 import os
 
