@@ -35,7 +35,7 @@ def test_initial_velocity_carries_no_rigid_motion():
 def test_estimator_recovers_the_discrete_partials(scene):
     beam = replace(scene.beam, elements=16)
     dt = ra.SCHEMES["lgvi-planar"].default_step_s(beam)
-    t, y, _, _ = pm.run_ours(beam, "lgvi-planar", dt, 0.05)
+    t, y, _, _ = pm.run_ours(beam, "lgvi-planar", dt, 0.03)
     lm = ra.linear_model(beam).modes_of("bend2")[:4]
     f = pm.measure_partials(t, y, lm)
     # the scheme's time warping at these ωΔt is below 0.01 cent
