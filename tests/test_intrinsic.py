@@ -5,6 +5,7 @@ to the §3 linear model, Woinowsky-Krieger's hardening law, the loss model's dec
 rates, the impulse–momentum law and the explicit Lie-group integrator."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,6 +16,7 @@ import reissner_audio as ra
 from reissner_audio.analysis import fit_sinusoids
 from reissner_audio.beam import rest_configuration
 from reissner_audio.loads import LoadMap
+from reissner_audio.schemes._intrinsic_kernels import intrinsic_diagnostics
 from reissner_audio.schemes.intrinsic import IntrinsicScheme, numerical_phase
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.schemes.modal import ModalScheme
@@ -62,8 +64,8 @@ def bar(n=32, **kw) -> ra.Beam:
     return ra.Beam(0.5, ra.Section.circle(0.005), STEEL, elements=n, **kw)
 
 
-def pinned_bar(n=32) -> ra.Beam:
-    return bar(n, boundary=ra.Boundary("pinned", "pinned"))
+def pinned_bar(n=32, **kw) -> ra.Beam:
+    return bar(n, boundary=ra.Boundary("pinned", "pinned"), **kw)
 
 
 def cents(f, f_ref):
@@ -134,10 +136,12 @@ ENERGY_BEAMS = {
 def test_semi_discrete_energy_identity_holds_exactly_at_any_amplitude(name):
     """dE/dt = yᵀ G f(y) of the §6 right-hand side is 0 to round-off for random states
     of any size (the linear part is skew, the quadratic part neutral, held ends do no
-    work); with losses it is exactly −α Σ h w χᵀJχ − η Σ h ėᵀCė."""
+    work); with losses it is exactly −α Σ h w χᵀ𝕁χ − η Σ h ėᵀCė. G has the end nodes'
+    rotation–translation coupling of the default "segment" lumping."""
     beam = ENERGY_BEAMS[name]
     s = IntrinsicScheme(beam, DT)
-    G = s.energy_weights()
+    Gm = s.energy_matrix()
+    G = lambda y: (Gm @ y.ravel()).reshape(y.shape)
     e_rest = beam.reference_strain - beam.stress_free_strain
     alpha, eta = beam.loss_coefficients
     rng = np.random.default_rng(1)
@@ -148,8 +152,12 @@ def test_semi_discrete_energy_identity_holds_exactly_at_any_amplitude(name):
         f = s.rhs(Y)
         y = Y.copy()
         y[:-1, 6:] += e_rest  # the energy is in e = ε − ε0 (prestress included)
-        terms = G * y * f
-        expected = -alpha * np.sum(G[:, :6] * Y[:, :6] ** 2) - eta * np.sum(G[:-1, 6:] * f[:-1, 6:] ** 2)
+        terms = y * G(f)
+        chi = Y.copy()
+        chi[:, 6:] = 0.0
+        rate = f.copy()
+        rate[:, :6] = 0.0
+        expected = -alpha * np.sum(chi * G(chi)) - eta * np.sum(rate * G(rate))
         assert abs(terms.sum() - expected) < 1e-12 * np.abs(terms).sum(), amp
         if alpha == 0 and eta == 0:
             assert abs(terms.sum()) < 1e-12 * np.abs(terms).sum()
@@ -159,13 +167,16 @@ def test_semi_discrete_energy_identity_holds_exactly_at_any_amplitude(name):
 
 def test_linear_part_is_skew_and_has_the_modes_of_the_section_3_model():
     """Without prestress GÃ is antisymmetric (so every diagonal Padé map conserves the
-    energy exactly) and the spectrum of Ã is the §3 linear model's, computed by other
-    code from the discrete action's second variation, to 1e-8."""
+    energy exactly; G with the end nodes' coupled 6×6 inertia of "segment" lumping) and
+    the spectrum of Ã is the §3 linear model's (with the same block mass matrix),
+    computed by other code from the discrete action's second variation, to 1e-8."""
     beam = bar(16)
     s = IntrinsicScheme(beam, DT)
     A = s.linear_operator().toarray()
-    G = s.energy_weights().ravel()[s.free_dofs]
-    GA = G[:, None] * A
+    free = s.free_dofs
+    G = s.energy_matrix()[free][:, free].toarray()
+    assert np.abs(G - np.diag(np.diagonal(G))).max() > 0  # the ends' coupling is there
+    GA = G @ A
     assert np.abs(GA + GA.T).max() < 1e-13 * np.abs(GA).max()
     lam = np.linalg.eigvals(A)
     w_ref = ra.linear_model(beam).angular_frequencies
@@ -266,7 +277,9 @@ def test_banded_solver_and_step_map(time_map, kind):
     want = R @ (sc * Y0[free])
     assert np.linalg.norm(got - want) < 1e-9 * np.linalg.norm(want)
     if time_map != "pade23":  # diagonal Padé maps conserve the energy of the skew part
-        assert abs(np.linalg.norm(got) / np.linalg.norm(sc * Y0[free]) - 1) < (1e-9 if beam.losses is None else 1)
+        Gf = s.energy_matrix()[free][:, free]
+        y1, y0 = got / sc, Y0[free]
+        assert abs(math.sqrt((y1 @ (Gf @ y1)) / (y0 @ (Gf @ y0))) - 1) < (1e-9 if beam.losses is None else 1)
 
     # the LAPACK-pivoted factors (the fallback when factoring without pivoting is not
     # accurate) give the same solution
@@ -281,16 +294,19 @@ def test_banded_solver_and_step_map(time_map, kind):
 
 # ----------------------------------------------------------- linear frequencies
 def test_free_bar_partials_at_one_step_per_sample():
-    """Free–free, Δt = 1/48 kHz (ω_max Δt = 24.7, twelve times the explicit limit
-    2/ω_max): the (2,2) Padé step puts the first eight partials within
-    −5.6 … +13.9 cents of exact Timoshenko at N = 32 (DESIGN §6: −4.4 … +14), and
-    the ten below 8.5 kHz within 3.4 cents at N = 64: what is left is the spatial
-    O(h²) error, which the §3 linear model (exact in time) shows alike."""
-    for n, n_modes, lo, hi in ((32, 8, -6.0, 14.5), (64, 10, -3.4, 3.4)):
+    """Free–free, Δt = 1/48 kHz (ω_max Δt = 13.5, 6.7 times the explicit limit
+    2/ω_max): with "segment" node inertia the (2,2) Padé step puts the first eight
+    partials within −2.04 … 0 cents of exact Timoshenko at N = 32 (point lumping,
+    DESIGN §6: −5.6 … +13.9). Against exact Timoshenko warped by the time map's own
+    phase (the spatial error alone) they are within −1.40 … 0 cents at N = 32 and the
+    ten below 8.5 kHz within −0.59 … +0.02 cents at N = 64 (point lumping: ±3.4
+    unwarped), as the §3 linear model (exact in time) shows alike; unwarped at N = 64
+    the Padé flattening ≈ (ωΔt)⁴/720 dominates (−3.7 cents at 8.3 kHz)."""
+    for n, n_modes, lo, hi, lo_w, hi_w in ((32, 8, -2.1, 0.1, -1.45, 0.05), (64, 10, -3.8, 0.1, -0.65, 0.05)):
         beam = bar(n)
         exact = exact_free_free(n_modes)
         assert exact[-1] < 8.5e3
-        assert ra.linear_model(beam).omega_max * DT > 24 or n == 64
+        assert ra.linear_model(beam).omega_max * DT > 13
         f_lin = linear_bending_hz(beam, n_modes)
         s = IntrinsicScheme(beam, DT)
         v = np.zeros((beam.nodes, 6))
@@ -302,6 +318,8 @@ def test_free_bar_partials_at_one_step_per_sample():
         f, _ = fit_sinusoids(t, rec[:, 11], numerical_phase(2 * math.pi * f_lin * DT) / (2 * math.pi * DT))
         c = cents(f, exact)
         assert c.min() > lo and c.max() < hi, np.round(c, 2)
+        c = cents(f, numerical_phase(2 * math.pi * exact * DT) / (2 * math.pi * DT))
+        assert c.min() > lo_w and c.max() < hi_w, np.round(c, 3)
         if n == 32:
             assert np.abs(cents(f, f_lin)).max() < 1.0  # the time map adds < 1 cent
 
@@ -310,9 +328,12 @@ def test_free_bar_partials_at_one_step_per_sample():
 def test_time_warping_is_the_closed_form_phase_map(time_map):
     """Each partial rings at arg R(iωΔt)/Δt with ω from the §3 linear model (other
     code): Crank–Nicolson at (2/Δt) atan(ωΔt/2) — flattened by ≈ (ωΔt)²/12, −58 cents
-    at 5.6 kHz — and the Padé maps within a cent of ω; to 0.06 cents (fit over 0.1 s)."""
+    at 5.5 kHz — and the Padé maps within a cent of ω; to 0.06 cents (fit over 0.1 s;
+    the first eight of twelve fitted partials: fitting the next four too keeps their
+    leakage off the weak fifth partial, whose amplitude at the pickup is 1/40 of the
+    first)."""
     beam = bar(32)
-    f_lin = linear_bending_hz(beam, 8)
+    f_lin = linear_bending_hz(beam, 12)
     s = IntrinsicScheme(beam, DT, time_map=time_map)
     v = np.zeros((beam.nodes, 6))
     xs = np.arange(beam.nodes) * beam.spacing_m
@@ -323,6 +344,7 @@ def test_time_warping_is_the_closed_form_phase_map(time_map):
     z = 2 * math.pi * f_lin * DT
     pred = numerical_phase(z, time_map) / (2 * math.pi * DT)
     f, _ = fit_sinusoids(t, rec[:, 11], pred)
+    f, f_lin, z, pred = f[:8], f_lin[:8], z[:8], pred[:8]
     assert np.abs(cents(f, pred)).max() < 0.06
     if time_map == "cn":
         assert np.all(cents(f, f_lin) < -0.5 * 1200 / math.log(2) * z**2 / 12)  # flattened
@@ -331,19 +353,50 @@ def test_time_warping_is_the_closed_form_phase_map(time_map):
         assert np.abs(cents(f, f_lin)).max() < 1.0
 
 
+@pytest.mark.parametrize("n", [16, 32])
+def test_segment_inertia_partials_are_the_block_mass_linear_models(n):
+    """Free–free bar with "segment" node inertia (the end nodes' coupled 6×6 𝕁): the
+    partials ring at the §3 linear model's frequencies, computed with its block mass
+    matrix, warped by the closed-form phase of the (2,2) Padé map, to 0.06 cents (as
+    the time-warping test). The point-lumped model's partials are far off (> 2 cents at
+    N = 16, > 0.5 at N = 32 at some partial), so this tells the two apart."""
+    beam = bar(n)
+    assert beam.inertia_lumping == "segment" and beam.end_offset_m > 0
+    n_fit = 12 if n == 32 else 8
+    f_lin = linear_bending_hz(beam, n_fit)
+    f_point = linear_bending_hz(dataclasses.replace(beam, inertia_lumping="point"), n_fit)
+    s = IntrinsicScheme(beam, DT)
+    v = np.zeros((beam.nodes, 6))
+    xs = np.arange(beam.nodes) * beam.spacing_m
+    v[:, 4] = 1e-4 * np.exp(-(((xs - 0.03) / 0.03) ** 2))
+    v[:, 5] = 0.7e-4 * np.exp(-(((xs - 0.41) / 0.03) ** 2))  # the other bending plane too
+    s.set_velocity(v)
+    rec = ring(s, 4800, 0)
+    t = np.arange(1, 4801) * DT
+    pred = numerical_phase(2 * math.pi * f_lin * DT) / (2 * math.pi * DT)
+    for col in (11, 12):  # V_2 and V_3 of the end node (the ends' coupling at work)
+        f, _ = fit_sinusoids(t, rec[:, col], pred)
+        assert np.abs(cents(f[:8], pred[:8])).max() < 0.06, np.round(cents(f, pred), 3)
+    assert np.abs(cents(f_point[:8], f_lin[:8])).max() > (2.0 if n == 16 else 0.5)
+
+
 def test_a_mode_far_above_nyquist_rings_where_the_time_map_puts_it():
-    """DESIGN §6 caveat, measured: the highest mode (the Timoshenko cut-off region,
-    ωΔt = 24.7 at 48 kHz) rings at 3.71 kHz with the (2,2) Padé map (phase ≈ −12/z per
-    step), near Nyquist (22.8 kHz) with CN, and is gone within a few steps with the
-    L-stable (2,3) map (|R| = 0.12 per step)."""
+    """DESIGN §6 caveat, measured: the highest bending mode (the Timoshenko cut-off
+    region, 91.2 kHz, ωΔt = 11.9 at 48 kHz with "segment" node inertia, which halves
+    it; with point lumping it was the highest mode, ωΔt = 24.7, ringing at 3.71 kHz)
+    rings at 7.67 kHz with the (2,2) Padé map (phase ≈ −12/z per step), near Nyquist
+    (21.5 kHz) with CN, and is gone within a few steps with the L-stable (2,3) map
+    (|R| = 0.26 per step)."""
     beam = bar(32)
     lm = ra.linear_model(beam)
-    w = lm.omega_max
-    phi = lm.mode_shapes[:, -1].reshape(beam.nodes, 6)
+    k = lm.family_indices("bend3")[-1]
+    w = lm.angular_frequencies[k]
+    assert w * DT > 11.9
+    phi = lm.mode_shapes[:, k].reshape(beam.nodes, 6)
     node = int(np.argmax(np.abs(phi[:, :3]).max(axis=1)))
     comp = int(np.argmax(np.abs(phi[node, :3])))
     t = np.arange(1, 2401) * DT
-    for time_map, f_expect in (("pade22", 3709.13), ("cn", 22766.2)):
+    for time_map, f_expect in (("pade22", 7672.72), ("cn", 21462.6)):
         s = IntrinsicScheme(beam, DT, time_map=time_map)
         s.set_velocity(1e-6 * phi / np.abs(phi).max())
         x = ring(s, 2400, node)[:, 7 + comp]
@@ -359,14 +412,15 @@ def test_a_mode_far_above_nyquist_rings_where_the_time_map_puts_it():
 
 
 # ------------------------------------------------------------ stability, energy
-def test_stable_and_energy_conserving_at_twelve_times_the_explicit_limit():
-    """Δt = 1/48 kHz is 12.4 × the explicit limit 2/ω_max (ω_max Δt = 24.7): 10⁵ steps
+def test_stable_and_energy_conserving_at_six_times_the_explicit_limit():
+    """Δt = 1/48 kHz is 6.7 × the explicit limit 2/ω_max (ω_max Δt = 13.5; 12.4 × with
+    point lumping, whose ω_max is twice as high): 10⁵ steps
     from random velocities. At tiny amplitude (linear regime) the energy is conserved
     to 1e-10 (the Padé map's exactness on the skew linear part, plus round-off); at a
     moderate amplitude (|V| up to 0.2 m/s, all modes excited) it stays within 1e-3
     with no trend."""
     beam = bar(32)
-    assert DT / ra.linear_model(beam).explicit_stability_limit_s() > 12
+    assert DT / ra.linear_model(beam).explicit_stability_limit_s() > 6.7
     rng = np.random.default_rng(0)
     v = rng.normal(size=(beam.nodes, 6))
     v[:, :3] *= 20.0
@@ -389,22 +443,28 @@ def test_extrapolated_quadratic_part_is_unstable_without_losses():
     times its energy within 1.5 s and then blows up (rotation modes near 17 kHz grow
     parametrically). One midpoint
     iteration (the default) keeps it bounded with a small dissipative drift, and so do
-    the Kelvin–Voigt losses with the extrapolation alone."""
+    the Kelvin–Voigt losses with the extrapolation alone. Measured with point-lumped
+    node inertia; with the default "segment" inertia (ω_max halved, so the stiff
+    modes sit elsewhere) the same lossless run gains only 2.7e-4 of its energy within
+    1.5 s — still a gain, so the default stays one midpoint iteration."""
     results = {}
-    for iters, losses in ((0, None), (1, None), (0, LOSSES)):
+    for iters, losses, lumping in ((0, None, "point"), (1, None, "point"), (0, LOSSES, "point"),
+                                   (0, None, "segment"), (1, None, "segment")):  # fmt: skip
         beam = ra.Beam(0.5, ra.Section.circle(0.005), STEEL, elements=32,
-                       boundary=ra.Boundary("pinned", "pinned"), losses=losses)  # fmt: skip
+                       boundary=ra.Boundary("pinned", "pinned"), losses=losses, inertia_lumping=lumping)  # fmt: skip
         s = IntrinsicScheme(beam, DT, midpoint_iters=iters)
         s.set_velocity(first_mode_velocity(beam, 1.0))
         e0 = s.diagnostics().energy_j
         try:
             s.advance(int(1.5 * FS))
-            results[iters, losses is None] = s.diagnostics().energy_j / e0 - 1
+            results[iters, losses is None, lumping] = s.diagnostics().energy_j / e0 - 1
         except ra.InstabilityError:
-            results[iters, losses is None] = math.inf
-    assert results[0, True] > 1.0  # the energy has (at least) doubled, or it blew up
-    assert -1e-3 < results[1, True] < 0.0
-    assert results[0, False] < 0.0
+            results[iters, losses is None, lumping] = math.inf
+    assert results[0, True, "point"] > 1.0  # the energy has (at least) doubled, or it blew up
+    assert -1e-3 < results[1, True, "point"] < 0.0
+    assert results[0, False, "point"] < 0.0
+    assert 1e-4 < results[0, True, "segment"] < 1e-3, results
+    assert -1e-3 < results[1, True, "segment"] < 0.0, results
 
 
 def test_pade22_aliasing_makes_a_spurious_resonance_at_very_large_amplitude():
@@ -414,21 +474,26 @@ def test_pade22_aliasing_makes_a_spurious_resonance_at_very_large_amplitude():
     the two and the energy jumps by tens of percent within 0.8 s, midpoint iterations
     or not. Crank–Nicolson (which puts the stiff mode near Nyquist) and the L-stable
     (2,3) map (which damps it) stay within 1 % (slow dissipative drift of the
-    predictor–corrector)."""
-    beam = pinned_bar(32)
-    v = first_mode_velocity(beam, 4.0)
+    predictor–corrector). Measured with point-lumped node inertia: with the default
+    "segment" inertia the spectrum differs (ω_max halved) and this scene does not
+    resonate — all three maps stay within 1 % (0.2 % measured)."""
+    beam = pinned_bar(32, inertia_lumping="point")
     worst = {}
-    for time_map in ("pade22", "pade23", "cn"):
-        s = IntrinsicScheme(beam, DT, time_map=time_map)
-        s.set_velocity(v)
-        e0 = s.diagnostics().energy_j
-        err = 0.0
-        for _ in range(8):
-            s.advance(4800)
-            err = max(err, abs(s.diagnostics().energy_j / e0 - 1))
-        worst[time_map] = err
-    assert worst["pade22"] > 0.1, worst
-    assert worst["pade23"] < 0.01 and worst["cn"] < 0.01, worst
+    for lumping in ("point", "segment"):
+        b = pinned_bar(32, inertia_lumping=lumping)
+        v = first_mode_velocity(b, 4.0)
+        for time_map in ("pade22", "pade23", "cn"):
+            s = IntrinsicScheme(b, DT, time_map=time_map)
+            s.set_velocity(v)
+            e0 = s.diagnostics().energy_j
+            err = 0.0
+            for _ in range(8):
+                s.advance(4800)
+                err = max(err, abs(s.diagnostics().energy_j / e0 - 1))
+            worst[time_map, lumping] = err
+    assert worst["pade22", "point"] > 0.1, worst
+    assert worst["pade23", "point"] < 0.01 and worst["cn", "point"] < 0.01, worst
+    assert max(worst[m, "segment"] for m in ("pade22", "pade23", "cn")) < 0.01, worst
     lm = ra.linear_model(beam)
     f_num = np.abs(numerical_phase(lm.angular_frequencies * DT)) / (2 * math.pi * DT)
     stiff = lm.angular_frequencies * DT > 2 * math.pi * 0.5  # above Nyquist
@@ -441,10 +506,12 @@ def test_pade22_blows_up_on_a_plucked_string_where_pade23_and_cn_do_not():
     600 N, 48 elements, plucked 3 mm at 0.12 L, T60 4 s / 1 s): with the default
     (2,2) Padé map the run blows up after ~0.19 s (also with 3 midpoint iterations;
     fine at 2 steps per sample), while (2,3) Padé and Crank–Nicolson ring on with the
-    energy decaying. The (2,3) map is the robust choice at one step per sample."""
+    energy decaying. The (2,3) map is the robust choice at one step per sample.
+    Measured with point-lumped node inertia; with the default "segment" inertia this
+    scene rings with all three maps."""
     wire = ra.Section.circle(0.0005)
     beam = ra.Beam(0.65, wire, STEEL, elements=48, losses=ra.Losses(4.0, 1.0),
-                   boundary=ra.Boundary("pinned", "pinned", tension_n=600.0))  # fmt: skip
+                   boundary=ra.Boundary("pinned", "pinned", tension_n=600.0), inertia_lumping="point")  # fmt: skip
     scene = ra.Scene(beam, [ra.Pluck(time_s=0.0, position_m=0.078, direction=(0.0, 0.8, 0.6), displacement_m=0.003,
                                      duration_s=0.005, name="excitation[0]")],
                      [ra.Pickup(0.03, "velocity", (0, 1, 0))], ra.RenderSettings(scheme="intrinsic"))  # fmt: skip
@@ -470,6 +537,14 @@ def test_pade22_blows_up_on_a_plucked_string_where_pade23_and_cn_do_not():
     assert outcome["pade22"][0] == "blew up" and 0.1 < outcome["pade22"][1] < 0.25, outcome
     for time_map in ("pade23", "cn"):
         assert outcome[time_map][0] == "rings" and 0.0 < outcome[time_map][1] < 1.0, outcome
+    seg = dataclasses.replace(beam, inertia_lumping="segment")
+    s = IntrinsicScheme(seg, DT)  # (2,2) Padé
+    s.set_loads(loads)
+    e_rest = s.diagnostics().energy_j
+    s.advance(int(0.01 * FS), sig[:, : int(0.01 * FS)])
+    e_release = s.diagnostics().energy_j - e_rest
+    s.advance(n - int(0.01 * FS), sig[:, int(0.01 * FS) :])
+    assert 0.0 < (s.diagnostics().energy_j - e_rest) / e_release < 1.0
 
 
 # --------------------------------------------------------------- nonlinearity
@@ -591,6 +666,47 @@ def test_impulse_changes_linear_momentum_by_the_impulse(scale, tol):
     assert np.abs(dp - impulse).max() < tol * np.abs(impulse).max()  # and it stays there
     dL = np.cross([0.123, 0.0, 0.0], impulse)
     assert np.abs(sol.momentum[-1, :3] - sol.momentum[0, :3] - dL).max() < 5 * tol * np.abs(dL).max()
+
+
+@pytest.mark.parametrize("amp, tol", [(1e-12, 1e-11), (1e-3, 1e-5)])
+def test_free_beam_with_segment_inertia_conserves_energy_and_momentum(amp, tol):
+    """Free–free bar, N = 16, "segment" node inertia, no losses, random velocities of
+    all modes: over 1 s (48 000 steps) the energy ½χᵀ𝕁χ + ½eᵀCe and the spatial
+    momentum from 𝕁χ (about the origin, configurations integrated along the beam)
+    stay within 1e-11 in the linear regime (the Padé map conserves both invariants of
+    the linear part) and 1e-5 at |V| ~ 1 mm/s (the explicit quadratic part: measured
+    2.5e-6 energy, 2.1e-6 momentum; with point lumping 1.2e-5 and 6e-6). The energy
+    identity is that of the diagnostics' own 𝕁; momentum taken with the point
+    inertia ``J`` at the ends instead drifts by > 1e-4 (in the linear regime too)."""
+    beam = bar(16)
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(beam.nodes, 6))
+    v[:, :3] *= 20.0
+    s = IntrinsicScheme(beam, DT)
+    s.set_velocity(amp * v)
+    G = s.energy_matrix()
+    d0 = s.diagnostics()
+    assert d0.energy_j == pytest.approx(0.5 * s.Y.ravel() @ (G @ s.Y.ravel()), rel=1e-12)
+
+    def point_momentum():
+        out = np.zeros(7)
+        s._reconstruct()
+        intrinsic_diagnostics(s.Y, s._qd, s._rd, s._hw, s._h, s._J, 0.0, s._C, s._eb, out)
+        return out[1:]
+
+    p0 = point_momentum()
+    worst = np.zeros(4)
+    for _ in range(10):
+        s.advance(4800)
+        d = s.diagnostics()
+        worst[0] = max(worst[0], abs(d.energy_j / d0.energy_j - 1))
+        worst[1] = max(worst[1], np.abs(d.angular_momentum - d0.angular_momentum).max() / np.abs(d0.angular_momentum).max())
+        worst[2] = max(worst[2], np.abs(d.linear_momentum - d0.linear_momentum).max() / np.abs(d0.linear_momentum).max())
+        p = point_momentum()
+        worst[3] = max(worst[3], np.abs(p[3:] - p0[3:]).max() / np.abs(p0[3:]).max())
+    assert np.all(np.isfinite(s.Y))
+    assert worst[:3].max() < tol, worst
+    assert worst[3] > 1e-4, worst
 
 
 # ---------------------------------------------------------------- contract

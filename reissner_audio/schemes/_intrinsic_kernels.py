@@ -9,11 +9,16 @@ dummy kept at zero. Flattened, this is the node/element interleaved ordering
 Semi-discretisation (§6), with ``ε = ε_ref + ẽ``, ``σ = σ̄ + σ̃``, ``σ̄ = C(ε_ref − ε0)``
 (the prestress of the rest state), ``χ̄_k = ½(χ_k + χ_{k+1})``:
 
-    J χ_j' = Σ_k ±σ_k/(h w_j) − Σ_k ad*_{ε_k} σ_k /(2 w_j) + ad*_{χ_j} J χ_j − α J χ_j + f_j
+    𝕁_j χ_j' = Σ_k ±σ_k/(h w_j) − Σ_k ad*_{ε_k} σ_k /(2 w_j) + ad*_{χ_j} 𝕁_j χ_j − α 𝕁_j χ_j + f_j
     ẽ_k'  = (χ_{k+1} − χ_k)/h + ad_{ε_k} χ̄_k
 
 (the sums over the one or two elements at node j, ``+`` for the element on the right);
-Kelvin–Voigt adds ``η C ẽ_k'`` to ``σ_k``. The right-hand side splits into a linear
+Kelvin–Voigt adds ``η C ẽ_k'`` to ``σ_k``. ``𝕁_j`` is the node's 6×6 inertia per length
+(:meth:`Beam.node_mass_matrices` over ``h w_j``): ``diag(J)`` with ``J =
+Beam.node_inertia``, but at a free end with ``"segment"`` lumping, whose centre of mass
+sits at ``c e1`` (``c = ±Beam.end_offset_m``): ``𝕁 ξ = (J ω + ρA c e1×v, ρA (v + ω×c e1))``
+(:func:`offset_momentum_k`, inverted in closed form by :func:`offset_solve_k`). A pinned
+end (``v = 0``) turns about the node with ``J``; a clamped one does not move. The right-hand side splits into a linear
 part (implicit), evaluated at ``Y``, and the quadratic rest (explicit), evaluated at
 ``Ys``; the kernel computes ``dt (Ã Y + B̃(Ys) + f0 + loads)`` in one pass.
 
@@ -60,11 +65,33 @@ def coad_k(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
 
 
 @kernel
-def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, nonlinear,
+def offset_momentum_k(J0, J1, J2, J3, J4, J5, c, w0, w1, w2, v0, v1, v2):
+    """``μ = 𝕁 ξ`` of a node whose centre of mass sits at ``c e1`` (``J`` about the
+    node, ``J3 = J4 = J5 = ρA``): ``m = J ω + ρA c e1×v``, ``f = ρA (v + ω×c e1)``."""
+    rc = J3 * c
+    return J0 * w0, J1 * w1 - rc * v2, J2 * w2 + rc * v1, J3 * v0, J4 * v1 + rc * w2, J5 * v2 - rc * w1
+
+
+@kernel
+def offset_solve_k(J0, J1, J2, J3, J4, J5, c, m0, m1, m2, f0, f1, f2):
+    """``ξ = 𝕁⁻¹ μ`` for :func:`offset_momentum_k`: ``J_c ω = m − c e1×f`` with ``J_c = J −
+    ρA c²`` on the bending axes (the inertia about the centre of mass), then ``v =
+    f/ρA − ω×c e1``."""
+    rc = J3 * c
+    w0 = m0 / J0
+    w1 = (m1 + c * f2) / (J1 - rc * c)
+    w2 = (m2 - c * f1) / (J2 - rc * c)
+    return w0, w1, w2, f0 / J3, f1 / J4 - c * w2, f2 / J5 + c * w1
+
+
+@kernel
+def _rhs(Y, Ys, out, dt, h, iw, J, end_c, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, nonlinear,
          node_force, node_loaded, has_loads, q):  # fmt: skip
     """``out = dt (Ã Y + B̃(Ys) + f0 + loads)`` (see module docstring), held rows zero.
 
-    ``iw = 1/w_j``; ``er`` reference strain, ``sb`` rest stress σ̄; ``nonlinear`` False
+    ``iw = 1/w_j``; ``J`` the diagonal node inertia (``Beam.node_inertia``), ``end_c``
+    the centre-of-mass offset of node 0 along e1 (node N: ``−end_c``; used at free ends
+    only, 0 for point lumping); ``er`` reference strain, ``sb`` rest stress σ̄; ``nonlinear`` False
     drops B̃ (then ``Ys`` is not read). Loads: ``node_force[j]`` spatial wrench (moment,
     force) of the loaded nodes, turned to the material frame with ``q[j]``.
     """
@@ -171,18 +198,35 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
         out[k + 1, 4] = -(S4 + p4) * wb
         out[k + 1, 5] = -(S5 + p5) * wb
     iJ0, iJ1, iJ2, iJ3, iJ4, iJ5 = 1.0 / J[0], 1.0 / J[1], 1.0 / J[2], 1.0 / J[3], 1.0 / J[4], 1.0 / J[5]
+    # a free end with an offset centre of mass has the coupled 𝕁 (pinned: v = 0, J about the pin)
+    c_l = end_c if bc_l == 0 else 0.0
+    c_r = -end_c if bc_r == 0 else 0.0
     for j in range(n_el + 1):
+        cj = c_l if j == 0 else (c_r if j == n_el else 0.0)
         x0, x1, x2, x3, x4, x5 = Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], Y[j, 4], Y[j, 5]
-        m0 = out[j, 0] - drag * J[0] * x0
-        m1 = out[j, 1] - drag * J[1] * x1
-        m2 = out[j, 2] - drag * J[2] * x2
-        m3 = out[j, 3] - drag * J[3] * x3
-        m4 = out[j, 4] - drag * J[4] * x4
-        m5 = out[j, 5] - drag * J[5] * x5
+        if cj != 0.0:
+            u0, u1, u2, u3, u4, u5 = offset_momentum_k(J[0], J[1], J[2], J[3], J[4], J[5], cj, x0, x1, x2, x3, x4, x5)
+            m0 = out[j, 0] - drag * u0
+            m1 = out[j, 1] - drag * u1
+            m2 = out[j, 2] - drag * u2
+            m3 = out[j, 3] - drag * u3
+            m4 = out[j, 4] - drag * u4
+            m5 = out[j, 5] - drag * u5
+        else:
+            m0 = out[j, 0] - drag * J[0] * x0
+            m1 = out[j, 1] - drag * J[1] * x1
+            m2 = out[j, 2] - drag * J[2] * x2
+            m3 = out[j, 3] - drag * J[3] * x3
+            m4 = out[j, 4] - drag * J[4] * x4
+            m5 = out[j, 5] - drag * J[5] * x5
         if nonlinear:
             x0, x1, x2, x3, x4, x5 = Ys[j, 0], Ys[j, 1], Ys[j, 2], Ys[j, 3], Ys[j, 4], Ys[j, 5]
-            g0, g1, g2, g3, g4, g5 = coad_k(x0, x1, x2, x3, x4, x5, J[0] * x0, J[1] * x1, J[2] * x2,
-                                            J[3] * x3, J[4] * x4, J[5] * x5)  # fmt: skip
+            if cj != 0.0:
+                u0, u1, u2, u3, u4, u5 = offset_momentum_k(J[0], J[1], J[2], J[3], J[4], J[5], cj,
+                                                           x0, x1, x2, x3, x4, x5)  # fmt: skip
+            else:
+                u0, u1, u2, u3, u4, u5 = J[0] * x0, J[1] * x1, J[2] * x2, J[3] * x3, J[4] * x4, J[5] * x5
+            g0, g1, g2, g3, g4, g5 = coad_k(x0, x1, x2, x3, x4, x5, u0, u1, u2, u3, u4, u5)
             m0 += g0
             m1 += g1
             m2 += g2
@@ -190,21 +234,24 @@ def _rhs(Y, Ys, out, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
             m4 += g4
             m5 += g5
         if has_loads and node_loaded[j]:
-            c = 1.0 / h * iw[j]
+            cl = 1.0 / h * iw[j]
             l0, l1, l2 = qrotT_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], node_force[j, 0], node_force[j, 1], node_force[j, 2])
             l3, l4, l5 = qrotT_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], node_force[j, 3], node_force[j, 4], node_force[j, 5])
-            m0 += c * l0
-            m1 += c * l1
-            m2 += c * l2
-            m3 += c * l3
-            m4 += c * l4
-            m5 += c * l5
-        m0 *= iJ0
-        m1 *= iJ1
-        m2 *= iJ2
-        m3 *= iJ3
-        m4 *= iJ4
-        m5 *= iJ5
+            m0 += cl * l0
+            m1 += cl * l1
+            m2 += cl * l2
+            m3 += cl * l3
+            m4 += cl * l4
+            m5 += cl * l5
+        if cj != 0.0:
+            m0, m1, m2, m3, m4, m5 = offset_solve_k(J[0], J[1], J[2], J[3], J[4], J[5], cj, m0, m1, m2, m3, m4, m5)
+        else:
+            m0 *= iJ0
+            m1 *= iJ1
+            m2 *= iJ2
+            m3 *= iJ3
+            m4 *= iJ4
+            m5 *= iJ5
         if has_f0:
             m0 += f0[j, 0]
             m1 += f0[j, 1]
@@ -355,7 +402,7 @@ band_solve = _band_solve
 @kernel
 def intrinsic_advance(
     Y, Yp, Ys, R, Rf, R2, R2f, q, r, track,
-    n_steps, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
+    n_steps, dt, h, iw, J, end_c, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0,
     time_map, midpoint_iters,
     grp, c_start, c_n, c_kl, c_kd, c_ke, c_piv, c_idx, c_sc, lut, dinv, ipiv, work,
     node_force, node_loaded,
@@ -382,6 +429,9 @@ def intrinsic_advance(
         Scratch; ``Rf``, ``R2f`` flat views of ``R``, ``R2``.
     q, r : (N+1, 4), (N+1, 3)
         Configurations, updated only at the nodes listed in ``track``.
+    J, end_c : (6,), float
+        Diagonal node inertia per length (``Beam.node_inertia``) and the end nodes'
+        centre-of-mass offset (see ``_rhs``).
     time_map : int
         0 Crank–Nicolson, 1 (2,2) Padé, 2 (2,3) Padé (selects the ``R`` polynomial).
     grp, c_start … work
@@ -439,16 +489,16 @@ def intrinsic_advance(
                 for j in range(n_el + 1):
                     for k in range(12):
                         Ys[j, k] = Y[j, k] + 0.5 * R[j, k]
-            _rhs(Y, Ys, R, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, on,
+            _rhs(Y, Ys, R, dt, h, iw, J, end_c, C, er, sb, drag, eta, bc_l, bc_r, f0, has_f0, on,
                  node_force, node_loaded, has_loads, q)  # fmt: skip
             if time_map == 2:
                 # R ← (I − Z/10 + Z²/60) R, Z = ΔtÃ (two applications of the linear part)
-                _rhs(R, R, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
+                _rhs(R, R, R2, dt, h, iw, J, end_c, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
                      node_force, node_loaded, off, q)  # fmt: skip
                 for j in range(n_el + 1):
                     for k in range(12):
                         Ys[j, k] = R2[j, k]
-                _rhs(Ys, Ys, R2, dt, h, iw, J, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
+                _rhs(Ys, Ys, R2, dt, h, iw, J, end_c, C, er, sb, drag, eta, bc_l, bc_r, f0, off, off,
                      node_force, node_loaded, off, q)  # fmt: skip
                 for j in range(n_el + 1):
                     for k in range(12):
@@ -554,11 +604,12 @@ def reconstruct_chain(Y, er, h, strain_map, q0, r0, q, r):
 
 
 @kernel
-def intrinsic_diagnostics(Y, q, r, hw, h, J, C, eb, out):
-    """Energy ``Σ h w ½χᵀJχ + Σ h ½ eᵀCe`` (``e = ē + ẽ``, ē the rest strain less the
-    stress-free one) into ``out[0]``; spatial momentum ``Σ h w Ad*_{H_j⁻¹} J χ_j`` about
+def intrinsic_diagnostics(Y, q, r, hw, h, J, end_c, C, eb, out):
+    """Energy ``Σ h w ½χᵀ𝕁χ + Σ h ½ eᵀCe`` (``e = ē + ẽ``, ē the rest strain less the
+    stress-free one) into ``out[0]``; spatial momentum ``Σ h w Ad*_{H_j⁻¹} 𝕁 χ_j`` about
     the origin (angular ``out[1:4]``, linear ``out[4:7]``) from the configurations
-    ``q, r`` of every node."""
+    ``q, r`` of every node. ``𝕁`` of :func:`offset_momentum_k`, the end nodes' centre
+    of mass at ``±end_c e1`` (at a held end ``v = 0``: the energy is that of ``J``)."""
     for k in range(7):
         out[k] = 0.0
     n_el = Y.shape[0] - 1
@@ -567,8 +618,13 @@ def intrinsic_diagnostics(Y, q, r, hw, h, J, C, eb, out):
             e = eb[k] + Y[j, 6 + k]
             out[0] += 0.5 * h * C[k] * e * e
     for j in range(n_el + 1):
-        m0, m1, m2 = J[0] * Y[j, 0], J[1] * Y[j, 1], J[2] * Y[j, 2]
-        f0, f1, f2 = J[3] * Y[j, 3], J[4] * Y[j, 4], J[5] * Y[j, 5]
+        cj = end_c if j == 0 else (-end_c if j == n_el else 0.0)
+        if cj != 0.0:
+            m0, m1, m2, f0, f1, f2 = offset_momentum_k(J[0], J[1], J[2], J[3], J[4], J[5], cj,
+                                                       Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], Y[j, 4], Y[j, 5])  # fmt: skip
+        else:
+            m0, m1, m2 = J[0] * Y[j, 0], J[1] * Y[j, 1], J[2] * Y[j, 2]
+            f0, f1, f2 = J[3] * Y[j, 3], J[4] * Y[j, 4], J[5] * Y[j, 5]
         out[0] += 0.5 * hw[j] * (m0 * Y[j, 0] + m1 * Y[j, 1] + m2 * Y[j, 2] + f0 * Y[j, 3] + f1 * Y[j, 4] + f2 * Y[j, 5])
         a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], m0, m1, m2)
         l0, l1, l2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], f0, f1, f2)

@@ -24,6 +24,11 @@ part this is exactly ``yⁿ⁺¹ = R(ΔtÃ) yⁿ`` with ``R`` the rational appro
 ``exp`` (``c`` makes ``(R − I)/Z`` the matching approximant of ``φ₁``, so a force held
 over the step is integrated to the same order).
 
+Node inertia is the beam's (``Beam.node_inertia``; with ``"segment"`` lumping the end
+nodes' coupled 6×6 ``𝕁`` of :meth:`Beam.node_mass_matrices` at free ends, in the
+velocity rows, the gyroscopic and drag terms, the rest residual and the diagnostics;
+it stays inside each node's 6×6 block, so the banded structure is unchanged).
+
 Positions are not part of the state: the nodes that are recorded or loaded (and
 node 0) carry ``H_j``, moved by their own velocity ``H_j ← H_j τ(Δt χ_j^{n+½})``.
 """
@@ -71,8 +76,9 @@ class IntrinsicScheme(Scheme):
     time_map : {"pade22", "cn", "pade23"}
         Rational approximant of ``exp(ΔtÃ)`` for the linear part. ``"pade22"``
         (default): fourth order and energy-conserving, but it maps a mode far above
-        Nyquist (``ωΔt ≫ 1``) to a low numerical frequency ``≈ 12/(ωΔt²)`` (3.7 kHz
-        for the Timoshenko cut-off of the 10 mm steel bar at 48 kHz), where at very
+        Nyquist (``ωΔt ≫ 1``) to a low numerical frequency ``≈ 12/(ωΔt²)`` (7.7 kHz
+        for the Timoshenko cut-off of the 10 mm steel bar, N = 32, at 48 kHz; 3.7 kHz with
+        point-lumped node inertia), where at very
         large amplitude (≈ 3 r_g, weak or no losses) the quadratic part can couple it
         resonantly to a physical mode. ``"cn"``: second order, flattens a partial by
         ``(ωΔt)²/12`` and puts such modes near Nyquist. ``"pade23"``: L-stable, the
@@ -120,13 +126,15 @@ class IntrinsicScheme(Scheme):
         self._h = beam.spacing_m
         self._iw = 1.0 / beam.node_weights
         self._hw = self._h * beam.node_weights
-        self._J = beam.inertia
+        self._J = beam.node_inertia
+        self._end_c = beam.end_offset_m  # node 0's centre of mass at +c e1, node N's at −c e1
         self._C = beam.stiffness
         self._er = beam.reference_strain
         self._eb = self._er - beam.stress_free_strain  # rest strain e = ε_ref − ε0
         self._sb = self._C * self._eb  # rest (pre)stress σ̄
         self._drag, self._eta = beam.loss_coefficients
         self._bc = beam.boundary.codes
+        self._node_J = beam.node_mass_matrices() / self._hw[:, None, None]  # 𝕁_j per length
         self._f0 = self._rest_residual()
         self._has_f0 = bool(np.any(self._f0 != 0.0))
         # state and scratch
@@ -164,13 +172,15 @@ class IntrinsicScheme(Scheme):
                 out[node] = 0.0
             elif code == _PINNED:
                 out[node, 3:] = 0.0
+            elif self._end_c != 0.0:  # a free end with its centre of mass inside: 𝕁⁻¹
+                out[node] = np.linalg.solve(self._node_J[node], force[node])
         return out
 
     def _apply(self, Y: np.ndarray, Ys: np.ndarray | None = None, dt: float = 1.0, f0: bool = False) -> np.ndarray:
         out = np.zeros_like(Y)
         nl = Ys is not None
         intrinsic_rhs(
-            Y, Ys if nl else Y, out, dt, self._h, self._iw, self._J, self._C, self._er, self._sb,
+            Y, Ys if nl else Y, out, dt, self._h, self._iw, self._J, self._end_c, self._C, self._er, self._sb,
             self._drag, self._eta, self._bc[0], self._bc[1], self._f0, f0, nl,
             self._node_force, self._node_loaded, False, self._no_q,
         )  # fmt: skip
@@ -363,12 +373,27 @@ class IntrinsicScheme(Scheme):
 
     def energy_weights(self) -> np.ndarray:
         """Diagonal ``G (N+1, 12)`` of the energy ``½ yᵀ G y``: ``h w_j J`` on the node
-        rows, ``h C`` on the element rows (0 on the dummy)."""
+        rows (``J = Beam.node_inertia``), ``h C`` on the element rows (0 on the dummy).
+        The whole ``G`` (:meth:`energy_matrix`) also has the end nodes' rotation–translation
+        coupling of ``"segment"`` lumping; this diagonal scales the factored matrix."""
         n = self.beam.nodes
         G = np.zeros((n, 12))
         G[:, :6] = self._hw[:, None] * self._J[None, :]
         G[:-1, 6:] = self._h * self._C[None, :]
         return G
+
+    def energy_matrix(self) -> scipy.sparse.csr_matrix:
+        """``G`` of the energy ``½ yᵀ G y`` over all ``12(N+1)`` unknowns (flat ``Y``):
+        the node blocks ``h w_j 𝕁_j`` (:meth:`Beam.node_mass_matrices`, block-diagonal in
+        each node's 6 velocities), ``h C`` on the element rows. With held ends the
+        held rows matter not (they are zero)."""
+        n = self.beam.nodes
+        blocks = []
+        el = np.zeros(6)
+        for j, Mj in enumerate(self.beam.node_mass_matrices()):
+            blocks.append(Mj)
+            blocks.append(np.diag(self._h * self._C if j < n - 1 else el))
+        return scipy.sparse.block_diag(blocks, format="csr")
 
     # ----------------------------------------------------------------- lifecycle
     def reset(self) -> None:
@@ -441,7 +466,7 @@ class IntrinsicScheme(Scheme):
         return intrinsic_advance(
             self.Y, self.Yp, self._Ys, self._R, self._R.reshape(-1), self._R2, self._R2.reshape(-1),
             self.q, self.r, self._track,
-            n_steps, self.dt_s, self._h, self._iw, self._J, self._C, self._er, self._sb,
+            n_steps, self.dt_s, self._h, self._iw, self._J, self._end_c, self._C, self._er, self._sb,
             self._drag, self._eta, self._bc[0], self._bc[1], self._f0, self._has_f0,
             TIME_MAPS[self.time_map], self.midpoint_iters,
             self._grp, self._c_start, self._c_n, self._c_kl, self._c_kd, self._c_ke, self._c_piv, self._c_idx,
@@ -468,11 +493,14 @@ class IntrinsicScheme(Scheme):
         return self._qd.copy(), self._rd.copy()
 
     def diagnostics(self) -> Diagnostics:
-        """Energy ``Σ h w ½χᵀJχ + Σ h ½ eᵀCe`` (``e = ε − ε0``, so a string's prestress
-        energy is included), and the spatial momentum ``Σ h w Ad*_{H_j⁻¹} J χ_j`` with
+        """Energy ``Σ h w ½χᵀ𝕁χ + Σ h ½ eᵀCe`` (``e = ε − ε0``, so a string's prestress
+        energy is included; 𝕁 the node inertia, :meth:`energy_matrix`), and the spatial
+        momentum ``Σ h w Ad*_{H_j⁻¹} 𝕁 χ_j`` with
         every ``H_j`` integrated along the beam from node 0 (:meth:`configuration`)."""
         self._reconstruct()
-        intrinsic_diagnostics(self.Y, self._qd, self._rd, self._hw, self._h, self._J, self._C, self._eb, self._diag)
+        intrinsic_diagnostics(
+            self.Y, self._qd, self._rd, self._hw, self._h, self._J, self._end_c, self._C, self._eb, self._diag
+        )
         return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
 
     def get_state(self) -> dict[str, np.ndarray]:
