@@ -1723,7 +1723,7 @@ def check_long_runs(ctx: Context) -> CheckResult:
     quiet = {"excitation": [], "render.normalize": "none", "render.highpass_hz": 0.0}
     probe = ctx.derive(quiet)
     f_low = _lowest_elastic_hz(probe)
-    cycles = 6 + ctx.strictness
+    cycles = 20 + ctx.strictness  # a string's harmonics leak into 6-cycle fits (1.8–6 cents)
     fs = probe.render.sample_rate_hz
     window = int(round((cycles / f_low + 2e-3) * fs))
     tail = int(round(0.01 * fs))  # rendered past the window: resample_poly's edge
@@ -1758,12 +1758,14 @@ def check_long_runs(ctx: Context) -> CheckResult:
         y2, _ = _analysis_rate(w2[:, c], fs, f_low)
         t = np.arange(len(y1)) / fr
         win = (t >= 2e-3) & (t < window / fs)  # the strike (0.5 ms) is over
-        g = _guesses(y1[win], fr, 0.5 * f_low) if np.abs(y1).max() > 0 else []
+        # every partial kept by the analysis rate is fitted (a string has ~9): an
+        # unfitted one leaks into the fundamental's fit differently in each window
+        g = _guesses(y1[win], fr, 0.5 * f_low, n=10) if np.abs(y1).max() > 0 else []
         if not g:
             continue
         try:
             fa, _ = _fit_first(t[win], y1[win], g)
-            fb, _ = _fit_first(t[win], y2[win], _guesses(y2[win], fr, 0.5 * f_low, near=g[0]))
+            fb, _ = _fit_first(t[win], y2[win], _guesses(y2[win], fr, 0.5 * f_low, n=10, near=g[0]))
         except Exception as exc:
             tally.case(False, f"ch{c}: fit failed ({exc})")
             continue
