@@ -38,8 +38,9 @@ def test_estimator_recovers_the_discrete_partials(scene):
     t, y, _, _ = pm.run_ours(beam, "lgvi-planar", dt, 0.03)
     lm = ra.linear_model(beam).modes_of("bend2")[:4]
     f = pm.measure_partials(t, y, lm)
-    # the scheme's time warping at these ωΔt is below 0.01 cent
-    assert np.max(np.abs(pm.cents(f, lm))) < 0.05
+    # the explicit scheme's leapfrog warping ω → (2/Δt) asin(ωΔt/2) (0.17 cent at 1.6 kHz)
+    warped = np.arcsin(np.pi * lm * dt) / (np.pi * dt)
+    assert np.max(np.abs(pm.cents(f, warped))) < 0.05
 
 
 def test_pyelastica_rings_at_the_timoshenko_partials(scene):
