@@ -1,4 +1,4 @@
-"""Command line: ``reissner-audio render | presets | info | compare | validate``.
+"""Command line: ``reissner-audio render | presets | info | compare | validate | bench``.
 
 Exit codes: 0 success; 2 bad input (one line naming the field, no traceback);
 3 the scheme became unstable (no file written); 130 interrupted (no file written).
@@ -314,10 +314,95 @@ def _add_validate_parser(sub) -> None:
     v.set_defaults(func=cmd_validate)
 
 
+def _study_out(args) -> "Path | None":  # noqa: F821
+    from pathlib import Path
+
+    from .errors import ParameterError
+
+    if args.output is None:
+        return None
+    out = Path(args.output).expanduser()
+    if not out.is_dir() and not out.parent.is_dir():
+        raise ParameterError("-o", args.output, "an existing folder, or a new one in an existing folder")
+    return out
+
+
+def _write_study(out, stem: str, data: dict, plot, result) -> list:
+    """Write ``stem``.json and ``stem``.png into ``out`` (created if needed)."""
+    out.mkdir(exist_ok=True)
+    path = out / f"{stem}.json"
+    tmp = out / f".{stem}.json.part"
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)
+    return [path, plot(result, out / f"{stem}.png")]
+
+
+def cmd_bench_studies(args) -> int:
+    """``bench --work-precision`` / ``--stability-map``: the studies on one preset."""
+    from .errors import ParameterError
+    from .studies import stability_map, work_precision
+
+    if len(args.presets) != 1:
+        raise ParameterError("presets", args.presets, "exactly one preset with --work-precision or --stability-map")
+    preset = args.presets[0]
+    out = _study_out(args)
+    over = _overrides(args.set)
+    written = []
+    if args.work_precision:
+        r = work_precision(preset, elements=(4, 8), oversample=(1,), duration_s=args.study_seconds, overrides=over,
+                           band_hz=min(10_000.0, 0.45 * load_fs(preset, over)))  # fmt: skip
+        ref = r.reference
+        print(f"work-precision {r.scene}: {len(ref.partials_hz)} partials below {r.band_hz:g} Hz, reference {ref.scheme} "
+              f"N = {ref.elements} (uncertainty {ref.uncertainty_max_cents:.3g} cents, {ref.uncertainty_spectral_db:.1f} dB)")  # fmt: skip
+        print(f"  {'scheme':<10} {'N':>4} {'K':>5} {'cpu s/s':>8} {'max cents':>10} {'rms cents':>10} {'spectral dB':>11}")
+        for x in r.rows:
+            if x.status != "ok":
+                print(f"  {x.scheme:<10} {x.elements:>4} {x.oversample:>5}  failed: {x.message}")
+            else:
+                print(f"  {x.scheme:<10} {x.elements:>4} {x.oversample:>5} {x.cpu_s_per_audio_s:>8.3g} {x.max_cents:>10.3g} "
+                      f"{x.rms_cents:>10.3g} {x.spectral_error_db:>11.1f}")  # fmt: skip
+        if out is not None:
+            from .plots import plot_work_precision
+
+            written += _write_study(out, "work_precision", r.to_dict(), plot_work_precision, r)
+    if args.stability_map:
+        maps = []
+        for scheme in ("lgvi", "intrinsic", "modal"):
+            m = stability_map(preset, scheme, omega_dt=(1.0, 1.8, 2.2, 16.0), strengths=(1e-3, 0.3),
+                              duration_s=args.study_seconds, overrides=over)  # fmt: skip
+            maps.append(m)
+            lim = "none" if m.limit_omega_dt is None else f"{m.limit_omega_dt:.4f}"
+            print(f"stability-map {m.scene} {m.scheme}: N = {m.elements}, limit omega_max*dt {lim}, "
+                  f"tolerance {m.tolerance_cents:g} cents")  # fmt: skip
+            print(f"  {'strength':>9} | " + " ".join(f"{x:>11g}" for x in m.omega_dt))
+            for a, row in zip(m.strengths, m.cells):
+                print(f"  {a:>9g} | " + " ".join(f"{c.status:>11}" for c in row))
+        if out is not None:
+            from .plots import plot_stability_map
+
+            written += _write_study(out, "stability_map", {"maps": [m.to_dict() for m in maps]},
+                                    lambda ms, p: plot_stability_map(ms, p), maps)  # fmt: skip
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
+def load_fs(preset, over) -> float:
+    from .presets import load_preset
+
+    return load_preset(preset, over).render.sample_rate_hz
+
+
 def cmd_bench(args) -> int:
     from .presets import list_presets
     from .timing import block_timing
 
+    if args.work_precision or args.stability_map:
+        return cmd_bench_studies(args)
+    if args.output is not None:
+        from .errors import ParameterError
+
+        raise ParameterError("-o", args.output, "given only with --work-precision or --stability-map")
     names = args.presets or [n for n, _ in list_presets()]
     print(f"{'preset':<18} {'scheme':<14} {'K':>4} {'RTF':>7} {'p50 ms':>8} {'p99 ms':>8} {'budget':>7}  (blocks of {args.block})")
     for name in names:
@@ -365,6 +450,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=float, default=0.5, help="audio rendered per preset (s)")
     b.add_argument("--block", type=int, default=64, help="block size (frames)")
     b.add_argument("--set", action="append", metavar="KEY=VALUE", help="override applied to every preset")
+    b.add_argument("--work-precision", action="store_true",
+                   help="CPU cost against pitch and spectral error per scheme, on a small grid (one preset)")
+    b.add_argument("--stability-map", action="store_true",
+                   help="stable / inaccurate / failed over omega_max*dt and strength per scheme (one preset)")
+    b.add_argument("--study-seconds", type=float, default=0.1, help="length of each study render (s)")
+    b.add_argument("-o", "--output", metavar="DIR", help="with a study: write its PNG and JSON into this folder")
     b.set_defaults(func=cmd_bench)
     return p
 

@@ -1,4 +1,4 @@
-"""Figures of the nonlinear-against-linear comparison (PNG, matplotlib's "Agg" backend).
+"""Figures of the nonlinear-against-linear comparison and of the scheme studies (PNG, matplotlib's "Agg" backend).
 
 This is the only module that imports matplotlib. Every function takes numbers
 (arrays in physical units), draws one figure and writes it to ``path`` atomically (a
@@ -24,7 +24,7 @@ import scipy.signal  # noqa: E402
 
 __all__ = [
     "UNITS", "spectrogram_pair", "pitch_glide", "extra_partials", "backbone",
-    "energy", "spectrum_pair", "orbit",
+    "energy", "spectrum_pair", "orbit", "plot_work_precision", "plot_stability_map",
 ]
 
 #: Unit of each pickup quantity, for axis labels.
@@ -433,3 +433,104 @@ def orbit(
         cx.legend(fontsize=8)
     fig.suptitle(title or "Tip trajectory in the cross-section plane")
     return _save(fig, path)
+
+
+# ============================================================== scheme studies
+_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v"}
+_CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c"}
+
+
+def plot_work_precision(result, path: str | os.PathLike) -> Path:
+    """Work–precision chart of :func:`reissner_audio.studies.work_precision`.
+
+    Left: CPU seconds per second of audio (log) against the largest pitch error of the
+    partials below the band (cents, log), one line per scheme and oversampling factor,
+    each point labelled ``N/K``; the reference's own uncertainty as a dotted line.
+    Right: the same cost against the spectral error of the large-amplitude render (dB).
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    schemes = list(dict.fromkeys(r.scheme for r in result.rows))
+    colors = dict(zip(schemes, _colors(len(schemes))))
+    for s in schemes:
+        rows = [r for r in result.rows_of(s) if r.status == "ok"]
+        for f in sorted({r.oversample_factor for r in rows}):
+            sub = sorted((r for r in rows if r.oversample_factor == f), key=lambda r: r.elements)
+            x = [r.cpu_s_per_audio_s for r in sub]
+            label = f"{s} (K = {f:g} × auto)"
+            ls = "-" if f == min(r.oversample_factor for r in rows) else "--"
+            ax1.plot(x, [max(r.max_cents, 1e-4) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
+                     color=colors[s], label=label)  # fmt: skip
+            ax2.plot(x, [r.spectral_error_db for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s], label=label)
+            for r in sub:
+                ax1.annotate(f"{r.elements}/{r.oversample}", (r.cpu_s_per_audio_s, max(r.max_cents, 1e-4)),
+                             fontsize=7, xytext=(3, 3), textcoords="offset points")  # fmt: skip
+                ax2.annotate(f"{r.elements}/{r.oversample}", (r.cpu_s_per_audio_s, r.spectral_error_db),
+                             fontsize=7, xytext=(3, 3), textcoords="offset points")  # fmt: skip
+    ref = result.reference
+    ax1.axhline(max(ref.uncertainty_max_cents, 1e-4), color="k", ls=":", lw=1,
+                label=f"reference uncertainty ({ref.scheme}, N = {ref.elements} vs {ref.check_elements})")  # fmt: skip
+    ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1, label="reference uncertainty")
+    for ax in (ax1, ax2):
+        ax.set_xscale("log")
+        ax.set_xlabel("CPU seconds per second of audio")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    ax1.set_yscale("log")
+    ax1.set_ylabel(f"largest pitch error below {result.band_hz:g} Hz (cents)")
+    ax1.set_title(f"small amplitude (A = {result.small_amplitude:g}), {len(ref.partials_hz)} partials", fontsize=10)
+    ax2.set_ylabel("spectral error (dB)")
+    ax2.set_title(f"large amplitude (A = {result.large_amplitude:g}) against the nonlinear reference", fontsize=10)
+    fig.suptitle(f"Work–precision: {result.scene}, {result.duration_s:g} s renders (labels: elements/K)")
+    return _save(fig, path)
+
+
+def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
+    """Stability maps of :func:`reissner_audio.studies.stability_map`, one panel per scheme.
+
+    x: ``ω_max Δt`` (log), y: excitation strength (log); each cell coloured stable,
+    inaccurate or failed (hatched: refused at the front door; the letter says what the
+    scheme does if forced, ``B`` blow-up, ``F`` finite); the line ``ω_max Δt = 2`` and,
+    for an explicit scheme, its limit with losses.
+    """
+    from matplotlib.patches import Patch
+
+    maps = list(maps)
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 4.4), constrained_layout=True, squeeze=False)
+    for ax, m in zip(axes[0], maps):
+        x = np.array(m.omega_dt)
+        y = np.array(m.strengths)
+        xe = _log_edges(x)
+        ye = _log_edges(y)
+        for i, row in enumerate(m.cells):
+            for j, c in enumerate(row):
+                refused = c.message.startswith("refused")
+                ax.fill_between([xe[j], xe[j + 1]], ye[i], ye[i + 1], color=_CELL_COLORS[c.status],
+                                hatch="//" if refused else None, edgecolor="white", lw=0.5)  # fmt: skip
+                text = "" if c.status == "failed" else f"{c.error_cents:.2g}"
+                if c.forced:
+                    text = "B" if c.forced.startswith("unstable") else "F"
+                ax.text(x[j], y[i], text, ha="center", va="center", fontsize=7)
+        ax.axvline(2.0, color="k", lw=1.2, label="ω_max Δt = 2")
+        if m.limit_omega_dt is not None:
+            ax.axvline(m.limit_omega_dt, color="k", ls="--", lw=1, label=f"limit with losses ({m.limit_omega_dt:.3f})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(xe[0], xe[-1])
+        ax.set_ylim(ye[0], ye[-1])
+        ax.set_xlabel("ω_max Δt")
+        ax.set_ylabel("excitation strength (× preset)")
+        ax.set_title(f"{m.scheme} (N = {m.elements}; tol. {m.tolerance_cents:g} cents)", fontsize=10)
+        handles = [Patch(color=_CELL_COLORS[s], label=s) for s in ("stable", "inaccurate", "failed")]
+        ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=7, loc="lower left")
+    fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error, cents; "
+                 "hatched = refused, B/F = forced run blew up / stayed finite)", fontsize=10)  # fmt: skip
+    return _save(fig, path)
+
+
+def _log_edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges halfway (in log) between sorted positive values."""
+    lv = np.log(v)
+    mid = 0.5 * (lv[1:] + lv[:-1]) if len(v) > 1 else np.array([])
+    step = (lv[-1] - lv[0]) / max(len(v) - 1, 1) if len(v) > 1 else math.log(2.0)
+    return np.exp(np.concatenate([[lv[0] - 0.5 * step if len(v) == 1 else 2 * lv[0] - mid[0]], mid,
+                                  [lv[-1] + 0.5 * step if len(v) == 1 else 2 * lv[-1] - mid[-1]]]))  # fmt: skip

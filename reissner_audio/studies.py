@@ -55,6 +55,10 @@ __all__ = [
 #: The marks of a stability-map cell.
 CELL_STATES = ("stable", "inaccurate", "failed")
 
+#: Most partials refined by the joint least-squares fit; more are measured by the
+#: interpolated spectral peaks alone (8× zero-padded Hann, a few hundredths of a bin).
+FIT_MAX_PARTIALS = 6
+
 #: Model of each scheme name (``render.model``).
 _MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear",
           "modal": "linear", "modal-leapfrog": "linear"}  # fmt: skip
@@ -126,7 +130,8 @@ def measure_partials(x: np.ndarray, fs_hz: float, band_hz: float, n_max: int = 1
     The one estimator of both studies: the strongest peaks of a Hann-windowed spectrum
     (:func:`reissner_audio.analysis.spectral_peaks`, ``rel_height`` of the largest),
     refined together by a least-squares fit of damped sinusoids
-    (:func:`reissner_audio.analysis.fit_sinusoids`).
+    (:func:`reissner_audio.analysis.fit_sinusoids`) when there are at most
+    :data:`FIT_MAX_PARTIALS` of them (the peaks alone otherwise).
 
     Parameters
     ----------
@@ -159,12 +164,23 @@ def measure_partials(x: np.ndarray, fs_hz: float, band_hz: float, n_max: int = 1
     guesses = np.asarray(guesses_hz, float)
     if guesses.size == 0:
         return Partials((), ())
+    if guesses.size > FIT_MAX_PARTIALS:  # a joint fit of many partials costs minutes: the peaks alone
+        return Partials(tuple(float(v) for v in np.sort(guesses)), tuple(0.0 for _ in guesses))
     down = max(1, int(fs_hz // (2.5 * max(band_hz, float(guesses.max())))))
     if down > 1:  # the fit's cost grows with the samples: keep ~2.5 × the band (zero-phase FIR)
         x = scipy.signal.resample_poly(x, 1, down)
         fs_hz = fs_hz / down
     t = np.arange(len(x)) / fs_hz
-    f, a = analysis.fit_sinusoids(t, x, guesses, damped=True)
+    f, a = guesses, np.zeros(guesses.size)
+    for damped in (True, False):  # a damped fit of weak partials can wander off: then undamped, then the peaks
+        try:
+            with np.errstate(all="ignore"):
+                fd, ad = analysis.fit_sinusoids(t, x, guesses, damped=damped)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.all(np.isfinite(fd)) and np.all(np.abs(_cents(fd, guesses)) < 600.0):
+            f, a = fd, ad
+            break
     order = np.argsort(f)
     return Partials(tuple(float(v) for v in f[order]), tuple(float(v) for v in a[order]))
 

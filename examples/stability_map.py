@@ -1,0 +1,82 @@
+"""Stability map of the pinned strip: step (ω_max Δt) against excitation strength for
+the explicit Lie-group scheme, the intrinsic real-time scheme and the linear modal model.
+
+Each cell is stable, inaccurate (a partial below the band more than the tolerance off
+the nonlinear reference of the same mesh at that strength) or failed (refused at the
+front door, blew up, or non-finite). A refused explicit step is also forced
+(``check_stability=False``) to show what the refusal protects against.
+
+Run from the repository root (about 3 minutes on one core; ``--quick`` about 40 s)::
+
+    python examples/stability_map.py [--quick]
+
+It prints a table per scheme, writes ``docs/figures/stability_map.png`` and
+``benchmarks/results/stability_map.json`` and prints their paths.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from reissner_audio import plots  # noqa: E402
+from reissner_audio.studies import stability_map  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+PRESET = "pinned-strip"
+OVERRIDES = {"beam.elements": 8}   # the map is about the step and the strength, not the mesh
+STRENGTHS = (1e-3, 0.01, 0.03, 0.1, 0.3)
+GRIDS = {  # ω_max Δt per scheme: the explicit limit is near 2, the others have none
+    "lgvi": (0.5, 1.0, 1.8, 1.89, 1.92, 2.2, 8.0, 64.0),
+    "intrinsic": (1.0, 2.2, 8.0, 64.0, 256.0),
+    "modal": (1.0, 2.2, 8.0, 64.0, 256.0),
+}
+QUICK_GRIDS = {"lgvi": (1.0, 1.89, 2.2, 8.0), "intrinsic": (2.2, 64.0), "modal": (2.2, 64.0)}
+
+
+def table(m) -> str:
+    lines = [f"{m.scheme}: N = {m.elements}, omega_max = {m.omega_max:.6g} rad/s, limit "
+             + ("none" if m.limit_omega_dt is None else f"omega_max*dt < {m.limit_omega_dt:.4f}")
+             + f", reference {m.reference_scheme} at {m.reference_omega_dt:g}, tolerance {m.tolerance_cents:g} cents"]
+    lines.append(f"  {'strength':>9} | " + " ".join(f"{x:>12g}" for x in m.omega_dt))
+    for a, row in zip(m.strengths, m.cells):
+        cells = []
+        for c in row:
+            if c.status == "failed":
+                tag = "refused" if c.message.startswith("refused") else "FAILED"
+                if c.forced:
+                    tag += "/B" if c.forced.startswith("unstable") else "/F"
+                cells.append(f"{tag:>12}")
+            else:
+                cells.append(f"{c.status[:5]} {c.error_cents:6.2g}")
+        lines.append(f"  {a:>9g} | " + " ".join(f"{s:>12}" for s in cells))
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a small grid (for a check)")
+    args = ap.parse_args()
+    grids = QUICK_GRIDS if args.quick else GRIDS
+    strengths = (1e-3, 0.3) if args.quick else STRENGTHS
+    t0 = time.perf_counter()
+    maps = []
+    for scheme, grid in grids.items():
+        m = stability_map(PRESET, scheme, omega_dt=grid, strengths=strengths, overrides=OVERRIDES,
+                          duration_s=0.1 if args.quick else 0.2)
+        print(table(m), flush=True)
+        maps.append(m)
+    out_json = ROOT / "benchmarks" / "results" / "stability_map.json"
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json.write_text(json.dumps({"preset": PRESET, "overrides": OVERRIDES, "maps": [m.to_dict() for m in maps]}, indent=1))
+    fig = plots.plot_stability_map(maps, ROOT / "docs" / "figures" / "stability_map.png")
+    print(f"wrote {out_json}\nwrote {fig}\n({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
