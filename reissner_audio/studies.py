@@ -206,7 +206,7 @@ def match_partials(reference_hz: Sequence[float], x: np.ndarray, fs_hz: float, b
     x = np.asarray(x, float)
     if not np.all(np.isfinite(x)) or not np.any(x):
         return np.full(ref.shape, math.inf)
-    peaks = analysis.spectral_peaks(x, fs_hz, 8 * max(len(ref), 4), fmin_hz=5.0, rel_height=1e-5)
+    peaks = analysis.spectral_peaks(x, fs_hz, 8 * max(len(ref), 4), fmin_hz=5.0, rel_height=1e-3)
     peaks = peaks[peaks < min(1.5 * band_hz, 0.5 * fs_hz)]
     if peaks.size == 0:
         return np.full(ref.shape, math.inf)
