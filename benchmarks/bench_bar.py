@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:28s} {bt.scheme:12s} K={bt.oversample:3d}  RTF {bt.realtime_factor:5.2f}  "
               f"p99 {bt.p99_ms:.3f} ms (budget {bt.budget_ms:.3f} ms)")  # fmt: skip
     p = rows["planned"]
-    met = p["max_abs_cents_vs_reference"] < 1.0 and p["realtime_factor"] >= 1.0
+    met = bool(p["max_abs_cents_vs_reference"] < 1.0 and p["realtime_factor"] >= 1.0)
     print(f"\nbar (within 1 cent below 5 kHz at RTF >= 1): {'met' if met else 'NOT met'}")
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)

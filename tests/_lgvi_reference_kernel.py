@@ -60,7 +60,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         w1 -= d1
         w2 -= d2
         # converged to round-off: stop early (cost stays bounded by n_iter)
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
             break
     if not pinned:
         v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)

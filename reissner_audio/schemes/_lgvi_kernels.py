@@ -79,7 +79,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         w1 -= d1
         w2 -= d2
         # converged to round-off: stop early (cost stays bounded by n_iter)
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
             break
     if not pinned:
         v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
@@ -123,7 +123,7 @@ def solve_offset_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, c, n_iter
         w0 -= d0
         w1 -= d1
         w2 -= d2
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
             break
     p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
     return w0, w1, w2, p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
@@ -387,7 +387,7 @@ def finish_one_by_one(work, xn, lo_f, hi_f, n_more, dt, J):
                     a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
                 )
                 w0, w1, w2 = w0 - d0, w1 - d1, w2 - d2
-                if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (w0 * w0 + w1 * w1 + w2 * w2):
+                if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
                     break
             work[xn, j] = w0
             work[xn + 1, j] = w1
@@ -519,6 +519,9 @@ def lgvi_advance(
         lo_f = 1
     if off_r:
         hi_f = n_el
+    # step 3's range, kept a select of literals (LLVM must see j ≥ 0 to vectorise)
+    lo_b = 1 if bc_left == CLAMPED or off_l else 0
+    hi_b = n_el if bc_right == CLAMPED or off_r else n_el + 1
     n_loaded = 0
     if has_loads:
         for j in range(lo, hi):
@@ -547,7 +550,7 @@ def lgvi_advance(
             bad += offset_end(work, xo, xn, 0, end_c, dt, inv_hw[0], J, ad, n_iter, dt2, h2)
         if off_r:
             bad += offset_end(work, xo, xn, n_el, -end_c, dt, inv_hw[n_el], J, ad, n_iter, dt2, h2)
-        for j in range(lo + (1 if off_l else 0), hi - (1 if off_r else 0)):
+        for j in range(lo_b, hi_b):
             o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
             u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
             p = dcayinvT_s(
@@ -581,7 +584,7 @@ def lgvi_advance(
             work[xn, j] = n0
             work[xn + 1, j] = n1
             work[xn + 2, j] = n2
-            more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (n0 * n0 + n1 * n1 + n2 * n2))
+            more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2))
             work[W_RUN, j] = 1.0 if more else 0.0
             running += 1 if more else 0
         done = 1  # iterations made by every free node
@@ -606,7 +609,7 @@ def lgvi_advance(
                 work[xn, j] = n0 if go else w0
                 work[xn + 1, j] = n1 if go else w1
                 work[xn + 2, j] = n2 if go else w2
-                more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-32 * (n0 * n0 + n1 * n1 + n2 * n2)))
+                more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2)))
                 work[W_RUN, j] = 1.0 if more else 0.0
                 running += 1 if more else 0
         # the velocities from the final ω, and the runaway guard

@@ -198,18 +198,19 @@ def solve_node_p(b2, b3, b4, dt, Jw2, iJ2, irhoA, pinned, n_iter):
     for _ in range(n_iter):
         d = solve_correction_p(a, w, u0, u1, b2, b3, b4, Jw2, iJ2)
         w -= d
-        if d * d <= 1e-32 * (w * w):
+        if d * d <= 1e-30 * (w * w):
             break
     v0, v1 = cayley_solve_p(a, w, u0, u1)
     return w, v0, v1
 
 
-@helper
-def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_iter):
+@kernel
+def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_iter, W, V0, V1, RUN):
     """A free end node with its centre of mass at ``c e1`` (``_lgvi_kernels.offset_end``
     and ``solve_offset_node`` on SE(2), the same operations): ``b`` with
     ``μ = (J ω + ρA c v2, ρA v1, ρA (v2 + c ω))``, then the fixed point over
-    ``J_c = J − ρA c²``. Returns ``(ω, v1, v2)``."""
+    ``J_c = J − ρA c²``, into ``W[j], V0[j], V1[j]`` (``RUN[j] = 0``). Not inlined: it
+    runs for two nodes a step, and inlined it kept LLVM from vectorising the sweeps."""
     o2, u0, u1 = xw[j], xv0[j], xv1[j]
     rc = rhoA * c
     m2 = Jw2 * o2 + rc * u1
@@ -233,10 +234,13 @@ def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_
         e2 = v0 * b4 - v1 * b3
         d = (m2 + wm * w + a * e2 - b2) * iJc2
         w -= d
-        if d * d <= 1e-32 * (w * w):
+        if d * d <= 1e-30 * (w * w):
             break
     q0, q1 = cayley_solve_p(a, w, b3, b4)
-    return w, q0 * irhoA, q1 * irhoA - c * w
+    W[j] = w
+    V0[j] = q0 * irhoA
+    V1[j] = q1 * irhoA - c * w
+    RUN[j] = 0.0
 
 
 # ------------------------------------------------------------- spatial discretisation
@@ -401,8 +405,8 @@ def planar_advance(
     # mass are solved on their own
     off_l = bc_left == FREE and end_c != 0.0
     off_r = bc_right == FREE and end_c != 0.0
-    lo_s = lo + (1 if off_l else 0)
-    hi_s = hi - (1 if off_r else 0)
+    lo_s = 1 if bc_left == CLAMPED or off_l else 0  # (kept a literal 0/1: LLVM must see j ≥ 0)
+    hi_s = n_el if bc_right == CLAMPED or off_r else n_el + 1
     qw, qz, rx, ry = q[0], q[1], r[0], r[1]
     xw, xv0, xv1 = xi[0], xi[1], xi[2]
     F2, F3, F4 = work[W_F], work[W_F + 1], work[W_F + 2]
@@ -453,13 +457,9 @@ def planar_advance(
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}); first guess ω = b_m/J
         #    (an offset end: b with 𝕁 and its whole solve, offset_end_p)
         if off_l:
-            W[0], V0[0], V1[0] = offset_end_p(xw, xv0, xv1, E2, E3, E4, 0, end_c, dt, inv_hw[0], Jw2, rhoA, ad, n_iter)
-            RUN[0] = 0.0
+            offset_end_p(xw, xv0, xv1, E2, E3, E4, 0, end_c, dt, inv_hw[0], Jw2, rhoA, ad, n_iter, W, V0, V1, RUN)
         if off_r:
-            W[n_el], V0[n_el], V1[n_el] = offset_end_p(
-                xw, xv0, xv1, E2, E3, E4, n_el, -end_c, dt, inv_hw[n_el], Jw2, rhoA, ad, n_iter
-            )
-            RUN[n_el] = 0.0
+            offset_end_p(xw, xv0, xv1, E2, E3, E4, n_el, -end_c, dt, inv_hw[n_el], Jw2, rhoA, ad, n_iter, W, V0, V1, RUN)
         for j in range(lo_s, hi_s):
             o2, u0, u1 = xw[j], xv0[j], xv1[j]
             p2, p3, p4 = dcayinvT_p(-dt * o2, -dt * u0, -dt * u1, Jw2 * o2, rhoA * u0, rhoA * u1)
@@ -487,7 +487,7 @@ def planar_advance(
                 wn = w - d
                 go = RUN[j] != 0.0
                 W[j] = wn if go else w
-                more = go and d * d > 1e-32 * (wn * wn)
+                more = go and d * d > 1e-30 * (wn * wn)
                 RUN[j] = 1.0 if more else 0.0
                 running += 1 if more else 0
             if running == 0:
@@ -495,16 +495,16 @@ def planar_advance(
         # the velocities, and the runaway guard (also catches NaN): no step turns a
         # section by a radian or moves it by an element length
         bad = 0
-        for j in range(lo, hi):
+        for j in range(lo_s, hi_s):
             w = W[j]
-            if lo_s <= j < hi_s:
-                v0, v1 = cayley_solve_p(a, w, U0[j], U1[j])
-                V0[j] = v0
-                V1[j] = v1
-            else:
-                v0, v1 = V0[j], V1[j]
+            v0, v1 = cayley_solve_p(a, w, U0[j], U1[j])
+            V0[j] = v0
+            V1[j] = v1
             ok = dt2 * (w * w) < 1.0 and dt2 * (v0 * v0 + v1 * v1) < h2
             bad += 0 if ok else 1
+        for j, off in ((0, off_l), (n_el, off_r)):  # an offset end: V is set already
+            if off and not (dt2 * (W[j] * W[j]) < 1.0 and dt2 * (V0[j] * V0[j] + V1[j] * V1[j]) < h2):
+                bad += 1
         stop = hi
         if bad:
             for j in range(lo, hi):
