@@ -8,13 +8,17 @@ of a candidate (all in cents, for the partials below ``band_hz``):
   coefficient of a beam held at both ends ``ε = EA π² / (4 L² (T + EI π²/L²))``
   (Woinowsky-Krieger 1950 for T = 0, Kirchhoff–Carrier for a string), or
   ``(A/L)²`` (curvature and inertia nonlinearity) when an end is free;
-* **space** — the O(h²) error of the discrete partials, estimated by comparing the
-  linear models at N and 2N (Richardson: ``(4/3)|f_N − f_2N|``);
-* **time** — the scheme's frequency warping at the step: explicit leapfrog
-  ``(ωΔt)²/24``, Crank–Nicolson ``(ωΔt)²/12``, (2,2) Padé ``(ωΔt)⁴/720``, exact modal 0.
+* **space** — the signed error of each discrete partial, by Richardson extrapolation of
+  the linear models at N, 2N and 4N with the observed order (about 2.5 with segment
+  lumping, 2 with point lumping): ``e_N = (f_N − f_2N) 2^p/(2^p − 1)``;
+* **time** — each scheme's signed frequency warping at its step: explicit leapfrog
+  ``+(ωΔt)²/24`` (sharp), (2,2) Padé ``−(ωΔt)⁴/720`` (flat), exact modal 0.
 
-Among the registered schemes it keeps those whose errors fit the tolerance and returns
-the cheapest by an operation-count estimate, with the reasons. A scene whose motion
+Space and time errors of a partial add with their signs (the discrete beam is flat, the
+leapfrog sharp: on the steel bar at N = 32 and K = 9 they are −0.84 and +0.29 cents at
+4.3 kHz, and the render measures −0.56). A plan is kept when every partial's total stays
+within 80 % of the tolerance; among the meshes, schemes and oversamplings that fit, the
+cheapest by an operation-count estimate is returned, with the reasons. A scene whose motion
 stays in the x–z plane (a bar struck along z) is planned as the same scene turned 90°
 about the beam's axis (:func:`turn_about_axis`): the planar scheme works in x–y, and
 every pickup reads the same signal in the turned scene.
@@ -40,16 +44,6 @@ ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 #: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed").
 NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4}
 
-#: Frequency warping of each scheme's time map: cents as a function of ωΔt.
-WARP = {
-    "lgvi": lambda z: 1200 * math.log2(1 + z * z / 24),
-    "lgvi-planar": lambda z: 1200 * math.log2(1 + z * z / 24),
-    "modal-leapfrog": lambda z: 1200 * math.log2(1 + z * z / 24),
-    "intrinsic": lambda z: 1200 * abs(math.log2(1 - z**4 / 720)),
-    "modal": lambda z: 0.0,
-}
-
-
 def cents(ratio: float) -> float:
     return 1200.0 * math.log2(ratio)
 
@@ -66,7 +60,8 @@ class Plan:
     elements, oversample : int
     planar : bool
     errors_cents : dict
-        ``{"nonlinearity": …, "space": …, "time": …}`` of the chosen plan.
+        ``{"nonlinearity", "space", "time", "total"}`` of the chosen plan: the largest
+        |error| of the partials, and of their signed sum.
     node_steps_per_s : float
         Work per second of audio (node-steps, or modes × steps).
     reasons : list of str
@@ -160,15 +155,47 @@ def _band_partials(beam, band_hz: float) -> np.ndarray:
     return f[(f > 1e-3) & (f < band_hz)]
 
 
+#: Largest mesh whose linear model the Richardson estimate builds (4N ≤ this).
+RICHARDSON_MAX_ELEMENTS = 256
+
+
+def space_errors_cents(beam, band_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) of the discrete partials below ``band_hz`` and their signed
+    errors (cents) against the converged mesh, by Richardson extrapolation (module doc);
+    the order p is observed from N, 2N, 4N (clamped to [1.5, 6]), or taken as 2 where 4N
+    would exceed :data:`RICHARDSON_MAX_ELEMENTS`."""
+    n = beam.elements
+    f1 = _band_partials(beam, band_hz)
+    f2 = _band_partials(dataclasses.replace(beam, elements=2 * n), band_hz)
+    m = min(len(f1), len(f2))
+    f1, f2 = f1[:m], f2[:m]
+    p = np.full(m, 2.0)
+    if 4 * n <= RICHARDSON_MAX_ELEMENTS:
+        f4 = _band_partials(dataclasses.replace(beam, elements=4 * n), band_hz)
+        k = min(m, len(f4))
+        d12, d24 = np.abs(f1[:k] - f2[:k]), np.abs(f2[:k] - f4[:k])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p[:k] = np.clip(np.log2(d12 / d24), 1.5, 6.0)
+        p[~np.isfinite(p)] = 2.0
+    g = 2.0**p
+    err_hz = (f1 - f2) * g / (g - 1.0)
+    return f1, 1200.0 * np.log2(f1 / (f1 - err_hz))
+
+
 def space_error_cents(beam, band_hz: float) -> float:
-    """Richardson estimate of the discrete partials' error below ``band_hz`` (cents)."""
-    fine = dataclasses.replace(beam, elements=2 * beam.elements)
-    a, b = _band_partials(beam, band_hz), _band_partials(fine, band_hz)
-    n = min(len(a), len(b))
-    if n == 0:
-        return 0.0
-    err = np.abs(np.log2(a[:n] / b[:n])) * 1200 * 4.0 / 3.0
-    return float(err.max())
+    """Largest |error| (cents) of the discrete partials below ``band_hz`` (:func:`space_errors_cents`)."""
+    e = space_errors_cents(beam, band_hz)[1]
+    return float(np.abs(e).max()) if e.size else 0.0
+
+
+#: Signed frequency warping of each scheme's time map: cents as a function of ωΔt.
+SIGNED_WARP = {
+    "lgvi": lambda z: 1200 * np.log2(1 + z * z / 24),
+    "lgvi-planar": lambda z: 1200 * np.log2(1 + z * z / 24),
+    "modal-leapfrog": lambda z: 1200 * np.log2(1 + z * z / 24),
+    "intrinsic": lambda z: 1200 * np.log2(1 - z**4 / 720),
+    "modal": lambda z: 0.0 * z,
+}
 
 
 def plan(
@@ -182,7 +209,8 @@ def plan(
     ----------
     scene : Scene
     tolerance_cents : float
-        Pitch budget (cents), > 0; split between space and time errors.
+        Pitch budget (cents), > 0, for each partial's space + time (+ missed
+        nonlinearity) error, with a 20 % margin for the estimates.
     band_hz : float, optional
         Highest partial that matters (Hz); default ``min(5 kHz, 0.45 fs)``.
     max_elements : int
@@ -208,72 +236,107 @@ def plan(
         f"estimated amplitude {amp:.3g} m: the nonlinearity shifts the fundamental by about {nl:.3g} cents "
         + ("(below half the tolerance: a linear model will do)" if linear_ok else "(the nonlinear model is needed)")
     )
-    # elements: the smallest mesh whose spatial error fits half the budget
-    n_pick, space = None, math.inf
+    planar, why = False, ""
+    turned = None
+    if "lgvi-planar" in SCHEMES:
+        is_planar = SCHEMES["lgvi-planar"].is_planar
+        planar, why = is_planar(scene)
+        if not planar:
+            turned = turn_about_axis(scene)
+            if is_planar(turned)[0]:
+                planar, why = True, "every excitation and pickup in the x–z plane: planned turned 90° about x (z → y)"
+            else:
+                turned = None
+    reasons.append(("planar: " if planar else "not planar: ") + why)
+    candidates = ["modal"] if linear_ok and allow_linear else []
+    candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
+    budget = 0.8 * tolerance_cents
+    best = None
     for n in ELEMENT_LADDER:
         if n > max_elements:
             break
-        space = space_error_cents(dataclasses.replace(scene.beam, elements=n), band)
-        if space < 0.5 * tolerance_cents:
-            n_pick = n
-            break
-    if n_pick is None:
-        n_pick = min(max_elements, ELEMENT_LADDER[-1])
-        reasons.append(f"{n_pick} elements (the most allowed) leave a spatial error of {space:.3g} cents below {band:g} Hz")
-    else:
-        reasons.append(f"{n_pick} elements keep the partials below {band:g} Hz within {space:.3g} cents of the converged mesh")
-    beam = dataclasses.replace(scene.beam, elements=n_pick)
-    planar = False
-    if "lgvi-planar" in SCHEMES:
-        is_planar = SCHEMES["lgvi-planar"].is_planar
-        planar, why = is_planar(dataclasses.replace(scene, beam=beam))
-        if not planar:
-            turned = turn_about_axis(dataclasses.replace(scene, beam=beam))
-            if is_planar(turned)[0]:
-                planar, why = True, "every excitation and pickup in the x–z plane: planned turned 90° about x (z → y)"
-                scene, beam = turned, turned.beam
-        reasons.append(("planar: " if planar else "not planar: ") + why)
-    candidates = ["modal"] if linear_ok and allow_linear else []
-    candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
-    w_band = 2 * math.pi * band
-    best = None
-    for name in candidates:
-        cls = SCHEMES[name]
-        k = _oversample_for(cls, name, beam, fs, w_band, 0.5 * tolerance_cents)
-        if k is None:
-            continue
-        dt = 1.0 / (k * fs)
-        t_err = WARP.get(name, lambda z: 0.0)(w_band * dt)
-        units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
-        cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
-        if best is None or cost < best[0]:
-            best = (cost, name, k, t_err)
-    if best is None:
-        raise ParameterError("tolerance_cents", tolerance_cents, "a tolerance some registered scheme can meet")
-    cost, name, k, t_err = best
+        beam = dataclasses.replace(scene.beam, elements=n)
+        f_band, space = space_errors_cents(beam, band)
+        w_band = 2 * math.pi * f_band
+        for name in candidates:
+            cls = SCHEMES[name]
+            bias = nl if not cls.nonlinear else 0.0  # a linear model misses a hardening shift
+            k = _oversample_for(cls, name, beam, fs, w_band, space + bias, budget)
+            if k is None:
+                continue
+            dt = 1.0 / (k * fs)
+            warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(w_band * dt)
+            units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
+            cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
+            if best is None or cost < best[0]:
+                total = np.abs(space + warp + bias)
+                best = (cost, name, n, k, {
+                    "nonlinearity": bias, "space": float(np.abs(space).max(initial=0.0)),
+                    "time": float(np.abs(warp).max(initial=0.0)), "total": float(total.max(initial=0.0)),
+                })  # fmt: skip
+        if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
+            break  # finer meshes only cost more
+    if best is None:  # the finest mesh allowed, its cheapest scheme at its own step
+        best = _fallback(scene, candidates, beam, f_band, space, nl, fs)
+        reasons.append(f"no plan meets {tolerance_cents:g} cents within {beam.elements} elements (max_elements): "
+                       f"the finest mesh leaves {best[4]['total']:.3g} cents")  # fmt: skip
+    cost, name, n_pick, k, errors = best
     model = "nonlinear" if SCHEMES[name].nonlinear else "linear"
-    reasons.append(f"scheme {name!r} at oversampling {k} (time warping {t_err:.3g} cents at {band:g} Hz) is the cheapest")
+    reasons.append(
+        f"{n_pick} elements: the partials below {band:g} Hz are within {errors['space']:.3g} cents of the converged mesh"
+    )
+    reasons.append(
+        f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
+        f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
+    )
+    base = turned if (name == "lgvi-planar" and turned is not None) else scene
     render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k)
-    planned = dataclasses.replace(scene, beam=beam, render=render)
+    planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
-        errors_cents={"nonlinearity": 0.0 if SCHEMES[name].nonlinear else nl, "space": space, "time": t_err},
-        node_steps_per_s=cost, reasons=reasons,
+        errors_cents=errors, node_steps_per_s=cost, reasons=reasons,
     )  # fmt: skip
 
 
-def _oversample_for(cls, name: str, beam, fs: float, w_band: float, budget_cents: float) -> int | None:
-    """Smallest K meeting the scheme's stability limit and the time-warping budget."""
+def _fallback(scene, candidates, beam, f_band, space, nl, fs):
+    """``(cost, scheme, elements, K, errors)`` of the cheapest scheme at its own default
+    oversampling on ``beam`` (used when nothing meets the tolerance)."""
+    w_band = 2 * math.pi * f_band
+    out = None
+    for name in candidates:
+        cls = SCHEMES[name]
+        k = cls.auto_oversample or 1
+        limit = getattr(cls, "stability_limit_s", None)
+        if limit is not None:
+            k = max(k, math.ceil(1.0 / (0.8 * limit(beam) * fs) - 1e-9))
+        bias = nl if not cls.nonlinear else 0.0
+        warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(w_band / (k * fs))
+        units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
+        cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
+        if out is None or cost < out[0]:
+            out = (cost, name, beam.elements, k, {
+                "nonlinearity": bias, "space": float(np.abs(space).max(initial=0.0)),
+                "time": float(np.abs(warp).max(initial=0.0)), "total": float(np.abs(space + warp + bias).max(initial=0.0)),
+            })  # fmt: skip
+    return out
+
+
+def _oversample_for(cls, name: str, beam, fs: float, w_band: np.ndarray, other_cents: np.ndarray, budget_cents: float) -> int | None:
+    """Smallest K meeting the scheme's stability limit with every partial's signed time
+    warping plus ``other_cents`` (its space error, a linear model's missed shift) within
+    ``budget_cents``; None if no K up to 4096 does."""
     k = cls.auto_oversample or 1
     limit = getattr(cls, "stability_limit_s", None)
     if limit is not None:
         k = max(k, math.ceil(1.0 / (0.8 * limit(beam) * fs) - 1e-9))
-    warp = WARP.get(name, lambda z: 0.0)
-    while warp(w_band / (k * fs)) > budget_cents:
-        k += 1
-        if k > 4096:
-            return None
-    return k
+    warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)
+    while True:
+        w = warp(w_band / (k * fs))
+        if np.abs(other_cents + w).max(initial=0.0) <= budget_cents:
+            return k
+        if k > 4096 or np.abs(w).max(initial=0.0) < 1e-3 * budget_cents:
+            return None  # a finer step no longer changes the total: the mesh's error is too large
+        k = k + 1 if k < 64 else 2 * k
 
 
 def auto_scene(scene: Scene, tolerance_cents: float = 1.0) -> Scene:

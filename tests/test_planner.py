@@ -87,3 +87,23 @@ def test_turning_swaps_a_rectangles_bending_planes():
     assert np.allclose(f.modes_of("bend3")[:4], g.modes_of("bend2")[:4], rtol=1e-9)
     assert all(e.direction[1] == 1.0 for e in turned.excitations)  # struck along z → along y
     assert turn_about_axis(turned).beam.section == scene.beam.section  # a half turn: the same section
+
+
+def test_space_and_time_errors_add_with_their_signs_within_the_tolerance():
+    """The steel bar, nonlinear: the planned mesh's discrete partials, run through the
+    explicit scheme's leapfrog map at the planned step (closed form
+    ``(2/Δt) asin(ωΔt/2)``), are within 1 cent of exact Timoshenko below 5 kHz — though
+    the mesh alone is off by more than 80 % of it (the sharp time map offsets the flat mesh)."""
+    scene = ra.load_preset("steel-bar")
+    p = plan(scene, tolerance_cents=1.0, band_hz=5000, allow_linear=False)
+    m, s = scene.beam.material, scene.beam.section
+    exact = np.asarray(ref.timoshenko_bending_frequencies(
+        "free-free", 8, 0.5, m.density_kg_m3, m.young_pa, m.shear_modulus_pa, s.area_m2,
+        s.second_moments_m4[1], s.shear_coefficient(m.poisson)))  # fmt: skip
+    exact = exact[exact < 5000]
+    f = ra.linear_model(p.scene.beam).modes_of("bend3")[: len(exact)]
+    dt = 1.0 / (p.oversample * scene.render.sample_rate_hz)
+    stepped = np.arcsin(np.pi * f * dt) / (np.pi * dt)
+    assert np.abs(1200 * np.log2(stepped / exact)).max() < 1.0
+    assert np.abs(1200 * np.log2(f / exact)).max() > 0.8  # the mesh alone would not fit the 80 % budget
+    assert p.errors_cents["total"] < 0.8
