@@ -108,7 +108,9 @@ def main(argv: list[str] | None = None) -> int:
           "and against exact Timoshenko)")  # fmt: skip
     print("  reference (Hz):", np.round(f_ref, 2))
     for name in models:
-        f = f_ref if name == ref_name else fitted_partials(audio[name], fs, guesses)
+        own = spectral_peaks(audio[name], fs, 40, fmin_hz=50.0, rel_height=1e-7)  # its own peaks near the reference's
+        start = np.array([own[np.argmin(abs(own - g))] if abs(own[np.argmin(abs(own - g))] / g - 1) < 2e-2 else g for g in guesses])
+        f = f_ref if name == ref_name else fitted_partials(audio[name], fs, start)
         c_ref, c_ex = cents(f, f_ref), cents(f, exact)
         rows[name] = {
             "partials_hz": f.tolist(), "cents_vs_reference": c_ref.tolist(), "cents_vs_exact": c_ex.tolist(),

@@ -368,7 +368,7 @@ def cmd_bench_studies(args) -> int:
     if args.stability_map:
         maps = []
         for scheme in ("lgvi", "intrinsic", "modal"):
-            m = stability_map(preset, scheme, omega_dt=(1.0, 1.8, 2.2, 16.0), strengths=(1e-3, 0.3),
+            m = stability_map(preset, scheme, omega_dt=(1.0, 1.8, 2.2, 8.0), strengths=(1e-3, 0.3),
                               duration_s=args.study_seconds, overrides=over)  # fmt: skip
             maps.append(m)
             lim = "none" if m.limit_omega_dt is None else f"{m.limit_omega_dt:.4f}"

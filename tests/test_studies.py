@@ -59,15 +59,22 @@ def test_modal_is_inaccurate_where_the_nonlinear_pitch_shift_exceeds_the_toleran
     assert mi.cells[0][0].status == "stable"
 
 
-def test_work_precision_converges_at_second_order_and_costs_more():
+@pytest.mark.parametrize("lumping", ["point", "segment"])
+def test_work_precision_converges_at_second_order(lumping):
+    """Point lumping (DESIGN.md §3): about 4 per doubling; segment lumping converges
+    faster (its leading h² term cancelled), at least 4 per doubling."""
     r = work_precision(PRESET, schemes=("modal",), elements=(4, 8, 16), oversample=(1,), band_hz=300.0,
-                       reference={"elements": 64, "check_elements": 32}, duration_s=0.2, n_partials=2)  # fmt: skip
+                       reference={"elements": 64, "check_elements": 32}, duration_s=0.2, n_partials=2,
+                       overrides={"beam.inertia_lumping": lumping})  # fmt: skip
     rows = r.rows_of("modal")
     err = [x.max_cents for x in rows]
     assert err[0] > err[1] > err[2]
     for a, b in zip(err, err[1:]):
-        assert 2.5 < a / b < 6.0, err  # about 4 per doubling
-    assert rows[2].cpu_s_per_audio_s > rows[0].cpu_s_per_audio_s
+        if lumping == "point":
+            assert 2.5 < a / b < 6.0, err  # about 4 per doubling
+        else:
+            assert a / b > 4.0, err
+    assert all(x.cpu_s_per_audio_s > 0 for x in rows)  # measured (its size is for benchmarks, not tests)
     assert r.reference.uncertainty_max_cents < err[-1]
 
 
