@@ -31,12 +31,26 @@ ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"
 OVERRIDES = {"beam.elements": 8}   # the map is about the step and the strength, not the mesh
 STRENGTHS = (1e-3, 0.01, 0.03, 0.1, 0.3)
-GRIDS = {  # ω_max Δt per scheme: the explicit limit is near 2, the others have none
-    "lgvi": (0.5, 1.0, 1.8, 1.89, 1.92, 2.2, 8.0, 64.0),
-    "intrinsic": (1.0, 2.2, 8.0, 64.0, 256.0),
-    "modal": (1.0, 2.2, 8.0, 64.0, 256.0),
+GRIDS = {  # ω_max Δt per scheme ("limit"s: 0.99× and 1.01× the explicit limit with losses)
+    "lgvi": (0.5, 1.0, 1.8, "0.99 limit", "1.01 limit", 2.2, 8.0, 32.0),
+    "intrinsic": (1.0, 2.2, 8.0, 16.0, 32.0),
+    "modal": (1.0, 2.2, 8.0, 16.0, 32.0),
 }
-QUICK_GRIDS = {"lgvi": (1.0, 1.89, 2.2, 8.0), "intrinsic": (2.2, 64.0), "modal": (2.2, 64.0)}
+QUICK_GRIDS = {"lgvi": (1.0, "0.99 limit", 2.2, 8.0), "intrinsic": (2.2, 32.0), "modal": (2.2, 32.0)}
+
+
+def explicit_limit_omega_dt() -> float:
+    """ω_max Δt at the explicit scheme's stability limit with the preset's losses (Jury)."""
+    import reissner_audio as ra
+    from reissner_audio.schemes.lgvi import LieGroupScheme
+
+    beam = ra.load_preset(PRESET, overrides=OVERRIDES).beam
+    return LieGroupScheme.stability_limit_s(beam) * ra.linear_model(beam).omega_max
+
+
+def resolved(grid) -> tuple[float, ...]:
+    lim = explicit_limit_omega_dt()
+    return tuple(float(x.split()[0]) * lim if isinstance(x, str) else float(x) for x in grid)
 
 
 def table(m) -> str:
@@ -67,7 +81,7 @@ def main() -> None:
     t0 = time.perf_counter()
     maps = []
     for scheme, grid in grids.items():
-        m = stability_map(PRESET, scheme, omega_dt=grid, strengths=strengths, overrides=OVERRIDES,
+        m = stability_map(PRESET, scheme, omega_dt=resolved(grid), strengths=strengths, overrides=OVERRIDES,
                           duration_s=0.1 if args.quick else 0.2)
         print(table(m), flush=True)
         maps.append(m)
