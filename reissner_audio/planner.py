@@ -108,6 +108,28 @@ def turn_about_axis(scene: Scene) -> Scene:
     return dataclasses.replace(scene, beam=beam, excitations=excitations, pickups=pickups)
 
 
+def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
+    """The scene rendered by ``"lgvi-planar"`` — as it is if it moves in the x–y plane,
+    else turned (:func:`turn_about_axis`) if it moves in the x–z plane — or None.
+
+    Only for ``render.model = "nonlinear"`` with no scheme chosen: the planar scheme is
+    the explicit scheme on the plane, bit for bit in x–y, to round-off once turned (every
+    pickup reads the same signal). An offline render uses it (:func:`~reissner_audio.render`);
+    a live :class:`~reissner_audio.Synth` does not, since a live strike may leave the plane.
+    """
+    if scene.render.model != "nonlinear" or scene.render.scheme is not None or "lgvi-planar" not in SCHEMES:
+        return None
+    render = dataclasses.replace(scene.render, scheme="lgvi-planar")
+    is_planar = SCHEMES["lgvi-planar"].is_planar
+    if is_planar(scene)[0]:
+        return dataclasses.replace(scene, render=render)
+    if allow_turn:
+        turned = turn_about_axis(scene)
+        if is_planar(turned)[0]:
+            return dataclasses.replace(turned, render=render)
+    return None
+
+
 def excitation_amplitude_m(scene: Scene) -> float:
     """Estimated peak transverse displacement (m) of the lowest modes from the scene's
     excitations, by the linearised model (impulses into mass-normalised modes)."""

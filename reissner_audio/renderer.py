@@ -110,6 +110,12 @@ def render(
         Bad input (the field is named).
     InstabilityError
         The scheme blew up.
+
+    Notes
+    -----
+    A nonlinear scene without a chosen scheme that moves in a plane renders with
+    ``"lgvi-planar"`` (:func:`~reissner_audio.planner.planar_equivalent`): the same
+    signal, 1.5–2× faster; ``RenderResult.scheme`` says which scheme ran.
     """
     import time
 
@@ -121,6 +127,11 @@ def render(
         from .presets import load_preset
 
         scene = load_preset(preset, overrides)
+    # model no more than the scene needs: a planar scene renders on SE(2), the same signal
+    # (turned into x–y only without diagnostics, whose momenta would come out turned)
+    from .planner import planar_equivalent
+
+    scene = planar_equivalent(scene, allow_turn=diagnostics_every_s is None) or scene
     synth = Synth(scene)
     fs = scene.render.sample_rate_hz
     synth.prepare(fs, BLOCK_FRAMES)

@@ -107,7 +107,8 @@ def test_blow_up_during_a_render_exits_3_and_writes_no_file(tmp_path, capsys, mo
 
     monkeypatch.setattr(LieGroupScheme, "__init__", unchecked)
     wav = tmp_path / "x.wav"
-    code, _, err = run(["render", "steel-bar", "-o", str(wav), *FAST], capsys)
+    # the 3D scheme pinned: a planar scene would otherwise render with lgvi-planar
+    code, _, err = run(["render", "steel-bar", "-o", str(wav), *FAST, "--set", "render.scheme=lgvi"], capsys)
     assert code == 3 and "unstable" in err and "step" in err and "node" in err
     assert not wav.exists() and list(tmp_path.iterdir()) == []
 

@@ -107,3 +107,13 @@ def test_space_and_time_errors_add_with_their_signs_within_the_tolerance():
     assert np.abs(1200 * np.log2(stepped / exact)).max() < 1.0
     assert np.abs(1200 * np.log2(f / exact)).max() > 0.8  # the mesh alone would not fit the 80 % budget
     assert p.errors_cents["total"] < 0.8
+
+
+def test_render_uses_the_planar_scheme_for_a_planar_scene_with_the_same_signal():
+    o = {"render.duration_s": 0.03, "render.normalize": "none", "beam.elements": 12}
+    auto = ra.render("steel-bar", o)  # struck along z: turned into x–y
+    pinned = ra.render("steel-bar", {**o, "render.scheme": "lgvi"})
+    assert auto.scheme == "lgvi-planar" and pinned.scheme == "lgvi"
+    assert np.abs(auto.audio - pinned.audio).max() < 1e-9 * np.abs(pinned.audio).max()
+    with_diag = ra.render("steel-bar", o, diagnostics_every_s=0.01)  # momenta in the scene's frame
+    assert with_diag.scheme == "lgvi"
