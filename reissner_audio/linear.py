@@ -150,7 +150,8 @@ class LinearModel:
         w = self.omega_max if omega is None else float(omega)
         alpha, eta = self.beam.loss_coefficients
         c = alpha + eta * w * w
-        return float((math.sqrt(c * c + 4 * w * w) - c) / (w * w))
+        # = (√(c² + 4ω²) − c)/ω², without its cancellation when ω ≪ c (a huge, floppy beam)
+        return float(4.0 / (math.sqrt(c * c + 4 * w * w) + c))
 
     def family_indices(self, family: str, tol: float = 0.5) -> np.ndarray:
         """Indices of the elastic modes dominated by one motion family, ascending.

@@ -142,3 +142,18 @@ def test_pretension_gives_the_string_partials():
     assert err[64].max() < 5e-3
     ratio = err[32] / err[64]
     assert np.all((ratio > 3.0) & (ratio < 5.5)), ratio
+
+
+@pytest.mark.parametrize("length_m", [0.5, 6.3e16])
+def test_explicit_limit_solves_jurys_criterion_without_cancellation(length_m):
+    """The limit step Δt solves ω²Δt² + 2cΔt = 4 (c = α + ηω²) — also for a huge, floppy
+    beam where ω ≪ c and the textbook root (√(c²+4ω²) − c)/ω² cancels to 0 (found by the
+    validate fuzzer: a division by zero)."""
+    b = ra.Beam(length_m, SECTIONS["circle"], STEEL, elements=6, losses=ra.Losses(4.0, 1.0))
+    lm = ra.linear_model(b)
+    dt = lm.explicit_stability_limit_s()
+    w = lm.omega_max
+    alpha, eta = b.loss_coefficients
+    c = alpha + eta * w * w
+    assert dt > 0
+    assert (w * w * dt * dt + 2 * c * dt) == pytest.approx(4.0, rel=1e-12)
