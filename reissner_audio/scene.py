@@ -200,6 +200,15 @@ class Scene:
         fs = float(self.render.sample_rate_hz)
         cls = get_scheme(self.render.scheme_name)
         limit = getattr(cls, "stability_limit_s", None)
+        if limit is not None:
+            step = limit(self.beam)
+            if not (math.isfinite(step) and step * fs * 4096 > 1.0):
+                # an extreme material or size: the highest mode is beyond any oversampling
+                raise ParameterError(
+                    "beam", f"stable step {step:.3g} s",
+                    f"a beam whose explicit stable step is above 1/(4096 fs) = {1 / (4096 * fs):.3g} s "
+                    "(stiffness, density and size within physical ranges)",
+                )  # fmt: skip
         if self.render.oversample == "auto" and cls.auto_oversample is not None:
             k = cls.auto_oversample
         elif self.render.oversample == "auto":

@@ -472,16 +472,22 @@ def _guesses(x: np.ndarray, fs: float, fmin: float, n: int = 5, rel_db: float = 
 
 
 def _analysis_rate(x: np.ndarray, fs: float, f_low: float) -> tuple[np.ndarray, float]:
-    """``x`` (the whole render, one channel) decimated for fitting to a rate of about
-    ``20 f_low`` (at least 4 kHz): partials up to ~9 f_low stay, the fit gets cheap.
-    ``resample_poly`` is linear-phase with its delay removed, so times and frequencies
-    are kept."""
+    """``x`` (the whole render, one channel) resampled for fitting to ``20 f_low``
+    rounded up to a multiple of 1 kHz (at least 4 kHz): partials up to ~9 f_low stay, the
+    fit gets cheap. The rate depends on ``f_low`` only, not on ``fs``, so every sample
+    rate is fitted on the same partials through the same filter (with a rate-dependent
+    decimation, a gliding partial's fit differed by up to 10 cents between 22.05 and
+    48 kHz). ``resample_poly`` is linear-phase with its delay removed, so times and
+    frequencies are kept."""
+    import fractions
+
     import scipy.signal
 
-    q = max(1, int(fs // max(4000.0, 20.0 * f_low)))
-    if q == 1:
+    target = 1000.0 * math.ceil(max(4000.0, 20.0 * f_low) / 1000.0)
+    if target >= fs:
         return x, fs
-    return scipy.signal.resample_poly(x, 1, q), fs / q
+    r = fractions.Fraction(int(round(target)), int(round(fs)))
+    return scipy.signal.resample_poly(x, r.numerator, r.denominator), fs * r.numerator / r.denominator
 
 
 def _fit_first(t: np.ndarray, x: np.ndarray, guesses: list[float]) -> tuple[float, float]:

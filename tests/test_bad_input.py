@@ -309,3 +309,11 @@ def test_loss_targets_that_need_negative_air_drag_are_refused():
 def test_wrong_component_types(build):
     with pytest.raises(ra.ParameterError):
         build()
+
+
+def test_a_beam_beyond_any_oversampling_is_refused_naming_the_beam():
+    """Found by the validate fuzzer: E = 3.5e169 Pa overflowed ω² and the stable step
+    came out 0 (a division by zero while building the scene)."""
+    with pytest.raises(ra.ParameterError) as exc:
+        ra.load_preset("whirling-rod", overrides={"beam.material.young_pa": 3.49e169})
+    assert exc.value.field == "beam"
