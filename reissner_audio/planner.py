@@ -283,7 +283,9 @@ def plan(
         for name in candidates:
             cls = SCHEMES[name]
             bias = nl if not cls.nonlinear else 0.0  # a linear model misses a hardening shift
-            k = _oversample_for(cls, name, beam, fs, w_band, space + bias, budget)
+            # the planar scheme steps the turned beam: its in-plane modes set the limit
+            own = dataclasses.replace(turned.beam, elements=n) if name == "lgvi-planar" and turned is not None else beam
+            k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
             if k is None:
                 continue
             dt = 1.0 / (k * fs)
@@ -298,19 +300,24 @@ def plan(
                 })  # fmt: skip
         if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
             break  # finer meshes only cost more
-    if best is None:  # the finest mesh allowed, its cheapest scheme at its own step
-        best = _fallback(scene, candidates, beam, f_band, space, nl, fs)
-        reasons.append(f"no plan meets {tolerance_cents:g} cents within {beam.elements} elements (max_elements): "
-                       f"the finest mesh leaves {best[4]['total']:.3g} cents")  # fmt: skip
+    fallback = best is None
+    if fallback:  # the finest mesh allowed, its cheapest scheme at its own step
+        best = _fallback(scene, candidates, beam, f_band, space, nl, fs, turned)
     cost, name, n_pick, k, errors = best
     model = "nonlinear" if SCHEMES[name].nonlinear else "linear"
     reasons.append(
         f"{n_pick} elements: the partials below {band:g} Hz are within {errors['space']:.3g} cents of the converged mesh"
     )
-    reasons.append(
-        f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
-        f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
-    )
+    if fallback:
+        reasons.append(
+            f"no mesh up to max_elements = {max_elements} meets {tolerance_cents:g} cents: scheme {name!r} at "
+            f"its own oversampling {k} leaves {errors['total']:.3g} cents at worst"
+        )
+    else:
+        reasons.append(
+            f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
+            f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
+        )
     base = turned if (name == "lgvi-planar" and turned is not None) else scene
     render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k)
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
@@ -320,17 +327,18 @@ def plan(
     )  # fmt: skip
 
 
-def _fallback(scene, candidates, beam, f_band, space, nl, fs):
+def _fallback(scene, candidates, beam, f_band, space, nl, fs, turned):
     """``(cost, scheme, elements, K, errors)`` of the cheapest scheme at its own default
     oversampling on ``beam`` (used when nothing meets the tolerance)."""
     w_band = 2 * math.pi * f_band
     out = None
     for name in candidates:
         cls = SCHEMES[name]
+        own = dataclasses.replace(turned.beam, elements=beam.elements) if name == "lgvi-planar" and turned is not None else beam
         k = cls.auto_oversample or 1
         limit = getattr(cls, "stability_limit_s", None)
         if limit is not None:
-            k = max(k, math.ceil(1.0 / (0.8 * limit(beam) * fs) - 1e-9))
+            k = max(k, math.ceil(1.0 / (0.8 * limit(own) * fs) - 1e-9))
         bias = nl if not cls.nonlinear else 0.0
         warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(w_band / (k * fs))
         units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
