@@ -65,6 +65,9 @@ class Plan:
     node_steps_per_s : float
         Work per second of audio (node-steps, or modes × steps).
     reasons : list of str
+    turned : bool
+        ``scene`` is the input turned a quarter turn about x (:func:`turn_about_axis`):
+        directions given later (a live strike) must be turned too.
     """
 
     scene: Scene
@@ -76,9 +79,10 @@ class Plan:
     errors_cents: dict
     node_steps_per_s: float
     reasons: list[str] = field(default_factory=list)
+    turned: bool = False
 
 
-def _turn_vector(d) -> tuple[float, float, float]:
+def turn_vector(d) -> tuple[float, float, float]:
     """``R d`` for ``R`` the quarter turn about e1 taking z to y: ``(x, y, z) → (x, z, −y)``."""
     return (float(d[0]), float(d[2]), -float(d[1]) + 0.0)
 
@@ -99,10 +103,10 @@ def turn_about_axis(scene: Scene) -> Scene:
         sec = dataclasses.replace(sec, width_m=sec.thickness_m, thickness_m=sec.width_m)
     k1, k2, k3 = beam.curvature_per_m
     beam = dataclasses.replace(beam, section=sec, curvature_per_m=(k1, k3, -k2 + 0.0))
-    excitations = tuple(dataclasses.replace(e, direction=_turn_vector(e.direction)) for e in scene.excitations)
+    excitations = tuple(dataclasses.replace(e, direction=turn_vector(e.direction)) for e in scene.excitations)
     axes = {"e1": "e1", "e2": "e3", "e3": "e2"}
     pickups = tuple(
-        dataclasses.replace(p, direction=axes[p.direction] if isinstance(p.direction, str) else _turn_vector(p.direction))
+        dataclasses.replace(p, direction=axes[p.direction] if isinstance(p.direction, str) else turn_vector(p.direction))
         for p in scene.pickups
     )
     return dataclasses.replace(scene, beam=beam, excitations=excitations, pickups=pickups)
@@ -323,7 +327,7 @@ def plan(
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
-        errors_cents=errors, node_steps_per_s=cost, reasons=reasons,
+        errors_cents=errors, node_steps_per_s=cost, reasons=reasons, turned=base is turned,
     )  # fmt: skip
 
 

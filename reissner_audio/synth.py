@@ -25,7 +25,7 @@ from ._pickup_kernels import pickup_signals
 from .beam import rest_configuration
 from .decimate import Decimator
 from .errors import ParameterError
-from .excitation import Excitation, Force, Strike
+from .excitation import Excitation, Force, Strike, unit_direction
 from .loads import LoadMap
 from .scene import Scene
 from .schemes import Diagnostics, get_scheme
@@ -50,6 +50,7 @@ class Synth:
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         self.scene = scene
         self._prepared = False
+        self._turned = False  # planned (render.model = "auto") turned about x: see strike()
         self._live: list[Excitation] = []
 
     @classmethod
@@ -95,9 +96,10 @@ class Synth:
             render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
             self.scene = dataclasses.replace(self.scene, render=render)
         if self.scene.render.model == "auto":
-            from .planner import auto_scene
+            from .planner import plan
 
-            self.scene = auto_scene(self.scene)
+            planned = plan(self.scene)
+            self.scene, self._turned = planned.scene, planned.turned
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
         self.oversample, self.dt_s = scene.oversampling()
@@ -275,6 +277,10 @@ class Synth:
         if isinstance(offset_frames, bool) or not isinstance(offset_frames, (int, np.integer)) or offset_frames < 0:
             raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
         t = (self._frames + offset_frames) / self.sample_rate_hz
+        if self._turned:  # the planned scene is turned about x: so is the strike
+            from .planner import turn_vector
+
+            direction = turn_vector(unit_direction("strike.direction", direction))
         e = Strike(time_s=t, position_m=position_m, direction=direction, width_m=width_m,
                    impulse_ns=impulse_ns, duration_s=duration_s, name="strike")  # fmt: skip
         if e.position_m > self.scene.beam.length_m:

@@ -117,3 +117,23 @@ def test_render_uses_the_planar_scheme_for_a_planar_scene_with_the_same_signal()
     assert np.abs(auto.audio - pinned.audio).max() < 1e-9 * np.abs(pinned.audio).max()
     with_diag = ra.render("steel-bar", o, diagnostics_every_s=0.01)  # momenta in the scene's frame
     assert with_diag.scheme == "lgvi"
+
+
+def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
+    """``render.model = "auto"`` may plan the scene turned about x (a loud bar struck along
+    z runs on the planar scheme in x–y); a live strike along z must land as the same
+    strike: the output equals the 3D scheme's on the unturned scene with that strike."""
+    o = {"render.normalize": "none", "excitation[0].impulse_ns": 2.0}  # 1000×: nonlinear
+    auto = ra.Synth(ra.load_preset("steel-bar", {**o, "render.model": "auto"}))
+    auto.prepare(48000, 512)
+    assert auto.scene.render.scheme == "lgvi-planar" and auto._turned
+    ref = ra.Synth(ra.load_preset("steel-bar", {
+        **o, "render.scheme": "lgvi", "render.oversample": auto.oversample, "beam.elements": auto.scene.beam.elements,
+    }))  # fmt: skip
+    ref.prepare(48000, 512)
+    out = []
+    for synth in (auto, ref):
+        synth.strike(0.3, 1e-3, (0.0, 0.0, 1.0), offset_frames=16)
+        out.append(np.concatenate([synth.process(480) for _ in range(2)]))
+    assert np.abs(out[1]).max() > 0
+    assert np.abs(out[0] - out[1]).max() < 1e-9 * np.abs(out[1]).max()
