@@ -312,16 +312,31 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
         for j in range(n_el):
             store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, EXP))
     elif kv != 0.0:
+        # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
+        # the strains into rows W_S…, the stresses, then the strain history
         for j in range(n_el):
-            store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, CAYLEY))
+            x0, x1, x2 = element_strain_p(q, r, j, CAYLEY)
+            work[W_S, j] = x0
+            work[W_S + 1, j] = x1
+            work[W_S + 2, j] = x2
+        k1 = 1.0 + kv
+        for j in range(n_el):
+            x0, x1, x2 = work[W_S, j], work[W_S + 1, j], work[W_S + 2, j]
+            s0 = Ch[0] * (k1 * x0 - kv * strain_prev[0, j]) - Ce0[0]
+            s1 = Ch[1] * (k1 * x1 - kv * strain_prev[1, j]) - Ce0[1]
+            s2 = Ch[2] * (k1 * x2 - kv * strain_prev[2, j]) - Ce0[2]
+            store_pair(work, j, dcayinvT_pair_p(x0, x1, x2, s0, s1, s2))
+        for k in range(3):
+            for j in range(n_el):
+                strain_prev[k, j] = work[W_S + k, j]
     else:
         for j in range(n_el):
             store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, 0.0, CAYLEY))
 
 
 # rows of the work array (each of length N+1)
-W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V = 0, 3, 6, 9, 12, 14, 15, 16
-WORK_ROWS = 18
+W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V, W_S = 0, 3, 6, 9, 12, 14, 15, 16, 18
+WORK_ROWS = 21
 
 
 # ------------------------------------------------------------------------ the step
