@@ -82,3 +82,28 @@ def hammer_force(par, state, h, global_step, surface_m, dt):
     state[h, H_VEL] -= dt * force / par[h, H_MASS]
     state[h, H_POS] += dt * state[h, H_VEL]
     return force
+
+
+# ----------------------------------------------------- a step's spatial node wrenches
+# Shared by the 3D schemes' step loops (lgvi, intrinsic): the caller computes each
+# hammer's contact coordinate from its own state layout.
+
+
+@helper
+def add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan):
+    """``node_force[load_node[i]] += signals[load_chan[i], step] · load_vec[i]`` (N·m, N)."""
+    for i in range(load_node.shape[0]):
+        s = signals[load_chan[i], step]
+        nd = load_node[i]
+        for k in range(6):
+            node_force[nd, k] += s * load_vec[i, k]
+
+
+@helper
+def spread_hammer_force(node_force, i, f, ham_node, ham_w, ham_dir):
+    """Hammer ``i``'s contact force ``f`` (N, along its direction) onto its two nodes."""
+    if f != 0.0:
+        ia, ib = ham_node[i, 0], ham_node[i, 1]
+        for k in range(3):
+            node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
+            node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]

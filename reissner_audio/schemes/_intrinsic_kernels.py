@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from .._excitation_kernels import hammer_force
+from .._excitation_kernels import add_sparse_loads, hammer_force, spread_hammer_force
 from .._numba import helper, kernel
 from ..lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
 
@@ -465,11 +465,7 @@ def intrinsic_advance(
     on = n_steps >= 0
     off = not on
     for step in range(n_steps):
-        for i in range(n_loads):
-            a = signals[load_chan[i], step]
-            nd = load_node[i]
-            for k in range(6):
-                node_force[nd, k] += a * load_vec[i, k]
+        add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan)
         for i in range(n_ham):
             a, b = ham_node[i, 0], ham_node[i, 1]
             dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
@@ -477,10 +473,7 @@ def intrinsic_advance(
                 r[b, 0] * dx + r[b, 1] * dy + r[b, 2] * dz
             )
             f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
-            if f != 0.0:
-                for k in range(3):
-                    node_force[a, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
-                    node_force[b, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+            spread_hammer_force(node_force, i, f, ham_node, ham_w, ham_dir)
         for j in range(n_el + 1):
             for k in range(12):
                 Ys[j, k] = 1.5 * Y[j, k] - 0.5 * Yp[j, k]

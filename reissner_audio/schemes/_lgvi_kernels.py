@@ -25,7 +25,7 @@ from ..lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
 from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, element_strain
-from .._excitation_kernels import hammer_force
+from .._excitation_kernels import add_sparse_loads, hammer_force, spread_hammer_force
 
 
 @helper
@@ -318,22 +318,14 @@ def gather_loads(
     global_step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
 ):  # fmt: skip
     """Add this step's sparse loads and hammer forces to ``node_force`` (spatial)."""
-    for i in range(load_node.shape[0]):
-        s = signals[load_chan[i], step]
-        nd = load_node[i]
-        for k in range(6):
-            node_force[nd, k] += s * load_vec[i, k]
+    add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan)
     for i in range(ham_node.shape[0]):
         ia, ib = ham_node[i, 0], ham_node[i, 1]
         dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
         surface = ham_w[i, 0] * (work[W_R, ia] * dx + work[W_R + 1, ia] * dy + work[W_R + 2, ia] * dz) + ham_w[
             i, 1
         ] * (work[W_R, ib] * dx + work[W_R + 1, ib] * dy + work[W_R + 2, ib] * dz)
-        f = hammer_force(ham_par, ham_state, i, global_step, surface, dt)
-        if f != 0.0:
-            for k in range(3):
-                node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
-                node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+        spread_hammer_force(node_force, i, hammer_force(ham_par, ham_state, i, global_step, surface, dt), ham_node, ham_w, ham_dir)
 
 
 @kernel
