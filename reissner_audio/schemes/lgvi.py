@@ -11,8 +11,61 @@ from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
 
+class ExplicitLieGroupScheme(Scheme):
+    """What the explicit Lie-group schemes (``"lgvi"``, ``"lgvi-planar"``) share: the
+    ``n_iter`` and stability checks, the stable step from the highest linear mode they
+    step (:meth:`highest_omega`), and the beam's constants their kernels take."""
+
+    #: How the refusal names the limit.
+    _limit_label = "stability limit"
+
+    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
+        super().__init__(beam, dt_s)
+        if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
+            raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
+        self._check_beam(beam)
+        self.n_iter = int(n_iter)
+        if check_stability:
+            limit = self.stability_limit_s(beam)
+            if not self.dt_s < limit:
+                w = self.highest_omega(beam)
+                raise ParameterError(
+                    "dt_s", dt_s, f"below the {self._limit_label} {limit:.6g} s (ω_max = {w:.6g} rad/s, ω_max·limit = {w * limit:.4g})"
+                )
+        self._hw = beam.spacing_m * beam.node_weights
+        self._inv_hw = 1.0 / self._hw
+        self._J = beam.node_inertia
+        self._end_c = beam.end_offset_m
+        self._C = beam.stiffness
+        self._eps0 = beam.stress_free_strain
+        alpha, eta = beam.loss_coefficients
+        self._drag, self._kv_over_dt = alpha, eta / self.dt_s
+        self._bc = beam.boundary.codes
+        self._diag = np.zeros(7)
+
+    def _check_beam(self, beam: Beam) -> None:
+        """Refuse a beam the scheme cannot step (``ParameterError``)."""
+
+    @classmethod
+    def highest_omega(cls, beam: Beam) -> float:
+        """Largest angular frequency (rad/s) of the linear modes the scheme steps."""
+        return linear_model(beam).omega_max
+
+    @classmethod
+    def stability_limit_s(cls, beam: Beam) -> float:
+        """Largest stable step (s): the explicit limit with the beam's losses at
+        :meth:`highest_omega` (:meth:`LinearModel.explicit_stability_limit_s`), ``2/ω_max``
+        when lossless."""
+        return linear_model(beam).explicit_stability_limit_s(cls.highest_omega(beam))
+
+    @classmethod
+    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
+        """``margin`` times :meth:`stability_limit_s` (``ω_max Δt = 1.6`` when lossless)."""
+        return margin * cls.stability_limit_s(beam)
+
+
 @register_scheme
-class LieGroupScheme(Scheme):
+class LieGroupScheme(ExplicitLieGroupScheme):
     """Explicit-in-space variational integrator on SE(3), Cayley time map.
 
     Conserves the discrete spatial momentum exactly (to the node solve's tolerance) and
@@ -41,17 +94,7 @@ class LieGroupScheme(Scheme):
     nonlinear = True
 
     def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
-        super().__init__(beam, dt_s)
-        if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
-            raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
-        self.n_iter = int(n_iter)
-        if check_stability:
-            limit = self.stability_limit_s(beam)
-            if not self.dt_s < limit:
-                w = linear_model(beam).omega_max
-                raise ParameterError(
-                    "dt_s", dt_s, f"below the stability limit {limit:.6g} s (ω_max = {w:.6g} rad/s, ω_max·limit = {w * limit:.4g})"
-                )
+        super().__init__(beam, dt_s, n_iter, check_stability)
         n = beam.nodes
         self.q = np.zeros((n, 4))
         self.r = np.zeros((n, 3))
@@ -61,28 +104,7 @@ class LieGroupScheme(Scheme):
         self._node_loaded = np.zeros(n, dtype=np.bool_)
         self._work = np.zeros((WORK_ROWS, n))  # kernel scratch (component-major rows)
         self._loaded = np.zeros(n, dtype=np.int64)
-        self._hw = beam.spacing_m * beam.node_weights
-        self._inv_hw = 1.0 / self._hw
-        self._J = beam.node_inertia
-        self._end_c = beam.end_offset_m
-        self._C = beam.stiffness
-        self._eps0 = beam.stress_free_strain
-        alpha, eta = beam.loss_coefficients
-        self._drag, self._kv_over_dt = alpha, eta / self.dt_s
-        self._bc = beam.boundary.codes
-        self._diag = np.zeros(7)
         self.reset()
-
-    @staticmethod
-    def stability_limit_s(beam: Beam) -> float:
-        """Largest stable step (s): the explicit limit of the linearised model with its
-        losses, ``2/ω_max`` when lossless (:meth:`LinearModel.explicit_stability_limit_s`)."""
-        return linear_model(beam).explicit_stability_limit_s()
-
-    @classmethod
-    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
-        """``margin`` times :meth:`stability_limit_s` (``ω_max Δt = 1.6`` when lossless)."""
-        return margin * cls.stability_limit_s(beam)
 
     def reset(self) -> None:
         q, r = rest_configuration(self.beam)

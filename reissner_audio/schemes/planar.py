@@ -36,7 +36,8 @@ from ..errors import ParameterError
 from ..linear import generalized_modes, linear_model
 from ..loads import LoadMap
 from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
-from .base import Diagnostics, Scheme, register_scheme
+from .base import Diagnostics, register_scheme
+from .lgvi import ExplicitLieGroupScheme
 
 #: Body twist / wrench components that live in the plane: rotation about e3, linear e1, e2.
 IN_PLANE = np.array([2, 3, 4])
@@ -82,7 +83,7 @@ def _out_of_plane_share(v: np.ndarray, weights: np.ndarray) -> float:
 
 
 @register_scheme
-class PlanarLieGroupScheme(Scheme):
+class PlanarLieGroupScheme(ExplicitLieGroupScheme):
     """The explicit Lie-group variational integrator on SE(2) (motion in the x–y plane).
 
     Reproduces :class:`~reissner_audio.schemes.lgvi.LieGroupScheme` exactly on planar
@@ -118,24 +119,10 @@ class PlanarLieGroupScheme(Scheme):
     name = "lgvi-planar"
     nonlinear = True
 
+    _limit_label = "in-plane stability limit"
+
     def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
-        super().__init__(beam, dt_s)
-        if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or not 1 <= n_iter <= 20:
-            raise ParameterError("n_iter", n_iter, "an integer from 1 to 20")
-        k = beam.curvature_per_m
-        if k[0] != 0.0 or k[1] != 0.0:
-            raise ParameterError(
-                "beam.curvature_per_m", k, "(0, 0, κ3) for the planar scheme (a rest shape in the x–y plane); use 'lgvi'"
-            )
-        self.n_iter = int(n_iter)
-        if check_stability:
-            limit = self.stability_limit_s(beam)
-            if not self.dt_s < limit:
-                w = inplane_omega_max(beam)
-                raise ParameterError(
-                    "dt_s", dt_s,
-                    f"below the in-plane stability limit {limit:.6g} s (ω_max = {w:.6g} rad/s, ω_max·limit = {w * limit:.4g})",
-                )  # fmt: skip
+        super().__init__(beam, dt_s, n_iter, check_stability)
         n = beam.nodes
         self.qp = np.zeros((2, n))
         self.rp = np.zeros((2, n))
@@ -145,32 +132,24 @@ class PlanarLieGroupScheme(Scheme):
         self._work = np.zeros((WORK_ROWS, n))
         self._load_vec = np.zeros((0, 3))
         self._loaded = np.zeros(0, np.int64)
-        self._hw = beam.spacing_m * beam.node_weights
-        self._inv_hw = 1.0 / self._hw
-        self._J = beam.node_inertia
-        self._end_c = beam.end_offset_m
-        self._C = beam.stiffness
-        self._eps0 = beam.stress_free_strain
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
-        alpha, eta = beam.loss_coefficients
-        self._drag, self._kv_over_dt = alpha, eta / self.dt_s
-        self._bc = beam.boundary.codes
-        self._diag = np.zeros(7)
         self.reset()
 
-    # ------------------------------------------------------------------ stability
-    @staticmethod
-    def stability_limit_s(beam: Beam) -> float:
-        """Largest stable step (s): the explicit limit, with the beam's losses, of the
-        in-plane linearised modes (:func:`inplane_omega_max`); at least the 3D limit."""
-        return linear_model(beam).explicit_stability_limit_s(inplane_omega_max(beam))
+    def _check_beam(self, beam: Beam) -> None:
+        k = beam.curvature_per_m
+        if k[0] != 0.0 or k[1] != 0.0:
+            raise ParameterError(
+                "beam.curvature_per_m", k, "(0, 0, κ3) for the planar scheme (a rest shape in the x–y plane); use 'lgvi'"
+            )
 
+    # ------------------------------------------------------------------ stability
     @classmethod
-    def default_step_s(cls, beam: Beam, margin: float = 0.8) -> float:
-        """``margin`` times :meth:`stability_limit_s`."""
-        return margin * cls.stability_limit_s(beam)
+    def highest_omega(cls, beam: Beam) -> float:
+        """The in-plane modes' largest (:func:`inplane_omega_max`): the step limit is at
+        least the 3D one."""
+        return inplane_omega_max(beam)
 
     # ------------------------------------------------------------------ planarity
     @classmethod
