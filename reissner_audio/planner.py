@@ -208,12 +208,6 @@ def space_errors_cents(beam, band_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return f1, 1200.0 * np.log2(f1 / (f1 - err_hz))
 
 
-def space_error_cents(beam, band_hz: float) -> float:
-    """Largest |error| (cents) of the discrete partials below ``band_hz`` (:func:`space_errors_cents`)."""
-    e = space_errors_cents(beam, band_hz)[1]
-    return float(np.abs(e).max()) if e.size else 0.0
-
-
 #: Signed frequency warping of each scheme's time map: cents as a function of ωΔt.
 SIGNED_WARP = {
     "lgvi": lambda z: 1200 * np.log2(1 + z * z / 24),
@@ -292,16 +286,9 @@ def plan(
             k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
             if k is None:
                 continue
-            dt = 1.0 / (k * fs)
-            warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(w_band * dt)
-            units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
-            cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
+            cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
             if best is None or cost < best[0]:
-                total = np.abs(space + warp + bias)
-                best = (cost, name, n, k, {
-                    "nonlinearity": bias, "space": float(np.abs(space).max(initial=0.0)),
-                    "time": float(np.abs(warp).max(initial=0.0)), "total": float(total.max(initial=0.0)),
-                })  # fmt: skip
+                best = (cost, name, n, k, errors)
         if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
             break  # finer meshes only cost more
     fallback = best is None
@@ -331,27 +318,42 @@ def plan(
     )  # fmt: skip
 
 
+def _min_oversample(cls, beam, fs: float) -> int:
+    """The scheme's own K: its fixed ``auto_oversample``, or the fewest substeps within
+    0.8 of its stability limit."""
+    k = cls.auto_oversample or 1
+    limit = getattr(cls, "stability_limit_s", None)
+    if limit is not None:
+        k = max(k, math.ceil(1.0 / (0.8 * limit(beam) * fs) - 1e-9))
+    return k
+
+
+def _costed(name: str, beam, k: int, fs: float, f_band: np.ndarray, space: np.ndarray, bias: float) -> tuple[float, dict]:
+    """Work per audio second (node-steps, or modes × steps, weighted by
+    :data:`NODE_STEP_COST`) of scheme ``name`` on ``beam`` at oversampling ``k``, and its
+    errors (cents): the missed nonlinearity ``bias``, the largest |space| and |time
+    warping| error and the largest |sum| over the partials ``f_band``."""
+    cls = SCHEMES[name]
+    warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(2 * math.pi * f_band / (k * fs))
+    units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
+    cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
+    return cost, {
+        "nonlinearity": bias, "space": float(np.abs(space).max(initial=0.0)),
+        "time": float(np.abs(warp).max(initial=0.0)), "total": float(np.abs(space + warp + bias).max(initial=0.0)),
+    }  # fmt: skip
+
+
 def _fallback(scene, candidates, beam, f_band, space, nl, fs, turned):
     """``(cost, scheme, elements, K, errors)`` of the cheapest scheme at its own default
     oversampling on ``beam`` (used when nothing meets the tolerance)."""
-    w_band = 2 * math.pi * f_band
     out = None
     for name in candidates:
         cls = SCHEMES[name]
         own = dataclasses.replace(turned.beam, elements=beam.elements) if name == "lgvi-planar" and turned is not None else beam
-        k = cls.auto_oversample or 1
-        limit = getattr(cls, "stability_limit_s", None)
-        if limit is not None:
-            k = max(k, math.ceil(1.0 / (0.8 * limit(own) * fs) - 1e-9))
-        bias = nl if not cls.nonlinear else 0.0
-        warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(w_band / (k * fs))
-        units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
-        cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
+        k = _min_oversample(cls, own, fs)
+        cost, errors = _costed(name, beam, k, fs, f_band, space, nl if not cls.nonlinear else 0.0)
         if out is None or cost < out[0]:
-            out = (cost, name, beam.elements, k, {
-                "nonlinearity": bias, "space": float(np.abs(space).max(initial=0.0)),
-                "time": float(np.abs(warp).max(initial=0.0)), "total": float(np.abs(space + warp + bias).max(initial=0.0)),
-            })  # fmt: skip
+            out = (cost, name, beam.elements, k, errors)
     return out
 
 
@@ -359,10 +361,7 @@ def _oversample_for(cls, name: str, beam, fs: float, w_band: np.ndarray, other_c
     """Smallest K meeting the scheme's stability limit with every partial's signed time
     warping plus ``other_cents`` (its space error, a linear model's missed shift) within
     ``budget_cents``; None if no K up to 4096 does."""
-    k = cls.auto_oversample or 1
-    limit = getattr(cls, "stability_limit_s", None)
-    if limit is not None:
-        k = max(k, math.ceil(1.0 / (0.8 * limit(beam) * fs) - 1e-9))
+    k = _min_oversample(cls, beam, fs)
     warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)
     while True:
         w = warp(w_band / (k * fs))
@@ -371,9 +370,3 @@ def _oversample_for(cls, name: str, beam, fs: float, w_band: np.ndarray, other_c
         if k > 4096 or np.abs(w).max(initial=0.0) < 1e-3 * budget_cents:
             return None  # a finer step no longer changes the total: the mesh's error is too large
         k = k + 1 if k < 64 else 2 * k
-
-
-def auto_scene(scene: Scene, tolerance_cents: float = 1.0) -> Scene:
-    """The planned scene for ``render.model = "auto"``."""
-    return plan(scene, tolerance_cents).scene
-
