@@ -23,16 +23,9 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
-import datetime
-import json
-import platform
-import statistics
-import sys
-import time
-from pathlib import Path
 
-import numba
 import numpy as np
+from _common import RESULTS, calibrate, time_calls, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.intrinsic import IntrinsicScheme
@@ -51,21 +44,8 @@ def time_scheme(s, dt, repeats, target_s):
     s.set_velocity(1e-3 * rng.normal(size=(s.beam.nodes, 6)))
     s.set_recording([0, s.beam.elements // 2])
     s.advance(10)  # compile, untimed
-    k = 256
-    while True:
-        t0 = time.perf_counter()
-        s.advance(k)
-        t = time.perf_counter() - t0
-        if t > 0.2 * target_s:
-            break
-        k *= 4
-    k = max(1, int(k * target_s / t))
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        s.advance(k)
-        times.append(time.perf_counter() - t0)
-    best, med = min(times), statistics.median(times)
+    k = calibrate(s.advance, target_s, k=256, fastest_of=1)
+    times, best, med = time_calls(s.advance, k, repeats)
     return {
         "dt_s": dt, "steps_per_timing": k, "times_s": times,
         "steps_per_s": {"best": k / best, "median": k / med},
@@ -76,7 +56,7 @@ def time_scheme(s, dt, repeats, target_s):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "intrinsic.json"))
+    ap.add_argument("--out", default=str(RESULTS / "intrinsic.json"))
     args = ap.parse_args(argv)
     repeats, target = (2, 0.05) if args.quick else (5, 0.3)
     cases = []
@@ -102,20 +82,8 @@ def main(argv=None):
     result = {
         "benchmark": "intrinsic vs lgvi advance throughput, reference bar L=0.5 m r=5 mm steel free-free",
         "sample_rate_hz": FS, "repeats": repeats, "target_timing_s": target, "quick": args.quick, "cases": cases,
-        "env": {
-            "python": sys.version.split()[0], "numba": numba.__version__, "numpy": np.__version__,
-            "processor": platform.processor(), "machine": platform.machine(), "cpu_count": os.cpu_count(),
-            "numba_num_threads": numba.config.NUMBA_NUM_THREADS,
-            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-        },
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": " ".join(["cd <repo> && PYTHONPATH=. python3 benchmarks/bench_intrinsic.py",
-                             *(sys.argv[1:] if argv is None else argv)]),
     }  # fmt: skip
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"RTF = simulated s per wall s; wrote {out}")
+    write_result(result, args.out, "bench_intrinsic.py", argv)
 
 
 if __name__ == "__main__":

@@ -23,16 +23,9 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
 
 import argparse
-import datetime
-import json
-import platform
-import statistics
-import sys
-import time
-from pathlib import Path
 
-import numba
 import numpy as np
+from _common import RESULTS, calibrate, time_calls, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.lgvi import LieGroupScheme
@@ -52,25 +45,8 @@ def bench_case(n_el, n_iter, repeats, target_s):
     v[1, 5] = 0.1  # small transverse kick near one end
     s.set_velocity(v)
     s.advance(10)  # warm-up: triggers compilation, not timed
-    k = 1000  # calibrate k so one timing takes ~target_s
-    while True:
-        t0 = time.perf_counter()
-        s.advance(k)
-        t = time.perf_counter() - t0
-        if t > 0.2 * target_s:
-            break
-        k *= 4
-    for _ in range(2):  # noisy machine: calibrate on the fastest of 3 runs
-        t0 = time.perf_counter()
-        s.advance(k)
-        t = min(t, time.perf_counter() - t0)
-    k = max(1, int(k * target_s / t))
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        s.advance(k)
-        times.append(time.perf_counter() - t0)
-    best, med = min(times), statistics.median(times)
+    k = calibrate(s.advance, target_s)
+    times, best, med = time_calls(s.advance, k, repeats)
     return {
         "elements": n_el, "nodes": n_el + 1, "n_iter": n_iter, "dt_s": dt, "dt_choice": step,
         "omega_max_rad_s": w_max, "omega_max_dt": w_max * dt, "steps_per_timing": k,
@@ -83,7 +59,7 @@ def bench_case(n_el, n_iter, repeats, target_s):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "lgvi.json"))
+    ap.add_argument("--out", default=str(RESULTS / "lgvi.json"))
     args = ap.parse_args(argv)
     repeats, target = (2, 0.05) if args.quick else (7, 0.3)
     cases = []
@@ -103,20 +79,8 @@ def main(argv=None):
         "benchmark": "lgvi advance throughput, reference bar L=0.5 m r=5 mm steel free-free",
         "design_dt_s": DESIGN_DT_S, "repeats": repeats, "target_timing_s": target, "quick": args.quick,
         "cases": cases,
-        "env": {
-            "python": sys.version.split()[0], "numba": numba.__version__, "numpy": np.__version__,
-            "reissner_audio": getattr(ra, "__version__", None),
-            "processor": platform.processor(), "machine": platform.machine(),
-            "cpu_count": os.cpu_count(), "numba_num_threads": numba.config.NUMBA_NUM_THREADS,
-        },
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": " ".join(["cd <repo> && PYTHONPATH=. python3 benchmarks/bench_lgvi.py",
-                             *(sys.argv[1:] if argv is None else argv)]),
     }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"RTF = simulated s per wall s; wrote {out}")
+    write_result(result, args.out, "bench_lgvi.py", argv)
 
 
 if __name__ == "__main__":

@@ -22,16 +22,11 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
 
 import argparse
-import datetime
-import json
-import platform
 import statistics
-import sys
 import time
-from pathlib import Path
 
-import numba
 import numpy as np
+from _common import RESULTS, calibrate, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.lgvi import LieGroupScheme
@@ -55,22 +50,6 @@ def make(cls, beam):
     return s
 
 
-def calibrate(s, target_s):
-    k = 1000
-    while True:
-        t0 = time.perf_counter()
-        s.advance(k)
-        t = time.perf_counter() - t0
-        if t > 0.2 * target_s:
-            break
-        k *= 4
-    for _ in range(2):
-        t0 = time.perf_counter()
-        s.advance(k)
-        t = min(t, time.perf_counter() - t0)
-    return max(1, int(k * target_s / t))
-
-
 def limits(beam):
     w3, wp = ra.linear_model(beam).omega_max, inplane_omega_max(beam)
     return {
@@ -83,12 +62,12 @@ def limits(beam):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "planar.json"))
+    ap.add_argument("--out", default=str(RESULTS / "planar.json"))
     args = ap.parse_args(argv)
     repeats, target = (2, 0.05) if args.quick else (5, 0.3)
     beam = reference_bar()
     schemes = {"lgvi": make(LieGroupScheme, beam), "lgvi-planar": make(PlanarLieGroupScheme, beam)}
-    ks = {name: calibrate(s, target) for name, s in schemes.items()}
+    ks = {name: calibrate(s.advance, target) for name, s in schemes.items()}
     times = {name: [] for name in schemes}
     for _ in range(repeats):
         for name, s in schemes.items():
@@ -131,18 +110,8 @@ def main(argv=None):
         "elements": ELEMENTS, "nodes": nodes, "dt_s": DT_S, "n_iter": 8, "repeats": repeats, "target_timing_s": target,
         "quick": args.quick, "cases": cases, "speed_ratio_planar_over_3d": ratio, "bit_identical_after_20000_steps": identical,
         "stability_limits": lim,
-        "env": {
-            "python": sys.version.split()[0], "numba": numba.__version__, "numpy": np.__version__,
-            "reissner_audio": getattr(ra, "__version__", None), "processor": platform.processor(),
-            "machine": platform.machine(), "cpu_count": os.cpu_count(), "numba_num_threads": numba.config.NUMBA_NUM_THREADS,
-        },
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": " ".join(["cd <repo> && PYTHONPATH=. python3 benchmarks/bench_planar.py", *(sys.argv[1:] if argv is None else argv)]),
     }  # fmt: skip
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"RTF = simulated s per wall s; wrote {out}")
+    write_result(result, args.out, "bench_planar.py", argv)
 
 
 if __name__ == "__main__":

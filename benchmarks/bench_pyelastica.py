@@ -41,7 +41,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import math
 import platform
 import sys
 from pathlib import Path
