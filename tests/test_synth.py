@@ -2,7 +2,6 @@
 anti-aliasing — on scenes built in code."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

@@ -110,6 +110,13 @@ class Scheme(ABC):
     def set_velocity(self, body_velocity: np.ndarray) -> None:
         """Set the body velocity of every node, ``(N+1, 6)`` (rad/s, m/s)."""
 
+    def _body_velocity(self, body_velocity) -> np.ndarray:
+        """``body_velocity`` as a float array of shape ``(N+1, 6)``, else ParameterError."""
+        v = np.asarray(body_velocity, dtype=np.float64)
+        if v.shape != (self.beam.nodes, 6):
+            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        return v
+
     @abstractmethod
     def _advance(self, n_steps: int, signals: np.ndarray, rec_out: np.ndarray) -> tuple[int, int]:
         """Kernel call; returns ``(-1, -1)`` or the failing ``(step, node)``."""

@@ -408,9 +408,7 @@ class IntrinsicScheme(Scheme):
         self._failed = None
 
     def set_velocity(self, body_velocity: np.ndarray) -> None:
-        v = np.asarray(body_velocity, dtype=np.float64)
-        if v.shape != (self.beam.nodes, 6):
-            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        v = self._body_velocity(body_velocity)
         self.Y[:, :6] = v
         for node, code in ((0, self._bc[0]), (-1, self._bc[1])):
             if code == _CLAMPED:

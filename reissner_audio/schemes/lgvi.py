@@ -122,9 +122,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
         compute_strains(self.q, self.r, self.beam.strain_map_code, self.strain_prev)
 
     def set_velocity(self, body_velocity: np.ndarray) -> None:
-        v = np.asarray(body_velocity, dtype=np.float64)
-        if v.shape != self.xi.shape:
-            raise ParameterError("body_velocity", v.shape, f"an array of shape {self.xi.shape}")
+        v = self._body_velocity(body_velocity)
         self.xi[:] = v
         self._zero_held()
 

@@ -134,9 +134,7 @@ class ModalScheme(Scheme):
         self._failed = None
 
     def set_velocity(self, body_velocity: np.ndarray) -> None:
-        v = np.asarray(body_velocity, dtype=np.float64)
-        if v.shape != (self.beam.nodes, 6):
-            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        v = self._body_velocity(body_velocity)
         # mass-weighted projection: φᵀ M v
         self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_matrix @ v.ravel())
 

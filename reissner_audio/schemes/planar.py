@@ -29,7 +29,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 from ..beam import Beam, rest_configuration
 from ..errors import ParameterError
@@ -246,9 +245,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         """Set the body velocity ``(N+1, 6)`` of every node; the out-of-plane components
         (0, 1, 5) must vanish: above 1e-12 of the largest component (each weighted by
         ``√J``, so rad/s and m/s compare as kinetic energy) they are refused."""
-        v = np.asarray(body_velocity, dtype=np.float64)
-        if v.shape != (self.beam.nodes, 6):
-            raise ParameterError("body_velocity", v.shape, f"an array of shape {(self.beam.nodes, 6)}")
+        v = self._body_velocity(body_velocity)
         share = _out_of_plane_share(v, np.sqrt(self._J))
         if not np.all(np.isfinite(v)) or share > PLANAR_TOL:
             raise ParameterError(
