@@ -30,6 +30,23 @@ def _overrides(pairs: list[str] | None) -> dict:
     return out
 
 
+def _progress_bar(desc: str, enabled: bool):
+    """A tqdm bar on stderr (shown on a TTY) and its ``(frames_done, frames_total)``
+    callback, or ``(None, None)``."""
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, unit="frame", unit_scale=True, desc=desc, file=sys.stderr, leave=False,
+               disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    return bar, progress
+
+
 def _scene(args) -> "Scene":  # noqa: F821
     from .presets import load_preset
 
@@ -96,17 +113,7 @@ def cmd_render(args) -> int:
 
     scene = _scene(args)
     est = scene_info(scene)["estimated_realtime_factor"]
-    bar = None
-    progress = None
-    if not args.quiet and scene.render.duration_s / est > 3.0:
-        from tqdm import tqdm
-
-        bar = tqdm(total=None, unit="frame", unit_scale=True, desc="render", file=sys.stderr, leave=False,
-                   disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
-
-        def progress(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done - bar.n)
+    bar, progress = _progress_bar("render", not args.quiet and scene.render.duration_s / est > 3.0)
 
     try:
         result = render_to_wav(scene, args.output, progress=progress, diagnostics_path=args.diagnostics)
@@ -214,17 +221,7 @@ def cmd_compare(args) -> int:
             raise ParameterError("--duration", args.duration, "a duration > 0 s") from None
         if not (math.isfinite(duration) and duration > 0):
             raise ParameterError("--duration", args.duration, "a duration > 0 s")
-    bar = None
-    progress = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=None, unit="frame", unit_scale=True, desc="compare", file=sys.stderr, leave=False,
-                   disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
-
-        def progress(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done - bar.n)
+    bar, progress = _progress_bar("compare", not args.quiet)
 
     try:
         result = compare(args.preset, amplitudes, args.output, _overrides(args.set), duration, progress)
