@@ -90,6 +90,18 @@ def hammer_force(par, state, h, global_step, surface_m, dt):
 
 
 @helper
+def mark_loaded_nodes(node_loaded, load_node, ham_node):
+    """``node_loaded[j] = True`` for every node a sparse load or a hammer reaches;
+    returns whether there is any."""
+    for i in range(load_node.shape[0]):
+        node_loaded[load_node[i]] = True
+    for i in range(ham_node.shape[0]):
+        node_loaded[ham_node[i, 0]] = True
+        node_loaded[ham_node[i, 1]] = True
+    return load_node.shape[0] > 0 or ham_node.shape[0] > 0
+
+
+@helper
 def add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan):
     """``node_force[load_node[i]] += signals[load_chan[i], step] · load_vec[i]`` (N·m, N)."""
     for i in range(load_node.shape[0]):

@@ -151,7 +151,7 @@ def pitch_glide(
             ax.plot(t, c, "--", color=cols[k], lw=1.2, label="linear model" if k == len(cols) - 1 else None)
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("time (s)")
-    ax.set_ylabel(f"fundamental − linear fundamental (cents)")
+    ax.set_ylabel("fundamental − linear fundamental (cents)")
     sec = ax.secondary_yaxis("right", functions=(lambda c: f_ref_hz * 2.0 ** (np.asarray(c) / 1200.0),
                                                  lambda f: 1200.0 * np.log2(np.maximum(np.asarray(f), 1e-12) / f_ref_hz)))
     sec.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter(useOffset=False))

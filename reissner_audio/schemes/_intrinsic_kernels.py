@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from .._excitation_kernels import add_sparse_loads, hammer_force, spread_hammer_force
+from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 from .._numba import helper, kernel
 from ..lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
 
@@ -452,14 +452,8 @@ def intrinsic_advance(
     shearing by 100 %).
     """
     n_el = Y.shape[0] - 1
-    n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
-    has_loads = n_loads > 0 or n_ham > 0
-    for i in range(n_loads):
-        node_loaded[load_node[i]] = True
-    for i in range(n_ham):
-        node_loaded[ham_node[i, 0]] = True
-        node_loaded[ham_node[i, 1]] = True
+    has_loads = mark_loaded_nodes(node_loaded, load_node, ham_node)
     h2 = h * h
     # run-time flags (a literal True/False would compile _rhs once per literal)
     on = n_steps >= 0

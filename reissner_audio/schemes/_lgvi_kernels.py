@@ -25,7 +25,7 @@ from ..lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
 from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, element_strain
-from .._excitation_kernels import add_sparse_loads, hammer_force, spread_hammer_force
+from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 
 
 @helper
@@ -485,14 +485,7 @@ def lgvi_advance(
     # C/h and C ε0 as tuples: no array is allocated inside the kernel
     ch = (C[0] / h, C[1] / h, C[2] / h, C[3] / h, C[4] / h, C[5] / h)
     ce = (C[0] * eps0[0], C[1] * eps0[1], C[2] * eps0[2], C[3] * eps0[3], C[4] * eps0[4], C[5] * eps0[5])
-    n_loads = load_node.shape[0]
-    n_ham = ham_node.shape[0]
-    has_loads = n_loads > 0 or n_ham > 0
-    for i in range(n_loads):
-        node_loaded[load_node[i]] = True
-    for i in range(n_ham):
-        node_loaded[ham_node[i, 0]] = True
-        node_loaded[ham_node[i, 1]] = True
+    has_loads = mark_loaded_nodes(node_loaded, load_node, ham_node)
     ad = dt * drag
     ad0, ad1, ad2, ad3 = ad * Jw0, ad * Jw1, ad * Jw2, ad * rhoA
     h2 = h * h
