@@ -7,10 +7,26 @@ both call these, so they see one and the same discrete beam.
 from __future__ import annotations
 
 from ._numba import helper, kernel
-from .lie import cayinv_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrotT_s
+from .lie import cayinv_s, cross_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrot_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
 CAYLEY, EXP = 0, 1  # strain maps
+
+
+@helper
+def add_spatial_momentum(out, w, q, r, j, m0, m1, m2, f0, f1, f2):
+    """``out[1:7] += w · Ad*_{H_j⁻¹} (m, f)``: a body momentum ``(m, f)`` of node ``j``
+    seen from the origin, angular ``R m + r × R f`` (N·m·s), linear ``R f`` (N·s)
+    (DESIGN.md §3, the discrete momentum)."""
+    a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], m0, m1, m2)
+    l0, l1, l2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], f0, f1, f2)
+    c0, c1, c2 = cross_s(r[j, 0], r[j, 1], r[j, 2], l0, l1, l2)
+    out[1] += w * (a0 + c0)
+    out[2] += w * (a1 + c1)
+    out[3] += w * (a2 + c2)
+    out[4] += w * l0
+    out[5] += w * l1
+    out[6] += w * l2
 
 
 @helper

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 
+from .._discrete import add_spatial_momentum
 from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 from .._numba import helper, kernel
 from ..lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
@@ -613,12 +614,4 @@ def intrinsic_diagnostics(Y, q, r, hw, h, J, end_c, C, eb, out):
             m0, m1, m2 = J[0] * Y[j, 0], J[1] * Y[j, 1], J[2] * Y[j, 2]
             f0, f1, f2 = J[3] * Y[j, 3], J[4] * Y[j, 4], J[5] * Y[j, 5]
         out[0] += 0.5 * hw[j] * (m0 * Y[j, 0] + m1 * Y[j, 1] + m2 * Y[j, 2] + f0 * Y[j, 3] + f1 * Y[j, 4] + f2 * Y[j, 5])
-        a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], m0, m1, m2)
-        l0, l1, l2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], f0, f1, f2)
-        c0, c1, c2 = cross_s(r[j, 0], r[j, 1], r[j, 2], l0, l1, l2)
-        out[1] += hw[j] * (a0 + c0)
-        out[2] += hw[j] * (a1 + c1)
-        out[3] += hw[j] * (a2 + c2)
-        out[4] += hw[j] * l0
-        out[5] += hw[j] * l1
-        out[6] += hw[j] * l2
+        add_spatial_momentum(out, hw[j], q, r, j, m0, m1, m2, f0, f1, f2)

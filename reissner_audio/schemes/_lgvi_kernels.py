@@ -24,7 +24,7 @@ from .._numba import helper, kernel
 from ..lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
-from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, element_strain
+from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, add_spatial_momentum, element_strain
 from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 
 
@@ -682,12 +682,4 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         m0, m1, m2, f0, f1, f2 = offset_momentum_s(J[0], J[1], J[2], J[3], c, o0, o1, o2, u0, u1, u2)
         out[0] += 0.5 * hw[j] * (m0 * o0 + m1 * o1 + m2 * o2 + f0 * u0 + f1 * u1 + f2 * u2)
         p = dcayinvT_s(-dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2, m0, m1, m2, f0, f1, f2)
-        a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], p[0], p[1], p[2])
-        l0, l1, l2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], p[3], p[4], p[5])
-        c0, c1, c2 = cross_s(r[j, 0], r[j, 1], r[j, 2], l0, l1, l2)
-        out[1] += hw[j] * (a0 + c0)
-        out[2] += hw[j] * (a1 + c1)
-        out[3] += hw[j] * (a2 + c2)
-        out[4] += hw[j] * l0
-        out[5] += hw[j] * l1
-        out[6] += hw[j] * l2
+        add_spatial_momentum(out, hw[j], q, r, j, p[0], p[1], p[2], p[3], p[4], p[5])
