@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -276,13 +277,15 @@ def test_allocation_catches_an_nrt_allocation():
 def test_fuzz_catches_unnamed_refusals_and_other_exceptions():
     from reissner_audio.presets import scene_from_dict
 
-    section = V.Context("steel-bar").data["beam"]["section"]
+    # by call count, not by what hypothesis happens to generate (that differs between
+    # hypothesis versions): a third of the scenes each raise, the rest are parsed
+    calls = itertools.count()
 
     def brittle(data, **kwargs):
-        beam = data.get("beam")
-        if isinstance(beam, dict) and beam.get("section") != section:
+        k = next(calls) % 3
+        if k == 0:
             raise TypeError("can't multiply sequence by non-int of type 'float'")
-        if isinstance(beam, dict) and "loss" not in beam:
+        if k == 1:
             raise PresetError("something is wrong")  # names no field
         return scene_from_dict(data, **kwargs)
 
