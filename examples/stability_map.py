@@ -31,12 +31,18 @@ ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"
 OVERRIDES = {"beam.elements": 8}   # the map is about the step and the strength, not the mesh
 STRENGTHS = (1e-3, 0.01, 0.03, 0.1, 0.3)
-GRIDS = {  # ω_max Δt per scheme ("limit"s: 0.99× and 1.01× the explicit limit with losses)
-    "lgvi": (0.5, 1.0, 1.8, "0.99 limit", "1.01 limit", 2.2, 8.0, 32.0),
-    "intrinsic": (1.0, 2.2, 8.0, 16.0, 32.0),
-    "modal": (1.0, 2.2, 8.0, 16.0, 32.0),
-}
-QUICK_GRIDS = {"lgvi": (1.0, "0.99 limit", 2.2, 8.0), "intrinsic": (2.2, 32.0), "modal": (2.2, 32.0)}
+#: The intrinsic scheme's robust options: the L-stable (2,3) Padé map damps the stiff
+#: modes that (2,2) Padé aliases into the band, and a second midpoint iteration keeps the
+#: quadratic part accurate where amplitude × step is large (README, "Work–precision").
+ROBUST = {"time_map": "pade23", "midpoint_iters": 2}
+GRIDS = (  # (scheme, options, ω_max Δt grid); "limit"s: 0.99× and 1.01× the explicit limit with losses
+    ("lgvi", {}, (0.5, 1.0, 1.8, "0.99 limit", "1.01 limit", 2.2, 8.0, 32.0)),
+    ("intrinsic", {}, (1.0, 2.2, 8.0, 16.0, 32.0)),
+    ("intrinsic", ROBUST, (1.0, 2.2, 8.0, 16.0, 32.0)),
+    ("modal", {}, (1.0, 2.2, 8.0, 16.0, 32.0)),
+)
+QUICK_GRIDS = (("lgvi", {}, (1.0, "0.99 limit", 2.2, 8.0)), ("intrinsic", {}, (2.2, 32.0)),
+               ("intrinsic", ROBUST, (2.2, 32.0)), ("modal", {}, (2.2, 32.0)))
 
 
 def explicit_limit_omega_dt() -> float:
@@ -54,7 +60,7 @@ def resolved(grid) -> tuple[float, ...]:
 
 
 def table(m) -> str:
-    lines = [f"{m.scheme}: N = {m.elements}, omega_max = {m.omega_max:.6g} rad/s, limit "
+    lines = [f"{m.label}: N = {m.elements}, omega_max = {m.omega_max:.6g} rad/s, limit "
              + ("none" if m.limit_omega_dt is None else f"omega_max*dt < {m.limit_omega_dt:.4f}")
              + f", reference {m.reference_scheme} at {m.reference_omega_dt:g}, tolerance {m.tolerance_cents:g} cents"]
     lines.append(f"  {'strength':>9} | " + " ".join(f"{x:>12g}" for x in m.omega_dt))
@@ -80,9 +86,9 @@ def main() -> None:
     strengths = (1e-3, 0.3) if args.quick else STRENGTHS
     t0 = time.perf_counter()
     maps = []
-    for scheme, grid in grids.items():
+    for scheme, options, grid in grids:
         m = stability_map(PRESET, scheme, omega_dt=resolved(grid), strengths=strengths, overrides=OVERRIDES,
-                          duration_s=0.1 if args.quick else 0.2)
+                          duration_s=0.1 if args.quick else 0.2, scheme_options=options)
         print(table(m), flush=True)
         maps.append(m)
     out_json = ROOT / "benchmarks" / "results" / "stability_map.json"

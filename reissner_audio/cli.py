@@ -96,6 +96,7 @@ def scene_info(scene) -> dict:
         "omega_max_rad_s": lm.omega_max,
         "stability_limit_s": None if limit is None else limit(beam),
         "scheme": cls.name,
+        "scheme_options": dict(scene.render.scheme_options),
         "model": scene.render.model,
         "sample_rate_hz": fs,
         "oversample": k,
@@ -179,7 +180,8 @@ def cmd_info(args) -> int:
     print(f"  omega_max {info['omega_max_rad_s']:.6g} rad/s ({info['omega_max_rad_s'] / (2 * math.pi):.6g} Hz)")
     if info["stability_limit_s"] is not None:
         print(f"  limit     dt < {info['stability_limit_s'] * 1e6:.4g} us")
-    print(f"  scheme    {info['scheme']} ({info['model']}), oversample {info['oversample']} at "
+    opts = "".join(f", {k} = {v}" for k, v in info["scheme_options"].items())
+    print(f"  scheme    {info['scheme']} ({info['model']}{opts}), oversample {info['oversample']} at "
           f"{info['sample_rate_hz']:g} Hz: dt = {info['step_s'] * 1e6:.4g} us, omega_max*dt = {info['omega_max_dt']:.3f}")  # fmt: skip
     print(f"  cost      {info['node_steps_per_audio_s']:.3g} node-steps per audio second, "
           f"about {info['estimated_realtime_factor']:.2f}x real time on one core")  # fmt: skip

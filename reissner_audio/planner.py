@@ -310,7 +310,8 @@ def plan(
             f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
         )
     base = turned if (name == "lgvi-planar" and turned is not None) else scene
-    render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k)
+    keep = scene.render.scheme_options if name == scene.render.scheme else ()  # options belong to one scheme
+    render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k, scheme_options=keep)
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",

@@ -519,7 +519,7 @@ def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel("ω_max Δt")
         ax.set_ylabel("excitation strength (× preset)")
-        ax.set_title(f"{m.scheme} (N = {m.elements}; tol. {m.tolerance_cents:g} cents)", fontsize=10)
+        ax.set_title(f"{m.label}\nN = {m.elements}; tol. {m.tolerance_cents:g} cents", fontsize=10)
         handles = [Patch(color=_CELL_COLORS[s], label=s) for s in ("stable", "inaccurate", "failed")]
         ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=7, loc="lower left")
     fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error, cents; "

@@ -56,6 +56,9 @@ anything else is an error that names the dotted key and suggests the closest kno
     # scheme = "lgvi"                   # optional
     oversample = "auto"                 # or an integer
     normalize = "peak"                  # peak | none
+    [render.scheme_options]             # optional, with a scheme: its own options
+    # time_map = "pade23"               # intrinsic: pade22 | pade23 | cn
+    # midpoint_iters = 2                # intrinsic: 0 … 20; lgvi, lgvi-planar: n_iter 1 … 20
 
 Errors: an unknown, misplaced or missing key raises :class:`PresetFieldError` (a
 :class:`~reissner_audio.errors.PresetError`); a value of the wrong type raises
@@ -88,6 +91,7 @@ from .errors import ParameterError, PresetError, ReissnerError
 from .excitation import KINDS
 from .pickup import QUANTITIES, Pickup
 from .scene import MODELS, RenderSettings, Scene
+from .schemes import SCHEMES
 
 SCHEMA_VERSION = 1
 ENV_VAR = "REISSNER_AUDIO_PRESETS"
@@ -136,7 +140,9 @@ KIND_KEYS: dict[str, tuple[str, ...]] = {
     "force": ("signal", "gain_n"),
 }
 PICKUP_KEYS = ("position_m", "quantity", "direction")
-RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz")
+RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options")
+#: Every registered scheme's scene options (the static tree; each scheme checks its own).
+SCHEME_OPTION_KEYS = tuple(sorted({k for cls in SCHEMES.values() for k in cls.scene_options}))
 
 assert set(KIND_KEYS) == set(KINDS), "presets.KIND_KEYS is out of step with excitation.KINDS"
 
@@ -166,7 +172,7 @@ _TREE: dict[str, Any] = {
     "boundary": _leaves(BOUNDARY_KEYS),
     "excitation": [_leaves(_union(EXCITATION_KEYS, *KIND_KEYS.values()))],
     "pickup": [_leaves(PICKUP_KEYS)],
-    "render": _leaves(RENDER_KEYS),
+    "render": {**_leaves(RENDER_KEYS[:-1]), "scheme_options": _leaves(SCHEME_OPTION_KEYS)},
 }  # fmt: skip
 
 _UNITS = (  # longest suffix first
@@ -279,6 +285,14 @@ def _auto_or_int(field: str, value: object) -> object:
     return int(value)
 
 
+def _scheme_options(field: str, value: object) -> dict:
+    t = _table(field, value)
+    for k, v in t.items():  # names and ranges: RenderSettings, against the scheme
+        if isinstance(v, bool) or not isinstance(v, (str, int)):
+            raise ParameterError(_dotted(field, k), v, f"a string or an integer, not {_what(v)}")
+    return t
+
+
 _EXCITATION_TYPES: dict[str, Validator] = {
     "time_s": _number, "position_m": _number, "direction": _vector3,
     "impulse_ns": _number, "duration_s": _number, "width_m": _number,
@@ -290,7 +304,9 @@ _RENDER_TYPES: dict[str, Validator] = {
     "model": lambda f, v: _choice(f, v, (*MODELS, "auto")), "scheme": _string,
     "oversample": _auto_or_int, "normalize": lambda f, v: _choice(f, v, ("peak", "none")),
     "highpass_hz": _number,
+    "scheme_options": _scheme_options,
 }  # fmt: skip
+
 
 
 # ------------------------------------------------------------------ table plumbing

@@ -58,6 +58,12 @@ class RenderSettings:
         Corner (Hz) of a 2nd-order Butterworth high-pass on the output that removes
         the inaudible rigid-body drift of a free beam (a ramp in displacement, an
         offset in velocity); 0 turns it off.
+    scheme_options : mapping, optional
+        Options of the given ``scheme`` (its class's ``scene_options``), e.g.
+        ``{"time_map": "pade23", "midpoint_iters": 2}`` for ``"intrinsic"`` (robust
+        at large amplitude and large steps, README "Work–precision and stability")
+        or ``{"n_iter": 4}`` for the explicit schemes. Kept as sorted
+        ``(name, value)`` pairs; only with a given ``scheme``.
     """
 
     sample_rate_hz: float = 48_000.0
@@ -67,6 +73,7 @@ class RenderSettings:
     oversample: int | Literal["auto"] = "auto"
     normalize: Literal["peak", "none"] = "peak"
     highpass_hz: float = 10.0
+    scheme_options: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
         p = "render."
@@ -93,6 +100,34 @@ class RenderSettings:
         hp = self.highpass_hz
         if isinstance(hp, bool) or not isinstance(hp, (int, float)) or not math.isfinite(hp) or not 0 <= hp <= 0.1 * fs:
             raise ParameterError(p + "highpass_hz", hp, f"a frequency from 0 (off) to {0.1 * fs:g} Hz")
+        object.__setattr__(self, "scheme_options", self._checked_options())
+
+    def _checked_options(self) -> tuple[tuple[str, object], ...]:
+        f = "render.scheme_options"
+        opts = self.scheme_options
+        try:
+            pairs = sorted(dict(opts).items())
+        except (TypeError, ValueError):
+            raise ParameterError(f, opts, "a table of option = value") from None
+        if not pairs:
+            return ()
+        if self.scheme is None:
+            raise ParameterError(f, dict(pairs), "no options unless render.scheme names the scheme they belong to")
+        allowed = get_scheme(self.scheme).scene_options
+        for name, value in pairs:
+            if name not in allowed:
+                choices = ", ".join(sorted(allowed)) or "none"
+                raise ParameterError(f"{f}.{name}", value, f"an option of scheme {self.scheme!r}: {choices}")
+            ok = allowed[name]
+            if isinstance(ok, range):
+                good = isinstance(value, int) and not isinstance(value, bool) and value in ok
+                what = f"an integer from {ok.start} to {ok.stop - 1}"
+            else:
+                good = isinstance(value, str) and value in ok
+                what = f"one of {sorted(ok)}"
+            if not good:
+                raise ParameterError(f"{f}.{name}", value, what)
+        return tuple(pairs)
 
     @property
     def scheme_name(self) -> str:

@@ -238,9 +238,11 @@ def spectral_error_db(x: np.ndarray, reference: np.ndarray, fs_hz: float, band_h
 
 # ===================================================================== scenes
 def _scene_overrides(preset, overrides: Mapping, scheme: str, elements: int | None, k: int | str | None,
-                     strength: float, duration_s: float, fs_hz: float | None = None) -> dict:  # fmt: skip
+                     strength: float, duration_s: float, fs_hz: float | None = None,
+                     scheme_options: Mapping | None = None) -> dict:  # fmt: skip
     """Dotted keys for one render of the study (physical units, the preset's pickups)."""
     out = dict(overrides)
+    out.update({f"render.scheme_options.{name}": v for name, v in (scheme_options or {}).items()})
     if elements is not None:
         out["beam.elements"] = int(elements)
     out.update({"render.model": _MODEL[scheme], "render.scheme": scheme, "render.duration_s": float(duration_s),
@@ -605,6 +607,8 @@ class StabilityMap:
         The reference partials at each strength (Hz).
     cells : tuple of tuple of StabilityCell
         ``cells[i][j]`` at ``strengths[i]``, ``omega_dt[j]``.
+    scheme_options : tuple of (str, object)
+        The scheme's options (``render.scheme_options``), sorted.
     """
 
     scene: str
@@ -621,6 +625,13 @@ class StabilityMap:
     reference_omega_dt: float
     reference_partials_hz: tuple[tuple[float, ...], ...]
     cells: tuple[tuple[StabilityCell, ...], ...]
+    scheme_options: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def label(self) -> str:
+        """The scheme and its options, e.g. ``"intrinsic (midpoint_iters=2, time_map=pade23)"``."""
+        opts = ", ".join(f"{k}={v}" for k, v in self.scheme_options)
+        return f"{self.scheme} ({opts})" if opts else self.scheme
 
     def status_grid(self) -> np.ndarray:
         """``(len(strengths), len(omega_dt))`` array of the cells' marks."""
@@ -670,6 +681,7 @@ def stability_map(
     channel: int = 0,
     n_partials: int = 4,
     force_refused: bool = True,
+    scheme_options: Mapping | None = None,
 ) -> StabilityMap:
     """Stable, inaccurate or failed: one scheme over steps and excitation strengths.
 
@@ -716,6 +728,10 @@ def stability_map(
     force_refused : bool
         Run a refused explicit step anyway (``check_stability=False``) and record
         what happens in :attr:`StabilityCell.forced`.
+    scheme_options : mapping, optional
+        Options of ``scheme`` (``render.scheme_options``), e.g. ``{"time_map":
+        "pade23", "midpoint_iters": 2}`` for ``"intrinsic"``; the reference has them
+        too when it is the same scheme.
 
     Returns
     -------
@@ -741,6 +757,9 @@ def stability_map(
     if isinstance(n_partials, bool) or not isinstance(n_partials, numbers.Integral) or not 1 <= n_partials <= 64:
         raise ParameterError("n_partials", n_partials, "an integer from 1 to 64")
     overrides = dict(overrides or {})
+    if scheme_options is not None and not isinstance(scheme_options, Mapping):
+        raise ParameterError("scheme_options", scheme_options, "a mapping of option names to values")
+    options = dict(scheme_options or {})
     base = load_preset(preset, overrides)
     beam = base.beam
     w = _omega_max(scheme, beam)
@@ -758,7 +777,8 @@ def stability_map(
     k_ref, fs_ref = _step_grid(_omega_max(ref_scheme, beam), ref_x, fs_nom)
     refs = []
     for a in amps:
-        over = _scene_overrides(preset, overrides, ref_scheme, None, k_ref, a, duration, fs_ref)
+        over = _scene_overrides(preset, overrides, ref_scheme, None, k_ref, a, duration, fs_ref,
+                                options if ref_scheme == scheme else None)
         x, fs_x, _, _, _ = _render(preset, over, channel)
         p = measure_partials(x, fs_x, band, n_max=n_partials)
         if not p.freqs_hz:
@@ -773,7 +793,7 @@ def stability_map(
             dt = 1.0 / (k * fs)
             status, err, msg, forced = "stable", math.nan, "", ""
             try:
-                over = _scene_overrides(preset, overrides, scheme, None, k, a, duration, fs)
+                over = _scene_overrides(preset, overrides, scheme, None, k, a, duration, fs, options)
                 sig, fs_x, _, _, _ = _render(preset, over, channel)
             except ParameterError as exc:
                 if exc.field not in ("render.oversample", "dt_s"):
@@ -797,6 +817,7 @@ def stability_map(
         scene=str(preset), scheme=scheme, elements=beam.elements, omega_max=w, limit_omega_dt=limit_x,
         omega_dt=grid, strengths=amps, tolerance_cents=tol, band_hz=band, duration_s=duration,
         reference_scheme=ref_scheme, reference_omega_dt=ref_x, reference_partials_hz=tuple(refs), cells=tuple(cells),
+        scheme_options=tuple(sorted(options.items())),
     )  # fmt: skip
 
 

@@ -104,7 +104,7 @@ class Synth:
         self.sample_rate_hz = float(fs)
         self.oversample, self.dt_s = scene.oversampling()
         cls = get_scheme(scene.render.scheme_name)
-        options = {}
+        options = dict(scene.render.scheme_options)
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)

@@ -712,3 +712,54 @@ def test_only_library_errors_escape(key):
             build({key: value})
         except ReissnerError:
             pass
+
+
+# ------------------------------------------------------------------ scheme options
+INTRINSIC = {"render.scheme": "intrinsic"}
+
+
+def test_scheme_options_reach_the_scheme_the_synth_builds():
+    from reissner_audio.synth import Synth
+
+    scene = load_preset("pinned-strip", {**INTRINSIC, "render.scheme_options.time_map": "pade23",
+                                         "render.scheme_options.midpoint_iters": 2, "beam.elements": 8})
+    assert scene.render.scheme_options == (("midpoint_iters", 2), ("time_map", "pade23"))
+    synth = Synth(scene)
+    synth.prepare(48_000.0, 64)
+    assert (synth._scheme.time_map, synth._scheme.midpoint_iters) == ("pade23", 2)
+    lgvi = load_preset("pinned-strip", {"render.scheme": "lgvi", "render.scheme_options.n_iter": 3, "beam.elements": 8})
+    synth = Synth(lgvi)
+    synth.prepare(48_000.0, 64)
+    assert synth._scheme.n_iter == 3
+
+
+@pytest.mark.parametrize("extra, field, mention", [
+    ({"render.scheme_options.time_map": "pade99"}, "render.scheme_options.time_map", "pade23"),
+    ({"render.scheme_options.midpoint_iters": 21}, "render.scheme_options.midpoint_iters", "from 0 to 20"),
+    ({"render.scheme_options.midpoint_iters": True}, "render.scheme_options.midpoint_iters", "not a boolean"),
+    ({"render.scheme_options.n_iter": 3}, "render.scheme_options.n_iter", "'intrinsic'"),  # an lgvi option
+    ({"render.scheme_options": 3}, "render.scheme_options", "a table"),
+])  # fmt: skip
+def test_bad_scheme_options_name_the_option(extra, field, mention):
+    with pytest.raises(ParameterError) as info:
+        load_preset("pinned-strip", {**INTRINSIC, **extra})
+    assert info.value.field == field and mention in str(info.value), str(info.value)
+
+
+def test_scheme_options_need_the_scheme_they_belong_to():
+    with pytest.raises(ParameterError) as info:
+        load_preset("pinned-strip", {"render.scheme_options.n_iter": 3})
+    assert info.value.field == "render.scheme_options" and "render.scheme" in str(info.value)
+
+
+def test_an_unknown_scheme_option_gets_a_did_you_mean():
+    with pytest.raises(PresetFieldError, match="did you mean 'time_map'"):
+        load_preset("pinned-strip", {**INTRINSIC, "render.scheme_options.time_mapp": "pade23"})
+
+
+def test_the_planner_keeps_options_only_for_their_own_scheme():
+    from reissner_audio.planner import plan
+
+    scene = load_preset("steel-bar", {"render.scheme": "lgvi", "render.scheme_options.n_iter": 3})
+    p = plan(scene, allow_linear=False)
+    assert p.scheme == "lgvi-planar" and p.scene.render.scheme_options == ()  # n_iter of lgvi, dropped

@@ -58,6 +58,22 @@ def test_modal_is_inaccurate_where_the_nonlinear_pitch_shift_exceeds_the_toleran
     assert mi.cells[0][0].status == "stable"
 
 
+def test_the_intrinsic_schemes_large_step_large_amplitude_failure_and_its_cure():
+    """At ω_max Δt = 16 and 0.3× the preset's strike the default intrinsic scheme
+    ((2,2) Padé, one midpoint iteration) drifts far off its step-converged reference;
+    the L-stable (2,3) map with two midpoint iterations stays within tolerance (and at
+    small amplitude both are fine: it is the nonlinear coupling, not the linear map)."""
+    over = {"beam.elements": 8}
+    args = dict(omega_dt=(16.0,), strengths=(1e-3, 0.3), overrides=over, duration_s=0.2)
+    default = stability_map(PRESET, "intrinsic", **args)
+    robust = stability_map(PRESET, "intrinsic", scheme_options={"time_map": "pade23", "midpoint_iters": 2}, **args)
+    assert [c.status for c in default.cells[0]] == ["stable"] == [c.status for c in robust.cells[0]]
+    assert default.cells[1][0].status == "inaccurate" and default.cells[1][0].error_cents > 3 * default.tolerance_cents
+    assert robust.cells[1][0].status == "stable", robust.cells[1][0]
+    assert robust.scheme_options == (("midpoint_iters", 2), ("time_map", "pade23"))
+    assert robust.label == "intrinsic (midpoint_iters=2, time_map=pade23)"
+
+
 @pytest.mark.parametrize("lumping", ["point", "segment"])
 def test_work_precision_converges_at_second_order(lumping):
     """Point lumping (DESIGN.md §3): about 4 per doubling; segment lumping converges
@@ -84,6 +100,8 @@ def test_work_precision_converges_at_second_order(lumping):
     (lambda: stability_map(PRESET, "lgvi", strengths=(float("nan"),)), "strengths"),
     (lambda: stability_map(PRESET, "lgvi", tolerance_cents=0), "tolerance_cents"),
     (lambda: stability_map(PRESET, "lgvi", omega_dt=(1e5,)), "omega_dt"),
+    (lambda: stability_map(PRESET, "intrinsic", scheme_options=[("time_map", "pade23")]), "scheme_options"),
+    (lambda: stability_map(PRESET, "intrinsic", scheme_options={"time_map": "x"}), "render.scheme_options.time_map"),
     (lambda: work_precision(PRESET, schemes=("nope",)), "schemes"),
     (lambda: work_precision(PRESET, elements=(8, 2.5)), "elements"),
     (lambda: work_precision(PRESET, band_hz=30000), "band_hz"),

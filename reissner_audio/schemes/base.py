@@ -77,6 +77,9 @@ class Scheme(ABC):
     nonlinear: ClassVar[bool]
     #: Fixed oversampling for ``render.oversample = "auto"`` (None: from the step).
     auto_oversample: ClassVar[int | None] = None
+    #: Constructor options a scene may set (``render.scheme_options``): name → the
+    #: allowed values, a tuple of choices or a ``range`` of integers.
+    scene_options: ClassVar[dict[str, tuple | range]] = {}
 
     @classmethod
     def default_step_s(cls, beam: Beam) -> float:

@@ -105,6 +105,7 @@ class IntrinsicScheme(Scheme):
     # two steps per output sample: at one, the (2,2) Padé map aliases the stiff modes
     # into the audio band where a very large amplitude couples them (tests/test_intrinsic.py)
     auto_oversample = 2
+    scene_options = {"time_map": tuple(TIME_MAPS), "midpoint_iters": range(0, 21)}
     #: Factor without pivoting where that is verified accurate (False: always pivot).
     _try_unpivoted = True
 
