@@ -90,6 +90,11 @@ class IntrinsicScheme(Scheme):
         at the midpoint ``yⁿ + δ/2`` of the last iterate. Default 1: the extrapolation
         alone (0, half the cost) is unstable without losses from about 0.5–1 r_g on (a
         pinned–pinned bar at 0.95 r_g blows up within 1.5 s), one iteration is stable.
+        The quadratic part is stiff (``ad*_e σ`` carries the axial stiffness times the
+        strain): where amplitude × step is large one iteration is not converged (the
+        pinned strip at ω_max Δt = 16 and 0.3× its strike: 95 cents off), two are
+        (1.2–3.5 cents; README "Work–precision and stability"). Scenes set it with
+        ``render.scheme_options``.
         With ``"cn"`` and m → ∞ this is the implicit midpoint rule, which conserves
         the energy exactly.
 
