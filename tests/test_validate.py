@@ -143,6 +143,20 @@ def test_sample_rates_catch_a_level_error():
     assert failed_with(r, "96 kHz ch0: level") and not any("cent)" in n for n in r.notes)
 
 
+def test_sample_rates_measure_the_step_sensitivity_of_a_loud_scene_only():
+    """The limit grows by the fundamental's own change from K to 2K at 48 kHz: about
+    0.1 cent on the pinned strip (its pitch follows its amplitude), ~0 on the nearly
+    linear steel bar, whose limit stays 1 cent (FastClockSynth above is caught there)."""
+    import re
+
+    def sensitivity(preset):
+        r = run_one("sample-rates", preset=preset)
+        return float(re.search(r"step sensitivity ([0-9.]+)", r.figure).group(1))
+
+    assert sensitivity("steel-bar") < 0.01
+    assert sensitivity("pinned-strip") > 0.05
+
+
 # -------------------------------------------------------------------- automation
 class StateMoveDropsDecimatorSynth(Synth):
     """Restoring a state leaves the decimator empty (a click at every state move)."""
