@@ -39,6 +39,9 @@ from .scene import Scene
 from .schemes import SCHEMES
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
+#: Above this estimated nonlinear shift (cents) the partials glide audibly and the
+#: small-amplitude error estimates no longer describe them (a caveat in the reasons).
+GLIDE_CENTS = 100.0
 
 #: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
 #: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed").
@@ -256,6 +259,11 @@ def plan(
         f"estimated amplitude {amp:.3g} m: the nonlinearity shifts the fundamental by about {nl:.3g} cents "
         + ("(below half the tolerance: a linear model will do)" if linear_ok else "(the nonlinear model is needed)")
     )
+    if nl > GLIDE_CENTS:
+        reasons.append(
+            "the partials glide at this amplitude: the space and time errors below are those of the small-amplitude "
+            "partials; the mesh and step errors of the gliding response are not estimated (README, the planner)"
+        )
     planar, why = False, ""
     turned = None
     if "lgvi-planar" in SCHEMES:

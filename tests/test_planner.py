@@ -23,6 +23,17 @@ def test_a_quiet_scene_gets_the_linear_model_and_a_loud_held_one_the_nonlinear()
     assert any("nonlinear model is needed" in r for r in loud.reasons)
 
 
+def test_the_plan_says_when_its_estimates_no_longer_describe_gliding_partials():
+    """Above GLIDE_CENTS of estimated shift the reasons carry the caveat, below not."""
+    from reissner_audio.planner import GLIDE_CENTS, excitation_amplitude_m
+
+    quiet, loud = bar_scene(0.01, ("pinned", "pinned")), bar_scene(0.3, ("pinned", "pinned"))
+    shifts = [nonlinear_shift_cents(s, excitation_amplitude_m(s)) for s in (quiet, loud)]
+    assert shifts[0] < GLIDE_CENTS < shifts[1], shifts
+    has = [any("partials glide" in r for r in plan(s, band_hz=2000).reasons) for s in (quiet, loud)]
+    assert has == [False, True]
+
+
 def test_the_chosen_mesh_meets_the_tolerance_against_exact_timoshenko():
     """Free–free bar, partials below 3 kHz: the planned mesh's partials are within the
     tolerance of the exact Timoshenko values, and half as many elements are not."""
