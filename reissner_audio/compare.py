@@ -137,10 +137,12 @@ def _scenes(preset, overrides: Mapping, amplitude: float, duration_s: float | No
     if base.render.model != "nonlinear":  # a linear preset: compare its nonlinear self
         nl_over["render.model"] = "nonlinear"
         nl_over["render.scheme"] = "lgvi"
+        nl_over["render.scheme_options"] = {}  # options belong to the scheme replaced
     nl = load_preset(preset, nl_over)
     k = nl.oversampling()[0]
     lin_over = dict(common)
-    lin_over.update({"render.model": "linear", "render.scheme": LINEAR_SCHEME, "render.oversample": k})
+    lin_over.update({"render.model": "linear", "render.scheme": LINEAR_SCHEME, "render.oversample": k,
+                     "render.scheme_options": {}})  # the nonlinear scheme's options are not the linear one's
     lin = load_preset(preset, lin_over)
     return nl, lin, nl_over, lin_over
 

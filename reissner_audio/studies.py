@@ -242,6 +242,7 @@ def _scene_overrides(preset, overrides: Mapping, scheme: str, elements: int | No
                      scheme_options: Mapping | None = None) -> dict:  # fmt: skip
     """Dotted keys for one render of the study (physical units, the preset's pickups)."""
     out = dict(overrides)
+    out["render.scheme_options"] = {}  # the study sets the scheme: only its own options
     out.update({f"render.scheme_options.{name}": v for name, v in (scheme_options or {}).items()})
     if elements is not None:
         out["beam.elements"] = int(elements)

@@ -100,6 +100,13 @@ def test_render_pair_is_the_same_beam_at_the_same_step():
     assert difference_db(pair.nonlinear.audio, pair.linear.audio) < -100.0
 
 
+def test_a_nonlinear_schemes_options_stay_with_it_and_not_with_the_linear_model():
+    over = {**SMALL, "render.scheme": "intrinsic", "render.scheme_options.midpoint_iters": 2}
+    pair = render_pair("steel-bar", 1e-3, over, duration_s=0.01)
+    assert pair.scene_nonlinear.render.scheme_options == (("midpoint_iters", 2),)
+    assert pair.scene_linear.render.scheme_options == () and pair.scene_linear.render.scheme == "modal-leapfrog"
+
+
 def test_strength_overrides_scale_every_kind():
     scene = load_preset("whirling-rod")  # two strikes
     assert strength_overrides(scene, 2.0) == {"excitation[0].impulse_ns": 0.3, "excitation[1].impulse_ns": 0.16}
