@@ -90,6 +90,11 @@ def turn_vector(d) -> tuple[float, float, float]:
     return (float(d[0]), float(d[2]), -float(d[1]) + 0.0)
 
 
+def turn_back_vector(d) -> tuple[float, float, float]:
+    """``Rᵀ d``, the inverse of :func:`turn_vector`: ``(x, y, z) → (x, −z, y)``."""
+    return (float(d[0]), -float(d[2]) + 0.0, float(d[1]))
+
+
 def turn_about_axis(scene: Scene) -> Scene:
     """The scene turned a quarter turn about the beam's axis e1, taking z to y.
 

@@ -13,6 +13,14 @@ Examples
 >>> synth.prepare(48_000, 256)
 >>> block = synth.process(256)          # (256, n_channels), physical units
 >>> synth.strike(position_m=0.25, impulse_ns=1e-3)   # a live event, now
+
+A nonlinear scene without a chosen scheme whose excitations and pickups keep it in a
+plane runs on ``"lgvi-planar"`` (turned a quarter turn about x if the plane is x–z, as
+:func:`~reissner_audio.planner.planar_equivalent`), at the 3D scheme's step, until a
+live event leaves the plane: then the state moves into ``"lgvi"`` and the render goes
+on in 3D. The planar scheme is the 3D one restricted to the plane, so the output is
+that of a 3D ``Synth`` (bit for bit in x–y, to round-off once turned), at about half
+the cost while the motion stays planar. :attr:`scheme_name` says which runs.
 """
 from __future__ import annotations
 
@@ -49,9 +57,12 @@ class Synth:
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         self.scene = scene
+        self._user_scene = scene  # what every prepare() starts from
         self._prepared = False
-        self._turned = False  # planned (render.model = "auto") turned about x: see strike()
+        self._turned = False  # the running scene is turned about x: see strike()
         self._live: list[Excitation] = []
+        self._planar_scheme = None  # set while a planar run may move into 3D
+        self._scheme_3d = None
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
@@ -91,23 +102,37 @@ class Synth:
         """
         if isinstance(max_block, bool) or not isinstance(max_block, (int, np.integer)) or not 1 <= max_block <= 1 << 20:
             raise ParameterError("max_block", max_block, "an integer from 1 to 1048576")
+        self.scene = self._user_scene
         fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
         if fs != self.scene.render.sample_rate_hz:
             render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
             self.scene = dataclasses.replace(self.scene, render=render)
+        self._turned = False
+        planar = None
         if self.scene.render.model == "auto":
             from .planner import plan
 
             planned = plan(self.scene)
             self.scene, self._turned = planned.scene, planned.turned
+        else:
+            from .planner import planar_equivalent
+
+            planar = planar_equivalent(self.scene)
+            if planar is not None:  # planar until a live event leaves the plane
+                self._turned = not get_scheme("lgvi-planar").is_planar(self.scene)[0]
+                as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
+                self.scene = planar
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
-        self.oversample, self.dt_s = scene.oversampling()
+        # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
+        self.oversample, self.dt_s = (as_3d if planar is not None else scene).oversampling()
         cls = get_scheme(scene.render.scheme_name)
         options = dict(scene.render.scheme_options)
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)
+        self._planar_scheme = self._scheme if planar is not None else None
+        self._scheme_3d = get_scheme("lgvi")(beam, self.dt_s) if planar is not None else None
         self.max_block = int(max_block)
         # internal chunks of at most CHUNK_STEPS simulation steps keep the buffers small
         self._chunk_frames = max(1, min(self.max_block, CHUNK_STEPS // self.oversample))
@@ -123,6 +148,8 @@ class Synth:
             col_b.append(nodes.index(j + 1))
             frac.append(t)
         self._scheme.set_recording(nodes)
+        if self._scheme_3d is not None:
+            self._scheme_3d.set_recording(nodes)
         self._col_a = np.array(col_a, np.int64)
         self._col_b = np.array(col_b, np.int64)
         self._frac = np.array(frac)
@@ -150,7 +177,30 @@ class Synth:
         self._prepared = True
         self.reset()
         self.process(1)  # compile every kernel now, not in the first real block
+        if self._scheme_3d is not None:  # and the 3D one a planar run may move into
+            self._scheme_3d.set_hammers(scene.hammers)
+            self._scheme_3d.set_loads(self._scheme.loads)
+            self._scheme_3d.advance(self.oversample, self._signals, self._rec)
         self.reset()
+
+    @property
+    def scheme_name(self) -> str:
+        """The scheme running now (``"lgvi-planar"`` until a planar run moves into 3D)."""
+        self._require_prepared()
+        return self._scheme.name
+
+    def _leave_plane(self) -> None:
+        """Move a planar run into the 3D scheme (same beam, step, hammers and state)."""
+        state = self._scheme.state()  # the planar state comes in the 3D layout
+        self._scheme = self._scheme_3d
+        self._scheme.set_hammers(self.scene.hammers)
+        self._scheme.set_state(state)
+        self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme="lgvi"))
+
+    def _in_plane(self, excitations) -> bool:
+        from .schemes.planar import PLANAR_TOL
+
+        return all(abs(e.direction[2]) <= PLANAR_TOL for e in excitations)
 
     def _surface_distance(self, pk) -> float:
         """Distance (m) from the neutral axis to the surface fibre on the pickup's axis."""
@@ -165,6 +215,8 @@ class Synth:
         """One signal channel per load excitation (scene first, then live events)."""
         beam = self.scene.beam
         self._load_list = list(self.scene.loads) + self._live
+        if self._planar_scheme is not None and self._scheme is self._planar_scheme and not self._in_plane(self._live):
+            self._leave_plane()
         lm = LoadMap.empty()
         for i, e in enumerate(self._load_list):
             lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m")
@@ -177,13 +229,17 @@ class Synth:
     def reset(self) -> None:
         """Rest state, time 0, live events dropped; the scene's parameters are kept."""
         self._require_prepared()
+        back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
+        if back:  # live events are dropped: the run starts in the plane again
+            self._scheme = self._planar_scheme
+            self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme="lgvi-planar"))
         self._scheme.reset()
         self._scheme.set_hammers(self.scene.hammers)
         self._decimator.reset()
         self._hp_state[:] = 0.0
         self._prev[:] = 0.0
         self._frames = 0
-        if self._live:
+        if self._live or back:
             self._live = []
             self._build_loads()
 
@@ -310,7 +366,13 @@ class Synth:
                 raise ParameterError(f"state.{key}", "non-finite", "finite values (a state from get_state)")
         if not np.all(np.isfinite(state["decimator"]["history"])):
             raise ParameterError("state.decimator.history", "non-finite", "finite values (a state from get_state)")
-        self._scheme.set_state(state["scheme"])
+        try:
+            self._scheme.set_state(state["scheme"])
+        except ParameterError as exc:  # a 3D state for a planar run: go on in 3D
+            if self._planar_scheme is None or self._scheme is not self._planar_scheme or exc.field != "state":
+                raise
+            self._leave_plane()
+            self._scheme.set_state(state["scheme"])
         self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
@@ -321,7 +383,12 @@ class Synth:
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the beam now (spatial frame)."""
         self._require_prepared()
-        return self._scheme.diagnostics()
+        d = self._scheme.diagnostics()
+        if not self._turned:
+            return d
+        from .planner import turn_back_vector
+
+        return Diagnostics(d.energy_j, np.array(turn_back_vector(d.angular_momentum)), np.array(turn_back_vector(d.linear_momentum)))
 
     def _require_prepared(self) -> None:
         if not self._prepared:

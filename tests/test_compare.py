@@ -51,7 +51,8 @@ def test_compare_writes_the_wav_pairs_figures_and_summary(result):
     summary = json.loads(res.summary.read_text())
     assert [r["amplitude"] for r in summary["rows"]] == list(AMPLITUDES)
     assert summary["oversample"] == res.oversample == load_preset("steel-bar", SMALL).oversampling()[0]
-    assert summary["scheme_linear"] == "modal-leapfrog" and summary["scheme_nonlinear"] == "lgvi"
+    # the bar moves in a plane: the 3D scheme restricted to it, the same signal (Synth docstring)
+    assert summary["scheme_linear"] == "modal-leapfrog" and summary["scheme_nonlinear"] == "lgvi-planar"
 
 
 def test_each_wav_pair_shares_one_gain(result):

@@ -126,8 +126,13 @@ def test_render_uses_the_planar_scheme_for_a_planar_scene_with_the_same_signal()
     pinned = ra.render("steel-bar", {**o, "render.scheme": "lgvi"})
     assert auto.scheme == "lgvi-planar" and pinned.scheme == "lgvi"
     assert np.abs(auto.audio - pinned.audio).max() < 1e-9 * np.abs(pinned.audio).max()
-    with_diag = ra.render("steel-bar", o, diagnostics_every_s=0.01)  # momenta in the scene's frame
-    assert with_diag.scheme == "lgvi"
+    # diagnostics come back in the scene's frame: momenta turned back, as the 3D run's
+    with_diag = ra.render("steel-bar", o, diagnostics_every_s=0.01)
+    diag_3d = ra.render("steel-bar", {**o, "render.scheme": "lgvi"}, diagnostics_every_s=0.01).diagnostics
+    assert with_diag.scheme == "lgvi-planar"
+    assert np.allclose(with_diag.diagnostics[:, 1], diag_3d[:, 1], rtol=1e-9)  # energy
+    momenta = diag_3d[:, 2:]
+    assert np.abs(momenta).max() > 0 and np.abs(with_diag.diagnostics[:, 2:] - momenta).max() < 1e-9 * np.abs(momenta).max()
 
 
 def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():

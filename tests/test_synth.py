@@ -2,6 +2,7 @@
 anti-aliasing — on scenes built in code."""
 from __future__ import annotations
 
+import dataclasses
 
 import numpy as np
 import pytest
@@ -170,3 +171,70 @@ def test_the_linear_model_is_heard_linearly(pickup):
 
     small, big = render(1e-3), render(1e-1)
     assert np.abs(big - 100 * small).max() < 1e-9 * np.abs(big).max()
+
+
+# ------------------------------------------- planar until a live event leaves the plane
+def planar_scene(direction, n=12, duration=0.03):
+    """A lossy free–free bar struck along ``direction`` (in the x–y or x–z plane),
+    heard along it: a scene the planar scheme can run. (Not an axial pickup: once the
+    motion is 3D, axial velocity and acceleration amplify round-off about 1e7-fold — a
+    1e-12 change of a strike moves them by 1e-5 — so only transverse ones compare.)"""
+    beam = ra.Beam(0.5, ra.Section.rectangle(0.02, 0.006), ra.Material.steel(), elements=n, losses=ra.Losses(4.0, 1.0))
+    ex = [ra.Strike(time_s=0.0, position_m=0.02, direction=direction, impulse_ns=2e-3, duration_s=2e-4, name="excitation[0]")]
+    pk = [ra.Pickup(0.0, "velocity", direction), ra.Pickup(0.3, "displacement", direction)]
+    return ra.Scene(beam, ex, pk, ra.RenderSettings(duration_s=duration))
+
+
+def live_run(scene, out_of_plane, scheme=None):
+    """600 frames in plane, a live strike (out of the plane if asked), 600 more."""
+    if scheme is not None:
+        scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme=scheme))
+    synth = ra.Synth(scene)
+    synth.prepare(48_000, 256)
+    first = render_blocks(synth, [256, 256, 88])
+    before = synth.scheme_name
+    synth.strike(0.41, 1e-3, direction=out_of_plane, offset_frames=10)
+    second = render_blocks(synth, [100, 500])
+    return np.concatenate([first, second]), before, synth
+
+
+@pytest.mark.parametrize("plane, out_of_plane, exact", [
+    ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), True),    # x–y: bit for bit
+    ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), False),   # x–z: turned, to round-off
+])  # fmt: skip
+def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(plane, out_of_plane, exact):
+    scene = planar_scene(plane)
+    got, before, synth = live_run(scene, out_of_plane)
+    ref, ref_before, ref_synth = live_run(scene, out_of_plane, scheme="lgvi")
+    assert (before, synth.scheme_name) == ("lgvi-planar", "lgvi") and ref_before == "lgvi"
+    assert synth.oversample == ref_synth.oversample  # the 3D scheme's step
+    if exact:
+        assert np.array_equal(got, ref)
+    else:
+        assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()
+    d, d_ref = synth.diagnostics(), ref_synth.diagnostics()  # momenta turned back
+    assert d.energy_j == pytest.approx(d_ref.energy_j, rel=1e-9)
+    scale = max(np.abs(d_ref.linear_momentum).max(), 1e-30)
+    assert np.abs(d.linear_momentum - d_ref.linear_momentum).max() < 1e-9 * scale
+    assert np.abs(d_ref.linear_momentum[[1, 2]]).min() > 1e-6 * scale  # both strikes' directions are there
+
+
+def test_a_planar_synth_returns_to_the_plane_on_reset_and_takes_a_3d_state():
+    scene = planar_scene((0.0, 1.0, 0.0))
+    synth = ra.Synth(scene)
+    synth.prepare(48_000, 256)
+    synth.process(100)
+    synth.strike(0.41, 1e-3, direction=(0.0, 0.0, 1.0))
+    synth.process(100)
+    snap = synth.get_state()
+    tail = synth.process(300).copy()
+    synth.reset()
+    assert synth.scheme_name == "lgvi-planar"
+    synth.set_state(snap)  # out of the plane: the synth goes on in 3D
+    assert synth.scheme_name == "lgvi"
+    assert np.array_equal(synth.process(300), tail)
+    synth.reset()
+    in_plane = render_blocks(synth, [400])
+    fresh = ra.Synth(scene)
+    fresh.prepare(48_000, 256)
+    assert np.array_equal(in_plane, render_blocks(fresh, [400]))

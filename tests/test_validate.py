@@ -359,7 +359,8 @@ class EnergyPumpSynth(Synth):
 
         def pumped(n_steps, signals=None, rec_out=None):
             advance(n_steps, signals, rec_out)
-            v = scheme.vm if hasattr(scheme, "vm") else scheme.xi
+            # the array the scheme steps (modal velocities, planar xip, or the 3D xi)
+            v = next(getattr(scheme, a) for a in ("vm", "xip", "xi") if hasattr(scheme, a))
             v *= 1 + 2e-5
 
         scheme.advance = pumped
