@@ -47,6 +47,13 @@ def _progress_bar(desc: str, enabled: bool):
     return bar, progress
 
 
+def _runs_on(scene, scheme: str) -> str:
+    """The scheme a render or a live Synth runs: the planar one for a planar scene."""
+    from .planner import planar_equivalent
+
+    return "lgvi-planar" if planar_equivalent(scene) is not None else scheme
+
+
 def _scene(args) -> "Scene":  # noqa: F821
     from .presets import load_preset
 
@@ -76,7 +83,7 @@ def scene_info(scene) -> dict:
     from .planner import NODE_STEP_COST
 
     if cls.nonlinear:
-        work = beam.nodes * k * fs * NODE_STEP_COST.get(cls.name, 1.0)  # in lgvi node-steps
+        work = beam.nodes * k * fs * NODE_STEP_COST.get(_runs_on(scene, cls.name), 1.0)  # in lgvi node-steps
     else:
         work = int((lm.frequencies_hz <= 0.45 * k * fs).sum()) * k * fs / 3.0  # a mode ~ 1/3 node
     limit = getattr(cls, "stability_limit_s", None)
@@ -96,6 +103,7 @@ def scene_info(scene) -> dict:
         "omega_max_rad_s": lm.omega_max,
         "stability_limit_s": None if limit is None else limit(beam),
         "scheme": cls.name,
+        "runs_on": _runs_on(scene, cls.name),
         "scheme_options": dict(scene.render.scheme_options),
         "model": scene.render.model,
         "sample_rate_hz": fs,
@@ -181,6 +189,8 @@ def cmd_info(args) -> int:
     if info["stability_limit_s"] is not None:
         print(f"  limit     dt < {info['stability_limit_s'] * 1e6:.4g} us")
     opts = "".join(f", {k} = {v}" for k, v in info["scheme_options"].items())
+    if info["runs_on"] != info["scheme"]:
+        opts += f"; runs on {info['runs_on']} while the motion stays in its plane"
     print(f"  scheme    {info['scheme']} ({info['model']}{opts}), oversample {info['oversample']} at "
           f"{info['sample_rate_hz']:g} Hz: dt = {info['step_s'] * 1e6:.4g} us, omega_max*dt = {info['omega_max_dt']:.3f}")  # fmt: skip
     print(f"  cost      {info['node_steps_per_audio_s']:.3g} node-steps per audio second, "
