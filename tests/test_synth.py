@@ -177,8 +177,9 @@ def test_the_linear_model_is_heard_linearly(pickup):
 def planar_scene(direction, n=12, duration=0.03):
     """A lossy free–free bar struck along ``direction`` (in the x–y or x–z plane),
     heard along it: a scene the planar scheme can run. (Not an axial pickup: once the
-    motion is 3D, axial velocity and acceleration amplify round-off about 1e7-fold — a
-    1e-12 change of a strike moves them by 1e-5 — so only transverse ones compare.)"""
+    motion is 3D, axial velocity and acceleration carry a bounded round-off floor — a
+    1e-12 change of a strike moves them by ~5e-5 of their peak, at once and no more
+    later — so only transverse ones compare to 1e-9.)"""
     beam = ra.Beam(0.5, ra.Section.rectangle(0.02, 0.006), ra.Material.steel(), elements=n, losses=ra.Losses(4.0, 1.0))
     ex = [ra.Strike(time_s=0.0, position_m=0.02, direction=direction, impulse_ns=2e-3, duration_s=2e-4, name="excitation[0]")]
     pk = [ra.Pickup(0.0, "velocity", direction), ra.Pickup(0.3, "displacement", direction)]
