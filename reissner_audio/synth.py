@@ -51,6 +51,15 @@ class Synth:
     scene : Scene
         The beam, excitations, pickups and render settings. The scene's
         ``render.sample_rate_hz`` is only the default of :meth:`prepare`.
+
+    Attributes
+    ----------
+    scene : Scene
+        After :meth:`prepare`, the scene that runs: the given one at the prepared rate,
+        or its plan (``render.model = "auto"``), or its planar equivalent, turned a
+        quarter turn about x when it moves in x–z (its pickups read the same signals;
+        live strikes are turned with it). Every :meth:`prepare` starts again from the
+        scene given here.
     """
 
     def __init__(self, scene: Scene) -> None:
