@@ -126,8 +126,9 @@ def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
 
     Only for ``render.model = "nonlinear"`` with no scheme chosen: the planar scheme is
     the explicit scheme on the plane, bit for bit in x–y, to round-off once turned (every
-    pickup reads the same signal). An offline render uses it (:func:`~reissner_audio.render`);
-    a live :class:`~reissner_audio.Synth` does not, since a live strike may leave the plane.
+    pickup reads the same signal). A :class:`~reissner_audio.Synth`, and so
+    :func:`~reissner_audio.render`, runs it at the 3D scheme's step until a live event
+    leaves the plane.
     """
     if scene.render.model != "nonlinear" or scene.render.scheme is not None or "lgvi-planar" not in SCHEMES:
         return None

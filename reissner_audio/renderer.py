@@ -114,8 +114,9 @@ def render(
     Notes
     -----
     A nonlinear scene without a chosen scheme that moves in a plane renders with
-    ``"lgvi-planar"`` (:func:`~reissner_audio.planner.planar_equivalent`): the same
-    signal, 1.5–2× faster; ``RenderResult.scheme`` says which scheme ran.
+    ``"lgvi-planar"`` at the 3D scheme's step (the :class:`Synth` does it,
+    :func:`~reissner_audio.planner.planar_equivalent`): the same signal, 2–2.5× faster;
+    ``RenderResult.scheme`` says which scheme ran.
     """
     import time
 
@@ -127,12 +128,7 @@ def render(
         from .presets import load_preset
 
         scene = load_preset(preset, overrides)
-    # model no more than the scene needs: a planar scene renders on SE(2), the same signal
-    # (turned into x–y only without diagnostics, whose momenta would come out turned)
-    from .planner import planar_equivalent
-
-    scene = planar_equivalent(scene, allow_turn=diagnostics_every_s is None) or scene
-    synth = Synth(scene)
+    synth = Synth(scene)  # a planar scene runs on SE(2), the same signal (Synth docstring)
     fs = scene.render.sample_rate_hz
     synth.prepare(fs, BLOCK_FRAMES)
     n_out = int(round(scene.render.duration_s * fs))
