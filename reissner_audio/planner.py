@@ -185,8 +185,16 @@ def nonlinear_shift_cents(scene: Scene, amplitude_m: float) -> float:
     return cents(1 + (amplitude_m / beam.length_m) ** 2)
 
 
-def _band_partials(beam, band_hz: float) -> np.ndarray:
-    f = linear_model(beam).frequencies_hz
+def _band_partials(beam, band_hz: float, inplane: bool = False) -> np.ndarray:
+    """The linear partials below ``band_hz`` (Hz); ``inplane``: only those of the x–y
+    plane (:func:`~reissner_audio.schemes.planar.inplane_modes`), all that a planar
+    scene excites and hears."""
+    if inplane:
+        from .schemes.planar import inplane_modes
+
+        f = inplane_modes(beam)[0] / (2 * math.pi)
+    else:
+        f = linear_model(beam).frequencies_hz
     return f[(f > 1e-3) & (f < band_hz)]
 
 
@@ -194,19 +202,20 @@ def _band_partials(beam, band_hz: float) -> np.ndarray:
 RICHARDSON_MAX_ELEMENTS = 256
 
 
-def space_errors_cents(beam, band_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frequencies (Hz) of the discrete partials below ``band_hz`` and their signed
-    errors (cents) against the converged mesh, by Richardson extrapolation (module doc);
-    the order p is observed from N, 2N, 4N (clamped to [1.5, 6]), or taken as 2 where 4N
-    would exceed :data:`RICHARDSON_MAX_ELEMENTS`."""
+def space_errors_cents(beam, band_hz: float, inplane: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) of the discrete partials below ``band_hz`` (``inplane``: of the
+    x–y plane only) and their signed errors (cents) against the converged mesh, by
+    Richardson extrapolation (module doc); the order p is observed from N, 2N, 4N
+    (clamped to [1.5, 6]), or taken as 2 where 4N would exceed
+    :data:`RICHARDSON_MAX_ELEMENTS`."""
     n = beam.elements
-    f1 = _band_partials(beam, band_hz)
-    f2 = _band_partials(dataclasses.replace(beam, elements=2 * n), band_hz)
+    f1 = _band_partials(beam, band_hz, inplane)
+    f2 = _band_partials(dataclasses.replace(beam, elements=2 * n), band_hz, inplane)
     m = min(len(f1), len(f2))
     f1, f2 = f1[:m], f2[:m]
     p = np.full(m, 2.0)
     if 4 * n <= RICHARDSON_MAX_ELEMENTS:
-        f4 = _band_partials(dataclasses.replace(beam, elements=4 * n), band_hz)
+        f4 = _band_partials(dataclasses.replace(beam, elements=4 * n), band_hz, inplane)
         k = min(m, len(f4))
         d12, d24 = np.abs(f1[:k] - f2[:k]), np.abs(f2[:k] - f4[:k])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -285,12 +294,17 @@ def plan(
     candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
     budget = 0.8 * tolerance_cents
+    # a planar scene excites and hears only the partials of its plane (x–y once turned)
+    plane_beam = (turned.beam if turned is not None else scene.beam) if planar else None
     best = None
     for n in ELEMENT_LADDER:
         if n > max_elements:
             break
         beam = dataclasses.replace(scene.beam, elements=n)
-        f_band, space = space_errors_cents(beam, band)
+        if planar:
+            f_band, space = space_errors_cents(dataclasses.replace(plane_beam, elements=n), band, inplane=True)
+        else:
+            f_band, space = space_errors_cents(beam, band)
         w_band = 2 * math.pi * f_band
         for name in candidates:
             cls = SCHEMES[name]
@@ -311,7 +325,8 @@ def plan(
     cost, name, n_pick, k, errors = best
     model = "nonlinear" if SCHEMES[name].nonlinear else "linear"
     reasons.append(
-        f"{n_pick} elements: the partials below {band:g} Hz are within {errors['space']:.3g} cents of the converged mesh"
+        f"{n_pick} elements: the {'in-plane ' if planar else ''}partials below {band:g} Hz are within "
+        f"{errors['space']:.3g} cents of the converged mesh"
     )
     if fallback:
         reasons.append(

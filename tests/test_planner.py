@@ -2,6 +2,8 @@
 code did not produce (exact Timoshenko partials), and it models no more than needed."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -51,6 +53,28 @@ def test_the_chosen_mesh_meets_the_tolerance_against_exact_timoshenko():
 
     assert worst(p.elements) < tol
     assert worst(p.elements // 2) > 0.5 * tol  # the plan is not wastefully fine
+
+
+def test_a_planar_scene_is_planned_on_its_planes_partials_only():
+    """The pinned strip struck and heard along z excites only its x–z partials: the plan
+    counts those (its torsion and edgewise bending need a finer mesh), and the planned
+    mesh's z-bending partials below 5 kHz meet the tolerance against the closed-form
+    pinned–pinned Timoshenko frequencies (Timoshenko 1921)."""
+    tol = 1.0
+    quiet = {"excitation[0].impulse_ns": 1e-6}
+    planar = plan(ra.load_preset("pinned-strip", quiet), tolerance_cents=tol)
+    listens_out = ra.load_preset("pinned-strip", {**quiet, "pickup[0].direction": [0.0, 0.6, 0.8]})
+    full = plan(listens_out, tolerance_cents=tol)
+    assert any("planned turned" in r for r in planar.reasons) and not full.turned
+    assert planar.elements < full.elements, (planar.elements, full.elements)
+    b = ra.load_preset("pinned-strip").beam
+    m, sec = b.material, b.section
+    exact = ref.timoshenko_pinned_pinned_closed_form(
+        40, b.length_m, m.density_kg_m3, m.young_pa, m.shear_modulus_pa, sec.area_m2, sec.second_moments_m4[0],
+        sec.shear_coefficient(m.poisson))  # fmt: skip
+    exact = exact[exact < 5000]
+    f = ra.linear_model(dataclasses.replace(b, elements=planar.elements)).modes_of("bend2")[: len(exact)]
+    assert len(exact) >= 8 and np.abs(1200 * np.log2(f / exact)).max() < tol
 
 
 def test_nonlinear_estimate_follows_woinowsky_krieger_to_first_order():
