@@ -140,8 +140,14 @@ class Synth:
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)
-        self._planar_scheme = self._scheme if planar is not None else None
-        self._scheme_3d = get_scheme("lgvi")(beam, self.dt_s) if planar is not None else None
+        # the 3D scheme a planar run moves into; a planned planar step the 3D scheme cannot
+        # take keeps the run planar (an out-of-plane live event is then refused)
+        lgvi = get_scheme("lgvi")
+        promotable = planar is not None or (cls.name == "lgvi-planar" and self.scene.render.model == "nonlinear"
+                                             and self._user_scene.render.model == "auto"
+                                             and self.dt_s < lgvi.stability_limit_s(beam))  # fmt: skip
+        self._planar_scheme = self._scheme if promotable else None
+        self._scheme_3d = lgvi(beam, self.dt_s) if promotable else None
         self.max_block = int(max_block)
         # internal chunks of at most CHUNK_STEPS simulation steps keep the buffers small
         self._chunk_frames = max(1, min(self.max_block, CHUNK_STEPS // self.oversample))

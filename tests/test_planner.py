@@ -177,3 +177,9 @@ def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
         out.append(np.concatenate([synth.process(480) for _ in range(2)]))
     assert np.abs(out[1]).max() > 0
     assert np.abs(out[0] - out[1]).max() < 1e-9 * np.abs(out[1]).max()
+    # a live strike out of the plane: the planned run moves into 3D and stays the 3D run
+    for synth in (auto, ref):
+        synth.strike(0.41, 1e-3, (0.0, 1.0, 0.0), offset_frames=8)
+        out.append(np.concatenate([synth.process(480) for _ in range(2)]))
+    assert auto.scheme_name == "lgvi"
+    assert np.abs(out[2] - out[3]).max() < 1e-9 * np.abs(out[3]).max()
