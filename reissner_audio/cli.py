@@ -15,9 +15,10 @@ import sys
 from .errors import InstabilityError, ReissnerError
 
 PROG = "reissner-audio"
-#: Node-steps per second of the explicit kernel on one core (benchmarks/bench_lgvi.py),
-#: used only to estimate render times in ``info``.
-NODE_STEPS_PER_S = 4.0e7
+#: Node-steps per second of the explicit kernel on one core (benchmarks/bench_lgvi.py:
+#: 22–44 M at N = 32 on the machines measured so far), used only to estimate render
+#: times in ``info``: a rough figure, machine-dependent by 2×.
+NODE_STEPS_PER_S = 2.5e7
 
 
 def _overrides(pairs: list[str] | None) -> dict:
