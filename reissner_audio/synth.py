@@ -196,6 +196,7 @@ class Synth:
             self._scheme_3d.set_hammers(scene.hammers)
             self._scheme_3d.set_loads(self._scheme.loads)
             self._scheme_3d.advance(self.oversample, self._signals, self._rec)
+            self._scheme_3d.reset()  # its scratch too: set_state() restores only the state
         self.reset()
 
     @property
