@@ -69,8 +69,11 @@ class Plan:
         Work per second of audio (node-steps, or modes × steps).
     reasons : list of str
     turned : bool
-        ``scene`` is the input turned a quarter turn about x (:func:`turn_about_axis`):
-        directions given later (a live strike) must be turned too.
+        ``scene`` is the input turned about x (a quarter turn, :func:`turn_about_axis`, or
+        onto its excitations' plane, :func:`rotate_about_axis`): directions given later
+        (a live strike) must be turned too, by ``rotation``.
+    rotation : ndarray (3, 3) or None
+        That turn (new direction = R · old) when ``turned``.
     """
 
     scene: Scene
@@ -83,16 +86,12 @@ class Plan:
     node_steps_per_s: float
     reasons: list[str] = field(default_factory=list)
     turned: bool = False
+    rotation: np.ndarray | None = None
 
 
 def turn_vector(d) -> tuple[float, float, float]:
     """``R d`` for ``R`` the quarter turn about e1 taking z to y: ``(x, y, z) → (x, z, −y)``."""
     return (float(d[0]), float(d[2]), -float(d[1]) + 0.0)
-
-
-def turn_back_vector(d) -> tuple[float, float, float]:
-    """``Rᵀ d``, the inverse of :func:`turn_vector`: ``(x, y, z) → (x, −z, y)``."""
-    return (float(d[0]), -float(d[2]) + 0.0, float(d[1]))
 
 
 def turn_about_axis(scene: Scene) -> Scene:
@@ -120,9 +119,52 @@ def turn_about_axis(scene: Scene) -> Scene:
     return dataclasses.replace(scene, beam=beam, excitations=excitations, pickups=pickups)
 
 
-def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
-    """The scene rendered by ``"lgvi-planar"`` — as it is if it moves in the x–y plane,
-    else turned (:func:`turn_about_axis`) if it moves in the x–z plane — or None.
+#: The quarter turn of :func:`turn_vector` as a matrix (new direction = R · old).
+QUARTER_TURN = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+AXISYMMETRIC = ("circle", "tube")
+
+
+def rotate_about_axis(scene: Scene, rotation: np.ndarray) -> Scene | None:
+    """The scene of a straight beam with an axisymmetric section (circle, tube) turned
+    about its axis e1 by ``rotation`` (3×3, new direction = R · old): a symmetry of the
+    beam, so the physics and every spatial pickup's signal are the same. None where a
+    rotation is not a symmetry (another section, a rest curvature) or cannot be written
+    (a pickup on the material axis e2 or e3)."""
+    beam = scene.beam
+    if beam.section.shape not in AXISYMMETRIC or any(beam.curvature_per_m):
+        return None
+    if any(isinstance(p.direction, str) and p.direction != "e1" for p in scene.pickups):
+        return None
+
+    def turn(d):
+        return tuple(float(x) + 0.0 for x in rotation @ np.asarray(d, float))
+
+    excitations = tuple(dataclasses.replace(e, direction=turn(e.direction)) for e in scene.excitations)
+    pickups = tuple(p if isinstance(p.direction, str) else dataclasses.replace(p, direction=turn(p.direction))
+                    for p in scene.pickups)  # fmt: skip
+    return dataclasses.replace(scene, excitations=excitations, pickups=pickups)
+
+
+def excitation_plane_rotation(scene: Scene) -> np.ndarray | None:
+    """The rotation about x taking the one plane through the axis that every excitation
+    lies in onto x–y (its direction's (y, z) part onto +y), or None if they span no
+    single plane or none leaves the axis."""
+    yz = [np.asarray(e.direction, float)[1:] for e in scene.excitations]
+    yz = [v for v in yz if np.hypot(*v) > 1e-12]
+    if not yz:
+        return None
+    c, s = yz[0] / np.hypot(*yz[0])
+    if any(abs(v[0] * s - v[1] * c) > 1e-12 * np.hypot(*v) for v in yz):
+        return None  # not one plane
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+
+
+def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray] | None:
+    """The scene rendered by ``"lgvi-planar"`` and the rotation ``R`` (3×3, new
+    direction = R · old) that took it there, or None: as it is if it moves in the x–y
+    plane (R = I); else turned a quarter turn (:func:`turn_about_axis`) if it moves in
+    the x–z plane; else, for an axisymmetric straight beam, turned about its axis onto
+    the plane of its excitations (:func:`rotate_about_axis`).
 
     Only for ``render.model = "nonlinear"`` with no scheme chosen: the planar scheme is
     the explicit scheme on the plane, bit for bit in x–y, to round-off once turned (every
@@ -130,17 +172,42 @@ def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
     :func:`~reissner_audio.render`, runs it at the 3D scheme's step until a live event
     leaves the plane.
     """
-    if scene.render.model != "nonlinear" or scene.render.scheme is not None or "lgvi-planar" not in SCHEMES:
+    if scene.render.model != "nonlinear" or scene.render.scheme is not None:
         return None
-    render = dataclasses.replace(scene.render, scheme="lgvi-planar")
+    found = _in_plane(scene, allow_turn)
+    if found is None:
+        return None
+    planar, rotation, _ = found
+    return dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi-planar")), rotation
+
+
+def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray, str] | None:
+    """``(the scene moved into x–y, R, why)`` by the first of :func:`planar_frame`'s
+    three ways that works, or None."""
+    if "lgvi-planar" not in SCHEMES:
+        return None
     is_planar = SCHEMES["lgvi-planar"].is_planar
-    if is_planar(scene)[0]:
-        return dataclasses.replace(scene, render=render)
-    if allow_turn:
-        turned = turn_about_axis(scene)
-        if is_planar(turned)[0]:
-            return dataclasses.replace(turned, render=render)
+    ok, why = is_planar(scene)
+    if ok:
+        return scene, np.eye(3), why
+    if not allow_turn:
+        return None
+    turned = turn_about_axis(scene)
+    if is_planar(turned)[0]:
+        return turned, QUARTER_TURN, "every excitation in the x–z plane: planned turned 90° about x (z → y)"
+    rotation = excitation_plane_rotation(scene)
+    rotated = None if rotation is None else rotate_about_axis(scene, rotation)
+    if rotated is not None and is_planar(rotated)[0]:
+        angle = math.degrees(math.atan2(-rotation[2, 1], rotation[1, 1]))
+        return rotated, rotation, (f"an axisymmetric beam, every excitation in one plane through its axis: planned turned "
+                                   f"{angle:.4g}° about x onto x–y")  # fmt: skip
     return None
+
+
+def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
+    """The scene of :func:`planar_frame` (the one ``"lgvi-planar"`` renders), or None."""
+    frame = planar_frame(scene, allow_turn)
+    return None if frame is None else frame[0]
 
 
 def excitation_amplitude_m(scene: Scene) -> float:
@@ -279,17 +346,17 @@ def plan(
             "the partials glide at this amplitude: the space and time errors below are those of the small-amplitude "
             "partials; the mesh and step errors of the gliding response are not estimated (README, the planner)"
         )
-    planar, why = False, ""
-    turned = None
-    if "lgvi-planar" in SCHEMES:
-        is_planar = SCHEMES["lgvi-planar"].is_planar
-        planar, why = is_planar(scene)
-        if not planar:
-            turned = turn_about_axis(scene)
-            if is_planar(turned)[0]:
-                planar, why = True, "every excitation and pickup in the x–z plane: planned turned 90° about x (z → y)"
-            else:
-                turned = None
+    found = _in_plane(scene)
+    planar = found is not None
+    turned, rotation = None, None
+    if planar:
+        moved, rotation, why = found
+        if not np.array_equal(rotation, np.eye(3)):
+            turned = moved
+        else:
+            rotation = None
+    else:
+        why = SCHEMES["lgvi-planar"].is_planar(scene)[1] if "lgvi-planar" in SCHEMES else "no planar scheme"
     reasons.append(("planar: " if planar else "not planar: ") + why)
     candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
@@ -345,6 +412,7 @@ def plan(
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
         errors_cents=errors, node_steps_per_s=cost, reasons=reasons, turned=base is turned,
+        rotation=rotation if base is turned else None,
     )  # fmt: skip
 
 

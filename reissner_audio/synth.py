@@ -68,7 +68,7 @@ class Synth:
         self.scene = scene
         self._user_scene = scene  # what every prepare() starts from
         self._prepared = False
-        self._turned = False  # the running scene is turned about x: see strike()
+        self._rotation = None  # the running scene is turned about x by it (3×3): see strike()
         self._live: list[Excitation] = []
         self._planar_scheme = None  # set while a planar run may move into 3D
         self._scheme_3d = None
@@ -116,19 +116,20 @@ class Synth:
         if fs != self.scene.render.sample_rate_hz:
             render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
             self.scene = dataclasses.replace(self.scene, render=render)
-        self._turned = False
+        self._rotation = None
         planar = None
         if self.scene.render.model == "auto":
             from .planner import plan
 
             planned = plan(self.scene)
-            self.scene, self._turned = planned.scene, planned.turned
+            self.scene, self._rotation = planned.scene, planned.rotation
         else:
-            from .planner import planar_equivalent
+            from .planner import planar_frame
 
-            planar = planar_equivalent(self.scene)
-            if planar is not None:  # planar until a live event leaves the plane
-                self._turned = not get_scheme("lgvi-planar").is_planar(self.scene)[0]
+            frame = planar_frame(self.scene)
+            if frame is not None:  # planar until a live event leaves the plane
+                planar, rotation = frame
+                self._rotation = None if np.array_equal(rotation, np.eye(3)) else rotation
                 as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
                 self.scene = planar
         scene, beam = self.scene, self.scene.beam
@@ -349,10 +350,8 @@ class Synth:
         if isinstance(offset_frames, bool) or not isinstance(offset_frames, (int, np.integer)) or offset_frames < 0:
             raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
         t = (self._frames + offset_frames) / self.sample_rate_hz
-        if self._turned:  # the planned scene is turned about x: so is the strike
-            from .planner import turn_vector
-
-            direction = turn_vector(unit_direction("strike.direction", direction))
+        if self._rotation is not None:  # the running scene is turned about x: so is the strike
+            direction = tuple(float(x) + 0.0 for x in self._rotation @ np.asarray(unit_direction("strike.direction", direction)))
         e = Strike(time_s=t, position_m=position_m, direction=direction, width_m=width_m,
                    impulse_ns=impulse_ns, duration_s=duration_s, name="strike")  # fmt: skip
         if e.position_m > self.scene.beam.length_m:
@@ -400,11 +399,10 @@ class Synth:
         """Energy and momenta of the beam now (spatial frame)."""
         self._require_prepared()
         d = self._scheme.diagnostics()
-        if not self._turned:
+        if self._rotation is None:
             return d
-        from .planner import turn_back_vector
-
-        return Diagnostics(d.energy_j, np.array(turn_back_vector(d.angular_momentum)), np.array(turn_back_vector(d.linear_momentum)))
+        back = self._rotation.T  # into the scene's frame
+        return Diagnostics(d.energy_j, back @ d.angular_momentum, back @ d.linear_momentum)
 
     def _require_prepared(self) -> None:
         if not self._prepared:

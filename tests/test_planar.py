@@ -364,7 +364,8 @@ def test_out_of_plane_input_is_refused():
         ({"strike_dir": (0.0, 0.0, 1.0)}, False, "strike.direction"),
         ({"strike_dir": (1.0, 1.0, 0.0)}, True, "x–y plane"),
         ({"pickup_dir": "e3"}, False, "tip.direction"),
-        ({"pickup_dir": (0.0, 0.6, 0.8)}, False, "tip.direction"),
+        ({"pickup_dir": (0.0, 0.6, 0.8)}, True, "x–y plane"),  # reads the in-plane part
+        ({"pickup_dir": (0.0, 0.0, 1.0)}, False, "tip.direction"),  # would read zero
         ({"pickup_dir": "e2"}, True, "x–y plane"),
         ({"pickup_dir": "e1"}, True, "x–y plane"),
         ({"hammer_dir": (0.0, 0.0, -1.0)}, False, "hammer.direction"),

@@ -63,8 +63,8 @@ def test_a_planar_scene_is_planned_on_its_planes_partials_only():
     tol = 1.0
     quiet = {"excitation[0].impulse_ns": 1e-6}
     planar = plan(ra.load_preset("pinned-strip", quiet), tolerance_cents=tol)
-    listens_out = ra.load_preset("pinned-strip", {**quiet, "pickup[0].direction": [0.0, 0.6, 0.8]})
-    full = plan(listens_out, tolerance_cents=tol)
+    struck_out = ra.load_preset("pinned-strip", {**quiet, "excitation[0].direction": [0.0, 0.1, 0.995]})
+    full = plan(struck_out, tolerance_cents=tol)  # a rectangle struck a little out of its plane: 3D
     assert any("planned turned" in r for r in planar.reasons) and not full.turned
     assert planar.elements < full.elements, (planar.elements, full.elements)
     b = ra.load_preset("pinned-strip").beam
@@ -166,7 +166,7 @@ def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
     o = {"render.normalize": "none", "excitation[0].impulse_ns": 2.0}  # 1000×: nonlinear
     auto = ra.Synth(ra.load_preset("steel-bar", {**o, "render.model": "auto"}))
     auto.prepare(48000, 512)
-    assert auto.scene.render.scheme == "lgvi-planar" and auto._turned
+    assert auto.scene.render.scheme == "lgvi-planar" and auto._rotation is not None
     ref = ra.Synth(ra.load_preset("steel-bar", {
         **o, "render.scheme": "lgvi", "render.oversample": auto.oversample, "beam.elements": auto.scene.beam.elements,
     }))  # fmt: skip

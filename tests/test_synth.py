@@ -239,3 +239,30 @@ def test_a_planar_synth_returns_to_the_plane_on_reset_and_takes_a_3d_state():
     fresh = ra.Synth(scene)
     fresh.prepare(48_000, 256)
     assert np.array_equal(in_plane, render_blocks(fresh, [400]))
+
+
+def test_an_axisymmetric_string_plucked_diagonally_runs_planar_turned_onto_its_plane():
+    """A round wire plucked along (0, 0.8, 0.6) and heard along y and z moves in one
+    plane through its axis: it runs on the planar scheme turned onto that plane (a
+    symmetry of the round section) and sounds as the 3D run; a live strike across the
+    plane takes it into 3D."""
+    over = {"beam.elements": 16, "render.normalize": "none"}
+    scene = ra.load_preset("steel-string", over)
+    ref_scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme="lgvi"))
+    outs, synths = [], []
+    for sc in (scene, ref_scene):
+        synth = ra.Synth(sc)
+        synth.prepare(48_000, 512)
+        a = render_blocks(synth, [512] * 6)
+        name = synth.scheme_name
+        synth.strike(0.2, 1e-4, direction=(0.0, -0.6, 0.8), offset_frames=3)  # across the pluck's plane
+        outs.append(np.concatenate([a, render_blocks(synth, [512] * 4)]))
+        synths.append((name, synth))
+    (name, synth), (ref_name, ref) = synths
+    assert (name, synth.scheme_name, ref_name) == ("lgvi-planar", "lgvi", "lgvi")
+    assert synth.oversample == ref.oversample
+    assert np.abs(outs[1][:, 0]).max() > 0 and np.abs(outs[1][:, 1]).max() > 0  # both pickups hear it
+    assert np.abs(outs[0] - outs[1]).max() < 1e-9 * np.abs(outs[1]).max()
+    d, d_ref = synth.diagnostics(), ref.diagnostics()
+    assert d.energy_j == pytest.approx(d_ref.energy_j, rel=1e-9)
+    assert np.abs(d.linear_momentum - d_ref.linear_momentum).max() < 1e-9 * np.abs(d_ref.linear_momentum).max()

@@ -26,6 +26,7 @@ that nature stays in the plane.
 """
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -158,9 +159,10 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         ``"lgvi"``.
 
         Checks: a rest shape in the plane (straight along x, or curved about e3 only);
-        every excitation (strike, pluck, force, hammer) directed in the plane; every
-        pickup listening in the plane (a spatial direction without z, a material axis
-        e1/e2, or a strain fibre). Boundaries, pretension (axial), load widths (along
+        every excitation (strike, pluck, force, hammer) directed in the plane; no pickup
+        that would read zero (on the material axis e3, or on the spatial z axis). A pickup
+        on another spatial direction reads its in-plane part, all there is of a planar
+        motion. Boundaries, pretension (axial), load widths (along
         the beam) and the sections (principal axes e2, e3) never break the symmetry.
 
         Returns
@@ -183,10 +185,10 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
             if isinstance(d, str):
                 if d == "e3":
                     return False, f"{pk.name}.direction = 'e3' listens out of the plane (it would read zero)"
-            elif abs(d[2]) > PLANAR_TOL:
-                return False, f"{pk.name}.direction = {tuple(d)} has a z component (it listens out of the plane)"
+            elif math.hypot(d[0], d[1]) <= PLANAR_TOL * math.hypot(*d):
+                return False, f"{pk.name}.direction = {tuple(d)} listens out of the plane (it would read zero)"
         shape = "straight along x" if k[2] == 0.0 else f"curved in the plane (κ3 = {k[2]:g} 1/m)"
-        return True, f"beam {shape}, every excitation and pickup in the x–y plane"
+        return True, f"beam {shape}, every excitation in the x–y plane"
 
     # ---------------------------------------------------------------- 3D layouts
     @property
