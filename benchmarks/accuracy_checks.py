@@ -83,6 +83,10 @@ def intrinsic_options() -> dict:
 
 
 def _periods(x: np.ndarray, fs: float, lo: float, hi: float, t0: float, t1: float):
+    """Period-by-period frequency (Hz) of the band-passed ``x`` from its upward zero
+    crossings over ``[t0, t1]`` s. (Not :func:`reissner_audio.analysis.instantaneous_frequency`:
+    its Hilbert phase needs one partial alone in the band, and over this glide it swings
+    by up to 1800 cents where the periods move smoothly.)"""
     from scipy.signal import butter, sosfiltfilt
 
     y = sosfiltfilt(butter(4, [lo, hi], "bandpass", fs=fs, output="sos"), x)
