@@ -68,12 +68,12 @@ class Plan:
     node_steps_per_s : float
         Work per second of audio (node-steps, or modes × steps).
     reasons : list of str
-    turned : bool
-        ``scene`` is the input turned about x (a quarter turn, :func:`turn_about_axis`, or
-        onto its excitations' plane, :func:`rotate_about_axis`): directions given later
-        (a live strike) must be turned too, by ``rotation``.
     rotation : ndarray (3, 3) or None
-        That turn (new direction = R · old) when ``turned``.
+        Where ``scene`` is the input turned about x (a quarter turn, :func:`turn_about_axis`,
+        or onto its excitations' plane, :func:`rotate_about_axis`), that turn (new
+        direction = R · old): directions given later (a live strike) must be turned too.
+    turned : bool
+        ``rotation is not None``.
     """
 
     scene: Scene
@@ -85,13 +85,27 @@ class Plan:
     errors_cents: dict
     node_steps_per_s: float
     reasons: list[str] = field(default_factory=list)
-    turned: bool = False
     rotation: np.ndarray | None = None
+
+    @property
+    def turned(self) -> bool:
+        """``scene`` is the input turned about x (see ``rotation``)."""
+        return self.rotation is not None
+
+
+#: The quarter turn about e1 taking z to y, ``(x, y, z) → (x, z, −y)`` (new = R · old).
+QUARTER_TURN = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+AXISYMMETRIC = ("circle", "tube")
+
+
+def rotate_vector(rotation: np.ndarray, d) -> tuple[float, float, float]:
+    """``R d`` as a tuple of floats (−0.0 written as 0.0)."""
+    return tuple(float(x) + 0.0 for x in rotation @ np.asarray(d, float))
 
 
 def turn_vector(d) -> tuple[float, float, float]:
-    """``R d`` for ``R`` the quarter turn about e1 taking z to y: ``(x, y, z) → (x, z, −y)``."""
-    return (float(d[0]), float(d[2]), -float(d[1]) + 0.0)
+    """``R d`` for ``R`` the quarter turn :data:`QUARTER_TURN`: ``(x, y, z) → (x, z, −y)``."""
+    return rotate_vector(QUARTER_TURN, d)
 
 
 def turn_about_axis(scene: Scene) -> Scene:
@@ -119,11 +133,6 @@ def turn_about_axis(scene: Scene) -> Scene:
     return dataclasses.replace(scene, beam=beam, excitations=excitations, pickups=pickups)
 
 
-#: The quarter turn of :func:`turn_vector` as a matrix (new direction = R · old).
-QUARTER_TURN = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-AXISYMMETRIC = ("circle", "tube")
-
-
 def rotate_about_axis(scene: Scene, rotation: np.ndarray) -> Scene | None:
     """The scene of a straight beam with an axisymmetric section (circle, tube) turned
     about its axis e1 by ``rotation`` (3×3, new direction = R · old): a symmetry of the
@@ -136,11 +145,8 @@ def rotate_about_axis(scene: Scene, rotation: np.ndarray) -> Scene | None:
     if any(isinstance(p.direction, str) and p.direction != "e1" for p in scene.pickups):
         return None
 
-    def turn(d):
-        return tuple(float(x) + 0.0 for x in rotation @ np.asarray(d, float))
-
-    excitations = tuple(dataclasses.replace(e, direction=turn(e.direction)) for e in scene.excitations)
-    pickups = tuple(p if isinstance(p.direction, str) else dataclasses.replace(p, direction=turn(p.direction))
+    excitations = tuple(dataclasses.replace(e, direction=rotate_vector(rotation, e.direction)) for e in scene.excitations)
+    pickups = tuple(p if isinstance(p.direction, str) else dataclasses.replace(p, direction=rotate_vector(rotation, p.direction))
                     for p in scene.pickups)  # fmt: skip
     return dataclasses.replace(scene, excitations=excitations, pickups=pickups)
 
@@ -159,10 +165,10 @@ def excitation_plane_rotation(scene: Scene) -> np.ndarray | None:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
 
 
-def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray] | None:
+def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray | None] | None:
     """The scene rendered by ``"lgvi-planar"`` and the rotation ``R`` (3×3, new
     direction = R · old) that took it there, or None: as it is if it moves in the x–y
-    plane (R = I); else turned a quarter turn (:func:`turn_about_axis`) if it moves in
+    plane (R is None); else turned a quarter turn (:func:`turn_about_axis`) if it moves in
     the x–z plane; else, for an axisymmetric straight beam, turned about its axis onto
     the plane of its excitations (:func:`rotate_about_axis`).
 
@@ -174,24 +180,21 @@ def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarr
     """
     if scene.render.model != "nonlinear" or scene.render.scheme is not None:
         return None
-    found = _in_plane(scene, allow_turn)
-    if found is None:
+    planar, rotation, _ = _in_plane(scene, allow_turn)
+    if planar is None:
         return None
-    planar, rotation, _ = found
     return dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi-planar")), rotation
 
 
-def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray, str] | None:
-    """``(the scene moved into x–y, R, why)`` by the first of :func:`planar_frame`'s
-    three ways that works, or None."""
+def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene | None, np.ndarray | None, str]:
+    """``(the scene moved into x–y, R or None if unmoved, why)`` by the first of
+    :func:`planar_frame`'s three ways that works, else ``(None, None, why not)``."""
     if "lgvi-planar" not in SCHEMES:
-        return None
+        return None, None, "no planar scheme"
     is_planar = SCHEMES["lgvi-planar"].is_planar
     ok, why = is_planar(scene)
-    if ok:
-        return scene, np.eye(3), why
-    if not allow_turn:
-        return None
+    if ok or not allow_turn:
+        return (scene if ok else None), None, why
     turned = turn_about_axis(scene)
     if is_planar(turned)[0]:
         return turned, QUARTER_TURN, "every excitation in the x–z plane: planned turned 90° about x (z → y)"
@@ -201,7 +204,7 @@ def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray,
         angle = math.degrees(math.atan2(-rotation[2, 1], rotation[1, 1]))
         return rotated, rotation, (f"an axisymmetric beam, every excitation in one plane through its axis: planned turned "
                                    f"{angle:.4g}° about x onto x–y")  # fmt: skip
-    return None
+    return None, None, why
 
 
 def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
@@ -346,23 +349,15 @@ def plan(
             "the partials glide at this amplitude: the space and time errors below are those of the small-amplitude "
             "partials; the mesh and step errors of the gliding response are not estimated (README, the planner)"
         )
-    found = _in_plane(scene)
-    planar = found is not None
-    turned, rotation = None, None
-    if planar:
-        moved, rotation, why = found
-        if not np.array_equal(rotation, np.eye(3)):
-            turned = moved
-        else:
-            rotation = None
-    else:
-        why = SCHEMES["lgvi-planar"].is_planar(scene)[1] if "lgvi-planar" in SCHEMES else "no planar scheme"
+    moved, rotation, why = _in_plane(scene)
+    planar = moved is not None
+    turned = moved if rotation is not None else None
     reasons.append(("planar: " if planar else "not planar: ") + why)
     candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
-    plane_beam = (turned.beam if turned is not None else scene.beam) if planar else None
+    plane_beam = moved.beam if planar else None
     best = None
     for n in ELEMENT_LADDER:
         if n > max_elements:
@@ -411,8 +406,7 @@ def plan(
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
-        errors_cents=errors, node_steps_per_s=cost, reasons=reasons, turned=base is turned,
-        rotation=rotation if base is turned else None,
+        errors_cents=errors, node_steps_per_s=cost, reasons=reasons, rotation=rotation if base is turned else None,
     )  # fmt: skip
 
 

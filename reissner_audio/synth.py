@@ -128,8 +128,7 @@ class Synth:
 
             frame = planar_frame(self.scene)
             if frame is not None:  # planar until a live event leaves the plane
-                planar, rotation = frame
-                self._rotation = None if np.array_equal(rotation, np.eye(3)) else rotation
+                planar, self._rotation = frame
                 as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
                 self.scene = planar
         scene, beam = self.scene, self.scene.beam
@@ -351,7 +350,9 @@ class Synth:
             raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
         t = (self._frames + offset_frames) / self.sample_rate_hz
         if self._rotation is not None:  # the running scene is turned about x: so is the strike
-            direction = tuple(float(x) + 0.0 for x in self._rotation @ np.asarray(unit_direction("strike.direction", direction)))
+            from .planner import rotate_vector
+
+            direction = rotate_vector(self._rotation, unit_direction("strike.direction", direction))
         e = Strike(time_s=t, position_m=position_m, direction=direction, width_m=width_m,
                    impulse_ns=impulse_ns, duration_s=duration_s, name="strike")  # fmt: skip
         if e.position_m > self.scene.beam.length_m:
