@@ -140,12 +140,12 @@ class Synth:
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)
-        # the 3D scheme a planar run moves into; a planned planar step the 3D scheme cannot
-        # take keeps the run planar (an out-of-plane live event is then refused)
+        # the 3D scheme a planar run that the user did not choose moves into; a (planned)
+        # planar step the 3D scheme cannot take keeps the run planar (an out-of-plane
+        # live event is then refused)
         lgvi = get_scheme("lgvi")
-        promotable = planar is not None or (cls.name == "lgvi-planar" and self.scene.render.model == "nonlinear"
-                                             and self._user_scene.render.model == "auto"
-                                             and self.dt_s < lgvi.stability_limit_s(beam))  # fmt: skip
+        promotable = (cls.name == "lgvi-planar" and self._user_scene.render.scheme is None
+                      and self.dt_s < lgvi.stability_limit_s(beam))  # fmt: skip
         self._planar_scheme = self._scheme if promotable else None
         self._scheme_3d = lgvi(beam, self.dt_s) if promotable else None
         self.max_block = int(max_block)
@@ -205,18 +205,17 @@ class Synth:
         self._require_prepared()
         return self._scheme.name
 
+    def _run_on(self, scheme) -> None:
+        """Step with ``scheme`` from now on (the planar one or its 3D twin); the scene says so."""
+        self._scheme = scheme
+        self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme=scheme.name))
+
     def _leave_plane(self) -> None:
         """Move a planar run into the 3D scheme (same beam, step, hammers and state)."""
         state = self._scheme.state()  # the planar state comes in the 3D layout
-        self._scheme = self._scheme_3d
+        self._run_on(self._scheme_3d)
         self._scheme.set_hammers(self.scene.hammers)
         self._scheme.set_state(state)
-        self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme="lgvi"))
-
-    def _in_plane(self, excitations) -> bool:
-        from .schemes.planar import PLANAR_TOL
-
-        return all(abs(e.direction[2]) <= PLANAR_TOL for e in excitations)
 
     def _surface_distance(self, pk) -> float:
         """Distance (m) from the neutral axis to the surface fibre on the pickup's axis."""
@@ -231,7 +230,9 @@ class Synth:
         """One signal channel per load excitation (scene first, then live events)."""
         beam = self.scene.beam
         self._load_list = list(self.scene.loads) + self._live
-        if self._planar_scheme is not None and self._scheme is self._planar_scheme and not self._in_plane(self._live):
+        if self._scheme is self._planar_scheme and not all(
+            self._scheme.directed_in_plane(e.direction) for e in self._live
+        ):  # fmt: skip
             self._leave_plane()
         lm = LoadMap.empty()
         for i, e in enumerate(self._load_list):
@@ -247,8 +248,7 @@ class Synth:
         self._require_prepared()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
-            self._scheme = self._planar_scheme
-            self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme="lgvi-planar"))
+            self._run_on(self._planar_scheme)
         self._scheme.reset()
         self._scheme.set_hammers(self.scene.hammers)
         self._decimator.reset()
@@ -385,7 +385,7 @@ class Synth:
         try:
             self._scheme.set_state(state["scheme"])
         except ParameterError as exc:  # a 3D state for a planar run: go on in 3D
-            if self._planar_scheme is None or self._scheme is not self._planar_scheme or exc.field != "state":
+            if self._scheme is not self._planar_scheme or exc.field != "state":
                 raise
             self._leave_plane()
             self._scheme.set_state(state["scheme"])

@@ -153,6 +153,11 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
 
     # ------------------------------------------------------------------ planarity
     @classmethod
+    def directed_in_plane(cls, direction) -> bool:
+        """A load or hammer direction with no z component (to :data:`PLANAR_TOL`)."""
+        return abs(float(direction[2])) <= PLANAR_TOL
+
+    @classmethod
     def is_planar(cls, scene) -> tuple[bool, str]:
         """Whether a :class:`~reissner_audio.scene.Scene` keeps the motion in the x–y plane
         (and its pickups listen in it), so that this scheme renders it exactly like
@@ -175,8 +180,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         if k[0] != 0.0 or k[1] != 0.0:
             return False, f"beam.curvature_per_m = {k}: twist or curvature about e2 takes the rest shape out of the x–y plane"
         for e in scene.excitations:
-            d = np.asarray(e.direction, float)
-            if abs(d[2]) > PLANAR_TOL:
+            if not cls.directed_in_plane(e.direction):
                 return False, f"{e.name}.direction = {tuple(e.direction)} has a z component (out-of-plane {e.kind})"
         for pk in scene.pickups:
             d = pk.direction
