@@ -83,8 +83,9 @@ def scene_info(scene) -> dict:
     cls = get_scheme(scene.render.scheme_name)
     from .planner import NODE_STEP_COST
 
+    runs_on = _runs_on(scene, cls.name)
     if cls.nonlinear:
-        work = beam.nodes * k * fs * NODE_STEP_COST.get(_runs_on(scene, cls.name), 1.0)  # in lgvi node-steps
+        work = beam.nodes * k * fs * NODE_STEP_COST.get(runs_on, 1.0)  # in lgvi node-steps
     else:
         work = int((lm.frequencies_hz <= 0.45 * k * fs).sum()) * k * fs / 3.0  # a mode ~ 1/3 node
     limit = getattr(cls, "stability_limit_s", None)
@@ -104,7 +105,7 @@ def scene_info(scene) -> dict:
         "omega_max_rad_s": lm.omega_max,
         "stability_limit_s": None if limit is None else limit(beam),
         "scheme": cls.name,
-        "runs_on": _runs_on(scene, cls.name),
+        "runs_on": runs_on,
         "scheme_options": dict(scene.render.scheme_options),
         "model": scene.render.model,
         "sample_rate_hz": fs,

@@ -172,7 +172,7 @@ _TREE: dict[str, Any] = {
     "boundary": _leaves(BOUNDARY_KEYS),
     "excitation": [_leaves(_union(EXCITATION_KEYS, *KIND_KEYS.values()))],
     "pickup": [_leaves(PICKUP_KEYS)],
-    "render": {**_leaves(RENDER_KEYS[:-1]), "scheme_options": _leaves(SCHEME_OPTION_KEYS)},
+    "render": {**_leaves(RENDER_KEYS), "scheme_options": _leaves(SCHEME_OPTION_KEYS)},  # a table, not a leaf
 }  # fmt: skip
 
 _UNITS = (  # longest suffix first
@@ -306,7 +306,6 @@ _RENDER_TYPES: dict[str, Validator] = {
     "highpass_hz": _number,
     "scheme_options": _scheme_options,
 }  # fmt: skip
-
 
 
 # ------------------------------------------------------------------ table plumbing
