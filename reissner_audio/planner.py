@@ -155,12 +155,14 @@ def excitation_plane_rotation(scene: Scene) -> np.ndarray | None:
     """The rotation about x taking the one plane through the axis that every excitation
     lies in onto x–y (its direction's (y, z) part onto +y), or None if they span no
     single plane or none leaves the axis."""
+    from .schemes.planar import PLANAR_TOL
+
     yz = [np.asarray(e.direction, float)[1:] for e in scene.excitations]
-    yz = [v for v in yz if np.hypot(*v) > 1e-12]
+    yz = [v for v in yz if np.hypot(*v) > PLANAR_TOL]
     if not yz:
         return None
     c, s = yz[0] / np.hypot(*yz[0])
-    if any(abs(v[0] * s - v[1] * c) > 1e-12 * np.hypot(*v) for v in yz):
+    if any(abs(v[0] * s - v[1] * c) > PLANAR_TOL * np.hypot(*v) for v in yz):
         return None  # not one plane
     return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
 
