@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import reissner_audio as ra
-from reissner_audio.analysis import fit_sinusoids, spectral_peaks
+from reissner_audio.studies.analysis import fit_sinusoids, spectral_peaks
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from reference_solutions import timoshenko_bending_frequencies  # noqa: E402

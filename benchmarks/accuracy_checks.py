@@ -39,7 +39,7 @@ ROBUST = {"time_map": "pade23", "midpoint_iters": 2}
 
 
 def intrinsic_options() -> dict:
-    from reissner_audio.studies import match_partials, measure_partials, stability_map
+    from reissner_audio.studies.charts import match_partials, measure_partials, stability_map
 
     out = {"cells": {}, "full_strike": {}, "pade23_t60_s": {}}
     variants = {"defaults": {}, "pade23": {"time_map": "pade23"}, "midpoint_iters=3": {"midpoint_iters": 3}, "both": ROBUST}
@@ -84,7 +84,7 @@ def intrinsic_options() -> dict:
 
 def _periods(x: np.ndarray, fs: float, lo: float, hi: float, t0: float, t1: float):
     """Period-by-period frequency (Hz) of the band-passed ``x`` from its upward zero
-    crossings over ``[t0, t1]`` s. (Not :func:`reissner_audio.analysis.instantaneous_frequency`:
+    crossings over ``[t0, t1]`` s. (Not :func:`reissner_audio.studies.analysis.instantaneous_frequency`:
     its Hilbert phase needs one partial alone in the band, and over this glide it swings
     by up to 1800 cents where the periods move smoothly.)"""
     from scipy.signal import butter, sosfiltfilt
@@ -118,8 +118,8 @@ def glide_mesh() -> dict:
 def sample_rate_step() -> dict:
     import dataclasses
 
-    from reissner_audio import validate as V
-    from reissner_audio.renderer import render
+    from reissner_audio.validate import checks as V
+    from reissner_audio.engine.renderer import render
 
     over = {"render.normalize": "none", "render.highpass_hz": 0.0, "render.duration_s": 0.225}
     t_a, t_b = 3.0e-3, 219.3e-3  # the check's window for this preset at strictness 5

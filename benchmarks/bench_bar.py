@@ -10,7 +10,7 @@ damped sinusoids to the first pickup (the same estimator for every render), star
 from the reference's spectral peaks; they are also compared with the exact Timoshenko
 frequencies (tests/reference_solutions.py), an independent check. Real-time factor and
 the 99th-percentile time per 64-sample block come from rendering block by block
-(``reissner_audio.timing.block_timing``), in the same run for every model listed.
+(``reissner_audio.engine.timing.block_timing``), in the same run for every model listed.
 
 Run: ``PYTHONPATH=. python3 benchmarks/bench_bar.py`` (about 2 minutes); writes
 ``benchmarks/results/bar.json``.
@@ -34,9 +34,9 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 import reference_solutions as ref  # noqa: E402
 import reissner_audio as ra  # noqa: E402
-from reissner_audio.analysis import fit_sinusoids, spectral_peaks  # noqa: E402
-from reissner_audio.planner import plan  # noqa: E402
-from reissner_audio.timing import block_timing  # noqa: E402
+from reissner_audio.studies.analysis import fit_sinusoids, spectral_peaks  # noqa: E402
+from reissner_audio.engine.planner import plan  # noqa: E402
+from reissner_audio.engine.timing import block_timing  # noqa: E402
 
 BAND_HZ = 5000.0
 

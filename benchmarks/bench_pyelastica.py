@@ -93,7 +93,7 @@ def main(argv=None):
     import _pyelastica_model as pm
 
     import reissner_audio as ra
-    from reissner_audio.planner import plan
+    from reissner_audio.engine.planner import plan
 
     duration = 0.1 if args.quick else 0.3
     pe_elems = (16, 32, 64) if args.quick else (16, 32, 64, 96, 128, 192, 224, 256)

@@ -30,7 +30,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from reissner_audio.compare import compare
+from reissner_audio.studies.compare import compare
 
 AMPLITUDES = (1.0, 100.0, 300.0)
 OVERRIDES = {"pickup[0].direction": "e3", "pickup[1].direction": "e3"}

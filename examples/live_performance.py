@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import reissner_audio as ra
-from reissner_audio.audio_io import write_wav
+from reissner_audio.audio.wav_io import write_wav
 
 FS = 48_000
 BLOCK = 64

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from reissner_audio import plots
-from reissner_audio.compare import fundamental_of, fundamental_tracks, render_pair
+from reissner_audio.studies import plots
+from reissner_audio.studies.compare import fundamental_of, fundamental_tracks, render_pair
 
 PRESET = "pinned-strip"
 AMPLITUDES = (0.1, 0.3, 1.0)            # × the preset's strike (0.25 N·s)

@@ -25,8 +25,8 @@ import numpy as np
 import scipy.signal
 
 import reissner_audio as ra
-from reissner_audio import plots
-from reissner_audio.compare import render_pair
+from reissner_audio.studies import plots
+from reissner_audio.studies.compare import render_pair
 
 PRESET = "steel-string"
 PICKUPS = [

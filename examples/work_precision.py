@@ -25,8 +25,8 @@ import json  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from reissner_audio import plots  # noqa: E402
-from reissner_audio.studies import work_precision  # noqa: E402
+from reissner_audio.studies import plots  # noqa: E402
+from reissner_audio.studies.charts import work_precision  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"

@@ -4,26 +4,26 @@ The public face: the physical model (:class:`Beam` and its parts), the time sche
 behind :func:`solve`, the instrument (:class:`Synth`, :func:`render`,
 :func:`load_preset`) and the errors.
 """
-from .beam import Beam, Boundary, Losses, Material, Section
+from .model.beam import Beam, Boundary, Losses, Material, Section
 from .errors import InstabilityError, ParameterError, PresetError, ReissnerError
-from .excitation import Force, Hammer, Pluck, Strike
-from .linear import LinearModel, linear_model
-from .pickup import Pickup
-from .scene import RenderSettings, Scene
+from .audio.excitation import Force, Hammer, Pluck, Strike
+from .model.linear import LinearModel, linear_model
+from .audio.pickup import Pickup
+from .engine.scene import RenderSettings, Scene
 from .schemes import SCHEMES, Load, get_scheme, solve
-from .synth import Synth
+from .engine.synth import Synth
 
 
 def load_preset(name_or_path, overrides=None):
     """A :class:`Scene` from a shipped preset name or a TOML file (see :mod:`.presets`)."""
-    from .presets import load_preset as _load
+    from .presets.loader import load_preset as _load
 
     return _load(name_or_path, overrides)
 
 
 def render(preset, overrides=None, **kwargs):
-    """Render a preset or scene to audio (see :func:`reissner_audio.renderer.render`)."""
-    from .renderer import render as _render
+    """Render a preset or scene to audio (see :func:`reissner_audio.engine.renderer.render`)."""
+    from .engine.renderer import render as _render
 
     return _render(preset, overrides, **kwargs)
 

@@ -3,7 +3,7 @@
 Every kernel is compiled with ``cache=True`` (compiled code is kept beside the
 source, so a second process starts at once) and ``fastmath=False``: the
 conservation tests check round-off-level invariants, and reassociation would
-break the discrete Noether identity (DESIGN.md §3) at the 1e-13 level.
+break the discrete Noether identity (docs/theory.md §3) at the 1e-13 level.
 """
 from __future__ import annotations
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 
 from reissner_audio._numba import helper, kernel
-from reissner_audio.lie import cay_s, cross_s, dcayinvT_s, qmul_s, qrot_s, qrotT_s
-from reissner_audio._discrete import CLAMPED, FREE, PINNED, element_strain, element_stress
-from reissner_audio._excitation_kernels import hammer_force
+from reissner_audio.model.lie import cay_s, cross_s, dcayinvT_s, qmul_s, qrot_s, qrotT_s
+from reissner_audio.model._discrete import CLAMPED, FREE, PINNED, element_strain, element_stress
+from reissner_audio.audio._excitation_kernels import hammer_force
 
 
 @helper

@@ -1,4 +1,4 @@
-"""Signal analysis (``reissner_audio.analysis``) on synthetic signals whose answers are
+"""Signal analysis (``reissner_audio.studies.analysis``) on synthetic signals whose answers are
 known in closed form: chirps, crossing and gliding partials, sinusoids of given
 amplitude, mixtures of known energy, ellipses of known shape."""
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from reissner_audio.analysis import (
+from reissner_audio.studies.analysis import (
     backbone,
     difference_db,
     fit_sinusoids,

@@ -1,4 +1,4 @@
-"""Tests of reissner_audio.audio_io: normalisation and safe WAV writing."""
+"""Tests of reissner_audio.audio.wav_io: normalisation and safe WAV writing."""
 from __future__ import annotations
 
 import math
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from reissner_audio import audio_io
-from reissner_audio.audio_io import (
+from reissner_audio.audio import wav_io as audio_io
+from reissner_audio.audio.wav_io import (
     AudioIOError, ClippingWarning, NormalizedAudio, WavReport, normalize, read_wav,
     write_wav,
 )

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from reissner_audio.cli import main
+from reissner_audio.cli.main import main
 
 FAST = ["--set", "beam.elements=6", "--set", "render.duration_s=0.02"]
 
@@ -114,9 +114,9 @@ def test_blow_up_during_a_render_exits_3_and_writes_no_file(tmp_path, capsys, mo
 
 
 def test_entry_point_runs(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "reissner_audio.cli", "presets"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "reissner_audio.cli.main", "presets"], capture_output=True, text=True)
     assert r.returncode == 0 and "steel-bar" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "reissner_audio.cli", "render", "nope", "-o", str(tmp_path / "a.wav")],
+    r = subprocess.run([sys.executable, "-m", "reissner_audio.cli.main", "render", "nope", "-o", str(tmp_path / "a.wav")],
                        capture_output=True, text=True)  # fmt: skip
     assert r.returncode == 2 and "Traceback" not in r.stderr
 

@@ -1,4 +1,4 @@
-"""The nonlinear-against-linear workflow (``reissner_audio.compare`` and the ``compare``
+"""The nonlinear-against-linear workflow (``reissner_audio.studies.compare`` and the ``compare``
 command) on a small scene: what it writes, the numbers it returns, and that bad input
 or a failure writes nothing."""
 from __future__ import annotations
@@ -10,12 +10,12 @@ import os
 import numpy as np
 import pytest
 
-from reissner_audio import cli
-from reissner_audio.analysis import difference_db
-from reissner_audio.audio_io import read_wav
-from reissner_audio.compare import check_amplitudes, compare, render_pair, strength_overrides
+from reissner_audio.cli import main as cli
+from reissner_audio.studies.analysis import difference_db
+from reissner_audio.audio.wav_io import read_wav
+from reissner_audio.studies.compare import check_amplitudes, compare, render_pair, strength_overrides
 from reissner_audio.errors import InstabilityError, ParameterError
-from reissner_audio.presets import load_preset
+from reissner_audio.presets.loader import load_preset
 
 SMALL = {"beam.elements": 8}
 DURATION = 0.1
@@ -154,7 +154,7 @@ def test_a_read_only_folder_is_refused(tmp_path):
 def test_a_failed_render_leaves_nothing(tmp_path, monkeypatch):
     """The third render blows up: no WAV, no figure, no staging folder is left, and an
     existing output folder keeps exactly what it had."""
-    import reissner_audio.compare as cmp
+    import reissner_audio.studies.compare as cmp
 
     real = cmp.render
     count = {"n": 0}

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from reissner_audio._decimate_kernels import decimate_block
-from reissner_audio.decimate import Decimator, design_antialias_fir
+from reissner_audio.audio._decimate_kernels import decimate_block
+from reissner_audio.audio.decimate import Decimator, design_antialias_fir
 from reissner_audio.errors import ParameterError
 
 FS = 48_000.0

@@ -13,9 +13,9 @@ import pytest
 
 import reference_solutions as ref
 import reissner_audio as ra
-from reissner_audio.analysis import fit_sinusoids
-from reissner_audio.beam import rest_configuration
-from reissner_audio.loads import LoadMap
+from reissner_audio.studies.analysis import fit_sinusoids
+from reissner_audio.model.beam import rest_configuration
+from reissner_audio.model.loads import LoadMap
 from reissner_audio.schemes._intrinsic_kernels import intrinsic_diagnostics
 from reissner_audio.schemes.intrinsic import IntrinsicScheme, numerical_phase
 from reissner_audio.schemes.lgvi import LieGroupScheme

@@ -17,9 +17,9 @@ import pytest
 
 import _lgvi_reference_kernel as ref
 import reissner_audio as ra
-from reissner_audio import lie
-from reissner_audio.excitation import Hammer
-from reissner_audio.loads import LoadMap
+from reissner_audio.model import lie
+from reissner_audio.audio.excitation import Hammer
+from reissner_audio.model.loads import LoadMap
 from reissner_audio.schemes.lgvi import LieGroupScheme
 
 SOFT = ra.Material(1200.0, 5e6, 0.45)  # rubbery: large rotations at modest forces

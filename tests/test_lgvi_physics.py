@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from reissner_audio import lie
-from reissner_audio.analysis import fit_sinusoids
+from reissner_audio.model import lie
+from reissner_audio.studies.analysis import fit_sinusoids
 from reissner_audio.schemes.lgvi import LieGroupScheme
 
 STEEL = ra.Material.steel()

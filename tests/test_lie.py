@@ -1,4 +1,4 @@
-"""SE(3) algebra (reissner_audio.lie) against independent references (DESIGN.md §1, §3).
+"""SE(3) algebra (reissner_audio.model.lie) against independent references (DESIGN.md §1, §3).
 
 References are scipy.linalg.expm / logm, finite differences and the definitions written
 out with numpy; nothing here is checked against another function of the module alone.
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from reissner_audio import lie
+from reissner_audio.model import lie
 
 SEED = 20261212
 # |ω| from the small-angle series (1e-9) across the exp switch (1e-2) up to ~2 rad.

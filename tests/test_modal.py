@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from reissner_audio.beam import LN1000, rest_configuration
-from reissner_audio.loads import LoadMap
+from reissner_audio.model.beam import LN1000, rest_configuration
+from reissner_audio.model.loads import LoadMap
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.schemes.modal import ModalScheme
 

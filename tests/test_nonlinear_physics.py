@@ -105,7 +105,7 @@ def test_string_shows_longitudinal_partials_the_linear_model_lacks():
     node = beam.nodes // 4
     rec, dt = free_vibration(beam, 4e-3, periods=12, equilibrium=False, record=[node])
     # axial velocity in the spatial frame at a quarter of the length
-    from reissner_audio.lie import qrot_s
+    from reissner_audio.model.lie import qrot_s
 
     vx = np.array([qrot_s(*row[3:7], *row[10:13])[0] for row in rec[:, 0]])
     vx = vx - vx.mean()

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from reissner_audio import lie
-from reissner_audio.analysis import fit_sinusoids
-from reissner_audio.excitation import Hammer, Strike
-from reissner_audio.loads import LoadMap
-from reissner_audio.pickup import Pickup
-from reissner_audio.scene import RenderSettings, Scene
+from reissner_audio.model import lie
+from reissner_audio.studies.analysis import fit_sinusoids
+from reissner_audio.audio.excitation import Hammer, Strike
+from reissner_audio.model.loads import LoadMap
+from reissner_audio.audio.pickup import Pickup
+from reissner_audio.engine.scene import RenderSettings, Scene
 from reissner_audio.schemes import _lgvi_kernels as k3
 from reissner_audio.schemes import _planar_kernels as kp
 from reissner_audio.schemes.lgvi import LieGroupScheme

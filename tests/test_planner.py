@@ -9,7 +9,7 @@ import pytest
 
 import reference_solutions as ref
 import reissner_audio as ra
-from reissner_audio.planner import nonlinear_shift_cents, plan, turn_about_axis
+from reissner_audio.engine.planner import nonlinear_shift_cents, plan, turn_about_axis
 
 
 def bar_scene(impulse_ns, boundary=("free", "free"), n=16):
@@ -27,7 +27,7 @@ def test_a_quiet_scene_gets_the_linear_model_and_a_loud_held_one_the_nonlinear()
 
 def test_the_plan_says_when_its_estimates_no_longer_describe_gliding_partials():
     """Above GLIDE_CENTS of estimated shift the reasons carry the caveat, below not."""
-    from reissner_audio.planner import GLIDE_CENTS, excitation_amplitude_m
+    from reissner_audio.engine.planner import GLIDE_CENTS, excitation_amplitude_m
 
     quiet, loud = bar_scene(0.01, ("pinned", "pinned")), bar_scene(0.3, ("pinned", "pinned"))
     shifts = [nonlinear_shift_cents(s, excitation_amplitude_m(s)) for s in (quiet, loud)]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from reissner_audio.errors import ParameterError, PresetError, ReissnerError
-from reissner_audio.excitation import Force, Hammer, Pluck, Strike
-from reissner_audio.presets import (
+from reissner_audio.audio.excitation import Force, Hammer, Pluck, Strike
+from reissner_audio.presets.loader import (
     ENV_VAR,
     PresetFieldError,
     apply_overrides,
@@ -719,7 +719,7 @@ INTRINSIC = {"render.scheme": "intrinsic"}
 
 
 def test_scheme_options_reach_the_scheme_the_synth_builds():
-    from reissner_audio.synth import Synth
+    from reissner_audio.engine.synth import Synth
 
     scene = load_preset("pinned-strip", {**INTRINSIC, "render.scheme_options.time_map": "pade23",
                                          "render.scheme_options.midpoint_iters": 2, "beam.elements": 8})
@@ -758,7 +758,7 @@ def test_an_unknown_scheme_option_gets_a_did_you_mean():
 
 
 def test_the_planner_keeps_options_only_for_their_own_scheme():
-    from reissner_audio.planner import plan
+    from reissner_audio.engine.planner import plan
 
     scene = load_preset("steel-bar", {"render.scheme": "lgvi", "render.scheme_options.n_iter": 3})
     p = plan(scene, allow_linear=False)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from reissner_audio.analysis import fit_sinusoids
+from reissner_audio.studies.analysis import fit_sinusoids
 
 
 def bar_scene(model="nonlinear", fs=48_000.0, duration=0.05, n=12, **render):

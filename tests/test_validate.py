@@ -1,4 +1,4 @@
-"""The validation suite (reissner_audio.validate, ``reissner-audio validate``).
+"""The validation suite (reissner_audio.validate.checks, ``reissner-audio validate``).
 
 1. Every shipped preset at strictness 1: the full suite on four presets, the cheap
    checks on the three expensive ones (K ≈ 70–170 substeps per sample: the as-is
@@ -24,11 +24,11 @@ import pytest
 import soundfile as sf
 
 import reissner_audio as ra
-from reissner_audio import validate as V
-from reissner_audio.cli import main
+from reissner_audio.validate import checks as V
+from reissner_audio.cli.main import main
 from reissner_audio.errors import InstabilityError, PresetError, ReissnerError
-from reissner_audio.presets import list_presets
-from reissner_audio.synth import Synth
+from reissner_audio.presets.loader import list_presets
+from reissner_audio.engine.synth import Synth
 
 FULL = ("steel-bar", "glockenspiel-bar", "whirling-rod", "chime-tube")
 EXPENSIVE = ("pinned-strip", "ruler-twang", "steel-string")
@@ -228,7 +228,7 @@ class NanSwallowingSynth(Synth):
 
 def leaky_render_to_wav(scene, path, **kwargs):
     """Opens the target before rendering (no atomic write)."""
-    from reissner_audio.renderer import render_to_wav
+    from reissner_audio.engine.renderer import render_to_wav
 
     Path(path).write_bytes(b"RIFF")
     return render_to_wav(scene, path, **kwargs)
@@ -289,7 +289,7 @@ def test_allocation_catches_an_nrt_allocation():
 
 # -------------------------------------------------------------------------- fuzz
 def test_fuzz_catches_unnamed_refusals_and_other_exceptions():
-    from reissner_audio.presets import scene_from_dict
+    from reissner_audio.presets.loader import scene_from_dict
 
     # by call count, not by what hypothesis happens to generate (that differs between
     # hypothesis versions): a third of the scenes each raise, the rest are parsed
@@ -311,7 +311,7 @@ def test_fuzz_catches_unnamed_refusals_and_other_exceptions():
 # --------------------------------------------------------------------------- wav
 def wrapping_write_wav(path, audio, sample_rate_hz, subtype=None):
     """PCM_16 by integer conversion modulo 2^16 (the classic wrap-around)."""
-    from reissner_audio.audio_io import write_wav
+    from reissner_audio.audio.wav_io import write_wav
 
     if subtype != "PCM_16":
         return write_wav(path, audio, sample_rate_hz, subtype)
@@ -440,7 +440,7 @@ def test_set_state_with_nan_in_the_audio_path_is_guarded():
 
 
 def test_mono_decimator_state_is_a_snapshot():
-    from reissner_audio.decimate import Decimator
+    from reissner_audio.audio.decimate import Decimator
 
     d = Decimator(4, 1, 48_000.0)
     d.process(np.ones((500, 1)), np.zeros((200, 1)))

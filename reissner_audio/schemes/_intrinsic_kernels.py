@@ -1,4 +1,4 @@
-"""Numba kernels of the intrinsic (Lie-algebra) scheme, DESIGN.md §6.
+"""Numba kernels of the intrinsic (Lie-algebra) scheme, docs/theory.md §6.
 
 Array-only. The state is one array ``Y (N+1, 12)``: row ``j`` holds the node velocity
 ``χ_j = (Ω, V)`` in columns 0–5 and the strain deviation ``ẽ_j = ε_j − ε_ref`` of
@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import math
 
-from .._discrete import add_spatial_momentum
-from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
+from ..model._discrete import add_spatial_momentum
+from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 from .._numba import helper, kernel
-from ..lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
+from ..model.lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
 
 CLAMPED, PINNED = 1, 2
 
@@ -411,7 +411,7 @@ def intrinsic_advance(
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
 ):  # fmt: skip
-    """Advance ``n_steps`` steps of the linearly implicit scheme (DESIGN.md §6).
+    """Advance ``n_steps`` steps of the linearly implicit scheme (docs/theory.md §6).
 
     One step: ``Ys = (3Y − Yp)/2``; ``R = Δt(ÃY + B̃(Ys) + f0 + loads)``; for the
     (2,3) Padé map also ``R ← R − (Δt/10)ÃR + (Δt²/60)Ã²R``; then ``M δ = R`` with the

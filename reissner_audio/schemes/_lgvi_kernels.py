@@ -1,4 +1,4 @@
-"""Numba kernels of the explicit discrete variational Lie-group integrator (DESIGN.md §3).
+"""Numba kernels of the explicit discrete variational Lie-group integrator (docs/theory.md §3).
 
 Array-only: no presets, files or plotting. State of node ``j``: unit quaternion
 ``q[j] = (w, x, y, z)`` and position ``r[j]`` (the configuration ``H_j``), and the
@@ -21,11 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba import helper, kernel
-from ..lie import (
+from ..model.lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
-from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, add_spatial_momentum, element_strain
-from .._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
+from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, add_spatial_momentum, element_strain
+from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 
 
 @helper
@@ -407,7 +407,7 @@ def lgvi_advance(
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
 ):  # fmt: skip
-    """Advance the beam ``n_steps`` steps of size ``dt`` (DESIGN.md §3, "One step").
+    """Advance the beam ``n_steps`` steps of size ``dt`` (docs/theory.md §3, "One step").
 
     The state is copied into component-major rows of ``work`` on entry and back on
     return. Each step is then a sequence of sweeps over all nodes, each a loop of
@@ -660,7 +660,7 @@ def lgvi_advance(
 
 @kernel
 def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
-    """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (DESIGN.md §3).
+    """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (docs/theory.md §3).
 
     ``out[0]`` energy (J): ``Σ h w ½ ξᵀ𝕁ξ + Σ h ½ (ε−ε0)ᵀC(ε−ε0)`` (𝕁 of
     :func:`offset_momentum_s`, the end nodes' centre of mass at ``±end_c e1``);

@@ -1,4 +1,4 @@
-"""Numba kernel of the linear modal model (DESIGN.md §5): one two-pole resonator per mode.
+"""Numba kernel of the linear modal model (docs/theory.md §5): one two-pole resonator per mode.
 
 Array-only. Modal coordinates ``qm`` (displacement) and ``vm`` (velocity) of
 mass-normalised modes advance by a per-mode 2×2 transition ``[q, v] ← A [q, v] + B p``,
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .._excitation_kernels import hammer_force
+from ..audio._excitation_kernels import hammer_force
 from .._numba import kernel
 
 

@@ -10,7 +10,7 @@ every twist and wrench has three live components,
 A rotation is kept as its half-angle quaternion ``(w, z) = (cos θ/2, sin θ/2)`` (the 3D
 quaternion is ``(w, 0, 0, z)``), which needs no trigonometry in the step.
 
-Every helper below is the matching 3D helper of :mod:`reissner_audio.lie` with the
+Every helper below is the matching 3D helper of :mod:`reissner_audio.model.lie` with the
 out-of-plane components set to zero and the vanishing products dropped, *keeping the
 order of the surviving floating-point operations*. In IEEE arithmetic a product with
 an exact zero is ±0 and adding ±0 to a number leaves it unchanged, so on planar
@@ -43,9 +43,9 @@ from __future__ import annotations
 import math
 
 from .._numba import helper, kernel
-from .._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED
-from .._excitation_kernels import hammer_force
-from ..lie import _BERNOULLI_OVER_FACTORIAL
+from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED
+from ..audio._excitation_kernels import hammer_force
+from ..model.lie import _BERNOULLI_OVER_FACTORIAL
 
 # ------------------------------------------------------------- planar SE(2) algebra
 

@@ -18,9 +18,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..beam import Beam
+from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
-from ..loads import LoadMap
+from ..model.loads import LoadMap
 
 RECORD_WIDTH = 13
 
@@ -84,7 +84,7 @@ class Scheme(ABC):
     @classmethod
     def default_step_s(cls, beam: Beam) -> float:
         """A step (s) this scheme runs well at for ``beam`` (a margin below any limit)."""
-        from ..linear import linear_model
+        from ..model.linear import linear_model
 
         return linear_model(beam).stable_step_s()
 
@@ -162,9 +162,9 @@ class Scheme(ABC):
         self.loads = loads
 
     def set_hammers(self, hammers: list) -> None:
-        """Couple these :class:`~reissner_audio.excitation.Hammer` s to the beam (each
+        """Couple these :class:`~reissner_audio.audio.excitation.Hammer` s to the beam (each
         touches it at its ``time_s``, rounded up to a step). Resets their state."""
-        from ..loads import node_weights
+        from ..model.loads import node_weights
 
         n = len(hammers)
         self.hammers = list(hammers)

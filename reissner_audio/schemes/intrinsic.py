@@ -1,4 +1,4 @@
-"""The intrinsic real-time scheme (DESIGN.md §6), scheme ``"intrinsic"``.
+"""The intrinsic real-time scheme (docs/theory.md §6), scheme ``"intrinsic"``.
 
 Unknowns are the Lie-algebra fields themselves: node velocities ``χ_j`` and element
 strains ``ε_k``, stored as the deviation ``ẽ = ε − ε_ref`` from the rest strain, so that
@@ -7,7 +7,7 @@ semi-discrete right-hand side splits into
 
 * a linear part ``Ã y``: constant, with the stiff axial, shear and bending waves, the
   prestress terms ``ad*_ẽ σ̄ + ad*_{ε_ref} σ̃`` of the linearisation about the rest
-  state, the air drag and the Kelvin–Voigt damping (DESIGN.md §7);
+  state, the air drag and the Kelvin–Voigt damping (docs/theory.md §7);
 * a quadratic part ``B̃(y)`` (``ad*_χ Jχ``, ``ad*_ẽ σ̃``, ``−ad_χ̄ ẽ`` and the
   nonlinear part of the Kelvin–Voigt rate),
 
@@ -39,10 +39,10 @@ import scipy.sparse
 import scipy.sparse.csgraph
 from scipy.linalg import lapack
 
-from ..beam import Beam, rest_configuration
+from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..lie import coad
-from ..loads import LoadMap
+from ..model.lie import coad
+from ..model.loads import LoadMap
 from ._intrinsic_kernels import (
     band_lu_nopivot,
     band_solve,
@@ -59,7 +59,7 @@ _CLAMPED, _PINNED = 1, 2
 
 @register_scheme
 class IntrinsicScheme(Scheme):
-    """Linearly implicit scheme in the intrinsic variables ``(χ, ε)`` (DESIGN.md §6).
+    """Linearly implicit scheme in the intrinsic variables ``(χ, ε)`` (docs/theory.md §6).
 
     No stability limit from the stiff waves: one or two steps per output sample at
     48 kHz (``auto_oversample = 2``: the robust default, see below). Pitch accuracy, not stability, sets
@@ -100,7 +100,7 @@ class IntrinsicScheme(Scheme):
 
     Examples
     --------
-    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> from reissner_audio.model.beam import Beam, Section, Material
     >>> s = IntrinsicScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 16), 1 / 48000)
     >>> s.advance(100)
     """

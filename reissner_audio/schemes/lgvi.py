@@ -1,12 +1,12 @@
-"""The explicit discrete variational Lie-group integrator (DESIGN.md §3), scheme ``"lgvi"``."""
+"""The explicit discrete variational Lie-group integrator (docs/theory.md §3), scheme ``"lgvi"``."""
 from __future__ import annotations
 
 import numpy as np
 
-from ..beam import Beam, rest_configuration
+from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..linear import linear_model
-from .._discrete import compute_strains
+from ..model.linear import linear_model
+from ..model._discrete import compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
@@ -86,7 +86,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
 
     Examples
     --------
-    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> from reissner_audio.model.beam import Beam, Section, Material
     >>> s = LieGroupScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 16), 1e-6)
     >>> s.advance(100)
     """

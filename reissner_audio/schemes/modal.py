@@ -1,4 +1,4 @@
-"""The linearised beam stepped mode by mode (DESIGN.md §5), scheme ``"modal"``."""
+"""The linearised beam stepped mode by mode (docs/theory.md §5), scheme ``"modal"``."""
 from __future__ import annotations
 
 import math
@@ -6,11 +6,11 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..beam import Beam, rest_configuration
+from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..lie import quat_to_matrix
-from ..linear import linear_model
-from ..loads import LoadMap
+from ..model.lie import quat_to_matrix
+from ..model.linear import linear_model
+from ..model.loads import LoadMap
 from ._modal_kernels import modal_advance
 from .base import Diagnostics, Scheme, register_scheme
 
@@ -36,7 +36,7 @@ class ModalScheme(Scheme):
     Notes
     -----
     Losses: mode k decays at ``α/2 + η ω_k²/2``, the same rates as the drag and
-    Kelvin–Voigt damping of the nonlinear scheme (DESIGN.md §7).
+    Kelvin–Voigt damping of the nonlinear scheme (docs/theory.md §7).
     """
 
     name = "modal"
@@ -180,7 +180,7 @@ class ModalScheme(Scheme):
 class LeapfrogModalScheme(ModalScheme):
     """The modal model with the explicit scheme's time map (``time_map="leapfrog"``):
     at the same step as ``"lgvi"`` it differs from it only by the nonlinearity, so a
-    sample-by-sample comparison isolates what geometry does (DESIGN.md §5)."""
+    sample-by-sample comparison isolates what geometry does (docs/theory.md §5)."""
 
     name = "modal-leapfrog"
     auto_oversample = None  # the explicit step, like "lgvi"

@@ -3,7 +3,7 @@
 A straight (or in-plane curved) beam whose loads, supports and initial state all lie in
 the x–y plane moves in that plane: reflection ``z → −z`` is a symmetry of the problem,
 so the out-of-plane components of every node stay exactly zero. The scheme ``"lgvi"``
-(DESIGN.md §3) keeps them exactly zero too, in floating point, so on such a scene it
+(docs/theory.md §3) keeps them exactly zero too, in floating point, so on such a scene it
 computes three of its six unknowns per node only to carry zeros around. This scheme is
 the same discrete Euler–Poincaré step on SE(2): a node is ``H = (R_z(θ), (x, y))`` and
 its velocity ``ξ = (ω, v1, v2)`` (rotation about ``e3 = z``, linear along e1, e2).
@@ -31,10 +31,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..beam import Beam, rest_configuration
+from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..linear import generalized_modes, linear_model
-from ..loads import LoadMap
+from ..model.linear import generalized_modes, linear_model
+from ..model.loads import LoadMap
 from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
 from .base import Diagnostics, register_scheme
 from .lgvi import ExplicitLieGroupScheme
@@ -51,7 +51,7 @@ PLANAR_TOL = 1e-12
 def inplane_modes(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """Angular frequencies (rad/s, ascending) and mass-normalised shapes ``(6(N+1), k)``
     of the in-plane modes of the linearised discrete model: ``K φ = ω² M φ`` of
-    :func:`~reissner_audio.linear.linear_model` restricted to the unknowns 2, 3, 4
+    :func:`~reissner_audio.model.linear.linear_model` restricted to the unknowns 2, 3, 4
     (rotation about e3, linear e1, e2) of every free node. About a planar rest shape the
     in-plane and out-of-plane unknowns decouple, so these are exactly the model's
     ``bend3`` and ``axial`` modes (and the in-plane rigid-body modes), with shapes that
@@ -111,7 +111,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
 
     Examples
     --------
-    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> from reissner_audio.model.beam import Beam, Section, Material
     >>> s = PlanarLieGroupScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 16), 1e-6)
     >>> s.advance(100)
     """
@@ -159,7 +159,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
 
     @classmethod
     def is_planar(cls, scene) -> tuple[bool, str]:
-        """Whether a :class:`~reissner_audio.scene.Scene` keeps the motion in the x–y plane
+        """Whether a :class:`~reissner_audio.engine.scene.Scene` keeps the motion in the x–y plane
         (and its pickups listen in it), so that this scheme renders it exactly like
         ``"lgvi"``.
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..beam import Beam
+from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
-from ..loads import LoadMap
+from ..model.loads import LoadMap
 from .base import RECORD_WIDTH, Solution, get_scheme
 
 

@@ -396,7 +396,7 @@ def orbit(
         Times (s); the orbits are then coloured by time.
     ellipse : tuple (t_s, angle_nonlinear_deg, angle_linear_deg), optional
         The major axis' direction per period (degrees from y), drawn in a third panel
-        (see :func:`reissner_audio.analysis.orbit_ellipse`).
+        (see :func:`reissner_audio.studies.analysis.orbit_ellipse`).
     """
     n_panels = 3 if ellipse is not None else 2
     fig, axes = plt.subplots(1, n_panels, figsize=(5.2 * n_panels + 1.0, 5.0), constrained_layout=True)
@@ -441,7 +441,7 @@ _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c
 
 
 def plot_work_precision(result, path: str | os.PathLike) -> Path:
-    """Work–precision chart of :func:`reissner_audio.studies.work_precision`.
+    """Work–precision chart of :func:`reissner_audio.studies.charts.work_precision`.
 
     Left: CPU seconds per second of audio (log) against the largest pitch error of the
     partials below the band (cents, log), one line per scheme and oversampling factor,
@@ -485,7 +485,7 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
 
 
 def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
-    """Stability maps of :func:`reissner_audio.studies.stability_map`, one panel per scheme.
+    """Stability maps of :func:`reissner_audio.studies.charts.stability_map`, one panel per scheme.
 
     x: ``ω_max Δt`` (log), y: excitation strength (log); each cell coloured stable,
     inaccurate or failed (hatched: refused at the front door; the letter says what the

@@ -11,7 +11,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     length_m = 0.5
     elements = 32
     strain_map = "cayley"               # optional: "cayley" | "exp"
-    inertia_lumping = "segment"         # optional: "segment" | "point" (DESIGN §3's lumping)
+    inertia_lumping = "segment"         # optional: "segment" | "point" (docs/theory.md §3's lumping)
     curvature_per_m = [0.0, 0.0, 0.0]   # optional: (twist, κ2, κ3)
 
     [beam.section]
@@ -67,7 +67,7 @@ are the dataclasses' own (they name the same dotted fields). Nothing else escape
 
 Examples
 --------
->>> from reissner_audio.presets import load_preset, parse_override
+>>> from reissner_audio.presets.loader import load_preset, parse_override
 >>> scene = load_preset("steel-bar", {"render.duration_s": 0.5})
 >>> scene.render.duration_s
 0.5
@@ -86,12 +86,12 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Callable
 
-from .beam import BOUNDARY_CODES, INERTIA_LUMPINGS, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
-from .errors import ParameterError, PresetError, ReissnerError
-from .excitation import KINDS
-from .pickup import QUANTITIES, Pickup
-from .scene import MODELS, RenderSettings, Scene
-from .schemes import SCHEMES
+from ..model.beam import BOUNDARY_CODES, INERTIA_LUMPINGS, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
+from ..errors import ParameterError, PresetError, ReissnerError
+from ..audio.excitation import KINDS
+from ..audio.pickup import QUANTITIES, Pickup
+from ..engine.scene import MODELS, RenderSettings, Scene
+from ..schemes import SCHEMES
 
 SCHEMA_VERSION = 1
 ENV_VAR = "REISSNER_AUDIO_PRESETS"
@@ -678,8 +678,8 @@ def preset_dirs() -> list[Path]:
     """Folders searched for preset names, in order: the shipped ``presets/`` beside the
     package (repository layout), ``reissner_audio/presets_data/`` (an installed copy),
     then those of ``$REISSNER_AUDIO_PRESETS``. Only existing folders are listed."""
-    here = Path(__file__).resolve().parent
-    dirs = [here.parent / "presets", here / "presets_data"]
+    package = Path(__file__).resolve().parent.parent
+    dirs = [package.parent / "presets", package / "presets_data"]
     env = os.environ.get(ENV_VAR, "")
     dirs += [Path(p).expanduser() for p in env.split(os.pathsep) if p.strip()]
     out: list[Path] = []

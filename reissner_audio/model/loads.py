@@ -1,4 +1,4 @@
-"""Spatial-frame loads on the nodes (DESIGN.md §3 "Forcing").
+"""Spatial-frame loads on the nodes (docs/theory.md §3 "Forcing").
 
 A load is a spatial wrench (moment N·m, force N) times a signal. It reaches the kernels
 as a sparse map: ``node[i]`` receives ``vec[i] * signals[chan[i], step]``. A point load between
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .beam import Beam
-from .errors import ParameterError
+from ..errors import ParameterError
 
 
 def node_weights(beam: Beam, position_m: float, width_m: float = 0.0, field: str = "position_m") -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ import argparse
 import json
 import math
 import sys
-from .errors import InstabilityError, ReissnerError
+from ..errors import InstabilityError, ReissnerError
 
 PROG = "reissner-audio"
 #: Node-steps per second of the explicit kernel on one core (benchmarks/bench_lgvi.py:
@@ -22,7 +22,7 @@ NODE_STEPS_PER_S = 2.5e7
 
 
 def _overrides(pairs: list[str] | None) -> dict:
-    from .presets import parse_override
+    from ..presets.loader import parse_override
 
     out: dict = {}
     for item in pairs or []:
@@ -50,20 +50,20 @@ def _progress_bar(desc: str, enabled: bool):
 
 def _runs_on(scene, scheme: str) -> str:
     """The scheme a render or a live Synth runs: the planar one for a planar scene."""
-    from .planner import planar_equivalent
+    from ..engine.planner import planar_equivalent
 
     return "lgvi-planar" if planar_equivalent(scene) is not None else scheme
 
 
 def _scene(args) -> "Scene":  # noqa: F821
-    from .presets import load_preset
+    from ..presets.loader import load_preset
 
     return load_preset(args.preset, _overrides(args.set))
 
 
 def scene_info(scene) -> dict:
     """Derived figures of a scene (what ``info`` prints)."""
-    from .linear import linear_model
+    from ..model.linear import linear_model
 
     beam = scene.beam
     lm = linear_model(beam)
@@ -78,10 +78,10 @@ def scene_info(scene) -> dict:
     else:
         f = lm.frequencies_hz
         families["all"] = [round(float(x), 3) for x in f[(f > 1e-3) & (f < 0.5 * fs)][:12]]
-    from .schemes import get_scheme
+    from ..schemes import get_scheme
 
     cls = get_scheme(scene.render.scheme_name)
-    from .planner import NODE_STEP_COST
+    from ..engine.planner import NODE_STEP_COST
 
     runs_on = _runs_on(scene, cls.name)
     if cls.nonlinear:
@@ -120,7 +120,7 @@ def scene_info(scene) -> dict:
 
 
 def cmd_render(args) -> int:
-    from .renderer import render_to_wav
+    from ..engine.renderer import render_to_wav
 
     scene = _scene(args)
     est = scene_info(scene)["estimated_realtime_factor"]
@@ -147,7 +147,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_presets(args) -> int:
-    from .presets import list_presets
+    from ..presets.loader import list_presets
 
     rows = list_presets()
     width = max((len(n) for n, _ in rows), default=0)
@@ -158,7 +158,7 @@ def cmd_presets(args) -> int:
 
 def plan_info(scene, tolerance_cents: float, band_hz: float | None) -> dict:
     """The planner's choice for a scene, as printed by ``info --plan``."""
-    from .planner import plan
+    from ..engine.planner import plan
 
     p = plan(scene, tolerance_cents, band_hz)
     return {
@@ -208,7 +208,7 @@ def cmd_info(args) -> int:
 
 
 def _number_list(field: str, items: list[str], allowed: str) -> list[float]:
-    from .errors import ParameterError
+    from ..errors import ParameterError
 
     out = []
     for item in items:
@@ -220,8 +220,8 @@ def _number_list(field: str, items: list[str], allowed: str) -> list[float]:
 
 
 def cmd_compare(args) -> int:
-    from .compare import check_amplitudes, compare, default_amplitudes
-    from .errors import ParameterError
+    from ..studies.compare import check_amplitudes, compare, default_amplitudes
+    from ..errors import ParameterError
 
     if args.amplitudes is None:
         amplitudes = default_amplitudes(args.preset)
@@ -283,7 +283,7 @@ def _seed(text: str) -> int:
 
 def cmd_validate(args) -> int:
     """Run the validation suite; one line per check with its figure."""
-    from .validate import Context, check_names, iter_validation
+    from ..validate.checks import Context, check_names, iter_validation
 
     only = None
     if args.only:
@@ -328,7 +328,7 @@ def _add_validate_parser(sub) -> None:
 def _study_out(args) -> "Path | None":  # noqa: F821
     from pathlib import Path
 
-    from .errors import ParameterError
+    from ..errors import ParameterError
 
     if args.output is None:
         return None
@@ -350,8 +350,8 @@ def _write_study(out, stem: str, data: dict, plot, result) -> list:
 
 def cmd_bench_studies(args) -> int:
     """``bench --work-precision`` / ``--stability-map``: the studies on one preset."""
-    from .errors import ParameterError
-    from .studies import stability_map, work_precision
+    from ..errors import ParameterError
+    from ..studies.charts import stability_map, work_precision
 
     if len(args.presets) != 1:
         raise ParameterError("presets", args.presets, "exactly one preset with --work-precision or --stability-map")
@@ -373,7 +373,7 @@ def cmd_bench_studies(args) -> int:
                 print(f"  {x.scheme:<10} {x.elements:>4} {x.oversample:>5} {x.cpu_s_per_audio_s:>8.3g} {x.max_cents:>10.3g} "
                       f"{x.rms_cents:>10.3g} {x.spectral_error_db:>11.1f}")  # fmt: skip
         if out is not None:
-            from .plots import plot_work_precision
+            from ..studies.plots import plot_work_precision
 
             written += _write_study(out, "work_precision", r.to_dict(), plot_work_precision, r)
     if args.stability_map:
@@ -389,7 +389,7 @@ def cmd_bench_studies(args) -> int:
             for a, row in zip(m.strengths, m.cells):
                 print(f"  {a:>9g} | " + " ".join(f"{c.status:>11}" for c in row))
         if out is not None:
-            from .plots import plot_stability_map
+            from ..studies.plots import plot_stability_map
 
             written += _write_study(out, "stability_map", {"maps": [m.to_dict() for m in maps]},
                                     lambda ms, p: plot_stability_map(ms, p), maps)  # fmt: skip
@@ -399,25 +399,25 @@ def cmd_bench_studies(args) -> int:
 
 
 def load_fs(preset, over) -> float:
-    from .presets import load_preset
+    from ..presets.loader import load_preset
 
     return load_preset(preset, over).render.sample_rate_hz
 
 
 def cmd_bench(args) -> int:
-    from .presets import list_presets
-    from .timing import block_timing
+    from ..presets.loader import list_presets
+    from ..engine.timing import block_timing
 
     if args.work_precision or args.stability_map:
         return cmd_bench_studies(args)
     if args.output is not None:
-        from .errors import ParameterError
+        from ..errors import ParameterError
 
         raise ParameterError("-o", args.output, "given only with --work-precision or --stability-map")
     names = args.presets or [n for n, _ in list_presets()]
     print(f"{'preset':<18} {'scheme':<14} {'K':>4} {'RTF':>7} {'p50 ms':>8} {'p99 ms':>8} {'budget':>7}  (blocks of {args.block})")
     for name in names:
-        from .presets import load_preset
+        from ..presets.loader import load_preset
 
         scene = load_preset(name, _overrides(args.set))
         t = block_timing(scene, args.seconds, args.block)

@@ -6,9 +6,9 @@ a pluck only on a held beam, an oversampling that the scheme can run stably.
 Examples
 --------
 >>> import reissner_audio as ra
->>> from reissner_audio.scene import Scene, RenderSettings
->>> from reissner_audio.excitation import Strike
->>> from reissner_audio.pickup import Pickup
+>>> from reissner_audio.engine.scene import Scene, RenderSettings
+>>> from reissner_audio.audio.excitation import Strike
+>>> from reissner_audio.audio.pickup import Pickup
 >>> bar = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=16)
 >>> scene = Scene(bar, [Strike(position_m=0.02, impulse_ns=1e-3)], [Pickup(0.0)],
 ...               RenderSettings(duration_s=0.1))
@@ -22,12 +22,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from .beam import Beam
-from .errors import ParameterError
-from .excitation import Excitation, Hammer, Pluck
-from .linear import linear_model
-from .pickup import Pickup
-from .schemes import get_scheme
+from ..model.beam import Beam
+from ..errors import ParameterError
+from ..audio.excitation import Excitation, Hammer, Pluck
+from ..model.linear import linear_model
+from ..audio.pickup import Pickup
+from ..schemes import get_scheme
 
 MODELS = {"nonlinear": "lgvi", "linear": "modal"}
 
@@ -45,12 +45,12 @@ class RenderSettings:
     model : {"nonlinear", "linear", "auto"}
         The geometrically exact beam, or its linearisation (same discretisation), or
         ``"auto"``: the cheapest model that meets a 1-cent tolerance on the partials
-        below 5 kHz (:func:`reissner_audio.planner.plan`).
+        below 5 kHz (:func:`reissner_audio.engine.planner.plan`).
     scheme : str, optional
         A registered scheme; default ``"lgvi"`` for nonlinear, ``"modal"`` for linear.
     oversample : "auto" or int
         Simulation steps per output sample, ``Δt = 1/(K fs)``. ``"auto"`` picks the
-        smallest K that runs at ``ω_max Δt ≤ 1.6`` (DESIGN.md §8).
+        smallest K that runs at ``ω_max Δt ≤ 1.6`` (docs/theory.md §8).
     normalize : {"peak", "none"}
         ``"peak"`` scales the finished render to −1 dBFS (the gain is reported);
         ``"none"`` keeps physical units (m, m/s, m/s², strain) in a float WAV.
@@ -207,15 +207,15 @@ class Scene:
         direction: ``Σ_k (φ_k·d)²/ω_k²`` over the elastic modes."""
         import numpy as np
 
-        from .loads import node_weights
+        from ..model.loads import node_weights
 
         lm = linear_model(self.beam)
         nodes, w = node_weights(self.beam, position_m)
         d = np.asarray(direction, float)
         shapes = lm.mode_shapes.reshape(self.beam.nodes, 6, -1)
         # straight rest shape: body linear axes = spatial axes up to the rest rotation
-        from .beam import rest_configuration
-        from .lie import quat_to_matrix
+        from ..model.beam import rest_configuration
+        from ..model.lie import quat_to_matrix
 
         q0, _ = rest_configuration(self.beam)
         proj = sum(wi * (d @ quat_to_matrix(q0[j])) @ shapes[j, 3:] for j, wi in zip(nodes, w))

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from ._numba import kernel
-from .lie import cayinv_s, qconjmul_s, qrot_s, qrotT_s
+from .._numba import kernel
+from ..model.lie import cayinv_s, qconjmul_s, qrot_s, qrotT_s
 
 DISPLACEMENT, VELOCITY, ACCELERATION, STRAIN = 0, 1, 2, 3
 

@@ -16,12 +16,12 @@ protects against.
 
 Everything is computed at run time from the model (``ω_max``, stability limits,
 partials), so the studies follow any change of the discrete model. Pure computation:
-no printing, no plotting, no files (see :mod:`reissner_audio.plots` and the
+no printing, no plotting, no files (see :mod:`reissner_audio.studies.plots` and the
 ``examples/`` scripts).
 
 Examples
 --------
->>> from reissner_audio.studies import stability_map
+>>> from reissner_audio.studies.charts import stability_map
 >>> m = stability_map("pinned-strip", "lgvi", omega_dt=(1.0, 2.5), strengths=(1e-3,),
 ...                   overrides={"beam.elements": 4}, duration_s=0.05)  # doctest: +SKIP
 >>> m.status_grid()                                                     # doctest: +SKIP
@@ -40,12 +40,12 @@ import scipy.signal
 
 from . import analysis
 from .compare import strength_overrides
-from .errors import InstabilityError, ParameterError
-from .linear import linear_model
-from .presets import load_preset
-from .renderer import render
-from .scene import Scene
-from .schemes import get_scheme
+from ..errors import InstabilityError, ParameterError
+from ..model.linear import linear_model
+from ..presets.loader import load_preset
+from ..engine.renderer import render
+from ..engine.scene import Scene
+from ..schemes import get_scheme
 
 __all__ = [
     "CELL_STATES", "Partials", "WorkPrecisionRow", "Reference", "WorkPrecisionResult", "work_precision",
@@ -128,9 +128,9 @@ def measure_partials(x: np.ndarray, fs_hz: float, band_hz: float, n_max: int = 1
     """Frequencies of the partials of a ringing signal below ``band_hz``.
 
     The one estimator of both studies: the strongest peaks of a Hann-windowed spectrum
-    (:func:`reissner_audio.analysis.spectral_peaks`, ``rel_height`` of the largest),
+    (:func:`reissner_audio.studies.analysis.spectral_peaks`, ``rel_height`` of the largest),
     refined together by a least-squares fit of damped sinusoids
-    (:func:`reissner_audio.analysis.fit_sinusoids`) when there are at most
+    (:func:`reissner_audio.studies.analysis.fit_sinusoids`) when there are at most
     :data:`FIT_MAX_PARTIALS` of them (the peaks alone otherwise).
 
     Parameters
@@ -221,7 +221,7 @@ def match_partials(reference_hz: Sequence[float], x: np.ndarray, fs_hz: float, b
 def spectral_error_db(x: np.ndarray, reference: np.ndarray, fs_hz: float, band_hz: float) -> float:
     """Spectral error of ``x`` against ``reference`` below ``band_hz`` (dB).
 
-    :func:`reissner_audio.analysis.difference_db` of the Hann-windowed magnitude
+    :func:`reissner_audio.studies.analysis.difference_db` of the Hann-windowed magnitude
     spectra: ``10 log10(Σ(|X| − |R|)² / Σ|R|²)`` over the bins below ``band_hz``;
     insensitive to phase, −20 dB for a 10 % error in level. Signals of different
     sample rates are compared on the reference's frequency grid (the same duration).
@@ -596,7 +596,7 @@ class StabilityMap:
         Largest angular frequency of the linearised model (rad/s).
     limit_omega_dt : float or None
         The explicit scheme's stability limit as ``ω_max Δt`` (2 without losses, a
-        little less with them, DESIGN.md §3); None for a scheme without a limit.
+        little less with them, docs/theory.md §3); None for a scheme without a limit.
     omega_dt, strengths : tuple of float
         The grid (columns, rows).
     tolerance_cents, band_hz, duration_s : float
@@ -653,7 +653,7 @@ def _omega_max(scheme: str, beam) -> float:
     """The ω_max that sets the scheme's step (rad/s): the in-plane one for the planar
     scheme (it moves only the in-plane modes), else the linearised model's."""
     if scheme == "lgvi-planar":
-        from .schemes.planar import inplane_omega_max
+        from ..schemes.planar import inplane_omega_max
 
         return float(inplane_omega_max(beam))
     return linear_model(beam).omega_max
@@ -695,11 +695,11 @@ def stability_map(
     omega_dt : sequence of float
         Steps as ``ω_max Δt`` (ω_max of the linearised model of the scene's mesh:
         :attr:`reissner_audio.LinearModel.omega_max`, rad/s). The explicit schemes
-        are stable below about 2 (DESIGN.md §3); the intrinsic and modal schemes at
+        are stable below about 2 (docs/theory.md §3); the intrinsic and modal schemes at
         any step.
     strengths : sequence of float
         Factors on the preset's excitation strength (every excitation,
-        :func:`reissner_audio.compare.strength_overrides`).
+        :func:`reissner_audio.studies.compare.strength_overrides`).
     tolerance_cents : float
         A cell whose partials are off the reference by more than this (cents) is
         ``"inaccurate"``.
@@ -773,7 +773,7 @@ def stability_map(
     limit = getattr(cls, "stability_limit_s", None)
     limit_x = None if limit is None else limit(beam) * w
 
-    # the reference at each strength (DESIGN.md §3: the explicit scheme converges as Δt²)
+    # the reference at each strength (docs/theory.md §3: the explicit scheme converges as Δt²)
     ref_scheme = "intrinsic" if scheme == "intrinsic" else "lgvi"
     k_ref, fs_ref = _step_grid(_omega_max(ref_scheme, beam), ref_x, fs_nom)
     refs = []
@@ -825,7 +825,7 @@ def stability_map(
 def _forced_run(preset, overrides: Mapping, scheme: str, strength: float, duration_s: float, dt_s: float) -> str:
     """Run an explicit scheme at a step its front door refuses (``check_stability=False``)
     with the scene's excitations as loads: ``"unstable: …"`` or ``"finite"``."""
-    from .schemes import Load, solve
+    from ..schemes import Load, solve
 
     over = dict(overrides)
     scene = load_preset(preset, over)

@@ -31,12 +31,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError
-from .excitation import Force, Hammer, Pluck, Strike
-from .linear import linear_model
-from .loads import node_weights
+from ..errors import ParameterError
+from ..audio.excitation import Force, Hammer, Pluck, Strike
+from ..model.linear import linear_model
+from ..model.loads import node_weights
 from .scene import Scene
-from .schemes import SCHEMES
+from ..schemes import SCHEMES
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 #: Above this estimated nonlinear shift (cents) the partials glide audibly and the
@@ -155,7 +155,7 @@ def excitation_plane_rotation(scene: Scene) -> np.ndarray | None:
     """The rotation about x taking the one plane through the axis that every excitation
     lies in onto x–y (its direction's (y, z) part onto +y), or None if they span no
     single plane or none leaves the axis."""
-    from .schemes.planar import PLANAR_TOL
+    from ..schemes.planar import PLANAR_TOL
 
     yz = [np.asarray(e.direction, float)[1:] for e in scene.excitations]
     yz = [v for v in yz if np.hypot(*v) > PLANAR_TOL]
@@ -262,7 +262,7 @@ def _band_partials(beam, band_hz: float, inplane: bool = False) -> np.ndarray:
     plane (:func:`~reissner_audio.schemes.planar.inplane_modes`), all that a planar
     scene excites and hears."""
     if inplane:
-        from .schemes.planar import inplane_modes
+        from ..schemes.planar import inplane_modes
 
         f = inplane_modes(beam)[0] / (2 * math.pi)
     else:

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 
 def _design(t: np.ndarray, f: np.ndarray, decay: np.ndarray | None) -> np.ndarray:

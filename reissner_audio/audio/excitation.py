@@ -1,4 +1,4 @@
-"""Excitations in physical units: strike, hammer, pluck, force (DESIGN.md §8).
+"""Excitations in physical units: strike, hammer, pluck, force (docs/theory.md §8).
 
 Each excitation is a small validated dataclass. Strike, pluck and force are load
 *signals*: they fill, for any range of global step indices, the force (N) that the
@@ -18,7 +18,7 @@ from typing import ClassVar
 import numpy as np
 
 from ._excitation_kernels import force_cells, one_minus_cosine_cells
-from .errors import ParameterError
+from ..errors import ParameterError
 
 
 def _finite(name: str, value, lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:

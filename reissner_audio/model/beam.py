@@ -1,11 +1,11 @@
-"""The physical beam: section, material, losses, boundary conditions (DESIGN.md §2, §7).
+"""The physical beam: section, material, losses, boundary conditions (docs/theory.md §2, §7).
 
 All quantities are SI. Field names match the preset keys (``radius_m``,
 ``density_kg_m3`` ...), and every validation error names the field it rejects.
 
 Examples
 --------
->>> from reissner_audio.beam import Beam, Section, Material
+>>> from reissner_audio.model.beam import Beam, Section, Material
 >>> bar = Beam(length_m=0.5, section=Section.circle(radius_m=0.005),
 ...            material=Material.steel(), elements=32)
 >>> round(bar.mass_kg, 4)
@@ -20,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
@@ -246,7 +246,7 @@ class Section:
 
 @dataclass(frozen=True)
 class Losses:
-    """Frequency-dependent losses given as two T60 targets (DESIGN.md §7).
+    """Frequency-dependent losses given as two T60 targets (docs/theory.md §7).
 
     Air drag ``−α J χ`` (amplitude decay ``α/2``) plus Kelvin–Voigt damping
     ``σ_d = η C ė`` (decay ``η ω²/2``): the two targets fix ``α`` and ``η``.
@@ -355,17 +355,17 @@ class Beam:
         Initial (rest) curvature and twist ``κ0`` (1/m) in the material frame:
         ``(twist, κ2, κ3)``. The rest shape is a helix of constant strain.
     strain_map : {"cayley", "exp"}
-        Local coordinates of the element strain (DESIGN.md §3): ``"cayley"`` is cheap
+        Local coordinates of the element strain (docs/theory.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
         exact at any N, at about twice the cost of the element stress.
     inertia_lumping : {"segment", "point"}
-        What each node carries (DESIGN.md §3, corrected). ``"segment"``: the exact inertia
+        What each node carries (docs/theory.md §3, corrected). ``"segment"``: the exact inertia
         of the rigid piece of beam it stands for — the interior node's segment
         ``[x_j − h/2, x_j + h/2]`` adds ``ρA h²/12`` to the bending rotary inertia, and
         an end node's half segment has its centre of mass ``h/4`` inside the beam. This
         cancels the leading O(h²) error of the bending partials (about 10× smaller
         errors at the same N) and halves the highest (shear cut-off) frequency, hence
-        the explicit step count. ``"point"``: the lumped ``h w_j J`` of DESIGN.md §3.
+        the explicit step count. ``"point"``: the lumped ``h w_j J`` of docs/theory.md §3.
     """
 
     length_m: float
@@ -520,7 +520,7 @@ def rest_configuration(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """Quaternions ``(N+1, 4)`` and positions ``(N+1, 3)`` (m) of the rest shape.
 
     Node 0 sits at the origin with the material frame on the spatial axes, and
-    ``H_{j+1} = H_j τ(h ε_ref)`` (or ``exp``, with the exp strain map; DESIGN.md §3),
+    ``H_{j+1} = H_j τ(h ε_ref)`` (or ``exp``, with the exp strain map; docs/theory.md §3),
     so every element has exactly the reference strain: a straight beam along x, or a
     helix for a curved one.
     """

@@ -1,4 +1,4 @@
-"""Numba kernel of the streaming decimating FIR (DESIGN.md §8). Array-only.
+"""Numba kernel of the streaming decimating FIR (docs/theory.md §8). Array-only.
 
 The filter is a linear-phase FIR ``h`` of odd length ``L`` (symmetric, ``h[j] = h[L-1-j]``)
 evaluated only at the kept instants ``t = m·K`` of the input clock (a decimating
@@ -15,7 +15,7 @@ does not depend on how the input stream is cut into blocks.
 """
 from __future__ import annotations
 
-from ._numba import kernel
+from .._numba import kernel
 
 
 @kernel

@@ -1,4 +1,4 @@
-"""What is heard, where (DESIGN.md §8): pickups along the beam.
+"""What is heard, where (docs/theory.md §8): pickups along the beam.
 
 A pickup reads, at ``position_m`` (interpolated between the two nearest nodes),
 displacement (m), velocity (m/s), acceleration (m/s²) along a spatial direction or a
@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 from .excitation import unit_direction
 
 QUANTITIES = {"displacement": 0, "velocity": 1, "acceleration": 2, "strain": 3}

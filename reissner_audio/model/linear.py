@@ -1,4 +1,4 @@
-"""The linearised model of the discrete action about the rest state (DESIGN.md §5).
+"""The linearised model of the discrete action about the rest state (docs/theory.md §5).
 
 The mass matrix is block diagonal, ``M = diag(h w_j 𝕁_j)`` (:meth:`Beam.node_mass_matrices`;
 diagonal but for the two ends' rotation–translation coupling); the stiffness ``K`` is the Jacobian of the
@@ -41,7 +41,7 @@ class LinearModel:
 
     Examples
     --------
-    >>> from reissner_audio.beam import Beam, Section, Material
+    >>> from reissner_audio.model.beam import Beam, Section, Material
     >>> lm = LinearModel(Beam(0.5, Section.circle(0.005), Material.steel(), elements=16))
     >>> f = lm.frequencies_hz  # ascending, rigid-body modes first (≈ 0 Hz)
     """
@@ -131,7 +131,7 @@ class LinearModel:
     @property
     def omega_max(self) -> float:
         """Largest angular frequency of the discrete model (rad/s): the explicit scheme
-        is stable for ``ω_max Δt < 2`` (DESIGN.md §3)."""
+        is stable for ``ω_max Δt < 2`` (docs/theory.md §3)."""
         return float(self._eig[0][-1])
 
     def stable_step_s(self, margin: float = 1.6) -> float:
@@ -140,7 +140,7 @@ class LinearModel:
 
     def explicit_stability_limit_s(self, omega: float | None = None) -> float:
         """Largest stable step (s) of an explicit (leapfrog-type) scheme on this model
-        with its losses (DESIGN.md §3 "Stability").
+        with its losses (docs/theory.md §3 "Stability").
 
         Mode ω with explicit damping ``c = α + η ω²`` steps as
         ``z² + (ω²Δt² + cΔt − 2) z + (1 − cΔt) = 0``; both roots stay in the unit disc

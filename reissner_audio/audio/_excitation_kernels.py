@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from ._numba import helper, kernel
+from .._numba import helper, kernel
 
 
 @kernel

@@ -1,7 +1,7 @@
 """Numba kernel of a streaming biquad (array-only): the output high-pass."""
 from __future__ import annotations
 
-from ._numba import kernel
+from .._numba import kernel
 
 
 @kernel

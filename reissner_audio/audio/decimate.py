@@ -1,6 +1,6 @@
 """Streaming anti-alias decimation from the simulation rate ``K·fs`` to the audio rate ``fs``.
 
-DESIGN.md §8: the simulation runs at ``K·fs``; an ultrasonic shear or axial mode must
+docs/theory.md §8: the simulation runs at ``K·fs``; an ultrasonic shear or axial mode must
 not fold into the audible band. :class:`Decimator` low-passes with a linear-phase FIR
 (Kaiser window, length from :func:`scipy.signal.kaiserord`, then checked on a dense
 frequency grid) and keeps every ``K``-th sample, computing only the kept outputs.
@@ -31,7 +31,7 @@ import numpy as np
 import scipy.signal
 
 from ._decimate_kernels import decimate_block
-from .errors import ParameterError
+from ..errors import ParameterError
 
 #: Default upper bound of the passband edge (Hz).
 DEFAULT_MAX_PASSBAND_HZ = 20_000.0

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .audio_io import WavReport, normalize, write_wav
-from .errors import ParameterError
+from ..audio.wav_io import WavReport, normalize, write_wav
+from ..errors import ParameterError
 from .scene import Scene
 from .synth import Synth
 
@@ -115,7 +115,7 @@ def render(
     -----
     A nonlinear scene without a chosen scheme that moves in a plane renders with
     ``"lgvi-planar"`` at the 3D scheme's step (the :class:`Synth` does it,
-    :func:`~reissner_audio.planner.planar_equivalent`): the same signal, 2–2.5× faster;
+    :func:`~reissner_audio.engine.planner.planar_equivalent`): the same signal, 2–2.5× faster;
     ``RenderResult.scheme`` says which scheme ran.
     """
     import time
@@ -125,7 +125,7 @@ def render(
             raise ParameterError("overrides", overrides, "None for a Scene (overrides apply to presets)")
         scene = preset
     else:
-        from .presets import load_preset
+        from ..presets.loader import load_preset
 
         scene = load_preset(preset, overrides)
     synth = Synth(scene)  # a planar scene runs on SE(2), the same signal (Synth docstring)

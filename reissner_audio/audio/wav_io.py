@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 import soundfile as sf
 
-from .errors import ParameterError, ReissnerError
+from ..errors import ParameterError, ReissnerError
 
 __all__ = [
     "AudioIOError",

@@ -16,7 +16,7 @@ Examples
 
 A nonlinear scene without a chosen scheme whose excitations and pickups keep it in a
 plane runs on ``"lgvi-planar"`` (turned a quarter turn about x if the plane is x–z, as
-:func:`~reissner_audio.planner.planar_equivalent`), at the 3D scheme's step, until a
+:func:`~reissner_audio.engine.planner.planar_equivalent`), at the 3D scheme's step, until a
 live event leaves the plane: then the state moves into ``"lgvi"`` and the render goes
 on in 3D. The planar scheme is the 3D one restricted to the plane, so the output is
 that of a 3D ``Synth`` (bit for bit in x–y, to round-off once turned), at about half
@@ -28,16 +28,16 @@ import dataclasses
 
 import numpy as np
 
-from ._filter_kernels import biquad_inplace
-from ._pickup_kernels import pickup_signals
-from .beam import rest_configuration
-from .decimate import Decimator
-from .errors import ParameterError
-from .excitation import Excitation, Force, Strike, unit_direction
-from .loads import LoadMap
+from ..audio._filter_kernels import biquad_inplace
+from ..audio._pickup_kernels import pickup_signals
+from ..model.beam import rest_configuration
+from ..audio.decimate import Decimator
+from ..errors import ParameterError
+from ..audio.excitation import Excitation, Force, Strike, unit_direction
+from ..model.loads import LoadMap
 from .scene import Scene
-from .schemes import Diagnostics, get_scheme
-from .schemes.base import RECORD_WIDTH
+from ..schemes import Diagnostics, get_scheme
+from ..schemes.base import RECORD_WIDTH
 
 
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
@@ -77,7 +77,7 @@ class Synth:
     def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
         """Build from a preset name or TOML path, with dotted-key ``overrides``
         (e.g. ``{"render.duration_s": 0.5}``)."""
-        from .presets import load_preset
+        from ..presets.loader import load_preset
 
         return cls(load_preset(name_or_path, overrides))
 

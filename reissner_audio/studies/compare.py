@@ -24,7 +24,7 @@ output folder is left as it was. This module prints nothing.
 
 Examples
 --------
->>> from reissner_audio.compare import strength_overrides
+>>> from reissner_audio.studies.compare import strength_overrides
 >>> import reissner_audio as ra
 >>> strength_overrides(ra.load_preset("steel-bar"), 10.0)
 {'excitation[0].impulse_ns': 0.02}
@@ -45,13 +45,13 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
-from .audio_io import AudioIOError, write_wav
-from .errors import ParameterError
-from .excitation import Force, Hammer, Pluck, Strike
-from .linear import linear_model
-from .presets import load_preset
-from .renderer import RenderResult, render
-from .scene import Scene
+from ..audio.wav_io import AudioIOError, write_wav
+from ..errors import ParameterError
+from ..audio.excitation import Force, Hammer, Pluck, Strike
+from ..model.linear import linear_model
+from ..presets.loader import load_preset
+from ..engine.renderer import RenderResult, render
+from ..engine.scene import Scene
 
 __all__ = [
     "STRENGTH_KEYS", "DEFAULT_AMPLITUDES", "strength_overrides", "PairRender", "render_pair",
@@ -436,7 +436,7 @@ def fundamental_tracks(
     In the first (weakest) render it is the track that ends nearest the linear
     fundamental ``f0``; in each stronger one, the track whose end (where it has decayed
     most) comes nearest the previous render's track. Tracks come from
-    :func:`~reissner_audio.analysis.stft_partials` (frames of ``frame_s``, default 8
+    :func:`~reissner_audio.studies.analysis.stft_partials` (frames of ``frame_s``, default 8
     periods of ``f0``, hop an eighth of that).
 
     Parameters
@@ -484,7 +484,7 @@ def fundamental_tracks(
 
 
 def _difference(nl: np.ndarray, lin: np.ndarray) -> float:
-    """:func:`~reissner_audio.analysis.difference_db`, NaN if the linear render is silent."""
+    """:func:`~reissner_audio.studies.analysis.difference_db`, NaN if the linear render is silent."""
     return analysis.difference_db(nl, lin) if np.any(lin) else math.nan
 
 

@@ -1,7 +1,7 @@
 """A pluginval-style validation suite: every check on any preset, built-in or a user file.
 
 ``reissner-audio validate PRESET [--seed N] [--strictness 1..10] [--set KEY=VALUE ...]``
-runs the checks below and prints one line each (:mod:`reissner_audio.cli`; this module
+runs the checks below and prints one line each (:mod:`reissner_audio.cli.main`; this module
 never prints). Each check is a function ``check_xxx(ctx) -> CheckResult``; a higher
 strictness tries more cases and renders longer excerpts. Every check renders SHORT
 excerpts (strictness 1: 0.02 s for the structural checks).
@@ -104,9 +104,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InstabilityError, ParameterError, PresetError, ReissnerError
-from .scene import Scene
-from .synth import Synth
+from ..errors import InstabilityError, ParameterError, PresetError, ReissnerError
+from ..engine.scene import Scene
+from ..engine.synth import Synth
 
 __all__ = [
     "CheckResult", "Hooks", "Context", "CHECKS", "DEFAULT_STRICTNESS", "BLOCK_SIZES", "RATES_HZ",
@@ -203,25 +203,25 @@ class _Tally:
 
 # ------------------------------------------------------------------------ context
 def _default_scene_from_dict(*args, **kwargs):
-    from .presets import scene_from_dict
+    from ..presets.loader import scene_from_dict
 
     return scene_from_dict(*args, **kwargs)
 
 
 def _default_write_wav(*args, **kwargs):
-    from .audio_io import write_wav
+    from ..audio.wav_io import write_wav
 
     return write_wav(*args, **kwargs)
 
 
 def _default_read_wav(*args, **kwargs):
-    from .audio_io import read_wav
+    from ..audio.wav_io import read_wav
 
     return read_wav(*args, **kwargs)
 
 
 def _default_render_to_wav(*args, **kwargs):
-    from .renderer import render_to_wav
+    from ..engine.renderer import render_to_wav
 
     return render_to_wav(*args, **kwargs)
 
@@ -272,7 +272,7 @@ class Context:
 
     def __init__(self, preset, overrides: Mapping | None = None, *, seed: int = 0,
                  strictness: int = DEFAULT_STRICTNESS, jobs: int | None = None, hooks: Hooks | None = None) -> None:  # fmt: skip
-        from .presets import apply_overrides, find_preset, load_preset
+        from ..presets.loader import apply_overrides, find_preset, load_preset
 
         self.seed = _check_int("seed", seed, 0, 2**32 - 1)
         self.strictness = _check_int("strictness", strictness, 1, 10)
@@ -293,7 +293,7 @@ class Context:
     def derive(self, overrides: Mapping | None = None, *, lossless: bool = False) -> Scene:
         """The preset (with the user's overrides) plus ``overrides``; ``lossless`` drops
         the ``[beam.loss]`` table."""
-        from .presets import scene_from_dict
+        from ..presets.loader import scene_from_dict
 
         data = copy.deepcopy(self.data)
         if lossless and isinstance(data.get("beam"), dict):
@@ -405,7 +405,7 @@ def _strike_spec(scene: Scene) -> tuple[float, tuple[float, float, float], float
 
 def _excitation_end_s(scene: Scene) -> float:
     """When the scene's excitations have stopped pushing (s); inf for a live input."""
-    from .excitation import Hammer
+    from ..audio.excitation import Hammer
 
     end = 0.0
     for e in scene.excitations:
@@ -417,7 +417,7 @@ def _excitation_end_s(scene: Scene) -> float:
 
 
 def _lowest_elastic_hz(scene: Scene) -> float:
-    from .linear import linear_model
+    from ..model.linear import linear_model
 
     f = linear_model(scene.beam).frequencies_hz
     f = f[f > max(1.0, 1e-6 * f.max())]
@@ -439,7 +439,7 @@ def _subnormals(a: np.ndarray) -> int:
 
 # ------------------------------------------------------------------ fundamentals
 def _peaks_with_levels(x: np.ndarray, fs: float, fmin: float, n: int = 10) -> tuple[np.ndarray, np.ndarray]:
-    from .analysis import spectral_peaks
+    from ..studies.analysis import spectral_peaks
 
     f = spectral_peaks(x, fs, n, fmin_hz=fmin, rel_height=1e-4)
     t = np.arange(len(x)) / fs
@@ -491,7 +491,7 @@ def _analysis_rate(x: np.ndarray, fs: float, f_low: float) -> tuple[np.ndarray, 
 
 
 def _fit_first(t: np.ndarray, x: np.ndarray, guesses: list[float]) -> tuple[float, float]:
-    from .analysis import fit_sinusoids
+    from ..studies.analysis import fit_sinusoids
 
     f, a = fit_sinusoids(t, x, guesses, damped=True)
     return float(f[0]), float(a[0])
@@ -709,7 +709,7 @@ def check_sample_rates(ctx: Context) -> CheckResult:
     the check is of the audio path, not of the step. A nearly linear scene measures
     ~0 there, so its limit stays 1 cent.
     """
-    from .renderer import render
+    from ..engine.renderer import render
 
     rates = _rates(ctx.strictness)
     scene, note = _measurement_scene(ctx, ctx.budget / len(rates), {"render.normalize": "none", "render.highpass_hz": 0.0})
@@ -1123,7 +1123,7 @@ def check_guard(ctx: Context) -> CheckResult:
         except ReissnerError as exc:
             tally.case(not list(d3.iterdir()), f"render loop with a NaN: {exc}; a file was left")
         # 4. render_to_wav of a runaway strike (only a nonlinear scheme can run away)
-        from .schemes import get_scheme
+        from ..schemes import get_scheme
 
         if get_scheme(scheme_name).nonlinear:
             pos, d, _ = _strike_spec(scene)
@@ -1319,7 +1319,7 @@ def _get_parent(data: dict, path: tuple) -> tuple[object, object] | None:
 
 
 def _apply_op(data: dict, op: tuple) -> None:
-    from .presets import KIND_KEYS, SHAPE_KEYS
+    from ..presets.loader import KIND_KEYS, SHAPE_KEYS
 
     kind = op[0]
     if kind in ("set", "scale", "delete", "unit", "table"):
@@ -1398,7 +1398,7 @@ def _apply_op(data: dict, op: tuple) -> None:
 def _fuzz_strategy(base: dict):
     import hypothesis.strategies as st
 
-    from .presets import KIND_KEYS, SHAPE_KEYS
+    from ..presets.loader import KIND_KEYS, SHAPE_KEYS
 
     leaves, tables = _paths(base)
     leaves = [p for p in leaves if p]
@@ -1612,7 +1612,7 @@ def _soundfile_write_raises(exc_type: type[BaseException], after_frames: int = 0
 
 def check_wav(ctx: Context) -> CheckResult:
     """WAV round trips, clipping without wrap, NaN refusal, atomic writes (as-is excerpt)."""
-    from .audio_io import ClippingWarning
+    from ..audio.wav_io import ClippingWarning
 
     tally = _Tally()
     rng = ctx.rng("wav")

@@ -1,4 +1,4 @@
-"""SE(3) algebra: twists, wrenches, the Cayley map and its differential (DESIGN.md §1, §3).
+"""SE(3) algebra: twists, wrenches, the Cayley map and its differential (docs/theory.md §1, §3).
 
 Two layers live here.
 
@@ -8,7 +8,7 @@ Two layers live here.
 * Array functions (``hat``, ``ad``, ``coad``, ``cayley``, ``cayley_inv``,
   ``dcayinv_T``, ``exp_se3``, ``log_se3``, ...) wrap them for tests and set-up code.
 
-Conventions (DESIGN.md §1): a twist is ``xi = (omega, v)`` (angular first), a wrench
+Conventions (docs/theory.md §1): a twist is ``xi = (omega, v)`` (angular first), a wrench
 ``mu = (m, f)``; a configuration is ``H = (R, r)`` with ``R`` stored as a unit
 quaternion ``q = (w, x, y, z)`` that maps body to spatial vectors.
 """
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ._numba import helper, kernel
+from .._numba import helper, kernel
 
 # --------------------------------------------------------------------------- 3-vectors
 
@@ -75,7 +75,7 @@ def cay_s(w0, w1, w2, v0, v1, v2):
     """Cayley map ``τ(x)`` of ``x = (ω, v)``: returns the quaternion and translation.
 
     Rotation: quaternion ``(1, ω/2)/√(1+|ω|²/4)``; translation
-    ``4/(4+|ω|²) (v + ½ ω×v + ¼ ω (ω·v))`` (DESIGN.md §3).
+    ``4/(4+|ω|²) (v + ½ ω×v + ¼ ω (ω·v))`` (docs/theory.md §3).
     """
     ww = w0 * w0 + w1 * w1 + w2 * w2
     s = 1.0 / math.sqrt(1.0 + 0.25 * ww)
@@ -113,7 +113,7 @@ def dcayinvT_s(w0, w1, w2, v0, v1, v2, m0, m1, m2, f0, f1, f2):
     """``D(x)ᵀ μ`` with ``D(x) = dτ⁻¹_x`` right-trivialised, ``x = (ω, v)``, ``μ = (m, f)``.
 
     ``D(x)ᵀ (m, f) = (m + ½ ω×m + ¼ ω(ω·m) + ½ v×g, g)``, ``g = f + ½ ω×f``
-    (DESIGN.md §3).
+    (docs/theory.md §3).
     """
     a0, a1, a2 = cross_s(w0, w1, w2, f0, f1, f2)
     g0 = f0 + 0.5 * a0

@@ -1,4 +1,4 @@
-"""Kernels of the spatial discretisation shared by every scheme (DESIGN.md §3).
+"""Kernels of the spatial discretisation shared by every scheme (docs/theory.md §3).
 
 Discrete strain of an element from its two node configurations, its stress and the
 elastic node forces. Array-only numba code; the time schemes and the linearised model
@@ -6,7 +6,7 @@ both call these, so they see one and the same discrete beam.
 """
 from __future__ import annotations
 
-from ._numba import helper, kernel
+from .._numba import helper, kernel
 from .lie import cayinv_s, cross_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrot_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
@@ -17,7 +17,7 @@ CAYLEY, EXP = 0, 1  # strain maps
 def add_spatial_momentum(out, w, q, r, j, m0, m1, m2, f0, f1, f2):
     """``out[1:7] += w · Ad*_{H_j⁻¹} (m, f)``: a body momentum ``(m, f)`` of node ``j``
     seen from the origin, angular ``R m + r × R f`` (N·m·s), linear ``R f`` (N·s)
-    (DESIGN.md §3, the discrete momentum)."""
+    (docs/theory.md §3, the discrete momentum)."""
     a0, a1, a2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], m0, m1, m2)
     l0, l1, l2 = qrot_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], f0, f1, f2)
     c0, c1, c2 = cross_s(r[j, 0], r[j, 1], r[j, 2], l0, l1, l2)
@@ -32,7 +32,7 @@ def add_spatial_momentum(out, w, q, r, j, m0, m1, m2, f0, f1, f2):
 @helper
 def element_strain(q, r, j, strain_map):
     """Local coordinates ``x = h ε_j`` of element ``j``: ``τ⁻¹(H_j⁻¹ H_{j+1})`` (Cayley)
-    or ``log(H_j⁻¹ H_{j+1})`` (exp), DESIGN.md §3 "Strain map"."""
+    or ``log(H_j⁻¹ H_{j+1})`` (exp), docs/theory.md §3 "Strain map"."""
     rw, rx, ry, rz = qconjmul_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], q[j + 1, 0], q[j + 1, 1], q[j + 1, 2], q[j + 1, 3])
     if rw < 0.0:
         rw, rx, ry, rz = -rw, -rx, -ry, -rz
@@ -91,7 +91,7 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
 @kernel
 def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
     """Elastic right-hand side ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every
-    node into ``out[N+1, 6]``. Used to build the linearised stiffness (DESIGN.md §5)
+    node into ``out[N+1, 6]``. Used to build the linearised stiffness (docs/theory.md §5)
     from the very same discrete forces the schemes use."""
     n_el = q.shape[0] - 1
     Ch = C / h
