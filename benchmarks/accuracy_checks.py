@@ -118,7 +118,7 @@ def glide_mesh() -> dict:
 def sample_rate_step() -> dict:
     import dataclasses
 
-    from reissner_audio.validate import checks as V
+    from reissner_audio.validate import _fit as V
     from reissner_audio.engine.renderer import render
 
     over = {"render.normalize": "none", "render.highpass_hz": 0.0, "render.duration_s": 0.225}

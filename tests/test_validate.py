@@ -1,4 +1,4 @@
-"""The validation suite (reissner_audio.validate.checks, ``reissner-audio validate``).
+"""The validation suite (reissner_audio.validate, ``reissner-audio validate``).
 
 1. Every shipped preset at strictness 1: the full suite on four presets, the cheap
    checks on the three expensive ones (K ≈ 70–170 substeps per sample: the as-is
@@ -24,7 +24,7 @@ import pytest
 import soundfile as sf
 
 import reissner_audio as ra
-from reissner_audio.validate import checks as V
+import reissner_audio.validate as V
 from reissner_audio.cli.main import main
 from reissner_audio.errors import InstabilityError, PresetError, ReissnerError
 from reissner_audio.presets.loader import list_presets

@@ -283,7 +283,7 @@ def _seed(text: str) -> int:
 
 def cmd_validate(args) -> int:
     """Run the validation suite; one line per check with its figure."""
-    from ..validate.checks import Context, check_names, iter_validation
+    from ..validate import Context, check_names, iter_validation
 
     only = None
     if args.only:
