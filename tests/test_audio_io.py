@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
+from reissner_audio.audio import _paths as audio_paths
 from reissner_audio.audio import wav_io as audio_io
 from reissner_audio.audio.wav_io import (
     AudioIOError, ClippingWarning, NormalizedAudio, WavReport, normalize, read_wav,
@@ -160,7 +161,7 @@ def test_non_finite_refused_before_opening(tmp_path, bad, monkeypatch):
     x[3, 1] = bad
     x[7, 0] = np.nan
     opened = []
-    monkeypatch.setattr(audio_io.tempfile, "mkstemp",
+    monkeypatch.setattr(audio_paths.tempfile, "mkstemp",
                         lambda *a, **k: opened.append(1) or pytest.fail("opened"))
     with pytest.raises(ParameterError) as info:
         write_wav(tmp_path / "x.wav", x, RATE)
@@ -234,7 +235,7 @@ def test_failed_replace_cleans_up(tmp_path, monkeypatch):
     def bad_replace(src, dst):
         raise OSError(18, "Invalid cross-device link")
 
-    monkeypatch.setattr(audio_io.os, "replace", bad_replace)
+    monkeypatch.setattr(audio_paths.os, "replace", bad_replace)
     with pytest.raises(AudioIOError, match="cross-device"):
         write_wav(tmp_path / "out.wav", _signal(10, 1), RATE)
     assert list(tmp_path.iterdir()) == []
@@ -297,7 +298,7 @@ def test_unwritable_directory(tmp_path):
 def test_unwritable_directory_reported_even_as_root(tmp_path, monkeypatch):
     # Root ignores permission bits, so simulate what os.access reports for a user.
     real_access = os.access
-    monkeypatch.setattr(audio_io.os, "access",
+    monkeypatch.setattr(audio_paths.os, "access",
                         lambda p, mode, **kw: False if mode & os.W_OK else real_access(p, mode))
     with pytest.raises(ParameterError) as info:
         write_wav(tmp_path / "out.wav", _signal(10, 1), RATE)
@@ -309,7 +310,7 @@ def test_permission_denied_on_create_is_output_error(tmp_path, monkeypatch):
     def denied(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(audio_io.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(audio_paths.tempfile, "mkstemp", denied)
     with pytest.raises(ParameterError) as info:
         write_wav(tmp_path / "out.wav", _signal(10, 1), RATE)
     assert info.value.field == "output" and "Permission denied" in str(info.value)
@@ -319,7 +320,7 @@ def test_mkstemp_failure_is_output_error(tmp_path, monkeypatch):
     def no_space(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(audio_io.tempfile, "mkstemp", no_space)
+    monkeypatch.setattr(audio_paths.tempfile, "mkstemp", no_space)
     with pytest.raises(ParameterError) as info:
         write_wav(tmp_path / "out.wav", _signal(10, 1), RATE)
     assert info.value.field == "output" and "No space left" in str(info.value)

@@ -34,6 +34,20 @@ def _finite(name: str, value, lo: float | None = None, lo_open: bool = False, hi
     raise ParameterError(name, value, "a finite number" + (" " + " and ".join(rng) if rng else ""))
 
 
+#: Smallest strike impulse (N·s), pluck displacement (m) and hammer speed (m/s) accepted.
+#: A weaker excitation starts the state so close to float64's subnormal range (< 2.2e-308)
+#: that the render slows down tens of times and a FLOAT file cannot hold the signal
+#: (docs/hostile-inputs.md); a linear scene scales with the strength anyway.
+MIN_STRENGTH = 1e-100
+
+
+def _strength(name: str, value, hi: float | None = None) -> float:
+    x = _finite(name, value, 0.0, lo_open=True, hi=hi)
+    if x < MIN_STRENGTH:
+        raise ParameterError(name, value, f"at least {MIN_STRENGTH:g} (weaker drives the state into subnormal numbers)")
+    return x
+
+
 def unit_direction(name: str, value) -> np.ndarray:
     """A nonzero spatial 3-vector, normalised (ParameterError naming ``name``)."""
     try:
@@ -81,7 +95,7 @@ class Strike(Excitation):
     Parameters
     ----------
     impulse_ns : float
-        Impulse (N·s), > 0.
+        Impulse (N·s), at least :data:`MIN_STRENGTH` (1e-100).
     duration_s : float
         Pulse length (s), > 0; shorter is brighter (contact of a hard mallet ~0.2 ms).
     width_m : float
@@ -96,7 +110,7 @@ class Strike(Excitation):
     def __post_init__(self) -> None:
         super().__post_init__()
         p = self.name + "."
-        object.__setattr__(self, "impulse_ns", _finite(p + "impulse_ns", self.impulse_ns, 0.0, lo_open=True))
+        object.__setattr__(self, "impulse_ns", _strength(p + "impulse_ns", self.impulse_ns))
         object.__setattr__(self, "duration_s", _finite(p + "duration_s", self.duration_s, 0.0, lo_open=True, hi=10.0))
 
     @property
@@ -125,7 +139,7 @@ class Pluck(Excitation):
     def __post_init__(self) -> None:
         super().__post_init__()
         p = self.name + "."
-        object.__setattr__(self, "displacement_m", _finite(p + "displacement_m", self.displacement_m, 0.0, lo_open=True))
+        object.__setattr__(self, "displacement_m", _strength(p + "displacement_m", self.displacement_m))
         object.__setattr__(self, "duration_s", _finite(p + "duration_s", self.duration_s, 0.0, lo_open=True, hi=10.0))
 
     @property
@@ -214,7 +228,7 @@ class Hammer(Excitation):
     mass_kg : float
         Hammer mass (kg), > 0.
     speed_m_s : float
-        Speed at contact (m/s), > 0, along ``direction``.
+        Speed at contact (m/s), from :data:`MIN_STRENGTH` (1e-100) to 1000, along ``direction``.
     stiffness : float
         Felt stiffness k (N/m^p), > 0.
     exponent : float
@@ -234,7 +248,7 @@ class Hammer(Excitation):
         super().__post_init__()
         p = self.name + "."
         object.__setattr__(self, "mass_kg", _finite(p + "mass_kg", self.mass_kg, 0.0, lo_open=True))
-        object.__setattr__(self, "speed_m_s", _finite(p + "speed_m_s", self.speed_m_s, 0.0, lo_open=True, hi=1000.0))
+        object.__setattr__(self, "speed_m_s", _strength(p + "speed_m_s", self.speed_m_s, hi=1000.0))
         object.__setattr__(self, "stiffness", _finite(p + "stiffness", self.stiffness, 0.0, lo_open=True))
         object.__setattr__(self, "exponent", _finite(p + "exponent", self.exponent, 1.0, hi=5.0))
 

@@ -9,10 +9,13 @@ turns such an array into a WAV file without ever losing information silently:
   clipped, with a :class:`ClippingWarning`;
 * floating-point subtypes (``FLOAT``, ``DOUBLE``) keep every value; a value that does
   not fit in float32 is refused for ``FLOAT`` instead of being turned into ``inf``;
-* the file is written atomically: a temporary ``*.wav.part`` file in the target
-  directory is written, fsynced and then moved onto the target with
-  :func:`os.replace`.  On any failure (including ``KeyboardInterrupt``) the temporary
-  file is removed and an existing target is left untouched.
+* the container follows the name: ``.wav``, ``.flac`` (PCM_24 unless told), ``.ogg``
+  (Vorbis); any other ending is refused;
+* the file is written atomically (:mod:`._paths`): a private temporary made by
+  :func:`tempfile.mkstemp` in the target directory is written, fsynced and then moved
+  onto the target with :func:`os.replace`, which must be a new name or a regular file
+  (never a device, folder or FIFO).  On any failure (including ``KeyboardInterrupt``)
+  the temporary file is removed and an existing target is left untouched.
 
 Every error is a :class:`~reissner_audio.errors.ReissnerError`.
 """
@@ -20,8 +23,6 @@ from __future__ import annotations
 
 import math
 import os
-import stat
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ import numpy as np
 import soundfile as sf
 
 from ..errors import ParameterError, ReissnerError
+from ._paths import atomic_write, audio_format, check_output_path
 
 __all__ = [
     "AudioIOError",
@@ -53,6 +55,9 @@ MAX_CHANNELS = 1024
 MAX_SAMPLE_RATE_HZ = 2**31 - 1
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+#: The subtype of a FLAC or Ogg file when none is given (WAV: see :func:`write_wav`).
+_CONTAINER_SUBTYPE = {"FLAC": "PCM_24", "OGG": "VORBIS"}
 
 
 class AudioIOError(ReissnerError, OSError):
@@ -262,68 +267,15 @@ class WavReport:
         return self.summary
 
 
-def _check_output_dir(target: Path) -> Path:
-    directory = target.parent
-    if target.name in ("", ".", ".."):
-        raise ParameterError("output", str(target), "a file path (not a directory)")
-    if not directory.exists():
-        raise ParameterError("output", str(target),
-                             f"a path in an existing directory; {directory} does not exist")
-    if not directory.is_dir():
-        raise ParameterError("output", str(target),
-                             f"a path in a directory; {directory} is not a directory")
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise ParameterError("output", str(target),
-                             f"a path in a writable directory; {directory} is not writable")
-    if target.is_dir():
-        raise ParameterError("output", str(target),
-                             "a file path; it is an existing directory")
-    return directory
-
-
-def _new_file_mode(target: Path) -> int:
-    """Permissions for the new file: the existing target's, else 0o666 & ~umask."""
-    try:
-        return stat.S_IMODE(target.stat().st_mode)
-    except OSError:
-        pass
-    umask = None
-    try:  # Linux: read the umask without changing it (thread-safe)
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    umask = int(line.split()[1], 8)
-                    break
-    except (OSError, ValueError):
-        pass
-    if umask is None:
-        umask = os.umask(0o022)
-        os.umask(umask)
-    return 0o666 & ~umask
-
-
-def _fsync_dir(directory: Path) -> None:
-    """Make the rename durable (best effort; not available on every platform)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate_hz: int,
               subtype: str | None = None) -> WavReport:
-    """Write *audio* to a WAV file atomically and report what was written.
+    """Write *audio* to a WAV (or FLAC, Ogg Vorbis) file atomically and report what was written.
 
     Parameters
     ----------
     path : str or PathLike
-        Target file; its directory must exist and be writable.
+        Target file ending in ``.wav``, ``.flac`` or ``.ogg`` (the container); its
+        directory must exist and be writable; it is new or a regular file.
     audio : ndarray, shape (n, ch) or (n,)
         Finite samples; full scale is ±1.
     sample_rate_hz : int
@@ -331,7 +283,8 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate_hz: int,
     subtype : str or None
         A WAV subtype of :func:`soundfile.available_subtypes` (case-insensitive).
         ``None`` picks ``"PCM_24"`` when every ``|sample| <= 1`` and ``"FLOAT"``
-        otherwise (``"DOUBLE"`` if a value does not even fit in float32).
+        otherwise (``"DOUBLE"`` if a value does not even fit in float32); for
+        ``.flac`` ``"PCM_24"``, for ``.ogg`` ``"VORBIS"``.
 
     Fixed-point subtypes clip samples beyond ±1 to full scale (counted in
     ``clipped_samples``, with a :class:`ClippingWarning`); floating-point subtypes
@@ -356,6 +309,13 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate_hz: int,
             f"within the float32 range (|x| <= {_FLOAT32_MAX:.6g}) for subtype FLOAT; "
             "normalise first or use subtype DOUBLE")
 
+    target = check_output_path(path, "output")
+    fmt = audio_format(target)
+    if fmt != "WAV" and subtype is None:
+        subtype_name = _CONTAINER_SUBTYPE[fmt]
+    if not sf.check_format(fmt, subtype_name):
+        raise ParameterError("subtype", subtype_name, f"a subtype that {fmt} can store: " + ", ".join(sorted(sf.available_subtypes(fmt))))
+
     clipped = 0
     if subtype_name not in FLOAT_SUBTYPES:
         over = np.abs(data) > 1.0
@@ -366,47 +326,21 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate_hz: int,
             data = np.clip(data, -1.0, 1.0)
     data = np.ascontiguousarray(data)
 
-    try:
-        target = Path(os.fspath(path))
-    except TypeError:
-        raise ParameterError("output", path, "a file path (str or os.PathLike)") from None
-    directory = _check_output_dir(target)
-    mode = _new_file_mode(target)
-
-    # 2. Write to a temporary file next to the target, fsync, rename.
-    try:
-        fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.",
-                                        suffix=".wav.part")
-    except OSError as exc:
-        raise ParameterError("output", str(target),
-                             f"a path in a writable directory ({exc.strerror or exc})") from None
-    tmp = Path(tmp_name)
-    try:
-        os.close(fd)
+    def write(tmp: Path) -> None:
         with sf.SoundFile(tmp, mode="w", samplerate=rate, channels=data.shape[1],
-                          subtype=subtype_name, format="WAV") as handle:
+                          subtype=subtype_name, format=fmt) as handle:
             handle.write(data)
-        fd = os.open(tmp, os.O_RDWR)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
+
+    # 2. Write to a private temporary next to the target, fsync, rename.
+    try:
+        atomic_write(target, write, suffix=f".{fmt.lower()}.part")
     except BaseException as exc:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        except OSError:
-            pass  # nothing more we can do; the original exception matters
         if isinstance(exc, ReissnerError) or not isinstance(exc, Exception):
             raise  # KeyboardInterrupt, SystemExit, ... propagate unchanged
         if isinstance(exc, OSError) and not isinstance(exc, sf.LibsndfileError):
             raise AudioIOError(f"cannot write {target}: {exc}") from exc
         raise AudioIOError(
-            f"cannot write {target} as WAV {subtype_name}: {exc}") from exc
-    _fsync_dir(directory)
+            f"cannot write {target} as {fmt} {subtype_name}: {exc}") from exc
 
     report = WavReport(path=target, frames=int(data.shape[0]), channels=int(data.shape[1]),
                        subtype=subtype_name, clipped_samples=clipped, peak=peak,

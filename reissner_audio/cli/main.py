@@ -1,7 +1,9 @@
 """Command line: ``reissner-audio render | presets | info | compare | validate | bench``.
 
 Exit codes: 0 success; 2 bad input (one line naming the field, no traceback);
-3 the scheme became unstable (no file written); 130 interrupted (no file written).
+3 the scheme became unstable (no file written); 130 interrupted (no file written);
+143 / 129 SIGTERM / SIGHUP (handled like Ctrl-C: temporaries removed, nothing written);
+141 the reader of stdout went away (quietly, like standard Unix tools).
 ``validate``: 0 every check held, 1 a check failed, 2 bad input.
 ``compare`` writes a whole folder or nothing.
 This is the only module that prints.
@@ -120,9 +122,11 @@ def scene_info(scene) -> dict:
 
 
 def cmd_render(args) -> int:
-    from ..engine.renderer import render_to_wav
+    from ..engine.renderer import check_outputs, render_to_wav
+    from ..presets.loader import find_preset
 
     scene = _scene(args)
+    check_outputs(scene, args.output, args.diagnostics, find_preset(args.preset))  # before any work
     est = scene_info(scene)["estimated_realtime_factor"]
     bar, progress = _progress_bar("render", not args.quiet and scene.render.duration_s / est > 3.0)
 
@@ -137,7 +141,9 @@ def cmd_render(args) -> int:
         f"{result.scheme} at {result.oversample}x ({result.dt_s * 1e6:.3g} us), "
         f"{result.realtime_factor:.2f}x real time; peak {result.peak:.4g}"
     )
-    if result.normalize == "peak":
+    if result.peak == 0.0:
+        msg += "; SILENT: every sample is zero (no excitation reached the pickups)"
+    elif result.normalize == "peak":
         msg += f", gain {result.gain:.4g} (-1 dBFS)"
     if w.clipped_samples:
         msg += f"; CLIPPED {w.clipped_samples} samples"
@@ -340,11 +346,12 @@ def _study_out(args) -> "Path | None":  # noqa: F821
 
 def _write_study(out, stem: str, data: dict, plot, result) -> list:
     """Write ``stem``.json and ``stem``.png into ``out`` (created if needed)."""
+    from ..audio._paths import atomic_write, check_output_path
+
     out.mkdir(exist_ok=True)
-    path = out / f"{stem}.json"
-    tmp = out / f".{stem}.json.part"
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)
+    path = check_output_path(out / f"{stem}.json", "-o")
+    check_output_path(out / f"{stem}.png", "-o")
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=1), encoding="utf-8"), suffix=".json.part", field="-o")
     return [path, plot(result, out / f"{stem}.png")]
 
 
@@ -404,10 +411,24 @@ def load_fs(preset, over) -> float:
     return load_preset(preset, over).render.sample_rate_hz
 
 
+#: Longest audio ``bench`` renders per preset or study cell (s).
+BENCH_MAX_S = 600.0
+
+
+def _in_range(field: str, value: float, lo: float, hi: float, unit: str) -> None:
+    from ..errors import ParameterError
+
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ParameterError(field, value, f"a number from {lo:g} to {hi:g} {unit}")
+
+
 def cmd_bench(args) -> int:
     from ..presets.loader import list_presets
     from ..engine.timing import block_timing
 
+    _in_range("--seconds", args.seconds, 1e-3, BENCH_MAX_S, "s")
+    _in_range("--study-seconds", args.study_seconds, 1e-3, BENCH_MAX_S, "s")
+    _in_range("--block", args.block, 1, 65536, "frames")
     if args.work_precision or args.stability_map:
         return cmd_bench_studies(args)
     if args.output is not None:
@@ -472,19 +493,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ._safety import exit_code, signals_as_interrupts, silence_stdout
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with signals_as_interrupts():
+            return args.func(args)
+    except BrokenPipeError:  # the reader went away (`info --json | head`): stop quietly
+        silence_stdout()
+        return 141
     except InstabilityError as exc:
         print(f"{PROG}: unstable: {exc}", file=sys.stderr)
         return 3
     except ReissnerError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted, nothing written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # SIGINT, and SIGTERM / SIGHUP (._safety.Terminated)
+        print(f"{PROG}: {getattr(exc, 'signal_name', 'interrupted')}, nothing written", file=sys.stderr)
+        return exit_code(exc)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..audio._paths import atomic_write, audio_format, check_output_path
 from ..audio.wav_io import WavReport, normalize, write_wav
 from ..errors import ParameterError
 from .scene import Scene
@@ -186,43 +187,63 @@ def render_to_wav(
     diagnostics_path: str | Path | None = None,
     diagnostics_every_s: float = 1e-3,
 ) -> RenderResult:
-    """:func:`render`, then write the WAV (atomically) and optionally a diagnostics CSV.
+    """:func:`render`, then write the sound file (atomically) and optionally a diagnostics CSV.
 
-    Nothing is written if the render fails; the CSV is written atomically too.
+    Every output path is checked before the render (:func:`check_outputs`): nothing is
+    written if a path is refused or the render fails; the CSV is written atomically too.
+    The container follows the name (``.wav``, ``.flac``, ``.ogg``).
     """
-    path = Path(path)
-    _check_output_dir(path, "output")
-    if diagnostics_path is not None:
-        _check_output_dir(Path(diagnostics_path), "diagnostics")
+    scene, preset_path = _scene_and_source(preset, overrides)
+    path, diag = check_outputs(scene, path, diagnostics_path, preset_path)
     result = render(
-        preset, overrides, progress=progress,
-        diagnostics_every_s=diagnostics_every_s if diagnostics_path is not None else None,
+        scene, progress=progress,
+        diagnostics_every_s=diagnostics_every_s if diag is not None else None,
     )  # fmt: skip
-    subtype = "FLOAT" if result.normalize == "none" else None  # physical units stay float
+    subtype = None
+    if result.normalize == "none" and audio_format(path) == "WAV":  # physical units stay float
+        peak = float(np.max(np.abs(result.audio))) if result.audio.size else 0.0
+        f32 = np.finfo(np.float32)
+        subtype = "FLOAT" if peak == 0.0 or f32.tiny <= peak <= f32.max else "DOUBLE"  # write the peak we report
     result.wav = write_wav(path, result.audio, int(round(result.sample_rate_hz)), subtype)
-    if diagnostics_path is not None:
-        write_csv(Path(diagnostics_path), DIAGNOSTIC_COLUMNS, result.diagnostics)
+    if diag is not None:
+        write_csv(diag, DIAGNOSTIC_COLUMNS, result.diagnostics)
     return result
 
 
-def _check_output_dir(path: Path, field_name: str) -> None:
-    parent = path.expanduser().resolve().parent
-    if not parent.is_dir():
-        raise ParameterError(field_name, str(path), f"a file in an existing folder ({parent} does not exist)")
+def _scene_and_source(preset: str | Path | Scene, overrides: dict | None) -> tuple[Scene, Path | None]:
+    if isinstance(preset, Scene):
+        if overrides:
+            raise ParameterError("overrides", overrides, "None for a Scene (overrides apply to presets)")
+        return preset, None
+    from ..presets.loader import find_preset, load_preset
+
+    source = find_preset(preset)
+    return load_preset(source, overrides), source
+
+
+def check_outputs(scene: Scene, path: str | Path, diagnostics_path: str | Path | None = None,
+                  preset_path: str | Path | None = None) -> tuple[Path, Path | None]:  # fmt: skip
+    """Check a render's output paths before any work (:func:`~reissner_audio.audio._paths.check_output_path`):
+    the sound file (``output``: ``.wav``, ``.flac`` or ``.ogg``) and the CSV
+    (``diagnostics``) are each a new name or a regular file in a writable folder, not
+    the same file, and neither the preset file nor a force's signal file.
+
+    Returns the two paths (``~`` expanded)."""
+    inputs = [preset_path, *(e.signal for e in scene.excitations if isinstance(getattr(e, "signal", None), (str, Path)) and e.signal != "input")]
+    out = check_output_path(path, "output", inputs=inputs)
+    audio_format(out)
+    diag = None
+    if diagnostics_path is not None:
+        diag = check_output_path(diagnostics_path, "diagnostics", inputs=inputs, others=[("output", out)])
+    return out, diag
 
 
 def write_csv(path: Path, columns: tuple[str, ...], data: np.ndarray) -> None:
-    """Write a CSV atomically (temporary file, then rename)."""
-    import os
-    import tempfile
+    """Write a CSV atomically (a private temporary beside it, then a rename)."""
 
-    fd, tmp = tempfile.mkstemp(dir=str(path.expanduser().resolve().parent), suffix=".csv.part")
-    try:
-        with os.fdopen(fd, "w") as f:
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8") as f:
             f.write(",".join(columns) + "\n")
             np.savetxt(f, data, delimiter=",", fmt="%.17g")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    atomic_write(check_output_path(path, "diagnostics"), write, suffix=".csv.part", field="diagnostics")

@@ -27,6 +27,7 @@ from ..errors import ParameterError
 from ..audio.excitation import Excitation, Hammer, Pluck
 from ..model.linear import linear_model
 from ..audio.pickup import Pickup
+from ..audio.wav_io import MAX_CHANNELS
 from ..schemes import get_scheme
 
 MODELS = {"nonlinear": "lgvi", "linear": "modal"}
@@ -145,7 +146,7 @@ class Scene:
     excitations : sequence of Excitation
         Strikes, hammers, plucks and forces, each at its own ``time_s``.
     pickups : sequence of Pickup
-        One output channel each (at least one).
+        One output channel each (at least one, at most 1024: libsndfile's channel limit).
     render : RenderSettings
     name, description : str
     """
@@ -184,6 +185,8 @@ class Scene:
         object.__setattr__(self, "excitations", tuple(ex))
         if not self.pickups:
             raise ParameterError("pickup", [], "at least one [[pickup]]")
+        if len(self.pickups) > MAX_CHANNELS:  # one channel each; the sound file's limit
+            raise ParameterError("pickup", f"{len(self.pickups)} [[pickup]] tables", f"at most {MAX_CHANNELS} (one output channel each)")
         for pk in self.pickups:
             if not isinstance(pk, Pickup):
                 raise ParameterError("pickup", pk, "a Pickup")

@@ -404,6 +404,27 @@ class Beam:
         object.__setattr__(self, "curvature_per_m", k)
         if self.boundary.tension_n >= 0.5 * self.material.young_pa * self.section.area_m2:
             raise ParameterError("boundary.tension_n", self.boundary.tension_n, "below E·A/2 (a strain under 50 %)")
+        self._check_derived_finite()
+
+    def _check_derived_finite(self) -> None:
+        """Refuse inputs whose node masses and inertias overflow float64, naming the
+        field: the section and material (ρA, ρI) or, when those are finite, the element
+        length h = L/N (``ρA h²/12``)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                per_length = bool(np.all(np.isfinite(self.inertia))) and math.isfinite(self.mass_kg)
+            except OverflowError:
+                per_length = False
+            if not per_length:
+                raise ParameterError("beam.material.density_kg_m3", self.material.density_kg_m3,
+                                     "a density whose mass per length ρA, rotary inertia ρI and mass ρAL are finite with this section and length")  # fmt: skip
+            try:
+                ok = bool(np.all(np.isfinite(self.node_mass_matrices())))
+            except OverflowError:
+                ok = False
+        if not ok:
+            raise ParameterError("beam.length_m", self.length_m,
+                                 f"a length whose node masses and inertias are finite (h = L/N = {self.spacing_m:.3g} m: ρA h²/12 overflows)")  # fmt: skip
 
     # ------------------------------------------------------------------ derived
     @property

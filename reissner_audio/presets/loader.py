@@ -517,6 +517,7 @@ def scene_from_dict(
     """
     if not isinstance(data, Mapping):
         raise PresetError(f"{source}: a preset is a table of keys, not {_what(data)}")
+    _check_nesting(data, "")
     data = copy.deepcopy(dict(data))
     _check_schema(data, source)
     if overrides:
@@ -537,6 +538,44 @@ def scene_from_dict(
     except (ArithmeticError, TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
         # a model class let a non-library error through: keep the promise of the module
         raise PresetError(f"{source}: the scene cannot be built: {type(exc).__name__}: {exc}") from exc
+
+
+# ------------------------------------------------------------------------- nesting
+
+#: Deepest nesting of tables and arrays accepted in a preset or a ``--set`` value (the
+#: schema's deepest leaf is at 4: ``render.scheme_options.<leaf>`` or a vector in
+#: ``[[pickup]]``); deeper data is refused naming its key, before anything recurses.
+MAX_NESTING = 32
+
+
+def _check_nesting(value: object, where: str) -> None:
+    """Refuse tables/arrays nested more than :data:`MAX_NESTING` deep (iterative: no
+    recursion, whatever the depth), naming the dotted key where the limit is crossed."""
+    stack = [(value, where, 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if isinstance(node, Mapping):
+            children = [(v, _dotted(path, str(k)), depth + 1) for k, v in node.items()]
+        elif isinstance(node, (list, tuple)):
+            children = [(v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node)]
+        else:
+            continue
+        if depth + 1 > MAX_NESTING:
+            shown = path if len(path) <= 80 else path[:77] + "…"
+            raise ParameterError(shown or "preset", f"tables or arrays nested over {MAX_NESTING} deep", f"nesting at most {MAX_NESTING} deep")
+        stack.extend(children)
+
+
+def _toml(text: str, field: str) -> dict:
+    """``tomllib.loads``, with a nesting too deep for its recursive parser named."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        lines = text.splitlines() or [""]
+        n = max(range(len(lines)), key=lambda i: lines[i].count("{") + lines[i].count("["))
+        key = lines[n].partition("=")[0].strip() if "=" in lines[n] else ""
+        where = field if "\n" not in text.strip() else f"{field}: line {n + 1}" + (f" ({key})" if key else "")
+        raise ParameterError(where, "tables or arrays nested too deep to parse", f"nesting at most {MAX_NESTING} deep") from None
 
 
 # ----------------------------------------------------------------------- overrides
@@ -634,6 +673,7 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | Iterable[tuple
     else:
         raise ParameterError("overrides", overrides, "a dict of dotted keys → values, or (key, value) pairs")
     for key, value in items:
+        _check_nesting(value, key if isinstance(key, str) else "--set")
         _set_one(data, key, value)
     return data
 
@@ -661,13 +701,14 @@ def parse_override(text: str) -> tuple[str, object]:
     if "\n" in raw or "\r" in raw:
         raise ParameterError("--set", text, "a value on one line")
     try:
-        parsed = tomllib.loads(f"v = {raw}")
+        parsed = _toml(f"v = {raw}", key)
     except tomllib.TOMLDecodeError as exc:
         if raw[0] in "[{\"'":
             raise ParameterError("--set", text, f"{form} with a valid TOML value ({exc})") from None
         return key, raw  # a bare word is a string
     if set(parsed) != {"v"}:
         raise ParameterError("--set", text, form + " (one value)")
+    _check_nesting(parsed["v"], key)
     return key, parsed["v"]
 
 
@@ -737,9 +778,11 @@ def _read(path: Path) -> dict:
     except (OSError, UnicodeDecodeError) as exc:
         raise PresetError(f"{path}: cannot read the preset: {exc}") from None
     try:
-        return tomllib.loads(text)
+        data = _toml(text, str(path))
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"{path}: invalid TOML: {exc}") from None
+    _check_nesting(data, "")
+    return data
 
 
 def load_preset(

@@ -157,7 +157,7 @@ class Context:
     overrides : dict, optional
         Dotted keys → values (as ``--set``), applied before every check.
     seed : int
-        Seed of every random choice (partitions, strikes, hypothesis).
+        Seed of every random choice (partitions, strikes, fuzz cases).
     strictness : int
         1 … 10: more cases and longer excerpts as it grows.
     jobs : int, optional

@@ -1,4 +1,5 @@
-"""``fuzz``: ``hypothesis`` (seeded, no database, no shrinking) mutates the preset's TOML dict (values, types,
+"""``fuzz``: a seeded generator (numpy PCG64, the same cases on every machine; no hypothesis) mutates the
+preset's TOML dict (values, types,
 keys, unit suffixes, tables, kinds, shapes; 200 × strictness scenes): each renders 32 finite frames,
 or is refused by a ReissnerError naming a field, or stops with an InstabilityError; anything else
 (another exception, a refusal naming no field, a non-finite sample, a case over the time box) is a
@@ -139,54 +140,114 @@ def _apply_op(data: dict, op: tuple) -> None:
                 sec[kk] = dims[kk]
 
 
-def _fuzz_strategy(base: dict):
-    import hypothesis.strategies as st
+_SPECIAL_NUMBERS = [0, 0.0, -0.0, 1, -1, 2, 1e-300, 5e-324, 1e300, 1.7976931348623157e308, math.inf, -math.inf,
+                    math.nan, 2**63, 10**400, 0.5, 1e-9, 1e9]  # fmt: skip
+_TEXT_CHARS = "abcxyzABC019_-. ~=[]{}\"'#\t\n\\é√∞Ω中\u200b\x00\x7f"
+_TABLE_KEYS = ["shape", "radius_m", "kind", "position_m", "x"]
+_ARRAY_KEYS = ["kind", "position_m", "quantity"]
+_ODD_KEYS = ["length_mm", "elements ", "Radius_m", "loss", "t60_s", "tension", "rate_hz", "x"]
 
-    from ..presets.loader import KIND_KEYS, SHAPE_KEYS
 
-    leaves, tables = _paths(base)
-    leaves = [p for p in leaves if p]
-    numeric = []
-    for p in leaves:
-        where = _get_parent(base, p)
-        v = where[0][where[1]] if where else None
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            numeric.append(p)
-    unit_leaves = [p for p in leaves if isinstance(p[-1], str) and any(p[-1].endswith(a) for a, _ in _UNIT_SWAPS)]
-    numbers = st.one_of(
-        st.floats(allow_nan=True, allow_infinity=True, width=64),
-        st.integers(min_value=-(2**70), max_value=2**70),
-        st.sampled_from([0, 0.0, -0.0, 1, -1, 2, 1e-300, 5e-324, 1e300, 1.7976931348623157e308, math.inf, -math.inf,
-                         math.nan, 2**63, 10**400, 0.5, 1e-9, 1e9]),
-    )  # fmt: skip
-    words = st.one_of(st.sampled_from(_ENUM_WORDS), st.text(max_size=10))
-    scalars = st.one_of(numbers, words, st.booleans(), st.dates(), st.datetimes(), st.times())
-    values = st.one_of(
-        scalars,
-        st.lists(st.one_of(numbers, words), max_size=4),
-        st.lists(st.floats(-2, 2), min_size=3, max_size=3),
-        st.dictionaries(st.sampled_from(["shape", "radius_m", "kind", "position_m", "x"]), st.one_of(numbers, words), max_size=3),
-        st.lists(st.dictionaries(st.sampled_from(["kind", "position_m", "quantity"]), st.one_of(numbers, words), max_size=2), max_size=2),
-        st.none(),
-    )
-    ops = []
-    if numeric:
-        ops.append(st.tuples(st.just("scale"), st.sampled_from(numeric), st.floats(0.2, 5.0)))
-        ops.append(st.tuples(st.just("scale"), st.sampled_from(numeric), st.sampled_from([0.0, -1.0, 1e-6, 1e6, 0.999, 1.001])))
-        ops.append(st.tuples(st.just("set"), st.sampled_from(numeric), numbers))
-    ops += [
-        st.tuples(st.just("set"), st.sampled_from(leaves), values),
-        st.tuples(st.just("delete"), st.sampled_from(leaves + [t for t in tables if t])),
-        st.tuples(st.just("unknown"), st.sampled_from(tables), st.one_of(st.text(min_size=1, max_size=3).map(lambda s: "~" + s),
-                                                                       st.sampled_from(["length_mm", "elements ", "Radius_m", "loss", "t60_s", "tension", "rate_hz", "x"])), values),
-        st.tuples(st.just("table"), st.sampled_from([t for t in tables if t] or [("beam",)]), values),
-        st.tuples(st.just("append"), st.sampled_from(["excitation", "pickup"]), st.integers(0, 4), st.one_of(st.none(), values)),
-        st.tuples(st.just("kind"), st.integers(0, 3), st.sampled_from(sorted(KIND_KEYS) + ["bow", "Strike", ""]), st.booleans()),
-        st.tuples(st.just("shape"), st.sampled_from(sorted(SHAPE_KEYS) + ["square", "Circle"]), st.booleans()),
-    ]  # fmt: skip
-    if unit_leaves:
-        ops.append(st.tuples(st.just("unit"), st.sampled_from(unit_leaves), st.sampled_from(_UNIT_SWAPS)))
-    return st.lists(st.one_of(*ops), min_size=1, max_size=3)
+class _FuzzCases:
+    """Mutations of a preset's TOML dict drawn from a seeded :class:`numpy.random.Generator`
+    (PCG64: the same cases on every machine and platform; no hypothesis needed)."""
+
+    def __init__(self, base: dict, rng: np.random.Generator) -> None:
+        from ..presets.loader import KIND_KEYS, SHAPE_KEYS
+
+        self.rng = rng
+        leaves, tables = _paths(base)
+        self.leaves = [p for p in leaves if p]
+        self.tables = tables
+        self.numeric = []
+        for p in self.leaves:
+            where = _get_parent(base, p)
+            v = where[0][where[1]] if where else None
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                self.numeric.append(p)
+        self.unit_leaves = [p for p in self.leaves if isinstance(p[-1], str) and any(p[-1].endswith(a) for a, _ in _UNIT_SWAPS)]
+        self.kinds = sorted(KIND_KEYS) + ["bow", "Strike", ""]
+        self.shapes = sorted(SHAPE_KEYS) + ["square", "Circle"]
+
+    def pick(self, items):
+        return items[int(self.rng.integers(len(items)))]
+
+    def number(self) -> object:
+        r = self.rng
+        c = int(r.integers(4))
+        if c == 0:  # any float64 bit pattern: NaNs, infinities, subnormals, huge and tiny
+            return float(np.frombuffer(r.bytes(8), dtype=np.float64)[0])
+        if c == 1:  # a float of a plausible magnitude
+            return float(r.normal() * 10.0 ** int(r.integers(-12, 13)))
+        if c == 2:  # integers up to ±2**70 (beyond int64, as TOML allows)
+            return int(r.integers(-(2**62), 2**62)) * int(r.integers(1, 257))
+        return self.pick(_SPECIAL_NUMBERS)
+
+    def word(self) -> str:
+        if self.rng.random() < 0.5:
+            return self.pick(_ENUM_WORDS)
+        return "".join(self.pick(_TEXT_CHARS) for _ in range(int(self.rng.integers(0, 11))))
+
+    def scalar(self) -> object:
+        import datetime as dt
+
+        r = self.rng
+        c = int(r.integers(6))
+        if c == 0:
+            return self.number()
+        if c == 1:
+            return self.word()
+        if c == 2:
+            return bool(r.integers(2))
+        if c == 3:
+            return dt.date(int(r.integers(1, 10000)), int(r.integers(1, 13)), int(r.integers(1, 29)))
+        if c == 4:
+            return dt.datetime(int(r.integers(1, 10000)), int(r.integers(1, 13)), int(r.integers(1, 29)), int(r.integers(24)))
+        return dt.time(int(r.integers(24)), int(r.integers(60)), int(r.integers(60)))
+
+    def number_or_word(self) -> object:
+        return self.number() if self.rng.random() < 0.5 else self.word()
+
+    def value(self) -> object:
+        r = self.rng
+        c = int(r.integers(6))
+        if c == 0:
+            return self.scalar()
+        if c == 1:
+            return [self.number_or_word() for _ in range(int(r.integers(0, 5)))]
+        if c == 2:
+            return [float(x) for x in r.uniform(-2.0, 2.0, 3)]
+        if c == 3:
+            return {self.pick(_TABLE_KEYS): self.number_or_word() for _ in range(int(r.integers(0, 4)))}
+        if c == 4:
+            return [{self.pick(_ARRAY_KEYS): self.number_or_word() for _ in range(int(r.integers(0, 3)))}
+                    for _ in range(int(r.integers(0, 3)))]  # fmt: skip
+        return None
+
+    def op(self) -> tuple:
+        r = self.rng
+        makers = []
+        if self.numeric:
+            makers += [
+                lambda: ("scale", self.pick(self.numeric), float(r.uniform(0.2, 5.0))),
+                lambda: ("scale", self.pick(self.numeric), self.pick([0.0, -1.0, 1e-6, 1e6, 0.999, 1.001])),
+                lambda: ("set", self.pick(self.numeric), self.number()),
+            ]  # fmt: skip
+        makers += [
+            lambda: ("set", self.pick(self.leaves), self.value()),
+            lambda: ("delete", self.pick(self.leaves + [t for t in self.tables if t])),
+            lambda: ("unknown", self.pick(self.tables), "~" + self.word()[:3] if r.random() < 0.5 else self.pick(_ODD_KEYS), self.value()),
+            lambda: ("table", self.pick([t for t in self.tables if t] or [("beam",)]), self.value()),
+            lambda: ("append", self.pick(["excitation", "pickup"]), int(r.integers(0, 5)), None if r.random() < 0.5 else self.value()),
+            lambda: ("kind", int(r.integers(0, 4)), self.pick(self.kinds), bool(r.integers(2))),
+            lambda: ("shape", self.pick(self.shapes), bool(r.integers(2))),
+        ]  # fmt: skip
+        if self.unit_leaves:
+            makers.append(lambda: ("unit", self.pick(self.unit_leaves), self.pick(_UNIT_SWAPS)))
+        return self.pick(makers)()
+
+    def ops(self) -> list[tuple]:
+        return [self.op() for _ in range(int(self.rng.integers(1, 4)))]
 
 
 _FIELD_RE = re.compile(r"\b(schema|name|description|beam|boundary|excitation|pickup|render)(\[\d+\])?(\.[A-Za-z_][\w-]*|\b)")
@@ -230,10 +291,7 @@ class _Worker:
 
 
 def check_fuzz(ctx: Context) -> CheckResult:
-    """Hypothesis-generated scenes from the preset's TOML dict (seeded)."""
-    from hypothesis import HealthCheck, Phase, given, settings
-    from hypothesis import seed as hseed
-
+    """Scenes mutated from the preset's TOML dict by a seeded generator (:class:`_FuzzCases`)."""
     n_examples = 200 * ctx.strictness
     base = copy.deepcopy(ctx.data)
     counts = {"rendered": 0, "refused": 0, "unstable": 0, "skipped (cost)": 0}
@@ -307,18 +365,11 @@ def check_fuzz(ctx: Context) -> CheckResult:
         state["slowest"] = max(state["slowest"], time.perf_counter() - t0)
         classify(ops, outcome)
 
-    strategy = _fuzz_strategy(base)
-    for round_ in range(4):  # hypothesis may stop short of max_examples (duplicates): go on with another seed
-        missing = n_examples - state["n"]
-        if missing <= 0 or state["hung"]:
-            break
-        run = hseed(ctx.seed + round_ * 7919)(
-            settings(max_examples=missing, deadline=None, database=None, derandomize=False, phases=[Phase.generate],
-                     suppress_health_check=list(HealthCheck), report_multiple_bugs=False)(given(strategy)(one))
-        )  # fmt: skip
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run()
+    cases = _FuzzCases(base, ctx.rng("fuzz"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        while state["n"] < n_examples and not state["hung"]:
+            one(cases.ops())
     if not state["hung"]:
         worker.stop()
     n = state["n"]
@@ -329,6 +380,4 @@ def check_fuzz(ctx: Context) -> CheckResult:
     scope = (f"seed {ctx.seed}, elements capped at {FUZZ_ELEMENTS}, {FUZZ_FRAMES} frames, render skipped when K > {FUZZ_MAX_K} "
              f"or nodes×K > {FUZZ_MAX_NODE_K}, time box {FUZZ_TIMEOUT_S:g} s")  # fmt: skip
     extra = "most refused fields: " + ", ".join(f"{k} {v}" for k, v in top) if top else ""
-    if n < n_examples:
-        extra += f"; hypothesis generated {n} of {n_examples}"
     return tally.result("fuzz", figure, scope, extra, skipped=counts["skipped (cost)"])
