@@ -60,7 +60,9 @@ def check_wav(ctx: Context) -> CheckResult:
         res = ctx.hooks.render_to_wav(excerpt, d / "render.wav")
         y, r = read(d / "render.wav")
         lsb = 2.0**-23 if res.wav.subtype == "PCM_24" else 0.0
-        err = float(np.abs(y - res.audio).max()) if y.shape == res.audio.shape else math.inf
+        # a FLOAT file holds float32: exact means the float32-rounded render, not its float64 values
+        want = res.audio.astype(np.float32).astype(np.float64) if res.wav.subtype == "FLOAT" else res.audio
+        err = float(np.abs(y - want).max()) if y.shape == res.audio.shape else math.inf
         tally.case(y.shape == res.audio.shape and r == fs and err <= lsb, f"render_to_wav round trip: error {err:.3g} ({res.wav.subtype})")
         (d / "render.wav").unlink()
         # round trips of full-scale noise with exact ±1 and near-full-scale values
