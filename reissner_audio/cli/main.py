@@ -468,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--study-seconds", type=float, default=0.1, help="length of each study render (s)")
     b.add_argument("-o", "--output", metavar="DIR", help="with a study: write its PNG and JSON into this folder")
     b.set_defaults(func=cmd_bench)
+    from . import batch
+
+    batch.register(sub)
     return p
 
 
