@@ -270,7 +270,7 @@ def parse_spec(data: Mapping, source: str = "<spec>", base_dir: str | os.PathLik
     if "notes" in data or "velocities" in data:
         field = "notes" if "notes" in data else "velocities"
         if not instrument_available():
-            raise ParameterError(field, data[field], f"left out: notes and velocities need the Instrument ({INSTRUMENT_MODULE}), "
+            raise ParameterError(field, data[field], f"left out: a note library needs the Instrument ({INSTRUMENT_MODULE}), "
                                  "which this installation does not have; vary the excitation in [grid] instead")  # fmt: skip
         if "notes" not in data:
             raise ParameterError("notes", None, "given with velocities (the notes to render)")
