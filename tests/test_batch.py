@@ -48,8 +48,8 @@ def client(tmp_path_factory):
     before = _children()
     c, to_close = batch_run._start(dask, distributed, None, None, 2, 2)
     yield c
-    for obj in to_close:
-        obj.close()
+    for close in to_close:
+        close()
     assert _children() <= before, "the cluster left processes behind"
 
 

@@ -237,7 +237,9 @@ def _remove_stale_parts(out: Path, todo: list[Job]) -> None:
 
 
 def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: int):
-    """(client, the objects to close): the given client, a connection, or a LocalCluster."""
+    """(client, what to call to close it): the given client (left open), a connection, or
+    a LocalCluster of our own (shut down through its client: 1.4 s against 4 s for
+    ``LocalCluster.close`` waiting on its nannies, measured here)."""
     if client is not None:
         return client, []
     if scheduler is not None:
@@ -245,7 +247,7 @@ def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: in
             c = distributed.Client(scheduler, timeout="10s")
         except (OSError, ValueError, TypeError) as exc:
             raise ParameterError("scheduler", scheduler, f"the address of a running dask scheduler, e.g. tcp://host:8786 ({exc})") from None
-        return c, [c]
+        return c, [c.close]
     n = max(1, min(workers or os.cpu_count() or 1, n_todo))
     environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
     with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
@@ -256,7 +258,7 @@ def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: in
     except BaseException:
         cluster.close()
         raise
-    return c, [c, cluster]
+    return c, [c.shutdown, cluster.close]
 
 
 def _check_workers(workers) -> None:
@@ -356,8 +358,8 @@ def _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progres
                 n_workers = len(c.scheduler_info().get("workers", {}))
                 _collect(spec, c, distributed, todo, rows, out, meta, results, progress)
             finally:
-                for obj in to_close:
-                    obj.close()
+                for close in to_close:
+                    close()
     ok_now = sum(r["status"] == "ok" for r in results)
     failed = tuple(r for r, job in zip(rows, jobs) if r["status"] == "failed")
     return BatchReport(out_dir=out, jobs=len(jobs), rendered=ok_now, skipped=len(jobs) - len(todo), failed=failed,
