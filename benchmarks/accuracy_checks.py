@@ -39,7 +39,8 @@ ROBUST = {"time_map": "pade23", "midpoint_iters": 2}
 
 
 def intrinsic_options() -> dict:
-    from reissner_audio.studies.charts import match_partials, measure_partials, stability_map
+    from reissner_audio.studies.partials import match_partials, measure_partials
+    from reissner_audio.studies.stability import stability_map
 
     out = {"cells": {}, "full_strike": {}, "pade23_t60_s": {}}
     variants = {"defaults": {}, "pade23": {"time_map": "pade23"}, "midpoint_iters=3": {"midpoint_iters": 3}, "both": ROBUST}

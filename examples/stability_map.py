@@ -25,7 +25,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from reissner_audio.studies import plots  # noqa: E402
-from reissner_audio.studies.charts import stability_map  # noqa: E402
+from reissner_audio.studies.stability import stability_map  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"

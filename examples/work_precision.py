@@ -26,7 +26,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from reissner_audio.studies import plots  # noqa: E402
-from reissner_audio.studies.charts import work_precision  # noqa: E402
+from reissner_audio.studies.work_precision import work_precision  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"

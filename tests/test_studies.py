@@ -9,7 +9,7 @@ import pytest
 from reissner_audio.cli.main import main
 from reissner_audio.errors import ParameterError
 from reissner_audio.presets.loader import load_preset
-from reissner_audio.studies.charts import stability_map, work_precision
+from reissner_audio.studies import stability_map, work_precision
 
 PRESET = "pinned-strip"
 TINY = {"beam.elements": 4}

@@ -351,7 +351,7 @@ def _write_study(out, stem: str, data: dict, plot, result) -> list:
 def cmd_bench_studies(args) -> int:
     """``bench --work-precision`` / ``--stability-map``: the studies on one preset."""
     from ..errors import ParameterError
-    from ..studies.charts import stability_map, work_precision
+    from ..studies import stability_map, work_precision
 
     if len(args.presets) != 1:
         raise ParameterError("presets", args.presets, "exactly one preset with --work-precision or --stability-map")

@@ -1,6 +1,8 @@
 """Studies of the model: signal analysis (:mod:`.analysis`), nonlinear against linear
-(:mod:`.compare`), work–precision and stability charts (:mod:`.charts`) and figures
+(:mod:`.compare`), the work–precision study (:mod:`.work_precision`), the stability map
+(:mod:`.stability`), the partials both measure (:mod:`.partials`) and figures
 (:mod:`.plots`, the only module that imports matplotlib)."""
-from .charts import stability_map, work_precision
+from .stability import stability_map
+from .work_precision import work_precision
 
 __all__ = ["stability_map", "work_precision"]

@@ -441,7 +441,7 @@ _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c
 
 
 def plot_work_precision(result, path: str | os.PathLike) -> Path:
-    """Work–precision chart of :func:`reissner_audio.studies.charts.work_precision`.
+    """Work–precision chart of :func:`reissner_audio.studies.work_precision.work_precision`.
 
     Left: CPU seconds per second of audio (log) against the largest pitch error of the
     partials below the band (cents, log), one line per scheme and oversampling factor,
@@ -485,7 +485,7 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
 
 
 def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
-    """Stability maps of :func:`reissner_audio.studies.charts.stability_map`, one panel per scheme.
+    """Stability maps of :func:`reissner_audio.studies.stability.stability_map`, one panel per scheme.
 
     x: ``ω_max Δt`` (log), y: excitation strength (log); each cell coloured stable,
     inaccurate or failed (hatched: refused at the front door; the letter says what the
