@@ -4,6 +4,7 @@ The public face: the physical model (:class:`Beam` and its parts), the time sche
 behind :func:`solve`, the instrument (:class:`Synth`, :func:`render`,
 :func:`load_preset`) and the errors.
 """
+from ._version import __version__
 from .model.beam import Beam, Boundary, Losses, Material, Section
 from .errors import InstabilityError, ParameterError, PresetError, ReissnerError
 from .audio.excitation import Force, Hammer, Pluck, Strike
@@ -28,9 +29,9 @@ def render(preset, overrides=None, **kwargs):
     return _render(preset, overrides, **kwargs)
 
 
-__version__ = "0.1.0"
 
 __all__ = [
+    "__version__",
     "Beam", "Boundary", "Losses", "Material", "Section",
     "Strike", "Hammer", "Pluck", "Force", "Pickup", "RenderSettings", "Scene",
     "InstabilityError", "ParameterError", "PresetError", "ReissnerError",

@@ -127,3 +127,23 @@ def test_bench_prints_realtime_factor_and_block_percentiles(capsys):
     row = [line for line in out.splitlines() if line.startswith("steel-bar")][0].split()
     rtf, p50, p99, budget = map(float, row[3:7])
     assert rtf > 0 and 0 < p50 <= p99 and budget == pytest.approx(64 / 48, rel=1e-3)
+
+
+def test_version_is_single_sourced_and_printed(capsys):
+    import tomllib
+    from pathlib import Path
+
+    import reissner_audio
+
+    root = Path(__file__).resolve().parent.parent
+    project = tomllib.loads((root / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "reissner_audio._version.__version__"}
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"reissner-audio {reissner_audio.__version__}"
+    out = subprocess.run([sys.executable, "-m", "reissner_audio", "--version"], capture_output=True, text=True,
+                         cwd=root, check=True).stdout  # fmt: skip
+    assert out.strip() == f"reissner-audio {reissner_audio.__version__}"
+    assert reissner_audio.__version__.count(".") >= 2
