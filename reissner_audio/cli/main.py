@@ -358,7 +358,7 @@ def _write_study(out, stem: str, data: dict, plot, result) -> list:
 def cmd_bench_studies(args) -> int:
     """``bench --work-precision`` / ``--stability-map``: the studies on one preset."""
     from ..errors import ParameterError
-    from ..studies.charts import stability_map, work_precision
+    from ..studies import stability_map, work_precision
 
     if len(args.presets) != 1:
         raise ParameterError("presets", args.presets, "exactly one preset with --work-precision or --stability-map")
@@ -447,7 +447,10 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .._version import __version__
+
     p = argparse.ArgumentParser(prog=PROG, description="Sound from the nonlinear physics of Reissner beams.")
+    p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a preset to a WAV file")
     r.add_argument("preset", help="a preset name (see 'presets') or a .toml path")
