@@ -283,3 +283,32 @@ def test_note_jobs_are_jobs_of_another_kind_with_the_instrument(tmp_path, monkey
     assert x.shape == (2400,) and np.abs(x).max() == pytest.approx(10 ** (-1 / 20), abs=1e-6)  # −1 dBFS
     zero_crossings = np.count_nonzero(np.diff(np.signbit(x)))
     assert zero_crossings == pytest.approx(2 * 440 * 0.05, abs=2)  # note 69 = A4
+
+
+def test_command_line_set_overrides_every_job_and_is_checked():
+    from reissner_audio.batch import with_set
+
+    s = parse_spec(spec(job=[{"render.duration_s": 0.3, "beam.elements": 6}]))
+    jobs = expand_jobs(with_set(s, {"render.duration_s": 0.02}))
+    assert [j.overrides_dict()["render.duration_s"] for j in jobs] == [0.02] * 5  # over [set] and [[job]]
+    assert jobs[4].overrides_dict()["beam.elements"] == 6
+    with pytest.raises(ParameterError, match=r'^--set = .*not a \[grid\] axis'):
+        with_set(s, {"excitation[0].impulse_ns": 1e-3})
+    with pytest.raises(ParameterError, match=r"^--set render.duration_s = -1"):
+        expand_jobs(with_set(s, {"render.duration_s": -1.0}))
+
+
+def test_the_readme_sample_library_is_the_shipped_example():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from reissner_audio.batch import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    section = (root / "README.md").read_text().split("## Many renders: batch", 1)[1].split("\n## ", 1)[0]
+    block = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
+    example = root / "examples" / "glockenspiel_library.toml"
+    assert tomllib.loads(block) == tomllib.loads(example.read_text())
+    jobs = expand_jobs(load_spec(example))
+    assert len(jobs) == 12 and jobs[0].output == "glock_x0.045_v0.3.flac"

@@ -6,6 +6,6 @@ only when a batch runs (the optional extra ``[batch]``).
 """
 from .jobs import Job, expand_jobs
 from .run import BatchReport, MissingEngineError, render_batch
-from .spec import BatchSpec, load_spec, parse_spec
+from .spec import BatchSpec, load_spec, parse_spec, with_set
 
-__all__ = ["BatchSpec", "BatchReport", "Job", "MissingEngineError", "expand_jobs", "load_spec", "parse_spec", "render_batch"]
+__all__ = ["BatchSpec", "BatchReport", "Job", "MissingEngineError", "expand_jobs", "load_spec", "parse_spec", "render_batch", "with_set"]

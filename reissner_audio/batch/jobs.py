@@ -141,12 +141,16 @@ def _check_scene(job: Job, data: dict, path: Path, fmt: str) -> None:
         scene = scene_from_dict(data, overrides=job.overrides, base_dir=path.resolve().parent, source=str(path),
                         default_name=path.stem)  # fmt: skip
     except ReissnerError as exc:
-        reason = exc.allowed if isinstance(exc, ParameterError) else str(exc)
+        reason = exc.allowed if isinstance(exc, ParameterError) else re.sub(r"^--set [^:]*: ", "a known preset key: ", str(exc))
         hit = _spec_field(exc, sources, overrides)
         if hit is not None:
             raise ParameterError(hit[0], hit[1], f"{reason} (job {job.index}, {job.output})") from None
-        where = ", ".join(sources.values()) or "the preset"
-        raise ParameterError(f"job {job.index} ({where})", getattr(exc, "value", job.output), str(exc)) from None
+        # a check across fields: name what this job varies (the grid point or the [[job]] table)
+        own = [k for k, src in job.sources if not src.startswith("set.")] or [k for k, _ in job.sources]
+        field = ", ".join(sources[k] for k in own) or "preset"
+        value = overrides[own[0]] if len(own) == 1 else tuple(overrides[k] for k in own)
+        raise ParameterError(field, value, f"a value that makes a valid scene with the job's other values "
+                             f"(job {job.index}, {job.output}: {exc})") from None  # fmt: skip
     if fmt == "flac" and scene.render.normalize == "none":
         raise ParameterError("format", fmt, f'"wav" for render.normalize = "none" (job {job.index}): physical units '
                              "need a float WAV, FLAC stores integers")  # fmt: skip
@@ -222,6 +226,8 @@ def expand_jobs(spec: BatchSpec, check: bool = True) -> list[Job]:
     raw: list[dict] = []
 
     def add(kind, over: dict, src: dict, note=None, velocity=None) -> None:
+        over.update(spec.extra_set)
+        src.update({k: f"--set {k}" for k, _ in spec.extra_set})
         keys = sorted(over)
         overrides = [(k, over[k]) for k in keys]
         raw.append({"index": len(raw), "kind": kind, "overrides": overrides, "sources": [(k, src[k]) for k in keys],

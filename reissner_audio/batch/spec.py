@@ -45,7 +45,7 @@ from pathlib import Path
 
 from ..errors import ParameterError, PresetError
 
-__all__ = ["SCHEMA_VERSION", "SPEC_KEYS", "FORMATS", "MAX_JOBS", "BatchSpec", "parse_spec", "load_spec",
+__all__ = ["SCHEMA_VERSION", "SPEC_KEYS", "FORMATS", "MAX_JOBS", "BatchSpec", "parse_spec", "load_spec", "with_set",
            "instrument_available"]  # fmt: skip
 
 SCHEMA_VERSION = 1
@@ -80,6 +80,9 @@ class BatchSpec:
         without them (they need the Instrument).
     source : str
         The spec file, or ``"<spec>"``.
+    extra_set : tuple of (key, value)
+        Overrides from the command line (``--set``, :func:`with_set`), applied to every
+        job last, over ``[set]`` and ``[[job]]``.
     """
 
     preset: str
@@ -92,6 +95,7 @@ class BatchSpec:
     velocities: tuple[int, ...] = ()
     description: str = ""
     source: str = "<spec>"
+    extra_set: tuple[tuple[str, object], ...] = ()
 
     @property
     def n_jobs(self) -> int:
@@ -285,6 +289,25 @@ def parse_spec(data: Mapping, source: str = "<spec>", base_dir: str | os.PathLik
     if spec.n_jobs > MAX_JOBS:
         raise ParameterError("grid", f"{spec.n_jobs} jobs", f"at most {MAX_JOBS} jobs in one spec")
     return spec
+
+
+def with_set(spec: BatchSpec, pairs, field: str = "--set") -> BatchSpec:
+    """The spec with more overrides for every job (``reissner-audio batch --set``), applied last.
+
+    Raises
+    ------
+    ParameterError
+        A key that is a grid axis (it would make the grid's jobs equal), or a bad key.
+    """
+    items = list(pairs.items()) if isinstance(pairs, Mapping) else list(pairs)
+    grid = {k for k, _ in spec.grid}
+    for key, value in items:
+        _check_key(field, key)
+        _check_value(f"{field} {key}", value)
+        if key in grid:
+            raise ParameterError(field, f"{key}={value!r}", f"a key that is not a [grid] axis ({_q(key)} is one)")
+    merged = {**dict(spec.extra_set), **dict(items)}
+    return BatchSpec(**{**spec.__dict__, "extra_set": tuple(merged.items())})
 
 
 def load_spec(path: str | os.PathLike) -> BatchSpec:

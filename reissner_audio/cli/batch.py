@@ -26,14 +26,18 @@ def _workers(text: str | None) -> int | None:
 
 
 def cmd_batch(args) -> int:
-    from ..batch import render_batch
+    from ..batch import load_spec, render_batch, with_set
     from ..errors import ParameterError
+    from .main import _overrides
 
     workers = _workers(args.workers)
     if workers is not None and args.scheduler is not None:
         raise ParameterError("--workers", args.workers, "left out with --scheduler (the cluster has its own workers)")
+    spec = load_spec(args.spec)
+    if args.set:
+        spec = with_set(spec, _overrides(args.set))
     try:
-        report = render_batch(args.spec, args.output, workers=workers, progress=not args.no_progress,
+        report = render_batch(spec, args.output, workers=workers, progress=not args.no_progress,
                               scheduler=args.scheduler)  # fmt: skip
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; finished jobs are kept in {args.output}/manifest.json (run again to resume)",
@@ -52,6 +56,8 @@ def register(subparsers) -> None:
     b = subparsers.add_parser("batch", help="render a spec of presets x overrides x grid into a folder, on dask")
     b.add_argument("spec", metavar="SPEC.toml", help="the batch spec (docs/batch.md)")
     b.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder: the renders and manifest.csv/json")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a preset value in every job, over the spec (e.g. render.duration_s=0.2 for a draft)")
     b.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
     b.add_argument("--workers", metavar="N", help="worker processes of the local cluster (default: one per core)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
