@@ -28,7 +28,7 @@ def _workers(text: str | None) -> int | None:
 def cmd_batch(args) -> int:
     from ..batch import load_spec, render_batch, with_set
     from ..errors import ParameterError
-    from .main import _overrides
+    from ._common import _overrides
 
     workers = _workers(args.workers)
     if workers is not None and args.scheduler is not None:

@@ -15,39 +15,13 @@ import json
 import math
 import sys
 from ..errors import InstabilityError, ReissnerError
+from ._common import _overrides, _progress_bar
 
 PROG = "reissner-audio"
 #: Node-steps per second of the explicit kernel on one core (benchmarks/bench_lgvi.py:
 #: 22–44 M at N = 32 on the machines measured so far), used only to estimate render
 #: times in ``info``: a rough figure, machine-dependent by 2×.
 NODE_STEPS_PER_S = 2.5e7
-
-
-def _overrides(pairs: list[str] | None) -> dict:
-    from ..presets.loader import parse_override
-
-    out: dict = {}
-    for item in pairs or []:
-        key, value = parse_override(item)
-        out[key] = value
-    return out
-
-
-def _progress_bar(desc: str, enabled: bool):
-    """A tqdm bar on stderr (shown on a TTY) and its ``(frames_done, frames_total)``
-    callback, or ``(None, None)``."""
-    if not enabled:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(total=None, unit="frame", unit_scale=True, desc=desc, file=sys.stderr, leave=False,
-               disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
-
-    def progress(done: int, total: int) -> None:
-        bar.total = total
-        bar.update(done - bar.n)
-
-    return bar, progress
 
 
 def _runs_on(scene, scheme: str) -> str:
