@@ -6,7 +6,8 @@ block is there for the next):
 
 - ```python blocks are executed as they are (they keep their renders short);
 - ```toml blocks with a ``schema`` key are loaded as presets and saved as
-  ``<name>.toml`` (others are only parsed);
+  ``<name>.toml``, or checked as batch specs when they name a ``preset`` (others are
+  only parsed); the page's folder links the repository's ``examples/`` and ``presets/``;
 - ```bash / ```sh / ```console blocks run line by line: ``reissner-audio ...`` and
   ``python -m reissner_audio ...`` through the CLI in-process, ``render`` and
   ``compare`` with a short duration and a coarse mesh appended (``validate`` and
@@ -118,6 +119,11 @@ def run_toml(code: str, cwd: Path) -> None:
     data = tomllib.loads(code)
     if "schema" not in data:
         return
+    if "preset" in data:  # a batch spec (docs/batch.md), checked as `batch` would
+        from reissner_audio.batch.spec import parse_spec
+
+        parse_spec(data, source="snippet", base_dir=cwd)
+        return
     scene = scene_from_dict(data, default_name="snippet")
     (cwd / f"{scene.name}.toml").write_text(code, encoding="utf-8")
 
@@ -126,6 +132,8 @@ def run_toml(code: str, cwd: Path) -> None:
 def test_every_code_block_runs(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    for shipped in ("examples", "presets"):  # snippets name the repository's files relative to its root
+        (tmp_path / shipped).symlink_to(ROOT / shipped, target_is_directory=True)
     for lang, code, line in blocks(page):
         where = f"{page.relative_to(ROOT)}:{line}"
         try:
