@@ -9,11 +9,12 @@ scheme, the real-time factor and the 99th-percentile block time of each part.
 
 Run from the repository root (a few seconds)::
 
-    python examples/live_performance.py [--out live.wav]
+    python examples/live_performance.py [--out DIR]   (writes DIR/live.wav, default out/)
 """
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import time
 
 import numpy as np
@@ -31,8 +32,10 @@ DURATION_S = 2.5
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="live.wav", help="WAV file to write (normalised to -1 dBFS)")
+    ap.add_argument("--out", default="out", metavar="DIR", help="folder of live.wav (normalised to -1 dBFS; default out/)")
     args = ap.parse_args()
+    wav = Path(args.out).expanduser() / "live.wav"
+    wav.parent.mkdir(parents=True, exist_ok=True)
     scene = ra.load_preset("steel-bar", {"excitation": []})  # every strike is live here
     synth = ra.Synth(scene)
     synth.prepare(FS, BLOCK)
@@ -57,8 +60,8 @@ def main() -> None:
         print(f"{name:<12} {sel.sum() * BLOCK / FS:5.2f} s of audio: real-time factor {BLOCK / FS / ms.mean() * 1e3:5.2f}, "
               f"p99 block {np.percentile(ms, 99):.3f} ms (budget {budget_ms:.3f})")
     peak = np.abs(out).max()
-    write_wav(args.out, out * (10 ** (-1 / 20) / peak), FS)
-    print(f"wrote {args.out}")
+    write_wav(wav, out * (10 ** (-1 / 20) / peak), FS)
+    print(f"wrote {wav}")
 
 
 if __name__ == "__main__":

@@ -8,10 +8,11 @@ front door, blew up, or non-finite). A refused explicit step is also forced
 
 Run from the repository root (about 3 minutes on one core; ``--quick`` about 40 s)::
 
-    python examples/stability_map.py [--quick]
+    python examples/stability_map.py [--quick] [--out DIR] [--update-docs]
 
-It prints a table per scheme, writes ``docs/figures/stability_map.png`` and
-``benchmarks/results/stability_map.json`` and prints their paths.
+It prints a table per scheme, writes ``stability_map.png`` and ``stability_map.json`` into
+``--out DIR`` (default ``out/``; the shipped figure in ``docs/figures/`` with
+``--update-docs``) and prints their paths.
 """
 from __future__ import annotations
 
@@ -19,15 +20,13 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
+from _out import out_dir, parser  # noqa: E402
 from reissner_audio.studies import plots  # noqa: E402
 from reissner_audio.studies.stability import stability_map  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"
 OVERRIDES = {"beam.elements": 8}   # the map is about the step and the strength, not the mesh
 STRENGTHS = (1e-3, 0.01, 0.03, 0.1, 0.3)
@@ -79,9 +78,10 @@ def table(m) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--quick", action="store_true", help="a small grid (for a check)")
     args = ap.parse_args()
+    out = out_dir(args)
     grids = QUICK_GRIDS if args.quick else GRIDS
     strengths = (1e-3, 0.3) if args.quick else STRENGTHS
     t0 = time.perf_counter()
@@ -91,10 +91,9 @@ def main() -> None:
                           duration_s=0.1 if args.quick else 0.2, scheme_options=options)
         print(table(m), flush=True)
         maps.append(m)
-    out_json = ROOT / "benchmarks" / "results" / "stability_map.json"
-    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json = out / "stability_map.json"
     out_json.write_text(json.dumps({"preset": PRESET, "overrides": OVERRIDES, "maps": [m.to_dict() for m in maps]}, indent=1))
-    fig = plots.plot_stability_map(maps, ROOT / "docs" / "figures" / "stability_map.png")
+    fig = plots.plot_stability_map(maps, out / "stability_map.png")
     print(f"wrote {out_json}\nwrote {fig}\n({time.perf_counter() - t0:.0f} s)")
 
 

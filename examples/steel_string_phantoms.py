@@ -14,12 +14,12 @@ Run from the repository root (about a minute on one core)::
 
     python examples/steel_string_phantoms.py
 
-It writes ``docs/figures/steel_string_phantoms.png`` and prints its path.
+It writes ``steel_string_phantoms.png`` into ``--out DIR`` (default ``out/``; ``docs/figures/`` with
+``--update-docs``) and prints its path.
 """
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import scipy.signal
@@ -27,6 +27,7 @@ import scipy.signal
 import reissner_audio as ra
 from reissner_audio.studies import plots
 from reissner_audio.studies.compare import render_pair
+from _out import out_dir, parser
 
 PRESET = "steel-string"
 PICKUPS = [
@@ -36,7 +37,7 @@ PICKUPS = [
 OVERRIDES = {"pickup": PICKUPS, "render.highpass_hz": 0.0}   # both ends held: no drift
 DURATION_S = 0.4
 FMAX_HZ = 16_000.0
-OUT = Path(__file__).resolve().parent.parent / "docs" / "figures" / "steel_string_phantoms.png"
+PNG = "steel_string_phantoms.png"
 
 
 def spectrum_db(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -49,6 +50,7 @@ def spectrum_db(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main() -> None:
+    out = out_dir(parser(__doc__).parse_args()) / PNG
     p = render_pair(PRESET, 1.0, OVERRIDES, duration_s=DURATION_S)
     fs = p.nonlinear.sample_rate_hz
     beam = p.scene_nonlinear.beam
@@ -60,7 +62,7 @@ def main() -> None:
     _, tr_lin = spectrum_db(p.linear.audio[:, 0], fs)
     axial_model = ra.linear_model(beam).modes_of("axial")
     path = plots.spectrum_pair(
-        f, ax_nl, ax_lin, OUT, marks_hz=marks, marks_label="k·c/(2L), c = √(E/ρ) (closed form)",
+        f, ax_nl, ax_lin, out, marks_hz=marks, marks_label="k·c/(2L), c = √(E/ρ) (closed form)",
         unit="m", fmin_hz=0.0, fmax_hz=FMAX_HZ, floor_db=float(np.max(ax_nl)) - 100.0,
         title=(f"Steel string, 0.65 m at 600 N, plucked 3 mm at 0.12 L: axial displacement at 0.2 m (dB re 1 m)\n"
                f"linearised model silent (peak {np.max(np.abs(p.linear.audio[:, 1])):.1e} m); model's axial modes "

@@ -13,11 +13,11 @@ Run from the repository root (well under a minute on one core)::
 
     python examples/whirling_rod_orbit.py
 
-It writes ``docs/figures/whirling_rod_orbit.png`` and prints its path.
+It writes ``whirling_rod_orbit.png`` into ``--out DIR`` (default ``out/``; ``docs/figures/`` with
+``--update-docs``) and prints its path.
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import scipy.signal
@@ -26,6 +26,7 @@ import reissner_audio as ra
 from reissner_audio.studies import plots
 from reissner_audio.studies.analysis import orbit_ellipse
 from reissner_audio.studies.compare import render_pair
+from _out import out_dir, parser
 
 PRESET = "whirling-rod"
 OVERRIDES = {
@@ -35,10 +36,11 @@ OVERRIDES = {
 }
 AMPLITUDE = 2.0                          # × the preset's strikes (0.15 and 0.08 N·s)
 DURATION_S = 1.2
-OUT = Path(__file__).resolve().parent.parent / "docs" / "figures" / "whirling_rod_orbit.png"
+PNG = "whirling_rod_orbit.png"
 
 
 def main() -> None:
+    out = out_dir(parser(__doc__).parse_args()) / PNG
     p = render_pair(PRESET, AMPLITUDE, OVERRIDES, duration_s=DURATION_S)
     fs = p.nonlinear.sample_rate_hz
     t = np.arange(p.nonlinear.audio.shape[0]) / fs
@@ -52,7 +54,7 @@ def main() -> None:
     t_e = t_e + i0 / fs
     peak = np.max(np.hypot(nl[:, 0], nl[:, 1]))
     path = plots.orbit(
-        nl[:, 0], nl[:, 1], lin[:, 0], lin[:, 1], OUT, time_s=t, ellipse=(t_e, a_nl, a_lin),
+        nl[:, 0], nl[:, 1], lin[:, 0], lin[:, 1], out, time_s=t, ellipse=(t_e, a_nl, a_lin),
         title=(f"Whirling steel rod, 0.4 m × 6 mm, clamped, struck twice at the tip ({AMPLITUDE:g} × the preset): "
                f"tip trajectory over {DURATION_S:g} s\n(displacement pickups along y and z at 0.4 m; peak "
                f"{peak * 1e3:.0f} mm = {peak / 0.4 * 100:.0f} % of the length; first partial {f1:.1f} Hz)"),

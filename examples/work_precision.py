@@ -9,10 +9,11 @@ finest mesh at twice the step rate).
 
 Run from the repository root (about 4 minutes on one core; ``--quick`` about 1 minute)::
 
-    python examples/work_precision.py [--quick]
+    python examples/work_precision.py [--quick] [--out DIR] [--update-docs]
 
-It prints the table, writes ``docs/figures/work_precision.png`` and
-``benchmarks/results/work_precision.json`` and prints their paths.
+It prints the table, writes ``work_precision.png`` and ``work_precision.json`` into
+``--out DIR`` (default ``out/``; the shipped figure in ``docs/figures/`` with
+``--update-docs``) and prints their paths.
 """
 from __future__ import annotations
 
@@ -20,15 +21,13 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
+from _out import out_dir, parser  # noqa: E402
 from reissner_audio.studies import plots  # noqa: E402
 from reissner_audio.studies.work_precision import work_precision  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 PRESET = "pinned-strip"
 LARGE = 0.1   # × the preset's strike: the fundamental starts ~450 cents above the linear one
 
@@ -50,19 +49,19 @@ def table(r) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--quick", action="store_true", help="a small grid (for a check)")
     args = ap.parse_args()
+    out = out_dir(args)
     t0 = time.perf_counter()
     if args.quick:
         r = work_precision(PRESET, elements=(8, 16), oversample=(1,), large_amplitude=LARGE, duration_s=0.2)
     else:
         r = work_precision(PRESET, elements=(8, 16, 32, 64), oversample=(1, 2), large_amplitude=LARGE, duration_s=0.3)
     print(table(r), flush=True)
-    out_json = ROOT / "benchmarks" / "results" / "work_precision.json"
-    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json = out / "work_precision.json"
     out_json.write_text(json.dumps({"preset": PRESET, **r.to_dict()}, indent=1))
-    fig = plots.plot_work_precision(r, ROOT / "docs" / "figures" / "work_precision.png")
+    fig = plots.plot_work_precision(r, out / "work_precision.png")
     print(f"wrote {out_json}\nwrote {fig}\n({time.perf_counter() - t0:.0f} s)")
 
 

@@ -147,3 +147,14 @@ def test_version_is_single_sourced_and_printed(capsys):
                          cwd=root, check=True).stdout  # fmt: skip
     assert out.strip() == f"reissner-audio {reissner_audio.__version__}"
     assert reissner_audio.__version__.count(".") >= 2
+
+
+def test_bench_studies_take_the_grid_they_are_asked_for(capsys):
+    from reissner_audio.cli.main import build_parser
+
+    args = build_parser().parse_args(["bench", "pinned-strip", "--work-precision", "--elements", "8", "16", "64",
+                                      "--oversample", "1", "2", "--omega-dt", "1", "3", "--strengths", "0.1"])  # fmt: skip
+    assert (args.elements, args.oversample, args.omega_dt, args.strengths) == ([8, 16, 64], [1.0, 2.0], [1.0, 3.0], [0.1])
+    assert main(["bench", "pinned-strip", "--work-precision", "--elements", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "elements" in err and "Traceback" not in err

@@ -360,7 +360,7 @@ def cmd_bench_studies(args) -> int:
     over = _overrides(args.set)
     written = []
     if args.work_precision:
-        r = work_precision(preset, elements=(4, 8), oversample=(1,), duration_s=args.study_seconds, overrides=over,
+        r = work_precision(preset, elements=args.elements, oversample=args.oversample, duration_s=args.study_seconds, overrides=over,
                            band_hz=min(10_000.0, 0.45 * load_fs(preset, over)))  # fmt: skip
         ref = r.reference
         print(f"work-precision {r.scene}: {len(ref.partials_hz)} partials below {r.band_hz:g} Hz, reference {ref.scheme} "
@@ -379,7 +379,7 @@ def cmd_bench_studies(args) -> int:
     if args.stability_map:
         maps = []
         for scheme in ("lgvi", "intrinsic", "modal"):
-            m = stability_map(preset, scheme, omega_dt=(1.0, 1.8, 2.2, 8.0), strengths=(1e-3, 0.3),
+            m = stability_map(preset, scheme, omega_dt=args.omega_dt, strengths=args.strengths,
                               duration_s=args.study_seconds, overrides=over)  # fmt: skip
             maps.append(m)
             lim = "none" if m.limit_omega_dt is None else f"{m.limit_omega_dt:.4f}"
@@ -469,6 +469,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--stability-map", action="store_true",
                    help="stable / inaccurate / failed over omega_max*dt and strength per scheme (one preset)")
     b.add_argument("--study-seconds", type=float, default=0.1, help="length of each study render (s)")
+    b.add_argument("--elements", type=int, nargs="+", default=[8, 16, 32], metavar="N",
+                   help="work-precision: the meshes (default 8 16 32)")  # fmt: skip
+    b.add_argument("--oversample", type=float, nargs="+", default=[1.0], metavar="F",
+                   help="work-precision: factors on each scheme's automatic oversampling (default 1)")  # fmt: skip
+    b.add_argument("--omega-dt", type=float, nargs="+", default=[1.0, 1.8, 2.2, 8.0], metavar="X",
+                   help="stability map: the steps as omega_max*dt (default 1 1.8 2.2 8)")  # fmt: skip
+    b.add_argument("--strengths", type=float, nargs="+", default=[1e-3, 0.3], metavar="A",
+                   help="stability map: factors on the excitation strength (default 0.001 0.3)")  # fmt: skip
     b.add_argument("-o", "--output", metavar="DIR", help="with a study: write its PNG and JSON into this folder")
     b.set_defaults(func=cmd_bench)
     return p

@@ -653,7 +653,7 @@ def compare(
         figs["extra_partials"] = plots.extra_partials(
             amps, [r.extra_level_db for r in rows], [p[0] for p in partial_pts], [p[1] for p in partial_pts],
             [r.difference_db for r in rows], stage / f"{name}_extra_partials.png", floor_db=floor_db,
-            title=f"{label}: partials more than {tol:.3g} Hz from any the linear render sounds",
+            title=f"{label}: partials more than {tol:.3g} Hz from every partial of the linear render",
         )
         figs["backbone"] = plots.backbone(
             a_nl, f_nl, a_lin, f_lin, amps, stage / f"{name}_backbone.png", unit=unit,

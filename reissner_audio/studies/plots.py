@@ -440,17 +440,73 @@ _SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "
 _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c"}
 
 
+#: Where a point's label may go, nearest first (points; x, y of the label's corner at the point).
+_LABEL_OFFSETS = ((4, 3), (4, -3), (-4, 3), (-4, -3), (4, 12), (-4, 12), (4, -12), (-4, -12),
+                  (16, 20), (-16, 20), (16, -20), (-16, -20), (28, 4), (-28, 4), (28, -4), (-28, -4),
+                  (10, 32), (-10, 32), (10, -32), (-10, -32))  # fmt: skip
+
+
+def place_labels(ax, points: Sequence[tuple[float, float, str]], fontsize: float = 7) -> list:
+    """Label data points without two labels overlapping, nor a label covering a point.
+
+    Each label tries the offsets of :data:`_LABEL_OFFSETS` around its point, nearest
+    first, and takes the first that overlaps nothing placed so far, stays inside the
+    axes and covers no point; a label set away from its point gets a leader line. Call
+    it after the axes' limits, scales and the figure's legends are set.
+
+    Returns
+    -------
+    list of matplotlib.transforms.Bbox
+        The labels' boxes in display coordinates (pixels).
+    """
+    from matplotlib.transforms import Bbox
+
+    fig = ax.figure
+    fig.canvas.draw()  # the layout settles: display coordinates are final from here
+    renderer = fig.canvas.get_renderer()
+    px_per_pt = fig.dpi / 72.0
+    frame = ax.get_window_extent(renderer)
+    disp = ax.transData.transform([(x, y) for x, y, _ in points]) if points else np.zeros((0, 2))
+    r = 3.5 * px_per_pt
+    dots = [Bbox.from_extents(u - r, v - r, u + r, v + r) for u, v in disp]
+    placed: list = []
+    for (x, y, text), (u, v) in zip(points, disp):
+        probe = ax.text(0, 0, text, fontsize=fontsize)
+        w, h = probe.get_window_extent(renderer).size
+        probe.remove()
+        best, best_cost = None, math.inf
+        for k, (dx, dy) in enumerate(_LABEL_OFFSETS):
+            x0 = u + dx * px_per_pt - (w if dx < 0 else 0.0)
+            y0 = v + dy * px_per_pt - (h if dy < 0 else 0.0)
+            box = Bbox.from_bounds(x0, y0, w, h)
+            cost = sum(box.overlaps(o) for o in placed) * 10 + sum(box.overlaps(o) for o in dots) * 10
+            cost += 0 if frame.contains(x0, y0) and frame.contains(x0 + w, y0 + h) else 5
+            if cost < best_cost:
+                best, best_cost = (k, dx, dy, box), cost
+            if cost == 0:
+                break
+        k, dx, dy, box = best
+        leader = dict(arrowstyle="-", lw=0.5, color="0.35", shrinkA=0, shrinkB=2) if k >= 4 else None
+        t = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points", fontsize=fontsize,
+                        ha="right" if dx < 0 else "left", va="top" if dy < 0 else "bottom", arrowprops=leader)  # fmt: skip
+        t.set_in_layout(False)
+        placed.append(box)
+    return placed
+
+
 def plot_work_precision(result, path: str | os.PathLike) -> Path:
     """Work–precision chart of :func:`reissner_audio.studies.work_precision.work_precision`.
 
     Left: CPU seconds per second of audio (log) against the largest pitch error of the
     partials below the band (cents, log), one line per scheme and oversampling factor,
-    each point labelled ``N/K``; the reference's own uncertainty as a dotted line.
-    Right: the same cost against the spectral error of the large-amplitude render (dB).
+    each point labelled ``N/K`` (placed so that no two labels overlap); the reference's
+    own uncertainty as a dotted line. Right: the same cost against the spectral error of
+    the large-amplitude render (dB). One legend below both panels.
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.6), constrained_layout=True)
     schemes = list(dict.fromkeys(r.scheme for r in result.rows))
     colors = dict(zip(schemes, _colors(len(schemes))))
+    labels1, labels2 = [], []
     for s in schemes:
         rows = [r for r in result.rows_of(s) if r.status == "ok"]
         for f in sorted({r.oversample_factor for r in rows}):
@@ -460,77 +516,93 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
             ls = "-" if f == min(r.oversample_factor for r in rows) else "--"
             ax1.plot(x, [max(r.max_cents, 1e-4) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
                      color=colors[s], label=label)  # fmt: skip
-            ax2.plot(x, [r.spectral_error_db for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s], label=label)
-            for r in sub:
-                ax1.annotate(f"{r.elements}/{r.oversample}", (r.cpu_s_per_audio_s, max(r.max_cents, 1e-4)),
-                             fontsize=7, xytext=(3, 3), textcoords="offset points")  # fmt: skip
-                ax2.annotate(f"{r.elements}/{r.oversample}", (r.cpu_s_per_audio_s, r.spectral_error_db),
-                             fontsize=7, xytext=(3, 3), textcoords="offset points")  # fmt: skip
+            ax2.plot(x, [r.spectral_error_db for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s])
+            labels1 += [(r.cpu_s_per_audio_s, max(r.max_cents, 1e-4), f"{r.elements}/{r.oversample}") for r in sub]
+            labels2 += [(r.cpu_s_per_audio_s, r.spectral_error_db, f"{r.elements}/{r.oversample}") for r in sub]
     ref = result.reference
     ax1.axhline(max(ref.uncertainty_max_cents, 1e-4), color="k", ls=":", lw=1,
                 label=f"reference uncertainty ({ref.scheme}, N = {ref.elements} vs {ref.check_elements})")  # fmt: skip
-    ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1, label="reference uncertainty")
+    ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1)
     for ax in (ax1, ax2):
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("CPU seconds per second of audio")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
+        ax.margins(x=0.12, y=0.08)
     ax1.set_yscale("log")
     ax1.set_ylabel(f"largest pitch error below {result.band_hz:g} Hz (cents)")
     ax1.set_title(f"small amplitude (A = {result.small_amplitude:g}), {len(ref.partials_hz)} partials", fontsize=10)
     ax2.set_ylabel("spectral error (dB)")
     ax2.set_title(f"large amplitude (A = {result.large_amplitude:g}) against the nonlinear reference", fontsize=10)
-    fig.suptitle(f"Work–precision: {result.scene}, {result.duration_s:g} s renders (labels: elements/K)")
+    grid = sorted({r.elements for r in result.rows})
+    fig.suptitle(f"Work–precision: {result.scene}, {result.duration_s:g} s renders, N = "
+                 + ", ".join(map(str, grid)) + " (labels: elements/K)")  # fmt: skip
+    fig.legend(loc="outside lower center", ncol=4, fontsize=8, frameon=False)
+    place_labels(ax1, labels1)
+    place_labels(ax2, labels2)
     return _save(fig, path)
+
+
+def _category_position(values: np.ndarray, v: float) -> float | None:
+    """Where ``v`` falls on an axis of equal-width columns centred on sorted ``values``
+    (log interpolation between centres; None outside them)."""
+    lv = np.log(np.asarray(values, float))
+    if not lv[0] <= math.log(v) <= lv[-1]:
+        return None
+    return float(np.interp(math.log(v), lv, np.arange(len(lv)) + 0.5))
 
 
 def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
     """Stability maps of :func:`reissner_audio.studies.stability.stability_map`, one panel per scheme.
 
-    x: ``ω_max Δt`` (log), y: excitation strength (log); each cell coloured stable,
-    inaccurate or failed (hatched: refused at the front door; the letter says what the
-    scheme does if forced, ``B`` blow-up, ``F`` finite); the line ``ω_max Δt = 2`` and,
-    for an explicit scheme, its limit with losses.
+    Columns: the steps ``ω_max Δt`` of the grid, equally wide (not to scale) so that
+    every cell has room for its text; rows: the excitation strengths. Each cell is
+    coloured stable, inaccurate or failed, cross-hatched when refused at the front door
+    (the letter says what the scheme does if forced: ``B`` blow-up, ``F`` finite), else
+    labelled with its largest pitch error (cents); the line ``ω_max Δt = 2`` and, for an
+    explicit scheme, its limit with losses. One legend below the panels.
     """
-    from matplotlib.patches import Patch
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Rectangle
 
     maps = list(maps)
-    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 4.4), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.8 * len(maps), 4.8), constrained_layout=True, squeeze=False)
+    limits = []
     for ax, m in zip(axes[0], maps):
         x = np.array(m.omega_dt)
         y = np.array(m.strengths)
-        xe = _log_edges(x)
-        ye = _log_edges(y)
         for i, row in enumerate(m.cells):
             for j, c in enumerate(row):
-                refused = c.message.startswith("refused")
-                ax.fill_between([xe[j], xe[j + 1]], ye[i], ye[i + 1], color=_CELL_COLORS[c.status],
-                                hatch="//" if refused else None, edgecolor="white", lw=0.5)  # fmt: skip
+                ax.add_patch(Rectangle((j, i), 1, 1, facecolor=_CELL_COLORS[c.status], edgecolor="white", lw=1.0))
+                if c.message.startswith("refused"):
+                    ax.add_patch(Rectangle((j, i), 1, 1, facecolor="none", edgecolor="0.15", hatch="xx", lw=0.0))
                 text = "" if c.status == "failed" else f"{c.error_cents:.2g}"
                 if c.forced:
                     text = "B" if c.forced.startswith("unstable") else "F"
-                ax.text(x[j], y[i], text, ha="center", va="center", fontsize=7)
-        ax.axvline(2.0, color="k", lw=1.2, label="ω_max Δt = 2")
+                if text:
+                    ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7,
+                            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))  # fmt: skip
+        for v, ls in ((2.0, "-"), (m.limit_omega_dt, "--")):
+            pos = None if v is None else _category_position(x, v)
+            if pos is not None:
+                ax.axvline(pos, color="k", ls=ls, lw=1.4 if ls == "-" else 1.0)
         if m.limit_omega_dt is not None:
-            ax.axvline(m.limit_omega_dt, color="k", ls="--", lw=1, label=f"limit with losses ({m.limit_omega_dt:.3f})")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlim(xe[0], xe[-1])
-        ax.set_ylim(ye[0], ye[-1])
-        ax.set_xlabel("ω_max Δt")
+            limits.append(m.limit_omega_dt)
+        ax.set_xlim(0, len(x))
+        ax.set_ylim(0, len(y))
+        ax.set_xticks(np.arange(len(x)) + 0.5, [f"{v:.4g}" for v in x], rotation=45 if len(x) > 5 else 0, fontsize=8)
+        ax.set_yticks(np.arange(len(y)) + 0.5, [f"{v:g}" for v in y], fontsize=8)
+        ax.set_xlabel("ω_max Δt (columns not to scale)")
         ax.set_ylabel("excitation strength (× preset)")
         ax.set_title(f"{m.label}\nN = {m.elements}; tol. {m.tolerance_cents:g} cents", fontsize=10)
-        handles = [Patch(color=_CELL_COLORS[s], label=s) for s in ("stable", "inaccurate", "failed")]
-        ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=7, loc="lower left")
-    fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error, cents; "
-                 "hatched = refused, B/F = forced run blew up / stayed finite)", fontsize=10)  # fmt: skip
+    handles = [Patch(facecolor=_CELL_COLORS[s], label=s) for s in ("stable", "inaccurate", "failed")]
+    handles.append(Patch(facecolor=_CELL_COLORS["failed"], edgecolor="0.15", hatch="xx", label="refused (B/F: forced run blew up / stayed finite)"))
+    handles.append(Line2D([], [], color="k", lw=1.4, label="ω_max Δt = 2"))
+    if limits:
+        handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label="explicit limit with losses (" + ", ".join(f"{v:.4g}" for v in sorted(set(limits))) + ")"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error against the reference, cents)", fontsize=10)
     return _save(fig, path)
 
-
-def _log_edges(v: np.ndarray) -> np.ndarray:
-    """Cell edges halfway (in log) between sorted positive values."""
-    lv = np.log(v)
-    mid = 0.5 * (lv[1:] + lv[:-1]) if len(v) > 1 else np.array([])
-    step = (lv[-1] - lv[0]) / max(len(v) - 1, 1) if len(v) > 1 else math.log(2.0)
-    return np.exp(np.concatenate([[lv[0] - 0.5 * step if len(v) == 1 else 2 * lv[0] - mid[0]], mid,
-                                  [lv[-1] + 0.5 * step if len(v) == 1 else 2 * lv[-1] - mid[-1]]]))  # fmt: skip
