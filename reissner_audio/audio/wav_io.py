@@ -416,6 +416,28 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate_hz: int,
     return report
 
 
+# ---------------------------------------------------------------------- wav_bytes
+def wav_bytes(audio: np.ndarray, sample_rate_hz: int) -> bytes:
+    """A 16-bit PCM WAV file in memory (for an inline player), full scale at ±1.
+
+    Samples beyond ±1 are clipped (the caller scales: :func:`normalize`); the input is
+    checked as by :func:`write_wav` (finite, ``(frames, channels)``).
+
+    Examples
+    --------
+    >>> len(wav_bytes(np.zeros(10), 48000))  # a 44-byte header and 10 two-byte frames
+    64
+    """
+    import io
+
+    arr = _as_audio(audio)
+    rate = _check_sample_rate(sample_rate_hz)
+    pcm = np.round(np.clip(arr, -1.0, 1.0) * 32767.0).astype("<i2")
+    buf = io.BytesIO()
+    sf.write(buf, pcm, rate, subtype="PCM_16", format="WAV")
+    return buf.getvalue()
+
+
 # ------------------------------------------------------------------------- read_wav
 def read_wav(path: str | os.PathLike) -> tuple[np.ndarray, int]:
     """Read a WAV (or any libsndfile) file as float64 ``(frames, channels)``.

@@ -258,6 +258,7 @@ def cmd_compare(args) -> int:
     for path in result.figures.values():
         print(f"wrote {path}")
     print(f"wrote {result.summary}")
+    print(f"wrote {result.page}")
     return 0
 
 
@@ -469,8 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--stability-map", action="store_true",
                    help="stable / inaccurate / failed over omega_max*dt and strength per scheme (one preset)")
     b.add_argument("--study-seconds", type=float, default=0.1, help="length of each study render (s)")
-    b.add_argument("--elements", type=int, nargs="+", default=[8, 16, 32], metavar="N",
-                   help="work-precision: the meshes (default 8 16 32)")  # fmt: skip
+    b.add_argument("--elements", type=int, nargs="+", default=[4, 8], metavar="N",
+                   help="work-precision: the meshes (default 4 8, a quick look; the reference is 4x the finest)")  # fmt: skip
     b.add_argument("--oversample", type=float, nargs="+", default=[1.0], metavar="F",
                    help="work-precision: factors on each scheme's automatic oversampling (default 1)")  # fmt: skip
     b.add_argument("--omega-dt", type=float, nargs="+", default=[1.0, 1.8, 2.2, 8.0], metavar="X",

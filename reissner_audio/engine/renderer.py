@@ -16,12 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..audio.wav_io import WavReport, normalize, write_wav
+from ..audio.wav_io import WavReport, normalize, wav_bytes, write_wav
 from ..errors import ParameterError
 from .scene import Scene
 from .synth import Synth
 
 BLOCK_FRAMES = 1024
+#: Longest audio a :meth:`RenderResult._repr_html_` player embeds (s): 60 s of stereo is ~15 MB.
+HTML_MAX_S = 60.0
 
 
 @dataclass
@@ -71,6 +73,33 @@ class RenderResult:
     def realtime_factor(self) -> float:
         """Seconds of audio per second of computation."""
         return self.duration_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def summary(self) -> str:
+        """One line: scheme, length, channels, rate, step, speed, peak and gain."""
+        gain = f", gain {self.gain:.4g}" if self.normalize == "peak" else ", physical units"
+        return (f"{self.scheme}: {self.duration_s:.4g} s, {self.audio.shape[1]} ch at {self.sample_rate_hz:g} Hz, "
+                f"K = {self.oversample} ({self.dt_s * 1e6:.3g} us), {self.realtime_factor:.2f}x real time; "
+                f"peak {self.peak:.4g}{gain}")  # fmt: skip
+
+    def _repr_html_(self) -> str:
+        """An inline audio player (a 16-bit WAV data URI) and :meth:`summary`, for Jupyter
+        (no IPython import). The first :data:`HTML_MAX_S` seconds are embedded; audio in
+        physical units is scaled to full scale for listening."""
+        import base64
+        import html
+
+        frames = min(self.audio.shape[0], int(HTML_MAX_S * self.sample_rate_hz))
+        x = self.audio[:frames]
+        note = ""
+        if self.normalize != "peak":
+            peak = float(np.max(np.abs(x))) if x.size else 0.0
+            x = x / peak * 10 ** (-1 / 20) if peak > 0 else x
+            note = " (scaled to -1 dBFS for listening)"
+        if frames < self.audio.shape[0]:
+            note += f" (the first {HTML_MAX_S:g} s)"
+        data = base64.b64encode(wav_bytes(x, int(round(self.sample_rate_hz)))).decode("ascii")
+        return (f'<div><audio controls src="data:audio/wav;base64,{data}"></audio>'
+                f"<br><code>{html.escape(self.summary() + note)}</code></div>")  # fmt: skip
 
 
 DIAGNOSTIC_COLUMNS = (

@@ -13,8 +13,9 @@ For each excitation factor ``A`` (which scales every excitation's strength: a st
 both in physical units (``render.normalize = "none"``). It writes a WAV pair per
 amplitude, scaled by ONE common gain (the louder of the two at −1 dBFS) so that a
 difference in loudness stays audible, five figures (spectrograms, pitch glide, the
-partials the linear model lacks, the backbone, energy) and a JSON summary, and returns
-the numbers behind the figures.
+partials the linear model lacks, the backbone, energy), a JSON summary and
+``index.html`` (:mod:`.listen`: each pair in audio players beside the figures and the
+numbers), and returns the numbers behind the figures.
 
 Nothing half-written: every input is checked (and every scene built) before the first
 render; the files are written into a temporary sibling folder of the output, which is
@@ -45,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
+from .listen import PAGE_NAME, compare_page
 from ..audio.wav_io import AudioIOError, write_wav
 from ..errors import ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
@@ -306,6 +308,8 @@ class CompareResult:
         ``"energy"``.
     summary : Path
         The JSON file with these numbers.
+    page : Path
+        ``index.html``: the WAV pairs in audio players beside the figures and numbers.
     fundamental_model_hz : float
         The linear model's frequency of the partial followed (Hz).
     oversample : int
@@ -333,6 +337,10 @@ class CompareResult:
     duration_s: float
     channel: int
     unit: str
+
+    @property
+    def page(self) -> Path:
+        return self.out_dir / PAGE_NAME
 
     @property
     def wav_paths(self) -> list[tuple[Path, Path]]:
@@ -673,6 +681,7 @@ def compare(
         )  # fmt: skip
         with open(stage / result.summary.name, "w", encoding="utf-8") as fh:
             json.dump(result.to_dict(), fh, indent=2)
+        (stage / PAGE_NAME).write_text(compare_page(result), encoding="utf-8")
         _publish(stage, out)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
