@@ -46,7 +46,8 @@ def test_compare_writes_the_wav_pairs_figures_and_summary(result):
     for fig in ("spectrograms", "glide", "extra_partials", "backbone", "energy"):
         assert res.figures[fig] == out / f"steel-bar_{fig}.png"
         assert res.figures[fig].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert len(names) == 6 + 5 + 1 + 1
+    assert "index.html" in names and res.page == out / "index.html"
+    assert len(names) == 6 + 5 + 1 + 1 + 1  # WAVs, figures, summary, index.html, keep.txt
     assert not leftovers(out) and not leftovers(out.parent)
     summary = json.loads(res.summary.read_text())
     assert [r["amplitude"] for r in summary["rows"]] == list(AMPLITUDES)
