@@ -391,44 +391,48 @@ def _child(code: str, tmp: Path, **env) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=tmp, env=e, capture_output=True, text=True, timeout=120)
 
 
+_SIGNAL_RUNS = {  # folder: (signal sent in the middle of the first sound-file write, argv, exit code)
+    "render-term": ("SIGTERM", ["render", "steel-bar", "-o", "out.wav", *FAST], 143),
+    "render-hup": ("SIGHUP", ["render", "steel-bar", "-o", "out.wav", *FAST], 129),
+    "compare-term": ("SIGTERM", ["compare", "steel-bar", "-o", "cmp", "--amplitudes", "1", "--duration", "0.05", "-q",
+                                 "--set", "beam.elements=4"], 143),  # fmt: skip
+    "validate-term": ("SIGTERM", ["validate", "steel-bar", "--only", "wav", "--strictness", "1", "--set", "beam.elements=4"], 143),
+}
 _KILL_IN_WRITE = """
     import os, signal, sys, time
     import soundfile as sf
     from reissner_audio.cli import main as cli
+    runs = {runs!r}
     orig = sf.SoundFile.write
     def write(self, data):
         orig(self, data[:10])
-        os.kill(os.getpid(), signal.{sig})
-        time.sleep(30)
+        os.kill(os.getpid(), getattr(signal, SIG))
+        time.sleep(30)  # the handler raises first
     sf.SoundFile.write = write
-    sys.exit(cli.main({argv}))
+    for folder, (SIG, argv, _) in runs.items():
+        os.chdir(folder)
+        os.environ["TMPDIR"] = os.getcwd()
+        import tempfile
+        tempfile.tempdir = None
+        print(folder, cli.main(argv), flush=True)
+        os.chdir("..")
 """
 
 
-@pytest.mark.parametrize("sig,code", [("SIGTERM", 143), ("SIGHUP", 129)])
-def test_a_signal_in_the_write_leaves_nothing(sig, code, tmp_path):
-    argv = ["render", "steel-bar", "-o", "out.wav", *FAST]
-    r = _child(_KILL_IN_WRITE.format(sig=sig, argv=argv), tmp_path)
-    _ran("signals")
-    assert r.returncode == code, r.stderr
-    assert "Traceback" not in r.stderr and sig in r.stderr
-    assert os.listdir(tmp_path) == []  # no out.wav, no .out.wav.*.part
-
-
-def test_sigterm_in_compare_leaves_no_staging_folder(tmp_path):
-    argv = ["compare", "steel-bar", "-o", "cmp", "--amplitudes", "1", "--duration", "0.05", "-q", "--set", "beam.elements=4"]
-    r = _child(_KILL_IN_WRITE.format(sig="SIGTERM", argv=argv), tmp_path)
-    _ran("signals")
-    assert r.returncode == 143, r.stderr
-    assert os.listdir(tmp_path) == []  # no cmp, no .cmp.*.partial
-
-
-def test_sigterm_in_validate_leaves_no_temporary_folder(tmp_path):
-    argv = ["validate", "steel-bar", "--only", "wav", "--strictness", "1", "--set", "beam.elements=4"]
-    r = _child(_KILL_IN_WRITE.format(sig="SIGTERM", argv=argv), tmp_path)
-    _ran("signals")
-    assert r.returncode == 143, r.stderr + r.stdout
-    assert os.listdir(tmp_path) == []  # no reissner-validate-*
+def test_sigterm_and_sighup_leave_no_temporaries(tmp_path):
+    """One child runs render (SIGTERM, SIGHUP), compare and validate, each signalled in the
+    middle of a sound-file write: main() returns 128 + signum and leaves nothing — no WAV,
+    no ``.out.wav.*.part``, no ``.cmp.*.partial``, no ``reissner-validate-*``."""
+    for folder in _SIGNAL_RUNS:
+        (tmp_path / folder).mkdir()
+    r = _child(_KILL_IN_WRITE.format(runs=_SIGNAL_RUNS), tmp_path)
+    codes = {w[0]: w[1] for w in (line.split() for line in r.stdout.splitlines()) if len(w) == 2 and w[0] in _SIGNAL_RUNS}
+    assert "Traceback" not in r.stderr, r.stderr
+    for folder, (sig, _, code) in _SIGNAL_RUNS.items():
+        _ran("signals")
+        assert codes.get(folder) == str(code), (folder, r.stdout, r.stderr)
+        assert os.listdir(tmp_path / folder) == [], folder
+    assert r.stderr.count("SIGTERM, nothing written") == 3 and r.stderr.count("SIGHUP, nothing written") == 1
 
 
 def test_info_into_a_closed_pipe_exits_quietly(tmp_path):
