@@ -335,6 +335,17 @@ def test_the_rename_refuses_a_target_that_became_special(tmp_path, monkeypatch):
     assert stat.S_ISFIFO(os.lstat(tmp_path / "o.wav").st_mode) and sorted(os.listdir(tmp_path)) == ["o.wav"]
 
 
+def test_compare_does_not_replace_a_fifo_in_its_folder(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    out.mkdir()
+    os.mkfifo(out / "steel-bar_A1_nonlinear.wav")
+    rc = cli.main(["compare", "steel-bar", "-o", str(out), "--amplitudes", "1", "--duration", "0.05", "-q", "--set", "beam.elements=4"])
+    err = capsys.readouterr().err
+    _ran("paths")
+    assert rc == 2 and "FIFO" in err and len(err.strip().splitlines()) == 1
+    assert os.listdir(out) == ["steel-bar_A1_nonlinear.wav"] and os.listdir(tmp_path) == ["cmp"]  # no staging folder left
+
+
 @pytest.mark.skipif(os.geteuid() != 0, reason="creating a device node needs root")
 def test_a_character_device_is_not_replaced(tmp_path, capsys):
     dev = tmp_path / "null.wav"

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
+from ..audio._paths import refuse_special
 from ..audio.wav_io import AudioIOError, write_wav
 from ..errors import ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
@@ -393,7 +394,7 @@ def _staging(out: Path) -> Path:
     """A temporary sibling of ``out`` (same file system, so it can be renamed into
     place), with the permissions of a new folder (0o777 less the umask)."""
     try:
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=str(out.parent)))
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name[:64]}.", suffix=".partial", dir=str(out.parent)))
     except OSError as exc:
         raise ParameterError("output", str(out), f"a writable folder ({exc.strerror or exc})") from None
     umask = os.umask(0o022)
@@ -412,6 +413,8 @@ def _publish(stage: Path, out: Path) -> None:
         except OSError:
             if not out.is_dir():
                 raise
+    for f in stage.iterdir():  # only new names or regular files are replaced (never a device or a folder)
+        refuse_special(out / f.name, "output")
     moved = []
     try:
         for f in sorted(stage.iterdir()):
