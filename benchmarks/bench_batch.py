@@ -11,7 +11,9 @@ Reported: the speed-up end to end (both with their imports and start-ups), over 
 serial loop alone, and in steady state (the serial loop against the span of the tasks);
 the cluster's start-up and each worker's time to its first task (process start, imports);
 the numba cache effect: a process's first render (loading the compiled kernels from the
-cache, first calls) against its later ones, in the serial process and on each worker.
+cache, first calls) against its later ones, in the serial process and on each worker; and
+the CPU time of the renders (thread time) and the share of a core each process got, so
+that a machine shared with other work (load average > cores) shows as such.
 
 Run from the repository root:  PYTHONPATH=. python3 benchmarks/bench_batch.py [--duration 15] [--quick] [--out PATH]
 ``--quick`` (0.5 s renders) is a smoke test; results go to ``benchmarks/results/batch.json``.
@@ -38,12 +40,13 @@ t0 = time.perf_counter()
 from reissner_audio.engine.renderer import render_to_wav
 import_s = time.perf_counter() - t0
 jobs, out = json.loads(sys.argv[1]), sys.argv[2]
-secs, t1 = [], time.perf_counter()
+secs, cpu, t1 = [], [], time.perf_counter()
 for name, overrides in jobs:
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.thread_time()
     render_to_wav("steel-bar", f"{out}/{name}", [tuple(kv) for kv in overrides])
     secs.append(time.perf_counter() - t)
-print(json.dumps({"import_s": import_s, "loop_s": time.perf_counter() - t1, "render_s": secs}))
+    cpu.append(time.thread_time() - c)
+print(json.dumps({"import_s": import_s, "loop_s": time.perf_counter() - t1, "render_s": secs, "cpu_s": cpu}))
 """
 
 
@@ -84,7 +87,7 @@ def main(argv=None) -> None:
         mine = sorted((r for r in res if r["worker"] == pid), key=lambda r: r["started"])
         later = [r["seconds"] for r in mine[1:]]
         workers[str(pid)] = {
-            "tasks": len(mine), "module_loaded_after_s": mine[0]["loaded"] - t_call,
+            "tasks": len(mine), "cpu_share": sum(r["cpu_s"] for r in mine) / sum(r["seconds"] for r in mine), "module_loaded_after_s": mine[0]["loaded"] - t_call,
             "first_task_started_after_s": mine[0]["started"] - t_call, "first_task_s": mine[0]["seconds"],
             "later_task_median_s": statistics.median(later) if later else None,
         }  # fmt: skip
@@ -92,9 +95,11 @@ def main(argv=None) -> None:
     result = {
         "jobs": len(jobs), "duration_s": duration, "workers": report.workers, "identical": identical,
         "serial": {"process_s": serial_process_s, "import_s": serial["import_s"], "loop_s": serial["loop_s"],
-                   "first_render_s": serial["render_s"][0], "later_render_median_s": s_later},
+                   "first_render_s": serial["render_s"][0], "later_render_median_s": s_later,
+                   "cpu_s": sum(serial["cpu_s"]), "cpu_share": sum(serial["cpu_s"]) / sum(serial["render_s"])},
         "batch": {"wall_s": report.wall_s, "cluster_startup_s": report.startup_s, "task_span_s": span,
-                  "task_seconds_sum": sum(r["seconds"] for r in res), "workers": workers},
+                  "task_seconds_sum": sum(r["seconds"] for r in res), "task_cpu_s": sum(r["cpu_s"] for r in res),
+                  "workers": workers},
         "speedup_end_to_end": serial_process_s / (serial["import_s"] + report.wall_s),
         "speedup_over_loop": serial["loop_s"] / report.wall_s,
         "speedup_steady": serial["loop_s"] / span,
@@ -103,13 +108,15 @@ def main(argv=None) -> None:
     b = result["batch"]
     print(f"{len(jobs)} renders of {duration:g} s (steel-bar, lgvi-planar), batch files bit-identical to serial: {identical}")
     print(f"serial, one process: {serial_process_s:.1f} s (import {serial['import_s']:.1f} s, loop {serial['loop_s']:.1f} s; "
-          f"first render {serial['render_s'][0]:.2f} s, later median {s_later:.2f} s)")  # fmt: skip
+          f"first render {serial['render_s'][0]:.2f} s, later median {s_later:.2f} s; CPU {result['serial']['cpu_s']:.1f} s, "
+          f"{100 * result['serial']['cpu_share']:.0f} % of a core)")  # fmt: skip
     print(f"batch on {report.workers} workers: {report.wall_s:.1f} s (cluster start {report.startup_s:.1f} s, tasks span {span:.1f} s, "
-          f"task time {b['task_seconds_sum']:.1f} s)")  # fmt: skip
+          f"task time {b['task_seconds_sum']:.1f} s, CPU {b['task_cpu_s']:.1f} s)")  # fmt: skip
     for pid, w in workers.items():
         later = "-" if w["later_task_median_s"] is None else f"{w['later_task_median_s']:.2f} s"
         print(f"  worker {pid}: {w['tasks']} tasks; first task {w['first_task_started_after_s']:.1f} s after the call "
-              f"(library imported at {w['module_loaded_after_s']:.1f} s), took {w['first_task_s']:.2f} s, later median {later}")  # fmt: skip
+              f"(library imported at {w['module_loaded_after_s']:.1f} s), took {w['first_task_s']:.2f} s, later median {later}; "
+              f"{100 * w['cpu_share']:.0f} % of a core")  # fmt: skip
     print(f"speed-up: end to end {result['speedup_end_to_end']:.2f}x, over the serial loop {result['speedup_over_loop']:.2f}x, "
           f"steady state {result['speedup_steady']:.2f}x (goal >= 1.8x); load average {load}")  # fmt: skip
     write_result(result, args.out, "bench_batch.py", argv)

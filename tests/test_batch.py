@@ -211,6 +211,8 @@ def test_cli_exit_codes(client, tmp_path, capsys):
     assert err.startswith('reissner-audio: error: grid."beam.elements"[1] = 0') and "\n" not in err
     assert not (tmp_path / "b").exists()
     assert main(["batch", str(good), "-o", str(tmp_path / "g"), "--workers", "0"]) == 2
+    assert main(["batch", str(good), "-o", str(tmp_path / "g"), "--scheduler", "nonsense"]) == 2
+    assert "scheduler = 'nonsense'" in capsys.readouterr().err and not (tmp_path / "g").exists()
     assert main(["batch", str(good), "-o", str(tmp_path / "g"), "--workers", "2", *address]) == 2
     capsys.readouterr()
     assert main(["batch", str(good), "-o", str(tmp_path / "g"), *address]) == 0

@@ -225,12 +225,12 @@ def expand_jobs(spec: BatchSpec, check: bool = True) -> list[Job]:
     base_src = {k: f"set.{_q(k)}" for k, _ in spec.set}
     raw: list[dict] = []
 
-    def add(kind, over: dict, src: dict, note=None, velocity=None) -> None:
+    def add(kind, over: dict, src: dict, note=None, velocity=None, where: str = "grid") -> None:
         over.update(spec.extra_set)
         src.update({k: f"--set {k}" for k, _ in spec.extra_set})
         keys = sorted(over)
         overrides = [(k, over[k]) for k in keys]
-        raw.append({"index": len(raw), "kind": kind, "overrides": overrides, "sources": [(k, src[k]) for k in keys],
+        raw.append({"index": len(raw), "kind": kind, "where": where, "overrides": overrides, "sources": [(k, src[k]) for k in keys],
                     "note": note, "velocity": velocity,
                     "id": _job_id(fingerprint, kind, overrides, note, velocity, spec.format)})  # fmt: skip
 
@@ -247,13 +247,12 @@ def expand_jobs(spec: BatchSpec, check: bool = True) -> list[Job]:
         over, src = dict(base), dict(base_src)
         for key, value in table:
             over[key], src[key] = value, f"job[{j}].{_q(key)}"
-        add("render", over, src)
+        add("render", over, src, where=f"job[{j}]")
 
     first: dict[str, int] = {}
     for r in raw:
         if r["id"] in first:
-            where = f"job[{r['index'] - (len(raw) - len(spec.jobs))}]" if r["index"] >= len(raw) - len(spec.jobs) else "grid"
-            raise ParameterError(where, dict(r["overrides"]), f"a job that differs from job {first[r['id']]} (same overrides)")
+            raise ParameterError(r["where"], dict(r["overrides"]), f"a job that differs from job {first[r['id']]} (same overrides)")
         first[r["id"]] = r["index"]
     names = _names(spec, raw, path.stem, data)
     jobs = [Job(index=r["index"], id=r["id"], kind=r["kind"], overrides=tuple(r["overrides"]), sources=tuple(r["sources"]),

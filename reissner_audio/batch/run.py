@@ -73,8 +73,9 @@ class BatchReport:
     workers : int
         Workers of the cluster used (0 when nothing was rendered).
     results : tuple of dict
-        The workers' result dicts of this run, in completion order (``seconds``, ``peak``,
-        ``scheme``, ``worker``, ``started``, ``finished`` and ``first``: the worker process's
+        The workers' result dicts of this run, in completion order (``seconds``, ``cpu_s``,
+        ``peak``, ``scheme``, ``worker`` (pid), ``loaded`` (when the worker imported the
+        library), ``started``, ``finished`` (epoch s) and ``first``: the worker process's
         first task).
     manifest : Path
         ``DIR/manifest.json`` (``manifest.csv`` beside it).
@@ -173,7 +174,7 @@ def run_job(task: dict) -> dict:
     global _TASKS_RUN
     _TASKS_RUN += 1
     started = time.time()
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     res = {"job": task["job"], "status": "ok", "peak": None, "scheme": "", "error": "", "worker": os.getpid(),
            "first": _TASKS_RUN == 1, "loaded": _LOADED_AT, "started": started}  # fmt: skip
     try:
@@ -181,6 +182,7 @@ def run_job(task: dict) -> dict:
     except Exception as exc:  # noqa: BLE001 - recorded in the manifest, the batch goes on
         res["status"], res["error"] = "failed", f"{type(exc).__name__}: {exc}".replace("\n", " ")
     res["seconds"] = time.perf_counter() - t0
+    res["cpu_s"] = time.thread_time() - cpu0  # the kernels run in this thread
     res["finished"] = time.time()
     return res
 
@@ -250,7 +252,8 @@ def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: in
         return c, [c.close]
     n = max(1, min(workers or os.cpu_count() or 1, n_todo))
     environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+    # no statistical profiler: it samples the task thread every 10 ms, CPU taken from the renders
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}):
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                            host="127.0.0.1", silence_logs=logging.ERROR)  # fmt: skip
     try:
@@ -326,17 +329,18 @@ def render_batch(spec: BatchSpec | str | os.PathLike, out_dir: str | os.PathLike
     out = _out_dir(out_dir)
     jobs = expand_jobs(spec)  # every job's scene is checked here, before any work
     dask, distributed = _distributed()
-    out.mkdir(exist_ok=True)
-    lock = _lock(out)
+    out = out.resolve()
+    locks = [_lock(out)] if out.is_dir() else []
     try:
-        return _run(spec, jobs, out.resolve(), dask, distributed, client, scheduler, workers, progress, t_start)
+        return _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progress, t_start, locks)
     finally:
-        if lock is not None:
-            lock.close()
+        for lock in locks:
+            if lock is not None:
+                lock.close()
 
 
-def _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progress, t_start) -> BatchReport:
-    old = read_manifest(out)
+def _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progress, t_start, locks) -> BatchReport:
+    old = read_manifest(out) if locks else {}
     rows, todo = [], []
     for job in jobs:
         if finished(old.get(job.id), out, job):
@@ -345,21 +349,26 @@ def _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progres
             rows.append(new_row(job))
             todo.append(job)
     meta = {"spec": spec.source, "preset": spec.preset, "format": spec.format}
-    write_manifest(out, rows, meta)
     results: list[dict] = []
     startup_s, n_workers = 0.0, 0
-    if todo:
-        _remove_stale_parts(out, todo)
-        with _Terminate():
-            t0 = time.perf_counter()
-            c, to_close = _start(dask, distributed, client, scheduler, workers, len(todo))
-            try:
+    with _Terminate():
+        to_close = []
+        try:
+            if todo:  # connect first: a bad scheduler address writes nothing
+                t0 = time.perf_counter()
+                c, to_close = _start(dask, distributed, client, scheduler, workers, len(todo))
                 startup_s = time.perf_counter() - t0
                 n_workers = len(c.scheduler_info().get("workers", {}))
+            if not locks:
+                out.mkdir(exist_ok=True)
+                locks.append(_lock(out))
+            write_manifest(out, rows, meta)
+            if todo:
+                _remove_stale_parts(out, todo)
                 _collect(spec, c, distributed, todo, rows, out, meta, results, progress)
-            finally:
-                for close in to_close:
-                    close()
+        finally:
+            for close in to_close:
+                close()
     ok_now = sum(r["status"] == "ok" for r in results)
     failed = tuple(r for r, job in zip(rows, jobs) if r["status"] == "failed")
     return BatchReport(out_dir=out, jobs=len(jobs), rendered=ok_now, skipped=len(jobs) - len(todo), failed=failed,

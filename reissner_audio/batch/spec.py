@@ -151,7 +151,9 @@ def _flatten(where: str, table: Mapping, prefix: str = "") -> list[tuple[str, ob
 
 
 def _check_value(field: str, value: object) -> None:
-    """A TOML value (what --set accepts): no NaN or infinity anywhere in it."""
+    """A TOML value (what --set accepts): no NaN or infinity anywhere in it, no date."""
+    if not isinstance(value, (bool, int, float, str, list, dict)):
+        raise ParameterError(field, value, "a number, string, boolean, array or table (a TOML value)")
     if isinstance(value, float) and not math.isfinite(value):
         raise ParameterError(field, value, "a finite number")
     if isinstance(value, list):
