@@ -127,7 +127,11 @@ def test_resume_renders_nothing_and_leaves_the_files_untouched(client, tmp_path)
     data = json.loads((out / "manifest.json").read_text())
     data["jobs"][2]["status"] = "pending"
     (out / "manifest.json").write_text(json.dumps(data))
+    stale, foreign = out / f".{jobs[1].output}.k1ll3d.wav.part", out / ".notes.txt.part"
+    stale.write_text("a worker killed while writing")
+    foreign.write_text("not ours")
     third = render_batch(s, out, client=client, progress=False)
+    assert not stale.exists() and foreign.exists()
     assert (third.rendered, third.skipped) == (2, 2)
     assert sorted(r["job"] for r in third.results) == sorted([jobs[1].id, jobs[2].id])
     assert (out / jobs[0].output).stat().st_mtime_ns == mtimes[jobs[0].output]

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from ..errors import ParameterError, ReissnerError
 from .jobs import Job, expand_jobs
-from .manifest import JSON_NAME, finished, new_row, read_manifest, write_manifest
+from .manifest import CSV_NAME, JSON_NAME, finished, new_row, read_manifest, write_manifest
 from .spec import BatchSpec, load_spec
 
 __all__ = ["BatchReport", "MissingEngineError", "render_batch", "run_job", "WORKER_ENV"]
@@ -229,9 +229,15 @@ def _lock(out: Path):
 
 
 def _remove_stale_parts(out: Path, todo: list[Job]) -> None:
-    """Temporary files of jobs whose worker was killed mid-write (we hold DIR's lock)."""
-    for job in todo:
-        for p in out.glob(f".{job.output}.*.part"):
+    """Temporary files (``.NAME.<random>[.wav|.flac].part``) of jobs whose worker was
+    killed mid-write, and of a manifest whose writer was; we hold DIR's lock."""
+    names = {job.output for job in todo} | {CSV_NAME, JSON_NAME}
+    for p in out.iterdir():
+        n = p.name
+        if not (n.startswith(".") and n.endswith(".part")):
+            continue
+        stem = n[1 : -len(".part")].removesuffix(".wav").removesuffix(".flac")
+        if stem.rsplit(".", 1)[0] in names:
             try:
                 p.unlink()
             except OSError:
