@@ -315,6 +315,26 @@ class Decimator:
         history = self._ring[:, p + 1 : p + L].T.copy()  # a snapshot, also for one channel
         return {"history": history, "phase": np.array(self._istate[1], dtype=np.int64)}
 
+    def check_state(self, state, field: str = "state") -> tuple[np.ndarray, int]:
+        """``(history, phase)`` of a state :meth:`set_state` can restore, else
+        :class:`ParameterError` naming ``field`` (or its key); changes nothing."""
+        L = self.n_taps
+        try:
+            history = np.asarray(state["history"], dtype=np.float64)
+            raw_phase = np.asarray(state["phase"])
+            if raw_phase.shape != () or raw_phase.dtype.kind not in "iu":
+                raise TypeError
+            phase = int(raw_phase)
+        except (KeyError, TypeError, ValueError, IndexError):
+            raise ParameterError(field, type(state).__name__, "a dict with 'history' (floats) and 'phase' (an integer)") from None
+        if history.shape != (L - 1, self.n_channels):
+            raise ParameterError(field + ".history", history.shape, f"'history' of shape {(L - 1, self.n_channels)}")
+        if not np.all(np.isfinite(history)):
+            raise ParameterError(field + ".history", "non-finite", "finite values (a state from get_state)")
+        if not 0 <= phase < self.factor:
+            raise ParameterError(field + ".phase", phase, f"'phase' in [0, {self.factor})")
+        return history, phase
+
     def set_state(self, state: dict[str, np.ndarray]) -> None:
         """Restore a state from :meth:`get_state` (of a decimator with the same design).
 
@@ -324,15 +344,7 @@ class Decimator:
             ``"state"`` if the arrays are missing or do not fit this decimator.
         """
         L = self.n_taps
-        try:
-            history = np.asarray(state["history"], dtype=np.float64)
-            phase = int(np.asarray(state["phase"]))
-        except (KeyError, TypeError, ValueError):
-            raise ParameterError("state", type(state).__name__, "a dict with 'history' and 'phase'") from None
-        if history.shape != (L - 1, self.n_channels):
-            raise ParameterError("state", history.shape, f"'history' of shape {(L - 1, self.n_channels)}")
-        if not 0 <= phase < self.factor:
-            raise ParameterError("state", phase, f"'phase' in [0, {self.factor})")
+        history, phase = self.check_state(state)
         # lay the history out as if the last frame had been written at L-1 (next write at 0)
         self._ring[:] = 0.0
         self._ring[:, 1:L] = history.T

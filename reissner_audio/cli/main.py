@@ -73,10 +73,10 @@ def scene_info(scene) -> dict:
     families = {}
     if straight:
         for fam, label in (("bend3", "bending (y)"), ("bend2", "bending (z)"), ("torsion", "torsion"), ("axial", "axial")):
-            f = lm.modes_of(fam)
+            f = lm.modes_of(fam, below_hz=0.5 * fs)
             families[label] = [round(float(x), 3) for x in f[f < 0.5 * fs][:8]]
     else:
-        f = lm.frequencies_hz
+        f = lm.modes(math.pi * fs)[0] / (2 * math.pi)
         families["all"] = [round(float(x), 3) for x in f[(f > 1e-3) & (f < 0.5 * fs)][:12]]
     from ..schemes import get_scheme
 
@@ -87,7 +87,7 @@ def scene_info(scene) -> dict:
     if cls.nonlinear:
         work = beam.nodes * k * fs * NODE_STEP_COST.get(runs_on, 1.0)  # in lgvi node-steps
     else:
-        work = int((lm.frequencies_hz <= 0.45 * k * fs).sum()) * k * fs / 3.0  # a mode ~ 1/3 node
+        work = len(lm.modes(2 * math.pi * 0.45 * k * fs)[0]) * k * fs / 3.0  # a mode ~ 1/3 node
     limit = getattr(cls, "stability_limit_s", None)
     return {
         "name": scene.name,

@@ -220,8 +220,9 @@ def excitation_amplitude_m(scene: Scene) -> float:
     excitations, by the linearised model (impulses into mass-normalised modes)."""
     beam = scene.beam
     lm = linear_model(beam)
-    w, Phi = lm.angular_frequencies, lm.mode_shapes.reshape(beam.nodes, 6, -1)
-    elastic = w > 1e-6 * w.max()
+    w, Phi = lm.modes(2 * math.pi * 0.5 * scene.render.sample_rate_hz)  # the audible ones
+    Phi = Phi.reshape(beam.nodes, 6, -1)
+    elastic = w > 1e-6 * lm.omega_max
     total = 0.0
     for e in scene.excitations:
         if isinstance(e, Pluck):
@@ -264,9 +265,9 @@ def _band_partials(beam, band_hz: float, inplane: bool = False) -> np.ndarray:
     if inplane:
         from ..schemes.planar import inplane_modes
 
-        f = inplane_modes(beam)[0] / (2 * math.pi)
+        f = inplane_modes(beam, 2 * math.pi * band_hz)[0] / (2 * math.pi)
     else:
-        f = linear_model(beam).frequencies_hz
+        f = linear_model(beam).modes(2 * math.pi * band_hz)[0] / (2 * math.pi)
     return f[(f > 1e-3) & (f < band_hz)]
 
 

@@ -212,16 +212,15 @@ class Scene:
         lm = linear_model(self.beam)
         nodes, w = node_weights(self.beam, position_m)
         d = np.asarray(direction, float)
-        shapes = lm.mode_shapes.reshape(self.beam.nodes, 6, -1)
         # straight rest shape: body linear axes = spatial axes up to the rest rotation
         from ..model.beam import rest_configuration
         from ..model.lie import quat_to_matrix
 
         q0, _ = rest_configuration(self.beam)
-        proj = sum(wi * (d @ quat_to_matrix(q0[j])) @ shapes[j, 3:] for j, wi in zip(nodes, w))
-        om = lm.angular_frequencies
-        el = om > 1e-6 * om.max()
-        return float(np.sum(proj[el] ** 2 / om[el] ** 2))
+        f = np.zeros((self.beam.nodes, 6))  # the unit load on the unknowns
+        for j, wi in zip(nodes, w):
+            f[j, 3:] += wi * (d @ quat_to_matrix(q0[j]))
+        return lm.elastic_compliance(f.ravel())
 
     def oversampling(self) -> tuple[int, float]:
         """``(K, Δt)``: steps per output sample and the step (s).

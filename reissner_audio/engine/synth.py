@@ -24,7 +24,11 @@ the cost while the motion stays planar. :attr:`scheme_name` says which runs.
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
+import threading
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -32,7 +36,7 @@ from ..audio._filter_kernels import biquad_inplace
 from ..audio._pickup_kernels import pickup_signals
 from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
-from ..errors import ParameterError
+from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
 from ..model.loads import LoadMap
 from .scene import Scene
@@ -41,6 +45,36 @@ from ..schemes.base import RECORD_WIDTH
 
 
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
+#: Most live strikes scheduled ahead (not yet sounding); more are refused.
+MAX_PENDING_EVENTS = 100_000
+#: Most live strikes sounding at once (each has a load signal); more are refused.
+MAX_SOUNDING_EVENTS = 256
+#: The keys of a :meth:`Synth.get_state` snapshot.
+STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "frames", "live")
+
+
+class ConcurrentUseError(ReissnerError):
+    """A :class:`Synth` was called from a second thread while a call was running: use
+    one Synth per thread (or serialise the calls yourself)."""
+
+
+def _exclusive(method):
+    """Refuse (:class:`ConcurrentUseError`) a call while another thread is inside one;
+    the same thread may re-enter (prepare runs process and reset)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        if not self._lock.acquire(blocking=False):
+            raise ConcurrentUseError(
+                f"Synth.{method.__name__}() called while another thread is using this Synth: "
+                "use one Synth per thread"
+            )
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self._lock.release()
+
+    return wrapper
 
 
 class Synth:
@@ -72,6 +106,10 @@ class Synth:
         self._live: list[Excitation] = []
         self._planar_scheme = None  # set while a planar run may move into 3D
         self._scheme_3d = None
+        self._lock = threading.RLock()  # one caller at a time (see _exclusive)
+        self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
+        self._seq = 0
+        self._longest_live_s = 0.0
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
@@ -99,6 +137,7 @@ class Synth:
         return self._frames
 
     # ------------------------------------------------------------------- lifecycle
+    @_exclusive
     def prepare(self, sample_rate_hz: float | None = None, max_block: int = 512) -> None:
         """Allocate and compile for blocks of at most ``max_block`` frames.
 
@@ -243,9 +282,11 @@ class Synth:
             self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
         self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
 
+    @_exclusive
     def reset(self) -> None:
         """Rest state, time 0, live events dropped; the scene's parameters are kept."""
         self._require_prepared()
+        self._pending = []
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -271,17 +312,24 @@ class Synth:
             Live force (N) for a ``force`` excitation with ``signal = "input"``, held
             over each output frame.
         out : ndarray (≥ n_frames, n_channels), optional
-            Where to write; default an internal buffer (valid until the next call).
+            Where to write: a writeable, C-contiguous float64 array. With it, process()
+            allocates nothing (the real-time path).
 
         Returns
         -------
         ndarray (n_frames, n_channels)
-            Pickup signals in physical units (m, m/s, m/s², strain).
+            Pickup signals in physical units (m, m/s, m/s², strain): ``out[:n_frames]``,
+            or without ``out`` a new array of the caller's own (a copy, so every block
+            stays valid).
 
         Raises
         ------
         InstabilityError
             If the scheme blows up (no non-finite value is returned).
+        ParameterError
+            For a bad argument, before anything changes.
+        ConcurrentUseError
+            If another thread is inside a call of this Synth.
         """
         self._require_prepared()
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
@@ -289,25 +337,41 @@ class Synth:
         if force is not None:
             if not self._live_force_chan:
                 raise ParameterError("force", "array", "None: the scene has no force excitation with signal = 'input'")
-            force = np.asarray(force, dtype=np.float64)
+            try:
+                force = np.asarray(force, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterError("force", type(force).__name__, f"{n_frames} finite samples (N)") from None
             if force.shape != (n_frames,) or not np.all(np.isfinite(force)):
                 raise ParameterError("force", force.shape, f"{n_frames} finite samples (N)")
-        if out is None:
+        if out is not None:
+            want = f"a writeable C-contiguous float64 array of shape (>= {n_frames}, {self.n_channels})"
+            if not isinstance(out, np.ndarray):
+                raise ParameterError("out", type(out).__name__, want)
+            if out.dtype != np.float64 or out.ndim != 2 or not out.flags.writeable or not out.flags.c_contiguous:
+                raise ParameterError("out", f"{out.dtype} {out.shape}{'' if out.flags.writeable else ' read-only'}", want)
+            if out.shape[0] < n_frames or out.shape[1] != self.n_channels:
+                raise ParameterError("out", out.shape, want)
+        return self._process(n_frames, force, out)
+
+    @_exclusive
+    def _process(self, n_frames: int, force, out) -> np.ndarray:
+        mine = out is None
+        if mine:
             out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
-        elif out.shape[0] < n_frames or out.shape[1:] != (self.n_channels,):
-            raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
         done = 0
         while done < n_frames:
             m = min(self._chunk_frames, n_frames - done)
             self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
             done += m
-        return out[:n_frames]
+        return out[:n_frames].copy() if mine else out[:n_frames]
 
     def _process_chunk(self, frames: int, force, out) -> None:
         k = self.oversample
         n = frames * k
         step0 = self._frames * k
         t0, t1 = step0 * self.dt_s, (step0 + n) * self.dt_s
+        if self._pending and self._pending[0][0] < t1:
+            self._start_due(t1)
         for i, e in enumerate(self._load_list):
             row = self._signals[i, :n]
             if e.time_s < t1 and e.end_s > t0:
@@ -344,8 +408,16 @@ class Synth:
         """Strike the beam ``offset_frames`` output frames from now (a live event).
 
         Finished live strikes are dropped, so a long performance keeps a bounded load.
+        A strike due within the next ``max_block`` frames sounds at once (its load is
+        built now); a later one waits in a time-sorted queue (O(log n) to schedule) and
+        is built in the block it starts in. At most :data:`MAX_PENDING_EVENTS` wait and
+        :data:`MAX_SOUNDING_EVENTS` sound at once; beyond, :class:`ParameterError`.
         """
         self._require_prepared()
+        self._strike(position_m, impulse_ns, direction, duration_s, width_m, offset_frames)
+
+    @_exclusive
+    def _strike(self, position_m, impulse_ns, direction, duration_s, width_m, offset_frames) -> None:
         if isinstance(offset_frames, bool) or not isinstance(offset_frames, (int, np.integer)) or offset_frames < 0:
             raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
         t = (self._frames + offset_frames) / self.sample_rate_hz
@@ -357,11 +429,44 @@ class Synth:
                    impulse_ns=impulse_ns, duration_s=duration_s, name="strike")  # fmt: skip
         if e.position_m > self.scene.beam.length_m:
             raise ParameterError("strike.position_m", position_m, f"a position in [0, {self.scene.beam.length_m:g}] m")
+        if self._stays_planar() and not self._scheme.directed_in_plane(e.direction):
+            raise ParameterError("strike.direction", tuple(direction), "a direction in the plane of this planar run (no z component)")
+        if offset_frames >= self.max_block and len(self._pending) >= MAX_PENDING_EVENTS:
+            raise ParameterError("strike.offset_frames", offset_frames, f"at most {MAX_PENDING_EVENTS} strikes waiting (scheduled ahead)")
         now = self._frames / self.sample_rate_hz
+        if self._sounding_with(e, now) >= MAX_SOUNDING_EVENTS:
+            raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
+                                 f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
+        self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
+        if offset_frames >= self.max_block:  # later: wait in the queue
+            bisect.insort(self._pending, (e.time_s, self._seq, e))
+            self._seq += 1
+            return
         self._live = [x for x in self._live if x.end_s > now] + [e]
         self._build_loads()
 
+    def _stays_planar(self) -> bool:
+        """A planar run that cannot move into 3D (its scheme chosen, or the step too long)."""
+        return self._scheme.name == "lgvi-planar" and self._scheme_3d is None
+
+    def _sounding_with(self, e, now: float) -> int:
+        """How many live strikes (sounding or waiting) overlap ``e`` in time."""
+        lo = bisect.bisect_left(self._pending, (e.time_s - self._longest_live_s,))
+        hi = bisect.bisect_right(self._pending, (e.end_s, float("inf")))
+        waiting = sum(1 for t, _, x in self._pending[lo:min(hi, lo + MAX_SOUNDING_EVENTS)] if x.end_s > e.time_s)
+        return waiting + sum(1 for x in self._live if x.end_s > max(now, e.time_s) and x.time_s < e.end_s)
+
+    def _start_due(self, t1: float) -> None:
+        """Move the waiting strikes that start before ``t1`` into the load map."""
+        k = bisect.bisect_left(self._pending, (t1,))
+        due = [x for _, _, x in self._pending[:k]]
+        del self._pending[:k]
+        now = self._frames / self.sample_rate_hz
+        self._live = [x for x in self._live if x.end_s > now] + due
+        self._build_loads()
+
     # ---------------------------------------------------------------------- state
+    @_exclusive
     def get_state(self) -> dict:
         """Everything that evolves (copies): restore with :meth:`set_state`."""
         self._require_prepared()
@@ -371,30 +476,77 @@ class Synth:
             "highpass": self._hp_state.copy(),
             "pickup_prev": self._prev.copy(),
             "frames": self._frames,
-            "live": list(self._live),
+            "live": list(self._live) + [x for _, _, x in self._pending],
         }
 
+    @_exclusive
     def set_state(self, state: dict) -> None:
-        """Restore a :meth:`get_state` snapshot bit-exactly (same scene and rate)."""
+        """Restore a :meth:`get_state` snapshot bit-exactly (same scene and rate).
+
+        Everything is checked before anything is restored: a refused state
+        (:class:`ParameterError` naming the key, e.g. ``state.highpass``) leaves the
+        Synth as it was."""
         self._require_prepared()
-        for key in ("pickup_prev", "highpass"):
-            if not np.all(np.isfinite(state[key])):
-                raise ParameterError(f"state.{key}", "non-finite", "finite values (a state from get_state)")
-        if not np.all(np.isfinite(state["decimator"]["history"])):
-            raise ParameterError("state.decimator.history", "non-finite", "finite values (a state from get_state)")
-        try:
-            self._scheme.set_state(state["scheme"])
-        except ParameterError as exc:  # a 3D state for a planar run: go on in 3D
-            if self._scheme is not self._planar_scheme or exc.field != "state":
-                raise
+        leave_plane, live = self._check_state(state)
+        if leave_plane:  # a 3D state for a planar run: go on in 3D
             self._leave_plane()
-            self._scheme.set_state(state["scheme"])
+        self._scheme.set_state(state["scheme"])
         self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
         self._frames = int(state["frames"])
-        self._live = list(state["live"])
+        now = self._frames / self.sample_rate_hz
+        soon = [x.time_s < now + self.max_block / self.sample_rate_hz for x in live]
+        self._live = [x for x, s in zip(live, soon) if s]
+        self._pending = sorted((x.time_s, i, x) for i, (x, s) in enumerate(zip(live, soon)) if not s)
+        self._seq = len(live)
+        self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
         self._build_loads()
+
+    def _check_state(self, state) -> tuple[bool, list]:
+        """Refuse (ParameterError naming the key) what :meth:`set_state` could not
+        restore; return whether the run must leave the plane, and the live events."""
+        if not isinstance(state, Mapping):
+            raise ParameterError("state", type(state).__name__, "a dict from Synth.get_state()")
+        for key in STATE_KEYS:
+            if key not in state:
+                raise ParameterError(f"state.{key}", "missing", "a dict from Synth.get_state()")
+        extra = sorted(str(k) for k in state if k not in STATE_KEYS)
+        if extra:
+            raise ParameterError("state", extra, f"only the keys {list(STATE_KEYS)}")
+        leave = False
+        if self._scheme is self._planar_scheme and self._planar_scheme is not None:
+            self._scheme_3d.check_state(state["scheme"], "state.scheme")
+            leave = not self._scheme.is_planar_state(state["scheme"])
+        else:
+            self._scheme.check_state(state["scheme"], "state.scheme")
+        self._decimator.check_state(state["decimator"], "state.decimator")
+        for key, shape in (("highpass", self._hp_state.shape), ("pickup_prev", self._prev.shape)):
+            try:
+                a = np.asarray(state[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterError(f"state.{key}", type(state[key]).__name__, f"finite floats of shape {shape}") from None
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise ParameterError(f"state.{key}", a.shape if a.shape != shape else "non-finite", f"finite floats of shape {shape}")
+        frames = state["frames"]
+        if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 0:
+            raise ParameterError("state.frames", frames, "an integer >= 0")
+        steps = int(np.asarray(state["scheme"]["step_count"]))
+        if steps != int(frames) * self.oversample:
+            raise ParameterError("state.frames", frames, f"{steps} / {self.oversample} (the scheme's step count / oversampling)")
+        live = state["live"]
+        if not isinstance(live, (list, tuple)):
+            raise ParameterError("state.live", type(live).__name__, "a list of live events (from get_state)")
+        L = self.scene.beam.length_m
+        for x in live:
+            if not isinstance(x, Strike):
+                raise ParameterError("state.live", type(x).__name__, "Strike events (from get_state)")
+            if x.position_m > L:
+                raise ParameterError("state.live", x.position_m, f"events on the beam, position in [0, {L:g}] m")
+        if self._stays_planar():
+            if not all(self._scheme.directed_in_plane(x.direction) for x in live):
+                raise ParameterError("state.live", "out of plane", "events in the plane of this planar run")
+        return leave, list(live)
 
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the beam now (spatial frame)."""

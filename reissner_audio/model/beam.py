@@ -26,6 +26,9 @@ BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
 STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1}
 INERTIA_LUMPINGS = ("segment", "point")
+#: Most elements of a beam: what the sparse linear model (:mod:`.linear`) prepares in
+#: seconds and well under 1 GB (README "Reliability", "Engine").
+MAX_ELEMENTS = 5_000
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
 
@@ -390,8 +393,8 @@ class Beam:
         if not isinstance(self.strain_map, str) or self.strain_map not in STRAIN_MAPS:
             raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp'")
         n = self.elements
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > 100_000:
-            raise ParameterError("beam.elements", n, "an integer from 2 to 100000")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > MAX_ELEMENTS:
+            raise ParameterError("beam.elements", n, f"an integer from 2 to {MAX_ELEMENTS}")
         object.__setattr__(self, "elements", int(n))
         try:
             k = tuple(_real(c) for c in self.curvature_per_m)

@@ -7,6 +7,19 @@ diagonal but for the two ends' rotation–translation coupling); the stiffness `
 nonlinear scheme must reproduce them at small amplitude. Unknowns are the
 right-trivialised perturbations ``H_j → H_j τ(δ_j)``, six per node (angular first);
 clamped nodes lose all six, pinned nodes their three linear ones.
+
+Both matrices are banded (a node's forces reach its neighbours only) and are kept
+sparse, so that the cost grows like N, not N² or N³:
+
+- :attr:`LinearModel.omega_max` (the explicit step limit) beyond the dense limit is
+  *certified*: bisection on σ with the banded Cholesky factorisation of ``σ M − K`` as
+  the test (it exists iff no eigenvalue lies above σ), so it is never below the true
+  ``ω_max`` and exceeds it by at most 1e-11 (relative, on ω²);
+- :meth:`LinearModel.modes` gives the modes below a frequency (sparse shift-invert
+  Lanczos, ``scipy.sparse.linalg.eigsh``), all that a band-limited caller needs;
+- the full dense decomposition (:attr:`~LinearModel.frequencies_hz`,
+  :attr:`~LinearModel.mode_shapes`) is kept for meshes up to
+  :data:`DENSE_MAX_ELEMENTS` elements, and :meth:`~LinearModel.modes` slices it there.
 """
 from __future__ import annotations
 
@@ -16,19 +29,115 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 
-from .beam import Beam, rest_configuration
-from .lie import cay_s, qmul_s, qrot_s
+from .._blas import single_threaded_blas
+from ..errors import ParameterError
+from .beam import MAX_ELEMENTS, Beam, rest_configuration
+from .lie import cay_s
 from ._discrete import CLAMPED, PINNED, element_forces
 
+#: Largest mesh (elements) with the full dense eigen-decomposition (6(N+1) unknowns).
+DENSE_MAX_ELEMENTS = 256
+#: Most modes the sparse solver computes below a frequency (:meth:`LinearModel.modes`).
+MAX_SPARSE_MODES = 512
 
-def _perturbed(q0, r0, node, x):
-    """Copy of the rest state with node ``node`` moved to ``H τ(x)``."""
-    q, r = q0.copy(), r0.copy()
-    t = cay_s(*x)
-    q[node] = qmul_s(*q0[node], *t[:4])
-    r[node] = r0[node] + np.array(qrot_s(*q0[node], *t[4:]))
-    return q, r
+
+def _qmul_rows(a: np.ndarray, b) -> np.ndarray:
+    """``a ⊗ b`` for rows ``a (m, 4)``, the operations of :func:`~.lie.qmul_s`."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=1)  # fmt: skip
+
+
+def _qrot_rows(q: np.ndarray, v) -> np.ndarray:
+    """``R(q) v`` for rows ``q (m, 4)``, the operations of :func:`~.lie.qrot_s`."""
+    qw, qx, qy, qz = q.T
+    v0, v1, v2 = v
+    t0, t1, t2 = (qy * v2 - qz * v1) * 2.0, (qz * v0 - qx * v2) * 2.0, (qx * v1 - qy * v0) * 2.0
+    c0, c1, c2 = qy * t2 - qz * t1, qz * t0 - qx * t2, qx * t1 - qy * t0
+    return np.stack([v0 + qw * t0 + c0, v1 + qw * t1 + c1, v2 + qw * t2 + c2], axis=1)
+
+
+def _banded_upper(A: scipy.sparse.spmatrix) -> np.ndarray:
+    """Upper band storage ``ab[u + i − j, j] = A[i, j]`` of a symmetric sparse matrix."""
+    C = scipy.sparse.triu(A).tocoo()
+    u = int((C.col - C.row).max(initial=0))
+    ab = np.zeros((u + 1, A.shape[0]))
+    ab[u + C.row - C.col, C.col] = C.data
+    return ab
+
+
+def _positive_definite(ab: np.ndarray) -> bool:
+    try:
+        scipy.linalg.cholesky_banded(ab, lower=False, check_finite=False)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _banded_inverse(A: scipy.sparse.spmatrix):
+    """``x ↦ A⁻¹ x`` for a sparse banded symmetric A: banded Cholesky if A is positive
+    definite, else sparse LU."""
+    import scipy.sparse.linalg
+
+    ab = _banded_upper(A)
+    try:
+        c = scipy.linalg.cholesky_banded(ab, lower=False, check_finite=False)
+        solve = lambda x: scipy.linalg.cho_solve_banded((c, False), x, check_finite=False)  # noqa: E731
+    except np.linalg.LinAlgError:
+        solve = scipy.sparse.linalg.splu(A.tocsc()).solve
+    return scipy.sparse.linalg.LinearOperator(A.shape, matvec=solve, dtype=float)
+
+
+def _count_below(K: scipy.sparse.spmatrix, M: scipy.sparse.spmatrix, lam: float) -> int:
+    """How many eigenvalues of ``K φ = λ M φ`` lie below ``lam``: the negative pivots of
+    the LDLᵀ factorisation of ``K − lam M`` (Sylvester's law of inertia; Gaussian
+    elimination in the natural order, without pivoting, keeps the band)."""
+    import scipy.sparse.linalg
+
+    lu = scipy.sparse.linalg.splu((K - lam * M).tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                                  options={"SymmetricMode": True})  # fmt: skip
+    return int(np.count_nonzero(lu.U.diagonal() < 0))
+
+
+def certified_lambda_max(K: scipy.sparse.spmatrix, M: scipy.sparse.spmatrix, rel: float = 1e-11) -> float:
+    """An upper bound of the largest ``λ`` of ``K φ = λ M φ`` (K symmetric, M positive
+    definite, both sparse and banded), at most ``rel`` (relative) above it.
+
+    Bisection on σ with the banded Cholesky factorisation of ``σ M − K`` as the test:
+    it exists iff ``σ M − K`` is positive definite, i.e. every eigenvalue is below σ
+    (Sylvester). It starts from a lower bound, the largest Rayleigh quotient of a unit
+    vector ``K_ii / M_ii``, and the Gershgorin-type upper bound
+    ``max_i Σ_j |K_ij| / min_i (M_ii − Σ_{j≠i} |M_ij|)`` (scaled by ``diag(M)^{-½}``,
+    so that the test is scale free), and returns the upper end: never below λ_max.
+    O(N) work per step, ~40 steps.
+    """
+    d = scipy.sparse.diags(1.0 / np.sqrt(M.diagonal()))
+    Ks, Ms = (d @ K @ d).tocsr(), (d @ M @ d).tocsr()
+    n = Ks.shape[0]
+    lo = float(Ks.diagonal().max())  # Rayleigh quotient of e_i (Ms_ii = 1)
+    m_low = float((2.0 - abs(Ms).sum(axis=1)).min())  # 1 − Σ_{j≠i} |Ms_ij|
+    ab_K, ab_M = _banded_upper(Ks), _banded_upper(Ms)
+    u = max(ab_K.shape[0], ab_M.shape[0])
+    ab_K = np.vstack([np.zeros((u - ab_K.shape[0], n)), ab_K])
+    ab_M = np.vstack([np.zeros((u - ab_M.shape[0], n)), ab_M])
+    hi = float(abs(Ks).sum(axis=1).max()) / m_low if m_low > 0 else 2.0 * lo
+    with single_threaded_blas():
+        while not _positive_definite(hi * ab_M - ab_K):  # (only without the Gershgorin bound)
+            lo, hi = hi, 2.0 * hi
+        while lo > 0.0 and hi > lo * (1.0 + rel):
+            mid = math.sqrt(lo * hi)
+            if _positive_definite(mid * ab_M - ab_K):
+                hi = mid
+            else:
+                lo = mid
+    return hi
 
 
 @dataclass(frozen=True)
@@ -44,6 +153,7 @@ class LinearModel:
     >>> from reissner_audio.model.beam import Beam, Section, Material
     >>> lm = LinearModel(Beam(0.5, Section.circle(0.005), Material.steel(), elements=16))
     >>> f = lm.frequencies_hz  # ascending, rigid-body modes first (≈ 0 Hz)
+    >>> w, shapes = lm.modes(2 * 3.141592653589793 * 5000.0)  # only those below 5 kHz
     """
 
     beam: Beam
@@ -60,23 +170,55 @@ class LinearModel:
                 keep[6 * node + 3 : 6 * node + 6] = False
         return np.flatnonzero(keep)
 
+    @property
+    def dense(self) -> bool:
+        """Whether the full dense decomposition is available (N ≤ :data:`DENSE_MAX_ELEMENTS`)."""
+        return self.beam.elements <= DENSE_MAX_ELEMENTS
+
+    def _require_dense(self, what: str) -> None:
+        if not self.dense:
+            raise ParameterError(
+                "beam.elements", self.beam.elements,
+                f"at most {DENSE_MAX_ELEMENTS} for {what} (all 6(N+1) modes, dense); use "
+                "LinearModel.modes(omega_max_rad_s) for the modes below a frequency",
+            )  # fmt: skip
+
+    @cached_property
+    def mass_sparse(self) -> scipy.sparse.csr_matrix:
+        """M over all 6(N+1) unknowns (kg·m², kg·m, kg), block diagonal, sparse."""
+        n = self.beam.nodes
+        blocks = self.beam.node_mass_matrices()
+        return scipy.sparse.bsr_matrix((blocks, np.arange(n), np.arange(n + 1)), shape=(6 * n, 6 * n)).tocsr()
+
     @cached_property
     def mass_matrix(self) -> np.ndarray:
-        """M over all 6(N+1) unknowns (kg·m², kg·m, kg), block diagonal."""
+        """M over all 6(N+1) unknowns (kg·m², kg·m, kg), block diagonal (dense; up to
+        :data:`DENSE_MAX_ELEMENTS` elements)."""
+        self._require_dense("the dense mass matrix")
         return scipy.linalg.block_diag(*self.beam.node_mass_matrices())
 
     @cached_property
     def mass_diagonal(self) -> np.ndarray:
         """Diagonal of M over all 6(N+1) unknowns: ``h w_j`` × :attr:`Beam.node_inertia`."""
-        return np.diagonal(self.mass_matrix).copy()
+        return self.mass_sparse.diagonal().copy()
 
     @cached_property
-    def stiffness_matrix(self) -> np.ndarray:
-        """Symmetric K over all 6(N+1) unknowns (N/m, N·m/rad ...).
+    def stiffness_sparse(self) -> scipy.sparse.csr_matrix:
+        """Symmetric K over all 6(N+1) unknowns (N/m, N·m/rad ...), sparse (banded):
+        ``(K̃ + K̃ᵀ)/2`` of the finite-difference Jacobian K̃ (:meth:`_jacobian`)."""
+        K = self._jacobian
+        return (0.5 * (K + K.T)).tocsr()
+
+    @cached_property
+    def _jacobian(self) -> scipy.sparse.csr_matrix:
+        """``−∂F/∂δ`` over all 6(N+1) unknowns, sparse (not yet symmetrised).
 
         Built column by column as ``−∂F/∂δ`` of the discrete forces ``F_j = h w_j rhs_j``
         by central differences with one Richardson step (error O(δ⁴), about 1e-10
-        relative); the forces are local, so this costs O(N²) kernel calls on O(N) data.
+        relative). A node's forces depend on it and its two neighbours only, so every
+        third node is perturbed at once (their rows do not overlap): 72 force
+        evaluations in all, O(N) work, each column the same floating-point numbers as
+        when its node is perturbed alone.
         """
         b = self.beam
         q0, r0 = rest_configuration(b)
@@ -86,53 +228,213 @@ class LinearModel:
         inv_hw = 1.0 / hw
         C, eps0 = b.stiffness, b.stress_free_strain
         out = np.empty((n, 6))
-        K = np.zeros((6 * n, 6 * n))
         scale = np.array([1.0, 1.0, 1.0, h, h, h])  # angular (rad) and linear (m) steps
 
-        def forces(node, x):
-            q, r = _perturbed(q0, r0, node, x)
+        def forces(nodes, x):
+            q, r = q0.copy(), r0.copy()
+            t = cay_s(*x)
+            q[nodes] = _qmul_rows(q0[nodes], t[:4])
+            r[nodes] = r0[nodes] + _qrot_rows(q0[nodes], t[4:])
             element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
-            return (out * hw[:, None]).ravel()
+            return out * hw[:, None]
 
-        for node in range(n):
-            lo, hi = max(node - 1, 0), min(node + 1, n - 1)  # forces reach the neighbours only
-            rows = slice(6 * lo, 6 * hi + 6)
+        rows, cols, vals = [], [], []
+        for color in range(3):
+            nodes = np.arange(color, n, 3)
             for k in range(6):
                 d = np.zeros(6)
                 d[k] = 1e-4 * scale[k]
-                c1 = (forces(node, d) - forces(node, -d)) / (2 * d[k])
-                c2 = (forces(node, d / 2) - forces(node, -d / 2)) / d[k]
-                K[rows, 6 * node + k] = -((4 * c2 - c1) / 3)[rows]
-        return 0.5 * (K + K.T)
+                c1 = (forces(nodes, d) - forces(nodes, -d)) / (2 * d[k])
+                c2 = (forces(nodes, d / 2) - forces(nodes, -d / 2)) / d[k]
+                col = -((4 * c2 - c1) / 3)
+                for shift in (-1, 0, 1):  # the rows the perturbed nodes reach
+                    at = nodes + shift
+                    ok = (at >= 0) & (at < n)
+                    rr = (6 * at[ok])[:, None] + np.arange(6)[None, :]
+                    rows.append(rr.ravel())
+                    cols.append(np.repeat(6 * nodes[ok] + k, 6))
+                    vals.append(col[at[ok]].ravel())
+        K = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                    shape=(6 * n, 6 * n))  # fmt: skip
+        return K
 
     @cached_property
-    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
+    def stiffness_matrix(self) -> np.ndarray:
+        """K of :attr:`stiffness_sparse` as a dense array (up to :data:`DENSE_MAX_ELEMENTS` elements)."""
+        self._require_dense("the dense stiffness matrix")
+        J = self._jacobian.tocoo()
+        K = np.zeros(J.shape)
+        K[J.row, J.col] = J.data  # assigned, not added: −0.0 kept, as LAPACK's sign choices see it
+        return 0.5 * (K + K.T)
+
+    def _dofs(self, components) -> np.ndarray:
         dofs = self.free_dofs
-        lam, V = generalized_modes(self.stiffness_matrix[np.ix_(dofs, dofs)], self.mass_matrix[np.ix_(dofs, dofs)])
+        return dofs if components is None else dofs[np.isin(dofs % 6, components)]
+
+    def _restricted(self, components):
+        dofs = self._dofs(components)
+        K = self.stiffness_sparse[dofs][:, dofs]
+        M = self.mass_sparse[dofs][:, dofs]
+        return dofs, K, M
+
+    # ------------------------------------------------------------------ modes
+    def _cached(self, key, compute):
+        """Per-model memo (the dataclass is frozen; ``cached_property`` uses ``__dict__`` too)."""
+        memo = self.__dict__.setdefault("_memo", {})
+        if key not in memo:
+            memo[key] = compute()
+        return memo[key]
+
+    def _dense_modes(self, components) -> tuple[np.ndarray, np.ndarray]:
+        return self._cached(("dense", components), lambda: self._dense_modes_now(components))
+
+    def _dense_modes_now(self, components) -> tuple[np.ndarray, np.ndarray]:
+        self._require_dense("every mode")
+        dofs = self._dofs(components)
+        with single_threaded_blas():
+            lam, V = generalized_modes(self.stiffness_matrix[np.ix_(dofs, dofs)], self.mass_matrix[np.ix_(dofs, dofs)])
         modes = np.zeros((6 * self.beam.nodes, len(dofs)))
         modes[dofs] = V  # mass-normalised: φᵀ M φ = I
-        return np.sqrt(lam), modes
+        omega = np.sqrt(lam)
+        omega.setflags(write=False)
+        modes.setflags(write=False)
+        return omega, modes
+
+    def _sparse_modes(self, lam_limit: float, components) -> tuple[np.ndarray, np.ndarray]:
+        return self._cached(("sparse", lam_limit, components), lambda: self._sparse_modes_now(lam_limit, components))
+
+    def _sparse_modes_now(self, lam_limit: float, components) -> tuple[np.ndarray, np.ndarray]:
+        """The modes with ``λ = ω² ≤ lam_limit``: their number by Sylvester's law of
+        inertia (:func:`_count_below`), then shift-invert Lanczos (``eigsh``) about
+        ``σ = −lam_limit/100`` (every wanted mode is among the largest of
+        ``(K − σM)⁻¹M``), its solves by the banded Cholesky factor of ``K − σM``."""
+        import scipy.sparse.linalg
+
+        dofs, K, M = self._restricted(components)
+        n = len(dofs)
+        lam_top = self.omega_max_of(components) ** 2
+        sigma = -0.01 * lam_limit
+        want = _count_below(K, M, lam_limit)
+        if want > MAX_SPARSE_MODES:
+            raise ParameterError(
+                "beam", f"{want} modes below {math.sqrt(lam_limit) / (2 * math.pi):.6g} Hz",
+                f"at most {MAX_SPARSE_MODES} modes in the band (a lower band or fewer beam.elements)",
+            )  # fmt: skip
+        with single_threaded_blas():
+            op = _banded_inverse(K - sigma * M)
+            k = min(want + 4, n - 2)
+            while True:
+                lam, V = scipy.sparse.linalg.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=1e-13)
+                order = np.argsort(lam)
+                lam, V = lam[order], V[:, order]
+                if lam[-1] > lam_limit or k >= n - 2:
+                    break
+                k = min(2 * k, n - 2)  # (the count was short: round-off at the limit)
+        lam[lam < 1e-13 * lam_top] = 0.0  # rigid-body modes: round-off
+        keep = lam <= lam_limit
+        modes = np.zeros((6 * self.beam.nodes, int(keep.sum())))
+        modes[dofs] = V[:, keep]
+        omega = np.sqrt(lam[keep])
+        omega.setflags(write=False)
+        modes.setflags(write=False)
+        return omega, modes
+
+    def modes(self, omega_max_rad_s: float = math.inf, components=None) -> tuple[np.ndarray, np.ndarray]:
+        """Angular frequencies (rad/s, ascending) and mass-normalised shapes
+        ``(6(N+1), k)`` of the modes with ``ω ≤ omega_max_rad_s`` (read-only arrays).
+
+        ``components``: restrict to those unknowns of every node (e.g. ``(2, 3, 4)``,
+        the in-plane ones); default all. Up to :data:`DENSE_MAX_ELEMENTS` elements a slice
+        of the full dense decomposition; beyond, the sparse shift-invert solve (at most
+        :data:`MAX_SPARSE_MODES` modes, and a finite ``omega_max_rad_s``).
+        """
+        comps = None if components is None else tuple(int(c) for c in components)
+        if not omega_max_rad_s >= 0.0:
+            return np.zeros(0), np.zeros((6 * self.beam.nodes, 0))
+        if self.dense:
+            w, V = self._dense_modes(comps)
+            m = int(np.searchsorted(w, omega_max_rad_s, side="right"))
+            return (w, V) if m == len(w) else (w[:m], V[:, :m])
+        if not math.isfinite(omega_max_rad_s):
+            self._require_dense("every mode")
+        return self._sparse_modes(float(omega_max_rad_s) ** 2, comps)
+
+    def omega_max_of(self, components=None) -> float:
+        """Largest angular frequency (rad/s) of the modes on ``components``: that of the
+        dense decomposition up to :data:`DENSE_MAX_ELEMENTS` elements (bit for bit as
+        before), beyond it certified (:func:`certified_lambda_max`: never below the
+        true one, at most ~1e-11 above it)."""
+        comps = None if components is None else tuple(int(c) for c in components)
+        if self.dense:
+            return float(self._dense_modes(comps)[0][-1])
+        return self._cached(("omega_max", comps), lambda: math.sqrt(certified_lambda_max(*self._restricted(comps)[1:])))
+
+    def elastic_compliance(self, load: np.ndarray) -> float:
+        """``Σ_k (φ_kᵀ f)²/ω_k²`` over the elastic modes for a load ``f`` on the 6(N+1)
+        unknowns (the static work of ``f`` on the beam its supports hold).
+
+        Sparse: ``fᵀ x`` with ``K x = f_el``, ``f_el`` the load without its rigid-body
+        part (``f − MΦ₀Φ₀ᵀf``), solved with ``K + μM`` (μ a small shift) and refined
+        until the shift's error is gone; ``x`` is kept M-orthogonal to the rigid modes.
+        """
+        import scipy.sparse.linalg
+
+        dofs, K, M = self._restricted(None)
+        top = self.omega_max
+        rigid = self.modes(1e-6 * top)[1][dofs]
+        f = np.asarray(load, float)[dofs]
+        f = f - M @ (rigid @ (rigid.T @ f))
+        w1 = self.lowest_elastic_omega()
+        if not math.isfinite(w1):
+            return 0.0
+        mu = 1e-2 * w1 * w1
+        with single_threaded_blas():
+            solve = _banded_inverse(K + mu * M).matvec
+            x = np.zeros_like(f)
+            for _ in range(60):  # each pass removes a factor ≤ μ/(ω₁² + μ) ≈ 1/100 of the error
+                dx = solve(f - K @ x)
+                dx -= rigid @ (rigid.T @ (M @ dx))
+                x += dx
+                if np.abs(dx).max() <= 1e-15 * np.abs(x).max():
+                    break
+        return float(f @ x)
+
+    def lowest_elastic_omega(self) -> float:
+        """The lowest elastic angular frequency (rad/s), or nan if none."""
+        limit = self.omega_max * 16e-6  # above the rigid-body threshold, 1e-6 ω_max
+        while True:
+            w, _ = self.modes(limit)
+            el = w[w > 1e-6 * self.omega_max]
+            if el.size or limit >= self.omega_max:
+                return float(el[0]) if el.size else math.nan
+            limit = min(16.0 * limit, self.omega_max)
+
+    @property
+    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._dense_modes(None)
 
     @property
     def angular_frequencies(self) -> np.ndarray:
-        """ω of every mode of the discrete model (rad/s), ascending."""
+        """ω of every mode of the discrete model (rad/s), ascending (dense: up to
+        :data:`DENSE_MAX_ELEMENTS` elements)."""
         return self._eig[0]
 
     @property
     def frequencies_hz(self) -> np.ndarray:
-        """Mode frequencies (Hz), ascending; rigid-body modes are ≈ 0."""
+        """Mode frequencies (Hz), ascending; rigid-body modes are ≈ 0 (dense)."""
         return self._eig[0] / (2 * math.pi)
 
     @property
     def mode_shapes(self) -> np.ndarray:
-        """Mass-normalised mode shapes, ``(6(N+1), n_modes)``; held unknowns are 0."""
+        """Mass-normalised mode shapes, ``(6(N+1), n_modes)``; held unknowns are 0 (dense)."""
         return self._eig[1]
 
     @property
     def omega_max(self) -> float:
-        """Largest angular frequency of the discrete model (rad/s): the explicit scheme
-        is stable for ``ω_max Δt < 2`` (docs/theory.md §3)."""
-        return float(self._eig[0][-1])
+        """Largest angular frequency of the discrete model (rad/s) (:meth:`omega_max_of`;
+        beyond the dense limit certified, never below the true one). The explicit
+        scheme is stable for ``ω_max Δt < 2`` (docs/theory.md §3)."""
+        return self.omega_max_of(None)
 
     def stable_step_s(self, margin: float = 1.6) -> float:
         """Largest step with ``ω_max Δt ≤ margin`` (s); ``margin < 2``."""
@@ -153,8 +455,9 @@ class LinearModel:
         # = (√(c² + 4ω²) − c)/ω², without its cancellation when ω ≪ c (a huge, floppy beam)
         return float(4.0 / (math.sqrt(c * c + 4 * w * w) + c))
 
-    def family_indices(self, family: str, tol: float = 0.5) -> np.ndarray:
-        """Indices of the elastic modes dominated by one motion family, ascending.
+    def family_indices(self, family: str, tol: float = 0.5, omega_max_rad_s: float = math.inf) -> np.ndarray:
+        """Indices (into :meth:`modes` below ``omega_max_rad_s``) of the elastic modes
+        dominated by one motion family, ascending.
 
         ``family`` is one of ``"torsion"``, ``"bend2"`` (rotation about e2, i.e.
         displacement along e3), ``"bend3"``, ``"axial"``; a mode belongs to the family
@@ -164,14 +467,16 @@ class LinearModel:
         groups = {"torsion": [0], "bend2": [1, 5], "bend3": [2, 4], "axial": [3]}
         if family not in groups:
             raise ValueError(f"family must be one of {sorted(groups)}")
-        w, V = self._eig
-        m = V * (self.mass_matrix @ V)  # kinetic-energy density of each unknown
+        w, V = self.modes(omega_max_rad_s)
+        m = V * (self.mass_sparse @ V)  # kinetic-energy density of each unknown
         share = m.reshape(self.beam.nodes, 6, -1).sum(axis=0)[groups[family]].sum(axis=0) / m.sum(axis=0)
-        return np.flatnonzero((share > tol) & (w > 1e-6 * max(w[-1], 1.0)))
+        top = w[-1] if self.dense else self.omega_max
+        return np.flatnonzero((share > tol) & (w > 1e-6 * max(top, 1.0)))
 
-    def modes_of(self, family: str, tol: float = 0.5) -> np.ndarray:
-        """Frequencies (Hz) of the modes of :meth:`family_indices`."""
-        return self._eig[0][self.family_indices(family, tol)] / (2 * math.pi)
+    def modes_of(self, family: str, tol: float = 0.5, below_hz: float = math.inf) -> np.ndarray:
+        """Frequencies (Hz) of the modes of :meth:`family_indices` (below ``below_hz``)."""
+        w_lim = 2 * math.pi * below_hz
+        return self.modes(w_lim)[0][self.family_indices(family, tol, w_lim)] / (2 * math.pi)
 
 
 def generalized_modes(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

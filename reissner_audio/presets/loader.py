@@ -86,7 +86,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Callable
 
-from ..model.beam import BOUNDARY_CODES, INERTIA_LUMPINGS, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
+from ..model.beam import BOUNDARY_CODES, INERTIA_LUMPINGS, MAX_ELEMENTS, STRAIN_MAPS, Beam, Boundary, Losses, Material, Section
 from ..errors import ParameterError, PresetError, ReissnerError
 from ..audio.excitation import KINDS
 from ..audio.pickup import QUANTITIES, Pickup
@@ -431,7 +431,7 @@ def _beam(data: dict) -> Beam:
     t = _table(w, data.get(w))
     _check_keys(t, w, BEAM_KEYS)
     length = _number("beam.length_m", _require(t, w, "length_m", "a number (m)"))
-    elements = _integer("beam.elements", _require(t, w, "elements", "an integer from 2 to 100000"))
+    elements = _integer("beam.elements", _require(t, w, "elements", f"an integer from 2 to {MAX_ELEMENTS}"))
     strain_map = _get(t, w, "strain_map", lambda f, v: _choice(f, v, STRAIN_MAPS), "cayley")
     lumping = _get(t, w, "inertia_lumping", lambda f, v: _choice(f, v, INERTIA_LUMPINGS), "segment")
     curvature = _get(t, w, "curvature_per_m", _vector3, (0.0, 0.0, 0.0))

@@ -141,8 +141,42 @@ class Scheme(ABC):
         """Simulated time (s)."""
         return self.step_count * self.dt_s
 
+    def check_state(self, state, field: str = "state") -> None:
+        """Refuse a state :meth:`set_state` could not restore exactly: not a mapping, a key
+        missing or unknown, an array of another shape or with a non-finite value, a step
+        count that is not an integer ≥ 0 (:class:`ParameterError` naming ``field.key``).
+        Changes nothing."""
+        from collections.abc import Mapping
+
+        ref = self.state()
+        if not isinstance(state, Mapping):
+            raise ParameterError(field, type(state).__name__, "a dict from state() / get_state()")
+        extra = sorted(str(k) for k in state if k not in ref)
+        if extra:
+            raise ParameterError(field, extra, f"only the keys {sorted(ref)}")
+        for key, want in ref.items():
+            name = f"{field}.{key}"
+            if key not in state:
+                if key == "hammer_state":
+                    continue  # a get_state() without the hammers: they are kept
+                raise ParameterError(name, "missing", "the arrays of a state from get_state()")
+            if key == "step_count":
+                raw = np.asarray(state[key]) if not isinstance(state[key], bool) else np.asarray(0.5)
+                if raw.shape != () or raw.dtype.kind not in "iu" or int(raw) < 0:
+                    raise ParameterError(name, state[key], "an integer >= 0")
+                continue
+            try:
+                a = np.asarray(state[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterError(name, type(state[key]).__name__, f"a float array of shape {want.shape}") from None
+            if a.shape != want.shape:
+                raise ParameterError(name, a.shape, f"a float array of shape {want.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ParameterError(name, "non-finite", "finite values (a state from get_state)")
+
     def set_state(self, state: dict[str, np.ndarray]) -> None:
         """Restore a state from :meth:`get_state` (bit-exact)."""
+        self.check_state(state)
         self._set_state_arrays(state)
         self.step_count = int(state["step_count"])
         if "hammer_state" in state:

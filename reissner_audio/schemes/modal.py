@@ -48,13 +48,15 @@ class ModalScheme(Scheme):
         if time_map not in ("exact", "leapfrog"):
             raise ParameterError("time_map", time_map, "'exact' or 'leapfrog'")
         lm = linear_model(beam)
-        w, Phi = lm.angular_frequencies.copy(), lm.mode_shapes.copy()
-        if max_freq_hz is not None:
+        if max_freq_hz is None:
+            w, Phi = lm.modes()
+        else:
             fmax = None if isinstance(max_freq_hz, bool) or not isinstance(max_freq_hz, (int, float)) else float(max_freq_hz)
-            if fmax is None or not math.isfinite(fmax) or fmax < w[0] / (2 * math.pi):
-                raise ParameterError("max_freq_hz", max_freq_hz, f"a frequency (Hz) >= the lowest mode, {w[0] / (2 * math.pi):.6g} Hz")
-            keep = w <= 2 * math.pi * fmax
-            w, Phi = w[keep], Phi[:, keep]
+            w, Phi = lm.modes(2 * math.pi * fmax) if fmax is not None and math.isfinite(fmax) else (np.zeros(0), None)
+            if w.size == 0:  # (a rigid-body mode, ω = 0, is below any fmax ≥ 0)
+                lowest = lm.lowest_elastic_omega()
+                raise ParameterError("max_freq_hz", max_freq_hz, f"a frequency (Hz) >= the lowest mode, {lowest / (2 * math.pi):.6g} Hz")
+        w, Phi = w.copy(), Phi.copy()
         if time_map == "leapfrog":
             limit = lm.explicit_stability_limit_s(w.max())
             if not self.dt_s < limit:
@@ -73,7 +75,7 @@ class ModalScheme(Scheme):
         self._force = np.zeros(M)
         self._load_modal = np.zeros((0, M))
         # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j 𝕁_j φ_j)
-        mom = (lm.mass_matrix @ Phi).reshape(beam.nodes, 6, M)
+        mom = (lm.mass_sparse @ Phi).reshape(beam.nodes, 6, M)
         ang = np.einsum("jab,jbk->ak", self._R0, mom[:, :3])
         lin = np.einsum("jab,jbk->jak", self._R0, mom[:, 3:])
         ang += np.cross(self._r0[:, :, None], lin, axisa=1, axisb=1, axisc=1).sum(axis=0)
@@ -136,7 +138,7 @@ class ModalScheme(Scheme):
     def set_velocity(self, body_velocity: np.ndarray) -> None:
         v = self._body_velocity(body_velocity)
         # mass-weighted projection: φᵀ M v
-        self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_matrix @ v.ravel())
+        self.vm[:] = self.shapes.T @ (linear_model(self.beam).mass_sparse @ v.ravel())
 
     def set_loads(self, loads: LoadMap) -> None:
         super().set_loads(loads)

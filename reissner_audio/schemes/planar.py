@@ -27,13 +27,11 @@ that nature stays in the plane.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
-
 import numpy as np
 
 from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
-from ..model.linear import generalized_modes, linear_model
+from ..model.linear import linear_model
 from ..model.loads import LoadMap
 from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
 from .base import Diagnostics, register_scheme
@@ -47,32 +45,24 @@ OUT_OF_PLANE = np.array([0, 1, 5])
 PLANAR_TOL = 1e-12
 
 
-@lru_cache(maxsize=32)
-def inplane_modes(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
+def inplane_modes(beam: Beam, omega_max_rad_s: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     """Angular frequencies (rad/s, ascending) and mass-normalised shapes ``(6(N+1), k)``
-    of the in-plane modes of the linearised discrete model: ``K φ = ω² M φ`` of
-    :func:`~reissner_audio.model.linear.linear_model` restricted to the unknowns 2, 3, 4
-    (rotation about e3, linear e1, e2) of every free node. About a planar rest shape the
-    in-plane and out-of-plane unknowns decouple, so these are exactly the model's
-    ``bend3`` and ``axial`` modes (and the in-plane rigid-body modes), with shapes that
-    have no out-of-plane part even where a circular section makes bend2 and bend3
+    of the in-plane modes (those up to ``omega_max_rad_s``) of the linearised discrete
+    model: ``K φ = ω² M φ`` of :func:`~reissner_audio.model.linear.linear_model`
+    restricted to the unknowns 2, 3, 4 (rotation about e3, linear e1, e2) of every free
+    node (:meth:`~reissner_audio.model.linear.LinearModel.modes`). About a planar rest
+    shape the in-plane and out-of-plane unknowns decouple, so these are exactly the
+    model's ``bend3`` and ``axial`` modes (and the in-plane rigid-body modes), with shapes
+    that have no out-of-plane part even where a circular section makes bend2 and bend3
     degenerate."""
-    lm = linear_model(beam)
-    dofs = lm.free_dofs
-    dofs = dofs[np.isin(dofs % 6, IN_PLANE)]
-    lam, V = generalized_modes(lm.stiffness_matrix[np.ix_(dofs, dofs)], lm.mass_matrix[np.ix_(dofs, dofs)])
-    shapes = np.zeros((6 * beam.nodes, len(dofs)))
-    shapes[dofs] = V
-    omega = np.sqrt(lam)
-    omega.setflags(write=False)
-    shapes.setflags(write=False)
-    return omega, shapes
+    return linear_model(beam).modes(omega_max_rad_s, components=IN_PLANE)
 
 
 def inplane_omega_max(beam: Beam) -> float:
-    """Largest in-plane angular frequency (rad/s) of the linearised discrete model
-    (:func:`inplane_modes`): what limits the planar scheme's step."""
-    return float(inplane_modes(beam)[0][-1])
+    """Largest in-plane angular frequency (rad/s) of the linearised discrete model,
+    certified (never below the true one, :attr:`~reissner_audio.model.linear.LinearModel.omega_max`):
+    what limits the planar scheme's step."""
+    return linear_model(beam).omega_max_of(IN_PLANE)
 
 
 def _out_of_plane_share(v: np.ndarray, weights: np.ndarray) -> float:
@@ -329,14 +319,20 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         sp[:, IN_PLANE] = self.strain_prev.T
         return {"q": self.q, "r": self.r, "xi": self.xi, "strain_prev": sp, "step_count": np.array(self.step_count)}
 
+    def is_planar_state(self, state) -> bool:
+        """Whether a well-formed 3D-layout state (:meth:`check_state` of ``"lgvi"``) lies
+        in the plane: rotations about z, z = 0, in-plane velocities (to :data:`PLANAR_TOL`)."""
+        q, r, xi = (np.asarray(state[k], dtype=np.float64) for k in ("q", "r", "xi"))
+        return not (np.abs(q[:, 1:3]).max() > PLANAR_TOL or np.abs(r[:, 2]).max() > PLANAR_TOL * max(np.abs(r).max(), 1.0)
+                    or _out_of_plane_share(xi, np.sqrt(self._J)) > PLANAR_TOL)  # fmt: skip
+
+    def check_state(self, state, field: str = "state") -> None:
+        super().check_state(state, field)
+        if not self.is_planar_state(state):
+            raise ParameterError(field, "out-of-plane state", "a planar state (rotations about z, z = 0, in-plane velocities)")
+
     def _set_state_arrays(self, state):
         q, r, xi, sp = (np.asarray(state[k], dtype=np.float64) for k in ("q", "r", "xi", "strain_prev"))
-        n = self.beam.nodes
-        if q.shape != (n, 4) or r.shape != (n, 3) or xi.shape != (n, 6) or sp.shape != (n - 1, 6):
-            raise ParameterError("state", {k: np.shape(state[k]) for k in ("q", "r", "xi", "strain_prev")}, "arrays of this beam's shapes")
-        if np.abs(q[:, 1:3]).max() > PLANAR_TOL or np.abs(r[:, 2]).max() > PLANAR_TOL * max(np.abs(r).max(), 1.0) \
-                or _out_of_plane_share(xi, np.sqrt(self._J)) > PLANAR_TOL:  # fmt: skip
-            raise ParameterError("state", "out-of-plane state", "a planar state (rotations about z, z = 0, in-plane velocities)")
         self.qp[0], self.qp[1] = q[:, 0], q[:, 3]
         self.rp[:] = r[:, :2].T
         self.xip[:] = xi[:, IN_PLANE].T

@@ -218,7 +218,7 @@ def fundamental_of(scene: Scene, x_linear: np.ndarray, fs: float, audible_db: fl
     """The lowest partial (Hz) of the linear model that a linear render sounds: the
     lowest elastic frequency of :func:`~reissner_audio.linear_model` whose level in
     ``x_linear`` is within ``audible_db`` of the strongest peak."""
-    f = linear_model(scene.beam).frequencies_hz
+    f = linear_model(scene.beam).modes(2 * math.pi * 0.45 * fs)[0] / (2 * math.pi)
     hp = scene.render.highpass_hz
     cand = np.sort(f[(f > max(1.0, 2.0 * hp)) & (f < 0.45 * fs)])
     if cand.size == 0:
@@ -585,7 +585,7 @@ def compare(
         rows, partial_pts = [], []
         top = pairs[-1]
         f0 = fundamental_of(top.scene_linear, top.linear.audio[:, channel], fs)
-        f_model = np.sort(linear_model(nl0.beam).frequencies_hz)
+        f_model = np.sort(linear_model(nl0.beam).modes(math.pi * fs)[0] / (2 * math.pi))  # up to Nyquist
         xs_nl = [p.nonlinear.audio[:, channel] for p in pairs]
         xs_lin = [p.linear.audio[:, channel] for p in pairs]
         ends = [e.end_s for e in nl0.excitations if math.isfinite(e.end_s)]

@@ -419,8 +419,9 @@ def _excitation_end_s(scene: Scene) -> float:
 def _lowest_elastic_hz(scene: Scene) -> float:
     from ..model.linear import linear_model
 
-    f = linear_model(scene.beam).frequencies_hz
-    f = f[f > max(1.0, 1e-6 * f.max())]
+    lm = linear_model(scene.beam)
+    f = lm.modes(math.pi * scene.render.sample_rate_hz)[0] / (2 * math.pi)  # up to Nyquist
+    f = f[f > max(1.0, 1e-6 * lm.omega_max / (2 * math.pi))]
     return float(f[0]) if f.size else 100.0
 
 
