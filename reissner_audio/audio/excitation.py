@@ -137,6 +137,26 @@ class Pluck(Excitation):
         one_minus_cosine_cells(self.time_s, T, 0.5 * self.force_n, math.pi / T, step0, dt_s, out)
 
 
+#: Most frames of a force signal WAV that are read (2 GB of float64 would be 2**28).
+MAX_SIGNAL_FRAMES = 1 << 25
+
+
+def _read_first_channel(sf, path: Path, read_s: float | None, field_name: str) -> tuple[np.ndarray, float]:
+    """The first channel of a sound file, up to ``read_s`` seconds, decoded in blocks."""
+    with sf.SoundFile(str(path)) as f:
+        rate = float(f.samplerate)
+        n = f.frames if read_s is None else min(f.frames, math.ceil(read_s * rate) + 2)
+        if n > MAX_SIGNAL_FRAMES:
+            raise ParameterError(field_name, f"{n} frames", f"a signal of at most {MAX_SIGNAL_FRAMES} frames "
+                                 f"({MAX_SIGNAL_FRAMES / rate:.0f} s at {rate:g} Hz) to read")  # fmt: skip
+        x = np.empty(n)
+        done = 0
+        for block in f.blocks(blocksize=1 << 16, dtype="float64", always_2d=True, frames=n):
+            x[done : done + len(block)] = block[:, 0]
+            done += len(block)
+    return x[:done], rate
+
+
 @dataclass(frozen=True)
 class Force(Excitation):
     """An arbitrary force signal at a point: the beam as a resonator driven by a sound.
@@ -150,11 +170,17 @@ class Force(Excitation):
         Sample rate of an array signal (Hz); a WAV file brings its own.
     gain_n : float
         Newtons per unit sample (a WAV's full scale is 1).
+    read_s : float, optional
+        Read only this much of a WAV signal (s, from its start; a preset passes its
+        ``render.duration_s``): the file is decoded block by block, its first channel
+        only, so memory follows what the render needs. At most
+        :data:`MAX_SIGNAL_FRAMES` frames are read.
     """
 
     signal: object = None
     signal_rate_hz: float = 48_000.0
     gain_n: float = 1.0
+    read_s: float | None = None
     samples: np.ndarray = field(default=None, repr=False, compare=False)  # resolved signal
     kind: ClassVar[str] = "force"
 
@@ -171,11 +197,13 @@ class Force(Excitation):
             path = Path(self.signal)
             if not path.is_file():
                 raise ParameterError(p + "signal", str(self.signal), "an existing WAV file, an array, or 'input'")
+            read_s = None if self.read_s is None else _finite(p + "read_s", self.read_s, 0.0)
             try:
-                data, rate = sf.read(str(path), dtype="float64", always_2d=True)
+                x, rate_hz = _read_first_channel(sf, path, read_s, p + "signal")
+            except ParameterError:
+                raise
             except Exception as exc:  # soundfile raises its own error types
                 raise ParameterError(p + "signal", str(self.signal), f"a readable sound file ({exc})") from None
-            x, rate_hz = data[:, 0], float(rate)
         else:
             try:
                 x = np.asarray(self.signal, dtype=np.float64).reshape(-1)

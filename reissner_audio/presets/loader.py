@@ -443,7 +443,7 @@ def _beam(data: dict) -> Beam:
     return Beam(length, section, material, elements, boundary, losses, curvature, strain_map, lumping)
 
 
-def _excitation(t: dict, i: int, base_dir: Path | None) -> object:
+def _excitation(t: dict, i: int, base_dir: Path | None, read_s: float | None = None) -> object:
     w = f"excitation[{i}]"
     kind = _choice(w + ".kind", _require(t, w, "kind", "one of " + ", ".join(map(repr, KIND_KEYS))), KIND_KEYS)
     own = KIND_KEYS[kind]
@@ -466,6 +466,7 @@ def _excitation(t: dict, i: int, base_dir: Path | None) -> object:
         if not p.is_absolute() and base_dir is not None:
             p = base_dir / p
         kw["signal"] = str(p)
+        kw["read_s"] = read_s  # only what the render plays
     return KINDS[kind](name=w, **kw)
 
 
@@ -528,9 +529,10 @@ def scene_from_dict(
     description = _get(data, "", "description", _line, "")
     try:
         beam = _beam(data)
-        excitations = [_excitation(t, i, base) for i, t in enumerate(_array("excitation", data.get("excitation")))]
-        pickups = [_pickup(t, i) for i, t in enumerate(_array("pickup", data.get("pickup")))]
         render = _render(data)
+        excitations = [_excitation(t, i, base, render.duration_s)
+                       for i, t in enumerate(_array("excitation", data.get("excitation")))]  # fmt: skip
+        pickups = [_pickup(t, i) for i, t in enumerate(_array("pickup", data.get("pickup")))]
         return Scene(beam, excitations, pickups, render, name, description)
     except ReissnerError:
         raise
@@ -731,9 +733,20 @@ def find_preset(name_or_path: str | os.PathLike) -> Path:
     raise PresetError(f"no preset named {s!r}{hint}; available presets: {listing}")
 
 
+#: Largest preset file read (bytes); a shipped preset is ~2 kB.
+MAX_PRESET_BYTES = 1 << 20
+
+
 def _read(path: Path) -> dict:
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > MAX_PRESET_BYTES:
+            raise PresetError(f"{path}: the preset is {size} bytes: at most {MAX_PRESET_BYTES} bytes (1 MiB) are read")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_PRESET_BYTES + 1)  # (it may have grown since)
+        if len(raw) > MAX_PRESET_BYTES:
+            raise PresetError(f"{path}: the preset is over {MAX_PRESET_BYTES} bytes: at most {MAX_PRESET_BYTES} bytes (1 MiB) are read")
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise PresetError(f"{path}: cannot read the preset: {exc}") from None
     try:
