@@ -3,15 +3,38 @@
 The public face: the physical model (:class:`Beam` and its parts), the time schemes
 behind :func:`solve`, the instrument (:class:`Synth`, :func:`render`,
 :func:`load_preset`) and the errors.
+
+The names are loaded on first use (PEP 562), so ``import reissner_audio`` is quick and
+numba, scipy and the kernels are imported only when something needs them.
 """
-from .model.beam import Beam, Boundary, Losses, Material, Section
+from importlib import import_module
+
 from .errors import InstabilityError, ParameterError, PresetError, ReissnerError
-from .audio.excitation import Force, Hammer, Pluck, Strike
-from .model.linear import LinearModel, linear_model
-from .audio.pickup import Pickup
-from .engine.scene import RenderSettings, Scene
-from .schemes import SCHEMES, Load, get_scheme, solve
-from .engine.synth import Synth
+
+#: public name → the module that defines it
+_LAZY = {
+    "Beam": ".model.beam", "Boundary": ".model.beam", "Losses": ".model.beam", "Material": ".model.beam",
+    "Section": ".model.beam",
+    "Force": ".audio.excitation", "Hammer": ".audio.excitation", "Pluck": ".audio.excitation",
+    "Strike": ".audio.excitation",
+    "LinearModel": ".model.linear", "linear_model": ".model.linear",
+    "Pickup": ".audio.pickup",
+    "RenderSettings": ".engine.scene", "Scene": ".engine.scene",
+    "SCHEMES": ".schemes", "Load": ".schemes", "get_scheme": ".schemes", "solve": ".schemes",
+    "Synth": ".engine.synth",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value  # once
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def load_preset(name_or_path, overrides=None):

@@ -28,7 +28,6 @@ import math
 import numbers
 
 import numpy as np
-import scipy.signal
 
 from ._decimate_kernels import decimate_block
 from ..errors import ParameterError
@@ -129,6 +128,8 @@ def design_antialias_fir(
     delta = min(delta_s, delta_p)
     a_design = -20.0 * math.log10(delta)
     width = (f_stop - fp) / (0.5 * fs_in)  # transition width, fraction of the input Nyquist
+    import scipy.signal  # here, not at import: it is 45 % of `import reissner_audio`
+
     numtaps, beta = scipy.signal.kaiserord(a_design, width)
     numtaps += 1 - numtaps % 2  # odd: a type-I linear-phase filter, integer delay
 

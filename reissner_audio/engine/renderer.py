@@ -130,7 +130,7 @@ def render(
         scene = load_preset(preset, overrides)
     synth = Synth(scene)  # a planar scene runs on SE(2), the same signal (Synth docstring)
     fs = scene.render.sample_rate_hz
-    synth.prepare(fs, BLOCK_FRAMES)
+    synth.prepare(fs, BLOCK_FRAMES, warm_3d=False)  # every excitation known: no live event leaves the plane
     n_out = int(round(scene.render.duration_s * fs))
     lead = int(round(synth.latency_frames))  # the anti-alias filter's delay, removed below
     total = n_out + lead

@@ -107,6 +107,7 @@ class Synth:
         self._planar_scheme = None  # set while a planar run may move into 3D
         self._scheme_3d = None
         self._lock = threading.RLock()  # one caller at a time (see _exclusive)
+        self._warm_up = None  # the thread compiling the 3D twin (prepare)
         self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
         self._seq = 0
         self._longest_live_s = 0.0
@@ -138,7 +139,7 @@ class Synth:
 
     # ------------------------------------------------------------------- lifecycle
     @_exclusive
-    def prepare(self, sample_rate_hz: float | None = None, max_block: int = 512) -> None:
+    def prepare(self, sample_rate_hz: float | None = None, max_block: int = 512, warm_3d: bool = True) -> None:
         """Allocate and compile for blocks of at most ``max_block`` frames.
 
         Parameters
@@ -147,9 +148,16 @@ class Synth:
             Output rate (Hz); default the scene's ``render.sample_rate_hz``.
         max_block : int
             Largest block :meth:`process` will be asked for without an ``out`` array.
+        warm_3d : bool
+            For a planar run that may move into 3D: compile the 3D scheme in a
+            background thread now (True), so that a live out-of-plane event finds it
+            ready; a call that leaves the plane before it is ready waits for it. False:
+            compile it only if the run leaves the plane (an offline render, whose
+            excitations are all known, never does).
         """
         if isinstance(max_block, bool) or not isinstance(max_block, (int, np.integer)) or not 1 <= max_block <= 1 << 20:
             raise ParameterError("max_block", max_block, "an integer from 1 to 1048576")
+        self._join_warm_up()
         self.scene = self._user_scene
         fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
         if fs != self.scene.render.sample_rate_hz:
@@ -234,8 +242,10 @@ class Synth:
         if self._scheme_3d is not None:  # and the 3D one a planar run may move into
             self._scheme_3d.set_hammers(scene.hammers)
             self._scheme_3d.set_loads(self._scheme.loads)
-            self._scheme_3d.advance(self.oversample, self._signals, self._rec)
-            self._scheme_3d.reset()  # its scratch too: set_state() restores only the state
+            if warm_3d:
+                args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
+                self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
+                self._warm_up.start()
         self.reset()
 
     @property
@@ -249,8 +259,16 @@ class Synth:
         self._scheme = scheme
         self.scene = dataclasses.replace(self.scene, render=dataclasses.replace(self.scene.render, scheme=scheme.name))
 
+    def _join_warm_up(self) -> None:
+        """Wait for the 3D scheme's background compilation, if it runs."""
+        warm = getattr(self, "_warm_up", None)
+        if warm is not None:
+            warm.join()
+            self._warm_up = None
+
     def _leave_plane(self) -> None:
         """Move a planar run into the 3D scheme (same beam, step, hammers and state)."""
+        self._join_warm_up()  # (a wait only if it is still compiling)
         state = self._scheme.state()  # the planar state comes in the 3D layout
         self._run_on(self._scheme_3d)
         self._scheme.set_hammers(self.scene.hammers)
@@ -560,6 +578,13 @@ class Synth:
     def _require_prepared(self) -> None:
         if not self._prepared:
             raise ParameterError("Synth", "not prepared", "prepared first: call prepare(sample_rate_hz, max_block)")
+
+
+def _warm_up(scheme, n_steps: int, signals: np.ndarray, rec: np.ndarray) -> None:
+    """Compile ``scheme``'s kernels by one call on scratch arrays, then reset it (its
+    scratch too: set_state() restores only the state)."""
+    scheme.advance(n_steps, signals, rec)
+    scheme.reset()
 
 
 def _butterworth_highpass(corner_hz: float, fs: float) -> np.ndarray | None:

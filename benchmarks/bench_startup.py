@@ -1,0 +1,83 @@
+"""Start-up cost: ``import reissner_audio``, the cold first ``render steel-bar`` (a fresh,
+empty ``NUMBA_CACHE_DIR``: every kernel compiled) and the warm one (the same cache),
+each in a fresh subprocess, for this tree and optionally a reference tree (``--before``,
+e.g. an export of the commit before a change), in one run. Also ``info`` and a Synth
+prepare at ``beam.elements = 2000`` (the sparse linear model), with their peak RSS.
+
+    python3 benchmarks/bench_startup.py --before /tmp/base_tree
+
+Prints a table and writes ``benchmarks/results/startup.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+TREE = HERE.parent
+IMPORT = "import time; t = time.perf_counter(); import reissner_audio; print(time.perf_counter() - t)"
+BIG = ("import resource, sys, time; t = time.perf_counter(); import reissner_audio as ra; "
+       "from reissner_audio.cli.main import scene_info; "
+       "s = ra.load_preset('steel-bar', {'beam.elements': 2000, 'render.duration_s': 0.01}); scene_info(s); "
+       "t1 = time.perf_counter() - t; sy = ra.Synth(s); sy.prepare(48000, 256, warm_3d=False); "
+       "print(t1, time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+
+
+def run(tree: Path, args: list[str], cache: str, timeout: float = 900.0) -> tuple[float, str]:
+    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=cache)
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, *args], env=env, cwd=tree, capture_output=True, text=True, timeout=timeout)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{args} in {tree}: exit {p.returncode}: {p.stderr[-2000:]}")
+    return wall, p.stdout
+
+
+def measure(tree: Path, repeats: int, big: bool) -> dict:
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="bench-startup-") as tmp:
+        wav = str(Path(tmp) / "x.wav")
+        render = ["-m", "reissner_audio", "render", "steel-bar", "-o", wav]
+        out["import_s"] = min(float(run(tree, ["-c", IMPORT], str(Path(tmp) / "c0"))[1]) for _ in range(repeats))
+        cache = str(Path(tmp) / "numba-cache")
+        out["cold_render_s"] = run(tree, render, cache)[0]
+        out["warm_render_s"] = min(run(tree, render, cache)[0] for _ in range(repeats))
+        if big:
+            try:
+                t_info, t_prep, rss = map(float, run(tree, ["-c", BIG], cache, timeout=300)[1].split())
+                out.update(n2000_info_s=t_info, n2000_prepare_s=t_prep, n2000_peak_rss_mb=rss)
+            except (RuntimeError, subprocess.TimeoutExpired) as exc:
+                out["n2000"] = f"failed: {str(exc)[:200]}"
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--before", type=Path, help="a reference source tree (measured first)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--no-big", action="store_true", help="skip the N = 2000 figures")
+    a = ap.parse_args()
+    trees = ([("before", a.before)] if a.before else []) + [("after", TREE)]
+    res = {name: measure(tree, a.repeats, not a.no_big and name == "after") for name, tree in trees}  # (before: 9 GB)
+    keys = sorted({k for r in res.values() for k in r})
+    print(f"{'':22s}" + "".join(f"{n:>14s}" for n in res))
+    for k in keys:
+        print(f"{k:22s}" + "".join(f"{res[n].get(k, float('nan')):>14.3f}" if isinstance(res[n].get(k), float)
+                                   else f"{str(res[n].get(k, '-'))[:14]:>14s}" for n in res))
+    if "before" in res:
+        for k in ("import_s", "cold_render_s", "warm_render_s"):
+            print(f"ratio before/after {k}: {res['before'][k] / res['after'][k]:.2f}")
+    (HERE / "results").mkdir(exist_ok=True)
+    record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "results": res}
+    (HERE / "results" / "startup.json").write_text(json.dumps(record, indent=2))
+    print(f"load average {os.getloadavg()}; wrote benchmarks/results/startup.json")
+
+
+if __name__ == "__main__":
+    main()
