@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
+from reissner_audio.model.beam import MAX_ELEMENTS
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.schemes.modal import ModalScheme
 
@@ -169,10 +170,10 @@ def test_tension_with_both_ends_held_is_accepted():
 
 
 # ------------------------------------------------------------------------- elements
-@pytest.mark.parametrize("n", [1, 0, -4, 2.5, 2.0, True, False, "8", None, NAN, 100_001], ids=repr)
+@pytest.mark.parametrize("n", [1, 0, -4, 2.5, 2.0, True, False, "8", None, NAN, MAX_ELEMENTS + 1], ids=repr)
 def test_bad_element_count(n):
     err = raises_field("beam.elements", lambda: bar(elements=n), "integer")
-    assert {2.0, 100000.0} <= set(numbers_in(err.allowed))
+    assert {2.0, float(MAX_ELEMENTS)} <= set(numbers_in(err.allowed))
 
 
 def test_smallest_element_count_and_numpy_integers_are_accepted():

@@ -243,9 +243,9 @@ BAD_CALLS = {
     "scheme r inf": (lambda s, st: s.set_state(mutated(st, "scheme.r", lambda a: a + np.inf)), "state.scheme.r"),
     "scheme step -1": (lambda s, st: s.set_state(mutated(st, "scheme.step_count", np.array(-1))), "state.scheme.step_count"),
     "scheme step 1.5": (lambda s, st: s.set_state(mutated(st, "scheme.step_count", 1.5)), "state.scheme.step_count"),
-    "decimator phase": (lambda s, st: s.set_state(mutated(st, "decimator.phase", np.array(10**6))), "state.decimator.phase"),
+    "decimator phase": (lambda s, st: s.set_state(mutated(st, "decimator.phase", np.array(10**6))), "state.decimator"),
     "decimator history nan": (lambda s, st: s.set_state(mutated(st, "decimator.history", lambda a: a * np.nan)),
-                              "state.decimator.history"),
+                              "state.decimator"),
     "decimator not a dict": (lambda s, st: s.set_state(mutated(st, "decimator", None)), "state.decimator"),
 }
 

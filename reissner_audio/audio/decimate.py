@@ -329,11 +329,11 @@ class Decimator:
         except (KeyError, TypeError, ValueError, IndexError):
             raise ParameterError(field, type(state).__name__, "a dict with 'history' (floats) and 'phase' (an integer)") from None
         if history.shape != (L - 1, self.n_channels):
-            raise ParameterError(field + ".history", history.shape, f"'history' of shape {(L - 1, self.n_channels)}")
+            raise ParameterError(field, history.shape, f"'history' of shape {(L - 1, self.n_channels)}")
         if not np.all(np.isfinite(history)):
-            raise ParameterError(field + ".history", "non-finite", "finite values (a state from get_state)")
+            raise ParameterError(field, "non-finite history", "finite values (a state from get_state)")
         if not 0 <= phase < self.factor:
-            raise ParameterError(field + ".phase", phase, f"'phase' in [0, {self.factor})")
+            raise ParameterError(field, phase, f"'phase' in [0, {self.factor})")
         return history, phase
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
