@@ -25,7 +25,7 @@ RANKS = {"model": 1, "audio": 2, "schemes": 3, "engine": 4, "presets": 4, "studi
          "validate": 6, "batch": 6, "cli": 7}  # fmt: skip
 FACE = {PACKAGE, f"{PACKAGE}.__main__"}
 #: Modules being split on another branch (remove each name when its split is merged).
-SPLIT_PENDING = {f"{PACKAGE}.validate.checks"}
+SPLIT_PENDING: set[str] = set()
 
 
 def module_name(path: Path) -> str:
