@@ -132,9 +132,11 @@ def check_allocation(ctx: Context) -> CheckResult:
     finally:
         if not was:
             tracemalloc.stop()
+    returned = {"process(1024)": block * ch * 8, "process(7)": 7 * ch * 8}  # without out= a call returns a new array
     for label in calls:
         tally.case(nets[label] < NET_BYTES_PER_CALL, f"{label}: net {nets[label]:.0f} B per call")
-        tally.case(peaks[label] < PEAK_BYTES_PER_CALL, f"{label}: peak {peaks[label]} B during a call")
+        peak = peaks[label] - returned.get(label, 0)
+        tally.case(peak < PEAK_BYTES_PER_CALL, f"{label}: peak {peak} B during a call beyond the array it returns")
     figure = (f"{m * len(calls)} calls of 5 kinds: NRT {args_total / n_calls_total:.1f} unboxed array arguments per call (baseline), "
               f"{internal_total / n_calls_total:.2g} allocations inside kernels per call (= 0); tracemalloc net ≤ "
               f"{max(nets.values()):.0f} B/call (< {NET_BYTES_PER_CALL}), peak ≤ {max(peaks.values())} B (< {PEAK_BYTES_PER_CALL})")  # fmt: skip

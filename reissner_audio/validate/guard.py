@@ -19,20 +19,20 @@ def _inject_nan(scheme, node: int) -> tuple[str, int]:
     InstabilityError should name, or −1 if the scheme's layout does not say)."""
     xi = getattr(scheme, "xi", None)
     if isinstance(xi, np.ndarray) and xi.ndim == 2 and xi.shape[0] > node:
-        xi[node, 0] = np.nan
+        xi[node, :] = np.nan  # every component: a planar scheme's xi has its own layout
         if np.isnan(scheme.state()["xi"][node]).any():
-            return f"_scheme.xi[{node}, 0]", node
+            return f"_scheme.xi[{node}, :]", node
     st = scheme.state()
     if isinstance(st.get("xi"), np.ndarray) and st["xi"].ndim == 2 and st["xi"].shape[0] > node:
         st["xi"][node, 3] = np.nan  # the axial velocity: in every scheme's layout
-        scheme.set_state(st)
-        return f"state['xi'][{node}, 3] (via set_state)", node
+        scheme._set_state_arrays(st)  # past set_state's finite-values check: this simulates a blow-up
+        return f"state['xi'][{node}, 3] (in the state arrays)", node
     key = next((k for k in ("xi", "vm", "Y", "v") if isinstance(st.get(k), np.ndarray) and st[k].size), None)
     if key is None:
         key = next(k for k, v in st.items() if isinstance(v, np.ndarray) and v.dtype.kind == "f" and v.size)
     st[key].reshape(-1)[min(node, st[key].size - 1)] = np.nan
-    scheme.set_state(st)
-    return f"state[{key!r}] (via set_state)", -1
+    scheme._set_state_arrays(st)
+    return f"state[{key!r}] (in the state arrays)", -1
 
 
 def check_guard(ctx: Context) -> CheckResult:
