@@ -57,11 +57,22 @@ def decimate_block(x, h, ring, istate, out):
             ring[c, p + L] = v
         if phase == 0:
             w0 = p + 1  # window ring[c, w0 : w0 + L], oldest first; newest at w0 + L - 1
-            for c in range(n_ch):
-                acc = h[mid] * ring[c, w0 + mid]
+            if n_ch == 2:
+                # one tap loop for both channels (each summed in the same order as below)
+                a0 = h[mid] * ring[0, w0 + mid]
+                a1 = h[mid] * ring[1, w0 + mid]
                 for j in range(mid):
-                    acc += h[j] * (ring[c, w0 + j] + ring[c, w0 + L - 1 - j])
-                out[n_out, c] = acc
+                    hj = h[j]
+                    a0 += hj * (ring[0, w0 + j] + ring[0, w0 + L - 1 - j])
+                    a1 += hj * (ring[1, w0 + j] + ring[1, w0 + L - 1 - j])
+                out[n_out, 0] = a0
+                out[n_out, 1] = a1
+            else:
+                for c in range(n_ch):
+                    acc = h[mid] * ring[c, w0 + mid]
+                    for j in range(mid):
+                        acc += h[j] * (ring[c, w0 + j] + ring[c, w0 + L - 1 - j])
+                    out[n_out, c] = acc
             n_out += 1
         phase += 1
         if phase == K:
