@@ -26,6 +26,7 @@ from ..model.lie import (
 )  # fmt: skip
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, add_spatial_momentum, element_strain
 from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
+from ._filtered_kernels import filter_solve, force_sweep, stress_sweep
 
 
 @helper
@@ -176,7 +177,8 @@ W_X = 7  # 2 × 6 rows: body velocity (Ω, V) of the previous step and of this o
 W_S = 19  # 2 × 6 rows: h ε of the previous step and of this one (element j in column j)
 W_E = 31  # 6 rows: rhs of node j (times h w_j), then its b
 W_RUN = 37  # 1 row: 1.0 while the node's fixed point still runs
-WORK_ROWS = 38
+W_SIG = 38  # 6 rows: the element stresses, filtered in place ("lgvi-filtered" only)
+WORK_ROWS = 44
 
 #: The fixed-point sweeps over all free nodes stop once at most 1/FEW_RUNNING of them
 #: still run; those are finished one by one.
@@ -264,6 +266,23 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
+
+
+@helper
+def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x):
+    """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15): the strains into rows
+    ``sn …``, the stresses into ``W_SIG …``, filtered there (``σ ← φ(Y)σ``), then the
+    rhs from the filtered stresses into ``W_E …``."""
+    if strain_map == EXP:
+        strain_sweep(work, sn, n_el, EXP)
+        stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
+        filter_solve(work, W_SIG, f_row, f_col, f_sc, f_lb, f_x)
+        force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
+    else:
+        strain_sweep(work, sn, n_el, CAYLEY)
+        stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
+        filter_solve(work, W_SIG, f_row, f_col, f_sc, f_lb, f_x)
+        force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
 
 
 @helper
@@ -405,7 +424,7 @@ def lgvi_advance(
     n_steps, dt, h, inv_hw, J, end_c, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
-    rec_node, rec_out,
+    rec_node, rec_out, f_row, f_col, f_sc, f_lb, f_x,
 ):  # fmt: skip
     """Advance the beam ``n_steps`` steps of size ``dt`` (docs/theory.md §3, "One step").
 
@@ -472,6 +491,10 @@ def lgvi_advance(
         Nodes whose state is recorded after every step.
     rec_out : (≥ n_steps, k, 13)
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
+    f_row, f_col, f_sc, f_lb, f_x : (c, L), (c, L), (c, L, 2), (2, c, L, kd+1), (c, L+2kd)
+        The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
+        ``_filtered_kernels.filter_solve``); all ``None`` for ``"lgvi"``: no filter (the
+        filtered branch is pruned at compile time, so ``"lgvi"`` compiles without it).
 
     Returns
     -------
@@ -524,7 +547,10 @@ def lgvi_advance(
                 step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
-        element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
+        if f_row is None:  # "lgvi" (None arguments: numba prunes the other branch)
+            element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
+        else:  # "lgvi-filtered": the stresses filtered first
+            filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
         if n_loaded:
             apply_loads(work, node_force, loaded, n_loaded)

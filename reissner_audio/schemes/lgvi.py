@@ -10,6 +10,9 @@ from ..model._discrete import compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
+#: The kernel's stress-filter arguments when there is no filter (``"lgvi"``).
+NO_FILTER = (None, None, None, None, None)
+
 
 class ExplicitLieGroupScheme(Scheme):
     """What the explicit Lie-group schemes (``"lgvi"``, ``"lgvi-planar"``) share: the
@@ -105,6 +108,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
         self._node_loaded = np.zeros(n, dtype=np.bool_)
         self._work = np.zeros((WORK_ROWS, n))  # kernel scratch (component-major rows)
         self._loaded = np.zeros(n, dtype=np.int64)
+        self._filter = NO_FILTER  # the stress filter of "lgvi-filtered" (schemes/filtered.py)
         self.reset()
 
     def reset(self) -> None:
@@ -142,7 +146,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
             self.loads.node, self.loads.vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
-            self.record_nodes, rec_out,
+            self.record_nodes, rec_out, *self._filter,
         )  # fmt: skip
 
     def diagnostics(self) -> Diagnostics:

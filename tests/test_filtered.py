@@ -1,0 +1,238 @@
+"""Tests of the step-filtered Lie-group integrator ``"lgvi-filtered"`` (docs/theory.md §15).
+
+References the code does not produce: the conserved quantities themselves (the impulse
+delivered, the constant spatial momentum of a free beam), the linear model's stiffness
+(built by finite differences of the elastic forces, model/linear.py), its modes warped
+by the closed-form phase ``arccos(1 − xφ(x)/2)``, and exact Timoshenko frequencies.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import reference_solutions as ref
+import reissner_audio as ra
+from reissner_audio._numba import kernel
+from reissner_audio.engine.synth import Synth
+from reissner_audio.model.loads import LoadMap
+from reissner_audio.schemes._filtered_kernels import filter_solve
+from reissner_audio.schemes._lgvi_kernels import W_SIG
+from reissner_audio.schemes.filtered import (
+    MAX_FILTERED_X, FilteredLieGroupScheme, filter_gain, numerical_phase, signed_warp, strain_jacobian,
+)  # fmt: skip
+from reissner_audio.schemes.lgvi import LieGroupScheme
+from reissner_audio.studies.analysis import fit_sinusoids
+
+STEEL = ra.Material.steel()
+DT = 1.0 / 48000.0
+
+
+def bar(n=32, **kw) -> ra.Beam:
+    return ra.Beam(0.5, ra.Section.circle(0.005), STEEL, elements=n, **kw)
+
+
+CURVED = ra.Beam(0.5, ra.Section.rectangle(0.012, 0.004), STEEL, elements=12,
+                 boundary=ra.Boundary("clamped", "pinned"), curvature_per_m=(0.5, 1.0, -2.0))  # fmt: skip
+
+
+def cents(f, f_ref):
+    return 1200.0 * np.log2(np.asarray(f) / np.asarray(f_ref))
+
+
+@kernel
+def _filter_once(work, ws, f_row, f_col, f_sc, f_lb, f_x):
+    filter_solve(work, ws, f_row, f_col, f_sc, f_lb, f_x)
+
+
+def test_registered_and_free_of_an_explicit_limit():
+    assert ra.get_scheme("lgvi-filtered") is FilteredLieGroupScheme
+    assert FilteredLieGroupScheme.auto_oversample == 1 and FilteredLieGroupScheme.nonlinear
+    assert getattr(FilteredLieGroupScheme, "stability_limit_s") is None
+    # a step 7× beyond lgvi's explicit limit is refused by lgvi, accepted here
+    with pytest.raises(ra.ParameterError, match="dt_s"):
+        LieGroupScheme(bar(16), DT)
+    FilteredLieGroupScheme(bar(16), DT)
+    assert 3.8 < MAX_FILTERED_X < 4.0  # x φ(x) stays below the leapfrog limit 4
+    x = np.logspace(-3, 8, 20001)
+    assert np.all(x * filter_gain(x) <= MAX_FILTERED_X * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("beam", [bar(12), CURVED], ids=["straight", "curved"])
+def test_strain_jacobian_gives_the_linear_model_stiffness(beam):
+    """Bᵀ (C/h) B is the §5 stiffness (finite differences of the elastic forces): the
+    filter is built from the very operators that turn stress into force."""
+    lm = ra.linear_model(beam)
+    B = strain_jacobian(beam)[:, lm.free_dofs]
+    ch = np.tile(beam.stiffness / beam.spacing_m, beam.elements)
+    K = B.T @ (ch[:, None] * B)
+    K_lin = lm.stiffness_matrix[np.ix_(lm.free_dofs, lm.free_dofs)]
+    if beam.curvature_per_m is None or not np.any(beam.curvature_per_m):
+        assert np.abs(K - K_lin).max() < 1e-8 * np.abs(K_lin).max()
+    else:  # a curved rest shape adds the (zero-stress) geometric term only at second order
+        assert np.abs(K - K_lin).max() < 1e-6 * np.abs(K_lin).max()
+
+
+@pytest.mark.parametrize("beam", [bar(12), CURVED], ids=["straight", "curved"])
+def test_filter_kernel_is_phi_of_Y(beam):
+    """The kernel's chained banded solve equals φ(Y)σ with Y = Δt²(C/h) B M⁻¹ Bᵀ formed
+    densely from the linear model's mass matrix, to round-off."""
+    s = FilteredLieGroupScheme(beam, DT)
+    lm = ra.linear_model(beam)
+    B = strain_jacobian(beam)[:, lm.free_dofs]
+    ch = np.tile(beam.stiffness / beam.spacing_m, beam.elements)
+    M = lm.mass_matrix[np.ix_(lm.free_dofs, lm.free_dofs)]
+    Y = DT * DT * ch[:, None] * (B @ np.linalg.solve(M, B.T))
+    c = 1.1 / 144
+    sigma = np.random.default_rng(3).normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
+    want = np.linalg.solve(np.eye(len(ch)) + Y / 12 + c * Y @ Y, sigma.ravel())
+    work = np.zeros((W_SIG + 6, beam.nodes))
+    work[W_SIG:, :-1] = sigma.T
+    _filter_once(work, W_SIG, *s._filter)
+    got = work[W_SIG:, :-1].T.ravel()
+    assert np.abs(got - want).max() < 1e-12 * np.abs(want).max()
+
+
+def _kicked(beam, amp=1e-4):
+    v = np.zeros((beam.nodes, 6))
+    xs = np.arange(beam.nodes) * beam.spacing_m
+    v[:, 4] = amp * np.exp(-(((xs - 0.03) / 0.03) ** 2))  # smooth kick near one end
+    return v
+
+
+def test_partials_ring_at_the_filtered_phase_and_within_a_cent_of_timoshenko():
+    """Small amplitude, one step per sample at 48 kHz (ω_max Δt > 13): each bending
+    partial rings at arccos(1 − xφ(x)/2)/Δt of the §5 mode (to 0.06 cent), ≈ −(ωΔt)⁴/576
+    flat; at N = 48 the seven partials below 5 kHz are within 1 cent of exact
+    Timoshenko (N = 32: the mesh's −0.84 cent at 4.3 kHz plus −0.31 from the step).
+    Ten partials are fitted over 0.1 s, the first seven checked."""
+    s_ = ra.Section.circle(0.005)
+    exact = np.asarray(ref.timoshenko_bending_frequencies(
+        "free-free", 10, 0.5, STEEL.density_kg_m3, STEEL.young_pa, STEEL.shear_modulus_pa,
+        s_.area_m2, s_.second_moments_m4[1], s_.shear_coefficient(STEEL.poisson),
+    ))  # fmt: skip
+    assert exact[6] < 5000 < exact[7]
+    beam = bar(48)
+    lm = ra.linear_model(beam)
+    assert lm.omega_max * DT > 13
+    fa = lm.frequencies_hz
+    f_lin = np.array([fa[np.argmin(np.abs(fa - e))] for e in exact])
+    s = FilteredLieGroupScheme(beam, DT)
+    s.set_velocity(_kicked(beam))
+    s.set_recording([0])
+    n = 4800
+    rec = np.zeros((n, 1, 13))
+    s.advance(n, rec_out=rec)
+    t = np.arange(1, n + 1) * DT
+    pred = numerical_phase(2 * math.pi * f_lin * DT) / (2 * math.pi * DT)
+    f, _ = fit_sinusoids(t, rec[:, 0, 11], pred)  # ten fitted, so that none leaks into the seven
+    f, f_lin, pred, exact = f[:7], f_lin[:7], pred[:7], exact[:7]
+    assert np.abs(cents(f, pred)).max() < 0.06
+    z = 2 * math.pi * f_lin * DT
+    assert np.allclose(f / f_lin - 1, signed_warp(z), atol=2e-5)  # flat by ≈ (ωΔt)⁴/576
+    assert np.all(cents(f, f_lin)[z**4 / 576 > 1e-4] < 0)
+    assert np.abs(cents(f, exact)).max() < 1.0, np.round(cents(f, exact), 2)
+
+
+def _crossing_strikes(strength, oversample, duration_s):
+    """The steel bar, lossless, struck twice across (z then y) at ``strength``× the preset."""
+    sc = ra.load_preset("steel-bar")
+    imp = 2e-3 * strength
+    ex = [ra.Strike(time_s=0.0, position_m=0.02, direction=(0, 0, 1), impulse_ns=imp, duration_s=2e-4, name="a"),
+          ra.Strike(time_s=0.0031, position_m=0.31, direction=(0, 1, 0), impulse_ns=imp, duration_s=2e-4, name="b")]
+    r = dataclasses.replace(sc.render, scheme="lgvi-filtered", duration_s=duration_s, normalize="none",
+                            oversample=oversample, highpass_hz=0.0)  # fmt: skip
+    scene = dataclasses.replace(sc, beam=dataclasses.replace(sc.beam, losses=None), excitations=ex, render=r)
+    synth = Synth(scene)
+    synth.prepare(48000, 240)
+    rows = []
+    for _ in range(int(round(duration_s * 200))):
+        synth.process(240)
+        d = synth.diagnostics()
+        rows.append([d.energy_j, *d.angular_momentum, *d.linear_momentum])
+    return np.array(rows), imp
+
+
+@pytest.mark.parametrize("strength, oversample", [(300, 2), (30, 1)])
+def test_crossing_strikes_conserve_momentum_exactly_and_energy_without_drift(strength, oversample):
+    """Free bar, lossless, two crossing strikes: the linear momentum equals the impulse
+    delivered (0, I, I) and the angular momentum stays constant after the strikes, both
+    to 1e-9 of the impulse (discrete Noether); the energy stays in a band (the half-step
+    kinetic energy at this step) and does not drift."""
+    rows, imp = _crossing_strikes(strength, oversample, 0.3)
+    after = rows[2:]  # both strikes are over by 5 ms
+    P, L, E = after[:, 4:], after[:, 1:4], after[:, 0]
+    assert np.abs(P - [0.0, imp, imp]).max() < 1e-9 * imp
+    assert np.abs(L - L[0]).max() < 1e-9 * imp * 0.5
+    third = len(E) // 3
+    assert np.ptp(E) < 0.25 * E.mean()  # measured: 0.18 at K = 1, 0.03 at K = 2
+    assert abs(E[-third:].mean() - E[:third].mean()) < 0.01 * E.mean()
+
+
+def test_energy_band_shrinks_with_the_step():
+    """The band of the energy (half-step kinetic + elastic) narrows as Δt falls: a
+    variational integrator's bounded energy error, not a drift."""
+    bands = []
+    for k in (1, 2, 4):
+        rows, _ = _crossing_strikes(30, k, 0.1)
+        E = rows[2:, 0]
+        bands.append(np.ptp(E) / E.mean())
+    assert bands[0] > 1.5 * bands[1] > 1.5 * 1.5 * bands[2], bands
+
+
+def test_off_axis_strike_twists_and_conserves_momentum():
+    """A strike off the axis (force along z at 5 mm along y: moment r × F about e1)
+    sets the bar twisting; linear momentum ends at the impulse and angular momentum is
+    constant once the load is over, to 1e-9."""
+    beam = bar(24, losses=None)
+    s = FilteredLieGroupScheme(beam, DT)
+    lm = LoadMap.empty()
+    radius = 0.005
+    lm.add(beam, 0.13, (0.0, 0.0, 1.0), 0, moment_nm=(radius * 1.0, 0.0, 0.0))
+    s.set_loads(lm)
+    imp = 0.2
+    n_load = 20
+    sig = np.zeros((1, n_load))
+    ra.Strike(impulse_ns=imp, duration_s=n_load * DT).fill(0, DT, sig[0])
+    s.advance(n_load, sig)
+    d0 = s.diagnostics()
+    assert abs(d0.linear_momentum[2] - imp) < 1e-9 * imp and np.abs(d0.linear_momentum[:2]).max() < 1e-9 * imp
+    assert np.abs(s.xi[:, 0]).max() > 1.0  # it twists (rad/s about the axis)
+    for _ in range(10):
+        s.advance(480)
+        d = s.diagnostics()
+        assert np.abs(d.linear_momentum - d0.linear_momentum).max() < 1e-9 * imp
+        assert np.abs(d.angular_momentum - d0.angular_momentum).max() < 1e-9 * imp * beam.length_m
+
+
+def test_stable_at_any_step_without_losses():
+    """At ω_max Δt ≈ 27 (13× the explicit limit 2), a random state of every mode: the
+    invariant of the linearised scheme, ``T + ½ Σ h eⁿ·φ(Y)C eⁿ⁺¹``, keeps its value over
+    4800 steps up to the nonlinearity, whose relative effect falls with the amplitude
+    (x φ(x) < 4 for every mode, so no mode grows; measured 5.9e-6 at 1e-4, 6.0e-7 at
+    1e-5, where round-off in the strain deviations begins)."""
+    beam = bar(16, losses=None)
+    dt = 4 * DT
+    assert ra.linear_model(beam).omega_max * dt > 25
+    devs = []
+    for amp in (1e-4, 1e-5):
+        s = FilteredLieGroupScheme(beam, dt)
+        s.set_velocity(amp * np.random.default_rng(0).normal(size=(beam.nodes, 6)))
+        e0 = s.filtered_energy()
+        dev = 0.0
+        for _ in range(10):
+            s.advance(480)
+            dev = max(dev, abs(s.filtered_energy() - e0) / e0)
+        devs.append(dev)
+    assert devs[0] < 1e-5 and devs[1] < 0.2 * devs[0], devs
+
+
+def test_losses_are_checked_by_jury():
+    """With losses a step where the damped recursion of some mode grows is refused."""
+    lossy = bar(8, losses=ra.Losses(t60_low_s=0.05, freq_low_hz=100.0, t60_high_s=1e-4, freq_high_hz=20000.0))
+    with pytest.raises(ra.ParameterError, match="dt_s"):
+        FilteredLieGroupScheme(lossy, DT)
+    FilteredLieGroupScheme(lossy, DT, check_stability=False)
