@@ -40,9 +40,11 @@ GRIDS = (  # (scheme, options, ω_max Δt grid); "limit"s: 0.99× and 1.01× the
     ("intrinsic", {}, (1.0, 2.2, 8.0, 16.0, 32.0)),
     ("intrinsic", ROBUST, (1.0, 2.2, 8.0, 16.0, 32.0)),
     ("modal", {}, (1.0, 2.2, 8.0, 16.0, 32.0)),
+    ("lgvi-filtered", {}, (1.0, 2.2, 8.0, 16.0, 32.0)),
 )
 QUICK_GRIDS = (("lgvi", {}, (1.0, "0.99 limit", 2.2, 8.0)), ("intrinsic", {}, (2.2, 32.0)),
-               ("intrinsic", ROBUST, (2.2, 32.0)), ("modal", {}, (2.2, 32.0)))
+               ("intrinsic", ROBUST, (2.2, 32.0)), ("modal", {}, (2.2, 32.0)),
+               ("lgvi-filtered", {}, (2.2, 32.0)))
 
 
 def explicit_limit_omega_dt() -> float:

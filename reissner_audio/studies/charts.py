@@ -29,6 +29,7 @@ array([['stable', 'failed']], dtype='<U10')
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import os
@@ -60,7 +61,7 @@ CELL_STATES = ("stable", "inaccurate", "failed")
 FIT_MAX_PARTIALS = 6
 
 #: Model of each scheme name (``render.model``).
-_MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear",
+_MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear", "lgvi-filtered": "nonlinear",
           "modal": "linear", "modal-leapfrog": "linear"}  # fmt: skip
 
 
@@ -300,6 +301,11 @@ class WorkPrecisionRow:
     status : {"ok", "failed"}
     message : str
         Why a point failed (refused or unstable), else "".
+    momentum_error, energy_drift : float
+        Conservation of the large-amplitude render with the losses off, after the
+        excitations (:func:`conservation_errors`): the largest change of the spatial
+        momentum over the momentum (NaN where a held end takes momentum), and the
+        relative change of the mean energy from the first to the last fifth.
     """
 
     scheme: str
@@ -314,6 +320,8 @@ class WorkPrecisionRow:
     spectral_error_db: float
     status: str = "ok"
     message: str = ""
+    momentum_error: float = math.nan
+    energy_drift: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -514,15 +522,40 @@ def work_precision(
                                                  math.inf, "failed", str(exc)))  # fmt: skip
                     continue
                 err = match_partials(f_ref, x, fs_x, band)
-                rows.append(WorkPrecisionRow(
+                cons = conservation_errors(preset, _scene_overrides(preset, overrides, s, n, k, large, duration))
+                rows.append(WorkPrecisionRow(**cons, **dict(
                     scheme=s, elements=n, oversample_factor=f, oversample=k, dt_s=dt, omega_max_dt=omega_max * dt,
                     cpu_s_per_audio_s=min(cpu, cpu_l), max_cents=float(np.max(np.abs(err))),
                     rms_cents=float(np.sqrt(np.mean(err**2))), spectral_error_db=spectral_error_db(xl, xl_ref, fs_x, band),
-                ))  # fmt: skip
+                )))  # fmt: skip
     return WorkPrecisionResult(
         scene=str(preset), band_hz=band, duration_s=duration, sample_rate_hz=fs, small_amplitude=small,
         large_amplitude=large, channel=int(channel), reference=reference_info, rows=tuple(rows),
     )  # fmt: skip
+
+
+def conservation_errors(preset, over: Mapping) -> dict:
+    """``{"momentum_error", "energy_drift"}`` of one render with its losses off (energy
+    and momenta every 5 ms, after the last excitation ends): ``max |μ − μ₀| / |μ₀|`` of
+    the spatial momentum μ = (L, P) (NaN where a held end takes momentum) and
+    ``(Ē_last fifth − Ē_first fifth) / Ē``. NaN both where the render fails."""
+    scene = load_preset(preset, over)
+    scene = dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None))
+    try:
+        d = render(scene, diagnostics_every_s=0.005).diagnostics
+    except InstabilityError:
+        return {"momentum_error": math.nan, "energy_drift": math.nan}
+    end = max((e.end_s for e in scene.excitations), default=0.0)
+    d = d[d[:, 0] > end + 0.002]
+    if len(d) < 5 or not np.isfinite(end):
+        return {"momentum_error": math.nan, "energy_drift": math.nan}
+    E, mu = d[:, 1], d[:, 2:8]
+    n5 = len(E) // 5
+    drift = float((E[-n5:].mean() - E[:n5].mean()) / E.mean()) if E.mean() > 0 else math.nan
+    free = not np.any(scene.beam.boundary.codes)
+    size = float(np.linalg.norm(mu[0]))
+    mom = float(np.abs(mu - mu[0]).max() / size) if free and size > 0 else math.nan
+    return {"momentum_error": mom, "energy_drift": drift}
 
 
 def _reference_spec(reference: Mapping | None, preset, overrides: Mapping, finest: int) -> dict:

@@ -436,7 +436,7 @@ def orbit(
 
 
 # ============================================================== scheme studies
-_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v"}
+_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v", "lgvi-filtered": "P"}
 _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c"}
 
 
@@ -446,9 +446,11 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
     Left: CPU seconds per second of audio (log) against the largest pitch error of the
     partials below the band (cents, log), one line per scheme and oversampling factor,
     each point labelled ``N/K``; the reference's own uncertainty as a dotted line.
-    Right: the same cost against the spectral error of the large-amplitude render (dB).
+    Middle: the same cost against the spectral error of the large-amplitude render (dB).
+    Right: the conservation errors of the large-amplitude render with the losses off,
+    the spatial momentum's (filled) and the energy drift's (open), per scheme.
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(17, 5), constrained_layout=True)
     schemes = list(dict.fromkeys(r.scheme for r in result.rows))
     colors = dict(zip(schemes, _colors(len(schemes))))
     for s in schemes:
@@ -461,6 +463,10 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
             ax1.plot(x, [max(r.max_cents, 1e-4) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
                      color=colors[s], label=label)  # fmt: skip
             ax2.plot(x, [r.spectral_error_db for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s], label=label)
+            ax3.plot(x, [max(getattr(r, "momentum_error", np.nan), 1e-16) for r in sub], ls,
+                     marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s], label=f"{label}: momentum")  # fmt: skip
+            ax3.plot(x, [max(abs(getattr(r, "energy_drift", np.nan)), 1e-16) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
+                     mfc="none", color=colors[s], alpha=0.7, label=f"{label}: energy drift")  # fmt: skip
             for r in sub:
                 ax1.annotate(f"{r.elements}/{r.oversample}", (r.cpu_s_per_audio_s, max(r.max_cents, 1e-4)),
                              fontsize=7, xytext=(3, 3), textcoords="offset points")  # fmt: skip
@@ -470,7 +476,10 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
     ax1.axhline(max(ref.uncertainty_max_cents, 1e-4), color="k", ls=":", lw=1,
                 label=f"reference uncertainty ({ref.scheme}, N = {ref.elements} vs {ref.check_elements})")  # fmt: skip
     ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1, label="reference uncertainty")
-    for ax in (ax1, ax2):
+    ax3.set_yscale("log")
+    ax3.set_ylabel("relative momentum error, |energy drift| (losses off)")
+    ax3.set_title(f"conservation at large amplitude (A = {result.large_amplitude:g}), after the excitation", fontsize=10)
+    for ax in (ax1, ax2, ax3):
         ax.set_xscale("log")
         ax.set_xlabel("CPU seconds per second of audio")
         ax.grid(alpha=0.3, which="both")

@@ -1,0 +1,99 @@
+"""Real-time factor and conservation errors of every nonlinear 3D scheme, in one run, on
+the two 3D scenes: the steel bar forced into 3D (the shipped ``steel-bar`` plus a second
+strike across the first, so that it cannot stay in a plane) and ``whirling-rod``.
+
+For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K = 2,
+``lgvi-filtered`` at K = 1 and 2):
+
+* ``realtime_factor``: seconds of audio per wall second of ``render()`` of the scene as
+  shipped (losses on), best of ``--repeats`` (the machine is shared; compile untimed);
+* conservation, on the same scene with the losses off, sampled every 5 ms after the
+  strikes: ``linear_momentum_error`` = max |P − total impulse| / |impulse| and
+  ``angular_momentum_drift`` = max |L − L(first sample)| / (|impulse| L) (free bar
+  only: a clamped end takes momentum), ``energy_band`` = (max − min)/mean of the energy
+  and ``energy_drift`` = (mean of the last fifth − mean of the first fifth)/mean.
+
+Run from the repository root:
+    PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--out PATH]
+"""
+import os
+
+os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse
+import dataclasses
+
+import numpy as np
+from _common import RESULTS, write_result
+
+import reissner_audio as ra
+from reissner_audio.engine.renderer import render
+
+SCHEMES = (("lgvi", "auto"), ("intrinsic", "auto"), ("lgvi-filtered", 1), ("lgvi-filtered", 2))
+
+
+def forced_3d_steel_bar() -> ra.Scene:
+    """The shipped steel bar plus a strike across the first (along y, 3.1 ms later)."""
+    sc = ra.load_preset("steel-bar")
+    first = sc.excitations[0]
+    across = dataclasses.replace(first, time_s=0.0031, position_m=0.31, direction=(0.0, 1.0, 0.0), name="across")
+    return dataclasses.replace(sc, excitations=[*sc.excitations, across])
+
+
+SCENES = {"steel-bar-3d": forced_3d_steel_bar, "whirling-rod": lambda: ra.load_preset("whirling-rod")}
+
+
+def _variant(scene, scheme, k, duration, lossless):
+    r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none")
+    beam = dataclasses.replace(scene.beam, losses=None) if lossless else scene.beam
+    return dataclasses.replace(scene, beam=beam, render=r)
+
+
+def conservation(scene) -> dict:
+    res = render(scene, diagnostics_every_s=0.005)
+    d = res.diagnostics
+    end = max(e.time_s + getattr(e, "duration_s", 0.0) for e in scene.excitations)
+    after = d[d[:, 0] > end + 0.002]
+    E, L, P = after[:, 1], after[:, 2:5], after[:, 5:8]
+    impulse = sum(e.impulse_ns * np.asarray(e.direction) for e in scene.excitations)
+    n5 = max(1, len(E) // 5)
+    out = {"energy_band": float(np.ptp(E) / E.mean()), "energy_drift": float((E[-n5:].mean() - E[:n5].mean()) / E.mean())}
+    if all(c == 0 for c in scene.beam.boundary.codes):  # free: the momentum is the impulse's
+        size = float(np.linalg.norm(impulse))
+        out["linear_momentum_error"] = float(np.abs(P - impulse).max() / size)
+        out["angular_momentum_drift"] = float(np.abs(L - L[0]).max() / (size * scene.beam.length_m))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=1.0, help="audio seconds per render (default 1)")
+    ap.add_argument("--repeats", type=int, default=2, help="timed renders per case (best kept)")
+    ap.add_argument("--out", default=str(RESULTS / "realtime.json"))
+    args = ap.parse_args(argv)
+    results = {}
+    for scene_name, make in SCENES.items():
+        base = make()
+        rows = {}
+        for scheme, k in SCHEMES:
+            timed = _variant(base, scheme, k, args.duration, lossless=False)
+            render(_variant(base, scheme, k, 0.01, lossless=False))  # compile, untimed
+            runs = [render(timed) for _ in range(args.repeats)]
+            best = max(runs, key=lambda r: r.realtime_factor)
+            row = {"oversample": best.oversample, "dt_s": best.dt_s, "elements": base.beam.elements,
+                   "realtime_factor": best.realtime_factor, "wall_s": [r.wall_time_s for r in runs]}
+            try:
+                row.update(conservation(_variant(base, scheme, k, args.duration, lossless=True)))
+            except ra.InstabilityError as exc:
+                row["lossless_failed"] = str(exc)
+            label = f"{scheme}@K={best.oversample}"
+            rows[label] = row
+            figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
+            print(f"{scene_name:13s} {label:18s} {figures}{'  ' + row['lossless_failed'][:60] if 'lossless_failed' in row else ''}")
+        results[scene_name] = rows
+    write_result({"duration_s": args.duration, "repeats": args.repeats, "scenes": results}, args.out, "bench_realtime.py", argv)
+
+
+if __name__ == "__main__":
+    main()
