@@ -236,3 +236,17 @@ def test_losses_are_checked_by_jury():
     with pytest.raises(ra.ParameterError, match="dt_s"):
         FilteredLieGroupScheme(lossy, DT)
     FilteredLieGroupScheme(lossy, DT, check_stability=False)
+
+
+def test_work_precision_conservation_errors_of_a_free_bar():
+    """The work–precision chart's conservation panel (studies/charts.py): on the free
+    steel bar, losses off, the spatial momentum after the strike is constant to 1e-9 and
+    the energy does not drift, for this scheme as for ``lgvi``."""
+    from reissner_audio.studies.charts import conservation_errors
+
+    for scheme in ("lgvi-filtered", "lgvi"):
+        over = {"render.scheme": scheme, "beam.elements": 8, "render.duration_s": 0.05, "render.normalize": "none"}
+        e = conservation_errors("steel-bar", over)
+        assert e["momentum_error"] < 1e-9 and abs(e["energy_drift"]) < 0.01, (scheme, e)
+    clamped = conservation_errors("whirling-rod", {**over, "render.scheme": "lgvi-filtered"})
+    assert math.isnan(clamped["momentum_error"])  # a clamped end takes momentum
