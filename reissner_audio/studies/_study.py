@@ -18,7 +18,7 @@ from ..engine.renderer import render
 from ..engine.scene import Scene
 
 #: Model of each scheme name (``render.model``).
-_MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear",
+_MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear", "lgvi-filtered": "nonlinear",
           "modal": "linear", "modal-leapfrog": "linear"}  # fmt: skip
 
 

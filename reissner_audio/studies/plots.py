@@ -436,7 +436,7 @@ def orbit(
 
 
 # ============================================================== scheme studies
-_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v"}
+_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v", "lgvi-filtered": "P"}
 _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c"}
 
 
@@ -500,10 +500,12 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
     Left: CPU seconds per second of audio (log) against the largest pitch error of the
     partials below the band (cents, log), one line per scheme and oversampling factor,
     each point labelled ``N/K`` (placed so that no two labels overlap); the reference's
-    own uncertainty as a dotted line. Right: the same cost against the spectral error of
-    the large-amplitude render (dB). One legend below both panels.
+    own uncertainty as a dotted line. Middle: the same cost against the spectral error of
+    the large-amplitude render (dB). Right: the conservation errors of the large-amplitude
+    render with the losses off, the spatial momentum's (filled) and the energy drift's
+    (open), per scheme. One legend below the panels.
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.6), constrained_layout=True)
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(17, 5.6), constrained_layout=True)
     schemes = list(dict.fromkeys(r.scheme for r in result.rows))
     colors = dict(zip(schemes, _colors(len(schemes))))
     labels1, labels2 = [], []
@@ -517,13 +519,20 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
             ax1.plot(x, [max(r.max_cents, 1e-4) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
                      color=colors[s], label=label)  # fmt: skip
             ax2.plot(x, [r.spectral_error_db for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s])
+            ax3.plot(x, [max(r.momentum_error, 1e-16) for r in sub], ls,
+                     marker=_SCHEME_MARKERS.get(s, "o"), color=colors[s])  # fmt: skip
+            ax3.plot(x, [max(abs(r.energy_drift), 1e-16) for r in sub], ls, marker=_SCHEME_MARKERS.get(s, "o"),
+                     mfc="none", color=colors[s], alpha=0.7)  # fmt: skip
             labels1 += [(r.cpu_s_per_audio_s, max(r.max_cents, 1e-4), f"{r.elements}/{r.oversample}") for r in sub]
             labels2 += [(r.cpu_s_per_audio_s, r.spectral_error_db, f"{r.elements}/{r.oversample}") for r in sub]
     ref = result.reference
     ax1.axhline(max(ref.uncertainty_max_cents, 1e-4), color="k", ls=":", lw=1,
                 label=f"reference uncertainty ({ref.scheme}, N = {ref.elements} vs {ref.check_elements})")  # fmt: skip
     ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1)
-    for ax in (ax1, ax2):
+    ax3.set_yscale("log")
+    ax3.set_ylabel("relative momentum error (filled), |energy drift| (open), losses off")
+    ax3.set_title(f"conservation at large amplitude (A = {result.large_amplitude:g}), after the excitation", fontsize=10)
+    for ax in (ax1, ax2, ax3):
         ax.set_xscale("log")
         ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
