@@ -239,10 +239,10 @@ def test_losses_are_checked_by_jury():
 
 
 def test_work_precision_conservation_errors_of_a_free_bar():
-    """The work–precision chart's conservation panel (studies/charts.py): on the free
+    """The work–precision chart's conservation panel (studies/work_precision.py): on the free
     steel bar, losses off, the spatial momentum after the strike is constant to 1e-9 and
     the energy does not drift, for this scheme as for ``lgvi``."""
-    from reissner_audio.studies.charts import conservation_errors
+    from reissner_audio.studies.work_precision import conservation_errors
 
     for scheme in ("lgvi-filtered", "lgvi"):
         over = {"render.scheme": scheme, "beam.elements": 8, "render.duration_s": 0.05, "render.normalize": "none"}
