@@ -272,19 +272,25 @@ def test_a_good_state_still_round_trips(synth):
 
 
 # ---------------------------------------------------- 5. process() returns what it says
-def test_process_without_out_returns_a_new_array_every_block(synth):
+def test_process_without_out_returns_a_read_only_view_valid_until_the_next_call(synth):
+    """No allocation either way: without ``out`` a read-only view of the internal block
+    (writing into it, which corrupted the next blocks, is refused); with ``out``,
+    ``out[:n]``; a block above ``max_block`` is a new, writeable array."""
     st = synth.get_state()
-    blocks = [synth.process(64) for _ in range(4)]
-    assert not any(np.shares_memory(a, b) for i, a in enumerate(blocks) for b in blocks[i + 1 :])
+    blocks = [synth.process(64).copy() for _ in range(4)]
+    view = synth.process(64)
+    with pytest.raises(ValueError):
+        view[:] = 1e9
+    assert not view.flags.writeable
     synth.set_state(st)
     whole = np.zeros((256, synth.n_channels))
     for i in range(4):
         got = synth.process(64, out=whole[64 * i : 64 * (i + 1)])
-        assert np.shares_memory(got, whole)  # with out=: out itself, nothing allocated
+        assert np.shares_memory(got, whole) and got.flags.writeable  # out itself
     assert np.concatenate(blocks).tobytes() == whole.tobytes()
-    blocks[0][:] = 1e9  # the caller's own: the Synth does not see it
     synth.set_state(st)
-    assert np.concatenate([synth.process(64) for _ in range(4)]).tobytes() == whole.tobytes()
+    long = synth.process(synth.max_block + 1)
+    assert long.flags.writeable and long.tobytes() == np.concatenate(blocks)[: synth.max_block + 1].tobytes()
 
 
 # --------------------------------------------------------- 6. one Synth, one thread

@@ -336,9 +336,10 @@ class Synth:
         Returns
         -------
         ndarray (n_frames, n_channels)
-            Pickup signals in physical units (m, m/s, m/s², strain): ``out[:n_frames]``,
-            or without ``out`` a new array of the caller's own (a copy, so every block
-            stays valid).
+            Pickup signals in physical units (m, m/s, m/s², strain): ``out[:n_frames]``;
+            without ``out``, a **read-only view of an internal buffer, valid until the
+            next call** (copy it to keep it; no allocation either way), or for
+            ``n_frames > max_block`` a new array.
 
         Raises
         ------
@@ -381,7 +382,10 @@ class Synth:
             m = min(self._chunk_frames, n_frames - done)
             self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
             done += m
-        return out[:n_frames].copy() if mine else out[:n_frames]
+        result = out[:n_frames]
+        if mine and out is self._out:  # the caller may read it, not write our buffer
+            result.flags.writeable = False
+        return result
 
     def _process_chunk(self, frames: int, force, out) -> None:
         k = self.oversample
