@@ -409,3 +409,40 @@ def test_a_huge_preset_is_refused_by_its_size_before_it_is_read(tmp_path, monkey
         ra.load_preset(str(p))
     assert str(p) in str(info.value) and str(loader.MAX_PRESET_BYTES) in str(info.value)
     assert str(p) not in opened  # refused on its size, never opened
+
+
+# ------------------------------------------ start-up: the filter designs without scipy.signal
+@pytest.mark.parametrize("fs", [22_050.0, 48_000.0, 192_000.0])
+@pytest.mark.parametrize("k", [2, 9, 35])
+def test_the_filter_designs_are_scipys_bit_for_bit(fs, k):
+    """The decimator's Kaiser FIR and the output high-pass, designed in numpy alone,
+    equal scipy.signal's kaiserord / firwin / butter to the last bit."""
+    import scipy.signal
+
+    from reissner_audio.audio import _filter_design as fd
+
+    for a_db, width in ((100.0, 0.05 / k), (60.0, 0.2 / k), (30.0, 0.1)):
+        assert fd.kaiserord(a_db, width) == scipy.signal.kaiserord(a_db, width)
+        n, beta = fd.kaiserord(a_db, width)
+        n = min(n + 1 - n % 2, 3001)
+        ref = scipy.signal.firwin(n, 0.23 * fs, window=("kaiser", beta), fs=k * fs)
+        assert fd.kaiser_lowpass(n, 0.23 * fs, beta, k * fs).tobytes() == ref.tobytes()
+    for fc in (1.0, 10.0, 0.3 * fs):
+        b, a = fd.butter2_highpass(fc, fs)
+        b_ref, a_ref = scipy.signal.butter(2, fc, btype="highpass", fs=fs)
+        assert b.tobytes() == b_ref.tobytes() and a.tobytes() == a_ref.tobytes()
+
+
+def test_a_render_imports_neither_scipy_signal_nor_the_3d_kernel():
+    """The start-up path of a planar render (issue 10): no scipy.signal import, and the
+    3D scheme's kernel not compiled (its twin is only built)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, reissner_audio as ra; ra.render('steel-bar', {'render.duration_s': 0.01, 'beam.elements': 8}); "
+            "from reissner_audio.schemes import _lgvi_kernels as k; "
+            "print('scipy.signal' in sys.modules, len(k.lgvi_advance.signatures))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**__import__("os").environ, "PYTHONPATH": str(__import__("pathlib").Path(ra.__file__).parents[1])})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "0"]

@@ -30,6 +30,7 @@ import numbers
 import numpy as np
 
 from ._decimate_kernels import decimate_block
+from ._filter_design import kaiser_lowpass, kaiserord
 from ..errors import ParameterError
 
 #: Default upper bound of the passband edge (Hz).
@@ -128,9 +129,7 @@ def design_antialias_fir(
     delta = min(delta_s, delta_p)
     a_design = -20.0 * math.log10(delta)
     width = (f_stop - fp) / (0.5 * fs_in)  # transition width, fraction of the input Nyquist
-    import scipy.signal  # here, not at import: it is 45 % of `import reissner_audio`
-
-    numtaps, beta = scipy.signal.kaiserord(a_design, width)
+    numtaps, beta = kaiserord(a_design, width)
     numtaps += 1 - numtaps % 2  # odd: a type-I linear-phase filter, integer delay
 
     w_p = 2.0 * math.pi * fp / fs_in  # rad/sample
@@ -141,7 +140,7 @@ def design_antialias_fir(
     max_taps = int(1.5 * numtaps) + 11
     step = 2 * max(1, numtaps // 200)  # long filters: grow by ~1 % a try, not 2 taps
     while numtaps <= max_taps:
-        h = _finish_taps(scipy.signal.firwin(numtaps, cutoff, window=("kaiser", beta), fs=fs_in))
+        h = _finish_taps(kaiser_lowpass(numtaps, cutoff, beta, fs_in))
         n_grid = 1 << max(15, int(math.ceil(math.log2(16 * numtaps))))
         w, H = _frequency_response(h, n_grid)
         stop = H[w >= w_s].max(initial=0.0)

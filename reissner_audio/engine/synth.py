@@ -595,7 +595,7 @@ def _butterworth_highpass(corner_hz: float, fs: float) -> np.ndarray | None:
     """Biquad ``(b0, b1, b2, a1, a2)`` of a 2nd-order Butterworth high-pass (None if 0)."""
     if corner_hz <= 0:
         return None
-    import scipy.signal
+    from ..audio._filter_design import butter2_highpass  # scipy.signal's butter, bit for bit
 
-    b, a = scipy.signal.butter(2, corner_hz, btype="highpass", fs=fs)
+    b, a = butter2_highpass(corner_hz, fs)
     return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]
