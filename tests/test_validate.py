@@ -129,6 +129,8 @@ class LouderAtHighRatesSynth(Synth):
 
     def process(self, n_frames, force=None, out=None):
         y = super().process(n_frames, force, out)
+        if not y.flags.writeable:  # process() without out: a read-only view (README "Engine")
+            return y * (self.sample_rate_hz / 48_000) ** 0.1
         y *= (self.sample_rate_hz / 48_000) ** 0.1
         return y
 
@@ -189,6 +191,8 @@ def test_automation_catches_a_click_at_parameter_changes_2():
 class SubnormalSynth(Synth):
     def process(self, n_frames, force=None, out=None):
         y = super().process(n_frames, force, out)
+        if not y.flags.writeable:  # process() without out: a read-only view (README "Engine")
+            y = y.copy()
         if n_frames:
             y[0, 0] = 1e-310
         return y

@@ -141,11 +141,11 @@ class Scheme(ABC):
         """Simulated time (s)."""
         return self.step_count * self.dt_s
 
-    def check_state(self, state, field: str = "state") -> None:
+    def check_state(self, state, field: str = "state", finite: bool = True) -> None:
         """Refuse a state :meth:`set_state` could not restore exactly: not a mapping, a key
-        missing or unknown, an array of another shape or with a non-finite value, a step
-        count that is not an integer ≥ 0 (:class:`ParameterError` naming ``field.key``).
-        Changes nothing."""
+        missing or unknown, an array of another shape or (``finite``) with a non-finite
+        value, a step count that is not an integer ≥ 0 (:class:`ParameterError` naming
+        ``field.key``). Changes nothing."""
         from collections.abc import Mapping
 
         ref = self.state()
@@ -171,12 +171,14 @@ class Scheme(ABC):
                 raise ParameterError(name, type(state[key]).__name__, f"a float array of shape {want.shape}") from None
             if a.shape != want.shape:
                 raise ParameterError(name, a.shape, f"a float array of shape {want.shape}")
-            if not np.all(np.isfinite(a)):
+            if finite and not np.all(np.isfinite(a)):
                 raise ParameterError(name, "non-finite", "finite values (a state from get_state)")
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
-        """Restore a state from :meth:`get_state` (bit-exact)."""
-        self.check_state(state)
+        """Restore a state from :meth:`get_state` (bit-exact). Its layout is checked
+        (:meth:`check_state`); a non-finite value is taken, and stops the next step with
+        an :class:`~reissner_audio.errors.InstabilityError` (the Synth refuses it)."""
+        self.check_state(state, finite=False)
         self._set_state_arrays(state)
         self.step_count = int(state["step_count"])
         if "hammer_state" in state:

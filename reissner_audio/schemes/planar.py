@@ -326,8 +326,8 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         return not (np.abs(q[:, 1:3]).max() > PLANAR_TOL or np.abs(r[:, 2]).max() > PLANAR_TOL * max(np.abs(r).max(), 1.0)
                     or _out_of_plane_share(xi, np.sqrt(self._J)) > PLANAR_TOL)  # fmt: skip
 
-    def check_state(self, state, field: str = "state") -> None:
-        super().check_state(state, field)
+    def check_state(self, state, field: str = "state", finite: bool = True) -> None:
+        super().check_state(state, field, finite)
         if not self.is_planar_state(state):
             raise ParameterError(field, "out-of-plane state", "a planar state (rotations about z, z = 0, in-plane velocities)")
 
