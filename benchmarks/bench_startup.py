@@ -39,22 +39,31 @@ def run(tree: Path, args: list[str], cache: str, timeout: float = 900.0) -> tupl
     return wall, p.stdout
 
 
-def measure(tree: Path, repeats: int, big: bool) -> dict:
-    out = {}
+def measure_all(trees: list[tuple[str, Path]], repeats: int, big: bool) -> dict:
+    """Cold renders first (each tree its own fresh cache), then the warm renders and the
+    imports interleaved tree by tree, ``repeats`` rounds (best of): a busy machine's
+    drift hits every tree alike."""
+    res = {name: {} for name, _ in trees}
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as tmp:
         wav = str(Path(tmp) / "x.wav")
         render = ["-m", "reissner_audio", "render", "steel-bar", "-o", wav]
-        out["import_s"] = min(float(run(tree, ["-c", IMPORT], str(Path(tmp) / "c0"))[1]) for _ in range(repeats))
-        cache = str(Path(tmp) / "numba-cache")
-        out["cold_render_s"] = run(tree, render, cache)[0]
-        out["warm_render_s"] = min(run(tree, render, cache)[0] for _ in range(repeats))
-        if big:
+        cache = {name: str(Path(tmp) / f"numba-cache-{name}") for name, _ in trees}
+        for name, tree in trees:
+            res[name]["cold_render_s"] = run(tree, render, cache[name])[0]
+        for _ in range(repeats):
+            for name, tree in trees:
+                r = res[name]
+                r["warm_render_s"] = min(r.get("warm_render_s", float("inf")), run(tree, render, cache[name])[0])
+                t = float(run(tree, ["-c", IMPORT], cache[name])[1])
+                r["import_s"] = min(r.get("import_s", float("inf")), t)
+        if big:  # this tree only (the reference's dense model needs 9 GB at N = 2000)
+            name, tree = trees[-1]
             try:
-                t_info, t_prep, rss = map(float, run(tree, ["-c", BIG], cache, timeout=300)[1].split())
-                out.update(n2000_info_s=t_info, n2000_prepare_s=t_prep, n2000_peak_rss_mb=rss)
+                t_info, t_prep, rss = map(float, run(tree, ["-c", BIG], cache[name], timeout=300)[1].split())
+                res[name].update(n2000_info_s=t_info, n2000_prepare_s=t_prep, n2000_peak_rss_mb=rss)
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
-                out["n2000"] = f"failed: {str(exc)[:200]}"
-    return out
+                res[name]["n2000"] = f"failed: {str(exc)[:200]}"
+    return res
 
 
 def main() -> None:
@@ -64,7 +73,7 @@ def main() -> None:
     ap.add_argument("--no-big", action="store_true", help="skip the N = 2000 figures")
     a = ap.parse_args()
     trees = ([("before", a.before)] if a.before else []) + [("after", TREE)]
-    res = {name: measure(tree, a.repeats, not a.no_big and name == "after") for name, tree in trees}  # (before: 9 GB)
+    res = measure_all(trees, a.repeats, not a.no_big)
     keys = sorted({k for r in res.values() for k in r})
     print(f"{'':22s}" + "".join(f"{n:>14s}" for n in res))
     for k in keys:
