@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.machinery
 import json
+import os
 import sys
 import types
 
@@ -318,3 +319,23 @@ def test_the_readme_sample_library_is_the_shipped_example():
     assert tomllib.loads(block) == tomllib.loads(example.read_text())
     jobs = expand_jobs(load_spec(example))
     assert len(jobs) == 12 and jobs[0].output == "glock_x0.045_v0.3.flac"
+
+
+def test_sigterm_shuts_our_own_cluster_down_and_keeps_the_manifest(tmp_path, monkeypatch):
+    """SIGTERM (as Ctrl-C) while the jobs run: KeyboardInterrupt, the LocalCluster that
+    render_batch started is shut down, no process is left, the manifest is there."""
+    import signal
+    import time
+
+    def collect(*args):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)  # interrupted by the handler at once
+        pytest.fail("SIGTERM did not interrupt the batch")
+
+    monkeypatch.setattr(batch_run, "_collect", collect)
+    before = _children()
+    with pytest.raises(KeyboardInterrupt):
+        render_batch(parse_spec(spec()), tmp_path / "out", workers=1, progress=False)
+    assert _children() <= before
+    assert [r["status"] for r in manifest(tmp_path / "out")] == ["pending"] * 4
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and signal.getsignal(signal.SIGINT) is signal.default_int_handler

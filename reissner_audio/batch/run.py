@@ -258,10 +258,19 @@ def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: in
         return c, [c.close]
     n = max(1, min(workers or os.cpu_count() or 1, n_todo))
     environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
-    # no statistical profiler: it samples the task thread every 10 ms, CPU taken from the renders
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}):
-        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                           host="127.0.0.1", silence_logs=logging.ERROR)  # fmt: skip
+    # The worker processes inherit an ignored SIGINT: Ctrl-C in a terminal (sent to the whole
+    # process group) reaches only this process, which shuts them down, instead of printing
+    # a traceback in each worker. A Ctrl-C while the workers start takes effect after it.
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        # no statistical profiler: it samples the task thread every 10 ms, CPU taken from the renders
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}):
+            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                               host="127.0.0.1", silence_logs=logging.ERROR)  # fmt: skip
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     try:
         c = distributed.Client(cluster)
     except BaseException:
