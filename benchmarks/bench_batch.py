@@ -90,13 +90,16 @@ def main(argv=None) -> None:
             "tasks": len(mine), "cpu_share": sum(r["cpu_s"] for r in mine) / sum(r["seconds"] for r in mine), "module_loaded_after_s": mine[0]["loaded"] - t_call,
             "first_task_started_after_s": mine[0]["started"] - t_call, "first_task_s": mine[0]["seconds"],
             "later_task_median_s": statistics.median(later) if later else None,
+            "first_task_cpu_s": mine[0]["cpu_s"],
+            "later_task_cpu_median_s": statistics.median(r["cpu_s"] for r in mine[1:]) if later else None,
         }  # fmt: skip
     s_later = statistics.median(serial["render_s"][1:])
     result = {
         "jobs": len(jobs), "duration_s": duration, "workers": report.workers, "identical": identical,
         "serial": {"process_s": serial_process_s, "import_s": serial["import_s"], "loop_s": serial["loop_s"],
                    "first_render_s": serial["render_s"][0], "later_render_median_s": s_later,
-                   "cpu_s": sum(serial["cpu_s"]), "cpu_share": sum(serial["cpu_s"]) / sum(serial["render_s"])},
+                   "cpu_s": sum(serial["cpu_s"]), "cpu_share": sum(serial["cpu_s"]) / sum(serial["render_s"]),
+                   "first_render_cpu_s": serial["cpu_s"][0], "later_render_cpu_median_s": statistics.median(serial["cpu_s"][1:])},
         "batch": {"wall_s": report.wall_s, "cluster_startup_s": report.startup_s, "task_span_s": span,
                   "task_seconds_sum": sum(r["seconds"] for r in res), "task_cpu_s": sum(r["cpu_s"] for r in res),
                   "workers": workers},
@@ -108,14 +111,15 @@ def main(argv=None) -> None:
     b = result["batch"]
     print(f"{len(jobs)} renders of {duration:g} s (steel-bar, lgvi-planar), batch files bit-identical to serial: {identical}")
     print(f"serial, one process: {serial_process_s:.1f} s (import {serial['import_s']:.1f} s, loop {serial['loop_s']:.1f} s; "
-          f"first render {serial['render_s'][0]:.2f} s, later median {s_later:.2f} s; CPU {result['serial']['cpu_s']:.1f} s, "
+          f"first render {serial['render_s'][0]:.2f} s ({serial['cpu_s'][0]:.2f} s CPU), later median {s_later:.2f} s "
+          f"({result['serial']['later_render_cpu_median_s']:.2f} s CPU); CPU {result['serial']['cpu_s']:.1f} s, "
           f"{100 * result['serial']['cpu_share']:.0f} % of a core)")  # fmt: skip
     print(f"batch on {report.workers} workers: {report.wall_s:.1f} s (cluster start {report.startup_s:.1f} s, tasks span {span:.1f} s, "
           f"task time {b['task_seconds_sum']:.1f} s, CPU {b['task_cpu_s']:.1f} s)")  # fmt: skip
     for pid, w in workers.items():
-        later = "-" if w["later_task_median_s"] is None else f"{w['later_task_median_s']:.2f} s"
+        later = "-" if w["later_task_median_s"] is None else f"{w['later_task_median_s']:.2f} s ({w['later_task_cpu_median_s']:.2f} s CPU)"
         print(f"  worker {pid}: {w['tasks']} tasks; first task {w['first_task_started_after_s']:.1f} s after the call "
-              f"(library imported at {w['module_loaded_after_s']:.1f} s), took {w['first_task_s']:.2f} s, later median {later}; "
+              f"(library imported at {w['module_loaded_after_s']:.1f} s), took {w['first_task_s']:.2f} s ({w['first_task_cpu_s']:.2f} s CPU), later median {later}; "
               f"{100 * w['cpu_share']:.0f} % of a core")  # fmt: skip
     print(f"speed-up: end to end {result['speedup_end_to_end']:.2f}x, over the serial loop {result['speedup_over_loop']:.2f}x, "
           f"steady state {result['speedup_steady']:.2f}x (goal >= 1.8x); load average {load}")  # fmt: skip
