@@ -52,6 +52,7 @@ __all__ = [
     "axial_frequencies",
     "torsional_frequencies",
     "string_frequencies",
+    "timoshenko_string_frequencies",
     "duffing_frequency_ratio",
     "woinowsky_krieger_frequency_ratio",
     "KirchhoffCarrierShift",
@@ -482,6 +483,40 @@ def string_frequencies(n, length_m, tension_n, mass_per_length, young=None, iner
     _check_positive(young=young, inertia=inertia)
     b = math.pi**2 * young * inertia / (tension_n * length_m**2)
     return k * f0 * np.sqrt(1.0 + b * k * k)
+
+
+def timoshenko_string_frequencies(n, length_m, density, young, shear_modulus, area, inertia, shear_coeff, tension_n):
+    """Transverse partials (Hz) of a pretensioned Timoshenko beam with pinned ends, one plane.
+
+    Reissner kinematics linearised about the straight state carrying the axial force T
+    (the force follows the section normal, so it rotates with psi): the transverse
+    force is n = T psi + kGA (w' - psi) = (kGA - T)(w' - psi) + T w', and
+        rho A w_tt = (kGA - T)(w'' - psi') + T w'',
+        rho I psi_tt = EI psi'' + (kGA - T)(w' - psi).
+    Pinned ends (w = 0, EI psi' = 0) give w = sin(kappa x), psi ~ cos(kappa x),
+    kappa = k pi / L, and for each k the 2x2 determinant
+        | (S + T) kappa^2 - rho A W    -S kappa              |
+        | -S kappa                      EI kappa^2 + S - rho I W | = 0,  S = kGA - T,
+    a quadratic in W = omega^2 whose lower root is the k-th partial (T = 0: the
+    pinned-pinned Timoshenko beam; EI, rho I -> 0 with S -> inf: the ideal string;
+    shear -> inf: Fletcher's stiff string). The upper roots (second spectrum) are
+    not returned.
+    """
+    n = _check_n(n)
+    _check_positive(length_m=length_m, density=density, young=young, shear_modulus=shear_modulus,
+                    area=area, inertia=inertia, shear_coeff=shear_coeff)
+    s = shear_coeff * shear_modulus * area - tension_n
+    if not s > 0.0 or tension_n < 0.0:
+        raise ValueError("need 0 <= T < kGA")
+    out = []
+    for k in range(1, n + 1):
+        kap = k * math.pi / length_m
+        a = density * area * density * inertia
+        b = density * area * (young * inertia * kap**2 + s) + density * inertia * (s + tension_n) * kap**2
+        c = (s + tension_n) * kap**2 * (young * inertia * kap**2 + s) - s * s * kap**2
+        w2 = 2.0 * c / (b + math.sqrt(b * b - 4.0 * a * c))  # lower root, cancellation-free
+        out.append(math.sqrt(w2) / TWO_PI)
+    return np.array(out)
 
 
 # ---------------------------------------------------------------------------

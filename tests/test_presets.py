@@ -170,7 +170,7 @@ def test_shipped_preset_values_reach_the_dataclasses(name):
     assert scene.description == raw["description"]
     b, rb = scene.beam, raw["beam"]
     assert _close(b.length_m, rb["length_m"]) and b.elements == rb["elements"]
-    assert 16 <= b.elements <= 48
+    assert 16 <= b.elements <= 96  # the clamped presets need 88 to be in tune (test_preset_tuning)
     sec = rb["section"]
     assert b.section.shape == sec["shape"]
     for k, v in sec.items():

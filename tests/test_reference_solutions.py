@@ -344,3 +344,28 @@ def test_kirchhoff_carrier():
     period = _duffing_period_numerical(eps_amp2) / w0
     assert exact == pytest.approx(1.0 / period, rel=1e-6)
     assert first > exact  # first-order Lindstedt overestimates a strong hardening shift
+
+
+# ---------------------------------------------------------------------------
+# pretensioned pinned Timoshenko string
+# ---------------------------------------------------------------------------
+
+
+def test_timoshenko_string_limits():
+    """T = 0: the pinned-pinned Timoshenko beam; a slender wire: Fletcher's stiff string
+    (shear and rotary inertia shift it by less than (r k pi/L)^2); no stiffness: Mersenne."""
+    L, r = 0.65, 0.0005
+    a, i = circle(r)
+    args = dict(length_m=L, density=STEEL["density"], young=STEEL["young"], shear_modulus=STEEL_G,
+                area=a, inertia=i, shear_coeff=K_CIRCLE)
+    beam = ref.timoshenko_pinned_pinned_closed_form(5, **args)
+    np.testing.assert_allclose(ref.timoshenko_string_frequencies(5, **args, tension_n=0.0), beam, rtol=1e-10)
+    mu = STEEL["density"] * a
+    stiff = ref.string_frequencies(20, L, 600.0, mu, STEEL["young"], i)
+    timo = ref.timoshenko_string_frequencies(20, **args, tension_n=600.0)
+    k = np.arange(1, 21)
+    assert np.all(timo < stiff) and np.all(stiff / timo - 1 < (r * k * math.pi / L) ** 2)
+    # no bending, rigid in shear: the ideal string, lowered only by the rotary inertia rho I
+    soft = dict(args, young=1e-3, shear_modulus=1e15)
+    np.testing.assert_allclose(ref.timoshenko_string_frequencies(3, **soft, tension_n=600.0),
+                               ref.string_frequencies(3, L, 600.0, mu), rtol=(r * 3 * math.pi / L) ** 2)
