@@ -23,7 +23,8 @@ def run(argv, capsys):
 
 def test_render_writes_a_normalised_wav_and_diagnostics(tmp_path, capsys):
     wav, csv = tmp_path / "bar.wav", tmp_path / "bar.csv"
-    code, out, err = run(["render", "steel-bar", "-o", str(wav), "--diagnostics", str(csv), *FAST], capsys)
+    code, out, err = run(["render", "steel-bar", "-o", str(wav), "--diagnostics", str(csv), *FAST,
+                          "--set", "render.tail=cut"], capsys)  # exactly duration_s (the default tail decays on)
     assert code == 0, err
     x, fs = sf.read(wav)
     assert fs == 48000 and x.shape == (960, 2)

@@ -16,7 +16,7 @@ DISPLACEMENT, VELOCITY, ACCELERATION, STRAIN = 0, 1, 2, 3
 @kernel
 def pickup_signals(
     rec, n_steps, col_a, col_b, frac, code, axis, direction, surface_m, rest, inv_h, dt, prev, out,
-    linear, rest_qa, rest_qb, rest_ra, rest_rb,
+    linear, rest_qa, rest_qb, rest_ra, rest_rb, offset,
 ):  # fmt: skip
     """Write ``out[i, p]`` for steps ``i < n_steps`` and pickups ``p``.
 
@@ -48,6 +48,11 @@ def pickup_signals(
         perturbations (straight beam), so every output is linear in the state.
     rest_qa, rest_qb, rest_ra, rest_rb : (P, 4), (P, 4), (P, 3), (P, 3)
         Rest quaternions and positions of the two nodes of each pickup.
+    offset : (P, 3)
+        Body-frame offset ``(0, y, z)`` (m) of the point read (``surface_offset_m``):
+        displacement ``r + R o`` (``rest`` includes the rest arm) and velocity
+        ``R (V + Ω × o)``, at each node, interpolated. A linear model turns the arm by
+        the recorded rotation (second order in the state).
     """
     n_p = col_a.shape[0]
     for i in range(n_steps):
@@ -103,14 +108,20 @@ def pickup_signals(
                 u0, u1, u2 = qrot_s(qw * inv, qx * inv, qy * inv, qz * inv, e0, e1, e2)
             else:
                 u0, u1, u2 = direction[p, 0], direction[p, 1], direction[p, 2]
+            o0, o1, o2 = offset[p, 0], offset[p, 1], offset[p, 2]
             if c == DISPLACEMENT:
-                x0 = (1.0 - t) * A[0] + t * B[0] - rest[p, 0]
-                x1 = (1.0 - t) * A[1] + t * B[1] - rest[p, 1]
-                x2 = (1.0 - t) * A[2] + t * B[2] - rest[p, 2]
+                ra0, ra1, ra2 = qrot_s(A[3], A[4], A[5], A[6], o0, o1, o2)
+                rb0, rb1, rb2 = qrot_s(B[3], B[4], B[5], B[6], o0, o1, o2)
+                x0 = (1.0 - t) * (A[0] + ra0) + t * (B[0] + rb0) - rest[p, 0]
+                x1 = (1.0 - t) * (A[1] + ra1) + t * (B[1] + rb1) - rest[p, 1]
+                x2 = (1.0 - t) * (A[2] + ra2) + t * (B[2] + rb2) - rest[p, 2]
                 out[i, p] = x0 * u0 + x1 * u1 + x2 * u2
                 continue
-            va0, va1, va2 = qrot_s(qa0, qa1, qa2, qa3, A[10], A[11], A[12])
-            vb0, vb1, vb2 = qrot_s(qb0, qb1, qb2, qb3, B[10], B[11], B[12])
+            # body velocity of the point: V + Ω × o
+            va0, va1, va2 = qrot_s(qa0, qa1, qa2, qa3, A[10] + A[8] * o2 - A[9] * o1,
+                                   A[11] + A[9] * o0 - A[7] * o2, A[12] + A[7] * o1 - A[8] * o0)
+            vb0, vb1, vb2 = qrot_s(qb0, qb1, qb2, qb3, B[10] + B[8] * o2 - B[9] * o1,
+                                   B[11] + B[9] * o0 - B[7] * o2, B[12] + B[7] * o1 - B[8] * o0)
             v = ((1.0 - t) * va0 + t * vb0) * u0 + ((1.0 - t) * va1 + t * vb1) * u1 + ((1.0 - t) * va2 + t * vb2) * u2
             if c == VELOCITY:
                 out[i, p] = v

@@ -34,6 +34,18 @@ def _finite(name: str, value, lo: float | None = None, lo_open: bool = False, hi
     raise ParameterError(name, value, "a finite number" + (" " + " and ".join(rng) if rng else ""))
 
 
+def surface_offset(name: str, value) -> tuple[float, float]:
+    """A contact point ``[y, z]`` (m) in the section plane, material frame (ParameterError
+    naming ``name``)."""
+    try:
+        o = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        o = np.zeros(0)
+    if o.shape != (2,) or not np.all(np.isfinite(o)) or np.any(np.abs(o) > 1.0):
+        raise ParameterError(name, value, "[y, z]: 2 finite numbers (m) in the section plane, material frame")
+    return float(o[0]), float(o[1])
+
+
 def unit_direction(name: str, value) -> np.ndarray:
     """A nonzero spatial 3-vector, normalised (ParameterError naming ``name``)."""
     try:
@@ -47,13 +59,17 @@ def unit_direction(name: str, value) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Excitation:
-    """Common fields: start time (s), position along the beam (m), spatial direction."""
+    """Common fields: start time (s), position along the beam (m), spatial direction, and
+    the contact point ``surface_offset_m = [y, z]`` (m) in the section plane (material
+    frame, default the centreline): off the axis the force also applies the moment
+    ``r × F`` (with ``r`` turned by the section's rest rotation; docs/presets.md)."""
 
     time_s: float = 0.0
     position_m: float = 0.0
     direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
     width_m: float = 0.0
     name: str = "excitation"
+    surface_offset_m: tuple[float, float] = (0.0, 0.0)
 
     kind: ClassVar[str] = ""
 
@@ -63,6 +79,7 @@ class Excitation:
         object.__setattr__(self, "position_m", _finite(p + "position_m", self.position_m, 0.0))
         object.__setattr__(self, "width_m", _finite(p + "width_m", self.width_m, 0.0))
         object.__setattr__(self, "direction", tuple(unit_direction(p + "direction", self.direction)))
+        object.__setattr__(self, "surface_offset_m", surface_offset(p + "surface_offset_m", self.surface_offset_m))
 
     @property
     def end_s(self) -> float:
@@ -237,6 +254,9 @@ class Hammer(Excitation):
         object.__setattr__(self, "speed_m_s", _finite(p + "speed_m_s", self.speed_m_s, 0.0, lo_open=True, hi=1000.0))
         object.__setattr__(self, "stiffness", _finite(p + "stiffness", self.stiffness, 0.0, lo_open=True))
         object.__setattr__(self, "exponent", _finite(p + "exponent", self.exponent, 1.0, hi=5.0))
+        if self.surface_offset_m != (0.0, 0.0):
+            raise ParameterError(p + "surface_offset_m", list(self.surface_offset_m),
+                                 "[0, 0] for a hammer (it meets the centreline; an off-axis strike is a 'strike')")
 
     @property
     def end_s(self) -> float:

@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ParameterError
-from .excitation import unit_direction
+from .excitation import surface_offset, unit_direction
 
 QUANTITIES = {"displacement": 0, "velocity": 1, "acceleration": 2, "strain": 3}
 MATERIAL_AXES = {"e1": 0, "e2": 1, "e3": 2}
@@ -37,12 +37,17 @@ class Pickup:
         (``−c κ3`` on e2, ``+c κ2`` on e3, ``c`` the distance to the surface).
     name : str
         Field prefix for error messages.
+    surface_offset_m : (y, z)
+        Read the point at this offset (m) in the section plane (material frame) instead
+        of the centreline: its displacement and velocity include the section's rotation
+        (``R r``, ``R (V + Ω × r)``). Not for strain pickups.
     """
 
     position_m: float
     quantity: Literal["displacement", "velocity", "acceleration", "strain"] = "velocity"
     direction: object = (0.0, 0.0, 1.0)
     name: str = "pickup"
+    surface_offset_m: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         p = self.name + "."
@@ -52,6 +57,9 @@ class Pickup:
         object.__setattr__(self, "position_m", float(x))
         if not isinstance(self.quantity, str) or self.quantity not in QUANTITIES:
             raise ParameterError(p + "quantity", self.quantity, f"one of {sorted(QUANTITIES)}")
+        object.__setattr__(self, "surface_offset_m", surface_offset(p + "surface_offset_m", self.surface_offset_m))
+        if self.quantity == "strain" and self.surface_offset_m != (0.0, 0.0):
+            raise ParameterError(p + "surface_offset_m", list(self.surface_offset_m), "[0, 0] for a strain pickup (it reads its own surface fibre)")
         d = self.direction
         if isinstance(d, str):
             if d not in MATERIAL_AXES:

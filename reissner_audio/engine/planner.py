@@ -193,6 +193,10 @@ def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene | None, np.n
     :func:`planar_frame`'s three ways that works, else ``(None, None, why not)``."""
     if "lgvi-planar" not in SCHEMES:
         return None, None, "no planar scheme"
+    if any(e.surface_offset_m != (0.0, 0.0) for e in scene.excitations) or any(
+        p.surface_offset_m != (0.0, 0.0) for p in scene.pickups
+    ):  # fmt: skip
+        return None, None, "an excitation or a pickup off the axis (surface_offset_m) twists the beam out of any plane"
     is_planar = SCHEMES["lgvi-planar"].is_planar
     ok, why = is_planar(scene)
     if ok or not allow_turn:

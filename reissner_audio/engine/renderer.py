@@ -22,6 +22,8 @@ from .scene import Scene
 from .synth import Synth
 
 BLOCK_FRAMES = 1024
+DECAY_DB = 60.0  # render.tail = "decay" stops once the last DECAY_WINDOW_S are this far below the peak
+DECAY_WINDOW_S = 0.02
 
 
 @dataclass
@@ -49,6 +51,9 @@ class RenderResult:
     normalize : {"peak", "none"}
     wav : WavReport or None
         Set by :func:`render_to_wav`.
+    ending : {"decayed", "faded", "cut"}
+        How the render ended (``render.tail``; a ``"decay"`` render that reached
+        ``max_duration_s`` before decaying is faded).
     """
 
     audio: np.ndarray
@@ -62,6 +67,7 @@ class RenderResult:
     wall_time_s: float = 0.0
     normalize: str = "peak"
     wav: WavReport | None = field(default=None)
+    ending: str = "cut"
 
     @property
     def duration_s(self) -> float:
@@ -131,10 +137,16 @@ def render(
     synth = Synth(scene)  # a planar scene runs on SE(2), the same signal (Synth docstring)
     fs = scene.render.sample_rate_hz
     synth.prepare(fs, BLOCK_FRAMES)
-    n_out = int(round(scene.render.duration_s * fs))
+    settings = scene.render
+    n_out = int(round(settings.duration_s * fs))
     lead = int(round(synth.latency_frames))  # the anti-alias filter's delay, removed below
-    total = n_out + lead
+    decay = settings.tail == "decay"
+    total = (int(round(settings.max_duration_s * fs)) if decay else n_out) + lead
     raw = np.zeros((total, synth.n_channels))
+    window = max(1, int(round(DECAY_WINDOW_S * fs)))
+    floor = 10.0 ** (-DECAY_DB / 20.0)
+    peak = 0.0
+    ending = settings.tail
     every = None
     if diagnostics_every_s is not None:
         if not (isinstance(diagnostics_every_s, (int, float)) and math.isfinite(diagnostics_every_s) and diagnostics_every_s > 0):
@@ -155,13 +167,20 @@ def render(
         if every is not None:
             m = min(m, every - done % every)
         synth.process(m, out=raw[done : done + m])
+        peak = max(peak, float(np.max(np.abs(raw[max(done, lead) : done + m]), initial=0.0)))
         done += m
+        if decay and done >= n_out + lead and np.max(np.abs(raw[done - window : done])) <= floor * peak:
+            ending = "decayed"
+            break
         if every is not None and done % every == 0:
             snapshot()
         if progress is not None:
             progress(done, total)
     wall = time.perf_counter() - t0
-    audio = raw[lead:]
+    audio = raw[lead:done]
+    if ending != "cut" and ending != "decayed":  # "fade", or a decay cut short by max_duration_s
+        ending = "faded"
+        fade_out(audio, int(round(settings.fade_s * fs)))
     norm = normalize(audio, scene.render.normalize)
     return RenderResult(
         audio=norm.audio,
@@ -174,7 +193,16 @@ def render(
         diagnostics=np.array(rows) if every is not None else None,
         wall_time_s=wall,
         normalize=synth.scene.render.normalize,
+        ending=ending,
     )
+
+
+def fade_out(audio: np.ndarray, frames: int) -> None:
+    """Raised-cosine fade to zero over the last ``frames`` frames, in place."""
+    frames = min(frames, audio.shape[0])
+    if frames > 0:
+        g = 0.5 * (1.0 + np.cos(np.pi * np.arange(1, frames + 1) / frames))
+        audio[-frames:] *= g[:, None]
 
 
 def render_to_wav(

@@ -30,6 +30,7 @@ from ..audio.pickup import Pickup
 from ..schemes import get_scheme
 
 MODELS = {"nonlinear": "lgvi", "linear": "modal"}
+TAILS = ("decay", "fade", "cut")
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,16 @@ class RenderSettings:
         Corner (Hz) of a 2nd-order Butterworth high-pass on the output that removes
         the inaudible rigid-body drift of a free beam (a ramp in displacement, an
         offset in velocity); 0 turns it off.
+    tail : {"decay", "fade", "cut"}
+        How a render ends. ``"decay"``: it goes on past ``duration_s`` until its last
+        20 ms are 60 dB below its peak, at most to ``max_duration_s`` (and, if cut
+        there, it fades over the last ``fade_s``); ``"fade"``: exactly ``duration_s``,
+        faded to zero over the last ``fade_s``; ``"cut"``: exactly ``duration_s``.
+    max_duration_s : float, optional
+        Longest ``"decay"`` render (s), from ``duration_s`` to 600; default twice
+        ``duration_s``.
+    fade_s : float
+        Length of the raised-cosine fade-out (s), from 0 to 10 (at most the whole render).
     scheme_options : mapping, optional
         Options of the given ``scheme`` (its class's ``scene_options``), e.g.
         ``{"time_map": "pade23", "midpoint_iters": 2}`` for ``"intrinsic"`` (robust
@@ -74,6 +85,9 @@ class RenderSettings:
     normalize: Literal["peak", "none"] = "peak"
     highpass_hz: float = 10.0
     scheme_options: tuple[tuple[str, object], ...] = ()
+    tail: Literal["decay", "fade", "cut"] = "decay"
+    max_duration_s: float | None = None
+    fade_s: float = 0.05
 
     def __post_init__(self) -> None:
         p = "render."
@@ -100,6 +114,15 @@ class RenderSettings:
         hp = self.highpass_hz
         if isinstance(hp, bool) or not isinstance(hp, (int, float)) or not math.isfinite(hp) or not 0 <= hp <= 0.1 * fs:
             raise ParameterError(p + "highpass_hz", hp, f"a frequency from 0 (off) to {0.1 * fs:g} Hz")
+        if not isinstance(self.tail, str) or self.tail not in TAILS:
+            raise ParameterError(p + "tail", self.tail, "one of " + ", ".join(map(repr, TAILS)))
+        m = 2.0 * d if self.max_duration_s is None else self.max_duration_s
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not math.isfinite(m) or not d <= m <= max(600, d):
+            raise ParameterError(p + "max_duration_s", m, f"a duration from render.duration_s = {d:g} to 600 s")
+        object.__setattr__(self, "max_duration_s", float(min(m, 600.0) if self.max_duration_s is None else m))
+        f = self.fade_s
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not 0 <= f <= 10:
+            raise ParameterError(p + "fade_s", f, "a duration from 0 to 10 s (a longer one than the render fades all of it)")
         object.__setattr__(self, "scheme_options", self._checked_options())
 
     def _checked_options(self) -> tuple[tuple[str, object], ...]:

@@ -25,6 +25,7 @@ the cost while the motion stays planar. :attr:`scheme_name` says which runs.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from ..audio.decimate import Decimator
 from ..errors import ParameterError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
 from ..model.loads import LoadMap
+from .rigid import REFRESH_FRAMES, RigidBodyField, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -174,7 +176,9 @@ class Synth:
         self._dir = np.array([d for _, d in axes]).reshape(-1, 3)
         self._surface = np.array([self._surface_distance(pk) for pk in scene.pickups])
         q0, r0 = rest_configuration(beam)
-        self._rest = np.array([(1 - t) * r0[j] + t * r0[j + 1] for j, t in (beam.node_index(pk.position_m) for pk in scene.pickups)])
+        self._offset = np.array([(0.0, *pk.surface_offset_m) for pk in scene.pickups]).reshape(-1, 3)
+        self._rest = np.array([(1 - t) * r0[j] + t * r0[j + 1] + rest_arm(beam, pk.position_m, o)
+                               for (j, t), o in zip((beam.node_index(pk.position_m) for pk in scene.pickups), self._offset)])
         ja = [nodes[c] for c in col_a]
         jb = [nodes[c] for c in col_b]
         self._rest_qa, self._rest_qb = q0[ja].copy(), q0[jb].copy()
@@ -188,6 +192,9 @@ class Synth:
         self._hp_coef = _butterworth_highpass(scene.render.highpass_hz, self.sample_rate_hz)
         self._hp_state = np.zeros((self.n_channels, 2))
         self._scheme.set_hammers(scene.hammers)
+        # a free beam's rigid-body motion is taken out of its pickups (rigid.py)
+        self._rigid = RigidBodyField(scene) if RigidBodyField.applies(scene) else None
+        self._rigid_ref = np.zeros(2 * self.n_channels + 1)  # RigidBodyField.subtract's (v, d, step)
         self._build_loads()
         self._prepared = True
         self.reset()
@@ -235,8 +242,9 @@ class Synth:
         ):  # fmt: skip
             self._leave_plane()
         lm = LoadMap.empty()
-        for i, e in enumerate(self._load_list):
-            lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m")
+        for i, e in enumerate(self._load_list):  # off the axis, the contact's arm r adds r × F
+            arm = rest_arm(beam, e.position_m, (0.0, *e.surface_offset_m))
+            lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m", np.cross(arm, e.direction))
         self._scheme.set_loads(lm)
         n_steps = self._chunk_frames * self.oversample
         if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
@@ -254,6 +262,7 @@ class Synth:
         self._decimator.reset()
         self._hp_state[:] = 0.0
         self._prev[:] = 0.0
+        self._rigid_ref[:] = 0.0
         self._frames = 0
         if self._live or back:
             self._live = []
@@ -299,6 +308,8 @@ class Synth:
         done = 0
         while done < n_frames:
             m = min(self._chunk_frames, n_frames - done)
+            if self._rigid is not None:  # pieces end on the refresh grid, frame by frame under a load
+                m = self._rigid_piece(m)
             self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
             done += m
         return out[:n_frames]
@@ -324,12 +335,41 @@ class Synth:
         pickup_signals(
             self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
-            self._linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb,
+            self._linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
+        if self._rigid is not None:
+            self._remove_rigid(n, frames)
         self._decimator.process(self._pk[:n], out)
         if self._hp_coef is not None:
             biquad_inplace(out, frames, self._hp_coef, self._hp_state)
         self._frames += frames
+
+    def _rigid_piece(self, frames: int) -> int:
+        """Frames of the next piece: one while a load or a hammer may change the momentum,
+        else up to the next refresh point or the next excitation's start (so the pieces
+        that refresh are the same however a render is cut into blocks)."""
+        fs, f = self.sample_rate_hz, self._frames
+        s = self._scheme
+        # the frames (first, last) in which something may push the beam
+        spans = [(math.floor(e.time_s * fs), math.floor(e.end_s * fs)) for e in self._load_list if e.end_s < np.inf]
+        for i in range(len(s.hammers)):  # in contact now, or still to come
+            phase = s.ham_state[i, 2]
+            if phase != 2.0:
+                spans.append((f if phase == 1.0 else math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
+        self._tracking = any(a <= f <= b for a, b in spans)
+        if self._tracking:
+            return 1
+        ahead = [a - f for a, _ in spans if a > f]
+        return min([frames, REFRESH_FRAMES - f % REFRESH_FRAMES] + ahead)
+
+    def _remove_rigid(self, n: int, frames: int) -> None:
+        """Subtract the rigid-body field from this piece's pickup signals; refresh it from
+        the scheme's momentum under a load and on the grid of REFRESH_FRAMES."""
+        step0 = self._frames * self.oversample
+        self._rigid.subtract(self._pk[:n], step0, self._rigid_ref, self.dt_s)
+        if self._tracking or (self._frames + frames) % REFRESH_FRAMES == 0:
+            d = self._scheme.diagnostics()
+            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)
 
     # ---------------------------------------------------------------- live events
     def strike(
@@ -370,6 +410,7 @@ class Synth:
             "decimator": self._decimator.get_state(),
             "highpass": self._hp_state.copy(),
             "pickup_prev": self._prev.copy(),
+            "rigid": self._rigid_ref.copy(),
             "frames": self._frames,
             "live": list(self._live),
         }
@@ -392,6 +433,7 @@ class Synth:
         self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
+        self._rigid_ref[:] = state.get("rigid", 0.0)
         self._frames = int(state["frames"])
         self._live = list(state["live"])
         self._build_loads()

@@ -40,6 +40,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     time_s = 0.0                        # optional
     position_m = 0.02
     direction = [0.0, 0.0, 1.0]         # optional
+    surface_offset_m = [0.0, 0.005]     # optional: contact point [y, z] in the section (not hammers)
     impulse_ns = 2e-3                   # strike: impulse_ns, duration_s, width_m
     duration_s = 2e-4                   # hammer: mass_kg, speed_m_s, stiffness, exponent
                                         # pluck: displacement_m, duration_s
@@ -48,6 +49,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     position_m = 0.0
     quantity = "velocity"               # displacement | velocity | acceleration | strain
     direction = [0.0, 0.0, 1.0]         # or "e1" | "e2" | "e3"
+    surface_offset_m = [0.005, 0.0]     # optional: read this surface point [y, z] (not strain)
 
     [render]                            # optional table
     sample_rate_hz = 48000
@@ -56,6 +58,9 @@ anything else is an error that names the dotted key and suggests the closest kno
     # scheme = "lgvi"                   # optional
     oversample = "auto"                 # or an integer
     normalize = "peak"                  # peak | none
+    tail = "decay"                      # decay | fade | cut (how the render ends)
+    max_duration_s = 8.0                # decay: the longest render (default 2 × duration_s)
+    fade_s = 0.05                       # fade: length of the fade-out
     [render.scheme_options]             # optional, with a scheme: its own options
     # time_map = "pade23"               # intrinsic: pade22 | pade23 | cn
     # midpoint_iters = 2                # intrinsic: 0 … 20; lgvi, lgvi-planar: n_iter 1 … 20
@@ -90,7 +95,7 @@ from ..model.beam import BOUNDARY_CODES, INERTIA_LUMPINGS, STRAIN_MAPS, Beam, Bo
 from ..errors import ParameterError, PresetError, ReissnerError
 from ..audio.excitation import KINDS
 from ..audio.pickup import QUANTITIES, Pickup
-from ..engine.scene import MODELS, RenderSettings, Scene
+from ..engine.scene import MODELS, TAILS, RenderSettings, Scene
 from ..schemes import SCHEMES
 
 SCHEMA_VERSION = 1
@@ -132,15 +137,16 @@ SHAPE_KEYS: dict[str, tuple[str, ...]] = {
 MATERIAL_KEYS = ("density_kg_m3", "young_pa", "poisson", "shear_pa")
 LOSS_KEYS = ("t60_low_s", "t60_high_s", "freq_low_hz", "freq_high_hz")
 BOUNDARY_KEYS = ("left", "right", "tension_n")
-EXCITATION_KEYS = ("kind", "time_s", "position_m", "direction")
+EXCITATION_KEYS = ("kind", "time_s", "position_m", "direction", "surface_offset_m")
 KIND_KEYS: dict[str, tuple[str, ...]] = {
     "strike": ("impulse_ns", "duration_s", "width_m"),
     "hammer": ("mass_kg", "speed_m_s", "stiffness", "exponent"),
     "pluck": ("displacement_m", "duration_s"),
     "force": ("signal", "gain_n"),
 }
-PICKUP_KEYS = ("position_m", "quantity", "direction")
-RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options")
+PICKUP_KEYS = ("position_m", "quantity", "direction", "surface_offset_m")
+RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options",
+               "tail", "max_duration_s", "fade_s")
 #: Every registered scheme's scene options (the static tree; each scheme checks its own).
 SCHEME_OPTION_KEYS = tuple(sorted({k for cls in SCHEMES.values() for k in cls.scene_options}))
 
@@ -269,6 +275,12 @@ def _vector3(field: str, value: object) -> tuple[float, float, float]:
         raise ParameterError(field, value, "an array of 3 numbers in the floating-point range") from None
 
 
+def _vector2(field: str, value: object) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2 or any(isinstance(c, bool) or not isinstance(c, numbers.Real) for c in value):
+        raise ParameterError(field, value, f"an array of 2 numbers [y, z]{_unit(field)}, not {_what(value)}")
+    return float(value[0]), float(value[1])
+
+
 def _direction(field: str, value: object) -> object:
     if isinstance(value, str):
         return value  # a material axis, checked by Pickup
@@ -294,7 +306,7 @@ def _scheme_options(field: str, value: object) -> dict:
 
 
 _EXCITATION_TYPES: dict[str, Validator] = {
-    "time_s": _number, "position_m": _number, "direction": _vector3,
+    "time_s": _number, "position_m": _number, "direction": _vector3, "surface_offset_m": _vector2,
     "impulse_ns": _number, "duration_s": _number, "width_m": _number,
     "mass_kg": _number, "speed_m_s": _number, "stiffness": _number, "exponent": _number,
     "displacement_m": _number, "signal": _string, "gain_n": _number,
@@ -305,6 +317,7 @@ _RENDER_TYPES: dict[str, Validator] = {
     "oversample": _auto_or_int, "normalize": lambda f, v: _choice(f, v, ("peak", "none")),
     "highpass_hz": _number,
     "scheme_options": _scheme_options,
+    "tail": lambda f, v: _choice(f, v, TAILS), "max_duration_s": _number, "fade_s": _number,
 }  # fmt: skip
 
 
@@ -477,6 +490,7 @@ def _pickup(t: dict, i: int) -> Pickup:
         _get(t, w, "quantity", lambda f, v: _choice(f, v, QUANTITIES), "velocity"),
         _get(t, w, "direction", _direction, (0.0, 0.0, 1.0)),
         name=w,
+        surface_offset_m=_get(t, w, "surface_offset_m", _vector2, (0.0, 0.0)),
     )
 
 

@@ -246,7 +246,7 @@ def _scene_overrides(preset, overrides: Mapping, scheme: str, elements: int | No
     out.update({f"render.scheme_options.{name}": v for name, v in (scheme_options or {}).items()})
     if elements is not None:
         out["beam.elements"] = int(elements)
-    out.update({"render.model": _MODEL[scheme], "render.scheme": scheme, "render.duration_s": float(duration_s),
+    out.update({"render.model": _MODEL[scheme], "render.scheme": scheme, "render.duration_s": float(duration_s), "render.tail": "cut",
                 "render.normalize": "none"})  # fmt: skip
     if k is not None:
         out["render.oversample"] = k

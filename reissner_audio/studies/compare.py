@@ -131,6 +131,7 @@ def _scenes(preset, overrides: Mapping, amplitude: float, duration_s: float | No
     common = dict(overrides)
     common.update(strength_overrides(base, amplitude))
     common["render.normalize"] = "none"
+    common["render.tail"] = "cut"  # the two renders have one length
     if duration_s is not None:
         common["render.duration_s"] = duration_s
     nl_over = dict(common)

@@ -726,7 +726,7 @@ def check_sample_rates(ctx: Context) -> CheckResult:
     order = [ref_fs] + [r for r in rates if r != ref_fs] + [halved]
     for key in order:
         fs, k = key if isinstance(key, tuple) else (key, scene.render.oversample)
-        sc = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sample_rate_hz=fs, duration_s=t_b + 5e-3,
+        sc = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sample_rate_hz=fs, duration_s=t_b + 5e-3, tail="cut",
                                                                    oversample=k))  # fmt: skip
         if ctx.hooks.synth is Synth:
             audio = render(sc).audio
@@ -1629,7 +1629,7 @@ def check_wav(ctx: Context) -> CheckResult:
             return sorted(p.name for p in d.iterdir() if p.name not in keep)
 
         # the render path: the preset's excerpt through render_to_wav
-        excerpt = dataclasses.replace(ctx.scene, render=dataclasses.replace(ctx.scene.render, duration_s=ctx.excerpt_s))
+        excerpt = dataclasses.replace(ctx.scene, render=dataclasses.replace(ctx.scene.render, duration_s=ctx.excerpt_s, tail="cut"))
         res = ctx.hooks.render_to_wav(excerpt, d / "render.wav")
         y, r = read(d / "render.wav")
         lsb = 2.0**-23 if res.wav.subtype == "PCM_24" else 0.0
