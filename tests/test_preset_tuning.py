@@ -107,7 +107,7 @@ def _check(name: str) -> None:
     assert not bad, f"{name}: " + "; ".join(bad)
 
 
-STRINGS = ("steel-string",)
+STRINGS = ("hammered-string", "steel-string")
 NAMES = [n for n, _ in list_presets() if n not in STRINGS]
 
 
@@ -116,10 +116,11 @@ def test_preset_in_tune_below_5khz(name):
     _check(name)
 
 
+@pytest.mark.parametrize("name", STRINGS)
 @pytest.mark.xfail(strict=True, reason="issue 11 item 2 (open): the discrete tension energy is second order; "
                    "the string's 18th partial is +87 cents at N = 48 and no N <= 64 meets 1 cent")
-def test_steel_string_in_tune_below_5khz():
-    _check("steel-string")
+def test_string_in_tune_below_5khz(name):
+    _check(name)
 
 
 def test_the_check_can_fail():

@@ -26,7 +26,8 @@ from reissner_audio.presets.loader import (
 )
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
-SHIPPED = ["chime-tube", "glockenspiel-bar", "pinned-strip", "ruler-twang", "steel-bar", "steel-string", "whirling-rod"]
+SHIPPED = ["chime-tube", "glockenspiel-bar", "hammered-string", "pinned-strip", "ruler-twang", "spinning-rod", "steel-bar",
+           "steel-string", "whirling-rod"]
 CLASSES = {"strike": Strike, "hammer": Hammer, "pluck": Pluck, "force": Force}
 
 # A small valid preset (8 elements: cheap linear model) that the tests break.
@@ -170,7 +171,7 @@ def test_shipped_preset_values_reach_the_dataclasses(name):
     assert scene.description == raw["description"]
     b, rb = scene.beam, raw["beam"]
     assert _close(b.length_m, rb["length_m"]) and b.elements == rb["elements"]
-    assert 16 <= b.elements <= 96  # the clamped presets need 88 to be in tune (test_preset_tuning)
+    assert 16 <= b.elements <= 128  # the clamped presets need 88 and more to be in tune (test_preset_tuning)
     sec = rb["section"]
     assert b.section.shape == sec["shape"]
     for k, v in sec.items():
@@ -192,6 +193,8 @@ def test_shipped_preset_values_reach_the_dataclasses(name):
             if k == "direction":
                 d = np.asarray(v, float)
                 np.testing.assert_allclose(e.direction, d / np.linalg.norm(d), rtol=1e-12)
+            elif k == "surface_offset_m":
+                assert e.surface_offset_m == tuple(v)
             else:
                 assert _close(getattr(e, k), v), f"excitation[{i}].{k}"
         if isinstance(e, Pluck):
@@ -206,7 +209,8 @@ def test_shipped_preset_values_reach_the_dataclasses(name):
             np.testing.assert_allclose(p.direction, rp["direction"])
     r, rr = scene.render, raw["render"]
     assert r.oversample == rr["oversample"] == "auto"
-    assert r.normalize == "peak" and r.sample_rate_hz == 48000.0 and r.model == "nonlinear"
+    assert r.normalize == "peak" and r.sample_rate_hz == 48000.0 and r.model in ("nonlinear", "linear")
+    assert r.tail == "decay"  # no shipped preset ends in a cut
     assert _close(r.duration_s, rr["duration_s"]) and 1.5 <= r.duration_s <= 3.0
     k, dt = scene.oversampling()
     assert k >= 1 and _close(dt, 1.0 / (k * 48000.0))

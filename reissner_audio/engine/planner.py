@@ -6,8 +6,11 @@ of a candidate (all in cents, for the partials below ``band_hz``):
 * **neglected nonlinearity** — the amplitude-dependent shift of the fundamental that a
   linear model would miss: ``(3/8) ε A²`` (Duffing, first order) with the stretching
   coefficient of a beam held at both ends ``ε = EA π² / (4 L² (T + EI π²/L²))``
-  (Woinowsky-Krieger 1950 for T = 0, Kirchhoff–Carrier for a string), or
-  ``(A/L)²`` (curvature and inertia nonlinearity) when an end is free;
+  (Woinowsky-Krieger 1950 for T = 0, Kirchhoff–Carrier for a string); for a
+  cantilever (one end held, one free) the inextensible cantilever law
+  ``ω/ω₀ = 1 + 0.0194 (a/L)²`` (a the tip amplitude; single-mode Galerkin of the
+  Crespo da Silva–Glynn equations: curvature hardening less inertia softening); with
+  both ends free ``(A/L)²``, an upper bound;
 * **space** — the signed error of each discrete partial, by Richardson extrapolation of
   the linear models at N, 2N and 4N with the observed order (about 2.5 with segment
   lumping, 2 with point lumping): ``e_N = (f_N − f_2N) 2^p/(2^p − 1)``;
@@ -39,6 +42,9 @@ from .scene import Scene
 from ..schemes import SCHEMES
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
+#: ω/ω₀ − 1 per (a/L)² of a cantilever's first mode, a its tip amplitude (docs/theory.md §12.2).
+CANTILEVER_HARDENING = 0.0194
+
 #: Above this estimated nonlinear shift (cents) the partials glide audibly and the
 #: small-amplitude error estimates no longer describe them (a caveat in the reasons).
 GLIDE_CENTS = 100.0
@@ -228,8 +234,12 @@ def excitation_amplitude_m(scene: Scene) -> float:
     elastic = w > 1e-6 * w.max()
     total = 0.0
     for e in scene.excitations:
-        if isinstance(e, Pluck):
-            total += e.displacement_m
+        nodes, wts = node_weights(beam, min(e.position_m, beam.length_m))
+        d = np.asarray(e.direction)
+        phi_e = sum(wt * (d @ Phi[j, 3:]) for j, wt in zip(nodes, wts))  # (modes,)
+        if isinstance(e, Pluck):  # the ramp overshoots the static pull on the lowest mode it moves
+            moved = np.flatnonzero(elastic & (np.abs(phi_e) > 1e-3 * np.abs(phi_e[elastic]).max(initial=0.0)))
+            total += e.displacement_m * (pluck_overshoot(w[moved[0]] * e.duration_s) if moved.size else 1.0)
             continue
         if isinstance(e, Strike):
             impulse = e.impulse_ns
@@ -239,19 +249,37 @@ def excitation_amplitude_m(scene: Scene) -> float:
             impulse = 0.0 if e.live else float(np.sum(np.abs(e.samples)) / e.signal_rate_hz)
         else:
             continue
-        nodes, wts = node_weights(beam, min(e.position_m, beam.length_m))
-        d = np.asarray(e.direction)
-        phi_e = sum(wt * (d @ Phi[j, 3:]) for j, wt in zip(nodes, wts))  # (modes,)
         amp = np.abs(phi_e[elastic]) * impulse / w[elastic]
         peak = amp * np.abs(Phi[:, 3:, elastic]).max(axis=(0, 1))
         total += float(peak.max(initial=0.0))
     return total
 
 
+def pluck_overshoot(omega_t: float) -> float:
+    """Amplitude after release over the static pull, for an oscillator ``ω`` pulled by a
+    half-cosine ramp to a static force over ``T`` and let go (``omega_t = ωT``).
+
+    ``x'' + ω² x = ω² (1 − cos Ωt)/2``, ``Ω = π/T``, from rest: ``x = ½ − ½ c cos Ωt +
+    (c − 1)/2 · cos ωt`` with ``c = ω²/(ω² − Ω²)``; after ``T`` it swings about 0 with
+    amplitude ``√(x(T)² + (x'(T)/ω)²)``: 1 for a slow pull, more for one of about a
+    period (the ruler's 0.05 s at 20 Hz: 1.32), towards 0 for a pull much shorter than
+    a period (``ωT = π`` is a removable singularity).
+    """
+    wt = float(omega_t)
+    if abs(wt - math.pi) < 1e-6:
+        wt = math.pi + 1e-6
+    c = wt * wt / (wt * wt - math.pi**2)
+    x = 0.5 + 0.5 * c + 0.5 * (c - 1.0) * math.cos(wt)
+    v = -0.5 * (c - 1.0) * math.sin(wt)
+    return math.hypot(x, v)
+
+
 def nonlinear_shift_cents(scene: Scene, amplitude_m: float) -> float:
     """First-order pitch shift (cents) of the fundamental at this amplitude (module doc)."""
     beam = scene.beam
     held = beam.boundary.left != "free" and beam.boundary.right != "free"
+    if (beam.boundary.left == "free") != (beam.boundary.right == "free"):  # a cantilever
+        return cents(1 + CANTILEVER_HARDENING * (amplitude_m / beam.length_m) ** 2)
     if held:
         E, A = beam.material.young_pa, beam.section.area_m2
         EI = E * min(beam.section.second_moments_m4)
