@@ -10,7 +10,7 @@ from .._numba import helper, kernel
 from .lie import cayinv_s, cross_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrot_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
-CAYLEY, EXP = 0, 1  # strain maps
+CAYLEY, EXP, MEAN = 0, 1, 2  # strain maps (MEAN: the linear model only, docs/presets.md)
 
 
 @helper
@@ -41,6 +41,11 @@ def element_strain(q, r, j, strain_map):
     )
     if strain_map == EXP:
         return logrel_s(rw, rx, ry, rz, p0, p1, p2)
+    if strain_map == MEAN:  # ½(τ⁻¹ + log): cancels the pretension's O(h²) (docs/presets.md)
+        a = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+        b = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+        return (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]),
+                0.5 * (a[3] + b[3]), 0.5 * (a[4] + b[4]), 0.5 * (a[5] + b[5]))  # fmt: skip
     return cayinv_s(rw, rx, ry, rz, p0, p1, p2)
 
 
@@ -85,6 +90,15 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s5 = Ch[5] * x5 - Ce0[5]
     if strain_map == EXP:
         return dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+    if strain_map == MEAN:  # the chart is linear in its two parts, so is its derivative
+        c = element_strain(q, r, j, CAYLEY)
+        e = element_strain(q, r, j, EXP)
+        fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
+        fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
+        return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
+                 0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5])),
+                (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
+                 0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5])))  # fmt: skip
     return dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
 
 

@@ -24,7 +24,9 @@ from ..errors import ParameterError
 
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
-STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1}
+STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2}
+#: Strain maps the time schemes step (``"mean"`` is so far the linearised model's only).
+STEPPED_STRAIN_MAPS = ("cayley", "exp")
 INERTIA_LUMPINGS = ("segment", "point")
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
@@ -354,7 +356,7 @@ class Beam:
     curvature_per_m : tuple of 3 floats
         Initial (rest) curvature and twist ``κ0`` (1/m) in the material frame:
         ``(twist, κ2, κ3)``. The rest shape is a helix of constant strain.
-    strain_map : {"cayley", "exp"}
+    strain_map : {"cayley", "exp", "mean"}
         Local coordinates of the element strain (docs/theory.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
         exact at any N, at about twice the cost of the element stress.
@@ -375,7 +377,7 @@ class Beam:
     boundary: Boundary = field(default_factory=Boundary)
     losses: Losses | None = None
     curvature_per_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    strain_map: Literal["cayley", "exp"] = "cayley"
+    strain_map: Literal["cayley", "exp", "mean"] = "cayley"
     inertia_lumping: Literal["segment", "point"] = "segment"
 
     def __post_init__(self) -> None:
@@ -388,7 +390,7 @@ class Beam:
         if self.losses is not None:
             _instance("beam.loss", self.losses, Losses, "a Losses (T60 targets) or None")
         if not isinstance(self.strain_map, str) or self.strain_map not in STRAIN_MAPS:
-            raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp'")
+            raise ParameterError("beam.strain_map", self.strain_map, "'cayley', 'exp' or 'mean'")
         n = self.elements
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > 100_000:
             raise ParameterError("beam.elements", n, "an integer from 2 to 100000")
@@ -402,6 +404,8 @@ class Beam:
         if self.spacing_m * math.sqrt(sum(c * c for c in k)) >= 1.0:
             raise ParameterError("beam.curvature_per_m", self.curvature_per_m, "below 1/h: refine the mesh")
         object.__setattr__(self, "curvature_per_m", k)
+        if self.strain_map == "mean" and any(self.curvature_per_m):
+            raise ParameterError("beam.strain_map", "mean", "'cayley' or 'exp' for a curved beam (the mean chart has no closed inverse)")
         if self.boundary.tension_n >= 0.5 * self.material.young_pa * self.section.area_m2:
             raise ParameterError("boundary.tension_n", self.boundary.tension_n, "below E·A/2 (a strain under 50 %)")
 

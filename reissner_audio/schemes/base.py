@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..model.beam import Beam
+from ..model.beam import STEPPED_STRAIN_MAPS, Beam
 from ..errors import InstabilityError, ParameterError
 from ..model.loads import LoadMap
 
@@ -91,6 +91,9 @@ class Scheme(ABC):
     def __init__(self, beam: Beam, dt_s: float) -> None:
         if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0:
             raise ParameterError("dt_s", dt_s, "a positive finite time step (s)")
+        if beam.strain_map not in STEPPED_STRAIN_MAPS and self.nonlinear:  # the modal schemes use the linear model's K
+            raise ParameterError("beam.strain_map", beam.strain_map,
+                                 f"'cayley' or 'exp' for {self.name!r} ('mean' is the linear model's only, so far)")
         self.beam = beam
         self.dt_s = float(dt_s)
         self.step_count = 0
