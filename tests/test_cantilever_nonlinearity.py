@@ -28,12 +28,12 @@ def test_pluck_overshoot_against_a_direct_integration(omega_t):
 
 
 def _tip_frequency_hz(displacement_m: float) -> tuple[float, object]:
-    """Fundamental of the ruler's tip (zero crossings of the 10–40 Hz band, 0.15–0.6 s),
-    nearly lossless, on 24 elements (the shift hardly depends on the mesh)."""
-    over = {"beam.elements": 24, "render.duration_s": 0.6, "render.tail": "cut", "render.normalize": "none",
+    """Fundamental of the ruler's tip velocity (zero crossings of the 10–40 Hz band, 0.15–0.6 s),
+    nonlinear, nearly lossless, on 24 elements (the shift hardly depends on the mesh)."""
+    over = {"beam.elements": 24, "render.model": "nonlinear", "render.duration_s": 0.6, "render.tail": "cut", "render.normalize": "none",
             "render.highpass_hz": 0.0, "beam.loss.t60_low_s": 100.0, "beam.loss.t60_high_s": 50.0,
             "excitation[0].displacement_m": displacement_m}  # fmt: skip
-    x = ra.render("ruler-twang", over).audio[:, 0]
+    x = ra.render("ruler-twang", over).audio[:, 1]  # the tip
     y = sosfiltfilt(butter(2, [10, 40], "bandpass", fs=FS, output="sos"), x)
     i0, i1 = int(0.15 * FS), int(0.6 * FS)
     z = np.flatnonzero((y[i0 : i1 - 1] < 0) & (y[i0 + 1 : i1] >= 0)) + i0

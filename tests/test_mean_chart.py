@@ -61,11 +61,35 @@ def test_mean_chart_forces_balance_in_space():
     assert np.abs(total).max() < 1e-9 * scale
 
 
-def test_nonlinear_schemes_refuse_the_mean_chart_and_the_modal_one_plays_it():
-    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=8, strain_map="mean")
-    scene = ra.Scene(beam, [ra.Strike(position_m=0.1)], [ra.Pickup(0.0)], ra.RenderSettings(duration_s=0.01, tail="cut"))
+def test_lgvi_with_the_mean_chart_keeps_the_spatial_momentum_at_large_amplitude():
+    """The discrete Noether theorem with the mean chart: a free beam bent and twisted
+    through tens of degrees keeps its spatial momentum to 1e-11 over 3000 steps."""
+    from test_lgvi_physics import large_rotation_state
+    from reissner_audio.schemes.lgvi import LieGroupScheme
+
+    beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), elements=16, strain_map="mean")
+    s = LieGroupScheme(beam, LieGroupScheme.default_step_s(beam))
+    q, r, v = large_rotation_state(beam, seed=2)
+    s.set_configuration(q, r)
+    s.set_velocity(v)
+    d0 = s.diagnostics()
+    for _ in range(3):
+        s.advance(1000)
+        d = s.diagnostics()
+        for p0, p in ((d0.angular_momentum, d.angular_momentum), (d0.linear_momentum, d.linear_momentum)):
+            assert np.linalg.norm(p - p0) < 1e-11 * np.linalg.norm(p0)
+    turned = 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(s.q * q, axis=1)), 0, 1))).max()
+    assert turned > 10.0
+
+
+def test_the_planar_scheme_steps_the_mean_chart_as_lgvi_does_and_intrinsic_refuses_it():
+    """The string's pluck (planar after its turn) on lgvi-planar and on lgvi, same step:
+    the same signal to round-off; the intrinsic scheme has no mean chart."""
+    over = {"beam.elements": 16, "render.duration_s": 0.01, "render.tail": "cut", "render.normalize": "none"}
+    planar = ra.render("steel-string", over)
+    full = ra.render("steel-string", {**over, "render.scheme": "lgvi", "render.oversample": planar.oversample})
+    assert planar.scheme == "lgvi-planar" and load_preset("steel-string").beam.strain_map == "mean"
+    assert np.abs(planar.audio - full.audio).max() < 1e-9 * np.abs(full.audio).max()
     with pytest.raises(ParameterError) as err:
-        ra.Synth(scene).prepare(48_000, 64)
+        ra.render("steel-string", {**over, "render.scheme": "intrinsic"})
     assert "strain_map" in str(err.value)
-    linear = dataclasses.replace(scene, render=ra.RenderSettings(duration_s=0.01, model="linear", tail="cut"))
-    assert np.all(np.isfinite(ra.render(linear).audio))

@@ -107,20 +107,16 @@ def _check(name: str) -> None:
     assert not bad, f"{name}: " + "; ".join(bad)
 
 
-STRINGS = ("hammered-string", "steel-string")
-NAMES = [n for n, _ in list_presets() if n not in STRINGS]
-
-
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [n for n, _ in list_presets()])
 def test_preset_in_tune_below_5khz(name):
     _check(name)
 
 
-@pytest.mark.parametrize("name", STRINGS)
-@pytest.mark.xfail(strict=True, reason="issue 11 item 2 (open): the discrete tension energy is second order; "
-                   "the string's 18th partial is +87 cents at N = 48 and no N <= 64 meets 1 cent")
-def test_string_in_tune_below_5khz(name):
-    _check(name)
+def test_string_meshes_are_in_tune_only_with_the_mean_chart():
+    """The strings need the mean strain chart (docs/presets.md §7): with Cayley strains
+    the same mesh is far out of tune (second order in the tension term)."""
+    scene = load_preset("steel-string", {"beam.strain_map": "cayley"})
+    assert max(abs(c) for *_, c in tuning_errors_cents(scene)) > 20 * TOL_CENTS
 
 
 def test_the_check_can_fail():

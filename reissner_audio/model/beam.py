@@ -25,8 +25,6 @@ from ..errors import ParameterError
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
 STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2}
-#: Strain maps the time schemes step (``"mean"`` is so far the linearised model's only).
-STEPPED_STRAIN_MAPS = ("cayley", "exp")
 INERTIA_LUMPINGS = ("segment", "point")
 LN1000 = math.log(1000.0)  # T60 = ln(1000)/decay_rate
 
@@ -359,7 +357,9 @@ class Beam:
     strain_map : {"cayley", "exp", "mean"}
         Local coordinates of the element strain (docs/theory.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
-        exact at any N, at about twice the cost of the element stress.
+        exact at any N, at about twice the cost of the element stress; ``"mean"``,
+        ½(τ⁻¹ + log), cancels a pretension's O(h²) error (strings converge at fourth
+        order; straight beams only; not for the intrinsic scheme; docs/presets.md §7).
     inertia_lumping : {"segment", "point"}
         What each node carries (docs/theory.md §3, corrected). ``"segment"``: the exact inertia
         of the rigid piece of beam it stands for — the interior node's segment

@@ -24,7 +24,7 @@ from .._numba import helper, kernel
 from ..model.lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
-from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED, add_spatial_momentum, element_strain
+from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, PINNED, add_spatial_momentum, element_strain
 from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 
 
@@ -184,19 +184,32 @@ FEW_RUNNING = 8
 
 
 @helper
+def relative_sweep(work, j):
+    """``H_j⁻¹ H_{j+1}`` of element ``j`` from the rows of ``work``: quaternion (w ≥ 0)
+    and translation."""
+    k = j + np.uint64(1)
+    qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+    rw, rx, ry, rz = qconjmul_s(qw, qx, qy, qz, work[W_Q, k], work[W_Q + 1, k], work[W_Q + 2, k], work[W_Q + 3, k])
+    if rw < 0.0:
+        rw, rx, ry, rz = -rw, -rx, -ry, -rz
+    p0, p1, p2 = qrotT_s(
+        qw, qx, qy, qz, work[W_R, k] - work[W_R, j], work[W_R + 1, k] - work[W_R + 1, j], work[W_R + 2, k] - work[W_R + 2, j]
+    )
+    return rw, rx, ry, rz, p0, p1, p2
+
+
+@helper
 def strain_sweep(work, sn, n_el, strain_map):
     """``_discrete.element_strain`` of every element into rows ``sn … sn+5``."""
     for j in range(np.uint64(n_el)):
-        k = j + np.uint64(1)
-        qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
-        rw, rx, ry, rz = qconjmul_s(qw, qx, qy, qz, work[W_Q, k], work[W_Q + 1, k], work[W_Q + 2, k], work[W_Q + 3, k])
-        if rw < 0.0:
-            rw, rx, ry, rz = -rw, -rx, -ry, -rz
-        p0, p1, p2 = qrotT_s(
-            qw, qx, qy, qz, work[W_R, k] - work[W_R, j], work[W_R + 1, k] - work[W_R + 1, j], work[W_R + 2, k] - work[W_R + 2, j]
-        )
+        rw, rx, ry, rz, p0, p1, p2 = relative_sweep(work, j)
         if strain_map == EXP:
             x = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+        elif strain_map == MEAN:  # ½(τ⁻¹ + log), docs/presets.md §7
+            a = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+            b = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+            x = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]),
+                 0.5 * (a[3] + b[3]), 0.5 * (a[4] + b[4]), 0.5 * (a[5] + b[5]))  # fmt: skip
         else:
             x = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
         work[sn, j] = x[0]
@@ -235,6 +248,16 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
             s5 = ch[5] * x5 - ce[5]
         if strain_map == EXP:
             f, g = dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+        elif strain_map == MEAN:  # the mean of the two charts' D pairs, each at its own coordinates
+            rw, rx, ry, rz, p0, p1, p2 = relative_sweep(work, j)
+            c = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+            e = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+            fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
+            fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
+            f = (0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
+                 0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5]))  # fmt: skip
+            g = (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
+                 0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5]))  # fmt: skip
         else:
             f, g = dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
         work[W_E, j] = f[0] - g0
@@ -261,6 +284,9 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     if strain_map == EXP:
         strain_sweep(work, sn, n_el, EXP)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
+    elif strain_map == MEAN:
+        strain_sweep(work, sn, n_el, MEAN)
+        rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)

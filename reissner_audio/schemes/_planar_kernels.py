@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 
 from .._numba import helper, kernel
-from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, PINNED
+from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, PINNED
 from ..audio._excitation_kernels import hammer_force
 from ..model.lie import _BERNOULLI_OVER_FACTORIAL
 
@@ -258,6 +258,10 @@ def element_strain_p(q, r, j, strain_map):
     p0, p1 = qrotT_p(q[0, j], q[1, j], r[0, j + 1] - r[0, j], r[1, j + 1] - r[1, j])
     if strain_map == EXP:
         return logrel_p(rw, rz, p0, p1)
+    if strain_map == MEAN:  # ½(τ⁻¹ + log), docs/presets.md §7
+        a = cayinv_p(rw, rz, p0, p1)
+        b = logrel_p(rw, rz, p0, p1)
+        return 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])
     return cayinv_p(rw, rz, p0, p1)
 
 
@@ -290,6 +294,13 @@ def element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s2 = Ch[2] * x2 - Ce0[2]
     if strain_map == EXP:
         return dexpinvT_pair_p(x0, x1, x2, s0, s1, s2)
+    if strain_map == MEAN:
+        c = element_strain_p(q, r, j, CAYLEY)
+        e = element_strain_p(q, r, j, EXP)
+        fc, gc = dcayinvT_pair_p(c[0], c[1], c[2], s0, s1, s2)
+        fe, ge = dexpinvT_pair_p(e[0], e[1], e[2], s0, s1, s2)
+        return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2])),
+                (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2])))  # fmt: skip
     return dcayinvT_pair_p(x0, x1, x2, s0, s1, s2)
 
 
@@ -311,6 +322,9 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
     if strain_map == EXP:
         for j in range(n_el):
             store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, EXP))
+    elif strain_map == MEAN:
+        for j in range(n_el):
+            store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, MEAN))
     elif kv != 0.0:
         # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
         # the strains into rows W_S…, the stresses, then the strain history

@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..model.beam import STEPPED_STRAIN_MAPS, Beam
+from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
 from ..model.loads import LoadMap
 
@@ -75,6 +75,8 @@ class Scheme(ABC):
     name: ClassVar[str]
     #: True when the scheme carries the geometric nonlinearity.
     nonlinear: ClassVar[bool]
+    #: The strain maps (``Beam.strain_map``) it steps.
+    strain_maps: ClassVar[tuple[str, ...]] = ("cayley", "exp", "mean")
     #: Fixed oversampling for ``render.oversample = "auto"`` (None: from the step).
     auto_oversample: ClassVar[int | None] = None
     #: Constructor options a scene may set (``render.scheme_options``): name → the
@@ -91,9 +93,8 @@ class Scheme(ABC):
     def __init__(self, beam: Beam, dt_s: float) -> None:
         if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0:
             raise ParameterError("dt_s", dt_s, "a positive finite time step (s)")
-        if beam.strain_map not in STEPPED_STRAIN_MAPS and self.nonlinear:  # the modal schemes use the linear model's K
-            raise ParameterError("beam.strain_map", beam.strain_map,
-                                 f"'cayley' or 'exp' for {self.name!r} ('mean' is the linear model's only, so far)")
+        if beam.strain_map not in self.strain_maps:
+            raise ParameterError("beam.strain_map", beam.strain_map, f"one of {self.strain_maps} for scheme {self.name!r}")
         self.beam = beam
         self.dt_s = float(dt_s)
         self.step_count = 0

@@ -107,6 +107,7 @@ class IntrinsicScheme(Scheme):
 
     name = "intrinsic"
     nonlinear = True
+    strain_maps = ("cayley", "exp")  # its strains are the state; "mean" has no closed inverse for the shape
     # two steps per output sample: at one, the (2,2) Padé map aliases the stiff modes
     # into the audio band where a very large amplitude couples them (tests/test_intrinsic.py)
     auto_oversample = 2
