@@ -26,14 +26,14 @@ def _string_cents(n: int, chart: str) -> np.ndarray:
 
 
 def test_mean_chart_tunes_the_string_at_fourth_order():
-    """Against the pinned pretensioned Timoshenko string: Cayley converges at second
-    order (partial 10: +29.5 cents at N = 48), the mean chart at fourth (observed order
-    >= 3.5 from 48 to 96 elements) and is within 1 cent to the 20th partial at N = 72."""
-    cay48, cay96 = _string_cents(48, "cayley")[9], _string_cents(96, "cayley")[9]
-    mean48, mean96 = _string_cents(48, "mean")[9], _string_cents(96, "mean")[9]
-    assert 1.8 < math.log2(cay48 / cay96) < 2.2
-    assert math.log2(mean48 / mean96) > 3.5
-    assert np.abs(_string_cents(72, "mean")).max() < 1.0
+    """Against the pinned pretensioned Timoshenko string, partial 10 (2.4 kHz): Cayley
+    converges at second order (+65.9 and +16.7 cents at N = 32 and 64), the mean chart at
+    fourth (+1.83 and +0.11: observed order above 3.5). The shipped strings (72 elements)
+    are checked by test_preset_tuning."""
+    cay32, cay64 = _string_cents(32, "cayley")[9], _string_cents(64, "cayley")[9]
+    mean32, mean64 = _string_cents(32, "mean")[9], _string_cents(64, "mean")[9]
+    assert 1.8 < math.log2(cay32 / cay64) < 2.2
+    assert math.log2(mean32 / mean64) > 3.5
 
 
 def test_mean_chart_forces_balance_in_space():

@@ -43,7 +43,7 @@ def test_hammered_string_has_phantom_partials_that_the_linear_string_lacks():
     w'², so the longitudinal motion carries the sums of the transverse partials (Conklin's
     phantoms; Bank & Sujbert 2005): a line at 2 f1 within 20 dB of the channel's peak.
     The linear model of the same mesh has none (more than 100 dB below)."""
-    over = {**SHORT, "render.duration_s": 0.3}
+    over = {**SHORT, "render.duration_s": 0.3, "pickup[1].direction": [1.0, 0.0, 0.0]}  # the axial part alone
     nl = ra.render("hammered-string", over).audio[:, 1]
     lin = ra.render("hammered-string", {**over, "render.model": "linear"}).audio[:, 1]
     f1 = math.sqrt(600.0 / (7850.0 * math.pi * 0.0005**2)) / (2 * 0.65)  # Mersenne, 240 Hz

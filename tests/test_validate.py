@@ -30,8 +30,10 @@ from reissner_audio.errors import InstabilityError, PresetError, ReissnerError
 from reissner_audio.presets.loader import list_presets
 from reissner_audio.engine.synth import Synth
 
-FULL = ("steel-bar", "glockenspiel-bar", "whirling-rod", "chime-tube")
-EXPENSIVE = ("pinned-strip", "ruler-twang", "steel-string")
+# whirling-rod needs 88 elements to be in tune (docs/presets.md §1): spinning-rod (3D lgvi,
+# 32 elements) covers the 3D scheme in full
+FULL = ("steel-bar", "glockenspiel-bar", "spinning-rod", "chime-tube")
+EXPENSIVE = ("pinned-strip", "ruler-twang", "steel-string", "whirling-rod", "hammered-string")
 CHEAP_CHECKS = ("values", "guard", "fuzz", "long-runs")
 
 #: Failure notes that the suite reports today, each a real bug in the package

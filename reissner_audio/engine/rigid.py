@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..audio._pickup_kernels import subtract_rigid
 from ..audio.pickup import MATERIAL_AXES
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
@@ -82,21 +83,9 @@ class RigidBodyField:
         b = scene.beam.boundary
         return b.left == "free" and b.right == "free"
 
-    def velocities(self, angular_momentum: np.ndarray, linear_momentum: np.ndarray) -> np.ndarray:
-        """Rigid velocity (m/s) along each pickup's direction, for momenta (N·m·s, N·s)."""
-        return self.coefficients @ np.concatenate((angular_momentum, linear_momentum))
-
-    def _removed(self, ref: np.ndarray, k: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity and displacement removed ``k`` steps after the refresh ``ref``, (len(k), P)."""
-        n_p = self.code.shape[0]
-        v, d = ref[:n_p], ref[n_p : 2 * n_p]
-        a = self.decay_per_s * dt_s
-        ramp = (k + 1.0) if a == 0.0 else -np.expm1(-a * (k + 1.0)) / -np.expm1(-a)
-        return np.exp(-a * k) * v[None, :], d[None, :] + dt_s * ramp * v[None, :]
-
-    def subtract(self, pk: np.ndarray, step0: int, ref: np.ndarray, dt_s: float) -> None:
-        """Remove the rigid field from per-step pickup signals ``pk`` (n, P) of global
-        steps ``step0 …``, in place.
+    def subtract(self, pk: np.ndarray, n_steps: int, step0: int, ref: np.ndarray, dt_s: float) -> None:
+        """Remove the rigid field from the per-step pickup signals ``pk[:n_steps]`` of
+        global steps ``step0 …``, in place, allocating nothing.
 
         ``ref`` is ``(v, d, s)``: the field ``v`` (m/s) refreshed after global step
         ``s − 1``, and the displacement ``d`` (m) removed up to that step. The field
@@ -104,18 +93,14 @@ class RigidBodyField:
         its running integral ``d + v Δt Σ_{i≤k} e^{−α Δt i}``. Both are functions of the
         global step only, so the output does not depend on how a render is cut.
         """
-        n, n_p = pk.shape
-        if n == 0:
-            return
-        k = np.arange(step0 - int(ref[2 * n_p]), step0 - int(ref[2 * n_p]) + n, dtype=np.float64)[:, None]
-        vel, disp = self._removed(ref, k, dt_s)
-        pk[:, self.code == 1] -= vel[:, self.code == 1]
-        pk[:, self.code == 0] -= disp[:, self.code == 0]
+        subtract_rigid(pk, n_steps, step0, ref, self.code, self.decay_per_s * dt_s, dt_s)
 
     def refresh(self, ref: np.ndarray, step: int, dt_s: float, angular_momentum, linear_momentum) -> None:
         """Refresh ``ref`` (in place) after global step ``step − 1`` from the momenta now."""
         n_p = self.code.shape[0]
-        _, disp = self._removed(ref, np.array([[float(step - 1 - int(ref[2 * n_p]))]]), dt_s)
-        ref[n_p : 2 * n_p] = disp[0]
-        ref[:n_p] = self.velocities(angular_momentum, linear_momentum)
+        k = float(step - 1 - int(ref[2 * n_p]))
+        a = self.decay_per_s * dt_s
+        ramp = (k + 1.0) if a == 0.0 else -math.expm1(-a * (k + 1.0)) / -math.expm1(-a)
+        ref[n_p : 2 * n_p] += dt_s * ramp * ref[:n_p]  # the displacement removed so far
+        ref[:n_p] = self.coefficients[:, :3] @ angular_momentum + self.coefficients[:, 3:] @ linear_momentum
         ref[2 * n_p] = step

@@ -366,7 +366,7 @@ class Synth:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
         the scheme's momentum under a load and on the grid of REFRESH_FRAMES."""
         step0 = self._frames * self.oversample
-        self._rigid.subtract(self._pk[:n], step0, self._rigid_ref, self.dt_s)
+        self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
         if self._tracking or (self._frames + frames) % REFRESH_FRAMES == 0:
             d = self._scheme.diagnostics()
             self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)

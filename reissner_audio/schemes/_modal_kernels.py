@@ -12,6 +12,9 @@ from ..audio._excitation_kernels import hammer_force
 from .._numba import kernel
 
 
+SMALLEST_NORMAL = 2.2250738585072014e-308  # below it a mode's state is flushed to 0
+
+
 @kernel
 def modal_advance(
     qm, vm, A, B, dt, n_steps, load_modal, load_chan, signals,
@@ -77,6 +80,10 @@ def modal_advance(
             q, v, p = qm[k], vm[k], force_buf[k]
             qn = A[k, 0, 0] * q + A[k, 0, 1] * v + B[k, 0] * p
             vn = A[k, 1, 0] * q + A[k, 1, 1] * v + B[k, 1] * p
+            if abs(qn) < SMALLEST_NORMAL:  # a decayed mode: no subnormal arithmetic (slow)
+                qn = 0.0
+            if abs(vn) < SMALLEST_NORMAL:
+                vn = 0.0
             qm[k] = qn
             vm[k] = vn
             total += abs(qn) + abs(vn)
