@@ -183,7 +183,9 @@ class StateMoveDropsHighpassSynth(Synth):
 
 
 def test_automation_catches_a_click_at_parameter_changes_2():
-    r = run_one("automation", synth=StateMoveDropsHighpassSynth)
+    # pinned at one end, the struck bar swings about the pin: a DC the high-pass removes
+    # (a free–free bar's pickups no longer carry its rigid-body motion, engine/rigid.py)
+    r = run_one("automation", overrides={"boundary.left": "pinned", "pickup[0].position_m": 0.3}, synth=StateMoveDropsHighpassSynth)
     assert failed_with(r, "× the reference")
 
 
