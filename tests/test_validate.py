@@ -30,8 +30,10 @@ from reissner_audio.errors import InstabilityError, PresetError, ReissnerError
 from reissner_audio.presets.loader import list_presets
 from reissner_audio.engine.synth import Synth
 
-FULL = ("steel-bar", "glockenspiel-bar", "whirling-rod", "chime-tube")
-EXPENSIVE = ("pinned-strip", "ruler-twang", "steel-string")
+# whirling-rod needs 88 elements to be in tune (docs/presets.md §1): spinning-rod (3D lgvi,
+# 32 elements) covers the 3D scheme in full
+FULL = ("steel-bar", "glockenspiel-bar", "spinning-rod", "chime-tube")
+EXPENSIVE = ("pinned-strip", "ruler-twang", "steel-string", "whirling-rod", "hammered-string")
 CHEAP_CHECKS = ("values", "guard", "fuzz", "long-runs")
 
 #: Failure notes that the suite reports today, each a real bug in the package
@@ -183,7 +185,9 @@ class StateMoveDropsHighpassSynth(Synth):
 
 
 def test_automation_catches_a_click_at_parameter_changes_2():
-    r = run_one("automation", synth=StateMoveDropsHighpassSynth)
+    # pinned at one end, the struck bar swings about the pin: a DC the high-pass removes
+    # (a free–free bar's pickups no longer carry its rigid-body motion, engine/rigid.py)
+    r = run_one("automation", overrides={"boundary.left": "pinned", "pickup[0].position_m": 0.3}, synth=StateMoveDropsHighpassSynth)
     assert failed_with(r, "× the reference")
 
 

@@ -50,7 +50,7 @@ def check_sample_rates(ctx: Context) -> CheckResult:
     order = [ref_fs] + [r for r in rates if r != ref_fs] + [halved]
     for key in order:
         fs, k = key if isinstance(key, tuple) else (key, scene.render.oversample)
-        sc = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sample_rate_hz=fs, duration_s=t_b + 5e-3,
+        sc = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sample_rate_hz=fs, duration_s=t_b + 5e-3, tail="cut",
                                                                    oversample=k))  # fmt: skip
         if ctx.hooks.synth is Synth:
             audio = render(sc).audio

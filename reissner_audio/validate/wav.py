@@ -56,7 +56,7 @@ def check_wav(ctx: Context) -> CheckResult:
             return sorted(p.name for p in d.iterdir() if p.name not in keep)
 
         # the render path: the preset's excerpt through render_to_wav
-        excerpt = dataclasses.replace(ctx.scene, render=dataclasses.replace(ctx.scene.render, duration_s=ctx.excerpt_s))
+        excerpt = dataclasses.replace(ctx.scene, render=dataclasses.replace(ctx.scene.render, duration_s=ctx.excerpt_s, tail="cut"))
         res = ctx.hooks.render_to_wav(excerpt, d / "render.wav")
         y, r = read(d / "render.wav")
         lsb = 2.0**-23 if res.wav.subtype == "PCM_24" else 0.0
