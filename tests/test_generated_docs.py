@@ -42,7 +42,9 @@ def test_every_key_the_loader_knows_is_documented(keys):
 
 def test_the_reference_reports_what_the_validators_say(keys):
     rows = {(k.key, k.variant): k for k in keys}
-    assert rows[("beam.elements", "")].allowed == "an integer from 2 to 100000"
+    from reissner_audio.model.beam import MAX_ELEMENTS
+
+    assert rows[("beam.elements", "")].allowed == f"an integer from 2 to {MAX_ELEMENTS}"
     assert rows[("beam.length_m", "")].default == "required"
     assert rows[("render.sample_rate_hz", "")].default == "48000.0"
     assert "'cayley'" in rows[("beam.strain_map", "")].allowed

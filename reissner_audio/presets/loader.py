@@ -82,10 +82,8 @@ Examples
 from __future__ import annotations
 
 import copy
-import difflib
 import numbers
 import os
-import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -97,6 +95,8 @@ from ..audio.excitation import KINDS
 from ..audio.pickup import QUANTITIES, Pickup
 from ..engine.scene import MODELS, TAILS, RenderSettings, Scene
 from ..schemes import SCHEMES
+from ._fields import PresetFieldError, _dotted, _hint, _unknown
+from .overrides import MAX_NESTING, _check_nesting, _plain, _split_key, _toml, parse_override  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = 1
 ENV_VAR = "REISSNER_AUDIO_PRESETS"
@@ -107,22 +107,6 @@ __all__ = [
     "SCHEMA_VERSION", "ENV_VAR", "PresetFieldError", "load_preset", "scene_from_dict",
     "apply_overrides", "parse_override", "list_presets", "preset_dirs", "find_preset",
 ]
-
-
-class PresetFieldError(PresetError):
-    """An unknown, misplaced or missing key (or a bad index) in a preset or override.
-
-    Parameters
-    ----------
-    field : str
-        Dotted name of the key, e.g. ``"beam.lenght_m"`` or ``"excitation[2]"``.
-    message : str
-        The whole message (it starts with the field).
-    """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(message)
 
 
 # ------------------------------------------------------------------------ the schema
@@ -187,10 +171,6 @@ _UNITS = (  # longest suffix first
 )  # fmt: skip
 
 
-def _dotted(where: str, key: str) -> str:
-    return f"{where}.{key}" if where else key
-
-
 def _unit(field: str) -> str:
     key = field.rsplit(".", 1)[-1]
     for suffix, unit in _UNITS:
@@ -214,21 +194,6 @@ def _what(value: object) -> str:
     if isinstance(value, (list, tuple)):
         return "an array"
     return f"a {type(value).__name__}"
-
-
-def _hint(word: object, choices: Iterable[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _unknown(where: str, key: object, allowed: Iterable[str]) -> PresetFieldError:
-    allowed = list(allowed)
-    field = _dotted(where, str(key))
-    hint = _hint(key, allowed)
-    if hint:
-        return PresetFieldError(field, f"{field} is not a known key{hint}")
-    place = f"in [{where}]" if where else "at the top level"
-    return PresetFieldError(field, f"{field} is not a known key (keys {place}: {', '.join(allowed)})")
 
 
 # ------------------------------------------------------------------------- value types
@@ -556,71 +521,7 @@ def scene_from_dict(
         raise PresetError(f"{source}: the scene cannot be built: {type(exc).__name__}: {exc}") from exc
 
 
-# ------------------------------------------------------------------------- nesting
-
-#: Deepest nesting of tables and arrays accepted in a preset or a ``--set`` value (the
-#: schema's deepest leaf is at 4: ``render.scheme_options.<leaf>`` or a vector in
-#: ``[[pickup]]``); deeper data is refused naming its key, before anything recurses.
-MAX_NESTING = 32
-
-
-def _check_nesting(value: object, where: str) -> None:
-    """Refuse tables/arrays nested more than :data:`MAX_NESTING` deep (iterative: no
-    recursion, whatever the depth), naming the dotted key where the limit is crossed."""
-    stack = [(value, where, 0)]
-    while stack:
-        node, path, depth = stack.pop()
-        if isinstance(node, Mapping):
-            children = [(v, _dotted(path, str(k)), depth + 1) for k, v in node.items()]
-        elif isinstance(node, (list, tuple)):
-            children = [(v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node)]
-        else:
-            continue
-        if depth + 1 > MAX_NESTING:
-            shown = path if len(path) <= 80 else path[:77] + "…"
-            raise ParameterError(shown or "preset", f"tables or arrays nested over {MAX_NESTING} deep", f"nesting at most {MAX_NESTING} deep")
-        stack.extend(children)
-
-
-def _toml(text: str, field: str) -> dict:
-    """``tomllib.loads``, with a nesting too deep for its recursive parser named."""
-    try:
-        return tomllib.loads(text)
-    except RecursionError:
-        lines = text.splitlines() or [""]
-        n = max(range(len(lines)), key=lambda i: lines[i].count("{") + lines[i].count("["))
-        key = lines[n].partition("=")[0].strip() if "=" in lines[n] else ""
-        where = field if "\n" not in text.strip() else f"{field}: line {n + 1}" + (f" ({key})" if key else "")
-        raise ParameterError(where, "tables or arrays nested too deep to parse", f"nesting at most {MAX_NESTING} deep") from None
-
-
 # ----------------------------------------------------------------------- overrides
-
-_SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_-]*)(?:\[(\d+)\])?")
-_KEY_FORM = "a dotted key such as render.duration_s or excitation[0].impulse_ns"
-
-
-def _split_key(key: object) -> list[tuple[str, int | None]]:
-    if not isinstance(key, str):
-        raise ParameterError("--set", key, _KEY_FORM)
-    parts = []
-    for seg in key.strip().split("."):
-        m = _SEGMENT.fullmatch(seg.strip())
-        if m is None:
-            raise ParameterError("--set", key, _KEY_FORM)
-        parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
-    return parts
-
-
-def _plain(value: object) -> object:
-    """Tuples to lists, mappings to dicts (so overrides look like parsed TOML)."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    return value
 
 
 def _set_one(data: dict, key: str, value: object) -> None:
@@ -692,40 +593,6 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | Iterable[tuple
         _check_nesting(value, key if isinstance(key, str) else "--set")
         _set_one(data, key, value)
     return data
-
-
-def parse_override(text: str) -> tuple[str, object]:
-    """Parse one ``--set KEY=VALUE``: the key dotted, the value TOML.
-
-    ``1`` is an int, ``1.5`` a float, ``"x"`` or a bare word a string, ``[0, 1, 0]`` a
-    list, ``true`` a bool, ``{shape = "circle", radius_m = 0.004}`` a table.
-
-    Raises
-    ------
-    ParameterError
-        Field ``"--set"``: no ``=``, a malformed key, an empty value, or a quoted /
-        bracketed value that is not valid TOML.
-    """
-    form = "KEY=VALUE, e.g. render.duration_s=1.5 or pickup[1].direction=[0,1,0]"
-    if not isinstance(text, str) or "=" not in text:
-        raise ParameterError("--set", text, form)
-    key, _, raw = text.partition("=")
-    key, raw = key.strip(), raw.strip()
-    _split_key(key)
-    if not raw:
-        raise ParameterError("--set", text, form + " (a value after '=')")
-    if "\n" in raw or "\r" in raw:
-        raise ParameterError("--set", text, "a value on one line")
-    try:
-        parsed = _toml(f"v = {raw}", key)
-    except tomllib.TOMLDecodeError as exc:
-        if raw[0] in "[{\"'":
-            raise ParameterError("--set", text, f"{form} with a valid TOML value ({exc})") from None
-        return key, raw  # a bare word is a string
-    if set(parsed) != {"v"}:
-        raise ParameterError("--set", text, form + " (one value)")
-    _check_nesting(parsed["v"], key)
-    return key, parsed["v"]
 
 
 # ------------------------------------------------------------------ finding presets
