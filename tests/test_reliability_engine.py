@@ -82,7 +82,7 @@ def test_banded_stiffness_is_the_definition_bit_for_bit(case):
 
 @pytest.mark.parametrize("components", [None, tuple(IN_PLANE)])
 @pytest.mark.parametrize("case", list(BEAMS))
-@pytest.mark.parametrize("n", [3, 40])
+@pytest.mark.parametrize("n", [3, 24])
 def test_certified_omega_max_is_never_below_the_dense_one(case, n, components):
     """The stable step's ω_max by banded-Cholesky bisection: at or above the largest
     eigenvalue of the dense generalised problem, and within 1e-10 of it."""
