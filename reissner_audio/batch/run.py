@@ -22,6 +22,7 @@ import sys
 import threading
 import time
 import uuid
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -265,7 +266,10 @@ def _start(dask, distributed, client, scheduler, workers: int | None, n_todo: in
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         # no statistical profiler: it samples the task thread every 10 ms, CPU taken from the renders
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, "distributed.worker.profile.enabled": False}), \
+                warnings.catch_warnings():  # fmt: skip
+            # the scheduler's HTTP server (health, metrics; no dashboard) moves to a free loopback port
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                                host="127.0.0.1", silence_logs=logging.ERROR)  # fmt: skip
     finally:
