@@ -195,6 +195,8 @@ def test_bad_input_outside_the_spec_is_refused(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(ParameterError, match="out_dir"):
         render_batch(parse_spec(spec()), tmp_path / "file", progress=False)
+    with pytest.raises(ParameterError, match="out_dir"):
+        render_batch(parse_spec(spec()), tmp_path / "file" / "below", progress=False)
     with pytest.raises(ParameterError, match="workers"):
         render_batch(parse_spec(spec()), tmp_path / "o", workers=0, progress=False)
     (tmp_path / "bad.toml").write_text("schema = 1\npreset = ")

@@ -203,14 +203,20 @@ def _distributed():
 
 
 def _out_dir(out_dir) -> Path:
+    """The output folder: an existing one, or a new one (with its parents, like ``mkdir -p``)
+    below an existing writable folder; created only when the batch starts."""
+    field = "out_dir (-o)"
     try:
-        out = Path(os.fspath(out_dir)).expanduser()
+        out = Path(os.fspath(out_dir)).expanduser().resolve()
     except TypeError:
-        raise ParameterError("out_dir", out_dir, "a folder path") from None
+        raise ParameterError(field, out_dir, "a folder path") from None
     if out.exists() and not out.is_dir():
-        raise ParameterError("out_dir", str(out_dir), "a folder (it is a file)")
-    if not out.exists() and not out.resolve().parent.is_dir():
-        raise ParameterError("out_dir", str(out_dir), "an existing folder, or a new one in an existing folder")
+        raise ParameterError(field, str(out_dir), "a folder (it is a file)")
+    base = out
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise ParameterError(field, str(out_dir), f"a folder that can be created or written ({base} is not a writable folder)")
     return out
 
 
@@ -316,7 +322,8 @@ def render_batch(spec: BatchSpec | str | os.PathLike, out_dir: str | os.PathLike
     spec : BatchSpec or path
         A parsed spec or the path of a spec TOML file.
     out_dir : path
-        Output folder (created if its parent exists); holds the renders and the manifest.
+        Output folder (created, with its parents, when the batch starts); holds the renders
+        and the manifest.
     client : dask.distributed.Client, optional
         Use this client's cluster (not closed afterwards).
     workers : int, optional
@@ -348,7 +355,6 @@ def render_batch(spec: BatchSpec | str | os.PathLike, out_dir: str | os.PathLike
     out = _out_dir(out_dir)
     jobs = expand_jobs(spec)  # every job's scene is checked here, before any work
     dask, distributed = _distributed()
-    out = out.resolve()
     locks = [_lock(out)] if out.is_dir() else []
     try:
         return _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progress, t_start, locks)
@@ -379,7 +385,7 @@ def _run(spec, jobs, out, dask, distributed, client, scheduler, workers, progres
                 startup_s = time.perf_counter() - t0
                 n_workers = len(c.scheduler_info().get("workers", {}))
             if not locks:
-                out.mkdir(exist_ok=True)
+                out.mkdir(parents=True, exist_ok=True)
                 locks.append(_lock(out))
             write_manifest(out, rows, meta)
             if todo:
