@@ -1,7 +1,7 @@
 """reissner_audio: sound from the nonlinear physics of geometrically exact Reissner beams.
 
 The public face: the physical model (:class:`Beam` and its parts), the time schemes
-behind :func:`solve`, the instrument (:class:`Synth`, :func:`render`,
+behind :func:`solve`, the instrument (:class:`Synth`, :class:`Instrument`, :func:`render`,
 :func:`load_preset`) and the errors.
 """
 from .model.beam import Beam, Boundary, Losses, Material, Section
@@ -12,6 +12,7 @@ from .audio.pickup import Pickup
 from .engine.scene import RenderSettings, Scene
 from .schemes import SCHEMES, Load, get_scheme, solve
 from .engine.synth import Synth
+from .engine.instrument import Instrument
 
 
 def load_preset(name_or_path, overrides=None):
@@ -35,5 +36,5 @@ __all__ = [
     "Strike", "Hammer", "Pluck", "Force", "Pickup", "RenderSettings", "Scene",
     "InstabilityError", "ParameterError", "PresetError", "ReissnerError",
     "LinearModel", "linear_model", "SCHEMES", "Load", "get_scheme", "solve",
-    "Synth", "load_preset", "render",
+    "Synth", "Instrument", "load_preset", "render",
 ]

@@ -64,6 +64,10 @@ class RenderSettings:
         at large amplitude and large steps, README "Work–precision and stability")
         or ``{"n_iter": 4}`` for the explicit schemes. Kept as sorted
         ``(name, value)`` pairs; only with a given ``scheme``.
+    tolerance_cents : float
+        Pitch budget (cents, 0.01 … 100) of the partials below 5 kHz: the planner's for
+        ``model = "auto"``, and an :class:`~reissner_audio.Instrument` voice's for
+        handing a note to the linear model (docs/instrument.md).
     """
 
     sample_rate_hz: float = 48_000.0
@@ -74,9 +78,13 @@ class RenderSettings:
     normalize: Literal["peak", "none"] = "peak"
     highpass_hz: float = 10.0
     scheme_options: tuple[tuple[str, object], ...] = ()
+    tolerance_cents: float = 1.0
 
     def __post_init__(self) -> None:
         p = "render."
+        tol = self.tolerance_cents
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or not 0.01 <= tol <= 100:
+            raise ParameterError(p + "tolerance_cents", tol, "a pitch tolerance from 0.01 to 100 cents")
         fs = self.sample_rate_hz
         if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) or not 8000 <= fs <= 384_000:
             raise ParameterError(p + "sample_rate_hz", fs, "a sample rate from 8000 to 384000 Hz")

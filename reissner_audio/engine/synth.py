@@ -121,7 +121,7 @@ class Synth:
         if self.scene.render.model == "auto":
             from .planner import plan
 
-            planned = plan(self.scene)
+            planned = plan(self.scene, self.scene.render.tolerance_cents)
             self.scene, self._rotation = planned.scene, planned.rotation
         else:
             from .planner import planar_frame
@@ -360,6 +360,23 @@ class Synth:
         now = self._frames / self.sample_rate_hz
         self._live = [x for x in self._live if x.end_s > now] + [e]
         self._build_loads()
+
+    def set_excitations(self, excitations) -> None:
+        """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
+        this synth's clock) and drop the live events: an instrument's note-on
+        (:class:`~reissner_audio.Instrument`). Hammers start afresh."""
+        self._require_prepared()
+        self.scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
+        self._live = []
+        self._scheme.set_hammers(self.scene.hammers)
+        self._build_loads()
+
+    def set_extra_drag(self, alpha_per_s: float) -> None:
+        """Extra air drag α (1/s) on top of the beam's losses from now on (a damper):
+        :meth:`~reissner_audio.schemes.base.Scheme.set_extra_drag`."""
+        self._require_prepared()
+        for scheme in {id(s): s for s in (self._scheme, self._planar_scheme, self._scheme_3d) if s is not None}.values():
+            scheme.set_extra_drag(alpha_per_s)
 
     # ---------------------------------------------------------------------- state
     def get_state(self) -> dict:

@@ -59,6 +59,14 @@ anything else is an error that names the dotted key and suggests the closest kno
     [render.scheme_options]             # optional, with a scheme: its own options
     # time_map = "pade23"               # intrinsic: pade22 | pade23 | cn
     # midpoint_iters = 2                # intrinsic: 0 … 20; lgvi, lgvi-planar: n_iter 1 … 20
+    # tolerance_cents = 1.0             # optional: planner / voice hand-off pitch budget
+
+    [instrument]                        # optional table: how notes play it (docs/instrument.md)
+    a4_hz = 440.0                       # tuning of note 69
+    pitch_partial = 1                   # the n-th partial the pickups hear sets the pitch
+    velocity_range_db = 30.0            # velocity 1 is this far below velocity 127
+    damper_t60_s = 0.15                 # extra decay after note_off (T60, s)
+    steal_ramp_s = 0.005                # fade of a stolen voice (s)
 
 Errors: an unknown, misplaced or missing key raises :class:`PresetFieldError` (a
 :class:`~reissner_audio.errors.PresetError`); a value of the wrong type raises
@@ -91,6 +99,7 @@ from ..errors import ParameterError, PresetError, ReissnerError
 from ..audio.excitation import KINDS
 from ..audio.pickup import QUANTITIES, Pickup
 from ..engine.scene import MODELS, RenderSettings, Scene
+from ..engine.tuning import InstrumentSettings
 from ..schemes import SCHEMES
 
 SCHEMA_VERSION = 1
@@ -100,7 +109,7 @@ the shipped ones."""
 
 __all__ = [
     "SCHEMA_VERSION", "ENV_VAR", "PresetFieldError", "load_preset", "scene_from_dict",
-    "apply_overrides", "parse_override", "list_presets", "preset_dirs", "find_preset",
+    "apply_overrides", "parse_override", "list_presets", "preset_dirs", "find_preset", "load_instrument",
 ]
 
 
@@ -122,7 +131,8 @@ class PresetFieldError(PresetError):
 
 # ------------------------------------------------------------------------ the schema
 
-TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render")
+TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render", "instrument")
+INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s")
 BEAM_KEYS = ("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m", "section", "material", "loss")
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("radius_m",),
@@ -140,7 +150,8 @@ KIND_KEYS: dict[str, tuple[str, ...]] = {
     "force": ("signal", "gain_n"),
 }
 PICKUP_KEYS = ("position_m", "quantity", "direction")
-RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options")
+RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options",
+               "tolerance_cents")
 #: Every registered scheme's scene options (the static tree; each scheme checks its own).
 SCHEME_OPTION_KEYS = tuple(sorted({k for cls in SCHEMES.values() for k in cls.scene_options}))
 
@@ -305,6 +316,11 @@ _RENDER_TYPES: dict[str, Validator] = {
     "oversample": _auto_or_int, "normalize": lambda f, v: _choice(f, v, ("peak", "none")),
     "highpass_hz": _number,
     "scheme_options": _scheme_options,
+    "tolerance_cents": _number,
+}  # fmt: skip
+_INSTRUMENT_TYPES: dict[str, Validator] = {
+    "a4_hz": _number, "pitch_partial": _integer, "velocity_range_db": _number,
+    "damper_t60_s": _number, "steal_ramp_s": _number,
 }  # fmt: skip
 
 
@@ -487,6 +503,13 @@ def _render(data: dict) -> RenderSettings:
     return RenderSettings(**{k: _RENDER_TYPES[k](_dotted(w, k), v) for k, v in t.items()})
 
 
+def _instrument(data: dict) -> InstrumentSettings:
+    w = "instrument"
+    t = _table(w, data.get(w), required=False) or {}
+    _check_keys(t, w, INSTRUMENT_KEYS)
+    return InstrumentSettings(**{k: _INSTRUMENT_TYPES[k](_dotted(w, k), v) for k, v in t.items()})
+
+
 def scene_from_dict(
     data: Mapping,
     *,
@@ -515,6 +538,11 @@ def scene_from_dict(
     PresetError, ParameterError
         Both :class:`~reissner_audio.errors.ReissnerError`; nothing else.
     """
+    return _scene_and_instrument(data, overrides, base_dir, source, default_name)[0]
+
+
+def _scene_and_instrument(data, overrides, base_dir, source, default_name) -> tuple[Scene, InstrumentSettings]:
+    """:func:`scene_from_dict` and the validated ``[instrument]`` table (defaults where absent)."""
     if not isinstance(data, Mapping):
         raise PresetError(f"{source}: a preset is a table of keys, not {_what(data)}")
     data = copy.deepcopy(dict(data))
@@ -531,7 +559,8 @@ def scene_from_dict(
         excitations = [_excitation(t, i, base) for i, t in enumerate(_array("excitation", data.get("excitation")))]
         pickups = [_pickup(t, i) for i, t in enumerate(_array("pickup", data.get("pickup")))]
         render = _render(data)
-        return Scene(beam, excitations, pickups, render, name, description)
+        instrument = _instrument(data)
+        return Scene(beam, excitations, pickups, render, name, description), instrument
     except ReissnerError:
         raise
     except (ArithmeticError, TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
@@ -768,6 +797,17 @@ def load_preset(
     path = find_preset(name_or_path)
     data = _read(path)
     return scene_from_dict(data, overrides=overrides, base_dir=path.resolve().parent, source=str(path), default_name=path.stem)
+
+
+def load_instrument(
+    name_or_path: str | os.PathLike,
+    overrides: Mapping[str, object] | Iterable[tuple[str, object]] | None = None,
+) -> tuple[Scene, InstrumentSettings]:
+    """:func:`load_preset` and the preset's ``[instrument]`` table (notes, damper,
+    velocity; docs/instrument.md), defaults where the preset has none."""
+    path = find_preset(name_or_path)
+    data = _read(path)
+    return _scene_and_instrument(data, overrides, path.resolve().parent, str(path), path.stem)
 
 
 def list_presets() -> list[tuple[str, str]]:

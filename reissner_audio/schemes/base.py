@@ -185,6 +185,12 @@ class Scheme(ABC):
     def _hammers_changed(self) -> None:
         """Hook for schemes that precompute hammer data."""
 
+    def set_extra_drag(self, alpha_per_s: float) -> None:
+        """Add ``alpha_per_s`` (1/s, ≥ 0) to the beam's air drag α from now on: every mode
+        decays ``α/2`` faster (docs/theory.md §7); 0 restores the beam's own losses. An
+        instrument's damper (docs/instrument.md)."""
+        raise ParameterError("scheme", self.name, "a scheme with a variable drag (lgvi, lgvi-planar, modal)")
+
     def set_recording(self, nodes) -> None:
         """Record the state of these nodes after every step (see module docstring)."""
         nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)

@@ -44,6 +44,9 @@ class ExplicitLieGroupScheme(Scheme):
         self._bc = beam.boundary.codes
         self._diag = np.zeros(7)
 
+    def set_extra_drag(self, alpha_per_s: float) -> None:
+        self._drag = self.beam.loss_coefficients[0] + float(alpha_per_s)
+
     def _check_beam(self, beam: Beam) -> None:
         """Refuse a beam the scheme cannot step (``ParameterError``)."""
 

@@ -15,6 +15,33 @@ from ._modal_kernels import modal_advance
 from .base import Diagnostics, Scheme, register_scheme
 
 
+def exact_transitions(omega: np.ndarray, decay: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact per-mode transition ``A (M, 2, 2)`` of ``[q, v]`` over ``dt`` (s, any sign:
+    a negative ``dt`` steps back) and the response ``B (M, 2)`` to a unit modal force
+    held over the step, for ``q̈ + 2γ q̇ + ω² q = p`` (docs/theory.md §5.3)."""
+    w, g = np.asarray(omega, float), np.asarray(decay, float)
+    M = len(w)
+    A, B = np.zeros((M, 2, 2)), np.zeros((M, 2))
+    # [q, v]' = S [q, v] + [0, p], S = [[0, 1], [−ω², −2γ]], p held over the step.
+    # Under-damped modes in closed form; the rest (rigid, over-damped) via expm.
+    wd2 = w * w - g * g
+    ok = wd2 > (1e-3 * w) ** 2
+    wd = np.sqrt(np.where(ok, wd2, 1.0))
+    e, cs, sn = np.exp(-g * dt), np.cos(wd * dt), np.sin(wd * dt)
+    A[:, 0, 0] = e * (cs + g / wd * sn)
+    A[:, 0, 1] = e * sn / wd
+    A[:, 1, 0] = -e * w * w / wd * sn
+    A[:, 1, 1] = e * (cs - g / wd * sn)
+    w2 = np.where(ok, w * w, 1.0)
+    B[:, 0] = (1.0 - A[:, 1, 1] - 2 * g * A[:, 0, 1]) / w2  # S⁻¹(A − I) e2
+    B[:, 1] = A[:, 0, 1]
+    for k in np.flatnonzero(~ok):
+        S = np.array([[0.0, 1.0, 0.0], [-w[k] ** 2, -2 * g[k], 1.0], [0.0, 0.0, 0.0]])
+        E = scipy.linalg.expm(S * dt)
+        A[k], B[k] = E[:2, :2], E[:2, 2]
+    return A, B
+
+
 @register_scheme
 class ModalScheme(Scheme):
     """Modes of the linearised discrete model, each a damped two-pole resonator.
@@ -95,24 +122,12 @@ class ModalScheme(Scheme):
             A[:, 1, 0], A[:, 1, 1] = -w * w * dt, c
             B[:, 0], B[:, 1] = dt * dt, dt
             return A, B
-        # exact: [q, v]' = S [q, v] + [0, p], S = [[0, 1], [−ω², −2γ]], p held over the step.
-        # Under-damped modes in closed form; the rest (rigid, over-damped) via expm.
-        wd2 = w * w - g * g
-        ok = wd2 > (1e-3 * w) ** 2
-        wd = np.sqrt(np.where(ok, wd2, 1.0))
-        e, cs, sn = np.exp(-g * dt), np.cos(wd * dt), np.sin(wd * dt)
-        A[:, 0, 0] = e * (cs + g / wd * sn)
-        A[:, 0, 1] = e * sn / wd
-        A[:, 1, 0] = -e * w * w / wd * sn
-        A[:, 1, 1] = e * (cs - g / wd * sn)
-        w2 = np.where(ok, w * w, 1.0)
-        B[:, 0] = (1.0 - A[:, 1, 1] - 2 * g * A[:, 0, 1]) / w2  # S⁻¹(A − I) e2
-        B[:, 1] = A[:, 0, 1]
-        for k in np.flatnonzero(~ok):
-            S = np.array([[0.0, 1.0, 0.0], [-w[k] ** 2, -2 * g[k], 1.0], [0.0, 0.0, 0.0]])
-            E = scipy.linalg.expm(S * dt)
-            A[k], B[k] = E[:2, :2], E[:2, 2]
-        return A, B
+        return exact_transitions(w, g, dt)
+
+    def set_extra_drag(self, alpha_per_s: float) -> None:
+        alpha, eta = self.beam.loss_coefficients
+        self.decay = 0.5 * (alpha + float(alpha_per_s)) + 0.5 * eta * self.omega**2
+        self._A, self._B = self._transitions()
 
     def _hammers_changed(self) -> None:
         # contact position along d: Σ_i w_i d·(r0_i + R0_i Φ_lin,i q)

@@ -1,0 +1,71 @@
+"""Numba kernel of a linear voice (docs/theory.md §10.4, docs/instrument.md): the modes
+below the output's passband, each stepped exactly at the output rate, heard through
+precomputed modal pickup weights, then the output high-pass. Array-only."""
+from __future__ import annotations
+
+from .._numba import kernel
+
+
+@kernel
+def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, level, frame0, check_every):
+    """Write ``n`` output frames of a free linear voice into ``out[:n]``; return the
+    frame where it fell below its free level (its remaining output is 0), or ``-1``.
+
+    Parameters
+    ----------
+    q, v : (M,)
+        Modal displacement and velocity at the time of the next frame, updated in place.
+    A : (M, 2, 2)
+        Exact one-frame transition of each mode (impulse invariant).
+    wq, wv : (P, M)
+        Output of each pickup per unit ``q`` and ``v``.
+    out : (≥ n, P)
+    hp : (5,), has_hp : bool, hp_state : (P, 2)
+        The output biquad (``_filter_kernels.biquad_inplace`` form) and its state.
+    omega2 : (M,)
+        ω² of each mode (energy ``½(v² + ω² q²)``).
+    level : (4,)
+        ``[flush energy, free energy, energy at the last check (out), spare]`` (J per
+        mass-normalised unit): at every frame ``frame0 + i`` that is a multiple of
+        ``check_every`` a mode below the flush energy is set to exactly 0 (no state
+        ever decays into subnormal numbers) and a voice below the free energy stops.
+    """
+    M = q.shape[0]
+    P = wq.shape[0]
+    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
+    for i in range(n):
+        if (frame0 + i) % check_every == 0:
+            total = 0.0
+            for k in range(M):
+                e = 0.5 * (v[k] * v[k] + omega2[k] * q[k] * q[k])
+                if e < level[0]:
+                    q[k] = 0.0
+                    v[k] = 0.0
+                total += e
+            level[2] = total
+            if total < level[1]:
+                for j in range(i, n):
+                    for p in range(P):
+                        out[j, p] = 0.0
+                for p in range(P):
+                    hp_state[p, 0] = 0.0
+                    hp_state[p, 1] = 0.0
+                for k in range(M):
+                    q[k] = 0.0
+                    v[k] = 0.0
+                return i
+        for p in range(P):
+            y = 0.0
+            for k in range(M):
+                y += wq[p, k] * q[k] + wv[p, k] * v[k]
+            if has_hp:
+                u = y
+                y = b0 * u + hp_state[p, 0]
+                hp_state[p, 0] = b1 * u - a1 * y + hp_state[p, 1]
+                hp_state[p, 1] = b2 * u - a2 * y
+            out[i, p] = y
+        for k in range(M):
+            qk, vk = q[k], v[k]
+            q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
+            v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
+    return -1

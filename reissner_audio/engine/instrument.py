@@ -1,0 +1,310 @@
+"""A polyphonic instrument of one preset: notes, voices, damper, stealing, threads
+(docs/instrument.md, docs/theory.md §10).
+
+Every note plays the preset's scene scaled to its pitch (:mod:`.tuning`); each sounding
+note is a :class:`~reissner_audio.engine.voice.Voice` that starts on the scene's
+nonlinear scheme, is handed to the linear model of the same discretisation once its
+amplitude-dependent shift has stayed below half of ``render.tolerance_cents``, and is
+freed 100 dB below its peak. Plugin contract as :class:`~reissner_audio.Synth`:
+``prepare`` allocates, ``process`` takes any block, ``reset`` clears the state. Events
+are sample accurate (``offset_frames`` into the next block); the output is the same bit
+for bit however it is cut into blocks and whatever the thread count: every decision is
+taken on a fixed grid of frames, and the voices are summed in note order.
+
+Examples
+--------
+>>> import reissner_audio as ra
+>>> inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8}, voices=2, threads=1)
+>>> inst.prepare(48_000, 256)
+>>> inst.note_on(81, 100)
+>>> block = inst.process(256)           # (256, n_channels), physical units (m/s)
+>>> inst.note_off(81, offset_frames=100)
+>>> block = inst.process(256)
+"""
+from __future__ import annotations
+
+import heapq
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..errors import ParameterError
+from .scene import Scene
+from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
+from .voice import FREE, Voice
+
+#: Most tuned voices kept (sounding or not) besides the sounding ones.
+CACHE_VOICES = 16
+
+
+def _frames(value, field: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ParameterError(field, value, "an integer >= 0 (output frames from the start of the next block)")
+    return int(value)
+
+
+class Instrument:
+    """A preset played by notes.
+
+    Parameters
+    ----------
+    scene : Scene
+        The preset's scene: its pitch partial is tuned to each note.
+    settings : InstrumentSettings, optional
+        The preset's ``[instrument]`` table.
+    voices : int
+        Most notes sounding at once (≥ 1); a further note steals the quietest voice
+        (a fade of ``steal_ramp_s``).
+    threads : int, optional
+        Worker threads that advance the voices (default: one per core); any count gives
+        the same output, bit for bit.
+    switching : bool
+        False keeps every voice on the nonlinear scheme for its whole life (the
+        reference the hand-off is measured against; costly).
+    """
+
+    def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
+                 threads: int | None = None, switching: bool = True) -> None:  # fmt: skip
+        if not isinstance(scene, Scene):
+            raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
+        if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
+            raise ParameterError("voices", voices, "an integer from 1 to 128")
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
+            raise ParameterError("threads", threads, "an integer from 1 to 256, or None (one per core)")
+        self.scene = scene
+        self.settings = settings if settings is not None else InstrumentSettings()
+        if not isinstance(self.settings, InstrumentSettings):
+            raise ParameterError("settings", settings, "an InstrumentSettings")
+        self.max_voices = int(voices)
+        self.switching = bool(switching)
+        self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
+        self._tuned: dict[tuple[float, int], TunedScene] = {}
+        self._prepared = False
+        self._pool: ThreadPoolExecutor | None = None
+
+    @classmethod
+    def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
+                    switching: bool = True) -> "Instrument":  # fmt: skip
+        """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
+        ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
+        from ..presets.loader import load_instrument
+
+        scene, settings = load_instrument(name_or_path, overrides)
+        return cls(scene, settings, voices, threads, switching)
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def n_channels(self) -> int:
+        return len(self.scene.pickups)
+
+    def prepare(self, sample_rate_hz: float | None = None, max_block: int = 512) -> None:
+        """Allocate for blocks of at most ``max_block`` frames at ``sample_rate_hz``
+        (default the scene's); voices already tuned are rebuilt at the new rate."""
+        if isinstance(max_block, bool) or not isinstance(max_block, (int, np.integer)) or not 1 <= max_block <= 1 << 16:
+            raise ParameterError("max_block", max_block, "an integer from 1 to 65536")
+        import dataclasses
+
+        fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
+        render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
+        self._scene = dataclasses.replace(self.scene, render=render)
+        self.sample_rate_hz = float(fs)
+        self.max_block = int(max_block)
+        self._voices: dict[int, Voice] = {}
+        self._out = np.zeros((self.max_block, self.n_channels))
+        if self._pool is None and self.threads > 1:
+            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="reissner-voice")
+        self._prepared = True
+        self.reset()
+
+    def reset(self) -> None:
+        """Silence, time 0, no pending event, pedal up; tuning and voices kept."""
+        self._require_prepared()
+        for v in self._voices.values():
+            v.reset()
+            v.frames_alive = {k: 0 for k in v.frames_alive}
+        self._frames = 0
+        self._events: list = []
+        self._seq = 0
+        self._sustain = False
+        self._held: set[int] = set()  # keys down
+        self._stolen: set[int] = set()
+
+    def close(self) -> None:
+        """Stop the worker threads (also at garbage collection)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    @property
+    def frames_done(self) -> int:
+        return self._frames
+
+    @property
+    def latency_frames(self) -> float:
+        """The anti-alias filter's delay (output frames) of every note."""
+        return next(iter(self._voices.values())).synth.latency_frames if self._voices else float("nan")
+
+    # ------------------------------------------------------------------ tuning
+    def tuned(self, note: int) -> TunedScene:
+        """The scene scaled to sound ``note`` (cached; docs/instrument.md)."""
+        note = check_note(note)
+        self._require_prepared()
+        key = (self.sample_rate_hz, note)
+        if key not in self._tuned:
+            hz = note_hz(note, self.settings.a4_hz)
+            self._tuned[key] = tune_scene(self._scene, hz, self.settings.pitch_partial, field="note")
+        return self._tuned[key]
+
+    def voice(self, note: int) -> Voice:
+        """The (cached) voice of ``note``; built, and compiled, on first use."""
+        v = self._voices.get(note)
+        if v is None:
+            tuned = self.tuned(note)
+            v = Voice(tuned, self.sample_rate_hz, self.max_block, self._scene.render.tolerance_cents,
+                      self.settings.damper_drag_per_s, self.switching)  # fmt: skip
+            self._evict()
+            self._voices[note] = v
+        return v
+
+    def preload(self, notes) -> None:
+        """Tune and build the voices of these notes now (not at their first note-on)."""
+        for n in notes:
+            self.voice(check_note(n))
+
+    def _evict(self) -> None:
+        idle = [n for n, v in self._voices.items() if not v.sounding]
+        while len(self._voices) >= CACHE_VOICES + self.max_voices and idle:
+            del self._voices[idle.pop(0)]
+
+    # ------------------------------------------------------------------ events
+    def _queue(self, offset_frames: int, kind: str, *args) -> None:
+        heapq.heappush(self._events, (self._frames + offset_frames, self._seq, kind, args))
+        self._seq += 1
+
+    def note_on(self, note: int, velocity: int, offset_frames: int = 0) -> None:
+        """Strike ``note`` (0–127) at ``velocity`` (1–127), ``offset_frames`` into the
+        next block. The note is tuned now (a refused note changes nothing)."""
+        self._require_prepared()
+        note, velocity = check_note(note), check_velocity(velocity)
+        offset = _frames(offset_frames, "offset_frames")
+        self.voice(note)  # tune and build now: a bad note is refused here
+        self._queue(offset, "on", note, velocity)
+
+    def note_off(self, note: int, offset_frames: int = 0) -> None:
+        """Release ``note``: the damper acts (unless the sustain pedal is down)."""
+        self._require_prepared()
+        note = check_note(note)
+        self._queue(_frames(offset_frames, "offset_frames"), "off", note)
+
+    def sustain(self, on: bool, offset_frames: int = 0) -> None:
+        """Sustain pedal (MIDI CC64): down keeps released notes undamped until it is up."""
+        self._require_prepared()
+        if not isinstance(on, (bool, np.bool_)):
+            raise ParameterError("sustain", on, "True (pedal down) or False")
+        self._queue(_frames(offset_frames, "offset_frames"), "sustain", bool(on))
+
+    def all_notes_off(self, offset_frames: int = 0) -> None:
+        """Release every note and lift the pedal."""
+        self._require_prepared()
+        self._queue(_frames(offset_frames, "offset_frames"), "all_off")
+
+    def _apply(self, kind: str, args) -> None:
+        if kind == "on":
+            note, velocity = args
+            self._held.add(note)
+            v = self.voice(note)
+            if not v.sounding or note in self._stolen:
+                self._stolen.discard(note)
+                self._make_room(note)
+            v.strike(self.settings.velocity_gain(velocity))
+        elif kind == "off":
+            (note,) = args
+            self._held.discard(note)
+            v = self._voices.get(note)
+            if v is not None and not self._sustain:
+                v.release()
+        elif kind == "sustain":
+            (self._sustain,) = args
+            if not self._sustain:
+                for n, v in self._voices.items():
+                    if n not in self._held:
+                        v.release()
+        elif kind == "all_off":
+            self._held.clear()
+            self._sustain = False
+            for v in self._voices.values():
+                v.release()
+
+    def _make_room(self, note: int) -> None:
+        """Steal the quietest voice if ``voices`` notes sound already."""
+        live = [n for n, v in sorted(self._voices.items()) if v.sounding and n not in self._stolen and n != note]
+        if len(live) < self.max_voices:
+            return
+        quietest = min(live, key=lambda n: (self._voices[n].energy, n))
+        self._voices[quietest].fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
+        self._stolen.add(quietest)
+
+    # ----------------------------------------------------------------- process
+    def process(self, n_frames: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Render the next ``n_frames`` frames, applying the queued events at their frames.
+
+        Returns
+        -------
+        ndarray (n_frames, n_channels)
+            The sum of the voices (pickup units, e.g. m/s), in note order.
+        """
+        self._require_prepared()
+        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
+            raise ParameterError("n_frames", n_frames, "an integer >= 0")
+        if out is None:
+            out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
+        elif out.shape[0] < n_frames or out.shape[1:] != (self.n_channels,):
+            raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
+        done = 0
+        end = self._frames + n_frames
+        while done < n_frames:
+            while self._events and self._events[0][0] <= self._frames:
+                _, _, kind, args = heapq.heappop(self._events)
+                self._apply(kind, args)
+            nxt = self._events[0][0] if self._events else end
+            m = min(end, nxt, self._frames + self.max_block) - self._frames
+            self._segment(m, out[done : done + m])
+            done += m
+        return out[:n_frames]
+
+    def _segment(self, m: int, out: np.ndarray) -> None:
+        """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
+        active = [(n, v) for n, v in sorted(self._voices.items()) if v.sounding]
+        f0 = self._frames
+        if self._pool is not None and len(active) > 1:
+            blocks = list(self._pool.map(lambda nv: nv[1].process(m, f0), active))
+        else:
+            blocks = [v.process(m, f0) for _, v in active]
+        out[:] = 0.0
+        for b in blocks:
+            out += b
+        for n, v in active:
+            if not v.sounding:
+                self._stolen.discard(n)
+        self._frames += m
+
+    # -------------------------------------------------------------- reporting
+    def voice_time_s(self) -> dict[str, float]:
+        """Voice-seconds spent nonlinear, linear and free since the last reset, over
+        the voices built."""
+        tot = {"nonlinear": 0.0, "linear": 0.0, "free": 0.0}
+        for v in self._voices.values():
+            for k, f in v.frames_alive.items():
+                tot[k] += f / self.sample_rate_hz
+        return tot
+
+    def _require_prepared(self) -> None:
+        if not self._prepared:
+            raise ParameterError("Instrument", "not prepared", "prepared first: call prepare(sample_rate_hz, max_block)")
