@@ -28,7 +28,8 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
         ``[flush energy, free energy, energy at the last check (out), spare]`` (J per
         mass-normalised unit): at every frame ``frame0 + i`` that is a multiple of
         ``check_every`` a mode below the flush energy is set to exactly 0 (no state
-        ever decays into subnormal numbers) and a voice below the free energy stops.
+        ever decays into subnormal numbers, nor does the high-pass state) and a voice
+        below the free energy, or with every mode zeroed, stops.
     """
     M = q.shape[0]
     P = wq.shape[0]
@@ -43,7 +44,11 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
                     v[k] = 0.0
                 total += e
             level[2] = total
-            if total < level[1]:
+            for p in range(P):  # the high-pass's own tail: never subnormal either
+                for c in range(2):
+                    if abs(hp_state[p, c]) < 1e-200:
+                        hp_state[p, c] = 0.0
+            if total < level[1] or total == 0.0:
                 for j in range(i, n):
                     for p in range(P):
                         out[j, p] = 0.0

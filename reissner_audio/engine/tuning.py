@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -42,7 +43,7 @@ TUNING_CENTS = 0.01
 #: The longest secant iteration; a scene that needs more is refused.
 MAX_TUNING_STEPS = 24
 #: A beam shorter than this many times its largest section dimension is no longer a beam.
-MIN_SLENDERNESS = 5.0
+MIN_SLENDERNESS = 2.5
 #: Relative size below which a mode is not heard by the pickups.
 HEARD_REL = 1e-6
 
@@ -221,9 +222,10 @@ class TunedScene:
     scale: float
 
 
+@lru_cache(maxsize=256)
 def tune_scene(scene: Scene, target_hz: float, pitch_partial: int = 1, field: str = "note") -> TunedScene:
     """Scale ``scene`` along its length so that its pitch partial sounds ``target_hz``
-    within :data:`TUNING_CENTS` (module doc).
+    within :data:`TUNING_CENTS` (module doc); cached.
 
     Raises
     ------
@@ -247,7 +249,10 @@ def tune_scene(scene: Scene, target_hz: float, pitch_partial: int = 1, field: st
             raise ParameterError(field, f"{target_hz:.6g} Hz",
                                  f"a pitch reachable with a beam from {L_min:.3g} m ({MIN_SLENDERNESS:g}× its section) "
                                  f"to 1000 m (it needs {L:.3g} m)")  # fmt: skip
-        tuned = scaled_scene(scene, L) if L != L0 else scene
+        try:
+            tuned = scaled_scene(scene, L) if L != L0 else scene
+        except ParameterError as exc:  # e.g. a step the scheme cannot take
+            raise ParameterError(field, f"{target_hz:.6g} Hz", f"a pitch the model can play ({exc})") from None
         f = pitch_partial_hz(tuned, pitch_partial)
         off = 1200.0 * math.log2(f / target_hz)
         if abs(off) < TUNING_CENTS:

@@ -184,6 +184,7 @@ _TREE: dict[str, Any] = {
     "excitation": [_leaves(_union(EXCITATION_KEYS, *KIND_KEYS.values()))],
     "pickup": [_leaves(PICKUP_KEYS)],
     "render": {**_leaves(RENDER_KEYS), "scheme_options": _leaves(SCHEME_OPTION_KEYS)},  # a table, not a leaf
+    "instrument": _leaves(INSTRUMENT_KEYS),
 }  # fmt: skip
 
 _UNITS = (  # longest suffix first

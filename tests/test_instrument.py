@@ -1,0 +1,184 @@
+"""The Instrument: tuning, the nonlinear → linear hand-off, block/thread invariance,
+stealing, damper, sustain, bad input (docs/instrument.md, docs/theory.md §10)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.engine import voice as voice_mod
+from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
+from reissner_audio.model.linear import linear_model
+
+FS = 48_000
+SMALL = {"beam.elements": 8}
+
+
+def _instrument(overrides=None, **kw):
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {**SMALL, **(overrides or {})}, **kw)
+    inst.prepare(FS, 256)
+    return inst
+
+
+def _play(inst, frames, events=(), block=256):
+    """Render ``frames`` with events ``(frame, method, args)`` placed sample-accurately."""
+    out = np.zeros((frames, inst.n_channels))
+    pending = sorted(events, key=lambda e: e[0])
+    done = 0
+    while done < frames:
+        m = min(block, frames - done) if np.isscalar(block) else min(next(block), frames - done)
+        while pending and pending[0][0] < done + m:
+            f, name, args = pending.pop(0)
+            getattr(inst, name)(*args, offset_frames=f - done)
+        inst.process(m, out=out[done : done + m])
+        done += m
+    return out
+
+
+def _peak_hz(x, lo, hi):
+    """Frequency (Hz) of the largest spectral peak in [lo, hi]: Hann window, zero-padded
+    FFT, parabolic interpolation of the log magnitude."""
+    n = 1 << 21
+    X = np.log(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300)
+    f = np.fft.rfftfreq(n, 1 / FS)
+    band = np.flatnonzero((f > lo) & (f < hi))
+    i = band[np.argmax(X[band])]
+    d = 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])
+    return f[i] + d * (f[1] - f[0])
+
+
+def cents(a, b):
+    return 1200 * math.log2(a / b)
+
+
+def test_every_note_of_a_range_is_tuned_within_a_tenth_of_a_cent():
+    inst = _instrument()
+    for note in range(76, 101, 3):
+        tuned = inst.tuned(note)
+        f = pitch_partial_hz(tuned.scene)  # the tuned scene's own linear model
+        target = 440.0 * 2 ** ((note - 69) / 12)
+        assert abs(cents(f, target)) < 0.1, note
+    assert abs(cents(note_hz(69, 442.0), 442.0)) < 1e-12
+
+
+def test_a_note_sounds_its_pitch_within_a_cent_measured_from_its_spectrum():
+    inst = _instrument()
+    y = _play(inst, FS // 2, [(0, "note_on", (81, 1))])[:, 0]
+    f = _peak_hz(y[2000:], 600, 1200)
+    assert abs(cents(f, 880.0)) < 1.0
+
+
+def _switch_pair(velocity):
+    y = [_play(_instrument(switching=s, threads=1), FS // 2, [(0, "note_on", (81, velocity))]) for s in (True, False)]
+    return y
+
+
+def test_the_hand_off_is_inaudible_against_the_all_nonlinear_voice():
+    inst = _instrument(threads=1)
+    a = _play(inst, FS // 2, [(0, "note_on", (81, 127))])
+    b = _play(_instrument(threads=1, switching=False), FS // 2, [(0, "note_on", (81, 127))])
+    share = inst.voice_time_s()
+    assert share["linear"] > 0.9 * 0.5  # it did hand off, early
+    sw = int(round(share["nonlinear"] * FS))
+    peak = np.abs(b).max()
+    # the tail (after the hand-off) within -60 dB of the peak
+    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
+    # every partial below 5 kHz at the same frequency (within the 1-cent tolerance)
+    X = np.abs(np.fft.rfft(b[:, 0] * np.hanning(len(b))))
+    f = np.fft.rfftfreq(len(b), 1 / FS)
+    peaks = [i for i in range(2, len(f) - 1) if f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
+    assert peaks
+    for i in peaks:
+        fa, fb = _peak_hz(a[:, 0], f[i] - 20, f[i] + 20), _peak_hz(b[:, 0], f[i] - 20, f[i] + 20)
+        assert abs(cents(fa, fb)) < 1.0
+    # no step at the hand-off larger than the signal's own sample-to-sample change
+    step = np.abs(np.diff(a, axis=0))
+    assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_output_is_bit_identical_whatever_the_blocks_and_threads(threads):
+    ev = [(0, "note_on", (81, 90)), (37, "note_on", (84, 127)), (700, "note_off", (81,)), (1500, "note_on", (88, 60)),
+          (2100, "sustain", (True,)), (2200, "note_off", (84,)), (2900, "sustain", (False,))]
+    ref = _play(_instrument(threads=1), 4096, ev, block=256)
+    rng = np.random.default_rng(3)
+    sizes = iter(list(rng.integers(0, 300, 200)))
+    got = _play(_instrument(threads=threads), 4096, ev, block=sizes)
+    assert np.array_equal(ref, got)
+    assert np.abs(ref).max() > 0
+
+
+def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch):
+    monkeypatch.setattr(voice_mod, "FREE_DB", 1e9)  # never freed: the flush alone keeps it normal
+    inst = _instrument(threads=1)
+    _play(inst, 512, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    assert v.mode == "linear"
+    out = np.zeros((FS, inst.n_channels))
+    for _ in range(60):
+        inst.process(FS, out=out)
+    for a in (v.qm, v.vm, v.hp_state):
+        tiny = a[(a != 0) & (np.abs(a) < np.finfo(float).tiny)]
+        assert tiny.size == 0
+    assert np.count_nonzero(v.qm) < len(v.qm)  # the flush zeroed modes
+
+
+def test_a_voice_is_freed_100_dB_below_its_peak():
+    inst = _instrument(threads=1)
+    _play(inst, 512, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    peak = v.peak
+    while v.sounding:
+        inst.process(4096)
+    assert v.level[2] < peak * 1e-10 * 1.001
+    assert inst.frames_done < 20 * FS
+
+
+def test_the_damper_decays_at_its_t60():
+    t60 = 0.2
+    a = _play(_instrument({"instrument.damper_t60_s": t60}), FS // 2, [(0, "note_on", (81, 100)), (4800, "note_off", (81,))])
+    b = _play(_instrument({"instrument.damper_t60_s": t60}), FS // 2, [(0, "note_on", (81, 100))])
+    t = 0.2  # s after the release: a extra -60 dB per T60 against b (the same partials)
+    i0, i1 = 4800 + 2400, 4800 + int(t * FS) + 2400
+    r = lambda y, i: np.sqrt(np.mean(y[i - 1200 : i + 1200] ** 2))
+    extra_db = 20 * np.log10((r(a, i1) / r(a, i0)) / (r(b, i1) / r(b, i0)))
+    assert extra_db == pytest.approx(-60 * (i1 - i0) / FS / t60, abs=1.0)
+
+
+def test_sustain_holds_the_damper_until_the_pedal_is_up():
+    ev = [(0, "note_on", (81, 100)), (100, "sustain", (True,)), (1000, "note_off", (81,))]
+    a = _play(_instrument(), 6000, ev)
+    b = _play(_instrument(), 6000, ev[:1])
+    assert np.array_equal(a, b)
+    c = _play(_instrument(), 6000, ev + [(3000, "sustain", (False,))])
+    assert np.array_equal(c[:3000], b[:3000]) and np.abs(c[5000:]).max() < 0.5 * np.abs(b[5000:]).max()
+
+
+def test_stealing_fades_the_quietest_voice_without_a_click():
+    inst = _instrument({"instrument.steal_ramp_s": 0.005}, voices=1)
+    y = _play(inst, 9600, [(0, "note_on", (84, 127)), (4800, "note_on", (88, 127))])
+    old = inst._voices[84]
+    assert not old.sounding and inst._voices[88].sounding
+    ref = _play(_instrument(voices=1), 4800 + 240, [(0, "note_on", (84, 127))])[4800:]
+    new = _play(_instrument(voices=1), 240, [(0, "note_on", (88, 127))])
+    ramp = 1 - np.arange(1, 241) / 240
+    assert np.allclose(y[4800:5040], ref * ramp[:, None] + new, atol=1e-12 * np.abs(y).max())
+
+
+def test_bad_input_names_the_field_and_changes_nothing():
+    inst = _instrument()
+    for call, field in [
+        (lambda: inst.note_on(128, 64), "note"), (lambda: inst.note_on(60, 0), "velocity"),
+        (lambda: inst.note_on(60, 128), "velocity"), (lambda: inst.note_off(-1), "note"),
+        (lambda: inst.note_on(60, 64, offset_frames=-1), "offset_frames"), (lambda: inst.note_on(127, 64), "note"),
+        (lambda: ra.Instrument.from_preset("glockenspiel-bar", voices=0), "voices"),
+        (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.a4_hz": 10.0}), "instrument.a4_hz"),
+        (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.pitch_partial": 0}), "instrument.pitch_partial"),
+        (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"render.tolerance_cents": 0.0}), "render.tolerance_cents"),
+    ]:
+        with pytest.raises(ra.ParameterError) as e:
+            call()
+        assert e.value.field == field
+    assert np.all(inst.process(256) == 0.0)
