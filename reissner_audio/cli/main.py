@@ -456,6 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     c.set_defaults(func=cmd_compare)
     _add_validate_parser(sub)
+    from .midi import register as register_midi
+
+    register_midi(sub)
     b = sub.add_parser("bench", help="real-time factor and 99th-percentile block time of presets")
     b.add_argument("presets", nargs="*", help="preset names (default: all shipped presets)")
     b.add_argument("--seconds", type=float, default=0.5, help="audio rendered per preset (s)")
