@@ -182,3 +182,15 @@ def test_bad_input_names_the_field_and_changes_nothing():
             call()
         assert e.value.field == field
     assert np.all(inst.process(256) == 0.0)
+
+
+def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme():
+    ev = [(0, "note_on", (81, 60)), (12000, "note_on", (81, 127))]
+    inst = _instrument(threads=1)
+    a = _play(inst, 12000, ev[:1])
+    v = inst._voices[81]
+    assert v.mode == "linear"
+    a = np.vstack([a, _play(inst, 12000, [(0, "note_on", (81, 127))])])
+    assert 0 < inst.voice_time_s()["nonlinear"] * FS - 512 < 12000  # it ran nonlinear again, then linear
+    b = _play(_instrument(threads=1, switching=False), 24000, ev)
+    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60

@@ -4,6 +4,7 @@ precomputed modal pickup weights, then the output high-pass. Array-only."""
 from __future__ import annotations
 
 from .._numba import kernel
+from ..model.lie import dcayinvT_s
 
 
 @kernel
@@ -74,3 +75,37 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
             q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
             v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
     return -1
+
+
+@kernel
+def dcayinv_rows(delta, D):
+    """``D[j] = dτ⁻¹_{δ_j}`` (6×6, right-trivialised, ``model.lie.dcayinv_matrix``) of
+    every node's perturbation ``delta (n, 6)``."""
+    for j in range(delta.shape[0]):
+        x = delta[j]
+        for i in range(6):
+            e = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+            e[i] = 1.0
+            row = dcayinvT_s(x[0], x[1], x[2], x[3], x[4], x[5], e[0], e[1], e[2], e[3], e[4], e[5])
+            for k in range(6):
+                D[j, i, k] = row[k]
+
+
+@kernel
+def modal_history(q, v, A1, wq, wv, hist):
+    """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` steps by the
+    one-step inverse ``A1 (M, 2, 2)``, for ``j = L−2 … 0`` (a decimator's history, oldest
+    first); ``q, v`` are not changed."""
+    M, P = q.shape[0], wq.shape[0]
+    a = q.copy()
+    b = v.copy()
+    for j in range(hist.shape[0] - 1, -1, -1):
+        for p in range(P):
+            y = 0.0
+            for k in range(M):
+                y += wq[p, k] * a[k] + wv[p, k] * b[k]
+            hist[j, p] = y
+        for k in range(M):
+            ak, bk = a[k], b[k]
+            a[k] = A1[k, 0, 0] * ak + A1[k, 0, 1] * bk
+            b[k] = A1[k, 1, 0] * ak + A1[k, 1, 1] * bk

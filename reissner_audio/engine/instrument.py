@@ -281,7 +281,7 @@ class Instrument:
 
     def _segment(self, m: int, out: np.ndarray) -> None:
         """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
-        active = [(n, v) for n, v in sorted(self._voices.items()) if v.sounding]
+        active = [(n, v) for n, v in sorted(self._voices.items()) if v.mode != FREE]
         f0 = self._frames
         if self._pool is not None and len(active) > 1:
             blocks = list(self._pool.map(lambda nv: nv[1].process(m, f0), active))

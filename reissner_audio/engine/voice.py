@@ -29,10 +29,10 @@ import numpy as np
 from ..audio.decimate import default_passband_hz, design_antialias_fir
 from ..model.beam import rest_configuration
 from ..model._discrete import compute_strains
-from ..model.lie import dcayinv_matrix, quat_to_matrix
+from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
-from ._voice_kernels import linear_voice_advance
+from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
 from .planner import nonlinear_shift_cents
 from .synth import Synth, _butterworth_highpass
 from .tuning import TunedScene, pickup_mode_weights, scaled_excitation
@@ -53,6 +53,16 @@ def _qmul(a, b):
     """Quaternion products of rows ``a ⊗ b`` (w first)."""
     aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
     return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)])
+
+
+def _cay_rows(x):
+    """Cayley map of rows ``x = (ω, v)``: ``(n, 7)`` quaternion and translation (model.lie.cay_s)."""
+    w, v = x[:, :3], x[:, 3:]
+    ww = np.sum(w * w, axis=1, keepdims=True)
+    s = 1.0 / np.sqrt(1.0 + 0.25 * ww)
+    c = s * s
+    t = c * (v + 0.5 * np.cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
+    return np.hstack([s, 0.5 * w * s, t])
 
 
 def _conj(q):
@@ -135,7 +145,17 @@ class Voice:
         self.buf = np.zeros((max_block, P))
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
+        self._compile()
         self.reset()
+
+    def _compile(self) -> None:
+        """Run every kernel once (on scratch copies) so that no block compiles."""
+        M = len(self.omega)
+        q, v, hp = np.zeros(M), np.zeros(M), np.zeros_like(self.hp_state)
+        linear_voice_advance(q, v, self.A, self.wq, self.wv, 1, self.buf, self.hp, self.has_hp, hp, self.omega2,
+                             np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
+        dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
+        modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -202,7 +222,12 @@ class Voice:
         p = np.einsum("jba,jb->ja", self.R0, r - self.r0)  # R0ᵀ (r − r0)
         w = 2.0 * rel[:, 1:] / rel[:, :1]
         delta = np.hstack([w, p - 0.5 * np.cross(w, p)])
-        ddelta = np.array([dcayinv_matrix(d) @ x for d, x in zip(delta, xi)]) if exact else xi
+        if exact:
+            D = np.empty((len(delta), 6, 6))
+            dcayinv_rows(delta, D)
+            ddelta = np.einsum("jik,jk->ji", D, xi)
+        else:
+            ddelta = xi
         qm = self.m_phi.T @ delta.ravel()
         vm = self.m_phi.T @ ddelta.ravel()
         if not self.leapfrog:  # the scheme's velocity is half a step old: move it on
@@ -232,8 +257,6 @@ class Voice:
     def _nonlinear_state(self) -> dict:
         """A synth state (at the synth's time of the next frame) from the linear voice:
         the exp map and the decimator's history from the linear model (module doc)."""
-        from ..model.lie import cay_s
-
         qm, vm = self._advance_modal(self.qm, self.vm, self.shift_steps)
         g = self._gamma_now()
         beam = self.scene.beam
@@ -242,14 +265,16 @@ class Voice:
         def config(qmod, vmod):
             delta = (self.phi @ qmod).reshape(n, 6)
             dd = (self.phi @ vmod).reshape(n, 6)
-            t = np.array([cay_s(*d) for d in delta])
+            t = _cay_rows(delta)
             qq = _qmul(self.q0, t[:, :4])
             rr = self.r0 + np.einsum("jab,jb->ja", self.R0, t[:, 4:])
             return delta, dd, qq, rr
 
         vhalf = vm if self.leapfrog else vm - 0.5 * self.dt * (-self.omega2 * qm - 2 * g * vm)  # the scheme's velocity
         delta, dd, qq, rr = config(qm, vhalf)
-        xi = np.array([np.linalg.solve(dcayinv_matrix(d), x) for d, x in zip(delta, dd)])
+        D = np.empty((n, 6, 6))
+        dcayinv_rows(delta, D)
+        xi = np.linalg.solve(D, dd[:, :, None])[:, :, 0]
         q_prev, v_prev = self._advance_modal(qm, vm, -1)
         _, _, qp, rp = config(q_prev, v_prev)
         if self.planar:  # in-plane to round-off: make it exactly so
@@ -265,11 +290,7 @@ class Voice:
         # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
         L = self.taps_len
         hist = np.zeros((L - 1, len(self.scene.pickups)))
-        A1 = self._transition(g, -1)
-        a, b = qm.copy(), vm.copy()
-        for j in range(L - 2, -1, -1):
-            hist[j] = self.raw_q @ a + self.raw_v @ b
-            a, b = A1[:, 0, 0] * a + A1[:, 0, 1] * b, A1[:, 1, 0] * a + A1[:, 1, 1] * b
+        modal_history(qm, vm, self._transition(g, -1), self.raw_q, self.raw_v, hist)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
         state["pickup_prev"] = self.vel_w @ vm
@@ -310,35 +331,36 @@ class Voice:
         """The next ``n`` frames (``frame0``: the global frame of the first) into
         :attr:`buf`; returns ``buf[:n]``."""
         out = self.buf[:n]
-        done = 0
-        while done < n:
-            if self.mode == FREE:
-                out[done:] = 0.0
-                self.frames_alive[FREE] += n - done
-                break
-            if self.mode == LINEAR:
-                m = n - done
-                A = self.A_damped if self.released else self.A
-                k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done:], self.hp, self.has_hp,
-                                         self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
-                self.energy = self.level[2]
-                if k >= 0:
-                    self.frames_alive[LINEAR] += k
-                    self.reset_to_free()
-                    self.frames_alive[FREE] += m - k
-                else:
-                    self.frames_alive[LINEAR] += m
-                break
-            f = frame0 + done
-            m = min(n - done, HOP_FRAMES - f % HOP_FRAMES)
-            self.synth.process(m, out=out[done : done + m])
-            self.frames_alive[NONLINEAR] += m
-            done += m
-            if (frame0 + done) % HOP_FRAMES == 0:
-                self._check()
-        if self.gain != 1.0 or self.gain_target != 1.0:
+        alive = self.frames_alive
+        if self.mode == LINEAR:  # the common case, kept short
+            self._linear(out, frame0)
+        elif self.mode == FREE:
+            out[:] = 0.0
+        else:
+            done = 0
+            while done < n:
+                if self.mode != NONLINEAR:  # handed off at the last boundary
+                    self._linear(out[done:], frame0 + done)
+                    break
+                m = min(n - done, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)
+                self.synth.process(m, out=out[done : done + m])
+                alive[NONLINEAR] += m
+                done += m
+                if (frame0 + done) % HOP_FRAMES == 0:
+                    self._check()
+        if self.gain_target != 1.0 or self.gain != 1.0:
             self._apply_gain(out)
         return out
+
+    def _linear(self, out: np.ndarray, frame0: int) -> None:
+        n = out.shape[0]
+        k = linear_voice_advance(self.qm, self.vm, self.A_damped if self.released else self.A, self.wq, self.wv, n,
+                                 out, self.hp, self.has_hp, self.hp_state, self.omega2, self.level, frame0,
+                                 HOP_FRAMES)  # fmt: skip
+        self.energy = self.level[2]
+        self.frames_alive[LINEAR] += n if k < 0 else k
+        if k >= 0:
+            self.reset_to_free()
 
     def _apply_gain(self, out: np.ndarray) -> None:
         n = out.shape[0]
