@@ -177,11 +177,23 @@ def test_bad_input_names_the_field_and_changes_nothing():
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.a4_hz": 10.0}), "instrument.a4_hz"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.pitch_partial": 0}), "instrument.pitch_partial"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"render.tolerance_cents": 0.0}), "render.tolerance_cents"),
+        (lambda: _instrument({"render.scheme": "intrinsic"}).note_on(81, 64), "render.scheme"),
     ]:
         with pytest.raises(ra.ParameterError) as e:
             call()
         assert e.value.field == field
     assert np.all(inst.process(256) == 0.0)
+
+
+@pytest.mark.parametrize("scheme", ["modal", "modal-leapfrog"])
+def test_a_voice_on_a_linear_scheme_hands_off_too(scheme):
+    ov = {"render.model": "linear", "render.scheme": scheme}
+    ev = [(0, "note_on", (81, 127)), (12000, "note_on", (81, 90))]
+    inst = _instrument(ov, threads=1)
+    a = _play(inst, FS // 2, ev)
+    b = _play(_instrument(ov, threads=1, switching=False), FS // 2, ev)
+    assert inst.voice_time_s()["linear"] > 0.4
+    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -80
 
 
 def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme():

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from ..audio.decimate import default_passband_hz, design_antialias_fir
+from ..errors import ParameterError
 from ..model.beam import rest_configuration
 from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
@@ -46,7 +47,15 @@ FREE_DB, FLUSH_DB = 100.0, 130.0
 
 FREE, NONLINEAR, LINEAR = "free", "nonlinear", "linear"
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
-LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar")
+LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
+#: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
+MODAL_SCHEMES = ("modal", "modal-leapfrog")
+
+
+def _check_scheme(name: str) -> None:
+    if name not in LEAPFROG_SCHEMES + MODAL_SCHEMES:
+        raise ParameterError("render.scheme", name,
+                             f"a scheme an instrument's voice can hand to its linear model: {sorted(LEAPFROG_SCHEMES + MODAL_SCHEMES)}")  # fmt: skip
 
 
 def _qmul(a, b):
@@ -89,6 +98,8 @@ class Voice:
     def __init__(self, tuned: TunedScene, sample_rate_hz: float, max_block: int, tolerance_cents: float,
                  damper_drag_per_s: float, switching: bool = True) -> None:  # fmt: skip
         self.tuned = tuned
+        if tuned.scene.render.model != "auto":
+            _check_scheme(tuned.scene.render.scheme_name)
         self.synth = Synth(tuned.scene)
         self.synth.prepare(sample_rate_hz, max_block)
         self.fs = float(sample_rate_hz)
@@ -113,6 +124,8 @@ class Voice:
         # an explicit scheme's own time map (docs/theory.md §5.4): the voice steps the
         # linearised scheme, K steps per frame, so it keeps the scheme's partials exactly
         self.leapfrog = syn.scheme_name in LEAPFROG_SCHEMES
+        self.modal = syn.scheme_name in MODAL_SCHEMES
+        _check_scheme(syn.scheme_name)  # a planned one
         self.K = syn.oversample
         self.A = self._transition(self.gamma, self.K)
         self.A_damped = self._transition(self.gamma_damped, self.K)
@@ -216,6 +229,9 @@ class Voice:
     def _modal_from_synth(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the synth's state now (log map; ``exact``: with dτ⁻¹)."""
         st = self.synth.get_state()["scheme"]
+        if self.modal:  # the same modes, ascending: ours are the first (the passband's)
+            M = len(self.omega)
+            return st["qm"][:M].copy(), st["vm"][:M].copy()
         q, r, xi = st["q"], st["r"], st["xi"]
         rel = _qmul(_conj(self.q0), q)
         rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
@@ -228,11 +244,7 @@ class Voice:
             ddelta = np.einsum("jik,jk->ji", D, xi)
         else:
             ddelta = xi
-        qm = self.m_phi.T @ delta.ravel()
-        vm = self.m_phi.T @ ddelta.ravel()
-        if not self.leapfrog:  # the scheme's velocity is half a step old: move it on
-            vm += 0.5 * self.dt * (-self.omega2 * qm - 2 * self._gamma_now() * vm)
-        return qm, vm
+        return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
 
     def _gamma_now(self) -> np.ndarray:
         return self.gamma_damped if self.released else self.gamma
@@ -261,6 +273,28 @@ class Voice:
         g = self._gamma_now()
         beam = self.scene.beam
         n = beam.nodes
+        state = self.synth.get_state()
+        if self.modal:
+            M = len(self.omega)
+            for key, x in (("qm", qm), ("vm", vm)):
+                state["scheme"][key][:] = 0.0
+                state["scheme"][key][:M] = x
+        else:
+            state["scheme"].update(self._configuration(qm, vm))
+        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
+        L = self.taps_len
+        hist = np.zeros((L - 1, len(self.scene.pickups)))
+        modal_history(qm, vm, self._transition(g, -1), self.raw_q, self.raw_v, hist)
+        state["decimator"]["history"] = hist
+        state["highpass"] = self.hp_state.copy()
+        state["pickup_prev"] = self.vel_w @ vm
+        return state
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
+        map, docs/theory.md §10.2); ``vm`` in the scheme's own (half-step) sense."""
+        beam = self.scene.beam
+        n = beam.nodes
 
         def config(qmod, vmod):
             delta = (self.phi @ qmod).reshape(n, 6)
@@ -270,8 +304,7 @@ class Voice:
             rr = self.r0 + np.einsum("jab,jb->ja", self.R0, t[:, 4:])
             return delta, dd, qq, rr
 
-        vhalf = vm if self.leapfrog else vm - 0.5 * self.dt * (-self.omega2 * qm - 2 * g * vm)  # the scheme's velocity
-        delta, dd, qq, rr = config(qm, vhalf)
+        delta, dd, qq, rr = config(qm, vm)
         D = np.empty((n, 6, 6))
         dcayinv_rows(delta, D)
         xi = np.linalg.solve(D, dd[:, :, None])[:, :, 0]
@@ -285,16 +318,7 @@ class Voice:
             xi[:, [0, 1, 5]] = 0.0
         sp = np.zeros((n - 1, 6))
         compute_strains(qp, rp, beam.strain_map_code, sp)
-        state = self.synth.get_state()
-        state["scheme"].update(q=qq, r=rr, xi=xi, strain_prev=sp)
-        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
-        L = self.taps_len
-        hist = np.zeros((L - 1, len(self.scene.pickups)))
-        modal_history(qm, vm, self._transition(g, -1), self.raw_q, self.raw_v, hist)
-        state["decimator"]["history"] = hist
-        state["highpass"] = self.hp_state.copy()
-        state["pickup_prev"] = self.vel_w @ vm
-        return state
+        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
     def _to_linear(self) -> None:
         qm, vm = self._modal_from_synth(exact=True)
@@ -326,6 +350,8 @@ class Voice:
         self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             self._to_linear()
+        elif done and self.energy < self.peak * 10 ** (-FREE_DB / 10):
+            self.reset_to_free()  # a voice kept nonlinear is freed all the same
 
     def process(self, n: int, frame0: int) -> np.ndarray:
         """The next ``n`` frames (``frame0``: the global frame of the first) into
