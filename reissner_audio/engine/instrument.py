@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
-from .voice import FREE, Voice
+from .voice import FREE, NONLINEAR, Voice
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -283,10 +283,19 @@ class Instrument:
         """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
         active = [(n, v) for n, v in sorted(self._voices.items()) if v.mode != FREE]
         f0 = self._frames
-        if self._pool is not None and len(active) > 1:
-            blocks = list(self._pool.map(lambda nv: nv[1].process(m, f0), active))
+        heavy = [v for _, v in active if v.mode == NONLINEAR]
+        if self._pool is not None and len(heavy) > 1:
+            # the nonlinear voices on the workers; the cheap linear ones here meanwhile
+            here = [v for _, v in active if v.mode != NONLINEAR] + heavy[:1]  # decided before any runs
+            futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]]
+            for v in here:
+                v.process(m, f0)
+            for f in futures:
+                f.result()
         else:
-            blocks = [v.process(m, f0) for _, v in active]
+            for _, v in active:
+                v.process(m, f0)
+        blocks = [v.buf[:m] for _, v in active]
         out[:] = 0.0
         for b in blocks:
             out += b

@@ -71,8 +71,8 @@ class InstrumentSettings:
         Extra decay a released note gets (s, 0.005 … 60): every mode of the beam loses a
         further 60 dB in this time (added air drag ``Δα = 6 ln 10 / T60``).
     steal_ramp_s : float
-        A stolen voice fades out over this time (s, 0.0005 … 0.1), a raised-cosine-free
-        linear ramp short enough not to be heard as a note but long enough not to click.
+        A stolen voice fades out over this time (s, 0.0005 … 0.1), a linear ramp short
+        enough not to be heard as a note but long enough not to click.
     """
 
     a4_hz: float = 440.0
