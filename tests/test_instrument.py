@@ -206,3 +206,10 @@ def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme():
     assert 0 < inst.voice_time_s()["nonlinear"] * FS - 512 < 12000  # it ran nonlinear again, then linear
     b = _play(_instrument(threads=1, switching=False), 24000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
+
+
+def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would():
+    ev = [(0, "note_on", (81, 127)), (6000, "note_off", (81,))]
+    a = _play(_instrument(threads=1), 12000, ev)
+    b = _play(_instrument(threads=1, switching=False), 12000, ev)
+    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60

@@ -181,6 +181,7 @@ class Voice:
         self.energy = 0.0
         self.hold = 0
         self.released = False
+        self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
 
@@ -206,6 +207,7 @@ class Voice:
             syn.set_state(state)
         syn.set_extra_drag(0.0)
         self.released = False
+        self.damper_frames = None
         self.mode = NONLINEAR
         self.hold = 0
         self.gain_target, self.gain_step = 1.0, abs(self.gain_step)
@@ -219,6 +221,9 @@ class Voice:
         self.released = True
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
+        else:  # the linear state is shift_steps behind the output: the damper starts that much later
+            self.damper_frames, r = divmod(self.shift_steps, self.K)
+            self.A_mixed = self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
 
     def fade_out(self, ramp_frames: int) -> None:
         """Stolen: a linear fade to silence over ``ramp_frames``, then free."""
@@ -379,14 +384,25 @@ class Voice:
         return out
 
     def _linear(self, out: np.ndarray, frame0: int) -> None:
-        n = out.shape[0]
-        k = linear_voice_advance(self.qm, self.vm, self.A_damped if self.released else self.A, self.wq, self.wv, n,
-                                 out, self.hp, self.has_hp, self.hp_state, self.omega2, self.level, frame0,
-                                 HOP_FRAMES)  # fmt: skip
-        self.energy = self.level[2]
-        self.frames_alive[LINEAR] += n if k < 0 else k
-        if k >= 0:
-            self.reset_to_free()
+        n, done = out.shape[0], 0
+        while done < n:
+            wait = self.damper_frames
+            if wait is None:
+                A, m = (self.A_damped if self.released else self.A), n - done
+            elif wait > 0:
+                A, m = self.A, min(n - done, wait)
+            else:  # the frame in which the damper starts (docs/instrument.md)
+                A, m = self.A_mixed, 1
+            k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
+                                     self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
+            self.energy = self.level[2]
+            self.frames_alive[LINEAR] += m if k < 0 else k
+            if k >= 0:
+                out[done + m :] = 0.0
+                self.reset_to_free()
+                return
+            self.damper_frames = None if wait is None or wait == 0 else wait - m
+            done += m
 
     def _apply_gain(self, out: np.ndarray) -> None:
         n = out.shape[0]
