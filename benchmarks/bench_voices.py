@@ -78,6 +78,53 @@ def cents(a, b):
     return 1200 * math.log2(a / b)
 
 
+def linear_voice_decay(preset: str, overrides: dict, note: int, seconds: int = 60) -> dict:
+    """One linear voice over a ``seconds`` decay (never freed; its flush on, and off):
+    real-time factor of ``Voice.process`` per 10 s window, and through the Instrument."""
+    from reissner_audio.engine._voice_kernels import linear_voice_advance
+    from reissner_audio.engine.voice import HOP_FRAMES
+
+    out = {}
+    for flush in (True, False):
+        inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+        inst.prepare(FS, BLOCK)
+        inst.note_on(note, 127)
+        v = inst.voice(note)
+        while v.mode != "linear":
+            inst.process(BLOCK)
+        if not flush:
+            v.level[0] = 0.0
+        v.level[1] = -1.0  # never freed (an exactly silent voice would be)
+        buf = np.zeros((BLOCK, inst.n_channels))
+        rtf, frame = [], 0
+        for _ in range(seconds // 10):
+            t0 = time.perf_counter()
+            for _ in range(10 * FS // BLOCK):
+                linear_voice_advance(v.qm, v.vm, v.A, v.wq, v.wv, BLOCK, buf, v.hp, v.has_hp, v.hp_state, v.omega2,
+                                     v.level, frame, HOP_FRAMES)  # fmt: skip
+                frame += BLOCK
+            rtf.append(10 / (time.perf_counter() - t0))
+        tiny = sum(int(np.count_nonzero((a != 0) & (np.abs(a) < np.finfo(float).tiny))) for a in (v.qm, v.vm, v.hp_state))
+        out["linear_voice_rtf_per_10s" + ("" if flush else "_no_flush")] = rtf
+        out["linear_voice_subnormal_values_after" + ("" if flush else "_no_flush")] = tiny
+    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+    inst.prepare(FS, BLOCK)
+    inst.note_on(note, 1)
+    v = inst.voice(note)
+    while v.mode != "linear":
+        inst.process(BLOCK)
+    t0 = time.perf_counter()
+    for _ in range(2 * FS // BLOCK):
+        v.process(BLOCK, 0)
+    out["rtf_one_linear_voice_process"] = 2 / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for _ in range(2 * FS // BLOCK):
+        inst.process(BLOCK)
+    out["rtf_one_linear_voice_instrument"] = 2 / (time.perf_counter() - t0)
+    out["linear_voice_modes"] = len(v.omega)
+    return out
+
+
 def bench(preset: str, overrides: dict, reference: bool) -> dict:
     events = melody(BASE[preset])
     notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
@@ -107,23 +154,7 @@ def bench(preset: str, overrides: dict, reference: bool) -> dict:
     slots = 8 * frames / FS
     res["voice_time_share"] = {"nonlinear": share["nonlinear"] / slots, "linear": share["linear"] / slots,
                                "free": 1 - (share["nonlinear"] + share["linear"]) / slots}  # fmt: skip
-    # one linear voice alone: its cost per second of audio
-    solo = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
-    solo.prepare(FS, BLOCK)
-    solo.note_on(notes[0], 1)
-    while solo._voices[notes[0]].mode != "linear":
-        solo.process(BLOCK)
-    v = solo._voices[notes[0]]
-    import reissner_audio.engine.voice as vm
-
-    v.level[1] = 0.0  # not freed during the timing (the flush still runs)
-    n_s = 10
-    t0 = time.perf_counter()
-    for _ in range(n_s * FS // BLOCK):
-        solo.process(BLOCK)
-    res["rtf_one_linear_voice"] = n_s / (time.perf_counter() - t0)
-    res["linear_voice_modes"] = len(v.omega)
-    del vm
+    res.update(linear_voice_decay(preset, overrides, notes[0]))
     # pitch of every note, measured from a solo render at velocity 1 (0.5 s)
     worst = 0.0
     for n in notes:
@@ -154,6 +185,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", nargs="*", default=list(BASE))
     ap.add_argument("--no-reference", action="store_true", help="skip the all-nonlinear render (slow)")
+    ap.add_argument("--decay-only", action="store_true", help="only the 60 s linear-voice decay")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("-o", "--output", default=str(RESULTS / "bench_voices.json"))
     args = ap.parse_args(argv)
@@ -161,6 +193,13 @@ def main(argv=None):
 
     overrides = dict(parse_override(s) for s in args.set)
     rows = []
+    if args.decay_only:
+        for p in args.presets:
+            r = linear_voice_decay(p, overrides, BASE[p])
+            print(p, {k: (np.round(v, 1).tolist() if isinstance(v, list) else round(v, 1)) for k, v in r.items()}, flush=True)
+            rows.append({"preset": p, **r})
+        write_result({"benchmark": "voices-decay", "rows": rows}, args.output, "bench_voices.py", argv)
+        return
     for p in args.presets:
         r = bench(p, overrides, not args.no_reference)
         rows.append(r)
@@ -169,7 +208,11 @@ def main(argv=None):
               f"{r['rtf_all_cores']:.2f}x ({r['cores']} cores; bit-identical {r['bit_identical_1_vs_all_cores']}); "
               f"p99 block {r['p99_block_ms_1_thread']:.2f} / {r['p99_block_ms_all_cores']:.2f} ms of {r['block_budget_ms']:.2f}; "
               f"voice-time nonlinear {sh['nonlinear']:.1%} linear {sh['linear']:.1%} free {sh['free']:.1%}; "
-              f"one linear voice {r['rtf_one_linear_voice']:.0f}x ({r['linear_voice_modes']} modes); "
+              f"one linear voice {r['rtf_one_linear_voice_process']:.0f}x ({r['linear_voice_modes']} modes; "
+              f"{r['rtf_one_linear_voice_instrument']:.0f}x through the Instrument; over 60 s, per 10 s: "
+              f"{min(r['linear_voice_rtf_per_10s']):.0f}-{max(r['linear_voice_rtf_per_10s']):.0f}x, without the flush "
+              f"{min(r['linear_voice_rtf_per_10s_no_flush']):.0f}-{max(r['linear_voice_rtf_per_10s_no_flush']):.0f}x, "
+              f"subnormal values {r['linear_voice_subnormal_values_after']} / {r['linear_voice_subnormal_values_after_no_flush']}); "
               f"pitch: linear model {r['max_cents_linear_model']:.3f} c, measured {r['max_cents_measured']:.3f} c; "
               f"tune+build {r['tune_and_build_s']:.1f} s", flush=True)  # fmt: skip
         if "diff_db_tail" in r:
