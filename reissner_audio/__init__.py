@@ -1,7 +1,7 @@
 """reissner_audio: sound from the nonlinear physics of geometrically exact Reissner beams.
 
 The public face: the physical model (:class:`Beam` and its parts), the time schemes
-behind :func:`solve`, the instrument (:class:`Synth`, :func:`render`,
+behind :func:`solve`, the instrument (:class:`Synth`, :class:`Instrument`, :func:`render`,
 :func:`load_preset`) and the errors.
 
 The names are loaded on first use (PEP 562), so ``import reissner_audio`` is quick and
@@ -23,6 +23,7 @@ _LAZY = {
     "RenderSettings": ".engine.scene", "Scene": ".engine.scene",
     "SCHEMES": ".schemes", "Load": ".schemes", "get_scheme": ".schemes", "solve": ".schemes",
     "Synth": ".engine.synth",
+    "Instrument": ".engine.instrument",
 }
 
 
@@ -58,5 +59,5 @@ __all__ = [
     "Strike", "Hammer", "Pluck", "Force", "Pickup", "RenderSettings", "Scene",
     "InstabilityError", "ParameterError", "PresetError", "ReissnerError",
     "LinearModel", "linear_model", "SCHEMES", "Load", "get_scheme", "solve",
-    "Synth", "load_preset", "render",
+    "Synth", "Instrument", "load_preset", "render",
 ]

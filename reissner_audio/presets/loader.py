@@ -64,6 +64,14 @@ anything else is an error that names the dotted key and suggests the closest kno
     [render.scheme_options]             # optional, with a scheme: its own options
     # time_map = "pade23"               # intrinsic: pade22 | pade23 | cn
     # midpoint_iters = 2                # intrinsic: 0 … 20; lgvi, lgvi-planar: n_iter 1 … 20
+    # tolerance_cents = 1.0             # optional: planner / voice hand-off pitch budget
+
+    [instrument]                        # optional table: how notes play it (docs/instrument.md)
+    a4_hz = 440.0                       # tuning of note 69
+    pitch_partial = 1                   # the n-th partial the pickups hear sets the pitch
+    velocity_range_db = 30.0            # velocity 1 is this far below velocity 127
+    damper_t60_s = 0.15                 # extra decay after note_off (T60, s)
+    steal_ramp_s = 0.005                # fade of a stolen voice (s)
 
 Errors: an unknown, misplaced or missing key raises :class:`PresetFieldError` (a
 :class:`~reissner_audio.errors.PresetError`); a value of the wrong type raises
@@ -94,6 +102,7 @@ from ..errors import ParameterError, PresetError, ReissnerError
 from ..audio.excitation import KINDS
 from ..audio.pickup import QUANTITIES, Pickup
 from ..engine.scene import MODELS, TAILS, RenderSettings, Scene
+from ..engine.tuning import InstrumentSettings
 from ..schemes import SCHEMES
 from ._fields import PresetFieldError, _dotted, _hint, _unknown
 from .overrides import MAX_NESTING, _check_nesting, _plain, _split_key, _toml, parse_override  # noqa: F401 (re-exported)
@@ -105,13 +114,14 @@ the shipped ones."""
 
 __all__ = [
     "SCHEMA_VERSION", "ENV_VAR", "PresetFieldError", "load_preset", "scene_from_dict",
-    "apply_overrides", "parse_override", "list_presets", "preset_dirs", "find_preset",
+    "apply_overrides", "parse_override", "list_presets", "preset_dirs", "find_preset", "load_instrument",
 ]
 
 
 # ------------------------------------------------------------------------ the schema
 
-TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render")
+TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render", "instrument")
+INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s")
 BEAM_KEYS = ("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m", "section", "material", "loss")
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("radius_m",),
@@ -130,7 +140,7 @@ KIND_KEYS: dict[str, tuple[str, ...]] = {
 }
 PICKUP_KEYS = ("position_m", "quantity", "direction", "surface_offset_m")
 RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options",
-               "tail", "max_duration_s", "fade_s")
+               "tail", "max_duration_s", "fade_s", "tolerance_cents")
 #: Every registered scheme's scene options (the static tree; each scheme checks its own).
 SCHEME_OPTION_KEYS = tuple(sorted({k for cls in SCHEMES.values() for k in cls.scene_options}))
 
@@ -163,6 +173,7 @@ _TREE: dict[str, Any] = {
     "excitation": [_leaves(_union(EXCITATION_KEYS, *KIND_KEYS.values()))],
     "pickup": [_leaves(PICKUP_KEYS)],
     "render": {**_leaves(RENDER_KEYS), "scheme_options": _leaves(SCHEME_OPTION_KEYS)},  # a table, not a leaf
+    "instrument": _leaves(INSTRUMENT_KEYS),
 }  # fmt: skip
 
 _UNITS = (  # longest suffix first
@@ -283,6 +294,11 @@ _RENDER_TYPES: dict[str, Validator] = {
     "highpass_hz": _number,
     "scheme_options": _scheme_options,
     "tail": lambda f, v: _choice(f, v, TAILS), "max_duration_s": _number, "fade_s": _number,
+    "tolerance_cents": _number,
+}  # fmt: skip
+_INSTRUMENT_TYPES: dict[str, Validator] = {
+    "a4_hz": _number, "pitch_partial": _integer, "velocity_range_db": _number,
+    "damper_t60_s": _number, "steal_ramp_s": _number,
 }  # fmt: skip
 
 
@@ -467,6 +483,13 @@ def _render(data: dict) -> RenderSettings:
     return RenderSettings(**{k: _RENDER_TYPES[k](_dotted(w, k), v) for k, v in t.items()})
 
 
+def _instrument(data: dict) -> InstrumentSettings:
+    w = "instrument"
+    t = _table(w, data.get(w), required=False) or {}
+    _check_keys(t, w, INSTRUMENT_KEYS)
+    return InstrumentSettings(**{k: _INSTRUMENT_TYPES[k](_dotted(w, k), v) for k, v in t.items()})
+
+
 def scene_from_dict(
     data: Mapping,
     *,
@@ -495,6 +518,11 @@ def scene_from_dict(
     PresetError, ParameterError
         Both :class:`~reissner_audio.errors.ReissnerError`; nothing else.
     """
+    return _scene_and_instrument(data, overrides, base_dir, source, default_name)[0]
+
+
+def _scene_and_instrument(data, overrides, base_dir, source, default_name) -> tuple[Scene, InstrumentSettings]:
+    """:func:`scene_from_dict` and the validated ``[instrument]`` table (defaults where absent)."""
     if not isinstance(data, Mapping):
         raise PresetError(f"{source}: a preset is a table of keys, not {_what(data)}")
     _check_nesting(data, "")
@@ -513,7 +541,8 @@ def scene_from_dict(
         excitations = [_excitation(t, i, base, render.duration_s)
                        for i, t in enumerate(_array("excitation", data.get("excitation")))]  # fmt: skip
         pickups = [_pickup(t, i) for i, t in enumerate(_array("pickup", data.get("pickup")))]
-        return Scene(beam, excitations, pickups, render, name, description)
+        instrument = _instrument(data)
+        return Scene(beam, excitations, pickups, render, name, description), instrument
     except ReissnerError:
         raise
     except (ArithmeticError, TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
@@ -705,6 +734,17 @@ def load_preset(
     path = find_preset(name_or_path)
     data = _read(path)
     return scene_from_dict(data, overrides=overrides, base_dir=path.resolve().parent, source=str(path), default_name=path.stem)
+
+
+def load_instrument(
+    name_or_path: str | os.PathLike,
+    overrides: Mapping[str, object] | Iterable[tuple[str, object]] | None = None,
+) -> tuple[Scene, InstrumentSettings]:
+    """:func:`load_preset` and the preset's ``[instrument]`` table (notes, damper,
+    velocity; docs/instrument.md), defaults where the preset has none."""
+    path = find_preset(name_or_path)
+    data = _read(path)
+    return _scene_and_instrument(data, overrides, path.resolve().parent, str(path), path.stem)
 
 
 def list_presets() -> list[tuple[str, str]]:
