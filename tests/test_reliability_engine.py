@@ -341,8 +341,8 @@ def test_strikes_scheduled_far_ahead_sound_exactly_as_strikes_given_in_time():
         for i, t in enumerate(times):
             if b * block <= t < (b + 1) * block:
                 in_time.strike(0.01 + 1e-4 * (i % 7), 1e-4, offset_frames=t - b * block)
-        out_a.append(ahead.process(block))
-        out_b.append(in_time.process(block))
+        out_a.append(ahead.process(block).copy())  # a read-only view until the next call
+        out_b.append(in_time.process(block).copy())
         assert len(ahead._live) <= 3
     assert np.concatenate(out_a).tobytes() == np.concatenate(out_b).tobytes()
     assert np.abs(np.concatenate(out_a)).max() > 0

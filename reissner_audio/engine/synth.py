@@ -52,7 +52,7 @@ MAX_PENDING_EVENTS = 100_000
 #: Most live strikes sounding at once (each has a load signal); more are refused.
 MAX_SOUNDING_EVENTS = 256
 #: The keys of a :meth:`Synth.get_state` snapshot.
-STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "frames", "live")
+STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "rigid", "frames", "live")
 
 
 class ConcurrentUseError(ReissnerError):
@@ -438,6 +438,10 @@ class Synth:
         s = self._scheme
         # the frames (first, last) in which something may push the beam
         spans = [(math.floor(e.time_s * fs), math.floor(e.end_s * fs)) for e in self._load_list if e.end_s < np.inf]
+        for t_s, _, x in self._pending:  # queued strikes count from their start, as if already built
+            if math.floor(t_s * fs) > f + frames:
+                break
+            spans.append((math.floor(t_s * fs), math.floor(x.end_s * fs)))
         for i in range(len(s.hammers)):  # in contact now, or still to come
             phase = s.ham_state[i, 2]
             if phase != 2.0:
@@ -576,7 +580,7 @@ class Synth:
         self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
-        self._rigid_ref[:] = state.get("rigid", 0.0)
+        self._rigid_ref[:] = state["rigid"]
         self._frames = int(state["frames"])
         now = self._frames / self.sample_rate_hz
         soon = [x.time_s < now + self.max_block / self.sample_rate_hz for x in live]
@@ -604,7 +608,7 @@ class Synth:
         else:
             self._scheme.check_state(state["scheme"], "state.scheme")
         self._decimator.check_state(state["decimator"], "state.decimator")
-        for key, shape in (("highpass", self._hp_state.shape), ("pickup_prev", self._prev.shape)):
+        for key, shape in (("highpass", self._hp_state.shape), ("pickup_prev", self._prev.shape), ("rigid", self._rigid_ref.shape)):
             try:
                 a = np.asarray(state[key], dtype=np.float64)
             except (TypeError, ValueError):
