@@ -55,7 +55,7 @@ def test_work_precision_labels_apart_and_legend_outside(figures):
     (fig,) = figures
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
-    for ax in fig.axes:
+    for ax in fig.axes[:2]:  # the labelled panels (the third shows conservation errors, unlabelled)
         boxes = [t.get_window_extent(renderer) for t in ax.texts]
         assert len(boxes) == len(rows)
         assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])

@@ -212,7 +212,7 @@ def test_a_250_character_name_is_written(tmp_path, capsys):
 
 def test_an_existing_regular_file_is_replaced(tmp_path, capsys):
     (tmp_path / "old.wav").write_bytes(b"keep me")
-    _ok(["render", "steel-bar", "-o", str(tmp_path / "old.wav"), *FAST], capsys)
+    _ok(["render", "steel-bar", "-o", str(tmp_path / "old.wav"), *FAST, "--set", "render.tail=cut"], capsys)
     _ran("paths")
     assert sf.info(str(tmp_path / "old.wav")).frames == 960
 
@@ -390,7 +390,7 @@ def test_no_fixed_temporary_name_in_the_package():
     bad = []
     for p in (ROOT / "reissner_audio").rglob("*.py"):
         for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
-            if re.search(r"\.part(ial)?\b[\"']", line) and "suffix" not in line:
+            if re.search(r"\.part(ial)?\b[\"']", line) and "suffix" not in line and "endswith(" not in line:  # a read, not a name
                 bad.append(f"{p.relative_to(ROOT)}:{i}: {line.strip()}")
     _ran("paths")
     assert bad == []
@@ -510,7 +510,7 @@ def _readme_block(heading: str) -> str:
 
 
 def test_the_readme_block_api_snippet_runs_and_its_strike_fires():
-    code = _readme_block("### Drive the beam from a script: the block API")
+    code = _readme_block("Drive the beam from a script")
     live = {}
     exec(compile(code, "README block API", "exec"), live)
     silent = {}

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..presets.reference import BASE_PRESET, preset_keys
 from .main import PROG, build_parser
+from ..audio._paths import atomic_write
 
 __all__ = ["presets_markdown", "cli_markdown", "PAGES", "main"]
 
@@ -119,9 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         stale.append(rel)
         if not args.check:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.name}.part")
-            tmp.write_text(text, encoding="utf-8")
-            tmp.replace(path)
+            atomic_write(path, lambda tmp, text=text: tmp.write_text(text, encoding="utf-8"), suffix=".md.part")
             print(f"wrote {path}")
     if args.check and stale:
         print(f"out of date: {', '.join(stale)}; run {COMMAND}", file=sys.stderr)

@@ -90,18 +90,18 @@ def _default(data: dict, table: str, name: str) -> str:
     trimmed = copy.deepcopy(data)
     node = trimmed
     for part in table.split(".") if table else ():
-        node = node[part]
+        node = node.setdefault(part, {}) if isinstance(node, dict) else node[part]
         if isinstance(node, list):
             node = node[0]
     node.pop(name, None)
     try:
-        scene = loader.scene_from_dict(trimmed, default_name="<file name>")
+        scene, instrument = loader._scene_and_instrument(trimmed, None, None, "<preset>", "<file name>")
     except loader.PresetFieldError as exc:
         if "missing" in str(exc):
             return "required"
         raise
-    obj = scene
-    for step in _ATTRIBUTES[table]:
+    obj = instrument if table == "instrument" else scene
+    for step in _ATTRIBUTES.get(table, ()):
         obj = obj[step] if isinstance(step, int) else getattr(obj, step)
     value = getattr(obj, name)
     if name == "scheme_options":
@@ -109,7 +109,7 @@ def _default(data: dict, table: str, name: str) -> str:
     if value == "<file name>":
         return "the file name"
     if value is None:
-        return "derived" if name in ("poisson", "shear_pa", "scheme") else "none"
+        return "derived" if name in ("poisson", "shear_pa", "scheme", "pitch_partial") else "none"
     if isinstance(value, tuple):
         value = [float(v) for v in value]
     return repr(value)
@@ -184,4 +184,5 @@ def preset_keys() -> list[KeyInfo]:
     rows += [_row(base, "pickup", k) for k in loader.PICKUP_KEYS]
     render = [k for k in loader.RENDER_KEYS if k != "scheme_options"]
     rows += [_row(base, "render", k) for k in render]
+    rows += [_row(base, "instrument", k) for k in loader.INSTRUMENT_KEYS]
     return rows + _scheme_option_rows()

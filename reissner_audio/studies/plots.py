@@ -529,7 +529,10 @@ def plot_work_precision(result, path: str | os.PathLike) -> Path:
     ax1.axhline(max(ref.uncertainty_max_cents, 1e-4), color="k", ls=":", lw=1,
                 label=f"reference uncertainty ({ref.scheme}, N = {ref.elements} vs {ref.check_elements})")  # fmt: skip
     ax2.axhline(ref.uncertainty_spectral_db, color="k", ls=":", lw=1)
-    ax3.set_yscale("log")
+    if any(np.isfinite(r.momentum_error) or np.isfinite(r.energy_drift) for r in result.rows):
+        ax3.set_yscale("log")
+    else:  # a held end takes momentum and no run was long enough: nothing to show
+        ax3.text(0.5, 0.5, "no conservation figures\n(held ends or failed runs)", ha="center", va="center", transform=ax3.transAxes)
     ax3.set_ylabel("relative momentum error (filled), |energy drift| (open), losses off")
     ax3.set_title(f"conservation at large amplitude (A = {result.large_amplitude:g}), after the excitation", fontsize=10)
     for ax in (ax1, ax2, ax3):
