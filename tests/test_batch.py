@@ -341,3 +341,20 @@ def test_sigterm_shuts_our_own_cluster_down_and_keeps_the_manifest(tmp_path, mon
     assert _children() <= before
     assert [r["status"] for r in manifest(tmp_path / "out")] == ["pending"] * 4
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_note_job_is_the_real_instruments_note_block_by_block():
+    """A note job with the real Instrument: its audio is the note rendered in one call
+    (not the last block repeated: process() without out= is a view of one buffer)."""
+    from reissner_audio.batch.run import _render_note
+    from reissner_audio.engine.instrument import Instrument
+
+    over = {"beam.elements": 8, "render.duration_s": 0.05}
+    audio, fs, _, scheme, _ = _render_note({"preset": "glockenspiel-bar", "overrides": over, "note": 81, "velocity": 100})
+    inst = Instrument.from_preset("glockenspiel-bar", dict(over), voices=1)
+    inst.prepare(fs, 1024)
+    inst.note_on(81, 100)
+    whole = inst.process(audio.shape[0]).copy()
+    assert scheme == "instrument" and np.abs(whole).max() > 0
+    # the same samples up to the peak normalisation's rounding (each side scaled once more here)
+    np.testing.assert_allclose(audio / np.abs(audio).max(), whole / np.abs(whole).max(), rtol=0, atol=1e-12)

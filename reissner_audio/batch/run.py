@@ -141,7 +141,10 @@ def _render_note(task: dict):
     inst.prepare(fs, BLOCK_FRAMES)
     inst.note_on(task["note"], task["velocity"])
     n = int(round(scene.render.duration_s * fs))
-    audio = np.concatenate([inst.process(min(BLOCK_FRAMES, n - i)) for i in range(0, n, BLOCK_FRAMES)])
+    audio = np.zeros((n, inst.n_channels))
+    for i in range(0, n, BLOCK_FRAMES):  # into the render's own buffer (process() without out= is a view)
+        m = min(BLOCK_FRAMES, n - i)
+        inst.process(m, out=audio[i : i + m])
     norm = normalize(audio, scene.render.normalize)
     return norm.audio, fs, norm.peak, "instrument", scene.render.normalize
 

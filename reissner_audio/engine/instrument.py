@@ -263,8 +263,12 @@ class Instrument:
         self._require_prepared()
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
             raise ParameterError("n_frames", n_frames, "an integer >= 0")
-        if out is None:
+        mine = out is None
+        if mine:
             out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
+        elif not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.flags.writeable and out.ndim == 2):
+            raise ParameterError("out", type(out).__name__ if not isinstance(out, np.ndarray) else f"{out.dtype} {out.shape}",
+                                 f"a writeable float64 array of shape (>= {n_frames}, {self.n_channels})")  # fmt: skip
         elif out.shape[0] < n_frames or out.shape[1:] != (self.n_channels,):
             raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
         done = 0
@@ -277,7 +281,11 @@ class Instrument:
             m = min(end, nxt, self._frames + self.max_block) - self._frames
             self._segment(m, out[done : done + m])
             done += m
-        return out[:n_frames]
+        result = out[:n_frames]
+        if mine and out is self._out:  # like Synth.process: a read-only view, valid until the next call
+            result = result.view()
+            result.flags.writeable = False
+        return result
 
     def _segment(self, m: int, out: np.ndarray) -> None:
         """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
