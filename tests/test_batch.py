@@ -170,7 +170,7 @@ BAD_SPECS = [  # (what is changed, the field the error must name)
     ({"job": [{"excitation[0].position_m": 0.02, "excitation[0].impulse_ns": 1e-3}]}, "job[0]"),
     ({"name": "{no.such.key}"}, "name"),
     ({"name": "../up"}, "name"),
-    ({"notes": [60, 62]}, "notes"),
+    ({"notes": [60, 128], "velocities": [100]}, "notes[1]"),
     ({"format": "flac", "set": {**TINY, "render.normalize": "none"}}, "format"),
     ({"grid": {f"excitation[0].{k}": [float(x) for x in np.linspace(1e-3, 2e-3, 50)] for k in ("impulse_ns", "position_m", "duration_s")}}, "grid"),
 ]  # fmt: skip
@@ -187,7 +187,7 @@ def test_bad_specs_are_refused_naming_the_field_before_any_work(change, field, t
     assert info.value.field == field or message.startswith(field + " "), message
     assert "\n" not in message
     if "notes" in change:
-        assert "needs the Instrument" in message
+        assert "from 0 to 127" in message
     assert not (tmp_path / "out").exists()
 
 
@@ -272,10 +272,15 @@ def test_note_jobs_are_jobs_of_another_kind_with_the_instrument(tmp_path, monkey
         def note_on(self, note, velocity, offset_frames=0):
             self.f, self.a = 440.0 * 2 ** ((note - 69) / 12), velocity / 127
 
+        n_channels = 1
+
         def process(self, n, out=None):
             t = (self.t + np.arange(n)) / self.fs
             self.t += n
-            return self.a * np.sin(2 * np.pi * self.f * t)[:, None]
+            y = self.a * np.sin(2 * np.pi * self.f * t)[:, None]
+            if out is not None:
+                out[:n] = y
+            return y
 
     fake = types.ModuleType("reissner_audio.engine.instrument")
     fake.Instrument = Instrument

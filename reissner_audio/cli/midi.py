@@ -11,7 +11,6 @@ normalised to −1 dBFS like ``render`` and written atomically. Needs the option
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,15 +114,14 @@ def render_midi(preset, events: list[MidiEvent], overrides=None, voices: int = 8
 
 def cmd_midi(args) -> int:
     from ..audio.wav_io import normalize, write_wav
-    from ..engine.renderer import _check_output_dir
-    from .main import _overrides, _progress_bar
+    from ..audio._paths import check_output_path
+    from ._common import _overrides, _progress_bar
 
     if args.voices < 1:
         raise ParameterError("voices", args.voices, "an integer >= 1")
     if args.threads is not None and args.threads < 1:
         raise ParameterError("threads", args.threads, "an integer >= 1")
-    out = Path(args.output)
-    _check_output_dir(out, "output")
+    out = check_output_path(args.output, "output", inputs=[args.song])
     events = read_midi(args.song, args.channel)
     bar, progress = _progress_bar("midi", not args.quiet)
     try:
@@ -159,8 +157,3 @@ def register(subparsers) -> None:
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     m.set_defaults(func=cmd_midi)
 
-
-if __name__ == "__main__":  # pragma: no cover
-    from .main import main
-
-    sys.exit(main(["midi", *sys.argv[1:]]))
