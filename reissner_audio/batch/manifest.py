@@ -13,11 +13,10 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from .jobs import Job
+from ..audio._paths import atomic_write
 
 __all__ = ["COLUMNS", "CSV_NAME", "JSON_NAME", "MANIFEST_SCHEMA", "new_row", "read_manifest", "write_manifest",
            "finished"]  # fmt: skip
@@ -52,20 +51,7 @@ def finished(row: dict | None, out_dir: Path, job: Job) -> bool:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline=""), suffix=".part", field="out_dir")
 
 
 def write_manifest(out_dir: Path, rows: list[dict], meta: dict) -> None:

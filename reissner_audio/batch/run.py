@@ -105,25 +105,13 @@ class BatchReport:
 
 def _write_flac(path: Path, audio, sample_rate_hz: int) -> None:
     """A 24-bit FLAC, written atomically (temporary file in the same folder, then rename)."""
-    import tempfile
-
     import numpy as np
     import soundfile as sf
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".flac.part")
-    try:
-        os.close(fd)
-        sf.write(tmp, np.clip(audio, -1.0, 1.0), sample_rate_hz, subtype="PCM_24", format="FLAC")
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    from ..audio._paths import atomic_write
+
+    atomic_write(path, lambda tmp: sf.write(str(tmp), np.clip(audio, -1.0, 1.0), sample_rate_hz, subtype="PCM_24", format="FLAC"),
+                 suffix=".flac.part")  # fmt: skip
 
 
 def _render_note(task: dict):
