@@ -136,19 +136,20 @@ def subtract_rigid(pk, n_steps, step0, ref, code, decay, dt):
     (``engine/rigid.py``; no allocation).
 
     ``ref = (v (P), d (P), s)``: the field ``v`` (m/s) refreshed after global step
-    ``s − 1`` and the displacement ``d`` (m) removed up to it. At global step ``s + k``
-    velocity pickups (code 1) lose ``v e^{−a k}``, displacement pickups (code 0)
-    ``d + v Δt Σ_{i≤k} e^{−a i}`` (``a = decay``: the drag α Δt per step).
+    ``s − 1`` and the displacement ``d`` (m) removed up to it. The record of global step
+    ``s + k`` is after that step: velocity pickups (code 1) lose ``v e^{−a (k+1)}``,
+    displacement pickups (code 0) ``d + v Δt Σ_{i≤k} e^{−a (i+1)}`` (``a = decay``: the
+    drag α Δt per step).
     """
     n_p = code.shape[0]
     s_ref = ref[2 * n_p]
     for i in range(n_steps):
         k = float(step0 + i) - s_ref
-        e = math.exp(-decay * k)
+        e = math.exp(-decay * (k + 1.0))  # the record is after the step: one more decay
         if decay == 0.0:
             ramp = k + 1.0
         else:
-            ramp = -math.expm1(-decay * (k + 1.0)) / -math.expm1(-decay)
+            ramp = math.exp(-decay) * (-math.expm1(-decay * (k + 1.0)) / -math.expm1(-decay))
         for p in range(n_p):
             if code[p] == VELOCITY:
                 pk[i, p] -= e * ref[p]

@@ -4,9 +4,11 @@ A strike sets a free beam moving as a whole. Its pickups then read the vibration
 the rigid-body velocity field ``V + Ω × (x − x_cm)``, a step at the strike that the
 output high-pass turns into a sub-40 Hz bump. The spatial momentum ``(L, P)`` is
 conserved (docs/theory.md §3.9) but for the air drag, which lets it decay by
-``e^{−αΔt}`` per step, so the rigid field follows from it: ``V = P/m``,
-``Ω = I_cm⁻¹ (L − x_cm × P)``, evaluated in the rest geometry (``m``, ``x_cm``,
-``I_cm`` of the rest shape). :class:`RigidBodyField` gives, for every pickup, the
+``e^{−αΔt}`` per step (``e^{−(α+α_d)Δt}`` under a damper's extra drag α_d), so the
+rigid field follows from it: ``(Ω, V) = 𝕀⁻¹ (L, P)``, 𝕀 the locked inertia of the
+nodes' own 6×6 inertias (``Beam.node_mass_matrices``, end offsets included) in the rest
+geometry; that is the mass-orthogonal projection onto the linear model's rigid modes
+(what an instrument's linear voice drops). :class:`RigidBodyField` gives, for every pickup, the
 rigid velocity along its direction per unit momentum; the Synth subtracts it (and its
 time integral for displacement pickups), refreshed from the scheme's momentum while
 an excitation acts and on a fixed grid of frames otherwise.
@@ -31,6 +33,11 @@ def rest_arm(beam, position_m: float, offset) -> np.ndarray:
     return ((1 - t) * quat_to_matrix(q0[j]) + t * quat_to_matrix(q0[j + 1])) @ np.asarray(offset, float)
 
 
+def _hat(v) -> np.ndarray:
+    """The cross-product matrix: ``_hat(a) @ b = a × b``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
 REFRESH_FRAMES = 256  # grid (output frames) of the momentum refresh between excitations
 
 
@@ -46,18 +53,18 @@ class RigidBodyField:
     def __init__(self, scene) -> None:
         beam = scene.beam
         q0, r0 = rest_configuration(beam)
-        rho_a = beam.inertia[3]
-        m_j = rho_a * beam.spacing_m * beam.node_weights
-        mass = float(m_j.sum())
-        x_cm = (m_j[:, None] * r0).sum(axis=0) / mass
-        rot = beam.node_inertia[:3]
-        inertia = np.zeros((3, 3))
-        for j in range(beam.nodes):
-            d = r0[j] - x_cm
-            R = quat_to_matrix(q0[j])
-            inertia += m_j[j] * (d @ d * np.eye(3) - np.outer(d, d))
-            inertia += beam.spacing_m * beam.node_weights[j] * R @ np.diag(rot) @ R.T
-        inv_i = np.linalg.inv(inertia)
+        # the locked inertia 𝕀 = Σ Bⱼᵀ 𝕁ⱼ Bⱼ (6×6, about the origin, (L, P) = 𝕀 (Ω, V)) of
+        # the nodes' own inertias (Beam.node_mass_matrices, the schemes' and the linear
+        # model's, end offsets included): node j moves with ω = Rⱼᵀ Ω, v = Rⱼᵀ (V − r̂ⱼ Ω)
+        locked = np.zeros((6, 6))
+        for J, q, r in zip(beam.node_mass_matrices(), q0, r0):
+            R = quat_to_matrix(q)
+            B = np.zeros((6, 6))
+            B[:3, :3] = R.T
+            B[3:, :3] = -R.T @ _hat(r)
+            B[3:, 3:] = R.T
+            locked += B.T @ J @ B
+        inv_locked = np.linalg.inv(locked)
         self.coefficients = np.zeros((len(scene.pickups), 6))  # v_p = c_p · (L, P)
         self.code = np.array([pk.code for pk in scene.pickups], np.int64)
         for p, pk in enumerate(scene.pickups):
@@ -71,11 +78,10 @@ class RigidBodyField:
                 u /= np.linalg.norm(u)
             else:
                 u = np.asarray(pk.direction, float)
-            w = inv_i @ np.cross(x - x_cm, u)  # u · (Ω × d) = Ω · (d × u) = (I⁻¹ (d × u)) · L_cm
-            # L_cm = L − x_cm × P, so the P part is u/m − (x_cm × ·)ᵀ w = u/m + x_cm × w
-            self.coefficients[p, :3] = w
-            self.coefficients[p, 3:] = u / mass + np.cross(x_cm, w)
-        self.decay_per_s = beam.loss_coefficients[0]  # air drag α: momentum ∝ e^{−α t}
+            # u · (V + Ω × x) = (x × u, u) · (Ω, V), and (Ω, V) = 𝕀⁻¹ (L, P)
+            self.coefficients[p] = inv_locked.T @ np.concatenate([np.cross(x, u), u])
+        self.beam_drag_per_s = beam.loss_coefficients[0]  # air drag α: momentum ∝ e^{−α t}
+        self.decay_per_s = self.beam_drag_per_s  # plus a damper's (set_extra_drag)
 
     @staticmethod
     def applies(scene) -> bool:
@@ -89,8 +95,9 @@ class RigidBodyField:
 
         ``ref`` is ``(v, d, s)``: the field ``v`` (m/s) refreshed after global step
         ``s − 1``, and the displacement ``d`` (m) removed up to that step. The field
-        decays by the drag, ``v e^{−α Δt k}`` at step ``s + k``; displacement pickups lose
-        its running integral ``d + v Δt Σ_{i≤k} e^{−α Δt i}``. Both are functions of the
+        decays by the drag, ``v e^{−α Δt (k+1)}`` in the record of step ``s + k`` (after
+        the step); displacement pickups lose its running integral
+        ``d + v Δt Σ_{i≤k} e^{−α Δt (i+1)}``. Both are functions of the
         global step only, so the output does not depend on how a render is cut.
         """
         subtract_rigid(pk, n_steps, step0, ref, self.code, self.decay_per_s * dt_s, dt_s)
@@ -98,9 +105,23 @@ class RigidBodyField:
     def refresh(self, ref: np.ndarray, step: int, dt_s: float, angular_momentum, linear_momentum) -> None:
         """Refresh ``ref`` (in place) after global step ``step − 1`` from the momenta now."""
         n_p = self.code.shape[0]
+        self.rebase(ref, step, dt_s)
+        ref[:n_p] = self.coefficients[:, :3] @ angular_momentum + self.coefficients[:, 3:] @ linear_momentum
+
+    def rebase(self, ref: np.ndarray, step: int, dt_s: float) -> None:
+        """Move ``ref`` (in place) to global step ``step`` without new momenta: the field
+        decayed by the drag so far, the displacement removed up to step ``step − 1``
+        (what :meth:`subtract` removes is unchanged; a drag change then starts there)."""
+        n_p = self.code.shape[0]
         k = float(step - 1 - int(ref[2 * n_p]))
         a = self.decay_per_s * dt_s
-        ramp = (k + 1.0) if a == 0.0 else -math.expm1(-a * (k + 1.0)) / -math.expm1(-a)
+        ramp = (k + 1.0) if a == 0.0 else math.exp(-a) * (-math.expm1(-a * (k + 1.0)) / -math.expm1(-a))
         ref[n_p : 2 * n_p] += dt_s * ramp * ref[:n_p]  # the displacement removed so far
-        ref[:n_p] = self.coefficients[:, :3] @ angular_momentum + self.coefficients[:, 3:] @ linear_momentum
+        ref[:n_p] *= math.exp(-a * (k + 1.0))
         ref[2 * n_p] = step
+
+    def set_extra_drag(self, ref: np.ndarray, step: int, dt_s: float, alpha_per_s: float) -> None:
+        """A damper's extra drag (1/s) from global step ``step`` on: the momentum, so the
+        field, decays by ``e^{−(α + α_extra) Δt}`` per step from there."""
+        self.rebase(ref, step, dt_s)
+        self.decay_per_s = self.beam_drag_per_s + float(alpha_per_s)

@@ -549,6 +549,17 @@ class Synth:
         self._require_prepared()
         for scheme in {id(s): s for s in (self._scheme, self._planar_scheme, self._scheme_3d) if s is not None}.values():
             scheme.set_extra_drag(alpha_per_s)
+        if self._rigid is not None:  # the momentum decays faster: so does the rigid field removed
+            self._rigid.set_extra_drag(self._rigid_ref, self._frames * self.oversample, self.dt_s, alpha_per_s)
+
+    def refresh_rigid(self) -> None:
+        """Refresh the rigid-body field removed from the pickups from the scheme's momentum
+        now (after a :meth:`set_state` whose ``rigid`` entry is not this state's own, as an
+        instrument's re-strike sets; engine/rigid.py). Nothing for a beam held somewhere."""
+        self._require_prepared()
+        if self._rigid is not None:
+            d = self._scheme.diagnostics()
+            self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, d.angular_momentum, d.linear_momentum)
 
     # ---------------------------------------------------------------------- state
     @_exclusive

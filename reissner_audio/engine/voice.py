@@ -4,7 +4,8 @@
 A :class:`Voice` owns a :class:`~reissner_audio.Synth` of its tuned scene (the
 nonlinear scheme, at its oversampling, through the decimator) and the linear model *of
 the same discretisation* (the running scene's beam), reduced to the modes below the
-decimator's passband and stepped exactly at the output rate (``_voice_kernels``).
+decimator's stopband (the output Nyquist fs/2; a hard mallet reaches the transition band
+above the passband) and stepped exactly at the output rate (``_voice_kernels``).
 
 State maps (docs/theory.md §10.2), Cayley chart, the one the linear model is defined in:
 
@@ -26,7 +27,7 @@ import math
 
 import numpy as np
 
-from ..audio.decimate import default_passband_hz, design_antialias_fir
+from ..audio.decimate import design_antialias_fir
 from ..errors import ParameterError
 from ..model.beam import rest_configuration
 from ..model._discrete import compute_strains
@@ -35,6 +36,7 @@ from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
 from .planner import nonlinear_shift_cents
+from .rigid import RigidBodyField
 from .synth import Synth, _butterworth_highpass
 from .tuning import TunedScene, pickup_mode_weights, scaled_excitation
 
@@ -113,7 +115,9 @@ class Voice:
         lm = linear_model(beam)
         self.dt = syn.dt_s
         w = lm.angular_frequencies
-        keep = w < 2 * math.pi * default_passband_hz(self.fs)
+        # every mode the decimator lets through: its stopband starts at fs/2 (≥ 100 dB
+        # down above it); the transition band (passband edge to fs/2) at its FIR gain below
+        keep = w < math.pi * self.fs
         self.omega = w[keep]
         self.phi = lm.mode_shapes[:, keep]
         self.m_phi = lm.mass_matrix @ self.phi
@@ -139,6 +143,13 @@ class Voice:
         self.raw_q = np.where(codes == 0, W, 0.0) + np.where(codes == 2, -self.omega2[None, :] * W, 0.0) + np.where(codes == 3, W, 0.0)
         self.raw_v = np.where(codes == 1, W, 0.0) + np.where(codes == 2, -2 * g * W, 0.0)
         self.vel_w = W  # what a velocity reading is (the pickups' "previous" value)
+        # a free beam: the synth takes the rigid-body motion out of its velocity and
+        # displacement pickups (engine/rigid.py); the rigid modes are that motion (the
+        # mass-orthogonal projection onto them is the rigid field of the momentum)
+        rigid = np.isin(codes, (0, 1)) & ~self.elastic[None, :] if RigidBodyField.applies(self.scene) else np.zeros_like(W, bool)
+        self.rigid_w = np.where(rigid, W, 0.0)
+        self.raw_q = np.where(rigid, 0.0, self.raw_q)
+        self.raw_v = np.where(rigid, 0.0, self.raw_v)
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
@@ -201,11 +212,13 @@ class Voice:
             state = syn.get_state() if self.mode == NONLINEAR else self._nonlinear_state()
             syn.set_excitations(ex)
             n_h = len(syn.scene.hammers)
+            state["rigid"][-1] -= int(np.asarray(state["scheme"]["step_count"]))  # onto the restarted clock
             state["scheme"]["step_count"] = np.array(0)
             state["scheme"]["hammer_state"] = np.zeros((n_h, 3))
             state["frames"], state["live"] = 0, []
             syn.set_state(state)
         syn.set_extra_drag(0.0)
+        syn.refresh_rigid()  # the rigid field of the carried-over momentum (a no-op from rest)
         self.released = False
         self.damper_frames = None
         self.mode = NONLINEAR
@@ -293,6 +306,11 @@ class Voice:
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
         state["pickup_prev"] = self.vel_w @ vm
+        # the rigid part of the pickups (engine/rigid.py): field and displacement removed
+        P = len(self.scene.pickups)
+        state["rigid"][:P] = self.rigid_w @ vm
+        state["rigid"][P : 2 * P] = self.rigid_w @ qm
+        state["rigid"][2 * P] = int(np.asarray(state["scheme"]["step_count"]))
         return state
 
     def _configuration(self, qm: np.ndarray, vm: np.ndarray) -> dict:
