@@ -1,4 +1,4 @@
-"""Throughput of the intrinsic scheme (DESIGN.md §6, scheme "intrinsic") against the
+"""Throughput of the intrinsic scheme (docs/theory.md §6, scheme "intrinsic") against the
 explicit Lie-group integrator ("lgvi") on the same bar.
 
 Reference bar (L = 0.5 m, r = 5 mm circular steel, free–free), N = 16, 32, 64. The

@@ -1,6 +1,6 @@
 """Throughput benchmark of the explicit Lie-group variational integrator (scheme "lgvi").
 
-Measures, single-threaded, how fast ``LieGroupScheme.advance`` runs on the DESIGN.md §4
+Measures, single-threaded, how fast ``LieGroupScheme.advance`` runs on the docs/theory.md §4
 reference bar (L = 0.5 m, r = 5 mm circular steel, free-free, Δt = 0.85 µs) for
 N = 16, 32, 64 elements and n_iter = 2, 3 fixed-point iterations. For each case it warms
 up (compilation, untimed), picks k steps so one ``advance(k)`` takes ~0.3 s, times it 7

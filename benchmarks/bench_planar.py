@@ -1,6 +1,6 @@
 """Throughput of the planar scheme "lgvi-planar" against the 3D "lgvi", in one run.
 
-The DESIGN.md §4 reference bar (L = 0.5 m, r = 5 mm circular steel, free-free, N = 32,
+The docs/theory.md §4 reference bar (L = 0.5 m, r = 5 mm circular steel, free-free, N = 32,
 Δt = 0.85 µs), kicked in-plane (a small transverse velocity near one end, along e2),
 advanced single-threaded by both schemes with the default n_iter = 8 (the node solve
 stops at round-off, after 2–3 iterations at this step). For each scheme: warm-up

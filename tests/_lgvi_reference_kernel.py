@@ -2,7 +2,7 @@
 restructuring: the fused single-pass kernel, kept verbatim (only the relative imports made
 absolute) so tests/test_lgvi_kernel_equivalence.py can check the new kernel bit for bit.
 
-Numba kernels of the explicit discrete variational Lie-group integrator (DESIGN.md §3).
+Numba kernels of the explicit discrete variational Lie-group integrator (docs/theory.md §3).
 
 Array-only: no presets, files or plotting. State of node ``j``: unit quaternion
 ``q[j] = (w, x, y, z)`` and position ``r[j]`` (the configuration ``H_j``), and the
@@ -75,7 +75,7 @@ def lgvi_advance(
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
 ):  # fmt: skip
-    """Advance the beam ``n_steps`` steps of size ``dt`` (DESIGN.md §3, "One step").
+    """Advance the beam ``n_steps`` steps of size ``dt`` (docs/theory.md §3, "One step").
 
     One fused pass over the nodes per step: element ``j`` only needs ``H_j`` and
     ``H_{j+1}`` at step n, so node ``j`` is solved and moved as soon as elements
@@ -251,7 +251,7 @@ def lgvi_advance(
 
 @kernel
 def lgvi_diagnostics(q, r, xi, dt, h, hw, J, C, eps0, strain_map, out):
-    """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (DESIGN.md §3).
+    """Energy and spatial momentum of the state ``(H^{n+1}, ξ^n)`` (docs/theory.md §3).
 
     ``out[0]`` energy (J): ``Σ h w ½ ξᵀJξ + Σ h ½ (ε−ε0)ᵀC(ε−ε0)``;
     ``out[1:4]`` angular momentum about the origin (N·m·s) and ``out[4:7]`` linear

@@ -1,4 +1,4 @@
-"""Tests of the streaming anti-alias decimator (DESIGN.md §8).
+"""Tests of the streaming anti-alias decimator (docs/theory.md §8).
 
 References are independent of the code under test: ``scipy.signal.lfilter`` and
 ``scipy.signal.freqz`` on the published taps, analytic tones, and the convention

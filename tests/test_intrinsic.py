@@ -1,4 +1,4 @@
-"""The intrinsic real-time scheme (DESIGN.md §6) against references it did not produce:
+"""The intrinsic real-time scheme (docs/theory.md §6) against references it did not produce:
 the exact energy identity of the semi-discretisation, exact Timoshenko and stiff-string
 frequencies, the closed-form phase maps of Crank–Nicolson and the Padé steps applied
 to the §3 linear model, Woinowsky-Krieger's hardening law, the loss model's decay
@@ -297,7 +297,7 @@ def test_free_bar_partials_at_one_step_per_sample():
     """Free–free, Δt = 1/48 kHz (ω_max Δt = 13.5, 6.7 times the explicit limit
     2/ω_max): with "segment" node inertia the (2,2) Padé step puts the first eight
     partials within −2.04 … 0 cents of exact Timoshenko at N = 32 (point lumping,
-    DESIGN §6: −5.6 … +13.9). Against exact Timoshenko warped by the time map's own
+    docs/theory.md §6: −5.6 … +13.9). Against exact Timoshenko warped by the time map's own
     phase (the spatial error alone) they are within −1.40 … 0 cents at N = 32 and the
     ten below 8.5 kHz within −0.59 … +0.02 cents at N = 64 (point lumping: ±3.4
     unwarped), as the §3 linear model (exact in time) shows alike; unwarped at N = 64
@@ -381,7 +381,7 @@ def test_segment_inertia_partials_are_the_block_mass_linear_models(n):
 
 
 def test_a_mode_far_above_nyquist_rings_where_the_time_map_puts_it():
-    """DESIGN §6 caveat, measured: the highest bending mode (the Timoshenko cut-off
+    """docs/theory.md §6 caveat, measured: the highest bending mode (the Timoshenko cut-off
     region, 91.2 kHz, ωΔt = 11.9 at 48 kHz with "segment" node inertia, which halves
     it; with point lumping it was the highest mode, ωΔt = 24.7, ringing at 3.71 kHz)
     rings at 7.67 kHz with the (2,2) Padé map (phase ≈ −12/z per step), near Nyquist
@@ -468,7 +468,7 @@ def test_extrapolated_quadratic_part_is_unstable_without_losses():
 
 
 def test_pade22_aliasing_makes_a_spurious_resonance_at_very_large_amplitude():
-    """Measured limit of the default (2,2) Padé map (DESIGN §6 caveat, nonlinear form):
+    """Measured limit of the default (2,2) Padé map (docs/theory.md §6 caveat, nonlinear form):
     it maps a stiff mode (61.3 kHz, ωΔt = 8.0) to 11.36 kHz, next to a physical mode at
     11.21 kHz; at 2.8 r_g on the lossless pinned–pinned bar the quadratic part couples
     the two and the energy jumps by tens of percent within 0.8 s, midpoint iterations

@@ -20,7 +20,7 @@ def bar(n=16, **kw) -> ra.Beam:
 
 
 def body_momenta(s: LieGroupScheme) -> np.ndarray:
-    """Body momentum ``D(−Δt ξ)ᵀ 𝕁 ξ`` of every node after a step (DESIGN.md §3), with
+    """Body momentum ``D(−Δt ξ)ᵀ 𝕁 ξ`` of every node after a step (docs/theory.md §3), with
     each node's 6×6 inertia per length (:meth:`Beam.node_mass_matrices`)."""
     b = s.beam
     J = b.node_mass_matrices() / (b.spacing_m * b.node_weights)[:, None, None]

@@ -1,4 +1,4 @@
-"""SE(3) algebra (reissner_audio.model.lie) against independent references (DESIGN.md §1, §3).
+"""SE(3) algebra (reissner_audio.model.lie) against independent references (docs/theory.md §1, §3).
 
 References are scipy.linalg.expm / logm, finite differences and the definitions written
 out with numpy; nothing here is checked against another function of the module alone.

@@ -51,7 +51,7 @@ def test_bending_partials_within_half_percent_at_64_elements(section, bc, plane)
 
 
 def test_reference_bar_matches_design_figures():
-    """DESIGN.md §4: free–free, N = 32, first six partials within 0.35 %."""
+    """docs/theory.md §4: free–free, N = 32, first six partials within 0.35 %."""
     got = model_bending(beam("circle", "free-free", 32), "bend3", 6)
     exact = np.array([179.5, 493.9, 965.5, 1590.0, 2364.1, 3283.6])
     assert np.abs(got / exact - 1).max() < 3.5e-3
@@ -59,7 +59,7 @@ def test_reference_bar_matches_design_figures():
 
 @pytest.mark.parametrize("bc", BOUNDARIES)
 def test_point_lumped_bending_error_is_second_order_in_h(bc):
-    """DESIGN.md §3's lumped node inertia ``h w_j J``: O(h²)."""
+    """docs/theory.md §3's lumped node inertia ``h w_j J``: O(h²)."""
     exact = exact_bending("circle", bc, "bend3", 4)
     e32 = np.abs(model_bending(beam("circle", bc, 32, lumping="point"), "bend3", 4) / exact - 1)
     e64 = np.abs(model_bending(beam("circle", bc, 64, lumping="point"), "bend3", 4) / exact - 1)

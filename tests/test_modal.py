@@ -1,4 +1,4 @@
-"""The modal scheme (DESIGN.md §5, §7) against closed forms it does not compute itself:
+"""The modal scheme (docs/theory.md §5, §7) against closed forms it does not compute itself:
 exact stepping of an undamped and a damped oscillator, the leapfrog recursion, the
 impulse–momentum law, and sample-by-sample agreement with the nonlinear scheme at
 tiny amplitude."""

@@ -76,7 +76,7 @@ def test_the_intrinsic_schemes_large_step_large_amplitude_failure_and_its_cure()
 
 @pytest.mark.parametrize("lumping", ["point", "segment"])
 def test_work_precision_converges_at_second_order(lumping):
-    """Point lumping (DESIGN.md §3): about 4 per doubling; segment lumping converges
+    """Point lumping (docs/theory.md §3): about 4 per doubling; segment lumping converges
     faster (its leading h² term cancelled), at least 4 per doubling."""
     r = work_precision(PRESET, schemes=("modal",), elements=(4, 8, 16), oversample=(1,), band_hz=300.0,
                        reference={"elements": 64, "check_elements": 32}, duration_s=0.2, n_partials=2,
