@@ -341,11 +341,12 @@ def test_sigterm_shuts_our_own_cluster_down_and_keeps_the_manifest(tmp_path, mon
 
     monkeypatch.setattr(batch_run, "_collect", collect)
     before = _children()
+    handlers = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt):
         render_batch(parse_spec(spec()), tmp_path / "out", workers=1, progress=False)
     assert _children() <= before
     assert [r["status"] for r in manifest(tmp_path / "out")] == ["pending"] * 4
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == handlers  # both restored
 
 
 def test_a_note_job_is_the_real_instruments_note_block_by_block():
