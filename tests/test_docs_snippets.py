@@ -148,7 +148,8 @@ def test_every_code_block_runs(page, tmp_path, monkeypatch):
             raise AssertionError(f"the {lang or 'plain'} block at {where} failed: {type(exc).__name__}: {exc}") from exc
 
 
-def test_the_extractor_sees_blocks_and_the_runner_refuses_unknown_lines(tmp_path):
+def test_the_extractor_sees_blocks_and_the_runner_refuses_unknown_lines(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # relative outputs land here, never in the checkout
     page = tmp_path / "p.md"
     page.write_text("x\n```bash\nreissner-audio presets \\\n  # c\n```\n\n```python\nprint(1)\n```\n")
     assert [(lang, n) for lang, _, n in blocks(page)] == [("bash", 2), ("python", 7)]
