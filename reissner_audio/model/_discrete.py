@@ -6,11 +6,13 @@ both call these, so they see one and the same discrete beam.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from .._numba import helper, kernel
 from .lie import cayinv_s, cross_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrot_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
-CAYLEY, EXP, MEAN = 0, 1, 2  # strain maps (MEAN: the linear model only, docs/presets.md)
+CAYLEY, EXP, MEAN, MEAN4 = 0, 1, 2, 3  # strain maps (docs/theory.md §3.2; MEAN4: MEAN + curvature coupling)
 
 
 @helper
@@ -41,7 +43,7 @@ def element_strain(q, r, j, strain_map):
     )
     if strain_map == EXP:
         return logrel_s(rw, rx, ry, rz, p0, p1, p2)
-    if strain_map == MEAN:  # ½(τ⁻¹ + log): cancels the pretension's O(h²) (docs/presets.md)
+    if strain_map == MEAN or strain_map == MEAN4:  # ½(τ⁻¹ + log): cancels the pretension's O(h²)
         a = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
         b = logrel_s(rw, rx, ry, rz, p0, p1, p2)
         return (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]),
@@ -56,6 +58,21 @@ def compute_strains(q, r, strain_map, out):
         x = element_strain(q, r, j, strain_map)
         for k in range(6):
             out[j, k] = x[k]
+
+
+@helper
+def mean_pair(q, r, j, s0, s1, s2, s3, s4, s5):
+    """``D(hε_j)ᵀσ`` and ``D(−hε_j)ᵀσ`` of the mean chart: the chart is linear in its
+    two parts, so is its derivative (the mean of the two charts' pairs, each at its own
+    coordinates)."""
+    c = element_strain(q, r, j, CAYLEY)
+    e = element_strain(q, r, j, EXP)
+    fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
+    fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
+    return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
+             0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5])),
+            (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
+             0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5])))  # fmt: skip
 
 
 @helper
@@ -90,29 +107,71 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s5 = Ch[5] * x5 - Ce0[5]
     if strain_map == EXP:
         return dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-    if strain_map == MEAN:  # the chart is linear in its two parts, so is its derivative
-        c = element_strain(q, r, j, CAYLEY)
-        e = element_strain(q, r, j, EXP)
-        fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
-        fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
-        return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
-                 0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5])),
-                (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
-                 0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5])))  # fmt: skip
+    if strain_map == MEAN:
+        return mean_pair(q, r, j, s0, s1, s2, s3, s4, s5)
     return dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+
+
+@helper
+def curvature_coupling(C, eps0, h):
+    """``b/h`` (N·m) of the ``"mean4"`` coupling ``(b/2h) Σ (x_{k+1} − x_k)²`` of the
+    bending strains ``x = hε`` (components 1, 2), ``b = −T h²/360`` with the
+    pretension ``T = C₃(1 − ε0₃)`` of the straight rest state (docs/theory.md §3.2.1)."""
+    return -C[3] * (1.0 - eps0[3]) * h / 360.0
+
+
+@helper
+def couple_row(x, s, n_el, c):
+    """``s_j += c (2x_j − x_{j−1} − x_{j+1})``: ∂/∂x_j of ``(c/2) Σ (x_{k+1} − x_k)²``
+    plus ``c (x_0² + x_{N−1}²)``, i.e. with odd ghosts ``x_{−1} = −x_0``,
+    ``x_N = −x_{N−1}`` (a pinned end's reflection, docs/theory.md §3.2.1)."""
+    prev = -x[0]
+    for j in range(n_el):
+        nxt = x[j + 1] if j + 1 < n_el else -x[j]
+        s[j] += c * ((x[j] - prev) + (x[j] - nxt))
+        prev = x[j]
+
+
+@helper
+def coupling_energy_row(x, n_el, c):
+    """``(c/2) Σ (x_{k+1} − x_k)² + c (x_0² + x_{N−1}²)`` (J), the potential of
+    :func:`couple_row`."""
+    e = c * (x[0] * x[0] + x[n_el - 1] * x[n_el - 1])
+    for j in range(n_el - 1):
+        d = x[j + 1] - x[j]
+        e += 0.5 * c * d * d
+    return e
 
 
 @kernel
 def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
     """Elastic right-hand side ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every
     node into ``out[N+1, 6]``. Used to build the linearised stiffness (docs/theory.md §5)
-    from the very same discrete forces the schemes use."""
+    from the very same discrete forces the schemes use. ``"mean4"`` adds the curvature
+    coupling to ``σ`` before the ``D`` maps (two passes; allocates its scratch)."""
     n_el = q.shape[0] - 1
     Ch = C / h
     Ce0 = C * eps0
     for j in range(n_el + 1):
         for k in range(6):
             out[j, k] = 0.0
+    if strain_map == MEAN4:
+        x = np.empty((6, n_el))
+        s = np.empty((6, n_el))
+        for j in range(n_el):
+            e = element_strain(q, r, j, MEAN4)
+            for k in range(6):
+                x[k, j] = e[k]
+                s[k, j] = Ch[k] * e[k] - Ce0[k]
+        c = curvature_coupling(C, eps0, h)
+        couple_row(x[1], s[1], n_el, c)
+        couple_row(x[2], s[2], n_el, c)
+        for j in range(n_el):
+            f, g = mean_pair(q, r, j, s[0, j], s[1, j], s[2, j], s[3, j], s[4, j], s[5, j])
+            for k in range(6):
+                out[j, k] += f[k] * inv_hw[j]
+                out[j + 1, k] -= g[k] * inv_hw[j + 1]
+        return
     for j in range(n_el):
         f, g = element_stress(q, r, out, j, Ch, Ce0, 0.0, strain_map)  # kv = 0: no rate term
         for k in range(6):

@@ -24,7 +24,9 @@ from ..errors import ParameterError
 
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
-STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2}
+STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2, "mean4": 3}
+#: Strain maps read in the mean chart ½(τ⁻¹ + log) (straight beams only).
+MEAN_CHARTS = ("mean", "mean4")
 INERTIA_LUMPINGS = ("segment", "point")
 #: Most elements of a beam: what the sparse linear model (:mod:`.linear`) prepares in
 #: seconds and well under 1 GB (README "Reliability", "Engine").
@@ -357,12 +359,15 @@ class Beam:
     curvature_per_m : tuple of 3 floats
         Initial (rest) curvature and twist ``κ0`` (1/m) in the material frame:
         ``(twist, κ2, κ3)``. The rest shape is a helix of constant strain.
-    strain_map : {"cayley", "exp", "mean"}
+    strain_map : {"cayley", "exp", "mean", "mean4"}
         Local coordinates of the element strain (docs/theory.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
         exact at any N, at about twice the cost of the element stress; ``"mean"``,
         ½(τ⁻¹ + log), cancels a pretension's O(h²) error (strings converge at fourth
         order; straight beams only; not for the intrinsic scheme; docs/presets.md §7).
+        ``"mean4"``: the mean chart plus a coupling of neighbouring elements' bending
+        strains, ``−T h²/360`` (docs/theory.md §3.2.1), that cancels the tension term's
+        next error, O(h⁴) (strings; ``lgvi``, ``lgvi-planar``, linear and modal).
     inertia_lumping : {"segment", "point"}
         What each node carries (docs/theory.md §3, corrected). ``"segment"``: the exact inertia
         of the rigid piece of beam it stands for — the interior node's segment
@@ -380,7 +385,7 @@ class Beam:
     boundary: Boundary = field(default_factory=Boundary)
     losses: Losses | None = None
     curvature_per_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    strain_map: Literal["cayley", "exp", "mean"] = "cayley"
+    strain_map: Literal["cayley", "exp", "mean", "mean4"] = "cayley"
     inertia_lumping: Literal["segment", "point"] = "segment"
 
     def __post_init__(self) -> None:
@@ -393,7 +398,7 @@ class Beam:
         if self.losses is not None:
             _instance("beam.loss", self.losses, Losses, "a Losses (T60 targets) or None")
         if not isinstance(self.strain_map, str) or self.strain_map not in STRAIN_MAPS:
-            raise ParameterError("beam.strain_map", self.strain_map, "'cayley', 'exp' or 'mean'")
+            raise ParameterError("beam.strain_map", self.strain_map, "'cayley', 'exp', 'mean' or 'mean4'")
         n = self.elements
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > MAX_ELEMENTS:
             raise ParameterError("beam.elements", n, f"an integer from 2 to {MAX_ELEMENTS}")
@@ -407,11 +412,15 @@ class Beam:
         if self.spacing_m * math.sqrt(sum(c * c for c in k)) >= 1.0:
             raise ParameterError("beam.curvature_per_m", self.curvature_per_m, "below 1/h: refine the mesh")
         object.__setattr__(self, "curvature_per_m", k)
-        if self.strain_map == "mean" and any(self.curvature_per_m):
-            raise ParameterError("beam.strain_map", "mean", "'cayley' or 'exp' for a curved beam (the mean chart has no closed inverse)")
+        if self.strain_map in MEAN_CHARTS and any(self.curvature_per_m):
+            raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp' for a curved beam (the mean chart has no closed inverse)")
         if self.boundary.tension_n >= 0.5 * self.material.young_pa * self.section.area_m2:
             raise ParameterError("boundary.tension_n", self.boundary.tension_n, "below E·A/2 (a strain under 50 %)")
         self._check_derived_finite()
+        if self.strain_map == "mean4" and 4.0 * self.curvature_coupling_n_m2 + min(self.stiffness[1:3]) <= 0.0:
+            h_max = math.sqrt(90.0 * min(self.stiffness[1:3]) / self.boundary.tension_n)
+            raise ParameterError("beam.elements", self.elements,
+                                 f"more elements for 'mean4' (h below √(90 EI/T) = {h_max:.3g} m: the coupling −T h²/360 outweighs the bending stiffness)")  # fmt: skip
 
     def _check_derived_finite(self) -> None:
         """Refuse inputs whose node masses and inertias overflow float64, naming the
@@ -522,13 +531,22 @@ class Beam:
         return e0
 
     @property
+    def curvature_coupling_n_m2(self) -> float:
+        """``b`` (N·m²) of the coupling ``(b/2) Σ h (κ_{k+1} − κ_k)²`` of neighbouring
+        elements' bending strains (docs/theory.md §3.2.1): ``−T h²/360`` for
+        ``strain_map = "mean4"``, else 0."""
+        if self.strain_map != "mean4":
+            return 0.0
+        return -self.boundary.tension_n * self.spacing_m**2 / 360.0
+
+    @property
     def loss_coefficients(self) -> tuple[float, float]:
         """``(α, η)`` of the losses, (0, 0) when lossless."""
         return (0.0, 0.0) if self.losses is None else self.losses.coefficients()
 
     @property
     def strain_map_code(self) -> int:
-        """Kernel code of the strain map (0 Cayley, 1 exp)."""
+        """Kernel code of the strain map (0 Cayley, 1 exp, 2 mean, 3 mean4)."""
         return STRAIN_MAPS[self.strain_map]
 
     def node_index(self, position_m: float, field_name: str = "position_m") -> tuple[int, float]:

@@ -215,10 +215,11 @@ class LinearModel:
 
         Built column by column as ``−∂F/∂δ`` of the discrete forces ``F_j = h w_j rhs_j``
         by central differences with one Richardson step (error O(δ⁴), about 1e-10
-        relative). A node's forces depend on it and its two neighbours only, so every
-        third node is perturbed at once (their rows do not overlap): 72 force
-        evaluations in all, O(N) work, each column the same floating-point numbers as
-        when its node is perturbed alone.
+        relative). A node's forces depend on it and its two neighbours only (two on each side
+        with the ``"mean4"`` curvature coupling), so every third (fifth) node is
+        perturbed at once (their rows do not overlap): 72 (120) force evaluations in
+        all, O(N) work, each column the same floating-point numbers as when its node is
+        perturbed alone.
         """
         b = self.beam
         q0, r0 = rest_configuration(b)
@@ -238,16 +239,17 @@ class LinearModel:
             element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
             return out * hw[:, None]
 
+        reach = 2 if b.strain_map == "mean4" else 1  # nodes a node's forces reach, each side
         rows, cols, vals = [], [], []
-        for color in range(3):
-            nodes = np.arange(color, n, 3)
+        for color in range(2 * reach + 1):
+            nodes = np.arange(color, n, 2 * reach + 1)
             for k in range(6):
                 d = np.zeros(6)
                 d[k] = 1e-4 * scale[k]
                 c1 = (forces(nodes, d) - forces(nodes, -d)) / (2 * d[k])
                 c2 = (forces(nodes, d / 2) - forces(nodes, -d / 2)) / d[k]
                 col = -((4 * c2 - c1) / 3)
-                for shift in (-1, 0, 1):  # the rows the perturbed nodes reach
+                for shift in range(-reach, reach + 1):  # the rows the perturbed nodes reach
                     at = nodes + shift
                     ok = (at >= 0) & (at < n)
                     rr = (6 * at[ok])[:, None] + np.arange(6)[None, :]
