@@ -113,11 +113,11 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
 
 
 @helper
-def curvature_coupling(C, eps0, h):
+def curvature_coupling(tension_n, h):
     """``b/h`` (N·m) of the ``"mean4"`` coupling ``(b/2h) Σ (x_{k+1} − x_k)²`` of the
-    bending strains ``x = hε`` (components 1, 2), ``b = −T h²/360`` with the
-    pretension ``T = C₃(1 − ε0₃)`` of the straight rest state (docs/theory.md §3.2.1)."""
-    return -C[3] * (1.0 - eps0[3]) * h / 360.0
+    bending strains ``x = hε``, ``b = −T h²/360`` (``T`` the pretension
+    ``C₃(1 − ε0₃)`` of the straight rest state, docs/theory.md §3.2.1)."""
+    return -tension_n * h / 360.0
 
 
 @helper
@@ -163,7 +163,7 @@ def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
             for k in range(6):
                 x[k, j] = e[k]
                 s[k, j] = Ch[k] * e[k] - Ce0[k]
-        c = curvature_coupling(C, eps0, h)
+        c = curvature_coupling(C[3] * (1.0 - eps0[3]), h)
         couple_row(x[1], s[1], n_el, c)
         couple_row(x[2], s[2], n_el, c)
         for j in range(n_el):

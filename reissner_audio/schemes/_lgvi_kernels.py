@@ -24,7 +24,10 @@ from .._numba import helper, kernel
 from ..model.lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
-from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, PINNED, add_spatial_momentum, element_strain
+from ..model._discrete import (
+    CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, add_spatial_momentum, couple_row, coupling_energy_row,
+    curvature_coupling, element_strain,
+)  # fmt: skip
 from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 from ._filtered_kernels import filter_solve, force_sweep, stress_sweep
 
@@ -223,6 +226,44 @@ def strain_sweep(work, sn, n_el, strain_map):
 
 
 @helper
+def mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5):
+    """``D(±hε_j)ᵀσ`` of the mean chart: the mean of the two charts' ``D`` pairs, each at
+    its own coordinates (``_discrete.mean_pair``)."""
+    rw, rx, ry, rz, p0, p1, p2 = relative_sweep(work, j)
+    c = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+    e = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+    fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
+    fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
+    f = (0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
+         0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5]))  # fmt: skip
+    g = (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
+         0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5]))  # fmt: skip
+    return f, g
+
+
+@helper
+def mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl):
+    """Steps 1–2 with ``"mean4"`` (docs/theory.md §3.2.1): the mean-chart strains into
+    rows ``sn …``, the stresses into ``W_SIG …``, plus the coupling ``cpl (2x_j − x_{j−1}
+    − x_{j+1})`` of the bending strains, then the rhs into ``W_E …``."""
+    strain_sweep(work, sn, n_el, MEAN)
+    stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
+    couple_row(work[sn + 1], work[W_SIG + 1], n_el, cpl)
+    couple_row(work[sn + 2], work[W_SIG + 2], n_el, cpl)
+    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    for j in range(n_el):
+        f, g = mean_pair_sweep(
+            work, j, work[W_SIG, j], work[W_SIG + 1, j], work[W_SIG + 2, j],
+            work[W_SIG + 3, j], work[W_SIG + 4, j], work[W_SIG + 5, j],
+        )  # fmt: skip
+        for k in range(6):
+            work[W_E + k, j] = f[k] - (g0, g1, g2, g3, g4, g5)[k]
+        g0, g1, g2, g3, g4, g5 = g
+    for k in range(6):
+        work[W_E + k, n_el] = 0.0 - (g0, g1, g2, g3, g4, g5)[k]
+
+
+@helper
 def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     """``_discrete.element_stress`` of every element from its strain (rows ``sn …``;
     the previous strain in rows ``so …`` for Kelvin–Voigt), and the rhs
@@ -250,16 +291,8 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
             s5 = ch[5] * x5 - ce[5]
         if strain_map == EXP:
             f, g = dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-        elif strain_map == MEAN:  # the mean of the two charts' D pairs, each at its own coordinates
-            rw, rx, ry, rz, p0, p1, p2 = relative_sweep(work, j)
-            c = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
-            e = logrel_s(rw, rx, ry, rz, p0, p1, p2)
-            fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
-            fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
-            f = (0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
-                 0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5]))  # fmt: skip
-            g = (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
-                 0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5]))  # fmt: skip
+        elif strain_map == MEAN:
+            f, g = mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5)
         else:
             f, g = dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
         work[W_E, j] = f[0] - g0
@@ -278,7 +311,7 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
 
 
 @helper
-def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
+def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl):
     """§3 steps 1–2: the strains into rows ``sn …``, then stresses and rhs into ``W_E …``.
     One pair of loops per strain map, so its branches fold away and the loops vectorise
     (all but the exponential map's logarithm, which calls libm; the Kelvin–Voigt branch
@@ -289,6 +322,8 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     elif strain_map == MEAN:
         strain_sweep(work, sn, n_el, MEAN)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
+    elif strain_map == MEAN4:
+        mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
@@ -501,7 +536,7 @@ def lgvi_advance(
     n_iter : int
         Fixed-point iterations of the node solve (≥ 1).
     strain_map : int
-        0 Cayley, 1 exponential (``_discrete.CAYLEY``, ``EXP``).
+        0 Cayley, 1 exponential, 2 mean, 3 mean4 (``_discrete.CAYLEY`` …).
     load_node, load_vec, load_chan : (m,), (m, 6), (m,)
         Sparse loads: node ``load_node[i]`` receives the spatial wrench (moment N·m,
         force N) ``load_vec[i] * signals[load_chan[i], step]``.
@@ -541,6 +576,7 @@ def lgvi_advance(
     dt2 = dt * dt
     a = 0.5 * dt
     kv = kv_over_dt
+    cpl = curvature_coupling(C[3] * (1.0 - eps0[3]), h) if strain_map == MEAN4 else 0.0
     # the moving nodes are lo … hi−1; the free ones (the fixed-point sweep) lo_f … hi_f−1
     lo = 1 if bc_left == CLAMPED else 0
     hi = n_el if bc_right == CLAMPED else n_el + 1
@@ -574,7 +610,7 @@ def lgvi_advance(
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
         if f_row is None:  # "lgvi" (None arguments: numba prunes the other branch)
-            element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
+            element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl)
         else:  # "lgvi-filtered": the stresses filtered first
             filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
@@ -728,6 +764,8 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         for k in range(6):
             e = x[k] / h - eps0[k]
             out[0] += 0.5 * h * C[k] * e * e
+    if strain_map == MEAN4:
+        out[0] += mean4_energy(q, r, n_el, curvature_coupling(C[3] * (1.0 - eps0[3]), h))
     for j in range(n_el + 1):
         o0, o1, o2, u0, u1, u2 = xi[j, 0], xi[j, 1], xi[j, 2], xi[j, 3], xi[j, 4], xi[j, 5]
         c = end_c if j == 0 else (-end_c if j == n_el else 0.0)
@@ -735,3 +773,15 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         out[0] += 0.5 * hw[j] * (m0 * o0 + m1 * o1 + m2 * o2 + f0 * u0 + f1 * u1 + f2 * u2)
         p = dcayinvT_s(-dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2, m0, m1, m2, f0, f1, f2)
         add_spatial_momentum(out, hw[j], q, r, j, p[0], p[1], p[2], p[3], p[4], p[5])
+
+
+@kernel
+def mean4_energy(q, r, n_el, cpl):
+    """The ``"mean4"`` coupling's potential (J) of the configuration (docs/theory.md
+    §3.2.1); allocates (diagnostics only)."""
+    x = np.empty((2, n_el))
+    for j in range(n_el):
+        e = element_strain(q, r, j, MEAN4)
+        x[0, j] = e[1]
+        x[1, j] = e[2]
+    return coupling_energy_row(x[0], n_el, cpl) + coupling_energy_row(x[1], n_el, cpl)

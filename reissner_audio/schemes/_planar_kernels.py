@@ -42,8 +42,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._numba import helper, kernel
-from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, PINNED
+from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, couple_row, coupling_energy_row, curvature_coupling
 from ..audio._excitation_kernels import hammer_force
 from ..model.lie import _BERNOULLI_OVER_FACTORIAL
 
@@ -258,7 +260,7 @@ def element_strain_p(q, r, j, strain_map):
     p0, p1 = qrotT_p(q[0, j], q[1, j], r[0, j + 1] - r[0, j], r[1, j + 1] - r[1, j])
     if strain_map == EXP:
         return logrel_p(rw, rz, p0, p1)
-    if strain_map == MEAN:  # ½(τ⁻¹ + log), docs/presets.md §7
+    if strain_map == MEAN or strain_map == MEAN4:  # ½(τ⁻¹ + log), docs/presets.md §7
         a = cayinv_p(rw, rz, p0, p1)
         b = logrel_p(rw, rz, p0, p1)
         return 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])
@@ -272,6 +274,17 @@ def compute_strains_p(q, r, strain_map, out):
         x = element_strain_p(q, r, j, strain_map)
         for k in range(3):
             out[k, j] = x[k]
+
+
+@helper
+def mean_pair_p(q, r, j, s0, s1, s2):
+    """``D(±hε_j)ᵀσ`` of the mean chart (``_discrete.mean_pair`` on SE(2))."""
+    c = element_strain_p(q, r, j, CAYLEY)
+    e = element_strain_p(q, r, j, EXP)
+    fc, gc = dcayinvT_pair_p(c[0], c[1], c[2], s0, s1, s2)
+    fe, ge = dexpinvT_pair_p(e[0], e[1], e[2], s0, s1, s2)
+    return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2])),
+            (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2])))  # fmt: skip
 
 
 @helper
@@ -295,12 +308,7 @@ def element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
     if strain_map == EXP:
         return dexpinvT_pair_p(x0, x1, x2, s0, s1, s2)
     if strain_map == MEAN:
-        c = element_strain_p(q, r, j, CAYLEY)
-        e = element_strain_p(q, r, j, EXP)
-        fc, gc = dcayinvT_pair_p(c[0], c[1], c[2], s0, s1, s2)
-        fe, ge = dexpinvT_pair_p(e[0], e[1], e[2], s0, s1, s2)
-        return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2])),
-                (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2])))  # fmt: skip
+        return mean_pair_p(q, r, j, s0, s1, s2)
     return dcayinvT_pair_p(x0, x1, x2, s0, s1, s2)
 
 
@@ -316,7 +324,27 @@ def store_pair(work, j, fg):
 
 
 @helper
-def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
+def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):
+    """§3 step 1 with ``"mean4"`` (docs/theory.md §3.2.1): the mean-chart strains into
+    rows ``W_S …``, the stresses into ``W_T …`` plus the curvature coupling, then the
+    ``D`` pairs into ``W_F``/``W_G`` (``_lgvi_kernels.mean4_sweep`` on SE(2))."""
+    k1 = 1.0 + kv
+    for j in range(n_el):
+        x = element_strain_p(q, r, j, MEAN4)
+        for k in range(3):
+            work[W_S + k, j] = x[k]
+            work[W_T + k, j] = Ch[k] * (k1 * x[k] - kv * strain_prev[k, j]) - Ce0[k] if kv != 0.0 else Ch[k] * x[k] - Ce0[k]
+    if kv != 0.0:
+        for k in range(3):
+            for j in range(n_el):
+                strain_prev[k, j] = work[W_S + k, j]
+    couple_row(work[W_S], work[W_T], n_el, cpl)
+    for j in range(n_el):
+        store_pair(work, j, mean_pair_p(q, r, j, work[W_T, j], work[W_T + 1, j], work[W_T + 2, j]))
+
+
+@helper
+def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, cpl):
     """§3 step 1 for every element, into ``work[W_F:W_F+3]`` and ``work[W_G:W_G+3]``.
     One loop per (strain map, Kelvin–Voigt) case so the Cayley loops vectorise."""
     if strain_map == EXP:
@@ -325,6 +353,8 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
     elif strain_map == MEAN:
         for j in range(n_el):
             store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, MEAN))
+    elif strain_map == MEAN4:
+        mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl)
     elif kv != 0.0:
         # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
         # the strains into rows W_S…, the stresses, then the strain history
@@ -349,8 +379,8 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
 
 
 # rows of the work array (each of length N+1)
-W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V, W_S = 0, 3, 6, 9, 12, 14, 15, 16, 18
-WORK_ROWS = 21
+W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V, W_S, W_T = 0, 3, 6, 9, 12, 14, 15, 16, 18, 21
+WORK_ROWS = 24
 
 
 # ------------------------------------------------------------------------ the step
@@ -423,6 +453,8 @@ def planar_advance(
     iJ2, irhoA = 1.0 / Jw2, 1.0 / rhoA
     n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
+    # the "mean4" coupling from the pretension T = EA − EA ε0 of the axial entries
+    cpl = curvature_coupling(Ch[1] * h - Ce0[1], h) if strain_map == MEAN4 else 0.0
     ad = dt * drag
     h2 = h * h
     a = 0.5 * dt
@@ -461,7 +493,7 @@ def planar_advance(
                     node_force[1 + k, ia] += f * ham_w[i, 0] * ham_dir[i, k]
                     node_force[1 + k, ib] += f * ham_w[i, 1] * ham_dir[i, k]
         # 1. element stresses from H^n
-        element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, strain_map)
+        element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, strain_map, cpl)
         # 2. rhs_j h w_j = D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1} (a missing element: 0)
         E2[0] = F2[0] - 0.0
         E3[0] = F3[0] - 0.0
@@ -592,6 +624,11 @@ def planar_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         for k in range(3):
             e = x[k] / h - eps0[2 + k]
             out[0] += 0.5 * h * C[2 + k] * e * e
+    if strain_map == MEAN4:
+        x = np.empty(n_el)
+        for j in range(n_el):
+            x[j] = element_strain_p(q, r, j, MEAN4)[0]
+        out[0] += coupling_energy_row(x, n_el, curvature_coupling(C[3] * (1.0 - eps0[3]), h))
     for j in range(n_el + 1):
         o2, u0, u1 = xi[0, j], xi[1, j], xi[2, j]
         c = end_c if j == 0 else (-end_c if j == n_el else 0.0)

@@ -179,6 +179,7 @@ class FilteredLieGroupScheme(LieGroupScheme):
     """
 
     name = "lgvi-filtered"
+    strain_maps = ("cayley", "exp", "mean")  # "mean4": its curvature coupling is not in the filtered step
     nonlinear = True
     auto_oversample = 1
     #: No explicit stability limit (the step is free without losses; see the constructor).
