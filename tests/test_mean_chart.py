@@ -1,7 +1,8 @@
 """The mean strain chart ½(τ⁻¹ + log) of the discrete Lagrangian (issue 11, item 2): the
 pretensioned string's partials converge at fourth order instead of second, and the
 elastic forces stay SE(3)-invariant (their spatial wrenches balance: the discrete
-momentum map is kept). The time schemes do not step it yet (they refuse it)."""
+momentum map is kept). ``lgvi``, ``lgvi-planar`` and the linear/modal model step it;
+``intrinsic`` refuses it (tests/test_mean4.py: the curvature-coupled "mean4")."""
 from __future__ import annotations
 
 import dataclasses
@@ -82,13 +83,16 @@ def test_lgvi_with_the_mean_chart_keeps_the_spatial_momentum_at_large_amplitude(
     assert turned > 10.0
 
 
-def test_the_planar_scheme_steps_the_mean_chart_as_lgvi_does_and_intrinsic_refuses_it():
+@pytest.mark.parametrize("chart", ["mean", "mean4"])
+def test_the_planar_scheme_steps_the_mean_chart_as_lgvi_does_and_intrinsic_refuses_it(chart):
     """The string's pluck (planar after its turn) on lgvi-planar and on lgvi, same step:
-    the same signal to round-off; the intrinsic scheme has no mean chart."""
-    over = {"beam.elements": 16, "render.duration_s": 0.01, "render.tail": "cut", "render.normalize": "none"}
+    the same signal to round-off; the intrinsic scheme has no mean chart. Both mean
+    charts ("mean4": with the curvature coupling, the shipped one)."""
+    over = {"beam.elements": 16, "beam.strain_map": chart, "render.duration_s": 0.01, "render.tail": "cut",
+            "render.normalize": "none"}  # fmt: skip
     planar = ra.render("steel-string", over)
     full = ra.render("steel-string", {**over, "render.scheme": "lgvi", "render.oversample": planar.oversample})
-    assert planar.scheme == "lgvi-planar" and load_preset("steel-string").beam.strain_map == "mean"
+    assert planar.scheme == "lgvi-planar" and load_preset("steel-string").beam.strain_map == "mean4"
     assert np.abs(planar.audio - full.audio).max() < 1e-9 * np.abs(full.audio).max()
     with pytest.raises(ParameterError) as err:
         ra.render("steel-string", {**over, "render.scheme": "intrinsic"})

@@ -417,10 +417,6 @@ class Beam:
         if self.boundary.tension_n >= 0.5 * self.material.young_pa * self.section.area_m2:
             raise ParameterError("boundary.tension_n", self.boundary.tension_n, "below E·A/2 (a strain under 50 %)")
         self._check_derived_finite()
-        if self.strain_map == "mean4" and 4.0 * self.curvature_coupling_n_m2 + min(self.stiffness[1:3]) <= 0.0:
-            h_max = math.sqrt(90.0 * min(self.stiffness[1:3]) / self.boundary.tension_n)
-            raise ParameterError("beam.elements", self.elements,
-                                 f"more elements for 'mean4' (h below √(90 EI/T) = {h_max:.3g} m: the coupling −T h²/360 outweighs the bending stiffness)")  # fmt: skip
 
     def _check_derived_finite(self) -> None:
         """Refuse inputs whose node masses and inertias overflow float64, naming the
