@@ -251,16 +251,24 @@ def mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl):
     couple_row(work[sn + 1], work[W_SIG + 1], n_el, cpl)
     couple_row(work[sn + 2], work[W_SIG + 2], n_el, cpl)
     g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-    for j in range(n_el):
+    for j in range(np.uint64(n_el)):
         f, g = mean_pair_sweep(
             work, j, work[W_SIG, j], work[W_SIG + 1, j], work[W_SIG + 2, j],
             work[W_SIG + 3, j], work[W_SIG + 4, j], work[W_SIG + 5, j],
         )  # fmt: skip
-        for k in range(6):
-            work[W_E + k, j] = f[k] - (g0, g1, g2, g3, g4, g5)[k]
+        work[W_E, j] = f[0] - g0
+        work[W_E + 1, j] = f[1] - g1
+        work[W_E + 2, j] = f[2] - g2
+        work[W_E + 3, j] = f[3] - g3
+        work[W_E + 4, j] = f[4] - g4
+        work[W_E + 5, j] = f[5] - g5
         g0, g1, g2, g3, g4, g5 = g
-    for k in range(6):
-        work[W_E + k, n_el] = 0.0 - (g0, g1, g2, g3, g4, g5)[k]
+    work[W_E, n_el] = 0.0 - g0
+    work[W_E + 1, n_el] = 0.0 - g1
+    work[W_E + 2, n_el] = 0.0 - g2
+    work[W_E + 3, n_el] = 0.0 - g3
+    work[W_E + 4, n_el] = 0.0 - g4
+    work[W_E + 5, n_el] = 0.0 - g5
 
 
 @helper
