@@ -250,31 +250,14 @@ def mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl):
     stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
     couple_row(work[sn + 1], work[W_SIG + 1], n_el, cpl)
     couple_row(work[sn + 2], work[W_SIG + 2], n_el, cpl)
-    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-    for j in range(np.uint64(n_el)):
-        f, g = mean_pair_sweep(
-            work, j, work[W_SIG, j], work[W_SIG + 1, j], work[W_SIG + 2, j],
-            work[W_SIG + 3, j], work[W_SIG + 4, j], work[W_SIG + 5, j],
-        )  # fmt: skip
-        work[W_E, j] = f[0] - g0
-        work[W_E + 1, j] = f[1] - g1
-        work[W_E + 2, j] = f[2] - g2
-        work[W_E + 3, j] = f[3] - g3
-        work[W_E + 4, j] = f[4] - g4
-        work[W_E + 5, j] = f[5] - g5
-        g0, g1, g2, g3, g4, g5 = g
-    work[W_E, n_el] = 0.0 - g0
-    work[W_E + 1, n_el] = 0.0 - g1
-    work[W_E + 2, n_el] = 0.0 - g2
-    work[W_E + 3, n_el] = 0.0 - g3
-    work[W_E + 4, n_el] = 0.0 - g4
-    work[W_E + 5, n_el] = 0.0 - g5
+    rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN4)
 
 
 @helper
 def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     """``_discrete.element_stress`` of every element from its strain (rows ``sn …``;
-    the previous strain in rows ``so …`` for Kelvin–Voigt), and the rhs
+    the previous strain in rows ``so …`` for Kelvin–Voigt; ``MEAN4``: the stresses of
+    rows ``W_SIG …``), and the rhs
     ``D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}`` of every node into rows ``W_E …``: the
     ``D(−hε)ᵀσ`` of the element before is carried in registers, as in the fused pass (a
     first-order recurrence, which LLVM vectorises)."""
@@ -282,7 +265,10 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     for j in range(np.uint64(n_el)):
         x0, x1, x2 = work[sn, j], work[sn + 1, j], work[sn + 2, j]
         x3, x4, x5 = work[sn + 3, j], work[sn + 4, j], work[sn + 5, j]
-        if kv != 0.0:
+        if strain_map == MEAN4:  # the coupled stresses, from mean4_sweep
+            s0, s1, s2 = work[W_SIG, j], work[W_SIG + 1, j], work[W_SIG + 2, j]
+            s3, s4, s5 = work[W_SIG + 3, j], work[W_SIG + 4, j], work[W_SIG + 5, j]
+        elif kv != 0.0:
             k1 = 1.0 + kv
             s0 = ch[0] * (k1 * x0 - kv * work[so, j]) - ce[0]
             s1 = ch[1] * (k1 * x1 - kv * work[so + 1, j]) - ce[1]
@@ -299,7 +285,7 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
             s5 = ch[5] * x5 - ce[5]
         if strain_map == EXP:
             f, g = dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-        elif strain_map == MEAN:
+        elif strain_map == MEAN or strain_map == MEAN4:
             f, g = mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5)
         else:
             f, g = dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
