@@ -50,6 +50,18 @@ def test_the_strings_play_20_partials_within_1_cent_at_64_elements(name):
     assert np.abs(_played_cents(plain)).max() > 1.0
 
 
+def test_the_planner_now_plans_the_string_in_tune():
+    """``render.model = "auto"`` on the steel string (before: no mesh up to 128 elements
+    met 1 cent, +13.7 cents at 128): the plan's partials below 5 kHz are within 1 cent
+    of the exact string (measured: 48 elements, lgvi-planar at K = 10, worst −0.62)."""
+    from reissner_audio.engine.planner import plan
+    from test_preset_tuning import tuning_errors_cents
+
+    p = plan(load_preset("steel-string", {"render.model": "auto"}))
+    assert p.elements <= 64
+    assert max(abs(c) for *_, c in tuning_errors_cents(p.scene)) < 1.0
+
+
 def _string_cents(n: int, chart: str, partial: int) -> float:
     beam = dataclasses.replace(load_preset("steel-string").beam, elements=n, strain_map=chart)
     exact = exact_frequencies_hz(beam, "bend2", partial)[-1]

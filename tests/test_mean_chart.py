@@ -29,7 +29,7 @@ def _string_cents(n: int, chart: str) -> np.ndarray:
 def test_mean_chart_tunes_the_string_at_fourth_order():
     """Against the pinned pretensioned Timoshenko string, partial 10 (2.4 kHz): Cayley
     converges at second order (+65.9 and +16.7 cents at N = 32 and 64), the mean chart at
-    fourth (+1.83 and +0.11: observed order above 3.5). The shipped strings (72 elements)
+    fourth (+1.83 and +0.11: observed order above 3.5). The shipped strings (64 elements, "mean4")
     are checked by test_preset_tuning."""
     cay32, cay64 = _string_cents(32, "cayley")[9], _string_cents(64, "cayley")[9]
     mean32, mean64 = _string_cents(32, "mean")[9], _string_cents(64, "mean")[9]
