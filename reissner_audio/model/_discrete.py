@@ -12,7 +12,9 @@ from .._numba import helper, kernel
 from .lie import cayinv_s, cross_s, dcayinvT_pair_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qrot_s, qrotT_s
 
 FREE, CLAMPED, PINNED = 0, 1, 2
-CAYLEY, EXP, MEAN, MEAN4 = 0, 1, 2, 3  # strain maps (docs/theory.md §3.2; MEAN4: MEAN + curvature coupling)
+# strain maps (docs/theory.md §3.2): codes ≥ MEAN read the mean chart, codes ≥ MEAN4 add
+# the curvature coupling of §3.2.1 (MEAN6 also retunes it and the lumping, §3.2.2)
+CAYLEY, EXP, MEAN, MEAN4, MEAN6 = 0, 1, 2, 3, 4
 
 
 @helper
@@ -43,7 +45,7 @@ def element_strain(q, r, j, strain_map):
     )
     if strain_map == EXP:
         return logrel_s(rw, rx, ry, rz, p0, p1, p2)
-    if strain_map == MEAN or strain_map == MEAN4:  # ½(τ⁻¹ + log): cancels the pretension's O(h²)
+    if strain_map >= MEAN:  # ½(τ⁻¹ + log): cancels the pretension's O(h²)
         a = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
         b = logrel_s(rw, rx, ry, rz, p0, p1, p2)
         return (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]),
@@ -113,33 +115,41 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
 
 
 @helper
-def curvature_coupling(tension_n, h):
-    """``b/h`` (N·m) of the ``"mean4"`` coupling ``(b/2h) Σ (x_{k+1} − x_k)²`` of the
-    bending strains ``x = hε``, ``b = −T h²/360`` (``T`` the pretension
-    ``C₃(1 − ε0₃)`` of the straight rest state, docs/theory.md §3.2.1)."""
-    return -tension_n * h / 360.0
+def curvature_coupling(strain_map, tension_n, h, ei_over_h):
+    """``(c, l)`` (N·m) of one bending strain ``x = hε`` (docs/theory.md §3.2.1–2): the
+    coupling ``c = b/h`` of ``(c/2) Σ (x_{k+1} − x_k)²`` and the local ``l`` of
+    ``(l/2) Σ x_k²``; ``T`` the pretension ``C₃(1 − ε0₃)`` of the straight rest state,
+    ``ei_over_h`` the component's ``EI/h``. ``"mean4"``: ``b = −T h²/360``, ``l = 0``;
+    ``"mean6"``: ``b = −T h²/288 − EI/120``, ``l h = −T h²/120``; else 0."""
+    if strain_map == MEAN4:
+        return -tension_n * h / 360.0, 0.0
+    if strain_map == MEAN6:
+        return -tension_n * h / 288.0 - ei_over_h / 120.0, -tension_n * h / 120.0
+    return 0.0, 0.0
 
 
 @helper
-def couple_row(x, s, n_el, c):
-    """``s_j += c (2x_j − x_{j−1} − x_{j+1})``: ∂/∂x_j of ``(c/2) Σ (x_{k+1} − x_k)²``
-    plus ``c (x_0² + x_{N−1}²)``, i.e. with odd ghosts ``x_{−1} = −x_0``,
-    ``x_N = −x_{N−1}`` (a pinned end's reflection, docs/theory.md §3.2.1)."""
+def couple_row(x, s, n_el, c, l):
+    """``s_j += c (2x_j − x_{j−1} − x_{j+1}) + l x_j``: ∂/∂x_j of
+    ``(c/2) Σ (x_{k+1} − x_k)² + c (x_0² + x_{N−1}²) + (l/2) Σ x_k²``, i.e. with odd
+    ghosts ``x_{−1} = −x_0``, ``x_N = −x_{N−1}`` (a pinned end's reflection,
+    docs/theory.md §3.2.1)."""
     prev = -x[0]
     for j in range(n_el):
         nxt = x[j + 1] if j + 1 < n_el else -x[j]
-        s[j] += c * ((x[j] - prev) + (x[j] - nxt))
+        s[j] += c * ((x[j] - prev) + (x[j] - nxt)) + l * x[j]
         prev = x[j]
 
 
 @helper
-def coupling_energy_row(x, n_el, c):
-    """``(c/2) Σ (x_{k+1} − x_k)² + c (x_0² + x_{N−1}²)`` (J), the potential of
-    :func:`couple_row`."""
+def coupling_energy_row(x, n_el, c, l):
+    """The potential (J) of :func:`couple_row`."""
     e = c * (x[0] * x[0] + x[n_el - 1] * x[n_el - 1])
     for j in range(n_el - 1):
         d = x[j + 1] - x[j]
         e += 0.5 * c * d * d
+    for j in range(n_el):
+        e += 0.5 * l * x[j] * x[j]
     return e
 
 
@@ -147,25 +157,25 @@ def coupling_energy_row(x, n_el, c):
 def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
     """Elastic right-hand side ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every
     node into ``out[N+1, 6]``. Used to build the linearised stiffness (docs/theory.md §5)
-    from the very same discrete forces the schemes use. ``"mean4"`` adds the curvature
-    coupling to ``σ`` before the ``D`` maps (two passes; allocates its scratch)."""
+    from the very same discrete forces the schemes use. ``"mean4"``/``"mean6"`` add the
+    curvature coupling to ``σ`` before the ``D`` maps (two passes; allocates its scratch)."""
     n_el = q.shape[0] - 1
     Ch = C / h
     Ce0 = C * eps0
     for j in range(n_el + 1):
         for k in range(6):
             out[j, k] = 0.0
-    if strain_map == MEAN4:
+    if strain_map >= MEAN4:
         x = np.empty((6, n_el))
         s = np.empty((6, n_el))
         for j in range(n_el):
-            e = element_strain(q, r, j, MEAN4)
+            e = element_strain(q, r, j, strain_map)
             for k in range(6):
                 x[k, j] = e[k]
                 s[k, j] = Ch[k] * e[k] - Ce0[k]
-        c = curvature_coupling(C[3] * (1.0 - eps0[3]), h)
-        couple_row(x[1], s[1], n_el, c)
-        couple_row(x[2], s[2], n_el, c)
+        for k in (1, 2):
+            c, l = curvature_coupling(strain_map, C[3] * (1.0 - eps0[3]), h, Ch[k])
+            couple_row(x[k], s[k], n_el, c, l)
         for j in range(n_el):
             f, g = mean_pair(q, r, j, s[0, j], s[1, j], s[2, j], s[3, j], s[4, j], s[5, j])
             for k in range(6):

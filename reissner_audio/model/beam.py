@@ -24,9 +24,9 @@ from ..errors import ParameterError
 
 BoundaryKind = Literal["free", "clamped", "pinned"]
 BOUNDARY_CODES: dict[str, int] = {"free": 0, "clamped": 1, "pinned": 2}
-STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2, "mean4": 3}
+STRAIN_MAPS: dict[str, int] = {"cayley": 0, "exp": 1, "mean": 2, "mean4": 3, "mean6": 4}
 #: Strain maps read in the mean chart ½(τ⁻¹ + log) (straight beams only).
-MEAN_CHARTS = ("mean", "mean4")
+MEAN_CHARTS = ("mean", "mean4", "mean6")
 INERTIA_LUMPINGS = ("segment", "point")
 #: Most elements of a beam: what the sparse linear model (:mod:`.linear`) prepares in
 #: seconds and well under 1 GB (README "Reliability", "Engine").
@@ -359,7 +359,7 @@ class Beam:
     curvature_per_m : tuple of 3 floats
         Initial (rest) curvature and twist ``κ0`` (1/m) in the material frame:
         ``(twist, κ2, κ3)``. The rest shape is a helix of constant strain.
-    strain_map : {"cayley", "exp", "mean", "mean4"}
+    strain_map : {"cayley", "exp", "mean", "mean4", "mean6"}
         Local coordinates of the element strain (docs/theory.md §3): ``"cayley"`` is cheap
         and second order; ``"exp"`` makes every constant-strain shape (helix, circle)
         exact at any N, at about twice the cost of the element stress; ``"mean"``,
@@ -368,6 +368,9 @@ class Beam:
         ``"mean4"``: the mean chart plus a coupling of neighbouring elements' bending
         strains, ``−T h²/360`` (docs/theory.md §3.2.1), that cancels the tension term's
         next error, O(h⁴) (strings; ``lgvi``, ``lgvi-planar``, linear and modal).
+        ``"mean6"`` (pinned–pinned beams, segment lumping): retunes that coupling, adds
+        one scaled with EI and a local tension term, and lumps ``3ρA h²/40`` instead of
+        ``ρA h²/12``, which cancels the bending term's O(h⁴) as well (§3.2.2).
     inertia_lumping : {"segment", "point"}
         What each node carries (docs/theory.md §3, corrected). ``"segment"``: the exact inertia
         of the rigid piece of beam it stands for — the interior node's segment
@@ -385,7 +388,7 @@ class Beam:
     boundary: Boundary = field(default_factory=Boundary)
     losses: Losses | None = None
     curvature_per_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    strain_map: Literal["cayley", "exp", "mean", "mean4"] = "cayley"
+    strain_map: Literal["cayley", "exp", "mean", "mean4", "mean6"] = "cayley"
     inertia_lumping: Literal["segment", "point"] = "segment"
 
     def __post_init__(self) -> None:
@@ -398,7 +401,7 @@ class Beam:
         if self.losses is not None:
             _instance("beam.loss", self.losses, Losses, "a Losses (T60 targets) or None")
         if not isinstance(self.strain_map, str) or self.strain_map not in STRAIN_MAPS:
-            raise ParameterError("beam.strain_map", self.strain_map, "'cayley', 'exp', 'mean' or 'mean4'")
+            raise ParameterError("beam.strain_map", self.strain_map, "'cayley', 'exp', 'mean', 'mean4' or 'mean6'")
         n = self.elements
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n > MAX_ELEMENTS:
             raise ParameterError("beam.elements", n, f"an integer from 2 to {MAX_ELEMENTS}")
@@ -416,6 +419,10 @@ class Beam:
             raise ParameterError("beam.strain_map", self.strain_map, "'cayley' or 'exp' for a curved beam (the mean chart has no closed inverse)")
         if self.boundary.tension_n >= 0.5 * self.material.young_pa * self.section.area_m2:
             raise ParameterError("boundary.tension_n", self.boundary.tension_n, "below E·A/2 (a strain under 50 %)")
+        if self.strain_map == "mean6" and (self.inertia_lumping != "segment" or self.boundary.left != "pinned"
+                                           or self.boundary.right != "pinned"):  # fmt: skip
+            raise ParameterError("beam.strain_map", "mean6",
+                                 "'mean' or 'mean4' unless both ends are pinned and beam.inertia_lumping is 'segment' (docs/theory.md §3.2.2)")  # fmt: skip
         self._check_derived_finite()
 
     def _check_derived_finite(self) -> None:
@@ -477,8 +484,8 @@ class Beam:
         an end's half segment about its end (``ρA (h/2)(h²/48 + h²/16) = ρA (h/2) h²/12``).
         The same for every node; the nodes' masses are ``h w_j`` times this."""
         j = self.inertia.copy()
-        if self.inertia_lumping == "segment":
-            j[1:3] += j[3] * self.spacing_m**2 / 12.0
+        if self.inertia_lumping == "segment":  # "mean6": 3/40 (docs/theory.md §3.2.2)
+            j[1:3] += j[3] * self.spacing_m**2 * (0.075 if self.strain_map == "mean6" else 1.0 / 12.0)
         return j
 
     @property
@@ -527,22 +534,13 @@ class Beam:
         return e0
 
     @property
-    def curvature_coupling_n_m2(self) -> float:
-        """``b`` (N·m²) of the coupling ``(b/2) Σ h (κ_{k+1} − κ_k)²`` of neighbouring
-        elements' bending strains (docs/theory.md §3.2.1): ``−T h²/360`` for
-        ``strain_map = "mean4"``, else 0."""
-        if self.strain_map != "mean4":
-            return 0.0
-        return -self.boundary.tension_n * self.spacing_m**2 / 360.0
-
-    @property
     def loss_coefficients(self) -> tuple[float, float]:
         """``(α, η)`` of the losses, (0, 0) when lossless."""
         return (0.0, 0.0) if self.losses is None else self.losses.coefficients()
 
     @property
     def strain_map_code(self) -> int:
-        """Kernel code of the strain map (0 Cayley, 1 exp, 2 mean, 3 mean4)."""
+        """Kernel code of the strain map (0 Cayley, 1 exp, 2 mean, 3 mean4, 4 mean6)."""
         return STRAIN_MAPS[self.strain_map]
 
     def node_index(self, position_m: float, field_name: str = "position_m") -> tuple[int, float]:

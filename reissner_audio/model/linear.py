@@ -239,7 +239,7 @@ class LinearModel:
             element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
             return out * hw[:, None]
 
-        reach = 2 if b.strain_map == "mean4" else 1  # nodes a node's forces reach, each side
+        reach = 2 if b.strain_map in ("mean4", "mean6") else 1  # nodes a node's forces reach, each side
         rows, cols, vals = [], [], []
         for color in range(2 * reach + 1):
             nodes = np.arange(color, n, 2 * reach + 1)

@@ -243,13 +243,14 @@ def mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5):
 
 @helper
 def mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl):
-    """Steps 1–2 with ``"mean4"`` (docs/theory.md §3.2.1): the mean-chart strains into
-    rows ``sn …``, the stresses into ``W_SIG …``, plus the coupling ``cpl (2x_j − x_{j−1}
-    − x_{j+1})`` of the bending strains, then the rhs into ``W_E …``."""
+    """Steps 1–2 with ``"mean4"``/``"mean6"`` (docs/theory.md §3.2.1): the mean-chart
+    strains into rows ``sn …``, the stresses into ``W_SIG …``, plus the coupling
+    ``c (2x_j − x_{j−1} − x_{j+1}) + l x_j`` of each bending strain (``cpl = (c₂, l₂, c₃,
+    l₃)``), then the rhs into ``W_E …``."""
     strain_sweep(work, sn, n_el, MEAN)
     stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
-    couple_row(work[sn + 1], work[W_SIG + 1], n_el, cpl)
-    couple_row(work[sn + 2], work[W_SIG + 2], n_el, cpl)
+    couple_row(work[sn + 1], work[W_SIG + 1], n_el, cpl[0], cpl[1])
+    couple_row(work[sn + 2], work[W_SIG + 2], n_el, cpl[2], cpl[3])
     rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN4)
 
 
@@ -265,7 +266,7 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     for j in range(np.uint64(n_el)):
         x0, x1, x2 = work[sn, j], work[sn + 1, j], work[sn + 2, j]
         x3, x4, x5 = work[sn + 3, j], work[sn + 4, j], work[sn + 5, j]
-        if strain_map == MEAN4:  # the coupled stresses, from mean4_sweep
+        if strain_map == MEAN4:  # the coupled stresses, from mean4_sweep (also "mean6")
             s0, s1, s2 = work[W_SIG, j], work[W_SIG + 1, j], work[W_SIG + 2, j]
             s3, s4, s5 = work[W_SIG + 3, j], work[W_SIG + 4, j], work[W_SIG + 5, j]
         elif kv != 0.0:
@@ -316,7 +317,7 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl):
     elif strain_map == MEAN:
         strain_sweep(work, sn, n_el, MEAN)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
-    elif strain_map == MEAN4:
+    elif strain_map >= MEAN4:
         mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
@@ -530,7 +531,7 @@ def lgvi_advance(
     n_iter : int
         Fixed-point iterations of the node solve (≥ 1).
     strain_map : int
-        0 Cayley, 1 exponential, 2 mean, 3 mean4 (``_discrete.CAYLEY`` …).
+        0 Cayley, 1 exponential, 2 mean, 3 mean4, 4 mean6 (``_discrete.CAYLEY`` …).
     load_node, load_vec, load_chan : (m,), (m, 6), (m,)
         Sparse loads: node ``load_node[i]`` receives the spatial wrench (moment N·m,
         force N) ``load_vec[i] * signals[load_chan[i], step]``.
@@ -570,7 +571,7 @@ def lgvi_advance(
     dt2 = dt * dt
     a = 0.5 * dt
     kv = kv_over_dt
-    cpl = curvature_coupling(C[3] * (1.0 - eps0[3]), h) if strain_map == MEAN4 else 0.0
+    cpl = bending_couplings(strain_map, C, eps0, h)
     # the moving nodes are lo … hi−1; the free ones (the fixed-point sweep) lo_f … hi_f−1
     lo = 1 if bc_left == CLAMPED else 0
     hi = n_el if bc_right == CLAMPED else n_el + 1
@@ -758,8 +759,8 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         for k in range(6):
             e = x[k] / h - eps0[k]
             out[0] += 0.5 * h * C[k] * e * e
-    if strain_map == MEAN4:
-        out[0] += mean4_energy(q, r, n_el, curvature_coupling(C[3] * (1.0 - eps0[3]), h))
+    if strain_map >= MEAN4:
+        out[0] += mean4_energy(q, r, n_el, bending_couplings(strain_map, C, eps0, h))
     for j in range(n_el + 1):
         o0, o1, o2, u0, u1, u2 = xi[j, 0], xi[j, 1], xi[j, 2], xi[j, 3], xi[j, 4], xi[j, 5]
         c = end_c if j == 0 else (-end_c if j == n_el else 0.0)
@@ -769,13 +770,22 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         add_spatial_momentum(out, hw[j], q, r, j, p[0], p[1], p[2], p[3], p[4], p[5])
 
 
+@helper
+def bending_couplings(strain_map, C, eps0, h):
+    """``(c₂, l₂, c₃, l₃)`` of ``_discrete.curvature_coupling`` for the two bending strains."""
+    t = C[3] * (1.0 - eps0[3])
+    c2, l2 = curvature_coupling(strain_map, t, h, C[1] / h)
+    c3, l3 = curvature_coupling(strain_map, t, h, C[2] / h)
+    return c2, l2, c3, l3
+
+
 @kernel
 def mean4_energy(q, r, n_el, cpl):
-    """The ``"mean4"`` coupling's potential (J) of the configuration (docs/theory.md
-    §3.2.1); allocates (diagnostics only)."""
+    """The ``"mean4"``/``"mean6"`` coupling's potential (J) of the configuration
+    (docs/theory.md §3.2.1); allocates (diagnostics only)."""
     x = np.empty((2, n_el))
     for j in range(n_el):
-        e = element_strain(q, r, j, MEAN4)
+        e = element_strain(q, r, j, MEAN)
         x[0, j] = e[1]
         x[1, j] = e[2]
-    return coupling_energy_row(x[0], n_el, cpl) + coupling_energy_row(x[1], n_el, cpl)
+    return coupling_energy_row(x[0], n_el, cpl[0], cpl[1]) + coupling_energy_row(x[1], n_el, cpl[2], cpl[3])

@@ -260,7 +260,7 @@ def element_strain_p(q, r, j, strain_map):
     p0, p1 = qrotT_p(q[0, j], q[1, j], r[0, j + 1] - r[0, j], r[1, j + 1] - r[1, j])
     if strain_map == EXP:
         return logrel_p(rw, rz, p0, p1)
-    if strain_map == MEAN or strain_map == MEAN4:  # ½(τ⁻¹ + log), docs/presets.md §7
+    if strain_map >= MEAN:  # ½(τ⁻¹ + log), docs/presets.md §7
         a = cayinv_p(rw, rz, p0, p1)
         b = logrel_p(rw, rz, p0, p1)
         return 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])
@@ -324,13 +324,13 @@ def store_pair(work, j, fg):
 
 
 @helper
-def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):
+def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):  # cpl = (c₃, l₃)
     """§3 step 1 with ``"mean4"`` (docs/theory.md §3.2.1): the mean-chart strains into
     rows ``W_S …``, the stresses into ``W_T …`` plus the curvature coupling, then the
     ``D`` pairs into ``W_F``/``W_G`` (``_lgvi_kernels.mean4_sweep`` on SE(2))."""
     k1 = 1.0 + kv
     for j in range(n_el):
-        x = element_strain_p(q, r, j, MEAN4)
+        x = element_strain_p(q, r, j, MEAN)
         for k in range(3):
             work[W_S + k, j] = x[k]
             work[W_T + k, j] = Ch[k] * (k1 * x[k] - kv * strain_prev[k, j]) - Ce0[k] if kv != 0.0 else Ch[k] * x[k] - Ce0[k]
@@ -338,7 +338,7 @@ def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):
         for k in range(3):
             for j in range(n_el):
                 strain_prev[k, j] = work[W_S + k, j]
-    couple_row(work[W_S], work[W_T], n_el, cpl)
+    couple_row(work[W_S], work[W_T], n_el, cpl[0], cpl[1])
     for j in range(n_el):
         store_pair(work, j, mean_pair_p(q, r, j, work[W_T, j], work[W_T + 1, j], work[W_T + 2, j]))
 
@@ -353,7 +353,7 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, cpl):
     elif strain_map == MEAN:
         for j in range(n_el):
             store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, MEAN))
-    elif strain_map == MEAN4:
+    elif strain_map >= MEAN4:
         mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl)
     elif kv != 0.0:
         # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
@@ -454,7 +454,7 @@ def planar_advance(
     n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
     # the "mean4" coupling from the pretension T = EA − EA ε0 of the axial entries
-    cpl = curvature_coupling(Ch[1] * h - Ce0[1], h) if strain_map == MEAN4 else 0.0
+    cpl = curvature_coupling(strain_map, Ch[1] * h - Ce0[1], h, Ch[0])
     ad = dt * drag
     h2 = h * h
     a = 0.5 * dt
@@ -624,11 +624,12 @@ def planar_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         for k in range(3):
             e = x[k] / h - eps0[2 + k]
             out[0] += 0.5 * h * C[2 + k] * e * e
-    if strain_map == MEAN4:
+    if strain_map >= MEAN4:
         x = np.empty(n_el)
         for j in range(n_el):
-            x[j] = element_strain_p(q, r, j, MEAN4)[0]
-        out[0] += coupling_energy_row(x, n_el, curvature_coupling(C[3] * (1.0 - eps0[3]), h))
+            x[j] = element_strain_p(q, r, j, MEAN)[0]
+        c, l = curvature_coupling(strain_map, C[3] * (1.0 - eps0[3]), h, C[2] / h)
+        out[0] += coupling_energy_row(x, n_el, c, l)
     for j in range(n_el + 1):
         o2, u0, u1 = xi[0, j], xi[1, j], xi[2, j]
         c = end_c if j == 0 else (-end_c if j == n_el else 0.0)

@@ -21,7 +21,7 @@ class ExplicitLieGroupScheme(Scheme):
 
     #: How the refusal names the limit.
     _limit_label = "stability limit"
-    strain_maps = ("cayley", "exp", "mean", "mean4")
+    strain_maps = ("cayley", "exp", "mean", "mean4", "mean6")
     scene_options = {"n_iter": range(1, 21)}
 
     def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:

@@ -68,7 +68,7 @@ class ModalScheme(Scheme):
 
     name = "modal"
     nonlinear = False
-    strain_maps = ("cayley", "exp", "mean", "mean4")  # the linear model's, any chart
+    strain_maps = ("cayley", "exp", "mean", "mean4", "mean6")  # the linear model's, any chart
     auto_oversample = 2
 
     def __init__(self, beam: Beam, dt_s: float, time_map: str = "exact", max_freq_hz: float | None = None) -> None:
