@@ -29,7 +29,7 @@ def _string_cents(n: int, chart: str) -> np.ndarray:
 def test_mean_chart_tunes_the_string_at_fourth_order():
     """Against the pinned pretensioned Timoshenko string, partial 10 (2.4 kHz): Cayley
     converges at second order (+65.9 and +16.7 cents at N = 32 and 64), the mean chart at
-    fourth (+1.83 and +0.11: observed order above 3.5). The shipped strings (64 elements, "mean4")
+    fourth (+1.83 and +0.11: observed order above 3.5). The shipped strings (48 elements, "mean6")
     are checked by test_preset_tuning."""
     cay32, cay64 = _string_cents(32, "cayley")[9], _string_cents(64, "cayley")[9]
     mean32, mean64 = _string_cents(32, "mean")[9], _string_cents(64, "mean")[9]
@@ -83,16 +83,16 @@ def test_lgvi_with_the_mean_chart_keeps_the_spatial_momentum_at_large_amplitude(
     assert turned > 10.0
 
 
-@pytest.mark.parametrize("chart", ["mean", "mean4"])
+@pytest.mark.parametrize("chart", ["mean", "mean4", "mean6"])
 def test_the_planar_scheme_steps_the_mean_chart_as_lgvi_does_and_intrinsic_refuses_it(chart):
     """The string's pluck (planar after its turn) on lgvi-planar and on lgvi, same step:
-    the same signal to round-off; the intrinsic scheme has no mean chart. Both mean
-    charts ("mean4": with the curvature coupling, the shipped one)."""
+    the same signal to round-off; the intrinsic scheme has no mean chart. Every mean
+    chart ("mean4", "mean6": with the curvature coupling; "mean6" ships)."""
     over = {"beam.elements": 16, "beam.strain_map": chart, "render.duration_s": 0.01, "render.tail": "cut",
             "render.normalize": "none"}  # fmt: skip
     planar = ra.render("steel-string", over)
     full = ra.render("steel-string", {**over, "render.scheme": "lgvi", "render.oversample": planar.oversample})
-    assert planar.scheme == "lgvi-planar" and load_preset("steel-string").beam.strain_map == "mean4"
+    assert planar.scheme == "lgvi-planar" and load_preset("steel-string").beam.strain_map == "mean6"
     assert np.abs(planar.audio - full.audio).max() < 1e-9 * np.abs(full.audio).max()
     with pytest.raises(ParameterError) as err:
         ra.render("steel-string", {**over, "render.scheme": "intrinsic"})
