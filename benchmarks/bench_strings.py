@@ -1,5 +1,5 @@
-"""Cost of the string in tune: ``strain_map = "mean4"`` at 64 elements against the
-plain mean chart at 72 (what shipped before) and at 64, in one run.
+"""Cost of the string in tune: ``strain_map = "mean6"`` at 48 elements (shipped) and
+``"mean4"`` at 64 against the plain mean chart at 72 (what shipped before), in one run.
 
 The steel-string preset's beam, lossy as shipped, stepped by ``lgvi-planar`` and
 ``lgvi`` at the step the preset's ``oversample = "auto"`` picks for that mesh (its K
@@ -35,7 +35,7 @@ from reissner_audio.schemes.planar import PlanarLieGroupScheme
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from test_mean4 import _played_cents  # noqa: E402  (the closed-form references)
 
-CONFIGS = (("mean", 72), ("mean", 64), ("mean4", 64))
+CONFIGS = (("mean", 72), ("mean4", 64), ("mean6", 48), ("mean", 48))
 
 
 def make(cls, scene):

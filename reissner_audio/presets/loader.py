@@ -10,7 +10,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     [beam]
     length_m = 0.5
     elements = 32
-    strain_map = "cayley"               # optional: "cayley" | "exp" | "mean" | "mean4" (straight beams; strings)
+    strain_map = "cayley"               # optional: "cayley" | "exp" | "mean" | "mean4" | "mean6" (straight beams; strings)
     inertia_lumping = "segment"         # optional: "segment" | "point" (docs/theory.md §3's lumping)
     curvature_per_m = [0.0, 0.0, 0.0]   # optional: (twist, κ2, κ3)
 
