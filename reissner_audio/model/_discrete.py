@@ -153,6 +153,27 @@ def coupling_energy_row(x, n_el, c, l):
     return e
 
 
+@helper
+def bending_couplings(strain_map, C, eps0, h):
+    """``(c₂, l₂, c₃, l₃)`` of :func:`curvature_coupling` for the two bending strains."""
+    t = C[3] * (1.0 - eps0[3])
+    c2, l2 = curvature_coupling(strain_map, t, h, C[1] / h)
+    c3, l3 = curvature_coupling(strain_map, t, h, C[2] / h)
+    return c2, l2, c3, l3
+
+
+@kernel
+def mean4_energy(q, r, n_el, cpl):
+    """The ``"mean4"``/``"mean6"`` coupling's potential (J) of the configuration
+    (docs/theory.md §3.2.1); allocates (diagnostics only)."""
+    x = np.empty((2, n_el))
+    for j in range(n_el):
+        e = element_strain(q, r, j, MEAN)
+        x[0, j] = e[1]
+        x[1, j] = e[2]
+    return coupling_energy_row(x[0], n_el, cpl[0], cpl[1]) + coupling_energy_row(x[1], n_el, cpl[2], cpl[3])
+
+
 @kernel
 def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
     """Elastic right-hand side ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every
@@ -173,9 +194,9 @@ def element_forces(q, r, h, inv_hw, C, eps0, strain_map, out):
             for k in range(6):
                 x[k, j] = e[k]
                 s[k, j] = Ch[k] * e[k] - Ce0[k]
-        for k in (1, 2):
-            c, l = curvature_coupling(strain_map, C[3] * (1.0 - eps0[3]), h, Ch[k])
-            couple_row(x[k], s[k], n_el, c, l)
+        cpl = bending_couplings(strain_map, C, eps0, h)
+        couple_row(x[1], s[1], n_el, cpl[0], cpl[1])
+        couple_row(x[2], s[2], n_el, cpl[2], cpl[3])
         for j in range(n_el):
             f, g = mean_pair(q, r, j, s[0, j], s[1, j], s[2, j], s[3, j], s[4, j], s[5, j])
             for k in range(6):

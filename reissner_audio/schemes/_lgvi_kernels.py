@@ -25,8 +25,8 @@ from ..model.lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
 from ..model._discrete import (
-    CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, add_spatial_momentum, couple_row, coupling_energy_row,
-    curvature_coupling, element_strain,
+    CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, add_spatial_momentum, bending_couplings, couple_row, element_strain,
+    mean4_energy,
 )  # fmt: skip
 from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
 from ._filtered_kernels import filter_solve, force_sweep, stress_sweep
@@ -768,24 +768,3 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         out[0] += 0.5 * hw[j] * (m0 * o0 + m1 * o1 + m2 * o2 + f0 * u0 + f1 * u1 + f2 * u2)
         p = dcayinvT_s(-dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2, m0, m1, m2, f0, f1, f2)
         add_spatial_momentum(out, hw[j], q, r, j, p[0], p[1], p[2], p[3], p[4], p[5])
-
-
-@helper
-def bending_couplings(strain_map, C, eps0, h):
-    """``(c₂, l₂, c₃, l₃)`` of ``_discrete.curvature_coupling`` for the two bending strains."""
-    t = C[3] * (1.0 - eps0[3])
-    c2, l2 = curvature_coupling(strain_map, t, h, C[1] / h)
-    c3, l3 = curvature_coupling(strain_map, t, h, C[2] / h)
-    return c2, l2, c3, l3
-
-
-@kernel
-def mean4_energy(q, r, n_el, cpl):
-    """The ``"mean4"``/``"mean6"`` coupling's potential (J) of the configuration
-    (docs/theory.md §3.2.1); allocates (diagnostics only)."""
-    x = np.empty((2, n_el))
-    for j in range(n_el):
-        e = element_strain(q, r, j, MEAN)
-        x[0, j] = e[1]
-        x[1, j] = e[2]
-    return coupling_energy_row(x[0], n_el, cpl[0], cpl[1]) + coupling_energy_row(x[1], n_el, cpl[2], cpl[3])
