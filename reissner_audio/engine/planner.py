@@ -34,12 +34,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import InstabilityError, ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
 from ..model.linear import linear_model
 from ..model.loads import node_weights
+from .rigid import excitation_load_map
 from .scene import Scene
 from ..schemes import SCHEMES
+from ..schemes.filtered import signed_warp
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 #: ω/ω₀ − 1 per (a/L)² of a cantilever's first mode, a its tip amplitude (docs/theory.md §12.2).
@@ -51,7 +53,8 @@ GLIDE_CENTS = 100.0
 
 #: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
 #: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed").
-NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4}
+NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4,
+                  "lgvi-filtered": 4.8}
 
 def cents(ratio: float) -> float:
     return 1200.0 * math.log2(ratio)
@@ -228,19 +231,33 @@ def planar_equivalent(scene: Scene, allow_turn: bool = True) -> Scene | None:
 def excitation_amplitude_m(scene: Scene) -> float:
     """Estimated peak transverse displacement (m) of the lowest modes from the scene's
     excitations, by the linearised model (impulses into mass-normalised modes)."""
+    return _excitation_peaks(scene)[0]
+
+
+def excitation_rotation_rad(scene: Scene) -> float:
+    """Estimated peak section rotation (rad) of the elastic modes from the scene's
+    excitations, the same estimate as :func:`excitation_amplitude_m` read on the
+    rotations (docs/theory.md §15.5)."""
+    return _excitation_peaks(scene)[1]
+
+
+def _excitation_peaks(scene: Scene) -> tuple[float, float]:
+    """``(displacement m, rotation rad)``: the peaks, summed over the excitations."""
     beam = scene.beam
     lm = linear_model(beam)
     w, Phi = lm.modes(2 * math.pi * 0.5 * scene.render.sample_rate_hz)  # the audible ones
     Phi = Phi.reshape(beam.nodes, 6, -1)
     elastic = w > 1e-6 * lm.omega_max
-    total = 0.0
+    shape = np.abs(Phi[:, 3:, :]).max(axis=(0, 1)), np.abs(Phi[:, :3, :]).max(axis=(0, 1))
+    total = np.zeros(2)
     for e in scene.excitations:
         nodes, wts = node_weights(beam, min(e.position_m, beam.length_m))
         d = np.asarray(e.direction)
         phi_e = sum(wt * (d @ Phi[j, 3:]) for j, wt in zip(nodes, wts))  # (modes,)
         if isinstance(e, Pluck):  # the ramp overshoots the static pull on the lowest mode it moves
             moved = np.flatnonzero(elastic & (np.abs(phi_e) > 1e-3 * np.abs(phi_e[elastic]).max(initial=0.0)))
-            total += e.displacement_m * (pluck_overshoot(w[moved[0]] * e.duration_s) if moved.size else 1.0)
+            a = e.displacement_m * (pluck_overshoot(w[moved[0]] * e.duration_s) if moved.size else 1.0)
+            total += (a, a * shape[1][moved[0]] / shape[0][moved[0]] if moved.size else 0.0)
             continue
         if isinstance(e, Strike):
             impulse = e.impulse_ns
@@ -251,9 +268,65 @@ def excitation_amplitude_m(scene: Scene) -> float:
         else:
             continue
         amp = np.abs(phi_e[elastic]) * impulse / w[elastic]
-        peak = amp * np.abs(Phi[:, 3:, elastic]).max(axis=(0, 1))
-        total += float(peak.max(initial=0.0))
-    return total
+        total += [float((amp * s[elastic]).max(initial=0.0)) for s in shape]
+    return float(total[0]), float(total[1])
+
+
+#: ``(V/V_Δt − 1) θ²`` after the pilot above which one ``"lgvi-filtered"`` step is too long
+#: for the scene's amplitude (docs/theory.md §15.6): measured, a 300× crossing strike on
+#: the steel bar blows up at 6.5e-3 and stays bounded at 7e-4 (100×).
+FILTERED_STIFF_BOUND = 2e-3
+#: Most substeps :func:`filtered_oversample` adds (a factor on the given K).
+FILTERED_MAX_SUBSTEPS = 16
+#: The pilot runs the scene's excitations and this long after the last ends (s), at most
+#: :data:`FILTERED_PILOT_MAX_S` in all.
+FILTERED_PILOT_AFTER_S = 5e-3
+FILTERED_PILOT_MAX_S = 0.1
+
+
+def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None) -> int:
+    """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
+    ``oversample · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
+    stiff modes quiet (docs/theory.md §15.6).
+
+    The filter softens the stiff (axial, shear, grid-scale) modes by ``φ ≪ 1``; an
+    impulsive load or the geometric coupling of a large motion puts strain into them
+    that, at large amplitude, feeds back (resonantly: they alias to low frequencies)
+    and detunes or destabilises the motion. The pilot runs the scene's own excitations
+    (and :data:`FILTERED_PILOT_AFTER_S` after) at the step, and the step is kept when
+    ``(V/V_Δt − 1) θ² ≤`` :data:`FILTERED_STIFF_BOUND`, with ``V/V_Δt`` the physical over the
+    filtered elastic energy then (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
+    and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot
+    that blows up halves the step. Without excitations (or at ``θ = 0``) it is
+    ``oversample``.
+    """
+    from ..schemes.filtered import FilteredLieGroupScheme
+
+    fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
+    theta = excitation_rotation_rad(scene)
+    if not scene.excitations or theta == 0.0:
+        return int(oversample)
+    window = min(max(e.end_s for e in scene.excitations) + FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S)
+    loads = scene.loads
+    k = int(oversample)
+    while k < FILTERED_MAX_SUBSTEPS * oversample:
+        dt = 1.0 / (k * fs)
+        pilot = FilteredLieGroupScheme(scene.beam, dt, check_stability=False)  # the caller's scheme checks
+        pilot.set_loads(excitation_load_map(scene.beam, loads))
+        pilot.set_hammers(scene.hammers)
+        n = max(1, int(round(window / dt)))
+        signals = np.zeros((max(len(loads), 1), n))
+        for i, e in enumerate(loads):
+            e.fill(0, dt, signals[i])
+        try:
+            pilot.advance(n, signals)
+        except InstabilityError:
+            k *= 2
+            continue
+        if (pilot.hidden_potential_ratio() - 1.0) * theta * theta <= FILTERED_STIFF_BOUND:
+            break
+        k *= 2
+    return k
 
 
 def pluck_overshoot(omega_t: float) -> float:
@@ -338,6 +411,7 @@ SIGNED_WARP = {
     "modal-leapfrog": lambda z: 1200 * np.log2(1 + z * z / 24),
     "intrinsic": lambda z: 1200 * np.log2(1 - z**4 / 720),
     "modal": lambda z: 0.0 * z,
+    "lgvi-filtered": lambda z: 1200 * np.log1p(signed_warp(z)) / math.log(2),
 }
 
 
@@ -389,7 +463,7 @@ def plan(
     turned = moved if rotation is not None else None
     reasons.append(("planar: " if planar else "not planar: ") + why)
     candidates = ["modal"] if linear_ok and allow_linear else []
-    candidates += [s for s in ("lgvi-planar", "lgvi", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
+    candidates += [s for s in ("lgvi-planar", "lgvi", "lgvi-filtered", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
@@ -412,6 +486,11 @@ def plan(
             if k is None:
                 continue
             cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
+            if name == "lgvi-filtered" and (best is None or cost < best[0]):  # the amplitude's substeps
+                k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs)
+                cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
+                if errors["total"] > budget:
+                    continue
             if best is None or cost < best[0]:
                 best = (cost, name, n, k, errors)
         if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
@@ -443,6 +522,56 @@ def plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
         errors_cents=errors, node_steps_per_s=cost, reasons=reasons, rotation=rotation if base is turned else None,
     )  # fmt: skip
+
+
+#: The schemes ``render.model = "nonlinear"`` picks from when none is given, in order of
+#: preference where the costs tie (docs/theory.md §12.7).
+NONLINEAR_DEFAULTS = ("lgvi-planar", "lgvi", "lgvi-filtered")
+#: Most K :func:`nonlinear_scheme` tries for ``"lgvi-filtered"``'s pitch before the pilot.
+FILTERED_MAX_ACCURACY_K = 4
+
+
+def nonlinear_scheme(scene: Scene) -> tuple[str, int]:
+    """``(scheme, K)`` that a nonlinear scene without a chosen scheme renders with: on its
+    own mesh, the cheapest (:data:`NODE_STEP_COST` × nodes × K) of ``"lgvi-planar"``
+    (planar scenes, at the 3D step it may move into), ``"lgvi"`` and ``"lgvi-filtered"``
+    whose partials below ``min(5 kHz, 0.45 fs)`` stay within 80 % of
+    ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where none does,
+    ``"lgvi-planar"`` or ``"lgvi"`` as before. A given ``render.oversample`` is kept
+    (``"lgvi-filtered"`` substeps only for the amplitude, :func:`filtered_oversample`)."""
+    fs = scene.render.sample_rate_hz
+    band = min(5000.0, 0.45 * fs)
+    moved, rotation, _ = _in_plane(scene)
+    as_lgvi = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme="lgvi"))
+    k_lgvi = as_lgvi.oversampling()[0]
+    if moved is not None:
+        f_band, space = space_errors_cents(moved.beam, band, inplane=True)
+    else:
+        f_band, space = space_errors_cents(scene.beam, band)
+    budget = 0.8 * scene.render.tolerance_cents
+    given = scene.render.oversample != "auto"
+    best, status_quo = None, None
+    for name in NONLINEAR_DEFAULTS:
+        if name not in SCHEMES or (name == "lgvi-planar" and moved is None):
+            continue
+        if name == "lgvi-filtered":
+            ks = [int(scene.render.oversample)] if given else range(1, FILTERED_MAX_ACCURACY_K + 1)
+        else:
+            ks = [k_lgvi]
+        for k in ks:
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0)
+            if errors["total"] <= budget:
+                break
+        status_quo = status_quo or (name, k)
+        if errors["total"] > budget or (best is not None and cost >= best[0]):
+            continue
+        if name == "lgvi-filtered":
+            k = filtered_oversample(scene, k, fs)
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0)
+            if errors["total"] > budget or (best is not None and cost >= best[0]):
+                continue
+        best = (cost, name, k)
+    return (best[1], best[2]) if best is not None else status_quo
 
 
 def _min_oversample(cls, beam, fs: float) -> int:

@@ -23,6 +23,7 @@ from ..audio._pickup_kernels import subtract_rigid
 from ..audio.pickup import MATERIAL_AXES
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
+from ..model.loads import LoadMap
 
 def rest_arm(beam, position_m: float, offset) -> np.ndarray:
     """A body-frame offset (m) at a point of the beam, turned by the rest rotation there."""
@@ -31,6 +32,16 @@ def rest_arm(beam, position_m: float, offset) -> np.ndarray:
     q0, _ = rest_configuration(beam)
     j, t = beam.node_index(position_m)
     return ((1 - t) * quat_to_matrix(q0[j]) + t * quat_to_matrix(q0[j + 1])) @ np.asarray(offset, float)
+
+
+def excitation_load_map(beam, excitations) -> LoadMap:
+    """The load map of these excitations, channel ``i`` for the ``i``-th; off the axis
+    the contact's arm ``r`` (:func:`rest_arm`) adds the moment ``r × F``."""
+    lm = LoadMap.empty()
+    for i, e in enumerate(excitations):
+        arm = rest_arm(beam, e.position_m, (0.0, *e.surface_offset_m))
+        lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m", np.cross(arm, e.direction))
+    return lm
 
 
 def _hat(v) -> np.ndarray:

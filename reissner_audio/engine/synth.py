@@ -39,8 +39,7 @@ from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from ..model.loads import LoadMap
-from .rigid import REFRESH_FRAMES, RigidBodyField, rest_arm
+from .rigid import REFRESH_FRAMES, RigidBodyField, excitation_load_map, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -175,16 +174,27 @@ class Synth:
         else:
             from .planner import planar_frame
 
-            frame = planar_frame(self.scene)
+            from .planner import nonlinear_scheme
+
+            pick = nonlinear_scheme(self.scene) if self.scene.render.model == "nonlinear" and self.scene.render.scheme is None else None
+            frame = planar_frame(self.scene) if pick is not None and pick[0] == "lgvi-planar" else None
             if frame is not None:  # planar until a live event leaves the plane
                 planar, self._rotation = frame
                 as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
                 self.scene = planar
+            elif pick is not None and pick[0] == "lgvi-filtered":  # cheaper, within the tolerance
+                render = dataclasses.replace(self.scene.render, scheme=pick[0], oversample=pick[1])
+                self.scene = dataclasses.replace(self.scene, render=render)
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
         # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
         self.oversample, self.dt_s = (as_3d if planar is not None else scene).oversampling()
         cls = get_scheme(scene.render.scheme_name)
+        if cls.name == "lgvi-filtered":  # substeps where the amplitude needs them (§15.6)
+            from .planner import filtered_oversample
+
+            self.oversample = filtered_oversample(scene, self.oversample, fs)
+            self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
@@ -298,11 +308,7 @@ class Synth:
             self._scheme.directed_in_plane(e.direction) for e in self._live
         ):  # fmt: skip
             self._leave_plane()
-        lm = LoadMap.empty()
-        for i, e in enumerate(self._load_list):  # off the axis, the contact's arm r adds r × F
-            arm = rest_arm(beam, e.position_m, (0.0, *e.surface_offset_m))
-            lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m", np.cross(arm, e.direction))
-        self._scheme.set_loads(lm)
+        self._scheme.set_loads(excitation_load_map(beam, self._load_list))
         n_steps = self._chunk_frames * self.oversample
         if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
             self._signals = np.zeros((max(len(self._load_list), 1), n_steps))

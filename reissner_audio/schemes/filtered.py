@@ -215,6 +215,20 @@ class FilteredLieGroupScheme(LieGroupScheme):
         """Half-bandwidth of the factored filter matrix (in its reordered unknowns)."""
         return int(self._filter[3].shape[3] - 1)
 
+    def hidden_potential_ratio(self) -> float:
+        """``V / V_Δt`` of the current strains: the physical elastic energy ``½ Σ h e·Ce``
+        over the filtered one ``½ Σ h e·φ(Y)Ce`` (docs/theory.md §15.5). Near 1 (below
+        ``1 + x/12`` of the highest excited partial) while only resolved modes move; large
+        where the stiff modes, which the filter softens by ``φ ≪ 1``, hold strain."""
+        b = self.beam
+        e = np.zeros((b.elements, 6))
+        compute_strains(self.q, self.r, b.strain_map_code, e)
+        e = e / b.spacing_m - b.stress_free_strain[None, :]
+        sigma = (b.stiffness[None, :] * e).ravel()
+        filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
+        v_plain, v_filtered = float(e.ravel() @ sigma), float(e.ravel() @ filtered)
+        return v_plain / v_filtered if v_filtered > 0.0 else 1.0
+
     def filtered_energy(self) -> float:
         """``T(ξⁿ) + ½ Σ h eⁿ·[φ(Y) C eⁿ⁺¹]`` (J): the kinetic energy of the half-step
         velocity and the filtered potential between the configurations ``Hⁿ = Hⁿ⁺¹ τ(−Δt ξⁿ)``
