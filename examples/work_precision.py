@@ -1,7 +1,8 @@
 """Work–precision chart of the pinned strip: CPU seconds per second of audio against
 the pitch error of the partials below 10 kHz (small amplitude) and against the spectral
-error of a large-amplitude render, for the explicit Lie-group scheme, the intrinsic
-real-time scheme and the linear modal model, over meshes and oversamplings.
+error of a large-amplitude render, for the explicit Lie-group scheme, its step-filtered
+twin, the intrinsic real-time scheme and the linear modal model, over meshes and
+oversamplings; and their energy drift (the pinned ends take momentum).
 
 Both errors are against a converged nonlinear reference (``"lgvi"`` on four times the
 finest mesh), whose own uncertainty is estimated from a second reference (twice the
@@ -30,6 +31,7 @@ from reissner_audio.studies.work_precision import work_precision  # noqa: E402
 
 PRESET = "pinned-strip"
 LARGE = 0.1   # × the preset's strike: the fundamental starts ~450 cents above the linear one
+SCHEMES = ("lgvi", "lgvi-filtered", "intrinsic", "modal")
 
 
 def table(r) -> str:
@@ -55,9 +57,10 @@ def main() -> None:
     out = out_dir(args)
     t0 = time.perf_counter()
     if args.quick:
-        r = work_precision(PRESET, elements=(8, 16), oversample=(1,), large_amplitude=LARGE, duration_s=0.2)
+        r = work_precision(PRESET, elements=(8, 16), oversample=(1,), large_amplitude=LARGE, duration_s=0.2, schemes=SCHEMES)
     else:
-        r = work_precision(PRESET, elements=(8, 16, 32, 64), oversample=(1, 2), large_amplitude=LARGE, duration_s=0.3)
+        r = work_precision(PRESET, elements=(8, 16, 32, 64), oversample=(1, 2), large_amplitude=LARGE, duration_s=0.3,
+                           schemes=SCHEMES)
     print(table(r), flush=True)
     out_json = out / "work_precision.json"
     out_json.write_text(json.dumps({"preset": PRESET, **r.to_dict()}, indent=1))

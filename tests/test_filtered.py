@@ -153,16 +153,18 @@ def _crossing_strikes(strength, oversample, duration_s):
         synth.process(240)
         d = synth.diagnostics()
         rows.append([d.energy_j, *d.angular_momentum, *d.linear_momentum])
-    return np.array(rows), imp
+    return np.array(rows), imp, synth.oversample
 
 
-@pytest.mark.parametrize("strength, oversample", [(300, 2), (30, 1)])
+@pytest.mark.parametrize("strength, oversample", [(300, 2), (300, 1), (30, 1)])
 def test_crossing_strikes_conserve_momentum_exactly_and_energy_without_drift(strength, oversample):
     """Free bar, lossless, two crossing strikes: the linear momentum equals the impulse
     delivered (0, I, I) and the angular momentum stays constant after the strikes, both
     to 1e-9 of the impulse (discrete Noether); the energy stays in a band (the half-step
-    kinetic energy at this step) and does not drift."""
-    rows, imp = _crossing_strikes(strength, oversample, 0.3)
+    kinetic energy at this step) and does not drift. Asked for one step per sample at
+    300× (which blows up, tests/test_planner_filtered.py) the synth substeps (§15.6)."""
+    rows, imp, k = _crossing_strikes(strength, oversample, 0.3)
+    assert k == oversample or (strength == 300 and k > oversample)
     after = rows[2:]  # both strikes are over by 5 ms
     P, L, E = after[:, 4:], after[:, 1:4], after[:, 0]
     assert np.abs(P - [0.0, imp, imp]).max() < 1e-9 * imp
@@ -177,9 +179,12 @@ def test_energy_band_shrinks_with_the_step():
     variational integrator's bounded energy error, not a drift."""
     bands = []
     for k in (1, 2, 4):
-        rows, _ = _crossing_strikes(30, k, 0.1)
+        rows, _, ran = _crossing_strikes(30, k, 0.1)
+        assert ran == k
         E = rows[2:, 0]
         bands.append(np.ptp(E) / E.mean())
+        half = len(E) // 2  # and no drift: the two halves' means agree within a tenth of the band
+        assert abs(E[half:].mean() - E[:half].mean()) < 0.1 * np.ptp(E) + 1e-12 * E.mean(), k
     assert bands[0] > 1.5 * bands[1] > 1.5 * 1.5 * bands[2], bands
 
 

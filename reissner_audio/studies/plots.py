@@ -573,7 +573,8 @@ def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
     every cell has room for its text; rows: the excitation strengths. Each cell is
     coloured stable, inaccurate or failed, cross-hatched when refused at the front door
     (the letter says what the scheme does if forced: ``B`` blow-up, ``F`` finite), else
-    labelled with its largest pitch error (cents); the line ``ω_max Δt = 2`` and, for an
+    labelled with its largest pitch error (cents) and, where the scheme substepped for the
+    amplitude, the K it ran (``K=…``); the line ``ω_max Δt = 2`` and, for an
     explicit scheme, its limit with losses. One legend below the panels.
     """
     from matplotlib.lines import Line2D
@@ -593,6 +594,8 @@ def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
                 text = "" if c.status == "failed" else f"{c.error_cents:.2g}"
                 if c.forced:
                     text = "B" if c.forced.startswith("unstable") else "F"
+                if c.message.startswith("substepped"):  # the scheme shortened the step for the amplitude
+                    text += f"\nK={c.oversample}"
                 if text:
                     ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7,
                             bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))  # fmt: skip
@@ -615,6 +618,7 @@ def plot_stability_map(maps: Sequence, path: str | os.PathLike) -> Path:
     if limits:
         handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label="explicit limit with losses (" + ", ".join(f"{v:.4g}" for v in sorted(set(limits))) + ")"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
-    fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error against the reference, cents)", fontsize=10)
+    fig.suptitle(f"Stability map: {maps[0].scene} (cell text: largest pitch error against the reference, cents; "
+                 "K=…: the scheme substepped for the amplitude)", fontsize=10)
     return _save(fig, path)
 

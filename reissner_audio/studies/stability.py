@@ -57,10 +57,13 @@ class StabilityCell:
     error_cents : float
         Largest pitch error of the reference partials (cents); ``inf`` when failed.
     message : str
-        Why it failed ("refused: …", "unstable: …", "non-finite output"), else "".
+        Why it failed ("refused: …", "unstable: …", "non-finite output"), or
+        ``"substepped: …"`` where the scheme took a shorter step than the cell's for the
+        excitation's amplitude (``"lgvi-filtered"``, docs/theory.md §15.6), else "".
     dt_s, sample_rate_hz : float
-        The step (s) and the render's sample rate (Hz), ``Δt = 1/(K fs)``.
+        The step the scheme ran (s) and the render's sample rate (Hz), ``Δt = 1/(K fs)``.
     oversample : int
+        The K the scheme ran (the cell's, or more where it substepped).
     forced : str
         For a refused step of an explicit scheme: what the scheme does with the
         refusal bypassed (``"unstable: …"`` or ``"finite"``), else "".
@@ -274,7 +277,7 @@ def stability_map(
             status, err, msg, forced = "stable", math.nan, "", ""
             try:
                 over = _scene_overrides(preset, overrides, scheme, None, k, a, duration, fs, options)
-                sig, fs_x, _, _, _ = _render(preset, over, channel)
+                sig, fs_x, _, k_run, dt_run = _render(preset, over, channel)
             except ParameterError as exc:
                 if exc.field not in ("render.oversample", "dt_s"):
                     raise
@@ -291,6 +294,8 @@ def stability_map(
                     err = float(np.max(np.abs(e)))
                     if not err <= tol:
                         status = "inaccurate"
+                if k_run != k:  # the scheme substepped for the amplitude (lgvi-filtered, §15.6)
+                    msg, dt, k = f"substepped: K = {k_run} for the amplitude (asked {k})", dt_run, k_run
             row.append(StabilityCell(x, a, status, err, msg, dt, fs, k, forced))
         cells.append(tuple(row))
     return StabilityMap(

@@ -1,0 +1,164 @@
+"""The planner and the nonlinear default run ``"lgvi-filtered"`` (docs/theory.md §12.7,
+§15.6) where it is the cheapest scheme within the tolerance, and its renders meet that
+tolerance against references the code did not produce: exact Timoshenko partials
+(Timoshenko 1921, clamped–free and free–free) and the blow-up of the unsubstepped step.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import reference_solutions as ref
+import reissner_audio as ra
+from reissner_audio.engine.planner import filtered_oversample, nonlinear_scheme, plan
+from reissner_audio.engine.rigid import excitation_load_map
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+from reissner_audio.studies.analysis import fit_sinusoids
+
+
+def cents(f, f_ref):
+    return 1200.0 * np.log2(np.asarray(f) / np.asarray(f_ref))
+
+
+def exact_partials(beam, bc, band_hz=10_000.0):
+    m, s = beam.material, beam.section
+    f = np.asarray(ref.timoshenko_bending_frequencies(
+        bc, 12, beam.length_m, m.density_kg_m3, m.young_pa, m.shear_modulus_pa, s.area_m2, s.second_moments_m4[1],
+        s.shear_coefficient(m.poisson)))  # fmt: skip
+    return f[f < band_hz]
+
+
+def quiet(scene, factor=1e-3):
+    """The scene at ``factor`` × its strikes, lossless, unfiltered: its small-amplitude partials."""
+    ex = [dataclasses.replace(e, impulse_ns=e.impulse_ns * factor) for e in scene.excitations]
+    render = dataclasses.replace(scene.render, highpass_hz=0.0, normalize="none", tail="cut")
+    return dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None), excitations=ex, render=render)
+
+
+def forced_3d_steel_bar(**render):
+    """The shipped steel bar plus a strike across the first (along y, 3.1 ms later)."""
+    sc = ra.load_preset("steel-bar")
+    across = dataclasses.replace(sc.excitations[0], time_s=0.0031, position_m=0.31, direction=(0.0, 1.0, 0.0), name="across")
+    return dataclasses.replace(sc, excitations=[*sc.excitations, across], render=dataclasses.replace(sc.render, **render))
+
+
+def measured(res, scene, exact, band_hz, channel=0):
+    """Frequencies (Hz) of the partials ``exact`` below ``band_hz``, fitted together with
+    the ones up to 2 × band (undamped, lossless) from 5 ms after the last excitation ends."""
+    t = np.arange(res.audio.shape[0]) / res.sample_rate_hz
+    after = t > max(e.end_s for e in scene.excitations) + 5e-3
+    f, _ = fit_sinusoids(t[after], res.audio[after, channel], exact)
+    return f[exact < band_hz]
+
+
+def test_whirling_rod_runs_on_lgvi_filtered_within_a_cent_of_timoshenko():
+    """The whirling rod ships with render.model = "nonlinear" and no scheme: it renders on
+    lgvi-filtered (lgvi needs K = 30 at N = 88), and at small amplitude its partials
+    below 5 kHz are within the 1-cent tolerance of exact clamped–free Timoshenko."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.25}))
+    assert nonlinear_scheme(scene)[0] == "lgvi-filtered"
+    res = ra.render(scene)
+    assert res.scheme == "lgvi-filtered"
+    exact = exact_partials(scene.beam, "clamped-free")
+    f = measured(res, scene, exact, 5000.0)
+    assert len(f) >= 6
+    err = cents(f, exact[: len(f)])
+    assert np.abs(err).max() < scene.render.tolerance_cents, np.round(err, 2)
+
+
+def test_the_forced_3d_steel_bar_is_planned_on_lgvi_filtered_within_a_cent():
+    """The steel bar struck twice across cannot stay in a plane; planned for 1 cent below
+    5 kHz with a nonlinear scheme it runs on lgvi-filtered (a finer mesh at one step per
+    sample beats lgvi's nine substeps), and the render's partials meet the tolerance
+    against exact free–free Timoshenko, where the shipped mesh (N = 32) at one step per
+    sample does not."""
+    scene = quiet(forced_3d_steel_bar(duration_s=0.12), 1.0)
+    p = plan(scene, tolerance_cents=1.0, allow_linear=False, max_elements=48)
+    assert p.scheme == "lgvi-filtered" and not p.planar and p.elements > 32, (p.scheme, p.elements)
+    exact = exact_partials(scene.beam, "free-free")
+    res = ra.render(p.scene)
+    assert res.scheme == "lgvi-filtered"
+    f = measured(res, scene, exact, 5000.0, channel=1)
+    assert len(f) == 7
+    err = cents(f, exact[:7])
+    assert np.abs(err).max() < 1.0, np.round(err, 2)
+    coarse = ra.render(dataclasses.replace(p.scene, beam=scene.beam))  # N = 32
+    assert np.abs(cents(measured(coarse, scene, exact, 5000.0, channel=1), exact[:7])).max() > 0.8
+
+
+def test_the_nonlinear_default_keeps_a_planar_bar_on_the_planar_scheme():
+    """The shipped steel bar moves in a plane: lgvi-planar, whose sharp step offsets the
+    coarse mesh's flat partials, stays within the tolerance where lgvi-filtered (flat
+    too) would not, so it keeps the planar scheme."""
+    assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar"
+    assert nonlinear_scheme(forced_3d_steel_bar())[0] == "lgvi"  # the same mesh in 3D: lgvi fits, filtered not
+
+
+def _direct(scene, oversample, duration_s):
+    """``scene``'s excitations on the scheme itself at ``oversample`` (no substeps)."""
+    dt = 1.0 / (oversample * scene.render.sample_rate_hz)
+    s = FilteredLieGroupScheme(scene.beam, dt)
+    s.set_loads(excitation_load_map(scene.beam, scene.loads))
+    n = int(round(duration_s / dt))
+    sig = np.zeros((len(scene.loads), n))
+    for i, e in enumerate(scene.loads):
+        e.fill(0, dt, sig[i])
+    s.advance(n, sig)
+    return s
+
+
+def test_the_pilot_substeps_where_one_step_blows_up():
+    """The whirling rod as shipped blows up at one step per sample within 5 ms
+    (InstabilityError, no NaN): the pilot of its strikes asks for more steps, at which
+    it stays finite; its quiet twin needs none."""
+    scene = ra.load_preset("whirling-rod")
+    with pytest.raises(ra.InstabilityError):
+        _direct(scene, 1, 0.005)
+    k = filtered_oversample(scene, 1)
+    assert k >= 2
+    s = _direct(scene, k, 0.03)
+    assert np.all(np.isfinite(s.xi)) and s.hidden_potential_ratio() < 2.0
+    assert filtered_oversample(quiet(scene), 1) == 1
+
+
+def test_stability_map_cells_at_the_longest_step_are_within_5_cents():
+    """The stability map's hardest cells (pinned strip, N = 8, ω_max Δt = 32, strengths
+    0.1 and 0.3: 36 and ~800 cents off at one step) stay within 5 cents of the lgvi
+    reference, the scheme substepping for the amplitude (docs/theory.md §15.6)."""
+    from reissner_audio.studies.stability import stability_map
+
+    m = stability_map("pinned-strip", "lgvi-filtered", omega_dt=(32.0,), strengths=(0.1, 0.3),
+                      overrides={"beam.elements": 8}, duration_s=0.1)  # fmt: skip
+    for row in m.cells:
+        c = row[0]
+        assert c.status == "stable" and c.error_cents < 5.0, c
+        assert c.message.startswith("substepped") and c.oversample > 1
+
+
+def crossing_strikes(strength):
+    """The steel bar, lossless, struck twice across (z, then y 3.1 ms later) at ``strength``×
+    the preset: the issue's crossing-strike test."""
+    sc = ra.load_preset("steel-bar")
+    imp = 2e-3 * strength
+    ex = [ra.Strike(time_s=0.0, position_m=0.02, direction=(0, 0, 1), impulse_ns=imp, duration_s=2e-4, name="a"),
+          ra.Strike(time_s=0.0031, position_m=0.31, direction=(0, 1, 0), impulse_ns=imp, duration_s=2e-4, name="b")]
+    return dataclasses.replace(sc, beam=dataclasses.replace(sc.beam, losses=None), excitations=ex)
+
+
+@pytest.mark.parametrize("strength", [300, 100])
+def test_the_pilot_foresees_the_crossing_strikes_blow_up(strength):
+    """At 300× the crossing strikes blow up after about 0.8 s at one step per sample
+    (InstabilityError, never NaN); the pilot (their first 8 ms) asks for more steps,
+    at which 1.2 s stays finite. At 100× one step stays finite and the pilot keeps it."""
+    scene = crossing_strikes(strength)
+    k = filtered_oversample(scene, 1)
+    if strength == 300:
+        with pytest.raises(ra.InstabilityError):
+            _direct(scene, 1, 1.2)
+        assert k >= 2
+    else:
+        assert k == 1
+    assert np.all(np.isfinite(_direct(scene, k, 1.2).xi))
