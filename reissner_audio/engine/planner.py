@@ -417,7 +417,7 @@ SIGNED_WARP = {
 
 def plan(
     scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = None, max_elements: int = 128,
-    allow_linear: bool = True,
+    allow_linear: bool = True, schemes: tuple[str, ...] | None = None,
 ) -> Plan:  # fmt: skip
     """Cheapest model of ``scene`` whose partials below ``band_hz`` stay within
     ``tolerance_cents`` of the converged nonlinear model (module docstring).
@@ -434,6 +434,9 @@ def plan(
         Largest mesh considered.
     allow_linear : bool
         False: a nonlinear scheme even where the linear model would meet the tolerance.
+    schemes : tuple of str, optional
+        Only these schemes are candidates (default all; an instrument's voice takes
+        those it can hand to its linear model).
 
     Returns
     -------
@@ -464,6 +467,7 @@ def plan(
     reasons.append(("planar: " if planar else "not planar: ") + why)
     candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "lgvi-filtered", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
+    candidates = [s for s in candidates if schemes is None or s in schemes]
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
@@ -531,14 +535,15 @@ NONLINEAR_DEFAULTS = ("lgvi-planar", "lgvi", "lgvi-filtered")
 FILTERED_MAX_ACCURACY_K = 4
 
 
-def nonlinear_scheme(scene: Scene) -> tuple[str, int]:
+def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tuple[str, int]:
     """``(scheme, K)`` that a nonlinear scene without a chosen scheme renders with: on its
     own mesh, the cheapest (:data:`NODE_STEP_COST` × nodes × K) of ``"lgvi-planar"``
     (planar scenes, at the 3D step it may move into), ``"lgvi"`` and ``"lgvi-filtered"``
     whose partials below ``min(5 kHz, 0.45 fs)`` stay within 80 % of
     ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where none does,
     ``"lgvi-planar"`` or ``"lgvi"`` as before. A given ``render.oversample`` is kept
-    (``"lgvi-filtered"`` substeps only for the amplitude, :func:`filtered_oversample`)."""
+    (``"lgvi-filtered"`` substeps only for the amplitude, :func:`filtered_oversample`).
+    ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all)."""
     fs = scene.render.sample_rate_hz
     band = min(5000.0, 0.45 * fs)
     moved, rotation, _ = _in_plane(scene)
@@ -552,7 +557,7 @@ def nonlinear_scheme(scene: Scene) -> tuple[str, int]:
     given = scene.render.oversample != "auto"
     best, status_quo = None, None
     for name in NONLINEAR_DEFAULTS:
-        if name not in SCHEMES or (name == "lgvi-planar" and moved is None):
+        if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
             continue
         if name == "lgvi-filtered":
             ks = [int(scene.render.oversample)] if given else range(1, FILTERED_MAX_ACCURACY_K + 1)

@@ -112,6 +112,9 @@ class Synth:
         self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
         self._seq = 0
         self._longest_live_s = 0.0
+        #: The schemes a scene without a chosen one may run on, planned (``render.model =
+        #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
+        self.nonlinear_defaults: tuple[str, ...] | None = None
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
@@ -169,14 +172,15 @@ class Synth:
         if self.scene.render.model == "auto":
             from .planner import plan
 
-            planned = plan(self.scene, self.scene.render.tolerance_cents)
+            planned = plan(self.scene, self.scene.render.tolerance_cents, schemes=self.nonlinear_defaults)
             self.scene, self._rotation = planned.scene, planned.rotation
         else:
             from .planner import planar_frame
 
             from .planner import nonlinear_scheme
 
-            pick = nonlinear_scheme(self.scene) if self.scene.render.model == "nonlinear" and self.scene.render.scheme is None else None
+            free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
+            pick = nonlinear_scheme(self.scene, self.nonlinear_defaults) if free else None
             frame = planar_frame(self.scene) if pick is not None and pick[0] == "lgvi-planar" else None
             if frame is not None:  # planar until a live event leaves the plane
                 planar, self._rotation = frame

@@ -103,6 +103,7 @@ class Voice:
         if tuned.scene.render.model != "auto":
             _check_scheme(tuned.scene.render.scheme_name)
         self.synth = Synth(tuned.scene)
+        self.synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # those it can hand to its linear model
         self.synth.prepare(sample_rate_hz, max_block)
         self.fs = float(sample_rate_hz)
         self.tolerance_cents = float(tolerance_cents)
