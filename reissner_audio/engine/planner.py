@@ -237,7 +237,7 @@ def excitation_amplitude_m(scene: Scene) -> float:
 def excitation_rotation_rad(scene: Scene) -> float:
     """Estimated peak section rotation (rad) of the elastic modes from the scene's
     excitations, the same estimate as :func:`excitation_amplitude_m` read on the
-    rotations (docs/theory.md §15.5)."""
+    rotations (docs/theory.md §15.6)."""
     return _excitation_peaks(scene)[1]
 
 

@@ -49,7 +49,10 @@ class RenderSettings:
         ``"auto"``: the cheapest model that meets a 1-cent tolerance on the partials
         below 5 kHz (:func:`reissner_audio.engine.planner.plan`).
     scheme : str, optional
-        A registered scheme; default ``"lgvi"`` for nonlinear, ``"modal"`` for linear.
+        A registered scheme; default ``"modal"`` for linear, and for nonlinear ``"lgvi"``
+        here (:attr:`scheme_name`), which a ``Synth`` (and so ``render``) replaces by
+        the cheapest of ``"lgvi-planar"``, ``"lgvi"`` and ``"lgvi-filtered"`` within
+        ``tolerance_cents`` on the scene's mesh (docs/theory.md §12.7).
     oversample : "auto" or int
         Simulation steps per output sample, ``Δt = 1/(K fs)``. ``"auto"`` picks the
         smallest K that runs at ``ω_max Δt ≤ 1.6`` (docs/theory.md §8).

@@ -25,7 +25,11 @@ mode ``ω`` (``x = (ωΔt)²``) steps with ``cos θ = 1 − x φ(x)/2``. ``x φ(
 μ/288)(ωΔt)⁴ + …)``: a partial is flat by ``(ωΔt)⁴/576`` (0.55 cent at 5 kHz, 48 kHz),
 the accuracy of the (2,2) Padé map. Caveat (as for it, §6.6): a mode far above Nyquist
 (``x ≫ 1``) steps at ``θ ≈ 12/(√(1+μ) ωΔt)``, a low numerical frequency; smooth loads do
-not excite it.
+not excite it. The stiff modes are softened by ``φ ≪ 1`` but driven by unfiltered forces
+(an impulsive load, the geometric coupling of a large motion): at large amplitude their
+hidden strain (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`) detunes or
+destabilises the motion, so a ``Synth`` pilots the scene's excitations and substeps
+where it must (``engine.planner.filtered_oversample``, docs/theory.md §15.5–§15.6).
 """
 from __future__ import annotations
 
