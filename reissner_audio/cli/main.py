@@ -24,11 +24,16 @@ PROG = "reissner-audio"
 NODE_STEPS_PER_S = 2.5e7
 
 
-def _runs_on(scene, scheme: str) -> str:
-    """The scheme a render or a live Synth runs: the planar one for a planar scene."""
-    from ..engine.planner import planar_equivalent
+def _runs_on(scene, scheme: str) -> tuple[str, int | None]:
+    """The scheme a render or a live Synth runs, and its K where it differs from the
+    scene's: for a nonlinear scene without a chosen scheme, the cheapest within the
+    tolerance (docs/theory.md §12.7; the planar one at the 3D step)."""
+    from ..engine.planner import nonlinear_scheme
 
-    return "lgvi-planar" if planar_equivalent(scene) is not None else scheme
+    if scene.render.model != "nonlinear" or scene.render.scheme is not None:
+        return scheme, None
+    name, k = nonlinear_scheme(scene)
+    return name, (k if name == "lgvi-filtered" else None)
 
 
 def _scene(args) -> "Scene":  # noqa: F821
@@ -59,7 +64,9 @@ def scene_info(scene) -> dict:
     cls = get_scheme(scene.render.scheme_name)
     from ..engine.planner import NODE_STEP_COST
 
-    runs_on = _runs_on(scene, cls.name)
+    runs_on, k_runs = _runs_on(scene, cls.name)
+    if k_runs is not None:
+        k, dt = k_runs, 1.0 / (k_runs * fs)
     if cls.nonlinear:
         work = beam.nodes * k * fs * NODE_STEP_COST.get(runs_on, 1.0)  # in lgvi node-steps
     else:
@@ -172,7 +179,8 @@ def cmd_info(args) -> int:
         print(f"  limit     dt < {info['stability_limit_s'] * 1e6:.4g} us")
     opts = "".join(f", {k} = {v}" for k, v in info["scheme_options"].items())
     if info["runs_on"] != info["scheme"]:
-        opts += f"; runs on {info['runs_on']} while the motion stays in its plane"
+        opts += f"; runs on {info['runs_on']}" + (" while the motion stays in its plane" if info["runs_on"] == "lgvi-planar" else
+                                                  " (the cheapest within the tolerance)")
     print(f"  scheme    {info['scheme']} ({info['model']}{opts}), oversample {info['oversample']} at "
           f"{info['sample_rate_hz']:g} Hz: dt = {info['step_s'] * 1e6:.4g} us, omega_max*dt = {info['omega_max_dt']:.3f}")  # fmt: skip
     print(f"  cost      {info['node_steps_per_audio_s']:.3g} node-steps per audio second, "

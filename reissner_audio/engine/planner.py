@@ -541,8 +541,8 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     (planar scenes, at the 3D step it may move into), ``"lgvi"`` and ``"lgvi-filtered"``
     whose partials below ``min(5 kHz, 0.45 fs)`` stay within 80 % of
     ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where none does,
-    ``"lgvi-planar"`` or ``"lgvi"`` as before. A given ``render.oversample`` is kept
-    (``"lgvi-filtered"`` substeps only for the amplitude, :func:`filtered_oversample`).
+    ``"lgvi-planar"`` or ``"lgvi"`` as before, and so with a given ``render.oversample``
+    (a K is the explicit schemes': a study that doubles it keeps its scheme).
     ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all)."""
     fs = scene.render.sample_rate_hz
     band = min(5000.0, 0.45 * fs)
@@ -555,12 +555,14 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
         f_band, space = space_errors_cents(scene.beam, band)
     budget = 0.8 * scene.render.tolerance_cents
     given = scene.render.oversample != "auto"
+    if given:
+        schemes = tuple(n for n in (schemes or NONLINEAR_DEFAULTS) if n != "lgvi-filtered")
     best, status_quo = None, None
     for name in NONLINEAR_DEFAULTS:
         if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
             continue
         if name == "lgvi-filtered":
-            ks = [int(scene.render.oversample)] if given else range(1, FILTERED_MAX_ACCURACY_K + 1)
+            ks = range(1, FILTERED_MAX_ACCURACY_K + 1)
         else:
             ks = [k_lgvi]
         for k in ks:
