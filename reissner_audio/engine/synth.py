@@ -20,7 +20,13 @@ plane runs on ``"lgvi-planar"`` (turned a quarter turn about x if the plane is x
 live event leaves the plane: then the state moves into ``"lgvi"`` and the render goes
 on in 3D. The planar scheme is the 3D one restricted to the plane, so the output is
 that of a 3D ``Synth`` (bit for bit in x–y, to round-off once turned), at about half
-the cost while the motion stays planar. :attr:`scheme_name` says which runs.
+the cost while the motion stays planar. A nonlinear scene without a chosen scheme runs
+on the cheapest of ``"lgvi-planar"``, ``"lgvi"`` and ``"lgvi-filtered"`` whose partials
+stay within ``render.tolerance_cents`` on its mesh
+(:func:`~reissner_audio.engine.planner.nonlinear_scheme`); ``"lgvi-filtered"`` runs at
+least the K its pilot of the scene's excitations asks for
+(:func:`~reissner_audio.engine.planner.filtered_oversample`, docs/theory.md §15.6).
+:attr:`scheme_name` says which runs, :attr:`oversample` at what K.
 """
 from __future__ import annotations
 
