@@ -472,6 +472,7 @@ def plan(
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
     best = None
+    piloted = {}  # elements → (K for the pitch, K after lgvi-filtered's pilot)
     for n in ELEMENT_LADDER:
         if n > max_elements:
             break
@@ -491,7 +492,9 @@ def plan(
                 continue
             cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
             if name == "lgvi-filtered" and (best is None or cost < best[0]):  # the amplitude's substeps
+                k_pitch = k
                 k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs)
+                piloted[n] = (k_pitch, k)
                 cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
                 if errors["total"] > budget:
                     continue
@@ -518,6 +521,9 @@ def plan(
             f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
             f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
         )
+    if name == "lgvi-filtered" and piloted.get(n_pick, (k, k))[0] < k:
+        reasons.append(f"lgvi-filtered's pilot of the excitations asks for K = {k} (the stiff modes it softens would "
+                       f"hold strain at K = {piloted[n_pick][0]}: docs/theory.md §15.6)")
     base = turned if (name == "lgvi-planar" and turned is not None) else scene
     keep = scene.render.scheme_options if name == scene.render.scheme else ()  # options belong to one scheme
     render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k, scheme_options=keep)
