@@ -156,14 +156,15 @@ def _crossing_strikes(strength, oversample, duration_s):
     return np.array(rows), imp, synth.oversample
 
 
-@pytest.mark.parametrize("strength, oversample", [(300, 2), (300, 1), (30, 1)])
-def test_crossing_strikes_conserve_momentum_exactly_and_energy_without_drift(strength, oversample):
+@pytest.mark.parametrize("strength, oversample, duration_s", [(300, 2, 0.3), (300, 1, 1.2), (30, 1, 0.3)])
+def test_crossing_strikes_conserve_momentum_exactly_and_energy_without_drift(strength, oversample, duration_s):
     """Free bar, lossless, two crossing strikes: the linear momentum equals the impulse
     delivered (0, I, I) and the angular momentum stays constant after the strikes, both
     to 1e-9 of the impulse (discrete Noether); the energy stays in a band (the half-step
     kinetic energy at this step) and does not drift. Asked for one step per sample at
-    300× (which blows up, tests/test_planner_filtered.py) the synth substeps (§15.6)."""
-    rows, imp, k = _crossing_strikes(strength, oversample, 0.3)
+    300× (which blows up after 0.77 s, tests/test_planner_filtered.py) the synth substeps
+    (§15.6) and the issue's 1.2 s run conserves."""
+    rows, imp, k = _crossing_strikes(strength, oversample, duration_s)
     assert k == oversample or (strength == 300 and k > oversample)
     after = rows[2:]  # both strikes are over by 5 ms
     P, L, E = after[:, 4:], after[:, 1:4], after[:, 0]
