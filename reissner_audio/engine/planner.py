@@ -273,8 +273,8 @@ def _excitation_peaks(scene: Scene) -> tuple[float, float]:
 
 
 #: ``(V/V_Δt − 1) θ²`` after the pilot above which one ``"lgvi-filtered"`` step is too long
-#: for the scene's amplitude (docs/theory.md §15.6): measured, a 300× crossing strike on
-#: the steel bar blows up at 6.5e-3 and stays bounded at 7e-4 (100×).
+#: for the scene's amplitude (docs/theory.md §15.6): measured, the steel bar struck twice
+#: across has 8.8e-3 at 300× (blows up at 0.77 s) and 1.0e-3 at 100× (bounded).
 FILTERED_STIFF_BOUND = 2e-3
 #: Most substeps :func:`filtered_oversample` adds (a factor on the given K).
 FILTERED_MAX_SUBSTEPS = 16
@@ -282,6 +282,8 @@ FILTERED_MAX_SUBSTEPS = 16
 #: :data:`FILTERED_PILOT_MAX_S` in all.
 FILTERED_PILOT_AFTER_S = 5e-3
 FILTERED_PILOT_MAX_S = 0.1
+#: How many times the pilot reads ``V/V_Δt`` over those last :data:`FILTERED_PILOT_AFTER_S`.
+FILTERED_PILOT_SAMPLES = 10
 
 
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None) -> int:
@@ -295,7 +297,8 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     and detunes or destabilises the motion. The pilot runs the scene's own excitations
     (and :data:`FILTERED_PILOT_AFTER_S` after) at the step, and the step is kept when
     ``(V/V_Δt − 1) θ² ≤`` :data:`FILTERED_STIFF_BOUND`, with ``V/V_Δt`` the physical over the
-    filtered elastic energy then (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
+    filtered elastic energy, its mean over those last milliseconds
+    (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
     and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot
     that blows up halves the step. Without excitations (or at ``θ = 0``) it is
     ``oversample``.
@@ -306,7 +309,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     theta = excitation_rotation_rad(scene)
     if not scene.excitations or theta == 0.0:
         return int(oversample)
-    window = min(max(e.end_s for e in scene.excitations) + FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S)
+    end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
     loads = scene.loads
     k = int(oversample)
     while k < FILTERED_MAX_SUBSTEPS * oversample:
@@ -314,16 +317,23 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
         pilot = FilteredLieGroupScheme(scene.beam, dt, check_stability=False)  # the caller's scheme checks
         pilot.set_loads(excitation_load_map(scene.beam, loads))
         pilot.set_hammers(scene.hammers)
-        n = max(1, int(round(window / dt)))
-        signals = np.zeros((max(len(loads), 1), n))
+        # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (it swings
+        # between the stiff and the resolved modes: their mean is the measure)
+        marks = np.round((end + FILTERED_PILOT_AFTER_S * np.arange(FILTERED_PILOT_SAMPLES + 1) / FILTERED_PILOT_SAMPLES) / dt)
+        signals = np.zeros((max(len(loads), 1), int(marks[-1])))
         for i, e in enumerate(loads):
             e.fill(0, dt, signals[i])
+        ratios = []
         try:
-            pilot.advance(n, signals)
+            done = 0
+            for m in marks[1:].astype(int):
+                pilot.advance(m - done, signals[:, done:m])
+                done = m
+                ratios.append(pilot.hidden_potential_ratio())
         except InstabilityError:
             k *= 2
             continue
-        if (pilot.hidden_potential_ratio() - 1.0) * theta * theta <= FILTERED_STIFF_BOUND:
+        if (float(np.mean(ratios)) - 1.0) * theta * theta <= FILTERED_STIFF_BOUND:
             break
         k *= 2
     return k
