@@ -52,7 +52,9 @@ CANTILEVER_HARDENING = 0.0194
 GLIDE_CENTS = 100.0
 
 #: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
-#: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed").
+#: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed");
+#: lgvi-filtered from bench_realtime.py (forced-3D steel bar: its K = 1 real-time factor
+#: against lgvi's at K = 9, one run, docs/theory.md §15.7; 2.2–2.8 in other runs).
 NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4,
                   "lgvi-filtered": 4.8}
 
