@@ -551,6 +551,9 @@ def plan(
 NONLINEAR_DEFAULTS = ("lgvi-planar", "lgvi", "lgvi-filtered")
 #: Most K :func:`nonlinear_scheme` tries for ``"lgvi-filtered"``'s pitch before the pilot.
 FILTERED_MAX_ACCURACY_K = 4
+#: Largest mesh on which :func:`nonlinear_scheme` weighs the schemes (its filter and the
+#: Richardson mesh 2N are dense); a finer one keeps ``"lgvi-planar"``/``"lgvi"``.
+DEFAULT_CHOICE_MAX_ELEMENTS = 128
 
 
 def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tuple[str, int]:
@@ -567,6 +570,8 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     moved, rotation, _ = _in_plane(scene)
     as_lgvi = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme="lgvi"))
     k_lgvi = as_lgvi.oversampling()[0]
+    if scene.beam.elements > DEFAULT_CHOICE_MAX_ELEMENTS:
+        return ("lgvi-planar" if moved is not None and (schemes is None or "lgvi-planar" in schemes) else "lgvi"), k_lgvi
     if moved is not None:
         f_band, space = space_errors_cents(moved.beam, band, inplane=True)
     else:

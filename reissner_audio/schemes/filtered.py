@@ -46,7 +46,8 @@ from ..model.lie import cay_s, dcayinvT_pair_s, dexpinvT_pair_s, qmul_s, qrot_s
 from ..model._discrete import EXP, compute_strains
 from ..model.linear import linear_model
 from .base import register_scheme
-from ._filtered_kernels import BAND
+from .._numba import kernel
+from ._filtered_kernels import BAND, filter_solve
 from .lgvi import LieGroupScheme
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
@@ -155,6 +156,12 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     return f_row, f_col, f_sc, f_lb, np.zeros((n_comp, L + 2 * kd))
 
 
+@kernel
+def _filter_stresses(work, f_row, f_col, f_sc, f_lb, f_x):
+    """``σ ← φ(Y)σ`` in rows 0–5 of ``work`` (the step's own solve, :func:`filter_solve`)."""
+    filter_solve(work, 0, f_row, f_col, f_sc, f_lb, f_x)
+
+
 @register_scheme
 class FilteredLieGroupScheme(LieGroupScheme):
     """The Lie-group variational integrator with a step-filtered potential (docs/theory.md
@@ -228,9 +235,11 @@ class FilteredLieGroupScheme(LieGroupScheme):
         e = np.zeros((b.elements, 6))
         compute_strains(self.q, self.r, b.strain_map_code, e)
         e = e / b.spacing_m - b.stress_free_strain[None, :]
-        sigma = (b.stiffness[None, :] * e).ravel()
-        filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
-        v_plain, v_filtered = float(e.ravel() @ sigma), float(e.ravel() @ filtered)
+        sigma = b.stiffness[None, :] * e
+        work = np.zeros((6, b.nodes))
+        work[:, :-1] = sigma.T
+        _filter_stresses(work, *self._filter)
+        v_plain, v_filtered = float(np.sum(e * sigma)), float(np.sum(e.T * work[:, :-1]))
         return v_plain / v_filtered if v_filtered > 0.0 else 1.0
 
     def filtered_energy(self) -> float:
