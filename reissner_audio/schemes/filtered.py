@@ -25,7 +25,11 @@ mode ``ω`` (``x = (ωΔt)²``) steps with ``cos θ = 1 − x φ(x)/2``. ``x φ(
 μ/288)(ωΔt)⁴ + …)``: a partial is flat by ``(ωΔt)⁴/576`` (0.55 cent at 5 kHz, 48 kHz),
 the accuracy of the (2,2) Padé map. Caveat (as for it, §6.6): a mode far above Nyquist
 (``x ≫ 1``) steps at ``θ ≈ 12/(√(1+μ) ωΔt)``, a low numerical frequency; smooth loads do
-not excite it.
+not excite it. The stiff modes are softened by ``φ ≪ 1`` but driven by unfiltered forces
+(an impulsive load, the geometric coupling of a large motion): at large amplitude their
+hidden strain (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`) detunes or
+destabilises the motion, so a ``Synth`` pilots the scene's excitations and substeps
+where it must (``engine.planner.filtered_oversample``, docs/theory.md §15.5–§15.6).
 """
 from __future__ import annotations
 
@@ -42,7 +46,8 @@ from ..model.lie import cay_s, dcayinvT_pair_s, dexpinvT_pair_s, qmul_s, qrot_s
 from ..model._discrete import EXP, compute_strains
 from ..model.linear import linear_model
 from .base import register_scheme
-from ._filtered_kernels import BAND
+from .._numba import kernel
+from ._filtered_kernels import BAND, filter_solve
 from .lgvi import LieGroupScheme
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
@@ -151,6 +156,12 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     return f_row, f_col, f_sc, f_lb, np.zeros((n_comp, L + 2 * kd))
 
 
+@kernel
+def _filter_stresses(work, f_row, f_col, f_sc, f_lb, f_x):
+    """``σ ← φ(Y)σ`` in rows 0–5 of ``work`` (the step's own solve, :func:`filter_solve`)."""
+    filter_solve(work, 0, f_row, f_col, f_sc, f_lb, f_x)
+
+
 @register_scheme
 class FilteredLieGroupScheme(LieGroupScheme):
     """The Lie-group variational integrator with a step-filtered potential (docs/theory.md
@@ -215,6 +226,22 @@ class FilteredLieGroupScheme(LieGroupScheme):
     def bandwidth(self) -> int:
         """Half-bandwidth of the factored filter matrix (in its reordered unknowns)."""
         return int(self._filter[3].shape[3] - 1)
+
+    def hidden_potential_ratio(self) -> float:
+        """``V / V_Δt`` of the current strains: the physical elastic energy ``½ Σ h e·Ce``
+        over the filtered one ``½ Σ h e·φ(Y)Ce`` (docs/theory.md §15.5). Near 1 (below
+        ``1 + x/12`` of the highest excited partial) while only resolved modes move; large
+        where the stiff modes, which the filter softens by ``φ ≪ 1``, hold strain."""
+        b = self.beam
+        e = np.zeros((b.elements, 6))
+        compute_strains(self.q, self.r, b.strain_map_code, e)
+        e = e / b.spacing_m - b.stress_free_strain[None, :]
+        sigma = b.stiffness[None, :] * e
+        work = np.zeros((6, b.nodes))
+        work[:, :-1] = sigma.T
+        _filter_stresses(work, *self._filter)
+        v_plain, v_filtered = float(np.sum(e * sigma)), float(np.sum(e.T * work[:, :-1]))
+        return v_plain / v_filtered if v_filtered > 0.0 else 1.0
 
     def filtered_energy(self) -> float:
         """``T(ξⁿ) + ½ Σ h eⁿ·[φ(Y) C eⁿ⁺¹]`` (J): the kinetic energy of the half-step
