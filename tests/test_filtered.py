@@ -61,6 +61,19 @@ def test_registered_and_free_of_an_explicit_limit():
     assert np.all(x * filter_gain(x) <= MAX_FILTERED_X * (1 + 1e-12))
 
 
+def test_the_mean_charts_are_refused_and_never_planned_on_it():
+    """Its force sweep has the Cayley and exp D only: a mean-chart beam is refused (it was
+    once stepped as Cayley, silently), and the nonlinear default never picks it for one."""
+    for chart in ("mean", "mean4"):
+        with pytest.raises(ra.ParameterError, match="strain_map"):
+            FilteredLieGroupScheme(bar(16, strain_map=chart), DT)
+    from reissner_audio.engine.planner import nonlinear_scheme
+
+    scene = ra.load_preset("whirling-rod", {"beam.strain_map": "mean"})
+    assert nonlinear_scheme(scene)[0] != "lgvi-filtered"
+    assert nonlinear_scheme(ra.load_preset("whirling-rod"))[0] == "lgvi-filtered"  # the test can fail
+
+
 @pytest.mark.parametrize("beam", [bar(12), CURVED], ids=["straight", "curved"])
 def test_strain_jacobian_gives_the_linear_model_stiffness(beam):
     """Bᵀ (C/h) B is the §5 stiffness (finite differences of the elastic forces): the

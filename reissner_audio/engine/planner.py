@@ -584,6 +584,8 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     for name in NONLINEAR_DEFAULTS:
         if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
             continue
+        if scene.beam.strain_map not in SCHEMES[name].strain_maps:
+            continue  # the scheme does not step this chart (it would refuse the scene)
         if name == "lgvi-filtered":
             ks = range(1, FILTERED_MAX_ACCURACY_K + 1)
         else:

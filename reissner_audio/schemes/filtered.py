@@ -190,7 +190,7 @@ class FilteredLieGroupScheme(LieGroupScheme):
     """
 
     name = "lgvi-filtered"
-    strain_maps = ("cayley", "exp", "mean")  # "mean4": its curvature coupling is not in the filtered step
+    strain_maps = ("cayley", "exp")  # its force sweep has no mean-chart D, nor the mean4/mean6 coupling
     nonlinear = True
     auto_oversample = 1
     #: No explicit stability limit (the step is free without losses; see the constructor).
