@@ -14,8 +14,8 @@ from reissner_audio.model.linear import linear_model
 
 FS = 48_000
 SMALL = {"beam.elements": 8}
-#: struck at the centre: the free bar does not spin, so its linearisation about rest holds (a spinning bar: see
-#: test_a_spinning_free_bar_hands_off_inaudibly, the open case)
+#: struck at the centre: the free bar flies without turning (the preset's off-centre strike sets it spinning: the
+#: linear voice then carries the rigid motion, docs/theory.md §10.5)
 CENTRE = {"excitation[0].position_m": 0.1}
 
 
@@ -105,9 +105,12 @@ def test_the_hand_off_is_inaudible_against_the_all_nonlinear_voice():
     _hand_off_against_the_all_nonlinear_voice(CENTRE)
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 15): an off-centre strike sets the free bar spinning; the linear voice "
-                   "lives in the rest frame and does not turn with it (-25 dB after the hand-off, not -60)")
 def test_a_spinning_free_bar_hands_off_inaudibly():
+    # the preset's off-centre strike sets the bar turning (6 rad/s) and flying: the linear voice carries that motion
+    inst = _instrument(threads=1)
+    _play(inst, 1024, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    assert v.carried and np.linalg.norm(v.anchor[voice_mod.OMEGA]) / v.dt > 1.0  # rad/s: it does spin
     _hand_off_against_the_all_nonlinear_voice({})
 
 
@@ -209,20 +212,39 @@ def test_a_voice_on_a_linear_scheme_hands_off_too(scheme):
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -80
 
 
-def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme():
+STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
+
+
+@STRIKES
+def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme(over):
     ev = [(0, "note_on", (81, 60)), (12000, "note_on", (81, 127))]
-    inst = _instrument(CENTRE, threads=1)
+    inst = _instrument(over, threads=1)
     a = _play(inst, 12000, ev[:1])
     v = inst._voices[81]
     assert v.mode == "linear"
     a = np.vstack([a, _play(inst, 12000, [(0, "note_on", (81, 127))])])
     assert 0 < inst.voice_time_s()["nonlinear"] * FS - 512 < 12000  # it ran nonlinear again, then linear
-    b = _play(_instrument(CENTRE, threads=1, switching=False), 24000, ev)
+    b = _play(_instrument(over, threads=1, switching=False), 24000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
 
 
-def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would():
+@STRIKES
+def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would(over):
     ev = [(0, "note_on", (81, 127)), (6000, "note_off", (81,))]
-    a = _play(_instrument(CENTRE, threads=1), 12000, ev)
-    b = _play(_instrument(CENTRE, threads=1, switching=False), 12000, ev)
+    a = _play(_instrument(over, threads=1), 12000, ev)
+    b = _play(_instrument(over, threads=1, switching=False), 12000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
+
+
+def test_a_spinning_bar_that_a_linear_voice_cannot_carry_stays_nonlinear():
+    # an acceleration pickup reads the rigid rotation's centripetal part: no exact linear voice, so no hand-off
+    over = {"pickup[1].quantity": "acceleration"}
+    inst = _instrument(over, threads=1)
+    a = _play(inst, 2048, [(0, "note_on", (81, 127))])
+    assert inst.voice_time_s()["linear"] == 0.0
+    b = _play(_instrument(over, threads=1, switching=False), 2048, [(0, "note_on", (81, 127))])
+    assert np.array_equal(a, b)
+    # struck at the centre it does not turn: handed off as before
+    inst = _instrument({**over, **CENTRE}, threads=1)
+    _play(inst, 2048, [(0, "note_on", (81, 127))])
+    assert inst.voice_time_s()["linear"] > 0

@@ -38,6 +38,28 @@ def _hat(v) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def rest_adjoints(beam) -> np.ndarray:
+    """``(nodes, 6, 6)``: ``Ad_{H0_j⁻¹}``, the body velocity ``(ω, v)`` of node j at rest
+    when the beam moves rigidly with spatial twist ``(Ω, V)`` (point velocity
+    ``V + Ω × x``): ``ω = Rⱼᵀ Ω``, ``v = Rⱼᵀ (V − r̂ⱼ Ω)``. Its columns are the rigid modes."""
+    q0, r0 = rest_configuration(beam)
+    B = np.zeros((beam.nodes, 6, 6))
+    for j, (q, r) in enumerate(zip(q0, r0)):
+        R = quat_to_matrix(q)
+        B[j, :3, :3] = R.T
+        B[j, 3:, :3] = -R.T @ _hat(r)
+        B[j, 3:, 3:] = R.T
+    return B
+
+
+def locked_inertia(beam) -> np.ndarray:
+    """The locked inertia 𝕀 = Σ Bⱼᵀ 𝕁ⱼ Bⱼ (6×6, about the origin, ``(L, P) = 𝕀 (Ω, V)``)
+    of the nodes' own inertias (``Beam.node_mass_matrices``, the schemes' and the
+    linear model's, end offsets included), ``B`` the :func:`rest_adjoints`."""
+    B = rest_adjoints(beam)
+    return np.einsum("jai,jab,jbk->ik", B, beam.node_mass_matrices(), B)
+
+
 REFRESH_FRAMES = 256  # grid (output frames) of the momentum refresh between excitations
 
 
@@ -53,17 +75,7 @@ class RigidBodyField:
     def __init__(self, scene) -> None:
         beam = scene.beam
         q0, r0 = rest_configuration(beam)
-        # the locked inertia 𝕀 = Σ Bⱼᵀ 𝕁ⱼ Bⱼ (6×6, about the origin, (L, P) = 𝕀 (Ω, V)) of
-        # the nodes' own inertias (Beam.node_mass_matrices, the schemes' and the linear
-        # model's, end offsets included): node j moves with ω = Rⱼᵀ Ω, v = Rⱼᵀ (V − r̂ⱼ Ω)
-        locked = np.zeros((6, 6))
-        for J, q, r in zip(beam.node_mass_matrices(), q0, r0):
-            R = quat_to_matrix(q)
-            B = np.zeros((6, 6))
-            B[:3, :3] = R.T
-            B[3:, :3] = -R.T @ _hat(r)
-            B[3:, 3:] = R.T
-            locked += B.T @ J @ B
+        locked = locked_inertia(beam)
         inv_locked = np.linalg.inv(locked)
         self.coefficients = np.zeros((len(scene.pickups), 6))  # v_p = c_p · (L, P)
         self.code = np.array([pk.code for pk in scene.pickups], np.int64)

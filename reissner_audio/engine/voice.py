@@ -34,7 +34,11 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
+from ..audio._filter_kernels import biquad_inplace
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, OMEGA, ROT, S_, carried_output, decay_sum,
+                               flush_tiny, pose_at)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
+from .carried import RigidFrame, anchor_array, carries, cay_log_rows, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField
 from .synth import Synth, _butterworth_highpass
@@ -48,6 +52,9 @@ HOLD_HOPS = 4
 FREE_DB, FLUSH_DB = 100.0, 130.0
 
 FREE, NONLINEAR, LINEAR = "free", "nonlinear", "linear"
+#: A free beam that will still turn by more than this (rad) hands off with its rigid
+#: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
+SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
 LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
@@ -58,26 +65,6 @@ def _check_scheme(name: str) -> None:
     if name not in LEAPFROG_SCHEMES + MODAL_SCHEMES:
         raise ParameterError("render.scheme", name,
                              f"a scheme an instrument's voice can hand to its linear model: {sorted(LEAPFROG_SCHEMES + MODAL_SCHEMES)}")  # fmt: skip
-
-
-def _qmul(a, b):
-    """Quaternion products of rows ``a ⊗ b`` (w first)."""
-    aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
-    return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)])
-
-
-def _cay_rows(x):
-    """Cayley map of rows ``x = (ω, v)``: ``(n, 7)`` quaternion and translation (model.lie.cay_s)."""
-    w, v = x[:, :3], x[:, 3:]
-    ww = np.sum(w * w, axis=1, keepdims=True)
-    s = 1.0 / np.sqrt(1.0 + 0.25 * ww)
-    c = s * s
-    t = c * (v + 0.5 * np.cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
-    return np.hstack([s, 0.5 * w * s, t])
-
-
-def _conj(q):
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 class Voice:
@@ -167,6 +154,28 @@ class Voice:
         self.hp_state = np.zeros((P, 2))
         self.level = np.zeros(4)
         self.buf = np.zeros((max_block, P))
+        # a free beam's linear voice may carry its rigid motion (docs/theory.md §10.5):
+        # 6 channels per pickup, the elastic displacement and velocity at its point
+        self.frame = RigidFrame(beam) if RigidBodyField.applies(self.scene) and not self.modal else None
+        if self.frame is not None:
+            self.carries = carries(self.scene.pickups)
+            pt = point_modes(beam, self.scene.pickups, self.phi, self.R0)
+            cq, cv = np.zeros((6 * P, M)), np.zeros((6 * P, M))
+            for p, pk in enumerate(self.scene.pickups):
+                if pk.quantity == "strain":
+                    cq[6 * p] = W[p]
+                else:
+                    cq[6 * p : 6 * p + 3], cv[6 * p + 3 : 6 * p + 6] = pt[p], pt[p]
+            self.raw_qc, self.raw_vc = cq, cv
+            self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
+            self.u = np.array([pk.axis_vector()[1] for pk in self.scene.pickups]).reshape(P, 3)
+            self.xp = np.array([(1 - t) * self.r0[j] + t * self.r0[j + 1]
+                                for j, t in (beam.node_index(pk.position_m) for pk in self.scene.pickups)])  # fmt: skip
+            self.codes = np.ascontiguousarray(codes[:, 0], dtype=np.int64)
+            self.comp = np.zeros((max_block, 6 * P))
+            self.comp_hist = np.zeros((self.taps_len - 1, 6 * P))
+            self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
+            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((6 * P, 2))  # (the kernels flush it)
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
         self._compile()
@@ -180,6 +189,12 @@ class Voice:
                              np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
         dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
+        if self.frame is not None:
+            anchor = np.zeros(ANCHOR_LEN)
+            anchor[AXIS + 2] = 1.0
+            carried_output(self.comp, 1, 0, 1, anchor, self.cref, self.cref_decay, self.u, self.xp, self.frame.c0,
+                           self.codes, self.dt, self.buf, self.rot)  # fmt: skip
+            flush_tiny(hp, 1e-200)
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -195,6 +210,9 @@ class Voice:
         self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
+        self.carried = False  # a linear voice carrying the rigid motion (§10.5)
+        self.lin_frames = 0  # the synth's frame clock of a carried voice's next frame
+        self.rigid_energy = 0.0  # J, at the anchor
 
     @property
     def sounding(self) -> bool:
@@ -217,6 +235,7 @@ class Voice:
             state["scheme"]["hammer_state"] = np.zeros((n_h, 3))
             state["frames"], state["live"] = 0, []
             syn.set_state(state)
+        self.carried = False
         syn.set_extra_drag(0.0)
         syn.refresh_rigid()  # the rigid field of the carried-over momentum (a no-op from rest)
         self.released = False
@@ -237,6 +256,30 @@ class Voice:
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
             self.damper_frames, r = divmod(self.shift_steps, self.K)
             self.A_mixed = self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
+            if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
+                self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
+
+    def _drag_now(self) -> float:
+        """The air drag α (1/s) acting now: the beam's, plus the damper's once released."""
+        return self.scene.beam.loss_coefficients[0] + (self.damper if self.released else 0.0)
+
+    def _reanchor(self, step: int, decay_per_step: float) -> None:
+        """Move the carried rigid motion and the removed field to ``step``; a new decay
+        from there on (the damper)."""
+        a = self.anchor
+        e = decay_sum(step - a[S_], a[A_BEFORE], a[A_AFTER])[0]
+        w, *centre_velocity = pose_at(float(step), a, self.rot)
+        a[S_], a[A_BEFORE], a[A_AFTER], a[OMEGA] = step, a[A_AFTER], decay_per_step, w
+        a[CENTRE : CENTRE + 6] = centre_velocity
+        a[ROT:] = self.rot.ravel()
+        self.rigid_energy *= e * e
+        P = len(self.scene.pickups)
+        ref = self.cref
+        er, sr = decay_sum(step - ref[2 * P], self.cref_decay[0], self.cref_decay[1])
+        ref[P : 2 * P] += self.dt * sr * ref[:P]
+        ref[:P] *= er
+        ref[2 * P] = step
+        self.cref_decay[:] = self.cref_decay[1], decay_per_step
 
     def fade_out(self, ramp_frames: int) -> None:
         """Stolen: a linear fade to silence over ``ramp_frames``, then free."""
@@ -251,11 +294,7 @@ class Voice:
             M = len(self.omega)
             return st["qm"][:M].copy(), st["vm"][:M].copy()
         q, r, xi = st["q"], st["r"], st["xi"]
-        rel = _qmul(_conj(self.q0), q)
-        rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
-        p = np.einsum("jba,jb->ja", self.R0, r - self.r0)  # R0ᵀ (r − r0)
-        w = 2.0 * rel[:, 1:] / rel[:, :1]
-        delta = np.hstack([w, p - 0.5 * np.cross(w, p)])
+        delta = cay_log_rows(self.q0, self.r0, self.R0, q, r)
         if exact:
             D = np.empty((len(delta), 6, 6))
             dcayinv_rows(delta, D)
@@ -298,41 +337,48 @@ class Voice:
                 state["scheme"][key][:] = 0.0
                 state["scheme"][key][:M] = x
         else:
-            state["scheme"].update(self._configuration(qm, vm))
+            state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
         # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
         L = self.taps_len
-        hist = np.zeros((L - 1, len(self.scene.pickups)))
-        modal_history(qm, vm, self._transition(g, -1), self.raw_q, self.raw_v, hist)
+        P = len(self.scene.pickups)
+        hist = np.zeros((L - 1, P))
+        back = self._transition(g, -1)
+        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
+            S = self.lin_frames * self.K
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
+            carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
+                           self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
+            self._reanchor(S, self.anchor[A_AFTER])  # the removed field, at the synth's step
+            rigid = self.cref
+        else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
+            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
         state["pickup_prev"] = self.vel_w @ vm
-        # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-        P = len(self.scene.pickups)
-        state["rigid"][:P] = self.rigid_w @ vm
-        state["rigid"][P : 2 * P] = self.rigid_w @ qm
-        state["rigid"][2 * P] = int(np.asarray(state["scheme"]["step_count"]))
+        state["rigid"][:] = rigid
+        state["rigid"][2 * P] = int(np.asarray(state["scheme"]["step_count"]))  # the synth's clock (strike)
         return state
 
-    def _configuration(self, qm: np.ndarray, vm: np.ndarray) -> dict:
+    def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
+        w, c0, c1, c2, v0, v1, v2 = pose_at(float(self.lin_frames * self.K), self.anchor, self.rot)
+        R = self.rot.copy()
+        omega = w / self.dt * self.anchor[AXIS : AXIS + 3]
+        p = np.array([c0, c1, c2]) - R @ self.frame.c0
+        pdot = np.array([v0, v1, v2]) / self.dt - np.cross(omega, R @ self.frame.c0)
+        return R, p, np.concatenate([R.T @ omega, R.T @ pdot])
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
         """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
-        map, docs/theory.md §10.2); ``vm`` in the scheme's own (half-step) sense."""
+        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
+        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
         beam = self.scene.beam
         n = beam.nodes
-
-        def config(qmod, vmod):
-            delta = (self.phi @ qmod).reshape(n, 6)
-            dd = (self.phi @ vmod).reshape(n, 6)
-            t = _cay_rows(delta)
-            qq = _qmul(self.q0, t[:, :4])
-            rr = self.r0 + np.einsum("jab,jb->ja", self.R0, t[:, 4:])
-            return delta, dd, qq, rr
-
-        delta, dd, qq, rr = config(qm, vm)
-        D = np.empty((n, 6, 6))
-        dcayinv_rows(delta, D)
-        xi = np.linalg.solve(D, dd[:, :, None])[:, :, 0]
+        rows = lambda x: (self.phi @ x).reshape(n, 6)
+        qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
         q_prev, v_prev = self._advance_modal(qm, vm, -1)
-        _, _, qp, rp = config(q_prev, v_prev)
+        qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
         if self.planar:  # in-plane to round-off: make it exactly so
             for a in (qq, qp):
                 a[:, 1:3] = 0.0
@@ -343,13 +389,40 @@ class Voice:
         compute_strains(qp, rp, beam.strain_map_code, sp)
         return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
-    def _to_linear(self) -> None:
-        qm, vm = self._modal_from_synth(exact=True)
+    def _to_linear(self) -> bool:
+        """Hand the voice to the linear model; False (it stays nonlinear) for a spinning
+        free beam whose rigid motion the linear voice cannot carry exactly (§10.5)."""
+        syn = self.synth
+        st = syn.get_state()
+        split = None
+        if self.frame is not None:
+            s = st["scheme"]
+            split = self.frame.split(s["q"], s["r"], s["xi"])
+            alpha = self._drag_now()
+            w = float(np.linalg.norm(split.omega))
+            turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
+            if turn <= SPIN_RAD:
+                split = None
+            elif not self.carries or split.misalignment * turn > SPIN_RAD:
+                return False
+        if split is None:
+            qm, vm = self._modal_from_synth(exact=True)
+        else:
+            qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
+            qm[~self.elastic] = vm[~self.elastic] = 0.0
+            step = int(np.asarray(st["scheme"]["step_count"]))
+            self.anchor[:] = anchor_array(split, step, alpha * self.dt, self.dt)
+            self.cref[:] = st["rigid"]
+            self.cref_decay[:] = alpha * self.dt
+            self.rigid_energy = split.energy_j
+            self.lin_frames = syn.frames_done
+        self.carried = split is not None
         self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
-        self.hp_state[:] = self.synth.get_state()["highpass"]
+        self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         self.level[1] = self.peak * 10 ** (-FREE_DB / 10)
         self.mode = LINEAR
+        return True
 
     # ----------------------------------------------------------------- process
     def shift_cents(self) -> float:
@@ -411,9 +484,13 @@ class Voice:
                 A, m = self.A, min(n - done, wait)
             else:  # the frame in which the damper starts (docs/instrument.md)
                 A, m = self.A_mixed, 1
-            k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
-                                     self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
-            self.energy = self.level[2]
+            if self.carried:
+                m = min(m, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)  # the free check sees the rigid energy
+                k = self._carried(A, m, out[done : done + m], frame0 + done)
+            else:
+                k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
+                                         self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
+                self.energy = self.level[2]
             self.frames_alive[LINEAR] += m if k < 0 else k
             if k >= 0:
                 out[done + m :] = 0.0
@@ -421,6 +498,33 @@ class Voice:
                 return
             self.damper_frames = None if wait is None or wait == 0 else wait - m
             done += m
+
+    def _carried(self, A: np.ndarray, m: int, out: np.ndarray, frame0: int) -> int:
+        """``m`` frames (within one hop) of a linear voice carrying the rigid motion: the
+        elastic channels, then the pickups on the moving frame (§10.5). Freed when the
+        elastic and the rigid energy together are below the free level."""
+        a = self.anchor
+        S = self.lin_frames * self.K - self.shift_steps  # the modal state's step
+        e = decay_sum(S - a[S_], a[A_BEFORE], a[A_AFTER])[0]
+        rigid = self.rigid_energy * e * e
+        free = self.peak * 10 ** (-FREE_DB / 10)
+        self.level[1] = free - rigid
+        k = linear_voice_advance(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, self.hp, False, self.hp_idle,
+                                 self.omega2, self.level, frame0, HOP_FRAMES)  # fmt: skip
+        self.energy = self.level[2] + rigid
+        if k >= 0 and self.energy >= free:  # only the elastic part is gone (every mode flushed)
+            self.comp[k:m] = 0.0
+            k = -1
+        w = m if k < 0 else k
+        out[w:] = 0.0
+        carried_output(self.comp, w, S, self.K, a, self.cref, self.cref_decay, self.u, self.xp, self.frame.c0,
+                       self.codes, self.dt, out, self.rot)  # fmt: skip
+        if self.has_hp:
+            if frame0 % HOP_FRAMES == 0:
+                flush_tiny(self.hp_state, 1e-200)  # as linear_voice_advance: never subnormal
+            biquad_inplace(out, w, self.hp, self.hp_state)
+        self.lin_frames += m
+        return k
 
     def _apply_gain(self, out: np.ndarray) -> None:
         n = out.shape[0]

@@ -1,0 +1,132 @@
+"""Numba kernels of a linear voice that carries a free beam's rigid motion
+(docs/theory.md §10.5, ``engine/carried.py``). Array-only.
+
+A *pose* is the rigid motion at a global step ``S`` of the voice's synth clock, from an
+anchor array (``carried.ANCHOR``): a rotation about a fixed spatial axis through the
+centre of mass and a straight translation of that centre, both slowed by the drag
+(a decay ``a`` per step, ``a_before`` before the anchor step): the angular speed and
+the centre's velocity are ``e^{−a k}`` times the anchor's, ``k = S − S_anchor``, and
+the angle and the centre advance by their per-step velocities summed.
+"""
+from __future__ import annotations
+
+import math
+
+from .._numba import helper, kernel
+
+# anchor layout: S, a_before, a_after, ω (rad/s), axis n (3), centre c (3), its
+# velocity (3), rotation R at the anchor (9, row-major)
+S_, A_BEFORE, A_AFTER, OMEGA, AXIS, CENTRE, VELOCITY, ROT = 0, 1, 2, 3, 4, 7, 10, 13
+ANCHOR_LEN = 22
+
+
+@helper
+def decay_sum(k, a_before, a_after):
+    """``(e^{−a k}, Σ_{j=1..k} e^{−a j})`` for ``k ≥ 0`` (decay ``a_after``), and for
+    ``k < 0`` (decay ``a_before``) the factor ``e^{a |k|}`` and minus the sum back to
+    the anchor, ``−Σ_{m=0..|k|−1} e^{a m}``: what a quantity advanced by its decaying
+    per-step velocity has moved since the anchor, in units of the anchor's velocity."""
+    if k >= 0.0:
+        a = a_after
+        if a == 0.0:
+            return 1.0, k
+        return math.exp(-a * k), math.exp(-a) * math.expm1(-a * k) / math.expm1(-a)
+    a = a_before
+    if a == 0.0:
+        return 1.0, k
+    return math.exp(-a * k), -math.expm1(-a * k) / math.expm1(a)
+
+
+@helper
+def pose_at(S, anchor, R):
+    """Write the rotation at step ``S`` into ``R (3, 3)``; return ``(ω, cx, cy, cz, vx,
+    vy, vz)``: the angular speed (rad/s, about the anchor's axis), the centre of mass
+    (m) and its velocity (m/s), for a step of ``dt = 1`` unit (the caller scales the
+    sums: the anchor's ω and v are per step already)."""
+    e, s = decay_sum(S - anchor[S_], anchor[A_BEFORE], anchor[A_AFTER])
+    th = anchor[OMEGA] * s
+    n0, n1, n2 = anchor[AXIS], anchor[AXIS + 1], anchor[AXIS + 2]
+    c, sn = math.cos(th), math.sin(th)
+    t = 1.0 - c
+    rot = ((c + t * n0 * n0, t * n0 * n1 - sn * n2, t * n0 * n2 + sn * n1),
+           (t * n1 * n0 + sn * n2, c + t * n1 * n1, t * n1 * n2 - sn * n0),
+           (t * n2 * n0 - sn * n1, t * n2 * n1 + sn * n0, c + t * n2 * n2))  # fmt: skip
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = rot[i][0] * anchor[ROT + j] + rot[i][1] * anchor[ROT + 3 + j] + rot[i][2] * anchor[ROT + 6 + j]
+    v = anchor[VELOCITY : VELOCITY + 3]
+    return (anchor[OMEGA] * e, anchor[CENTRE] + v[0] * s, anchor[CENTRE + 1] + v[1] * s,
+            anchor[CENTRE + 2] + v[2] * s, v[0] * e, v[1] * e, v[2] * e)  # fmt: skip
+
+
+@kernel
+def carried_output(comp, n, S0, stride, anchor, ref, ref_decay, u, x, c0, code, dt, out, R):
+    """Write ``n`` frames of the pickups of a beam whose elastic motion ``comp`` rides on
+    the rigid motion of ``anchor``, minus the rigid field the synth removes.
+
+    Parameters
+    ----------
+    comp : (≥ n, 6P)
+        Per pickup, the elastic displacement (3, rest frame, m) and velocity (3, m/s) at
+        its point (strain: its strain in column 0) at frames ``i`` (steps
+        ``S0 + i·stride``).
+    anchor : (ANCHOR_LEN,)
+        The rigid motion (module doc); its ω is rad per step, its velocity m per step.
+    ref : (2P + 1,), ref_decay : (2,)
+        The synth's removed field ``(v, d, s)`` (``RigidBodyField.subtract``) and its
+        decay per step before and after step ``s``.
+    u, x : (P, 3)
+        Each pickup's spatial direction and rest point; ``c0 (3,)`` the rest centre of mass.
+    code : (P,)
+        0 displacement, 1 velocity, 3 strain.
+    out : (≥ n, P)
+        Before the output high-pass (the caller runs it).
+    R : (3, 3) scratch.
+    """
+    P = code.shape[0]
+    s_ref = ref[2 * P]
+    for i in range(n):
+        S = S0 + i * stride
+        w, cx, cy, cz, vx, vy, vz = pose_at(S, anchor, R)
+        wx, wy, wz = w * anchor[AXIS] / dt, w * anchor[AXIS + 1] / dt, w * anchor[AXIS + 2] / dt
+        e, s = decay_sum(S - s_ref, ref_decay[0], ref_decay[1])
+        for p in range(P):
+            y = 0.0
+            if code[p] == 3:
+                y = comp[i, 6 * p]
+            else:
+                u0, u1, u2 = u[p, 0], u[p, 1], u[p, 2]
+                # the rest arm from the centre, turned: R (x − c0)
+                d0, d1, d2 = x[p, 0] - c0[0], x[p, 1] - c0[1], x[p, 2] - c0[2]
+                m0 = R[0, 0] * d0 + R[0, 1] * d1 + R[0, 2] * d2
+                m1 = R[1, 0] * d0 + R[1, 1] * d1 + R[1, 2] * d2
+                m2 = R[2, 0] * d0 + R[2, 1] * d1 + R[2, 2] * d2
+                # the pickup's direction in the rigid frame: Rᵀ u
+                g0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
+                g1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
+                g2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
+                D0, D1, D2 = comp[i, 6 * p], comp[i, 6 * p + 1], comp[i, 6 * p + 2]
+                if code[p] == 1:
+                    # v_c + ω × (R(x − c0 + d)) + R ḋ, minus the field removed
+                    h0, h1, h2 = u1 * wz - u2 * wy, u2 * wx - u0 * wz, u0 * wy - u1 * wx  # u × ω
+                    k0 = R[0, 0] * h0 + R[1, 0] * h1 + R[2, 0] * h2
+                    k1 = R[0, 1] * h0 + R[1, 1] * h1 + R[2, 1] * h2
+                    k2 = R[0, 2] * h0 + R[1, 2] * h1 + R[2, 2] * h2
+                    y = (u0 * vx + u1 * vy + u2 * vz) / dt + h0 * m0 + h1 * m1 + h2 * m2 - ref[p] * e
+                    y += k0 * D0 + k1 * D1 + k2 * D2
+                    y += g0 * comp[i, 6 * p + 3] + g1 * comp[i, 6 * p + 4] + g2 * comp[i, 6 * p + 5]
+                else:
+                    # c + R(x − c0 + d) − x, minus the displacement removed
+                    y = u0 * (cx + m0 - x[p, 0]) + u1 * (cy + m1 - x[p, 1]) + u2 * (cz + m2 - x[p, 2])
+                    y += -ref[P + p] - ref[p] * dt * s + g0 * D0 + g1 * D1 + g2 * D2
+            out[i, p] = y
+
+
+@kernel
+def flush_tiny(state, floor):
+    """Set every entry of ``state (k, 2)`` below ``floor`` in magnitude to exactly 0 (a
+    filter's tail never decays into subnormal numbers)."""
+    for p in range(state.shape[0]):
+        for c in range(state.shape[1]):
+            if abs(state[p, c]) < floor:
+                state[p, c] = 0.0

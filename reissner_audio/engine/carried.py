@@ -1,0 +1,189 @@
+"""A free beam's state split into its rigid motion and the elastic motion it carries
+(docs/theory.md §10.5, docs/instrument.md).
+
+An off-centre strike sets a free–free beam turning and flying. Its linear model is the
+linearisation about rest, so a voice hands the linear model only the *elastic* part of
+the state, measured in a frame ``G ∈ SE(3)`` that moves with the beam:
+``H_j = G · H0_j · τ(δ_j)`` with ``δ`` mass-orthogonal to the rigid modes (``G`` found
+by a few Newton steps ``G ← G τ(η)``, ``η = 𝕀⁻¹ Σ Bⱼᵀ 𝕁ⱼ δ_j`` the rigid part of the
+current ``δ``). The velocities: ``ξ_j = Ad_{E_j⁻¹} ζ + (dτ⁻¹_{δ_j})⁻¹ δ̇_j``
+(``E_j = G⁻¹ H_j``), ``ζ = 𝕀⁻¹ Ad*_G μ`` the body twist of ``G`` from the spatial
+momentum ``μ`` (conserved but for the drag, docs/theory.md §3.9). The rigid motion
+itself is then a free rigid body of the locked inertia: the centre of mass flies straight
+and the beam turns about a fixed axis through it, both slowed by the drag, exactly when
+the angular momentum about the centre lies along a principal axis (a planar run always);
+:attr:`Split.misalignment` says how far it is from that.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.beam import rest_configuration
+from ..model.lie import matrix_to_quat, quat_to_matrix
+from ._carried_kernels import ANCHOR_LEN, AXIS, CENTRE, OMEGA, ROT, VELOCITY, A_AFTER, A_BEFORE, S_
+from ._voice_kernels import dcayinv_rows
+from .rigid import _hat, locked_inertia, rest_adjoints
+
+
+def qmul(a, b):
+    """Quaternion products of rows ``a ⊗ b`` (w first)."""
+    aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
+    return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)])
+
+
+def conj(q):
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def cay_rows(x):
+    """Cayley map of rows ``x = (ω, v)``: ``(n, 7)`` quaternion and translation (model.lie.cay_s)."""
+    w, v = x[:, :3], x[:, 3:]
+    ww = np.sum(w * w, axis=1, keepdims=True)
+    s = 1.0 / np.sqrt(1.0 + 0.25 * ww)
+    c = s * s
+    t = c * (v + 0.5 * np.cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
+    return np.hstack([s, 0.5 * w * s, t])
+
+
+def cay_log_rows(q0, r0, R0, q, r):
+    """``δ_j = τ⁻¹(H0_j⁻¹ H_j)`` of rows (the Cayley chart of the linear model)."""
+    rel = qmul(conj(q0), q)
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
+    p = np.einsum("jba,jb->ja", R0, r - r0)  # R0ᵀ (r − r0)
+    w = 2.0 * rel[:, 1:] / rel[:, :1]
+    return np.hstack([w, p - 0.5 * np.cross(w, p)])
+
+
+def quat_matrices(q) -> np.ndarray:
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows."""
+    return np.array([quat_to_matrix(x) for x in q])
+
+
+@dataclass
+class Split:
+    """A state split at one step: elastic ``delta, ddelta (n, 6)`` in the moving frame
+    ``(R, p)`` (``x ↦ R x + p``), its body twist ``zeta (6,)``, and the rigid body:
+    centre ``centre`` (m), its velocity ``velocity`` (m/s), spatial angular velocity
+    ``omega`` (rad/s), kinetic ``energy_j`` and the ``misalignment`` (rad) of its
+    angular momentum from a principal axis."""
+
+    delta: np.ndarray
+    ddelta: np.ndarray
+    R: np.ndarray
+    p: np.ndarray
+    zeta: np.ndarray
+    centre: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    energy_j: float
+    misalignment: float
+
+
+class RigidFrame:
+    """The rigid part of a free beam (rest geometry of ``beam``)."""
+
+    def __init__(self, beam) -> None:
+        self.B = rest_adjoints(beam)
+        self.J = beam.node_mass_matrices()
+        self.BJ = np.einsum("jai,jab->jib", self.B, self.J)  # Bⱼᵀ 𝕁ⱼ
+        locked = locked_inertia(beam)
+        self.inv_locked = np.linalg.inv(locked)
+        self.mass = locked[3, 3]
+        C = -locked[3:, :3] / self.mass  # P = m (V + Ω × c0): the block is −m ĉ0
+        self.c0 = np.array([C[2, 1], C[0, 2], C[1, 0]])
+        self.inertia_c = locked[:3, :3] + locked[:3, 3:] @ _hat(self.c0)  # about the centre (V = c0 × Ω)
+        self.q0, self.r0 = rest_configuration(beam)
+        self.R0 = quat_matrices(self.q0)
+        self.mid = beam.nodes // 2
+
+    def momentum(self, q, r, xi) -> tuple[np.ndarray, np.ndarray]:
+        """Spatial momentum ``(L, P)`` (about the origin) of a state."""
+        mu = np.einsum("jab,jb->ja", self.J, xi)
+        R = quat_matrices(q)
+        P_j = np.einsum("jab,jb->ja", R, mu[:, 3:])
+        return np.einsum("jab,jb->a", R, mu[:, :3]) + np.cross(r, P_j).sum(0), P_j.sum(0)
+
+    def split(self, q, r, xi) -> Split:
+        """Split a state ``q (n, 4), r (n, 3), xi (n, 6)`` (module doc)."""
+        # start from the middle node's displacement (robust past a half turn), then Newton
+        qG = qmul(q[self.mid : self.mid + 1], conj(self.q0[self.mid : self.mid + 1]))
+        pG = r[self.mid] - quat_to_matrix(qG[0]) @ self.r0[self.mid]
+        for _ in range(20):
+            RG = quat_to_matrix(qG[0])
+            qe, re = qmul(conj(qG), q), (r - pG) @ RG
+            delta = cay_log_rows(self.q0, self.r0, self.R0, qe, re)
+            eta = self.inv_locked @ np.einsum("jib,jb->i", self.BJ, delta)
+            if np.abs(eta).max() < 1e-15:
+                break
+            t = cay_rows(eta[None])[0]
+            qG = qmul(qG, t[None, :4])
+            qG /= np.linalg.norm(qG)
+            pG = pG + RG @ t[4:]
+        RG = quat_to_matrix(qG[0])
+        qe, re = qmul(conj(qG), q), (r - pG) @ RG
+        delta = cay_log_rows(self.q0, self.r0, self.R0, qe, re)
+        L, P = self.momentum(q, r, xi)
+        zeta = self.inv_locked @ np.concatenate([RG.T @ (L - np.cross(pG, P)), RG.T @ P])
+        Re = quat_matrices(qe)  # E_j = G⁻¹ H_j: Ad_{E⁻¹} ζ = (Rᵀ Ω, Rᵀ (V + Ω × r))
+        rigid = np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + np.cross(zeta[:3], re))])
+        D = np.empty((len(delta), 6, 6))
+        dcayinv_rows(delta, D)
+        ddelta = np.einsum("jik,jk->ji", D, xi - rigid)
+        centre = RG @ self.c0 + pG
+        L_c = L - np.cross(centre, P)
+        l_b = RG.T @ L_c
+        w_b = np.linalg.solve(self.inertia_c, l_b)
+        den = np.linalg.norm(w_b) * np.linalg.norm(l_b)
+        mis = float(np.arcsin(min(1.0, np.linalg.norm(np.cross(w_b, l_b)) / den))) if den > 0 else 0.0
+        energy = 0.5 * (P @ P / self.mass + w_b @ l_b)
+        return Split(delta, ddelta, RG, pG, zeta, centre, P / self.mass, RG @ w_b, float(energy), mis)
+
+def compose(q0, r0, R0, delta, ddelta, R=None, p=None, zeta=None):
+    """The state ``(q, r, xi)`` of rows ``H_j = G H0_j τ(δ_j)``,
+    ``ξ_j = (dτ⁻¹_{δ_j})⁻¹ δ̇_j + Ad_{E_j⁻¹} ζ`` (``E_j = H0_j τ(δ_j)``): elastic
+    ``delta, ddelta`` carried by the frame ``G = (R, p)`` moving with body twist ``zeta``
+    (none: at rest), the inverse of :meth:`RigidFrame.split`."""
+    t = cay_rows(delta)
+    qe = qmul(q0, t[:, :4])
+    re = r0 + np.einsum("jab,jb->ja", R0, t[:, 4:])
+    D = np.empty((len(delta), 6, 6))
+    dcayinv_rows(delta, D)
+    xi = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]
+    if R is None:
+        return qe, re, xi
+    Re = quat_matrices(qe)
+    xi += np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + np.cross(zeta[:3], re))])
+    return qmul(matrix_to_quat(R)[None], qe), re @ R.T + p, xi
+
+
+def anchor_array(split: Split, step: int, decay_per_step: float, dt_s: float) -> np.ndarray:
+    """The anchor of ``_carried_kernels.pose_at`` for a split taken at global ``step``."""
+    a = np.zeros(ANCHOR_LEN)
+    w = float(np.linalg.norm(split.omega))
+    a[S_], a[A_BEFORE], a[A_AFTER] = step, decay_per_step, decay_per_step
+    a[OMEGA] = w * dt_s
+    a[AXIS : AXIS + 3] = split.omega / w if w > 0 else (0.0, 0.0, 1.0)
+    a[CENTRE : CENTRE + 3] = split.centre
+    a[VELOCITY : VELOCITY + 3] = split.velocity * dt_s
+    a[ROT:] = split.R.ravel()
+    return a
+
+
+def point_modes(beam, pickups, phi, R0) -> np.ndarray:
+    """``(P, 3, modes)``: the rest-frame translation of each pickup's point per unit of
+    each mode (interpolated between its two nodes, as the pickups read)."""
+    shapes = phi.reshape(beam.nodes, 6, -1)
+    out = np.zeros((len(pickups), 3, shapes.shape[2]))
+    for p, pk in enumerate(pickups):
+        j, t = beam.node_index(pk.position_m)
+        out[p] = (1 - t) * R0[j] @ shapes[j, 3:] + t * R0[j + 1] @ shapes[j + 1, 3:]
+    return out
+
+
+def carries(pickups) -> bool:
+    """Pickups a carried linear voice reads exactly: strain, or velocity and displacement
+    along a spatial direction on the axis (no surface offset)."""
+    return all(pk.quantity == "strain" or (pk.quantity in ("velocity", "displacement")
+               and not isinstance(pk.direction, str) and not np.any(pk.surface_offset_m)) for pk in pickups)  # fmt: skip
