@@ -482,3 +482,31 @@ def test_a_vanishing_section_is_refused_naming_the_field():
     assert info.value.field.startswith("beam.")
     with pytest.raises(ra.ParameterError, match="thickness_m"):  # refused where it is made
         ra.Section.rectangle(0.025, 7e-15)
+
+
+# ------------------------------------------------------------------- instrument
+def test_instrument_check_passes_on_a_bar_and_catches_a_steal_that_clicks(monkeypatch):
+    from reissner_audio.engine.voice import Voice
+
+    r = V.run_validation("glockenspiel-bar", strictness=1, only=["instrument"])[0]
+    assert r.passed and r.cases == 6, r
+    fade = Voice.fade_out
+    monkeypatch.setattr(Voice, "fade_out", lambda self, ramp_frames: fade(self, 1))  # cut, no ramp
+    r = V.run_validation("glockenspiel-bar", strictness=1, only=["instrument"])[0]
+    assert failed_with(r, "steal: the fade adds a step")
+
+
+def test_instrument_check_catches_a_hand_off_that_depends_on_the_blocks(monkeypatch):
+    from reissner_audio.engine.voice import NONLINEAR, Voice
+
+    process = Voice.process
+
+    def at_every_block(self, n, frame0):  # the hand-off criterion checked at block ends, not on the fixed grid
+        out = process(self, n, frame0)
+        if self.mode == NONLINEAR and n:
+            self._check()
+        return out
+
+    monkeypatch.setattr(Voice, "process", at_every_block)
+    r = V.run_validation("glockenspiel-bar", strictness=1, only=["instrument"])[0]
+    assert failed_with(r, "blocks 1:") and not failed_with(r, "2 threads")

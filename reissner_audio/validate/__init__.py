@@ -13,7 +13,7 @@ Which scene each check runs
 
 *Cost-capped* (``beam.elements`` lowered, only if the preset's cost ``nodes × K × fs``
 is above the check's budget; the figure says ``elements N→n``): ``sample-rates``,
-``automation``, ``values``, ``allocation``, ``long-runs``. The oversampling ``K`` of this
+``automation``, ``values``, ``allocation``, ``long-runs``, ``instrument``. The oversampling ``K`` of this
 package is set by the cross-section, not the mesh, so fewer elements only shorten the
 node loop; the code paths are the same. ``fuzz`` caps ``beam.elements`` at 6 in every
 generated scene and skips (counted as "skipped (cost)") the render of scenes with
@@ -41,6 +41,8 @@ Checks (one module each)
     :mod:`.wav`
 ``long-runs``
     :mod:`.long_runs`
+``instrument``
+    :mod:`.instrument` (the preset played by notes: blocks, threads, reset, stealing)
 """
 from __future__ import annotations
 
@@ -60,10 +62,11 @@ from .allocation import check_allocation
 from .fuzz import check_fuzz
 from .wav import check_wav
 from .long_runs import check_long_runs
+from .instrument import check_instrument
 
 __all__ = [
     "CheckResult", "Hooks", "Context", "CHECKS", "DEFAULT_STRICTNESS", "BLOCK_SIZES", "RATES_HZ",
-    "check_block_sizes", "check_lifecycle", "check_sample_rates", "check_automation", "check_values", "check_guard", "check_allocation", "check_fuzz", "check_wav", "check_long_runs",
+    "check_block_sizes", "check_lifecycle", "check_sample_rates", "check_automation", "check_values", "check_guard", "check_allocation", "check_fuzz", "check_wav", "check_long_runs", "check_instrument",
     "check_names", "iter_validation", "run_validation",
 ]  # fmt: skip
 
@@ -78,6 +81,7 @@ CHECKS: dict[str, Callable[[Context], CheckResult]] = {
     "fuzz": check_fuzz,
     "wav": check_wav,
     "long-runs": check_long_runs,
+    "instrument": check_instrument,
 }
 
 
