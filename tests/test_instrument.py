@@ -11,6 +11,7 @@ import reissner_audio as ra
 from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
+from reissner_audio.validate.instrument import play
 
 FS = 48_000
 SMALL = {"beam.elements": 8}
@@ -27,17 +28,7 @@ def _instrument(overrides=None, **kw):
 
 def _play(inst, frames, events=(), block=256):
     """Render ``frames`` with events ``(frame, method, args)`` placed sample-accurately."""
-    out = np.zeros((frames, inst.n_channels))
-    pending = sorted(events, key=lambda e: e[0])
-    done = 0
-    while done < frames:
-        m = min(block, frames - done) if np.isscalar(block) else min(next(block), frames - done)
-        while pending and pending[0][0] < done + m:
-            f, name, args = pending.pop(0)
-            getattr(inst, name)(*args, offset_frames=f - done)
-        inst.process(m, out=out[done : done + m])
-        done += m
-    return out
+    return play(inst, frames, events, block)
 
 
 def _peak_hz(x, lo, hi):

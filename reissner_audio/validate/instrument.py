@@ -37,15 +37,14 @@ def _notes(inst: Instrument) -> tuple[int, int]:
     return n0, n0
 
 
-def _play(inst: Instrument, frames: int, events, sizes) -> np.ndarray:
+def play(inst: Instrument, frames: int, events=(), block=BLOCK) -> np.ndarray:
     """Render ``frames`` with events ``(frame, method, args)`` placed sample-accurately,
-    in blocks ``sizes`` (an iterator; 0 allowed)."""
-    inst.reset()
+    in blocks of ``block`` frames (an int, or an iterator of sizes, 0 allowed)."""
     out = np.zeros((frames, inst.n_channels))
     pending = sorted(events, key=lambda e: e[0])
     done = 0
     while done < frames:
-        m = min(next(sizes), frames - done)
+        m = min(block, frames - done) if np.isscalar(block) else min(next(block), frames - done)
         while pending and pending[0][0] < done + m:
             f, name, args = pending.pop(0)
             getattr(inst, name)(*args, offset_frames=f - done)
@@ -54,9 +53,9 @@ def _play(inst: Instrument, frames: int, events, sizes) -> np.ndarray:
     return out
 
 
-def _blocks(size: int):
-    while True:
-        yield size
+def _play(inst: Instrument, frames: int, events, block=BLOCK) -> np.ndarray:
+    inst.reset()
+    return play(inst, frames, events, block)
 
 
 def check_instrument(ctx: Context) -> CheckResult:
@@ -76,22 +75,22 @@ def check_instrument(ctx: Context) -> CheckResult:
         return tally.result("instrument", f"not playable as an instrument ({exc.field}): nothing to check", scope, str(exc), skipped=1)
     frames = int(round(0.05 * ctx.strictness * fs)) + 2048
     events = [(0, "note_on", (n0, 110)), (frames // 3, "note_on", (n1, 90)), (frames // 2, "note_off", (n0,))]
-    ref = _play(probe, frames, events, _blocks(BLOCK))
+    ref = _play(probe, frames, events, BLOCK)
     share = probe.voice_time_s()
     tally.case(bool(np.all(np.isfinite(ref))) and np.abs(ref).max() > 0, "the reference render is silent or not finite")
     # block partitions, then reset (the same instance plays each again from reset())
     rng = ctx.rng("instrument")
-    partitions = {"1": _blocks(1), "random": iter(list(rng.choice([0, 0, 1, 7, 64, 255, 256], 4 * frames)))}
+    partitions = {"1": 1, "random": iter(list(rng.choice([0, 0, 1, 7, 64, 255, 256], 4 * frames)))}
     for label, sizes in partitions.items():
         y = _play(probe, frames, events, sizes)
         tally.case(_same(y, ref), f"blocks {label}: {_first_diff(y, ref)}")
-    again = _play(probe, frames, events, _blocks(BLOCK))
+    again = _play(probe, frames, events, BLOCK)
     tally.case(_same(again, ref), f"reset() then the same events: {_first_diff(again, ref)}")
     # two worker threads
     two = Instrument(base, settings, voices=2, threads=2)
     two._tuned = probe._tuned  # the same tuned scenes (tuning is per instance)
     two.prepare(fs, BLOCK)
-    y = _play(two, frames, events, _blocks(BLOCK))
+    y = _play(two, frames, events, BLOCK)
     tally.case(_same(y, ref), f"2 threads: {_first_diff(y, ref)}")
     two.close()
     # stealing: one voice, the second note steals the first
@@ -100,9 +99,9 @@ def check_instrument(ctx: Context) -> CheckResult:
     one.prepare(fs, BLOCK)
     steal = frames // 2
     ev = [(0, "note_on", (n0, 110)), (steal, "note_on", (n1, 110))]
-    stolen = _play(one, frames, ev, _blocks(BLOCK))
-    both = _play(probe, frames, ev, _blocks(BLOCK))
-    alone = _play(probe, frames, ev[:1], _blocks(BLOCK))
+    stolen = _play(one, frames, ev, BLOCK)
+    both = _play(probe, frames, ev, BLOCK)
+    alone = _play(probe, frames, ev[:1], BLOCK)
     ramp = max(1, round(settings.steal_ramp_s * fs))
     win = slice(steal - 1, min(frames, steal + ramp + 2))
     added = np.abs(np.diff(stolen - both, axis=0))[win].max()
