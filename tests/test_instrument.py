@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
+from _spectra import peak_hz
 from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
@@ -32,15 +33,7 @@ def _play(inst, frames, events=(), block=256):
 
 
 def _peak_hz(x, lo, hi):
-    """Frequency (Hz) of the largest spectral peak in [lo, hi]: Hann window, zero-padded
-    FFT, parabolic interpolation of the log magnitude."""
-    n = 1 << 21
-    X = np.log(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300)
-    f = np.fft.rfftfreq(n, 1 / FS)
-    band = np.flatnonzero((f > lo) & (f < hi))
-    i = band[np.argmax(X[band])]
-    d = 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])
-    return f[i] + d * (f[1] - f[0])
+    return peak_hz(x, lo, hi, FS)
 
 
 def cents(a, b):

@@ -67,3 +67,12 @@ def butter2_highpass(corner_hz: float, fs_hz: float) -> tuple[np.ndarray, np.nda
     p_z = (4.0 + p_hp) / (4.0 - p_hp)
     k_z = k_hp * np.real(np.prod(4.0 - z_hp) / np.prod(4.0 - p_hp))
     return np.multiply(np.atleast_1d(np.asarray(k_z, dtype=np.float64)), _poly(z_z)), _poly(p_z)
+
+
+def highpass_biquad(corner_hz: float, fs_hz: float) -> np.ndarray | None:
+    """Biquad ``(b0, b1, b2, a1, a2)`` (``a0 = 1``) of the output's 2nd-order Butterworth
+    high-pass at ``corner_hz`` (None if 0: no high-pass)."""
+    if corner_hz <= 0:
+        return None
+    b, a = butter2_highpass(corner_hz, fs_hz)
+    return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]

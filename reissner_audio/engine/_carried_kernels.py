@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._numba import helper, kernel
+from ..model.lie import cay_s, cayinv_s, qconjmul_s, qmul_s, qrot_s, qrotT_s
 
 # anchor layout: S, a_before, a_after, ω (rad/s), axis n (3), centre c (3), its
 # velocity (3), rotation R at the anchor (9, row-major)
@@ -130,3 +133,52 @@ def flush_tiny(state, floor):
         for c in range(state.shape[1]):
             if abs(state[p, c]) < floor:
                 state[p, c] = 0.0
+
+
+@kernel
+def rigid_newton(q, r, q0, r0, BJ, inv_locked, mid, tol, G, delta):
+    """The frame ``G = (quaternion, translation)`` (``G[:4]``, ``G[4:]``) with
+    ``H_j = G H0_j τ(δ_j)`` and ``δ`` mass-orthogonal to the rigid modes: Newton
+    ``G ← G τ(η)``, ``η = 𝕀⁻¹ Σ Bⱼᵀ𝕁ⱼ δ_j``, from the middle node's displacement, until
+    ``max|η| < tol``; writes ``delta (n, 6)``; returns the iterations (docs/theory.md §10.5)."""
+    n = q.shape[0]
+    gw, gx, gy, gz = qmul_s(q[mid, 0], q[mid, 1], q[mid, 2], q[mid, 3], q0[mid, 0], -q0[mid, 1], -q0[mid, 2], -q0[mid, 3])
+    a0, a1, a2 = qrot_s(gw, gx, gy, gz, r0[mid, 0], r0[mid, 1], r0[mid, 2])
+    p0, p1, p2 = r[mid, 0] - a0, r[mid, 1] - a1, r[mid, 2] - a2
+    eta = np.zeros(6)
+    it = 0
+    while True:
+        for j in range(n):
+            ew, ex, ey, ez = qconjmul_s(gw, gx, gy, gz, q[j, 0], q[j, 1], q[j, 2], q[j, 3])
+            e0, e1, e2 = qrotT_s(gw, gx, gy, gz, r[j, 0] - p0, r[j, 1] - p1, r[j, 2] - p2)
+            rw, rx, ry, rz = qconjmul_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], ew, ex, ey, ez)
+            if rw < 0.0:
+                rw, rx, ry, rz = -rw, -rx, -ry, -rz
+            d0, d1, d2 = qrotT_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], e0 - r0[j, 0], e1 - r0[j, 1], e2 - r0[j, 2])
+            x = cayinv_s(rw, rx, ry, rz, d0, d1, d2)
+            for k in range(6):
+                delta[j, k] = x[k]
+        for i in range(6):
+            acc = 0.0
+            for j in range(n):
+                for k in range(6):
+                    acc += BJ[j, i, k] * delta[j, k]
+            eta[i] = acc
+        big = 0.0
+        for i in range(6):
+            acc = 0.0
+            for k in range(6):
+                acc += inv_locked[i, k] * eta[k]
+            G[i] = acc  # (scratch: η)
+            big = max(big, abs(acc))
+        if big < tol or it >= 50:
+            break
+        t = cay_s(G[0], G[1], G[2], G[3], G[4], G[5])
+        u0, u1, u2 = qrot_s(gw, gx, gy, gz, t[4], t[5], t[6])
+        p0, p1, p2 = p0 + u0, p1 + u1, p2 + u2
+        gw, gx, gy, gz = qmul_s(gw, gx, gy, gz, t[0], t[1], t[2], t[3])
+        nrm = math.sqrt(gw * gw + gx * gx + gy * gy + gz * gz)
+        gw, gx, gy, gz = gw / nrm, gx / nrm, gy / nrm, gz / nrm
+        it += 1
+    G[0], G[1], G[2], G[3], G[4], G[5], G[6] = gw, gx, gy, gz, p0, p1, p2
+    return it

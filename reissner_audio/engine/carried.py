@@ -22,15 +22,21 @@ import numpy as np
 
 from ..model.beam import rest_configuration
 from ..model.lie import matrix_to_quat, quat_to_matrix
-from ._carried_kernels import ANCHOR_LEN, AXIS, CENTRE, OMEGA, ROT, VELOCITY, A_AFTER, A_BEFORE, S_
+from ._carried_kernels import ANCHOR_LEN, AXIS, CENTRE, OMEGA, ROT, VELOCITY, A_AFTER, A_BEFORE, S_, rigid_newton
 from ._voice_kernels import dcayinv_rows
 from .rigid import _hat, locked_inertia, rest_adjoints
+
+
+def cross(a, b):
+    """Row-wise ``a × b`` of ``(n, 3)`` arrays (``np.cross`` without its overhead)."""
+    a0, a1, a2, b0, b1, b2 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
 
 
 def qmul(a, b):
     """Quaternion products of rows ``a ⊗ b`` (w first)."""
     aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
-    return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)])
+    return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + cross(av, bv)])
 
 
 def conj(q):
@@ -43,7 +49,7 @@ def cay_rows(x):
     ww = np.sum(w * w, axis=1, keepdims=True)
     s = 1.0 / np.sqrt(1.0 + 0.25 * ww)
     c = s * s
-    t = c * (v + 0.5 * np.cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
+    t = c * (v + 0.5 * cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
     return np.hstack([s, 0.5 * w * s, t])
 
 
@@ -53,12 +59,17 @@ def cay_log_rows(q0, r0, R0, q, r):
     rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
     p = np.einsum("jba,jb->ja", R0, r - r0)  # R0ᵀ (r − r0)
     w = 2.0 * rel[:, 1:] / rel[:, :1]
-    return np.hstack([w, p - 0.5 * np.cross(w, p)])
+    return np.hstack([w, p - 0.5 * cross(w, p)])
 
 
 def quat_matrices(q) -> np.ndarray:
-    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows."""
-    return np.array([quat_to_matrix(x) for x in q])
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows (``model.lie.quat_to_matrix``)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)  # fmt: skip
 
 
 @dataclass
@@ -103,40 +114,29 @@ class RigidFrame:
         mu = np.einsum("jab,jb->ja", self.J, xi)
         R = quat_matrices(q)
         P_j = np.einsum("jab,jb->ja", R, mu[:, 3:])
-        return np.einsum("jab,jb->a", R, mu[:, :3]) + np.cross(r, P_j).sum(0), P_j.sum(0)
+        return np.einsum("jab,jb->a", R, mu[:, :3]) + cross(r, P_j).sum(0), P_j.sum(0)
 
     def split(self, q, r, xi) -> Split:
         """Split a state ``q (n, 4), r (n, 3), xi (n, 6)`` (module doc)."""
-        # start from the middle node's displacement (robust past a half turn), then Newton
-        qG = qmul(q[self.mid : self.mid + 1], conj(self.q0[self.mid : self.mid + 1]))
-        pG = r[self.mid] - quat_to_matrix(qG[0]) @ self.r0[self.mid]
-        for _ in range(20):
-            RG = quat_to_matrix(qG[0])
-            qe, re = qmul(conj(qG), q), (r - pG) @ RG
-            delta = cay_log_rows(self.q0, self.r0, self.R0, qe, re)
-            eta = self.inv_locked @ np.einsum("jib,jb->i", self.BJ, delta)
-            if np.abs(eta).max() < 1e-15:
-                break
-            t = cay_rows(eta[None])[0]
-            qG = qmul(qG, t[None, :4])
-            qG /= np.linalg.norm(qG)
-            pG = pG + RG @ t[4:]
-        RG = quat_to_matrix(qG[0])
+        G = np.zeros(7)
+        delta = np.empty((len(q), 6))
+        rigid_newton(q, r, self.q0, self.r0, self.BJ, self.inv_locked, self.mid, 1e-12, G, delta)
+        qG, pG = G[None, :4], G[4:]
+        RG = quat_to_matrix(G[:4])
         qe, re = qmul(conj(qG), q), (r - pG) @ RG
-        delta = cay_log_rows(self.q0, self.r0, self.R0, qe, re)
         L, P = self.momentum(q, r, xi)
-        zeta = self.inv_locked @ np.concatenate([RG.T @ (L - np.cross(pG, P)), RG.T @ P])
+        zeta = self.inv_locked @ np.concatenate([RG.T @ (L - cross(pG, P)), RG.T @ P])
         Re = quat_matrices(qe)  # E_j = G⁻¹ H_j: Ad_{E⁻¹} ζ = (Rᵀ Ω, Rᵀ (V + Ω × r))
-        rigid = np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + np.cross(zeta[:3], re))])
+        rigid = np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + cross(zeta[:3], re))])
         D = np.empty((len(delta), 6, 6))
         dcayinv_rows(delta, D)
         ddelta = np.einsum("jik,jk->ji", D, xi - rigid)
         centre = RG @ self.c0 + pG
-        L_c = L - np.cross(centre, P)
+        L_c = L - cross(centre, P)
         l_b = RG.T @ L_c
         w_b = np.linalg.solve(self.inertia_c, l_b)
         den = np.linalg.norm(w_b) * np.linalg.norm(l_b)
-        mis = float(np.arcsin(min(1.0, np.linalg.norm(np.cross(w_b, l_b)) / den))) if den > 0 else 0.0
+        mis = float(np.arcsin(min(1.0, np.linalg.norm(cross(w_b, l_b)) / den))) if den > 0 else 0.0
         energy = 0.5 * (P @ P / self.mass + w_b @ l_b)
         return Split(delta, ddelta, RG, pG, zeta, centre, P / self.mass, RG @ w_b, float(energy), mis)
 
@@ -154,7 +154,7 @@ def compose(q0, r0, R0, delta, ddelta, R=None, p=None, zeta=None):
     if R is None:
         return qe, re, xi
     Re = quat_matrices(qe)
-    xi += np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + np.cross(zeta[:3], re))])
+    xi += np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + cross(zeta[:3], re))])
     return qmul(matrix_to_quat(R)[None], qe), re @ R.T + p, xi
 
 

@@ -32,7 +32,8 @@ import numpy as np
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
-from .voice import FREE, NONLINEAR, Voice
+from .synth import Synth
+from .voice import FREE, NONLINEAR, Voice, check_scheme
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -167,8 +168,11 @@ class Instrument:
         v = self._voices.get(note)
         if v is None:
             tuned = self.tuned(note)
-            v = Voice(tuned, self.sample_rate_hz, self.max_block, self._scene.render.tolerance_cents,
-                      self.settings.damper_drag_per_s, self.switching)  # fmt: skip
+            if tuned.scene.render.model != "auto":  # refused before the costly prepare
+                check_scheme(tuned.scene.render.scheme_name)
+            synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
+            synth.prepare(self.sample_rate_hz, self.max_block)
+            v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching)
             self._evict()
             self._voices[note] = v
         return v

@@ -33,6 +33,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
 from ..audio._pickup_kernels import pickup_signals
 from ..model.beam import rest_configuration
@@ -87,6 +88,13 @@ class Synth:
     scene : Scene
         The beam, excitations, pickups and render settings. The scene's
         ``render.sample_rate_hz`` is only the default of :meth:`prepare`.
+    switching : bool
+        ``render.model = "auto"`` planned nonlinear on ``lgvi``/``lgvi-planar``: start on
+        the nonlinear scheme and hand the run to the linear model of the same
+        discretisation once its estimated pitch shift stays below the tolerance, as an
+        instrument's voice does (:class:`~reissner_audio.engine.voice.Voice`,
+        docs/instrument.md "Synth"); a live event maps it back. False: the planned
+        model for the whole run.
 
     Attributes
     ----------
@@ -98,10 +106,12 @@ class Synth:
         scene given here.
     """
 
-    def __init__(self, scene: Scene) -> None:
+    def __init__(self, scene: Scene, switching: bool = True) -> None:
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         self.scene = scene
+        self._switching = bool(switching)
+        self._voice = None  # the run's life over time (render.model = "auto"), after prepare
         self._user_scene = scene  # what every prepare() starts from
         self._prepared = False
         self._rotation = None  # the running scene is turned about x by it (3×3): see strike()
@@ -137,7 +147,21 @@ class Synth:
     @property
     def frames_done(self) -> int:
         """Output frames produced since the last reset."""
-        return self._frames
+        return self._frames if self._voice is None else self._out_frames
+
+    @property
+    def model_now(self) -> str:
+        """``"linear"`` while an auto run is handed to the linear model, else the
+        running scene's ``render.model``."""
+        self._require_prepared()
+        return "linear" if self._voice is not None and self._voice.mode == "linear" else self.scene.render.model
+
+    def voice_time_s(self) -> dict[str, float]:
+        """Seconds of output rendered nonlinear and linear since the last reset (an auto
+        run that switches; otherwise all under the running model)."""
+        if self._voice is None:
+            return {self.scene.render.model: self._frames / self.sample_rate_hz}
+        return {k: f / self.sample_rate_hz for k, f in self._voice.frames_alive.items() if k != "free"}
 
     # ------------------------------------------------------------------- lifecycle
     @_exclusive
@@ -160,6 +184,7 @@ class Synth:
         if isinstance(max_block, bool) or not isinstance(max_block, (int, np.integer)) or not 1 <= max_block <= 1 << 20:
             raise ParameterError("max_block", max_block, "an integer from 1 to 1048576")
         self._join_warm_up()
+        self._voice = None
         self.scene = self._user_scene
         fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
         if fs != self.scene.render.sample_rate_hz:
@@ -236,7 +261,7 @@ class Synth:
         self._pk = np.zeros((n_steps, self.n_channels))
         self._out = np.zeros((self.max_block, self.n_channels))
         self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz)
-        self._hp_coef = _butterworth_highpass(scene.render.highpass_hz, self.sample_rate_hz)
+        self._hp_coef = highpass_biquad(scene.render.highpass_hz, self.sample_rate_hz)
         self._hp_state = np.zeros((self.n_channels, 2))
         self._scheme.set_hammers(scene.hammers)
         # a free beam's rigid-body motion is taken out of its pickups (rigid.py)
@@ -254,6 +279,12 @@ class Synth:
                 self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
                 self._warm_up.start()
         self.reset()
+        from .voice import LEAPFROG_SCHEMES, Voice
+
+        if (self._switching and self._user_scene.render.model == "auto" and cls.nonlinear
+                and cls.name in LEAPFROG_SCHEMES and not self._live_force_chan):  # fmt: skip
+            self._voice = Voice(self, scene.render.tolerance_cents, 0.0, switching=True, frees=False)
+            self.reset()
 
     @property
     def scheme_name(self) -> str:
@@ -312,6 +343,15 @@ class Synth:
     def reset(self) -> None:
         """Rest state, time 0, live events dropped; the scene's parameters are kept."""
         self._require_prepared()
+        self._reset_run()
+        if self._voice is not None:
+            self._voice.reset()
+            self._voice.frames_alive = {k: 0 for k in self._voice.frames_alive}
+            self._voice.start()
+            self._out_frames = 0
+
+    def _reset_run(self) -> None:
+        """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
         self._pending = []
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
@@ -379,7 +419,47 @@ class Synth:
                 raise ParameterError("out", f"{out.dtype} {out.shape}{'' if out.flags.writeable else ' read-only'}", want)
             if out.shape[0] < n_frames or out.shape[1] != self.n_channels:
                 raise ParameterError("out", out.shape, want)
+        if self._voice is not None:
+            return self._process_voice(n_frames, out)
         return self._process(n_frames, force, out)
+
+    def _advance(self, n_frames: int, out: np.ndarray) -> None:
+        """``n_frames`` of the nonlinear run into ``out`` (what a voice drives)."""
+        self._process(n_frames, None, out)
+
+    @_exclusive
+    def _process_voice(self, n_frames: int, out) -> np.ndarray:
+        """An auto run: its voice renders, nonlinear or linear; a queued live strike maps
+        a linear run back at the frame it starts in (a fixed frame: block-independent)."""
+        mine = out is None
+        if mine:
+            out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
+        v, done = self._voice, 0
+        while done < n_frames:
+            m = min(self.max_block, n_frames - done)
+            if v.mode != "nonlinear" and self._pending:
+                due = math.floor(self._pending[0][0] * self.sample_rate_hz) - self._out_frames
+                if due <= 0:
+                    v.to_nonlinear()
+                else:
+                    m = min(m, due)
+            out[done : done + m] = v.process(m, self._out_frames)
+            self._out_frames += m
+            done += m
+        result = out[:n_frames]
+        if mine and out is self._out:
+            result.flags.writeable = False
+        return result
+
+    def _pushing_until_s(self) -> float:
+        """When the loads (scene and live) and the queued strikes have all ended (s)."""
+        return max([e.end_s for e in self._load_list] + [x.end_s for _, _, x in self._pending], default=0.0)
+
+    def _to_nonlinear(self) -> None:
+        """Before a live event or a state change: an auto run handed to the linear model
+        goes back onto the nonlinear scheme (the voice's exp map)."""
+        if self._voice is not None:
+            self._voice.to_nonlinear()
 
     @_exclusive
     def _process(self, n_frames: int, force, out) -> np.ndarray:
@@ -486,7 +566,7 @@ class Synth:
     def _strike(self, position_m, impulse_ns, direction, duration_s, width_m, offset_frames) -> None:
         if isinstance(offset_frames, bool) or not isinstance(offset_frames, (int, np.integer)) or offset_frames < 0:
             raise ParameterError("offset_frames", offset_frames, "an integer >= 0")
-        t = (self._frames + offset_frames) / self.sample_rate_hz
+        t = (self.frames_done + offset_frames) / self.sample_rate_hz
         if self._rotation is not None:  # the running scene is turned about x: so is the strike
             from .planner import rotate_vector
 
@@ -499,7 +579,7 @@ class Synth:
             raise ParameterError("strike.direction", tuple(direction), "a direction in the plane of this planar run (no z component)")
         if offset_frames >= self.max_block and len(self._pending) >= MAX_PENDING_EVENTS:
             raise ParameterError("strike.offset_frames", offset_frames, f"at most {MAX_PENDING_EVENTS} strikes waiting (scheduled ahead)")
-        now = self._frames / self.sample_rate_hz
+        now = self.frames_done / self.sample_rate_hz
         if self._sounding_with(e, now) >= MAX_SOUNDING_EVENTS:
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
@@ -508,6 +588,7 @@ class Synth:
             bisect.insort(self._pending, (e.time_s, self._seq, e))
             self._seq += 1
             return
+        self._to_nonlinear()  # (an auto run on its linear model goes back first)
         self._live = [x for x in self._live if x.end_s > now] + [e]
         self._build_loads()
 
@@ -537,7 +618,9 @@ class Synth:
         this synth's clock) and drop the live events: an instrument's note-on
         (:class:`~reissner_audio.Instrument`). Hammers start afresh."""
         self._require_prepared()
-        self.scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
+        scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
+        self._to_nonlinear()
+        self.scene = scene
         self._live = []
         self._pending.clear()
         self._scheme.set_hammers(self.scene.hammers)
@@ -547,6 +630,9 @@ class Synth:
         """Extra air drag α (1/s) on top of the beam's losses from now on (a damper):
         :meth:`~reissner_audio.schemes.base.Scheme.set_extra_drag`."""
         self._require_prepared()
+        self._to_nonlinear()
+        if self._voice is not None:
+            self._voice.set_drag(alpha_per_s)
         for scheme in {id(s): s for s in (self._scheme, self._planar_scheme, self._scheme_3d) if s is not None}.values():
             scheme.set_extra_drag(alpha_per_s)
         if self._rigid is not None:  # the momentum decays faster: so does the rigid field removed
@@ -557,6 +643,7 @@ class Synth:
         now (after a :meth:`set_state` whose ``rigid`` entry is not this state's own, as an
         instrument's re-strike sets; engine/rigid.py). Nothing for a beam held somewhere."""
         self._require_prepared()
+        self._to_nonlinear()
         if self._rigid is not None:
             d = self._scheme.diagnostics()
             self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, d.angular_momentum, d.linear_momentum)
@@ -564,8 +651,16 @@ class Synth:
     # ---------------------------------------------------------------------- state
     @_exclusive
     def get_state(self) -> dict:
-        """Everything that evolves (copies): restore with :meth:`set_state`."""
+        """Everything that evolves (copies): restore with :meth:`set_state`. An auto run
+        that switches adds ``"voice"``: where it is in its life, its linear state."""
         self._require_prepared()
+        st = self._run_state()
+        if self._voice is not None:
+            st["voice"] = self._voice.get_state()
+        return st
+
+    def _run_state(self) -> dict:
+        """:meth:`get_state` of the nonlinear run alone."""
         return {
             "scheme": self._scheme.state(),
             "decimator": self._decimator.get_state(),
@@ -582,8 +677,25 @@ class Synth:
 
         Everything is checked before anything is restored: a refused state
         (:class:`ParameterError` naming the key, e.g. ``state.highpass``) leaves the
-        Synth as it was."""
+        Synth as it was. An auto run that switches takes a state without ``"voice"`` on
+        the nonlinear scheme."""
         self._require_prepared()
+        voice = None
+        if self._voice is not None and isinstance(state, Mapping) and "voice" in state:
+            voice = state["voice"]
+            self._voice.check_state(voice)
+            state = {k: x for k, x in state.items() if k != "voice"}
+        self._set_run_state(state)
+        if self._voice is not None:
+            if voice is None:
+                self._voice.start()
+                self._voice.carried = False
+            else:
+                self._voice.set_state(voice)
+            self._out_frames = self._voice.lin_frames if self._voice.mode == "linear" else self._frames
+
+    def _set_run_state(self, state: dict) -> None:
+        """:meth:`set_state` of the nonlinear run alone (checked first)."""
         leave_plane, live = self._check_state(state)
         if leave_plane:  # a 3D state for a planar run: go on in 3D
             self._leave_plane()
@@ -649,6 +761,8 @@ class Synth:
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the beam now (spatial frame)."""
         self._require_prepared()
+        if self._voice is not None and self._voice.mode == "linear":  # the state the linear one maps back to
+            self._scheme.set_state(self._voice._nonlinear_state()["scheme"])
         d = self._scheme.diagnostics()
         if self._rotation is None:
             return d
@@ -665,13 +779,3 @@ def _warm_up(scheme, n_steps: int, signals: np.ndarray, rec: np.ndarray) -> None
     scratch too: set_state() restores only the state)."""
     scheme.advance(n_steps, signals, rec)
     scheme.reset()
-
-
-def _butterworth_highpass(corner_hz: float, fs: float) -> np.ndarray | None:
-    """Biquad ``(b0, b1, b2, a1, a2)`` of a 2nd-order Butterworth high-pass (None if 0)."""
-    if corner_hz <= 0:
-        return None
-    from ..audio._filter_design import butter2_highpass  # scipy.signal's butter, bit for bit
-
-    b, a = butter2_highpass(corner_hz, fs)
-    return np.array([b[0], b[1], b[2], a[1], a[2]]) / a[0]

@@ -34,6 +34,7 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
+from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, OMEGA, ROT, S_, carried_output, decay_sum,
                                flush_tiny, pose_at)  # fmt: skip
@@ -41,8 +42,7 @@ from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, cay_log_rows, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField
-from .synth import Synth, _butterworth_highpass
-from .tuning import TunedScene, pickup_mode_weights, scaled_excitation
+from .tuning import pickup_mode_weights, scaled_excitation
 
 #: The hand-off criterion is checked on this grid of output frames (global clock).
 HOP_FRAMES = 128
@@ -61,20 +61,24 @@ LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
 
-def _check_scheme(name: str) -> None:
+def check_scheme(name: str) -> None:
+    """Refuse (``render.scheme``) a scheme a voice cannot hand to its linear model."""
     if name not in LEAPFROG_SCHEMES + MODAL_SCHEMES:
         raise ParameterError("render.scheme", name,
                              f"a scheme an instrument's voice can hand to its linear model: {sorted(LEAPFROG_SCHEMES + MODAL_SCHEMES)}")  # fmt: skip
 
 
 class Voice:
-    """One note: its tuned scene's synth, its linear model and where it is in its life.
+    """One note (or one auto-switching :class:`~reissner_audio.Synth` run): a prepared
+    synth of its scene, the linear model of the same discretisation and where it is in
+    its life.
 
     Parameters
     ----------
-    tuned : TunedScene
-    sample_rate_hz : float
-    max_block : int
+    synth : Synth
+        Prepared, not itself switching (``Synth(scene, switching=False)``), or the
+        auto Synth that owns this voice: the voice drives its nonlinear run through
+        ``_advance``, ``_run_state``, ``_set_run_state`` and ``_reset_run``.
     tolerance_cents : float
         Hand the voice to the linear model when the estimated amplitude-dependent
         shift has stayed below half of this (docs/theory.md §10.3).
@@ -82,16 +86,17 @@ class Voice:
         Extra drag α (1/s) while released (the damper).
     switching : bool
         False: the voice stays on the nonlinear scheme (the reference of the tests).
+    frees : bool
+        Free the voice 100 dB below its peak (an instrument's); False keeps it
+        sounding, linear, however quiet (a Synth run).
     """
 
-    def __init__(self, tuned: TunedScene, sample_rate_hz: float, max_block: int, tolerance_cents: float,
-                 damper_drag_per_s: float, switching: bool = True) -> None:  # fmt: skip
-        self.tuned = tuned
-        if tuned.scene.render.model != "auto":
-            _check_scheme(tuned.scene.render.scheme_name)
-        self.synth = Synth(tuned.scene)
-        self.synth.prepare(sample_rate_hz, max_block)
-        self.fs = float(sample_rate_hz)
+    def __init__(self, synth, tolerance_cents: float, damper_drag_per_s: float, switching: bool = True,
+                 frees: bool = True) -> None:  # fmt: skip
+        self.synth = synth
+        self.frees = bool(frees)
+        max_block = synth.max_block
+        self.fs = float(synth.sample_rate_hz)
         self.tolerance_cents = float(tolerance_cents)
         self.damper = float(damper_drag_per_s)
         self.switching = bool(switching)
@@ -116,7 +121,7 @@ class Voice:
         # linearised scheme, K steps per frame, so it keeps the scheme's partials exactly
         self.leapfrog = syn.scheme_name in LEAPFROG_SCHEMES
         self.modal = syn.scheme_name in MODAL_SCHEMES
-        _check_scheme(syn.scheme_name)  # a planned one
+        check_scheme(syn.scheme_name)  # a planned one
         self.K = syn.oversample
         self.A = self._transition(self.gamma, self.K)
         self.A_damped = self._transition(self.gamma_damped, self.K)
@@ -143,7 +148,7 @@ class Voice:
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
-        hp = _butterworth_highpass(self.scene.render.highpass_hz, self.fs)
+        hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
         self.has_hp = hp is not None
         self.hp = np.zeros(5) if hp is None else hp
         self.q0, self.r0 = rest_configuration(beam)
@@ -199,7 +204,7 @@ class Voice:
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
         self.mode = FREE
-        self.synth.reset()
+        self.synth._reset_run()
         self.qm[:] = 0.0
         self.vm[:] = 0.0
         self.hp_state[:] = 0.0
@@ -211,7 +216,8 @@ class Voice:
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
         self.carried = False  # a linear voice carrying the rigid motion (§10.5)
-        self.lin_frames = 0  # the synth's frame clock of a carried voice's next frame
+        self._split = None  # the split of the last check (its state: the hand-off's)
+        self.lin_frames = 0  # the synth's frame clock of a linear voice's next frame
         self.rigid_energy = 0.0  # J, at the anchor
 
     @property
@@ -224,17 +230,17 @@ class Voice:
         ex = [scaled_excitation(e, gain) for e in self.base_excitations]
         syn = self.synth
         if self.mode == FREE:
-            syn.reset()
+            syn._reset_run()
             syn.set_excitations(ex)
         else:
-            state = syn.get_state() if self.mode == NONLINEAR else self._nonlinear_state()
+            state = syn._run_state() if self.mode == NONLINEAR else self._nonlinear_state()
             syn.set_excitations(ex)
             n_h = len(syn.scene.hammers)
             state["rigid"][-1] -= int(np.asarray(state["scheme"]["step_count"]))  # onto the restarted clock
             state["scheme"]["step_count"] = np.array(0)
             state["scheme"]["hammer_state"] = np.zeros((n_h, 3))
             state["frames"], state["live"] = 0, []
-            syn.set_state(state)
+            syn._set_run_state(state)
         self.carried = False
         syn.set_extra_drag(0.0)
         syn.refresh_rigid()  # the rigid field of the carried-over momentum (a no-op from rest)
@@ -254,8 +260,8 @@ class Voice:
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames, r = divmod(self.shift_steps, self.K)
-            self.A_mixed = self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
+            self.damper_frames = self.shift_steps // self.K
+            self.A_mixed = self._mixed()
             if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
                 self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
 
@@ -273,13 +279,91 @@ class Voice:
         a[CENTRE : CENTRE + 6] = centre_velocity
         a[ROT:] = self.rot.ravel()
         self.rigid_energy *= e * e
+        self.cref[:] = self._ref_at(step)
+        self.cref_decay[:] = self.cref_decay[1], decay_per_step
+
+    def _ref_at(self, step: int) -> np.ndarray:
+        """The removed rigid field ``(v, d, s)`` moved to ``step`` (``RigidBodyField.rebase``)."""
         P = len(self.scene.pickups)
-        ref = self.cref
+        ref = self.cref.copy()
         er, sr = decay_sum(step - ref[2 * P], self.cref_decay[0], self.cref_decay[1])
         ref[P : 2 * P] += self.dt * sr * ref[:P]
         ref[:P] *= er
         ref[2 * P] = step
-        self.cref_decay[:] = self.cref_decay[1], decay_per_step
+        return ref
+
+    def _mixed(self) -> np.ndarray:
+        """The transition of the frame in which a linear voice's damper starts."""
+        r = self.shift_steps % self.K
+        return self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
+
+    # ------------------------------------------------- a Synth's own run (auto)
+    def start(self) -> None:
+        """Begin the nonlinear run of the synth's own scene as it is (an auto Synth's
+        reset: its excitations, no strike)."""
+        self.mode = NONLINEAR
+        self.hold = 0
+
+    def to_nonlinear(self) -> None:
+        """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
+        auto Synth before a live event or a state change; docs/instrument.md)."""
+        if self.mode != LINEAR:
+            return
+        self.synth._set_run_state(self._nonlinear_state())
+        self.mode = NONLINEAR
+        self.hold = 0
+        self.carried = False
+        self.damper_frames = None
+
+    def set_drag(self, alpha_per_s: float) -> None:
+        """An auto Synth's extra drag (1/s) from now on, on a nonlinear run: the linear
+        voice it may hand off to decays with it too."""
+        self.damper = float(alpha_per_s)
+        self.gamma_damped = self.gamma + 0.5 * self.damper
+        self.A_damped = self._transition(self.gamma_damped, self.K)
+        self.released = self.damper > 0.0
+
+    #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
+    STATE = ("mode", "qm", "vm", "hp_state", "level", "peak", "energy", "hold", "released", "damper_frames", "damper",
+             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive")  # fmt: skip
+
+    def get_state(self) -> dict:
+        """The voice's own state (copies)."""
+        out = {}
+        for k in self.STATE:
+            x = getattr(self, k, None)
+            out[k] = x.copy() if isinstance(x, (np.ndarray, dict)) else x
+        return out
+
+    def check_state(self, state, field: str = "state.voice") -> None:
+        """Refuse (``ParameterError`` naming the key) a voice state :meth:`set_state`
+        could not restore; changes nothing."""
+        if not isinstance(state, dict) or sorted(state) != sorted(self.STATE):
+            raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
+        if state["mode"] not in (NONLINEAR, LINEAR):
+            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r} or {LINEAR!r}")
+        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
+            ref = getattr(self, k, None)
+            if ref is None:
+                continue
+            a = state[k]
+            if not isinstance(a, np.ndarray) or a.shape != ref.shape or not np.all(np.isfinite(a)):
+                raise ParameterError(f"{field}.{k}", getattr(a, "shape", type(a).__name__), f"finite floats of shape {ref.shape}")
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (checked first by the caller: :meth:`check_state`)."""
+        for k in self.STATE:
+            x = state[k]
+            if isinstance(x, np.ndarray) and getattr(self, k, None) is not None:
+                getattr(self, k)[:] = x
+            elif isinstance(x, (np.ndarray, dict)):
+                setattr(self, k, x.copy())
+            else:
+                setattr(self, k, x)
+        self.set_drag(self.damper)
+        self.released = bool(state["released"])
+        if self.damper_frames is not None:
+            self.A_mixed = self._mixed()
 
     def fade_out(self, ramp_frames: int) -> None:
         """Stolen: a linear fade to silence over ``ramp_frames``, then free."""
@@ -289,7 +373,7 @@ class Voice:
     # -------------------------------------------------------------- state maps
     def _modal_from_synth(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the synth's state now (log map; ``exact``: with dτ⁻¹)."""
-        st = self.synth.get_state()["scheme"]
+        st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
             return st["qm"][:M].copy(), st["vm"][:M].copy()
@@ -330,7 +414,7 @@ class Voice:
         g = self._gamma_now()
         beam = self.scene.beam
         n = beam.nodes
-        state = self.synth.get_state()
+        state = self.synth._run_state()
         if self.modal:
             M = len(self.omega)
             for key, x in (("qm", qm), ("vm", vm)):
@@ -348,16 +432,18 @@ class Voice:
             modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
             carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
                            self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
-            self._reanchor(S, self.anchor[A_AFTER])  # the removed field, at the synth's step
-            rigid = self.cref
+            rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
             modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
-            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])
+            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
         state["pickup_prev"] = self.vel_w @ vm
         state["rigid"][:] = rigid
-        state["rigid"][2 * P] = int(np.asarray(state["scheme"]["step_count"]))  # the synth's clock (strike)
+        # on the synth's clock as if it had run on: frame lin_frames (a re-strike restarts it)
+        state["frames"] = self.lin_frames
+        state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
+        state["rigid"][2 * P] = self.lin_frames * self.K
         return state
 
     def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -393,11 +479,11 @@ class Voice:
         """Hand the voice to the linear model; False (it stays nonlinear) for a spinning
         free beam whose rigid motion the linear voice cannot carry exactly (§10.5)."""
         syn = self.synth
-        st = syn.get_state()
+        st = syn._run_state()
         split = None
         if self.frame is not None:
             s = st["scheme"]
-            split = self.frame.split(s["q"], s["r"], s["xi"])
+            split = self._split if self._split is not None else self.frame.split(s["q"], s["r"], s["xi"])
             alpha = self._drag_now()
             w = float(np.linalg.norm(split.omega))
             turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
@@ -415,12 +501,12 @@ class Voice:
             self.cref[:] = st["rigid"]
             self.cref_decay[:] = alpha * self.dt
             self.rigid_energy = split.energy_j
-            self.lin_frames = syn.frames_done
+        self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
         self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
         self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
-        self.level[1] = self.peak * 10 ** (-FREE_DB / 10)
+        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees else -1.0  # (-1: never below)
         self.mode = LINEAR
         return True
 
@@ -428,25 +514,40 @@ class Voice:
     def shift_cents(self) -> float:
         """Estimated amplitude-dependent shift (cents) of the current state, as the
         planner estimates a scene's (docs/theory.md §12.2): the largest modal amplitude
-        times its mode's largest displacement."""
-        qm, vm = self._modal_from_synth(exact=False)
+        times its mode's largest displacement. A free beam's elastic part is measured
+        in the frame that moves with it (§10.5; about rest, a turned beam's log map is
+        far from its elastic motion), its energy is the elastic plus the rigid one, and
+        its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
+        ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
+        self._split = None
+        if self.frame is not None:
+            s = self.synth._run_state()["scheme"]
+            self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
+            qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
+            qm[~el] = vm[~el] = 0.0
+            rigid = sp.energy_j
+            w0 = self.omega[el].min(initial=math.inf)
+            spin_cents = 600.0 * math.log2(1.0 + 2.0 * (float(np.linalg.norm(sp.omega)) / w0) ** 2)
+        else:
+            qm, vm = self._modal_from_synth(exact=False)
+            rigid = spin_cents = 0.0
         amp = np.sqrt(qm[el] ** 2 + (vm[el] / self.omega[el]) ** 2) * self.peak_shape[el]
-        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2))
+        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2)) + rigid
         self.peak = max(self.peak, self.energy)
-        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0)))
+        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0))) + spin_cents
 
     def _check(self) -> None:
         """At a hop boundary: hand a quiet nonlinear voice to the linear model."""
         syn = self.synth
-        done = syn.frames_done / self.fs > self.excitation_end_s
+        done = syn._frames / self.fs > max(self.excitation_end_s, syn._pushing_until_s())
         if done and syn.scene.hammers:
-            done = bool(np.all(syn.get_state()["scheme"]["hammer_state"][:, 2] == 2))
+            done = bool(np.all(syn._run_state()["scheme"]["hammer_state"][:, 2] == 2))
         shift = self.shift_cents()
         self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             self._to_linear()
-        elif done and self.energy < self.peak * 10 ** (-FREE_DB / 10):
+        elif done and self.frees and self.energy < self.peak * 10 ** (-FREE_DB / 10):
             self.reset_to_free()  # a voice kept nonlinear is freed all the same
 
     def process(self, n: int, frame0: int) -> np.ndarray:
@@ -465,7 +566,7 @@ class Voice:
                     self._linear(out[done:], frame0 + done)
                     break
                 m = min(n - done, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)
-                self.synth.process(m, out=out[done : done + m])
+                self.synth._advance(m, out[done : done + m])
                 alive[NONLINEAR] += m
                 done += m
                 if (frame0 + done) % HOP_FRAMES == 0:
@@ -491,8 +592,9 @@ class Voice:
                 k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
                                          self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
                 self.energy = self.level[2]
-            self.frames_alive[LINEAR] += m if k < 0 else k
-            if k >= 0:
+            self.frames_alive[LINEAR] += m if k < 0 or not self.frees else k
+            self.lin_frames += m
+            if k >= 0 and self.frees:
                 out[done + m :] = 0.0
                 self.reset_to_free()
                 return
@@ -508,11 +610,11 @@ class Voice:
         e = decay_sum(S - a[S_], a[A_BEFORE], a[A_AFTER])[0]
         rigid = self.rigid_energy * e * e
         free = self.peak * 10 ** (-FREE_DB / 10)
-        self.level[1] = free - rigid
+        self.level[1] = free - rigid if self.frees else -1.0
         k = linear_voice_advance(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, self.hp, False, self.hp_idle,
                                  self.omega2, self.level, frame0, HOP_FRAMES)  # fmt: skip
         self.energy = self.level[2] + rigid
-        if k >= 0 and self.energy >= free:  # only the elastic part is gone (every mode flushed)
+        if k >= 0 and (self.energy >= free or not self.frees):  # only the elastic part is gone (every mode flushed)
             self.comp[k:m] = 0.0
             k = -1
         w = m if k < 0 else k
@@ -523,7 +625,6 @@ class Voice:
             if frame0 % HOP_FRAMES == 0:
                 flush_tiny(self.hp_state, 1e-200)  # as linear_voice_advance: never subnormal
             biquad_inplace(out, w, self.hp, self.hp_state)
-        self.lin_frames += m
         return k
 
     def _apply_gain(self, out: np.ndarray) -> None:

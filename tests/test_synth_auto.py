@@ -1,0 +1,115 @@
+"""``Synth`` with ``render.model = "auto"`` switches models over time, as an instrument's
+voice does (engine/voice.py, docs/instrument.md "Synth"): nonlinear while loud, the
+linear model of the same discretisation after; against the all-nonlinear render, block
+partitions, state round trips, live strikes and reset."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from _spectra import peak_hz
+
+FS = 48_000
+#: a dead bar struck hard at its centre: planned nonlinear (lgvi-planar), the hammer's
+#: loud start decays fast (T60 50 / 30 ms), so the hand-off leaves a shift far below the
+#: tolerance (a slowly decaying loud bar hands off with up to half the tolerance left:
+#: docs/instrument.md)
+LOUD_DEAD_BAR = {"render.model": "auto", "render.normalize": "none", "excitation[0].speed_m_s": 100.0,
+                 "excitation[0].position_m": 0.1, "beam.loss.t60_low_s": 0.05, "beam.loss.t60_high_s": 0.03}  # fmt: skip
+FRAMES = 12_000
+
+
+def synth(switching=True, over=LOUD_DEAD_BAR) -> ra.Synth:
+    s = ra.Synth(ra.load_preset("glockenspiel-bar", over), switching=switching)
+    s.prepare(FS, 512)
+    return s
+
+
+def play(s: ra.Synth, frames=FRAMES, sizes=None) -> np.ndarray:
+    out = np.zeros((frames, s.n_channels))
+    done = 0
+    sizes = iter(sizes) if sizes is not None else None
+    while done < frames:
+        m = min(512 if sizes is None else next(sizes), frames - done)
+        s.process(m, out=out[done : done + m])
+        done += m
+    return out
+
+
+def _peak_hz(x, lo, hi):
+    return peak_hz(x, lo, hi, FS)
+
+
+@pytest.fixture(scope="module")
+def renders():
+    a = synth()
+    assert a.scene.render.scheme == "lgvi-planar" and a._voice is not None  # planned nonlinear: it switches
+    ya = play(a)
+    yb = play(synth(switching=False))
+    return a, ya, yb
+
+
+def test_an_auto_synth_hands_off_and_matches_the_all_nonlinear_render(renders):
+    a, ya, yb = renders
+    share = a.voice_time_s()
+    assert a.model_now == "linear" and share["linear"] > 0.5 * FRAMES / FS
+    sw = int(round(share["nonlinear"] * FS))
+    peak = np.abs(yb).max()
+    assert 20 * np.log10(np.abs(ya - yb)[sw:].max() / peak) < -60
+    # every partial from 20 Hz to 5 kHz at the same frequency within the tolerance
+    X = np.abs(np.fft.rfft(yb[:, 0] * np.hanning(len(yb))))
+    f = np.fft.rfftfreq(len(yb), 1 / FS)
+    peaks = [i for i in range(2, len(f) - 1) if 20 < f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
+    assert peaks
+    for i in peaks:
+        fa, fb = _peak_hz(ya[:, 0], f[i] - 20, f[i] + 20), _peak_hz(yb[:, 0], f[i] - 20, f[i] + 20)
+        assert abs(1200 * math.log2(fa / fb)) < a.scene.render.tolerance_cents
+    # no step at the hand-off larger than the signal's own sample-to-sample change
+    step = np.abs(np.diff(ya, axis=0))
+    assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
+
+
+def test_an_auto_synth_is_the_same_for_any_block_partition_through_the_hand_off(renders):
+    _, ya, _ = renders
+    rng = np.random.default_rng(5)
+    sizes = rng.choice([0, 0, 1, 7, 64, 127, 128, 300, 511, 512, 2000], 10_000)
+    assert np.array_equal(play(synth(), sizes=sizes), ya)
+
+
+def test_a_state_snapshot_of_a_linear_run_round_trips_and_reset_replays(renders):
+    _, ya, _ = renders
+    s = synth()
+    first = play(s, 6000)
+    assert s.model_now == "linear"
+    snap = s.get_state()
+    rest = play(s, FRAMES - 6000)
+    assert np.array_equal(np.vstack([first, rest]), ya)
+    s.process(333)
+    s.set_state(snap)
+    assert np.array_equal(play(s, FRAMES - 6000), rest)
+    s.reset()
+    assert np.array_equal(play(s), ya)
+
+
+def test_a_live_strike_maps_a_linear_run_back_onto_the_nonlinear_scheme(renders):
+    a, ya, yb = renders
+    out = []
+    for s in (synth(), synth(switching=False)):
+        y0 = play(s, 6000)
+        s.strike(0.05, 0.02, offset_frames=100)  # now, and one queued beyond the block
+        s.strike(0.15, 0.01, offset_frames=3000)
+        out.append(np.vstack([y0, play(s, FRAMES - 6000)]))
+        if s._voice is not None:
+            assert s.voice_time_s()["nonlinear"] > 3000 / FS + a.voice_time_s()["nonlinear"]  # it went back
+    after = np.abs(out[1][6000:]).max()
+    assert np.abs(out[1][6000:] - yb[6000:]).max() > 0.5 * after  # the strikes are what sounds
+    assert 20 * np.log10(np.abs(out[0] - out[1])[6000:].max() / after) < -60
+
+
+def test_a_synth_that_is_not_auto_or_plans_linear_does_not_switch():
+    assert synth(over={**LOUD_DEAD_BAR, "render.model": "nonlinear"})._voice is None
+    quiet = synth(over={**LOUD_DEAD_BAR, "excitation[0].speed_m_s": 1.5})  # planned linear: nothing to switch
+    assert quiet._voice is None and quiet.model_now == "linear"
