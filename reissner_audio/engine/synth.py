@@ -125,12 +125,12 @@ class Synth:
         self._longest_live_s = 0.0
 
     @classmethod
-    def from_preset(cls, name_or_path: str, overrides: dict | None = None) -> "Synth":
+    def from_preset(cls, name_or_path: str, overrides: dict | None = None, switching: bool = True) -> "Synth":
         """Build from a preset name or TOML path, with dotted-key ``overrides``
         (e.g. ``{"render.duration_s": 0.5}``)."""
         from ..presets.loader import load_preset
 
-        return cls(load_preset(name_or_path, overrides))
+        return cls(load_preset(name_or_path, overrides), switching)
 
     # ------------------------------------------------------------------ properties
     @property
