@@ -89,13 +89,15 @@ def test_the_hand_off_is_inaudible_against_the_all_nonlinear_voice():
     _hand_off_against_the_all_nonlinear_voice(CENTRE)
 
 
-def test_a_spinning_free_bar_hands_off_inaudibly():
-    # the preset's off-centre strike sets the bar turning (6 rad/s) and flying: the linear voice carries that motion
-    inst = _instrument(threads=1)
+@pytest.mark.parametrize("pickups", [{}, {"pickup[0].direction": "e3", "pickup[1].direction": "e3"}],
+                         ids=["spatial", "material-axis"])
+def test_a_spinning_free_bar_hands_off_inaudibly(pickups):
+    # the preset's off-centre strike sets the bar turning (4.5 rad/s) and flying: the linear voice carries that motion
+    inst = _instrument(pickups, threads=1)
     _play(inst, 1024, [(0, "note_on", (81, 127))])
     v = inst._voices[81]
     assert v.carried and np.linalg.norm(v.anchor[voice_mod.OMEGA]) / v.dt > 1.0  # rad/s: it does spin
-    _hand_off_against_the_all_nonlinear_voice({})
+    _hand_off_against_the_all_nonlinear_voice(pickups)
 
 
 @pytest.mark.parametrize("threads", [1, 2])

@@ -62,24 +62,33 @@ def pose_at(S, anchor, R):
             anchor[CENTRE + 2] + v[2] * s, v[0] * e, v[1] * e, v[2] * e)  # fmt: skip
 
 
+#: Channels per pickup of a carried voice: the elastic displacement (3, rest frame, m),
+#: velocity (3, m/s) and rotation (3, body frame, rad) at its point.
+CHANNELS = 9
+
+
 @kernel
-def carried_output(comp, n, S0, stride, anchor, ref, ref_decay, u, x, c0, code, dt, out, R):
+def carried_output(comp, n, S0, stride, anchor, ref, ref_decay, u, axis, R0p, x, c0, code, dt, out, R):
     """Write ``n`` frames of the pickups of a beam whose elastic motion ``comp`` rides on
-    the rigid motion of ``anchor``, minus the rigid field the synth removes.
+    the rigid motion of ``anchor``, minus the rigid field the synth removes (first order
+    in the elastic state, as the nonlinear pickups read it; docs/theory.md §10.5).
 
     Parameters
     ----------
-    comp : (≥ n, 6P)
-        Per pickup, the elastic displacement (3, rest frame, m) and velocity (3, m/s) at
-        its point (strain: its strain in column 0) at frames ``i`` (steps
-        ``S0 + i·stride``).
+    comp : (≥ n, CHANNELS·P)
+        Per pickup, the elastic displacement ``d``, velocity ``ḋ`` and rotation ``w`` at
+        its point (strain: its strain in column 0) at frames ``i`` (steps ``S0 + i·stride``).
     anchor : (ANCHOR_LEN,)
         The rigid motion (module doc); its ω is rad per step, its velocity m per step.
     ref : (2P + 1,), ref_decay : (2,)
         The synth's removed field ``(v, d, s)`` (``RigidBodyField.subtract``) and its
         decay per step before and after step ``s``.
-    u, x : (P, 3)
-        Each pickup's spatial direction and rest point; ``c0 (3,)`` the rest centre of mass.
+    u : (P, 3), axis : (P,)
+        A spatial direction (``axis`` −1), or the rest material axis ``R0p e_axis``.
+    R0p : (P, 3, 3)
+        The rest rotation at each pickup's point.
+    x : (P, 3)
+        Each pickup's rest point; ``c0 (3,)`` the rest centre of mass.
     code : (P,)
         0 displacement, 1 velocity, 3 strain.
     out : (≥ n, P)
@@ -92,36 +101,61 @@ def carried_output(comp, n, S0, stride, anchor, ref, ref_decay, u, x, c0, code, 
         S = S0 + i * stride
         w, cx, cy, cz, vx, vy, vz = pose_at(S, anchor, R)
         wx, wy, wz = w * anchor[AXIS] / dt, w * anchor[AXIS + 1] / dt, w * anchor[AXIS + 2] / dt
+        bx = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz  # ω in the rigid frame: Rᵀ ω
+        by = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
+        bz = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
         e, s = decay_sum(S - s_ref, ref_decay[0], ref_decay[1])
         for p in range(P):
-            y = 0.0
+            c = CHANNELS * p
             if code[p] == 3:
-                y = comp[i, 6 * p]
+                out[i, p] = comp[i, c]
+                continue
+            # the rest arm from the centre, turned: m = R (x − c0)
+            d0, d1, d2 = x[p, 0] - c0[0], x[p, 1] - c0[1], x[p, 2] - c0[2]
+            m0 = R[0, 0] * d0 + R[0, 1] * d1 + R[0, 2] * d2
+            m1 = R[1, 0] * d0 + R[1, 1] * d1 + R[1, 2] * d2
+            m2 = R[2, 0] * d0 + R[2, 1] * d1 + R[2, 2] * d2
+            if code[p] == 1:  # the rigid velocity at the point: v_c + ω × m
+                r0 = vx / dt + wy * m2 - wz * m1
+                r1 = vy / dt + wz * m0 - wx * m2
+                r2 = vz / dt + wx * m1 - wy * m0
+            else:  # its rigid displacement: c + m − x
+                r0, r1, r2 = cx + m0 - x[p, 0], cy + m1 - x[p, 1], cz + m2 - x[p, 2]
+            # the pickup's direction in the rigid frame (g) and in space (us)
+            if axis[p] >= 0:
+                g0, g1, g2 = u[p, 0], u[p, 1], u[p, 2]
+                us0 = R[0, 0] * g0 + R[0, 1] * g1 + R[0, 2] * g2
+                us1 = R[1, 0] * g0 + R[1, 1] * g1 + R[1, 2] * g2
+                us2 = R[2, 0] * g0 + R[2, 1] * g1 + R[2, 2] * g2
             else:
-                u0, u1, u2 = u[p, 0], u[p, 1], u[p, 2]
-                # the rest arm from the centre, turned: R (x − c0)
-                d0, d1, d2 = x[p, 0] - c0[0], x[p, 1] - c0[1], x[p, 2] - c0[2]
-                m0 = R[0, 0] * d0 + R[0, 1] * d1 + R[0, 2] * d2
-                m1 = R[1, 0] * d0 + R[1, 1] * d1 + R[1, 2] * d2
-                m2 = R[2, 0] * d0 + R[2, 1] * d1 + R[2, 2] * d2
-                # the pickup's direction in the rigid frame: Rᵀ u
-                g0 = R[0, 0] * u0 + R[1, 0] * u1 + R[2, 0] * u2
-                g1 = R[0, 1] * u0 + R[1, 1] * u1 + R[2, 1] * u2
-                g2 = R[0, 2] * u0 + R[1, 2] * u1 + R[2, 2] * u2
-                D0, D1, D2 = comp[i, 6 * p], comp[i, 6 * p + 1], comp[i, 6 * p + 2]
-                if code[p] == 1:
-                    # v_c + ω × (R(x − c0 + d)) + R ḋ, minus the field removed
-                    h0, h1, h2 = u1 * wz - u2 * wy, u2 * wx - u0 * wz, u0 * wy - u1 * wx  # u × ω
-                    k0 = R[0, 0] * h0 + R[1, 0] * h1 + R[2, 0] * h2
-                    k1 = R[0, 1] * h0 + R[1, 1] * h1 + R[2, 1] * h2
-                    k2 = R[0, 2] * h0 + R[1, 2] * h1 + R[2, 2] * h2
-                    y = (u0 * vx + u1 * vy + u2 * vz) / dt + h0 * m0 + h1 * m1 + h2 * m2 - ref[p] * e
-                    y += k0 * D0 + k1 * D1 + k2 * D2
-                    y += g0 * comp[i, 6 * p + 3] + g1 * comp[i, 6 * p + 4] + g2 * comp[i, 6 * p + 5]
+                us0, us1, us2 = u[p, 0], u[p, 1], u[p, 2]
+                g0 = R[0, 0] * us0 + R[1, 0] * us1 + R[2, 0] * us2
+                g1 = R[0, 1] * us0 + R[1, 1] * us1 + R[2, 1] * us2
+                g2 = R[0, 2] * us0 + R[1, 2] * us1 + R[2, 2] * us2
+            D0, D1, D2 = comp[i, c], comp[i, c + 1], comp[i, c + 2]
+            y = us0 * r0 + us1 * r1 + us2 * r2
+            if code[p] == 1:
+                # − the removed field; g·ḋ; (g × ω_b)·d: the turn of the elastic displacement
+                y += -ref[p] * e + g0 * comp[i, c + 3] + g1 * comp[i, c + 4] + g2 * comp[i, c + 5]
+                y += (g1 * bz - g2 * by) * D0 + (g2 * bx - g0 * bz) * D1 + (g0 * by - g1 * bx) * D2
+            else:
+                y += -ref[P + p] - ref[p] * dt * s + g0 * D0 + g1 * D1 + g2 * D2
+            if axis[p] >= 0:
+                # a material axis turns with the section: w · (e_k × R0pᵀ Rᵀ r)
+                t0 = R[0, 0] * r0 + R[1, 0] * r1 + R[2, 0] * r2
+                t1 = R[0, 1] * r0 + R[1, 1] * r1 + R[2, 1] * r2
+                t2 = R[0, 2] * r0 + R[1, 2] * r1 + R[2, 2] * r2
+                k = axis[p]
+                l0 = R0p[p, 0, 0] * t0 + R0p[p, 1, 0] * t1 + R0p[p, 2, 0] * t2
+                l1 = R0p[p, 0, 1] * t0 + R0p[p, 1, 1] * t1 + R0p[p, 2, 1] * t2
+                l2 = R0p[p, 0, 2] * t0 + R0p[p, 1, 2] * t1 + R0p[p, 2, 2] * t2
+                if k == 0:  # e_k × l
+                    h0, h1, h2 = 0.0, -l2, l1
+                elif k == 1:
+                    h0, h1, h2 = l2, 0.0, -l0
                 else:
-                    # c + R(x − c0 + d) − x, minus the displacement removed
-                    y = u0 * (cx + m0 - x[p, 0]) + u1 * (cy + m1 - x[p, 1]) + u2 * (cz + m2 - x[p, 2])
-                    y += -ref[P + p] - ref[p] * dt * s + g0 * D0 + g1 * D1 + g2 * D2
+                    h0, h1, h2 = -l1, l0, 0.0
+                y += h0 * comp[i, c + 6] + h1 * comp[i, c + 7] + h2 * comp[i, c + 8]
             out[i, p] = y
 
 

@@ -172,18 +172,21 @@ def anchor_array(split: Split, step: int, decay_per_step: float, dt_s: float) ->
 
 
 def point_modes(beam, pickups, phi, R0) -> np.ndarray:
-    """``(P, 3, modes)``: the rest-frame translation of each pickup's point per unit of
-    each mode (interpolated between its two nodes, as the pickups read)."""
+    """``(P, 6, modes)``: per unit of each mode, the elastic rotation (body frame, rad)
+    and translation (rest frame, m) at each pickup's point, interpolated between its two
+    nodes as the pickups read them."""
     shapes = phi.reshape(beam.nodes, 6, -1)
-    out = np.zeros((len(pickups), 3, shapes.shape[2]))
+    out = np.zeros((len(pickups), 6, shapes.shape[2]))
     for p, pk in enumerate(pickups):
         j, t = beam.node_index(pk.position_m)
-        out[p] = (1 - t) * R0[j] @ shapes[j, 3:] + t * R0[j + 1] @ shapes[j + 1, 3:]
+        out[p, :3] = (1 - t) * shapes[j, :3] + t * shapes[j + 1, :3]
+        out[p, 3:] = (1 - t) * R0[j] @ shapes[j, 3:] + t * R0[j + 1] @ shapes[j + 1, 3:]
     return out
 
 
 def carries(pickups) -> bool:
-    """Pickups a carried linear voice reads exactly: strain, or velocity and displacement
-    along a spatial direction on the axis (no surface offset)."""
+    """Pickups a carried linear voice reads exactly (to first order): strain, or
+    velocity and displacement along a spatial direction or a material axis, on the axis
+    (no surface offset). Not acceleration (a turn's centripetal part)."""
     return all(pk.quantity == "strain" or (pk.quantity in ("velocity", "displacement")
-               and not isinstance(pk.direction, str) and not np.any(pk.surface_offset_m)) for pk in pickups)  # fmt: skip
+               and not np.any(pk.surface_offset_m)) for pk in pickups)  # fmt: skip

@@ -36,12 +36,12 @@ from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
 from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
-from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, OMEGA, ROT, S_, carried_output, decay_sum,
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
                                flush_tiny, pose_at)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, cay_log_rows, compose, point_modes
 from .planner import nonlinear_shift_cents
-from .rigid import RigidBodyField
+from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
 
 #: The hand-off criterion is checked on this grid of output frames (global clock).
@@ -165,22 +165,38 @@ class Voice:
         if self.frame is not None:
             self.carries = carries(self.scene.pickups)
             pt = point_modes(beam, self.scene.pickups, self.phi, self.R0)
-            cq, cv = np.zeros((6 * P, M)), np.zeros((6 * P, M))
+            C = CHANNELS
+            cq, cv = np.zeros((C * P, M)), np.zeros((C * P, M))
             for p, pk in enumerate(self.scene.pickups):
                 if pk.quantity == "strain":
-                    cq[6 * p] = W[p]
-                else:
-                    cq[6 * p : 6 * p + 3], cv[6 * p + 3 : 6 * p + 6] = pt[p], pt[p]
+                    cq[C * p] = W[p]
+                else:  # displacement, velocity, rotation at the point
+                    cq[C * p : C * p + 3], cv[C * p + 3 : C * p + 6], cq[C * p + 6 : C * p + 9] = pt[p, 3:], pt[p, 3:], pt[p, :3]
             self.raw_qc, self.raw_vc = cq, cv
+            # the Coriolis coupling of the modes in the turning frame, per unit ω along x, y, z
+            # (translational inertia: −2m Ω × v at each node, docs/theory.md §10.5)
+            mass = beam.node_mass_matrices()[:, 3, 3]
+            tr = shapes[:, 3:, :]
+            hats = np.array([[_hat(self.R0[j].T[:, a]) for a in range(3)] for j in range(beam.nodes)])  # (n, 3, 3, 3)
+            self.coriolis = 2.0 * np.einsum("j,jci,jacd,jdk->aik", mass, tr, hats, tr)
             self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
-            self.u = np.array([pk.axis_vector()[1] for pk in self.scene.pickups]).reshape(P, 3)
+            self.R0p = np.zeros((P, 3, 3))
+            self.axis = np.zeros(P, np.int64)
+            self.u = np.zeros((P, 3))
+            for p, pk in enumerate(self.scene.pickups):
+                j, t = beam.node_index(pk.position_m)
+                qa, qb = self.q0[j], self.q0[j + 1]
+                qi = (1 - t) * qa + t * (1.0 if qa @ qb >= 0 else -1.0) * qb
+                self.R0p[p] = quat_to_matrix(qi / np.linalg.norm(qi))
+                self.axis[p], d = pk.axis_vector()
+                self.u[p] = self.R0p[p][:, self.axis[p]] if self.axis[p] >= 0 else d
             self.xp = np.array([(1 - t) * self.r0[j] + t * self.r0[j + 1]
                                 for j, t in (beam.node_index(pk.position_m) for pk in self.scene.pickups)])  # fmt: skip
             self.codes = np.ascontiguousarray(codes[:, 0], dtype=np.int64)
-            self.comp = np.zeros((max_block, 6 * P))
-            self.comp_hist = np.zeros((self.taps_len - 1, 6 * P))
+            self.comp = np.zeros((max_block, C * P))
+            self.comp_hist = np.zeros((self.taps_len - 1, C * P))
             self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
-            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((6 * P, 2))  # (the kernels flush it)
+            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((C * P, 2))  # (the kernels flush it)
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
         self._compile()
@@ -197,8 +213,8 @@ class Voice:
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
             anchor[AXIS + 2] = 1.0
-            carried_output(self.comp, 1, 0, 1, anchor, self.cref, self.cref_decay, self.u, self.xp, self.frame.c0,
-                           self.codes, self.dt, self.buf, self.rot)  # fmt: skip
+            carried_output(self.comp, 1, 0, 1, anchor, self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp,
+                           self.frame.c0, self.codes, self.dt, self.buf, self.rot)  # fmt: skip
             flush_tiny(hp, 1e-200)
 
     # ------------------------------------------------------------------ life
@@ -431,7 +447,7 @@ class Voice:
             S = self.lin_frames * self.K
             modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
             carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
-                           self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
+                           self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
             modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
@@ -527,8 +543,7 @@ class Voice:
             qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
             qm[~el] = vm[~el] = 0.0
             rigid = sp.energy_j
-            w0 = self.omega[el].min(initial=math.inf)
-            spin_cents = 600.0 * math.log2(1.0 + 2.0 * (float(np.linalg.norm(sp.omega)) / w0) ** 2)
+            spin_cents = self._spin_cents(sp)
         else:
             qm, vm = self._modal_from_synth(exact=False)
             rigid = spin_cents = 0.0
@@ -536,6 +551,26 @@ class Voice:
         self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2)) + rigid
         self.peak = max(self.peak, self.energy)
         return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0))) + spin_cents
+
+    def _spin_cents(self, sp) -> float:
+        """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
+        ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
+        order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic
+        coupling; a degenerate pair it couples: infinite, no hand-off)."""
+        el = self.elastic
+        w = float(np.linalg.norm(sp.omega))
+        if w == 0.0:
+            return 0.0
+        centrifugal = 2.0 * (w / self.omega[el].min(initial=math.inf)) ** 2
+        G = np.einsum("a,aik->ik", sp.R.T @ sp.omega, self.coriolis)[np.ix_(el, el)]
+        w2 = self.omega2[el]
+        gap = np.abs(w2[:, None] - w2[None, :])
+        G2 = G * G
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(G2 > (1e-9 * w) ** 2, G2 / (2.0 * gap), 0.0)  # (round-off couplings: none)
+        np.fill_diagonal(c, 0.0)
+        rel = centrifugal + float(c.sum(axis=1).max(initial=0.0))
+        return 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
 
     def _check(self) -> None:
         """At a hop boundary: hand a quiet nonlinear voice to the linear model."""
@@ -619,8 +654,8 @@ class Voice:
             k = -1
         w = m if k < 0 else k
         out[w:] = 0.0
-        carried_output(self.comp, w, S, self.K, a, self.cref, self.cref_decay, self.u, self.xp, self.frame.c0,
-                       self.codes, self.dt, out, self.rot)  # fmt: skip
+        carried_output(self.comp, w, S, self.K, a, self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp,
+                       self.frame.c0, self.codes, self.dt, out, self.rot)  # fmt: skip
         if self.has_hp:
             if frame0 % HOP_FRAMES == 0:
                 flush_tiny(self.hp_state, 1e-200)  # as linear_voice_advance: never subnormal
