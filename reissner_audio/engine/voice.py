@@ -1,7 +1,8 @@
 """One note of an instrument over its life: nonlinear while loud, linear after, then free
-(docs/theory.md §10, docs/instrument.md).
+(docs/theory.md §10, docs/instrument.md); also the life of an auto :class:`~reissner_audio.Synth`
+run (which never frees).
 
-A :class:`Voice` owns a :class:`~reissner_audio.Synth` of its tuned scene (the
+A :class:`Voice` drives a prepared :class:`~reissner_audio.Synth` of its scene (the
 nonlinear scheme, at its oversampling, through the decimator) and the linear model *of
 the same discretisation* (the running scene's beam), reduced to the modes below the
 decimator's stopband (the output Nyquist fs/2; a hard mallet reaches the transition band
@@ -20,6 +21,9 @@ Time alignment (§10.4): the synth's output frame ``m`` carries the beam at time
 ``m/fs − D/fs + Δt`` (``D`` the decimator's latency, output frames; ``Δt`` one step, the
 record after the step). The linear voice's state is kept at the time of the next frame
 it writes, so a hand-off steps the modal state back (or on) by ``D/fs − Δt`` exactly.
+
+A free beam that turns hands only its elastic part to the linear model, which then
+carries the rigid motion (:mod:`.carried`, docs/theory.md §10.5).
 """
 from __future__ import annotations
 
