@@ -88,14 +88,12 @@ def check_instrument(ctx: Context) -> CheckResult:
     tally.case(_same(again, ref), f"reset() then the same events: {_first_diff(again, ref)}")
     # two worker threads
     two = Instrument(base, settings, voices=2, threads=2)
-    two._tuned = probe._tuned  # the same tuned scenes (tuning is per instance)
     two.prepare(fs, BLOCK)
     y = _play(two, frames, events, BLOCK)
     tally.case(_same(y, ref), f"2 threads: {_first_diff(y, ref)}")
     two.close()
     # stealing: one voice, the second note steals the first
     one = Instrument(base, settings, voices=1, threads=1)
-    one._tuned = probe._tuned
     one.prepare(fs, BLOCK)
     steal = frames // 2
     ev = [(0, "note_on", (n0, 110)), (steal, "note_on", (n1, 110))]
