@@ -169,6 +169,28 @@ def flush_tiny(state, floor):
                 state[p, c] = 0.0
 
 
+@helper
+def _log_rows(q, r, q0, r0, gw, gx, gy, gz, p0, p1, p2, delta):
+    """``δ_j = τ⁻¹(H0_j⁻¹ G⁻¹ H_j)`` of every node, ``G = (g, p)``, into ``delta (n, 6)``."""
+    for j in range(q.shape[0]):
+        ew, ex, ey, ez = qconjmul_s(gw, gx, gy, gz, q[j, 0], q[j, 1], q[j, 2], q[j, 3])
+        e0, e1, e2 = qrotT_s(gw, gx, gy, gz, r[j, 0] - p0, r[j, 1] - p1, r[j, 2] - p2)
+        rw, rx, ry, rz = qconjmul_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], ew, ex, ey, ez)
+        if rw < 0.0:
+            rw, rx, ry, rz = -rw, -rx, -ry, -rz
+        d0, d1, d2 = qrotT_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], e0 - r0[j, 0], e1 - r0[j, 1], e2 - r0[j, 2])
+        x = cayinv_s(rw, rx, ry, rz, d0, d1, d2)
+        for k in range(6):
+            delta[j, k] = x[k]
+
+
+@kernel
+def rest_log(q, r, q0, r0, delta):
+    """``δ_j = τ⁻¹(H0_j⁻¹ H_j)`` of every node into ``delta (n, 6)`` (the log map about
+    rest, docs/theory.md §10.2)."""
+    _log_rows(q, r, q0, r0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, delta)
+
+
 @kernel
 def rigid_newton(q, r, q0, r0, BJ, inv_locked, mid, tol, G, delta):
     """The frame ``G = (quaternion, translation)`` (``G[:4]``, ``G[4:]``) with
@@ -182,16 +204,7 @@ def rigid_newton(q, r, q0, r0, BJ, inv_locked, mid, tol, G, delta):
     eta = np.zeros(6)
     it = 0
     while True:
-        for j in range(n):
-            ew, ex, ey, ez = qconjmul_s(gw, gx, gy, gz, q[j, 0], q[j, 1], q[j, 2], q[j, 3])
-            e0, e1, e2 = qrotT_s(gw, gx, gy, gz, r[j, 0] - p0, r[j, 1] - p1, r[j, 2] - p2)
-            rw, rx, ry, rz = qconjmul_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], ew, ex, ey, ez)
-            if rw < 0.0:
-                rw, rx, ry, rz = -rw, -rx, -ry, -rz
-            d0, d1, d2 = qrotT_s(q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3], e0 - r0[j, 0], e1 - r0[j, 1], e2 - r0[j, 2])
-            x = cayinv_s(rw, rx, ry, rz, d0, d1, d2)
-            for k in range(6):
-                delta[j, k] = x[k]
+        _log_rows(q, r, q0, r0, gw, gx, gy, gz, p0, p1, p2, delta)
         for i in range(6):
             acc = 0.0
             for j in range(n):

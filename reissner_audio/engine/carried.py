@@ -53,15 +53,6 @@ def cay_rows(x):
     return np.hstack([s, 0.5 * w * s, t])
 
 
-def cay_log_rows(q0, r0, R0, q, r):
-    """``δ_j = τ⁻¹(H0_j⁻¹ H_j)`` of rows (the Cayley chart of the linear model)."""
-    rel = qmul(conj(q0), q)
-    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
-    p = np.einsum("jba,jb->ja", R0, r - r0)  # R0ᵀ (r − r0)
-    w = 2.0 * rel[:, 1:] / rel[:, :1]
-    return np.hstack([w, p - 0.5 * cross(w, p)])
-
-
 def quat_matrices(q) -> np.ndarray:
     """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows (``model.lie.quat_to_matrix``)."""
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]

@@ -41,9 +41,9 @@ from ..schemes.modal import exact_transitions
 from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
-                               flush_tiny, pose_at)  # fmt: skip
+                               flush_tiny, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
-from .carried import RigidFrame, anchor_array, carries, cay_log_rows, compose, point_modes
+from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -398,7 +398,8 @@ class Voice:
             M = len(self.omega)
             return st["qm"][:M].copy(), st["vm"][:M].copy()
         q, r, xi = st["q"], st["r"], st["xi"]
-        delta = cay_log_rows(self.q0, self.r0, self.R0, q, r)
+        delta = np.empty((len(q), 6))
+        rest_log(q, r, self.q0, self.r0, delta)
         if exact:
             D = np.empty((len(delta), 6, 6))
             dcayinv_rows(delta, D)
