@@ -84,6 +84,8 @@ def test_a_state_snapshot_of_a_linear_run_round_trips_and_reset_replays(renders)
     s = synth()
     first = play(s, 6000)
     assert s.model_now == "linear"
+    d = s.diagnostics()  # of the state it would map back to: changes nothing
+    assert 0 < d.energy_j < np.inf and s.model_now == "linear"
     snap = s.get_state()
     rest = play(s, FRAMES - 6000)
     assert np.array_equal(np.vstack([first, rest]), ya)

@@ -761,9 +761,13 @@ class Synth:
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the beam now (spatial frame)."""
         self._require_prepared()
-        if self._voice is not None and self._voice.mode == "linear":  # the state the linear one maps back to
+        if self._voice is not None and self._voice.mode == "linear":  # of the state it would map back to
+            kept = self._scheme.state()
             self._scheme.set_state(self._voice._nonlinear_state()["scheme"])
-        d = self._scheme.diagnostics()
+            d = self._scheme.diagnostics()
+            self._scheme.set_state(kept)
+        else:
+            d = self._scheme.diagnostics()
         if self._rotation is None:
             return d
         back = self._rotation.T  # into the scene's frame
