@@ -15,7 +15,9 @@ import math
 import numpy as np
 
 from .._numba import helper, kernel
+from ..audio._filter_kernels import biquad_inplace
 from ..model.lie import cay_s, cayinv_s, qconjmul_s, qmul_s, qrot_s, qrotT_s
+from ._voice_kernels import linear_voice_advance
 
 # anchor layout: S, a_before, a_after, ω (rad/s), axis n (3), centre c (3), its
 # velocity (3), rotation R at the anchor (9, row-major)
@@ -229,3 +231,44 @@ def rigid_newton(q, r, q0, r0, BJ, inv_locked, mid, tol, G, delta):
         it += 1
     G[0], G[1], G[2], G[3], G[4], G[5], G[6] = gw, gx, gy, gz, p0, p1, p2
     return it
+
+
+@kernel
+def carried_block(q, v, A, wq, wv, n, comp, out, S0, K, anchor, ref, ref_decay, u, axis, R0p, x, c0, code, dt, omega2,
+                  level, rigid_energy, free_level, frees, frame0, check_every, hp, has_hp, hp_state, hp_idle, R):  # fmt: skip
+    """``n`` frames of a carried linear voice into ``out[:n]`` in one call: on the grid of
+    ``check_every`` frames the modes are flushed (``linear_voice_advance``) and, if
+    ``frees``, the voice stops when its elastic energy and the rigid one
+    (``rigid_energy`` at the anchor, decayed) are below ``free_level``; between, the
+    elastic channels, the pickups on the moving frame (:func:`carried_output`) and the
+    output high-pass. Returns the frame where it stopped (the rest is 0), or −1;
+    ``level[3]`` is the rigid energy at the last check."""
+    done = 0
+    while done < n:
+        f = frame0 + done
+        m = min(n - done, check_every - f % check_every)
+        S = S0 + done * K
+        e = decay_sum(S - anchor[S_], anchor[A_BEFORE], anchor[A_AFTER])[0]
+        er = rigid_energy * e * e
+        level[1] = free_level - er if frees else -1.0
+        k = linear_voice_advance(q, v, A, wq, wv, m, comp, hp, False, hp_idle, omega2, level, f, check_every)
+        level[3] = er
+        w = m
+        if k >= 0:
+            if frees and level[2] + er < free_level:
+                w = k
+            else:  # only the elastic part is gone (every mode flushed): the rigid motion sounds on
+                k = -1
+        y = out[done:]
+        carried_output(comp, w, S, K, anchor, ref, ref_decay, u, axis, R0p, x, c0, code, dt, y, R)
+        if has_hp:
+            if f % check_every == 0:
+                flush_tiny(hp_state, 1e-200)  # as linear_voice_advance: never subnormal
+            biquad_inplace(y, w, hp, hp_state)
+        if k >= 0:
+            for j in range(done + w, n):
+                for p in range(out.shape[1]):
+                    out[j, p] = 0.0
+            return done + w
+        done += m
+    return -1

@@ -39,9 +39,8 @@ from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
 from ..audio._filter_design import highpass_biquad
-from ..audio._filter_kernels import biquad_inplace
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
-                               flush_tiny, pose_at, rest_log)  # fmt: skip
+                               carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
@@ -217,9 +216,10 @@ class Voice:
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
             anchor[AXIS + 2] = 1.0
-            carried_output(self.comp, 1, 0, 1, anchor, self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp,
-                           self.frame.c0, self.codes, self.dt, self.buf, self.rot)  # fmt: skip
-            flush_tiny(hp, 1e-200)
+            carried_block(q, v, self.A, self.wq_c, self.wv_c, 1, self.comp, self.buf, 0, self.K, anchor, self.cref.copy(),
+                          self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt,
+                          self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
+                          np.zeros_like(self.hp_idle), self.rot)  # fmt: skip
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -626,7 +626,6 @@ class Voice:
             else:  # the frame in which the damper starts (docs/instrument.md)
                 A, m = self.A_mixed, 1
             if self.carried:
-                m = min(m, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)  # the free check sees the rigid energy
                 k = self._carried(A, m, out[done : done + m], frame0 + done)
             else:
                 k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
@@ -642,29 +641,15 @@ class Voice:
             done += m
 
     def _carried(self, A: np.ndarray, m: int, out: np.ndarray, frame0: int) -> int:
-        """``m`` frames (within one hop) of a linear voice carrying the rigid motion: the
-        elastic channels, then the pickups on the moving frame (§10.5). Freed when the
-        elastic and the rigid energy together are below the free level."""
-        a = self.anchor
+        """``m`` frames of a linear voice carrying the rigid motion (§10.5), one kernel
+        call: freed when the elastic and the rigid energy together are below the free
+        level (``_carried_kernels.carried_block``)."""
         S = self.lin_frames * self.K - self.shift_steps  # the modal state's step
-        e = decay_sum(S - a[S_], a[A_BEFORE], a[A_AFTER])[0]
-        rigid = self.rigid_energy * e * e
-        free = self.peak * 10 ** (-FREE_DB / 10)
-        self.level[1] = free - rigid if self.frees else -1.0
-        k = linear_voice_advance(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, self.hp, False, self.hp_idle,
-                                 self.omega2, self.level, frame0, HOP_FRAMES)  # fmt: skip
-        self.energy = self.level[2] + rigid
-        if k >= 0 and (self.energy >= free or not self.frees):  # only the elastic part is gone (every mode flushed)
-            self.comp[k:m] = 0.0
-            k = -1
-        w = m if k < 0 else k
-        out[w:] = 0.0
-        carried_output(self.comp, w, S, self.K, a, self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp,
-                       self.frame.c0, self.codes, self.dt, out, self.rot)  # fmt: skip
-        if self.has_hp:
-            if frame0 % HOP_FRAMES == 0:
-                flush_tiny(self.hp_state, 1e-200)  # as linear_voice_advance: never subnormal
-            biquad_inplace(out, w, self.hp, self.hp_state)
+        k = carried_block(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, out, S, self.K, self.anchor,
+                          self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
+                          self.dt, self.omega2, self.level, self.rigid_energy, self.peak * 10 ** (-FREE_DB / 10),
+                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.hp_idle, self.rot)  # fmt: skip
+        self.energy = self.level[2] + self.level[3]
         return k
 
     def _apply_gain(self, out: np.ndarray) -> None:
