@@ -47,13 +47,13 @@ def _peak_hz(x, lo, hi):
 def renders():
     a = synth()
     assert a.scene.render.scheme == "lgvi-planar" and a._voice is not None  # planned nonlinear: it switches
-    ya = play(a)
-    yb = play(synth(switching=False))
-    return a, ya, yb
+    b = synth(switching=False)
+    ya, yb = play(a), play(b)
+    return a, ya, yb, b
 
 
 def test_an_auto_synth_hands_off_and_matches_the_all_nonlinear_render(renders):
-    a, ya, yb = renders
+    a, ya, yb, _ = renders
     share = a.voice_time_s()
     assert a.model_now == "linear" and share["linear"] > 0.5 * FRAMES / FS
     sw = int(round(share["nonlinear"] * FS))
@@ -73,15 +73,16 @@ def test_an_auto_synth_hands_off_and_matches_the_all_nonlinear_render(renders):
 
 
 def test_an_auto_synth_is_the_same_for_any_block_partition_through_the_hand_off(renders):
-    _, ya, _ = renders
+    a, ya, _, _ = renders
     rng = np.random.default_rng(5)
     sizes = rng.choice([0, 0, 1, 7, 64, 127, 128, 300, 511, 512, 2000], 10_000)
-    assert np.array_equal(play(synth(), sizes=sizes), ya)
+    a.reset()
+    assert np.array_equal(play(a, sizes=sizes), ya)
 
 
 def test_a_state_snapshot_of_a_linear_run_round_trips_and_reset_replays(renders):
-    _, ya, _ = renders
-    s = synth()
+    s, ya, _, _ = renders
+    s.reset()
     first = play(s, 6000)
     assert s.model_now == "linear"
     d = s.diagnostics()  # of the state it would map back to: changes nothing
@@ -97,15 +98,17 @@ def test_a_state_snapshot_of_a_linear_run_round_trips_and_reset_replays(renders)
 
 
 def test_a_live_strike_maps_a_linear_run_back_onto_the_nonlinear_scheme(renders):
-    a, ya, yb = renders
+    a, ya, yb, b = renders
+    handed_off_s = a.voice_time_s()["nonlinear"]
     out = []
-    for s in (synth(), synth(switching=False)):
+    for s in (a, b):
+        s.reset()
         y0 = play(s, 6000)
         s.strike(0.05, 0.02, offset_frames=100)  # now, and one queued beyond the block
         s.strike(0.15, 0.01, offset_frames=3000)
         out.append(np.vstack([y0, play(s, FRAMES - 6000)]))
         if s._voice is not None:
-            assert s.voice_time_s()["nonlinear"] > 3000 / FS + a.voice_time_s()["nonlinear"]  # it went back
+            assert s.voice_time_s()["nonlinear"] > 3000 / FS + handed_off_s  # it went back
     after = np.abs(out[1][6000:]).max()
     assert np.abs(out[1][6000:] - yb[6000:]).max() > 0.5 * after  # the strikes are what sounds
     assert 20 * np.log10(np.abs(out[0] - out[1])[6000:].max() / after) < -60
