@@ -33,7 +33,7 @@ from ..errors import ParameterError
 from .scene import Scene
 from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
 from .synth import Synth
-from .voice import FREE, NONLINEAR, Voice, check_scheme
+from .voice import FREE, LEAPFROG_SCHEMES, MODAL_SCHEMES, NONLINEAR, Voice, check_scheme
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -171,6 +171,7 @@ class Instrument:
             if tuned.scene.render.model != "auto":  # refused before the costly prepare
                 check_scheme(tuned.scene.render.scheme_name)
             synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
+            synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
             synth.prepare(self.sample_rate_hz, self.max_block)
             v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching)
             self._evict()

@@ -151,14 +151,12 @@ class Synth:
 
     @property
     def model_now(self) -> str:
-        """``"linear"`` while an auto run is handed to the linear model, else the
-        running scene's ``render.model``."""
+        """``"linear"`` while an auto run is handed to the linear model, else ``render.model``."""
         self._require_prepared()
         return "linear" if self._voice is not None and self._voice.mode == "linear" else self.scene.render.model
 
     def voice_time_s(self) -> dict[str, float]:
-        """Seconds of output rendered nonlinear and linear since the last reset (an auto
-        run that switches; otherwise all under the running model)."""
+        """Seconds rendered per model since the last reset (an auto run switches)."""
         if self._voice is None:
             return {self.scene.render.model: self._frames / self.sample_rate_hz}
         return {k: f / self.sample_rate_hz for k, f in self._voice.frames_alive.items() if k != "free"}
@@ -429,23 +427,11 @@ class Synth:
 
     @_exclusive
     def _process_voice(self, n_frames: int, out) -> np.ndarray:
-        """An auto run: its voice renders, nonlinear or linear; a queued live strike maps
-        a linear run back at the frame it starts in (a fixed frame: block-independent)."""
+        """An auto run that switches: its voice renders it (``Voice.process_run``)."""
         mine = out is None
         if mine:
             out = self._out if n_frames <= self.max_block else np.zeros((n_frames, self.n_channels))
-        v, done = self._voice, 0
-        while done < n_frames:
-            m = min(self.max_block, n_frames - done)
-            if v.mode != "nonlinear" and self._pending:
-                due = math.floor(self._pending[0][0] * self.sample_rate_hz) - self._out_frames
-                if due <= 0:
-                    v.to_nonlinear()
-                else:
-                    m = min(m, due)
-            out[done : done + m] = v.process(m, self._out_frames)
-            self._out_frames += m
-            done += m
+        self._voice.process_run(n_frames, out)
         result = out[:n_frames]
         if mine and out is self._out:
             result.flags.writeable = False

@@ -335,6 +335,23 @@ class Voice:
         self.carried = False
         self.damper_frames = None
 
+    def process_run(self, n_frames: int, out: np.ndarray) -> None:
+        """``n_frames`` of an auto Synth's run into ``out`` (blocks of its ``max_block``);
+        a queued live strike maps a linear run back at the frame it starts in (a fixed
+        frame: the output does not depend on the blocks)."""
+        syn, done = self.synth, 0
+        while done < n_frames:
+            m = min(syn.max_block, n_frames - done)
+            if self.mode != NONLINEAR and syn._pending:
+                due = math.floor(syn._pending[0][0] * syn.sample_rate_hz) - syn._out_frames
+                if due <= 0:
+                    self.to_nonlinear()
+                else:
+                    m = min(m, due)
+            out[done : done + m] = self.process(m, syn._out_frames)
+            syn._out_frames += m
+            done += m
+
     def set_drag(self, alpha_per_s: float) -> None:
         """An auto Synth's extra drag (1/s) from now on, on a nonlinear run: the linear
         voice it may hand off to decays with it too."""
