@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
+from _spectra import peak_hz
 from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
+from reissner_audio.validate.instrument import play
 
 FS = 48_000
 SMALL = {"beam.elements": 8}
-#: struck at the centre: the free bar does not spin, so its linearisation about rest holds (a spinning bar: see
-#: test_a_spinning_free_bar_hands_off_inaudibly, the open case)
+#: struck at the centre: the free bar flies without turning (the preset's off-centre strike sets it spinning: the
+#: linear voice then carries the rigid motion, docs/theory.md §10.5)
 CENTRE = {"excitation[0].position_m": 0.1}
 
 
@@ -27,29 +29,11 @@ def _instrument(overrides=None, **kw):
 
 def _play(inst, frames, events=(), block=256):
     """Render ``frames`` with events ``(frame, method, args)`` placed sample-accurately."""
-    out = np.zeros((frames, inst.n_channels))
-    pending = sorted(events, key=lambda e: e[0])
-    done = 0
-    while done < frames:
-        m = min(block, frames - done) if np.isscalar(block) else min(next(block), frames - done)
-        while pending and pending[0][0] < done + m:
-            f, name, args = pending.pop(0)
-            getattr(inst, name)(*args, offset_frames=f - done)
-        inst.process(m, out=out[done : done + m])
-        done += m
-    return out
+    return play(inst, frames, events, block)
 
 
 def _peak_hz(x, lo, hi):
-    """Frequency (Hz) of the largest spectral peak in [lo, hi]: Hann window, zero-padded
-    FFT, parabolic interpolation of the log magnitude."""
-    n = 1 << 21
-    X = np.log(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300)
-    f = np.fft.rfftfreq(n, 1 / FS)
-    band = np.flatnonzero((f > lo) & (f < hi))
-    i = band[np.argmax(X[band])]
-    d = 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])
-    return f[i] + d * (f[1] - f[0])
+    return peak_hz(x, lo, hi, FS)
 
 
 def cents(a, b):
@@ -105,10 +89,15 @@ def test_the_hand_off_is_inaudible_against_the_all_nonlinear_voice():
     _hand_off_against_the_all_nonlinear_voice(CENTRE)
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 15): an off-centre strike sets the free bar spinning; the linear voice "
-                   "lives in the rest frame and does not turn with it (-25 dB after the hand-off, not -60)")
-def test_a_spinning_free_bar_hands_off_inaudibly():
-    _hand_off_against_the_all_nonlinear_voice({})
+@pytest.mark.parametrize("pickups", [{}, {"pickup[0].direction": "e3", "pickup[1].direction": "e3"}],
+                         ids=["spatial", "material-axis"])
+def test_a_spinning_free_bar_hands_off_inaudibly(pickups):
+    # the preset's off-centre strike sets the bar turning (4.5 rad/s) and flying: the linear voice carries that motion
+    inst = _instrument(pickups, threads=1)
+    _play(inst, 1024, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    assert v.carried and np.linalg.norm(v.anchor[voice_mod.OMEGA]) / v.dt > 1.0  # rad/s: it does spin
+    _hand_off_against_the_all_nonlinear_voice(pickups)
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -209,20 +198,39 @@ def test_a_voice_on_a_linear_scheme_hands_off_too(scheme):
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -80
 
 
-def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme():
+STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
+
+
+@STRIKES
+def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme(over):
     ev = [(0, "note_on", (81, 60)), (12000, "note_on", (81, 127))]
-    inst = _instrument(CENTRE, threads=1)
+    inst = _instrument(over, threads=1)
     a = _play(inst, 12000, ev[:1])
     v = inst._voices[81]
     assert v.mode == "linear"
     a = np.vstack([a, _play(inst, 12000, [(0, "note_on", (81, 127))])])
     assert 0 < inst.voice_time_s()["nonlinear"] * FS - 512 < 12000  # it ran nonlinear again, then linear
-    b = _play(_instrument(CENTRE, threads=1, switching=False), 24000, ev)
+    b = _play(_instrument(over, threads=1, switching=False), 24000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
 
 
-def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would():
+@STRIKES
+def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would(over):
     ev = [(0, "note_on", (81, 127)), (6000, "note_off", (81,))]
-    a = _play(_instrument(CENTRE, threads=1), 12000, ev)
-    b = _play(_instrument(CENTRE, threads=1, switching=False), 12000, ev)
+    a = _play(_instrument(over, threads=1), 12000, ev)
+    b = _play(_instrument(over, threads=1, switching=False), 12000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
+
+
+def test_a_spinning_bar_that_a_linear_voice_cannot_carry_stays_nonlinear():
+    # an acceleration pickup reads the rigid rotation's centripetal part: no exact linear voice, so no hand-off
+    over = {"pickup[1].quantity": "acceleration"}
+    inst = _instrument(over, threads=1)
+    a = _play(inst, 2048, [(0, "note_on", (81, 127))])
+    assert inst.voice_time_s()["linear"] == 0.0
+    b = _play(_instrument(over, threads=1, switching=False), 2048, [(0, "note_on", (81, 127))])
+    assert np.array_equal(a, b)
+    # struck at the centre it does not turn: handed off as before
+    inst = _instrument({**over, **CENTRE}, threads=1)
+    _play(inst, 2048, [(0, "note_on", (81, 127))])
+    assert inst.voice_time_s()["linear"] > 0

@@ -1,7 +1,8 @@
 """One note of an instrument over its life: nonlinear while loud, linear after, then free
-(docs/theory.md §10, docs/instrument.md).
+(docs/theory.md §10, docs/instrument.md); also the life of an auto :class:`~reissner_audio.Synth`
+run (which never frees).
 
-A :class:`Voice` owns a :class:`~reissner_audio.Synth` of its tuned scene (the
+A :class:`Voice` drives a prepared :class:`~reissner_audio.Synth` of its scene (the
 nonlinear scheme, at its oversampling, through the decimator) and the linear model *of
 the same discretisation* (the running scene's beam), reduced to the modes below the
 decimator's stopband (the output Nyquist fs/2; a hard mallet reaches the transition band
@@ -20,6 +21,9 @@ Time alignment (§10.4): the synth's output frame ``m`` carries the beam at time
 ``m/fs − D/fs + Δt`` (``D`` the decimator's latency, output frames; ``Δt`` one step, the
 record after the step). The linear voice's state is kept at the time of the next frame
 it writes, so a hand-off steps the modal state back (or on) by ``D/fs − Δt`` exactly.
+
+A free beam that turns hands only its elastic part to the linear model, which then
+carries the rigid motion (:mod:`.carried`, docs/theory.md §10.5).
 """
 from __future__ import annotations
 
@@ -34,11 +38,14 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
+from ..audio._filter_design import highpass_biquad
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
+                               carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
+from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
-from .rigid import RigidBodyField
-from .synth import Synth, _butterworth_highpass
-from .tuning import TunedScene, pickup_mode_weights, scaled_excitation
+from .rigid import RigidBodyField, _hat
+from .tuning import pickup_mode_weights, scaled_excitation
 
 #: The hand-off criterion is checked on this grid of output frames (global clock).
 HOP_FRAMES = 128
@@ -48,46 +55,33 @@ HOLD_HOPS = 4
 FREE_DB, FLUSH_DB = 100.0, 130.0
 
 FREE, NONLINEAR, LINEAR = "free", "nonlinear", "linear"
+#: A free beam that will still turn by more than this (rad) hands off with its rigid
+#: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
+SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
 LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
 
-def _check_scheme(name: str) -> None:
+def check_scheme(name: str) -> None:
+    """Refuse (``render.scheme``) a scheme a voice cannot hand to its linear model."""
     if name not in LEAPFROG_SCHEMES + MODAL_SCHEMES:
         raise ParameterError("render.scheme", name,
                              f"a scheme an instrument's voice can hand to its linear model: {sorted(LEAPFROG_SCHEMES + MODAL_SCHEMES)}")  # fmt: skip
 
 
-def _qmul(a, b):
-    """Quaternion products of rows ``a ⊗ b`` (w first)."""
-    aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
-    return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)])
-
-
-def _cay_rows(x):
-    """Cayley map of rows ``x = (ω, v)``: ``(n, 7)`` quaternion and translation (model.lie.cay_s)."""
-    w, v = x[:, :3], x[:, 3:]
-    ww = np.sum(w * w, axis=1, keepdims=True)
-    s = 1.0 / np.sqrt(1.0 + 0.25 * ww)
-    c = s * s
-    t = c * (v + 0.5 * np.cross(w, v) + 0.25 * w * np.sum(w * v, axis=1, keepdims=True))
-    return np.hstack([s, 0.5 * w * s, t])
-
-
-def _conj(q):
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
 class Voice:
-    """One note: its tuned scene's synth, its linear model and where it is in its life.
+    """One note (or one auto-switching :class:`~reissner_audio.Synth` run): a prepared
+    synth of its scene, the linear model of the same discretisation and where it is in
+    its life.
 
     Parameters
     ----------
-    tuned : TunedScene
-    sample_rate_hz : float
-    max_block : int
+    synth : Synth
+        Prepared, not itself switching (``Synth(scene, switching=False)``), or the
+        auto Synth that owns this voice: the voice drives its nonlinear run through
+        ``_advance``, ``_run_state``, ``_set_run_state`` and ``_reset_run``.
     tolerance_cents : float
         Hand the voice to the linear model when the estimated amplitude-dependent
         shift has stayed below half of this (docs/theory.md §10.3).
@@ -95,17 +89,17 @@ class Voice:
         Extra drag α (1/s) while released (the damper).
     switching : bool
         False: the voice stays on the nonlinear scheme (the reference of the tests).
+    frees : bool
+        Free the voice 100 dB below its peak (an instrument's); False keeps it
+        sounding, linear, however quiet (a Synth run).
     """
 
-    def __init__(self, tuned: TunedScene, sample_rate_hz: float, max_block: int, tolerance_cents: float,
-                 damper_drag_per_s: float, switching: bool = True) -> None:  # fmt: skip
-        self.tuned = tuned
-        if tuned.scene.render.model != "auto":
-            _check_scheme(tuned.scene.render.scheme_name)
-        self.synth = Synth(tuned.scene)
-        self.synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # those it can hand to its linear model
-        self.synth.prepare(sample_rate_hz, max_block)
-        self.fs = float(sample_rate_hz)
+    def __init__(self, synth, tolerance_cents: float, damper_drag_per_s: float, switching: bool = True,
+                 frees: bool = True) -> None:  # fmt: skip
+        self.synth = synth
+        self.frees = bool(frees)
+        max_block = synth.max_block
+        self.fs = float(synth.sample_rate_hz)
         self.tolerance_cents = float(tolerance_cents)
         self.damper = float(damper_drag_per_s)
         self.switching = bool(switching)
@@ -130,7 +124,7 @@ class Voice:
         # linearised scheme, K steps per frame, so it keeps the scheme's partials exactly
         self.leapfrog = syn.scheme_name in LEAPFROG_SCHEMES
         self.modal = syn.scheme_name in MODAL_SCHEMES
-        _check_scheme(syn.scheme_name)  # a planned one
+        check_scheme(syn.scheme_name)  # a planned one
         self.K = syn.oversample
         self.A = self._transition(self.gamma, self.K)
         self.A_damped = self._transition(self.gamma_damped, self.K)
@@ -157,7 +151,7 @@ class Voice:
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
-        hp = _butterworth_highpass(self.scene.render.highpass_hz, self.fs)
+        hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
         self.has_hp = hp is not None
         self.hp = np.zeros(5) if hp is None else hp
         self.q0, self.r0 = rest_configuration(beam)
@@ -168,6 +162,44 @@ class Voice:
         self.hp_state = np.zeros((P, 2))
         self.level = np.zeros(4)
         self.buf = np.zeros((max_block, P))
+        # a free beam's linear voice may carry its rigid motion (docs/theory.md §10.5):
+        # 6 channels per pickup, the elastic displacement and velocity at its point
+        self.frame = RigidFrame(beam) if RigidBodyField.applies(self.scene) and not self.modal else None
+        if self.frame is not None:
+            self.carries = carries(self.scene.pickups)
+            pt = point_modes(beam, self.scene.pickups, self.phi, self.R0)
+            C = CHANNELS
+            cq, cv = np.zeros((C * P, M)), np.zeros((C * P, M))
+            for p, pk in enumerate(self.scene.pickups):
+                if pk.quantity == "strain":
+                    cq[C * p] = W[p]
+                else:  # displacement, velocity, rotation at the point
+                    cq[C * p : C * p + 3], cv[C * p + 3 : C * p + 6], cq[C * p + 6 : C * p + 9] = pt[p, 3:], pt[p, 3:], pt[p, :3]
+            self.raw_qc, self.raw_vc = cq, cv
+            # the Coriolis coupling of the modes in the turning frame, per unit ω along x, y, z
+            # (translational inertia: −2m Ω × v at each node, docs/theory.md §10.5)
+            mass = beam.node_mass_matrices()[:, 3, 3]
+            tr = shapes[:, 3:, :]
+            hats = np.array([[_hat(self.R0[j].T[:, a]) for a in range(3)] for j in range(beam.nodes)])  # (n, 3, 3, 3)
+            self.coriolis = 2.0 * np.einsum("j,jci,jacd,jdk->aik", mass, tr, hats, tr)
+            self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
+            self.R0p = np.zeros((P, 3, 3))
+            self.axis = np.zeros(P, np.int64)
+            self.u = np.zeros((P, 3))
+            for p, pk in enumerate(self.scene.pickups):
+                j, t = beam.node_index(pk.position_m)
+                qa, qb = self.q0[j], self.q0[j + 1]
+                qi = (1 - t) * qa + t * (1.0 if qa @ qb >= 0 else -1.0) * qb
+                self.R0p[p] = quat_to_matrix(qi / np.linalg.norm(qi))
+                self.axis[p], d = pk.axis_vector()
+                self.u[p] = self.R0p[p][:, self.axis[p]] if self.axis[p] >= 0 else d
+            self.xp = np.array([(1 - t) * self.r0[j] + t * self.r0[j + 1]
+                                for j, t in (beam.node_index(pk.position_m) for pk in self.scene.pickups)])  # fmt: skip
+            self.codes = np.ascontiguousarray(codes[:, 0], dtype=np.int64)
+            self.comp = np.zeros((max_block, C * P))
+            self.comp_hist = np.zeros((self.taps_len - 1, C * P))
+            self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
+            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((C * P, 2))  # (the kernels flush it)
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
         self._compile()
@@ -181,11 +213,18 @@ class Voice:
                              np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
         dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
+        if self.frame is not None:
+            anchor = np.zeros(ANCHOR_LEN)
+            anchor[AXIS + 2] = 1.0
+            carried_block(q, v, self.A, self.wq_c, self.wv_c, 1, self.comp, self.buf, 0, self.K, anchor, self.cref.copy(),
+                          self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt,
+                          self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
+                          np.zeros_like(self.hp_idle), self.rot)  # fmt: skip
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
         self.mode = FREE
-        self.synth.reset()
+        self.synth._reset_run()
         self.qm[:] = 0.0
         self.vm[:] = 0.0
         self.hp_state[:] = 0.0
@@ -196,6 +235,10 @@ class Voice:
         self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
+        self.carried = False  # a linear voice carrying the rigid motion (§10.5)
+        self._split = None  # the split of the last check (its state: the hand-off's)
+        self.lin_frames = 0  # the synth's frame clock of a linear voice's next frame
+        self.rigid_energy = 0.0  # J, at the anchor
 
     @property
     def sounding(self) -> bool:
@@ -207,17 +250,18 @@ class Voice:
         ex = [scaled_excitation(e, gain) for e in self.base_excitations]
         syn = self.synth
         if self.mode == FREE:
-            syn.reset()
+            syn._reset_run()
             syn.set_excitations(ex)
         else:
-            state = syn.get_state() if self.mode == NONLINEAR else self._nonlinear_state()
+            state = syn._run_state() if self.mode == NONLINEAR else self._nonlinear_state()
             syn.set_excitations(ex)
             n_h = len(syn.scene.hammers)
             state["rigid"][-1] -= int(np.asarray(state["scheme"]["step_count"]))  # onto the restarted clock
             state["scheme"]["step_count"] = np.array(0)
             state["scheme"]["hammer_state"] = np.zeros((n_h, 3))
             state["frames"], state["live"] = 0, []
-            syn.set_state(state)
+            syn._set_run_state(state)
+        self.carried = False
         syn.set_extra_drag(0.0)
         syn.refresh_rigid()  # the rigid field of the carried-over momentum (a no-op from rest)
         self.released = False
@@ -236,8 +280,127 @@ class Voice:
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames, r = divmod(self.shift_steps, self.K)
-            self.A_mixed = self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
+            self.damper_frames = self.shift_steps // self.K
+            self.A_mixed = self._mixed()
+            if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
+                self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
+
+    def _drag_now(self) -> float:
+        """The air drag α (1/s) acting now: the beam's, plus the damper's once released."""
+        return self.scene.beam.loss_coefficients[0] + (self.damper if self.released else 0.0)
+
+    def _reanchor(self, step: int, decay_per_step: float) -> None:
+        """Move the carried rigid motion and the removed field to ``step``; a new decay
+        from there on (the damper)."""
+        a = self.anchor
+        e = decay_sum(step - a[S_], a[A_BEFORE], a[A_AFTER])[0]
+        w, *centre_velocity = pose_at(float(step), a, self.rot)
+        a[S_], a[A_BEFORE], a[A_AFTER], a[OMEGA] = step, a[A_AFTER], decay_per_step, w
+        a[CENTRE : CENTRE + 6] = centre_velocity
+        a[ROT:] = self.rot.ravel()
+        self.rigid_energy *= e * e
+        self.cref[:] = self._ref_at(step)
+        self.cref_decay[:] = self.cref_decay[1], decay_per_step
+
+    def _ref_at(self, step: int) -> np.ndarray:
+        """The removed rigid field ``(v, d, s)`` moved to ``step`` (``RigidBodyField.rebase``)."""
+        P = len(self.scene.pickups)
+        ref = self.cref.copy()
+        er, sr = decay_sum(step - ref[2 * P], self.cref_decay[0], self.cref_decay[1])
+        ref[P : 2 * P] += self.dt * sr * ref[:P]
+        ref[:P] *= er
+        ref[2 * P] = step
+        return ref
+
+    def _mixed(self) -> np.ndarray:
+        """The transition of the frame in which a linear voice's damper starts."""
+        r = self.shift_steps % self.K
+        return self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
+
+    # ------------------------------------------------- a Synth's own run (auto)
+    def start(self) -> None:
+        """Begin the nonlinear run of the synth's own scene as it is (an auto Synth's
+        reset: its excitations, no strike)."""
+        self.mode = NONLINEAR
+        self.hold = 0
+
+    def to_nonlinear(self) -> None:
+        """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
+        auto Synth before a live event or a state change; docs/instrument.md)."""
+        if self.mode != LINEAR:
+            return
+        self.synth._set_run_state(self._nonlinear_state())
+        self.mode = NONLINEAR
+        self.hold = 0
+        self.carried = False
+        self.damper_frames = None
+
+    def process_run(self, n_frames: int, out: np.ndarray) -> None:
+        """``n_frames`` of an auto Synth's run into ``out`` (blocks of its ``max_block``);
+        a queued live strike maps a linear run back at the frame it starts in (a fixed
+        frame: the output does not depend on the blocks)."""
+        syn, done = self.synth, 0
+        while done < n_frames:
+            m = min(syn.max_block, n_frames - done)
+            if self.mode != NONLINEAR and syn._pending:
+                due = math.floor(syn._pending[0][0] * syn.sample_rate_hz) - syn._out_frames
+                if due <= 0:
+                    self.to_nonlinear()
+                else:
+                    m = min(m, due)
+            out[done : done + m] = self.process(m, syn._out_frames)
+            syn._out_frames += m
+            done += m
+
+    def set_drag(self, alpha_per_s: float) -> None:
+        """An auto Synth's extra drag (1/s) from now on, on a nonlinear run: the linear
+        voice it may hand off to decays with it too."""
+        self.damper = float(alpha_per_s)
+        self.gamma_damped = self.gamma + 0.5 * self.damper
+        self.A_damped = self._transition(self.gamma_damped, self.K)
+        self.released = self.damper > 0.0
+
+    #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
+    STATE = ("mode", "qm", "vm", "hp_state", "level", "peak", "energy", "hold", "released", "damper_frames", "damper",
+             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive")  # fmt: skip
+
+    def get_state(self) -> dict:
+        """The voice's own state (copies)."""
+        out = {}
+        for k in self.STATE:
+            x = getattr(self, k, None)
+            out[k] = x.copy() if isinstance(x, (np.ndarray, dict)) else x
+        return out
+
+    def check_state(self, state, field: str = "state.voice") -> None:
+        """Refuse (``ParameterError`` naming the key) a voice state :meth:`set_state`
+        could not restore; changes nothing."""
+        if not isinstance(state, dict) or sorted(state) != sorted(self.STATE):
+            raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
+        if state["mode"] not in (NONLINEAR, LINEAR):
+            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r} or {LINEAR!r}")
+        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
+            ref = getattr(self, k, None)
+            if ref is None:
+                continue
+            a = state[k]
+            if not isinstance(a, np.ndarray) or a.shape != ref.shape or not np.all(np.isfinite(a)):
+                raise ParameterError(f"{field}.{k}", getattr(a, "shape", type(a).__name__), f"finite floats of shape {ref.shape}")
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (checked first by the caller: :meth:`check_state`)."""
+        for k in self.STATE:
+            x = state[k]
+            if isinstance(x, np.ndarray) and getattr(self, k, None) is not None:
+                getattr(self, k)[:] = x
+            elif isinstance(x, (np.ndarray, dict)):
+                setattr(self, k, x.copy())
+            else:
+                setattr(self, k, x)
+        self.set_drag(self.damper)
+        self.released = bool(state["released"])
+        if self.damper_frames is not None:
+            self.A_mixed = self._mixed()
 
     def fade_out(self, ramp_frames: int) -> None:
         """Stolen: a linear fade to silence over ``ramp_frames``, then free."""
@@ -247,16 +410,13 @@ class Voice:
     # -------------------------------------------------------------- state maps
     def _modal_from_synth(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the synth's state now (log map; ``exact``: with dτ⁻¹)."""
-        st = self.synth.get_state()["scheme"]
+        st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
             return st["qm"][:M].copy(), st["vm"][:M].copy()
         q, r, xi = st["q"], st["r"], st["xi"]
-        rel = _qmul(_conj(self.q0), q)
-        rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
-        p = np.einsum("jba,jb->ja", self.R0, r - self.r0)  # R0ᵀ (r − r0)
-        w = 2.0 * rel[:, 1:] / rel[:, :1]
-        delta = np.hstack([w, p - 0.5 * np.cross(w, p)])
+        delta = np.empty((len(q), 6))
+        rest_log(q, r, self.q0, self.r0, delta)
         if exact:
             D = np.empty((len(delta), 6, 6))
             dcayinv_rows(delta, D)
@@ -292,48 +452,57 @@ class Voice:
         g = self._gamma_now()
         beam = self.scene.beam
         n = beam.nodes
-        state = self.synth.get_state()
+        state = self.synth._run_state()
         if self.modal:
             M = len(self.omega)
             for key, x in (("qm", qm), ("vm", vm)):
                 state["scheme"][key][:] = 0.0
                 state["scheme"][key][:M] = x
         else:
-            state["scheme"].update(self._configuration(qm, vm))
+            state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
         # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
         L = self.taps_len
-        hist = np.zeros((L - 1, len(self.scene.pickups)))
-        modal_history(qm, vm, self._transition(g, -1), self.raw_q, self.raw_v, hist)
+        P = len(self.scene.pickups)
+        hist = np.zeros((L - 1, P))
+        back = self._transition(g, -1)
+        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
+            S = self.lin_frames * self.K
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
+            carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
+                           self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
+            rigid = self._ref_at(S)  # the removed field, at the synth's step
+        else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
+            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
         state["pickup_prev"] = self.vel_w @ vm
-        # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-        P = len(self.scene.pickups)
-        state["rigid"][:P] = self.rigid_w @ vm
-        state["rigid"][P : 2 * P] = self.rigid_w @ qm
-        state["rigid"][2 * P] = int(np.asarray(state["scheme"]["step_count"]))
+        state["rigid"][:] = rigid
+        # on the synth's clock as if it had run on: frame lin_frames (a re-strike restarts it)
+        state["frames"] = self.lin_frames
+        state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
+        state["rigid"][2 * P] = self.lin_frames * self.K
         return state
 
-    def _configuration(self, qm: np.ndarray, vm: np.ndarray) -> dict:
+    def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
+        w, c0, c1, c2, v0, v1, v2 = pose_at(float(self.lin_frames * self.K), self.anchor, self.rot)
+        R = self.rot.copy()
+        omega = w / self.dt * self.anchor[AXIS : AXIS + 3]
+        p = np.array([c0, c1, c2]) - R @ self.frame.c0
+        pdot = np.array([v0, v1, v2]) / self.dt - np.cross(omega, R @ self.frame.c0)
+        return R, p, np.concatenate([R.T @ omega, R.T @ pdot])
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
         """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
-        map, docs/theory.md §10.2); ``vm`` in the scheme's own (half-step) sense."""
+        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
+        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
         beam = self.scene.beam
         n = beam.nodes
-
-        def config(qmod, vmod):
-            delta = (self.phi @ qmod).reshape(n, 6)
-            dd = (self.phi @ vmod).reshape(n, 6)
-            t = _cay_rows(delta)
-            qq = _qmul(self.q0, t[:, :4])
-            rr = self.r0 + np.einsum("jab,jb->ja", self.R0, t[:, 4:])
-            return delta, dd, qq, rr
-
-        delta, dd, qq, rr = config(qm, vm)
-        D = np.empty((n, 6, 6))
-        dcayinv_rows(delta, D)
-        xi = np.linalg.solve(D, dd[:, :, None])[:, :, 0]
+        rows = lambda x: (self.phi @ x).reshape(n, 6)
+        qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
         q_prev, v_prev = self._advance_modal(qm, vm, -1)
-        _, _, qp, rp = config(q_prev, v_prev)
+        qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
         if self.planar:  # in-plane to round-off: make it exactly so
             for a in (qq, qp):
                 a[:, 1:3] = 0.0
@@ -344,37 +513,98 @@ class Voice:
         compute_strains(qp, rp, beam.strain_map_code, sp)
         return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
-    def _to_linear(self) -> None:
-        qm, vm = self._modal_from_synth(exact=True)
+    def _to_linear(self) -> bool:
+        """Hand the voice to the linear model; False (it stays nonlinear) for a spinning
+        free beam whose rigid motion the linear voice cannot carry exactly (§10.5)."""
+        syn = self.synth
+        st = syn._run_state()
+        split = None
+        if self.frame is not None:
+            s = st["scheme"]
+            split = self._split if self._split is not None else self.frame.split(s["q"], s["r"], s["xi"])
+            alpha = self._drag_now()
+            w = float(np.linalg.norm(split.omega))
+            turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
+            if turn <= SPIN_RAD:
+                split = None
+            elif not self.carries or split.misalignment * turn > SPIN_RAD:
+                return False
+        if split is None:
+            qm, vm = self._modal_from_synth(exact=True)
+        else:
+            qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
+            qm[~self.elastic] = vm[~self.elastic] = 0.0
+            step = int(np.asarray(st["scheme"]["step_count"]))
+            self.anchor[:] = anchor_array(split, step, alpha * self.dt, self.dt)
+            self.cref[:] = st["rigid"]
+            self.cref_decay[:] = alpha * self.dt
+            self.rigid_energy = split.energy_j
+        self.lin_frames = syn._frames  # the run's own clock
+        self.carried = split is not None
         self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
-        self.hp_state[:] = self.synth.get_state()["highpass"]
+        self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
-        self.level[1] = self.peak * 10 ** (-FREE_DB / 10)
+        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees else -1.0  # (-1: never below)
         self.mode = LINEAR
+        return True
 
     # ----------------------------------------------------------------- process
     def shift_cents(self) -> float:
         """Estimated amplitude-dependent shift (cents) of the current state, as the
         planner estimates a scene's (docs/theory.md §12.2): the largest modal amplitude
-        times its mode's largest displacement."""
-        qm, vm = self._modal_from_synth(exact=False)
+        times its mode's largest displacement. A free beam's elastic part is measured
+        in the frame that moves with it (§10.5; about rest, a turned beam's log map is
+        far from its elastic motion), its energy is the elastic plus the rigid one, and
+        its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
+        ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
+        self._split = None
+        if self.frame is not None:
+            s = self.synth._run_state()["scheme"]
+            self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
+            qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
+            qm[~el] = vm[~el] = 0.0
+            rigid = sp.energy_j
+            spin_cents = self._spin_cents(sp)
+        else:
+            qm, vm = self._modal_from_synth(exact=False)
+            rigid = spin_cents = 0.0
         amp = np.sqrt(qm[el] ** 2 + (vm[el] / self.omega[el]) ** 2) * self.peak_shape[el]
-        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2))
+        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2)) + rigid
         self.peak = max(self.peak, self.energy)
-        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0)))
+        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0))) + spin_cents
+
+    def _spin_cents(self, sp) -> float:
+        """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
+        ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
+        order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic
+        coupling; a degenerate pair it couples: infinite, no hand-off)."""
+        el = self.elastic
+        w = float(np.linalg.norm(sp.omega))
+        if w == 0.0:
+            return 0.0
+        centrifugal = 2.0 * (w / self.omega[el].min(initial=math.inf)) ** 2
+        G = np.einsum("a,aik->ik", sp.R.T @ sp.omega, self.coriolis)[np.ix_(el, el)]
+        w2 = self.omega2[el]
+        gap = np.abs(w2[:, None] - w2[None, :])
+        G2 = G * G
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(G2 > (1e-9 * w) ** 2, G2 / (2.0 * gap), 0.0)  # (round-off couplings: none)
+        np.fill_diagonal(c, 0.0)
+        rel = centrifugal + float(c.sum(axis=1).max(initial=0.0))
+        return 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
 
     def _check(self) -> None:
         """At a hop boundary: hand a quiet nonlinear voice to the linear model."""
         syn = self.synth
-        done = syn.frames_done / self.fs > self.excitation_end_s
+        done = syn._frames / self.fs > max(self.excitation_end_s, syn._pushing_until_s())
         if done and syn.scene.hammers:
-            done = bool(np.all(syn.get_state()["scheme"]["hammer_state"][:, 2] == 2))
+            done = bool(np.all(syn._run_state()["scheme"]["hammer_state"][:, 2] == 2))
         shift = self.shift_cents()
         self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             self._to_linear()
-        elif done and self.energy < self.peak * 10 ** (-FREE_DB / 10):
+        elif done and self.frees and self.energy < self.peak * 10 ** (-FREE_DB / 10):
             self.reset_to_free()  # a voice kept nonlinear is freed all the same
 
     def process(self, n: int, frame0: int) -> np.ndarray:
@@ -393,7 +623,7 @@ class Voice:
                     self._linear(out[done:], frame0 + done)
                     break
                 m = min(n - done, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)
-                self.synth.process(m, out=out[done : done + m])
+                self.synth._advance(m, out[done : done + m])
                 alive[NONLINEAR] += m
                 done += m
                 if (frame0 + done) % HOP_FRAMES == 0:
@@ -412,16 +642,32 @@ class Voice:
                 A, m = self.A, min(n - done, wait)
             else:  # the frame in which the damper starts (docs/instrument.md)
                 A, m = self.A_mixed, 1
-            k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
-                                     self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
-            self.energy = self.level[2]
-            self.frames_alive[LINEAR] += m if k < 0 else k
-            if k >= 0:
+            if self.carried:
+                k = self._carried(A, m, out[done : done + m], frame0 + done)
+            else:
+                k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
+                                         self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
+                self.energy = self.level[2]
+            self.frames_alive[LINEAR] += m if k < 0 or not self.frees else k
+            self.lin_frames += m
+            if k >= 0 and self.frees:
                 out[done + m :] = 0.0
                 self.reset_to_free()
                 return
             self.damper_frames = None if wait is None or wait == 0 else wait - m
             done += m
+
+    def _carried(self, A: np.ndarray, m: int, out: np.ndarray, frame0: int) -> int:
+        """``m`` frames of a linear voice carrying the rigid motion (§10.5), one kernel
+        call: freed when the elastic and the rigid energy together are below the free
+        level (``_carried_kernels.carried_block``)."""
+        S = self.lin_frames * self.K - self.shift_steps  # the modal state's step
+        k = carried_block(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, out, S, self.K, self.anchor,
+                          self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
+                          self.dt, self.omega2, self.level, self.rigid_energy, self.peak * 10 ** (-FREE_DB / 10),
+                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.hp_idle, self.rot)  # fmt: skip
+        self.energy = self.level[2] + self.level[3]
+        return k
 
     def _apply_gain(self, out: np.ndarray) -> None:
         n = out.shape[0]
