@@ -30,15 +30,26 @@ def add_spatial_momentum(out, w, q, r, j, m0, m1, m2, f0, f1, f2):
 
 
 @helper
-def element_strain(q, r, j, strain_map):
-    """Local coordinates ``x = h ε_j`` of element ``j``: ``τ⁻¹(H_j⁻¹ H_{j+1})`` (Cayley)
-    or ``log(H_j⁻¹ H_{j+1})`` (exp), docs/theory.md §3 "Strain map"."""
+def relative(q, r, j):
+    """``H_j⁻¹ H_{j+1}`` of element ``j``: quaternion (``w ≥ 0``) and translation."""
     rw, rx, ry, rz = qconjmul_s(q[j, 0], q[j, 1], q[j, 2], q[j, 3], q[j + 1, 0], q[j + 1, 1], q[j + 1, 2], q[j + 1, 3])
     if rw < 0.0:
         rw, rx, ry, rz = -rw, -rx, -ry, -rz
     p0, p1, p2 = qrotT_s(
         q[j, 0], q[j, 1], q[j, 2], q[j, 3], r[j + 1, 0] - r[j, 0], r[j + 1, 1] - r[j, 1], r[j + 1, 2] - r[j, 2]
     )
+    return rw, rx, ry, rz, p0, p1, p2
+
+
+# ``element_strain`` and ``element_stress`` serve the cold paths only (rest strains, the
+# linear model, diagnostics; the step kernels have their own sweeps): compiled functions
+# of their own (``kernel``), not inlined at numba's IR level, which cost seconds of
+# compile time in every kernel that calls them.
+@kernel
+def element_strain(q, r, j, strain_map):
+    """Local coordinates ``x = h ε_j`` of element ``j``: ``τ⁻¹(H_j⁻¹ H_{j+1})`` (Cayley)
+    or ``log(H_j⁻¹ H_{j+1})`` (exp), docs/theory.md §3 "Strain map"."""
+    rw, rx, ry, rz, p0, p1, p2 = relative(q, r, j)
     if strain_map == EXP:
         return logrel_s(rw, rx, ry, rz, p0, p1, p2)
     if strain_map == MEAN:  # ½(τ⁻¹ + log): cancels the pretension's O(h²) (docs/presets.md)
@@ -58,7 +69,7 @@ def compute_strains(q, r, strain_map, out):
             out[j, k] = x[k]
 
 
-@helper
+@kernel
 def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
     """``D(hε_j)ᵀσ_j`` and ``D(−hε_j)ᵀσ_j`` of element ``j`` from ``H^n`` (§3 step 1).
 
@@ -88,18 +99,25 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s3 = Ch[3] * x3 - Ce0[3]
         s4 = Ch[4] * x4 - Ce0[4]
         s5 = Ch[5] * x5 - Ce0[5]
+    # each derivative spelled once (in the compiled code too): the Cayley one at the
+    # Cayley coordinates, the exponential one at the exp ones (for the mean chart, the
+    # chart is linear in its two parts, so is its derivative); the unused one is cheap
+    if strain_map == MEAN:
+        rw, rx, ry, rz, p0, p1, p2 = relative(q, r, j)
+        c = cayinv_s(rw, rx, ry, rz, p0, p1, p2)
+        e = logrel_s(rw, rx, ry, rz, p0, p1, p2)
+    else:
+        c = e = (x0, x1, x2, x3, x4, x5)
+    fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
+    fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
     if strain_map == EXP:
-        return dexpinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
-    if strain_map == MEAN:  # the chart is linear in its two parts, so is its derivative
-        c = element_strain(q, r, j, CAYLEY)
-        e = element_strain(q, r, j, EXP)
-        fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
-        fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
+        return fe, ge
+    if strain_map == MEAN:
         return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
                  0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5])),
                 (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
                  0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5])))  # fmt: skip
-    return dcayinvT_pair_s(x0, x1, x2, x3, x4, x5, s0, s1, s2, s3, s4, s5)
+    return fc, gc
 
 
 @kernel

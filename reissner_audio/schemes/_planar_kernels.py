@@ -250,12 +250,19 @@ def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_
 
 
 @helper
-def element_strain_p(q, r, j, strain_map):
-    """``h ε_j = h (κ3, Γ1, Γ2)`` of element ``j`` (``_discrete.element_strain``)."""
+def relative_p(q, r, j):
+    """``H_j⁻¹ H_{j+1}`` of element ``j``: rotation ``(w, z)`` with ``w ≥ 0``, translation."""
     rw, rz = qmul_p(q[0, j], -q[1, j], q[0, j + 1], q[1, j + 1])
     if rw < 0.0:
         rw, rz = -rw, -rz
     p0, p1 = qrotT_p(q[0, j], q[1, j], r[0, j + 1] - r[0, j], r[1, j + 1] - r[1, j])
+    return rw, rz, p0, p1
+
+
+@helper
+def element_strain_p(q, r, j, strain_map):
+    """``h ε_j = h (κ3, Γ1, Γ2)`` of element ``j`` (``_discrete.element_strain``)."""
+    rw, rz, p0, p1 = relative_p(q, r, j)
     if strain_map == EXP:
         return logrel_p(rw, rz, p0, p1)
     if strain_map == MEAN:  # ½(τ⁻¹ + log), docs/presets.md §7
@@ -294,9 +301,10 @@ def element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
         s2 = Ch[2] * x2 - Ce0[2]
     if strain_map == EXP:
         return dexpinvT_pair_p(x0, x1, x2, s0, s1, s2)
-    if strain_map == MEAN:
-        c = element_strain_p(q, r, j, CAYLEY)
-        e = element_strain_p(q, r, j, EXP)
+    if strain_map == MEAN:  # the two charts of the relative configuration again
+        rw, rz, p0, p1 = relative_p(q, r, j)
+        c = cayinv_p(rw, rz, p0, p1)
+        e = logrel_p(rw, rz, p0, p1)
         fc, gc = dcayinvT_pair_p(c[0], c[1], c[2], s0, s1, s2)
         fe, ge = dexpinvT_pair_p(e[0], e[1], e[2], s0, s1, s2)
         return ((0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2])),
@@ -315,21 +323,29 @@ def store_pair(work, j, fg):
     work[W_G + 2, j] = g[2]
 
 
+@kernel
+def element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
+    """:func:`element_sweep` for the exp and mean strain maps: a compiled function of its
+    own (LLVM calls it once a step; those loops do not vectorise), so that its code is
+    not inlined into every planar step kernel at numba's (costly) IR level."""
+    for j in range(n_el):
+        store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map))
+
+
 @helper
 def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
     """§3 step 1 for every element, into ``work[W_F:W_F+3]`` and ``work[W_G:W_G+3]``.
-    One loop per (strain map, Kelvin–Voigt) case so the Cayley loops vectorise."""
-    if strain_map == EXP:
-        for j in range(n_el):
-            store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, EXP))
-    elif strain_map == MEAN:
-        for j in range(n_el):
-            store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, MEAN))
+    One loop per (strain map, Kelvin–Voigt) case so the Cayley loops vectorise; the
+    Cayley ones spell out :func:`element_stress_p` with ``strain_map = CAYLEY`` (the
+    same operations)."""
+    if strain_map != CAYLEY:
+        element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map)
     elif kv != 0.0:
         # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
         # the strains into rows W_S…, the stresses, then the strain history
         for j in range(n_el):
-            x0, x1, x2 = element_strain_p(q, r, j, CAYLEY)
+            rw, rz, p0, p1 = relative_p(q, r, j)
+            x0, x1, x2 = cayinv_p(rw, rz, p0, p1)
             work[W_S, j] = x0
             work[W_S + 1, j] = x1
             work[W_S + 2, j] = x2
@@ -345,7 +361,9 @@ def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
                 strain_prev[k, j] = work[W_S + k, j]
     else:
         for j in range(n_el):
-            store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, 0.0, CAYLEY))
+            rw, rz, p0, p1 = relative_p(q, r, j)
+            x0, x1, x2 = cayinv_p(rw, rz, p0, p1)
+            store_pair(work, j, dcayinvT_pair_p(x0, x1, x2, Ch[0] * x0 - Ce0[0], Ch[1] * x1 - Ce0[1], Ch[2] * x2 - Ce0[2]))
 
 
 # rows of the work array (each of length N+1)
@@ -485,10 +503,9 @@ def planar_advance(
                 node_force[k, j] = 0.0
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}); first guess ω = b_m/J
         #    (an offset end: b with 𝕁 and its whole solve, offset_end_p)
-        if off_l:
-            offset_end_p(xw, xv0, xv1, E2, E3, E4, 0, end_c, dt, inv_hw[0], Jw2, rhoA, ad, n_iter, W, V0, V1, RUN)
-        if off_r:
-            offset_end_p(xw, xv0, xv1, E2, E3, E4, n_el, -end_c, dt, inv_hw[n_el], Jw2, rhoA, ad, n_iter, W, V0, V1, RUN)
+        for j, off, c in ((0, off_l, end_c), (n_el, off_r, -end_c)):  # one call site: one signature
+            if off:
+                offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw[j], Jw2, rhoA, ad, n_iter, W, V0, V1, RUN)
         for j in range(lo_s, hi_s):
             o2, u0, u1 = xw[j], xv0[j], xv1[j]
             p2, p3, p4 = dcayinvT_p(-dt * o2, -dt * u0, -dt * u1, Jw2 * o2, rhoA * u0, rhoA * u1)
