@@ -273,10 +273,17 @@ def element_strain_p(q, r, j, strain_map):
 
 
 @kernel
+def element_strain_cold_p(q, r, j, strain_map):
+    """:func:`element_strain_p` compiled once, as a function of its own, for the cold
+    paths below (rest strains, diagnostics), instead of inlined into each of them."""
+    return element_strain_p(q, r, j, strain_map)
+
+
+@kernel
 def compute_strains_p(q, r, strain_map, out):
     """Write ``h ε_j`` (3 in-plane components) of every element into ``out[3, N]``."""
     for j in range(out.shape[1]):
-        x = element_strain_p(q, r, j, strain_map)
+        x = element_strain_cold_p(q, r, j, strain_map)
         for k in range(3):
             out[k, j] = x[k]
 
@@ -605,7 +612,7 @@ def planar_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
         out[k] = 0.0
     n_el = q.shape[1] - 1
     for j in range(n_el):
-        x = element_strain_p(q, r, j, strain_map)
+        x = element_strain_cold_p(q, r, j, strain_map)
         for k in range(3):
             e = x[k] / h - eps0[2 + k]
             out[0] += 0.5 * h * C[2 + k] * e * e
