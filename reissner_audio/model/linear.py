@@ -232,7 +232,7 @@ class LinearModel:
 
         def forces(nodes, x):
             q, r = q0.copy(), r0.copy()
-            t = cay_s(*x)
+            t = cay_s.py_func(*x)  # (the same operations, without loading compiled code)
             q[nodes] = _qmul_rows(q0[nodes], t[:4])
             r[nodes] = r0[nodes] + _qrot_rows(q0[nodes], t[4:])
             element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
