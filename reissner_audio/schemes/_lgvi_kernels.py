@@ -519,8 +519,8 @@ def lgvi_advance(
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
     f_row, f_col, f_sc, f_lb, f_x : (c, L), (c, L), (c, L, 2), (2, c, L, kd+1), (c, L+2kd)
         The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
-        ``_filtered_kernels.filter_solve``); all ``None`` for ``"lgvi"``: no filter (the
-        filtered branch is pruned at compile time, so ``"lgvi"`` compiles without it).
+        ``_filtered_kernels.filter_solve``); empty (``lgvi.NO_FILTER``, no chain) for
+        ``"lgvi"``: no filter (one compiled kernel for both schemes).
 
     Returns
     -------
@@ -573,7 +573,7 @@ def lgvi_advance(
                 step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
-        if f_row is None:  # "lgvi" (None arguments: numba prunes the other branch)
+        if f_row.shape[0] == 0:  # "lgvi": no filter chain
             element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
         else:  # "lgvi-filtered": the stresses filtered first
             filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x)
@@ -583,10 +583,9 @@ def lgvi_advance(
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
         #    (an offset end: with 𝕁, in offset_end below)
         bad = 0
-        if off_l:
-            bad += offset_end(work, xo, xn, 0, end_c, dt, inv_hw[0], J, ad, n_iter, dt2, h2)
-        if off_r:
-            bad += offset_end(work, xo, xn, n_el, -end_c, dt, inv_hw[n_el], J, ad, n_iter, dt2, h2)
+        for j, off, c in ((0, off_l, end_c), (n_el, off_r, -end_c)):  # one call site: one signature
+            if off:
+                bad += offset_end(work, xo, xn, j, c, dt, inv_hw[j], J, ad, n_iter, dt2, h2)
         for j in range(lo_b, hi_b):
             o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
             u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]

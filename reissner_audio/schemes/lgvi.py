@@ -10,8 +10,11 @@ from ..model._discrete import compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
-#: The kernel's stress-filter arguments when there is no filter (``"lgvi"``).
-NO_FILTER = (None, None, None, None, None)
+#: The kernel's stress-filter arguments when there is no filter (``"lgvi"``): empty
+#: arrays of the filter's types, so that "lgvi" and "lgvi-filtered" share one compiled
+#: kernel (``None`` here made numba compile the big step kernel twice).
+NO_FILTER = (np.zeros((0, 0), np.int64), np.zeros((0, 0), np.int64), np.zeros((0, 0, 2)), np.zeros((2, 0, 0, 1)),
+             np.zeros((0, 0)))  # fmt: skip
 
 
 class ExplicitLieGroupScheme(Scheme):
