@@ -2,6 +2,7 @@
 the work–precision errors converge at second order, bad arguments name their field."""
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -117,14 +118,18 @@ def test_bad_arguments_name_their_field(call, field):
 
 
 def test_bench_study_options(tmp_path, capsys):
+    # one cell each side of the explicit limit (lgvi: stable at 1.0, refused at 8.0) at
+    # one strength: what is checked below, without the default 4 × 2 grid's other cells
     code = main(["bench", PRESET, "--stability-map", "--study-seconds", "0.02", "--set", "beam.elements=2",
-                 "-o", str(tmp_path / "out")])  # fmt: skip
+                 "--omega-dt", "1.0", "8.0", "--strengths", "1e-3", "-o", str(tmp_path / "out")])  # fmt: skip
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "stability-map" in out.out and "failed" in out.out and "stable" in out.out
     assert (tmp_path / "out" / "stability_map.png").stat().st_size > 1000
-    assert (tmp_path / "out" / "stability_map.json").exists()
-    code = main(["bench", PRESET, "--work-precision", "--study-seconds", "0.05"])
+    maps = {m["scheme"]: m for m in json.loads((tmp_path / "out" / "stability_map.json").read_text())["maps"]}
+    assert [c["status"] for c in maps["lgvi"]["cells"][0]] == ["stable", "failed"]
+    assert set(maps) == {"lgvi", "intrinsic", "modal"}
+    code = main(["bench", PRESET, "--work-precision", "--study-seconds", "0.05", "--elements", "4"])  # one mesh
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "work-precision" in out.out and "intrinsic" in out.out

@@ -556,15 +556,16 @@ def lgvi_advance(
     # step 3's range, kept a select of literals (LLVM must see j ≥ 0 to vectorise)
     lo_b = 1 if bc_left == CLAMPED or off_l else 0
     hi_b = n_el if bc_right == CLAMPED or off_r else n_el + 1
-    n_loaded = 0
+    n_loaded = np.int64(0)
     if has_loads:
         for j in range(lo, hi):
             if node_loaded[j]:
                 loaded[n_loaded] = j
                 n_loaded += 1
     load_state(q, r, xi, strain_prev, work)
-    xo, xn = W_X, W_X + 6  # rows of ξ^{n−1} and of ξ^n
-    so, sn = W_S, W_S + 6  # rows of h ε^{n−1} and of h ε^n
+    # (typed int64, not literals, so the kernels they are passed to compile once)
+    xo, xn = np.int64(W_X), np.int64(W_X + 6)  # rows of ξ^{n−1} and of ξ^n
+    so, sn = np.int64(W_S), np.int64(W_S + 6)  # rows of h ε^{n−1} and of h ε^n
     fail_step, fail_node = -1, -1
     for step in range(n_steps):
         if has_loads:
