@@ -1,0 +1,75 @@
+"""Where a cold start's compile time goes: the CPU seconds of every numba compilation
+(self and inclusive of the helpers it compiles, via ``numba:compile`` events) during one
+CLI command, and each dispatcher's signatures (several = the same kernel compiled again).
+
+Run it with an empty cache to see every compilation:
+
+    NUMBA_CACHE_DIR=$(mktemp -d) PYTHONPATH=. python3 benchmarks/compile_times.py render steel-bar -o out/x.wav
+
+Prints a table (CPU time, not wall: the machine is shared) and writes
+``benchmarks/results/compile_times.json``.
+"""
+from __future__ import annotations
+
+import collections
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from numba.core import event
+
+HERE = Path(__file__).resolve().parent
+
+
+class CompileTimes(event.Listener):
+    """Self and inclusive CPU time and the signatures of every compiled dispatcher."""
+
+    def __init__(self) -> None:
+        self.stack: list[list[float]] = []
+        self.incl = collections.defaultdict(float)
+        self.self_s = collections.defaultdict(float)
+        self.sigs = collections.defaultdict(list)
+
+    def on_start(self, ev) -> None:
+        self.stack.append([time.process_time(), 0.0])
+
+    def on_end(self, ev) -> None:
+        t0, inner = self.stack.pop()
+        dt = time.process_time() - t0
+        if self.stack:
+            self.stack[-1][1] += dt
+        f = ev.data["dispatcher"].py_func
+        name = f"{f.__module__}.{f.__qualname__}"
+        self.incl[name] += dt
+        self.self_s[name] += dt - inner
+        self.sigs[name].append(str(ev.data["args"]))
+
+
+def main() -> int:
+    times = CompileTimes()
+    event.register("numba:compile", times)
+    from reissner_audio.cli.main import main as cli
+
+    c0, w0 = time.process_time(), time.perf_counter()
+    rc = cli(sys.argv[1:])
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    rows = sorted(times.self_s, key=lambda n: -times.self_s[n])
+    print(f"{'self s':>7} {'incl s':>7} {'sigs':>4}  dispatcher")
+    for n in rows:
+        print(f"{times.self_s[n]:7.2f} {times.incl[n]:7.2f} {len(times.sigs[n]):4d}  {n}")
+    total = sum(times.self_s.values())
+    print(f"compile {total:.2f} CPU s of {cpu:.2f} CPU s ({wall:.2f} s wall); load average {os.getloadavg()}")
+    (HERE / "results").mkdir(exist_ok=True)
+    record = {
+        "command": " ".join(sys.argv), "load_average": os.getloadavg(), "cpu_s": cpu, "wall_s": wall,
+        "compile_cpu_s": total,
+        "dispatchers": {n: {"self_cpu_s": times.self_s[n], "incl_cpu_s": times.incl[n], "signatures": times.sigs[n]} for n in rows},
+    }  # fmt: skip
+    (HERE / "results" / "compile_times.json").write_text(json.dumps(record, indent=2))
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
