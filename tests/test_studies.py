@@ -118,10 +118,11 @@ def test_bad_arguments_name_their_field(call, field):
 
 
 def test_bench_study_options(tmp_path, capsys):
-    # one cell each side of the explicit limit (lgvi: stable at 1.0, refused at 8.0) at
-    # one strength: what is checked below, without the default 4 × 2 grid's other cells
+    # one cell each side of the explicit limit (lgvi: stable at 1.0, refused at 8.0) at the
+    # strength where 0.02 s resolves the pitch: what is checked below, without the
+    # default 4 × 2 grid's other six cells
     code = main(["bench", PRESET, "--stability-map", "--study-seconds", "0.02", "--set", "beam.elements=2",
-                 "--omega-dt", "1.0", "8.0", "--strengths", "1e-3", "-o", str(tmp_path / "out")])  # fmt: skip
+                 "--omega-dt", "1.0", "8.0", "--strengths", "0.3", "-o", str(tmp_path / "out")])  # fmt: skip
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "stability-map" in out.out and "failed" in out.out and "stable" in out.out
