@@ -129,6 +129,7 @@ def test_bench_study_options(tmp_path, capsys):
     assert (tmp_path / "out" / "stability_map.png").stat().st_size > 1000
     maps = {m["scheme"]: m for m in json.loads((tmp_path / "out" / "stability_map.json").read_text())["maps"]}
     assert [c["status"] for c in maps["lgvi"]["cells"][0]] == ["stable", "failed"]
+    assert maps["lgvi"]["cells"][0][1]["message"].startswith("refused")  # by the stability limit
     assert set(maps) == {"lgvi", "intrinsic", "modal"}
     code = main(["bench", PRESET, "--work-precision", "--study-seconds", "0.05", "--elements", "4"])  # one mesh
     out = capsys.readouterr()
