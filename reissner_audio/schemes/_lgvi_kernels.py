@@ -549,8 +549,8 @@ def lgvi_advance(
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
     f_row, f_col, f_sc, f_lb, f_x : (c, L), (c, L), (c, L, 2), (2, c, L, kd+1), (c, L+2kd)
         The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
-        ``_filtered_kernels.filter_solve``); all ``None`` for ``"lgvi"``: no filter (the
-        filtered branch is pruned at compile time, so ``"lgvi"`` compiles without it).
+        ``_filtered_kernels.filter_solve``); empty (``lgvi.NO_FILTER``, no chain) for
+        ``"lgvi"``: no filter (one compiled kernel for both schemes).
 
     Returns
     -------
@@ -587,15 +587,16 @@ def lgvi_advance(
     # step 3's range, kept a select of literals (LLVM must see j ≥ 0 to vectorise)
     lo_b = 1 if bc_left == CLAMPED or off_l else 0
     hi_b = n_el if bc_right == CLAMPED or off_r else n_el + 1
-    n_loaded = 0
+    n_loaded = np.int64(0)
     if has_loads:
         for j in range(lo, hi):
             if node_loaded[j]:
                 loaded[n_loaded] = j
                 n_loaded += 1
     load_state(q, r, xi, strain_prev, work)
-    xo, xn = W_X, W_X + 6  # rows of ξ^{n−1} and of ξ^n
-    so, sn = W_S, W_S + 6  # rows of h ε^{n−1} and of h ε^n
+    # (typed int64, not literals, so the kernels they are passed to compile once)
+    xo, xn = np.int64(W_X), np.int64(W_X + 6)  # rows of ξ^{n−1} and of ξ^n
+    so, sn = np.int64(W_S), np.int64(W_S + 6)  # rows of h ε^{n−1} and of h ε^n
     fail_step, fail_node = -1, -1
     for step in range(n_steps):
         if has_loads:
@@ -604,7 +605,7 @@ def lgvi_advance(
                 step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
-        if f_row is None:  # "lgvi" (None arguments: numba prunes the other branch)
+        if f_row.shape[0] == 0:  # "lgvi": no filter chain
             element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl)
         else:  # "lgvi-filtered": the stresses filtered first
             filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x)
@@ -614,10 +615,9 @@ def lgvi_advance(
         # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
         #    (an offset end: with 𝕁, in offset_end below)
         bad = 0
-        if off_l:
-            bad += offset_end(work, xo, xn, 0, end_c, dt, inv_hw[0], J, ad, n_iter, dt2, h2)
-        if off_r:
-            bad += offset_end(work, xo, xn, n_el, -end_c, dt, inv_hw[n_el], J, ad, n_iter, dt2, h2)
+        for j, off, c in ((0, off_l, end_c), (n_el, off_r, -end_c)):  # one call site: one signature
+            if off:
+                bad += offset_end(work, xo, xn, j, c, dt, inv_hw[j], J, ad, n_iter, dt2, h2)
         for j in range(lo_b, hi_b):
             o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
             u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
