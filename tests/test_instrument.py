@@ -226,3 +226,25 @@ def test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would():
     a = _play(_instrument(CENTRE, threads=1), 12000, ev)
     b = _play(_instrument(CENTRE, threads=1, switching=False), 12000, ev)
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -60
+
+
+def test_the_bank_steps_linear_voices_bit_for_bit_as_each_voice_alone():
+    """The packed kernel of every linear voice (engine/voice_bank.py) against each
+    voice's own kernel (Voice.process), through a damper that starts mid-block."""
+    a, b = _instrument(threads=1), _instrument(threads=1)
+    for inst in (a, b):
+        _play(inst, 1024, [(0, "note_on", (81, 127)), (0, "note_on", (86, 100))])
+    vb = [b._voices[n] for n in (81, 86)]
+    assert all(v.mode == "linear" for v in [a._voices[81], a._voices[86]] + vb)
+    rng = np.random.default_rng(5)
+    ya = _play(a, 6000, [(1001, "note_off", (81,))], block=iter(list(rng.integers(1, 256, 200))))
+    yb = np.zeros_like(ya)
+    for start in range(0, 6000, 200):  # each voice alone, summed in note order
+        if start == 1000:
+            yb[1000:1001] = vb[0].process(1, 1024 + 1000) + vb[1].process(1, 1024 + 1000)
+            vb[0].release()
+            yb[1001:1200] = vb[0].process(199, 1024 + 1001) + vb[1].process(199, 1024 + 1001)
+            continue
+        yb[start : start + 200] = vb[0].process(200, 1024 + start) + vb[1].process(200, 1024 + start)
+    assert np.abs(ya).max() > 0 and vb[0].released
+    assert np.array_equal(ya, yb)

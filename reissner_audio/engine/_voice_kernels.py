@@ -3,7 +3,7 @@ below the output's passband, each stepped exactly at the output rate, heard thro
 precomputed modal pickup weights, then the output high-pass. Array-only."""
 from __future__ import annotations
 
-from .._numba import kernel
+from .._numba import helper, kernel
 from ..model.lie import dcayinvT_s
 
 
@@ -109,3 +109,183 @@ def modal_history(q, v, A1, wq, wv, hist):
             ak, bk = a[k], b[k]
             a[k] = A1[k, 0, 0] * ak + A1[k, 0, 1] * bk
             b[k] = A1[k, 1, 0] * ak + A1[k, 1, 1] * bk
+
+
+@helper
+def _gain_ramp(out, n, gain, step, target):
+    """Multiply ``out[:n]`` frame by frame by a gain moving ``step`` per frame towards
+    ``target`` (clipped there); return the gain after the last frame."""
+    if gain == 1.0 and target == 1.0:
+        return gain
+    for i in range(n):
+        if gain < target:
+            gain = min(target, gain + step)
+        elif gain > target:
+            gain = max(target, gain - step)
+        for p in range(out.shape[1]):
+            out[i, p] *= gain
+    return gain
+
+
+@kernel
+def gain_ramp(out, n, gain, step, target):
+    """:func:`_gain_ramp` (a stolen voice's fade, a re-struck one's return): the gain
+    after ``out[:n]``. Frame by frame, so any block partition gives the same bits."""
+    return _gain_ramp(out, n, gain, step, target)
+
+
+@helper
+def _bank_check(s, M, q, v, omega2, level, hp_state):
+    """The linear voice's check on the grid (as :func:`linear_voice_advance`): flush the
+    modes below the flush energy, the energy into ``level[s, 2]``; True if it is free."""
+    total = 0.0
+    for k in range(M):
+        e = 0.5 * (v[s, k] * v[s, k] + omega2[s, k] * q[s, k] * q[s, k])
+        if e < level[s, 0]:
+            q[s, k] = 0.0
+            v[s, k] = 0.0
+        total += e
+    level[s, 2] = total
+    for p in range(hp_state.shape[1]):
+        for c in range(2):
+            if abs(hp_state[s, p, c]) < 1e-200:
+                hp_state[s, p, c] = 0.0
+    return total < level[s, 1] or total == 0.0
+
+
+@helper
+def _step_record(q, v, A4, M, n, Q, V):
+    """``Q[k, j], V[k, j]``: mode ``k`` at frame ``j < n``, then stepped by the rows
+    ``A4 (4, ≥ M)``; ``q, v`` left at frame ``n``. Four modes at a time, frames inner
+    (four independent recursions in flight; each mode's arithmetic unchanged)."""
+    a00, a01, a10, a11 = A4[0], A4[1], A4[2], A4[3]
+    k = 0
+    while k + 4 <= M:
+        q0, q1, q2, q3 = q[k], q[k + 1], q[k + 2], q[k + 3]
+        v0, v1, v2, v3 = v[k], v[k + 1], v[k + 2], v[k + 3]
+        b0, b1, b2, b3 = a00[k], a00[k + 1], a00[k + 2], a00[k + 3]
+        c0, c1, c2, c3 = a01[k], a01[k + 1], a01[k + 2], a01[k + 3]
+        d0, d1, d2, d3 = a10[k], a10[k + 1], a10[k + 2], a10[k + 3]
+        e0, e1, e2, e3 = a11[k], a11[k + 1], a11[k + 2], a11[k + 3]
+        Q0, Q1, Q2, Q3, V0, V1, V2, V3 = Q[k], Q[k + 1], Q[k + 2], Q[k + 3], V[k], V[k + 1], V[k + 2], V[k + 3]
+        for j in range(n):
+            Q0[j], Q1[j], Q2[j], Q3[j] = q0, q1, q2, q3
+            V0[j], V1[j], V2[j], V3[j] = v0, v1, v2, v3
+            q0, v0 = b0 * q0 + c0 * v0, d0 * q0 + e0 * v0
+            q1, v1 = b1 * q1 + c1 * v1, d1 * q1 + e1 * v1
+            q2, v2 = b2 * q2 + c2 * v2, d2 * q2 + e2 * v2
+            q3, v3 = b3 * q3 + c3 * v3, d3 * q3 + e3 * v3
+        q[k], q[k + 1], q[k + 2], q[k + 3] = q0, q1, q2, q3
+        v[k], v[k + 1], v[k + 2], v[k + 3] = v0, v1, v2, v3
+        k += 4
+    while k < M:
+        qk, vk = q[k], v[k]
+        b, c, d, e = a00[k], a01[k], a10[k], a11[k]
+        Qk, Vk = Q[k], V[k]
+        for j in range(n):
+            Qk[j], Vk[j] = qk, vk
+            qk, vk = b * qk + c * vk, d * qk + e * vk
+        q[k], v[k] = qk, vk
+        k += 1
+
+
+@kernel
+def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, q, v, A, wq, wv, omega2, hp, has_hp,
+                        hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
+    """Advance the linear voices ``slots[:n_slots]`` of a bank ``n`` output frames, each
+    into ``bufs[slot, :n]``: the same arithmetic, bit for bit, as
+    :func:`linear_voice_advance` per voice (then :func:`_gain_ramp`), reorganised so
+    that the compiler vectorises it across modes (the step) and across frames (the
+    pickups' sums, each still summed over the modes in order; four mode recursions in
+    flight in the step, :func:`_step_record`). Returns how many voices
+    fell free (``freed[slot] = 1``: below the free level, or faded out).
+
+    Per slot ``s``: ``n_modes[s]`` modes; ``q, v (S, Mx)``; ``A (S, 3, 4, Mx)`` the
+    undamped, damped and mixed one-frame transitions (rows a00, a01, a10, a11);
+    ``wq, wv (S, P, Mx)``; ``hp (S, 5)``, ``has_hp (S,)``, ``hp_state (S, P, 2)``;
+    ``level (S, 4)`` as in :func:`linear_voice_advance`; ``damper_wait (S,)`` frames
+    until the damper starts (−1: none pending; its first frame takes the mixed
+    transition), ``released (S,)``; ``gain (S, 3)`` (gain, step, target);
+    ``lin_frames (S,)`` linear frames counted. Scratch ``Q, V (Mx, ≥ n)``, ``Y (≥ n,)``.
+    """
+    P = wq.shape[1]
+    n_freed = 0
+    for a in range(n_slots):
+        s = slots[a]
+        M = n_modes[s]
+        out = bufs[s]
+        i = 0
+        gone = False
+        while i < n:
+            f = frame0 + i
+            if f % check_every == 0 and _bank_check(s, M, q, v, omega2, level, hp_state):
+                for j in range(i, n):
+                    for p in range(P):
+                        out[j, p] = 0.0
+                for p in range(P):
+                    hp_state[s, p, 0] = 0.0
+                    hp_state[s, p, 1] = 0.0
+                for k in range(M):
+                    q[s, k] = 0.0
+                    v[s, k] = 0.0
+                gone = True
+                break
+            c = min(n - i, check_every - f % check_every)
+            w = damper_wait[s]
+            if w > 0:
+                c = min(c, w)
+                which = 0
+            elif w == 0:
+                c = 1
+                which = 2
+            else:
+                which = 1 if released[s] else 0
+            _step_record(q[s], v[s], A[s, which], M, c, Q, V)
+            b0, b1, b2, a1, a2 = hp[s, 0], hp[s, 1], hp[s, 2], hp[s, 3], hp[s, 4]
+            for p in range(P):
+                for j in range(c):
+                    Y[j] = 0.0
+                for k in range(M):  # the modes in order: the sum of linear_voice_advance (vectorised over frames)
+                    cq, cv = wq[s, p, k], wv[s, p, k]
+                    Qk, Vk = Q[k], V[k]
+                    for j in range(c):
+                        Y[j] += cq * Qk[j] + cv * Vk[j]
+                if has_hp[s]:
+                    h0, h1 = hp_state[s, p, 0], hp_state[s, p, 1]
+                    for j in range(c):
+                        u = Y[j]
+                        y = b0 * u + h0
+                        h0 = b1 * u - a1 * y + h1
+                        h1 = b2 * u - a2 * y
+                        out[i + j, p] = y
+                    hp_state[s, p, 0], hp_state[s, p, 1] = h0, h1
+                else:
+                    for j in range(c):
+                        out[i + j, p] = Y[j]
+            if w >= 0:
+                damper_wait[s] = w - c if w > 0 else -1
+            i += c
+        lin_frames[s] += i
+        if gone:
+            freed[s] = 1
+            n_freed += 1
+            continue
+        g = _gain_ramp(out, n, gain[s, 0], gain[s, 1], gain[s, 2])
+        gain[s, 0] = g
+        if g == 0.0 and gain[s, 2] == 0.0:
+            freed[s] = 1
+            n_freed += 1
+    return n_freed
+
+
+@kernel
+def mix_in_order(bufs, order, n_order, n, out):
+    """``out[:n] = Σ bufs[order[a], :n]`` summed in the order given (from 0)."""
+    for i in range(n):
+        for p in range(out.shape[1]):
+            out[i, p] = 0.0
+    for a in range(n_order):
+        b = bufs[order[a]]
+        for i in range(n):
+            for p in range(out.shape[1]):
+                out[i, p] += b[i, p]

@@ -32,7 +32,9 @@ import numpy as np
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
-from .voice import FREE, NONLINEAR, Voice
+from ._voice_kernels import gain_ramp
+from .voice import FREE, HOP_FRAMES, LINEAR, NONLINEAR, Voice
+from .voice_bank import LinearBank
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -111,6 +113,11 @@ class Instrument:
         self.sample_rate_hz = float(fs)
         self.max_block = int(max_block)
         self._voices: dict[int, Voice] = {}
+        self._bank = LinearBank(self.n_channels, self.max_block)
+        self._bank.advance(0, 0, HOP_FRAMES)  # compile (or load) the kernels now
+        self._bank.mix(0, np.zeros((1, self.n_channels)))
+        gain_ramp(np.zeros((1, self.n_channels)), 0, 1.0, 0.0, 1.0)
+        self._heavy: list[Voice] = []  # the nonlinear voices, in note order
         self._out = np.zeros((self.max_block, self.n_channels))
         if self._pool is None and self.threads > 1:
             self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="reissner-voice")
@@ -123,6 +130,8 @@ class Instrument:
         for v in self._voices.values():
             v.reset()
             v.frames_alive = {k: 0 for k in v.frames_alive}
+        self._bank.reset()
+        self._members()
         self._frames = 0
         self._events: list = []
         self._seq = 0
@@ -170,6 +179,7 @@ class Instrument:
             v = Voice(tuned, self.sample_rate_hz, self.max_block, self._scene.render.tolerance_cents,
                       self.settings.damper_drag_per_s, self.switching)  # fmt: skip
             self._evict()
+            self._bank.attach(v)
             self._voices[note] = v
         return v
 
@@ -181,7 +191,7 @@ class Instrument:
     def _evict(self) -> None:
         idle = [n for n, v in self._voices.items() if not v.sounding]
         while len(self._voices) >= CACHE_VOICES + self.max_voices and idle:
-            del self._voices[idle.pop(0)]
+            self._bank.detach(self._voices.pop(idle.pop(0)))
 
     # ------------------------------------------------------------------ events
     def _queue(self, offset_frames: int, kind: str, *args) -> None:
@@ -223,32 +233,49 @@ class Instrument:
             if not v.sounding or note in self._stolen:
                 self._stolen.discard(note)
                 self._make_room(note)
+            if v.mode == LINEAR:
+                self._bank.leave(v)
             v.strike(self.settings.velocity_gain(velocity))
         elif kind == "off":
             (note,) = args
             self._held.discard(note)
             v = self._voices.get(note)
             if v is not None and not self._sustain:
-                v.release()
+                self._release(v)
         elif kind == "sustain":
             (self._sustain,) = args
             if not self._sustain:
                 for n, v in self._voices.items():
                     if n not in self._held:
-                        v.release()
+                        self._release(v)
         elif kind == "all_off":
             self._held.clear()
             self._sustain = False
             for v in self._voices.values():
-                v.release()
+                self._release(v)
+        self._members()
+
+    def _release(self, v: Voice) -> None:
+        if v.mode == LINEAR:  # the damper countdown runs in the bank
+            self._bank.leave(v)
+            v.release()
+            self._bank.enter(v)
+        else:
+            v.release()
 
     def _make_room(self, note: int) -> None:
         """Steal the quietest voice if ``voices`` notes sound already."""
         live = [n for n, v in sorted(self._voices.items()) if v.sounding and n not in self._stolen and n != note]
         if len(live) < self.max_voices:
             return
-        quietest = min(live, key=lambda n: (self._voices[n].energy, n))
-        self._voices[quietest].fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
+        quietest = min(live, key=lambda n: (self._bank.energy(self._voices[n]), n))
+        v = self._voices[quietest]
+        linear = v.mode == LINEAR
+        if linear:
+            self._bank.leave(v)
+        v.fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
+        if linear:
+            self._bank.enter(v)
         self._stolen.add(quietest)
 
     # ----------------------------------------------------------------- process
@@ -287,30 +314,43 @@ class Instrument:
             result.flags.writeable = False
         return result
 
+    def _members(self) -> None:
+        """The bank's members and the mixing order after a change of who sounds how."""
+        sounding = [v for _, v in sorted(self._voices.items()) if v.mode != FREE]
+        self._heavy = [v for v in sounding if v.mode == NONLINEAR]
+        self._bank.set_members([v for v in sounding if v.mode == LINEAR], sounding)
+
     def _segment(self, m: int, out: np.ndarray) -> None:
-        """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
-        active = [(n, v) for n, v in sorted(self._voices.items()) if v.mode != FREE]
+        """Advance every sounding voice ``m`` frames and sum them in note order: the
+        nonlinear voices each by its synth (on the workers), the linear ones all in one
+        kernel call of the bank (here, meanwhile)."""
         f0 = self._frames
-        heavy = [v for _, v in active if v.mode == NONLINEAR]
-        if self._pool is not None and len(heavy) > 1:
-            # the nonlinear voices on the workers; the cheap linear ones here meanwhile
-            here = [v for _, v in active if v.mode != NONLINEAR] + heavy[:1]  # decided before any runs
-            futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]]
-            for v in here:
-                v.process(m, f0)
-            for f in futures:
-                f.result()
-        else:
-            for _, v in active:
-                v.process(m, f0)
-        blocks = [v.buf[:m] for _, v in active]
-        out[:] = 0.0
-        for b in blocks:
-            out += b
-        for n, v in active:
-            if not v.sounding:
-                self._stolen.discard(n)
+        heavy, bank = self._heavy, self._bank
+        futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]] if self._pool is not None else []
+        n_freed = bank.advance(m, f0, HOP_FRAMES)
+        for v in heavy[:1] if futures else heavy:
+            v.process(m, f0)
+        for f in futures:
+            f.result()
+        if out.flags.c_contiguous:
+            bank.mix(m, out)
+        else:  # a strided block of the caller's: mix in our buffer (one layout compiled)
+            bank.mix(m, self._out)
+            out[:] = self._out[:m]
         self._frames += m
+        changed = n_freed > 0
+        for v in bank.freed_voices() if n_freed else ():
+            bank.leave(v)
+            v.reset_to_free()
+        for v in heavy:
+            if v.mode == LINEAR:  # handed off in this segment
+                bank.enter(v)
+            changed = changed or v.mode != NONLINEAR
+        if changed:
+            for n, v in self._voices.items():
+                if not v.sounding:
+                    self._stolen.discard(n)
+            self._members()
 
     # -------------------------------------------------------------- reporting
     def voice_time_s(self) -> dict[str, float]:
@@ -320,6 +360,7 @@ class Instrument:
         for v in self._voices.values():
             for k, f in v.frames_alive.items():
                 tot[k] += f / self.sample_rate_hz
+            tot[LINEAR] += self._bank.linear_frames(v) / self.sample_rate_hz
         return tot
 
     def _require_prepared(self) -> None:

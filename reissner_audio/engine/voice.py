@@ -34,7 +34,7 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
-from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
+from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField
 from .synth import Synth, _butterworth_highpass
@@ -423,11 +423,7 @@ class Voice:
             done += m
 
     def _apply_gain(self, out: np.ndarray) -> None:
-        n = out.shape[0]
-        step = self.gain_step if self.gain_target > self.gain else -self.gain_step
-        g = np.clip(self.gain + step * np.arange(1, n + 1), 0.0, 1.0)
-        out *= g[:, None]
-        self.gain = float(g[-1]) if n else self.gain
+        self.gain = gain_ramp(out, out.shape[0], self.gain, self.gain_step, self.gain_target)  # frame by frame
         if self.gain == 0.0 and self.gain_target == 0.0:
             self.reset_to_free()
 
