@@ -300,6 +300,10 @@ class Instrument:
             raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
         done = 0
         end = self._frames + n_frames
+        if n_frames <= self.max_block and not (self._events and self._events[0][0] < end):
+            if n_frames:  # no event in this block: one segment
+                self._segment(n_frames, out[:n_frames])
+            done = n_frames
         while done < n_frames:
             while self._events and self._events[0][0] <= self._frames:
                 _, _, kind, args = heapq.heappop(self._events)
@@ -326,31 +330,51 @@ class Instrument:
         kernel call of the bank (here, meanwhile)."""
         f0 = self._frames
         heavy, bank = self._heavy, self._bank
+        if not heavy:  # the steady state: two kernel calls
+            n_freed = bank.advance(m, f0, HOP_FRAMES)
+            self._mix(m, out)
+            self._frames += m
+            if n_freed:
+                self._free(bank.freed_voices())
+                self._changed()
+            return
         futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]] if self._pool is not None else []
         n_freed = bank.advance(m, f0, HOP_FRAMES)
         for v in heavy[:1] if futures else heavy:
             v.process(m, f0)
         for f in futures:
             f.result()
-        if out.flags.c_contiguous:
-            bank.mix(m, out)
-        else:  # a strided block of the caller's: mix in our buffer (one layout compiled)
-            bank.mix(m, self._out)
-            out[:] = self._out[:m]
+        self._mix(m, out)
         self._frames += m
         changed = n_freed > 0
-        for v in bank.freed_voices() if n_freed else ():
-            bank.leave(v)
-            v.reset_to_free()
+        if n_freed:
+            self._free(bank.freed_voices())
         for v in heavy:
             if v.mode == LINEAR:  # handed off in this segment
                 bank.enter(v)
             changed = changed or v.mode != NONLINEAR
         if changed:
-            for n, v in self._voices.items():
-                if not v.sounding:
-                    self._stolen.discard(n)
-            self._members()
+            self._changed()
+
+    def _mix(self, m: int, out: np.ndarray) -> None:
+        if out.flags.c_contiguous:
+            self._bank.mix(m, out)
+        else:  # a strided block of the caller's: mix in our buffer (one layout compiled)
+            self._bank.mix(m, self._out)
+            out[:] = self._out[:m]
+
+    def _free(self, voices: list[Voice]) -> None:
+        """Linear voices the bank found below their free level (or faded out)."""
+        for v in voices:
+            self._bank.leave(v)
+            v.reset_to_free()
+
+    def _changed(self) -> None:
+        """A voice changed its mode in a segment: a free one is no longer stolen."""
+        for n, v in self._voices.items():
+            if not v.sounding:
+                self._stolen.discard(n)
+        self._members()
 
     # -------------------------------------------------------------- reporting
     def voice_time_s(self) -> dict[str, float]:
