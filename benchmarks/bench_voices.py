@@ -78,50 +78,68 @@ def cents(a, b):
     return 1200 * math.log2(a / b)
 
 
-def linear_voice_decay(preset: str, overrides: dict, note: int, seconds: int = 60) -> dict:
-    """One linear voice over a ``seconds`` decay (never freed; its flush on, and off):
-    real-time factor of ``Voice.process`` per 10 s window, and through the Instrument."""
-    from reissner_audio.engine._voice_kernels import linear_voice_advance
-    from reissner_audio.engine.voice import HOP_FRAMES
+#: Losses of the 60 s decay: T60 long enough that the voice still sounds after 60 s.
+DECAY_T60 = {"beam.loss.t60_low_s": 60.0, "beam.loss.t60_high_s": 30.0}
 
-    out = {}
-    for flush in (True, False):
+
+def _linear_voice(preset: str, overrides: dict, note: int, flush: bool = True):
+    """An Instrument with one voice struck at velocity 127 and run until it is linear;
+    ``flush`` False: no mode is ever zeroed (they decay into subnormal floats)."""
+    from reissner_audio.engine import voice as voice_mod
+
+    flush_db = voice_mod.FLUSH_DB
+    voice_mod.FLUSH_DB = flush_db if flush else math.inf
+    try:
         inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
         inst.prepare(FS, BLOCK)
         inst.note_on(note, 127)
         v = inst.voice(note)
         while v.mode != "linear":
             inst.process(BLOCK)
-        if not flush:
-            v.level[0] = 0.0
-        v.level[1] = -1.0  # never freed (an exactly silent voice would be)
-        buf = np.zeros((BLOCK, inst.n_channels))
-        rtf, frame = [], 0
-        for _ in range(seconds // 10):
-            t0 = time.perf_counter()
-            for _ in range(10 * FS // BLOCK):
-                linear_voice_advance(v.qm, v.vm, v.A, v.wq, v.wv, BLOCK, buf, v.hp, v.has_hp, v.hp_state, v.omega2,
-                                     v.level, frame, HOP_FRAMES)  # fmt: skip
-                frame += BLOCK
-            rtf.append(10 / (time.perf_counter() - t0))
-        tiny = sum(int(np.count_nonzero((a != 0) & (np.abs(a) < np.finfo(float).tiny))) for a in (v.qm, v.vm, v.hp_state))
-        out["linear_voice_rtf_per_10s" + ("" if flush else "_no_flush")] = rtf
-        out["linear_voice_subnormal_values_after" + ("" if flush else "_no_flush")] = tiny
-    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
-    inst.prepare(FS, BLOCK)
-    inst.note_on(note, 1)
-    v = inst.voice(note)
-    while v.mode != "linear":
-        inst.process(BLOCK)
-    t0 = time.perf_counter()
-    for _ in range(2 * FS // BLOCK):
-        v.process(BLOCK, 0)
-    out["rtf_one_linear_voice_process"] = 2 / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    for _ in range(2 * FS // BLOCK):
-        inst.process(BLOCK)
-    out["rtf_one_linear_voice_instrument"] = 2 / (time.perf_counter() - t0)
+    finally:
+        voice_mod.FLUSH_DB = flush_db
+    return inst, v
+
+
+def _rtf_windows(inst, seconds: int, window_s: int) -> list[float]:
+    buf = np.zeros((BLOCK, inst.n_channels))
+    rtf = []
+    for _ in range(seconds // window_s):
+        t0 = time.perf_counter()
+        for _ in range(window_s * FS // BLOCK):
+            inst.process(BLOCK, out=buf)
+        rtf.append(window_s / (time.perf_counter() - t0))
+    return rtf
+
+
+def _subnormal(v) -> int:
+    return sum(int(np.count_nonzero((a != 0) & (np.abs(a) < np.finfo(float).tiny))) for a in (v.qm, v.vm, v.hp_state))
+
+
+def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
+    """One linear voice through the Instrument (256-frame blocks): real-time factor per
+    10 s window over a 60 s decay (:data:`DECAY_T60`), and per 1 s window over the
+    first 5 s with the preset's losses, with the flush of docs/instrument.md and
+    without it (its upper modes decay into subnormal floats); subnormal state values
+    at the end of each."""
+    from reissner_audio.engine import voice as voice_mod
+
+    out = {}
+    inst, v = _linear_voice(preset, {**overrides, **DECAY_T60}, note)
+    out["linear_voice_rtf_per_10s"] = _rtf_windows(inst, 60, 10)
+    out["linear_voice_sounding_after_60s"] = v.mode == "linear"
+    out["linear_voice_subnormal_values_after_60s"] = _subnormal(v)
     out["linear_voice_modes"] = len(v.omega)
+    free_db = voice_mod.FREE_DB
+    voice_mod.FREE_DB = math.inf  # kept (not freed 100 dB down) for the 5 s
+    try:
+        for flush in (True, False):
+            inst, v = _linear_voice(preset, overrides, note, flush)
+            tag = "" if flush else "_no_flush"
+            out["linear_voice_rtf_per_1s_preset_losses" + tag] = _rtf_windows(inst, 5, 1)
+            out["linear_voice_subnormal_values_after_5s" + tag] = _subnormal(v)
+    finally:
+        voice_mod.FREE_DB = free_db
     return out
 
 
@@ -181,13 +199,24 @@ def bench(preset: str, overrides: dict, reference: bool) -> dict:
     return res
 
 
+def print_decay(p: str, r: dict) -> None:
+    a = r["linear_voice_rtf_per_10s"]
+    b, c = r["linear_voice_rtf_per_1s_preset_losses"], r["linear_voice_rtf_per_1s_preset_losses_no_flush"]
+    print(f"{p:<17} one linear voice ({r['linear_voice_modes']} modes) through the Instrument, per 10 s of a 60 s decay: "
+          f"{' '.join(f'{x:.0f}' for x in a)}x real time (sounding after 60 s {r['linear_voice_sounding_after_60s']}, "
+          f"{r['linear_voice_subnormal_values_after_60s']} subnormal values); preset losses, per 1 s: "
+          f"{' '.join(f'{x:.0f}' for x in b)}x ({r['linear_voice_subnormal_values_after_5s']} subnormal after 5 s), "
+          f"without the flush {' '.join(f'{x:.0f}' for x in c)}x ({r['linear_voice_subnormal_values_after_5s_no_flush']})",
+          flush=True)  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", nargs="*", default=list(BASE))
     ap.add_argument("--no-reference", action="store_true", help="skip the all-nonlinear render (slow)")
     ap.add_argument("--decay-only", action="store_true", help="only the 60 s linear-voice decay")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("-o", "--output", default=str(RESULTS / "bench_voices.json"))
+    ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
     from reissner_audio.presets.loader import parse_override
 
@@ -196,7 +225,7 @@ def main(argv=None):
     if args.decay_only:
         for p in args.presets:
             r = linear_voice_decay(p, overrides, BASE[p])
-            print(p, {k: (np.round(v, 1).tolist() if isinstance(v, list) else round(v, 1)) for k, v in r.items()}, flush=True)
+            print_decay(p, r)
             rows.append({"preset": p, **r})
         write_result({"benchmark": "voices-decay", "rows": rows}, args.output, "bench_voices.py", argv)
         return
@@ -205,16 +234,12 @@ def main(argv=None):
         rows.append(r)
         sh = r["voice_time_share"]
         print(f"{p:<17} notes {r['notes'][0]}-{r['notes'][-1]}: RTF {r['rtf_1_thread']:.2f}x (1 thread), "
-              f"{r['rtf_all_cores']:.2f}x ({r['cores']} cores; bit-identical {r['bit_identical_1_vs_all_cores']}); "
+              f"{r['rtf_all_cores']:.2f}x ({r['cores']} threads; bit-identical {r['bit_identical_1_vs_all_cores']}); "
               f"p99 block {r['p99_block_ms_1_thread']:.2f} / {r['p99_block_ms_all_cores']:.2f} ms of {r['block_budget_ms']:.2f}; "
               f"voice-time nonlinear {sh['nonlinear']:.1%} linear {sh['linear']:.1%} free {sh['free']:.1%}; "
-              f"one linear voice {r['rtf_one_linear_voice_process']:.0f}x ({r['linear_voice_modes']} modes; "
-              f"{r['rtf_one_linear_voice_instrument']:.0f}x through the Instrument; over 60 s, per 10 s: "
-              f"{min(r['linear_voice_rtf_per_10s']):.0f}-{max(r['linear_voice_rtf_per_10s']):.0f}x, without the flush "
-              f"{min(r['linear_voice_rtf_per_10s_no_flush']):.0f}-{max(r['linear_voice_rtf_per_10s_no_flush']):.0f}x, "
-              f"subnormal values {r['linear_voice_subnormal_values_after']} / {r['linear_voice_subnormal_values_after_no_flush']}); "
               f"pitch: linear model {r['max_cents_linear_model']:.3f} c, measured {r['max_cents_measured']:.3f} c; "
               f"tune+build {r['tune_and_build_s']:.1f} s", flush=True)  # fmt: skip
+        print_decay(p, r)
         if "diff_db_tail" in r:
             print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial "
                   f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c, difference {r['diff_db_overall']:.1f} dB overall, "
