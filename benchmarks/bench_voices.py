@@ -5,10 +5,12 @@ Instrument on one thread and on all cores, the 99th-percentile block time agains
 block budget, the share of voice-time spent nonlinear / linear / free, the error against
 the same melody with every voice kept nonlinear (the worst partial below 5 kHz in cents,
 the largest difference in dB of the peak, overall and in the tail), the speed of one
-linear voice alone, and every note's pitch against its target (linear model, and
-measured from a solo render's spectrum at velocity 1).
+linear voice through the Instrument over a 60 s decay, and every note's pitch against
+its target (linear model, and measured from a solo render's spectrum at velocity 1).
 
-Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/bench_voices.py [--quick]``
+Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/bench_voices.py [--presets P ...]
+[--no-reference] [--decay-only] [--mesh planned] [--set KEY=VALUE]`` (writes
+``benchmarks/results/voices.json``).
 """
 from __future__ import annotations
 
@@ -143,19 +145,19 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
     return out
 
 
-def bench(preset: str, overrides: dict, reference: bool) -> dict:
+def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -> dict:
     events = melody(BASE[preset])
     notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
     frames = round((len(MELODY_STEPS) * STEP_S + HOLD_S + TAIL_S) * FS)
-    res = {"preset": preset, "overrides": overrides, "notes": notes, "audio_s": frames / FS, "block": BLOCK}
+    res = {"preset": preset, "overrides": overrides, "mesh": mesh, "notes": notes, "audio_s": frames / FS, "block": BLOCK}
     t0 = time.perf_counter()
-    inst1 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1)
+    inst1 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
     inst1.prepare(FS, BLOCK)
     inst1.preload(notes)
     res["tune_and_build_s"] = time.perf_counter() - t0
     res["max_cents_linear_model"] = max(abs(inst1.tuned(n).cents_off) for n in notes)
     cores = os.cpu_count() or 1
-    instn = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores)
+    instn = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, mesh=mesh)
     instn.prepare(FS, BLOCK)
     instn.preload(notes)
     a1, t1 = play(inst1, events, frames)
@@ -172,18 +174,22 @@ def bench(preset: str, overrides: dict, reference: bool) -> dict:
     slots = 8 * frames / FS
     res["voice_time_share"] = {"nonlinear": share["nonlinear"] / slots, "linear": share["linear"] / slots,
                                "free": 1 - (share["nonlinear"] + share["linear"]) / slots}  # fmt: skip
-    res.update(linear_voice_decay(preset, overrides, notes[0]))
+    if mesh == "planned":
+        res["elements"] = {n: inst1.tuned(n).scene.beam.elements for n in notes}
+        res["oversample"] = {n: inst1.voice(n).synth.oversample for n in notes}
+    else:
+        res.update(linear_voice_decay(preset, overrides, notes[0]))
     # pitch of every note, measured from a solo render at velocity 1 (0.5 s)
     worst = 0.0
     for n in notes:
-        s = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+        s = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1, mesh=mesh)
         s.prepare(FS, BLOCK)
         y, _ = play(s, [(0, "note_on", (n, 1))], FS // 2)
         target = 440.0 * 2 ** ((n - 69) / 12)
         worst = max(worst, abs(cents(refine_hz(y[2000:, 0] + y[2000:, -1], target), target)))
     res["max_cents_measured"] = worst
     if reference:
-        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False)
+        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False, mesh=mesh)
         ref.prepare(FS, BLOCK)
         ref.preload(notes)
         b, tb = play(ref, events, frames)
@@ -215,6 +221,7 @@ def main(argv=None):
     ap.add_argument("--presets", nargs="*", default=list(BASE))
     ap.add_argument("--no-reference", action="store_true", help="skip the all-nonlinear render (slow)")
     ap.add_argument("--decay-only", action="store_true", help="only the 60 s linear-voice decay")
+    ap.add_argument("--mesh", choices=("preset", "planned"), default="preset", help="Instrument(mesh=...): per-note planned mesh")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
@@ -230,7 +237,7 @@ def main(argv=None):
         write_result({"benchmark": "voices-decay", "rows": rows}, args.output, "bench_voices.py", argv)
         return
     for p in args.presets:
-        r = bench(p, overrides, not args.no_reference)
+        r = bench(p, overrides, not args.no_reference, args.mesh)
         rows.append(r)
         sh = r["voice_time_share"]
         print(f"{p:<17} notes {r['notes'][0]}-{r['notes'][-1]}: RTF {r['rtf_1_thread']:.2f}x (1 thread), "
@@ -239,7 +246,11 @@ def main(argv=None):
               f"voice-time nonlinear {sh['nonlinear']:.1%} linear {sh['linear']:.1%} free {sh['free']:.1%}; "
               f"pitch: linear model {r['max_cents_linear_model']:.3f} c, measured {r['max_cents_measured']:.3f} c; "
               f"tune+build {r['tune_and_build_s']:.1f} s", flush=True)  # fmt: skip
-        print_decay(p, r)
+        if "elements" in r:
+            print(f"{'':<17} planned meshes: elements {min(r['elements'].values())}-{max(r['elements'].values())}, "
+                  f"oversampling {min(r['oversample'].values())}-{max(r['oversample'].values())}", flush=True)
+        else:
+            print_decay(p, r)
         if "diff_db_tail" in r:
             print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial "
                   f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c, difference {r['diff_db_overall']:.1f} dB overall, "

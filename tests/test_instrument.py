@@ -9,7 +9,7 @@ import pytest
 
 import reissner_audio as ra
 from reissner_audio.engine import voice as voice_mod
-from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
+from reissner_audio.engine.tuning import heard_partials, note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
 
 FS = 48_000
@@ -248,3 +248,31 @@ def test_the_bank_steps_linear_voices_bit_for_bit_as_each_voice_alone():
         yb[start : start + 200] = vb[0].process(200, 1024 + start) + vb[1].process(200, 1024 + start)
     assert np.abs(ya).max() > 0 and vb[0].released
     assert np.array_equal(ya, yb)
+
+
+def test_a_planned_mesh_is_coarser_for_a_high_note_within_the_tolerance():
+    """mesh="planned": the high strip note takes fewer elements (and a longer step) than the
+    preset's 32, its heard partials below 5 kHz within 1 cent of a 128-element mesh of the same beam."""
+    import dataclasses
+
+    inst = ra.Instrument.from_preset("pinned-strip", voices=1, threads=1, mesh="planned")
+    inst.prepare(FS, 256)
+    tuned = inst.tuned(64)
+    beam = tuned.scene.beam
+    assert beam.elements < 32
+    assert abs(cents(pitch_partial_hz(tuned.scene), note_hz(64))) < 0.1
+
+    def heard_hz(scene):  # the partials below 5 kHz its pickups hear
+        f = linear_model(scene.beam).frequencies_hz[heard_partials(scene)]
+        return f[f < 5000]
+
+    coarse = heard_hz(tuned.scene)
+    fine = heard_hz(dataclasses.replace(tuned.scene, beam=dataclasses.replace(beam, elements=128)))
+    assert len(coarse) >= 3 and len(fine) == len(coarse)
+    assert np.all(np.abs(1200 * np.log2(coarse / fine)) < 1.0)
+    k_preset = ra.Instrument.from_preset("pinned-strip", voices=1, threads=1)
+    k_preset.prepare(FS, 256)
+    assert inst.voice(64).synth.oversample < k_preset.voice(64).synth.oversample
+    with pytest.raises(ra.ParameterError) as e:
+        ra.Instrument.from_preset("pinned-strip", mesh="fine")
+    assert e.value.field == "mesh"

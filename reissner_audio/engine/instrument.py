@@ -64,10 +64,17 @@ class Instrument:
     switching : bool
         False keeps every voice on the nonlinear scheme for its whole life (the
         reference the hand-off is measured against; costly).
+    mesh : {"preset", "planned"}
+        ``"preset"``: every note keeps the preset's element count. ``"planned"``: each
+        note takes the coarsest mesh, never finer than the preset's, whose partials
+        below 5 kHz the planner finds within ``render.tolerance_cents``
+        (:func:`~reissner_audio.engine.planner.plan`), and is tuned on it. A note
+        tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
+        highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
-                 threads: int | None = None, switching: bool = True) -> None:  # fmt: skip
+                 threads: int | None = None, switching: bool = True, mesh: str = "preset") -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
@@ -80,6 +87,9 @@ class Instrument:
             raise ParameterError("settings", settings, "an InstrumentSettings")
         self.max_voices = int(voices)
         self.switching = bool(switching)
+        if mesh not in ("preset", "planned"):
+            raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh) or 'planned'")
+        self.mesh = mesh
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
@@ -87,13 +97,13 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str = "preset") -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
 
         scene, settings = load_instrument(name_or_path, overrides)
-        return cls(scene, settings, voices, threads, switching)
+        return cls(scene, settings, voices, threads, switching, mesh)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -168,8 +178,25 @@ class Instrument:
         key = (self.sample_rate_hz, note)
         if key not in self._tuned:
             hz = note_hz(note, self.settings.a4_hz)
-            self._tuned[key] = tune_scene(self._scene, hz, self.settings.pitch_partial, field="note")
+            tuned = tune_scene(self._scene, hz, self.settings.pitch_partial, field="note")
+            if self.mesh == "planned":
+                tuned = self._on_planned_mesh(tuned)
+            self._tuned[key] = tuned
         return self._tuned[key]
+
+    def _on_planned_mesh(self, tuned: TunedScene) -> TunedScene:
+        """The note re-tuned on the coarsest mesh the planner finds within the
+        tolerance at its tuned length (never finer than the preset's)."""
+        import dataclasses
+
+        from .planner import plan
+
+        beam = self._scene.beam
+        n = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False).elements
+        if n >= beam.elements:
+            return tuned
+        coarse = dataclasses.replace(self._scene, beam=dataclasses.replace(beam, elements=n))
+        return tune_scene(coarse, tuned.target_hz, self.settings.pitch_partial, field="note")
 
     def voice(self, note: int) -> Voice:
         """The (cached) voice of ``note``; built, and compiled, on first use."""
