@@ -135,17 +135,23 @@ def gain_ramp(out, n, gain, step, target):
 
 
 @helper
-def _bank_check(s, M, q, v, omega2, level, hp_state):
+def _bank_check(s, M, q, v, omega2, level, hp_state, active, n_active):
     """The linear voice's check on the grid (as :func:`linear_voice_advance`): flush the
-    modes below the flush energy, the energy into ``level[s, 2]``; True if it is free."""
+    modes below the flush energy, the energy into ``level[s, 2]``, the modes still
+    nonzero into ``active[s, :n_active[s]]`` (ascending); True if it is free."""
     total = 0.0
+    n = 0
     for k in range(M):
         e = 0.5 * (v[s, k] * v[s, k] + omega2[s, k] * q[s, k] * q[s, k])
         if e < level[s, 0]:
             q[s, k] = 0.0
             v[s, k] = 0.0
+        if q[s, k] != 0.0 or v[s, k] != 0.0:
+            active[s, n] = k
+            n += 1
         total += e
     level[s, 2] = total
+    n_active[s] = n
     for p in range(hp_state.shape[1]):
         for c in range(2):
             if abs(hp_state[s, p, c]) < 1e-200:
@@ -154,20 +160,22 @@ def _bank_check(s, M, q, v, omega2, level, hp_state):
 
 
 @helper
-def _step_record(q, v, A4, M, n, Q, V):
-    """``Q[k, j], V[k, j]``: mode ``k`` at frame ``j < n``, then stepped by the rows
-    ``A4 (4, ≥ M)``; ``q, v`` left at frame ``n``. Four modes at a time, frames inner
-    (four independent recursions in flight; each mode's arithmetic unchanged)."""
+def _step_record(q, v, A4, idx, na, n, Q, V):
+    """``Q[a, j], V[a, j]``: mode ``idx[a]`` (``a < na``) at frame ``j < n``, then
+    stepped by the rows ``A4 (4, M)``; ``q, v`` left at frame ``n``. Four modes at a
+    time, frames inner (four independent recursions in flight; each mode's arithmetic
+    unchanged). A mode left out is exactly 0 and stays so."""
     a00, a01, a10, a11 = A4[0], A4[1], A4[2], A4[3]
-    k = 0
-    while k + 4 <= M:
-        q0, q1, q2, q3 = q[k], q[k + 1], q[k + 2], q[k + 3]
-        v0, v1, v2, v3 = v[k], v[k + 1], v[k + 2], v[k + 3]
-        b0, b1, b2, b3 = a00[k], a00[k + 1], a00[k + 2], a00[k + 3]
-        c0, c1, c2, c3 = a01[k], a01[k + 1], a01[k + 2], a01[k + 3]
-        d0, d1, d2, d3 = a10[k], a10[k + 1], a10[k + 2], a10[k + 3]
-        e0, e1, e2, e3 = a11[k], a11[k + 1], a11[k + 2], a11[k + 3]
-        Q0, Q1, Q2, Q3, V0, V1, V2, V3 = Q[k], Q[k + 1], Q[k + 2], Q[k + 3], V[k], V[k + 1], V[k + 2], V[k + 3]
+    a = 0
+    while a + 4 <= na:
+        k0, k1, k2, k3 = idx[a], idx[a + 1], idx[a + 2], idx[a + 3]
+        q0, q1, q2, q3 = q[k0], q[k1], q[k2], q[k3]
+        v0, v1, v2, v3 = v[k0], v[k1], v[k2], v[k3]
+        b0, b1, b2, b3 = a00[k0], a00[k1], a00[k2], a00[k3]
+        c0, c1, c2, c3 = a01[k0], a01[k1], a01[k2], a01[k3]
+        d0, d1, d2, d3 = a10[k0], a10[k1], a10[k2], a10[k3]
+        e0, e1, e2, e3 = a11[k0], a11[k1], a11[k2], a11[k3]
+        Q0, Q1, Q2, Q3, V0, V1, V2, V3 = Q[a], Q[a + 1], Q[a + 2], Q[a + 3], V[a], V[a + 1], V[a + 2], V[a + 3]
         for j in range(n):
             Q0[j], Q1[j], Q2[j], Q3[j] = q0, q1, q2, q3
             V0[j], V1[j], V2[j], V3[j] = v0, v1, v2, v3
@@ -175,23 +183,24 @@ def _step_record(q, v, A4, M, n, Q, V):
             q1, v1 = b1 * q1 + c1 * v1, d1 * q1 + e1 * v1
             q2, v2 = b2 * q2 + c2 * v2, d2 * q2 + e2 * v2
             q3, v3 = b3 * q3 + c3 * v3, d3 * q3 + e3 * v3
-        q[k], q[k + 1], q[k + 2], q[k + 3] = q0, q1, q2, q3
-        v[k], v[k + 1], v[k + 2], v[k + 3] = v0, v1, v2, v3
-        k += 4
-    while k < M:
+        q[k0], q[k1], q[k2], q[k3] = q0, q1, q2, q3
+        v[k0], v[k1], v[k2], v[k3] = v0, v1, v2, v3
+        a += 4
+    while a < na:
+        k = idx[a]
         qk, vk = q[k], v[k]
         b, c, d, e = a00[k], a01[k], a10[k], a11[k]
-        Qk, Vk = Q[k], V[k]
+        Qk, Vk = Q[a], V[a]
         for j in range(n):
             Qk[j], Vk[j] = qk, vk
             qk, vk = b * qk + c * vk, d * qk + e * vk
         q[k], v[k] = qk, vk
-        k += 1
+        a += 1
 
 
 @kernel
-def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, q, v, A, wq, wv, omega2, hp, has_hp,
-                        hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
+def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active, n_active, q, v, A, wq, wv, omega2,
+                        hp, has_hp, hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
     """Advance the linear voices ``slots[:n_slots]`` of a bank ``n`` output frames, each
     into ``bufs[slot, :n]``: the same arithmetic, bit for bit, as
     :func:`linear_voice_advance` per voice (then :func:`_gain_ramp`), reorganised so
@@ -200,7 +209,9 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, q, v, A
     flight in the step, :func:`_step_record`). Returns how many voices
     fell free (``freed[slot] = 1``: below the free level, or faded out).
 
-    Per slot ``s``: ``n_modes[s]`` modes; ``q, v (S, Mx)``; ``A (S, 3, 4, Mx)`` the
+    Per slot ``s``: ``n_modes[s]`` modes, of which ``active[s, :n_active[s]]`` are not
+    exactly 0 (the others are skipped: they add exactly 0; rebuilt at each check);
+    ``q, v (S, Mx)``; ``A (S, 3, 4, Mx)`` the
     undamped, damped and mixed one-frame transitions (rows a00, a01, a10, a11);
     ``wq, wv (S, P, Mx)``; ``hp (S, 5)``, ``has_hp (S,)``, ``hp_state (S, P, 2)``;
     ``level (S, 4)`` as in :func:`linear_voice_advance`; ``damper_wait (S,)`` frames
@@ -218,7 +229,7 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, q, v, A
         gone = False
         while i < n:
             f = frame0 + i
-            if f % check_every == 0 and _bank_check(s, M, q, v, omega2, level, hp_state):
+            if f % check_every == 0 and _bank_check(s, M, q, v, omega2, level, hp_state, active, n_active):
                 for j in range(i, n):
                     for p in range(P):
                         out[j, p] = 0.0
@@ -240,14 +251,16 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, q, v, A
                 which = 2
             else:
                 which = 1 if released[s] else 0
-            _step_record(q[s], v[s], A[s, which], M, c, Q, V)
+            idx, na = active[s], n_active[s]
+            _step_record(q[s], v[s], A[s, which], idx, na, c, Q, V)
             b0, b1, b2, a1, a2 = hp[s, 0], hp[s, 1], hp[s, 2], hp[s, 3], hp[s, 4]
             for p in range(P):
                 for j in range(c):
                     Y[j] = 0.0
-                for k in range(M):  # the modes in order: the sum of linear_voice_advance (vectorised over frames)
+                for a in range(na):  # the modes in order: the sum of linear_voice_advance (vectorised over frames)
+                    k = idx[a]
                     cq, cv = wq[s, p, k], wv[s, p, k]
-                    Qk, Vk = Q[k], V[k]
+                    Qk, Vk = Q[a], V[a]
                     for j in range(c):
                         Y[j] += cq * Qk[j] + cv * Vk[j]
                 if has_hp[s]:

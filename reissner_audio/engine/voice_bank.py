@@ -51,7 +51,7 @@ class LinearBank:
         re-pointing the voices' views (at voice build, never in ``process``)."""
         old = self.__dict__.copy() if self.S else None
         P, B = self.P, self.max_block
-        self.n_modes = np.zeros(S, np.int64)
+        self.n_modes, self.n_active, self.active = np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros((S, Mx), np.int64)
         self.q, self.v, self.omega2 = np.zeros((S, Mx)), np.zeros((S, Mx)), np.zeros((S, Mx))
         self.A = np.zeros((S, 3, 4, Mx))
         self.wq, self.wv = np.zeros((S, P, Mx)), np.zeros((S, P, Mx))
@@ -65,10 +65,10 @@ class LinearBank:
         self.slots, self.order = np.zeros(S, np.int64), np.zeros(S, np.int64)
         if old is not None:
             s0, m0 = old["S"], old["Mx"]
-            for name in ("n_modes", "has_hp", "released", "damper_wait", "lin_frames", "freed", "hp", "hp_state",
+            for name in ("n_modes", "n_active", "has_hp", "released", "damper_wait", "lin_frames", "freed", "hp", "hp_state",
                          "level", "gain", "bufs", "slots", "order"):  # fmt: skip
                 getattr(self, name)[:s0] = old[name]
-            for name in ("q", "v", "omega2", "wq", "wv", "A"):
+            for name in ("q", "v", "omega2", "wq", "wv", "A", "active"):
                 getattr(self, name)[:s0, ..., :m0] = old[name]
         self._free_slots += list(range(self.S, S))
         self.S, self.Mx = S, Mx
@@ -122,6 +122,8 @@ class LinearBank:
             self.A[s, 2, :, : self.n_modes[s]] = _rows(voice.A_mixed)
         self.gain[s] = voice.gain, voice.gain_step, voice.gain_target
         self.freed[s] = 0
+        M = self.n_modes[s]
+        self.active[s, :M], self.n_active[s] = np.arange(M), M  # every mode until the next check
 
     def leave(self, voice: Voice) -> None:
         """Copy the bank's running state back into the voice (it leaves its linear phase)."""
@@ -158,7 +160,8 @@ class LinearBank:
     # ------------------------------------------------------------- process
     def advance(self, n: int, frame0: int, check_every: int) -> int:
         """Step the linear members ``n`` frames into their buffers; how many fell free."""
-        return linear_bank_advance(self.slots, self.n_linear, n, frame0, check_every, self.n_modes, self.q, self.v,
+        return linear_bank_advance(self.slots, self.n_linear, n, frame0, check_every, self.n_modes, self.active,
+                                   self.n_active, self.q, self.v,
                                    self.A, self.wq, self.wv, self.omega2, self.hp, self.has_hp, self.hp_state,
                                    self.level, self.damper_wait, self.released, self.gain, self.lin_frames,
                                    self.freed, self.bufs, self.Q, self.V, self.Y)  # fmt: skip
