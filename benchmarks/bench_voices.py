@@ -9,7 +9,7 @@ linear voice through the Instrument over a 60 s decay, and every note's pitch ag
 its target (linear model, and measured from a solo render's spectrum at velocity 1).
 
 Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/bench_voices.py [--presets P ...]
-[--no-reference] [--decay-only] [--mesh planned] [--set KEY=VALUE]`` (writes
+[--no-reference] [--decay-only] [--mesh planned] [--compare-meshes] [--set KEY=VALUE]`` (writes
 ``benchmarks/results/voices.json``).
 """
 from __future__ import annotations
@@ -205,6 +205,29 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     return res
 
 
+def compare_meshes(preset: str, overrides: dict) -> dict:
+    """The melody on one thread with the preset's mesh and with ``mesh="planned"``, back
+    to back (one run: the ratio holds on a loaded machine)."""
+    events = melody(BASE[preset])
+    notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
+    frames = round((len(MELODY_STEPS) * STEP_S + HOLD_S + TAIL_S) * FS)
+    res = {}
+    for mesh in ("preset", "planned"):
+        inst = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
+        inst.prepare(FS, BLOCK)
+        inst.preload(notes)
+        _, t = play(inst, events, frames)
+        elements = [inst.tuned(n).scene.beam.elements for n in notes]
+        k = [inst.voice(n).synth.oversample for n in notes]
+        res[mesh] = {"rtf_1_thread": frames / FS / t.sum(), "p99_block_ms": 1e3 * float(np.percentile(t, 99)),
+                     "elements": [min(elements), max(elements)], "oversample": [min(k), max(k)],
+                     "nonlinear_share": inst.voice_time_s()["nonlinear"] / (8 * frames / FS)}  # fmt: skip
+        print(f"{preset:<17} mesh {mesh:<8} N {min(elements)}-{max(elements)}, K {min(k)}-{max(k)}: RTF "
+              f"{res[mesh]['rtf_1_thread']:.3f}x (1 thread), p99 block {res[mesh]['p99_block_ms']:.1f} ms, "
+              f"nonlinear {res[mesh]['nonlinear_share']:.1%} of the voice-time", flush=True)  # fmt: skip
+    return {"preset": preset, **res}
+
+
 def print_decay(p: str, r: dict) -> None:
     a = r["linear_voice_rtf_per_10s"]
     b, c = r["linear_voice_rtf_per_1s_preset_losses"], r["linear_voice_rtf_per_1s_preset_losses_no_flush"]
@@ -222,6 +245,7 @@ def main(argv=None):
     ap.add_argument("--no-reference", action="store_true", help="skip the all-nonlinear render (slow)")
     ap.add_argument("--decay-only", action="store_true", help="only the 60 s linear-voice decay")
     ap.add_argument("--mesh", choices=("preset", "planned"), default="preset", help="Instrument(mesh=...): per-note planned mesh")
+    ap.add_argument("--compare-meshes", action="store_true", help="only the melody on one thread, preset mesh then planned")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
@@ -229,6 +253,10 @@ def main(argv=None):
 
     overrides = dict(parse_override(s) for s in args.set)
     rows = []
+    if args.compare_meshes:
+        rows = [compare_meshes(p, overrides) for p in args.presets]
+        write_result({"benchmark": "voices-meshes", "rows": rows}, args.output, "bench_voices.py", argv)
+        return
     if args.decay_only:
         for p in args.presets:
             r = linear_voice_decay(p, overrides, BASE[p])
