@@ -276,3 +276,17 @@ def test_a_planned_mesh_is_coarser_for_a_high_note_within_the_tolerance():
     with pytest.raises(ra.ParameterError) as e:
         ra.Instrument.from_preset("pinned-strip", mesh="fine")
     assert e.value.field == "mesh"
+
+
+def test_the_bank_grows_while_voices_sound_without_changing_the_output():
+    """Voices built while others ring in the bank (its arrays reallocated, every voice's
+    views re-pointed) play the same bits as voices all built beforehand."""
+    notes = (79, 81, 83, 84, 86, 88)
+    ev = [(600 * i, "note_on", (n, 70 + 8 * i)) for i, n in enumerate(notes)]
+    ahead = _instrument(threads=1, voices=8)
+    ahead.preload(notes)
+    a = _play(ahead, 6000, ev)
+    late = _instrument(threads=1, voices=8)
+    b = _play(late, 6000, ev)  # each voice built at its note-on
+    assert late._bank.S > 4 and all(late._voices[n].mode == "linear" for n in notes[:3])
+    assert np.abs(a).max() > 0 and np.array_equal(a, b)
