@@ -267,6 +267,7 @@ def main(argv=None):
     for p in args.presets:
         r = bench(p, overrides, not args.no_reference, args.mesh)
         rows.append(r)
+        write_result({"benchmark": "voices", "rows": rows}, args.output, "bench_voices.py", argv)  # each row as it comes
         sh = r["voice_time_share"]
         print(f"{p:<17} notes {r['notes'][0]}-{r['notes'][-1]}: RTF {r['rtf_1_thread']:.2f}x (1 thread), "
               f"{r['rtf_all_cores']:.2f}x ({r['cores']} threads; bit-identical {r['bit_identical_1_vs_all_cores']}); "
@@ -283,7 +284,6 @@ def main(argv=None):
             print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial "
                   f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c, difference {r['diff_db_overall']:.1f} dB overall, "
                   f"{r['diff_db_tail']:.1f} dB in the tail", flush=True)  # fmt: skip
-    write_result({"benchmark": "voices", "rows": rows}, args.output, "bench_voices.py", argv)
 
 
 if __name__ == "__main__":
