@@ -10,7 +10,7 @@ import pytest
 import reissner_audio as ra
 from _spectra import peak_hz
 from reissner_audio.engine import voice as voice_mod
-from reissner_audio.engine.tuning import note_hz, pitch_partial_hz
+from reissner_audio.engine.tuning import heard_partials, note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
 from reissner_audio.validate.instrument import play
 
@@ -234,3 +234,67 @@ def test_a_spinning_bar_that_a_linear_voice_cannot_carry_stays_nonlinear():
     inst = _instrument({**over, **CENTRE}, threads=1)
     _play(inst, 2048, [(0, "note_on", (81, 127))])
     assert inst.voice_time_s()["linear"] > 0
+
+
+def test_the_bank_steps_linear_voices_bit_for_bit_as_each_voice_alone():
+    """The packed kernel of every linear voice (engine/voice_bank.py) against each
+    voice's own kernel (Voice.process), through a damper that starts mid-block."""
+    a, b = _instrument(threads=1), _instrument(threads=1)
+    for inst in (a, b):
+        _play(inst, 1024, [(0, "note_on", (81, 127)), (0, "note_on", (86, 100))])
+    vb = [b._voices[n] for n in (81, 86)]
+    assert all(v.mode == "linear" for v in [a._voices[81], a._voices[86]] + vb)
+    rng = np.random.default_rng(5)
+    ya = _play(a, 6000, [(1001, "note_off", (81,))], block=iter(list(rng.integers(1, 256, 200))))
+    yb = np.zeros_like(ya)
+    for start in range(0, 6000, 200):  # each voice alone, summed in note order
+        if start == 1000:
+            yb[1000:1001] = vb[0].process(1, 1024 + 1000) + vb[1].process(1, 1024 + 1000)
+            vb[0].release()
+            yb[1001:1200] = vb[0].process(199, 1024 + 1001) + vb[1].process(199, 1024 + 1001)
+            continue
+        yb[start : start + 200] = vb[0].process(200, 1024 + start) + vb[1].process(200, 1024 + start)
+    assert np.abs(ya).max() > 0 and vb[0].released
+    assert np.array_equal(ya, yb)
+
+
+def test_a_planned_mesh_is_coarser_for_a_high_note_within_the_tolerance():
+    """mesh="planned": the high strip note takes fewer elements (and a longer step) than the
+    preset's 32, its heard partials below 5 kHz within 1 cent of a 128-element mesh of the same beam."""
+    import dataclasses
+
+    inst = ra.Instrument.from_preset("pinned-strip", voices=1, threads=1, mesh="planned")
+    inst.prepare(FS, 256)
+    tuned = inst.tuned(64)
+    beam = tuned.scene.beam
+    assert beam.elements < 32
+    assert abs(cents(pitch_partial_hz(tuned.scene), note_hz(64))) < 0.1
+
+    def heard_hz(scene):  # the partials below 5 kHz its pickups hear
+        f = linear_model(scene.beam).frequencies_hz[heard_partials(scene)]
+        return f[f < 5000]
+
+    coarse = heard_hz(tuned.scene)
+    fine = heard_hz(dataclasses.replace(tuned.scene, beam=dataclasses.replace(beam, elements=128)))
+    assert len(coarse) >= 3 and len(fine) == len(coarse)
+    assert np.all(np.abs(1200 * np.log2(coarse / fine)) < 1.0)
+    k_preset = ra.Instrument.from_preset("pinned-strip", voices=1, threads=1)
+    k_preset.prepare(FS, 256)
+    assert inst.voice(64).synth.oversample < k_preset.voice(64).synth.oversample
+    with pytest.raises(ra.ParameterError) as e:
+        ra.Instrument.from_preset("pinned-strip", mesh="fine")
+    assert e.value.field == "mesh"
+
+
+def test_the_bank_grows_while_voices_sound_without_changing_the_output():
+    """Voices built while others ring in the bank (its arrays reallocated, every voice's
+    views re-pointed) play the same bits as voices all built beforehand."""
+    notes = (79, 81, 83, 84, 86, 88)
+    ev = [(600 * i, "note_on", (n, 70 + 8 * i)) for i, n in enumerate(notes)]
+    ahead = _instrument(threads=1, voices=8)
+    ahead.preload(notes)
+    a = _play(ahead, 6000, ev)
+    late = _instrument(threads=1, voices=8)
+    b = _play(late, 6000, ev)  # each voice built at its note-on
+    assert late._bank.S > 4 and all(late._voices[n].mode == "linear" for n in notes[:3])
+    assert np.abs(a).max() > 0 and np.array_equal(a, b)

@@ -3,7 +3,7 @@ below the output's passband, each stepped exactly at the output rate, heard thro
 precomputed modal pickup weights, then the output high-pass. Array-only."""
 from __future__ import annotations
 
-from .._numba import kernel
+from .._numba import helper, kernel
 from ..model.lie import dcayinvT_s
 
 
@@ -109,3 +109,196 @@ def modal_history(q, v, A1, wq, wv, hist):
             ak, bk = a[k], b[k]
             a[k] = A1[k, 0, 0] * ak + A1[k, 0, 1] * bk
             b[k] = A1[k, 1, 0] * ak + A1[k, 1, 1] * bk
+
+
+@helper
+def _gain_ramp(out, n, gain, step, target):
+    """Multiply ``out[:n]`` frame by frame by a gain moving ``step`` per frame towards
+    ``target`` (clipped there); return the gain after the last frame."""
+    if gain == 1.0 and target == 1.0:
+        return gain
+    for i in range(n):
+        if gain < target:
+            gain = min(target, gain + step)
+        elif gain > target:
+            gain = max(target, gain - step)
+        for p in range(out.shape[1]):
+            out[i, p] *= gain
+    return gain
+
+
+@kernel
+def gain_ramp(out, n, gain, step, target):
+    """:func:`_gain_ramp` (a stolen voice's fade, a re-struck one's return): the gain
+    after ``out[:n]``. Frame by frame, so any block partition gives the same bits."""
+    return _gain_ramp(out, n, gain, step, target)
+
+
+@helper
+def _bank_check(s, M, q, v, omega2, level, hp_state, active, n_active):
+    """The linear voice's check on the grid (as :func:`linear_voice_advance`): flush the
+    modes below the flush energy, the energy into ``level[s, 2]``, the modes still
+    nonzero into ``active[s, :n_active[s]]`` (ascending); True if it is free."""
+    total = 0.0
+    n = 0
+    for k in range(M):
+        e = 0.5 * (v[s, k] * v[s, k] + omega2[s, k] * q[s, k] * q[s, k])
+        if e < level[s, 0]:
+            q[s, k] = 0.0
+            v[s, k] = 0.0
+        if q[s, k] != 0.0 or v[s, k] != 0.0:
+            active[s, n] = k
+            n += 1
+        total += e
+    level[s, 2] = total
+    n_active[s] = n
+    for p in range(hp_state.shape[1]):
+        for c in range(2):
+            if abs(hp_state[s, p, c]) < 1e-200:
+                hp_state[s, p, c] = 0.0
+    return total < level[s, 1] or total == 0.0
+
+
+@helper
+def _step_record(q, v, A4, idx, na, n, Q, V):
+    """``Q[a, j], V[a, j]``: mode ``idx[a]`` (``a < na``) at frame ``j < n``, then
+    stepped by the rows ``A4 (4, M)``; ``q, v`` left at frame ``n``. Four modes at a
+    time, frames inner (four independent recursions in flight; each mode's arithmetic
+    unchanged). A mode left out is exactly 0 and stays so."""
+    a00, a01, a10, a11 = A4[0], A4[1], A4[2], A4[3]
+    a = 0
+    while a + 4 <= na:
+        k0, k1, k2, k3 = idx[a], idx[a + 1], idx[a + 2], idx[a + 3]
+        q0, q1, q2, q3 = q[k0], q[k1], q[k2], q[k3]
+        v0, v1, v2, v3 = v[k0], v[k1], v[k2], v[k3]
+        b0, b1, b2, b3 = a00[k0], a00[k1], a00[k2], a00[k3]
+        c0, c1, c2, c3 = a01[k0], a01[k1], a01[k2], a01[k3]
+        d0, d1, d2, d3 = a10[k0], a10[k1], a10[k2], a10[k3]
+        e0, e1, e2, e3 = a11[k0], a11[k1], a11[k2], a11[k3]
+        Q0, Q1, Q2, Q3, V0, V1, V2, V3 = Q[a], Q[a + 1], Q[a + 2], Q[a + 3], V[a], V[a + 1], V[a + 2], V[a + 3]
+        for j in range(n):
+            Q0[j], Q1[j], Q2[j], Q3[j] = q0, q1, q2, q3
+            V0[j], V1[j], V2[j], V3[j] = v0, v1, v2, v3
+            q0, v0 = b0 * q0 + c0 * v0, d0 * q0 + e0 * v0
+            q1, v1 = b1 * q1 + c1 * v1, d1 * q1 + e1 * v1
+            q2, v2 = b2 * q2 + c2 * v2, d2 * q2 + e2 * v2
+            q3, v3 = b3 * q3 + c3 * v3, d3 * q3 + e3 * v3
+        q[k0], q[k1], q[k2], q[k3] = q0, q1, q2, q3
+        v[k0], v[k1], v[k2], v[k3] = v0, v1, v2, v3
+        a += 4
+    while a < na:
+        k = idx[a]
+        qk, vk = q[k], v[k]
+        b, c, d, e = a00[k], a01[k], a10[k], a11[k]
+        Qk, Vk = Q[a], V[a]
+        for j in range(n):
+            Qk[j], Vk[j] = qk, vk
+            qk, vk = b * qk + c * vk, d * qk + e * vk
+        q[k], v[k] = qk, vk
+        a += 1
+
+
+@kernel
+def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active, n_active, q, v, A, wq, wv, omega2,
+                        hp, has_hp, hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
+    """Advance the linear voices ``slots[:n_slots]`` of a bank ``n`` output frames, each
+    into ``bufs[slot, :n]``: the same arithmetic, bit for bit, as
+    :func:`linear_voice_advance` per voice (then :func:`_gain_ramp`), reorganised so
+    that the compiler vectorises it across modes (the step) and across frames (the
+    pickups' sums, each still summed over the modes in order; four mode recursions in
+    flight in the step, :func:`_step_record`). Returns how many voices
+    fell free (``freed[slot] = 1``: below the free level, or faded out).
+
+    Per slot ``s``: ``n_modes[s]`` modes, of which ``active[s, :n_active[s]]`` are not
+    exactly 0 (the others are skipped: they add exactly 0; rebuilt at each check);
+    ``q, v (S, Mx)``; ``A (S, 3, 4, Mx)`` the
+    undamped, damped and mixed one-frame transitions (rows a00, a01, a10, a11);
+    ``wq, wv (S, P, Mx)``; ``hp (S, 5)``, ``has_hp (S,)``, ``hp_state (S, P, 2)``;
+    ``level (S, 4)`` as in :func:`linear_voice_advance`; ``damper_wait (S,)`` frames
+    until the damper starts (−1: none pending; its first frame takes the mixed
+    transition), ``released (S,)``; ``gain (S, 3)`` (gain, step, target);
+    ``lin_frames (S,)`` linear frames counted. Scratch ``Q, V (Mx, ≥ n)``, ``Y (≥ n,)``.
+    """
+    P = wq.shape[1]
+    n_freed = 0
+    for a in range(n_slots):
+        s = slots[a]
+        M = n_modes[s]
+        out = bufs[s]
+        i = 0
+        gone = False
+        while i < n:
+            f = frame0 + i
+            if f % check_every == 0 and _bank_check(s, M, q, v, omega2, level, hp_state, active, n_active):
+                for j in range(i, n):
+                    for p in range(P):
+                        out[j, p] = 0.0
+                for p in range(P):
+                    hp_state[s, p, 0] = 0.0
+                    hp_state[s, p, 1] = 0.0
+                for k in range(M):
+                    q[s, k] = 0.0
+                    v[s, k] = 0.0
+                gone = True
+                break
+            c = min(n - i, check_every - f % check_every)
+            w = damper_wait[s]
+            if w > 0:
+                c = min(c, w)
+                which = 0
+            elif w == 0:
+                c = 1
+                which = 2
+            else:
+                which = 1 if released[s] else 0
+            idx, na = active[s], n_active[s]
+            _step_record(q[s], v[s], A[s, which], idx, na, c, Q, V)
+            b0, b1, b2, a1, a2 = hp[s, 0], hp[s, 1], hp[s, 2], hp[s, 3], hp[s, 4]
+            for p in range(P):
+                for j in range(c):
+                    Y[j] = 0.0
+                for a in range(na):  # the modes in order: the sum of linear_voice_advance (vectorised over frames)
+                    k = idx[a]
+                    cq, cv = wq[s, p, k], wv[s, p, k]
+                    Qk, Vk = Q[a], V[a]
+                    for j in range(c):
+                        Y[j] += cq * Qk[j] + cv * Vk[j]
+                if has_hp[s]:
+                    h0, h1 = hp_state[s, p, 0], hp_state[s, p, 1]
+                    for j in range(c):
+                        u = Y[j]
+                        y = b0 * u + h0
+                        h0 = b1 * u - a1 * y + h1
+                        h1 = b2 * u - a2 * y
+                        out[i + j, p] = y
+                    hp_state[s, p, 0], hp_state[s, p, 1] = h0, h1
+                else:
+                    for j in range(c):
+                        out[i + j, p] = Y[j]
+            if w >= 0:
+                damper_wait[s] = w - c if w > 0 else -1
+            i += c
+        lin_frames[s] += i
+        if gone:
+            freed[s] = 1
+            n_freed += 1
+            continue
+        g = _gain_ramp(out, n, gain[s, 0], gain[s, 1], gain[s, 2])
+        gain[s, 0] = g
+        if g == 0.0 and gain[s, 2] == 0.0:
+            freed[s] = 1
+            n_freed += 1
+    return n_freed
+
+
+@kernel
+def mix_in_order(bufs, order, n_order, n, out):
+    """``out[:n] = Σ bufs[order[a], :n]`` summed in the order given (from 0)."""
+    for i in range(n):
+        for p in range(out.shape[1]):
+            out[i, p] = 0.0
+    for a in range(n_order):
+        b = bufs[order[a]]
+        for i in range(n):
+            for p in range(out.shape[1]):
+                out[i, p] += b[i, p]

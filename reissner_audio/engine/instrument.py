@@ -32,8 +32,10 @@ import numpy as np
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
+from ._voice_kernels import gain_ramp
 from .synth import Synth
-from .voice import FREE, LEAPFROG_SCHEMES, MODAL_SCHEMES, NONLINEAR, Voice, check_scheme
+from .voice import FREE, HOP_FRAMES, LEAPFROG_SCHEMES, LINEAR, MODAL_SCHEMES, Voice, check_scheme
+from .voice_bank import LinearBank
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -43,6 +45,12 @@ def _frames(value, field: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ParameterError(field, value, "an integer >= 0 (output frames from the start of the next block)")
     return int(value)
+
+
+def _banked(v: Voice) -> bool:
+    """A linear voice the bank steps: one at rest (a voice carrying a turning free beam's
+    rigid motion, docs/theory.md §10.5, steps itself, as a nonlinear one)."""
+    return v.mode == LINEAR and not v.carried
 
 
 class Instrument:
@@ -63,10 +71,17 @@ class Instrument:
     switching : bool
         False keeps every voice on the nonlinear scheme for its whole life (the
         reference the hand-off is measured against; costly).
+    mesh : {"preset", "planned"}
+        ``"preset"``: every note keeps the preset's element count. ``"planned"``: each
+        note takes the coarsest mesh, never finer than the preset's, whose partials
+        below 5 kHz the planner finds within ``render.tolerance_cents``
+        (:func:`~reissner_audio.engine.planner.plan`), and is tuned on it. A note
+        tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
+        highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
-                 threads: int | None = None, switching: bool = True) -> None:  # fmt: skip
+                 threads: int | None = None, switching: bool = True, mesh: str = "preset") -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
@@ -79,6 +94,9 @@ class Instrument:
             raise ParameterError("settings", settings, "an InstrumentSettings")
         self.max_voices = int(voices)
         self.switching = bool(switching)
+        if mesh not in ("preset", "planned"):
+            raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh) or 'planned'")
+        self.mesh = mesh
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
@@ -86,13 +104,13 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str = "preset") -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
 
         scene, settings = load_instrument(name_or_path, overrides)
-        return cls(scene, settings, voices, threads, switching)
+        return cls(scene, settings, voices, threads, switching, mesh)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -112,6 +130,11 @@ class Instrument:
         self.sample_rate_hz = float(fs)
         self.max_block = int(max_block)
         self._voices: dict[int, Voice] = {}
+        self._bank = LinearBank(self.n_channels, self.max_block)
+        self._bank.advance(0, 0, HOP_FRAMES)  # compile (or load) the kernels now
+        self._bank.mix(0, np.zeros((1, self.n_channels)))
+        gain_ramp(np.zeros((1, self.n_channels)), 0, 1.0, 0.0, 1.0)
+        self._heavy: list[Voice] = []  # the nonlinear voices, in note order
         self._out = np.zeros((self.max_block, self.n_channels))
         if self._pool is None and self.threads > 1:
             self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="reissner-voice")
@@ -124,6 +147,8 @@ class Instrument:
         for v in self._voices.values():
             v.reset()
             v.frames_alive = {k: 0 for k in v.frames_alive}
+        self._bank.reset()
+        self._members()
         self._frames = 0
         self._events: list = []
         self._seq = 0
@@ -160,8 +185,25 @@ class Instrument:
         key = (self.sample_rate_hz, note)
         if key not in self._tuned:
             hz = note_hz(note, self.settings.a4_hz)
-            self._tuned[key] = tune_scene(self._scene, hz, self.settings.pitch_partial, field="note")
+            tuned = tune_scene(self._scene, hz, self.settings.pitch_partial, field="note")
+            if self.mesh == "planned":
+                tuned = self._on_planned_mesh(tuned)
+            self._tuned[key] = tuned
         return self._tuned[key]
+
+    def _on_planned_mesh(self, tuned: TunedScene) -> TunedScene:
+        """The note re-tuned on the coarsest mesh the planner finds within the
+        tolerance at its tuned length (never finer than the preset's)."""
+        import dataclasses
+
+        from .planner import plan
+
+        beam = self._scene.beam
+        n = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False).elements
+        if n >= beam.elements:
+            return tuned
+        coarse = dataclasses.replace(self._scene, beam=dataclasses.replace(beam, elements=n))
+        return tune_scene(coarse, tuned.target_hz, self.settings.pitch_partial, field="note")
 
     def voice(self, note: int) -> Voice:
         """The (cached) voice of ``note``; built, and compiled, on first use."""
@@ -175,6 +217,7 @@ class Instrument:
             synth.prepare(self.sample_rate_hz, self.max_block)
             v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching)
             self._evict()
+            self._bank.attach(v)
             self._voices[note] = v
         return v
 
@@ -186,7 +229,7 @@ class Instrument:
     def _evict(self) -> None:
         idle = [n for n, v in self._voices.items() if not v.sounding]
         while len(self._voices) >= CACHE_VOICES + self.max_voices and idle:
-            del self._voices[idle.pop(0)]
+            self._bank.detach(self._voices.pop(idle.pop(0)))
 
     # ------------------------------------------------------------------ events
     def _queue(self, offset_frames: int, kind: str, *args) -> None:
@@ -228,32 +271,49 @@ class Instrument:
             if not v.sounding or note in self._stolen:
                 self._stolen.discard(note)
                 self._make_room(note)
+            if _banked(v):
+                self._bank.leave(v)
             v.strike(self.settings.velocity_gain(velocity))
         elif kind == "off":
             (note,) = args
             self._held.discard(note)
             v = self._voices.get(note)
             if v is not None and not self._sustain:
-                v.release()
+                self._release(v)
         elif kind == "sustain":
             (self._sustain,) = args
             if not self._sustain:
                 for n, v in self._voices.items():
                     if n not in self._held:
-                        v.release()
+                        self._release(v)
         elif kind == "all_off":
             self._held.clear()
             self._sustain = False
             for v in self._voices.values():
-                v.release()
+                self._release(v)
+        self._members()
+
+    def _release(self, v: Voice) -> None:
+        if _banked(v):  # the damper countdown runs in the bank
+            self._bank.leave(v)
+            v.release()
+            self._bank.enter(v)
+        else:
+            v.release()
 
     def _make_room(self, note: int) -> None:
         """Steal the quietest voice if ``voices`` notes sound already."""
         live = [n for n, v in sorted(self._voices.items()) if v.sounding and n not in self._stolen and n != note]
         if len(live) < self.max_voices:
             return
-        quietest = min(live, key=lambda n: (self._voices[n].energy, n))
-        self._voices[quietest].fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
+        quietest = min(live, key=lambda n: (self._bank.energy(self._voices[n]), n))
+        v = self._voices[quietest]
+        linear = _banked(v)
+        if linear:
+            self._bank.leave(v)
+        v.fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
+        if linear:
+            self._bank.enter(v)
         self._stolen.add(quietest)
 
     # ----------------------------------------------------------------- process
@@ -278,6 +338,10 @@ class Instrument:
             raise ParameterError("out", out.shape, f"an array of shape (>= {n_frames}, {self.n_channels})")
         done = 0
         end = self._frames + n_frames
+        if n_frames <= self.max_block and not (self._events and self._events[0][0] < end):
+            if n_frames:  # no event in this block: one segment
+                self._segment(n_frames, out[:n_frames])
+            done = n_frames
         while done < n_frames:
             while self._events and self._events[0][0] <= self._frames:
                 _, _, kind, args = heapq.heappop(self._events)
@@ -292,30 +356,63 @@ class Instrument:
             result.flags.writeable = False
         return result
 
+    def _members(self) -> None:
+        """The bank's members and the mixing order after a change of who sounds how."""
+        sounding = [v for _, v in sorted(self._voices.items()) if v.mode != FREE]
+        self._heavy = [v for v in sounding if not _banked(v)]  # nonlinear, or carrying a rigid motion
+        self._bank.set_members([v for v in sounding if _banked(v)], sounding)
+
     def _segment(self, m: int, out: np.ndarray) -> None:
-        """Advance every sounding voice ``m`` frames (in parallel) and sum in note order."""
-        active = [(n, v) for n, v in sorted(self._voices.items()) if v.mode != FREE]
+        """Advance every sounding voice ``m`` frames and sum them in note order: the
+        nonlinear voices each by its synth (on the workers), the linear ones all in one
+        kernel call of the bank (here, meanwhile)."""
         f0 = self._frames
-        heavy = [v for _, v in active if v.mode == NONLINEAR]
-        if self._pool is not None and len(heavy) > 1:
-            # the nonlinear voices on the workers; the cheap linear ones here meanwhile
-            here = [v for _, v in active if v.mode != NONLINEAR] + heavy[:1]  # decided before any runs
-            futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]]
-            for v in here:
-                v.process(m, f0)
-            for f in futures:
-                f.result()
-        else:
-            for _, v in active:
-                v.process(m, f0)
-        blocks = [v.buf[:m] for _, v in active]
-        out[:] = 0.0
-        for b in blocks:
-            out += b
-        for n, v in active:
+        heavy, bank = self._heavy, self._bank
+        if not heavy:  # the steady state: two kernel calls
+            n_freed = bank.advance(m, f0, HOP_FRAMES)
+            self._mix(m, out)
+            self._frames += m
+            if n_freed:
+                self._free(bank.freed_voices())
+                self._changed()
+            return
+        futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]] if self._pool is not None else []
+        n_freed = bank.advance(m, f0, HOP_FRAMES)
+        for v in heavy[:1] if futures else heavy:
+            v.process(m, f0)
+        for f in futures:
+            f.result()
+        self._mix(m, out)
+        self._frames += m
+        changed = n_freed > 0
+        if n_freed:
+            self._free(bank.freed_voices())
+        for v in heavy:
+            if _banked(v):  # handed off to a resting linear voice in this segment
+                bank.enter(v)
+            changed = changed or _banked(v) or v.mode == FREE
+        if changed:
+            self._changed()
+
+    def _mix(self, m: int, out: np.ndarray) -> None:
+        if out.flags.c_contiguous:
+            self._bank.mix(m, out)
+        else:  # a strided block of the caller's: mix in our buffer (one layout compiled)
+            self._bank.mix(m, self._out)
+            out[:] = self._out[:m]
+
+    def _free(self, voices: list[Voice]) -> None:
+        """Linear voices the bank found below their free level (or faded out)."""
+        for v in voices:
+            self._bank.leave(v)
+            v.reset_to_free()
+
+    def _changed(self) -> None:
+        """A voice changed its mode in a segment: a free one is no longer stolen."""
+        for n, v in self._voices.items():
             if not v.sounding:
                 self._stolen.discard(n)
-        self._frames += m
+        self._members()
 
     # -------------------------------------------------------------- reporting
     def voice_time_s(self) -> dict[str, float]:
@@ -325,6 +422,7 @@ class Instrument:
         for v in self._voices.values():
             for k, f in v.frames_alive.items():
                 tot[k] += f / self.sample_rate_hz
+            tot[LINEAR] += self._bank.linear_frames(v) / self.sample_rate_hz
         return tot
 
     def _require_prepared(self) -> None:

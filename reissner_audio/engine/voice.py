@@ -41,7 +41,7 @@ from ..schemes.modal import exact_transitions
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
                                carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, linear_voice_advance, modal_history
+from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
@@ -670,11 +670,7 @@ class Voice:
         return k
 
     def _apply_gain(self, out: np.ndarray) -> None:
-        n = out.shape[0]
-        step = self.gain_step if self.gain_target > self.gain else -self.gain_step
-        g = np.clip(self.gain + step * np.arange(1, n + 1), 0.0, 1.0)
-        out *= g[:, None]
-        self.gain = float(g[-1]) if n else self.gain
+        self.gain = gain_ramp(out, out.shape[0], self.gain, self.gain_step, self.gain_target)  # frame by frame
         if self.gain == 0.0 and self.gain_target == 0.0:
             self.reset_to_free()
 
