@@ -13,6 +13,8 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
 
 import reference_solutions as ref
 import reissner_audio as ra
@@ -44,8 +46,8 @@ def cents(f, f_ref):
 
 
 @kernel
-def _filter_once(work, ws, f_row, f_col, f_sc, f_lb, f_x):
-    filter_solve(work, ws, f_row, f_col, f_sc, f_lb, f_x)
+def _filter_once(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
+    filter_solve(work, ws, f_run, f_rows, f_lb, f_sep, f_x)
 
 
 def test_registered_and_free_of_an_explicit_limit():
@@ -94,6 +96,44 @@ def test_filter_kernel_is_phi_of_Y(beam):
     _filter_once(work, W_SIG, *s._filter)
     got = work[W_SIG:, :-1].T.ravel()
     assert np.abs(got - want).max() < 1e-12 * np.abs(want).max()
+
+
+def _banded_reference(A, s, sigma):
+    """``S A⁻¹ S⁻¹ σ`` by a plain scipy banded Cholesky solve of each connected component
+    of ``A`` in reverse Cuthill–McKee order (as the kernel was first written)."""
+    n_comp, labels = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(A != 0), directed=False)
+    b = sigma / s
+    x = np.zeros_like(b)
+    for c in range(n_comp):
+        idx = np.flatnonzero(labels == c)
+        perm = idx[scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(A[np.ix_(idx, idx)]), True)]
+        Ap = A[np.ix_(perm, perm)]
+        i, j = np.nonzero(Ap)
+        kd = max(int(np.abs(i - j).max()), 1)
+        ab = np.zeros((kd + 1, len(perm)))
+        for d in range(kd + 1):
+            ab[d, : len(perm) - d] = np.diagonal(Ap, -d)
+        x[perm] = scipy.linalg.solveh_banded(ab, b[perm], lower=True)
+    return s * x
+
+
+@pytest.mark.parametrize("beam", [bar(48), bar(2), bar(5, boundary=ra.Boundary("pinned", "free")), CURVED,
+                                  ra.Beam(0.4, ra.Section.circle(0.003), STEEL, elements=88, boundary=ra.Boundary("clamped", "free"))],
+                         ids=["free-48", "free-2", "pinned-5", "curved", "clamped-88"])  # fmt: skip
+def test_filter_kernel_matches_a_plain_banded_solve(beam):
+    """The lockstep kernel (halves, separators, lanes) is the linear map of a plain banded
+    Cholesky solve of the same filter matrix, to round-off, on every stress component;
+    twice in a row (no state is left behind in its scratch)."""
+    s = FilteredLieGroupScheme(beam, DT)
+    rng = np.random.default_rng(7)
+    for _ in range(2):
+        sigma = rng.normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
+        want = _banded_reference(s._A, s._s, sigma.ravel()).reshape(beam.elements, 6)
+        work = rng.normal(size=(W_SIG + 6, beam.nodes))  # junk in the unused column
+        work[W_SIG:, :-1] = sigma.T
+        _filter_once(work, W_SIG, *s._filter)
+        got = work[W_SIG:, :-1].T
+        assert np.all(np.abs(got - want) <= 1e-12 * np.abs(want).max(axis=0)), np.abs(got - want).max(axis=0) / np.abs(want).max(axis=0)
 
 
 def _kicked(beam, amp=1e-4):

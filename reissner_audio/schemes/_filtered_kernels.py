@@ -44,72 +44,202 @@ def stress_sweep(work, sn, so, n_el, ch, ce, kv, ws):
             work[ws + 5, j] = ch[5] * x5 - ce[5]
 
 
-@helper
-def _substitute(f_b, f_x, nc, L, kd, forward):
-    """One triangular substitution of every chain in lockstep (see :func:`filter_solve`):
-    forward (``f_b = f_lb``, rows ``p = 0 … L−1``) or back (``f_b = f_ub``, rows
-    ``p = L−1 … 0``, the unknowns after ``p`` at ``f_x[c, kd + p + d]``)."""
-    for q in range(L):
-        p = q if forward else L - 1 - q
-        i = kd + p
-        for c in range(nc):
-            if kd == BAND:
-                # the older unknowns first, in pairs; only the newest one's product and a
-                # subtraction are on the loop-carried chain (the row is pre-scaled by 1/L_pp)
-                if forward:
-                    t = (f_b[c, p, 5] * f_x[c, i - 5] + f_b[c, p, 4] * f_x[c, i - 4]) + (
-                        f_b[c, p, 3] * f_x[c, i - 3] + f_b[c, p, 2] * f_x[c, i - 2]
-                    )
-                    f_x[c, i] = (f_x[c, i] * f_b[c, p, 0] - t) - f_b[c, p, 1] * f_x[c, i - 1]
-                else:
-                    t = (f_b[c, p, 5] * f_x[c, i + 5] + f_b[c, p, 4] * f_x[c, i + 4]) + (
-                        f_b[c, p, 3] * f_x[c, i + 3] + f_b[c, p, 2] * f_x[c, i + 2]
-                    )
-                    f_x[c, i] = (f_x[c, i] * f_b[c, p, 0] - t) - f_b[c, p, 1] * f_x[c, i + 1]
-            else:
-                t = 0.0
-                sgn = 1 if forward else -1
-                for d in range(kd, 1, -1):
-                    t += f_b[c, p, d] * f_x[c, i - sgn * d]
-                f_x[c, i] = (f_x[c, i] * f_b[c, p, 0] - t) - f_b[c, p, 1] * f_x[c, i - sgn]
-
-
 #: The bandwidth the substitutions are unrolled for: a straight beam's bending family
 #: (narrower chains are padded to it).
 BAND = 5
 
+#: Lanes of the lockstep substitutions: the half-chains, padded with empty (zero) lanes
+#: to 16, the fewest LLVM vectorises (four lanes to a SIMD register, four registers to
+#: an iteration). The scratch is flat with this constant row stride, so that LLVM can
+#: prove a row's stores do not overlap the rows it reads.
+LANES = 16
+_L = np.uint64(LANES)
+_U1, _U2, _U3, _U4, _U5, _U6 = (np.uint64(k) for k in range(1, 7))
+
 
 @helper
-def filter_solve(work, ws, f_row, f_col, f_sc, f_lb, f_x):
-    """``σ ← φ(Y) σ`` in rows ``ws …``, a banded SPD solve with the factor of
-    ``filtered.factor_filter``.
+def _row(f, o, xi, x5, x4, x3, x2, x1):
+    """One lane's unknown after its substitution, from its right-hand side ``xi`` and the
+    five unknowns before it (in the sweep's direction; ``x1`` the newest), with the row's
+    coefficients at ``f[o + d L]`` (pre-scaled by ``1/L_pp``): the four older products
+    first, in pairs, so that only the newest one's product and a subtraction are on the
+    loop-carried chain."""
+    t = (f[o + _U5 * _L] * x5 + f[o + _U4 * _L] * x4) + (f[o + _U3 * _L] * x3 + f[o + _U2 * _L] * x2)
+    return (xi * f[o] - t) - f[o + _L] * x1
 
-    The unknowns form independent chains (the connected components of the filter
-    matrix: a straight beam's torsion, axial and two bending families), each in a
-    bandwidth-reducing order and padded to one length ``L``; they are solved in
-    lockstep, so that the substitutions of different chains overlap. Chain ``c``,
-    position ``p`` is the stress component ``f_row[c, p]`` of element ``f_col[c, p]``
-    (``f_row < 0``: padding), scaled by ``f_sc[c, p, 0]`` on the way in and
-    ``f_sc[c, p, 1]`` on the way out (the energy scaling). ``f_lb[0, c, p, d] =
-    L[p, p − d]/L[p, p]`` and ``f_lb[1, c, p, d] = L[p + d, p]/L[p, p]`` of the chain's
-    Cholesky factor (``d ≥ 1``, zero beyond the chain), ``f_lb[:, c, p, 0] = 1/L[p, p]``. ``f_x (n_chains,
-    L + 2 kd)`` is scratch: the chain lives at ``kd …``, with ``kd`` zeros either side so
-    that no index is tested. No allocation.
+
+@helper
+def _substitute(f, f0, x, rows, n_pos, kd, back):
+    """``x ← L⁻¹ x`` of every lane in lockstep for a triangular band ``L``, forward
+    (positions ascending) or back (descending), two positions a step: the ``pp``-th pair
+    is the rows ``i, i + L`` (forward, ``i = (kd + 2pp) L``) or ``i, i − L`` (back, ``i =
+    rows[pp]``), lane ``c`` at ``x[i + c]``; the unknowns before a position in the sweep
+    are the ``kd`` rows before (after) it, finite values where they are padding (their
+    coefficients are zero). The pair's coefficients: ``f[f0 + (2pp (kd+1) + d) L + c]``
+    (``L[p, p∓d]/L[p, p]``, ``d ≥ 1``; ``1/L[p, p]``), then the second position's.
+
+    The loop over the lanes (unit stride) is what LLVM vectorises; the second position
+    of a pair comes from the first in a register. The back sweep reads its rows from a
+    table: LLVM's overlap checks for a loop nest whose addresses descend fail at run
+    time, and it runs the scalar loop."""
+    k = np.uint64(kd)
+    w = (k + _U1) * _L  # coefficient stride of a position
+    for pp in range(np.uint64(n_pos) // _U2):
+        o = np.uint64(f0) + _U2 * pp * w
+        if back:
+            i = np.uint64(rows[pp])
+            if kd == BAND:
+                for c in range(_L):
+                    y0 = _row(f, o + c, x[i + c], x[i + _U5 * _L + c], x[i + _U4 * _L + c], x[i + _U3 * _L + c],
+                              x[i + _U2 * _L + c], x[i + _L + c])  # fmt: skip
+                    y1 = _row(f, o + w + c, x[i - _L + c], x[i + _U4 * _L + c], x[i + _U3 * _L + c],
+                              x[i + _U2 * _L + c], x[i + _L + c], y0)  # fmt: skip
+                    x[i + c] = y0
+                    x[i - _L + c] = y1
+            else:
+                _wide(f, o, x, i, kd, True)
+                _wide(f, o + w, x, i - _L, kd, True)
+        else:
+            i = (k + _U2 * pp) * _L
+            if kd == BAND:
+                for c in range(_L):
+                    y0 = _row(f, o + c, x[i + c], x[i - _U5 * _L + c], x[i - _U4 * _L + c], x[i - _U3 * _L + c],
+                              x[i - _U2 * _L + c], x[i - _L + c])  # fmt: skip
+                    y1 = _row(f, o + w + c, x[i + _L + c], x[i - _U4 * _L + c], x[i - _U3 * _L + c],
+                              x[i - _U2 * _L + c], x[i - _L + c], y0)  # fmt: skip
+                    x[i + c] = y0
+                    x[i + _L + c] = y1
+            else:
+                _wide(f, o, x, i, kd, False)
+                _wide(f, o + w, x, i + _L, kd, False)
+
+
+@helper
+def _wide(f, o, x, i, kd, back):
+    """One position of :func:`_substitute` for a bandwidth ``kd > BAND`` (a curved beam's
+    single chain): the rows ``kd … 1`` before (``back``: after) row ``i``."""
+    for c in range(_L):
+        t = 0.0
+        for d in range(kd, 1, -1):
+            e = np.uint64(d) * _L
+            t += f[o + e + c] * (x[i + e + c] if back else x[i - e + c])
+        x1 = x[i + _L + c] if back else x[i - _L + c]
+        x[i + c] = (x[i + c] * f[o + c] - t) - f[o + _L + c] * x1
+
+
+@helper
+def _sep_row(f, a, s, x, r0, c):
+    """``Σ_t f[a, s, t, c] x[r0 + t L + c]`` over the ``BAND`` entries ``t``, in order."""
+    return (((f[a, s, 0, c] * x[r0 + c] + f[a, s, 1, c] * x[r0 + _L + c]) + f[a, s, 2, c] * x[r0 + _U2 * _L + c])
+            + f[a, s, 3, c] * x[r0 + _U3 * _L + c]) + f[a, s, 4, c] * x[r0 + _U4 * _L + c]  # fmt: skip
+
+
+@helper
+def _separators(f_sep, x, n_pos, kd):
+    """The chains' separators (``filtered.factor_filter``), all lanes together: ``r = σ_S
+    − L̃_{S,top} u_top − L̃_{S,bottom} u_bottom``, ``σ̃_S = (Û_S L̃_S)⁻¹ r``, then ``u ← u −
+    Û_{half,S} σ̃_S`` on the ``kd`` positions of each half next to it. Chain ``c``'s top
+    half is lane ``c``, its bottom half lane ``c + LANES/2``; both lanes carry its ``r``
+    and ``σ̃_S`` (rows of ``x``: the halves' last positions at ``n_pos …``, the separator
+    at ``kd + n_pos …``, the scratch ``r`` after it). A chain narrower than ``kd`` has
+    zero coefficients (and a zero separator entry) beyond its own."""
+    near = np.uint64(n_pos) * _L
+    if kd == BAND:
+        _separators_band(f_sep, x, near)
+        return
+    k = np.uint64(kd)
+    sep = near + k * _L
+    r = sep + k * _L
+    for c in range(_L):
+        _matvec(f_sep, 0, x, near, r, c, k, False)
+    _combine(x, sep, r, kd)
+    for c in range(_L):
+        _matvec(f_sep, 2, x, r, sep, c, k, False)
+        _matvec(f_sep, 1, x, sep, near, c, k, True)
+
+
+@helper
+def _matvec(f, a, x, src, dst, c, k, subtract):
+    """Lane ``c``: ``x[dst + s L] = Σ_j f[a, s, j] x[src + j L]`` (``subtract``: ``−=``),
+    ``s, j < k``."""
+    for s in range(k):
+        t = 0.0
+        for j in range(k):
+            t += f[a, s, j, c] * x[src + j * _L + c]
+        if subtract:
+            x[dst + s * _L + c] -= t
+        else:
+            x[dst + s * _L + c] = t
+
+
+@helper
+def _combine(x, sep, r, kd):
+    """``r ← σ_S − (a_top + a_bottom)`` of each chain into both of its lanes, from the
+    halves' products ``a`` in rows ``r …``."""
+    half = np.uint64(LANES // 2)
+    for s in range(np.uint64(kd)):
+        o = s * _L
+        for c in range(half):
+            v = x[sep + o + c] - (x[r + o + c] + x[r + o + half + c])
+            x[r + o + c] = v
+            x[r + o + half + c] = v
+
+
+@helper
+def _separators_band(f_sep, x, near):
+    """:func:`_separators` at ``kd = BAND``: the rows at constant offsets from ``near``
+    (so that LLVM sees them apart without run-time checks), the sums spelled out."""
+    sep = near + _U5 * _L
+    r = near + _U5 * _U2 * _L
+    for c in range(_L):  # each lane's products with its half
+        a0, a1, a2 = _sep_row(f_sep, 0, 0, x, near, c), _sep_row(f_sep, 0, 1, x, near, c), _sep_row(f_sep, 0, 2, x, near, c)
+        a3, a4 = _sep_row(f_sep, 0, 3, x, near, c), _sep_row(f_sep, 0, 4, x, near, c)
+        x[r + c], x[r + _L + c], x[r + _U2 * _L + c], x[r + _U3 * _L + c], x[r + _U4 * _L + c] = a0, a1, a2, a3, a4
+    _combine(x, sep, r, BAND)
+    for c in range(_L):
+        b0, b1, b2 = _sep_row(f_sep, 2, 0, x, r, c), _sep_row(f_sep, 2, 1, x, r, c), _sep_row(f_sep, 2, 2, x, r, c)
+        b3, b4 = _sep_row(f_sep, 2, 3, x, r, c), _sep_row(f_sep, 2, 4, x, r, c)
+        x[sep + c], x[sep + _L + c], x[sep + _U2 * _L + c], x[sep + _U3 * _L + c], x[sep + _U4 * _L + c] = b0, b1, b2, b3, b4
+        d0, d1, d2 = _sep_row(f_sep, 1, 0, x, sep, c), _sep_row(f_sep, 1, 1, x, sep, c), _sep_row(f_sep, 1, 2, x, sep, c)
+        d3, d4 = _sep_row(f_sep, 1, 3, x, sep, c), _sep_row(f_sep, 1, 4, x, sep, c)
+        x[near + c] -= d0
+        x[near + _L + c] -= d1
+        x[near + _U2 * _L + c] -= d2
+        x[near + _U3 * _L + c] -= d3
+        x[near + _U4 * _L + c] -= d4
+
+
+@helper
+def filter_solve(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
+    """``σ ← φ(Y) σ`` in rows ``ws …``: the banded SPD solve ``σ ← S A⁻¹ S⁻¹ σ`` with the
+    factor of ``filtered.factor_filter`` (docs/theory.md §15.2).
+
+    Every chain is cut in two halves and a separator; the halves are substituted in
+    lockstep (lane-major scratch: the loop over the lanes is packed SIMD code, and the
+    halves' latency chains overlap), forward, then the separators, then back in place.
+    The stresses go in and out in runs ``f_run[q] = (k, j0, n, a0, da)``: component
+    ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``; the padding and the empty
+    lanes stay zero. ``f_rows``: the back sweep's rows. No allocation.
     """
-    nc = f_row.shape[0]
-    L = f_row.shape[1]
-    kd = f_lb.shape[3] - 1
-    for c in range(nc):
-        for p in range(L):
-            k = f_row[c, p]
-            f_x[c, kd + p] = work[ws + k, f_col[c, p]] * f_sc[c, p, 0] if k >= 0 else 0.0
-    _substitute(f_lb[0], f_x, nc, L, kd, True)
-    _substitute(f_lb[1], f_x, nc, L, kd, False)
-    for c in range(nc):
-        for p in range(L):
-            k = f_row[c, p]
-            if k >= 0:
-                work[ws + k, f_col[c, p]] = f_x[c, kd + p] * f_sc[c, p, 1]
+    kd = f_sep.shape[1]
+    n_pos = 2 * f_rows.shape[0]
+    for e in range((kd + n_pos) * LANES, (2 * kd + n_pos) * LANES):
+        f_x[e] = 0.0  # the separator rows (a narrow chain's extra entries stay zero)
+    n_run = f_run.shape[0]
+    scale = 2 * n_pos * (kd + 1) * LANES  # each run's 1/s, then its s (the energy scaling)
+    for q in range(n_run):  # unsigned indices: no wrap-around tests
+        k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
+        g = f_lb[scale + q]
+        for t in range(np.uint64(f_run[q, 2])):
+            f_x[a0 + da * t] = work[k, j0 + t] * g
+    _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, False)
+    _separators(f_sep, f_x, n_pos, kd)
+    _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, True)
+    for q in range(n_run):
+        k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
+        g = f_lb[scale + n_run + q]
+        for t in range(np.uint64(f_run[q, 2])):
+            work[k, j0 + t] = f_x[a0 + da * t] * g
 
 
 @helper

@@ -295,19 +295,19 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
 
 
 @helper
-def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x):
+def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
     """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15): the strains into rows
     ``sn …``, the stresses into ``W_SIG …``, filtered there (``σ ← φ(Y)σ``), then the
     rhs from the filtered stresses into ``W_E …``."""
     if strain_map == EXP:
         strain_sweep(work, sn, n_el, EXP)
         stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
-        filter_solve(work, W_SIG, f_row, f_col, f_sc, f_lb, f_x)
+        filter_solve(work, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
         stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
-        filter_solve(work, W_SIG, f_row, f_col, f_sc, f_lb, f_x)
+        filter_solve(work, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
 
 
@@ -450,7 +450,7 @@ def lgvi_advance(
     n_steps, dt, h, inv_hw, J, end_c, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
-    rec_node, rec_out, f_row, f_col, f_sc, f_lb, f_x,
+    rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x,
 ):  # fmt: skip
     """Advance the beam ``n_steps`` steps of size ``dt`` (docs/theory.md §3, "One step").
 
@@ -517,7 +517,7 @@ def lgvi_advance(
         Nodes whose state is recorded after every step.
     rec_out : (≥ n_steps, k, 13)
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
-    f_row, f_col, f_sc, f_lb, f_x : (c, L), (c, L), (c, L, 2), (2, c, L, kd+1), (c, L+2kd)
+    f_run, f_rows, f_lb, f_sep, f_x : (m, 5) int, (m', 5) int, (2 P (K+1) 16,), (3, K, K, 16), ((4K + 2P + K) 16,)
         The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
         ``_filtered_kernels.filter_solve``); all ``None`` for ``"lgvi"``: no filter (the
         filtered branch is pruned at compile time, so ``"lgvi"`` compiles without it).
@@ -573,10 +573,10 @@ def lgvi_advance(
                 step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
-        if f_row is None:  # "lgvi" (None arguments: numba prunes the other branch)
+        if f_run is None:  # "lgvi" (None arguments: numba prunes the other branch)
             element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map)
         else:  # "lgvi-filtered": the stresses filtered first
-            filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_row, f_col, f_sc, f_lb, f_x)
+            filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
         if n_loaded:
             apply_loads(work, node_force, loaded, n_loaded)

@@ -42,7 +42,7 @@ from ..model.lie import cay_s, dcayinvT_pair_s, dexpinvT_pair_s, qmul_s, qrot_s
 from ..model._discrete import EXP, compute_strains
 from ..model.linear import linear_model
 from .base import register_scheme
-from ._filtered_kernels import BAND
+from ._filtered_kernels import BAND, LANES
 from .lgvi import LieGroupScheme
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
@@ -115,40 +115,126 @@ def filter_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (A + A.T), s
 
 
-def factor_filter(A: np.ndarray, s: np.ndarray):
-    """Kernel arrays ``(f_row, f_col, f_sc, f_lb, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
-    (``_filtered_kernels.filter_solve``): the independent chains of ``A`` (its connected
-    components; a straight beam: its four families), each in reverse Cuthill–McKee
-    order and Cholesky-factored in band form, padded to one length and bandwidth."""
+def _chains(A: np.ndarray) -> list[np.ndarray]:
+    """The unknowns of ``A`` as at most ``LANES // 2`` chains, each in reverse
+    Cuthill–McKee order: its connected components (a straight beam: torsion, axial and
+    the two bending families), the smallest merged (block-diagonal) if there are more."""
     n_comp, labels = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(A != 0), directed=False)
+    groups = sorted((np.flatnonzero(labels == c) for c in range(n_comp)), key=len)
+    while len(groups) > LANES // 2:
+        groups = sorted([np.concatenate(groups[:2]), *groups[2:]], key=len)
     chains = []
-    for c in range(n_comp):
-        idx = np.flatnonzero(labels == c)
-        Ac = A[np.ix_(idx, idx)]
-        perm = scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(Ac), symmetric_mode=True)
-        Ap = Ac[np.ix_(perm, perm)]
-        i, j = np.nonzero(Ap)
-        kd = max(int(np.abs(i - j).max()), 1)
-        ab = np.zeros((kd + 1, len(idx)))
-        for d in range(kd + 1):
-            ab[d, : len(idx) - d] = np.diagonal(Ap, -d)
-        chains.append((idx[perm], scipy.linalg.cholesky_banded(ab, lower=True)))
-    kd = max(max(cb.shape[0] - 1 for _, cb in chains), BAND)  # padded to the unrolled band
-    L = max(len(u) for u, _ in chains)
-    f_row = np.full((n_comp, L), -1, np.int64)
-    f_col = np.zeros((n_comp, L), np.int64)
-    f_sc = np.ones((n_comp, L, 2))
-    f_lb = np.zeros((2, n_comp, L, kd + 1))
-    for c, (u, cb) in enumerate(chains):
-        m = len(u)
-        f_row[c, :m], f_col[c, :m] = u % 6, u // 6
-        f_sc[c, :m, 0], f_sc[c, :m, 1] = 1.0 / s[u], s[u]
-        for d in range(1, cb.shape[0]):
-            f_lb[0, c, d:m, d] = cb[d, : m - d] / cb[0, d:m]  # L[p, p−d] / L[p, p]
-            f_lb[1, c, : m - d, d] = cb[d, : m - d] / cb[0, : m - d]  # L[p+d, p] / L[p, p]
-        f_lb[:, c, :, 0] = 1.0
-        f_lb[:, c, :m, 0] = 1.0 / cb[0]
-    return f_row, f_col, f_sc, f_lb, np.zeros((n_comp, L + 2 * kd))
+    for idx in groups:
+        perm = scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(A[np.ix_(idx, idx)]), symmetric_mode=True)
+        chains.append(idx[perm])
+    return chains
+
+
+def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``(k, j0, n, a0, da)`` rows: stress component ``k`` of elements ``j0 … j0+n−1``
+    at ``a0 + da t`` of the kernel's scratch, from the map ``dest[k, j]`` (``-1``: not
+    stored), in runs of consecutive elements with one stride and one ``scale[k, j]``."""
+    runs = []
+    n_el = dest.shape[1]
+    for k in range(6):
+        j = 0
+        while j < n_el:
+            if dest[k, j] < 0:
+                j += 1
+                continue
+            n, da = 1, 0
+            while j + n < n_el and dest[k, j + n] >= 0 and scale[k, j + n] == scale[k, j]:
+                step = dest[k, j + n] - dest[k, j + n - 1]
+                if n > 1 and step != da:
+                    break
+                da = step
+                n += 1
+            runs.append((k, j, n, dest[k, j], da))
+            j += n
+    return np.array(runs, np.int64).reshape(-1, 5)
+
+
+def factor_filter(A: np.ndarray, s: np.ndarray):
+    """Kernel arrays ``(f_in, f_out, f_lb, f_sep, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
+    (``_filtered_kernels.filter_solve``, docs/theory.md §15.2).
+
+    Each chain of ``A`` (:func:`_chains`, half-bandwidth ``b``) is cut by a separator of
+    ``b`` consecutive unknowns into a top and a bottom half, which no longer couple; the
+    bottom half is taken in reverse order, so that both halves meet the separator at
+    their ends. In that order (top, bottom, separator) the Cholesky factor ``L`` keeps
+    the band in both halves, and its separator rows couple only the ``b`` unknowns of
+    each half next to it. Every half is a lane; the lanes are substituted in lockstep
+    at half the chain's length, then the separators are solved (dense, ``b × b``). The
+    energy scaling is folded in: the forward substitution is with ``L̃ = S L S⁻¹``, the
+    back one with ``Û = S Lᵀ S⁻¹``.
+
+    Layout (``P`` positions, even; ``K ≥ BAND`` the padded bandwidth; ``LANES`` lanes,
+    chain ``c``'s halves in lanes ``c`` and ``c + LANES/2``; the scratch ``f_x`` flat,
+    row ``r`` lane ``c`` at ``r LANES + c``): rows ``0 … K−1`` zero, position ``p`` at row
+    ``K + p`` (halves end-aligned: padding first), the separator of chain ``c`` at rows
+    ``K+P …`` of lane ``c``, ``K`` scratch rows, then the first ``2K + P`` rows reversed
+    (the back substitution). ``f_lb[0, p, d, c] = L̃[p, p−d]/L̃[p, p]``, ``f_lb[1]`` the
+    same of ``Û`` on the reversed positions, ``[:, p, 0, c] = 1/L[p, p]`` (flattened).
+    ``f_sep[0, s, i, c]``: separator row ``s`` of ``L̃`` on the half's position
+    ``P−K+i``; ``f_sep[1, i, s, c]``: that position's row of ``Û`` on the separator;
+    ``f_sep[2, s, t, c]`` (both lanes of the chain): the separator's ``(Û_S L̃_S)⁻¹``.
+    ``f_in``/``f_out`` (:func:`_runs`): where each stress goes in and comes out.
+    """
+    n_el = len(s) // 6
+    chains = _chains(A)
+    halves, seps = [], []
+    band = BAND
+    for u in chains:
+        i, j = np.nonzero(A[np.ix_(u, u)])
+        b = max(int(np.abs(i - j).max()), 1)
+        band = max(band, b)
+        if len(u) >= 3 * b:  # cut in two
+            m = (len(u) - b) // 2
+            halves.append((u[:m], u[m + b :][::-1]))
+            seps.append(u[m : m + b])
+        else:
+            halves.append((u, u[:0]))
+            seps.append(u[:0])
+    K = band
+    P = max(max(len(t), len(b)) for t, b in halves)
+    P = max(P, K)
+    P += P % 2  # the substitutions take two positions at a time
+    half = LANES // 2
+    f_lb = np.zeros((2, P, K + 1, LANES))
+    f_lb[:, :, 0, :] = 1.0
+    f_sep = np.zeros((3, K, K, LANES))
+    dest = np.full((6, n_el), -1, np.int64)
+    for c, ((top, bot), sep) in enumerate(zip(halves, seps)):
+        order = np.concatenate([top, bot, sep])
+        L = np.linalg.cholesky(A[np.ix_(order, order)])
+        Lt, Uh = L, L.T
+        start = 0
+        ns = len(sep)
+        srows = np.arange(len(top) + len(bot), len(order))
+        for lane, part in ((c, top), (c + half, bot)):
+            m = len(part)
+            rows = np.arange(start, start + m)  # in ``order``
+            pos = P - m + np.arange(m)  # end-aligned
+            dest[part % 6, part // 6] = (K + pos) * LANES + lane
+            f_lb[0, pos, 0, lane] = f_lb[1, P - 1 - pos, 0, lane] = 1.0 / np.diagonal(L)[rows]
+            for d in range(1, K + 1):
+                ok = np.arange(m) >= d
+                f_lb[0, pos[ok], d, lane] = Lt[rows[ok], rows[ok] - d] / Lt[rows[ok], rows[ok]]
+                ok = np.arange(m) < m - d  # the back substitution runs on the positions reversed
+                f_lb[1, P - 1 - pos[ok], d, lane] = Uh[rows[ok], rows[ok] + d] / Uh[rows[ok], rows[ok]]
+            if ns:  # the separator couples only the ns positions of each half next to it
+                near = rows[m - ns :]
+                f_sep[0, :ns, K - ns :, lane] = Lt[np.ix_(srows, near)]
+                f_sep[1, K - ns :, :ns, lane] = Uh[np.ix_(near, srows)]
+                f_sep[2, :ns, :ns, lane] = np.linalg.inv(Uh[np.ix_(srows, srows)]) @ np.linalg.inv(Lt[np.ix_(srows, srows)])
+            start += m
+        srow = K + P + np.arange(ns)
+        dest[sep % 6, sep // 6] = srow * LANES + c
+    runs = _runs(dest, s.reshape(n_el, 6).T)
+    scale = s.reshape(n_el, 6)[runs[:, 1], runs[:, 0]]
+    f_rows = (K + P - 1 - 2 * np.arange(P // 2)) * LANES  # the back sweep's rows, two positions a step
+    f_lb = np.concatenate([f_lb.ravel(), 1.0 / scale, scale])
+    return runs, f_rows, f_lb, f_sep, np.zeros((3 * K + P) * LANES)
 
 
 @register_scheme
@@ -213,7 +299,7 @@ class FilteredLieGroupScheme(LieGroupScheme):
     @property
     def bandwidth(self) -> int:
         """Half-bandwidth of the factored filter matrix (in its reordered unknowns)."""
-        return int(self._filter[3].shape[3] - 1)
+        return int(self._filter[3].shape[1])
 
     def filtered_energy(self) -> float:
         """``T(ξⁿ) + ½ Σ h eⁿ·[φ(Y) C eⁿ⁺¹]`` (J): the kinetic energy of the half-step
