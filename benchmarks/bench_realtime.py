@@ -1,20 +1,28 @@
 """Real-time factor and conservation errors of every nonlinear 3D scheme, in one run, on
 the two 3D scenes: the steel bar forced into 3D (the shipped ``steel-bar`` plus a second
-strike across the first, so that it cannot stay in a plane) and ``whirling-rod``.
+strike across the first, so that it cannot stay in a plane; at its N = 32 and at N = 48,
+the mesh that keeps its partials below 5 kHz within 1 cent, docs/theory.md §15.4) and
+``whirling-rod``.
 
 For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K = 2,
 ``lgvi-filtered`` at K = 1 and 2):
 
 * ``realtime_factor``: seconds of audio per wall second of ``render()`` of the scene as
   shipped (losses on), best of ``--repeats`` (the machine is shared; compile untimed);
+  a render that blows up is recorded as ``failed``;
 * conservation, on the same scene with the losses off, sampled every 5 ms after the
   strikes: ``linear_momentum_error`` = max |P − total impulse| / |impulse| and
   ``angular_momentum_drift`` = max |L − L(first sample)| / (|impulse| L) (free bar
   only: a clamped end takes momentum), ``energy_band`` = (max − min)/mean of the energy
   and ``energy_drift`` = (mean of the last fifth − mean of the first fifth)/mean.
 
+``--compare REV`` times ``lgvi-filtered`` also on the package of git revision ``REV``
+(exported with ``git archive`` and run in a subprocess, case by case, interleaved with
+this tree's timings): ``realtime_factor_before``. ``--profile`` adds the phase profile
+of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``).
+
 Run from the repository root:
-    PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--out PATH]
+    PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--compare REV] [--profile] [--out PATH]
 """
 import os
 
@@ -23,6 +31,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
 import dataclasses
+import json
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from _common import RESULTS, write_result
@@ -33,21 +47,39 @@ from reissner_audio.engine.renderer import render
 SCHEMES = (("lgvi", "auto"), ("intrinsic", "auto"), ("lgvi-filtered", 1), ("lgvi-filtered", 2))
 
 
-def forced_3d_steel_bar() -> ra.Scene:
+def forced_3d_steel_bar(elements: int = 32) -> ra.Scene:
     """The shipped steel bar plus a strike across the first (along y, 3.1 ms later)."""
     sc = ra.load_preset("steel-bar")
     first = sc.excitations[0]
     across = dataclasses.replace(first, time_s=0.0031, position_m=0.31, direction=(0.0, 1.0, 0.0), name="across")
-    return dataclasses.replace(sc, excitations=[*sc.excitations, across])
+    return dataclasses.replace(sc, beam=dataclasses.replace(sc.beam, elements=elements), excitations=[*sc.excitations, across])
 
 
-SCENES = {"steel-bar-3d": forced_3d_steel_bar, "whirling-rod": lambda: ra.load_preset("whirling-rod")}
+SCENES = {
+    "steel-bar-3d": forced_3d_steel_bar,
+    "steel-bar-3d-48": lambda: forced_3d_steel_bar(48),
+    "whirling-rod": lambda: ra.load_preset("whirling-rod"),
+}
 
 
 def _variant(scene, scheme, k, duration, lossless):
     r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none")
     beam = dataclasses.replace(scene.beam, losses=None) if lossless else scene.beam
     return dataclasses.replace(scene, beam=beam, render=r)
+
+
+def timing(scene_name: str, scheme: str, k, duration: float, repeats: int) -> dict:
+    """Best real-time factor of ``repeats`` renders (compile untimed), or the failure."""
+    base = SCENES[scene_name]()
+    k = k if k == "auto" else int(k)
+    try:
+        render(_variant(base, scheme, k, 0.01, lossless=False))  # compile, untimed
+        runs = [render(_variant(base, scheme, k, duration, lossless=False)) for _ in range(repeats)]
+    except ra.InstabilityError as exc:
+        return {"failed": str(exc)}
+    best = max(runs, key=lambda r: r.realtime_factor)
+    return {"oversample": best.oversample, "dt_s": best.dt_s, "elements": base.beam.elements,
+            "realtime_factor": best.realtime_factor, "wall_s": [r.wall_time_s for r in runs]}  # fmt: skip
 
 
 def conservation(scene) -> dict:
@@ -66,33 +98,64 @@ def conservation(scene) -> dict:
     return out
 
 
+def export_revision(rev: str, into: str) -> str:
+    """The package ``reissner_audio`` of git revision ``rev``, unpacked under ``into``."""
+    with tempfile.TemporaryFile() as tar:
+        subprocess.run(["git", "archive", rev, "reissner_audio", "presets"], stdout=tar, check=True)
+        tar.seek(0)
+        with tarfile.open(fileobj=tar) as t:
+            t.extractall(into, filter="data")
+    return into
+
+
+def timing_at(tree: str, scene_name: str, scheme: str, k, duration: float, repeats: int) -> dict:
+    """:func:`timing` with the package of ``tree`` (a subprocess of this script)."""
+    env = {**os.environ, "PYTHONPATH": f"{tree}{os.pathsep}{Path(__file__).resolve().parent}"}
+    cmd = [sys.executable, __file__, "--timing-only", scene_name, scheme, str(k), str(duration), str(repeats)]
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=1.0, help="audio seconds per render (default 1)")
     ap.add_argument("--repeats", type=int, default=2, help="timed renders per case (best kept)")
+    ap.add_argument("--compare", metavar="REV", help="also time lgvi-filtered at this git revision")
+    ap.add_argument("--profile", action="store_true", help="add the phase profile of an lgvi-filtered step")
+    ap.add_argument("--timing-only", nargs=5, metavar=("SCENE", "SCHEME", "K", "DURATION", "REPEATS"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(RESULTS / "realtime.json"))
     args = ap.parse_args(argv)
+    if args.timing_only:
+        scene, scheme, k, duration, repeats = args.timing_only
+        print(json.dumps(timing(scene, scheme, k, float(duration), int(repeats))))
+        return
     results = {}
-    for scene_name, make in SCENES.items():
-        base = make()
-        rows = {}
-        for scheme, k in SCHEMES:
-            timed = _variant(base, scheme, k, args.duration, lossless=False)
-            render(_variant(base, scheme, k, 0.01, lossless=False))  # compile, untimed
-            runs = [render(timed) for _ in range(args.repeats)]
-            best = max(runs, key=lambda r: r.realtime_factor)
-            row = {"oversample": best.oversample, "dt_s": best.dt_s, "elements": base.beam.elements,
-                   "realtime_factor": best.realtime_factor, "wall_s": [r.wall_time_s for r in runs]}
-            try:
-                row.update(conservation(_variant(base, scheme, k, args.duration, lossless=True)))
-            except ra.InstabilityError as exc:
-                row["lossless_failed"] = str(exc)
-            label = f"{scheme}@K={best.oversample}"
-            rows[label] = row
-            figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
-            print(f"{scene_name:13s} {label:18s} {figures}{'  ' + row['lossless_failed'][:60] if 'lossless_failed' in row else ''}")
-        results[scene_name] = rows
-    write_result({"duration_s": args.duration, "repeats": args.repeats, "scenes": results}, args.out, "bench_realtime.py", argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        before = export_revision(args.compare, tmp) if args.compare else None
+        for scene_name, make in SCENES.items():
+            base = make()
+            rows = {}
+            for scheme, k in SCHEMES:
+                row = timing(scene_name, scheme, k, args.duration, args.repeats)
+                if before and scheme == "lgvi-filtered":
+                    old = timing_at(before, scene_name, scheme, k, args.duration, args.repeats)
+                    row["realtime_factor_before"] = old.get("realtime_factor", old.get("failed"))
+                try:
+                    row.update(conservation(_variant(base, scheme, k, args.duration, lossless=True)))
+                except ra.InstabilityError as exc:
+                    row["lossless_failed"] = str(exc)
+                label = f"{scheme}@K={row.get('oversample', k)}"
+                rows[label] = row
+                figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
+                fails = "  ".join(row[key][:50] for key in ("failed", "lossless_failed") if key in row)
+                print(f"{scene_name:16s} {label:18s} {figures}  {fails}", flush=True)
+            results[scene_name] = rows
+    result = {"duration_s": args.duration, "repeats": args.repeats, "compare": args.compare, "scenes": results}
+    if args.profile:
+        from _filter_profile import profile
+
+        result["profile"] = profile()
+    write_result(result, args.out, "bench_realtime.py", argv)
 
 
 if __name__ == "__main__":

@@ -47,7 +47,8 @@ def cents(f, f_ref):
 
 @kernel
 def _filter_once(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
-    filter_solve(work, ws, f_run, f_rows, f_lb, f_sep, f_x)
+    # unit stiffness, no ε0, no Kelvin–Voigt: the "strains" in rows ws are the stresses
+    filter_solve(work, ws, ws, (1.0,) * 6, (0.0,) * 6, 0.0, ws, f_run, f_rows, f_lb, f_sep, f_x)
 
 
 def test_registered_and_free_of_an_explicit_limit():

@@ -19,31 +19,6 @@ from ..model.lie import dcayinvT_pair_s, dexpinvT_pair_s
 from ..model._discrete import EXP
 
 
-@helper
-def stress_sweep(work, sn, so, n_el, ch, ce, kv, ws):
-    """``σ_j = C(ε_j − ε0) + η C (ε_j^n − ε_j^{n−1})/Δt`` of every element (strains
-    ``h ε`` in rows ``sn …``, the previous ones in ``so …``) into rows ``ws …``; the
-    arithmetic of ``_discrete.element_stress``."""
-    for j in range(np.uint64(n_el)):
-        x0, x1, x2 = work[sn, j], work[sn + 1, j], work[sn + 2, j]
-        x3, x4, x5 = work[sn + 3, j], work[sn + 4, j], work[sn + 5, j]
-        if kv != 0.0:
-            k1 = 1.0 + kv
-            work[ws, j] = ch[0] * (k1 * x0 - kv * work[so, j]) - ce[0]
-            work[ws + 1, j] = ch[1] * (k1 * x1 - kv * work[so + 1, j]) - ce[1]
-            work[ws + 2, j] = ch[2] * (k1 * x2 - kv * work[so + 2, j]) - ce[2]
-            work[ws + 3, j] = ch[3] * (k1 * x3 - kv * work[so + 3, j]) - ce[3]
-            work[ws + 4, j] = ch[4] * (k1 * x4 - kv * work[so + 4, j]) - ce[4]
-            work[ws + 5, j] = ch[5] * (k1 * x5 - kv * work[so + 5, j]) - ce[5]
-        else:
-            work[ws, j] = ch[0] * x0 - ce[0]
-            work[ws + 1, j] = ch[1] * x1 - ce[1]
-            work[ws + 2, j] = ch[2] * x2 - ce[2]
-            work[ws + 3, j] = ch[3] * x3 - ce[3]
-            work[ws + 4, j] = ch[4] * x4 - ce[4]
-            work[ws + 5, j] = ch[5] * x5 - ce[5]
-
-
 #: The bandwidth the substitutions are unrolled for: a straight beam's bending family
 #: (narrower chains are padded to it).
 BAND = 5
@@ -210,8 +185,11 @@ def _separators_band(f_sep, x, near):
 
 
 @helper
-def filter_solve(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
-    """``σ ← φ(Y) σ`` in rows ``ws …``: the banded SPD solve ``σ ← S A⁻¹ S⁻¹ σ`` with the
+def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
+    """The filtered stresses ``σ̃ = φ(Y) σ`` of the strains ``h ε`` in rows ``sn …`` (the
+    previous ones, for the Kelvin–Voigt rate, in rows ``so …``) into rows ``ws …``:
+    ``σ = C(ε − ε0) + η C (εⁿ − εⁿ⁻¹)/Δt`` (the arithmetic of ``_discrete.element_stress``)
+    as each stress is gathered, then the banded SPD solve ``σ̃ = S A⁻¹ S⁻¹ σ`` with the
     factor of ``filtered.factor_filter`` (docs/theory.md §15.2).
 
     Every chain is cut in two halves and a separator; the halves are substituted in
@@ -227,11 +205,17 @@ def filter_solve(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
         f_x[e] = 0.0  # the separator rows (a narrow chain's extra entries stay zero)
     n_run = f_run.shape[0]
     scale = 2 * n_pos * (kd + 1) * LANES  # each run's 1/s, then its s (the energy scaling)
+    k1 = 1.0 + kv
     for q in range(n_run):  # unsigned indices: no wrap-around tests
-        k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
-        g = f_lb[scale + q]
-        for t in range(np.uint64(f_run[q, 2])):
-            f_x[a0 + da * t] = work[k, j0 + t] * g
+        k = f_run[q, 0]
+        rn, ro, j0 = np.uint64(sn + k), np.uint64(so + k), np.uint64(f_run[q, 1])
+        a0, da, g, c, e = np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4]), f_lb[scale + q], ch[k], ce[k]
+        if kv != 0.0:
+            for t in range(np.uint64(f_run[q, 2])):
+                f_x[a0 + da * t] = (c * (k1 * work[rn, j0 + t] - kv * work[ro, j0 + t]) - e) * g
+        else:
+            for t in range(np.uint64(f_run[q, 2])):
+                f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
     _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, False)
     _separators(f_sep, f_x, n_pos, kd)
     _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, True)

@@ -26,7 +26,7 @@ from ..model.lie import (
 )  # fmt: skip
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, PINNED, add_spatial_momentum, element_strain
 from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
-from ._filtered_kernels import filter_solve, force_sweep, stress_sweep
+from ._filtered_kernels import filter_solve, force_sweep
 
 
 @helper
@@ -297,17 +297,15 @@ def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
 @helper
 def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
     """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15): the strains into rows
-    ``sn …``, the stresses into ``W_SIG …``, filtered there (``σ ← φ(Y)σ``), then the
-    rhs from the filtered stresses into ``W_E …``."""
+    ``sn …``, their filtered stresses ``φ(Y)σ`` into ``W_SIG …``, then the rhs from the
+    filtered stresses into ``W_E …``."""
     if strain_map == EXP:
         strain_sweep(work, sn, n_el, EXP)
-        stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
-        filter_solve(work, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
     else:
         strain_sweep(work, sn, n_el, CAYLEY)
-        stress_sweep(work, sn, so, n_el, ch, ce, kv, W_SIG)
-        filter_solve(work, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
 
 
