@@ -124,9 +124,12 @@ def _banded_reference(A, s, sigma):
 def test_filter_kernel_matches_a_plain_banded_solve(beam):
     """The lockstep kernel (halves, separators, lanes) is the linear map of a plain banded
     Cholesky solve of the same filter matrix, to round-off, on every stress component;
-    twice in a row (no state is left behind in its scratch)."""
+    twice in a row, after a solve that met a NaN (no state is left behind in its scratch)."""
     s = FilteredLieGroupScheme(beam, DT)
     rng = np.random.default_rng(7)
+    work = np.zeros((W_SIG + 6, beam.nodes))
+    work[W_SIG, 0] = np.nan
+    _filter_once(work, W_SIG, *s._filter)
     for _ in range(2):
         sigma = rng.normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
         want = _banded_reference(s._A, s._s, sigma.ravel()).reshape(beam.elements, 6)

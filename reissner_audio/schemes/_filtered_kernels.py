@@ -196,13 +196,13 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
     lockstep (lane-major scratch: the loop over the lanes is packed SIMD code, and the
     halves' latency chains overlap), forward, then the separators, then back in place.
     The stresses go in and out in runs ``f_run[q] = (k, j0, n, a0, da)``: component
-    ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``; the padding and the empty
-    lanes stay zero. ``f_rows``: the back sweep's rows. No allocation.
+    ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``, the rest of the scratch
+    zeroed first. ``f_rows``: the back sweep's rows. No allocation.
     """
     kd = f_sep.shape[1]
     n_pos = 2 * f_rows.shape[0]
-    for e in range((kd + n_pos) * LANES, (2 * kd + n_pos) * LANES):
-        f_x[e] = 0.0  # the separator rows (a narrow chain's extra entries stay zero)
+    for e in range(f_x.shape[0]):
+        f_x[e] = 0.0  # padding, empty lanes and a narrow chain's extra separator entries: zero (after a NaN too)
     n_run = f_run.shape[0]
     scale = 2 * n_pos * (kd + 1) * LANES  # each run's 1/s, then its s (the energy scaling)
     k1 = 1.0 + kv
