@@ -13,8 +13,7 @@ from .base import Diagnostics, Scheme, register_scheme
 #: The kernel's stress-filter arguments when there is no filter (``"lgvi"``): empty
 #: arrays of the filter's types, so that "lgvi" and "lgvi-filtered" share one compiled
 #: kernel (``None`` here made numba compile the big step kernel twice).
-NO_FILTER = (np.zeros((0, 0), np.int64), np.zeros((0, 0), np.int64), np.zeros((0, 0, 2)), np.zeros((2, 0, 0, 1)),
-             np.zeros((0, 0)))  # fmt: skip
+NO_FILTER = (np.zeros((0, 5), np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((3, 0, 0, 0)), np.zeros(0))
 
 
 class ExplicitLieGroupScheme(Scheme):
