@@ -242,6 +242,31 @@ def mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5):
 
 
 @helper
+def stress_sweep(work, sn, so, n_el, ch, ce, kv, ws):
+    """``σ_j = C(ε_j − ε0) + η C (ε_j^n − ε_j^{n−1})/Δt`` of every element (strains
+    ``h ε`` in rows ``sn …``, the previous ones in ``so …``) into rows ``ws …``; the
+    arithmetic of ``_discrete.element_stress`` (the ``"mean4"`` sweep's, before its coupling)."""
+    for j in range(np.uint64(n_el)):
+        x0, x1, x2 = work[sn, j], work[sn + 1, j], work[sn + 2, j]
+        x3, x4, x5 = work[sn + 3, j], work[sn + 4, j], work[sn + 5, j]
+        if kv != 0.0:
+            k1 = 1.0 + kv
+            work[ws, j] = ch[0] * (k1 * x0 - kv * work[so, j]) - ce[0]
+            work[ws + 1, j] = ch[1] * (k1 * x1 - kv * work[so + 1, j]) - ce[1]
+            work[ws + 2, j] = ch[2] * (k1 * x2 - kv * work[so + 2, j]) - ce[2]
+            work[ws + 3, j] = ch[3] * (k1 * x3 - kv * work[so + 3, j]) - ce[3]
+            work[ws + 4, j] = ch[4] * (k1 * x4 - kv * work[so + 4, j]) - ce[4]
+            work[ws + 5, j] = ch[5] * (k1 * x5 - kv * work[so + 5, j]) - ce[5]
+        else:
+            work[ws, j] = ch[0] * x0 - ce[0]
+            work[ws + 1, j] = ch[1] * x1 - ce[1]
+            work[ws + 2, j] = ch[2] * x2 - ce[2]
+            work[ws + 3, j] = ch[3] * x3 - ce[3]
+            work[ws + 4, j] = ch[4] * x4 - ce[4]
+            work[ws + 5, j] = ch[5] * x5 - ce[5]
+
+
+@helper
 def mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl):
     """Steps 1–2 with ``"mean4"``/``"mean6"`` (docs/theory.md §3.2.1): the mean-chart
     strains into rows ``sn …``, the stresses into ``W_SIG …``, plus the coupling
