@@ -72,7 +72,6 @@ def test_a_rod_struck_off_axis_sounds_its_torsional_partials():
 
 
 @pytest.mark.parametrize("make", [
-    lambda: ra.Hammer(position_m=0.1, surface_offset_m=(R, 0.0), name="excitation[0]"),
     lambda: ra.Pickup(0.1, "strain", "e2", surface_offset_m=(R, 0.0), name="pickup[0]"),
     lambda: ra.Strike(position_m=0.1, surface_offset_m=(R, 0.0, 0.0), name="excitation[0]"),
 ])

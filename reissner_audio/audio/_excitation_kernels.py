@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from .._numba import helper, kernel
+from ..model.lie import cross_s, qrot_s
 
 
 @kernel
@@ -52,6 +53,7 @@ def force_cells(samples, rate_hz, t0, step0, dt, out):
 
 # hammer parameters and state columns (see Hammer in excitation.py)
 H_MASS, H_STIFF, H_EXP, H_START, H_SPEED = 0, 1, 2, 3, 4
+H_OFF_Y, H_OFF_Z = 5, 6  # contact offset [y, z] (m) in the section plane, material frame
 H_POS, H_VEL, H_PHASE = 0, 1, 2  # phase: 0 waiting, 1 in flight/contact, 2 gone
 
 
@@ -119,3 +121,37 @@ def spread_hammer_force(node_force, i, f, ham_node, ham_w, ham_dir):
         for k in range(3):
             node_force[ia, 3 + k] += f * ham_w[i, 0] * ham_dir[i, k]
             node_force[ib, 3 + k] += f * ham_w[i, 1] * ham_dir[i, k]
+
+
+@helper
+def hammer_wrench(
+    node_force, i, global_step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
+    qa0, qa1, qa2, qa3, ra0, ra1, ra2, qb0, qb1, qb2, qb3, rb0, rb1, rb2,
+):  # fmt: skip
+    """Hammer ``i``'s step on its two nodes ``a, b`` (rotations ``q``, positions ``r``
+    now): the contact point ``Σ w (r + R r_off)`` read along the hammer's direction, its
+    felt force F onto the nodes and, off the axis, each node's share ``w (R r_off) × F``
+    of the moment (spatial; the arm interpolated as ``engine.rigid.rest_arm`` does)."""
+    wa, wb = ham_w[i, 0], ham_w[i, 1]
+    dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
+    surface = wa * (ra0 * dx + ra1 * dy + ra2 * dz) + wb * (rb0 * dx + rb1 * dy + rb2 * dz)
+    oy, oz = ham_par[i, H_OFF_Y], ham_par[i, H_OFF_Z]
+    eccentric = oy != 0.0 or oz != 0.0
+    c0, c1, c2 = 0.0, 0.0, 0.0
+    if eccentric:
+        a0, a1, a2 = qrot_s(qa0, qa1, qa2, qa3, 0.0, oy, oz)
+        b0, b1, b2 = qrot_s(qb0, qb1, qb2, qb3, 0.0, oy, oz)
+        c0, c1, c2 = wa * a0 + wb * b0, wa * a1 + wb * b1, wa * a2 + wb * b2
+        surface += c0 * dx + c1 * dy + c2 * dz
+    f = hammer_force(ham_par, ham_state, i, global_step, surface, dt)
+    spread_hammer_force(node_force, i, f, ham_node, ham_w, ham_dir)
+    if eccentric and f != 0.0:
+        m0, m1, m2 = cross_s(c0, c1, c2, f * dx, f * dy, f * dz)
+        ia, ib = ham_node[i, 0], ham_node[i, 1]
+        node_force[ia, 0] += wa * m0
+        node_force[ia, 1] += wa * m1
+        node_force[ia, 2] += wa * m2
+        node_force[ib, 0] += wb * m0
+        node_force[ib, 1] += wb * m1
+        node_force[ib, 2] += wb * m2
+    return f

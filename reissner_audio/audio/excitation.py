@@ -280,7 +280,10 @@ class Hammer(Excitation):
         Felt exponent p in [1, 5] (1.5 is Hertz for a sphere; piano felts 2–3.5).
 
     The hammer touches the beam at ``time_s`` and leaves by itself when the felt
-    decompresses and it moves away.
+    decompresses and it moves away. Off the axis (``surface_offset_m``) it meets the
+    surface point ``x + R r`` (``R`` the section's rotation now, interpolated between the
+    two nearest nodes): the felt is compressed at that point along ``direction`` and
+    the force there also applies the moment ``(R r) × F``.
     """
 
     mass_kg: float = 0.01
@@ -296,9 +299,6 @@ class Hammer(Excitation):
         object.__setattr__(self, "speed_m_s", _strength(p + "speed_m_s", self.speed_m_s, hi=1000.0))
         object.__setattr__(self, "stiffness", _finite(p + "stiffness", self.stiffness, 0.0, lo_open=True))
         object.__setattr__(self, "exponent", _finite(p + "exponent", self.exponent, 1.0, hi=5.0))
-        if self.surface_offset_m != (0.0, 0.0):
-            raise ParameterError(p + "surface_offset_m", list(self.surface_offset_m),
-                                 "[0, 0] for a hammer (it meets the centreline; an off-axis strike is a 'strike')")
 
     @property
     def end_s(self) -> float:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 from ..model._discrete import add_spatial_momentum
-from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
+from ..audio._excitation_kernels import add_sparse_loads, hammer_wrench, mark_loaded_nodes
 from .._numba import helper, kernel
 from ..model.lie import cay_s, cross_s, qmul_s, qrot_s, qrotT_s
 
@@ -463,12 +463,11 @@ def intrinsic_advance(
         add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan)
         for i in range(n_ham):
             a, b = ham_node[i, 0], ham_node[i, 1]
-            dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
-            surface = ham_w[i, 0] * (r[a, 0] * dx + r[a, 1] * dy + r[a, 2] * dz) + ham_w[i, 1] * (
-                r[b, 0] * dx + r[b, 1] * dy + r[b, 2] * dz
-            )
-            f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
-            spread_hammer_force(node_force, i, f, ham_node, ham_w, ham_dir)
+            hammer_wrench(
+                node_force, i, step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
+                q[a, 0], q[a, 1], q[a, 2], q[a, 3], r[a, 0], r[a, 1], r[a, 2],
+                q[b, 0], q[b, 1], q[b, 2], q[b, 3], r[b, 0], r[b, 1], r[b, 2],
+            )  # fmt: skip
         for j in range(n_el + 1):
             for k in range(12):
                 Ys[j, k] = 1.5 * Y[j, k] - 0.5 * Yp[j, k]

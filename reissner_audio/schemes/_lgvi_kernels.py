@@ -28,7 +28,7 @@ from ..model._discrete import (
     CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, add_spatial_momentum, bending_couplings, couple_row, element_strain,
     mean4_energy,
 )  # fmt: skip
-from ..audio._excitation_kernels import add_sparse_loads, hammer_force, mark_loaded_nodes, spread_hammer_force
+from ..audio._excitation_kernels import add_sparse_loads, hammer_wrench, mark_loaded_nodes
 from ._filtered_kernels import filter_solve, force_sweep, stress_sweep
 
 
@@ -395,12 +395,12 @@ def gather_loads(
     """Add this step's sparse loads and hammer forces to ``node_force`` (spatial)."""
     add_sparse_loads(node_force, step, signals, load_node, load_vec, load_chan)
     for i in range(ham_node.shape[0]):
-        ia, ib = ham_node[i, 0], ham_node[i, 1]
-        dx, dy, dz = ham_dir[i, 0], ham_dir[i, 1], ham_dir[i, 2]
-        surface = ham_w[i, 0] * (work[W_R, ia] * dx + work[W_R + 1, ia] * dy + work[W_R + 2, ia] * dz) + ham_w[
-            i, 1
-        ] * (work[W_R, ib] * dx + work[W_R + 1, ib] * dy + work[W_R + 2, ib] * dz)
-        spread_hammer_force(node_force, i, hammer_force(ham_par, ham_state, i, global_step, surface, dt), ham_node, ham_w, ham_dir)
+        a, b = ham_node[i, 0], ham_node[i, 1]
+        hammer_wrench(
+            node_force, i, global_step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
+            work[W_Q, a], work[W_Q + 1, a], work[W_Q + 2, a], work[W_Q + 3, a], work[W_R, a], work[W_R + 1, a], work[W_R + 2, a],
+            work[W_Q, b], work[W_Q + 1, b], work[W_Q + 2, b], work[W_Q + 3, b], work[W_R, b], work[W_R + 1, b], work[W_R + 2, b],
+        )  # fmt: skip
 
 
 @kernel
@@ -541,7 +541,7 @@ def lgvi_advance(
         Global index of the first step of this call (hammer start times).
     ham_node, ham_w, ham_dir : (n_h, 2), (n_h, 2), (n_h, 3)
         Contact nodes, their weights and the direction of each hammer.
-    ham_par, ham_state : (n_h, 5), (n_h, 3)
+    ham_par, ham_state : (n_h, 7), (n_h, 3)
         Hammer parameters and state (``_excitation_kernels``), state updated in place.
     rec_node : (k,)
         Nodes whose state is recorded after every step.

@@ -41,7 +41,7 @@ def modal_advance(
     ham_modal, ham_rest : (n_h, M), (n_h,)
         Contact position of each hammer along its direction: ``rest + ham_modal · q``;
         its felt force enters the modes as ``F ham_modal``.
-    ham_par, ham_state : (n_h, 5), (n_h, 3)
+    ham_par, ham_state : (n_h, 7), (n_h, 3)
         Hammer parameters and state (``_excitation_kernels``).
     rec_shape : (k, 6, M)
         Mode-shape rows of the recorded nodes.

@@ -46,8 +46,8 @@ import numpy as np
 
 from .._numba import helper, kernel
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, couple_row, coupling_energy_row, curvature_coupling
-from ..audio._excitation_kernels import hammer_force
-from ..model.lie import _BERNOULLI_OVER_FACTORIAL
+from ..audio._excitation_kernels import H_OFF_Y, hammer_force
+from ..model.lie import _BERNOULLI_OVER_FACTORIAL, qrot_s
 
 # ------------------------------------------------------------- planar SE(2) algebra
 
@@ -511,11 +511,23 @@ def planar_advance(
             ia, ib = ham_node[i, 0], ham_node[i, 1]
             dx, dy = ham_dir[i, 0], ham_dir[i, 1]
             surface = ham_w[i, 0] * (rx[ia] * dx + ry[ia] * dy) + ham_w[i, 1] * (rx[ib] * dx + ry[ib] * dy)
+            # an in-plane offset r = (0, y, 0): the arm Σ w R r (as _excitation_kernels.hammer_wrench)
+            oy = ham_par[i, H_OFF_Y]
+            c0, c1 = 0.0, 0.0
+            if oy != 0.0:
+                a0, a1, _ = qrot_s(qw[ia], 0.0, 0.0, qz[ia], 0.0, oy, 0.0)
+                b0, b1, _ = qrot_s(qw[ib], 0.0, 0.0, qz[ib], 0.0, oy, 0.0)
+                c0, c1 = ham_w[i, 0] * a0 + ham_w[i, 1] * b0, ham_w[i, 0] * a1 + ham_w[i, 1] * b1
+                surface += c0 * dx + c1 * dy
             f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
             if f != 0.0:
                 for k in range(2):
                     node_force[1 + k, ia] += f * ham_w[i, 0] * ham_dir[i, k]
                     node_force[1 + k, ib] += f * ham_w[i, 1] * ham_dir[i, k]
+                if oy != 0.0:  # the moment (R r) × F about e3
+                    m = c0 * (f * dy) - c1 * (f * dx)
+                    node_force[0, ia] += ham_w[i, 0] * m
+                    node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n
         element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, strain_map, cpl)
         # 2. rhs_j h w_j = D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1} (a missing element: 0)

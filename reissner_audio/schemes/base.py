@@ -105,7 +105,7 @@ class Scheme(ABC):
         self.ham_node = np.zeros((0, 2), np.int64)
         self.ham_w = np.zeros((0, 2))
         self.ham_dir = np.zeros((0, 3))
-        self.ham_par = np.zeros((0, 5))
+        self.ham_par = np.zeros((0, 7))
         self.ham_state = np.zeros((0, 3))
 
     # ---------------------------------------------------------------- lifecycle
@@ -211,7 +211,7 @@ class Scheme(ABC):
         self.ham_node = np.zeros((n, 2), np.int64)
         self.ham_w = np.zeros((n, 2))
         self.ham_dir = np.zeros((n, 3))
-        self.ham_par = np.zeros((n, 5))
+        self.ham_par = np.zeros((n, 7))
         self.ham_state = np.zeros((n, 3))
         for i, hm in enumerate(hammers):
             nodes, w = node_weights(self.beam, hm.position_m, 0.0, hm.name + ".position_m")
@@ -219,7 +219,8 @@ class Scheme(ABC):
             self.ham_node[i, len(nodes) :] = nodes[-1]
             self.ham_w[i, : len(w)] = w
             self.ham_dir[i] = hm.direction
-            self.ham_par[i] = [hm.mass_kg, hm.stiffness, hm.exponent, math.ceil(hm.time_s / self.dt_s - 1e-9), hm.speed_m_s]
+            self.ham_par[i] = [hm.mass_kg, hm.stiffness, hm.exponent, math.ceil(hm.time_s / self.dt_s - 1e-9), hm.speed_m_s,
+                              *hm.surface_offset_m]
         self._hammers_changed()
 
     def _hammers_changed(self) -> None:

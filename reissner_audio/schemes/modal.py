@@ -133,16 +133,21 @@ class ModalScheme(Scheme):
         self._A, self._B = self._transitions()
 
     def _hammers_changed(self) -> None:
-        # contact position along d: Σ_i w_i d·(r0_i + R0_i Φ_lin,i q)
+        # contact position along d: Σ_i w_i d·(r0_i + a_i + R0_i Φ_lin,i q + θ_i × a_i),
+        # a_i = R0_i r_off the rest arm, θ_i = R0_i Φ_rot,i q (d·(θ × a) = θ·(a × d))
         n = len(self.hammers)
         self._ham_modal = np.zeros((n, len(self.omega)))
         self._ham_rest = np.zeros(n)
         shapes = self.shapes.reshape(self.beam.nodes, 6, -1)
-        for i in range(n):
+        for i, hm in enumerate(self.hammers):
             d = self.ham_dir[i]
             for node, w in zip(self.ham_node[i], self.ham_w[i]):
+                a = self._R0[node] @ np.array([0.0, *hm.surface_offset_m])
                 self._ham_modal[i] += w * (d @ self._R0[node]) @ shapes[node, 3:]
                 self._ham_rest[i] += w * d @ self._r0[node]
+                if np.any(a):
+                    self._ham_modal[i] += w * (np.cross(a, d) @ self._R0[node]) @ shapes[node, :3]
+                    self._ham_rest[i] += w * d @ a
 
     def reset(self) -> None:
         self.qm[:] = 0.0

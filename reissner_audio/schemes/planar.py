@@ -172,6 +172,8 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         for e in scene.excitations:
             if not cls.directed_in_plane(e.direction):
                 return False, f"{e.name}.direction = {tuple(e.direction)} has a z component (out-of-plane {e.kind})"
+            if e.surface_offset_m[1] != 0.0:
+                return False, f"{e.name}.surface_offset_m = {list(e.surface_offset_m)}: an arm along e3 twists the beam out of the plane"
         for pk in scene.pickups:
             d = pk.direction
             if pk.quantity == "strain":
