@@ -40,7 +40,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     time_s = 0.0                        # optional
     position_m = 0.02
     direction = [0.0, 0.0, 1.0]         # optional
-    surface_offset_m = [0.0, 0.005]     # optional: contact point [y, z] in the section (not hammers)
+    surface_offset_m = [0.0, 0.005]     # optional: contact point [y, z] in the section
     impulse_ns = 2e-3                   # strike: impulse_ns, duration_s, width_m
     duration_s = 2e-4                   # hammer: mass_kg, speed_m_s, stiffness, exponent
                                         # pluck: displacement_m, duration_s
