@@ -73,7 +73,7 @@ def main() -> None:
         lines = ["# Presets gallery", "",
                  f"Every shipped preset at its defaults, the first {args.duration:g} s of its first channel "
                  "(`python examples/preset_spectrograms.py --update-docs` redraws them; the tails, tuning and "
-                 "new presets are in [presets.md](presets.md)).", ""]  # fmt: skip
+                 "new presets are in [presets-guide.md](presets-guide.md)).", ""]  # fmt: skip
         for name, description in rows:
             lines += [f"## {name}", "", description, "", f"![spectrogram of {name}](figures/presets/{name}.png)", ""]
         GALLERY.write_text("\n".join(lines))
