@@ -21,6 +21,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, write_result  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _spectra import peak_hz  # noqa: E402  (the voice tests' peak measurement)
+
 import reissner_audio as ra  # noqa: E402
 
 FS = 48_000
@@ -45,16 +48,6 @@ def render(preset, over, switching, frames):
     return out, time.perf_counter() - t0, s
 
 
-def peak_hz(x, lo, hi):
-    n = 1 << 21
-    X = np.log(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300)
-    f = np.fft.rfftfreq(n, 1 / FS)
-    band = np.flatnonzero((f > lo) & (f < hi))
-    i = band[np.argmax(X[band])]
-    d = 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])
-    return f[i] + d * (f[1] - f[0])
-
-
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.0)
@@ -77,7 +70,7 @@ def main(argv=None) -> dict:
         X = np.abs(np.fft.rfft(b[:, 0] * np.hanning(frames)))
         f = np.fft.rfftfreq(frames, 1 / FS)
         pk = [i for i in range(2, len(f) - 1) if 20 < f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
-        worst = max((abs(1200 * math.log2(peak_hz(a[:, 0], f[i] - 20, f[i] + 20) / peak_hz(b[:, 0], f[i] - 20, f[i] + 20))) for i in pk), default=None)
+        worst = max((abs(1200 * math.log2(peak_hz(a[:, 0], f[i] - 20, f[i] + 20, FS) / peak_hz(b[:, 0], f[i] - 20, f[i] + 20, FS))) for i in pk), default=None)
         r = {"preset": preset, "overrides": over, "scheme": sa.scene.render.scheme_name, "elements": sa.scene.beam.elements,
              "oversample": sa.oversample, "switches": sa._voice is not None, "wall_s_switching": min(t_sw),
              "wall_s_nonlinear": min(t_nl), "speedup": min(t_nl) / min(t_sw), "nonlinear_s": share.get("nonlinear", 0.0),
