@@ -82,11 +82,11 @@ def mean_pair(q, r, j, s0, s1, s2, s3, s4, s5):
     e = element_strain(q, r, j, EXP)
     fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
     fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
-    return _half_sum(fc, fe), _half_sum(gc, ge)
+    return half_sum(fc, fe), half_sum(gc, ge)
 
 
 @helper
-def _half_sum(a, b):
+def half_sum(a, b):
     """``(a + b)/2`` of two 6-tuples (the mean chart's derivative, linear in its parts)."""
     return (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]),
             0.5 * (a[3] + b[3]), 0.5 * (a[4] + b[4]), 0.5 * (a[5] + b[5]))  # fmt: skip
@@ -136,7 +136,7 @@ def element_stress(q, r, strain_prev, j, Ch, Ce0, kv, strain_map):
     if strain_map == EXP:
         return fe, ge
     if strain_map == MEAN:
-        return _half_sum(fc, fe), _half_sum(gc, ge)
+        return half_sum(fc, fe), half_sum(gc, ge)
     return fc, gc
 
 

@@ -25,8 +25,8 @@ from ..model.lie import (
     cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
 from ..model._discrete import (
-    CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, add_spatial_momentum, bending_couplings, couple_row, element_strain,
-    mean4_energy,
+    CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, half_sum, add_spatial_momentum, bending_couplings, couple_row,
+    element_strain, mean4_energy,
 )  # fmt: skip
 from ..audio._excitation_kernels import add_sparse_loads, hammer_wrench, mark_loaded_nodes
 from ._filtered_kernels import filter_solve, force_sweep
@@ -234,11 +234,7 @@ def mean_pair_sweep(work, j, s0, s1, s2, s3, s4, s5):
     e = logrel_s(rw, rx, ry, rz, p0, p1, p2)
     fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
     fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
-    f = (0.5 * (fc[0] + fe[0]), 0.5 * (fc[1] + fe[1]), 0.5 * (fc[2] + fe[2]),
-         0.5 * (fc[3] + fe[3]), 0.5 * (fc[4] + fe[4]), 0.5 * (fc[5] + fe[5]))  # fmt: skip
-    g = (0.5 * (gc[0] + ge[0]), 0.5 * (gc[1] + ge[1]), 0.5 * (gc[2] + ge[2]),
-         0.5 * (gc[3] + ge[3]), 0.5 * (gc[4] + ge[4]), 0.5 * (gc[5] + ge[5]))  # fmt: skip
-    return f, g
+    return half_sum(fc, fe), half_sum(gc, ge)
 
 
 @helper
