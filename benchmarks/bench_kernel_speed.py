@@ -26,6 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import calibrate, time_calls, write_result
+
 HERE = Path(__file__).resolve().parent
 TREE = HERE.parent
 SCHEMES = ("lgvi-planar", "lgvi", "intrinsic", "lgvi-filtered", "modal")
@@ -61,19 +63,8 @@ def worker(repeats: int) -> dict:
             v[3, 5] = 0.07
         s.set_velocity(v)
         s.advance(10)  # compile
-        k = 10
-        while True:
-            t0 = time.perf_counter()
-            s.advance(k)
-            if time.perf_counter() - t0 > 0.05:
-                break
-            k *= 4
-        k = max(10, int(k * TARGET_S / max(time.perf_counter() - t0, 1e-9)))
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            s.advance(k)
-            best = min(best, time.perf_counter() - t0)
+        k = calibrate(s.advance, TARGET_S, k=10)
+        best = time_calls(s.advance, k, repeats)[1]
         out[f"{name} (M node-steps/s)"] = k * beam.nodes / best / 1e6
     return out
 
@@ -106,10 +97,9 @@ def main() -> None:
         row = "".join(f"{res[n][k]:>10.3f}" for n in res)
         ratio = f"{res['after'][k] / res['before'][k]:>14.3f}" if a.before else ""
         print(f"{k:34s}{row}{ratio}")
-    (HERE / "results").mkdir(exist_ok=True)
-    record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "results": res}
-    (HERE / "results" / "kernel_speed.json").write_text(json.dumps(record, indent=2))
-    print(f"load average {os.getloadavg()}; wrote benchmarks/results/kernel_speed.json")
+    write_result({"load_average": os.getloadavg(), "results": res}, HERE / "results" / "kernel_speed.json",
+                 "bench_kernel_speed.py", None)
+    print(f"load average {os.getloadavg()}")
 
 
 if __name__ == "__main__":
