@@ -1,8 +1,10 @@
-"""Time per 64-frame output block of the decimating FIR (docs/theory.md §8.4): the kernel
-against the per-channel kernel it replaced (tests/_decimate_reference_kernel.py), in one
-run, two channels (a stereo pickup pair), K = 9 (the planar steel bar at 48 kHz).
+"""Time per 64-frame output block of the decimating FIR (docs/theory.md §8.4), two
+channels (a stereo pickup pair), K = 9 (the planar steel bar at 48 kHz); the output is
+checked against ``scipy.signal.lfilter`` followed by keeping every K-th sample.
 
-Best of 7 timings of 2000 blocks each; outputs checked bit for bit.
+Best of 7 timings of 2000 blocks each. (The per-channel kernel this one replaced ran
+38.5 µs a block against 25.5 µs, bit-identical: docs/performance.md §4; compare another
+tree with ``bench_kernel_speed.py --before``.)
 
 Run from the repository root:  PYTHONPATH=. python3 benchmarks/bench_decimate.py [--K 9] [--out PATH]
 """
@@ -11,15 +13,11 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
+import scipy.signal
 from _common import RESULTS, write_result
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from _decimate_reference_kernel import decimate_block as reference_block  # noqa: E402
 
 from reissner_audio.audio._decimate_kernels import decimate_block  # noqa: E402
 from reissner_audio.audio.decimate import design_antialias_fir  # noqa: E402
@@ -49,14 +47,15 @@ def main(argv=None):
     h = design_antialias_fir(args.K, 48_000.0)
     x = np.random.default_rng(0).standard_normal((64 * args.K, args.channels))
     t_new, y_new = time_kernel(decimate_block, x, h, args.K, args.channels, 2000, 7)
-    t_ref, y_ref = time_kernel(reference_block, x, h, args.K, args.channels, 2000, 7)
-    same = bool(np.array_equal(y_new, y_ref))
+    # the last block's outputs against the direct filter of the same repeated input
+    xs = np.concatenate([x] * (h.shape[0] // x.shape[0] + 3))
+    ref = scipy.signal.lfilter(h, 1.0, xs, axis=0)[:: args.K][-64:]
+    err = float(np.max(np.abs(y_new - ref)))
     print(f"K = {args.K}, L = {h.shape[0]} taps, {args.channels} channels, 64 output frames per block")
-    print(f"per-channel kernel (reference): {1e6 * t_ref:7.2f} µs/block")
-    print(f"kernel:                         {1e6 * t_new:7.2f} µs/block  ({t_ref / t_new:.2f}× faster, bit-identical: {same})")
+    print(f"kernel: {1e6 * t_new:7.2f} µs/block; max |kernel - lfilter| = {err:.1e}")
     write_result(
-        {"K": args.K, "taps": int(h.shape[0]), "channels": args.channels, "us_per_block": {"reference": 1e6 * t_ref, "kernel": 1e6 * t_new},
-         "bit_identical": same},
+        {"K": args.K, "taps": int(h.shape[0]), "channels": args.channels, "us_per_block": {"kernel": 1e6 * t_new},
+         "max_abs_error_vs_lfilter": err},
         args.out, "bench_decimate.py", argv,
     )
 

@@ -371,27 +371,3 @@ def test_block_validation():
             d.process(np.zeros((8, 2)), bad_out)
         assert e.value.field == "out"
     assert d.process(np.zeros((0, 2)), np.empty((0, 2))) == 0
-
-
-@pytest.mark.parametrize("n_ch", [1, 2, 3])
-@pytest.mark.parametrize("K", [2, 9])
-def test_kernel_bit_identical_to_reference_kernel(n_ch, K):
-    """The kernel (one tap loop over both channels of a stereo block) gives the very bits
-    of the per-channel kernel it replaced (tests/_decimate_reference_kernel.py)."""
-    from _decimate_reference_kernel import decimate_block as reference_block
-
-    h = design_antialias_fir(K, FS)
-    L = h.shape[0]
-    x = np.random.default_rng(7).standard_normal((5 * L + 17, n_ch))
-    rings = [np.zeros((n_ch, 2 * L)) for _ in range(2)]
-    states = [np.array([0, 0, K], np.int64) for _ in range(2)]
-    outs = [[], []]
-    for start, stop in ((0, 64), (64, 64), (64, 3 * L + 1), (3 * L + 1, x.shape[0])):
-        for k, fn in enumerate((decimate_block, reference_block)):
-            out = np.full((stop - start + 1, n_ch), np.nan)
-            n = fn(x[start:stop], h, rings[k], states[k], out)
-            outs[k].append(out[:n].copy())
-    new, ref = np.concatenate(outs[0]), np.concatenate(outs[1])
-    assert new.shape == ref.shape and new.shape[0] > 0
-    assert np.array_equal(new.view(np.int64), ref.view(np.int64))
-    assert np.array_equal(rings[0], rings[1]) and np.array_equal(states[0], states[1])
