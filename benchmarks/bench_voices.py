@@ -103,13 +103,18 @@ def _linear_voice(preset: str, overrides: dict, note: int, flush: bool = True):
     return inst, v
 
 
-def _rtf_windows(inst, seconds: int, window_s: int) -> list[float]:
+def _rtf_windows(inst, seconds: int, window_s: int, block_times: list | None = None) -> list[float]:
+    """Real-time factor per ``window_s`` window of ``seconds`` of 256-frame blocks; each
+    block's wall time (s) appended to ``block_times`` if given."""
     buf = np.zeros((BLOCK, inst.n_channels))
     rtf = []
     for _ in range(seconds // window_s):
         t0 = time.perf_counter()
         for _ in range(window_s * FS // BLOCK):
+            t1 = time.perf_counter()
             inst.process(BLOCK, out=buf)
+            if block_times is not None:
+                block_times.append(time.perf_counter() - t1)
         rtf.append(window_s / (time.perf_counter() - t0))
     return rtf
 
@@ -128,7 +133,10 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
 
     out = {}
     inst, v = _linear_voice(preset, {**overrides, **DECAY_T60}, note)
-    out["linear_voice_rtf_per_10s"] = _rtf_windows(inst, 60, 10)
+    times: list[float] = []
+    out["linear_voice_rtf_per_10s"] = _rtf_windows(inst, 60, 10, times)
+    out["linear_voice_p99_block_ms"] = 1e3 * float(np.percentile(times, 99))
+    out["linear_voice_carried"] = bool(v.carried)
     out["linear_voice_sounding_after_60s"] = v.mode == "linear"
     out["linear_voice_subnormal_values_after_60s"] = _subnormal(v)
     out["linear_voice_modes"] = len(v.omega)
@@ -228,11 +236,31 @@ def compare_meshes(preset: str, overrides: dict) -> dict:
     return {"preset": preset, **res}
 
 
+def centre_strike(preset: str, overrides: dict) -> dict:
+    """Overrides that strike the preset's free beam at its middle: it flies without
+    turning, and its linear voice is a rest-frame one."""
+    scene = ra.load_preset(preset, overrides)
+    mid = 0.5 * scene.beam.length_m
+    return {**overrides, **{f"excitation[{i}].position_m": mid for i in range(len(scene.excitations))}}
+
+
+def decay_rows(preset: str, overrides: dict, note: int) -> list[dict]:
+    """The 60 s decay of the preset's own strike (a carried voice if its free beam turns)
+    and, for a free beam, of a strike at its middle (a rest-frame voice), one after the
+    other (docs/instrument.md, "Speed")."""
+    rows = [{"preset": preset, "strike": "preset", **linear_voice_decay(preset, overrides, note)}]
+    if rows[0]["linear_voice_carried"]:
+        rows.append({"preset": preset, "strike": "centre", **linear_voice_decay(preset, centre_strike(preset, overrides), note)})
+    return rows
+
+
 def print_decay(p: str, r: dict) -> None:
     a = r["linear_voice_rtf_per_10s"]
     b, c = r["linear_voice_rtf_per_1s_preset_losses"], r["linear_voice_rtf_per_1s_preset_losses_no_flush"]
-    print(f"{p:<17} one linear voice ({r['linear_voice_modes']} modes) through the Instrument, per 10 s of a 60 s decay: "
-          f"{' '.join(f'{x:.0f}' for x in a)}x real time (sounding after 60 s {r['linear_voice_sounding_after_60s']}, "
+    kind = "carried" if r["linear_voice_carried"] else "rest-frame"
+    print(f"{p:<17} one {kind} linear voice ({r['linear_voice_modes']} modes, strike {r.get('strike', 'preset')}) through "
+          f"the Instrument, per 10 s of a 60 s decay: {' '.join(f'{x:.0f}' for x in a)}x real time, p99 block "
+          f"{r['linear_voice_p99_block_ms'] * 1e3:.0f} us of {BLOCK / FS * 1e6:.0f} (sounding after 60 s {r['linear_voice_sounding_after_60s']}, "
           f"{r['linear_voice_subnormal_values_after_60s']} subnormal values); preset losses, per 1 s: "
           f"{' '.join(f'{x:.0f}' for x in b)}x ({r['linear_voice_subnormal_values_after_5s']} subnormal after 5 s), "
           f"without the flush {' '.join(f'{x:.0f}' for x in c)}x ({r['linear_voice_subnormal_values_after_5s_no_flush']})",
@@ -243,7 +271,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", nargs="*", default=list(BASE))
     ap.add_argument("--no-reference", action="store_true", help="skip the all-nonlinear render (slow)")
-    ap.add_argument("--decay-only", action="store_true", help="only the 60 s linear-voice decay")
+    ap.add_argument("--decay-only", action="store_true",
+                    help="only the 60 s linear-voice decay (a free beam's: its preset strike, carried if it turns, then struck at its middle)")
     ap.add_argument("--mesh", choices=("preset", "planned"), default="preset", help="Instrument(mesh=...): per-note planned mesh")
     ap.add_argument("--compare-meshes", action="store_true", help="only the melody on one thread, preset mesh then planned")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -259,9 +288,9 @@ def main(argv=None):
         return
     if args.decay_only:
         for p in args.presets:
-            r = linear_voice_decay(p, overrides, BASE[p])
-            print_decay(p, r)
-            rows.append({"preset": p, **r})
+            for r in decay_rows(p, overrides, BASE[p]):
+                print_decay(p, r)
+                rows.append(r)
         write_result({"benchmark": "voices-decay", "rows": rows}, args.output, "bench_voices.py", argv)
         return
     for p in args.presets:
