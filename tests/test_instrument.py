@@ -112,12 +112,16 @@ def test_output_is_bit_identical_whatever_the_blocks_and_threads(threads):
     assert np.abs(ref).max() > 0
 
 
-def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch):
+STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
+
+
+@STRIKES
+def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch, over):
     monkeypatch.setattr(voice_mod, "FREE_DB", 1e9)  # never freed: the flush alone keeps it normal
-    inst = _instrument(threads=1)
+    inst = _instrument(over, threads=1)
     _play(inst, 512, [(0, "note_on", (81, 127))])
     v = inst._voices[81]
-    assert v.mode == "linear"
+    assert v.mode == "linear" and v.carried == (over != CENTRE)  # a resting voice in the bank, a turning one carried
     out = np.zeros((FS, inst.n_channels))
     for _ in range(60):
         inst.process(FS, out=out)
@@ -196,9 +200,6 @@ def test_a_voice_on_a_linear_scheme_hands_off_too(scheme):
     b = _play(_instrument(ov, threads=1, switching=False), FS // 2, ev)
     assert inst.voice_time_s()["linear"] > 0.4
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -80
-
-
-STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
 
 
 @STRIKES

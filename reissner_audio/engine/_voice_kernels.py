@@ -198,6 +198,25 @@ def _step_record(q, v, A4, idx, na, n, Q, V):
         a += 1
 
 
+@helper
+def _highpass_into(Y, n, hp, has_hp, z, out, i0, p):
+    """``out[i0 + j, p]`` for ``j < n``: ``Y[j]`` through the output biquad ``hp`` (state
+    ``z = (z1, z2)`` carried, as ``_filter_kernels.biquad_inplace``) if ``has_hp``, else ``Y[j]``."""
+    if not has_hp:
+        for j in range(n):
+            out[i0 + j, p] = Y[j]
+        return
+    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
+    h0, h1 = z[0], z[1]
+    for j in range(n):
+        u = Y[j]
+        y = b0 * u + h0
+        h0 = b1 * u - a1 * y + h1
+        h1 = b2 * u - a2 * y
+        out[i0 + j, p] = y
+    z[0], z[1] = h0, h1
+
+
 @kernel
 def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active, n_active, q, v, A, wq, wv, omega2,
                         hp, has_hp, hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
@@ -253,7 +272,6 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active,
                 which = 1 if released[s] else 0
             idx, na = active[s], n_active[s]
             _step_record(q[s], v[s], A[s, which], idx, na, c, Q, V)
-            b0, b1, b2, a1, a2 = hp[s, 0], hp[s, 1], hp[s, 2], hp[s, 3], hp[s, 4]
             for p in range(P):
                 for j in range(c):
                     Y[j] = 0.0
@@ -263,18 +281,7 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active,
                     Qk, Vk = Q[a], V[a]
                     for j in range(c):
                         Y[j] += cq * Qk[j] + cv * Vk[j]
-                if has_hp[s]:
-                    h0, h1 = hp_state[s, p, 0], hp_state[s, p, 1]
-                    for j in range(c):
-                        u = Y[j]
-                        y = b0 * u + h0
-                        h0 = b1 * u - a1 * y + h1
-                        h1 = b2 * u - a2 * y
-                        out[i + j, p] = y
-                    hp_state[s, p, 0], hp_state[s, p, 1] = h0, h1
-                else:
-                    for j in range(c):
-                        out[i + j, p] = Y[j]
+                _highpass_into(Y, c, hp[s], has_hp[s], hp_state[s, p], out, i, p)
             if w >= 0:
                 damper_wait[s] = w - c if w > 0 else -1
             i += c

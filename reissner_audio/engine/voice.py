@@ -39,8 +39,8 @@ from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
 from ..audio._filter_design import highpass_biquad
-from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
-                               carried_block, pose_at, rest_log)  # fmt: skip
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
+                               decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
@@ -196,14 +196,38 @@ class Voice:
             self.xp = np.array([(1 - t) * self.r0[j] + t * self.r0[j + 1]
                                 for j, t in (beam.node_index(pk.position_m) for pk in self.scene.pickups)])  # fmt: skip
             self.codes = np.ascontiguousarray(codes[:, 0], dtype=np.int64)
-            self.comp = np.zeros((max_block, C * P))
+            self._carried_channels()
+            self.comp = np.zeros((C * P, max_block))  # channel-major (frames inner); rows not in chan stay 0
             self.comp_hist = np.zeros((self.taps_len - 1, C * P))
             self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
-            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((C * P, 2))  # (the kernels flush it)
+            self.rot, self.cidx = np.zeros((3, 3)), np.zeros(M, np.int64)
+            self.cscratch, self.pose = np.zeros((2 * M + 5, max(max_block, M))), np.zeros((POSE_LEN, max_block))
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
         self._compile()
         self.reset()
+
+    def _carried_channels(self) -> None:
+        """The elastic channels a carried voice's pickups read (docs/instrument.md,
+        "Speed"): strain, the displacement, the velocity of a velocity pickup, the
+        section's rotation of a material-axis one; each a sum over the modes of ``q``
+        (``chan_v`` False) or ``v``; a channel whose weights are all 0 is left out (it is 0)."""
+        C, chan, rows, on_v = CHANNELS, [], [], []
+        for p, code in enumerate(self.codes):
+            c = C * p
+            used = [(c, False)] if code == 3 else [(c + i, False) for i in range(3)]
+            if code == 1:
+                used += [(c + 3 + i, True) for i in range(3)]
+            if code != 3 and self.axis[p] >= 0:
+                used += [(c + 6 + i, False) for i in range(3)]
+            for ch, by_v in used:
+                w = (self.wv_c if by_v else self.wq_c)[ch]
+                if np.any(w != 0.0):
+                    chan.append(ch), rows.append(w), on_v.append(by_v)
+        M = len(self.omega)
+        self.chan = np.array(chan, np.int64)
+        self.chan_w = np.ascontiguousarray(np.reshape(rows, (len(chan), M)))
+        self.chan_v = np.array(on_v, np.bool_)
 
     def _compile(self) -> None:
         """Run every kernel once (on scratch copies) so that no block compiles."""
@@ -216,10 +240,11 @@ class Voice:
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
             anchor[AXIS + 2] = 1.0
-            carried_block(q, v, self.A, self.wq_c, self.wv_c, 1, self.comp, self.buf, 0, self.K, anchor, self.cref.copy(),
-                          self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt,
-                          self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
-                          np.zeros_like(self.hp_idle), self.rot)  # fmt: skip
+            carried_block(q, v, self.A, self.chan, self.chan_w, self.chan_v, 1, self.comp, self.buf, 0, self.K, anchor,
+                          self.cref.copy(), self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
+                          self.dt, self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
+                          self.cscratch, self.cidx, self.pose)  # fmt: skip
+            self._carried_history(anchor, self.cref.copy(), np.zeros((1, len(self.codes))))
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -468,8 +493,7 @@ class Voice:
         if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
             S = self.lin_frames * self.K
             modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
-            carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
-                           self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
+            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
             modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
@@ -483,6 +507,14 @@ class Voice:
         state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
         state["rigid"][2 * P] = self.lin_frames * self.K
         return state
+
+    def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
+        """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
+        steps from ``S0`` on, the pose in closed form at each (a re-strike's decimator history)."""
+        n = len(hist)
+        comp = np.ascontiguousarray(self.comp_hist[-n:].T)
+        carried_output(comp, n, S0, 1, anchor, ref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0,
+                       self.codes, self.dt, hist, np.zeros((POSE_LEN, n)), np.zeros(n))  # fmt: skip
 
     def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
@@ -662,10 +694,11 @@ class Voice:
         call: freed when the elastic and the rigid energy together are below the free
         level (``_carried_kernels.carried_block``)."""
         S = self.lin_frames * self.K - self.shift_steps  # the modal state's step
-        k = carried_block(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, out, S, self.K, self.anchor,
+        k = carried_block(self.qm, self.vm, A, self.chan, self.chan_w, self.chan_v, m, self.comp, out, S, self.K, self.anchor,
                           self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
                           self.dt, self.omega2, self.level, self.rigid_energy, self.peak * 10 ** (-FREE_DB / 10),
-                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.hp_idle, self.rot)  # fmt: skip
+                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.cscratch, self.cidx,
+                          self.pose)  # fmt: skip
         self.energy = self.level[2] + self.level[3]
         return k
 

@@ -160,6 +160,8 @@ class LinearBank:
     # ------------------------------------------------------------- process
     def advance(self, n: int, frame0: int, check_every: int) -> int:
         """Step the linear members ``n`` frames into their buffers; how many fell free."""
+        if n and self.n_linear == 0:  # (a carried or nonlinear voice alone: no call; n = 0 compiles it)
+            return 0
         return linear_bank_advance(self.slots, self.n_linear, n, frame0, check_every, self.n_modes, self.active,
                                    self.n_active, self.q, self.v,
                                    self.A, self.wq, self.wv, self.omega2, self.hp, self.has_hp, self.hp_state,
