@@ -225,7 +225,23 @@ def _reading(comp, pose, n, p, P, anchor, ref, u, axis, R0p, x, c0, code, dt, Y)
     inv_dt = 1.0 / dt
     n0, n1, n2 = anchor[AXIS] * inv_dt, anchor[AXIS + 1] * inv_dt, anchor[AXIS + 2] * inv_dt  # the turn's axis, per second
     u0, u1, u2 = u[p, 0], u[p, 1], u[p, 2]
-    Q = R0p[p]
+    consts = (rv, rd, x0, x1, x2, d0, d1, d2, n0, n1, n2, u0, u1, u2, inv_dt, dt)
+    # one loop per kind of pickup (its branches folded away: the loop vectorises)
+    if kind == 1 and k < 0:
+        _reading_frames(True, False, comp, pose, c, n, consts, R0p[p], k, Y)
+    elif kind == 1:
+        _reading_frames(True, True, comp, pose, c, n, consts, R0p[p], k, Y)
+    elif k < 0:
+        _reading_frames(False, False, comp, pose, c, n, consts, R0p[p], k, Y)
+    else:
+        _reading_frames(False, True, comp, pose, c, n, consts, R0p[p], k, Y)
+
+
+@helper
+def _reading_frames(velocity, material, comp, pose, c, n, consts, Q, k, Y):
+    """The frames of :func:`_reading` of a velocity pickup (else displacement) along a
+    material axis ``k`` (else a spatial direction); ``Q`` its rest rotation."""
+    rv, rd, x0, x1, x2, d0, d1, d2, n0, n1, n2, u0, u1, u2, inv_dt, dt = consts
     Q00, Q01, Q02, Q10, Q11, Q12, Q20, Q21, Q22 = Q[0, 0], Q[0, 1], Q[0, 2], Q[1, 0], Q[1, 1], Q[1, 2], Q[2, 0], Q[2, 1], Q[2, 2]
     R00r, R01r, R02r, R10r, R11r, R12r = pose[P_ROT], pose[P_ROT + 1], pose[P_ROT + 2], pose[P_ROT + 3], pose[P_ROT + 4], pose[P_ROT + 5]
     R20r, R21r, R22r, Wr, er_row, sr_row = pose[P_ROT + 6], pose[P_ROT + 7], pose[P_ROT + 8], pose[P_W], pose[P_EREF], pose[P_SREF]
@@ -241,14 +257,14 @@ def _reading(comp, pose, n, p, P, anchor, ref, u, axis, R0p, x, c0, code, dt, Y)
         m0 = R00 * d0 + R01 * d1 + R02 * d2  # the arm, turned: m = R (x − c0)
         m1 = R10 * d0 + R11 * d1 + R12 * d2
         m2 = R20 * d0 + R21 * d1 + R22 * d2
-        if kind == 1:  # the rigid velocity at the point: v_c + ω × m
+        if velocity:  # the rigid velocity at the point: v_c + ω × m
             r0 = V0r[i] * inv_dt + wy * m2 - wz * m1
             r1 = V1r[i] * inv_dt + wz * m0 - wx * m2
             r2 = V2r[i] * inv_dt + wx * m1 - wy * m0
         else:  # its rigid displacement: c + m − x
             r0, r1, r2 = C0r[i] + m0 - x0, C1r[i] + m1 - x1, C2r[i] + m2 - x2
         # the pickup's direction in the rigid frame (g) and in space (us)
-        if k >= 0:
+        if material:
             g0, g1, g2 = u0, u1, u2
             us0 = R00 * g0 + R01 * g1 + R02 * g2
             us1 = R10 * g0 + R11 * g1 + R12 * g2
@@ -260,13 +276,13 @@ def _reading(comp, pose, n, p, P, anchor, ref, u, axis, R0p, x, c0, code, dt, Y)
             g2 = R02 * us0 + R12 * us1 + R22 * us2
         D0, D1, D2 = D0r[i], D1r[i], D2r[i]
         y = us0 * r0 + us1 * r1 + us2 * r2
-        if kind == 1:
+        if velocity:
             # − the removed field; g·ḋ; (g × ω_b)·d: the turn of the elastic displacement
             y += -rv * er_row[i] + g0 * comp[c + 3, i] + g1 * comp[c + 4, i] + g2 * comp[c + 5, i]
             y += (g1 * bz - g2 * by) * D0 + (g2 * bx - g0 * bz) * D1 + (g0 * by - g1 * bx) * D2
         else:
             y += -rd - rv * dt * sr_row[i] + g0 * D0 + g1 * D1 + g2 * D2
-        if k >= 0:
+        if material:
             # a material axis turns with the section: w · (e_k × R0pᵀ Rᵀ r)
             t0 = R00 * r0 + R10 * r1 + R20 * r2
             t1 = R01 * r0 + R11 * r1 + R21 * r2
