@@ -136,6 +136,7 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
     times: list[float] = []
     out["linear_voice_rtf_per_10s"] = _rtf_windows(inst, 60, 10, times)
     out["linear_voice_p99_block_ms"] = 1e3 * float(np.percentile(times, 99))
+    out["linear_voice_median_block_us"] = 1e6 * float(np.median(times))  # (a loaded machine: less moved by preemption)
     out["linear_voice_carried"] = bool(v.carried)
     out["linear_voice_sounding_after_60s"] = v.mode == "linear"
     out["linear_voice_subnormal_values_after_60s"] = _subnormal(v)
@@ -259,7 +260,8 @@ def print_decay(p: str, r: dict) -> None:
     b, c = r["linear_voice_rtf_per_1s_preset_losses"], r["linear_voice_rtf_per_1s_preset_losses_no_flush"]
     kind = "carried" if r["linear_voice_carried"] else "rest-frame"
     print(f"{p:<17} one {kind} linear voice ({r['linear_voice_modes']} modes, strike {r.get('strike', 'preset')}) through "
-          f"the Instrument, per 10 s of a 60 s decay: {' '.join(f'{x:.0f}' for x in a)}x real time, p99 block "
+          f"the Instrument, per 10 s of a 60 s decay: {' '.join(f'{x:.0f}' for x in a)}x real time, median block "
+          f"{r['linear_voice_median_block_us']:.1f} us ({BLOCK / FS * 1e6 / r['linear_voice_median_block_us']:.0f}x), p99 "
           f"{r['linear_voice_p99_block_ms'] * 1e3:.0f} us of {BLOCK / FS * 1e6:.0f} (sounding after 60 s {r['linear_voice_sounding_after_60s']}, "
           f"{r['linear_voice_subnormal_values_after_60s']} subnormal values); preset losses, per 1 s: "
           f"{' '.join(f'{x:.0f}' for x in b)}x ({r['linear_voice_subnormal_values_after_5s']} subnormal after 5 s), "

@@ -180,6 +180,10 @@ def test_bad_input_names_the_field_and_changes_nothing():
         (lambda: inst.note_on(60, 128), "velocity"), (lambda: inst.note_off(-1), "note"),
         (lambda: inst.note_on(60, 64, offset_frames=-1), "offset_frames"), (lambda: inst.note_on(127, 64), "note"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", voices=0), "voices"),
+        # the arguments are checked before the preset is read (a missing one would be refused otherwise)
+        (lambda: ra.Instrument.from_preset("no-such-preset", voices=0), "voices"),
+        (lambda: ra.Instrument.from_preset("no-such-preset", threads=0), "threads"),
+        (lambda: ra.Instrument.from_preset("no-such-preset", mesh=["planned"]), "mesh"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.a4_hz": 10.0}), "instrument.a4_hz"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.pitch_partial": 0}), "instrument.pitch_partial"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"render.tolerance_cents": 0.0}), "render.tolerance_cents"),

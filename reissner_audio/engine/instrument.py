@@ -47,6 +47,16 @@ def _frames(value, field: str) -> int:
     return int(value)
 
 
+def _check_arguments(voices, threads, mesh) -> None:
+    """Refuse (``ParameterError``) a voice count, thread count or mesh choice out of range."""
+    if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
+        raise ParameterError("voices", voices, "an integer from 1 to 128")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
+        raise ParameterError("threads", threads, "an integer from 1 to 256, or None (one per core)")
+    if not isinstance(mesh, str) or mesh not in ("preset", "planned"):
+        raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh) or 'planned'")
+
+
 def _banked(v: Voice) -> bool:
     """A linear voice the bank steps: one at rest (a voice carrying a turning free beam's
     rigid motion, docs/theory.md §10.5, steps itself, as a nonlinear one)."""
@@ -84,18 +94,13 @@ class Instrument:
                  threads: int | None = None, switching: bool = True, mesh: str = "preset") -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
-        if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
-            raise ParameterError("voices", voices, "an integer from 1 to 128")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
-            raise ParameterError("threads", threads, "an integer from 1 to 256, or None (one per core)")
+        _check_arguments(voices, threads, mesh)
         self.scene = scene
         self.settings = settings if settings is not None else InstrumentSettings()
         if not isinstance(self.settings, InstrumentSettings):
             raise ParameterError("settings", settings, "an InstrumentSettings")
         self.max_voices = int(voices)
         self.switching = bool(switching)
-        if mesh not in ("preset", "planned"):
-            raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh) or 'planned'")
         self.mesh = mesh
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
@@ -109,6 +114,7 @@ class Instrument:
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
 
+        _check_arguments(voices, threads, mesh)  # before the preset is read: a refused call is cheap
         scene, settings = load_instrument(name_or_path, overrides)
         return cls(scene, settings, voices, threads, switching, mesh)
 
