@@ -303,3 +303,26 @@ def test_the_bank_grows_while_voices_sound_without_changing_the_output():
     b = _play(late, 6000, ev)  # each voice built at its note-on
     assert late._bank.S > 4 and all(late._voices[n].mode == "linear" for n in notes[:3])
     assert np.abs(a).max() > 0 and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("scheme", ["lgvi-planar", "lgvi"])  # the preset's planned scheme, and the 3D one
+def test_the_hop_check_of_a_held_beam_allocates_no_array(scheme):
+    """The hand-off estimate every 128 frames reads the scheme's state in place (docs/instrument.md,
+    "Speed"): less memory traced than one copy of its velocities (49 nodes x 6 x 8 bytes)."""
+    import tracemalloc
+
+    over = {"beam.elements": 48, **({"render.scheme": scheme} if scheme == "lgvi" else {})}
+    inst = ra.Instrument.from_preset("pinned-strip", over, voices=1, threads=1)
+    inst.prepare(FS, 128)
+    inst.note_on(50, 100)
+    inst.process(128)
+    v = inst.voice(50)
+    assert v.mode == "nonlinear" and v.synth.scheme_name == scheme
+    before = v.shift_cents()
+    tracemalloc.start()
+    for _ in range(5):
+        shift = v.shift_cents()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert shift == before > 0 and v.energy > 0
+    assert peak < 49 * 6 * 8 // 2

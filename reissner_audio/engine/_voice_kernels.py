@@ -3,6 +3,8 @@ below the output's passband, each stepped exactly at the output rate, heard thro
 precomputed modal pickup weights, then the output high-pass. Array-only."""
 from __future__ import annotations
 
+import math
+
 from .._numba import helper, kernel
 from ..model.lie import dcayinvT_s
 
@@ -75,6 +77,21 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
             q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
             v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
     return -1
+
+
+@kernel
+def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
+    """``(a, E)``: the largest elastic modal amplitude ``√(q² + (q̇/ω)²)`` times its mode's
+    largest displacement ``peak_shape`` (m), and the energy ``½ Σ (q̇² + ω² q²)`` of
+    every mode (``Voice.shift_cents``, docs/theory.md §12.2)."""
+    amp = 0.0
+    e = 0.0
+    for k in range(qm.shape[0]):
+        if elastic[k]:
+            x = vm[k] / omega[k]
+            amp = max(amp, math.sqrt(qm[k] ** 2 + x**2) * peak_shape[k])
+        e += vm[k] * vm[k] + omega2[k] * qm[k] * qm[k]
+    return amp, 0.5 * e
 
 
 @kernel

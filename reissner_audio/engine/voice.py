@@ -38,10 +38,11 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
+from ..schemes.planar import IN_PLANE
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
+from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
@@ -157,6 +158,11 @@ class Voice:
         self.q0, self.r0 = rest_configuration(beam)
         self.R0 = np.array([quat_to_matrix(x) for x in self.q0])
         self.planar = syn.scheme_name == "lgvi-planar"
+        # the hop check's buffers (_modal_now): it allocates nothing
+        n = beam.nodes
+        self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
+        self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
+        self._qm_now, self._vm_now = np.zeros(len(self.omega)), np.zeros(len(self.omega))
         P, M = len(self.scene.pickups), len(self.omega)
         self.qm, self.vm = np.zeros(M), np.zeros(M)
         self.hp_state = np.zeros((P, 2))
@@ -236,6 +242,8 @@ class Voice:
         linear_voice_advance(q, v, self.A, self.wq, self.wv, 1, self.buf, self.hp, self.has_hp, hp, self.omega2,
                              np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
         dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
+        rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's
+        modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
@@ -433,8 +441,8 @@ class Voice:
         self.gain_step = 1.0 / max(int(ramp_frames), 1)
 
     # -------------------------------------------------------------- state maps
-    def _modal_from_synth(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the synth's state now (log map; ``exact``: with dτ⁻¹)."""
+    def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
         st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
@@ -442,13 +450,35 @@ class Voice:
         q, r, xi = st["q"], st["r"], st["xi"]
         delta = np.empty((len(q), 6))
         rest_log(q, r, self.q0, self.r0, delta)
-        if exact:
-            D = np.empty((len(delta), 6, 6))
-            dcayinv_rows(delta, D)
-            ddelta = np.einsum("jik,jk->ji", D, xi)
-        else:
-            ddelta = xi
+        D = np.empty((len(delta), 6, 6))
+        dcayinv_rows(delta, D)
+        ddelta = np.einsum("jik,jk->ji", D, xi)
         return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
+
+    def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
+        in the 3D layout); read only."""
+        sch = self.synth._scheme
+        if not self.planar:
+            return sch.q, sch.r, sch.xi
+        q, r, xi = self._now
+        q[:, 0], q[:, 3] = sch.qp
+        r[:, 0], r[:, 1] = sch.rp
+        for i, k in enumerate(IN_PLANE):
+            xi[:, k] = sch.xip[i]
+        return q, r, xi
+
+    def _modal_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the synth's state as the hop check estimates them (log map,
+        ``q̇ = Φᵀ M ξ``), into buffers: no allocation (docs/instrument.md, "Speed")."""
+        if self.modal:
+            M = len(self.omega)
+            return self.synth._scheme.qm[:M], self.synth._scheme.vm[:M]
+        q, r, xi = self._scheme_now()
+        rest_log(q, r, self.q0, self.r0, self._delta)
+        np.dot(self._m_phiT, self._delta.reshape(-1), out=self._qm_now)
+        np.dot(self._m_phiT, xi.reshape(-1), out=self._vm_now)
+        return self._qm_now, self._vm_now
 
     def _gamma_now(self) -> np.ndarray:
         return self.gamma_damped if self.released else self.gamma
@@ -562,7 +592,7 @@ class Voice:
             elif not self.carries or split.misalignment * turn > SPIN_RAD:
                 return False
         if split is None:
-            qm, vm = self._modal_from_synth(exact=True)
+            qm, vm = self._modal_from_synth()
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0
@@ -592,19 +622,18 @@ class Voice:
         el = self.elastic
         self._split = None
         if self.frame is not None:
-            s = self.synth._run_state()["scheme"]
-            self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
+            self._split = sp = self.frame.split(*self._scheme_now())
             qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
             qm[~el] = vm[~el] = 0.0
             rigid = sp.energy_j
             spin_cents = self._spin_cents(sp)
         else:
-            qm, vm = self._modal_from_synth(exact=False)
+            qm, vm = self._modal_now()
             rigid = spin_cents = 0.0
-        amp = np.sqrt(qm[el] ** 2 + (vm[el] / self.omega[el]) ** 2) * self.peak_shape[el]
-        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2)) + rigid
+        amp, energy = modal_peak_energy(qm, vm, self.omega, self.omega2, self.peak_shape, el)
+        self.energy = energy + rigid
         self.peak = max(self.peak, self.energy)
-        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0))) + spin_cents
+        return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
     def _spin_cents(self, sp) -> float:
         """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
@@ -631,7 +660,7 @@ class Voice:
         syn = self.synth
         done = syn._frames / self.fs > max(self.excitation_end_s, syn._pushing_until_s())
         if done and syn.scene.hammers:
-            done = bool(np.all(syn._run_state()["scheme"]["hammer_state"][:, 2] == 2))
+            done = float(syn._scheme.ham_state[:, 2].min()) == 2.0  # every hammer gone (not a copy of the state)
         shift = self.shift_cents()
         self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
         if self.hold >= HOLD_HOPS and self.switching:
