@@ -52,6 +52,24 @@ def renders():
     return a, ya, yb, b
 
 
+def test_an_auto_synth_run_of_a_held_bar_falls_silent_100_dB_below_its_peak():
+    """Its linear state is zeroed once its energy is 100 dB below its peak (each block then
+    costs one check; docs/instrument.md, "Synth"): the all-nonlinear run rings on below."""
+    over = {**LOUD_DEAD_BAR, "boundary.left": "pinned", "boundary.right": "pinned", "excitation[0].speed_m_s": 20.0}
+    a, b = synth(over=over), synth(switching=False, over=over)
+    ya, yb = play(a), play(b)
+    v = a._voice
+    assert a.model_now == "linear" and not v.qm.any() and not v.vm.any() and not v.hp_state.any()
+    quiet = int(np.flatnonzero(np.abs(ya).max(axis=1) > 0)[-1]) + 1  # the first silent frame
+    assert quiet < FRAMES - 2000 and np.all(ya[quiet:] == 0.0)
+    peak = np.abs(yb).max()
+    assert 0 < np.abs(yb[quiet:]).max() < 1e-4 * peak  # what it leaves out: below -80 dB of the output's peak
+    assert np.all(play(a, 2048) == 0.0)
+    a.strike(0.05, 0.02, offset_frames=100)  # struck again: it sounds
+    y = play(a, 4096)
+    assert np.all(y[:100] == 0.0) and np.abs(y[100:]).max() > 1e-3 * peak
+
+
 def test_an_auto_synth_hands_off_and_matches_the_all_nonlinear_render(renders):
     a, ya, yb, _ = renders
     share = a.voice_time_s()

@@ -367,9 +367,9 @@ def carried_block(q, v, A, chan, chan_w, chan_v, n, comp, out, S0, K, anchor, re
                   dt, omega2, level, rigid_energy, free_level, frees, frame0, check_every, hp, has_hp, hp_state, scratch,
                   idx, pose):  # fmt: skip
     """``n`` frames of a carried linear voice into ``out[:n]`` in one call. On the grid of
-    ``check_every`` frames the modes are flushed and, if ``frees``, the voice stops when
-    its elastic energy and the rigid one (``rigid_energy`` at the anchor, decayed) are
-    below ``free_level``; between, frames inner: the modes stepped
+    ``check_every`` frames the modes are flushed and, if ``frees``, all zeroed once their
+    energy is below ``free_level`` less the rigid one (``rigid_energy`` at the anchor,
+    decayed), the voice stopped when both together are below it; between, frames inner: the modes stepped
     (``_voice_kernels._step_record``, the modes not exactly 0 only), the elastic
     channels ``chan`` summed over them (``comp[chan[a]] = Σ_k chan_w[a, k]·(q or v)_k``,
     ``v`` where ``chan_v[a]``; the other rows of ``comp`` stay 0), the pose track

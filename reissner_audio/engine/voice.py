@@ -606,7 +606,10 @@ class Voice:
         self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
         self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
-        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees else -1.0  # (-1: never below)
+        # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
+        # zeroed, still linear); not a free beam's (zeroing its rigid modes would move it: −1, never below)
+        held = not RigidBodyField.applies(self.scene)
+        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees or held else -1.0
         self.mode = LINEAR
         return True
 
@@ -715,6 +718,7 @@ class Voice:
                 out[done + m :] = 0.0
                 self.reset_to_free()
                 return
+            # (k >= 0 of a Synth's run: silent from frame k on, its state exactly 0: each block then costs one check)
             self.damper_frames = None if wait is None or wait == 0 else wait - m
             done += m
 
