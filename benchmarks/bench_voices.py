@@ -5,7 +5,9 @@ Instrument on one thread and on all cores, the 99th-percentile block time agains
 block budget, the share of voice-time spent nonlinear / linear / free, the error against
 the same melody with every voice kept nonlinear (the worst partial below 5 kHz in cents,
 the largest difference in dB of the peak, overall and in the tail), the speed of one
-linear voice through the Instrument over a 60 s decay, and every note's pitch against
+linear voice through the Instrument over a 60 s decay (a free beam's preset strike that
+turns it: its carried voice, then the rest-frame voice of a strike at its middle; the
+median and p99 block), and every note's pitch against
 its target (linear model, and measured from a solo render's spectrum at velocity 1).
 
 Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/bench_voices.py [--presets P ...]
