@@ -112,12 +112,16 @@ def test_output_is_bit_identical_whatever_the_blocks_and_threads(threads):
     assert np.abs(ref).max() > 0
 
 
-def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch):
+STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
+
+
+@STRIKES
+def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch, over):
     monkeypatch.setattr(voice_mod, "FREE_DB", 1e9)  # never freed: the flush alone keeps it normal
-    inst = _instrument(threads=1)
+    inst = _instrument(over, threads=1)
     _play(inst, 512, [(0, "note_on", (81, 127))])
     v = inst._voices[81]
-    assert v.mode == "linear"
+    assert v.mode == "linear" and v.carried == (over != CENTRE)  # a resting voice in the bank, a turning one carried
     out = np.zeros((FS, inst.n_channels))
     for _ in range(60):
         inst.process(FS, out=out)
@@ -176,6 +180,10 @@ def test_bad_input_names_the_field_and_changes_nothing():
         (lambda: inst.note_on(60, 128), "velocity"), (lambda: inst.note_off(-1), "note"),
         (lambda: inst.note_on(60, 64, offset_frames=-1), "offset_frames"), (lambda: inst.note_on(127, 64), "note"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", voices=0), "voices"),
+        # the arguments are checked before the preset is read (a missing one would be refused otherwise)
+        (lambda: ra.Instrument.from_preset("no-such-preset", voices=0), "voices"),
+        (lambda: ra.Instrument.from_preset("no-such-preset", threads=0), "threads"),
+        (lambda: ra.Instrument.from_preset("no-such-preset", mesh=["planned"]), "mesh"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.a4_hz": 10.0}), "instrument.a4_hz"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"instrument.pitch_partial": 0}), "instrument.pitch_partial"),
         (lambda: ra.Instrument.from_preset("glockenspiel-bar", {"render.tolerance_cents": 0.0}), "render.tolerance_cents"),
@@ -196,9 +204,6 @@ def test_a_voice_on_a_linear_scheme_hands_off_too(scheme):
     b = _play(_instrument(ov, threads=1, switching=False), FS // 2, ev)
     assert inst.voice_time_s()["linear"] > 0.4
     assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -80
-
-
-STRIKES = pytest.mark.parametrize("over", [CENTRE, {}], ids=["centre", "spinning"])
 
 
 @STRIKES
@@ -298,3 +303,26 @@ def test_the_bank_grows_while_voices_sound_without_changing_the_output():
     b = _play(late, 6000, ev)  # each voice built at its note-on
     assert late._bank.S > 4 and all(late._voices[n].mode == "linear" for n in notes[:3])
     assert np.abs(a).max() > 0 and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("scheme", ["lgvi-planar", "lgvi"])  # the preset's planned scheme, and the 3D one
+def test_the_hop_check_of_a_held_beam_allocates_no_array(scheme):
+    """The hand-off estimate every 128 frames reads the scheme's state in place (docs/instrument.md,
+    "Speed"): less memory traced than one copy of its velocities (49 nodes x 6 x 8 bytes)."""
+    import tracemalloc
+
+    over = {"beam.elements": 48, **({"render.scheme": scheme} if scheme == "lgvi" else {})}
+    inst = ra.Instrument.from_preset("pinned-strip", over, voices=1, threads=1)
+    inst.prepare(FS, 128)
+    inst.note_on(50, 100)
+    inst.process(128)
+    v = inst.voice(50)
+    assert v.mode == "nonlinear" and v.synth.scheme_name == scheme
+    before = v.shift_cents()
+    tracemalloc.start()
+    for _ in range(5):
+        shift = v.shift_cents()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert shift == before > 0 and v.energy > 0
+    assert peak < 49 * 6 * 8 // 2

@@ -3,6 +3,8 @@ below the output's passband, each stepped exactly at the output rate, heard thro
 precomputed modal pickup weights, then the output high-pass. Array-only."""
 from __future__ import annotations
 
+import math
+
 from .._numba import helper, kernel
 from ..model.lie import dcayinvT_s
 
@@ -75,6 +77,21 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
             q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
             v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
     return -1
+
+
+@kernel
+def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
+    """``(a, E)``: the largest elastic modal amplitude ``√(q² + (q̇/ω)²)`` times its mode's
+    largest displacement ``peak_shape`` (m), and the energy ``½ Σ (q̇² + ω² q²)`` of
+    every mode (``Voice.shift_cents``, docs/theory.md §12.2)."""
+    amp = 0.0
+    e = 0.0
+    for k in range(qm.shape[0]):
+        if elastic[k]:
+            x = vm[k] / omega[k]
+            amp = max(amp, math.sqrt(qm[k] ** 2 + x**2) * peak_shape[k])
+        e += vm[k] * vm[k] + omega2[k] * qm[k] * qm[k]
+    return amp, 0.5 * e
 
 
 @kernel
@@ -198,6 +215,25 @@ def _step_record(q, v, A4, idx, na, n, Q, V):
         a += 1
 
 
+@helper
+def _highpass_into(Y, n, hp, has_hp, z, out, i0, p):
+    """``out[i0 + j, p]`` for ``j < n``: ``Y[j]`` through the output biquad ``hp`` (state
+    ``z = (z1, z2)`` carried, as ``_filter_kernels.biquad_inplace``) if ``has_hp``, else ``Y[j]``."""
+    if not has_hp:
+        for j in range(n):
+            out[i0 + j, p] = Y[j]
+        return
+    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
+    h0, h1 = z[0], z[1]
+    for j in range(n):
+        u = Y[j]
+        y = b0 * u + h0
+        h0 = b1 * u - a1 * y + h1
+        h1 = b2 * u - a2 * y
+        out[i0 + j, p] = y
+    z[0], z[1] = h0, h1
+
+
 @kernel
 def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active, n_active, q, v, A, wq, wv, omega2,
                         hp, has_hp, hp_state, level, damper_wait, released, gain, lin_frames, freed, bufs, Q, V, Y):  # fmt: skip
@@ -253,7 +289,6 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active,
                 which = 1 if released[s] else 0
             idx, na = active[s], n_active[s]
             _step_record(q[s], v[s], A[s, which], idx, na, c, Q, V)
-            b0, b1, b2, a1, a2 = hp[s, 0], hp[s, 1], hp[s, 2], hp[s, 3], hp[s, 4]
             for p in range(P):
                 for j in range(c):
                     Y[j] = 0.0
@@ -263,18 +298,7 @@ def linear_bank_advance(slots, n_slots, n, frame0, check_every, n_modes, active,
                     Qk, Vk = Q[a], V[a]
                     for j in range(c):
                         Y[j] += cq * Qk[j] + cv * Vk[j]
-                if has_hp[s]:
-                    h0, h1 = hp_state[s, p, 0], hp_state[s, p, 1]
-                    for j in range(c):
-                        u = Y[j]
-                        y = b0 * u + h0
-                        h0 = b1 * u - a1 * y + h1
-                        h1 = b2 * u - a2 * y
-                        out[i + j, p] = y
-                    hp_state[s, p, 0], hp_state[s, p, 1] = h0, h1
-                else:
-                    for j in range(c):
-                        out[i + j, p] = Y[j]
+                _highpass_into(Y, c, hp[s], has_hp[s], hp_state[s, p], out, i, p)
             if w >= 0:
                 damper_wait[s] = w - c if w > 0 else -1
             i += c

@@ -38,10 +38,11 @@ from ..model._discrete import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
+from ..schemes.planar import IN_PLANE
 from ..audio._filter_design import highpass_biquad
-from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, ROT, S_, carried_output, decay_sum,
-                               carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
+                               decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
+from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
@@ -157,6 +158,11 @@ class Voice:
         self.q0, self.r0 = rest_configuration(beam)
         self.R0 = np.array([quat_to_matrix(x) for x in self.q0])
         self.planar = syn.scheme_name == "lgvi-planar"
+        # the hop check's buffers (_modal_now): it allocates nothing
+        n = beam.nodes
+        self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
+        self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
+        self._qm_now, self._vm_now = np.zeros(len(self.omega)), np.zeros(len(self.omega))
         P, M = len(self.scene.pickups), len(self.omega)
         self.qm, self.vm = np.zeros(M), np.zeros(M)
         self.hp_state = np.zeros((P, 2))
@@ -196,14 +202,38 @@ class Voice:
             self.xp = np.array([(1 - t) * self.r0[j] + t * self.r0[j + 1]
                                 for j, t in (beam.node_index(pk.position_m) for pk in self.scene.pickups)])  # fmt: skip
             self.codes = np.ascontiguousarray(codes[:, 0], dtype=np.int64)
-            self.comp = np.zeros((max_block, C * P))
+            self._carried_channels()
+            self.comp = np.zeros((C * P, max_block))  # channel-major (frames inner); rows not in chan stay 0
             self.comp_hist = np.zeros((self.taps_len - 1, C * P))
             self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
-            self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((C * P, 2))  # (the kernels flush it)
+            self.rot, self.cidx = np.zeros((3, 3)), np.zeros(M, np.int64)
+            self.cscratch, self.pose = np.zeros((2 * M + 5, max(max_block, M))), np.zeros((POSE_LEN, max_block))
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
         self._compile()
         self.reset()
+
+    def _carried_channels(self) -> None:
+        """The elastic channels a carried voice's pickups read (docs/instrument.md,
+        "Speed"): strain, the displacement, the velocity of a velocity pickup, the
+        section's rotation of a material-axis one; each a sum over the modes of ``q``
+        (``chan_v`` False) or ``v``; a channel whose weights are all 0 is left out (it is 0)."""
+        C, chan, rows, on_v = CHANNELS, [], [], []
+        for p, code in enumerate(self.codes):
+            c = C * p
+            used = [(c, False)] if code == 3 else [(c + i, False) for i in range(3)]
+            if code == 1:
+                used += [(c + 3 + i, True) for i in range(3)]
+            if code != 3 and self.axis[p] >= 0:
+                used += [(c + 6 + i, False) for i in range(3)]
+            for ch, by_v in used:
+                w = (self.wv_c if by_v else self.wq_c)[ch]
+                if np.any(w != 0.0):
+                    chan.append(ch), rows.append(w), on_v.append(by_v)
+        M = len(self.omega)
+        self.chan = np.array(chan, np.int64)
+        self.chan_w = np.ascontiguousarray(np.reshape(rows, (len(chan), M)))
+        self.chan_v = np.array(on_v, np.bool_)
 
     def _compile(self) -> None:
         """Run every kernel once (on scratch copies) so that no block compiles."""
@@ -212,14 +242,17 @@ class Voice:
         linear_voice_advance(q, v, self.A, self.wq, self.wv, 1, self.buf, self.hp, self.has_hp, hp, self.omega2,
                              np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
         dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
+        rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's
+        modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
             anchor[AXIS + 2] = 1.0
-            carried_block(q, v, self.A, self.wq_c, self.wv_c, 1, self.comp, self.buf, 0, self.K, anchor, self.cref.copy(),
-                          self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt,
-                          self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
-                          np.zeros_like(self.hp_idle), self.rot)  # fmt: skip
+            carried_block(q, v, self.A, self.chan, self.chan_w, self.chan_v, 1, self.comp, self.buf, 0, self.K, anchor,
+                          self.cref.copy(), self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
+                          self.dt, self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
+                          self.cscratch, self.cidx, self.pose)  # fmt: skip
+            self._carried_history(anchor, self.cref.copy(), np.zeros((1, len(self.codes))))
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -408,8 +441,8 @@ class Voice:
         self.gain_step = 1.0 / max(int(ramp_frames), 1)
 
     # -------------------------------------------------------------- state maps
-    def _modal_from_synth(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the synth's state now (log map; ``exact``: with dτ⁻¹)."""
+    def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
         st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
@@ -417,13 +450,35 @@ class Voice:
         q, r, xi = st["q"], st["r"], st["xi"]
         delta = np.empty((len(q), 6))
         rest_log(q, r, self.q0, self.r0, delta)
-        if exact:
-            D = np.empty((len(delta), 6, 6))
-            dcayinv_rows(delta, D)
-            ddelta = np.einsum("jik,jk->ji", D, xi)
-        else:
-            ddelta = xi
+        D = np.empty((len(delta), 6, 6))
+        dcayinv_rows(delta, D)
+        ddelta = np.einsum("jik,jk->ji", D, xi)
         return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
+
+    def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
+        in the 3D layout); read only."""
+        sch = self.synth._scheme
+        if not self.planar:
+            return sch.q, sch.r, sch.xi
+        q, r, xi = self._now
+        q[:, 0], q[:, 3] = sch.qp
+        r[:, 0], r[:, 1] = sch.rp
+        for i, k in enumerate(IN_PLANE):
+            xi[:, k] = sch.xip[i]
+        return q, r, xi
+
+    def _modal_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the synth's state as the hop check estimates them (log map,
+        ``q̇ = Φᵀ M ξ``), into buffers: no allocation (docs/instrument.md, "Speed")."""
+        if self.modal:
+            M = len(self.omega)
+            return self.synth._scheme.qm[:M], self.synth._scheme.vm[:M]
+        q, r, xi = self._scheme_now()
+        rest_log(q, r, self.q0, self.r0, self._delta)
+        np.dot(self._m_phiT, self._delta.reshape(-1), out=self._qm_now)
+        np.dot(self._m_phiT, xi.reshape(-1), out=self._vm_now)
+        return self._qm_now, self._vm_now
 
     def _gamma_now(self) -> np.ndarray:
         return self.gamma_damped if self.released else self.gamma
@@ -468,8 +523,7 @@ class Voice:
         if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
             S = self.lin_frames * self.K
             modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
-            carried_output(self.comp_hist, L - 1, S - (L - 2), 1, self.anchor, self.cref, self.cref_decay, self.u,
-                           self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
+            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
             modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
@@ -483,6 +537,14 @@ class Voice:
         state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
         state["rigid"][2 * P] = self.lin_frames * self.K
         return state
+
+    def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
+        """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
+        steps from ``S0`` on, the pose in closed form at each (a re-strike's decimator history)."""
+        n = len(hist)
+        comp = np.ascontiguousarray(self.comp_hist[-n:].T)
+        carried_output(comp, n, S0, 1, anchor, ref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0,
+                       self.codes, self.dt, hist, np.zeros((POSE_LEN, n)), np.zeros(n))  # fmt: skip
 
     def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
@@ -530,7 +592,7 @@ class Voice:
             elif not self.carries or split.misalignment * turn > SPIN_RAD:
                 return False
         if split is None:
-            qm, vm = self._modal_from_synth(exact=True)
+            qm, vm = self._modal_from_synth()
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0
@@ -544,7 +606,10 @@ class Voice:
         self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
         self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
-        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees else -1.0  # (-1: never below)
+        # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
+        # zeroed, still linear); not a free beam's (zeroing its rigid modes would move it: −1, never below)
+        held = not RigidBodyField.applies(self.scene)
+        self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees or held else -1.0
         self.mode = LINEAR
         return True
 
@@ -560,19 +625,18 @@ class Voice:
         el = self.elastic
         self._split = None
         if self.frame is not None:
-            s = self.synth._run_state()["scheme"]
-            self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
+            self._split = sp = self.frame.split(*self._scheme_now())
             qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
             qm[~el] = vm[~el] = 0.0
             rigid = sp.energy_j
             spin_cents = self._spin_cents(sp)
         else:
-            qm, vm = self._modal_from_synth(exact=False)
+            qm, vm = self._modal_now()
             rigid = spin_cents = 0.0
-        amp = np.sqrt(qm[el] ** 2 + (vm[el] / self.omega[el]) ** 2) * self.peak_shape[el]
-        self.energy = 0.5 * float(np.sum(vm**2 + self.omega2 * qm**2)) + rigid
+        amp, energy = modal_peak_energy(qm, vm, self.omega, self.omega2, self.peak_shape, el)
+        self.energy = energy + rigid
         self.peak = max(self.peak, self.energy)
-        return nonlinear_shift_cents(self.scene, float(amp.max(initial=0.0))) + spin_cents
+        return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
     def _spin_cents(self, sp) -> float:
         """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
@@ -599,7 +663,7 @@ class Voice:
         syn = self.synth
         done = syn._frames / self.fs > max(self.excitation_end_s, syn._pushing_until_s())
         if done and syn.scene.hammers:
-            done = bool(np.all(syn._run_state()["scheme"]["hammer_state"][:, 2] == 2))
+            done = float(syn._scheme.ham_state[:, 2].min()) == 2.0  # every hammer gone (not a copy of the state)
         shift = self.shift_cents()
         self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
         if self.hold >= HOLD_HOPS and self.switching:
@@ -654,6 +718,7 @@ class Voice:
                 out[done + m :] = 0.0
                 self.reset_to_free()
                 return
+            # (k >= 0 of a Synth's run: silent from frame k on, its state exactly 0: each block then costs one check)
             self.damper_frames = None if wait is None or wait == 0 else wait - m
             done += m
 
@@ -662,10 +727,11 @@ class Voice:
         call: freed when the elastic and the rigid energy together are below the free
         level (``_carried_kernels.carried_block``)."""
         S = self.lin_frames * self.K - self.shift_steps  # the modal state's step
-        k = carried_block(self.qm, self.vm, A, self.wq_c, self.wv_c, m, self.comp, out, S, self.K, self.anchor,
+        k = carried_block(self.qm, self.vm, A, self.chan, self.chan_w, self.chan_v, m, self.comp, out, S, self.K, self.anchor,
                           self.cref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0, self.codes,
                           self.dt, self.omega2, self.level, self.rigid_energy, self.peak * 10 ** (-FREE_DB / 10),
-                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.hp_idle, self.rot)  # fmt: skip
+                          self.frees, frame0, HOP_FRAMES, self.hp, self.has_hp, self.hp_state, self.cscratch, self.cidx,
+                          self.pose)  # fmt: skip
         self.energy = self.level[2] + self.level[3]
         return k
 
