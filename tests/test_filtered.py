@@ -77,6 +77,22 @@ def test_the_mean_charts_are_refused_and_never_planned_on_it():
     assert nonlinear_scheme(ra.load_preset("whirling-rod"))[0] == "lgvi-filtered"  # the test can fail
 
 
+def test_the_mean_chart_cannot_tune_an_unstressed_straight_beam():
+    """Why the mean charts are not worth a filtered sweep on the bars (docs/theory.md §15.7):
+    at the straight rest strain, a pure translation (ad² = 0), every chart's D is
+    I − ½ad, and with no prestress the Hessian at rest is Bᵀ(C/h)B alone — the
+    Cayley, exp and mean charts have one linear model, free–free and clamped–free. A
+    pretension multiplies the charts' different second derivatives: there they differ."""
+    for boundary in (ra.Boundary("free", "free"), ra.Boundary("clamped", "free")):
+        K = {c: ra.linear_model(bar(16, strain_map=c, boundary=boundary)).stiffness_matrix for c in ("cayley", "exp", "mean")}
+        scale = np.abs(K["cayley"]).max()
+        assert np.abs(K["mean"] - K["cayley"]).max() < 1e-13 * scale
+        assert np.abs(K["exp"] - K["cayley"]).max() < 1e-13 * scale
+    tensioned = ra.Boundary("pinned", "pinned", tension_n=2000.0)
+    K = {c: ra.linear_model(bar(16, strain_map=c, boundary=tensioned)).stiffness_matrix for c in ("cayley", "mean")}
+    assert np.abs(K["mean"] - K["cayley"]).max() > 1e-9 * np.abs(K["cayley"]).max()
+
+
 @pytest.mark.parametrize("beam", [bar(12), CURVED], ids=["straight", "curved"])
 def test_strain_jacobian_gives_the_linear_model_stiffness(beam):
     """Bᵀ (C/h) B is the §5 stiffness (finite differences of the elastic forces): the

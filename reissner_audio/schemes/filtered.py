@@ -277,7 +277,9 @@ class FilteredLieGroupScheme(LieGroupScheme):
     """
 
     name = "lgvi-filtered"
-    strain_maps = ("cayley", "exp")  # its force sweep has no mean-chart D, nor the mean4/mean6 coupling
+    # its force sweep has no mean-chart D, nor the mean4/mean6 coupling: on an unstressed
+    # straight beam they would tune nothing (one linear model for every chart, docs/theory.md §15.7)
+    strain_maps = ("cayley", "exp")
     nonlinear = True
     auto_oversample = 1
     #: No explicit stability limit (the step is free without losses; see the constructor).
