@@ -61,6 +61,18 @@ def errors(beam) -> dict:
     return out
 
 
+def write_figures(result: dict, out: str, script: str) -> None:
+    """Add the machine, date and command to ``result`` and write it as JSON to ``out``
+    (``_common.write_result`` without its real-time-factor note: no timing here)."""
+    result["env"] = environment()
+    result["date"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    result["command"] = f"cd <repo> && PYTHONPATH=. python3 benchmarks/{script}"
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {path}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(RESULTS / "mean_chart_mesh.json"))
@@ -100,13 +112,7 @@ def main(argv=None):
         free[n] = errors(beam)["mesh"]
     print("whirling-rod's beam free-free, mesh: " + ", ".join(f"N = {n}: {e:+.3f} c" for n, e in free.items()))
     result["whirling_rod_free_free_mesh_cents"] = free
-    result["env"] = environment()
-    result["date"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    result["command"] = "cd <repo> && PYTHONPATH=. python3 benchmarks/mean_chart_mesh.py"
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {out}")
+    write_figures(result, args.out, "mean_chart_mesh.py")
 
 
 if __name__ == "__main__":

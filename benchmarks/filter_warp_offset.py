@@ -1,0 +1,93 @@
+"""The lever the mean chart is not (docs/theory.md §15.7): ``lgvi-filtered``'s own step
+error set against the mesh's. Arithmetic on the linear model only (no step is run);
+printed and written to ``benchmarks/results/filter_warp_offset.json``.
+
+The filter is ``φ(y) = 1/(1 + y/12 + c y²)``: its ``y/12`` cancels the leapfrog's sharp
+``z²/24`` and leaves a flat ``z⁴/576`` (§15.4), which adds to the flat mesh of a free
+bar. With ``φ(y) = 1/(1 + β y + c y²)`` the step's warp gets a ``z²`` term of the sign
+of ``1/12 − β``; where the mesh error grows like it (the free–free bar), a ``β`` offsets
+it. ``c`` is either kept (``c = 1.1/144``) or raised with ``β`` so that ``max x φ(x) =
+1/(2√c + β)``, the margin below the leapfrog's 4 (§15.4), stays at 3.874. For each
+preset beam, N and K: the worst bending partial below 5 kHz (mesh, Cayley; exact
+Timoshenko references of ``tests/test_preset_tuning.py``) plus the warp at ``β = 1/12``
+and at the best ``β``, and the ``β`` window within the planner's 0.8 cent.
+
+Run from the repository root (about a minute):  PYTHONPATH=. python3 benchmarks/filter_warp_offset.py [--out PATH]
+"""
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy.optimize  # noqa: E402
+from _common import RESULTS  # noqa: E402
+from mean_chart_mesh import write_figures  # noqa: E402
+
+from reissner_audio.presets.loader import load_preset  # noqa: E402
+from reissner_audio.schemes.filtered import FILTER_C, MAX_FILTERED_X  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_preset_tuning import exact_frequencies_hz, family_frequencies_hz  # noqa: E402  (the exact references)
+
+CASES = (("steel-bar", (16, 24, 32, 48)), ("whirling-rod", (48, 64, 88)))
+FS_HZ = 48000.0
+TOL_CENTS = 0.8  # the planner's 80 % of 1 cent (docs/theory.md §12.5)
+MARGIN = 2.0 * math.sqrt(FILTER_C) + 1.0 / 12.0  # 1/max x φ(x) of the shipped filter
+
+
+def c_of(beta: float, keep_margin: bool) -> float:
+    return (MARGIN - beta) ** 2 / 4.0 if keep_margin else FILTER_C
+
+
+def warp_cents(z: np.ndarray, beta: float, c: float) -> np.ndarray:
+    """Pitch error (cents) of an undamped mode at ``z = ωΔt``: ``cos θ = 1 − x φ(x)/2``."""
+    x = z * z
+    return 1200.0 * np.log2(np.arccos(1.0 - 0.5 * x / (1.0 + beta * x + c * x * x)) / z)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(RESULTS / "filter_warp_offset.json"))
+    args = ap.parse_args(argv)
+    result = {"cases": []}
+    print(f"shipped filter: beta = 1/12, c = {FILTER_C:.6f}, max x phi = {MAX_FILTERED_X:.3f}")
+    print(f"{'beam':>13} {'N':>3} {'K':>2} {'mesh':>7} {'|1/12|':>7} | {'c kept: best β':>14} {'worst':>6} {'max xφ':>6}"
+          f" {'β within 0.8 c':>16} | {'margin kept: best β':>19} {'worst':>6} {'β within 0.8 c':>16}")  # fmt: skip
+    for preset, ladder in CASES:
+        base = load_preset(preset).beam
+        for n in ladder:
+            beam = dataclasses.replace(base, elements=n)
+            exact = exact_frequencies_hz(beam, "bend2", 40)
+            exact = exact[exact < 5000.0]
+            f = family_frequencies_hz(beam, "bend2")[: len(exact)]
+            mesh = 1200.0 * np.log2(f / exact)
+            for k in (1, 2):
+                z = 2.0 * math.pi * f / (FS_HZ * k)
+                row = {"preset": preset, "N": n, "K": k, "mesh_cents": float(mesh[np.argmax(np.abs(mesh))])}
+                worst = lambda b, keep: float(np.abs(mesh + warp_cents(z, b, c_of(b, keep))).max())  # noqa: E731
+                row["shipped_cents"] = worst(1.0 / 12.0, False)
+                text = []
+                for keep in (False, True):
+                    best = scipy.optimize.minimize_scalar(lambda b: worst(b, keep), bounds=(0.04, 0.2), method="bounded")
+                    grid = np.linspace(0.04, 0.2, 1601)
+                    ok = grid[[worst(b, keep) <= TOL_CENTS for b in grid]]
+                    window = (float(ok.min()), float(ok.max())) if ok.size else None
+                    max_xphi = 1.0 / (2.0 * math.sqrt(c_of(best.x, keep)) + best.x)
+                    key = "margin_kept" if keep else "c_kept"
+                    row[key] = {"best_beta": float(best.x), "worst_cents": float(best.fun), "max_x_phi": max_xphi, "window_0.8c": window}
+                    w = f"{window[0]:.4f}–{window[1]:.4f}" if window else "none"
+                    text.append(f"{best.x:>14.4f} {best.fun:>6.2f} " + (f"{max_xphi:>6.3f} " if not keep else "") + f"{w:>16}")
+                print(f"{preset:>13} {n:>3} {k:>2} {row['mesh_cents']:>+7.2f} {row['shipped_cents']:>7.2f} | "
+                      + f" | {'':>5}".join(text))  # fmt: skip
+                result["cases"].append(row)
+    write_figures(result, args.out, "filter_warp_offset.py")
+
+
+if __name__ == "__main__":
+    main()
