@@ -1,6 +1,6 @@
 """The lever the mean chart is not (docs/theory.md §15.7): ``lgvi-filtered``'s own step
-error set against the mesh's. Arithmetic on the linear model only (no step is run);
-printed and written to ``benchmarks/results/filter_warp_offset.json``.
+error set against the mesh's. Arithmetic on the linear model, then one check by
+stepping; printed and written to ``benchmarks/results/filter_warp_offset.json``.
 
 The filter is ``φ(y) = 1/(1 + y/12 + c y²)``: its ``y/12`` cancels the leapfrog's sharp
 ``z²/24`` and leaves a flat ``z⁴/576`` (§15.4), which adds to the flat mesh of a free
@@ -10,7 +10,9 @@ it. ``c`` is either kept (``c = 1.1/144``) or raised with ``β`` so that ``max x
 1/(2√c + β)``, the margin below the leapfrog's 4 (§15.4), stays at 3.874. For each
 preset beam, N and K: the worst bending partial below 5 kHz (mesh, Cayley; exact
 Timoshenko references of ``tests/test_preset_tuning.py``) plus the warp at ``β = 1/12``
-and at the best ``β``, and the ``β`` window within the planner's 0.8 cent.
+and at the best ``β``, and the ``β`` window within the planner's 0.8 cent. Then the
+check on the scheme itself (``FilteredLieGroupScheme(filter_beta=β)``, the margin
+kept): the kicked free bar's partials, fitted (``tests/test_filtered.py``).
 
 Run from the repository root (about a minute):  PYTHONPATH=. python3 benchmarks/filter_warp_offset.py [--out PATH]
 """
@@ -30,25 +32,26 @@ from _common import RESULTS  # noqa: E402
 from mean_chart_mesh import write_figures  # noqa: E402
 
 from reissner_audio.presets.loader import load_preset  # noqa: E402
-from reissner_audio.schemes.filtered import FILTER_C, MAX_FILTERED_X  # noqa: E402
+from reissner_audio.schemes.filtered import FILTER_C, MAX_FILTERED_X, margin_kept_c, numerical_phase  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_filtered import DT, cents, ringing_partials  # noqa: E402  (the kicked bar, stepped)
 from test_preset_tuning import exact_frequencies_hz, family_frequencies_hz  # noqa: E402  (the exact references)
 
 CASES = (("steel-bar", (16, 24, 32, 48)), ("whirling-rod", (48, 64, 88)))
 FS_HZ = 48000.0
 TOL_CENTS = 0.8  # the planner's 80 % of 1 cent (docs/theory.md §12.5)
-MARGIN = 2.0 * math.sqrt(FILTER_C) + 1.0 / 12.0  # 1/max x φ(x) of the shipped filter
+#: the kicked bar stepped with ``FilteredLieGroupScheme(filter_beta=β)``: (N, β)
+RUNS = ((24, None), (24, 0.0753), (32, None), (32, 0.0793))
 
 
 def c_of(beta: float, keep_margin: bool) -> float:
-    return (MARGIN - beta) ** 2 / 4.0 if keep_margin else FILTER_C
+    return margin_kept_c(beta) if keep_margin else FILTER_C
 
 
 def warp_cents(z: np.ndarray, beta: float, c: float) -> np.ndarray:
     """Pitch error (cents) of an undamped mode at ``z = ωΔt``: ``cos θ = 1 − x φ(x)/2``."""
-    x = z * z
-    return 1200.0 * np.log2(np.arccos(1.0 - 0.5 * x / (1.0 + beta * x + c * x * x)) / z)
+    return 1200.0 * np.log2(numerical_phase(z, beta, c) / z)
 
 
 def main(argv=None):
@@ -86,6 +89,16 @@ def main(argv=None):
                 print(f"{preset:>13} {n:>3} {k:>2} {row['mesh_cents']:>+7.2f} {row['shipped_cents']:>7.2f} | "
                       + f" | {'':>5}".join(text))  # fmt: skip
                 result["cases"].append(row)
+    print("the kicked free bar (small amplitude, K = 1, tests/test_filtered.py) stepped by lgvi-filtered:"
+          " its seven partials below 5 kHz against exact Timoshenko, cents")  # fmt: skip
+    result["runs"] = []
+    for n, beta in RUNS:
+        f, f_lin, pred, exact = ringing_partials(n, filter_beta=beta)
+        assert DT == 1.0 / FS_HZ
+        c = cents(f, exact)
+        print(f"  N = {n}, beta = {'1/12' if beta is None else beta}: " + " ".join(f"{x:+.3f}" for x in c)
+              + f"   (off its own phase by at most {np.abs(cents(f, pred)).max():.3f})")  # fmt: skip
+        result["runs"].append({"N": n, "beta": beta, "cents_vs_exact": c.tolist()})
     write_figures(result, args.out, "filter_warp_offset.py")
 
 

@@ -24,7 +24,8 @@ from reissner_audio.model.loads import LoadMap
 from reissner_audio.schemes._filtered_kernels import filter_solve
 from reissner_audio.schemes._lgvi_kernels import W_SIG
 from reissner_audio.schemes.filtered import (
-    MAX_FILTERED_X, FilteredLieGroupScheme, filter_gain, numerical_phase, signed_warp, strain_jacobian,
+    FILTER_C, MAX_FILTERED_X, FilteredLieGroupScheme, filter_gain, margin_kept_c, numerical_phase, signed_warp,
+    strain_jacobian,
 )  # fmt: skip
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.studies.analysis import fit_sinusoids
@@ -108,19 +109,20 @@ def test_strain_jacobian_gives_the_linear_model_stiffness(beam):
         assert np.abs(K - K_lin).max() < 1e-6 * np.abs(K_lin).max()
 
 
-@pytest.mark.parametrize("beam", [bar(12), CURVED], ids=["straight", "curved"])
-def test_filter_kernel_is_phi_of_Y(beam):
+@pytest.mark.parametrize("beam, beta", [(bar(12), None), (CURVED, None), (bar(12), 0.118)], ids=["straight", "curved", "beta"])
+def test_filter_kernel_is_phi_of_Y(beam, beta):
     """The kernel's chained banded solve equals φ(Y)σ with Y = Δt²(C/h) B M⁻¹ Bᵀ formed
-    densely from the linear model's mass matrix, to round-off."""
-    s = FilteredLieGroupScheme(beam, DT)
+    densely from the linear model's mass matrix, to round-off (``filter_beta``: φ =
+    1/(1 + βy + cy²), c of the kept margin)."""
+    s = FilteredLieGroupScheme(beam, DT, filter_beta=beta)
     lm = ra.linear_model(beam)
     B = strain_jacobian(beam)[:, lm.free_dofs]
     ch = np.tile(beam.stiffness / beam.spacing_m, beam.elements)
     M = lm.mass_matrix[np.ix_(lm.free_dofs, lm.free_dofs)]
     Y = DT * DT * ch[:, None] * (B @ np.linalg.solve(M, B.T))
-    c = 1.1 / 144
+    lin, c = (1 / 12, 1.1 / 144) if beta is None else (beta, (1 / MAX_FILTERED_X - beta) ** 2 / 4)
     sigma = np.random.default_rng(3).normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
-    want = np.linalg.solve(np.eye(len(ch)) + Y / 12 + c * Y @ Y, sigma.ravel())
+    want = np.linalg.solve(np.eye(len(ch)) + lin * Y + c * Y @ Y, sigma.ravel())
     work = np.zeros((W_SIG + 6, beam.nodes))
     work[W_SIG:, :-1] = sigma.T
     _filter_once(work, W_SIG, *s._filter)
@@ -176,38 +178,64 @@ def _kicked(beam, amp=1e-4):
     return v
 
 
-def test_partials_ring_at_the_filtered_phase_and_within_a_cent_of_timoshenko():
-    """Small amplitude, one step per sample at 48 kHz (ω_max Δt > 13): each bending
-    partial rings at arccos(1 − xφ(x)/2)/Δt of the §5 mode (to 0.06 cent), ≈ −(ωΔt)⁴/576
-    flat; at N = 48 the seven partials below 5 kHz are within 1 cent of exact
-    Timoshenko (N = 32: the mesh's −0.84 cent at 4.3 kHz plus −0.31 from the step).
-    Ten partials are fitted over 0.1 s, the first seven checked."""
+def ringing_partials(n_el, filter_beta=None):
+    """``(f, f_lin, pred, exact)`` (Hz) of the seven bending partials below 5 kHz of the
+    free steel bar kicked at small amplitude, one step per sample at 48 kHz: as the
+    scheme rings them (ten fitted over 0.1 s, so that none leaks into the seven), the §5
+    modes, the modes at the filter's phase ``arccos(1 − xφ(x)/2)/Δt``, exact Timoshenko."""
     s_ = ra.Section.circle(0.005)
     exact = np.asarray(ref.timoshenko_bending_frequencies(
         "free-free", 10, 0.5, STEEL.density_kg_m3, STEEL.young_pa, STEEL.shear_modulus_pa,
         s_.area_m2, s_.second_moments_m4[1], s_.shear_coefficient(STEEL.poisson),
     ))  # fmt: skip
     assert exact[6] < 5000 < exact[7]
-    beam = bar(48)
+    beam = bar(n_el)
     lm = ra.linear_model(beam)
-    assert lm.omega_max * DT > 13
+    assert lm.omega_max * DT > 5  # far beyond the explicit limit 2
     fa = lm.frequencies_hz
     f_lin = np.array([fa[np.argmin(np.abs(fa - e))] for e in exact])
-    s = FilteredLieGroupScheme(beam, DT)
+    s = FilteredLieGroupScheme(beam, DT, filter_beta=filter_beta)
     s.set_velocity(_kicked(beam))
     s.set_recording([0])
     n = 4800
     rec = np.zeros((n, 1, 13))
     s.advance(n, rec_out=rec)
     t = np.arange(1, n + 1) * DT
-    pred = numerical_phase(2 * math.pi * f_lin * DT) / (2 * math.pi * DT)
-    f, _ = fit_sinusoids(t, rec[:, 0, 11], pred)  # ten fitted, so that none leaks into the seven
-    f, f_lin, pred, exact = f[:7], f_lin[:7], pred[:7], exact[:7]
+    c = None if filter_beta is None else margin_kept_c(filter_beta)
+    pred = numerical_phase(2 * math.pi * f_lin * DT, filter_beta, c) / (2 * math.pi * DT)
+    f, _ = fit_sinusoids(t, rec[:, 0, 11], pred)
+    return f[:7], f_lin[:7], pred[:7], exact[:7]
+
+
+def test_partials_ring_at_the_filtered_phase_and_within_a_cent_of_timoshenko():
+    """Small amplitude, one step per sample at 48 kHz (ω_max Δt > 13): each bending
+    partial rings at arccos(1 − xφ(x)/2)/Δt of the §5 mode (to 0.06 cent), ≈ −(ωΔt)⁴/576
+    flat; at N = 48 the seven partials below 5 kHz are within 1 cent of exact
+    Timoshenko (N = 32: the mesh's −0.84 cent at 4.3 kHz plus −0.31 from the step)."""
+    assert ra.linear_model(bar(48)).omega_max * DT > 13
+    f, f_lin, pred, exact = ringing_partials(48)
     assert np.abs(cents(f, pred)).max() < 0.06
     z = 2 * math.pi * f_lin * DT
     assert np.allclose(f / f_lin - 1, signed_warp(z), atol=2e-5)  # flat by ≈ (ωΔt)⁴/576
     assert np.all(cents(f, f_lin)[z**4 / 576 > 1e-4] < 0)
     assert np.abs(cents(f, exact)).max() < 1.0, np.round(cents(f, exact), 2)
+
+
+def test_a_sharper_filter_offsets_the_flat_mesh_of_a_coarse_bar():
+    """``filter_beta`` (docs/theory.md §15.7): φ = 1/(1 + βy + cy²) with the margin kept
+    (``max xφ`` unchanged) rings each partial at its own phase arccos(1 − xφ(x)/2) (to
+    0.06 cent); at β = 0.0753 the step is sharp by about the coarse mesh's flatness, and
+    the seven partials of the bar at N = 24 are within 0.1 cent of exact Timoshenko
+    (the mesh alone: −1.9; with the shipped β = 1/12, −2.2). Out-of-range values are refused."""
+    beta = 0.0753
+    assert margin_kept_c(1.0 / 12.0) == pytest.approx(FILTER_C, rel=1e-12)
+    f, f_lin, pred, exact = ringing_partials(24, filter_beta=beta)
+    assert np.abs(cents(f, pred)).max() < 0.06
+    assert np.abs(cents(f, exact)).max() < 0.1, np.round(cents(f, exact), 3)
+    assert np.abs(cents(f_lin, exact)).max() > 1.5  # the mesh alone is not (the test can fail)
+    for bad in (0.01, 0.5, float("nan"), "0.08"):
+        with pytest.raises(ra.ParameterError, match="filter_beta"):
+            FilteredLieGroupScheme(bar(8), DT, filter_beta=bad)
 
 
 def _crossing_strikes(strength, oversample, duration_s):
@@ -262,12 +290,14 @@ def test_energy_band_shrinks_with_the_step():
     assert bands[0] > 1.5 * bands[1] > 1.5 * 1.5 * bands[2], bands
 
 
-def test_off_axis_strike_twists_and_conserves_momentum():
+@pytest.mark.parametrize("beta", [None, 0.0753])
+def test_off_axis_strike_twists_and_conserves_momentum(beta):
     """A strike off the axis (force along z at 5 mm along y: moment r × F about e1)
     sets the bar twisting; linear momentum ends at the impulse and angular momentum is
-    constant once the load is over, to 1e-9."""
+    constant once the load is over, to 1e-9 (with another ``filter_beta`` too: the
+    filtered potential still depends on the strains only)."""
     beam = bar(24, losses=None)
-    s = FilteredLieGroupScheme(beam, DT)
+    s = FilteredLieGroupScheme(beam, DT, filter_beta=beta)
     lm = LoadMap.empty()
     radius = 0.005
     lm.add(beam, 0.13, (0.0, 0.0, 1.0), 0, moment_nm=(radius * 1.0, 0.0, 0.0))

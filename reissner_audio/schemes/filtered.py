@@ -55,20 +55,35 @@ FILTER_MARGIN = 0.1
 FILTER_C = (1.0 + FILTER_MARGIN) / 144.0
 
 
-def filter_gain(x):
-    """``φ(x) = 1/(1 + x/12 + c x²)``, the stiffness filter of a mode with ``x = (ωΔt)²``."""
+def filter_gain(x, beta=None, c=None):
+    """``φ(x) = 1/(1 + x/12 + c x²)``, the stiffness filter of a mode with ``x = (ωΔt)²``.
+
+    ``beta``, ``c``: other coefficients ``φ = 1/(1 + β x + c x²)`` (None: the shipped
+    ``1/12`` and :data:`FILTER_C`; docs/theory.md §15.7 measures others)."""
     x = np.asarray(x, dtype=float)
-    return 1.0 / (1.0 + x / 12.0 + FILTER_C * x * x)
+    lin = x / 12.0 if beta is None else beta * x
+    return 1.0 / (1.0 + lin + (FILTER_C if c is None else c) * x * x)
 
 
 #: ``max_x x φ(x) = 1/(2√c + 1/12)`` (at ``x = 1/√c``), below the leapfrog limit 4.
 MAX_FILTERED_X = 1.0 / (2.0 * math.sqrt(FILTER_C) + 1.0 / 12.0)
 
 
-def numerical_phase(z) -> np.ndarray:
-    """Phase per step (rad) of an undamped mode with ``ωΔt = z``: ``arccos(1 − z² φ(z²)/2)``."""
+#: The range of ``filter_beta`` a scheme accepts (docs/theory.md §15.7's measurements).
+FILTER_BETA_RANGE = (0.05, 0.2)
+
+
+def margin_kept_c(beta: float) -> float:
+    """The ``c`` that keeps ``max x φ(x) = 1/(2√c + β)`` at :data:`MAX_FILTERED_X` for a
+    linear coefficient ``β``: ``c = (1/MAX_FILTERED_X − β)²/4`` (``FILTER_C`` at ``β = 1/12``)."""
+    return (1.0 / MAX_FILTERED_X - beta) ** 2 / 4.0
+
+
+def numerical_phase(z, beta=None, c=None) -> np.ndarray:
+    """Phase per step (rad) of an undamped mode with ``ωΔt = z``: ``arccos(1 − z² φ(z²)/2)``
+    (``beta``, ``c``: those of :func:`filter_gain`)."""
     z = np.asarray(z, dtype=float)
-    return np.arccos(1.0 - 0.5 * z * z * filter_gain(z * z))
+    return np.arccos(1.0 - 0.5 * z * z * filter_gain(z * z, beta, c))
 
 
 def signed_warp(z) -> np.ndarray:
@@ -100,10 +115,12 @@ def strain_jacobian(beam: Beam) -> np.ndarray:
     return B
 
 
-def filter_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray]:
     """``(A, s)``: the SPD matrix ``A = I + Ŷ/12 + c Ŷ²`` of the filter in the energy
     scaling (``Ŷ = Δt² S B M⁻¹ Bᵀ S``, ``S = (C/h)^{1/2}`` per element) and the scale
-    ``s`` (``σ̃ = S A⁻¹ S⁻¹ σ``), over the 6N element stresses (element-major)."""
+    ``s`` (``σ̃ = S A⁻¹ S⁻¹ σ``), over the 6N element stresses (element-major).
+    ``beta``, ``c``: ``A = I + β Ŷ + c Ŷ²`` instead (:func:`filter_gain`; the scheme
+    builds the shipped one)."""
     B = strain_jacobian(beam)
     free = linear_model(beam).free_dofs
     n = beam.nodes
@@ -115,7 +132,8 @@ def filter_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     s = np.tile(np.sqrt(beam.stiffness / beam.spacing_m), beam.elements)
     Yh = dt_s * dt_s * (s[:, None] * W * s[None, :])
     Yh = 0.5 * (Yh + Yh.T)
-    A = np.eye(len(s)) + Yh / 12.0 + FILTER_C * (Yh @ Yh)
+    lin = Yh / 12.0 if beta is None else beta * Yh
+    A = np.eye(len(s)) + lin + (FILTER_C if c is None else c) * (Yh @ Yh)
     A[np.abs(A) < 1e-14 * np.abs(A).max()] = 0.0
     return 0.5 * (A + A.T), s
 
@@ -268,6 +286,12 @@ class FilteredLieGroupScheme(LieGroupScheme):
         Most fixed-point iterations of each node's implicit solve (stops at round-off).
     check_stability : bool
         Refuse a step at which the damped linear recursion is unstable.
+    filter_beta : float, optional
+        The filter's linear coefficient ``β`` of ``φ = 1/(1 + β y + c y²)``, in
+        :data:`FILTER_BETA_RANGE`, with ``c`` = :func:`margin_kept_c` (the stability
+        margin kept): below ``1/12`` the step is sharp by a ``(ωΔt)²`` term, above it
+        flat (docs/theory.md §15.7). ``None`` (default): the shipped ``1/12``, ``FILTER_C``;
+        the planner and the pilot know only that one.
 
     Examples
     --------
@@ -290,11 +314,18 @@ class FilteredLieGroupScheme(LieGroupScheme):
         """One sample at 48 kHz (s)."""
         return 1.0 / 48000.0
 
-    def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
+    def __init__(
+        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
+    ) -> None:
+        lo, hi = FILTER_BETA_RANGE
+        if filter_beta is not None and not (isinstance(filter_beta, (int, float)) and lo <= filter_beta <= hi):
+            raise ParameterError("filter_beta", filter_beta, f"a number in [{lo:g}, {hi:g}] (or None)")
         super().__init__(beam, dt_s, n_iter, check_stability=False)
+        self._beta = None if filter_beta is None else float(filter_beta)
+        self._c = None if filter_beta is None else margin_kept_c(self._beta)
         if check_stability:
             self._check_damped(beam)
-        self._A, self._s = filter_operator(beam, self.dt_s)
+        self._A, self._s = filter_operator(beam, self.dt_s, self._beta, self._c)
         self._filter = factor_filter(self._A, self._s)
 
     def _check_damped(self, beam: Beam) -> None:
@@ -306,7 +337,7 @@ class FilteredLieGroupScheme(LieGroupScheme):
         if MAX_FILTERED_X * (1.0 + 2.0 * eta / dt) + 2.0 * alpha * dt < 4.0:
             return
         x = (linear_model(beam).angular_frequencies * dt) ** 2
-        p = x * filter_gain(x)
+        p = x * filter_gain(x, self._beta, self._c)
         worst = float(np.max(p * (1.0 + 2.0 * eta / dt) + 2.0 * alpha * dt))
         if not worst < 4.0:
             raise ParameterError("dt_s", dt, f"a step at which every damped mode decays (Jury: {worst:.4g} ≥ 4)")
