@@ -12,7 +12,8 @@ preset beam, N and K: the worst bending partial below 5 kHz (mesh, Cayley; exact
 Timoshenko references of ``tests/test_preset_tuning.py``) plus the warp at ``β = 1/12``
 and at the best ``β``, and the ``β`` window within the planner's 0.8 cent. Then the
 check on the scheme itself (``FilteredLieGroupScheme(filter_beta=β)``, the margin
-kept): the kicked free bar's partials, fitted (``tests/test_filtered.py``).
+kept): the kicked free bar's partials, fitted, and the change of the linearised
+invariant from a random state (``tests/test_filtered.py``).
 
 Run from the repository root (about a minute):  PYTHONPATH=. python3 benchmarks/filter_warp_offset.py [--out PATH]
 """
@@ -35,7 +36,7 @@ from reissner_audio.presets.loader import load_preset  # noqa: E402
 from reissner_audio.schemes.filtered import FILTER_C, MAX_FILTERED_X, margin_kept_c, numerical_phase  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_filtered import DT, cents, ringing_partials  # noqa: E402  (the kicked bar, stepped)
+from test_filtered import DT, cents, invariant_deviation, ringing_partials  # noqa: E402  (the kicked bar, stepped)
 from test_preset_tuning import exact_frequencies_hz, family_frequencies_hz  # noqa: E402  (the exact references)
 
 CASES = (("steel-bar", (16, 24, 32, 48)), ("whirling-rod", (48, 64, 88)))
@@ -99,6 +100,13 @@ def main(argv=None):
         print(f"  N = {n}, beta = {'1/12' if beta is None else beta}: " + " ".join(f"{x:+.3f}" for x in c)
               + f"   (off its own phase by at most {np.abs(cents(f, pred)).max():.3f})")  # fmt: skip
         result["runs"].append({"N": n, "beta": beta, "cents_vs_exact": c.tolist()})
+    print("the linearised invariant (filtered_energy) of the lossless bar, N = 16, K = 1/4 (ω_max Δt ≈ 27), every"
+          " node kicked at random: largest relative change over 4800 steps")  # fmt: skip
+    result["invariant_deviation"] = {}
+    for beta in (None, 0.0753):
+        devs = {amp: invariant_deviation(amp, beta) for amp in (1e-4, 1e-5)}
+        print(f"  beta = {'1/12' if beta is None else beta}: " + ", ".join(f"{d:.2g} at {a:g}" for a, d in devs.items()))
+        result["invariant_deviation"][str(beta)] = devs
     write_figures(result, args.out, "filter_warp_offset.py")
 
 

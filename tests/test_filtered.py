@@ -323,20 +323,23 @@ def test_stable_at_any_step_without_losses():
     4800 steps up to the nonlinearity, whose relative effect falls with the amplitude
     (x φ(x) < 4 for every mode, so no mode grows; measured 5.9e-6 at 1e-4, 6.0e-7 at
     1e-5, where round-off in the strain deviations begins)."""
-    beam = bar(16, losses=None)
-    dt = 4 * DT
-    assert ra.linear_model(beam).omega_max * dt > 25
-    devs = []
-    for amp in (1e-4, 1e-5):
-        s = FilteredLieGroupScheme(beam, dt)
-        s.set_velocity(amp * np.random.default_rng(0).normal(size=(beam.nodes, 6)))
-        e0 = s.filtered_energy()
-        dev = 0.0
-        for _ in range(10):
-            s.advance(480)
-            dev = max(dev, abs(s.filtered_energy() - e0) / e0)
-        devs.append(dev)
+    assert ra.linear_model(bar(16)).omega_max * 4 * DT > 25
+    devs = [invariant_deviation(amp) for amp in (1e-4, 1e-5)]
     assert devs[0] < 1e-5 and devs[1] < 0.2 * devs[0], devs
+
+
+def invariant_deviation(amp, filter_beta=None):
+    """Largest relative change of ``filtered_energy()`` over 4800 steps of the lossless
+    bar at N = 16, Δt = 4/48 kHz, from a random velocity of every node at ``amp``."""
+    beam = bar(16, losses=None)
+    s = FilteredLieGroupScheme(beam, 4 * DT, filter_beta=filter_beta)
+    s.set_velocity(amp * np.random.default_rng(0).normal(size=(beam.nodes, 6)))
+    e0 = s.filtered_energy()
+    dev = 0.0
+    for _ in range(10):
+        s.advance(480)
+        dev = max(dev, abs(s.filtered_energy() - e0) / e0)
+    return dev
 
 
 def test_losses_are_checked_by_jury():
