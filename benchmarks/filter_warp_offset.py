@@ -13,7 +13,8 @@ Timoshenko references of ``tests/test_preset_tuning.py``) plus the warp at ``β 
 and at the best ``β``, and the ``β`` window within the planner's 0.8 cent. Then the
 check on the scheme itself (``FilteredLieGroupScheme(filter_beta=β)``, the margin
 kept): the kicked free bar's partials, fitted, and the change of the linearised
-invariant from a random state (``tests/test_filtered.py``).
+invariant from a random state (``tests/test_filtered.py``), and the lossless bar struck
+twice across at 30× (energy band and drift, momentum).
 
 Run from the repository root (about a minute):  PYTHONPATH=. python3 benchmarks/filter_warp_offset.py [--out PATH]
 """
@@ -32,8 +33,12 @@ import scipy.optimize  # noqa: E402
 from _common import RESULTS  # noqa: E402
 from mean_chart_mesh import write_figures  # noqa: E402
 
+from reissner_audio.audio.excitation import Strike  # noqa: E402
+from reissner_audio.model.loads import LoadMap  # noqa: E402
 from reissner_audio.presets.loader import load_preset  # noqa: E402
-from reissner_audio.schemes.filtered import FILTER_C, MAX_FILTERED_X, margin_kept_c, numerical_phase  # noqa: E402
+from reissner_audio.schemes.filtered import (  # noqa: E402
+    FILTER_C, MAX_FILTERED_X, FilteredLieGroupScheme, margin_kept_c, numerical_phase,
+)  # fmt: skip
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_filtered import DT, cents, invariant_deviation, ringing_partials  # noqa: E402  (the kicked bar, stepped)
@@ -107,7 +112,46 @@ def main(argv=None):
         devs = {amp: invariant_deviation(amp, beta) for amp in (1e-4, 1e-5)}
         print(f"  beta = {'1/12' if beta is None else beta}: " + ", ".join(f"{d:.2g} at {a:g}" for a, d in devs.items()))
         result["invariant_deviation"][str(beta)] = devs
+    print("the lossless steel bar struck twice across at 30x the preset's strike (z at 0.02 m, y at 0.31 m 3.1 ms"
+          " later), K = 1, 0.3 s sampled every 5 ms after 5 ms: energy band and drift, momentum off the impulse")  # fmt: skip
+    result["crossing_strikes"] = {}
+    for n, beta in RUNS:
+        row = crossing_strikes(n, beta)
+        result["crossing_strikes"][f"N={n} beta={beta}"] = row
+        print(f"  N = {n}, beta = {'1/12' if beta is None else beta}: band {row['energy_band']:.3%}, drift"
+              f" {row['energy_drift']:+.2%}, linear {row['linear_momentum_error']:.1e}, angular"
+              f" {row['angular_momentum_drift']:.1e} of the impulse; V/V_dt at the end {row['hidden_ratio']:.4f}")  # fmt: skip
     write_figures(result, args.out, "filter_warp_offset.py")
+
+
+def crossing_strikes(n: int, beta, strength: float = 30.0, duration_s: float = 0.3) -> dict:
+    """``tests/test_filtered.py``'s crossing strikes on the scheme itself (no ``Synth``,
+    which builds the shipped filter): two raised-cosine strikes of 0.2 ms across the bar."""
+    beam = dataclasses.replace(load_preset("steel-bar").beam, elements=n, losses=None)
+    s = FilteredLieGroupScheme(beam, DT, filter_beta=beta)
+    imp = 2e-3 * strength
+    loads = LoadMap.empty()
+    strikes = (Strike(time_s=0.0, position_m=0.02, direction=(0, 0, 1), impulse_ns=imp, duration_s=2e-4),
+               Strike(time_s=0.0031, position_m=0.31, direction=(0, 1, 0), impulse_ns=imp, duration_s=2e-4))  # fmt: skip
+    for ch, st in enumerate(strikes):
+        loads.add(beam, st.position_m, st.direction, ch)
+    s.set_loads(loads)
+    block = 240  # 5 ms
+    sig = np.zeros((2, block))
+    rows = []
+    for b in range(int(round(duration_s * FS_HZ / block))):
+        for ch, st in enumerate(strikes):
+            st.fill(b * block, DT, sig[ch])
+        s.advance(block, sig)
+        d = s.diagnostics()
+        rows.append([d.energy_j, *d.angular_momentum, *d.linear_momentum])
+    rows = np.array(rows)[1:]  # both strikes are over by 5 ms
+    E, L, P = rows[:, 0], rows[:, 1:4], rows[:, 4:]
+    fifth = max(1, len(E) // 5)
+    return {"energy_band": float(np.ptp(E) / E.mean()), "energy_drift": float((E[-fifth:].mean() - E[:fifth].mean()) / E.mean()),
+            "linear_momentum_error": float(np.abs(P - [0.0, imp, imp]).max() / imp),
+            "angular_momentum_drift": float(np.abs(L - L[0]).max() / (imp * beam.length_m)),
+            "hidden_ratio": s.hidden_potential_ratio()}  # fmt: skip
 
 
 if __name__ == "__main__":
