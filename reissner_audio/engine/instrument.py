@@ -418,7 +418,7 @@ class Instrument:
     def voice_time_s(self) -> dict[str, float]:
         """Voice-seconds spent nonlinear, linear and free since the last reset, over
         the voices built."""
-        tot = {"nonlinear": 0.0, "linear": 0.0, "free": 0.0}
+        tot = {"nonlinear": 0.0, "kc": 0.0, "linear": 0.0, "free": 0.0}
         for v in self._voices.values():
             for k, f in v.frames_alive.items():
                 tot[k] += f / self.sample_rate_hz

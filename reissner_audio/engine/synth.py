@@ -694,7 +694,7 @@ class Synth:
                 self._voice.carried = False
             else:
                 self._voice.set_state(voice)
-            self._out_frames = self._voice.lin_frames if self._voice.mode == "linear" else self._frames
+            self._out_frames = self._voice.lin_frames if self._voice.mode in ("linear", "kc") else self._frames
 
     def _set_run_state(self, state: dict) -> None:
         """:meth:`set_state` of the nonlinear run alone (checked first)."""
@@ -763,7 +763,7 @@ class Synth:
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the beam now (spatial frame)."""
         self._require_prepared()
-        if self._voice is not None and self._voice.mode == "linear":  # of the state it would map back to
+        if self._voice is not None and self._voice.mode in ("linear", "kc"):  # of the state it would map back to
             kept = self._scheme.state()
             self._scheme.set_state(self._voice._nonlinear_state()["scheme"])
             d = self._scheme.diagnostics()

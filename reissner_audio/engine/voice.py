@@ -43,6 +43,7 @@ from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHAN
                                carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
+from .kc_voice import KCModel, held
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -54,7 +55,7 @@ HOLD_HOPS = 4
 #: A voice is freed this far (dB, energy) below its peak; a mode is zeroed further down.
 FREE_DB, FLUSH_DB = 100.0, 130.0
 
-FREE, NONLINEAR, LINEAR = "free", "nonlinear", "linear"
+FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: A free beam that will still turn by more than this (rad) hands off with its rigid
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
@@ -201,7 +202,9 @@ class Voice:
             self.anchor, self.cref, self.cref_decay = np.zeros(ANCHOR_LEN), np.zeros(2 * P + 1), np.zeros(2)
             self.rot, self.hp_idle = np.zeros((3, 3)), np.zeros((C * P, 2))  # (the kernels flush it)
         self.mode = FREE
-        self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
+        self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
+        # a held beam glides on its tension modulation (docs/theory.md §10.6)
+        self.kc = KCModel(self) if self.switching and held(self.scene) and not self.modal else None
         self._compile()
         self.reset()
 
@@ -327,7 +330,7 @@ class Voice:
     def to_nonlinear(self) -> None:
         """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
         auto Synth before a live event or a state change; docs/instrument.md)."""
-        if self.mode != LINEAR:
+        if self.mode not in (LINEAR, KC):
             return
         self.synth._set_run_state(self._nonlinear_state())
         self.mode = NONLINEAR
@@ -377,8 +380,8 @@ class Voice:
         could not restore; changes nothing."""
         if not isinstance(state, dict) or sorted(state) != sorted(self.STATE):
             raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
-        if state["mode"] not in (NONLINEAR, LINEAR):
-            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r} or {LINEAR!r}")
+        if state["mode"] not in (NONLINEAR, KC, LINEAR) or (state["mode"] == KC and self.kc is None):
+            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r}, {LINEAR!r}" + (f" or {KC!r}" if self.kc else ""))
         for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
             ref = getattr(self, k, None)
             if ref is None:
@@ -445,10 +448,14 @@ class Voice:
         A = self._transition(self._gamma_now(), n_steps)
         return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
 
+    def _shift(self, qm, vm, n_steps: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
+        """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC."""
+        return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps)
+
     def _nonlinear_state(self) -> dict:
         """A synth state (at the synth's time of the next frame) from the linear voice:
         the exp map and the decimator's history from the linear model (module doc)."""
-        qm, vm = self._advance_modal(self.qm, self.vm, self.shift_steps)
+        qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
         g = self._gamma_now()
         beam = self.scene.beam
         n = beam.nodes
@@ -513,9 +520,10 @@ class Voice:
         compute_strains(qp, rp, beam.strain_map_code, sp)
         return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
-    def _to_linear(self) -> bool:
-        """Hand the voice to the linear model; False (it stays nonlinear) for a spinning
-        free beam whose rigid motion the linear voice cannot carry exactly (§10.5)."""
+    def _to_linear(self, mode: str = LINEAR) -> bool:
+        """Hand the voice to the linear model (``mode`` KC: with its tension modulation,
+        §10.6); False (it stays nonlinear) for a spinning free beam whose rigid motion
+        the linear voice cannot carry exactly (§10.5)."""
         syn = self.synth
         st = syn._run_state()
         split = None
@@ -541,11 +549,11 @@ class Voice:
             self.rigid_energy = split.energy_j
         self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
-        self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
+        self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode)
         self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees else -1.0  # (-1: never below)
-        self.mode = LINEAR
+        self.mode = mode
         return True
 
     # ----------------------------------------------------------------- process
@@ -559,7 +567,10 @@ class Voice:
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
         self._split = None
-        if self.frame is not None:
+        if self.mode == KC:  # the modal state itself, and its stretching energy
+            qm, vm = self.qm, self.vm
+            rigid, spin_cents = self.kc.energy(qm), 0.0
+        elif self.frame is not None:
             s = self.synth._run_state()["scheme"]
             self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
             qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
@@ -601,9 +612,14 @@ class Voice:
         if done and syn.scene.hammers:
             done = bool(np.all(syn._run_state()["scheme"]["hammer_state"][:, 2] == 2))
         shift = self.shift_cents()
-        self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
+        lin = 0.5 * self.tolerance_cents
+        limit = lin if self.kc is None or self.mode == KC else max(lin, self.kc.shift_cents)
+        self.hold = self.hold + 1 if (done and shift < limit) else 0
         if self.hold >= HOLD_HOPS and self.switching:
-            self._to_linear()
+            if self.mode == KC:  # the same state: the tension term dropped
+                self.mode = LINEAR
+            elif self._to_linear(LINEAR if shift < lin or self.kc is None else KC):
+                self.hold = 0
         elif done and self.frees and self.energy < self.peak * 10 ** (-FREE_DB / 10):
             self.reset_to_free()  # a voice kept nonlinear is freed all the same
 
@@ -619,12 +635,15 @@ class Voice:
         else:
             done = 0
             while done < n:
-                if self.mode != NONLINEAR:  # handed off at the last boundary
+                if self.mode not in (NONLINEAR, KC):  # handed off at the last boundary
                     self._linear(out[done:], frame0 + done)
                     break
                 m = min(n - done, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)
-                self.synth._advance(m, out[done : done + m])
-                alive[NONLINEAR] += m
+                if self.mode == KC:
+                    self._linear(out[done : done + m], frame0 + done)
+                else:
+                    self.synth._advance(m, out[done : done + m])
+                    alive[NONLINEAR] += m
                 done += m
                 if (frame0 + done) % HOP_FRAMES == 0:
                     self._check()
@@ -644,11 +663,14 @@ class Voice:
                 A, m = self.A_mixed, 1
             if self.carried:
                 k = self._carried(A, m, out[done : done + m], frame0 + done)
+            elif self.mode == KC:  # loud yet: never freed (its checks are _check's)
+                self.kc.advance(A, m, out[done : done + m])
+                k = -1
             else:
                 k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
                                          self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
                 self.energy = self.level[2]
-            self.frames_alive[LINEAR] += m if k < 0 or not self.frees else k
+            self.frames_alive[KC if self.mode == KC else LINEAR] += m if k < 0 or not self.frees else k
             self.lin_frames += m
             if k >= 0 and self.frees:
                 out[done + m :] = 0.0

@@ -1,0 +1,84 @@
+"""Numba kernel of a tension-modulated (Kirchhoff–Carrier) modal voice (docs/theory.md
+§10.6): the linear voice's exact per-frame transitions between two half kicks of the
+stretching force ``−c ē G q``, ``ē = ½ qᵀ G q`` over the coupled modes. Array-only,
+preallocated, no allocation."""
+from __future__ import annotations
+
+from .._numba import helper, kernel
+
+
+@helper
+def _kick(q, v, idx, G, tau_c, g):
+    """``v[idx] −= tau_c · ē · (G q[idx])`` with ``ē = ½ q[idx]ᵀ G q[idx]``: the exact
+    flow, for ``tau_c / c`` seconds, of the stretching potential ``c ē²/2`` (it depends
+    on ``q`` only). ``G (m, m)``, or ``(m, 1)`` its diagonal (a held uniform beam's
+    modes: O(m)). ``g`` scratch ``(≥ len(idx),)``."""
+    m = idx.shape[0]
+    e = 0.0
+    for a in range(m):
+        if G.shape[1] == 1:
+            s = G[a, 0] * q[idx[a]]
+        else:
+            s = 0.0
+            for b in range(m):
+                s += G[a, b] * q[idx[b]]
+        g[a] = s
+        e += q[idx[a]] * s
+    f = tau_c * 0.5 * e
+    for a in range(m):
+        v[idx[a]] -= f * g[a]
+
+
+@kernel
+def kc_steps(q, v, A, idx, G, half_c, n, g):
+    """``n`` Strang steps (half kick, ``A``, half kick) of the modal state ``q, v (M,)``
+    in place, no output (a hand-off's shift in time; ``A`` and ``half_c`` of any sign)."""
+    for _ in range(n):
+        _kick(q, v, idx, G, half_c, g)
+        for k in range(q.shape[0]):
+            qk, vk = q[k], v[k]
+            q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
+            v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
+        _kick(q, v, idx, G, half_c, g)
+
+
+@kernel
+def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_state, g):
+    """Write ``n`` output frames of a tension-modulated voice into ``out[:n]``.
+
+    Parameters
+    ----------
+    q, v : (M,)
+        Modal state at the time of the next frame (as ``linear_voice_advance``), in place.
+    A : (M, 2, 2)
+        The linear voice's one-frame transition of each mode.
+    idx : (m,) int, G : (m, m) or (m, 1)
+        The coupled modes and their stretching matrix (mean axial strain ``½ qᵀ G q``),
+        or its diagonal.
+    half_c : float
+        ``EA L Δt_frame / 2`` (N·m·s): one half kick.
+    wq, wv : (P, M); hp : (5,), has_hp : bool, hp_state : (P, 2)
+        Output weights and high-pass, as the linear voice's.
+    g : (≥ m,)
+        Scratch.
+    """
+    M = q.shape[0]
+    P = wq.shape[0]
+    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
+    for i in range(n):
+        for p in range(P):
+            y = 0.0
+            for k in range(M):
+                y += wq[p, k] * q[k] + wv[p, k] * v[k]
+            if has_hp:
+                u = y
+                y = b0 * u + hp_state[p, 0]
+                hp_state[p, 0] = b1 * u - a1 * y + hp_state[p, 1]
+                hp_state[p, 1] = b2 * u - a2 * y
+            out[i, p] = y
+        _kick(q, v, idx, G, half_c, g)
+        for k in range(M):
+            qk, vk = q[k], v[k]
+            q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
+            v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
+        _kick(q, v, idx, G, half_c, g)

@@ -1,0 +1,163 @@
+"""The tension-modulated (Kirchhoff–Carrier) modal voice of a held beam
+(docs/theory.md §10.6, docs/instrument.md): the linear voice's modes, transitions and
+pickup weights plus the stretching tension of the discrete model.
+
+The mean axial strain of the discrete beam to second order in the modal state is
+``ē = ½ qᵀ G q`` (its first-order part vanishes when both ends are held); with the axial
+inertia neglected the axial force is uniform, ``EA ē``, the potential ``EA L ē²/2`` and
+the extra modal force ``−EA L ē G q``. ``G`` is the Hessian, along the mode shapes, of
+the discrete strains' mean axial component (``model._discrete.element_strain``, the
+chart the schemes use), built per element by central differences.
+
+A voice steps it at the output rate by Strang splitting: half kick, the linear voice's
+exact (or the leapfrog's own) one-frame transition, half kick (``_kc_kernels``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..model._discrete import compute_strains
+from ..model.beam import rest_configuration
+from ..model.lie import quat_to_matrix
+from ._kc_kernels import kc_steps, kc_voice_advance
+from .carried import compose
+
+#: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
+#: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
+KC_SHIFT_CENTS = 20.0
+#: A mode is coupled when its own stretching ``G_kk`` exceeds this share of the largest.
+G_FLOOR = 1e-9
+#: ``G`` is taken as diagonal when no off-diagonal entry exceeds this share of its largest.
+DIAGONAL_REL = 1e-8
+#: The splitting must stay stable up to this multiple of the entry shift (below).
+STABILITY_MARGIN = 4.0
+
+
+def held(scene) -> bool:
+    """Both ends pinned or clamped: the beam stretches as it bends."""
+    b = scene.beam.boundary
+    return b.left in ("pinned", "clamped") and b.right in ("pinned", "clamped")
+
+
+def element_axial_hessians(beam, step: float = 1e-4) -> np.ndarray:
+    """``(N, 12, 12)``: the Hessian of each element's axial strain coordinate
+    ``(hε_j)₃`` (m) in the perturbations ``(δ_j, δ_{j+1})`` of its two nodes about the
+    rest shape (angular rad, linear m), by central differences (step ``step`` rad,
+    ``step·h`` m); every element at once."""
+    q0, r0 = rest_configuration(beam)
+    R0 = np.array([quat_to_matrix(x) for x in q0])
+    n_el, h = beam.elements, beam.spacing_m
+    # each element on a pair of its own: nodes 2j (its left), 2j+1 (its right)
+    pair = np.repeat(np.arange(n_el), 2) + np.tile([0, 1], n_el)
+    qd, rd, Rd = q0[pair], r0[pair], R0[pair]
+    s = step * np.array([1.0, 1.0, 1.0, h, h, h] * 2)
+    strains = np.empty((2 * n_el - 1, 6))
+
+    def axial(d12):
+        delta = np.tile(d12.reshape(2, 6), (n_el, 1))
+        q, r, _ = compose(qd, rd, Rd, delta, np.zeros_like(delta))
+        compute_strains(q, r, beam.strain_map_code, strains)
+        return strains[::2, 3].copy()
+
+    H = np.empty((n_el, 12, 12))
+    f0 = axial(np.zeros(12))
+    for a in range(12):
+        ea = np.zeros(12)
+        ea[a] = s[a]
+        H[:, a, a] = (axial(ea) - 2 * f0 + axial(-ea)) / s[a] ** 2
+        for b in range(a):
+            eb = np.zeros(12)
+            eb[b] = s[b]
+            H[:, a, b] = H[:, b, a] = (axial(ea + eb) - axial(ea - eb) - axial(eb - ea) + axial(-ea - eb)) / (4 * s[a] * s[b])
+    return H
+
+
+def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
+    """``G (M, M)``: the mean axial strain ``ē = ½ qᵀ G q`` of the modal state ``q`` of
+    the mode shapes ``phi (6(N+1), M)`` (docs/theory.md §10.6)."""
+    H = element_axial_hessians(beam)
+    shapes = phi.reshape(beam.nodes, 6, -1)
+    pairs = np.concatenate([shapes[:-1], shapes[1:]], axis=1)  # (N, 12, M): element j's two nodes
+    G = np.einsum("jam,jab,jbk->mk", pairs, H, pairs) / beam.length_m
+    return 0.5 * (G + G.T)
+
+
+class KCModel:
+    """The stretching term of a held beam's voice: which modes it couples, ``G`` on
+    them, one frame's half kick, and steps of any length (a hand-off's shift in time).
+
+    Parameters
+    ----------
+    voice : Voice
+        The voice whose linear model (modes, transitions, output rate) this extends.
+    shift_cents : float, optional
+        Default :data:`KC_SHIFT_CENTS`. The largest estimated shift at which the voice enters it; the coupled modes
+        are those whose splitting stays stable at ``STABILITY_MARGIN`` times it.
+    """
+
+    def __init__(self, voice, shift_cents: float | None = None) -> None:
+        if not held(voice.scene):
+            raise ParameterError("beam.boundary", "a free end", "both ends pinned or clamped (a beam that stretches)")
+        shift_cents = KC_SHIFT_CENTS if shift_cents is None else shift_cents
+        if not (math.isfinite(shift_cents) and shift_cents > 0):
+            raise ParameterError("shift_cents", shift_cents, "a positive number of cents")
+        beam = voice.scene.beam
+        self.shift_cents = float(shift_cents)
+        G = stretching_matrix(beam, voice.phi)
+        d = np.diag(G).copy()
+        el = voice.elastic & (d > G_FLOOR * d.max(initial=0.0))
+        tau = 1.0 / voice.fs
+        w = voice.omega
+        # stability (docs/theory.md §10.6): the kick's stiffness on mode k is at most
+        # 3 c ē G_kk (Cauchy–Schwarz), c ē at most 8 r ω₁²/(3 G₁₁) for a fundamental
+        # shifted by r; the split step is stable while it is below 2ω cot(ωτ/2)/τ
+        k1 = int(np.flatnonzero(el)[0]) if el.any() else 0
+        r = STABILITY_MARGIN * (2 ** (self.shift_cents / 1200) - 1)
+        kappa = 8 * r * w[k1] ** 2 * d / max(d[k1], 1e-300)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = np.where(w * tau < math.pi, 2 * w / (tau * np.tan(0.5 * w * tau)), 0.0)
+        self.idx = np.ascontiguousarray(np.flatnonzero(el & (kappa < bound)), dtype=np.int64)
+        Gc = G[np.ix_(self.idx, self.idx)]
+        dc = np.diag(Gc)
+        #: diagonal to round-off (pinned ends: the sine modes' slopes are orthogonal): O(modes)
+        self.diagonal = bool(np.all(np.abs(Gc - np.diag(dc)) <= DIAGONAL_REL * dc.max(initial=0.0)))
+        self.G = np.ascontiguousarray(dc[:, None] if self.diagonal else Gc)
+        self.ea_l = float(beam.stiffness[3] * beam.length_m)  # EA L (N·m)
+        self.half_c = 0.5 * self.ea_l * tau
+        self.K = voice.K
+        self.g = np.zeros(max(len(self.idx), 1))
+        self.voice = voice
+        q = np.zeros(len(w))
+        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g)  # compile now
+        kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
+                         voice.hp, voice.has_hp, voice.hp_state.copy(), self.g)  # fmt: skip
+
+    def energy(self, q: np.ndarray) -> float:
+        """The stretching energy ``EA L ē²/2`` (J per mass-normalised unit) of ``q``."""
+        x = q[self.idx]
+        e = 0.5 * float(x @ (self.G[:, 0] * x if self.diagonal else self.G @ x))
+        return 0.5 * self.ea_l * e * e
+
+    def advance(self, A: np.ndarray, n: int, out: np.ndarray) -> None:
+        """``n`` output frames of the voice's modal state with the transition ``A``."""
+        v = self.voice
+        kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, self.half_c, v.wq, v.wv, n, out, v.hp, v.has_hp,
+                         v.hp_state, self.g)  # fmt: skip
+
+    def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, q̇)`` moved ``n_steps`` simulation steps (any sign) by the split
+        dynamics: whole frames, then the remainder (the step reversible, so back is the
+        inverse of on to round-off)."""
+        v = self.voice
+        q, p = qm.copy(), vm.copy()
+        sign = 1 if n_steps >= 0 else -1
+        frames, rest = divmod(abs(int(n_steps)), self.K)
+        g = v._gamma_now()
+        if frames:
+            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g)
+        if rest:
+            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g)
+        return q, p

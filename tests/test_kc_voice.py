@@ -1,0 +1,115 @@
+"""The tension-modulated (Kirchhoff–Carrier) voice of a held beam (docs/theory.md §10.6):
+its stretching matrix against the continuum, its kernel against the exact Duffing
+period, its energy, and its life inside an Instrument against the all-nonlinear voice."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.special
+
+import reissner_audio as ra
+from reissner_audio.engine import kc_voice
+from reissner_audio.engine._kc_kernels import kc_steps, kc_voice_advance
+from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
+from reissner_audio.errors import ParameterError
+from reissner_audio.model.linear import linear_model
+from reissner_audio.schemes.modal import exact_transitions
+from reissner_audio.validate.instrument import play
+
+FS = 48_000
+
+
+def _held_beam(elements=16, tension_n=0.0):
+    scene = ra.presets.load_preset("pinned-strip", {"beam.elements": elements, "boundary.tension_n": tension_n})
+    return scene.beam
+
+
+def test_the_stretching_matrix_is_the_continuum_s_on_the_lowest_sine_modes():
+    """Pinned ends: the modes are sines, ``G_kl = (1/L)∫φ_k'φ_l' dx = δ_kl (kπ)²/(ρA L³)``
+    (mass-normalised ``φ_k = √(2/ρAL) sin(kπx/L)``); the discrete model's, within its
+    O(h²) at N = 16."""
+    beam = _held_beam()
+    lm = linear_model(beam)
+    w, phi = lm.modes(2 * math.pi * 3000.0)
+    G = stretching_matrix(beam, phi)
+    shapes = phi.reshape(beam.nodes, 6, -1)
+    bend = [k for k in range(len(w)) if w[k] > 1 and np.abs(shapes[:, 5, k]).max() > 10 * np.abs(shapes[:, 3, k]).max()]
+    rho_a = beam.material.density_kg_m3 * beam.section.area_m2
+    L = beam.length_m
+    for order, k in enumerate(bend[:3], start=1):
+        exact = (order * math.pi) ** 2 / (rho_a * L**3)
+        assert abs(G[k, k] / exact - 1) < 0.02 * order**2
+    sub = G[np.ix_(bend[:3], bend[:3])]
+    assert np.abs(sub - np.diag(np.diag(sub))).max() < 1e-6 * np.abs(np.diag(sub)).max()
+
+
+def _duffing_hz(omega, beta, a):
+    """Exact frequency (Hz) of ``q̈ + ω²q + βq³ = 0`` at amplitude ``a`` (Jacobi elliptic)."""
+    w2 = omega**2 + beta * a * a
+    m = beta * a * a / (2 * w2)
+    return math.pi * math.sqrt(w2) / (2 * scipy.special.ellipk(m)) / (2 * math.pi)
+
+
+@pytest.mark.parametrize("shift_cents", [5.0, 100.0, 600.0])
+def test_one_mode_glides_at_the_exact_duffing_frequency(shift_cents):
+    """One mode, lossless: the split step (half kick, exact rotation, half kick) keeps
+    the Duffing period of its amplitude within 0.05 cent (its error is O((ωΔt)²))."""
+    f0, G11, c = 200.0, 2.0, 3.0e3  # Hz, 1/(kg m), EA L (N m): β = c G²/2
+    omega, beta = 2 * math.pi * f0, 0.5 * c * G11**2
+    r = 2 ** (shift_cents / 1200) - 1  # first order: 3βa²/(8ω²) = r
+    a = math.sqrt(8 * r * omega**2 / (3 * beta))
+    A = exact_transitions(np.array([omega]), np.array([0.0]), 1 / FS)[0]
+    q, v = np.array([a]), np.array([0.0])
+    n = FS // 2
+    out = np.zeros((n, 1))
+    kc_voice_advance(q, v, A, np.array([0]), np.array([[G11]]), 0.5 * c / FS, np.array([[1.0]]), np.array([[0.0]]),
+                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1))  # fmt: skip
+    y = out[:, 0]
+    # upward zero crossings, linearly interpolated: the period
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    t = i + y[i] / (y[i] - y[i + 1])
+    f = (len(t) - 1) / ((t[-1] - t[0]) / FS)
+    exact = _duffing_hz(omega, beta, a)
+    assert abs(1200 * math.log2(f / exact)) < 0.05
+    assert 1200 * math.log2(exact / f0) > 0.5 * shift_cents  # it does glide (the reference is not the linear pitch)
+
+
+def test_the_split_step_conserves_the_energy_and_is_reversible():
+    """Lossless, three coupled modes, the stretching 9 % of the energy: ``½Σ(v² + ω²q²)
+    + c ē²/2`` stays within the splitting's O((ω_max Δt)²) of that share over a second,
+    with no drift (symplectic: the last tenth no worse than the first), and stepping
+    back undoes stepping on."""
+    omega = 2 * math.pi * np.array([100.0, 400.0, 900.0])
+    G = np.array([[1.0, 0.2, 0.0], [0.2, 4.0, 0.1], [0.0, 0.1, 9.0]])
+    c = 5e8
+    A = exact_transitions(omega, np.zeros(3), 1 / FS)[0]
+    B = exact_transitions(omega, np.zeros(3), -1 / FS)[0]
+    q0, v0 = np.array([0.02, 0.01, 0.004]), np.array([0.0, 3.0, -1.0])
+
+    def energy(q, v):
+        e = 0.5 * q @ G @ q
+        return 0.5 * np.sum(v**2 + omega**2 * q**2) + 0.5 * c * e * e, 0.5 * c * e * e
+
+    q, v = q0.copy(), v0.copy()
+    e0, stretch = energy(q, v)
+    assert stretch > 0.05 * e0  # the stretching is not negligible
+    idx, g = np.arange(3), np.zeros(3)
+    err = []
+    for _ in range(480):
+        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g)
+        err.append(abs(energy(q, v)[0] / e0 - 1))
+    assert max(err) < (omega.max() / FS) ** 2 * stretch / e0
+    assert max(err[-48:]) <= 1.5 * max(err[:48])
+    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g)  # 48 000 steps back: round-off only (energy norm)
+    assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9
+
+
+def test_a_free_beam_has_no_tension_modulated_voice():
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8}, voices=1, threads=1)
+    inst.prepare(FS, 256)
+    v = inst.voice(81)
+    assert v.kc is None
+    with pytest.raises(ParameterError, match="beam.boundary"):
+        KCModel(v)
