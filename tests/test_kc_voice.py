@@ -16,6 +16,7 @@ from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
 from reissner_audio.errors import ParameterError
 from reissner_audio.model.linear import linear_model
 from reissner_audio.schemes.modal import exact_transitions
+from _spectra import peak_hz
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
@@ -113,3 +114,71 @@ def test_a_free_beam_has_no_tension_modulated_voice():
     assert v.kc is None
     with pytest.raises(ParameterError, match="beam.boundary"):
         KCModel(v)
+
+
+#: a small, fast-decaying pinned strip: nonlinear, then KC, then linear within 0.4 s
+STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
+NOTE, VELOCITY = 62, 70
+
+
+def _strip(**kw):
+    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=kw.pop("threads", 1), **kw)
+    inst.prepare(FS, 256)
+    return inst
+
+
+def test_the_kc_hand_offs_are_inaudible_against_the_all_nonlinear_voice():
+    """nonlinear → KC → linear against the voice kept nonlinear: every partial below
+    5 kHz within the 1-cent tolerance, the difference after the first hand-off below
+    −60 dB of the peak, no step at either hand-off larger than the signal's own
+    sample-to-sample change."""
+    ev = [(0, "note_on", (NOTE, VELOCITY))]
+    inst = _strip()
+    a = play(inst, FS * 2 // 5, ev, 256)
+    b = play(_strip(switching=False), FS * 2 // 5, ev, 256)
+    share = inst.voice_time_s()
+    assert share["kc"] > 0.02 and share["linear"] > 0.02  # both hand-offs happened, early
+    sw = int(round(share["nonlinear"] * FS))
+    lin = int(round((share["nonlinear"] + share["kc"]) * FS))
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
+    X = np.abs(np.fft.rfft(b[:, 0] * np.hanning(len(b))))
+    f = np.fft.rfftfreq(len(b), 1 / FS)
+    peaks = [i for i in range(2, len(f) - 1) if f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
+    assert peaks
+    for i in peaks:
+        fa, fb = peak_hz(a[:, 0], f[i] - 20, f[i] + 20, FS), peak_hz(b[:, 0], f[i] - 20, f[i] + 20, FS)
+        assert abs(1200 * math.log2(fa / fb)) < 1.0
+    step = np.abs(np.diff(a, axis=0))
+    for s in (sw, lin):
+        assert step[s - 1 : s + 1].max() <= step[s - 200 : s - 1].max()
+
+
+def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
+    """Struck again while tension-modulated: the state goes back (exp map, the KC steps
+    back in time) onto the nonlinear scheme, which follows the all-nonlinear voice."""
+    at = int(0.15 * FS)
+    ev = [(0, "note_on", (NOTE, VELOCITY)), (at, "note_on", (NOTE, VELOCITY))]
+    inst = _strip()
+    play(inst, at, ev[:1], 256)
+    assert inst._voices[NOTE].mode == "kc"
+    first = inst.voice_time_s()["nonlinear"]
+    inst.reset()
+    a = play(inst, FS // 4, ev, 256)
+    b = play(_strip(switching=False), FS // 4, ev, 256)
+    assert inst.voice_time_s()["nonlinear"] > first + 0.05  # it ran nonlinear again
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b).max() / peak) < -60
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_kc_voices_are_bit_identical_whatever_the_blocks_and_threads(threads):
+    ev = [(0, "note_on", (NOTE, VELOCITY)), (900, "note_on", (NOTE + 5, 90)), (7000, "note_off", (NOTE,)),
+          (9000, "note_on", (NOTE, 60))]  # fmt: skip
+    inst = _strip()
+    ref = play(inst, 12000, ev, 256)
+    assert inst.voice_time_s()["kc"] > 0.05  # the voices did glide on the KC model
+    sizes = iter(list(np.random.default_rng(5).integers(0, 300, 400)))
+    got = play(_strip(threads=threads), 12000, ev, sizes)
+    assert np.array_equal(ref, got)
+    assert np.abs(ref).max() > 0

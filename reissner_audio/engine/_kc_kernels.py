@@ -5,6 +5,7 @@ preallocated, no allocation."""
 from __future__ import annotations
 
 from .._numba import helper, kernel
+from ._voice_kernels import frame_out
 
 
 @helper
@@ -63,19 +64,8 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
         Scratch.
     """
     M = q.shape[0]
-    P = wq.shape[0]
-    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
     for i in range(n):
-        for p in range(P):
-            y = 0.0
-            for k in range(M):
-                y += wq[p, k] * q[k] + wv[p, k] * v[k]
-            if has_hp:
-                u = y
-                y = b0 * u + hp_state[p, 0]
-                hp_state[p, 0] = b1 * u - a1 * y + hp_state[p, 1]
-                hp_state[p, 1] = b2 * u - a2 * y
-            out[i, p] = y
+        frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i)
         _kick(q, v, idx, G, half_c, g)
         for k in range(M):
             qk, vk = q[k], v[k]

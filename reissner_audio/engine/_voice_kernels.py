@@ -34,7 +34,6 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
     """
     M = q.shape[0]
     P = wq.shape[0]
-    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
     for i in range(n):
         if (frame0 + i) % check_every == 0:
             total = 0.0
@@ -60,21 +59,29 @@ def linear_voice_advance(q, v, A, wq, wv, n, out, hp, has_hp, hp_state, omega2, 
                     q[k] = 0.0
                     v[k] = 0.0
                 return i
-        for p in range(P):
-            y = 0.0
-            for k in range(M):
-                y += wq[p, k] * q[k] + wv[p, k] * v[k]
-            if has_hp:
-                u = y
-                y = b0 * u + hp_state[p, 0]
-                hp_state[p, 0] = b1 * u - a1 * y + hp_state[p, 1]
-                hp_state[p, 1] = b2 * u - a2 * y
-            out[i, p] = y
+        frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i)
         for k in range(M):
             qk, vk = q[k], v[k]
             q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
             v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
     return -1
+
+
+@helper
+def frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i):
+    """``out[i, p]``: pickup ``p`` of the modal state ``q, v`` (``wq·q + wv·v``, summed
+    over the modes in order), through the output biquad ``hp`` if ``has_hp``."""
+    b0, b1, b2, a1, a2 = hp[0], hp[1], hp[2], hp[3], hp[4]
+    for p in range(wq.shape[0]):
+        y = 0.0
+        for k in range(q.shape[0]):
+            y += wq[p, k] * q[k] + wv[p, k] * v[k]
+        if has_hp:
+            u = y
+            y = b0 * u + hp_state[p, 0]
+            hp_state[p, 0] = b1 * u - a1 * y + hp_state[p, 1]
+            hp_state[p, 1] = b2 * u - a2 * y
+        out[i, p] = y
 
 
 @kernel
