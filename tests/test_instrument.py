@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from _spectra import peak_hz
+from _spectra import partial_errors_cents, peak_hz
 from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine.tuning import heard_partials, note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
@@ -73,13 +73,8 @@ def _hand_off_against_the_all_nonlinear_voice(over):
     # the tail (after the hand-off) within -60 dB of the peak
     assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
     # every partial below 5 kHz at the same frequency (within the 1-cent tolerance)
-    X = np.abs(np.fft.rfft(b[:, 0] * np.hanning(len(b))))
-    f = np.fft.rfftfreq(len(b), 1 / FS)
-    peaks = [i for i in range(2, len(f) - 1) if f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
-    assert peaks
-    for i in peaks:
-        fa, fb = _peak_hz(a[:, 0], f[i] - 20, f[i] + 20), _peak_hz(b[:, 0], f[i] - 20, f[i] + 20)
-        assert abs(cents(fa, fb)) < 1.0
+    errors = partial_errors_cents(a[:, 0], b[:, 0], FS)
+    assert errors and max(abs(e) for e in errors) < 1.0
     # no step at the hand-off larger than the signal's own sample-to-sample change
     step = np.abs(np.diff(a, axis=0))
     assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()

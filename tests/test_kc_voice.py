@@ -16,7 +16,7 @@ from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
 from reissner_audio.errors import ParameterError
 from reissner_audio.model.linear import linear_model
 from reissner_audio.schemes.modal import exact_transitions
-from _spectra import peak_hz
+from _spectra import partial_errors_cents
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
@@ -142,13 +142,8 @@ def test_the_kc_hand_offs_are_inaudible_against_the_all_nonlinear_voice():
     lin = int(round((share["nonlinear"] + share["kc"]) * FS))
     peak = np.abs(b).max()
     assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
-    X = np.abs(np.fft.rfft(b[:, 0] * np.hanning(len(b))))
-    f = np.fft.rfftfreq(len(b), 1 / FS)
-    peaks = [i for i in range(2, len(f) - 1) if f[i] < 5000 and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
-    assert peaks
-    for i in peaks:
-        fa, fb = peak_hz(a[:, 0], f[i] - 20, f[i] + 20, FS), peak_hz(b[:, 0], f[i] - 20, f[i] + 20, FS)
-        assert abs(1200 * math.log2(fa / fb)) < 1.0
+    errors = partial_errors_cents(a[:, 0], b[:, 0], FS)
+    assert errors and max(abs(e) for e in errors) < 1.0
     step = np.abs(np.diff(a, axis=0))
     for s in (sw, lin):
         assert step[s - 1 : s + 1].max() <= step[s - 200 : s - 1].max()
