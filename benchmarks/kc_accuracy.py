@@ -21,6 +21,7 @@ from reissner_audio.validate.instrument import play
 
 FS, BLOCK = 48_000, 256
 WINDOW, HOP = 4096, 2048
+MATCH_CENTS = 50.0  # nearest peaks this close are the same partial
 NOTES = {"pinned-strip": 50, "steel-string": 55}
 SECONDS = {"pinned-strip": 2.5, "steel-string": 1.2}
 
@@ -31,6 +32,8 @@ def window_peaks(x: np.ndarray, f_max: float = 5000.0, rel_db: float = -40.0) ->
     X = 20 * np.log10(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300)
     f = np.fft.rfftfreq(n, 1 / FS)
     i = np.flatnonzero((X[1:-1] > X[:-2]) & (X[1:-1] >= X[2:]) & (X[1:-1] > X.max() + rel_db) & (f[1:-1] < f_max)) + 1
+    r = 3 * 8  # a partial is the largest within ±3 bins of the window (its side lobes are not partials)
+    i = np.array([k for k in i if X[k] >= X[max(k - r, 0) : k + r + 1].max()], dtype=int)
     d = 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])
     return f[i] + d * (f[1] - f[0]), X[i]
 
@@ -41,23 +44,30 @@ def partial_errors(a: np.ndarray, b: np.ndarray, start: int, stop: int) -> dict:
     while ``b`` is within 60 dB of its peak."""
     pk = np.abs(b).max()
     worst_f1 = worst_all = 0.0
+    worst_missing, lacked = -math.inf, set()
     track = []
     for s in range(start, min(stop, len(b)) - WINDOW + 1, HOP):
         wa, wb = a[s : s + WINDOW], b[s : s + WINDOW]
         if np.abs(wb).max() < 1e-3 * pk:
             break
-        fb, _ = window_peaks(wb)
+        fb, lb = window_peaks(wb)
         fa, _ = window_peaks(wa)
         if len(fb) == 0 or len(fa) == 0:
             continue
         errs = [1200 * math.log2(fa[np.argmin(np.abs(fa - x))] / x) for x in fb]
-        errs = [e for e in errs if abs(e) < 300]  # a peak the other does not have is not an error in cents
+        # a partial of the full scheme 50 cents from any of a's is one a lacks (its level, dB re the window's peak)
+        missing = [(float(x), float(lv - lb.max())) for x, e, lv in zip(fb, errs, lb) if abs(e) >= MATCH_CENTS]
+        if missing:
+            worst_missing = max(worst_missing, max(lv for _, lv in missing))
+            lacked.update(round(x, -1) for x, _ in missing)
+        errs = [e for e in errs if abs(e) < MATCH_CENTS]
         if not errs:
             continue
         track.append(((s + WINDOW / 2) / FS, float(fb[0]), errs[0]))
         worst_f1 = max(worst_f1, abs(errs[0]))
         worst_all = max(worst_all, max(abs(e) for e in errs))
-    return {"worst_fundamental_cents": worst_f1, "worst_partial_cents": worst_all, "track": track}
+    return {"worst_fundamental_cents": worst_f1, "worst_partial_cents": worst_all, "track": track,
+            "lacked_partials_hz": sorted(lacked), "lacked_partials_db": worst_missing}
 
 
 def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
@@ -88,11 +98,14 @@ def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
                      "nonlinear_s": share["nonlinear"], "kc_s": share["kc"], "linear_s": share["linear"],
                      "tail_diff_db": 20 * math.log10(max(np.abs(a - b)[sw:].max(), 1e-300) / pk),
                      "rtf_switching": seconds / t_kc, "rtf_all_nonlinear": seconds / t_ref, **e,
-                     "linear_phase_worst_partial_cents": e_lin["worst_partial_cents"]})  # fmt: skip
+                     "linear_phase_worst_partial_cents": e_lin["worst_partial_cents"],
+                     "linear_phase_lacked_partials_db": e_lin["lacked_partials_db"]})  # fmt: skip
         r = rows[-1]
         print(f"{preset:<13} vel {velocity:>3} S {S:>6g}: nonlinear {r['nonlinear_s']:.2f} s, KC {r['kc_s']:.2f} s, "
               f"linear {r['linear_s']:.2f} s; KC phase: fundamental {r['worst_fundamental_cents']:.2f} c, "
-              f"partials<5k {r['worst_partial_cents']:.2f} c; linear phase {r['linear_phase_worst_partial_cents']:.2f} c; "
+              f"partials<5k {r['worst_partial_cents']:.2f} c (lacks {len(r['lacked_partials_hz'])} up to "
+              f"{r['lacked_partials_db']:.0f} dB re peak); linear phase {r['linear_phase_worst_partial_cents']:.2f} c "
+              f"(lacks up to {r['linear_phase_lacked_partials_db']:.0f} dB); "
               f"tail diff {r['tail_diff_db']:.1f} dB; "
               f"RTF {r['rtf_switching']:.2f}x vs all-nonlinear {r['rtf_all_nonlinear']:.2f}x", flush=True)  # fmt: skip
     kc_voice.KC_SHIFT_CENTS = default

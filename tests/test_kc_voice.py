@@ -15,6 +15,7 @@ from reissner_audio.engine._kc_kernels import kc_steps, kc_voice_advance
 from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
 from reissner_audio.errors import ParameterError
 from reissner_audio.model.linear import linear_model
+from reissner_audio.presets import load_preset
 from reissner_audio.schemes.modal import exact_transitions
 from _spectra import partial_errors_cents
 from reissner_audio.validate.instrument import play
@@ -23,27 +24,36 @@ FS = 48_000
 
 
 def _held_beam(elements=16, tension_n=0.0):
-    scene = ra.presets.load_preset("pinned-strip", {"beam.elements": elements, "boundary.tension_n": tension_n})
+    scene = load_preset("pinned-strip", {"beam.elements": elements, "boundary.tension_n": tension_n})
     return scene.beam
 
 
-def test_the_stretching_matrix_is_the_continuum_s_on_the_lowest_sine_modes():
-    """Pinned ends: the modes are sines, ``G_kl = (1/L)∫φ_k'φ_l' dx = δ_kl (kπ)²/(ρA L³)``
-    (mass-normalised ``φ_k = √(2/ρAL) sin(kπx/L)``); the discrete model's, within its
-    O(h²) at N = 16."""
-    beam = _held_beam()
+def _bending_g(elements):
+    """``G_kk`` of the three lowest bending modes and their off-diagonal block."""
+    beam = _held_beam(elements)
     lm = linear_model(beam)
     w, phi = lm.modes(2 * math.pi * 3000.0)
     G = stretching_matrix(beam, phi)
     shapes = phi.reshape(beam.nodes, 6, -1)
     bend = [k for k in range(len(w)) if w[k] > 1 and np.abs(shapes[:, 5, k]).max() > 10 * np.abs(shapes[:, 3, k]).max()]
-    rho_a = beam.material.density_kg_m3 * beam.section.area_m2
-    L = beam.length_m
-    for order, k in enumerate(bend[:3], start=1):
-        exact = (order * math.pi) ** 2 / (rho_a * L**3)
-        assert abs(G[k, k] / exact - 1) < 0.02 * order**2
     sub = G[np.ix_(bend[:3], bend[:3])]
-    assert np.abs(sub - np.diag(np.diag(sub))).max() < 1e-6 * np.abs(np.diag(sub)).max()
+    return np.diag(sub), sub - np.diag(np.diag(sub)), beam
+
+
+def test_the_stretching_matrix_converges_to_the_continuum_s_on_the_sine_modes():
+    """Pinned ends: the modes are sines, ``G_kl = (1/L)∫φ_k'φ_l' dx = δ_kl (kπ)²/(ρA L³)``
+    (mass-normalised ``φ_k = √(2/ρAL) sin(kπx/L)``); the discrete ``G`` is diagonal and
+    converges to it at second order (N = 16 → 32: the error falls 4×, to below
+    (kπ/N)²/8)."""
+    err = []
+    for n in (16, 32):
+        d, off, beam = _bending_g(n)
+        rho_a = beam.material.density_kg_m3 * beam.section.area_m2
+        exact = (np.arange(1, 4) * math.pi) ** 2 / (rho_a * beam.length_m**3)
+        err.append(np.abs(d / exact - 1))
+        assert np.abs(off).max() < 1e-6 * d.max()
+    assert np.all(err[1] < (np.arange(1, 4) * math.pi / 32) ** 2 / 8)
+    assert np.all((3.5 < err[0] / err[1]) & (err[0] / err[1] < 4.5))
 
 
 def _duffing_hz(omega, beta, a):

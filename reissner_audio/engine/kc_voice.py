@@ -27,7 +27,7 @@ from .carried import compose
 
 #: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
 #: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
-KC_SHIFT_CENTS = 20.0
+KC_SHIFT_CENTS = 100.0
 #: A mode is coupled when its own stretching ``G_kk`` exceeds this share of the largest.
 G_FLOOR = 1e-9
 #: ``G`` is taken as diagonal when no off-diagonal entry exceeds this share of its largest.
