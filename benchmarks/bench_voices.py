@@ -2,7 +2,9 @@
 
 For glockenspiel-bar, pinned-strip and steel-string: real-time factor of the
 Instrument on one thread and on all cores, the 99th-percentile block time against the
-block budget, the share of voice-time spent nonlinear / linear / free, the error against
+block budget, the share of voice-time spent nonlinear / KC (tension-modulated, docs/theory.md
+§10.6) / linear / free, the same melody on one thread without the KC phase, one voice's
+cost per phase of its life, the error against
 the same melody with every voice kept nonlinear (the worst partial below 5 kHz in cents,
 the largest difference in dB of the peak, overall and in the tail), the speed of one
 linear voice through the Instrument over a 60 s decay, and every note's pitch against
@@ -145,6 +147,37 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
     return out
 
 
+class _kc_off:
+    """Within: no KC phase (an entry shift below ½·tolerance: nonlinear → linear as before)."""
+
+    def __enter__(self):
+        from reissner_audio.engine import kc_voice
+
+        self.mod, self.was = kc_voice, kc_voice.KC_SHIFT_CENTS
+        kc_voice.KC_SHIFT_CENTS = 1e-9
+
+    def __exit__(self, *exc):
+        self.mod.KC_SHIFT_CENTS = self.was
+
+
+def phase_costs(preset: str, overrides: dict, note: int, seconds: float = 2.5) -> dict:
+    """One voice at velocity 127 on one thread: real-time factor of the blocks it spent
+    in each phase of its life (a block counts for the phase it started in)."""
+    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+    inst.prepare(FS, BLOCK)
+    v = inst.voice(note)
+    inst.note_on(note, 127)
+    buf = np.zeros((BLOCK, inst.n_channels))
+    wall, frames = {}, {}
+    for _ in range(int(seconds * FS) // BLOCK):
+        mode = v.mode
+        t0 = time.perf_counter()
+        inst.process(BLOCK, out=buf)
+        wall[mode] = wall.get(mode, 0.0) + time.perf_counter() - t0
+        frames[mode] = frames.get(mode, 0) + BLOCK
+    return {m: frames[m] / FS / wall[m] for m in wall if wall[m] > 0}
+
+
 def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -> dict:
     events = melody(BASE[preset])
     notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
@@ -172,8 +205,18 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     res["block_budget_ms"] = 1e3 * budget
     share = inst1.voice_time_s()
     slots = 8 * frames / FS
-    res["voice_time_share"] = {"nonlinear": share["nonlinear"] / slots, "linear": share["linear"] / slots,
-                               "free": 1 - (share["nonlinear"] + share["linear"]) / slots}  # fmt: skip
+    res["voice_time_share"] = {"nonlinear": share["nonlinear"] / slots, "kc": share["kc"] / slots,
+                               "linear": share["linear"] / slots,
+                               "free": 1 - (share["nonlinear"] + share["kc"] + share["linear"]) / slots}  # fmt: skip
+    if share["kc"] > 0:  # the same melody without the KC phase, in the same run
+        with _kc_off():
+            inst0 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
+            inst0.prepare(FS, BLOCK)
+            inst0.preload(notes)
+            _, t0 = play(inst0, events, frames)
+        res["rtf_1_thread_without_kc"] = frames / FS / t0.sum()
+        res["nonlinear_share_without_kc"] = inst0.voice_time_s()["nonlinear"] / slots
+        res["one_voice_rtf_per_phase"] = phase_costs(preset, overrides, notes[0])
     if mesh == "planned":
         res["elements"] = {n: inst1.tuned(n).scene.beam.elements for n in notes}
         res["oversample"] = {n: inst1.voice(n).synth.oversample for n in notes}
@@ -272,9 +315,13 @@ def main(argv=None):
         print(f"{p:<17} notes {r['notes'][0]}-{r['notes'][-1]}: RTF {r['rtf_1_thread']:.2f}x (1 thread), "
               f"{r['rtf_all_cores']:.2f}x ({r['cores']} threads; bit-identical {r['bit_identical_1_vs_all_cores']}); "
               f"p99 block {r['p99_block_ms_1_thread']:.2f} / {r['p99_block_ms_all_cores']:.2f} ms of {r['block_budget_ms']:.2f}; "
-              f"voice-time nonlinear {sh['nonlinear']:.1%} linear {sh['linear']:.1%} free {sh['free']:.1%}; "
+              f"voice-time nonlinear {sh['nonlinear']:.1%} KC {sh['kc']:.1%} linear {sh['linear']:.1%} free {sh['free']:.1%}; "
               f"pitch: linear model {r['max_cents_linear_model']:.3f} c, measured {r['max_cents_measured']:.3f} c; "
               f"tune+build {r['tune_and_build_s']:.1f} s", flush=True)  # fmt: skip
+        if "rtf_1_thread_without_kc" in r:
+            ph = " ".join(f"{k} {x:.2f}x" for k, x in r["one_voice_rtf_per_phase"].items())
+            print(f"{'':<17} without the KC phase: RTF {r['rtf_1_thread_without_kc']:.2f}x (1 thread), nonlinear "
+                  f"{r['nonlinear_share_without_kc']:.1%} of the voice-time; one voice per phase: {ph}", flush=True)  # fmt: skip
         if "elements" in r:
             print(f"{'':<17} planned meshes: elements {min(r['elements'].values())}-{max(r['elements'].values())}, "
                   f"oversampling {min(r['oversample'].values())}-{max(r['oversample'].values())}", flush=True)
