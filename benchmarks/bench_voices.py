@@ -175,7 +175,8 @@ def phase_costs(preset: str, overrides: dict, note: int, seconds: float = 2.5) -
         inst.process(BLOCK, out=buf)
         wall[mode] = wall.get(mode, 0.0) + time.perf_counter() - t0
         frames[mode] = frames.get(mode, 0) + BLOCK
-    return {m: frames[m] / FS / wall[m] for m in wall if wall[m] > 0}
+    # (the first block starts free: the strike is applied inside it)
+    return {m: frames[m] / FS / wall[m] for m in wall if wall[m] > 0 and m != "free"}
 
 
 def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -> dict:
@@ -290,8 +291,15 @@ def main(argv=None):
     ap.add_argument("--mesh", choices=("preset", "planned"), default="preset", help="Instrument(mesh=...): per-note planned mesh")
     ap.add_argument("--compare-meshes", action="store_true", help="only the melody on one thread, preset mesh then planned")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--kc-shift-cents", type=float, default=None,
+                    help="the estimated shift below which a held beam's voice leaves the full scheme for the KC one "
+                         "(engine/kc_voice.KC_SHIFT_CENTS)")  # fmt: skip
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
+    if args.kc_shift_cents is not None:
+        from reissner_audio.engine import kc_voice
+
+        kc_voice.KC_SHIFT_CENTS = args.kc_shift_cents
     from reissner_audio.presets.loader import parse_override
 
     overrides = dict(parse_override(s) for s in args.set)
