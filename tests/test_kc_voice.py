@@ -160,9 +160,11 @@ def test_the_kc_hand_offs_are_inaudible_against_the_all_nonlinear_voice():
 
 
 def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
-    """Struck again while tension-modulated: the state goes back (exp map, the KC steps
-    back in time) onto the nonlinear scheme, which follows the all-nonlinear voice."""
-    at = int(0.15 * FS)
+    """Struck again while tension-modulated and still gliding (an estimated 59 cents): the
+    state goes back (exp map; the KC steps back in time, and the decimator's history
+    read off them) onto the nonlinear scheme, which follows the all-nonlinear voice
+    (with the history of the linear steps instead: −39 dB)."""
+    at = int(0.07 * FS)
     ev = [(0, "note_on", (NOTE, VELOCITY)), (at, "note_on", (NOTE, VELOCITY))]
     inst = _strip()
     play(inst, at, ev[:1], 256)

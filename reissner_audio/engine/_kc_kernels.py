@@ -30,17 +30,23 @@ def _kick(q, v, idx, G, tau_c, g):
         v[idx[a]] -= f * g[a]
 
 
+@helper
+def _split_step(q, v, A, idx, G, half_c, g):
+    """One Strang step in place: half kick, the per-mode 2×2 transition ``A``, half kick."""
+    _kick(q, v, idx, G, half_c, g)
+    for k in range(q.shape[0]):
+        qk, vk = q[k], v[k]
+        q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
+        v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
+    _kick(q, v, idx, G, half_c, g)
+
+
 @kernel
 def kc_steps(q, v, A, idx, G, half_c, n, g):
     """``n`` Strang steps (half kick, ``A``, half kick) of the modal state ``q, v (M,)``
     in place, no output (a hand-off's shift in time; ``A`` and ``half_c`` of any sign)."""
     for _ in range(n):
-        _kick(q, v, idx, G, half_c, g)
-        for k in range(q.shape[0]):
-            qk, vk = q[k], v[k]
-            q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
-            v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
-        _kick(q, v, idx, G, half_c, g)
+        _split_step(q, v, A, idx, G, half_c, g)
 
 
 @kernel
@@ -63,12 +69,20 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
     g : (≥ m,)
         Scratch.
     """
-    M = q.shape[0]
     for i in range(n):
         frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i)
-        _kick(q, v, idx, G, half_c, g)
-        for k in range(M):
-            qk, vk = q[k], v[k]
-            q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
-            v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
-        _kick(q, v, idx, G, half_c, g)
+        _split_step(q, v, A, idx, G, half_c, g)
+
+
+@kernel
+def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g):
+    """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` split steps
+    (``A1`` one step back, ``half_c`` its negative half kick), ``j = L−2 … 0``: a
+    decimator's history while the glide goes on (the linear voice's is
+    ``_voice_kernels.modal_history``); ``q, v`` are not changed. ``hp``, ``hp_state``:
+    unused placeholders of the pickup sum (no high-pass)."""
+    a = q.copy()
+    b = v.copy()
+    for j in range(hist.shape[0] - 1, -1, -1):
+        frame_out(a, b, wq, wv, hp, False, hp_state, hist, j)
+        _split_step(a, b, A1, idx, G, half_c, g)

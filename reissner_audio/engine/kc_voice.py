@@ -22,8 +22,8 @@ from ..errors import ParameterError
 from ..model._discrete import compute_strains
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
-from ._kc_kernels import kc_steps, kc_voice_advance
-from .carried import compose
+from ._kc_kernels import kc_history, kc_steps, kc_voice_advance
+from .carried import compose, quat_matrices
 
 #: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
 #: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
@@ -85,6 +85,24 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     return 0.5 * (G + G.T)
 
 
+def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """Move the interior nodes of a configuration ``(q, r)`` along their axes so that
+    every element has the same axial strain (the KC model's quasi-static axial
+    displacement, docs/theory.md §10.6): ``r`` in place; returns the moves (m)."""
+    n_el = beam.elements
+    strains = np.empty((n_el, 6))
+    total = np.zeros(n_el + 1)
+    axes = quat_matrices(q)[:, :, 0]  # each node's e1, spatial
+    for _ in range(iterations):
+        compute_strains(q, r, beam.strain_map_code, strains)
+        e = strains[:, 3] - strains[:, 3].mean()
+        du = np.concatenate([[0.0], -np.cumsum(e)])
+        du[-1] = 0.0  # (the held end: the mean is taken out, so round-off only)
+        r += du[:, None] * axes
+        total += du
+    return total
+
+
 class KCModel:
     """The stretching term of a held beam's voice: which modes it couples, ``G`` on
     them, one frame's half kick, and steps of any length (a hand-off's shift in time).
@@ -134,18 +152,22 @@ class KCModel:
         kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g)  # compile now
         kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
                          voice.hp, voice.has_hp, voice.hp_state.copy(), self.g)  # fmt: skip
-
-    def energy(self, q: np.ndarray) -> float:
-        """The stretching energy ``EA L ē²/2`` (J per mass-normalised unit) of ``q``."""
-        x = q[self.idx]
-        e = 0.5 * float(x @ (self.G[:, 0] * x if self.diagonal else self.G @ x))
-        return 0.5 * self.ea_l * e * e
+        self.history(q, q, voice.raw_q, voice.raw_v, np.zeros((1, len(voice.raw_q))), voice.gamma)
 
     def advance(self, A: np.ndarray, n: int, out: np.ndarray) -> None:
         """``n`` output frames of the voice's modal state with the transition ``A``."""
         v = self.voice
         kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, self.half_c, v.wq, v.wv, n, out, v.hp, v.has_hp,
                          v.hp_state, self.g)  # fmt: skip
+
+    def history(self, qm: np.ndarray, vm: np.ndarray, wq: np.ndarray, wv: np.ndarray, hist: np.ndarray,
+                gamma: np.ndarray | None = None) -> None:  # fmt: skip
+        """A decimator's history ``hist (L−1, P)`` (oldest first) of the pickups
+        ``wq, wv`` read off the split dynamics stepped back one simulation step at a time
+        (``gamma``: the modes' decay rates, default the voice's now)."""
+        v = self.voice
+        back = v._transition(v._gamma_now() if gamma is None else gamma, -1)
+        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g)
 
     def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """``(q, q̇)`` moved ``n_steps`` simulation steps (any sign) by the split

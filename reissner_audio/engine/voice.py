@@ -43,7 +43,7 @@ from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHAN
                                carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
-from .kc_voice import KCModel, held
+from .kc_voice import KCModel, held, slave_axial
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -479,7 +479,10 @@ class Voice:
                            self.axis, self.R0p, self.xp, self.frame.c0, self.codes, self.dt, hist, self.rot)  # fmt: skip
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+            if self.mode == KC:  # the glide goes on in the history too
+                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
+            else:
+                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
             rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
@@ -508,8 +511,11 @@ class Voice:
         n = beam.nodes
         rows = lambda x: (self.phi @ x).reshape(n, 6)
         qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
-        q_prev, v_prev = self._advance_modal(qm, vm, -1)
+        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
         qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
+        if self.mode == KC:  # the axial displacement the stretch slaves, and its rate (§10.6)
+            du = slave_axial(beam, qq, rr)
+            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
         if self.planar:  # in-plane to round-off: make it exactly so
             for a in (qq, qp):
                 a[:, 1:3] = 0.0
@@ -567,9 +573,9 @@ class Voice:
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
         self._split = None
-        if self.mode == KC:  # the modal state itself, and its stretching energy
+        if self.mode == KC:  # the modal state itself (its energy measured as a nonlinear voice's: quadratic)
             qm, vm = self.qm, self.vm
-            rigid, spin_cents = self.kc.energy(qm), 0.0
+            rigid = spin_cents = 0.0
         elif self.frame is not None:
             s = self.synth._run_state()["scheme"]
             self._split = sp = self.frame.split(s["q"], s["r"], s["xi"])
