@@ -44,6 +44,7 @@ from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHAN
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
+from .kc_voice import KCModel, held, slave_axial
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -55,7 +56,7 @@ HOLD_HOPS = 4
 #: A voice is freed this far (dB, energy) below its peak; a mode is zeroed further down.
 FREE_DB, FLUSH_DB = 100.0, 130.0
 
-FREE, NONLINEAR, LINEAR = "free", "nonlinear", "linear"
+FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: A free beam that will still turn by more than this (rad) hands off with its rigid
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
@@ -209,7 +210,9 @@ class Voice:
             self.rot, self.cidx = np.zeros((3, 3)), np.zeros(M, np.int64)
             self.cscratch, self.pose = np.zeros((2 * M + 5, max(max_block, M))), np.zeros((POSE_LEN, max_block))
         self.mode = FREE
-        self.frames_alive = {FREE: 0, NONLINEAR: 0, LINEAR: 0}
+        self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
+        # a held beam glides on its tension modulation (docs/theory.md §10.6)
+        self.kc = KCModel(self) if self.switching and held(self.scene) and not self.modal else None
         self._compile()
         self.reset()
 
@@ -360,7 +363,7 @@ class Voice:
     def to_nonlinear(self) -> None:
         """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
         auto Synth before a live event or a state change; docs/instrument.md)."""
-        if self.mode != LINEAR:
+        if self.mode not in (LINEAR, KC):
             return
         self.synth._set_run_state(self._nonlinear_state())
         self.mode = NONLINEAR
@@ -410,8 +413,8 @@ class Voice:
         could not restore; changes nothing."""
         if not isinstance(state, dict) or sorted(state) != sorted(self.STATE):
             raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
-        if state["mode"] not in (NONLINEAR, LINEAR):
-            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r} or {LINEAR!r}")
+        if state["mode"] not in (NONLINEAR, KC, LINEAR) or (state["mode"] == KC and self.kc is None):
+            raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r}, {LINEAR!r}" + (f" or {KC!r}" if self.kc else ""))
         for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
             ref = getattr(self, k, None)
             if ref is None:
@@ -500,10 +503,14 @@ class Voice:
         A = self._transition(self._gamma_now(), n_steps)
         return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
 
+    def _shift(self, qm, vm, n_steps: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
+        """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC."""
+        return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps)
+
     def _nonlinear_state(self) -> dict:
         """A synth state (at the synth's time of the next frame) from the linear voice:
         the exp map and the decimator's history from the linear model (module doc)."""
-        qm, vm = self._advance_modal(self.qm, self.vm, self.shift_steps)
+        qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
         g = self._gamma_now()
         beam = self.scene.beam
         n = beam.nodes
@@ -526,7 +533,10 @@ class Voice:
             self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+            if self.mode == KC:  # the glide goes on in the history too
+                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
+            else:
+                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
             rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
@@ -563,8 +573,11 @@ class Voice:
         n = beam.nodes
         rows = lambda x: (self.phi @ x).reshape(n, 6)
         qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
-        q_prev, v_prev = self._advance_modal(qm, vm, -1)
+        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
         qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
+        if self.mode == KC:  # the axial displacement the stretch slaves, and its rate (§10.6)
+            du = slave_axial(beam, qq, rr)
+            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
         if self.planar:  # in-plane to round-off: make it exactly so
             for a in (qq, qp):
                 a[:, 1:3] = 0.0
@@ -575,9 +588,10 @@ class Voice:
         compute_strains(qp, rp, beam.strain_map_code, sp)
         return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
-    def _to_linear(self) -> bool:
-        """Hand the voice to the linear model; False (it stays nonlinear) for a spinning
-        free beam whose rigid motion the linear voice cannot carry exactly (§10.5)."""
+    def _to_linear(self, mode: str = LINEAR) -> bool:
+        """Hand the voice to the linear model (``mode`` KC: with its tension modulation,
+        §10.6); False (it stays nonlinear) for a spinning free beam whose rigid motion
+        the linear voice cannot carry exactly (§10.5)."""
         syn = self.synth
         st = syn._run_state()
         split = None
@@ -603,14 +617,14 @@ class Voice:
             self.rigid_energy = split.energy_j
         self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
-        self.qm[:], self.vm[:] = self._advance_modal(qm, vm, -self.shift_steps)
+        self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode)
         self.hp_state[:] = st["highpass"]
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
         # zeroed, still linear); not a free beam's (zeroing its rigid modes would move it: −1, never below)
         held = not RigidBodyField.applies(self.scene)
         self.level[1] = self.peak * 10 ** (-FREE_DB / 10) if self.frees or held else -1.0
-        self.mode = LINEAR
+        self.mode = mode
         return True
 
     # ----------------------------------------------------------------- process
@@ -624,7 +638,10 @@ class Voice:
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
         self._split = None
-        if self.frame is not None:
+        if self.mode == KC:  # the modal state itself (its energy measured as a nonlinear voice's: quadratic)
+            qm, vm = self.qm, self.vm
+            rigid = spin_cents = 0.0
+        elif self.frame is not None:
             self._split = sp = self.frame.split(*self._scheme_now())
             qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
             qm[~el] = vm[~el] = 0.0
@@ -665,9 +682,14 @@ class Voice:
         if done and syn.scene.hammers:
             done = float(syn._scheme.ham_state[:, 2].min()) == 2.0  # every hammer gone (not a copy of the state)
         shift = self.shift_cents()
-        self.hold = self.hold + 1 if (done and shift < 0.5 * self.tolerance_cents) else 0
+        lin = 0.5 * self.tolerance_cents
+        limit = lin if self.kc is None or self.mode == KC else max(lin, self.kc.shift_cents)
+        self.hold = self.hold + 1 if (done and shift < limit) else 0
         if self.hold >= HOLD_HOPS and self.switching:
-            self._to_linear()
+            if self.mode == KC:  # the same state: the tension term dropped
+                self.mode = LINEAR
+            elif self._to_linear(LINEAR if shift < lin or self.kc is None else KC):
+                self.hold = 0
         elif done and self.frees and self.energy < self.peak * 10 ** (-FREE_DB / 10):
             self.reset_to_free()  # a voice kept nonlinear is freed all the same
 
@@ -683,12 +705,15 @@ class Voice:
         else:
             done = 0
             while done < n:
-                if self.mode != NONLINEAR:  # handed off at the last boundary
+                if self.mode not in (NONLINEAR, KC):  # handed off at the last boundary
                     self._linear(out[done:], frame0 + done)
                     break
                 m = min(n - done, HOP_FRAMES - (frame0 + done) % HOP_FRAMES)
-                self.synth._advance(m, out[done : done + m])
-                alive[NONLINEAR] += m
+                if self.mode == KC:
+                    self._linear(out[done : done + m], frame0 + done)
+                else:
+                    self.synth._advance(m, out[done : done + m])
+                    alive[NONLINEAR] += m
                 done += m
                 if (frame0 + done) % HOP_FRAMES == 0:
                     self._check()
@@ -708,11 +733,14 @@ class Voice:
                 A, m = self.A_mixed, 1
             if self.carried:
                 k = self._carried(A, m, out[done : done + m], frame0 + done)
+            elif self.mode == KC:  # loud yet: never freed (its checks are _check's)
+                self.kc.advance(A, m, out[done : done + m])
+                k = -1
             else:
                 k = linear_voice_advance(self.qm, self.vm, A, self.wq, self.wv, m, out[done : done + m], self.hp,
                                          self.has_hp, self.hp_state, self.omega2, self.level, frame0 + done, HOP_FRAMES)  # fmt: skip
                 self.energy = self.level[2]
-            self.frames_alive[LINEAR] += m if k < 0 or not self.frees else k
+            self.frames_alive[KC if self.mode == KC else LINEAR] += m if k < 0 or not self.frees else k
             self.lin_frames += m
             if k >= 0 and self.frees:
                 out[done + m :] = 0.0

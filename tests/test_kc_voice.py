@@ -1,0 +1,191 @@
+"""The tension-modulated (Kirchhoff–Carrier) voice of a held beam (docs/theory.md §10.6):
+its stretching matrix against the continuum, its kernel against the exact Duffing
+period, its energy, and its life inside an Instrument against the all-nonlinear voice."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.special
+
+import reissner_audio as ra
+from reissner_audio.engine import kc_voice
+from reissner_audio.engine._kc_kernels import kc_steps, kc_voice_advance
+from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
+from reissner_audio.errors import ParameterError
+from reissner_audio.model.linear import linear_model
+from reissner_audio.presets import load_preset
+from reissner_audio.schemes.modal import exact_transitions
+from _spectra import partial_errors_cents
+from reissner_audio.validate.instrument import play
+
+FS = 48_000
+
+
+def _held_beam(elements=16, tension_n=0.0):
+    scene = load_preset("pinned-strip", {"beam.elements": elements, "boundary.tension_n": tension_n})
+    return scene.beam
+
+
+def _bending_g(elements):
+    """``G_kk`` of the three lowest bending modes and their off-diagonal block."""
+    beam = _held_beam(elements)
+    lm = linear_model(beam)
+    w, phi = lm.modes(2 * math.pi * 3000.0)
+    G = stretching_matrix(beam, phi)
+    shapes = phi.reshape(beam.nodes, 6, -1)
+    bend = [k for k in range(len(w)) if w[k] > 1 and np.abs(shapes[:, 5, k]).max() > 10 * np.abs(shapes[:, 3, k]).max()]
+    sub = G[np.ix_(bend[:3], bend[:3])]
+    return np.diag(sub), sub - np.diag(np.diag(sub)), beam
+
+
+def test_the_stretching_matrix_converges_to_the_continuum_s_on_the_sine_modes():
+    """Pinned ends: the modes are sines, ``G_kl = (1/L)∫φ_k'φ_l' dx = δ_kl (kπ)²/(ρA L³)``
+    (mass-normalised ``φ_k = √(2/ρAL) sin(kπx/L)``); the discrete ``G`` is diagonal and
+    converges to it at second order (N = 16 → 32: the error falls 4×, to below
+    (kπ/N)²/8)."""
+    err = []
+    for n in (16, 32):
+        d, off, beam = _bending_g(n)
+        rho_a = beam.material.density_kg_m3 * beam.section.area_m2
+        exact = (np.arange(1, 4) * math.pi) ** 2 / (rho_a * beam.length_m**3)
+        err.append(np.abs(d / exact - 1))
+        assert np.abs(off).max() < 1e-6 * d.max()
+    assert np.all(err[1] < (np.arange(1, 4) * math.pi / 32) ** 2 / 8)
+    assert np.all((3.5 < err[0] / err[1]) & (err[0] / err[1] < 4.5))
+
+
+def _duffing_hz(omega, beta, a):
+    """Exact frequency (Hz) of ``q̈ + ω²q + βq³ = 0`` at amplitude ``a`` (Jacobi elliptic)."""
+    w2 = omega**2 + beta * a * a
+    m = beta * a * a / (2 * w2)
+    return math.pi * math.sqrt(w2) / (2 * scipy.special.ellipk(m)) / (2 * math.pi)
+
+
+@pytest.mark.parametrize("shift_cents", [5.0, 100.0, 600.0])
+def test_one_mode_glides_at_the_exact_duffing_frequency(shift_cents):
+    """One mode, lossless: the split step (half kick, exact rotation, half kick) keeps
+    the Duffing period of its amplitude within 0.05 cent (its error is O((ωΔt)²))."""
+    f0, G11, c = 200.0, 2.0, 3.0e3  # Hz, 1/(kg m), EA L (N m): β = c G²/2
+    omega, beta = 2 * math.pi * f0, 0.5 * c * G11**2
+    r = 2 ** (shift_cents / 1200) - 1  # first order: 3βa²/(8ω²) = r
+    a = math.sqrt(8 * r * omega**2 / (3 * beta))
+    A = exact_transitions(np.array([omega]), np.array([0.0]), 1 / FS)[0]
+    q, v = np.array([a]), np.array([0.0])
+    n = FS // 2
+    out = np.zeros((n, 1))
+    kc_voice_advance(q, v, A, np.array([0]), np.array([[G11]]), 0.5 * c / FS, np.array([[1.0]]), np.array([[0.0]]),
+                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1))  # fmt: skip
+    y = out[:, 0]
+    # upward zero crossings, linearly interpolated: the period
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    t = i + y[i] / (y[i] - y[i + 1])
+    f = (len(t) - 1) / ((t[-1] - t[0]) / FS)
+    exact = _duffing_hz(omega, beta, a)
+    assert abs(1200 * math.log2(f / exact)) < 0.05
+    assert 1200 * math.log2(exact / f0) > 0.5 * shift_cents  # it does glide (the reference is not the linear pitch)
+
+
+def test_the_split_step_conserves_the_energy_and_is_reversible():
+    """Lossless, three coupled modes, the stretching 9 % of the energy: ``½Σ(v² + ω²q²)
+    + c ē²/2`` stays within the splitting's O((ω_max Δt)²) of that share over a second,
+    with no drift (symplectic: the last tenth no worse than the first), and stepping
+    back undoes stepping on."""
+    omega = 2 * math.pi * np.array([100.0, 400.0, 900.0])
+    G = np.array([[1.0, 0.2, 0.0], [0.2, 4.0, 0.1], [0.0, 0.1, 9.0]])
+    c = 5e8
+    A = exact_transitions(omega, np.zeros(3), 1 / FS)[0]
+    B = exact_transitions(omega, np.zeros(3), -1 / FS)[0]
+    q0, v0 = np.array([0.02, 0.01, 0.004]), np.array([0.0, 3.0, -1.0])
+
+    def energy(q, v):
+        e = 0.5 * q @ G @ q
+        return 0.5 * np.sum(v**2 + omega**2 * q**2) + 0.5 * c * e * e, 0.5 * c * e * e
+
+    q, v = q0.copy(), v0.copy()
+    e0, stretch = energy(q, v)
+    assert stretch > 0.05 * e0  # the stretching is not negligible
+    idx, g = np.arange(3), np.zeros(3)
+    err = []
+    for _ in range(480):
+        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g)
+        err.append(abs(energy(q, v)[0] / e0 - 1))
+    assert max(err) < (omega.max() / FS) ** 2 * stretch / e0
+    assert max(err[-48:]) <= 1.5 * max(err[:48])
+    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g)  # 48 000 steps back: round-off only (energy norm)
+    assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9
+
+
+def test_a_free_beam_has_no_tension_modulated_voice():
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8}, voices=1, threads=1)
+    inst.prepare(FS, 256)
+    v = inst.voice(81)
+    assert v.kc is None
+    with pytest.raises(ParameterError, match="beam.boundary"):
+        KCModel(v)
+
+
+#: a small, fast-decaying pinned strip: nonlinear, then KC, then linear within 0.4 s
+STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
+NOTE, VELOCITY = 62, 70
+
+
+def _strip(**kw):
+    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=kw.pop("threads", 1), **kw)
+    inst.prepare(FS, 256)
+    return inst
+
+
+def test_the_kc_hand_offs_are_inaudible_against_the_all_nonlinear_voice():
+    """nonlinear → KC → linear against the voice kept nonlinear: every partial below
+    5 kHz within the 1-cent tolerance, the difference after the first hand-off below
+    −60 dB of the peak, no step at either hand-off larger than the signal's own
+    sample-to-sample change."""
+    ev = [(0, "note_on", (NOTE, VELOCITY))]
+    inst = _strip()
+    a = play(inst, FS * 2 // 5, ev, 256)
+    b = play(_strip(switching=False), FS * 2 // 5, ev, 256)
+    share = inst.voice_time_s()
+    assert share["kc"] > 0.02 and share["linear"] > 0.02  # both hand-offs happened, early
+    sw = int(round(share["nonlinear"] * FS))
+    lin = int(round((share["nonlinear"] + share["kc"]) * FS))
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
+    errors = partial_errors_cents(a[:, 0], b[:, 0], FS)
+    assert errors and max(abs(e) for e in errors) < 1.0
+    step = np.abs(np.diff(a, axis=0))
+    for s in (sw, lin):
+        assert step[s - 1 : s + 1].max() <= step[s - 200 : s - 1].max()
+
+
+def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
+    """Struck again while tension-modulated and still gliding (an estimated 59 cents): the
+    state goes back (exp map; the KC steps back in time, and the decimator's history
+    read off them) onto the nonlinear scheme, which follows the all-nonlinear voice
+    (with the history of the linear steps instead: −39 dB)."""
+    at = int(0.07 * FS)
+    ev = [(0, "note_on", (NOTE, VELOCITY)), (at, "note_on", (NOTE, VELOCITY))]
+    inst = _strip()
+    play(inst, at, ev[:1], 256)
+    assert inst._voices[NOTE].mode == "kc"
+    first = inst.voice_time_s()["nonlinear"]
+    inst.reset()
+    a = play(inst, FS // 4, ev, 256)
+    b = play(_strip(switching=False), FS // 4, ev, 256)
+    assert inst.voice_time_s()["nonlinear"] > first + 0.05  # it ran nonlinear again
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b).max() / peak) < -60
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_kc_voices_are_bit_identical_whatever_the_blocks_and_threads(threads):
+    ev = [(0, "note_on", (NOTE, VELOCITY)), (900, "note_on", (NOTE + 5, 90)), (7000, "note_off", (NOTE,)),
+          (9000, "note_on", (NOTE, 60))]  # fmt: skip
+    inst = _strip()
+    ref = play(inst, 12000, ev, 256)
+    assert inst.voice_time_s()["kc"] > 0.05  # the voices did glide on the KC model
+    sizes = iter(list(np.random.default_rng(5).integers(0, 300, 400)))
+    got = play(_strip(threads=threads), 12000, ev, sizes)
+    assert np.array_equal(ref, got)
+    assert np.abs(ref).max() > 0
