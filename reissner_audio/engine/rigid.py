@@ -11,7 +11,8 @@ geometry; that is the mass-orthogonal projection onto the linear model's rigid m
 (what an instrument's linear voice drops). :class:`RigidBodyField` gives, for every pickup, the
 rigid velocity along its direction per unit momentum; the Synth subtracts it (and its
 time integral for displacement pickups), refreshed from the scheme's momentum while
-an excitation acts and on a fixed grid of frames otherwise.
+an excitation acts (on a fine grid of frames, and once it ends) and on a coarse
+grid otherwise.
 """
 from __future__ import annotations
 
@@ -71,7 +72,9 @@ def locked_inertia(beam) -> np.ndarray:
     return np.einsum("jai,jab,jbk->ik", B, beam.node_mass_matrices(), B)
 
 
-REFRESH_FRAMES = 256  # grid (output frames) of the momentum refresh between excitations
+REFRESH_FRAMES = 1024  # grid (output frames) of the momentum refresh between excitations
+#: Grid (output frames) of the refresh while a load or a hammer acts (and once it ends).
+TRACK_FRAMES = 16
 
 
 class RigidBodyField:

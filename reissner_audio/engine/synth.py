@@ -46,7 +46,7 @@ from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import REFRESH_FRAMES, RigidBodyField, excitation_load_map, rest_arm
+from .rigid import REFRESH_FRAMES, TRACK_FRAMES, RigidBodyField, excitation_load_map, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -513,9 +513,13 @@ class Synth:
         self._frames += frames
 
     def _rigid_piece(self, frames: int) -> int:
-        """Frames of the next piece: one while a load or a hammer may change the momentum,
-        else up to the next refresh point or the next excitation's start (so the pieces
-        that refresh are the same however a render is cut into blocks)."""
+        """Frames of the next piece, and where the rigid field is refreshed next
+        (``_refresh_end``): while a hammer may touch the beam, one frame; while a load
+        of known span acts, up to the next point of the TRACK_FRAMES grid, the frame
+        after its end or the next excitation's start; else up to the next point of the
+        REFRESH_FRAMES grid or the next start. Those points depend on the schedule only
+        (a block boundary cuts a piece without moving them), so the refreshes are the
+        same however a render is cut into blocks."""
         fs, f = self.sample_rate_hz, self._frames
         s = self._scheme
         # the frames (first, last) in which something may push the beam
@@ -524,22 +528,30 @@ class Synth:
             if math.floor(t_s * fs) > f + frames:
                 break
             spans.append((math.floor(t_s * fs), math.floor(x.end_s * fs)))
+        touching = False
         for i in range(len(s.hammers)):  # in contact now, or still to come
             phase = s.ham_state[i, 2]
-            if phase != 2.0:
-                spans.append((f if phase == 1.0 else math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
-        self._tracking = any(a <= f <= b for a, b in spans)
-        if self._tracking:
-            return 1
-        ahead = [a - f for a, _ in spans if a > f]
-        return min([frames, REFRESH_FRAMES - f % REFRESH_FRAMES] + ahead)
+            if phase == 1.0 or (phase == 0.0 and math.floor(s.ham_par[i, 3] * self.dt_s * fs) <= f):
+                touching = True
+            elif phase != 2.0:
+                spans.append((math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
+        ahead = [a for a, _ in spans if a > f]
+        acting = [b for a, b in spans if a <= f <= b]
+        if touching:  # the contact's end is not known ahead: refreshed every frame
+            end = f + 1
+        elif acting:
+            end = min([f + TRACK_FRAMES - f % TRACK_FRAMES] + [b + 1 for b in acting] + ahead)
+        else:
+            end = min([f + REFRESH_FRAMES - f % REFRESH_FRAMES] + ahead)
+        self._refresh_end = end if touching or acting else f + REFRESH_FRAMES - f % REFRESH_FRAMES
+        return min(frames, end - f)
 
     def _remove_rigid(self, n: int, frames: int) -> None:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
-        the scheme's momentum under a load and on the grid of REFRESH_FRAMES."""
+        the scheme's momentum where :meth:`_rigid_piece` says."""
         step0 = self._frames * self.oversample
         self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
-        if self._tracking or (self._frames + frames) % REFRESH_FRAMES == 0:
+        if self._frames + frames == self._refresh_end:
             d = self._scheme.diagnostics()
             self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)
 

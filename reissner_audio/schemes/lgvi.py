@@ -6,10 +6,14 @@ import numpy as np
 from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.linear import linear_model
+from ..model.loads import LoadMap
 from ..model._discrete import compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
+#: The load map of a call whose load signals are all zero: adding a zero load changes
+#: no value (``x + 0 = x``; at most the sign of a zero), so the steps are the same.
+_NO_LOADS = LoadMap.empty()
 #: The kernel's stress-filter arguments when there is no filter (``"lgvi"``): empty
 #: arrays of the filter's types, so that "lgvi" and "lgvi-filtered" share one compiled
 #: kernel (``None`` here made numba compile the big step kernel twice).
@@ -146,14 +150,22 @@ class LieGroupScheme(ExplicitLieGroupScheme):
 
     def _advance(self, n_steps, signals, rec_out):
         b = self.beam
+        loads = self._call_loads(n_steps, signals)
         return lgvi_advance(
             self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded, self._work, self._loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._end_c, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
-            self.loads.node, self.loads.vec, self.loads.chan, signals,
+            loads.node, loads.vec, loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out, *self._filter,
         )  # fmt: skip
+
+    def _call_loads(self, n_steps: int, signals: np.ndarray):
+        """The load map of this call: none when no hammer is coupled and the load signals
+        of these steps are all zero (the same steps, without the load sweeps)."""
+        if self.loads.node.size and not self.ham_node.shape[0] and not signals[:, :n_steps].any():
+            return _NO_LOADS
+        return self.loads
 
     def diagnostics(self) -> Diagnostics:
         lgvi_diagnostics(
