@@ -9,7 +9,9 @@ For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K
 
 * ``realtime_factor``: seconds of audio per wall second of ``render()`` of the scene as
   shipped (losses on), best of ``--repeats`` (the machine is shared; compile untimed);
-  a render that blows up is recorded as ``failed``;
+  a render that blows up is recorded as ``failed``; ``realtime_factor_cpu`` the same
+  synthesis over its processor time (:func:`synthesis_cpu_s`, best of ``--repeats``:
+  steadier on a shared machine);
 * conservation, on the same scene with the losses off, sampled every 5 ms after the
   strikes: ``linear_momentum_error`` = max |P − total impulse| / |impulse| and
   ``angular_momentum_drift`` = max |L − L(first sample)| / (|impulse| L) (free bar
@@ -19,10 +21,13 @@ For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K
 ``--compare REV`` times ``lgvi-filtered`` also on the package of git revision ``REV``
 (exported with ``git archive`` and run in a subprocess, case by case, interleaved with
 this tree's timings): ``realtime_factor_before``. ``--profile`` adds the phase profile
-of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``).
+of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``); ``--costs`` the bare
+step of ``lgvi`` and ``lgvi-filtered`` per scene (:func:`step_costs`: the planner's
+``NODE_STEP_COST``). ``--scenes`` and ``--schemes`` keep only some rows.
 
 Run from the repository root:
-    PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--compare REV] [--profile] [--out PATH]
+    PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--compare REV] [--profile] [--costs]
+        [--scenes steel-bar-3d-48,whirling-rod] [--schemes lgvi-filtered@1,lgvi-filtered@2] [--out PATH]
 """
 import os
 
@@ -36,13 +41,15 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 from _common import RESULTS, write_result
 
 import reissner_audio as ra
-from reissner_audio.engine.renderer import render
+from reissner_audio.engine.renderer import BLOCK_FRAMES, render
+from reissner_audio.schemes import get_scheme
 
 SCHEMES = (("lgvi", "auto"), ("intrinsic", "auto"), ("lgvi-filtered", 1), ("lgvi-filtered", 2))
 
@@ -78,8 +85,54 @@ def timing(scene_name: str, scheme: str, k, duration: float, repeats: int) -> di
     except ra.InstabilityError as exc:
         return {"failed": str(exc)}
     best = max(runs, key=lambda r: r.realtime_factor)
+    cpu = min(synthesis_cpu_s(_variant(base, scheme, k, duration, lossless=False)) for _ in range(repeats))
     return {"oversample": best.oversample, "dt_s": best.dt_s, "elements": base.beam.elements,
-            "realtime_factor": best.realtime_factor, "wall_s": [r.wall_time_s for r in runs]}  # fmt: skip
+            "realtime_factor": best.realtime_factor, "realtime_factor_cpu": duration / cpu if cpu > 0 else None,
+            "wall_s": [r.wall_time_s for r in runs]}  # fmt: skip
+
+
+def synthesis_cpu_s(scene) -> float:
+    """Processor time (s) of the synthesis of ``scene`` by ``Synth.process`` in the blocks
+    of ``render()`` (prepare untimed): on a shared machine steadier than the wall time,
+    which counts the time the process waits for a core."""
+    synth = ra.Synth(scene)
+    synth.prepare(scene.render.sample_rate_hz, BLOCK_FRAMES, warm_3d=False)
+    total = int(round(scene.render.duration_s * scene.render.sample_rate_hz))
+    out = np.zeros((BLOCK_FRAMES, synth.n_channels))
+    t0 = time.process_time()
+    for done in range(0, total, BLOCK_FRAMES):
+        synth.process(min(BLOCK_FRAMES, total - done), out=out)
+    return time.process_time() - t0
+
+
+def _live_scheme(name: str, beam, dt_s: float):
+    """Scheme ``name`` on ``beam`` at step ``dt_s``, set vibrating (a smooth velocity
+    field, then 200 steps)."""
+    s = get_scheme(name)(beam, dt_s)
+    x = np.linspace(0.0, 1.0, beam.nodes)
+    v = np.zeros((beam.nodes, 6))
+    v[:, 0], v[:, 4], v[:, 5] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
+    s.set_velocity(v)
+    s.advance(200)
+    return s
+
+
+def step_costs(scene_name: str, steps: int = 2000, runs: int = 7) -> dict:
+    """Processor time of one bare step (``advance``, no load) of ``lgvi`` at its own K and
+    of ``lgvi-filtered`` on the scene's beam, interleaved, best of ``runs``; the ratio is
+    the planner's ``NODE_STEP_COST["lgvi-filtered"]`` (both step the same nodes)."""
+    beam = SCENES[scene_name]().beam
+    fs = 48000.0
+    k = max(1, int(np.ceil(1.0 / (fs * get_scheme("lgvi").default_step_s(beam)) - 1e-9)))
+    schemes = {"lgvi": _live_scheme("lgvi", beam, 1.0 / (k * fs)), "lgvi-filtered": _live_scheme("lgvi-filtered", beam, 1.0 / fs)}
+    best = dict.fromkeys(schemes, np.inf)
+    for _ in range(runs):
+        for name, s in schemes.items():
+            t0 = time.process_time()
+            s.advance(steps)
+            best[name] = min(best[name], (time.process_time() - t0) / steps)
+    return {"elements": beam.elements, "lgvi_k": k, "lgvi_step_us": best["lgvi"] * 1e6,
+            "filtered_step_us": best["lgvi-filtered"] * 1e6, "cost_ratio": best["lgvi-filtered"] / best["lgvi"]}  # fmt: skip
 
 
 def conservation(scene) -> dict:
@@ -122,6 +175,9 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=2, help="timed renders per case (best kept)")
     ap.add_argument("--compare", metavar="REV", help="also time lgvi-filtered at this git revision")
     ap.add_argument("--profile", action="store_true", help="add the phase profile of an lgvi-filtered step")
+    ap.add_argument("--schemes", help="only these rows, comma-separated labels: lgvi, intrinsic, lgvi-filtered@1, lgvi-filtered@2")
+    ap.add_argument("--scenes", help=f"only these scenes, comma-separated (of {', '.join(SCENES)})")
+    ap.add_argument("--costs", action="store_true", help="add the bare step costs of lgvi and lgvi-filtered (NODE_STEP_COST)")
     ap.add_argument("--timing-only", nargs=5, metavar=("SCENE", "SCHEME", "K", "DURATION", "REPEATS"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(RESULTS / "realtime.json"))
     args = ap.parse_args(argv)
@@ -132,10 +188,14 @@ def main(argv=None):
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         before = export_revision(args.compare, tmp) if args.compare else None
-        for scene_name, make in SCENES.items():
-            base = make()
+        scenes = args.scenes.split(",") if args.scenes else list(SCENES)
+        wanted = args.schemes.split(",") if args.schemes else None
+        for scene_name in scenes:
+            base = SCENES[scene_name]()
             rows = {}
             for scheme, k in SCHEMES:
+                if wanted is not None and (scheme if k == "auto" else f"{scheme}@{k}") not in wanted:
+                    continue
                 row = timing(scene_name, scheme, k, args.duration, args.repeats)
                 if before and scheme == "lgvi-filtered":
                     old = timing_at(before, scene_name, scheme, k, args.duration, args.repeats)
@@ -149,6 +209,10 @@ def main(argv=None):
                 figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
                 fails = "  ".join(row[key][:50] for key in ("failed", "lossless_failed") if key in row)
                 print(f"{scene_name:16s} {label:18s} {figures}  {fails}", flush=True)
+            if args.costs:
+                rows["step_costs"] = c = step_costs(scene_name)
+                print(f"{scene_name:16s} bare step (CPU): lgvi {c['lgvi_step_us']:.3f} us (K = {c['lgvi_k']}), "
+                      f"lgvi-filtered {c['filtered_step_us']:.3f} us: {c['cost_ratio']:.2f} lgvi node-steps", flush=True)  # fmt: skip
             results[scene_name] = rows
     result = {"duration_s": args.duration, "repeats": args.repeats, "compare": args.compare, "scenes": results}
     if args.profile:

@@ -71,7 +71,8 @@ def scene_info(scene) -> dict:
         work = beam.nodes * k * fs * NODE_STEP_COST.get(runs_on, 1.0)  # in lgvi node-steps
     else:
         work = len(lm.modes(2 * math.pi * 0.45 * k * fs)[0]) * k * fs / 3.0  # a mode ~ 1/3 node
-    limit = getattr(cls, "stability_limit_s", None)
+    # the step a planar run takes is the 3D scheme's; lgvi-filtered has no explicit limit
+    limit = getattr(cls if runs_on == "lgvi-planar" else get_scheme(runs_on), "stability_limit_s", None)
     return {
         "name": scene.name,
         "description": scene.description,
@@ -87,8 +88,8 @@ def scene_info(scene) -> dict:
         "linear_partials_hz": families,
         "omega_max_rad_s": lm.omega_max,
         "stability_limit_s": None if limit is None else limit(beam),
-        "scheme": cls.name,
-        "runs_on": runs_on,
+        "scheme": cls.name,  # the scene's (its render.scheme, or the model's default)
+        "runs_on": runs_on,  # what a render or a Synth runs, at "oversample"
         "scheme_options": dict(scene.render.scheme_options),
         "model": scene.render.model,
         "sample_rate_hz": fs,
@@ -178,10 +179,13 @@ def cmd_info(args) -> int:
     if info["stability_limit_s"] is not None:
         print(f"  limit     dt < {info['stability_limit_s'] * 1e6:.4g} us")
     opts = "".join(f", {k} = {v}" for k, v in info["scheme_options"].items())
-    if info["runs_on"] != info["scheme"]:
-        opts += f"; runs on {info['runs_on']}" + (" while the motion stays in its plane" if info["runs_on"] == "lgvi-planar" else
-                                                  " (the cheapest within the tolerance)")
-    print(f"  scheme    {info['scheme']} ({info['model']}{opts}), oversample {info['oversample']} at "
+    runs = info["runs_on"]
+    if runs == "lgvi-planar":
+        opts += f"; {runs} while the motion stays in its plane"
+        runs = info["scheme"]
+    elif runs != info["scheme"]:
+        opts += "; none chosen: the cheapest within the tolerance, at the K its pilot asks for"
+    print(f"  scheme    {runs} ({info['model']}{opts}), oversample {info['oversample']} at "
           f"{info['sample_rate_hz']:g} Hz: dt = {info['step_s'] * 1e6:.4g} us, omega_max*dt = {info['omega_max_dt']:.3f}")  # fmt: skip
     print(f"  cost      {info['node_steps_per_audio_s']:.3g} node-steps per audio second, "
           f"about {info['estimated_realtime_factor']:.2f}x real time on one core")  # fmt: skip
