@@ -75,6 +75,8 @@ def locked_inertia(beam) -> np.ndarray:
 REFRESH_FRAMES = 1024  # grid (output frames) of the momentum refresh between excitations
 #: Grid (output frames) of the refresh while a load or a hammer acts (and once it ends).
 TRACK_FRAMES = 16
+#: Grid (output frames) of the refresh under a load without an end (a live force).
+UNBOUNDED_REFRESH_FRAMES = 256
 
 
 class RigidBodyField:

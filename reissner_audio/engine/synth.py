@@ -46,7 +46,7 @@ from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import REFRESH_FRAMES, TRACK_FRAMES, RigidBodyField, excitation_load_map, rest_arm
+from .rigid import REFRESH_FRAMES, TRACK_FRAMES, UNBOUNDED_REFRESH_FRAMES, RigidBodyField, excitation_load_map, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -517,7 +517,8 @@ class Synth:
         (``_refresh_end``): while a hammer may touch the beam, one frame; while a load
         of known span acts, up to the next point of the TRACK_FRAMES grid, the frame
         after its end or the next excitation's start; else up to the next point of the
-        REFRESH_FRAMES grid or the next start. Those points depend on the schedule only
+        REFRESH_FRAMES grid (UNBOUNDED_REFRESH_FRAMES under a load without an end) or the
+        next start. Those points depend on the schedule only
         (a block boundary cuts a piece without moving them), so the refreshes are the
         same however a render is cut into blocks."""
         fs, f = self.sample_rate_hz, self._frames
@@ -537,13 +538,15 @@ class Synth:
                 spans.append((math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
         ahead = [a for a, _ in spans if a > f]
         acting = [b for a, b in spans if a <= f <= b]
+        # a load without an end (a live force) moves the momentum all along: the finer grid
+        grid = UNBOUNDED_REFRESH_FRAMES if any(e.end_s == np.inf for e in self._load_list) else REFRESH_FRAMES
         if touching:  # the contact's end is not known ahead: refreshed every frame
             end = f + 1
         elif acting:
             end = min([f + TRACK_FRAMES - f % TRACK_FRAMES] + [b + 1 for b in acting] + ahead)
         else:
-            end = min([f + REFRESH_FRAMES - f % REFRESH_FRAMES] + ahead)
-        self._refresh_end = end if touching or acting else f + REFRESH_FRAMES - f % REFRESH_FRAMES
+            end = min([f + grid - f % grid] + ahead)
+        self._refresh_end = end if touching or acting else f + grid - f % grid
         return min(frames, end - f)
 
     def _remove_rigid(self, n: int, frames: int) -> None:
