@@ -111,20 +111,25 @@ def _live_scheme(name: str, beam, dt_s: float):
     s = get_scheme(name)(beam, dt_s)
     x = np.linspace(0.0, 1.0, beam.nodes)
     v = np.zeros((beam.nodes, 6))
-    v[:, 0], v[:, 4], v[:, 5] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
+    if name == "lgvi-planar":  # in its plane: Ω_z, V_x, V_y
+        v[:, 2], v[:, 3], v[:, 4] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
+    else:
+        v[:, 0], v[:, 4], v[:, 5] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
     s.set_velocity(v)
     s.advance(200)
     return s
 
 
 def step_costs(scene_name: str, steps: int = 2000, runs: int = 7) -> dict:
-    """Processor time of one bare step (``advance``, no load) of ``lgvi`` at its own K and
-    of ``lgvi-filtered`` on the scene's beam, interleaved, best of ``runs``; the ratio is
-    the planner's ``NODE_STEP_COST["lgvi-filtered"]`` (both step the same nodes)."""
+    """Processor time of one bare step (``advance``, no load) of ``lgvi`` at its own K, of
+    ``lgvi-planar`` at that K and of ``lgvi-filtered`` on the scene's beam, interleaved,
+    best of ``runs``; the ratios to ``lgvi`` are the planner's ``NODE_STEP_COST`` (they
+    step the same nodes)."""
     beam = SCENES[scene_name]().beam
     fs = 48000.0
     k = max(1, int(np.ceil(1.0 / (fs * get_scheme("lgvi").default_step_s(beam)) - 1e-9)))
-    schemes = {"lgvi": _live_scheme("lgvi", beam, 1.0 / (k * fs)), "lgvi-filtered": _live_scheme("lgvi-filtered", beam, 1.0 / fs)}
+    schemes = {"lgvi": _live_scheme("lgvi", beam, 1.0 / (k * fs)), "lgvi-planar": _live_scheme("lgvi-planar", beam, 1.0 / (k * fs)),
+               "lgvi-filtered": _live_scheme("lgvi-filtered", beam, 1.0 / fs)}  # fmt: skip
     best = dict.fromkeys(schemes, np.inf)
     for _ in range(runs):
         for name, s in schemes.items():
@@ -132,6 +137,7 @@ def step_costs(scene_name: str, steps: int = 2000, runs: int = 7) -> dict:
             s.advance(steps)
             best[name] = min(best[name], (time.process_time() - t0) / steps)
     return {"elements": beam.elements, "lgvi_k": k, "lgvi_step_us": best["lgvi"] * 1e6,
+            "planar_step_us": best["lgvi-planar"] * 1e6, "planar_cost_ratio": best["lgvi-planar"] / best["lgvi"],
             "filtered_step_us": best["lgvi-filtered"] * 1e6, "cost_ratio": best["lgvi-filtered"] / best["lgvi"]}  # fmt: skip
 
 
@@ -200,6 +206,8 @@ def main(argv=None):
                 if before and scheme == "lgvi-filtered":
                     old = timing_at(before, scene_name, scheme, k, args.duration, args.repeats)
                     row["realtime_factor_before"] = old.get("realtime_factor", old.get("failed"))
+                    if "realtime_factor_cpu" in old:
+                        row["realtime_factor_cpu_before"] = old["realtime_factor_cpu"]
                 try:
                     row.update(conservation(_variant(base, scheme, k, args.duration, lossless=True)))
                 except ra.InstabilityError as exc:
@@ -211,8 +219,9 @@ def main(argv=None):
                 print(f"{scene_name:16s} {label:18s} {figures}  {fails}", flush=True)
             if args.costs:
                 rows["step_costs"] = c = step_costs(scene_name)
-                print(f"{scene_name:16s} bare step (CPU): lgvi {c['lgvi_step_us']:.3f} us (K = {c['lgvi_k']}), "
-                      f"lgvi-filtered {c['filtered_step_us']:.3f} us: {c['cost_ratio']:.2f} lgvi node-steps", flush=True)  # fmt: skip
+                print(f"{scene_name:16s} bare step (CPU): lgvi {c['lgvi_step_us']:.3f} us (K = {c['lgvi_k']}), lgvi-planar "
+                      f"{c['planar_step_us']:.3f} us: {c['planar_cost_ratio']:.2f}, lgvi-filtered {c['filtered_step_us']:.3f} us: "
+                      f"{c['cost_ratio']:.2f} lgvi node-steps", flush=True)  # fmt: skip
             results[scene_name] = rows
     result = {"duration_s": args.duration, "repeats": args.repeats, "compare": args.compare, "scenes": results}
     if args.profile:

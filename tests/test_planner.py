@@ -100,9 +100,11 @@ def test_bad_tolerance_is_refused():
 
 def test_a_scene_moving_in_x_z_is_planned_planar_and_renders_the_same_turned():
     """The steel bar is struck along z: turned a quarter turn about x it moves in x–y, and
-    the planar scheme's render equals the 3D scheme's render of the original scene."""
+    the planar scheme's render equals the 3D scheme's render of the original scene (the
+    explicit schemes only: at one step per sample lgvi-filtered on a finer mesh costs about
+    the same)."""
     scene = ra.load_preset("steel-bar", overrides={"render.duration_s": 0.03, "render.normalize": "none"})
-    p = plan(scene, allow_linear=False)
+    p = plan(scene, allow_linear=False, schemes=("lgvi-planar", "lgvi"))
     assert p.model == "nonlinear" and p.scheme == "lgvi-planar" and p.planar
     k = p.oversample
     a = ra.render(ra.load_preset("steel-bar", overrides={
@@ -130,7 +132,7 @@ def test_space_and_time_errors_add_with_their_signs_within_the_tolerance():
     ``(2/Δt) asin(ωΔt/2)``), are within 1 cent of exact Timoshenko below 5 kHz — though
     the mesh alone is off by more than 80 % of it (the sharp time map offsets the flat mesh)."""
     scene = ra.load_preset("steel-bar")
-    p = plan(scene, tolerance_cents=1.0, band_hz=5000, allow_linear=False)
+    p = plan(scene, tolerance_cents=1.0, band_hz=5000, allow_linear=False, schemes=("lgvi-planar", "lgvi"))
     m, s = scene.beam.material, scene.beam.section
     exact = np.asarray(ref.timoshenko_bending_frequencies(
         "free-free", 8, 0.5, m.density_kg_m3, m.young_pa, m.shear_modulus_pa, s.area_m2,

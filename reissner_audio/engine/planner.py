@@ -53,10 +53,11 @@ GLIDE_CENTS = 100.0
 
 #: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
 #: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed");
-#: lgvi-filtered from bench_realtime.py (forced-3D steel bar: its K = 1 real-time factor
-#: against lgvi's at K = 9, one run, docs/theory.md §15.7; 2.2–2.8 in other runs).
+#: lgvi-filtered: its bare step over lgvi's on the same beam, processor time, one run
+#: (1.83, 1.86, 1.85 at N = 32, 48, 88; docs/performance.md §9):
+#: ``PYTHONPATH=. python3 benchmarks/bench_realtime.py --schemes none --costs``.
 NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4,
-                  "lgvi-filtered": 4.8}
+                  "lgvi-filtered": 1.85}
 
 def cents(ratio: float) -> float:
     return 1200.0 * math.log2(ratio)
