@@ -199,7 +199,9 @@ class Instrument:
         from .planner import plan
 
         beam = self._scene.beam
-        n = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False).elements
+        # on the schemes its voices run (they hand over to their linear model)
+        n = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False,
+                 schemes=LEAPFROG_SCHEMES + MODAL_SCHEMES).elements  # fmt: skip
         if n >= beam.elements:
             return tuned
         coarse = dataclasses.replace(self._scene, beam=dataclasses.replace(beam, elements=n))
