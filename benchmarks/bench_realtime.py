@@ -23,7 +23,8 @@ For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K
 this tree's timings): ``realtime_factor_before``. ``--profile`` adds the phase profile
 of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``); ``--costs`` the bare
 step of ``lgvi`` and ``lgvi-filtered`` per scene (:func:`step_costs`: the planner's
-``NODE_STEP_COST``). ``--scenes`` and ``--schemes`` keep only some rows.
+``NODE_STEP_COST``); ``--engine-share`` the engine's share of a render
+(:func:`engine_share`). ``--scenes`` and ``--schemes`` keep only some rows.
 
 Run from the repository root:
     PYTHONPATH=. python3 benchmarks/bench_realtime.py [--duration 1.0] [--repeats 2] [--compare REV] [--profile] [--costs]
@@ -105,6 +106,43 @@ def synthesis_cpu_s(scene) -> float:
     return time.process_time() - t0
 
 
+def engine_share(scene_name: str, runs: int = 5) -> dict:
+    """Processor time (µs per output frame) of 0.5 s of the scene (losses on, its own
+    scheme and K) through ``Synth.process`` in 1024-frame blocks, the same with the rigid
+    field off (a free beam: no refresh pieces), and of the bare steps (``advance`` of
+    the same scheme from the same live state, no load), alternately, best of ``runs``."""
+    synth = ra.Synth(SCENES[scene_name]())
+    synth.prepare(48000.0, BLOCK_FRAMES, warm_3d=False)
+    total, k = 24000, synth.oversample
+    out = np.zeros((BLOCK_FRAMES, synth.n_channels))
+    rigid, scheme = synth._rigid, synth._scheme
+    signals, rec = np.zeros_like(synth._signals), np.zeros_like(synth._rec)
+
+    def process(field):
+        synth._rigid = field
+        synth.reset()
+        t0 = time.process_time()
+        for done in range(0, total, BLOCK_FRAMES):
+            synth.process(min(BLOCK_FRAMES, total - done), out=out)
+        return time.process_time() - t0
+
+    def bare():
+        synth.reset()
+        synth.process(2400)  # vibrating
+        t0 = time.process_time()
+        for done in range(0, total, BLOCK_FRAMES):
+            scheme.advance(min(BLOCK_FRAMES, total - done) * k, signals, rec)
+        return time.process_time() - t0
+
+    best = {"process": np.inf, "no_rigid": np.inf, "bare_steps": np.inf}
+    for _ in range(runs):
+        best["process"] = min(best["process"], process(rigid))
+        best["no_rigid"] = min(best["no_rigid"], process(None))
+        best["bare_steps"] = min(best["bare_steps"], bare())
+    synth._rigid = rigid
+    return {key: t / total * 1e6 for key, t in best.items()}
+
+
 def _live_scheme(name: str, beam, dt_s: float):
     """Scheme ``name`` on ``beam`` at step ``dt_s``, set vibrating (a smooth velocity
     field, then 200 steps)."""
@@ -183,6 +221,7 @@ def main(argv=None):
     ap.add_argument("--profile", action="store_true", help="add the phase profile of an lgvi-filtered step")
     ap.add_argument("--schemes", help="only these rows, comma-separated labels: lgvi, intrinsic, lgvi-filtered@1, lgvi-filtered@2")
     ap.add_argument("--scenes", help=f"only these scenes, comma-separated (of {', '.join(SCENES)})")
+    ap.add_argument("--engine-share", action="store_true", help="add the engine's share of a render (processor time per frame)")
     ap.add_argument("--costs", action="store_true", help="add the bare step costs of lgvi and lgvi-filtered (NODE_STEP_COST)")
     ap.add_argument("--timing-only", nargs=5, metavar=("SCENE", "SCHEME", "K", "DURATION", "REPEATS"), help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(RESULTS / "realtime.json"))
@@ -217,6 +256,10 @@ def main(argv=None):
                 figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
                 fails = "  ".join(row[key][:50] for key in ("failed", "lossless_failed") if key in row)
                 print(f"{scene_name:16s} {label:18s} {figures}  {fails}", flush=True)
+            if args.engine_share:
+                rows["engine_share_us_per_frame"] = e = engine_share(scene_name)
+                print(f"{scene_name:16s} per frame (CPU): process {e['process']:.3f} us, without the rigid field "
+                      f"{e['no_rigid']:.3f} us, bare steps {e['bare_steps']:.3f} us", flush=True)  # fmt: skip
             if args.costs:
                 rows["step_costs"] = c = step_costs(scene_name)
                 print(f"{scene_name:16s} bare step (CPU): lgvi {c['lgvi_step_us']:.3f} us (K = {c['lgvi_k']}), lgvi-planar "

@@ -153,3 +153,41 @@ class RigidBodyField:
         field, decays by ``e^{−(α + α_extra) Δt}`` per step from there."""
         self.rebase(ref, step, dt_s)
         self.decay_per_s = self.beam_drag_per_s + float(alpha_per_s)
+
+
+def refresh_piece(f: int, frames: int, fs: float, dt_s: float, loads, pending, hammers) -> tuple[int, int]:
+    """``(m, end)``: the frames of a free beam's next piece from output frame ``f`` (at
+    most ``frames``) and the frame after which the rigid field is refreshed next.
+
+    While a hammer may touch the beam, one frame (its contact's end is not known ahead);
+    while a load of known span acts, up to the next point of the TRACK_FRAMES grid, the
+    frame after its end or the next excitation's start; else up to the next point of the
+    REFRESH_FRAMES grid (UNBOUNDED_REFRESH_FRAMES under a load without an end, a live
+    force) or the next start. Those points depend on the schedule only (a block boundary
+    cuts a piece without moving them), so the refreshes are the same however a render
+    is cut into blocks. ``loads``: the excitations with a load signal; ``pending``: the
+    queued ``(time_s, seq, Strike)``, sorted; ``hammers``: ``(phase, start step)`` each.
+    """
+    # the frames (first, last) in which something may push the beam
+    spans = [(math.floor(e.time_s * fs), math.floor(e.end_s * fs)) for e in loads if e.end_s < np.inf]
+    for t_s, _, x in pending:  # queued strikes count from their start, as if already built
+        if math.floor(t_s * fs) > f + frames:
+            break
+        spans.append((math.floor(t_s * fs), math.floor(x.end_s * fs)))
+    touching = False
+    for phase, start_step in hammers:  # in contact now, or still to come
+        start = math.floor(start_step * dt_s * fs)
+        if phase == 1.0 or (phase == 0.0 and start <= f):
+            touching = True
+        elif phase != 2.0:
+            spans.append((start, math.inf))
+    ahead = [a for a, _ in spans if a > f]
+    acting = [b for a, b in spans if a <= f <= b]
+    grid = UNBOUNDED_REFRESH_FRAMES if any(e.end_s == np.inf for e in loads) else REFRESH_FRAMES
+    if touching:
+        end = f + 1
+    elif acting:
+        end = min([f + TRACK_FRAMES - f % TRACK_FRAMES] + [b + 1 for b in acting] + ahead)
+    else:
+        end = min([f + grid - f % grid] + ahead)
+    return min(frames, end - f), (end if touching or acting else f + grid - f % grid)

@@ -33,7 +33,6 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import functools
-import math
 import threading
 from collections.abc import Mapping
 
@@ -46,7 +45,7 @@ from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import REFRESH_FRAMES, TRACK_FRAMES, UNBOUNDED_REFRESH_FRAMES, RigidBodyField, excitation_load_map, rest_arm
+from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -513,41 +512,13 @@ class Synth:
         self._frames += frames
 
     def _rigid_piece(self, frames: int) -> int:
-        """Frames of the next piece, and where the rigid field is refreshed next
-        (``_refresh_end``): while a hammer may touch the beam, one frame; while a load
-        of known span acts, up to the next point of the TRACK_FRAMES grid, the frame
-        after its end or the next excitation's start; else up to the next point of the
-        REFRESH_FRAMES grid (UNBOUNDED_REFRESH_FRAMES under a load without an end) or the
-        next start. Those points depend on the schedule only
-        (a block boundary cuts a piece without moving them), so the refreshes are the
-        same however a render is cut into blocks."""
-        fs, f = self.sample_rate_hz, self._frames
+        """Frames of the next piece, at most ``frames``; where the rigid field is refreshed
+        next into ``_refresh_end`` (:func:`~reissner_audio.engine.rigid.refresh_piece`)."""
         s = self._scheme
-        # the frames (first, last) in which something may push the beam
-        spans = [(math.floor(e.time_s * fs), math.floor(e.end_s * fs)) for e in self._load_list if e.end_s < np.inf]
-        for t_s, _, x in self._pending:  # queued strikes count from their start, as if already built
-            if math.floor(t_s * fs) > f + frames:
-                break
-            spans.append((math.floor(t_s * fs), math.floor(x.end_s * fs)))
-        touching = False
-        for i in range(len(s.hammers)):  # in contact now, or still to come
-            phase = s.ham_state[i, 2]
-            if phase == 1.0 or (phase == 0.0 and math.floor(s.ham_par[i, 3] * self.dt_s * fs) <= f):
-                touching = True
-            elif phase != 2.0:
-                spans.append((math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
-        ahead = [a for a, _ in spans if a > f]
-        acting = [b for a, b in spans if a <= f <= b]
-        # a load without an end (a live force) moves the momentum all along: the finer grid
-        grid = UNBOUNDED_REFRESH_FRAMES if any(e.end_s == np.inf for e in self._load_list) else REFRESH_FRAMES
-        if touching:  # the contact's end is not known ahead: refreshed every frame
-            end = f + 1
-        elif acting:
-            end = min([f + TRACK_FRAMES - f % TRACK_FRAMES] + [b + 1 for b in acting] + ahead)
-        else:
-            end = min([f + grid - f % grid] + ahead)
-        self._refresh_end = end if touching or acting else f + grid - f % grid
-        return min(frames, end - f)
+        hammers = [(s.ham_state[i, 2], s.ham_par[i, 3]) for i in range(len(s.hammers))]
+        m, self._refresh_end = refresh_piece(self._frames, frames, self.sample_rate_hz, self.dt_s, self._load_list,
+                                             self._pending, hammers)  # fmt: skip
+        return m
 
     def _remove_rigid(self, n: int, frames: int) -> None:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
