@@ -33,7 +33,6 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import functools
-import math
 import threading
 from collections.abc import Mapping
 
@@ -46,7 +45,7 @@ from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import REFRESH_FRAMES, RigidBodyField, excitation_load_map, rest_arm
+from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
 from .scene import Scene
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -513,33 +512,20 @@ class Synth:
         self._frames += frames
 
     def _rigid_piece(self, frames: int) -> int:
-        """Frames of the next piece: one while a load or a hammer may change the momentum,
-        else up to the next refresh point or the next excitation's start (so the pieces
-        that refresh are the same however a render is cut into blocks)."""
-        fs, f = self.sample_rate_hz, self._frames
+        """Frames of the next piece, at most ``frames``; where the rigid field is refreshed
+        next into ``_refresh_end`` (:func:`~reissner_audio.engine.rigid.refresh_piece`)."""
         s = self._scheme
-        # the frames (first, last) in which something may push the beam
-        spans = [(math.floor(e.time_s * fs), math.floor(e.end_s * fs)) for e in self._load_list if e.end_s < np.inf]
-        for t_s, _, x in self._pending:  # queued strikes count from their start, as if already built
-            if math.floor(t_s * fs) > f + frames:
-                break
-            spans.append((math.floor(t_s * fs), math.floor(x.end_s * fs)))
-        for i in range(len(s.hammers)):  # in contact now, or still to come
-            phase = s.ham_state[i, 2]
-            if phase != 2.0:
-                spans.append((f if phase == 1.0 else math.floor(s.ham_par[i, 3] * self.dt_s * fs), math.inf))
-        self._tracking = any(a <= f <= b for a, b in spans)
-        if self._tracking:
-            return 1
-        ahead = [a - f for a, _ in spans if a > f]
-        return min([frames, REFRESH_FRAMES - f % REFRESH_FRAMES] + ahead)
+        hammers = [(s.ham_state[i, 2], s.ham_par[i, 3]) for i in range(len(s.hammers))]
+        m, self._refresh_end = refresh_piece(self._frames, frames, self.sample_rate_hz, self.dt_s, self._load_list,
+                                             self._pending, hammers)  # fmt: skip
+        return m
 
     def _remove_rigid(self, n: int, frames: int) -> None:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
-        the scheme's momentum under a load and on the grid of REFRESH_FRAMES."""
+        the scheme's momentum where :meth:`_rigid_piece` says."""
         step0 = self._frames * self.oversample
         self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
-        if self._tracking or (self._frames + frames) % REFRESH_FRAMES == 0:
+        if self._frames + frames == self._refresh_end:
             d = self._scheme.diagnostics()
             self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)
 
