@@ -97,8 +97,9 @@ class Synth:
         the nonlinear scheme and hand the run to the linear model of the same
         discretisation once its estimated pitch shift stays below the tolerance, as an
         instrument's voice does (:class:`~reissner_audio.engine.voice.Voice`,
-        docs/instrument.md "Synth"); a live event maps it back. False: the planned
-        model for the whole run.
+        docs/instrument.md "Synth"); a live event maps it back. The plan then weighs only
+        the schemes that can hand over (not ``lgvi-filtered``). False: the planned model
+        (any scheme) for the whole run.
 
     Attributes
     ----------
@@ -199,8 +200,11 @@ class Synth:
         planar = None
         if self.scene.render.model == "auto":
             from .planner import plan
+            from .voice import LEAPFROG_SCHEMES, MODAL_SCHEMES
 
-            planned = plan(self.scene, self.scene.render.tolerance_cents, schemes=self.nonlinear_defaults)
+            # a switching run plans on the schemes it can hand to its linear model (as an instrument's voice)
+            schemes = self.nonlinear_defaults or (LEAPFROG_SCHEMES + MODAL_SCHEMES if self._switching else None)
+            planned = plan(self.scene, self.scene.render.tolerance_cents, schemes=schemes)
             self.scene, self._rotation = planned.scene, planned.rotation
         else:
             from .planner import planar_frame
