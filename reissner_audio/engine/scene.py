@@ -29,6 +29,7 @@ from ..model.linear import linear_model
 from ..audio.pickup import Pickup
 from ..audio.wav_io import MAX_CHANNELS
 from ..schemes import get_scheme
+from ..schemes.filtered import FILTER_BETA_RANGE
 
 MODELS = {"nonlinear": "lgvi", "linear": "modal"}
 TAILS = ("decay", "fade", "cut")
@@ -83,6 +84,12 @@ class RenderSettings:
         Pitch budget (cents, 0.01 … 100) of the partials below 5 kHz: the planner's for
         ``model = "auto"``, and an :class:`~reissner_audio.Instrument` voice's for
         handing a note to the linear model (docs/instrument.md).
+    filter_beta : "auto" or float
+        The linear coefficient β of ``"lgvi-filtered"``'s filter ``φ = 1/(1 + βy + cy²)``,
+        0.05 … 0.2, wherever that scheme runs (docs/theory.md §15.7): below 1/12 the
+        step is sharp and offsets a coarse mesh's flat partials. ``"auto"``: the one
+        :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``,
+        else the shipped 1/12.
     """
 
     sample_rate_hz: float = 48_000.0
@@ -97,9 +104,13 @@ class RenderSettings:
     max_duration_s: float | None = None
     fade_s: float = 0.05
     tolerance_cents: float = 1.0
+    filter_beta: float | Literal["auto"] = "auto"
 
     def __post_init__(self) -> None:
         p = "render."
+        b, (lo, hi) = self.filter_beta, FILTER_BETA_RANGE
+        if b != "auto" and (isinstance(b, bool) or not isinstance(b, (int, float)) or not lo <= b <= hi):
+            raise ParameterError(p + "filter_beta", b, f"'auto' or a number from {lo:g} to {hi:g}")
         tol = self.tolerance_cents
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or not 0.01 <= tol <= 100:
             raise ParameterError(p + "tolerance_cents", tol, "a pitch tolerance from 0.01 to 100 cents")
@@ -163,6 +174,11 @@ class RenderSettings:
             if not good:
                 raise ParameterError(f"{f}.{name}", value, what)
         return tuple(pairs)
+
+    @property
+    def filter_beta_value(self) -> float | None:
+        """``filter_beta`` as ``FilteredLieGroupScheme`` takes it (None: the shipped 1/12)."""
+        return None if self.filter_beta == "auto" else float(self.filter_beta)
 
     @property
     def scheme_name(self) -> str:

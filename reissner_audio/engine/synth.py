@@ -226,9 +226,11 @@ class Synth:
         if cls.name == "lgvi-filtered":  # substeps where the amplitude needs them (§15.6)
             from .planner import filtered_oversample
 
-            self.oversample = filtered_oversample(scene, self.oversample, fs)
+            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value)
             self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
+        if cls.name == "lgvi-filtered" and scene.render.filter_beta != "auto":
+            options["filter_beta"] = scene.render.filter_beta_value
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
         self._scheme = cls(beam, self.dt_s, **options)
