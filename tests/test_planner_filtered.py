@@ -71,13 +71,14 @@ def test_whirling_rod_runs_on_lgvi_filtered_within_a_cent_of_timoshenko():
 
 def test_the_forced_3d_steel_bar_is_planned_on_lgvi_filtered_within_a_cent():
     """The steel bar struck twice across cannot stay in a plane; planned for 1 cent below
-    5 kHz with a nonlinear scheme it runs on lgvi-filtered (a finer mesh at one step per
-    sample beats lgvi's nine substeps), and the render's partials meet the tolerance
-    against exact free–free Timoshenko, where the shipped mesh (N = 32) at one step per
-    sample does not."""
+    5 kHz with a nonlinear scheme it runs on lgvi-filtered at one step per sample with
+    a sharper filter (β < 1/12, docs/theory.md §15.7) that offsets a mesh no finer than
+    the shipped one (N ≤ 32), and the render's partials meet the tolerance against exact
+    free–free Timoshenko, where that mesh with the shipped filter (β = 1/12) does not."""
     scene = quiet(forced_3d_steel_bar(duration_s=0.12), 1.0)
     p = plan(scene, tolerance_cents=1.0, allow_linear=False, max_elements=48)
-    assert p.scheme == "lgvi-filtered" and not p.planar and p.elements > 32, (p.scheme, p.elements)
+    assert p.scheme == "lgvi-filtered" and not p.planar and p.elements <= 32, (p.scheme, p.elements)
+    assert p.oversample == 1 and 0.05 <= p.filter_beta < 1 / 12 and p.scene.render.filter_beta == p.filter_beta
     exact = exact_partials(scene.beam, "free-free")
     res = ra.render(p.scene)
     assert res.scheme == "lgvi-filtered"
@@ -85,8 +86,22 @@ def test_the_forced_3d_steel_bar_is_planned_on_lgvi_filtered_within_a_cent():
     assert len(f) == 7
     err = cents(f, exact[:7])
     assert np.abs(err).max() < 1.0, np.round(err, 2)
-    coarse = ra.render(dataclasses.replace(p.scene, beam=scene.beam))  # N = 32
-    assert np.abs(cents(measured(coarse, scene, exact, 5000.0, channel=1), exact[:7])).max() > 0.8
+    shipped = ra.render(dataclasses.replace(p.scene, render=dataclasses.replace(p.scene.render, filter_beta="auto")))
+    assert np.abs(cents(measured(shipped, scene, exact, 5000.0, channel=1), exact[:7])).max() > 1.0
+
+
+def test_render_filter_beta_is_checked_and_reaches_the_scheme():
+    """``render.filter_beta``: "auto" (the shipped 1/12 outside the planner) or a number
+    in [0.05, 0.2], refused otherwise naming the field; a number reaches the
+    lgvi-filtered scheme a Synth runs."""
+    for bad in (0.3, 0.01, "sharp", True):
+        with pytest.raises(ra.ParameterError, match="render.filter_beta"):
+            ra.load_preset("steel-bar", {"render.filter_beta": bad})
+    over = {"render.scheme": "lgvi-filtered", "render.oversample": 1, "beam.elements": 8}
+    for value, beta in (("auto", None), (0.0753, 0.0753)):
+        synth = ra.Synth(ra.load_preset("steel-bar", {**over, "render.filter_beta": value}))
+        synth.prepare(48000, 64)
+        assert synth._scheme._beta == beta
 
 
 def test_the_nonlinear_default_keeps_a_planar_bar_on_the_planar_scheme():

@@ -199,10 +199,13 @@ class Instrument:
         from .planner import plan
 
         beam = self._scene.beam
-        n = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False).elements
+        planned = plan(tuned.scene, self._scene.render.tolerance_cents, allow_linear=False)
+        n = planned.elements
         if n >= beam.elements:
             return tuned
         coarse = dataclasses.replace(self._scene, beam=dataclasses.replace(beam, elements=n))
+        if planned.filter_beta is not None and coarse.render.filter_beta == "auto":  # the mesh was planned with it
+            coarse = dataclasses.replace(coarse, render=dataclasses.replace(coarse.render, filter_beta=planned.filter_beta))
         return tune_scene(coarse, tuned.target_hz, self.settings.pitch_partial, field="note")
 
     def voice(self, note: int) -> Voice:

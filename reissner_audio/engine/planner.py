@@ -41,7 +41,7 @@ from ..model.loads import node_weights
 from .rigid import excitation_load_map
 from .scene import Scene
 from ..schemes import SCHEMES
-from ..schemes.filtered import signed_warp
+from ..schemes.filtered import FILTER_BETA_RANGE, signed_warp
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 #: ω/ω₀ − 1 per (a/L)² of a cantilever's first mode, a its tip amplitude (docs/theory.md §12.2).
@@ -79,6 +79,9 @@ class Plan:
     node_steps_per_s : float
         Work per second of audio (node-steps, or modes × steps).
     reasons : list of str
+    filter_beta : float or None
+        ``"lgvi-filtered"``'s planned filter coefficient β (docs/theory.md §15.7; also
+        ``scene.render.filter_beta``), None for another scheme.
     rotation : ndarray (3, 3) or None
         Where ``scene`` is the input turned about x (a quarter turn, :func:`turn_about_axis`,
         or onto its excitations' plane, :func:`rotate_about_axis`), that turn (new
@@ -97,6 +100,7 @@ class Plan:
     node_steps_per_s: float
     reasons: list[str] = field(default_factory=list)
     rotation: np.ndarray | None = None
+    filter_beta: float | None = None
 
     @property
     def turned(self) -> bool:
@@ -288,7 +292,8 @@ FILTERED_PILOT_MAX_S = 0.1
 FILTERED_PILOT_SAMPLES = 10
 
 
-def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None) -> int:
+def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
+                        filter_beta: float | None = None) -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
     ``oversample · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
     stiff modes quiet (docs/theory.md §15.6).
@@ -303,7 +308,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
     and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot
     that blows up halves the step. Without excitations (or at ``θ = 0``) it is
-    ``oversample``.
+    ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12).
     """
     from ..schemes.filtered import FilteredLieGroupScheme
 
@@ -316,7 +321,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     k = int(oversample)
     while k < FILTERED_MAX_SUBSTEPS * oversample:
         dt = 1.0 / (k * fs)
-        pilot = FilteredLieGroupScheme(scene.beam, dt, check_stability=False)  # the caller's scheme checks
+        pilot = FilteredLieGroupScheme(scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
         pilot.set_loads(excitation_load_map(scene.beam, loads))
         pilot.set_hammers(scene.hammers)
         # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (it swings
@@ -427,6 +432,51 @@ SIGNED_WARP = {
 }
 
 
+def filtered_warp_cents(z, filter_beta: float | None = None) -> np.ndarray:
+    """``"lgvi-filtered"``'s signed warping (cents) at ``z = ωΔt`` with the filter of
+    ``filter_beta`` (None: the shipped 1/12, :data:`SIGNED_WARP`)."""
+    return 1200 * np.log1p(signed_warp(z, filter_beta)) / math.log(2)
+
+
+def best_filter_beta(z: np.ndarray, other_cents: np.ndarray) -> tuple[float, float]:
+    """``(β, worst)``: the ``filter_beta`` in its range minimising the worst
+    ``|other_cents + warp(β)|`` over the partials at ``z = ωΔt`` (their space error and a
+    missed shift in ``other_cents``), and that worst (cents; docs/theory.md §15.7). Each
+    partial's warp falls with β, so the worst is unimodal: a coarse grid, then a bounded
+    scalar search in the grid cell around its least."""
+    from scipy.optimize import minimize_scalar
+
+    def worst(beta: float) -> float:
+        return float(np.abs(other_cents + filtered_warp_cents(z, beta)).max(initial=0.0))
+
+    grid = np.linspace(*FILTER_BETA_RANGE, 31)
+    values = [worst(b) for b in grid]
+    i = int(np.argmin(values))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    res = minimize_scalar(worst, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
+    return (float(res.x), float(res.fun)) if res.fun < values[i] else (float(grid[i]), float(values[i]))
+
+
+def _filtered_oversample_for(filter_beta: float | None, fs: float, w_band: np.ndarray, other_cents: np.ndarray,
+                             budget_cents: float) -> tuple[int | None, float | None]:
+    """``(K, β)`` of ``"lgvi-filtered"``: the smallest K at which its partials' worst
+    ``|other_cents + warp|`` is within ``budget_cents``, with ``filter_beta`` if given
+    (a number), else the β of :func:`best_filter_beta` at that K; ``(None, None)`` if no
+    K up to 4096 does (:func:`_oversample_for`)."""
+    k = 1
+    while True:
+        z = w_band / (k * fs)
+        if filter_beta is None:
+            beta, worst = best_filter_beta(z, other_cents)
+        else:
+            beta, worst = filter_beta, float(np.abs(other_cents + filtered_warp_cents(z, filter_beta)).max(initial=0.0))
+        if worst <= budget_cents:
+            return k, beta
+        if k > 4096 or np.abs(filtered_warp_cents(z)).max(initial=0.0) < 1e-3 * budget_cents:
+            return None, None
+        k = k + 1 if k < 64 else 2 * k
+
+
 def plan(
     scene: Scene, tolerance_cents: float = 1.0, band_hz: float | None = None, max_elements: int = 128,
     allow_linear: bool = True, schemes: tuple[str, ...] | None = None,
@@ -499,25 +549,31 @@ def plan(
             bias = nl if not cls.nonlinear else 0.0  # a linear model misses a hardening shift
             # the planar scheme steps the turned beam: its in-plane modes set the limit
             own = dataclasses.replace(turned.beam, elements=n) if name == "lgvi-planar" and turned is not None else beam
-            k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
+            beta = None
+            if name == "lgvi-filtered":  # K and the filter's β together (§15.7)
+                k, beta = _filtered_oversample_for(scene.render.filter_beta_value, fs, w_band, space + bias, budget)
+            else:
+                k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
             if k is None:
                 continue
-            cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
+            cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
             if name == "lgvi-filtered" and (best is None or cost < best[0]):  # the amplitude's substeps
                 k_pitch = k
-                k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs)
+                k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs, beta)
                 piloted[n] = (k_pitch, k)
-                cost, errors = _costed(name, beam, k, fs, f_band, space, bias)
+                if k != k_pitch and scene.render.filter_beta == "auto":
+                    beta = best_filter_beta(w_band / (k * fs), space + bias)[0]
+                cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
                 if errors["total"] > budget:
                     continue
             if best is None or cost < best[0]:
-                best = (cost, name, n, k, errors)
+                best = (cost, name, n, k, errors, beta)
         if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
             break  # finer meshes only cost more
     fallback = best is None
     if fallback:  # the finest mesh allowed, its cheapest scheme at its own step
         best = _fallback(scene, candidates, beam, f_band, space, nl, fs, turned)
-    cost, name, n_pick, k, errors = best
+    cost, name, n_pick, k, errors, beta = best
     model = "nonlinear" if SCHEMES[name].nonlinear else "linear"
     reasons.append(
         f"{n_pick} elements: the {'in-plane ' if planar else ''}partials below {band:g} Hz are within "
@@ -533,16 +589,20 @@ def plan(
             f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
             f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
         )
+    if name == "lgvi-filtered":
+        reasons.append(f"lgvi-filtered's filter β = {beta if beta is not None else 1 / 12:.4g} (docs/theory.md §15.7)")
     if name == "lgvi-filtered" and piloted.get(n_pick, (k, k))[0] < k:
         reasons.append(f"lgvi-filtered's pilot of the excitations asks for K = {k} (the stiff modes it softens would "
                        f"hold strain at K = {piloted[n_pick][0]}: docs/theory.md §15.6)")
     base = turned if (name == "lgvi-planar" and turned is not None) else scene
     keep = scene.render.scheme_options if name == scene.render.scheme else ()  # options belong to one scheme
-    render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k, scheme_options=keep)
+    render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k, scheme_options=keep,
+                                 filter_beta=scene.render.filter_beta if beta is None else beta)
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
         scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
         errors_cents=errors, node_steps_per_s=cost, reasons=reasons, rotation=rotation if base is turned else None,
+        filter_beta=beta,
     )  # fmt: skip
 
 
@@ -564,7 +624,8 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where none does,
     ``"lgvi-planar"`` or ``"lgvi"`` as before, and so with a given ``render.oversample``
     (a K is the explicit schemes': a study that doubles it keeps its scheme).
-    ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all)."""
+    ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all).
+    ``"lgvi-filtered"`` is weighed with ``render.filter_beta`` (``"auto"``: the shipped 1/12)."""
     fs = scene.render.sample_rate_hz
     band = min(5000.0, 0.45 * fs)
     moved, rotation, _ = _in_plane(scene)
@@ -581,6 +642,7 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     if given:
         schemes = tuple(n for n in (schemes or NONLINEAR_DEFAULTS) if n != "lgvi-filtered")
     best, status_quo = None, None
+    beta = scene.render.filter_beta_value  # the scene's (or its plan's) filter; "auto": 1/12
     for name in NONLINEAR_DEFAULTS:
         if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
             continue
@@ -591,15 +653,15 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
         else:
             ks = [k_lgvi]
         for k in ks:
-            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0)
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, beta)
             if errors["total"] <= budget:
                 break
         status_quo = status_quo or (name, k)
         if errors["total"] > budget or (best is not None and cost >= best[0]):
             continue
         if name == "lgvi-filtered":
-            k = filtered_oversample(scene, k, fs)
-            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0)
+            k = filtered_oversample(scene, k, fs, beta)
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, beta)
             if errors["total"] > budget or (best is not None and cost >= best[0]):
                 continue
         best = (cost, name, k)
@@ -616,13 +678,16 @@ def _min_oversample(cls, beam, fs: float) -> int:
     return k
 
 
-def _costed(name: str, beam, k: int, fs: float, f_band: np.ndarray, space: np.ndarray, bias: float) -> tuple[float, dict]:
+def _costed(name: str, beam, k: int, fs: float, f_band: np.ndarray, space: np.ndarray, bias: float,
+            filter_beta: float | None = None) -> tuple[float, dict]:
     """Work per audio second (node-steps, or modes × steps, weighted by
     :data:`NODE_STEP_COST`) of scheme ``name`` on ``beam`` at oversampling ``k``, and its
     errors (cents): the missed nonlinearity ``bias``, the largest |space| and |time
-    warping| error and the largest |sum| over the partials ``f_band``."""
+    warping| error and the largest |sum| over the partials ``f_band`` (``filter_beta``:
+    ``"lgvi-filtered"``'s filter, None the shipped one)."""
     cls = SCHEMES[name]
-    warp = SIGNED_WARP.get(name, lambda z: 0.0 * z)(2 * math.pi * f_band / (k * fs))
+    z = 2 * math.pi * f_band / (k * fs)
+    warp = filtered_warp_cents(z, filter_beta) if name == "lgvi-filtered" else SIGNED_WARP.get(name, lambda z: 0.0 * z)(z)
     units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
     cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
     return cost, {
@@ -632,7 +697,7 @@ def _costed(name: str, beam, k: int, fs: float, f_band: np.ndarray, space: np.nd
 
 
 def _fallback(scene, candidates, beam, f_band, space, nl, fs, turned):
-    """``(cost, scheme, elements, K, errors)`` of the cheapest scheme at its own default
+    """``(cost, scheme, elements, K, errors, None)`` of the cheapest scheme at its own default
     oversampling on ``beam`` (used when nothing meets the tolerance)."""
     out = None
     for name in candidates:
@@ -641,7 +706,7 @@ def _fallback(scene, candidates, beam, f_band, space, nl, fs, turned):
         k = _min_oversample(cls, own, fs)
         cost, errors = _costed(name, beam, k, fs, f_band, space, nl if not cls.nonlinear else 0.0)
         if out is None or cost < out[0]:
-            out = (cost, name, beam.elements, k, errors)
+            out = (cost, name, beam.elements, k, errors, None)
     return out
 
 

@@ -86,11 +86,15 @@ def numerical_phase(z, beta=None, c=None) -> np.ndarray:
     return np.arccos(1.0 - 0.5 * z * z * filter_gain(z * z, beta, c))
 
 
-def signed_warp(z) -> np.ndarray:
-    """Relative pitch error ``θ/z − 1`` of a partial at ``z = ωΔt`` (≈ ``−z⁴/576``)."""
+def signed_warp(z, beta=None) -> np.ndarray:
+    """Relative pitch error ``θ/z − 1`` of a partial at ``z = ωΔt`` (≈ ``−z⁴/576``);
+    ``beta``: the filter of that ``filter_beta`` (``c`` = :func:`margin_kept_c`), ≈
+    ``(1/12 − β) z²/2`` (docs/theory.md §15.7)."""
     z = np.asarray(z, dtype=float)
+    c = None if beta is None else margin_kept_c(beta)
+    small = -(z**4) / 576.0 + (0.0 if beta is None else (1.0 / 12.0 - beta) * z * z / 2.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(z > 1e-3, numerical_phase(z) / np.where(z > 1e-3, z, 1.0) - 1.0, -(z**4) / 576.0)
+        return np.where(z > 1e-3, numerical_phase(z, beta, c) / np.where(z > 1e-3, z, 1.0) - 1.0, small)
 
 
 def strain_jacobian(beam: Beam) -> np.ndarray:
