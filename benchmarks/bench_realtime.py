@@ -55,8 +55,19 @@ def forced_3d_steel_bar(elements: int = 32) -> ra.Scene:
     return dataclasses.replace(sc, beam=dataclasses.replace(sc.beam, elements=elements), excitations=[*sc.excitations, across])
 
 
+def planned_forced_3d_steel_bar() -> ra.Scene:
+    """The forced-3D steel bar on the mesh and filter β the planner picks for 1 cent
+    (nonlinear schemes; docs/theory.md §12.5)."""
+    from reissner_audio.engine.planner import plan
+
+    p = plan(forced_3d_steel_bar(), tolerance_cents=1.0, allow_linear=False)
+    sc = forced_3d_steel_bar(p.elements)
+    return dataclasses.replace(sc, render=dataclasses.replace(sc.render, filter_beta=p.filter_beta or "auto"))
+
+
 SCENES = {
     "steel-bar-3d": forced_3d_steel_bar,
+    "steel-bar-3d-planned": planned_forced_3d_steel_bar,
     "steel-bar-3d-48": lambda: forced_3d_steel_bar(48),
     "whirling-rod": lambda: ra.load_preset("whirling-rod"),
 }
@@ -123,6 +134,8 @@ def main(argv=None):
     ap.add_argument("--compare", metavar="REV", help="also time lgvi-filtered at this git revision")
     ap.add_argument("--profile", action="store_true", help="add the phase profile of an lgvi-filtered step")
     ap.add_argument("--timing-only", nargs=5, metavar=("SCENE", "SCHEME", "K", "DURATION", "REPEATS"), help=argparse.SUPPRESS)
+    ap.add_argument("--scenes", nargs="+", choices=list(SCENES), default=list(SCENES), help="only these scenes")
+    ap.add_argument("--schemes", nargs="+", choices=[f"{s}@{k}" for s, k in SCHEMES], help="only these scheme@K cases")
     ap.add_argument("--out", default=str(RESULTS / "realtime.json"))
     args = ap.parse_args(argv)
     if args.timing_only:
@@ -132,10 +145,11 @@ def main(argv=None):
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         before = export_revision(args.compare, tmp) if args.compare else None
-        for scene_name, make in SCENES.items():
-            base = make()
+        cases = [(s, k) for s, k in SCHEMES if args.schemes is None or f"{s}@{k}" in args.schemes]
+        for scene_name in args.scenes:
+            base = SCENES[scene_name]()
             rows = {}
-            for scheme, k in SCHEMES:
+            for scheme, k in cases:
                 row = timing(scene_name, scheme, k, args.duration, args.repeats)
                 if before and scheme == "lgvi-filtered":
                     old = timing_at(before, scene_name, scheme, k, args.duration, args.repeats)
@@ -145,6 +159,8 @@ def main(argv=None):
                 except ra.InstabilityError as exc:
                     row["lossless_failed"] = str(exc)
                 label = f"{scheme}@K={row.get('oversample', k)}"
+                if scheme == "lgvi-filtered":
+                    row["filter_beta"] = base.render.filter_beta
                 rows[label] = row
                 figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
                 fails = "  ".join(row[key][:50] for key in ("failed", "lossless_failed") if key in row)
