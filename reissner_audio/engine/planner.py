@@ -457,16 +457,17 @@ def best_filter_beta(z: np.ndarray, other_cents: np.ndarray) -> tuple[float, flo
     return (float(res.x), float(res.fun)) if res.fun < values[i] else (float(grid[i]), float(values[i]))
 
 
-def _filtered_oversample_for(filter_beta: float | None, fs: float, w_band: np.ndarray, other_cents: np.ndarray,
-                             budget_cents: float) -> tuple[int | None, float | None]:
+def _filtered_oversample_for(filter_beta: float | None, search: bool, fs: float, w_band: np.ndarray,
+                             other_cents: np.ndarray, budget_cents: float) -> tuple[int | None, float | None]:
     """``(K, β)`` of ``"lgvi-filtered"``: the smallest K at which its partials' worst
-    ``|other_cents + warp|`` is within ``budget_cents``, with ``filter_beta`` if given
-    (a number), else the β of :func:`best_filter_beta` at that K; ``(None, None)`` if no
+    ``|other_cents + warp|`` is within ``budget_cents``, with the β of
+    :func:`best_filter_beta` at that K if ``search``, else ``filter_beta`` (None: the
+    shipped 1/12); ``(None, None)`` if no
     K up to 4096 does (:func:`_oversample_for`)."""
     k = 1
     while True:
         z = w_band / (k * fs)
-        if filter_beta is None:
+        if search:
             beta, worst = best_filter_beta(z, other_cents)
         else:
             beta, worst = filter_beta, float(np.abs(other_cents + filtered_warp_cents(z, filter_beta)).max(initial=0.0))
@@ -534,6 +535,9 @@ def plan(
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
     best = None
+    # a planar scene keeps the shipped filter: lgvi-planar's sharp step already offsets its
+    # flat mesh (§12.5; choosing β there would move planar scenes off the planar scheme)
+    search_beta = scene.render.filter_beta == "auto" and not planar
     piloted = {}  # elements → (K for the pitch, K after lgvi-filtered's pilot)
     for n in ELEMENT_LADDER:
         if n > max_elements:
@@ -551,7 +555,7 @@ def plan(
             own = dataclasses.replace(turned.beam, elements=n) if name == "lgvi-planar" and turned is not None else beam
             beta = None
             if name == "lgvi-filtered":  # K and the filter's β together (§15.7)
-                k, beta = _filtered_oversample_for(scene.render.filter_beta_value, fs, w_band, space + bias, budget)
+                k, beta = _filtered_oversample_for(scene.render.filter_beta_value, search_beta, fs, w_band, space + bias, budget)
             else:
                 k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
             if k is None:
@@ -561,7 +565,7 @@ def plan(
                 k_pitch = k
                 k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs, beta)
                 piloted[n] = (k_pitch, k)
-                if k != k_pitch and scene.render.filter_beta == "auto":
+                if k != k_pitch and search_beta:
                     beta = best_filter_beta(w_band / (k * fs), space + bias)[0]
                 cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
                 if errors["total"] > budget:
