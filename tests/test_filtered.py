@@ -238,6 +238,17 @@ def test_a_sharper_filter_offsets_the_flat_mesh_of_a_coarse_bar():
             FilteredLieGroupScheme(bar(8), DT, filter_beta=bad)
 
 
+def test_the_warp_of_a_filter_beta_follows_its_series():
+    """With ``filter_beta`` the planner's time error (``signed_warp(z, β)``, from the exact
+    phase arccos(1 − xφ(x)/2)) is the series ``(1/12 − β) z²/2`` (docs/theory.md §12.4):
+    sharp below 1/12, flat above, to 1e-4 at ωΔt ≤ 0.02; ``None`` keeps −z⁴/576."""
+    z = np.array([0.01, 0.02])
+    for beta in (0.06, 0.0753, 0.1):
+        series = (1.0 / 12.0 - beta) * z**2 / 2.0
+        assert np.allclose(signed_warp(z, beta), series, rtol=1e-4)
+    assert signed_warp(0.05) == pytest.approx(-(0.05**4) / 576.0, rel=1e-2)
+
+
 def _crossing_strikes(strength, oversample, duration_s):
     """The steel bar, lossless, struck twice across (z then y) at ``strength``× the preset."""
     sc = ra.load_preset("steel-bar")
