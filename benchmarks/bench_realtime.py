@@ -63,8 +63,19 @@ def forced_3d_steel_bar(elements: int = 32) -> ra.Scene:
     return dataclasses.replace(sc, beam=dataclasses.replace(sc.beam, elements=elements), excitations=[*sc.excitations, across])
 
 
+def planned_forced_3d_steel_bar() -> ra.Scene:
+    """The forced-3D steel bar on the mesh and filter β the planner picks for 1 cent
+    (nonlinear schemes; docs/theory.md §12.5)."""
+    from reissner_audio.engine.planner import plan
+
+    p = plan(forced_3d_steel_bar(), tolerance_cents=1.0, allow_linear=False)
+    sc = forced_3d_steel_bar(p.elements)
+    return dataclasses.replace(sc, render=dataclasses.replace(sc.render, filter_beta=p.filter_beta or "auto"))
+
+
 SCENES = {
     "steel-bar-3d": forced_3d_steel_bar,
+    "steel-bar-3d-planned": planned_forced_3d_steel_bar,
     "steel-bar-3d-48": lambda: forced_3d_steel_bar(48),
     "whirling-rod": lambda: ra.load_preset("whirling-rod"),
 }
@@ -252,6 +263,8 @@ def main(argv=None):
                 except ra.InstabilityError as exc:
                     row["lossless_failed"] = str(exc)
                 label = f"{scheme}@K={row.get('oversample', k)}"
+                if scheme == "lgvi-filtered":
+                    row["filter_beta"] = base.render.filter_beta
                 rows[label] = row
                 figures = "  ".join(f"{key} {val:.3g}" for key, val in row.items() if isinstance(val, float) and key != "dt_s")
                 fails = "  ".join(row[key][:50] for key in ("failed", "lossless_failed") if key in row)
