@@ -34,7 +34,7 @@ import numpy as np
 from ..audio.decimate import design_antialias_fir
 from ..errors import ParameterError
 from ..model.beam import rest_configuration
-from ..model._discrete import compute_strains
+from ..model._rows import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions

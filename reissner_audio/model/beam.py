@@ -565,11 +565,11 @@ def rest_configuration(beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     helix for a curved one.
     """
     from .lie import exp_se3, matrix_to_quat
-    from .lie import cay_s as _cay, qmul_s as _qmul, qrot_s as _qrot
+    from ._rows import T
 
-    # the helpers' Python source (the same IEEE operations, bit for bit): called from
+    # the helpers' interpreted twins (the same IEEE operations, bit for bit): called from
     # Python, a compiled helper costs a cache load (or a compile) in every process
-    cay_s, qmul_s, qrot_s = _cay.py_func, _qmul.py_func, _qrot.py_func
+    cay_s, qmul_s, qrot_s = T.cay_s, T.qmul_s, T.qrot_s
     n = beam.nodes
     q = np.zeros((n, 4))
     r = np.zeros((n, 3))

@@ -3,7 +3,7 @@
 The mass matrix is block diagonal, ``M = diag(h w_j 𝕁_j)`` (:meth:`Beam.node_mass_matrices`;
 diagonal but for the two ends' rotation–translation coupling); the stiffness ``K`` is the Jacobian of the
 *same* discrete elastic forces the Lie-group integrator uses (kernel
-``element_forces``), so the modes here are the modes of the discrete model and the
+``_discrete.element_forces``, evaluated by its NumPy twin ``_rows.element_forces``), so the modes here are the modes of the discrete model and the
 nonlinear scheme must reproduce them at small amplitude. Unknowns are the
 right-trivialised perturbations ``H_j → H_j τ(δ_j)``, six per node (angular first);
 clamped nodes lose all six, pinned nodes their three linear ones.
@@ -34,34 +34,13 @@ import scipy.sparse
 from .._blas import single_threaded_blas
 from ..errors import ParameterError
 from .beam import MAX_ELEMENTS, Beam, rest_configuration
-from .lie import cay_s
-from ._discrete import CLAMPED, PINNED, element_forces
+from ._discrete import CLAMPED, PINNED
+from ._rows import T, element_forces
 
 #: Largest mesh (elements) with the full dense eigen-decomposition (6(N+1) unknowns).
 DENSE_MAX_ELEMENTS = 256
 #: Most modes the sparse solver computes below a frequency (:meth:`LinearModel.modes`).
 MAX_SPARSE_MODES = 512
-
-
-def _qmul_rows(a: np.ndarray, b) -> np.ndarray:
-    """``a ⊗ b`` for rows ``a (m, 4)``, the operations of :func:`~.lie.qmul_s`."""
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=1)  # fmt: skip
-
-
-def _qrot_rows(q: np.ndarray, v) -> np.ndarray:
-    """``R(q) v`` for rows ``q (m, 4)``, the operations of :func:`~.lie.qrot_s`."""
-    qw, qx, qy, qz = q.T
-    v0, v1, v2 = v
-    t0, t1, t2 = (qy * v2 - qz * v1) * 2.0, (qz * v0 - qx * v2) * 2.0, (qx * v1 - qy * v0) * 2.0
-    c0, c1, c2 = qy * t2 - qz * t1, qz * t0 - qx * t2, qx * t1 - qy * t0
-    return np.stack([v0 + qw * t0 + c0, v1 + qw * t1 + c1, v2 + qw * t2 + c2], axis=1)
 
 
 def _banded_upper(A: scipy.sparse.spmatrix) -> np.ndarray:
@@ -228,16 +207,14 @@ class LinearModel:
         hw = h * b.node_weights
         inv_hw = 1.0 / hw
         C, eps0 = b.stiffness, b.stress_free_strain
-        out = np.empty((n, 6))
         scale = np.array([1.0, 1.0, 1.0, h, h, h])  # angular (rad) and linear (m) steps
 
         def forces(nodes, x):
             q, r = q0.copy(), r0.copy()
-            t = cay_s.py_func(*x)  # (the same operations, without loading compiled code)
-            q[nodes] = _qmul_rows(q0[nodes], t[:4])
-            r[nodes] = r0[nodes] + _qrot_rows(q0[nodes], t[4:])
-            element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code, out)
-            return out * hw[:, None]
+            t = T.cay_s(*x)  # (interpreted: the same operations, no compiled code to load)
+            q[nodes] = np.stack(T.qmul_s(*q0[nodes].T, *t[:4]), axis=1)
+            r[nodes] = r0[nodes] + np.stack(T.qrot_s(*q0[nodes].T, *t[4:]), axis=1)
+            return element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code) * hw[:, None]
 
         reach = 2 if b.strain_map in ("mean4", "mean6") else 1  # nodes a node's forces reach, each side
         rows, cols, vals = [], [], []

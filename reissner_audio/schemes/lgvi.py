@@ -6,7 +6,7 @@ import numpy as np
 from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.linear import linear_model
-from ..model._discrete import compute_strains
+from ..model._rows import compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 

@@ -33,7 +33,9 @@ from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from ..model.loads import LoadMap
-from ._planar_kernels import WORK_ROWS, compute_strains_p, planar_advance, planar_diagnostics
+from ..model._discrete import CAYLEY
+from ..model._rows import element_strains
+from ._planar_kernels import WORK_ROWS, planar_advance, planar_diagnostics
 from .base import Diagnostics, register_scheme
 from .lgvi import ExplicitLieGroupScheme
 
@@ -125,6 +127,8 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
+        # the kernel's strain-map argument: None selects the Cayley sweep (planar_advance)
+        self._chart = None if beam.strain_map_code == CAYLEY else beam.strain_map_code
         self.reset()
 
     def _check_beam(self, beam: Beam) -> None:
@@ -237,7 +241,9 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self.qp[0] = q[:, 0]
         self.qp[1] = q[:, 3]
         self.rp[:] = r[:, :2].T
-        compute_strains_p(self.qp, self.rp, self.beam.strain_map_code, self.strain_prev)
+        # the 3D strains of the planar configuration (NumPy, docs/theory.md §3): their
+        # in-plane entries are the planar kernels' to the bit (the same operations)
+        self.strain_prev[:] = element_strains(self.q, self.r, self.beam.strain_map_code)[:, IN_PLANE].T
 
     def set_velocity(self, body_velocity: np.ndarray) -> None:
         """Set the body velocity ``(N+1, 6)`` of every node; the out-of-plane components
@@ -300,7 +306,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         return planar_advance(
             self.qp, self.rp, self.xip, self.strain_prev, self._node_force, self._loaded, self._work,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._end_c, self._Ch, self._Ce0,
-            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
             self.loads.node, self._load_vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out,
