@@ -277,17 +277,8 @@ def element_strain_p(q, r, j, strain_map):
 @kernel
 def element_strain_cold_p(q, r, j, strain_map):
     """:func:`element_strain_p` compiled once, as a function of its own, for the cold
-    paths below (rest strains, diagnostics), instead of inlined into each of them."""
+    path below (diagnostics), instead of inlined into it."""
     return element_strain_p(q, r, j, strain_map)
-
-
-@kernel
-def compute_strains_p(q, r, strain_map, out):
-    """Write ``h ε_j`` (3 in-plane components) of every element into ``out[3, N]``."""
-    for j in range(out.shape[1]):
-        x = element_strain_cold_p(q, r, j, strain_map)
-        for k in range(3):
-            out[k, j] = x[k]
 
 
 @helper
@@ -337,15 +328,6 @@ def store_pair(work, j, fg):
     work[W_G + 2, j] = g[2]
 
 
-@kernel
-def element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map):
-    """:func:`element_sweep` for the exp and mean strain maps: a compiled function of its
-    own (LLVM calls it once a step; those loops do not vectorise), so that its code is
-    not inlined into every planar step kernel at numba's (costly) IR level."""
-    for j in range(n_el):
-        store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map))
-
-
 @helper
 def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):  # cpl = (c₃, l₃)
     """§3 step 1 with ``"mean4"`` (docs/theory.md §3.2.1): the mean-chart strains into
@@ -366,17 +348,26 @@ def mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl):  # cpl = (c�
         store_pair(work, j, mean_pair_p(q, r, j, work[W_T, j], work[W_T + 1, j], work[W_T + 2, j]))
 
 
-@helper
-def element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, cpl):
-    """§3 step 1 for every element, into ``work[W_F:W_F+3]`` and ``work[W_G:W_G+3]``.
-    One loop per (strain map, Kelvin–Voigt) case so the Cayley loops vectorise; the
-    Cayley ones spell out :func:`element_stress_p` with ``strain_map = CAYLEY`` (the
-    same operations)."""
+@kernel
+def element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, h):
+    """:func:`cayley_sweep` for every other strain map (exp, mean, ``"mean4"``/``"mean6"``):
+    a compiled function of its own that :func:`planar_advance` calls once a step (these
+    loops do not vectorise) and compiles only for a scene that uses one of these charts,
+    not inlined at numba's (costly) IR level."""
     if strain_map >= MEAN4:
-        mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, cpl)
-    elif strain_map != CAYLEY:
-        element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map)
-    elif kv != 0.0:
+        # the "mean4" coupling from the pretension T = EA − EA ε0 of the axial entries
+        mean4_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, curvature_coupling(strain_map, Ch[1] * h - Ce0[1], h, Ch[0]))
+        return
+    for j in range(n_el):
+        store_pair(work, j, element_stress_p(q, r, strain_prev, j, Ch, Ce0, kv, strain_map))
+
+
+@helper
+def cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv):
+    """§3 step 1 for every element with the Cayley chart, into ``work[W_F:W_F+3]`` and
+    ``work[W_G:W_G+3]``: :func:`element_stress_p` with ``strain_map = CAYLEY`` spelled
+    out (the same operations), one loop per Kelvin–Voigt case so the loops vectorise."""
+    if kv != 0.0:
         # three short sweeps (each vectorises; fused, the Kelvin–Voigt sweep did not):
         # the strains into rows W_S…, the stresses, then the strain history
         for j in range(n_el):
@@ -413,7 +404,7 @@ WORK_ROWS = 24
 @kernel
 def planar_advance(
     q, r, xi, strain_prev, node_force, loaded, work,
-    n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
+    n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out,
@@ -456,7 +447,11 @@ def planar_advance(
         ``(C2, C3, C4)/h`` and ``(C ε0)`` of those entries.
     kv_over_dt, drag : float
         Kelvin–Voigt time over Δt, air-drag rate α (1/s).
-    bc_left, bc_right, n_iter, strain_map : int
+    bc_left, bc_right, n_iter : int
+    chart : None or int
+        ``None`` for the Cayley strain map (its sweep inlined), else the strain-map code,
+        swept by :func:`element_sweep_other`. numba prunes the branch that a ``None``
+        (or an ``int``) cannot take, so a Cayley scene never compiles the other charts.
     load_node, load_vec, load_chan : (m,), (m, 3), (m,)
         Sparse loads: in-plane spatial wrench ``(M_z, F_x, F_y)`` per unit signal.
     signals : (n_channels, ≥ n_steps)
@@ -477,8 +472,6 @@ def planar_advance(
     iJ2, irhoA = 1.0 / Jw2, 1.0 / rhoA
     n_loads = load_node.shape[0]
     n_ham = ham_node.shape[0]
-    # the "mean4" coupling from the pretension T = EA − EA ε0 of the axial entries
-    cpl = curvature_coupling(strain_map, Ch[1] * h - Ce0[1], h, Ch[0])
     ad = dt * drag
     h2 = h * h
     a = 0.5 * dt
@@ -529,7 +522,10 @@ def planar_advance(
                     node_force[0, ia] += ham_w[i, 0] * m
                     node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n
-        element_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, strain_map, cpl)
+        if chart is None:
+            cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)
+        else:
+            element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, h)
         # 2. rhs_j h w_j = D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1} (a missing element: 0)
         E2[0] = F2[0] - 0.0
         E3[0] = F3[0] - 0.0
@@ -662,7 +658,7 @@ def planar_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
     if strain_map >= MEAN4:
         x = np.empty(n_el)
         for j in range(n_el):
-            x[j] = element_strain_p(q, r, j, MEAN)[0]
+            x[j] = element_strain_cold_p(q, r, j, strain_map)[0]  # (≥ MEAN4: the mean chart)
         c, l = curvature_coupling(strain_map, C[3] * (1.0 - eps0[3]), h, C[2] / h)
         out[0] += coupling_energy_row(x, n_el, c, l)
     for j in range(n_el + 1):
