@@ -42,10 +42,12 @@ def pickup_signals(
     prev : (P,)
         Velocity signal of the previous step (for acceleration), updated in place.
     out : (≥ n_steps, P)
-    linear : bool
+    linear : bool or None
         Read a linearised model linearly: directions and velocities are turned by the
         *rest* rotations, and the strain is ``(δ_b − δ_a)/h`` of the rest-frame
         perturbations (straight beam), so every output is linear in the state.
+        ``None``: a nonlinear model without strain pickups; numba prunes the strain and
+        linear branches, so such pickups compile only the kinematic ones.
     rest_qa, rest_qb, rest_ra, rest_rb : (P, 4), (P, 4), (P, 3), (P, 3)
         Rest quaternions and positions of the two nodes of each pickup.
     offset : (P, 3)
@@ -61,7 +63,9 @@ def pickup_signals(
             B = rec[i, col_b[p]]
             t = frac[p]
             c = code[p]
-            if c == STRAIN and linear:
+            if linear is None:
+                pass
+            elif c == STRAIN and linear:
                 # δω = 2 vec(q0⁻¹ q)/w and δu = R0ᵀ(r − r0) at both nodes
                 aw, ax, ay, az = qconjmul_s(rest_qa[p, 0], rest_qa[p, 1], rest_qa[p, 2], rest_qa[p, 3], A[3], A[4], A[5], A[6])
                 bw, bx, by, bz = qconjmul_s(rest_qb[p, 0], rest_qb[p, 1], rest_qb[p, 2], rest_qb[p, 3], B[3], B[4], B[5], B[6])
@@ -75,7 +79,7 @@ def pickup_signals(
                 else:
                     out[i, p] = stretch + surface_m[p] * 2.0 * (by / bw - ay / aw) * inv_h
                 continue
-            if c == STRAIN:
+            elif c == STRAIN:
                 rw, rx, ry, rz = qconjmul_s(A[3], A[4], A[5], A[6], B[3], B[4], B[5], B[6])
                 if rw < 0.0:
                     rw, rx, ry, rz = -rw, -rx, -ry, -rz
@@ -89,7 +93,7 @@ def pickup_signals(
                 continue
             # direction: spatial, or a material axis of the interpolated section
             # the rotations that turn body vectors: the current ones, or the rest ones
-            if linear:
+            if linear is not None and linear:
                 qa0, qa1, qa2, qa3 = rest_qa[p, 0], rest_qa[p, 1], rest_qa[p, 2], rest_qa[p, 3]
                 qb0, qb1, qb2, qb3 = rest_qb[p, 0], rest_qb[p, 1], rest_qb[p, 2], rest_qb[p, 3]
             else:

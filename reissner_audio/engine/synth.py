@@ -41,7 +41,7 @@ import numpy as np
 
 from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
-from ..audio._pickup_kernels import pickup_signals
+from ..audio._pickup_kernels import STRAIN, pickup_signals
 from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
@@ -273,7 +273,9 @@ class Synth:
         jb = [nodes[c] for c in col_b]
         self._rest_qa, self._rest_qb = q0[ja].copy(), q0[jb].copy()
         self._rest_ra, self._rest_rb = r0[ja].copy(), r0[jb].copy()
-        self._linear = not cls.nonlinear  # a linearised model is read linearly
+        # a linearised model is read linearly; None: a nonlinear one without strain pickups
+        # (the kernel then compiles its kinematic branches only)
+        self._pk_linear = None if cls.nonlinear and STRAIN not in self._code else not cls.nonlinear
         self._prev = np.zeros(self.n_channels)
         self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
         self._pk = np.zeros((n_steps, self.n_channels))
@@ -503,7 +505,7 @@ class Synth:
         pickup_signals(
             self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
-            self._linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
+            self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
         if self._rigid is not None:
             self._remove_rigid(n, frames)
