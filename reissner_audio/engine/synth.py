@@ -542,8 +542,7 @@ class Synth:
         step0 = self._frames * self.oversample
         self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
         if self._tracking or (self._frames + frames) % REFRESH_FRAMES == 0:
-            d = self._scheme.diagnostics()
-            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)
+            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, *self._scheme.momenta())
 
     # ---------------------------------------------------------------- live events
     def strike(
@@ -649,8 +648,7 @@ class Synth:
         self._require_prepared()
         self._to_nonlinear()
         if self._rigid is not None:
-            d = self._scheme.diagnostics()
-            self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, d.angular_momentum, d.linear_momentum)
+            self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, *self._scheme.momenta())
 
     # ---------------------------------------------------------------------- state
     @_exclusive

@@ -132,6 +132,12 @@ class Scheme(ABC):
     def diagnostics(self) -> Diagnostics:
         """Energy and momenta of the current state."""
 
+    def momenta(self) -> tuple[np.ndarray, np.ndarray]:
+        """Spatial angular (N·m·s) and linear (N·s) momentum of the current state: those
+        of :meth:`diagnostics` (a scheme may skip the energy)."""
+        d = self.diagnostics()
+        return d.angular_momentum, d.linear_momentum
+
     @abstractmethod
     def get_state(self) -> dict[str, np.ndarray]:
         """Copies of the state arrays (restore with :meth:`set_state`)."""

@@ -308,16 +308,25 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._end_c, self._Ch, self._Ce0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
             self.loads.node, self._load_vec, self.loads.chan, signals,
-            self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
+            self.step_count, self.ham_node if self.ham_node.shape[0] else None, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out,
         )  # fmt: skip
 
     def diagnostics(self) -> Diagnostics:
+        self._diagnose(self.beam.strain_map_code)
+        return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
+
+    def momenta(self) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`diagnostics`' momenta, without the elastic energy (the kernel's
+        strain code not compiled: the Synth's rigid-body refresh needs only these)."""
+        self._diagnose(None)
+        return self._diag[1:4].copy(), self._diag[4:7].copy()
+
+    def _diagnose(self, strain_map) -> None:
         planar_diagnostics(
             self.qp, self.rp, self.xip, self.dt_s, self.beam.spacing_m, self._hw, self._J, self._end_c, self._C, self._eps0,
-            self.beam.strain_map_code, self._diag,
-        )
-        return Diagnostics(float(self._diag[0]), self._diag[1:4].copy(), self._diag[4:7].copy())
+            strain_map, self._diag,
+        )  # fmt: skip
 
     # --------------------------------------------------------------------- state
     def get_state(self) -> dict[str, np.ndarray]:
