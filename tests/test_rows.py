@@ -55,9 +55,10 @@ def test_linear_frequencies_equal_those_of_the_kernel_forces(chart, monkeypatch)
     beam = beam_of(chart, n=16)
     ours = LinearModel(beam).frequencies_hz
 
-    def kernel_forces(q, r, h, inv_hw, C, eps0, strain_map):
-        out = np.empty((q.shape[0], 6))
-        _discrete.element_forces(q, r, h, inv_hw, C, eps0, strain_map, out)
+    def kernel_forces(q, r, h, inv_hw, C, eps0, strain_map):  # q (…, N+1, 4): one call per configuration
+        out = np.empty((*q.shape[:-1], 6))
+        for i in np.ndindex(q.shape[:-2]):
+            _discrete.element_forces(q[i], r[i], h, inv_hw, C, eps0, strain_map, out[i])
         return out
 
     monkeypatch.setattr(linear, "element_forces", kernel_forces)

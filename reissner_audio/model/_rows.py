@@ -45,14 +45,19 @@ T = _twins(("cross_s", "qmul_s", "qconjmul_s", "qrot_s", "qrotT_s", "cay_s", "ca
             "dexpinvT_pair_s", "half_sum", "curvature_coupling", "bending_couplings"))  # fmt: skip
 
 
+def _components(x: np.ndarray) -> np.ndarray:
+    return np.moveaxis(x, -1, 0)
+
+
 def relative_rows(q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, ...]:
     """``_discrete.relative`` of every element: ``H_j⁻¹ H_{j+1}`` (quaternion with
-    ``w ≥ 0``, translation), 7 arrays of length N."""
-    a, b = q[:-1].T, q[1:].T
+    ``w ≥ 0``, translation), 7 arrays of shape ``(…, N)`` for ``q (…, N+1, 4)``,
+    ``r (…, N+1, 3)`` (leading axes: several configurations at once)."""
+    a, b = _components(q[..., :-1, :]), _components(q[..., 1:, :])
     rel = T.qconjmul_s(*a, *b)
     flip = rel[0] < 0.0
     rw, rx, ry, rz = (np.where(flip, -c, c) for c in rel)
-    p = T.qrotT_s(*a, *(r[1:] - r[:-1]).T)
+    p = T.qrotT_s(*a, *_components(r[..., 1:, :] - r[..., :-1, :]))
     return (rw, rx, ry, rz, *p)
 
 
@@ -81,11 +86,11 @@ def _charts(q, r, strain_map):
 
 
 def element_strains(q: np.ndarray, r: np.ndarray, strain_map: int) -> np.ndarray:
-    """``h ε_j`` of every element, ``(N, 6)``: ``_discrete.element_strain`` (the chart's
-    local coordinates of ``H_j⁻¹ H_{j+1}``, docs/theory.md §3 "Strain map")."""
+    """``h ε_j`` of every element, ``(…, N, 6)``: ``_discrete.element_strain`` (the
+    chart's local coordinates of ``H_j⁻¹ H_{j+1}``, docs/theory.md §3 "Strain map")."""
     c, e = _charts(q, r, strain_map)
     x = e if c is None else c if e is None else T.half_sum(c, e)
-    return np.stack(x, axis=1)
+    return np.stack(x, axis=-1)
 
 
 def compute_strains(q: np.ndarray, r: np.ndarray, strain_map: int, out: np.ndarray) -> None:
@@ -95,8 +100,9 @@ def compute_strains(q: np.ndarray, r: np.ndarray, strain_map: int, out: np.ndarr
 
 def element_forces(q, r, h, inv_hw, C, eps0, strain_map) -> np.ndarray:
     """``_discrete.element_forces``: the elastic right-hand side
-    ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every node, ``(N+1, 6)``, with
-    the ``"mean4"``/``"mean6"`` curvature coupling added to ``σ`` before the ``D`` maps."""
+    ``[D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1}]/(h w_j)`` of every node, ``(…, N+1, 6)`` for
+    ``q (…, N+1, 4)``, ``r (…, N+1, 3)``, with the ``"mean4"``/``"mean6"`` curvature
+    coupling added to ``σ`` before the ``D`` maps."""
     Ch, Ce0 = C / h, C * eps0
     c, e = _charts(q, r, strain_map)
     x = e if c is None else c if e is None else T.half_sum(c, e)
@@ -105,8 +111,8 @@ def element_forces(q, r, h, inv_hw, C, eps0, strain_map) -> np.ndarray:
         cpl = T.bending_couplings(strain_map, C, eps0, h)
         for k, cc, ll in ((1, cpl[0], cpl[1]), (2, cpl[2], cpl[3])):  # _discrete.couple_row, odd ghosts
             xk = x[k]
-            prev = np.concatenate(([-xk[0]], xk[:-1]))
-            nxt = np.concatenate((xk[1:], [-xk[-1]]))
+            prev = np.concatenate((-xk[..., :1], xk[..., :-1]), axis=-1)
+            nxt = np.concatenate((xk[..., 1:], -xk[..., -1:]), axis=-1)
             s[k] = s[k] + (cc * ((xk - prev) + (xk - nxt)) + ll * xk)
     f = g = None
     if c is not None:
@@ -114,8 +120,7 @@ def element_forces(q, r, h, inv_hw, C, eps0, strain_map) -> np.ndarray:
     if e is not None:
         fe, ge = T.dexpinvT_pair_s(*e, *s)
         f, g = (fe, ge) if c is None else (T.half_sum(f, fe), T.half_sum(g, ge))
-    n = q.shape[0]
-    out = np.zeros((n, 6))
-    out[1:] -= np.stack(g, axis=1) * inv_hw[1:, None]  # node j: (0 − g_{j−1}/hw_j) + f_j/hw_j, the kernel's order
-    out[:-1] += np.stack(f, axis=1) * inv_hw[:-1, None]
+    out = np.zeros((*q.shape[:-1], 6))
+    out[..., 1:, :] -= np.stack(g, axis=-1) * inv_hw[1:, None]  # node j: (0 − g_{j−1}/hw_j) + f_j/hw_j, the kernel's order
+    out[..., :-1, :] += np.stack(f, axis=-1) * inv_hw[:-1, None]
     return out

@@ -198,7 +198,8 @@ class LinearModel:
         with the ``"mean4"`` curvature coupling), so every third (fifth) node is
         perturbed at once (their rows do not overlap): 72 (120) force evaluations in
         all, O(N) work, each column the same floating-point numbers as when its node is
-        perturbed alone.
+        perturbed alone. The 24 evaluations of a colour are one NumPy evaluation (a
+        leading axis; elementwise, so each is what it would be alone).
         """
         b = self.beam
         q0, r0 = rest_configuration(b)
@@ -209,22 +210,23 @@ class LinearModel:
         C, eps0 = b.stiffness, b.stress_free_strain
         scale = np.array([1.0, 1.0, 1.0, h, h, h])  # angular (rad) and linear (m) steps
 
-        def forces(nodes, x):
-            q, r = q0.copy(), r0.copy()
-            t = T.cay_s(*x)  # (interpreted: the same operations, no compiled code to load)
-            q[nodes] = np.stack(T.qmul_s(*q0[nodes].T, *t[:4]), axis=1)
-            r[nodes] = r0[nodes] + np.stack(T.qrot_s(*q0[nodes].T, *t[4:]), axis=1)
+        def forces(nodes, x):  # x (m, 6): m perturbations of the nodes, their forces (m, N+1, 6)
+            q, r = np.repeat(q0[None], len(x), axis=0), np.repeat(r0[None], len(x), axis=0)
+            t = [c[:, None] for c in T.cay_s(*x.T)]  # (interpreted: the same operations, no compiled code)
+            q[:, nodes] = np.stack(T.qmul_s(*q0[nodes].T, *t[:4]), axis=-1)
+            r[:, nodes] = r0[nodes] + np.stack(T.qrot_s(*q0[nodes].T, *t[4:]), axis=-1)
             return element_forces(q, r, h, inv_hw, C, eps0, b.strain_map_code) * hw[:, None]
 
         reach = 2 if b.strain_map in ("mean4", "mean6") else 1  # nodes a node's forces reach, each side
         rows, cols, vals = [], [], []
         for color in range(2 * reach + 1):
             nodes = np.arange(color, n, 2 * reach + 1)
+            steps = np.diag(1e-4 * scale)
+            f = forces(nodes, np.concatenate([(d, -d, d / 2, -d / 2) for d in steps]))
             for k in range(6):
-                d = np.zeros(6)
-                d[k] = 1e-4 * scale[k]
-                c1 = (forces(nodes, d) - forces(nodes, -d)) / (2 * d[k])
-                c2 = (forces(nodes, d / 2) - forces(nodes, -d / 2)) / d[k]
+                dk = steps[k, k]
+                c1 = (f[4 * k] - f[4 * k + 1]) / (2 * dk)
+                c2 = (f[4 * k + 2] - f[4 * k + 3]) / dk
                 col = -((4 * c2 - c1) / 3)
                 for shift in range(-reach, reach + 1):  # the rows the perturbed nodes reach
                     at = nodes + shift
