@@ -458,9 +458,7 @@ def planar_advance(
     step0 : int
         Global index of the first step (hammer start times).
     ham_node, ham_w, ham_dir, ham_par, ham_state
-        Hammers (directions in the plane; ``ham_dir[:, 2]`` is ignored); ``ham_node =
-        None`` for none (numba prunes the hammer code: a scene without one does not
-        compile it).
+        Hammers (directions in the plane; ``ham_dir[:, 2]`` is ignored).
     rec_node : (k,)
     rec_out : (≥ n_steps, k, 13)
         Receives the 3D layout ``r (x, y, 0), q (w, 0, 0, z), ξ (0, 0, ω, v1, v2, 0)``.
@@ -473,6 +471,7 @@ def planar_advance(
     n_el = q.shape[1] - 1
     iJ2, irhoA = 1.0 / Jw2, 1.0 / rhoA
     n_loads = load_node.shape[0]
+    n_ham = ham_node.shape[0]
     ad = dt * drag
     h2 = h * h
     a = 0.5 * dt
@@ -501,28 +500,27 @@ def planar_advance(
             nd = load_node[i]
             for k in range(3):
                 node_force[k, nd] += s * load_vec[i, k]
-        if ham_node is not None:  # (pruned without hammers)
-            for i in range(ham_node.shape[0]):
-                ia, ib = ham_node[i, 0], ham_node[i, 1]
-                dx, dy = ham_dir[i, 0], ham_dir[i, 1]
-                surface = ham_w[i, 0] * (rx[ia] * dx + ry[ia] * dy) + ham_w[i, 1] * (rx[ib] * dx + ry[ib] * dy)
-                # an in-plane offset r = (0, y, 0): the arm Σ w R r (as _excitation_kernels.hammer_wrench)
-                oy = ham_par[i, H_OFF_Y]
-                c0, c1 = 0.0, 0.0
-                if oy != 0.0:
-                    a0, a1, _ = qrot_s(qw[ia], 0.0, 0.0, qz[ia], 0.0, oy, 0.0)
-                    b0, b1, _ = qrot_s(qw[ib], 0.0, 0.0, qz[ib], 0.0, oy, 0.0)
-                    c0, c1 = ham_w[i, 0] * a0 + ham_w[i, 1] * b0, ham_w[i, 0] * a1 + ham_w[i, 1] * b1
-                    surface += c0 * dx + c1 * dy
-                f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
-                if f != 0.0:
-                    for k in range(2):
-                        node_force[1 + k, ia] += f * ham_w[i, 0] * ham_dir[i, k]
-                        node_force[1 + k, ib] += f * ham_w[i, 1] * ham_dir[i, k]
-                    if oy != 0.0:  # the moment (R r) × F about e3
-                        m = c0 * (f * dy) - c1 * (f * dx)
-                        node_force[0, ia] += ham_w[i, 0] * m
-                        node_force[0, ib] += ham_w[i, 1] * m
+        for i in range(n_ham):
+            ia, ib = ham_node[i, 0], ham_node[i, 1]
+            dx, dy = ham_dir[i, 0], ham_dir[i, 1]
+            surface = ham_w[i, 0] * (rx[ia] * dx + ry[ia] * dy) + ham_w[i, 1] * (rx[ib] * dx + ry[ib] * dy)
+            # an in-plane offset r = (0, y, 0): the arm Σ w R r (as _excitation_kernels.hammer_wrench)
+            oy = ham_par[i, H_OFF_Y]
+            c0, c1 = 0.0, 0.0
+            if oy != 0.0:
+                a0, a1, _ = qrot_s(qw[ia], 0.0, 0.0, qz[ia], 0.0, oy, 0.0)
+                b0, b1, _ = qrot_s(qw[ib], 0.0, 0.0, qz[ib], 0.0, oy, 0.0)
+                c0, c1 = ham_w[i, 0] * a0 + ham_w[i, 1] * b0, ham_w[i, 0] * a1 + ham_w[i, 1] * b1
+                surface += c0 * dx + c1 * dy
+            f = hammer_force(ham_par, ham_state, i, step0 + step, surface, dt)
+            if f != 0.0:
+                for k in range(2):
+                    node_force[1 + k, ia] += f * ham_w[i, 0] * ham_dir[i, k]
+                    node_force[1 + k, ib] += f * ham_w[i, 1] * ham_dir[i, k]
+                if oy != 0.0:  # the moment (R r) × F about e3
+                    m = c0 * (f * dy) - c1 * (f * dx)
+                    node_force[0, ia] += ham_w[i, 0] * m
+                    node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n
         if chart is None:
             cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)

@@ -308,7 +308,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._end_c, self._Ch, self._Ce0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
             self.loads.node, self._load_vec, self.loads.chan, signals,
-            self.step_count, self.ham_node if self.ham_node.shape[0] else None, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
+            self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out,
         )  # fmt: skip
 
