@@ -40,7 +40,7 @@ import numpy as np
 
 from ..audio._filter_design import highpass_biquad
 from ..audio._filter_kernels import biquad_inplace
-from ..audio._pickup_kernels import pickup_signals
+from ..audio._pickup_kernels import STRAIN, pickup_signals
 from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
@@ -278,7 +278,9 @@ class Synth:
         jb = [nodes[c] for c in col_b]
         self._rest_qa, self._rest_qb = q0[ja].copy(), q0[jb].copy()
         self._rest_ra, self._rest_rb = r0[ja].copy(), r0[jb].copy()
-        self._linear = not cls.nonlinear  # a linearised model is read linearly
+        # a linearised model is read linearly; None: a nonlinear one without strain pickups
+        # (the kernel then compiles its kinematic branches only)
+        self._pk_linear = None if cls.nonlinear and STRAIN not in self._code else not cls.nonlinear
         self._prev = np.zeros(self.n_channels)
         self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
         self._pk = np.zeros((n_steps, self.n_channels))
@@ -508,7 +510,7 @@ class Synth:
         pickup_signals(
             self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
-            self._linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
+            self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
         if self._rigid is not None:
             self._remove_rigid(n, frames)
@@ -532,8 +534,7 @@ class Synth:
         step0 = self._frames * self.oversample
         self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
         if self._frames + frames == self._refresh_end:
-            d = self._scheme.diagnostics()
-            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, d.angular_momentum, d.linear_momentum)
+            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, *self._scheme.momenta())
 
     # ---------------------------------------------------------------- live events
     def strike(
@@ -639,8 +640,7 @@ class Synth:
         self._require_prepared()
         self._to_nonlinear()
         if self._rigid is not None:
-            d = self._scheme.diagnostics()
-            self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, d.angular_momentum, d.linear_momentum)
+            self._rigid.refresh(self._rigid_ref, self._frames * self.oversample, self.dt_s, *self._scheme.momenta())
 
     # ---------------------------------------------------------------------- state
     @_exclusive
