@@ -462,7 +462,7 @@ class Voice:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
         in the 3D layout); read only."""
         sch = self.synth._scheme
-        if not self.planar:
+        if sch.name != "lgvi-planar":  # (a planar run may have moved into 3D since)
             return sch.q, sch.r, sch.xi
         q, r, xi = self._now
         q[:, 0], q[:, 3] = sch.qp
