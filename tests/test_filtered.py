@@ -18,13 +18,10 @@ import scipy.sparse.csgraph
 
 import reference_solutions as ref
 import reissner_audio as ra
-from reissner_audio._numba import kernel
 from reissner_audio.engine.synth import Synth
 from reissner_audio.model.loads import LoadMap
-from reissner_audio.schemes._filtered_kernels import filter_solve
-from reissner_audio.schemes._lgvi_kernels import W_SIG
 from reissner_audio.schemes.filtered import (
-    MAX_FILTERED_X, FilteredLieGroupScheme, filter_gain, numerical_phase, signed_warp, strain_jacobian,
+    MAX_FILTERED_X, FilteredLieGroupScheme, _filter_stresses, filter_gain, numerical_phase, signed_warp, strain_jacobian,
 )  # fmt: skip
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.studies.analysis import fit_sinusoids
@@ -43,12 +40,6 @@ CURVED = ra.Beam(0.5, ra.Section.rectangle(0.012, 0.004), STEEL, elements=12,
 
 def cents(f, f_ref):
     return 1200.0 * np.log2(np.asarray(f) / np.asarray(f_ref))
-
-
-@kernel
-def _filter_once(work, ws, f_run, f_rows, f_lb, f_sep, f_x):
-    # unit stiffness, no ε0, no Kelvin–Voigt: the "strains" in rows ws are the stresses
-    filter_solve(work, ws, ws, (1.0,) * 6, (0.0,) * 6, 0.0, ws, f_run, f_rows, f_lb, f_sep, f_x)
 
 
 def test_registered_and_free_of_an_explicit_limit():
@@ -105,10 +96,10 @@ def test_filter_kernel_is_phi_of_Y(beam):
     c = 1.1 / 144
     sigma = np.random.default_rng(3).normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
     want = np.linalg.solve(np.eye(len(ch)) + Y / 12 + c * Y @ Y, sigma.ravel())
-    work = np.zeros((W_SIG + 6, beam.nodes))
-    work[W_SIG:, :-1] = sigma.T
-    _filter_once(work, W_SIG, *s._filter)
-    got = work[W_SIG:, :-1].T.ravel()
+    work = np.zeros((12, beam.nodes))
+    work[:6, :-1] = sigma.T  # unit stiffness, no ε0: the "strains" in rows 0–5 are the stresses
+    _filter_stresses(work, np.ones(6), np.zeros(6), *s._filter)
+    got = work[6:, :-1].T.ravel()
     assert np.abs(got - want).max() < 1e-12 * np.abs(want).max()
 
 
@@ -140,16 +131,17 @@ def test_filter_kernel_matches_a_plain_banded_solve(beam):
     twice in a row, after a solve that met a NaN (no state is left behind in its scratch)."""
     s = FilteredLieGroupScheme(beam, DT)
     rng = np.random.default_rng(7)
-    work = np.zeros((W_SIG + 6, beam.nodes))
-    work[W_SIG, 0] = np.nan
-    _filter_once(work, W_SIG, *s._filter)
+    one, zero = np.ones(6), np.zeros(6)  # unit stiffness, no ε0: rows 0–5 are the stresses
+    work = np.zeros((12, beam.nodes))
+    work[0, 0] = np.nan
+    _filter_stresses(work, one, zero, *s._filter)
     for _ in range(2):
         sigma = rng.normal(size=(beam.elements, 6)) * beam.stiffness * 1e-4
         want = _banded_reference(s._A, s._s, sigma.ravel()).reshape(beam.elements, 6)
-        work = rng.normal(size=(W_SIG + 6, beam.nodes))  # junk in the unused column
-        work[W_SIG:, :-1] = sigma.T
-        _filter_once(work, W_SIG, *s._filter)
-        got = work[W_SIG:, :-1].T
+        work = rng.normal(size=(12, beam.nodes))  # junk in the unused column and the output rows
+        work[:6, :-1] = sigma.T
+        _filter_stresses(work, one, zero, *s._filter)
+        got = work[6:, :-1].T
         assert np.all(np.abs(got - want) <= 1e-12 * np.abs(want).max(axis=0)), np.abs(got - want).max(axis=0) / np.abs(want).max(axis=0)
 
 

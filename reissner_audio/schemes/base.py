@@ -263,6 +263,8 @@ class Scheme(ABC):
             return
         if signals is None:
             signals = np.zeros((max(self.loads.n_channels, 1), n_steps))
+        else:  # a column slice would compile the kernel again for an 'A'-layout array
+            signals = np.ascontiguousarray(signals, dtype=np.float64)
         if rec_out is None:
             rec_out = np.zeros((n_steps, len(self.record_nodes), RECORD_WIDTH))
         step, node = self._advance(n_steps, signals, rec_out)

@@ -1,0 +1,116 @@
+"""Compile the kernels the test suite runs into numba's on-disk cache, in groups.
+
+``python3 tests/_warmup.py G`` runs the workloads of group ``G``: tiny runs through
+the package's public paths (so they compile the very signatures the tests use, and
+follow the kernels when those change). ``tests/conftest.py`` runs the groups in
+parallel processes before a whole-suite run. The groups are disjoint by kernel (two
+processes compiling one dispatcher would do the work twice and race on its cache
+index) and balanced by their cold CPU time, measured with
+``benchmarks/suite_compile_log.py``. A workload that fails is reported, the others
+still run, and the exit code is 1: the tests then compile what it missed.
+"""
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+
+import numpy as np
+
+
+SHORT = {"render.duration_s": 0.01}
+
+
+def _presets(three_d: bool) -> list[str]:
+    """The shipped presets whose render runs in 3D (or, False, on SE(2) or linear)."""
+    from reissner_audio.engine.planner import planar_equivalent
+    from reissner_audio.presets.loader import list_presets, load_preset
+
+    out = []
+    for name, _ in list_presets():
+        scene = load_preset(name)
+        flat = scene.render.model != "nonlinear" or planar_equivalent(scene) is not None
+        if flat != three_d:
+            out.append(name)
+    return out
+
+
+def render_3d_presets() -> None:
+    import reissner_audio as ra
+
+    for name in _presets(three_d=True):
+        ra.render(name, SHORT)
+
+
+def render_flat_presets() -> None:
+    import reissner_audio as ra
+
+    for name in _presets(three_d=False):
+        ra.render(name, SHORT)
+
+
+def render_3d_schemes() -> None:
+    import reissner_audio as ra
+
+    for scheme in ("lgvi", "lgvi-filtered"):
+        ra.render("steel-bar", {**SHORT, "render.scheme": scheme})
+
+
+def render_intrinsic_and_modal() -> None:
+    import reissner_audio as ra
+
+    ra.render("steel-bar", {**SHORT, "render.scheme": "intrinsic"})
+    for scheme in ("modal", "modal-leapfrog"):
+        ra.render("steel-bar", {**SHORT, "render.model": "linear", "render.scheme": scheme})
+
+
+def live_synth() -> None:
+    """A live Synth compiles the 3D scheme beside the planar one (``warm_3d``)."""
+    import reissner_audio as ra
+
+    synth = ra.Synth(ra.load_preset("steel-bar", {"beam.elements": 8}))
+    synth.prepare(48_000, 256)
+    synth.process(256)
+
+
+def instrument() -> None:
+    import reissner_audio as ra
+
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8})
+    inst.prepare(48_000, 256)
+    inst.note_on(72, 100)
+    for _ in range(8):
+        inst.process(256)
+    inst.close()
+
+
+#: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
+#: compilation (about half of the suite's; one function, it cannot be split), so group 0
+#: compiles it first and then what reaches it (3D presets, a live Synth's ``warm_3d``, the
+#: Instrument); group 1 everything else, and its shared kernels (pickups, decimator, linear
+#: model) are in the cache by the time group 0 asks for them.
+GROUPS: tuple[tuple, ...] = (
+    (render_3d_schemes, render_3d_presets, live_synth, instrument),
+    (render_flat_presets, render_intrinsic_and_modal),
+)
+
+
+def run(group: int) -> int:
+    c0, w0 = time.process_time(), time.perf_counter()
+    failed = []
+    for work in GROUPS[group]:
+        try:
+            work()
+        except Exception:  # reported; the tests compile what this one missed
+            failed.append(work.__name__)
+            traceback.print_exc()
+    names = ", ".join(w.__name__ for w in GROUPS[group])
+    print(f"group {group}: {time.process_time() - c0:.1f} CPU s, {time.perf_counter() - w0:.1f} s wall ({names})")
+    if failed:
+        print(f"group {group}: failed: {', '.join(failed)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(int(sys.argv[1])))
