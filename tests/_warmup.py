@@ -15,38 +15,20 @@ import sys
 import time
 import traceback
 
-import numpy as np
-
-
 SHORT = {"render.duration_s": 0.01}
 
 
-def _presets(three_d: bool) -> list[str]:
-    """The shipped presets whose render runs in 3D (or, False, on SE(2) or linear)."""
+def _flat_presets() -> list[str]:
+    """The shipped presets that can run on SE(2) or are linear."""
     from reissner_audio.engine.planner import planar_equivalent
     from reissner_audio.presets.loader import list_presets, load_preset
 
     out = []
     for name, _ in list_presets():
         scene = load_preset(name)
-        flat = scene.render.model != "nonlinear" or planar_equivalent(scene) is not None
-        if flat != three_d:
+        if scene.render.model != "nonlinear" or planar_equivalent(scene) is not None:
             out.append(name)
     return out
-
-
-def render_3d_presets() -> None:
-    import reissner_audio as ra
-
-    for name in _presets(three_d=True):
-        ra.render(name, SHORT)
-
-
-def render_flat_presets() -> None:
-    import reissner_audio as ra
-
-    for name in _presets(three_d=False):
-        ra.render(name, SHORT)
 
 
 def render_3d_schemes() -> None:
@@ -54,6 +36,25 @@ def render_3d_schemes() -> None:
 
     for scheme in ("lgvi", "lgvi-filtered"):
         ra.render("steel-bar", {**SHORT, "render.scheme": scheme})
+
+
+def render_presets_auto() -> None:
+    """Every preset as planned (3D, or ``lgvi-filtered`` after a 3D pilot run): after
+    :func:`render_3d_schemes`, when group 1 has cached the SE(2) and linear kernels."""
+    import reissner_audio as ra
+    from reissner_audio.presets.loader import list_presets
+
+    for name, _ in list_presets():
+        ra.render(name, SHORT)
+
+
+def render_flat_presets() -> None:
+    """At a given oversampling: the automatic one would weigh ``lgvi-filtered`` by a 3D
+    pilot run (engine/planner.py), which is group 0's kernel."""
+    import reissner_audio as ra
+
+    for name in _flat_presets():
+        ra.render(name, {**SHORT, "render.oversample": 32})
 
 
 def render_intrinsic_and_modal() -> None:
@@ -86,11 +87,11 @@ def instrument() -> None:
 
 #: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
 #: compilation (about half of the suite's; one function, it cannot be split), so group 0
-#: compiles it first and then what reaches it (3D presets, a live Synth's ``warm_3d``, the
-#: Instrument); group 1 everything else, and its shared kernels (pickups, decimator, linear
-#: model) are in the cache by the time group 0 asks for them.
+#: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
+#: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
+#: (SE(2) scheme, pickups, decimator, linear model) are cached by the time group 0 asks.
 GROUPS: tuple[tuple, ...] = (
-    (render_3d_schemes, render_3d_presets, live_synth, instrument),
+    (render_3d_schemes, render_presets_auto, live_synth, instrument),
     (render_flat_presets, render_intrinsic_and_modal),
 )
 

@@ -35,8 +35,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 #: processes of the warm-up and pytest-xdist workers of a whole-suite run
 PARALLEL = 2
-#: a warm-up group still running after this is stopped (the tests then compile lazily)
-WARMUP_TIMEOUT_S = 900
+#: a warm-up group still running after this (s, wall; ~3 min idle, 15 min at load 10) is
+#: stopped, and the tests then compile lazily
+WARMUP_TIMEOUT_S = 1800
 
 
 def _cores() -> int:
