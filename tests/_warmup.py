@@ -74,10 +74,10 @@ def live_synth() -> None:
     synth.process(256)
 
 
-def instrument() -> None:
+def instrument(overrides: dict | None = None) -> None:
     import reissner_audio as ra
 
-    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8})
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8, **(overrides or {})})
     inst.prepare(48_000, 256)
     inst.note_on(72, 100)
     for _ in range(8):
@@ -85,14 +85,19 @@ def instrument() -> None:
     inst.close()
 
 
+def instrument_linear() -> None:
+    """The voice kernels without the 3D scheme (the nonlinear Instrument reaches it)."""
+    instrument({"render.model": "linear"})
+
+
 #: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
 #: compilation (about half of the suite's; one function, it cannot be split), so group 0
 #: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
 #: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
-#: (SE(2) scheme, pickups, decimator, linear model) are cached by the time group 0 asks.
+#: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
 GROUPS: tuple[tuple, ...] = (
     (render_3d_schemes, render_presets_auto, live_synth, instrument),
-    (render_flat_presets, render_intrinsic_and_modal),
+    (render_flat_presets, render_intrinsic_and_modal, instrument_linear),
 )
 
 
