@@ -65,6 +65,18 @@ def render_intrinsic_and_modal() -> None:
         ra.render("steel-bar", {**SHORT, "render.model": "linear", "render.scheme": scheme})
 
 
+def filtered_without_stepping() -> None:
+    """The 3D scheme's other kernels (the pilot's potential ratio, the diagnostics), so
+    that group 0 has only ``lgvi_advance`` left to compile."""
+    import reissner_audio as ra
+    from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+
+    beam = ra.load_preset("steel-bar", {"beam.elements": 8}).beam
+    s = FilteredLieGroupScheme(beam, 1.0 / 48_000)
+    s.hidden_potential_ratio()
+    s.diagnostics()
+
+
 def live_synth() -> None:
     """A live Synth compiles the 3D scheme beside the planar one (``warm_3d``)."""
     import reissner_audio as ra
@@ -97,7 +109,7 @@ def instrument_linear() -> None:
 #: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
 GROUPS: tuple[tuple, ...] = (
     (render_3d_schemes, render_presets_auto, live_synth, instrument),
-    (render_flat_presets, render_intrinsic_and_modal, instrument_linear),
+    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear),
 )
 
 
