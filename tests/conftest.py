@@ -28,14 +28,14 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 # One BLAS thread per process (before NumPy loads; the warm-up and the xdist workers
-# inherit it): two workers each with a BLAS pool oversubscribe the cores, and a
-# least-squares fit (studies/analysis.py) then ran 10× slower under load.
+# inherit it): two workers each with a BLAS pool oversubscribe the cores; at load 10 the
+# least-squares fits of test_bench_study_options ran over 18 min with two spinning threads.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 #: processes of the warm-up and pytest-xdist workers of a whole-suite run
 PARALLEL = 2
-#: a warm-up group still running after this (s, wall; ~3 min idle, 15 min at load 10) is
+#: a warm-up group still running after this (s, wall; est. ~3.5 min idle, over 15 at load 10) is
 #: stopped, and the tests then compile lazily
 WARMUP_TIMEOUT_S = 1800
 
