@@ -1,0 +1,134 @@
+"""Compile the kernels the test suite runs into numba's on-disk cache, in groups.
+
+``python3 tests/_warmup.py G`` runs the workloads of group ``G``: tiny runs through
+the package's public paths (so they compile the very signatures the tests use, and
+follow the kernels when those change). ``tests/conftest.py`` runs the groups in
+parallel processes before a whole-suite run. The groups are disjoint by kernel (two
+processes compiling one dispatcher would do the work twice and race on its cache
+index) and balanced by their cold CPU time, measured with
+``benchmarks/suite_compile_log.py``. A workload that fails is reported, the others
+still run, and the exit code is 1: the tests then compile what it missed.
+"""
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+
+SHORT = {"render.duration_s": 0.01}
+
+
+def _flat_presets() -> list[str]:
+    """The shipped presets that can run on SE(2) or are linear."""
+    from reissner_audio.engine.planner import planar_equivalent
+    from reissner_audio.presets.loader import list_presets, load_preset
+
+    out = []
+    for name, _ in list_presets():
+        scene = load_preset(name)
+        if scene.render.model != "nonlinear" or planar_equivalent(scene) is not None:
+            out.append(name)
+    return out
+
+
+def render_3d_schemes() -> None:
+    import reissner_audio as ra
+
+    for scheme in ("lgvi", "lgvi-filtered"):
+        ra.render("steel-bar", {**SHORT, "render.scheme": scheme})
+
+
+def render_presets_auto() -> None:
+    """Every preset as planned (3D, or ``lgvi-filtered`` after a 3D pilot run): after
+    :func:`render_3d_schemes`, when group 1 has cached the SE(2) and linear kernels."""
+    import reissner_audio as ra
+    from reissner_audio.presets.loader import list_presets
+
+    for name, _ in list_presets():
+        ra.render(name, SHORT)
+
+
+def render_flat_presets() -> None:
+    """At a given oversampling: the automatic one would weigh ``lgvi-filtered`` by a 3D
+    pilot run (engine/planner.py), which is group 0's kernel."""
+    import reissner_audio as ra
+
+    for name in _flat_presets():
+        ra.render(name, {**SHORT, "render.oversample": 32})
+
+
+def render_intrinsic_and_modal() -> None:
+    import reissner_audio as ra
+
+    ra.render("steel-bar", {**SHORT, "render.scheme": "intrinsic"})
+    for scheme in ("modal", "modal-leapfrog"):
+        ra.render("steel-bar", {**SHORT, "render.model": "linear", "render.scheme": scheme})
+
+
+def filtered_without_stepping() -> None:
+    """The 3D scheme's other kernels (the pilot's potential ratio, the diagnostics), so
+    that group 0 has only ``lgvi_advance`` left to compile."""
+    import reissner_audio as ra
+    from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+
+    beam = ra.load_preset("steel-bar", {"beam.elements": 8}).beam
+    s = FilteredLieGroupScheme(beam, 1.0 / 48_000)
+    s.hidden_potential_ratio()
+    s.diagnostics()
+
+
+def live_synth() -> None:
+    """A live Synth compiles the 3D scheme beside the planar one (``warm_3d``)."""
+    import reissner_audio as ra
+
+    synth = ra.Synth(ra.load_preset("steel-bar", {"beam.elements": 8}))
+    synth.prepare(48_000, 256)
+    synth.process(256)
+
+
+def instrument(overrides: dict | None = None) -> None:
+    import reissner_audio as ra
+
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 8, **(overrides or {})})
+    inst.prepare(48_000, 256)
+    inst.note_on(72, 100)
+    for _ in range(8):
+        inst.process(256)
+    inst.close()
+
+
+def instrument_linear() -> None:
+    """The voice kernels without the 3D scheme (the nonlinear Instrument reaches it)."""
+    instrument({"render.model": "linear"})
+
+
+#: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
+#: compilation (about half of the suite's; one function, it cannot be split), so group 0
+#: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
+#: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
+#: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
+GROUPS: tuple[tuple, ...] = (
+    (render_3d_schemes, render_presets_auto, live_synth, instrument),
+    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear),
+)
+
+
+def run(group: int) -> int:
+    c0, w0 = time.process_time(), time.perf_counter()
+    failed = []
+    for work in GROUPS[group]:
+        try:
+            work()
+        except Exception:  # reported; the tests compile what this one missed
+            failed.append(work.__name__)
+            traceback.print_exc()
+    names = ", ".join(w.__name__ for w in GROUPS[group])
+    print(f"group {group}: {time.process_time() - c0:.1f} CPU s, {time.perf_counter() - w0:.1f} s wall ({names})")
+    if failed:
+        print(f"group {group}: failed: {', '.join(failed)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(int(sys.argv[1])))
