@@ -532,6 +532,7 @@ def plan(
     candidates = ["modal"] if linear_ok and allow_linear else []
     candidates += [s for s in ("lgvi-planar", "lgvi", "lgvi-filtered", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
     candidates = [s for s in candidates if schemes is None or s in schemes]
+    candidates = [s for s in candidates if scene.beam.strain_map in SCHEMES[s].strain_maps]  # a scheme steps its charts only
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None

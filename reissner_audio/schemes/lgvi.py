@@ -163,7 +163,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
     def _call_loads(self, n_steps: int, signals: np.ndarray):
         """The load map of this call: none when no hammer is coupled and the load signals
         of these steps are all zero (the same steps, without the load sweeps)."""
-        if self.loads.node.size and not self.ham_node.shape[0] and not signals[:, :n_steps].any():
+        if self.loads.node.size and not self.ham_node.shape[0] and not np.count_nonzero(signals[:, :n_steps]):  # (no buffer: `any` has one)
             return _NO_LOADS
         return self.loads
 

@@ -118,6 +118,11 @@ def check_allocation(ctx: Context) -> CheckResult:
         tracemalloc.start()
     nets, peaks = {}, {}
     try:
+        # once tracing starts, numba's call path grows a bounded store of its own (~400 B a
+        # kernel call, saturating near 400 kB after ~1000 calls; any cached kernel of 20
+        # arguments shows it): fill it first, with the cheapest call
+        for _ in range(1000):
+            calls["process(7)"]()
         for label, f in calls.items():
             f()
             cur0 = tracemalloc.get_traced_memory()[0]
