@@ -13,7 +13,7 @@ import pytest
 
 import reference_solutions as ref
 import reissner_audio as ra
-from reissner_audio.engine.planner import filtered_oversample, nonlinear_scheme, plan
+from reissner_audio.engine.planner import filtered_oversample, nonlinear_choice, nonlinear_scheme, plan
 from reissner_audio.engine.rigid import excitation_load_map
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from reissner_audio.studies.analysis import fit_sinusoids
@@ -106,10 +106,28 @@ def test_render_filter_beta_is_checked_and_reaches_the_scheme():
 
 def test_the_nonlinear_default_keeps_a_planar_bar_on_the_planar_scheme():
     """The shipped steel bar moves in a plane: lgvi-planar, whose sharp step offsets the
-    coarse mesh's flat partials, stays within the tolerance where lgvi-filtered (flat
-    too) would not, so it keeps the planar scheme."""
+    coarse mesh's flat partials, keeps the planar scheme (β is not searched for a planar
+    scene); the same mesh forced into 3D takes lgvi-filtered with a sharper filter."""
     assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar"
-    assert nonlinear_scheme(forced_3d_steel_bar())[0] == "lgvi"  # the same mesh in 3D: lgvi fits, filtered not
+    assert nonlinear_scheme(ra.load_preset("steel-bar"))[0] == "lgvi-planar"
+    name, k, beta = nonlinear_choice(forced_3d_steel_bar())
+    assert name == "lgvi-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
+
+
+def test_the_nonlinear_default_of_the_forced_3d_bar_is_in_tune_on_its_own_mesh():
+    """``render.model = "nonlinear"`` with no scheme on the forced-3D bar's own 32 elements:
+    lgvi-filtered at one step per sample with the β planned on that mesh, its partials
+    below 5 kHz within 1 cent of exact free–free Timoshenko (the shipped 1/12: 1.15 cents
+    flat there, docs/theory.md §15.7)."""
+    scene = quiet(forced_3d_steel_bar(duration_s=0.12), 1.0)
+    assert scene.render.model == "nonlinear" and scene.render.scheme is None and scene.beam.elements == 32
+    res = ra.render(scene)
+    assert res.scheme == "lgvi-filtered"
+    exact = exact_partials(scene.beam, "free-free")
+    f = measured(res, scene, exact, 5000.0, channel=1)
+    assert len(f) == 7
+    err = cents(f, exact[:7])
+    assert np.abs(err).max() < 1.0, np.round(err, 2)
 
 
 def _direct(scene, oversample, duration_s):

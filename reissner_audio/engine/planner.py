@@ -623,6 +623,12 @@ DEFAULT_CHOICE_MAX_ELEMENTS = 128
 
 
 def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tuple[str, int]:
+    """``(scheme, K)`` of :func:`nonlinear_choice` (without the filter's β)."""
+    choice = nonlinear_choice(scene, schemes)
+    return None if choice is None else choice[:2]
+
+
+def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tuple[str, int, float | None]:
     """``(scheme, K)`` that a nonlinear scene without a chosen scheme renders with: on its
     own mesh, the cheapest (:data:`NODE_STEP_COST` × nodes × K) of ``"lgvi-planar"``
     (planar scenes, at the 3D step it may move into), ``"lgvi"`` and ``"lgvi-filtered"``
@@ -631,7 +637,8 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     ``"lgvi-planar"`` or ``"lgvi"`` as before, and so with a given ``render.oversample``
     (a K is the explicit schemes': a study that doubles it keeps its scheme).
     ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all).
-    ``"lgvi-filtered"`` is weighed with ``render.filter_beta`` (``"auto"``: the shipped 1/12)."""
+    ``"lgvi-filtered"`` is weighed with ``render.filter_beta``; ``"auto"`` on a scene that is not
+    planar: the β of :func:`best_filter_beta` on this mesh (§15.7), returned third (else None)."""
     fs = scene.render.sample_rate_hz
     band = min(5000.0, 0.45 * fs)
     moved, rotation, _ = _in_plane(scene)
@@ -649,6 +656,7 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
         schemes = tuple(n for n in (schemes or NONLINEAR_DEFAULTS) if n != "lgvi-filtered")
     best, status_quo = None, None
     beta = scene.render.filter_beta_value  # the scene's (or its plan's) filter; "auto": 1/12
+    search_beta = scene.render.filter_beta == "auto" and moved is None
     for name in NONLINEAR_DEFAULTS:
         if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
             continue
@@ -658,20 +666,27 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
             ks = range(1, FILTERED_MAX_ACCURACY_K + 1)
         else:
             ks = [k_lgvi]
+        b = None
         for k in ks:
-            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, beta)
+            if name == "lgvi-filtered":
+                b = best_filter_beta(2 * math.pi * f_band / (k * fs), space)[0] if search_beta else beta
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, b)
             if errors["total"] <= budget:
                 break
         status_quo = status_quo or (name, k)
         if errors["total"] > budget or (best is not None and cost >= best[0]):
             continue
         if name == "lgvi-filtered":
-            k = filtered_oversample(scene, k, fs, beta)
-            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, beta)
+            k_pitch, k = k, filtered_oversample(scene, k, fs, b)
+            if k != k_pitch and search_beta:  # the pilot's substeps: β again at that step
+                b = best_filter_beta(2 * math.pi * f_band / (k * fs), space)[0]
+            cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, b)
             if errors["total"] > budget or (best is not None and cost >= best[0]):
                 continue
-        best = (cost, name, k)
-    return (best[1], best[2]) if best is not None else status_quo
+        best = (cost, name, k, b if name == "lgvi-filtered" and search_beta else None)
+    if best is not None:
+        return best[1:]
+    return None if status_quo is None else (*status_quo, None)
 
 
 def _min_oversample(cls, beam, fs: float) -> int:

@@ -88,8 +88,9 @@ class RenderSettings:
         The linear coefficient β of ``"lgvi-filtered"``'s filter ``φ = 1/(1 + βy + cy²)``,
         0.05 … 0.2, wherever that scheme runs (docs/theory.md §15.7): below 1/12 the
         step is sharp and offsets a coarse mesh's flat partials. ``"auto"``: the one
-        :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``,
-        else the shipped 1/12.
+        :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``, and
+        the nonlinear default (no ``scheme``, not planar) on the scene's mesh; else the
+        shipped 1/12.
     """
 
     sample_rate_hz: float = 48_000.0

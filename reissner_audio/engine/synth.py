@@ -209,17 +209,18 @@ class Synth:
         else:
             from .planner import planar_frame
 
-            from .planner import nonlinear_scheme
+            from .planner import nonlinear_choice
 
             free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
-            pick = nonlinear_scheme(self.scene, self.nonlinear_defaults) if free else None
+            pick = nonlinear_choice(self.scene, self.nonlinear_defaults) if free else None
             frame = planar_frame(self.scene) if pick is not None and pick[0] == "lgvi-planar" else None
             if frame is not None:  # planar until a live event leaves the plane
                 planar, self._rotation = frame
                 as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
                 self.scene = planar
             elif pick is not None and pick[0] == "lgvi-filtered":  # cheaper, within the tolerance
-                render = dataclasses.replace(self.scene.render, scheme=pick[0], oversample=pick[1])
+                beta = self.scene.render.filter_beta if pick[2] is None else pick[2]  # β planned on this mesh (§15.7)
+                render = dataclasses.replace(self.scene.render, scheme=pick[0], oversample=pick[1], filter_beta=beta)
                 self.scene = dataclasses.replace(self.scene, render=render)
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
