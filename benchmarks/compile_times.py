@@ -41,10 +41,13 @@ class CompileTimes(event.Listener):
         if self.stack:
             self.stack[-1][1] += dt
         f = ev.data["dispatcher"].py_func
-        name = f"{f.__module__}.{f.__qualname__}"
-        self.incl[name] += dt
-        self.self_s[name] += dt - inner
-        self.sigs[name].append(str(ev.data["args"]))
+        self.record(f"{f.__module__}.{f.__qualname__}", str(ev.data["args"]), dt - inner, dt)
+
+    def record(self, name: str, signature: str, self_cpu_s: float, incl_cpu_s: float) -> None:
+        """One compilation (a subclass may keep it otherwise)."""
+        self.incl[name] += incl_cpu_s
+        self.self_s[name] += self_cpu_s
+        self.sigs[name].append(signature)
 
 
 def main() -> int:

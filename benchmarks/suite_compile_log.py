@@ -19,29 +19,24 @@ import os
 import time
 from pathlib import Path
 
+from compile_times import CompileTimes
 from numba.core import event
 
 HERE = Path(__file__).resolve().parent
 
 
-class _Log(event.Listener):
+class _Log(CompileTimes):
+    """:class:`compile_times.CompileTimes`' timing, each compilation kept with its test."""
+
     def __init__(self) -> None:
-        self.stack: list[list[float]] = []
+        super().__init__()
         self.rows: list[dict] = []
         self.test = "<collection>"
 
-    def on_start(self, ev) -> None:
-        self.stack.append([time.process_time(), 0.0])
-
-    def on_end(self, ev) -> None:
-        t0, inner = self.stack.pop()
-        dt = time.process_time() - t0
-        if self.stack:
-            self.stack[-1][1] += dt
-        f = ev.data["dispatcher"].py_func
+    def record(self, name: str, signature: str, self_cpu_s: float, incl_cpu_s: float) -> None:
         self.rows.append({
-            "dispatcher": f"{f.__module__}.{f.__qualname__}", "signature": str(ev.data["args"]),
-            "self_cpu_s": dt - inner, "incl_cpu_s": dt, "nested": bool(self.stack), "test": self.test,
+            "dispatcher": name, "signature": signature, "self_cpu_s": self_cpu_s, "incl_cpu_s": incl_cpu_s,
+            "nested": bool(self.stack), "test": self.test,
         })  # fmt: skip
 
 
