@@ -1,5 +1,6 @@
 """What the throughput benchmarks share: calibrating and timing ``advance``, the machine
 record and the JSON file (``benchmarks/results/``, git-ignored)."""
+import argparse
 import datetime
 import json
 import os
@@ -63,3 +64,13 @@ def write_result(result: dict, out: str | Path, script: str, argv) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"RTF = simulated s per wall s; wrote {out}")
+
+
+def timing_args(doc: str, out_name: str, argv, repeats: int = 5) -> tuple[argparse.Namespace, int, float]:
+    """The throughput benchmarks' command line (``--quick``, ``--out``): ``(args, repeats,
+    target_s)``, 2 repeats of 0.05 s with ``--quick``, else ``repeats`` of 0.3 s."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
+    ap.add_argument("--out", default=str(RESULTS / out_name))
+    args = ap.parse_args(argv)
+    return (args, 2, 0.05) if args.quick else (args, repeats, 0.3)

@@ -22,10 +22,9 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse
 
 import numpy as np
-from _common import RESULTS, calibrate, time_calls, write_result
+from _common import calibrate, time_calls, timing_args, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.intrinsic import IntrinsicScheme
@@ -54,11 +53,7 @@ def time_scheme(s, dt, repeats, target_s):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(RESULTS / "intrinsic.json"))
-    args = ap.parse_args(argv)
-    repeats, target = (2, 0.05) if args.quick else (5, 0.3)
+    args, repeats, target = timing_args(__doc__, "intrinsic.json", argv)
     cases = []
     hdr = f"{'N':>4} {'scheme':>10} {'map':>7} {'iters':>5} {'dt [us]':>8} {'steps/s best':>13} {'median':>9} {'RTF best':>9} {'median':>7}"
     print(f"single thread, best/median of {repeats}\n{hdr}\n{'-' * len(hdr)}")

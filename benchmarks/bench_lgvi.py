@@ -22,10 +22,9 @@ import os
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads steal a core on a 2-core machine
 
-import argparse
 
 import numpy as np
-from _common import RESULTS, calibrate, time_calls, write_result
+from _common import calibrate, time_calls, timing_args, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.lgvi import LieGroupScheme
@@ -57,11 +56,7 @@ def bench_case(n_el, n_iter, repeats, target_s):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(RESULTS / "lgvi.json"))
-    args = ap.parse_args(argv)
-    repeats, target = (2, 0.05) if args.quick else (7, 0.3)
+    args, repeats, target = timing_args(__doc__, "lgvi.json", argv, repeats=7)
     cases = []
     hdr = (f"{'N':>4} {'iter':>4} {'dt [us]':>8} {'w*dt':>6} {'k':>8} "
            f"{'Mnode-st/s best':>15} {'median':>8} {'RTF best':>9} {'median':>8}")

@@ -21,12 +21,11 @@ import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
 
-import argparse
 import statistics
 import time
 
 import numpy as np
-from _common import RESULTS, calibrate, write_result
+from _common import calibrate, timing_args, write_result
 
 import reissner_audio as ra
 from reissner_audio.schemes.lgvi import LieGroupScheme
@@ -60,11 +59,7 @@ def limits(beam):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(RESULTS / "planar.json"))
-    args = ap.parse_args(argv)
-    repeats, target = (2, 0.05) if args.quick else (5, 0.3)
+    args, repeats, target = timing_args(__doc__, "planar.json", argv)
     beam = reference_bar()
     schemes = {"lgvi": make(LieGroupScheme, beam), "lgvi-planar": make(PlanarLieGroupScheme, beam)}
     ks = {name: calibrate(s.advance, target) for name, s in schemes.items()}

@@ -19,14 +19,13 @@ import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported (via reissner_audio)
 
-import argparse
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from _common import RESULTS, calibrate, write_result
+from _common import calibrate, timing_args, write_result
 
 from reissner_audio.presets.loader import load_preset
 from reissner_audio.schemes.lgvi import LieGroupScheme
@@ -49,11 +48,7 @@ def make(cls, scene):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 repeats, short timings (smoke test)")
-    ap.add_argument("--out", default=str(RESULTS / "strings.json"))
-    args = ap.parse_args(argv)
-    repeats, target = (2, 0.05) if args.quick else (5, 0.3)
+    args, repeats, target = timing_args(__doc__, "strings.json", argv)
     result = {"configs": {}}
     for cls in (PlanarLieGroupScheme, LieGroupScheme):
         runs = {}
