@@ -1,0 +1,123 @@
+"""Where ``lgvi-filtered`` needs its substeps on ``whirling-rod``: during the strikes, or
+after them too (docs/theory.md §15.8)? One run of each, printed, and written to
+``benchmarks/results/filtered_switch.json``:
+
+* K = 1 and K = 2 throughout (the shipped pilot's choice);
+* K = 2 from the first strike until ``margin`` after the last one ends, then K = 1
+  (the variational step change of ``schemes.substeps.change_step``), margins 0, 2, 5 ms;
+* K = 1 with the strikes five times longer (the same impulses, their load smoother):
+  is it the load's projection on the stiff modes?
+
+each with the preset's losses and lossless, over ``--duration`` (default the preset's
+2.5 s): the hidden ratio ``V/V_Δt`` (max after the switch, and at the end), the largest
+shear strain, the energy (peak after the strikes, at the end; lossless: its band after
+the strikes), and where a run blows up.
+
+Run from the repository root (about two minutes)::
+
+    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5]
+"""
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
+from _common import RESULTS, write_result  # noqa: E402
+
+import reissner_audio as ra  # noqa: E402
+from reissner_audio.engine.rigid import excitation_load_map  # noqa: E402
+from reissner_audio.model._discrete import compute_strains  # noqa: E402
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme  # noqa: E402
+from reissner_audio.schemes.substeps import change_step  # noqa: E402
+
+READ_S = 5e-3  # a reading every 5 ms
+
+
+def run(scene, k_high, k_low, switch_s, duration_s, fs=48000.0):
+    """The scene's loads at ``k_high`` until ``switch_s`` (None: all the way), then at ``k_low``."""
+    beam = scene.beam
+    schemes = {k: FilteredLieGroupScheme(beam, 1.0 / (k * fs), check_stability=False) for k in {k_high, k_low}}
+    lm = excitation_load_map(beam, scene.loads)
+    for s in schemes.values():
+        s.set_loads(lm)
+    s = schemes[k_high]
+    k = k_high
+    frames_read = int(round(READ_S * fs))
+    n_read = int(round(duration_s / READ_S))
+    out = {"k_high": k_high, "k_low": k_low, "switch_s": switch_s, "blew_up_s": None, "ratio": [], "shear": [],
+           "energy": [], "t": []}
+    e = np.zeros((beam.elements, 6))
+    frame = 0
+    for c in range(n_read):
+        while frame < (c + 1) * frames_read:
+            if switch_s is not None and k == k_high and frame >= int(round(switch_s * fs)):
+                change_step(s, schemes[k_low])
+                s, k = schemes[k_low], k_low
+            stop = (c + 1) * frames_read
+            if switch_s is not None and k == k_high:
+                stop = min(stop, max(int(round(switch_s * fs)), frame + 1))
+            n = (stop - frame) * k
+            sig = np.zeros((max(len(scene.loads), 1), n))
+            for i, load in enumerate(scene.loads):
+                load.fill(frame * k, s.dt_s, sig[i])  # (on the frame clock: the step changes)
+            try:
+                s.advance(n, sig)
+            except ra.InstabilityError as exc:
+                out["blew_up_s"] = exc.time_s
+                return out
+            frame = stop
+        compute_strains(s.q, s.r, beam.strain_map_code, e)
+        out["t"].append(frame / fs)
+        out["ratio"].append(s.hidden_potential_ratio())
+        out["shear"].append(float(np.abs(e[:, 4:] / beam.spacing_m).max()))
+        out["energy"].append(s.diagnostics().energy_j)
+    return out
+
+
+def summary(label, r, strikes_end_s):
+    t = np.array(r["t"])
+    after = t > strikes_end_s + 0.01
+    line = f"{label:44s}"
+    if r["blew_up_s"] is not None:
+        return line + f" BLEW UP at {r['blew_up_s']:.4f} s", {"blew_up_s": r["blew_up_s"]}
+    ratio, shear, energy = (np.array(r[key]) for key in ("ratio", "shear", "energy"))
+    fig = {"ratio_max_after": float(ratio[after].max()), "ratio_end": float(ratio[-1]),
+           "shear_max": float(shear.max()), "shear_end": float(shear[-1]),
+           "energy_after_strikes_j": float(energy[after][0]), "energy_end_j": float(energy[-1]),
+           "energy_band_after": float((energy[after].max() - energy[after].min()) / energy[after].mean())}
+    return (line + f" V/Vdt max {fig['ratio_max_after']:.5f} end {fig['ratio_end']:.5f}  shear max {fig['shear_max']:.2e}"
+            f" end {fig['shear_end']:.2e}  E {fig['energy_after_strikes_j']:.4g} -> {fig['energy_end_j']:.4g} J"
+            f" (band {100 * fig['energy_band_after']:.2f} %)"), fig
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=2.5)
+    args = ap.parse_args()
+    results = {}
+    for lossy in (True, False):
+        scene = ra.load_preset("whirling-rod")
+        if not lossy:
+            scene = dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None))
+        end = max(e.end_s for e in scene.excitations)
+        tag = "losses" if lossy else "lossless"
+        cases = [("K=1", 1, 1, None), ("K=2", 2, 2, None)]
+        cases += [(f"K=2 until strikes end + {m * 1e3:g} ms, then K=1", 2, 1, end + m) for m in (0.0, 2e-3, 5e-3)]
+        for label, kh, kl, sw in cases:
+            r = run(scene, kh, kl, sw, args.duration)
+            text, fig = summary(f"{tag}: {label}", r, end)
+            print(text, flush=True)
+            results[f"{tag}: {label}"] = fig
+        slow = dataclasses.replace(scene, excitations=tuple(dataclasses.replace(e, duration_s=5 * e.duration_s) for e in scene.excitations))
+        r = run(slow, 1, 1, None, min(args.duration, 0.2))
+        text, fig = summary(f"{tag}: K=1, strikes 5x longer (0.2 s)", r, max(e.end_s for e in slow.excitations))
+        print(text, flush=True)
+        results[f"{tag}: K=1 strikes 5x longer"] = fig
+    write_result({"duration_s": args.duration, "cases": results}, RESULTS / "filtered_switch.json", "filtered_switch.py", None)
+
+
+if __name__ == "__main__":
+    main()

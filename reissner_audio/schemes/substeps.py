@@ -1,0 +1,98 @@
+"""A change of the step of ``"lgvi-filtered"`` that is itself variational (docs/theory.md §15.8).
+
+The Lagrangian of a step of length ``Δt`` is ``L_d = Δt [T(ξ) − ½ V_Δt(Hⁿ) − ½ V_Δt(Hⁿ⁺¹)]``
+(the filtered potential of §15.1 at that step). Stationarity at the node ``Hⁿ`` between
+a step ``Δt_a`` and a step ``Δt_b`` gives the discrete Euler–Poincaré equation with the
+two discrete Legendre transforms equal (§3.5):
+
+    D(Δt_b ξⁿ)ᵀ𝕁ξⁿ = D(−Δt_a ξⁿ⁻¹)ᵀ𝕁ξⁿ⁻¹ + (Δt_a F_a + Δt_b F_b)/(2 h w),
+
+``F`` the node forces of each step's filtered stresses at ``Hⁿ``. For ``Δt_a = Δt_b`` it is
+the step of §3.6. :func:`change_step` hands the state over: it finds the velocity ``ξ'``
+of the new step with ``D(−Δt_b ξ')ᵀ𝕁ξ' = D(−Δt_a ξ)ᵀ𝕁ξ + (Δt_a F_a − Δt_b F_b)/(2 h w)``,
+so that the new scheme's own next step (which adds ``Δt_b F_b/(h w)``) is the step above.
+Every term is SE(3)-equivariant and the forces internal (they telescope for any
+per-element stress, §15.3), so the spatial momentum is unchanged by the hand-over
+(the new scheme's diagnostics read the same momentum to round-off). The Kelvin–Voigt
+rate is kept (the previous strain moved so that ``(εⁿ − εⁿ⁻¹)/Δt`` is the same); the
+loads must be off at the switch (the schedule puts it where none acts).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ParameterError
+from ..model._discrete import EXP, compute_strains
+from ..model.lie import dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s
+from ._lgvi_kernels import offset_momentum_s, solve_node, solve_offset_node
+from .filtered import FilteredLieGroupScheme
+
+#: Iterations of the hand-over's node solves (they stop at round-off, §3.6).
+_N_ITER = 20
+
+
+def node_forces(scheme: FilteredLieGroupScheme, strain_prev: np.ndarray) -> np.ndarray:
+    """``(N+1, 6)``: the node forces ``D(hε_j)ᵀσ̃_j − D(−hε_{j−1})ᵀσ̃_{j−1}`` (body frame,
+    the kernel's ``rhs h w``) of the scheme's filtered stresses at its configuration,
+    with the Kelvin–Voigt rate from ``strain_prev`` (``h εⁿ⁻¹``) at its own step."""
+    b = scheme.beam
+    he = np.zeros((b.elements, 6))
+    compute_strains(scheme.q, scheme.r, b.strain_map_code, he)
+    kv = scheme._kv_over_dt
+    sigma = (b.stiffness / b.spacing_m)[None, :] * ((1.0 + kv) * he - kv * strain_prev) - (b.stiffness * b.stress_free_strain)[None, :]
+    s = scheme._s
+    filtered = (s * scipy.linalg.solve(scheme._A, sigma.ravel() / s, assume_a="pos")).reshape(-1, 6)
+    pair = dexpinvT_pair_s if b.strain_map_code == EXP else dcayinvT_pair_s
+    out = np.zeros((b.nodes, 6))
+    for j in range(b.elements):
+        f, g = pair(*he[j], *filtered[j])
+        out[j] += f
+        out[j + 1] -= g
+    return out
+
+
+def change_step(src: FilteredLieGroupScheme, dst: FilteredLieGroupScheme) -> None:
+    """Hand the state of ``src`` (step ``Δt_a``) to ``dst`` (step ``Δt_b``, the same beam)
+    by the variational step change of the module doc; ``src`` is left as it was.
+
+    Raises ``ParameterError`` for two schemes of different beams."""
+    if dst.beam is not src.beam:
+        raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (the same object)")
+    b = src.beam
+    ta, tb = src.dt_s, dst.dt_s
+    he = np.zeros((b.elements, 6))
+    compute_strains(src.q, src.r, b.strain_map_code, he)
+    # the Kelvin–Voigt rate (εⁿ − εⁿ⁻¹)/Δt kept across the change
+    prev_b = he - (tb / ta) * (he - src.strain_prev)
+    dst.q[:] = src.q
+    dst.r[:] = src.r
+    dst.strain_prev[:] = prev_b
+    dst.ham_state[:] = src.ham_state
+    dst.step_count = int(round(src.step_count * ta / tb))  # the same time (a switch on a frame boundary)
+    dst._failed = None
+    fa = node_forces(src, src.strain_prev)
+    fb = node_forces(dst, prev_b)
+    J = b.node_inertia
+    inv_hw = 1.0 / (b.spacing_m * b.node_weights)
+    end_c = b.end_offset_m
+    codes = b.boundary.codes
+    for j in range(b.nodes):
+        code = codes[0] if j == 0 else (codes[1] if j == b.elements else 0)
+        if code == 1:  # clamped: it does not move
+            dst.xi[j] = 0.0
+            continue
+        c = end_c if j == 0 else (-end_c if j == b.elements else 0.0)
+        c = c if code == 0 else 0.0
+        x = src.xi[j]
+        mu = offset_momentum_s(J[0], J[1], J[2], J[3], c, *x)
+        p = np.array(dcayinvT_s(*(-ta * x), *mu))
+        target = p + 0.5 * inv_hw[j] * (ta * fa[j] - tb * fb[j])
+        # D(−Δt_b ξ')ᵀ𝕁ξ' = target: the node solve of §3.6 at the step −Δt_b
+        if c != 0.0:
+            xi = solve_offset_node(*target, -tb, J[0], J[1], J[2], J[3], c, _N_ITER)
+        else:
+            g = target[:3] / J[:3]
+            xi = solve_node(*target, -tb, J[0], J[1], J[2], 1.0 / J[0], 1.0 / J[1], 1.0 / J[2], 1.0 / J[3],
+                            g[0], g[1], g[2], code == 2, _N_ITER)  # fmt: skip
+        dst.xi[j] = xi

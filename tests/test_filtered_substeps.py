@@ -1,0 +1,121 @@
+"""The variational step change of ``lgvi-filtered`` (schemes/substeps.py, docs/theory.md §15.8):
+the spatial momentum through a change of step, against the impulse the strike gave
+(a reference the scheme did not produce) and against a spinning rod's own momentum, where
+a hand-over that kept the velocity instead of the discrete Legendre transform is off by
+``¼ (Δt_b² − Δt_a²)|ω|²`` of it."""
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.engine.rigid import excitation_load_map
+from reissner_audio.errors import ParameterError
+from reissner_audio.model.beam import Beam, Material, Section
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+from reissner_audio.schemes.substeps import change_step
+
+FS = 48000.0
+
+
+def _rod(elements=16, boundary=None):
+    beam = Beam(0.4, Section.circle(0.003), Material.steel(), elements)
+    return beam if boundary is None else Beam(0.4, Section.circle(0.003), Material.steel(), elements, boundary=boundary)
+
+
+def _pair(beam, k_high=2, k_low=1):
+    return FilteredLieGroupScheme(beam, 1.0 / (k_high * FS)), FilteredLieGroupScheme(beam, 1.0 / (k_low * FS))
+
+
+def _strike(beam, scheme, steps):
+    """An oblique, off-centre 1 ms strike (it twists the rod and moves it) on ``scheme``
+    from rest; returns its impulse vector (N·s): the load signal summed times Δt."""
+    e = ra.Strike(time_s=0.0, position_m=0.33, direction=(0.0, 0.6, 0.8), impulse_ns=0.02, duration_s=1e-3,
+                  width_m=0.04, name="s")  # fmt: skip
+    scheme.set_loads(excitation_load_map(beam, [e]))
+    sig = np.zeros((1, steps))
+    e.fill(0, scheme.dt_s, sig[0])
+    scheme.advance(steps, sig)
+    return float(np.sum(sig[0])) * scheme.dt_s * np.array(e.direction) / np.linalg.norm(e.direction)
+
+
+def test_the_linear_momentum_is_the_impulse_through_changes_of_step():
+    beam = _rod()
+    hi, lo = _pair(beam)
+    impulse = _strike(beam, hi, int(2e-3 * 2 * FS))  # the strike, then 1 ms at K = 2
+    scale = np.linalg.norm(impulse)
+    change_step(hi, lo)
+    assert np.abs(lo.diagnostics().linear_momentum - impulse).max() <= 1e-9 * scale
+    lo.advance(480)
+    change_step(lo, hi)
+    hi.advance(960)
+    change_step(hi, lo)
+    lo.advance(480)
+    assert np.abs(lo.diagnostics().linear_momentum - impulse).max() <= 1e-9 * scale
+
+
+def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
+    beam = _rod()
+    hi, lo = _pair(beam)
+    xi = np.zeros((beam.nodes, 6))
+    xi[:, 0] = 300.0  # spin about the axis (rad/s) ...
+    xi[:, 4] = 0.5  # ... and drift across it (m/s)
+    hi.set_velocity(xi)
+    hi.advance(50)
+    a0, l0 = hi.momenta()
+    # what a hand-over that kept ξ would miss: ¼ (Δt_lo² − Δt_hi²) |ω|² of the spin's momentum
+    miss = 0.25 * (lo.dt_s**2 - hi.dt_s**2) * 300.0**2
+    assert miss > 1e-6
+    for src, dst in ((hi, lo), (lo, hi), (hi, lo)):
+        change_step(src, dst)
+        a, lin = dst.momenta()
+        assert np.abs(a - a0).max() <= 1e-9 * np.abs(a0).max()
+        assert np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
+        dst.advance(100)
+    a, lin = lo.momenta()
+    assert np.abs(a - a0).max() <= 1e-9 * np.abs(a0).max() and np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
+
+
+def test_a_change_to_the_same_step_is_the_step_itself():
+    """Δt_a = Δt_b: the Legendre transforms agree, the hand-over changes nothing, and the
+    run goes on as if it had not been handed over (a clamped–free rod, with losses)."""
+    beam = ra.load_preset("whirling-rod", {"beam.elements": 16}).beam
+    a, b = _pair(beam, 2, 2)
+    ref = FilteredLieGroupScheme(beam, a.dt_s)
+    xi = np.zeros((beam.nodes, 6))
+    xi[1:, 4] = np.linspace(0.0, 0.3, beam.nodes - 1)
+    for s in (a, ref):
+        s.set_velocity(xi)
+        s.advance(200)
+    change_step(a, b)
+    assert np.abs(b.xi - a.xi).max() <= 1e-12 * np.abs(a.xi).max()
+    b.advance(300)
+    ref.advance(300)
+    assert np.abs(b.r - ref.r).max() <= 1e-12 * beam.length_m
+
+
+def test_a_step_change_between_two_beams_is_refused():
+    hi = FilteredLieGroupScheme(_rod(), 1.0 / FS)
+    other = FilteredLieGroupScheme(_rod(), 1.0 / FS)
+    before = other.xi.copy()
+    with pytest.raises(ParameterError, match="dst.beam"):
+        change_step(hi, other)
+    assert np.array_equal(other.xi, before)
+
+
+def test_a_step_change_is_second_order():
+    """A clamped–free rod swinging in about its first mode, handed from K = 2 to K = 1,
+    stays on the K = 2 run's path to the two steps' own difference (measured 1.7e-5 of
+    the swing after 5 ms); a hand-over without the two half forces of the discrete
+    Legendre transforms shifts the velocity by ½(Δt_b − Δt_a) of an acceleration, a
+    first-order error (measured 6.3e-4)."""
+    beam = ra.load_preset("whirling-rod", {"beam.elements": 16}).beam
+    hi, lo = _pair(beam)
+    ref = FilteredLieGroupScheme(beam, hi.dt_s)
+    xi = np.zeros((beam.nodes, 6))
+    xi[:, 4] = 0.05 * np.linspace(0.0, 1.0, beam.nodes) ** 2
+    for s in (hi, ref):
+        s.set_velocity(xi)
+        s.advance(481)
+    change_step(hi, lo)
+    lo.advance(240)
+    ref.advance(480)
+    assert np.abs(lo.r[:, 1] - ref.r[:, 1]).max() <= 1e-4 * np.abs(ref.r[:, 1]).max()
