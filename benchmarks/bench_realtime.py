@@ -73,11 +73,23 @@ def planned_forced_3d_steel_bar() -> ra.Scene:
     return dataclasses.replace(sc, render=dataclasses.replace(sc.render, filter_beta=p.filter_beta or "auto"))
 
 
+def whirling_rod_64() -> ra.Scene:
+    """``whirling-rod`` at N = 64 with the filter's β the planner picks there at K = 2
+    (``planner.best_filter_beta``; docs/theory.md §15.8: 0.80 cent worst predicted)."""
+    from reissner_audio.engine.planner import best_filter_beta, space_errors_cents
+
+    sc = ra.load_preset("whirling-rod", {"beam.elements": 64})
+    f_band, space = space_errors_cents(sc.beam, 5000.0)
+    beta, _ = best_filter_beta(2 * np.pi * np.asarray(f_band) / (2 * sc.render.sample_rate_hz), space)
+    return dataclasses.replace(sc, render=dataclasses.replace(sc.render, filter_beta=beta))
+
+
 SCENES = {
     "steel-bar-3d": forced_3d_steel_bar,
     "steel-bar-3d-planned": planned_forced_3d_steel_bar,
     "steel-bar-3d-48": lambda: forced_3d_steel_bar(48),
     "whirling-rod": lambda: ra.load_preset("whirling-rod"),
+    "whirling-rod-64": whirling_rod_64,
 }
 
 
