@@ -7,6 +7,9 @@ after them too (docs/theory.md §15.8)? One run of each, printed, and written to
   (the variational step change of ``schemes.substeps.change_step``), margins 0, 2, 5 ms;
 * K = 1 with the strikes five times longer (the same impulses, their load smoother):
   is it the load's projection on the stiff modes?
+* with ``--switch-times 0.5,1.0,1.1``: K = 2 until each of those times, then K = 1 (with
+  losses, to 2.5 s): from when on is one step per sample safe, and what energy is left
+  then (against the peak after the strikes)?
 
 each with the preset's losses and lossless, over ``--duration`` (default the preset's
 2.5 s): the hidden ratio ``V/V_Δt`` (max after the switch, and at the end), the largest
@@ -15,7 +18,7 @@ the strikes), and where a run blows up.
 
 Run from the repository root (about two minutes)::
 
-    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5]
+    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5] [--switch-times 0.5,1.0,1.1,1.2]
 """
 import os
 
@@ -96,8 +99,25 @@ def summary(label, r, strikes_end_s):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=2.5)
+    ap.add_argument("--switch-times", help="only: K = 2 until each of these times (s, comma-separated), then K = 1")
     args = ap.parse_args()
     results = {}
+    if args.switch_times:
+        scene = ra.load_preset("whirling-rod")
+        end = max(e.end_s for e in scene.excitations)
+        for sw in (float(x) for x in args.switch_times.split(",")):
+            r = run(scene, 2, 1, sw, max(args.duration, sw + 0.05))
+            text, fig = summary(f"losses: K=2 until {sw:g} s, then K=1", r, end)
+            energy, t = np.array(r["energy"]), np.array(r["t"])
+            if len(energy) and t[-1] >= sw:
+                before = (t > end + 0.01) & (t < sw)  # the peak of the K = 2 part (the K = 1 part may run away)
+                fig["energy_at_switch_over_peak"] = float(energy[np.searchsorted(t, sw) - 1] / energy[before].max())
+                text += f"  E at the switch / peak {fig['energy_at_switch_over_peak']:.3g}"
+            print(text, flush=True)
+            results[f"switch at {sw:g} s"] = fig
+        write_result({"duration_s": args.duration, "cases": results}, RESULTS / "filtered_switch_times.json",
+                     "filtered_switch.py", None)  # fmt: skip
+        return
     for lossy in (True, False):
         scene = ra.load_preset("whirling-rod")
         if not lossy:
