@@ -7,6 +7,8 @@ after them too (docs/theory.md §15.8)? One run of each, printed, and written to
   (the variational step change of ``schemes.substeps.change_step``), margins 0, 2, 5 ms;
 * K = 1 with the strikes five times longer (the same impulses, their load smoother):
   is it the load's projection on the stiff modes?
+* with ``--betas 0.05,0.2``: K = 1 throughout with those filters (0.1 s): does a filter
+  that leaves the stiff modes stiffer (larger β, smaller c) keep it bounded?
 * with ``--switch-times 0.5,1.0,1.1``: K = 2 until each of those times, then K = 1 (with
   losses, to 2.5 s): from when on is one step per sample safe, and what energy is left
   then (against the peak after the strikes)?
@@ -18,7 +20,7 @@ the strikes), and where a run blows up.
 
 Run from the repository root (about two minutes)::
 
-    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5] [--switch-times 0.5,1.0,1.1,1.2]
+    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5] [--switch-times 0.5,1.0,1.1,1.2] [--betas 0.05,0.15,0.2]
 """
 import os
 
@@ -39,10 +41,12 @@ from reissner_audio.schemes.substeps import change_step  # noqa: E402
 READ_S = 5e-3  # a reading every 5 ms
 
 
-def run(scene, k_high, k_low, switch_s, duration_s, fs=48000.0):
-    """The scene's loads at ``k_high`` until ``switch_s`` (None: all the way), then at ``k_low``."""
+def run(scene, k_high, k_low, switch_s, duration_s, fs=48000.0, beta=None):
+    """The scene's loads at ``k_high`` until ``switch_s`` (None: all the way), then at ``k_low``
+    (``beta``: the filter's, None the shipped 1/12)."""
     beam = scene.beam
-    schemes = {k: FilteredLieGroupScheme(beam, 1.0 / (k * fs), check_stability=False) for k in {k_high, k_low}}
+    schemes = {k: FilteredLieGroupScheme(beam, 1.0 / (k * fs), check_stability=False, filter_beta=beta)
+               for k in {k_high, k_low}}  # fmt: skip
     lm = excitation_load_map(beam, scene.loads)
     for s in schemes.values():
         s.set_loads(lm)
@@ -100,8 +104,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=2.5)
     ap.add_argument("--switch-times", help="only: K = 2 until each of these times (s, comma-separated), then K = 1")
+    ap.add_argument("--betas", help="only: K = 1 throughout with these filter_beta (comma-separated), 0.1 s")
     args = ap.parse_args()
     results = {}
+    if args.betas:
+        scene = ra.load_preset("whirling-rod")
+        end = max(e.end_s for e in scene.excitations)
+        for beta in (float(x) for x in args.betas.split(",")):
+            text, fig = summary(f"losses: K=1, filter_beta {beta:g}", run(scene, 1, 1, None, 0.1, beta=beta), end)
+            print(text, flush=True)
+            results[f"K=1 beta {beta:g}"] = fig
+        write_result({"cases": results}, RESULTS / "filtered_switch_betas.json", "filtered_switch.py", None)
+        return
     if args.switch_times:
         scene = ra.load_preset("whirling-rod")
         end = max(e.end_s for e in scene.excitations)
