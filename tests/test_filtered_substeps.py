@@ -119,3 +119,29 @@ def test_a_step_change_is_second_order():
     lo.advance(240)
     ref.advance(480)
     assert np.abs(lo.r[:, 1] - ref.r[:, 1]).max() <= 1e-4 * np.abs(ref.r[:, 1]).max()
+
+
+def test_whirling_rod_at_the_pilots_step_stays_bounded_and_loses_energy_over_its_2_5_s():
+    """The rod as shipped at the step its pilot picks (K = 2; at K = 1 it blows up, §15.8):
+    over the preset's 2.5 s, no blow-up, the hidden stiff strain stays below 1 %, and with
+    the losses on and no load after the strikes the energy falls from every 0.1 s reading
+    to the next (a dissipative system: the reference the scheme did not produce)."""
+    from reissner_audio.engine.planner import filtered_oversample
+
+    scene = ra.load_preset("whirling-rod")
+    k = filtered_oversample(scene, 1)
+    assert k == 2
+    s = FilteredLieGroupScheme(scene.beam, 1.0 / (k * FS))
+    s.set_loads(excitation_load_map(scene.beam, scene.loads))
+    n = int(round(0.1 * k * FS))
+    energy, ratio = [], []
+    for c in range(25):
+        sig = np.zeros((len(scene.loads), n))
+        for i, e in enumerate(scene.loads):
+            e.fill(c * n, s.dt_s, sig[i])
+        s.advance(n, sig)
+        energy.append(s.diagnostics().energy_j)
+        ratio.append(s.hidden_potential_ratio())
+    assert np.all(np.isfinite(s.xi))
+    assert max(ratio) < 1.01, max(ratio)
+    assert np.all(np.diff(energy) < 0.0), np.round(energy, 5)
