@@ -9,6 +9,9 @@ after them too (docs/theory.md §15.8)? One run of each, printed, and written to
   is it the load's projection on the stiff modes?
 * with ``--betas 0.05,0.2``: K = 1 throughout with those filters (0.1 s): does a filter
   that leaves the stiff modes stiffer (larger β, smaller c) keep it bounded?
+* with ``--twist 0.0154,0.5,0.9,1.1``: K = 2 to each of those times, the largest bending
+  curvature there, then 40 steps at K = 1: the twist's growth per step (steps 3–13), the
+  mechanism of the blow-up;
 * with ``--switch-times 0.5,1.0,1.1``: K = 2 until each of those times, then K = 1 (with
   losses, to 2.5 s): from when on is one step per sample safe, and what energy is left
   then (against the peak after the strikes)?
@@ -20,7 +23,7 @@ the strikes), and where a run blows up.
 
 Run from the repository root (about two minutes)::
 
-    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5] [--switch-times 0.5,1.0,1.1,1.2] [--betas 0.05,0.15,0.2]
+    PYTHONPATH=. python3 benchmarks/filtered_switch.py [--duration 2.5] [--switch-times 0.5,1.0,1.1,1.2] [--betas 0.05,0.15,0.2] [--twist 0.0154,0.5,0.9,1.1]
 """
 import os
 
@@ -100,13 +103,57 @@ def summary(label, r, strikes_end_s):
             f" (band {100 * fig['energy_band_after']:.2f} %)"), fig
 
 
+def twist_growth(times, fs=48000.0):
+    """At each time (ascending) of a K = 2 run of the preset: its largest bending curvature
+    (1/m), then 40 steps at K = 1 from that state: the twist's growth factor per step."""
+    scene = ra.load_preset("whirling-rod")
+    beam = scene.beam
+    hi = FilteredLieGroupScheme(beam, 1.0 / (2 * fs))
+    hi.set_loads(excitation_load_map(beam, scene.loads))
+    e = np.zeros((beam.elements, 6))
+
+    def strain(s):
+        compute_strains(s.q, s.r, beam.strain_map_code, e)
+        return e / beam.spacing_m - beam.stress_free_strain
+
+    out, done = {}, 0
+    for t in times:
+        n = int(round(t * 2 * fs)) - done
+        sig = np.zeros((len(scene.loads), n))
+        for i, load in enumerate(scene.loads):
+            load.fill(done, hi.dt_s, sig[i])
+        hi.advance(n, sig)
+        done += n
+        curvature = float(np.abs(strain(hi)[:, 1:3]).max())
+        lo = FilteredLieGroupScheme(beam, 1.0 / fs)
+        change_step(hi, lo)
+        twist = []
+        try:
+            for _ in range(40):
+                lo.advance(1)
+                twist.append(float(np.abs(strain(lo)[:, 0]).max()))
+        except ra.InstabilityError:
+            pass
+        last = min(len(twist) - 1, 12)
+        growth = (twist[last] / twist[2]) ** (1.0 / (last - 2))
+        out[f"{t:g} s"] = {"curvature_per_m": curvature, "twist_growth_per_step": growth, "twist_max": max(twist)}
+        print(f"t {t:7.4f} s  largest curvature {curvature:.3g} 1/m  at K = 1: twist x{growth:.3f} a step, "
+              f"largest {max(twist):.3g} 1/m within 40 steps", flush=True)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=2.5)
     ap.add_argument("--switch-times", help="only: K = 2 until each of these times (s, comma-separated), then K = 1")
     ap.add_argument("--betas", help="only: K = 1 throughout with these filter_beta (comma-separated), 0.1 s")
+    ap.add_argument("--twist", help="only: the twist's growth at K = 1 from the K = 2 state at these times (s)")
     args = ap.parse_args()
     results = {}
+    if args.twist:
+        results = twist_growth([float(x) for x in args.twist.split(",")])
+        write_result({"cases": results}, RESULTS / "filtered_switch_twist.json", "filtered_switch.py", None)
+        return
     if args.betas:
         scene = ra.load_preset("whirling-rod")
         end = max(e.end_s for e in scene.excitations)
