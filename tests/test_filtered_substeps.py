@@ -145,3 +145,34 @@ def test_whirling_rod_at_the_pilots_step_stays_bounded_and_loses_energy_over_its
     assert np.all(np.isfinite(s.xi))
     assert max(ratio) < 1.01, max(ratio)
     assert np.all(np.diff(energy) < 0.0), np.round(energy, 5)
+
+
+def test_the_whirling_rod_handed_to_one_step_per_sample_is_in_tune():
+    """At small amplitude (the preset's strikes × 1e-3, lossless) the rod struck at K = 2
+    and handed to K = 1 5 ms after its strikes: its partials below 5 kHz, fitted over
+    0.15 s after the switch, within the 1-cent tolerance of exact clamped–free Timoshenko
+    (tests/reference_solutions.py)."""
+    from reissner_audio.studies.analysis import fit_sinusoids
+    from test_planner_filtered import cents, exact_partials, quiet
+
+    scene = quiet(ra.load_preset("whirling-rod"))
+    beam = scene.beam
+    hi, lo = _pair(beam)
+    hi.set_loads(excitation_load_map(beam, scene.loads))
+    switch = max(e.end_s for e in scene.excitations) + 5e-3
+    n = int(round(switch * 2 * FS))
+    sig = np.zeros((len(scene.loads), n))
+    for i, e in enumerate(scene.loads):
+        e.fill(0, hi.dt_s, sig[i])
+    hi.advance(n, sig)
+    change_step(hi, lo)
+    lo.set_recording([beam.elements])
+    m = int(0.15 * FS)
+    rec = np.zeros((m, 1, 13))
+    lo.advance(m, None, rec)
+    exact = exact_partials(beam, "clamped-free", 11_000.0)
+    t = np.arange(m) / FS
+    f, _ = fit_sinusoids(t[::2], rec[::2, 0, 1], exact)  # the tip's y displacement at 24 kHz (fewer samples to fit)
+    err = cents(f[exact < 5000.0], exact[exact < 5000.0])
+    assert len(err) >= 6
+    assert np.abs(err).max() < 1.0, np.round(err, 2)
