@@ -4,6 +4,14 @@ each in a fresh subprocess, for this tree and optionally a reference tree (``--b
 e.g. an export of the commit before a change), in one run. Also ``info`` and a Synth
 prepare at ``beam.elements = 2000`` (the sparse linear model), with their peak RSS.
 
+Python's bytecode is treated like numba's cache: each tree's subprocesses write theirs
+into a fresh ``PYTHONPYCACHEPREFIX`` of the run (``PYTHONDONTWRITEBYTECODE`` is dropped),
+so the cold render also compiles the package's modules from source and the warm one
+reads them as an installed package does (with ``PYTHONDONTWRITEBYTECODE=1`` every
+process recompiles them: 0.25 CPU s of a warm render). Each figure is wall time; the
+CPU time (user + system) of the same subprocess is recorded beside it (``*_cpu_s``),
+which a shared machine inflates less.
+
     python3 benchmarks/bench_startup.py --before /tmp/base_tree
 
 Prints a table and writes ``benchmarks/results/startup.json``.
@@ -13,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -29,14 +38,19 @@ BIG = ("import resource, sys, time; t = time.perf_counter(); import reissner_aud
        "print(t1, time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
 
 
-def run(tree: Path, args: list[str], cache: str, timeout: float = 900.0) -> tuple[float, str]:
-    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=cache)
+def run(tree: Path, args: list[str], cache: str, timeout: float = 900.0) -> tuple[float, str, float]:
+    """Wall time, stdout and CPU time (user + system, s) of one subprocess in ``tree``,
+    with numba's cache in ``cache`` and Python's bytecode in ``cache + "-pyc"``."""
+    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=cache, PYTHONPYCACHEPREFIX=cache + "-pyc")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run([sys.executable, *args], env=env, cwd=tree, capture_output=True, text=True, timeout=timeout)
     wall = time.perf_counter() - t0
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         raise RuntimeError(f"{args} in {tree}: exit {p.returncode}: {p.stderr[-2000:]}")
-    return wall, p.stdout
+    return wall, p.stdout, (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
 
 
 def measure_all(trees: list[tuple[str, Path]], repeats: int, big: bool) -> dict:
@@ -49,11 +63,14 @@ def measure_all(trees: list[tuple[str, Path]], repeats: int, big: bool) -> dict:
         render = ["-m", "reissner_audio", "render", "steel-bar", "-o", wav]
         cache = {name: str(Path(tmp) / f"numba-cache-{name}") for name, _ in trees}
         for name, tree in trees:
-            res[name]["cold_render_s"] = run(tree, render, cache[name])[0]
+            wall, _, cpu = run(tree, render, cache[name])
+            res[name].update(cold_render_s=wall, cold_render_cpu_s=cpu)
         for _ in range(repeats):
             for name, tree in trees:
                 r = res[name]
-                r["warm_render_s"] = min(r.get("warm_render_s", float("inf")), run(tree, render, cache[name])[0])
+                wall, _, cpu = run(tree, render, cache[name])
+                r["warm_render_s"] = min(r.get("warm_render_s", float("inf")), wall)
+                r["warm_render_cpu_s"] = min(r.get("warm_render_cpu_s", float("inf")), cpu)
                 t = float(run(tree, ["-c", IMPORT], cache[name])[1])
                 r["import_s"] = min(r.get("import_s", float("inf")), t)
         if big:  # this tree only (the reference's dense model needs 9 GB at N = 2000)
@@ -80,7 +97,7 @@ def main() -> None:
         print(f"{k:22s}" + "".join(f"{res[n].get(k, float('nan')):>14.3f}" if isinstance(res[n].get(k), float)
                                    else f"{str(res[n].get(k, '-'))[:14]:>14s}" for n in res))
     if "before" in res:
-        for k in ("import_s", "cold_render_s", "warm_render_s"):
+        for k in ("import_s", "cold_render_s", "cold_render_cpu_s", "warm_render_s", "warm_render_cpu_s"):
             print(f"ratio before/after {k}: {res['before'][k] / res['after'][k]:.2f}")
     (HERE / "results").mkdir(exist_ok=True)
     record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "results": res}
