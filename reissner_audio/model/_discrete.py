@@ -189,12 +189,15 @@ def bending_couplings(strain_map, C, eps0, h):
 
 
 @kernel
-def mean4_energy(q, r, n_el, cpl):
+def mean4_energy(q, r, n_el, cpl, strain_map):
     """The ``"mean4"``/``"mean6"`` coupling's potential (J) of the configuration
-    (docs/theory.md §3.2.1); allocates (diagnostics only)."""
+    (docs/theory.md §3.2.1); allocates (diagnostics only). ``strain_map`` is the
+    scene's code (≥ ``MEAN4``: :func:`element_strain` gives the mean chart), passed on
+    rather than the constant ``MEAN``, which numba would type as a literal: a second
+    compiled signature of ``element_strain`` (~1 CPU s)."""
     x = np.empty((2, n_el))
     for j in range(n_el):
-        e = element_strain(q, r, j, MEAN)
+        e = element_strain(q, r, j, strain_map)
         x[0, j] = e[1]
         x[1, j] = e[2]
     return coupling_energy_row(x[0], n_el, cpl[0], cpl[1]) + coupling_energy_row(x[1], n_el, cpl[2], cpl[3])

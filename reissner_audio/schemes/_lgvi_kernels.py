@@ -779,7 +779,7 @@ def lgvi_diagnostics(q, r, xi, dt, h, hw, J, end_c, C, eps0, strain_map, out):
             e = x[k] / h - eps0[k]
             out[0] += 0.5 * h * C[k] * e * e
     if strain_map >= MEAN4:
-        out[0] += mean4_energy(q, r, n_el, bending_couplings(strain_map, C, eps0, h))
+        out[0] += mean4_energy(q, r, n_el, bending_couplings(strain_map, C, eps0, h), strain_map)
     for j in range(n_el + 1):
         o0, o1, o2, u0, u1, u2 = xi[j, 0], xi[j, 1], xi[j, 2], xi[j, 3], xi[j, 4], xi[j, 5]
         c = end_c if j == 0 else (-end_c if j == n_el else 0.0)
