@@ -305,12 +305,12 @@ class Synth:
                 self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
                 self._warm_up.start()
         self.reset()
-        from .voice import LEAPFROG_SCHEMES, Voice
+        if self._switching and self._user_scene.render.model == "auto" and cls.nonlinear:
+            from .voice import LEAPFROG_SCHEMES, Voice  # (only a switching run imports the voices)
 
-        if (self._switching and self._user_scene.render.model == "auto" and cls.nonlinear
-                and cls.name in LEAPFROG_SCHEMES and not self._live_force_chan):  # fmt: skip
-            self._voice = Voice(self, scene.render.tolerance_cents, 0.0, switching=True, frees=False)
-            self.reset()
+            if cls.name in LEAPFROG_SCHEMES and not self._live_force_chan:
+                self._voice = Voice(self, scene.render.tolerance_cents, 0.0, switching=True, frees=False)
+                self.reset()
 
     @property
     def scheme_name(self) -> str:
