@@ -51,16 +51,23 @@ def test_a_planar_render_asks_one_signature_per_kernel_and_no_voice():
     assert not [k for k in counts if "_lgvi_kernels" in k or "_intrinsic" in k or "_modal" in k or "_filtered" in k], counts
 
 
-def test_3d_mean4_diagnostics_compile_one_element_strain():
-    """The 3D diagnostics of a ``"mean4"`` beam compile ``element_strain`` once (the
-    coupling's energy passes the scene's chart code on, not the literal ``MEAN``: a
-    literal argument is a signature of its own). An empty cache, so the compilation
-    (not a cache load that skips the callees) is what is counted."""
-    code = ("from reissner_audio.model.beam import Beam, Section, Material; "
+def test_mean_chart_kernels_compile_one_element_strain():
+    """The 3D diagnostics and the kernel node forces of a ``"mean4"`` beam compile
+    ``element_strain`` once: the coupling's energy passes the scene's chart code on
+    and the mean chart's two parts come from ``chart_strains``, not from calls with the
+    constants ``MEAN``, ``CAYLEY``, ``EXP`` (a literal argument is a signature of its
+    own). An empty cache, so the compilation (not a cache load, which skips the
+    callees) is what is counted."""
+    code = ("import numpy as np; from reissner_audio.model.beam import Beam, Section, Material, rest_configuration; "
+            "from reissner_audio.model._discrete import element_forces; "
             "from reissner_audio.schemes.lgvi import LieGroupScheme; "
-            "s = LieGroupScheme(Beam(0.5, Section.circle(0.005), Material.steel(), 4, strain_map='mean4'), 1e-6); "
-            "d = s.diagnostics(); assert abs(d.energy_j) < 1e-12, d; ")
+            "b = Beam(0.5, Section.circle(0.005), Material.steel(), 4, strain_map='mean4'); "
+            "d = LieGroupScheme(b, 1e-6).diagnostics(); assert abs(d.energy_j) < 1e-12, d; "
+            "q, r = rest_configuration(b); f = np.ones((b.nodes, 6)); "
+            "element_forces(q, r, b.spacing_m, np.ones(b.nodes), np.ones(6), np.array([0, 0, 0, 1.0, 0, 0]), b.strain_map_code, f); "
+            "assert np.abs(f).max() < 1e-9, f; ")  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
         counts = _child(code, NUMBA_CACHE_DIR=cache)
     assert counts.get("reissner_audio.model._discrete.element_strain") == 1, counts
     assert counts.get("reissner_audio.model._discrete.mean4_energy") == 1, counts
+    assert counts.get("reissner_audio.model._discrete.element_forces") == 1, counts

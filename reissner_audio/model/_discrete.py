@@ -73,13 +73,22 @@ def compute_strains(q, r, strain_map, out):
             out[j, k] = x[k]
 
 
+@kernel
+def chart_strains(q, r, j):
+    """:func:`element_strain` of element ``j`` in the Cayley and in the exp chart (the
+    mean chart's two parts), from one relative transform: one compiled signature, where
+    ``element_strain`` called with the constants ``CAYLEY`` and ``EXP`` compiles one per
+    literal (~1 CPU s each)."""
+    rw, rx, ry, rz, p0, p1, p2 = relative(q, r, j)
+    return cayinv_s(rw, rx, ry, rz, p0, p1, p2), logrel_s(rw, rx, ry, rz, p0, p1, p2)
+
+
 @helper
 def mean_pair(q, r, j, s0, s1, s2, s3, s4, s5):
     """``D(hε_j)ᵀσ`` and ``D(−hε_j)ᵀσ`` of the mean chart: the chart is linear in its
     two parts, so is its derivative (the mean of the two charts' pairs, each at its own
     coordinates)."""
-    c = element_strain(q, r, j, CAYLEY)
-    e = element_strain(q, r, j, EXP)
+    c, e = chart_strains(q, r, j)
     fc, gc = dcayinvT_pair_s(c[0], c[1], c[2], c[3], c[4], c[5], s0, s1, s2, s3, s4, s5)
     fe, ge = dexpinvT_pair_s(e[0], e[1], e[2], e[3], e[4], e[5], s0, s1, s2, s3, s4, s5)
     return half_sum(fc, fe), half_sum(gc, ge)
