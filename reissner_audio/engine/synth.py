@@ -775,6 +775,8 @@ class Synth:
 
 def _warm_up(scheme, n_steps: int, signals: np.ndarray, rec: np.ndarray) -> None:
     """Compile ``scheme``'s kernels by one call on scratch arrays, then reset it (its
-    scratch too: set_state() restores only the state)."""
+    scratch too: set_state() restores only the state); its momenta too (a free beam's
+    rigid-field refresh reads them in process(): no compilation there)."""
     scheme.advance(n_steps, signals, rec)
+    scheme.momenta()
     scheme.reset()

@@ -43,6 +43,7 @@ from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
+from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, spin_shift, split_estimate
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .kc_voice import KCModel, held, slave_axial
 from .planner import nonlinear_shift_cents
@@ -189,6 +190,12 @@ class Voice:
             tr = shapes[:, 3:, :]
             hats = np.array([[_hat(self.R0[j].T[:, a]) for a in range(3)] for j in range(beam.nodes)])  # (n, 3, 3, 3)
             self.coriolis = 2.0 * np.einsum("j,jci,jacd,jdk->aik", mass, tr, hats, tr)
+            # the hop check's buffers (_split_now, _split_kernels): it allocates nothing
+            el = self.elastic
+            self._coriolis_el, self._w2_el = np.ascontiguousarray(self.coriolis[:, el][:, :, el]), self.omega2[el].copy()
+            self._G_el, self._est, self._G7 = np.zeros((int(el.sum()),) * 2), np.zeros(EST_LEN), np.zeros(7)
+            self._ddelta, self._rigid_modes = np.zeros((n, 6)), np.flatnonzero(~el)
+            self._inv_inertia_c = np.linalg.inv(self.frame.inertia_c)
             self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
             self.R0p = np.zeros((P, 3, 3))
             self.axis = np.zeros(P, np.int64)
@@ -256,6 +263,9 @@ class Voice:
                           self.dt, self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
                           self.cscratch, self.cidx, self.pose)  # fmt: skip
             self._carried_history(anchor, self.cref.copy(), np.zeros((1, len(self.codes))))
+            self._split_now()  # the hop check's, and the hand-off's split
+            spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
+            self.frame.split(self.q0, self.r0, np.zeros((len(self.q0), 6)))
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -641,12 +651,11 @@ class Voice:
         if self.mode == KC:  # the modal state itself (its energy measured as a nonlinear voice's: quadratic)
             qm, vm = self.qm, self.vm
             rigid = spin_cents = 0.0
-        elif self.frame is not None:
-            self._split = sp = self.frame.split(*self._scheme_now())
-            qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
-            qm[~el] = vm[~el] = 0.0
-            rigid = sp.energy_j
-            spin_cents = self._spin_cents(sp)
+        elif self.frame is not None:  # estimated in place (a hand-off splits the state itself)
+            qm, vm = self._split_now()
+            rigid = float(self._est[EST_ENERGY])
+            rel = spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
+            spin_cents = 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
         else:
             qm, vm = self._modal_now()
             rigid = spin_cents = 0.0
@@ -655,11 +664,26 @@ class Voice:
         self.peak = max(self.peak, self.energy)
         return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
+    def _split_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the elastic part of the state now (:meth:`RigidFrame.split
+        <reissner_audio.engine.carried.RigidFrame.split>` estimated into buffers, its rigid
+        modes zeroed; the rigid energy and body angular velocity into ``_est``)."""
+        f = self.frame
+        q, r, xi = self._scheme_now()
+        split_estimate(q, r, xi, f.q0, f.r0, f.BJ, f.J, f.inv_locked, f.mid, f.c0, self._inv_inertia_c, f.mass, self._G7,
+                       self._delta, self._ddelta, self._est)  # fmt: skip
+        np.dot(self._m_phiT, self._delta.reshape(-1), out=self._qm_now)
+        np.dot(self._m_phiT, self._ddelta.reshape(-1), out=self._vm_now)
+        self._qm_now[self._rigid_modes] = 0.0
+        self._vm_now[self._rigid_modes] = 0.0
+        return self._qm_now, self._vm_now
+
     def _spin_cents(self, sp) -> float:
         """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
         ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
         order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic
-        coupling; a degenerate pair it couples: infinite, no hand-off)."""
+        coupling; a degenerate pair it couples: infinite, no hand-off). The reference of
+        the hop check's in-place estimate (``_split_kernels.spin_shift``, tests/test_noalloc.py)."""
         el = self.elastic
         w = float(np.linalg.norm(sp.omega))
         if w == 0.0:
