@@ -126,6 +126,7 @@ class Synth:
         self._lock = threading.RLock()  # one caller at a time (see _exclusive)
         self._warm_up = None  # the thread compiling the 3D twin (prepare)
         self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
+        self._pending_end_s = 0.0  # the latest end of the strikes queued since the queue was empty (s)
         self._seq = 0
         self._longest_live_s = 0.0
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
@@ -462,8 +463,10 @@ class Synth:
         return result
 
     def _pushing_until_s(self) -> float:
-        """When the loads (scene and live) and the queued strikes have all ended (s)."""
-        return max([e.end_s for e in self._load_list] + [x.end_s for _, _, x in self._pending], default=0.0)
+        """When the loads (scene and live) and the queued strikes have all ended (s): O(1)
+        in the queue (its latest end is kept as strikes are queued; one that has started
+        since is in the loads, or over)."""
+        return max(max((e.end_s for e in self._load_list), default=0.0), self._pending_end_s if self._pending else 0.0)
 
     def _to_nonlinear(self) -> None:
         """Before a live event or a state change: an auto run handed to the linear model
@@ -580,8 +583,10 @@ class Synth:
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
+        self._reserve_signals(len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
             bisect.insort(self._pending, (e.time_s, self._seq, e))
+            self._pending_end_s = max(self._pending_end_s, e.end_s) if len(self._pending) > 1 else e.end_s
             self._seq += 1
             return
         self._to_nonlinear()  # (an auto run on its linear model goes back first)
@@ -593,11 +598,24 @@ class Synth:
         return self._scheme.name == "lgvi-planar" and self._scheme_3d is None
 
     def _sounding_with(self, e, now: float) -> int:
-        """How many live strikes (sounding or waiting) overlap ``e`` in time."""
-        lo = bisect.bisect_left(self._pending, (e.time_s - self._longest_live_s,))
-        hi = bisect.bisect_right(self._pending, (e.end_s, float("inf")))
-        waiting = sum(1 for t, _, x in self._pending[lo:min(hi, lo + MAX_SOUNDING_EVENTS)] if x.end_s > e.time_s)
-        return waiting + sum(1 for x in self._live if x.end_s > max(now, e.time_s) and x.time_s < e.end_s)
+        """How many live strikes (sounding or waiting) overlap ``e`` in time, each span
+        widened by ``max_block`` frames on both sides: every strike in one load map
+        (:meth:`_start_due`) meets a window of ``max_block`` frames, so their widened spans
+        share a point, and the load map never holds more than :data:`MAX_SOUNDING_EVENTS`."""
+        pad = (self.max_block + 1) / self.sample_rate_hz
+        t0, t1 = e.time_s - pad, e.end_s + pad
+        lo = bisect.bisect_left(self._pending, (t0 - pad - self._longest_live_s,))
+        hi = bisect.bisect_right(self._pending, (t1 + pad, float("inf")))
+        waiting = sum(1 for t, _, x in self._pending[lo:min(hi, lo + MAX_SOUNDING_EVENTS)] if x.end_s + pad > t0)
+        return waiting + sum(1 for x in self._live if x.end_s + pad > max(now, t0) and x.time_s - pad < t1)
+
+    def _reserve_signals(self, n_live: int) -> None:
+        """Rows of the load signals for the scene's loads and ``n_live`` live strikes (at
+        most :data:`MAX_SOUNDING_EVENTS`, :meth:`_sounding_with`), grown at an event: the
+        load map a queued strike joins inside :meth:`process` finds them there."""
+        rows = max(len(self.scene.loads) + min(n_live, MAX_SOUNDING_EVENTS), 1)
+        if self._signals.shape[0] < rows:
+            self._signals = np.zeros((rows, self._signals.shape[1]))
 
     def _start_due(self, t1: float) -> None:
         """Move the waiting strikes that start before ``t1`` into the load map."""
@@ -704,8 +722,10 @@ class Synth:
         soon = [x.time_s < now + self.max_block / self.sample_rate_hz for x in live]
         self._live = [x for x, s in zip(live, soon) if s]
         self._pending = sorted((x.time_s, i, x) for i, (x, s) in enumerate(zip(live, soon)) if not s)
+        self._pending_end_s = max((x.end_s for _, _, x in self._pending), default=0.0)
         self._seq = len(live)
         self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
+        self._reserve_signals(len(live))
         self._build_loads()
 
     def _check_state(self, state) -> tuple[bool, list]:

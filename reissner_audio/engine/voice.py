@@ -151,6 +151,7 @@ class Voice:
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
+        self.A_mixed = self._mixed()  # the damper's first frame (release() in process: made here, allocates nothing)
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
@@ -263,6 +264,7 @@ class Voice:
                           self.dt, self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
                           self.cscratch, self.cidx, self.pose)  # fmt: skip
             self._carried_history(anchor, self.cref.copy(), np.zeros((1, len(self.codes))))
+            decay_sum(np.float64(0.0), 0.0, 0.0), pose_at(0.0, anchor, np.zeros((3, 3)))  # a release's re-anchoring
             self._split_now()  # the hop check's, and the hand-off's split
             spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
             self.frame.split(self.q0, self.r0, np.zeros((len(self.q0), 6)))
@@ -326,8 +328,7 @@ class Voice:
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames = self.shift_steps // self.K
-            self.A_mixed = self._mixed()
+            self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
             if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
                 self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
 
@@ -404,6 +405,7 @@ class Voice:
         self.damper = float(alpha_per_s)
         self.gamma_damped = self.gamma + 0.5 * self.damper
         self.A_damped = self._transition(self.gamma_damped, self.K)
+        self.A_mixed = self._mixed()
         self.released = self.damper > 0.0
 
     #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).

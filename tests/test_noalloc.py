@@ -1,0 +1,247 @@
+"""process() allocates nothing on the paths a user reaches (plugin contract; issues 10, 15).
+
+Measured with tracemalloc: the peak of memory traced *during* one ``process()`` call
+above what was traced before it. The bound, :data:`BOUND_BYTES` = 4 KiB per call:
+numba's dispatch of a kernel of ~30 arguments holds ~1.3–2 kB while it types and boxes
+them, so a plain block peaks at 2.1–2.5 kB on this code; anything that scales with the
+scene shows above it — one copy of the decimator's history (> 10 kB), a load map rebuilt
+(8.6 kB), a free beam's split of its state (20 kB), one 512-frame mono block (4 kB).
+Numba's bounded per-call store of its own, which grows while tracing starts, is filled
+first (``_fill_numba_store``), as ``validate/allocation.py`` does.
+
+Paths not yet allocation-free are marked ``xfail(strict=True)`` with the figure measured:
+when one is mended, its test passes and must lose its mark (docs/instrument.md, "What
+process() allocates").
+"""
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.engine import synth as synth_mod
+from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
+
+FS = 48_000
+BOUND_BYTES = 4096
+
+
+def _peak(call) -> int:
+    tracemalloc.reset_peak()
+    before = tracemalloc.get_traced_memory()[0]
+    call()
+    return tracemalloc.get_traced_memory()[1] - before
+
+
+@pytest.fixture
+def traced():
+    tracemalloc.start()
+    try:
+        yield
+    finally:
+        tracemalloc.stop()
+
+
+def _fill_numba_store(obj, out) -> None:
+    for _ in range(1000):
+        obj.process(1, out=out)
+
+
+def _rested(obj, block: int) -> np.ndarray:
+    """Reset ``obj``, fill numba's store; an output buffer of ``block`` frames."""
+    out = np.zeros((block, obj.n_channels))
+    obj.reset()
+    _fill_numba_store(obj, out)
+    return out
+
+
+def _worst(obj, sizes, out, events=None) -> tuple[int, int]:
+    """The largest peak (bytes) over blocks of these sizes, and at which block;
+    ``events[i](obj)`` runs (outside the measurement) before block ``i``."""
+    worst = (0, -1)
+    for i, m in enumerate(sizes):
+        if events and i in events:
+            events[i](obj)
+        worst = max(worst, (_peak(lambda: obj.process(m, out=out[:m])), i))
+    return worst
+
+
+# ------------------------------------------------------------------------ Synth
+@pytest.fixture(scope="module")
+def steel():
+    """The steel bar (free–free: its rigid field is refreshed in process), planar until
+    a live strike leaves the plane."""
+    s = ra.Synth.from_preset("steel-bar", {"beam.elements": 12})
+    s.prepare(FS, 64)
+    return s
+
+
+def test_a_synth_block_of_every_size_allocates_nothing(steel, traced):
+    s, out = steel, _rested(steel, 64)
+    s.strike(0.1, 1e-3)  # in flight while measured: a load under way, the rigid field tracked frame by frame
+    peak, at = _worst(s, list(range(0, 65)) + [64] * 20, out)
+    assert peak < BOUND_BYTES, (peak, at)
+    assert np.abs(out).max() > 0
+
+
+def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothing(steel, traced):
+    """Its kernels (the step and the momenta of the rigid-field refresh) are compiled in
+    prepare: the first 3D block used to load the momenta kernel inside process (11 MB)."""
+    s, out = steel, _rested(steel, 64)
+    s.strike(0.1, 1e-3, direction=(0.0, 0.6, 0.8))  # an event: it may allocate (and moves the run into 3D)
+    assert s.scheme_name == "lgvi"
+    peak, at = _worst(s, [64] * 20 + [0, 1, 7], out)
+    assert peak < BOUND_BYTES, (peak, at)
+
+
+@pytest.mark.xfail(strict=True, reason="a queued strike that comes due rebuilds the load map inside process "
+                   "(excitation_load_map and every scheme's set_loads allocate: 8.6 kB)")  # fmt: skip
+def test_a_queued_strike_that_comes_due_allocates_nothing(steel, traced):
+    s, out = steel, _rested(steel, 64)
+    s.strike(0.1, 1e-3, offset_frames=300)
+    peak, at = _worst(s, [64] * 10, out)
+    assert peak < BOUND_BYTES, (peak, at)
+
+
+def test_signals_for_queued_strikes_are_reserved_at_the_event():
+    """The load signals a queued strike needs are grown when it is queued, never in
+    process; however many wait, at most MAX_SOUNDING_EVENTS rows (the sounding cap
+    counts strikes within max_block frames of each other as overlapping)."""
+    s = ra.Synth.from_preset("steel-bar", {"beam.elements": 6})
+    s.prepare(FS, 64)
+    rows0 = s._signals.shape[0]
+    for i in range(5):
+        s.strike(0.1, 1e-4, offset_frames=1000 + 100 * i)
+    rows = s._signals.shape[0]
+    assert rows >= len(s.scene.loads) + 5 > rows0
+    s.process(2000)
+    assert s._signals.shape[0] == rows  # nothing grown inside process
+
+
+def test_the_sounding_cap_bounds_every_load_map(monkeypatch):
+    """Strikes that never overlap but fall within one block of each other all join one
+    load map: the cap counts them together, so a map never exceeds it."""
+    monkeypatch.setattr(synth_mod, "MAX_SOUNDING_EVENTS", 3)
+    s = ra.Synth.from_preset("steel-bar", {"beam.elements": 6})
+    s.prepare(FS, 256)
+    dur = 5e-5  # 2.4 frames: strikes 10 frames apart never overlap
+    for k in range(3):
+        s.strike(0.1, 1e-4, duration_s=dur, offset_frames=1000 + 10 * k)
+    with pytest.raises(ra.ParameterError) as info:
+        s.strike(0.1, 1e-4, duration_s=dur, offset_frames=1030)
+    assert info.value.field == "strike"
+    s.strike(0.1, 1e-4, duration_s=dur, offset_frames=1000 + 30 + 2 * 257)  # a block and more later: fine
+    for _ in range(12):
+        s.process(256)
+        assert len(s._load_list) - len(s.scene.loads) <= 3
+
+
+def test_many_queued_strikes_cost_nothing_per_block(traced):
+    """10^4 strikes queued ahead (the cap is 10^5): a block neither walks nor copies the
+    queue (a copy of it would be > 80 kB), on a planned run whose hop check asks when the
+    loads end (an O(n) list of the queue per hop, before)."""
+    s = ra.Synth.from_preset("steel-bar", {"beam.elements": 6, "render.model": "auto"})
+    s.prepare(FS, 64)
+    out = np.zeros((64, s.n_channels))
+    tracemalloc.stop()
+    for i in range(10_000):
+        s.strike(0.1, 1e-5, offset_frames=48_000 + 20 * i)
+    tracemalloc.start()
+    _fill_numba_store(s, out)
+    peak, at = _worst(s, [64] * 40, out)
+    assert len(s._pending) == 10_000
+    assert peak < BOUND_BYTES, (peak, at)
+
+
+# ------------------------------------------------------------------- Instrument
+@pytest.fixture(scope="module")
+def glock():
+    """A free beam (its voices split the rigid motion off at every hop check)."""
+    inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 10}, voices=2, threads=1)
+    inst.prepare(FS, 128)
+    inst.preload([81, 83, 85])
+    return inst
+
+
+def test_a_free_beams_hop_check_allocates_nothing(glock, traced):
+    """While a glockenspiel note is nonlinear, every 128 frames its voice estimates its
+    shift from the state split in place (_split_kernels; 21 kB and an einsum before)."""
+    inst, out = glock, _rested(glock, 128)
+    inst.note_on(81, 127)
+    inst.process(1, out=out)  # the note-on itself (applied inside process: see below)
+    v = inst.voice(81)
+    assert v.mode == "nonlinear"
+    worst = 0
+    for _ in range(3):  # hop checks while it stays nonlinear (still loud)
+        worst = max(worst, _peak(lambda: inst.process(127 if inst.frames_done % 128 else 128, out=out)))
+        assert v.mode == "nonlinear"
+    assert worst < BOUND_BYTES, worst
+
+
+def test_the_in_place_split_is_the_split(glock):
+    """The hop check's estimate equals RigidFrame.split (the hand-off's) to round-off:
+    modal state, rigid energy, body angular velocity and the spin shift."""
+    inst = glock
+    inst.reset()
+    inst.note_on(81, 127)
+    inst.process(40)
+    v = inst.voice(81)
+    sp = v.frame.split(*v._scheme_now())
+    qm, vm = v._split_now()
+    q_ref, v_ref = v.m_phi.T @ sp.delta.ravel(), v.m_phi.T @ sp.ddelta.ravel()
+    q_ref[~v.elastic] = v_ref[~v.elastic] = 0.0
+    assert np.abs(qm - q_ref).max() <= 1e-12 * np.abs(q_ref).max()
+    assert np.abs(vm - v_ref).max() <= 1e-12 * np.abs(v_ref).max()
+    assert v._est[EST_ENERGY] == pytest.approx(sp.energy_j, rel=1e-12)
+    w_b = sp.R.T @ sp.omega
+    assert np.linalg.norm(w_b) > 0  # the preset's strike turns it
+    assert np.allclose(v._est[EST_OMEGA_B:], w_b, rtol=1e-12, atol=1e-12 * np.linalg.norm(w_b))
+    rel = spin_shift(v._est[EST_OMEGA_B:], v._coriolis_el, v._w2_el, v._G_el)
+    assert 1200 * math.log2(1 + rel) == pytest.approx(v._spin_cents(sp), rel=1e-10)
+
+
+def test_linear_voices_and_their_events_allocate_nothing(glock, traced):
+    """Linear (banked) voices, note-off (the damper), the pedal, all-notes-off and blocks
+    of every size, events applied inside process."""
+    inst, out = glock, np.zeros((128, glock.n_channels))
+    inst.reset()
+    for n in (81, 83):
+        inst.note_on(n, 90)
+    for _ in range(60):
+        inst.process(128, out=out)
+    assert all(inst.voice(n).mode == "linear" for n in (81, 83))
+    _fill_numba_store(inst, out)
+    events = {
+        2: lambda i: i.note_off(81, offset_frames=5),
+        4: lambda i: i.sustain(True, offset_frames=1),
+        5: lambda i: i.note_off(83, offset_frames=9),
+        7: lambda i: i.sustain(False, offset_frames=100),
+        9: lambda i: i.all_notes_off(offset_frames=3),
+    }
+    peak, at = _worst(inst, [128] * 12 + list(range(0, 129, 3)), out, events)
+    assert peak < BOUND_BYTES, (peak, at)
+
+
+@pytest.mark.xfail(strict=True, reason="a note-on applied inside process restarts its voice's synth "
+                   "(scaled excitations, a new scene, hammers and the load map: 40–440 kB)")  # fmt: skip
+def test_a_note_on_allocates_nothing(glock, traced):
+    inst, out = glock, _rested(glock, 128)
+    inst.note_on(85, 100)
+    assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
+
+
+@pytest.mark.xfail(strict=True, reason="a hand-off copies the synth's state (_run_state: > 10 kB) and maps "
+                   "it with numpy temporaries; a re-strike of a linear voice maps it back the same way")  # fmt: skip
+def test_a_hand_off_allocates_nothing(glock, traced):
+    inst, out = glock, _rested(glock, 128)
+    inst.note_on(83, 100)
+    inst.process(1, out=out)  # the note-on (xfail above)
+    v, worst = inst.voice(83), 0
+    assert v.mode == "nonlinear"
+    for _ in range(40):
+        worst = max(worst, _peak(lambda: inst.process(128, out=out)))
+    assert v.mode == "linear"
+    assert worst < BOUND_BYTES, worst
