@@ -10,6 +10,7 @@ normalised to −1 dBFS like ``render`` and written atomically. Needs the option
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 from dataclasses import dataclass
@@ -92,13 +93,13 @@ def render_midi(preset, events: list[MidiEvent], overrides=None, voices: int = 8
     lead = int(round(inst.latency_frames))
     last = max(int(round(e.time_s * fs)) for e in events)
     limit = last + int(round(tail_s * fs)) + lead
-    chunks, pending = [], sorted(events, key=lambda e: e.time_s)
+    chunks, pending = [], collections.deque(sorted(events, key=lambda e: e.time_s))  # popleft: O(1) per event
     t0 = time.perf_counter()
     done = 0
     while done < limit:
         m = min(BLOCK_FRAMES, limit - done)
         while pending and int(round(pending[0].time_s * fs)) < done + m:
-            e = pending.pop(0)
+            e = pending.popleft()
             off = max(int(round(e.time_s * fs)) - done, 0)
             {"on": inst.note_on, "off": inst.note_off, "sustain": inst.sustain}[e.kind](*e.args, offset_frames=off)
         chunks.append(inst.process(m).copy())
