@@ -233,9 +233,39 @@ def test_a_note_on_allocates_nothing(glock, traced):
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
 
 
-@pytest.mark.xfail(strict=True, reason="a hand-off copies the synth's state (_run_state: > 10 kB) and maps "
-                   "it with numpy temporaries; a re-strike of a linear voice maps it back the same way")  # fmt: skip
-def test_a_hand_off_allocates_nothing(glock, traced):
+@pytest.fixture(scope="module")
+def strip():
+    """A held beam: its voices glide (KC) on their way to the linear model."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
+    inst.prepare(FS, 128)
+    inst.preload([50])
+    return inst
+
+
+def test_a_held_beams_hand_offs_allocate_nothing(strip, traced):
+    """Nonlinear → KC → linear → free, the damper acting on the way: the hand-off reads
+    the scheme in place and steps the modal state by transitions made at build (it
+    copied the synth's state twice and made them anew: 40 kB)."""
+    inst, out = strip, _rested(strip, 128)
+    inst.note_on(50, 30)
+    inst.process(1, out=out)  # the note-on (xfail below)
+    v, seen, worst = inst.voice(50), [], (0, "")
+    for i in range(3000):
+        if i == 100:
+            inst.note_off(50)
+        mode = v.mode
+        worst = max(worst, (_peak(lambda: inst.process(128, out=out)), f"{mode} -> {v.mode}"))
+        if v.mode != mode:
+            seen.append(v.mode)
+        if v.mode == "free":
+            break
+    assert seen == ["kc", "linear", "free"], seen
+    assert worst[0] < BOUND_BYTES, worst
+
+
+@pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split, "
+                   "numpy temporaries: 11.7 kB), the linear voice's state bit for bit as before")  # fmt: skip
+def test_a_free_beams_hand_off_allocates_nothing(glock, traced):
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
     inst.process(1, out=out)  # the note-on (xfail above)
@@ -245,3 +275,15 @@ def test_a_hand_off_allocates_nothing(glock, traced):
         worst = max(worst, _peak(lambda: inst.process(128, out=out)))
     assert v.mode == "linear"
     assert worst < BOUND_BYTES, worst
+
+
+@pytest.mark.xfail(strict=True, reason="a re-strike of a sounding voice maps its linear state back (exp map, "
+                   "numpy temporaries) and restarts its synth inside process")  # fmt: skip
+def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip, traced):
+    inst, out = strip, _rested(strip, 128)
+    inst.note_on(50, 30)
+    v = inst.voice(50)
+    while v.mode != "linear":
+        inst.process(128, out=out)
+    inst.note_on(50, 30)
+    assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES

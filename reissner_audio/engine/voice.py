@@ -151,7 +151,10 @@ class Voice:
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
-        self.A_mixed = self._mixed()  # the damper's first frame (release() in process: made here, allocates nothing)
+        # what a hand-off, a re-strike or a release inside process() needs, made here: the
+        # modal state stepped to and from the output's time, the damper's first frame
+        self._keep_transitions()
+        self.A_mixed = self._mixed()
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
@@ -165,6 +168,7 @@ class Voice:
         n = beam.nodes
         self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
         self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
+        self._ddelta, self._D = np.zeros((n, 6)), np.zeros((n, 6, 6))  # (and the hand-off's, _modal_from_synth)
         self._qm_now, self._vm_now = np.zeros(len(self.omega)), np.zeros(len(self.omega))
         P, M = len(self.scene.pickups), len(self.omega)
         self.qm, self.vm = np.zeros(M), np.zeros(M)
@@ -195,7 +199,7 @@ class Voice:
             el = self.elastic
             self._coriolis_el, self._w2_el = np.ascontiguousarray(self.coriolis[:, el][:, :, el]), self.omega2[el].copy()
             self._G_el, self._est, self._G7 = np.zeros((int(el.sum()),) * 2), np.zeros(EST_LEN), np.zeros(7)
-            self._ddelta, self._rigid_modes = np.zeros((n, 6)), np.flatnonzero(~el)
+            self._rigid_modes = np.flatnonzero(~el)
             self._inv_inertia_c = np.linalg.inv(self.frame.inertia_c)
             self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
             self.R0p = np.zeros((P, 3, 3))
@@ -271,8 +275,12 @@ class Voice:
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
-        self.mode = FREE
         self.synth._reset_run()
+        self._clear()
+
+    def _clear(self) -> None:
+        """The voice's own state cleared (free); its synth as it is."""
+        self.mode = FREE
         self.qm[:] = 0.0
         self.vm[:] = 0.0
         self.hp_state[:] = 0.0
@@ -284,7 +292,6 @@ class Voice:
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
         self.carried = False  # a linear voice carrying the rigid motion (§10.5)
-        self._split = None  # the split of the last check (its state: the hand-off's)
         self.lin_frames = 0  # the synth's frame clock of a linear voice's next frame
         self.rigid_energy = 0.0  # J, at the anchor
 
@@ -404,6 +411,7 @@ class Voice:
         voice it may hand off to decays with it too."""
         self.damper = float(alpha_per_s)
         self.gamma_damped = self.gamma + 0.5 * self.damper
+        self._keep_transitions(damped_only=True)  # (first: they are of the new losses)
         self.A_damped = self._transition(self.gamma_damped, self.K)
         self.A_mixed = self._mixed()
         self.released = self.damper > 0.0
@@ -458,17 +466,17 @@ class Voice:
     # -------------------------------------------------------------- state maps
     def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
-        st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
-            return st["qm"][:M].copy(), st["vm"][:M].copy()
-        q, r, xi = st["q"], st["r"], st["xi"]
-        delta = np.empty((len(q), 6))
+            return self.synth._scheme.qm[:M], self.synth._scheme.vm[:M]
+        q, r, xi = self._scheme_now()  # read in place, into the hand-off's buffers
+        delta, D, ddelta = self._delta, self._D, self._ddelta
         rest_log(q, r, self.q0, self.r0, delta)
-        D = np.empty((len(delta), 6, 6))
         dcayinv_rows(delta, D)
-        ddelta = np.einsum("jik,jk->ji", D, xi)
-        return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
+        np.einsum("jik,jk->ji", D, xi, out=ddelta)
+        np.matmul(self.m_phi.T, delta.reshape(-1), out=self._qm_now)
+        np.matmul(self.m_phi.T, ddelta.reshape(-1), out=self._vm_now)
+        return self._qm_now, self._vm_now
 
     def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
@@ -499,7 +507,28 @@ class Voice:
         return self.gamma_damped if self.released else self.gamma
 
     def _transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
-        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme."""
+        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme (read only).
+        Those a hand-off, a re-strike or the damper take inside ``process()`` — the
+        undamped and damped losses, a few step counts — are made beforehand
+        (:meth:`_keep_transitions`) and returned as they are."""
+        kept = self.__dict__.get("_kept", {})
+        if gamma is self.gamma or gamma is self.gamma_damped:
+            A = kept.get((gamma is self.gamma_damped, n_steps))
+            if A is not None:
+                return A
+        return self._make_transition(gamma, n_steps)
+
+    def _keep_transitions(self, damped_only: bool = False) -> None:
+        """Make the transitions :meth:`_transition` keeps (at build; the damped ones again
+        when the drag changes, :meth:`set_drag`)."""
+        r = self.shift_steps % self.K
+        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
+        kept = self.__dict__.setdefault("_kept", {})
+        for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
+            for n in steps:
+                kept[(damped, n)] = self._make_transition(g, n)
+
+    def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
         dt, w = self.dt, self.omega
@@ -605,11 +634,9 @@ class Voice:
         §10.6); False (it stays nonlinear) for a spinning free beam whose rigid motion
         the linear voice cannot carry exactly (§10.5)."""
         syn = self.synth
-        st = syn._run_state()
         split = None
-        if self.frame is not None:
-            s = st["scheme"]
-            split = self._split if self._split is not None else self.frame.split(s["q"], s["r"], s["xi"])
+        if self.frame is not None:  # (the exact split: its linear state is the one the voice goes on from)
+            split = self.frame.split(*self._scheme_now())
             alpha = self._drag_now()
             w = float(np.linalg.norm(split.omega))
             turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
@@ -622,15 +649,14 @@ class Voice:
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0
-            step = int(np.asarray(st["scheme"]["step_count"]))
-            self.anchor[:] = anchor_array(split, step, alpha * self.dt, self.dt)
-            self.cref[:] = st["rigid"]
+            self.anchor[:] = anchor_array(split, syn._scheme.step_count, alpha * self.dt, self.dt)
+            self.cref[:] = syn._rigid_ref
             self.cref_decay[:] = alpha * self.dt
             self.rigid_energy = split.energy_j
         self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
         self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode)
-        self.hp_state[:] = st["highpass"]
+        self.hp_state[:] = syn._hp_state
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
         # zeroed, still linear); not a free beam's (zeroing its rigid modes would move it: −1, never below)
@@ -649,7 +675,6 @@ class Voice:
         its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
-        self._split = None
         if self.mode == KC:  # the modal state itself (its energy measured as a nonlinear voice's: quadratic)
             qm, vm = self.qm, self.vm
             rigid = spin_cents = 0.0
@@ -795,6 +820,8 @@ class Voice:
             self.reset_to_free()
 
     def reset_to_free(self) -> None:
+        """Free the voice (inside ``process()``): its synth is reset at its next strike
+        (:meth:`strike` from free resets it; a reset allocates), not here."""
         alive = self.frames_alive
-        self.reset()
+        self._clear()
         self.frames_alive = alive
