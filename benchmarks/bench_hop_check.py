@@ -23,6 +23,7 @@ from _common import RESULTS, write_result  # noqa: E402
 
 import reissner_audio as ra  # noqa: E402
 from reissner_audio.engine._split_kernels import EST_OMEGA_B, spin_shift  # noqa: E402
+from reissner_audio.engine.carried import spin_cents  # noqa: E402
 
 
 def main(argv=None) -> None:
@@ -41,7 +42,7 @@ def main(argv=None) -> None:
         sp = v.frame.split(*v._scheme_now())
         qm, vm = v.m_phi.T @ sp.delta.ravel(), v.m_phi.T @ sp.ddelta.ravel()
         qm[~v.elastic] = vm[~v.elastic] = 0.0
-        return v._spin_cents(sp)
+        return spin_cents(sp, v.omega[v.elastic], v._coriolis_el)
 
     def in_place():
         v._split_now()

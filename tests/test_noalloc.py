@@ -6,8 +6,9 @@ numba's dispatch of a kernel of ~30 arguments holds ~1.3–2 kB while it types a
 them, so a plain block peaks at 2.1–2.5 kB on this code; anything that scales with the
 scene shows above it — one copy of the decimator's history (> 10 kB), a load map rebuilt
 (8.6 kB), a free beam's split of its state (20 kB), one 512-frame mono block (4 kB).
-Numba's bounded per-call store of its own, which grows while tracing starts, is filled
-first (``_fill_numba_store``), as ``validate/allocation.py`` does.
+Numba's bounded per-call store of its own, which grows once tracing starts (~200 B a
+kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
+``validate/allocation.py`` does.
 
 Paths not yet allocation-free are marked ``xfail(strict=True)`` with the figure measured:
 when one is mended, its test passes and must lose its mark (docs/instrument.md, "What
@@ -24,6 +25,7 @@ import pytest
 import reissner_audio as ra
 from reissner_audio.engine import synth as synth_mod
 from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
+from reissner_audio.engine.carried import spin_cents
 
 FS = 48_000
 BOUND_BYTES = 4096
@@ -36,8 +38,9 @@ def _peak(call) -> int:
     return tracemalloc.get_traced_memory()[1] - before
 
 
-@pytest.fixture
+@pytest.fixture(scope="module", autouse=True)
 def traced():
+    """Tracing on for the whole module (numba's store, below, is filled once per fixture)."""
     tracemalloc.start()
     try:
         yield
@@ -46,16 +49,30 @@ def traced():
 
 
 def _fill_numba_store(obj, out) -> None:
-    for _ in range(1000):
-        obj.process(1, out=out)
+    """Saturate the store (it grows by ~200 B a kernel call, up to ~460 kB, and not by
+    every call alike): 30 times a strike and 512 frames, the first cut into single-frame
+    pieces as a hammer's contact cuts them; then a reset."""
+    for _ in range(30):
+        obj.reset()
+        if isinstance(obj, ra.Instrument):
+            obj.note_on(next(iter(obj._voices)), 127)
+        else:
+            obj.strike(0.1, 1e-3)
+        for m in (1,) * 64 + (64, 128, 128, 128):
+            obj.process(min(m, out.shape[0]), out=out[:m])
+    obj.reset()
 
 
 def _rested(obj, block: int) -> np.ndarray:
-    """Reset ``obj``, fill numba's store; an output buffer of ``block`` frames."""
-    out = np.zeros((block, obj.n_channels))
+    """Reset ``obj``; an output buffer of ``block`` frames."""
     obj.reset()
-    _fill_numba_store(obj, out)
-    return out
+    return np.zeros((block, obj.n_channels))
+
+
+def _filled(obj):
+    """``obj`` (prepared) with numba's store filled."""
+    _fill_numba_store(obj, np.zeros((obj.max_block, obj.n_channels)))
+    return obj
 
 
 def _worst(obj, sizes, out, events=None) -> tuple[int, int]:
@@ -76,10 +93,10 @@ def steel():
     a live strike leaves the plane."""
     s = ra.Synth.from_preset("steel-bar", {"beam.elements": 12})
     s.prepare(FS, 64)
-    return s
+    return _filled(s)
 
 
-def test_a_synth_block_of_every_size_allocates_nothing(steel, traced):
+def test_a_synth_block_of_every_size_allocates_nothing(steel):
     s, out = steel, _rested(steel, 64)
     s.strike(0.1, 1e-3)  # in flight while measured: a load under way, the rigid field tracked frame by frame
     peak, at = _worst(s, list(range(0, 65)) + [64] * 20, out)
@@ -87,7 +104,7 @@ def test_a_synth_block_of_every_size_allocates_nothing(steel, traced):
     assert np.abs(out).max() > 0
 
 
-def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothing(steel, traced):
+def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothing(steel):
     """Its kernels (the step and the momenta of the rigid-field refresh) are compiled in
     prepare: the first 3D block used to load the momenta kernel inside process (11 MB)."""
     s, out = steel, _rested(steel, 64)
@@ -99,7 +116,7 @@ def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothi
 
 @pytest.mark.xfail(strict=True, reason="a queued strike that comes due rebuilds the load map inside process "
                    "(excitation_load_map and every scheme's set_loads allocate: 8.6 kB)")  # fmt: skip
-def test_a_queued_strike_that_comes_due_allocates_nothing(steel, traced):
+def test_a_queued_strike_that_comes_due_allocates_nothing(steel):
     s, out = steel, _rested(steel, 64)
     s.strike(0.1, 1e-3, offset_frames=300)
     peak, at = _worst(s, [64] * 10, out)
@@ -139,18 +156,15 @@ def test_the_sounding_cap_bounds_every_load_map(monkeypatch):
         assert len(s._load_list) - len(s.scene.loads) <= 3
 
 
-def test_many_queued_strikes_cost_nothing_per_block(traced):
+def test_many_queued_strikes_cost_nothing_per_block():
     """10^4 strikes queued ahead (the cap is 10^5): a block neither walks nor copies the
     queue (a copy of it would be > 80 kB), on a planned run whose hop check asks when the
     loads end (an O(n) list of the queue per hop, before)."""
     s = ra.Synth.from_preset("steel-bar", {"beam.elements": 6, "render.model": "auto"})
     s.prepare(FS, 64)
-    out = np.zeros((64, s.n_channels))
-    tracemalloc.stop()
+    out = _rested(_filled(s), 64)
     for i in range(10_000):
         s.strike(0.1, 1e-5, offset_frames=48_000 + 20 * i)
-    tracemalloc.start()
-    _fill_numba_store(s, out)
     peak, at = _worst(s, [64] * 40, out)
     assert len(s._pending) == 10_000
     assert peak < BOUND_BYTES, (peak, at)
@@ -163,10 +177,10 @@ def glock():
     inst = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 10}, voices=2, threads=1)
     inst.prepare(FS, 128)
     inst.preload([81, 83, 85])
-    return inst
+    return _filled(inst)
 
 
-def test_a_free_beams_hop_check_allocates_nothing(glock, traced):
+def test_a_free_beams_hop_check_allocates_nothing(glock):
     """While a glockenspiel note is nonlinear, every 128 frames its voice estimates its
     shift from the state split in place (_split_kernels; 21 kB and an einsum before)."""
     inst, out = glock, _rested(glock, 128)
@@ -200,20 +214,18 @@ def test_the_in_place_split_is_the_split(glock):
     assert np.linalg.norm(w_b) > 0  # the preset's strike turns it
     assert np.allclose(v._est[EST_OMEGA_B:], w_b, rtol=1e-12, atol=1e-12 * np.linalg.norm(w_b))
     rel = spin_shift(v._est[EST_OMEGA_B:], v._coriolis_el, v._w2_el, v._G_el)
-    assert 1200 * math.log2(1 + rel) == pytest.approx(v._spin_cents(sp), rel=1e-10)
+    assert 1200 * math.log2(1 + rel) == pytest.approx(spin_cents(sp, v.omega[v.elastic], v._coriolis_el), rel=1e-10)
 
 
-def test_linear_voices_and_their_events_allocate_nothing(glock, traced):
+def test_linear_voices_and_their_events_allocate_nothing(glock):
     """Linear (banked) voices, note-off (the damper), the pedal, all-notes-off and blocks
     of every size, events applied inside process."""
-    inst, out = glock, np.zeros((128, glock.n_channels))
-    inst.reset()
+    inst, out = glock, _rested(glock, 128)
     for n in (81, 83):
         inst.note_on(n, 90)
     for _ in range(60):
         inst.process(128, out=out)
     assert all(inst.voice(n).mode == "linear" for n in (81, 83))
-    _fill_numba_store(inst, out)
     events = {
         2: lambda i: i.note_off(81, offset_frames=5),
         4: lambda i: i.sustain(True, offset_frames=1),
@@ -226,8 +238,8 @@ def test_linear_voices_and_their_events_allocate_nothing(glock, traced):
 
 
 @pytest.mark.xfail(strict=True, reason="a note-on applied inside process restarts its voice's synth "
-                   "(scaled excitations, a new scene, hammers and the load map: 40–440 kB)")  # fmt: skip
-def test_a_note_on_allocates_nothing(glock, traced):
+                   "(scaled excitations, a new scene, hammers and the load map: 7.9 kB from free)")  # fmt: skip
+def test_a_note_on_allocates_nothing(glock):
     inst, out = glock, _rested(glock, 128)
     inst.note_on(85, 100)
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
@@ -239,10 +251,10 @@ def strip():
     inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
     inst.prepare(FS, 128)
     inst.preload([50])
-    return inst
+    return _filled(inst)
 
 
-def test_a_held_beams_hand_offs_allocate_nothing(strip, traced):
+def test_a_held_beams_hand_offs_allocate_nothing(strip):
     """Nonlinear → KC → linear → free, the damper acting on the way: the hand-off reads
     the scheme in place and steps the modal state by transitions made at build (it
     copied the synth's state twice and made them anew: 40 kB)."""
@@ -264,8 +276,8 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip, traced):
 
 
 @pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split, "
-                   "numpy temporaries: 11.7 kB), the linear voice's state bit for bit as before")  # fmt: skip
-def test_a_free_beams_hand_off_allocates_nothing(glock, traced):
+                   "numpy temporaries: 11.2 kB), the linear voice's state bit for bit as before")  # fmt: skip
+def test_a_free_beams_hand_off_allocates_nothing(glock):
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
     inst.process(1, out=out)  # the note-on (xfail above)
@@ -278,8 +290,8 @@ def test_a_free_beams_hand_off_allocates_nothing(glock, traced):
 
 
 @pytest.mark.xfail(strict=True, reason="a re-strike of a sounding voice maps its linear state back (exp map, "
-                   "numpy temporaries) and restarts its synth inside process")  # fmt: skip
-def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip, traced):
+                   "numpy temporaries) and restarts its synth inside process: 37 kB")  # fmt: skip
+def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
     inst, out = strip, _rested(strip, 128)
     inst.note_on(50, 30)
     v = inst.voice(50)

@@ -1,15 +1,18 @@
-"""Numba kernels of a free beam's hop check: the split of its state into the rigid motion
-and the elastic motion it carries (docs/theory.md §10.5, ``carried.RigidFrame.split``),
-and the shift a turn leaves out of a carried voice, into preallocated arrays (the hop
-check runs inside ``process()``: it allocates nothing). Array-only.
+"""What a voice's hop check and hand-off take inside ``process()``: numba kernels of a free
+beam's hop check (the split of its state into the rigid motion and the elastic motion it
+carries, docs/theory.md §10.5, ``carried.RigidFrame.split``, and the shift a turn leaves
+out of a carried voice), into preallocated arrays: the hop check allocates nothing; and
+the leapfrog's transitions. Array-only.
 
-They estimate what :meth:`~reissner_audio.engine.carried.RigidFrame.split` computes (the
-same formulas, summed in another order: equal to round-off); a hand-off takes the split
-itself.
+The kernels estimate what :meth:`~reissner_audio.engine.carried.RigidFrame.split`
+computes (the same formulas, summed in another order: equal to round-off); a hand-off
+takes the split itself.
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from .._numba import helper, kernel
 from ..model.lie import dcayinvT_s, qconjmul_s, qrot_s, qrotT_s
@@ -93,7 +96,7 @@ def split_estimate(q, r, xi, q0, r0, BJ, J, inv_locked, mid, c0, inv_inertia_c, 
 @kernel
 def spin_shift(w_b, coriolis, omega2, G):
     """The relative shift a turn at body angular velocity ``w_b`` leaves out of a carried
-    voice (``Voice._spin_cents``): centrifugal ``2 (|Ω|/ω_min)²`` on the lowest elastic
+    voice (``carried.spin_cents``): centrifugal ``2 (|Ω|/ω_min)²`` on the lowest elastic
     mode plus the largest second-order Coriolis sum ``Σ_k G_ik² / 2|ω_i² − ω_k²|``
     (``G = Σ_a w_a coriolis[a]``, written into ``G``; ``inf``: a degenerate pair it couples).
     ``coriolis (3, E, E)`` and ``omega2 (E,)`` of the elastic modes only."""
@@ -118,3 +121,16 @@ def spin_shift(w_b, coriolis, omega2, G):
                 acc += g2 / (2.0 * abs(omega2[i] - omega2[k]))
         top = max(top, acc)
     return centrifugal + top
+
+
+def leapfrog_transitions(omega: np.ndarray, gamma: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+    """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the leapfrog of docs/theory.md §5.4,
+    ``v⁺ = c v − Δt ω² q, q⁺ = q + Δt v⁺`` (``c = 1 − 2γΔt``), per mode (a voice's
+    linearised explicit scheme)."""
+    c = 1.0 - 2 * gamma * dt
+    A1 = np.zeros((len(omega), 2, 2))
+    A1[:, 0, 0], A1[:, 0, 1] = 1.0 - (omega * dt) ** 2, dt * c
+    A1[:, 1, 0], A1[:, 1, 1] = -omega * omega * dt, c
+    if n_steps < 0:
+        A1, n_steps = np.linalg.inv(A1), -n_steps
+    return np.linalg.matrix_power(A1, n_steps)

@@ -30,7 +30,6 @@ least the K its pilot of the scene's excitations asks for
 """
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import functools
 import threading
@@ -47,6 +46,7 @@ from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
 from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
 from .scene import Scene
+from .strike_queue import StrikeQueue
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
 
@@ -54,7 +54,8 @@ from ..schemes.base import RECORD_WIDTH
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
 #: Most live strikes scheduled ahead (not yet sounding); more are refused.
 MAX_PENDING_EVENTS = 100_000
-#: Most live strikes sounding at once (each has a load signal); more are refused.
+#: Most live strikes sounding at once, or within ``max_block`` frames of each other (each
+#: has a load signal); more are refused.
 MAX_SOUNDING_EVENTS = 256
 #: The keys of a :meth:`Synth.get_state` snapshot.
 STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "rigid", "frames", "live")
@@ -125,9 +126,7 @@ class Synth:
         self._scheme_3d = None
         self._lock = threading.RLock()  # one caller at a time (see _exclusive)
         self._warm_up = None  # the thread compiling the 3D twin (prepare)
-        self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
-        self._pending_end_s = 0.0  # the latest end of the strikes queued since the queue was empty (s)
-        self._seq = 0
+        self._pending = StrikeQueue()  # live strikes not yet sounding
         self._longest_live_s = 0.0
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
@@ -375,7 +374,7 @@ class Synth:
 
     def _reset_run(self) -> None:
         """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
-        self._pending = []
+        self._pending.clear()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -463,10 +462,8 @@ class Synth:
         return result
 
     def _pushing_until_s(self) -> float:
-        """When the loads (scene and live) and the queued strikes have all ended (s): O(1)
-        in the queue (its latest end is kept as strikes are queued; one that has started
-        since is in the loads, or over)."""
-        return max(max((e.end_s for e in self._load_list), default=0.0), self._pending_end_s if self._pending else 0.0)
+        """When the loads (scene and live) and the queued strikes have all ended (s)."""
+        return max(max((e.end_s for e in self._load_list), default=0.0), self._pending.end_s)
 
     def _to_nonlinear(self) -> None:
         """Before a live event or a state change: an auto run handed to the linear model
@@ -556,7 +553,10 @@ class Synth:
         A strike due within the next ``max_block`` frames sounds at once (its load is
         built now); a later one waits in a time-sorted queue (O(log n) to schedule) and
         is built in the block it starts in. At most :data:`MAX_PENDING_EVENTS` wait and
-        :data:`MAX_SOUNDING_EVENTS` sound at once; beyond, :class:`ParameterError`.
+        :data:`MAX_SOUNDING_EVENTS` sound at once (strikes within ``max_block`` frames of
+        each other count as sounding together); beyond, :class:`ParameterError`. May
+        allocate (an event, not :meth:`process`): the load signals a queued strike will
+        need are grown here.
         """
         self._require_prepared()
         self._strike(position_m, impulse_ns, direction, duration_s, width_m, offset_frames)
@@ -585,9 +585,7 @@ class Synth:
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
         self._reserve_signals(len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
-            bisect.insort(self._pending, (e.time_s, self._seq, e))
-            self._pending_end_s = max(self._pending_end_s, e.end_s) if len(self._pending) > 1 else e.end_s
-            self._seq += 1
+            self._pending.push(e)
             return
         self._to_nonlinear()  # (an auto run on its linear model goes back first)
         self._live = [x for x in self._live if x.end_s > now] + [e]
@@ -604,9 +602,7 @@ class Synth:
         share a point, and the load map never holds more than :data:`MAX_SOUNDING_EVENTS`."""
         pad = (self.max_block + 1) / self.sample_rate_hz
         t0, t1 = e.time_s - pad, e.end_s + pad
-        lo = bisect.bisect_left(self._pending, (t0 - pad - self._longest_live_s,))
-        hi = bisect.bisect_right(self._pending, (t1 + pad, float("inf")))
-        waiting = sum(1 for t, _, x in self._pending[lo:min(hi, lo + MAX_SOUNDING_EVENTS)] if x.end_s + pad > t0)
+        waiting = self._pending.overlapping(t0, t1, self._longest_live_s, pad, MAX_SOUNDING_EVENTS)
         return waiting + sum(1 for x in self._live if x.end_s + pad > max(now, t0) and x.time_s - pad < t1)
 
     def _reserve_signals(self, n_live: int) -> None:
@@ -619,9 +615,7 @@ class Synth:
 
     def _start_due(self, t1: float) -> None:
         """Move the waiting strikes that start before ``t1`` into the load map."""
-        k = bisect.bisect_left(self._pending, (t1,))
-        due = [x for _, _, x in self._pending[:k]]
-        del self._pending[:k]
+        due = self._pending.pop_due(t1)
         now = self._frames / self.sample_rate_hz
         self._live = [x for x in self._live if x.end_s > now] + due
         self._build_loads()
@@ -681,7 +675,7 @@ class Synth:
             "pickup_prev": self._prev.copy(),
             "rigid": self._rigid_ref.copy(),
             "frames": self._frames,
-            "live": list(self._live) + [x for _, _, x in self._pending],
+            "live": list(self._live) + self._pending.strikes(),
         }
 
     @_exclusive
@@ -721,9 +715,7 @@ class Synth:
         now = self._frames / self.sample_rate_hz
         soon = [x.time_s < now + self.max_block / self.sample_rate_hz for x in live]
         self._live = [x for x, s in zip(live, soon) if s]
-        self._pending = sorted((x.time_s, i, x) for i, (x, s) in enumerate(zip(live, soon)) if not s)
-        self._pending_end_s = max((x.end_s for _, _, x in self._pending), default=0.0)
-        self._seq = len(live)
+        self._pending.fill([x for x, s in zip(live, soon) if not s])
         self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
         self._reserve_signals(len(live))
         self._build_loads()

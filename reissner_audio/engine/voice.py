@@ -43,7 +43,7 @@ from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
-from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, spin_shift, split_estimate
+from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .kc_voice import KCModel, held, slave_axial
 from .planner import nonlinear_shift_cents
@@ -151,9 +151,7 @@ class Voice:
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
-        # what a hand-off, a re-strike or a release inside process() needs, made here: the
-        # modal state stepped to and from the output's time, the damper's first frame
-        self._keep_transitions()
+        self._keep_transitions()  # what a hand-off, a re-strike or a release in process() needs
         self.A_mixed = self._mixed()
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
@@ -507,10 +505,8 @@ class Voice:
         return self.gamma_damped if self.released else self.gamma
 
     def _transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
-        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme (read only).
-        Those a hand-off, a re-strike or the damper take inside ``process()`` — the
-        undamped and damped losses, a few step counts — are made beforehand
-        (:meth:`_keep_transitions`) and returned as they are."""
+        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme (read only);
+        those ``process()`` takes are made beforehand (:meth:`_keep_transitions`)."""
         kept = self.__dict__.get("_kept", {})
         if gamma is self.gamma or gamma is self.gamma_damped:
             A = kept.get((gamma is self.gamma_damped, n_steps))
@@ -519,8 +515,7 @@ class Voice:
         return self._make_transition(gamma, n_steps)
 
     def _keep_transitions(self, damped_only: bool = False) -> None:
-        """Make the transitions :meth:`_transition` keeps (at build; the damped ones again
-        when the drag changes, :meth:`set_drag`)."""
+        """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
         r = self.shift_steps % self.K
         steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
         kept = self.__dict__.setdefault("_kept", {})
@@ -531,14 +526,7 @@ class Voice:
     def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
-        dt, w = self.dt, self.omega
-        c = 1.0 - 2 * gamma * dt  # v⁺ = c v − Δt ω² q, q⁺ = q + Δt v⁺
-        A1 = np.zeros((len(w), 2, 2))
-        A1[:, 0, 0], A1[:, 0, 1] = 1.0 - (w * dt) ** 2, dt * c
-        A1[:, 1, 0], A1[:, 1, 1] = -w * w * dt, c
-        if n_steps < 0:
-            A1, n_steps = np.linalg.inv(A1), -n_steps
-        return np.linalg.matrix_power(A1, n_steps)
+        return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
 
     def _advance_modal(self, qm, vm, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         A = self._transition(self._gamma_now(), n_steps)
@@ -692,9 +680,8 @@ class Voice:
         return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
     def _split_now(self) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the elastic part of the state now (:meth:`RigidFrame.split
-        <reissner_audio.engine.carried.RigidFrame.split>` estimated into buffers, its rigid
-        modes zeroed; the rigid energy and body angular velocity into ``_est``)."""
+        """Modal ``(q, q̇)`` of the elastic state now (``RigidFrame.split`` estimated into buffers,
+        rigid modes zeroed; the rigid energy and body angular velocity into ``_est``)."""
         f = self.frame
         q, r, xi = self._scheme_now()
         split_estimate(q, r, xi, f.q0, f.r0, f.BJ, f.J, f.inv_locked, f.mid, f.c0, self._inv_inertia_c, f.mass, self._G7,
@@ -704,27 +691,6 @@ class Voice:
         self._qm_now[self._rigid_modes] = 0.0
         self._vm_now[self._rigid_modes] = 0.0
         return self._qm_now, self._vm_now
-
-    def _spin_cents(self, sp) -> float:
-        """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
-        ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
-        order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic
-        coupling; a degenerate pair it couples: infinite, no hand-off). The reference of
-        the hop check's in-place estimate (``_split_kernels.spin_shift``, tests/test_noalloc.py)."""
-        el = self.elastic
-        w = float(np.linalg.norm(sp.omega))
-        if w == 0.0:
-            return 0.0
-        centrifugal = 2.0 * (w / self.omega[el].min(initial=math.inf)) ** 2
-        G = np.einsum("a,aik->ik", sp.R.T @ sp.omega, self.coriolis)[np.ix_(el, el)]
-        w2 = self.omega2[el]
-        gap = np.abs(w2[:, None] - w2[None, :])
-        G2 = G * G
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = np.where(G2 > (1e-9 * w) ** 2, G2 / (2.0 * gap), 0.0)  # (round-off couplings: none)
-        np.fill_diagonal(c, 0.0)
-        rel = centrifugal + float(c.sum(axis=1).max(initial=0.0))
-        return 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
 
     def _check(self) -> None:
         """At a hop boundary: hand a quiet nonlinear voice to the linear model."""
