@@ -17,23 +17,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_voices import BASE, FS, melody  # noqa: E402
 
 import reissner_audio as ra  # noqa: E402
+from reissner_audio.validate.instrument import play  # noqa: E402
 
 
 def h(a):
     return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:16]
-
-
-def play(inst, events, frames: int, block: int) -> np.ndarray:
-    """Render with ``(frame, method, args)`` events at their frames."""
-    out, done, events = np.zeros((frames, inst.n_channels)), 0, list(events)
-    while done < frames:
-        m = min(block, frames - done)
-        while events and events[0][0] < done + m:
-            f, name, args = events.pop(0)
-            getattr(inst, name)(*args, offset_frames=f - done)
-        inst.process(m, out=out[done : done + m])
-        done += m
-    return out
 
 
 def main() -> None:
@@ -41,7 +29,7 @@ def main() -> None:
     for preset, over in (("glockenspiel-bar", {}), ("pinned-strip", {"beam.elements": 24})):
         inst = ra.Instrument.from_preset(preset, over, voices=8, threads=1)
         inst.prepare(FS, 256)
-        res["melody " + preset] = h(play(inst, melody(BASE[preset]), int(3.5 * FS), 256))
+        res["melody " + preset] = h(play(inst, int(3.5 * FS), melody(BASE[preset]), 256))
     s = ra.Synth.from_preset("steel-bar")  # queued strikes, a live one, blocks of mixed sizes
     s.prepare(48_000, 256)
     s.strike(0.1, 2e-3, offset_frames=5000)
@@ -62,7 +50,7 @@ def main() -> None:
     inst = ra.Instrument.from_preset("steel-bar", {}, voices=2, threads=1)
     inst.prepare(48_000, 128)
     ev = [(128 * i + 5, "note_on", (60 + i // 100, 100)) for i in (0, 100, 200)] + [(128 * 150, "note_off", (60,))]
-    res["steel-bar instrument"] = h(play(inst, sorted(ev), 48_000, 128))
+    res["steel-bar instrument"] = h(play(inst, 48_000, ev, 128))
     for k, v in res.items():
         print(f"{k:28s} {v}")
 
