@@ -30,7 +30,6 @@ least the K its pilot of the scene's excitations asks for
 """
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import functools
 import threading
@@ -47,6 +46,7 @@ from ..errors import ParameterError, ReissnerError
 from ..audio.excitation import Excitation, Force, Strike, unit_direction
 from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
 from .scene import Scene
+from .strike_queue import StrikeQueue
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
 
@@ -54,7 +54,8 @@ from ..schemes.base import RECORD_WIDTH
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
 #: Most live strikes scheduled ahead (not yet sounding); more are refused.
 MAX_PENDING_EVENTS = 100_000
-#: Most live strikes sounding at once (each has a load signal); more are refused.
+#: Most live strikes sounding at once, or within ``max_block`` frames of each other (each
+#: has a load signal); more are refused.
 MAX_SOUNDING_EVENTS = 256
 #: The keys of a :meth:`Synth.get_state` snapshot.
 STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "rigid", "frames", "live")
@@ -125,8 +126,7 @@ class Synth:
         self._scheme_3d = None
         self._lock = threading.RLock()  # one caller at a time (see _exclusive)
         self._warm_up = None  # the thread compiling the 3D twin (prepare)
-        self._pending: list = []  # live strikes not yet sounding: (time_s, seq, Strike), sorted
-        self._seq = 0
+        self._pending = StrikeQueue()  # live strikes not yet sounding
         self._longest_live_s = 0.0
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
@@ -374,7 +374,7 @@ class Synth:
 
     def _reset_run(self) -> None:
         """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
-        self._pending = []
+        self._pending.clear()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -463,7 +463,7 @@ class Synth:
 
     def _pushing_until_s(self) -> float:
         """When the loads (scene and live) and the queued strikes have all ended (s)."""
-        return max([e.end_s for e in self._load_list] + [x.end_s for _, _, x in self._pending], default=0.0)
+        return max(max((e.end_s for e in self._load_list), default=0.0), self._pending.end_s)
 
     def _to_nonlinear(self) -> None:
         """Before a live event or a state change: an auto run handed to the linear model
@@ -553,7 +553,10 @@ class Synth:
         A strike due within the next ``max_block`` frames sounds at once (its load is
         built now); a later one waits in a time-sorted queue (O(log n) to schedule) and
         is built in the block it starts in. At most :data:`MAX_PENDING_EVENTS` wait and
-        :data:`MAX_SOUNDING_EVENTS` sound at once; beyond, :class:`ParameterError`.
+        :data:`MAX_SOUNDING_EVENTS` sound at once (strikes within ``max_block`` frames of
+        each other count as sounding together); beyond, :class:`ParameterError`. May
+        allocate (an event, not :meth:`process`): the load signals a queued strike will
+        need are grown here.
         """
         self._require_prepared()
         self._strike(position_m, impulse_ns, direction, duration_s, width_m, offset_frames)
@@ -580,9 +583,9 @@ class Synth:
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
+        self._reserve_signals(len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
-            bisect.insort(self._pending, (e.time_s, self._seq, e))
-            self._seq += 1
+            self._pending.push(e)
             return
         self._to_nonlinear()  # (an auto run on its linear model goes back first)
         self._live = [x for x in self._live if x.end_s > now] + [e]
@@ -593,17 +596,26 @@ class Synth:
         return self._scheme.name == "lgvi-planar" and self._scheme_3d is None
 
     def _sounding_with(self, e, now: float) -> int:
-        """How many live strikes (sounding or waiting) overlap ``e`` in time."""
-        lo = bisect.bisect_left(self._pending, (e.time_s - self._longest_live_s,))
-        hi = bisect.bisect_right(self._pending, (e.end_s, float("inf")))
-        waiting = sum(1 for t, _, x in self._pending[lo:min(hi, lo + MAX_SOUNDING_EVENTS)] if x.end_s > e.time_s)
-        return waiting + sum(1 for x in self._live if x.end_s > max(now, e.time_s) and x.time_s < e.end_s)
+        """How many live strikes (sounding or waiting) overlap ``e`` in time, each span
+        widened by ``max_block`` frames on both sides: every strike in one load map
+        (:meth:`_start_due`) meets a window of ``max_block`` frames, so their widened spans
+        share a point, and the load map never holds more than :data:`MAX_SOUNDING_EVENTS`."""
+        pad = (self.max_block + 1) / self.sample_rate_hz
+        t0, t1 = e.time_s - pad, e.end_s + pad
+        waiting = self._pending.overlapping(t0, t1, self._longest_live_s, pad, MAX_SOUNDING_EVENTS)
+        return waiting + sum(1 for x in self._live if x.end_s + pad > max(now, t0) and x.time_s - pad < t1)
+
+    def _reserve_signals(self, n_live: int) -> None:
+        """Rows of the load signals for the scene's loads and ``n_live`` live strikes (at
+        most :data:`MAX_SOUNDING_EVENTS`, :meth:`_sounding_with`), grown at an event: the
+        load map a queued strike joins inside :meth:`process` finds them there."""
+        rows = max(len(self.scene.loads) + min(n_live, MAX_SOUNDING_EVENTS), 1)
+        if self._signals.shape[0] < rows:
+            self._signals = np.zeros((rows, self._signals.shape[1]))
 
     def _start_due(self, t1: float) -> None:
         """Move the waiting strikes that start before ``t1`` into the load map."""
-        k = bisect.bisect_left(self._pending, (t1,))
-        due = [x for _, _, x in self._pending[:k]]
-        del self._pending[:k]
+        due = self._pending.pop_due(t1)
         now = self._frames / self.sample_rate_hz
         self._live = [x for x in self._live if x.end_s > now] + due
         self._build_loads()
@@ -663,7 +675,7 @@ class Synth:
             "pickup_prev": self._prev.copy(),
             "rigid": self._rigid_ref.copy(),
             "frames": self._frames,
-            "live": list(self._live) + [x for _, _, x in self._pending],
+            "live": list(self._live) + self._pending.strikes(),
         }
 
     @_exclusive
@@ -703,9 +715,9 @@ class Synth:
         now = self._frames / self.sample_rate_hz
         soon = [x.time_s < now + self.max_block / self.sample_rate_hz for x in live]
         self._live = [x for x, s in zip(live, soon) if s]
-        self._pending = sorted((x.time_s, i, x) for i, (x, s) in enumerate(zip(live, soon)) if not s)
-        self._seq = len(live)
+        self._pending.fill([x for x, s in zip(live, soon) if not s])
         self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
+        self._reserve_signals(len(live))
         self._build_loads()
 
     def _check_state(self, state) -> tuple[bool, list]:
@@ -775,6 +787,8 @@ class Synth:
 
 def _warm_up(scheme, n_steps: int, signals: np.ndarray, rec: np.ndarray) -> None:
     """Compile ``scheme``'s kernels by one call on scratch arrays, then reset it (its
-    scratch too: set_state() restores only the state)."""
+    scratch too: set_state() restores only the state); its momenta too (a free beam's
+    rigid-field refresh reads them in process(): no compilation there)."""
     scheme.advance(n_steps, signals, rec)
+    scheme.momenta()
     scheme.reset()

@@ -43,6 +43,7 @@ from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
+from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
 from .kc_voice import KCModel, held, slave_axial
 from .planner import nonlinear_shift_cents
@@ -150,6 +151,8 @@ class Voice:
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
+        self._keep_transitions()  # what a hand-off, a re-strike or a release in process() needs
+        self.A_mixed = self._mixed()
         gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
@@ -163,6 +166,7 @@ class Voice:
         n = beam.nodes
         self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
         self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
+        self._ddelta, self._D = np.zeros((n, 6)), np.zeros((n, 6, 6))  # (and the hand-off's, _modal_from_synth)
         self._qm_now, self._vm_now = np.zeros(len(self.omega)), np.zeros(len(self.omega))
         P, M = len(self.scene.pickups), len(self.omega)
         self.qm, self.vm = np.zeros(M), np.zeros(M)
@@ -189,6 +193,12 @@ class Voice:
             tr = shapes[:, 3:, :]
             hats = np.array([[_hat(self.R0[j].T[:, a]) for a in range(3)] for j in range(beam.nodes)])  # (n, 3, 3, 3)
             self.coriolis = 2.0 * np.einsum("j,jci,jacd,jdk->aik", mass, tr, hats, tr)
+            # the hop check's buffers (_split_now, _split_kernels): it allocates nothing
+            el = self.elastic
+            self._coriolis_el, self._w2_el = np.ascontiguousarray(self.coriolis[:, el][:, :, el]), self.omega2[el].copy()
+            self._G_el, self._est, self._G7 = np.zeros((int(el.sum()),) * 2), np.zeros(EST_LEN), np.zeros(7)
+            self._rigid_modes = np.flatnonzero(~el)
+            self._inv_inertia_c = np.linalg.inv(self.frame.inertia_c)
             self.wq_c, self.wv_c = np.ascontiguousarray(cq * gain), np.ascontiguousarray(cv * gain)
             self.R0p = np.zeros((P, 3, 3))
             self.axis = np.zeros(P, np.int64)
@@ -256,11 +266,19 @@ class Voice:
                           self.dt, self.omega2, np.zeros(4), 0.0, 0.0, True, 1, HOP_FRAMES, self.hp, self.has_hp, hp,
                           self.cscratch, self.cidx, self.pose)  # fmt: skip
             self._carried_history(anchor, self.cref.copy(), np.zeros((1, len(self.codes))))
+            decay_sum(np.float64(0.0), 0.0, 0.0), pose_at(0.0, anchor, np.zeros((3, 3)))  # a release's re-anchoring
+            self._split_now()  # the hop check's, and the hand-off's split
+            spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
+            self.frame.split(self.q0, self.r0, np.zeros((len(self.q0), 6)))
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
-        self.mode = FREE
         self.synth._reset_run()
+        self._clear()
+
+    def _clear(self) -> None:
+        """The voice's own state cleared (free); its synth as it is."""
+        self.mode = FREE
         self.qm[:] = 0.0
         self.vm[:] = 0.0
         self.hp_state[:] = 0.0
@@ -272,7 +290,6 @@ class Voice:
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
         self.excitation_end_s = 0.0
         self.carried = False  # a linear voice carrying the rigid motion (§10.5)
-        self._split = None  # the split of the last check (its state: the hand-off's)
         self.lin_frames = 0  # the synth's frame clock of a linear voice's next frame
         self.rigid_energy = 0.0  # J, at the anchor
 
@@ -316,8 +333,7 @@ class Voice:
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames = self.shift_steps // self.K
-            self.A_mixed = self._mixed()
+            self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
             if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
                 self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
 
@@ -393,7 +409,9 @@ class Voice:
         voice it may hand off to decays with it too."""
         self.damper = float(alpha_per_s)
         self.gamma_damped = self.gamma + 0.5 * self.damper
+        self._keep_transitions(damped_only=True)  # (first: they are of the new losses)
         self.A_damped = self._transition(self.gamma_damped, self.K)
+        self.A_mixed = self._mixed()
         self.released = self.damper > 0.0
 
     #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
@@ -446,17 +464,17 @@ class Voice:
     # -------------------------------------------------------------- state maps
     def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
-        st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
-            return st["qm"][:M].copy(), st["vm"][:M].copy()
-        q, r, xi = st["q"], st["r"], st["xi"]
-        delta = np.empty((len(q), 6))
+            return self.synth._scheme.qm[:M], self.synth._scheme.vm[:M]
+        q, r, xi = self._scheme_now()  # read in place, into the hand-off's buffers
+        delta, D, ddelta = self._delta, self._D, self._ddelta
         rest_log(q, r, self.q0, self.r0, delta)
-        D = np.empty((len(delta), 6, 6))
         dcayinv_rows(delta, D)
-        ddelta = np.einsum("jik,jk->ji", D, xi)
-        return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
+        np.einsum("jik,jk->ji", D, xi, out=ddelta)
+        np.matmul(self.m_phi.T, delta.reshape(-1), out=self._qm_now)
+        np.matmul(self.m_phi.T, ddelta.reshape(-1), out=self._vm_now)
+        return self._qm_now, self._vm_now
 
     def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
@@ -487,17 +505,28 @@ class Voice:
         return self.gamma_damped if self.released else self.gamma
 
     def _transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
-        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme."""
+        """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme (read only);
+        those ``process()`` takes are made beforehand (:meth:`_keep_transitions`)."""
+        kept = self.__dict__.get("_kept", {})
+        if gamma is self.gamma or gamma is self.gamma_damped:
+            A = kept.get((gamma is self.gamma_damped, n_steps))
+            if A is not None:
+                return A
+        return self._make_transition(gamma, n_steps)
+
+    def _keep_transitions(self, damped_only: bool = False) -> None:
+        """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
+        r = self.shift_steps % self.K
+        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
+        kept = self.__dict__.setdefault("_kept", {})
+        for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
+            for n in steps:
+                kept[(damped, n)] = self._make_transition(g, n)
+
+    def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
-        dt, w = self.dt, self.omega
-        c = 1.0 - 2 * gamma * dt  # v⁺ = c v − Δt ω² q, q⁺ = q + Δt v⁺
-        A1 = np.zeros((len(w), 2, 2))
-        A1[:, 0, 0], A1[:, 0, 1] = 1.0 - (w * dt) ** 2, dt * c
-        A1[:, 1, 0], A1[:, 1, 1] = -w * w * dt, c
-        if n_steps < 0:
-            A1, n_steps = np.linalg.inv(A1), -n_steps
-        return np.linalg.matrix_power(A1, n_steps)
+        return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
 
     def _advance_modal(self, qm, vm, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         A = self._transition(self._gamma_now(), n_steps)
@@ -593,11 +622,9 @@ class Voice:
         §10.6); False (it stays nonlinear) for a spinning free beam whose rigid motion
         the linear voice cannot carry exactly (§10.5)."""
         syn = self.synth
-        st = syn._run_state()
         split = None
-        if self.frame is not None:
-            s = st["scheme"]
-            split = self._split if self._split is not None else self.frame.split(s["q"], s["r"], s["xi"])
+        if self.frame is not None:  # (the exact split: its linear state is the one the voice goes on from)
+            split = self.frame.split(*self._scheme_now())
             alpha = self._drag_now()
             w = float(np.linalg.norm(split.omega))
             turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
@@ -610,15 +637,14 @@ class Voice:
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0
-            step = int(np.asarray(st["scheme"]["step_count"]))
-            self.anchor[:] = anchor_array(split, step, alpha * self.dt, self.dt)
-            self.cref[:] = st["rigid"]
+            self.anchor[:] = anchor_array(split, syn._scheme.step_count, alpha * self.dt, self.dt)
+            self.cref[:] = syn._rigid_ref
             self.cref_decay[:] = alpha * self.dt
             self.rigid_energy = split.energy_j
         self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
         self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode)
-        self.hp_state[:] = st["highpass"]
+        self.hp_state[:] = syn._hp_state
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
         # zeroed, still linear); not a free beam's (zeroing its rigid modes would move it: −1, never below)
@@ -637,16 +663,14 @@ class Voice:
         its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
         el = self.elastic
-        self._split = None
         if self.mode == KC:  # the modal state itself (its energy measured as a nonlinear voice's: quadratic)
             qm, vm = self.qm, self.vm
             rigid = spin_cents = 0.0
-        elif self.frame is not None:
-            self._split = sp = self.frame.split(*self._scheme_now())
-            qm, vm = self.m_phi.T @ sp.delta.ravel(), self.m_phi.T @ sp.ddelta.ravel()
-            qm[~el] = vm[~el] = 0.0
-            rigid = sp.energy_j
-            spin_cents = self._spin_cents(sp)
+        elif self.frame is not None:  # estimated in place (a hand-off splits the state itself)
+            qm, vm = self._split_now()
+            rigid = float(self._est[EST_ENERGY])
+            rel = spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
+            spin_cents = 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
         else:
             qm, vm = self._modal_now()
             rigid = spin_cents = 0.0
@@ -655,25 +679,18 @@ class Voice:
         self.peak = max(self.peak, self.energy)
         return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
-    def _spin_cents(self, sp) -> float:
-        """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
-        ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
-        order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic
-        coupling; a degenerate pair it couples: infinite, no hand-off)."""
-        el = self.elastic
-        w = float(np.linalg.norm(sp.omega))
-        if w == 0.0:
-            return 0.0
-        centrifugal = 2.0 * (w / self.omega[el].min(initial=math.inf)) ** 2
-        G = np.einsum("a,aik->ik", sp.R.T @ sp.omega, self.coriolis)[np.ix_(el, el)]
-        w2 = self.omega2[el]
-        gap = np.abs(w2[:, None] - w2[None, :])
-        G2 = G * G
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = np.where(G2 > (1e-9 * w) ** 2, G2 / (2.0 * gap), 0.0)  # (round-off couplings: none)
-        np.fill_diagonal(c, 0.0)
-        rel = centrifugal + float(c.sum(axis=1).max(initial=0.0))
-        return 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf
+    def _split_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the elastic state now (``RigidFrame.split`` estimated into buffers,
+        rigid modes zeroed; the rigid energy and body angular velocity into ``_est``)."""
+        f = self.frame
+        q, r, xi = self._scheme_now()
+        split_estimate(q, r, xi, f.q0, f.r0, f.BJ, f.J, f.inv_locked, f.mid, f.c0, self._inv_inertia_c, f.mass, self._G7,
+                       self._delta, self._ddelta, self._est)  # fmt: skip
+        np.dot(self._m_phiT, self._delta.reshape(-1), out=self._qm_now)
+        np.dot(self._m_phiT, self._ddelta.reshape(-1), out=self._vm_now)
+        self._qm_now[self._rigid_modes] = 0.0
+        self._vm_now[self._rigid_modes] = 0.0
+        return self._qm_now, self._vm_now
 
     def _check(self) -> None:
         """At a hop boundary: hand a quiet nonlinear voice to the linear model."""
@@ -769,6 +786,8 @@ class Voice:
             self.reset_to_free()
 
     def reset_to_free(self) -> None:
+        """Free the voice (inside ``process()``): its synth is reset at its next strike
+        (:meth:`strike` from free resets it; a reset allocates), not here."""
         alive = self.frames_alive
-        self.reset()
+        self._clear()
         self.frames_alive = alive
