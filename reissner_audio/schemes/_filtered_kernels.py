@@ -31,11 +31,6 @@ LANES = 16
 _L = np.uint64(LANES)
 _U1, _U2, _U3, _U4, _U5, _U6 = (np.uint64(k) for k in range(1, 7))
 
-#: ``f_rows[:HEAD]``: ``P``, the number of separator blocks, the flat offsets of the
-#: separators' right-hand sides and unknowns in the scratch (``filtered.factor_filter``).
-HEAD = 4
-_H = np.uint64(HEAD)
-
 
 @helper
 def _row(f, o, xi, x5, x4, x3, x2, x1):
@@ -53,7 +48,7 @@ def _substitute(f, f0, x, rows, n_pos, kd, back):
     """``x ← L⁻¹ x`` of every lane in lockstep for a triangular band ``L``, forward
     (positions ascending) or back (descending), two positions a step: the ``pp``-th pair
     is the rows ``i, i + L`` (forward, ``i = (kd + 2pp) L``) or ``i, i − L`` (back, ``i =
-    rows[HEAD + pp]``), lane ``c`` at ``x[i + c]``; the unknowns before a position in the sweep
+    rows[pp]``), lane ``c`` at ``x[i + c]``; the unknowns before a position in the sweep
     are the ``kd`` rows before (after) it, finite values where they are padding (their
     coefficients are zero). The pair's coefficients: ``f[f0 + (2pp (kd+1) + d) L + c]``
     (``L[p, p∓d]/L[p, p]``, ``d ≥ 1``; ``1/L[p, p]``), then the second position's.
@@ -67,7 +62,7 @@ def _substitute(f, f0, x, rows, n_pos, kd, back):
     for pp in range(np.uint64(n_pos) // _U2):
         o = np.uint64(f0) + _U2 * pp * w
         if back:
-            i = np.uint64(rows[_H + pp])
+            i = np.uint64(rows[pp])
             if kd == BAND:
                 for c in range(_L):
                     y0 = _row(f, o + c, x[i + c], x[i + _U5 * _L + c], x[i + _U4 * _L + c], x[i + _U3 * _L + c],
@@ -115,96 +110,78 @@ def _sep_row(f, a, s, x, r0, c):
 
 
 @helper
-def _products(f_sep, x, a, src, dst):
-    """``x[dst + s L + c] = Σ_t f_sep[a, s, t, c] x[src + t L + c]`` for the ``BAND`` rows
-    ``s`` of every lane (the sums spelled out, the rows at constant offsets)."""
-    for c in range(_L):
-        b0, b1, b2 = _sep_row(f_sep, a, 0, x, src, c), _sep_row(f_sep, a, 1, x, src, c), _sep_row(f_sep, a, 2, x, src, c)
-        b3, b4 = _sep_row(f_sep, a, 3, x, src, c), _sep_row(f_sep, a, 4, x, src, c)
-        x[dst + c], x[dst + _L + c], x[dst + _U2 * _L + c], x[dst + _U3 * _L + c], x[dst + _U4 * _L + c] = b0, b1, b2, b3, b4
-
-
-@helper
-def _corrections(f_sep, x, a, src, dst):
-    """``x[dst + s L + c] −= Σ_t f_sep[a, s, t, c] x[src + t L + c]`` (as :func:`_products`)."""
-    for c in range(_L):
-        d0, d1, d2 = _sep_row(f_sep, a, 0, x, src, c), _sep_row(f_sep, a, 1, x, src, c), _sep_row(f_sep, a, 2, x, src, c)
-        d3, d4 = _sep_row(f_sep, a, 3, x, src, c), _sep_row(f_sep, a, 4, x, src, c)
-        x[dst + c] -= d0
-        x[dst + _L + c] -= d1
-        x[dst + _U2 * _L + c] -= d2
-        x[dst + _U3 * _L + c] -= d3
-        x[dst + _U4 * _L + c] -= d4
-
-
-@helper
-def _matvec(f, a, x, src, dst, k, subtract):
-    """Every lane: ``x[dst + s L + c] = Σ_j f[a, s, j, c] x[src + j L + c]`` (``subtract``:
-    ``−=``), ``s, j < k``: :func:`_products` for a bandwidth ``k > BAND``."""
-    for c in range(_L):
-        for s in range(k):
-            t = 0.0
-            for j in range(k):
-                t += f[a, s, j, c] * x[src + j * _L + c]
-            if subtract:
-                x[dst + s * _L + c] -= t
-            else:
-                x[dst + s * _L + c] = t
-
-
-@helper
-def _couple(f_sep, x, n_pos, kd, subtract):
-    """The lanes' products with their separators: ``x[a …] = A_{S,q} z`` of the first
-    ``kd`` positions (the separator before the piece, ``f_sep[0]``) into rows ``a = 2K +
-    2P …`` and of the last ``kd`` (the one after, ``f_sep[1]``) into rows ``a + K …``; or
-    (``subtract``) ``σ_q −= A_{q,S} σ_S`` from the separators' unknowns in those rows
-    (``f_sep[2:4]``, the transposes)."""
-    k = np.uint64(kd)
-    first, last = k * _L, np.uint64(n_pos) * _L
-    a = _U2 * (k + np.uint64(n_pos)) * _L
+def _separators(f_sep, x, n_pos, kd):
+    """The chains' separators (``filtered.factor_filter``), all lanes together: ``r = σ_S
+    − L̃_{S,top} u_top − L̃_{S,bottom} u_bottom``, ``σ̃_S = (Û_S L̃_S)⁻¹ r``, then ``u ← u −
+    Û_{half,S} σ̃_S`` on the ``kd`` positions of each half next to it. Chain ``c``'s top
+    half is lane ``c``, its bottom half lane ``c + LANES/2``; both lanes carry its ``r``
+    and ``σ̃_S`` (rows of ``x``: the halves' last positions at ``n_pos …``, the separator
+    at ``kd + n_pos …``, the scratch ``r`` after it). A chain narrower than ``kd`` has
+    zero coefficients (and a zero separator entry) beyond its own."""
+    near = np.uint64(n_pos) * _L
     if kd == BAND:
-        if subtract:
-            _corrections(f_sep, x, 2, a, first)
-            _corrections(f_sep, x, 3, a + _U5 * _L, last)
-        else:
-            _products(f_sep, x, 0, first, a)
-            _products(f_sep, x, 1, last, a + _U5 * _L)
-    elif subtract:
-        _matvec(f_sep, 2, x, a, first, k, True)
-        _matvec(f_sep, 3, x, a + k * _L, last, k, True)
-    else:
-        _matvec(f_sep, 0, x, first, a, k, False)
-        _matvec(f_sep, 1, x, last, a + k * _L, k, False)
+        _separators_band(f_sep, x, near)
+        return
+    k = np.uint64(kd)
+    sep = near + k * _L
+    r = sep + k * _L
+    for c in range(_L):
+        _matvec(f_sep, 0, x, near, r, c, k, False)
+    _combine(x, sep, r, kd)
+    for c in range(_L):
+        _matvec(f_sep, 2, x, r, sep, c, k, False)
+        _matvec(f_sep, 1, x, sep, near, c, k, True)
 
 
 @helper
-def _separators(f_rows, f_lb, x, n_pos, kd):
-    """The separators' unknowns ``σ_S = C⁻¹ (σ_S − Σ A_{S,q} z_q)`` of every chain, from
-    the lanes' products (rows ``2K + 2P …``, :func:`_couple`), which are then replaced by
-    the unknowns of each lane's two separators. ``f_rows``: each product's separator
-    entry (the spare one for none), then the blocks ``(offset, size, offset of C⁻¹)``."""
-    k = np.uint64(kd)
-    a = _U2 * (k + np.uint64(n_pos)) * _L
-    r0, x0 = np.uint64(f_rows[2]), np.uint64(f_rows[3])
-    tab = _H + np.uint64(n_pos) // _U2
+def _matvec(f, a, x, src, dst, c, k, subtract):
+    """Lane ``c``: ``x[dst + s L] = Σ_j f[a, s, j] x[src + j L]`` (``subtract``: ``−=``),
+    ``s, j < k``."""
+    for s in range(k):
+        t = 0.0
+        for j in range(k):
+            t += f[a, s, j, c] * x[src + j * _L + c]
+        if subtract:
+            x[dst + s * _L + c] -= t
+        else:
+            x[dst + s * _L + c] = t
+
+
+@helper
+def _combine(x, sep, r, kd):
+    """``r ← σ_S − (a_top + a_bottom)`` of each chain into both of its lanes, from the
+    halves' products ``a`` in rows ``r …``."""
+    half = np.uint64(LANES // 2)
+    for s in range(np.uint64(kd)):
+        o = s * _L
+        for c in range(half):
+            v = x[sep + o + c] - (x[r + o + c] + x[r + o + half + c])
+            x[r + o + c] = v
+            x[r + o + half + c] = v
+
+
+@helper
+def _separators_band(f_sep, x, near):
+    """:func:`_separators` at ``kd = BAND``: the rows at constant offsets from ``near``
+    (so that LLVM sees them apart without run-time checks), the sums spelled out."""
+    sep = near + _U5 * _L
+    r = near + _U5 * _U2 * _L
+    for c in range(_L):  # each lane's products with its half
+        a0, a1, a2 = _sep_row(f_sep, 0, 0, x, near, c), _sep_row(f_sep, 0, 1, x, near, c), _sep_row(f_sep, 0, 2, x, near, c)
+        a3, a4 = _sep_row(f_sep, 0, 3, x, near, c), _sep_row(f_sep, 0, 4, x, near, c)
+        x[r + c], x[r + _L + c], x[r + _U2 * _L + c], x[r + _U3 * _L + c], x[r + _U4 * _L + c] = a0, a1, a2, a3, a4
+    _combine(x, sep, r, BAND)
     for c in range(_L):
-        for side in range(_U2):
-            for t in range(k):
-                x[r0 + np.uint64(f_rows[tab + (c * _U2 + side) * k + t])] -= x[a + (side * k + t) * _L + c]
-    blk = tab + _L * _U2 * k
-    for b in range(np.uint64(f_rows[1])):
-        o, n, m0 = np.uint64(f_rows[blk + _U3 * b]), np.uint64(f_rows[blk + _U3 * b + _U1]), np.uint64(f_rows[blk + _U3 * b + _U2])
-        for i in range(n):
-            x[x0 + o + i] = 0.0
-        for j in range(n):  # column by column: the loop over the rows is packed
-            rj = x[r0 + o + j]
-            m = m0 + j * n
-            for i in range(n):
-                x[x0 + o + i] += f_lb[m + i] * rj
-    for c in range(_L):
-        for side in range(_U2):
-            for t in range(k):
-                x[a + (side * k + t) * _L + c] = x[x0 + np.uint64(f_rows[tab + (c * _U2 + side) * k + t])]
+        b0, b1, b2 = _sep_row(f_sep, 2, 0, x, r, c), _sep_row(f_sep, 2, 1, x, r, c), _sep_row(f_sep, 2, 2, x, r, c)
+        b3, b4 = _sep_row(f_sep, 2, 3, x, r, c), _sep_row(f_sep, 2, 4, x, r, c)
+        x[sep + c], x[sep + _L + c], x[sep + _U2 * _L + c], x[sep + _U3 * _L + c], x[sep + _U4 * _L + c] = b0, b1, b2, b3, b4
+        d0, d1, d2 = _sep_row(f_sep, 1, 0, x, sep, c), _sep_row(f_sep, 1, 1, x, sep, c), _sep_row(f_sep, 1, 2, x, sep, c)
+        d3, d4 = _sep_row(f_sep, 1, 3, x, sep, c), _sep_row(f_sep, 1, 4, x, sep, c)
+        x[near + c] -= d0
+        x[near + _L + c] -= d1
+        x[near + _U2 * _L + c] -= d2
+        x[near + _U3 * _L + c] -= d3
+        x[near + _U4 * _L + c] -= d4
 
 
 @helper
@@ -215,21 +192,19 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
     as each stress is gathered, then the banded SPD solve ``σ̃ = S A⁻¹ S⁻¹ σ`` with the
     factor of ``filtered.factor_filter`` (docs/theory.md §15.2).
 
-    Every chain is cut by separators into pieces, the lanes of a lane-major scratch; the
-    pieces are solved in lockstep (the loop over the lanes is packed SIMD code, and the
-    pieces' latency chains overlap), ``z = A_q⁻¹ σ_q``; then the separators' systems
-    from the pieces' ends, ``σ_S = C⁻¹ (σ_S − Σ A_{S,q} z_q)``; then the pieces again
-    with their ends corrected, ``σ_q = A_q⁻¹ (σ_q − A_{q,S} σ_S)``. The stresses go in and
-    out in runs ``f_run[q] = (k, j0, n, a0, da, b0)``: component ``k`` of elements ``j0 …
-    j0+n−1`` in at ``f_x[a0 + da t]``, out at ``f_x[b0 + da t]``, the rest of the scratch
-    zeroed first. No allocation.
+    Every chain is cut in two halves and a separator; the halves are substituted in
+    lockstep (lane-major scratch: the loop over the lanes is packed SIMD code, and the
+    halves' latency chains overlap), forward, then the separators, then back in place.
+    The stresses go in and out in runs ``f_run[q] = (k, j0, n, a0, da)``: component
+    ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``, the rest of the scratch
+    zeroed first. ``f_rows``: the back sweep's rows. No allocation.
     """
     kd = f_sep.shape[1]
-    n_pos = f_rows[0]
+    n_pos = 2 * f_rows.shape[0]
     for e in range(f_x.shape[0]):
         f_x[e] = 0.0  # padding, empty lanes and a narrow chain's extra separator entries: zero (after a NaN too)
     n_run = f_run.shape[0]
-    scale = f_lb.shape[0] - 2 * n_run  # each run's 1/s, then its s (the energy scaling)
+    scale = 2 * n_pos * (kd + 1) * LANES  # each run's 1/s, then its s (the energy scaling)
     k1 = 1.0 + kv
     for q in range(n_run):  # unsigned indices: no wrap-around tests
         k = f_run[q, 0]
@@ -241,25 +216,14 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
         else:
             for t in range(np.uint64(f_run[q, 2])):
                 f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
-    kd_ = np.uint64(kd)
-    pos, keep = kd_ * _L, (_U2 * kd_ + np.uint64(n_pos)) * _L  # the positions, the kept right-hand side
-    for e in range(np.uint64(n_pos) * _L):
-        f_x[keep + e] = f_x[pos + e]
-    back = n_pos * (kd + 1) * LANES
     _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, False)
-    _substitute(f_lb, back, f_x, f_rows, n_pos, kd, True)
-    _couple(f_sep, f_x, n_pos, kd, False)
-    _separators(f_rows, f_lb, f_x, n_pos, kd)
-    for e in range(np.uint64(n_pos) * _L):
-        f_x[pos + e] = f_x[keep + e]
-    _couple(f_sep, f_x, n_pos, kd, True)
-    _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, False)
-    _substitute(f_lb, back, f_x, f_rows, n_pos, kd, True)
+    _separators(f_sep, f_x, n_pos, kd)
+    _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, True)
     for q in range(n_run):
-        k, j0, b0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 5]), np.uint64(f_run[q, 4])
+        k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
         g = f_lb[scale + n_run + q]
         for t in range(np.uint64(f_run[q, 2])):
-            work[k, j0 + t] = f_x[b0 + da * t] * g
+            work[k, j0 + t] = f_x[a0 + da * t] * g
 
 
 @helper

@@ -157,161 +157,111 @@ def _chains(A: np.ndarray) -> list[np.ndarray]:
     return chains
 
 
-def _runs(dest_in: np.ndarray, dest_out: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``(k, j0, n, a0, da, b0)`` rows: stress component ``k`` of elements ``j0 … j0+n−1``
-    goes in at ``a0 + da t`` of the kernel's scratch and comes out at ``b0 + da t``, from
-    the maps ``dest_in[k, j]``, ``dest_out[k, j]`` (``-1``: not stored), in runs of
-    consecutive elements with one stride, one shift ``b − a`` and one ``scale[k, j]``."""
+def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``(k, j0, n, a0, da)`` rows: stress component ``k`` of elements ``j0 … j0+n−1``
+    at ``a0 + da t`` of the kernel's scratch, from the map ``dest[k, j]`` (``-1``: not
+    stored), in runs of consecutive elements with one stride and one ``scale[k, j]``."""
     runs = []
-    n_el = dest_in.shape[1]
-    shift = dest_out - dest_in
+    n_el = dest.shape[1]
     for k in range(6):
         j = 0
         while j < n_el:
-            if dest_in[k, j] < 0:
+            if dest[k, j] < 0:
                 j += 1
                 continue
             n, da = 1, 0
-            while (j + n < n_el and dest_in[k, j + n] >= 0 and scale[k, j + n] == scale[k, j]
-                   and shift[k, j + n] == shift[k, j]):  # fmt: skip
-                step = dest_in[k, j + n] - dest_in[k, j + n - 1]
+            while j + n < n_el and dest[k, j + n] >= 0 and scale[k, j + n] == scale[k, j]:
+                step = dest[k, j + n] - dest[k, j + n - 1]
                 if n > 1 and step != da:
                     break
                 da = step
                 n += 1
-            runs.append((k, j, n, dest_in[k, j], da, dest_out[k, j]))
+            runs.append((k, j, n, dest[k, j], da))
             j += n
-    return np.array(runs, np.int64).reshape(-1, 6)
-
-
-def _pieces(n: int, b: int, p_len: int) -> list[int]:
-    """The lengths of the pieces of a chain of ``n`` unknowns (half-bandwidth ``b``) cut by
-    separators of ``b`` unknowns into pieces of at most ``p_len``: the fewest pieces, the
-    middle ones exactly ``p_len`` (both their ends meet a separator), the two end ones
-    sharing the rest."""
-    if n <= p_len:
-        return [n]
-    p = 2
-    while n > p * p_len + (p - 1) * b:
-        p += 1
-    rest = n - (p - 2) * p_len - (p - 1) * b
-    return [rest - rest // 2, *([p_len] * (p - 2)), rest // 2]
-
-
-def _plan_pieces(chains: list[np.ndarray], bands: list[int], kd: int) -> tuple[int, list[list[int]]]:
-    """``(P, pieces)``: the piece length and each chain's pieces (:func:`_pieces`) of the
-    cheapest cut into at most ``LANES`` pieces, by the flops of one solve: four sweeps
-    of ``P`` positions over all lanes (``4 · 2(K+1) · LANES · P``) and the separators'
-    dense systems (``2 m²`` each)."""
-    best = None
-    longest = max(len(u) for u in chains)
-    for p_len in range(kd + 2 + kd % 2, max(longest, kd + 2) + 2, 2):
-        pieces = [_pieces(len(u), b, p_len) for u, b in zip(chains, bands)]
-        if sum(len(p) for p in pieces) > LANES:
-            continue
-        cost = 8 * (kd + 1) * LANES * p_len + sum(2 * ((len(p) - 1) * b) ** 2 for p, b in zip(pieces, bands))
-        if best is None or cost < best[0]:
-            best = (cost, p_len, pieces)
-    return best[1], best[2]
+    return np.array(runs, np.int64).reshape(-1, 5)
 
 
 def factor_filter(A: np.ndarray, s: np.ndarray):
-    """Kernel arrays ``(f_run, f_rows, f_lb, f_sep, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
+    """Kernel arrays ``(f_in, f_out, f_lb, f_sep, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
     (``_filtered_kernels.filter_solve``, docs/theory.md §15.2).
 
-    Each chain of ``A`` (:func:`_chains`, half-bandwidth ``b``) is cut by separators of
-    ``b`` consecutive unknowns into pieces (:func:`_plan_pieces`: up to ``LANES``, one a
-    lane, at most ``P`` positions each), which no longer couple; a piece couples to
-    the separator before it through its first ``b`` unknowns and to the one after it
-    through its last ``b``. Block elimination of the pieces (a nested-dissection /
-    SPIKE-like partition): with ``A_q = L_q L_qᵀ`` each piece's Cholesky factor, ``C =
-    A_SS − Σ A_Sq A_q⁻¹ A_qS`` the separators' Schur complement (dense per chain),
+    Each chain of ``A`` (:func:`_chains`, half-bandwidth ``b``) is cut by a separator of
+    ``b`` consecutive unknowns into a top and a bottom half, which no longer couple; the
+    bottom half is taken in reverse order, so that both halves meet the separator at
+    their ends. In that order (top, bottom, separator) the Cholesky factor ``L`` keeps
+    the band in both halves, and its separator rows couple only the ``b`` unknowns of
+    each half next to it. Every half is a lane; the lanes are substituted in lockstep
+    at half the chain's length, then the separators are solved (dense, ``b × b``). The
+    energy scaling is folded in: the forward substitution is with ``L̃ = S L S⁻¹``, the
+    back one with ``Û = S Lᵀ S⁻¹``.
 
-        z = A_q⁻¹ σ_q,  σ_S = C⁻¹ (σ_S − Σ A_Sq z_q),  σ_q = A_q⁻¹ (σ_q − A_qS σ_S):
-
-    two banded solves of every piece in lockstep and the separators' small systems in
-    between. The energy scaling ``S`` is folded into the gather and the scatter.
-
-    Layout (``K ≥ BAND`` the padded bandwidth; the scratch ``f_x`` flat, row ``r`` lane
-    ``c`` at ``r LANES + c``): rows ``0 … K−1`` zero, position ``p`` of every lane at row
-    ``K + p`` (a chain's first piece end-aligned, its last start-aligned, padding zero),
-    ``K`` rows of zeros (the back substitution's padding), ``P`` rows keeping the
-    right-hand side, ``2K`` rows of the lanes' separator products, then the separators'
-    right-hand sides (flat, chain after chain, one spare entry) at ``f_rows[2]`` and their
-    unknowns at ``f_rows[3]``. ``f_lb``: ``[0, p, d, c] = L[p, p−d]/L[p, p]``, ``[1]`` the
-    same of ``Lᵀ`` on the reversed positions, ``[:, p, 0, c] = 1/L[p, p]``, flattened, then
-    each run's ``1/s`` and ``s``, then each chain's ``C⁻¹`` (row-major). ``f_sep[0, t, i,
-    c]``: ``A`` between entry ``t`` of the separator before lane ``c`` and its position
-    ``i``; ``f_sep[1, t, i, c]`` the same after it on position ``P−K+i``; ``f_sep[2:4]``
-    their transposes. ``f_rows``: the header (``_filtered_kernels.HEAD``), the back sweep's rows (two positions a
-    step), for each lane and side the separator entry each product goes to (the spare
-    one: none), each separator block's ``(offset, size, offset of C⁻¹ in f_lb)``.
-    ``f_run`` (:func:`_runs`): where each stress goes in and comes out.
+    Layout (``P`` positions, even; ``K ≥ BAND`` the padded bandwidth; ``LANES`` lanes,
+    chain ``c``'s halves in lanes ``c`` and ``c + LANES/2``; the scratch ``f_x`` flat,
+    row ``r`` lane ``c`` at ``r LANES + c``): rows ``0 … K−1`` zero, position ``p`` at row
+    ``K + p`` (halves end-aligned: padding first), the separator of chain ``c`` at rows
+    ``K+P …`` of lane ``c``, ``K`` scratch rows, then the first ``2K + P`` rows reversed
+    (the back substitution). ``f_lb[0, p, d, c] = L̃[p, p−d]/L̃[p, p]``, ``f_lb[1]`` the
+    same of ``Û`` on the reversed positions, ``[:, p, 0, c] = 1/L[p, p]`` (flattened).
+    ``f_sep[0, s, i, c]``: separator row ``s`` of ``L̃`` on the half's position
+    ``P−K+i``; ``f_sep[1, i, s, c]``: that position's row of ``Û`` on the separator;
+    ``f_sep[2, s, t, c]`` (both lanes of the chain): the separator's ``(Û_S L̃_S)⁻¹``.
+    ``f_in``/``f_out`` (:func:`_runs`): where each stress goes in and comes out.
     """
     n_el = len(s) // 6
     chains = _chains(A)
-    bands = []
+    halves, seps = [], []
+    band = BAND
     for u in chains:
         i, j = np.nonzero(A[np.ix_(u, u)])
-        bands.append(max(int(np.abs(i - j).max()), 1))
-    K = max(BAND, *bands)
-    P, cuts = _plan_pieces(chains, bands, K)
+        b = max(int(np.abs(i - j).max()), 1)
+        band = max(band, b)
+        if len(u) >= 3 * b:  # cut in two
+            m = (len(u) - b) // 2
+            halves.append((u[:m], u[m + b :][::-1]))
+            seps.append(u[m : m + b])
+        else:
+            halves.append((u, u[:0]))
+            seps.append(u[:0])
+    K = band
+    P = max(max(len(t), len(b)) for t, b in halves)
+    P = max(P, K)
+    P += P % 2  # the substitutions take two positions at a time
+    half = LANES // 2
     f_lb = np.zeros((2, P, K + 1, LANES))
     f_lb[:, :, 0, :] = 1.0
-    f_sep = np.zeros((4, K, K, LANES))
-    n_sep = sum((len(p) - 1) * b for p, b in zip(cuts, bands))
-    r0 = (4 * K + 2 * P) * LANES
-    x0 = r0 + n_sep + 1
-    target = np.full((LANES, 2, K), n_sep, np.int64)  # the spare entry: no separator
-    dest_in = np.full((6, n_el), -1, np.int64)
-    dest_out = np.full((6, n_el), -1, np.int64)
-    blocks, inverses = [], []
-    lane, o_sep, o_inv = 0, 0, 2 * P * (K + 1) * LANES
-    for u, b, lengths in zip(chains, bands, cuts):
-        starts = np.cumsum([0, *[m + b for m in lengths]])
-        parts = [u[a : a + m] for a, m in zip(starts, lengths)]
-        seps = [u[a + m : a + m + b] for a, m in zip(starts[:-1], lengths[:-1])]
-        order = np.concatenate([*parts, *seps])
+    f_sep = np.zeros((3, K, K, LANES))
+    dest = np.full((6, n_el), -1, np.int64)
+    for c, ((top, bot), sep) in enumerate(zip(halves, seps)):
+        order = np.concatenate([top, bot, sep])
         L = np.linalg.cholesky(A[np.ix_(order, order)])
+        Lt, Uh = L, L.T
         start = 0
-        for q, part in enumerate(parts):
+        ns = len(sep)
+        srows = np.arange(len(top) + len(bot), len(order))
+        for lane, part in ((c, top), (c + half, bot)):
             m = len(part)
             rows = np.arange(start, start + m)  # in ``order``
-            last = q == len(parts) - 1 and q > 0
-            pos = np.arange(m) + (0 if last else P - m)  # the last piece start-aligned, the others end-aligned
-            dest_in[part % 6, part // 6] = dest_out[part % 6, part // 6] = (K + pos) * LANES + lane
+            pos = P - m + np.arange(m)  # end-aligned
+            dest[part % 6, part // 6] = (K + pos) * LANES + lane
             f_lb[0, pos, 0, lane] = f_lb[1, P - 1 - pos, 0, lane] = 1.0 / np.diagonal(L)[rows]
             for d in range(1, K + 1):
                 ok = np.arange(m) >= d
-                f_lb[0, pos[ok], d, lane] = L[rows[ok], rows[ok] - d] / L[rows[ok], rows[ok]]
+                f_lb[0, pos[ok], d, lane] = Lt[rows[ok], rows[ok] - d] / Lt[rows[ok], rows[ok]]
                 ok = np.arange(m) < m - d  # the back substitution runs on the positions reversed
-                f_lb[1, P - 1 - pos[ok], d, lane] = L[rows[ok] + d, rows[ok]] / L[rows[ok], rows[ok]]
-            if q > 0:  # the separator before: the piece's first positions (start-aligned)
-                near = part[: min(K, m)]
-                f_sep[0, :b, : len(near), lane] = A[np.ix_(seps[q - 1], near)]
-                target[lane, 0, :b] = o_sep + (q - 1) * b + np.arange(b)
-            if q < len(parts) - 1:  # the separator after: its last positions (end-aligned)
-                near = part[max(0, m - K) :]
-                f_sep[1, :b, K - len(near) :, lane] = A[np.ix_(seps[q], near)]
-                target[lane, 1, :b] = o_sep + q * b + np.arange(b)
+                f_lb[1, P - 1 - pos[ok], d, lane] = Uh[rows[ok], rows[ok] + d] / Uh[rows[ok], rows[ok]]
+            if ns:  # the separator couples only the ns positions of each half next to it
+                near = rows[m - ns :]
+                f_sep[0, :ns, K - ns :, lane] = Lt[np.ix_(srows, near)]
+                f_sep[1, K - ns :, :ns, lane] = Uh[np.ix_(near, srows)]
+                f_sep[2, :ns, :ns, lane] = np.linalg.inv(Uh[np.ix_(srows, srows)]) @ np.linalg.inv(Lt[np.ix_(srows, srows)])
             start += m
-            lane += 1
-        if seps:
-            n = len(seps) * b
-            Ls_inv = np.linalg.inv(L[-n:, -n:])
-            inverses.append((Ls_inv.T @ Ls_inv).ravel())
-            blocks.append((o_sep, n, o_inv))
-            sep = np.concatenate(seps)
-            dest_in[sep % 6, sep // 6] = r0 + o_sep + np.arange(n)
-            dest_out[sep % 6, sep // 6] = x0 + o_sep + np.arange(n)
-            o_sep, o_inv = o_sep + n, o_inv + n * n
-    f_sep[2:] = f_sep[:2].transpose(0, 2, 1, 3)
-    runs = _runs(dest_in, dest_out, s.reshape(n_el, 6).T)
+        srow = K + P + np.arange(ns)
+        dest[sep % 6, sep // 6] = srow * LANES + c
+    runs = _runs(dest, s.reshape(n_el, 6).T)
     scale = s.reshape(n_el, 6)[runs[:, 1], runs[:, 0]]
-    back_rows = (K + P - 1 - 2 * np.arange(P // 2)) * LANES
-    f_rows = np.concatenate([[P, len(blocks), r0, x0], back_rows, target.ravel(), np.ravel(blocks)]).astype(np.int64)
-    f_lb = np.concatenate([f_lb.ravel(), *inverses, 1.0 / scale, scale])
-    return runs, f_rows, f_lb, f_sep, np.zeros(x0 + n_sep + 1)
+    f_rows = (K + P - 1 - 2 * np.arange(P // 2)) * LANES  # the back sweep's rows, two positions a step
+    f_lb = np.concatenate([f_lb.ravel(), 1.0 / scale, scale])
+    return runs, f_rows, f_lb, f_sep, np.zeros((3 * K + P) * LANES)
 
 
 @kernel
