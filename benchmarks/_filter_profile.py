@@ -54,10 +54,11 @@ def filter_flops(s: FilteredLieGroupScheme) -> dict:
     f_run, f_rows, f_lb, f_sep, f_x = s._filter
     kd, n_pos = f_sep.shape[1], 2 * len(f_rows)
     n = 6 * s.beam.elements
-    sep_lanes = 2 * sum(1 for c in range(fk.LANES // 2) if np.any(f_sep[2, :, :, c]))
+    lanes = f_sep.shape[3]  # the occupied lanes (the kernel's loops run over them only)
+    sep_lanes = 2 * sum(1 for c in range(lanes // 2) if np.any(f_sep[2, :, :, c]))
     useful = 2 * 11 * n + 3 * 2 * kd * kd * sep_lanes + 2 * n
-    executed = 2 * 11 * fk.LANES * n_pos + 3 * 2 * kd * kd * fk.LANES + 2 * n
-    return {"useful": useful, "executed": executed, "positions": n_pos, "lanes": fk.LANES}
+    executed = 2 * 11 * lanes * n_pos + 3 * 2 * kd * kd * lanes + 2 * n
+    return {"useful": useful, "executed": executed, "positions": n_pos, "lanes": lanes}
 
 
 def step_profile(beam: ra.Beam) -> dict:

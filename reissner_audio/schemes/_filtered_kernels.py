@@ -23,10 +23,11 @@ from ..model._discrete import EXP
 #: (narrower chains are padded to it).
 BAND = 5
 
-#: Lanes of the lockstep substitutions: the half-chains, padded with empty (zero) lanes
-#: to 16, the fewest LLVM vectorises (four lanes to a SIMD register, four registers to
-#: an iteration). The scratch is flat with this constant row stride, so that LLVM can
-#: prove a row's stores do not overlap the rows it reads.
+#: Row stride of the lockstep substitutions' scratch (the most lanes: half-chains). The
+#: scratch is flat with this constant stride, so that LLVM can prove a row's stores do
+#: not overlap the rows it reads; the loops run over the occupied lanes only (a count
+#: known at run time: LLVM vectorises it, two SIMD registers an iteration, where a
+#: constant 8 is unrolled before the vectoriser and stays scalar).
 LANES = 16
 _L = np.uint64(LANES)
 _U1, _U2, _U3, _U4, _U5, _U6 = (np.uint64(k) for k in range(1, 7))
@@ -44,7 +45,7 @@ def _row(f, o, xi, x5, x4, x3, x2, x1):
 
 
 @helper
-def _substitute(f, f0, x, rows, n_pos, kd, back):
+def _substitute(f, f0, x, rows, n_pos, kd, nl, back):
     """``x ← L⁻¹ x`` of every lane in lockstep for a triangular band ``L``, forward
     (positions ascending) or back (descending), two positions a step: the ``pp``-th pair
     is the rows ``i, i + L`` (forward, ``i = (kd + 2pp) L``) or ``i, i − L`` (back, ``i =
@@ -53,18 +54,18 @@ def _substitute(f, f0, x, rows, n_pos, kd, back):
     coefficients are zero). The pair's coefficients: ``f[f0 + (2pp (kd+1) + d) L + c]``
     (``L[p, p∓d]/L[p, p]``, ``d ≥ 1``; ``1/L[p, p]``), then the second position's.
 
-    The loop over the lanes (unit stride) is what LLVM vectorises; the second position
+    The loop over the ``nl`` occupied lanes (unit stride) is what LLVM vectorises; the second position
     of a pair comes from the first in a register. The back sweep reads its rows from a
     table: LLVM's overlap checks for a loop nest whose addresses descend fail at run
     time, and it runs the scalar loop."""
-    k = np.uint64(kd)
+    k, nl = np.uint64(kd), np.uint64(nl)
     w = (k + _U1) * _L  # coefficient stride of a position
     for pp in range(np.uint64(n_pos) // _U2):
         o = np.uint64(f0) + _U2 * pp * w
         if back:
             i = np.uint64(rows[pp])
             if kd == BAND:
-                for c in range(_L):
+                for c in range(nl):
                     y0 = _row(f, o + c, x[i + c], x[i + _U5 * _L + c], x[i + _U4 * _L + c], x[i + _U3 * _L + c],
                               x[i + _U2 * _L + c], x[i + _L + c])  # fmt: skip
                     y1 = _row(f, o + w + c, x[i - _L + c], x[i + _U4 * _L + c], x[i + _U3 * _L + c],
@@ -72,12 +73,12 @@ def _substitute(f, f0, x, rows, n_pos, kd, back):
                     x[i + c] = y0
                     x[i - _L + c] = y1
             else:
-                _wide(f, o, x, i, kd, True)
-                _wide(f, o + w, x, i - _L, kd, True)
+                _wide(f, o, x, i, kd, nl, True)
+                _wide(f, o + w, x, i - _L, kd, nl, True)
         else:
             i = (k + _U2 * pp) * _L
             if kd == BAND:
-                for c in range(_L):
+                for c in range(nl):
                     y0 = _row(f, o + c, x[i + c], x[i - _U5 * _L + c], x[i - _U4 * _L + c], x[i - _U3 * _L + c],
                               x[i - _U2 * _L + c], x[i - _L + c])  # fmt: skip
                     y1 = _row(f, o + w + c, x[i + _L + c], x[i - _U4 * _L + c], x[i - _U3 * _L + c],
@@ -85,15 +86,15 @@ def _substitute(f, f0, x, rows, n_pos, kd, back):
                     x[i + c] = y0
                     x[i + _L + c] = y1
             else:
-                _wide(f, o, x, i, kd, False)
-                _wide(f, o + w, x, i + _L, kd, False)
+                _wide(f, o, x, i, kd, nl, False)
+                _wide(f, o + w, x, i + _L, kd, nl, False)
 
 
 @helper
-def _wide(f, o, x, i, kd, back):
+def _wide(f, o, x, i, kd, nl, back):
     """One position of :func:`_substitute` for a bandwidth ``kd > BAND`` (a curved beam's
     single chain): the rows ``kd … 1`` before (``back``: after) row ``i``."""
-    for c in range(_L):
+    for c in range(nl):
         t = 0.0
         for d in range(kd, 1, -1):
             e = np.uint64(d) * _L
@@ -114,21 +115,21 @@ def _separators(f_sep, x, n_pos, kd):
     """The chains' separators (``filtered.factor_filter``), all lanes together: ``r = σ_S
     − L̃_{S,top} u_top − L̃_{S,bottom} u_bottom``, ``σ̃_S = (Û_S L̃_S)⁻¹ r``, then ``u ← u −
     Û_{half,S} σ̃_S`` on the ``kd`` positions of each half next to it. Chain ``c``'s top
-    half is lane ``c``, its bottom half lane ``c + LANES/2``; both lanes carry its ``r``
+    half is lane ``c``, its bottom half lane ``c + nl/2`` (``nl`` occupied lanes); both lanes carry its ``r``
     and ``σ̃_S`` (rows of ``x``: the halves' last positions at ``n_pos …``, the separator
     at ``kd + n_pos …``, the scratch ``r`` after it). A chain narrower than ``kd`` has
     zero coefficients (and a zero separator entry) beyond its own."""
-    near = np.uint64(n_pos) * _L
+    near, nl = np.uint64(n_pos) * _L, np.uint64(f_sep.shape[3])
     if kd == BAND:
-        _separators_band(f_sep, x, near)
+        _separators_band(f_sep, x, near, nl)
         return
     k = np.uint64(kd)
     sep = near + k * _L
     r = sep + k * _L
-    for c in range(_L):
+    for c in range(nl):
         _matvec(f_sep, 0, x, near, r, c, k, False)
-    _combine(x, sep, r, kd)
-    for c in range(_L):
+    _combine(x, sep, r, kd, nl)
+    for c in range(nl):
         _matvec(f_sep, 2, x, r, sep, c, k, False)
         _matvec(f_sep, 1, x, sep, near, c, k, True)
 
@@ -148,10 +149,10 @@ def _matvec(f, a, x, src, dst, c, k, subtract):
 
 
 @helper
-def _combine(x, sep, r, kd):
+def _combine(x, sep, r, kd, nl):
     """``r ← σ_S − (a_top + a_bottom)`` of each chain into both of its lanes, from the
     halves' products ``a`` in rows ``r …``."""
-    half = np.uint64(LANES // 2)
+    half = np.uint64(nl) // _U2
     for s in range(np.uint64(kd)):
         o = s * _L
         for c in range(half):
@@ -161,17 +162,17 @@ def _combine(x, sep, r, kd):
 
 
 @helper
-def _separators_band(f_sep, x, near):
+def _separators_band(f_sep, x, near, nl):
     """:func:`_separators` at ``kd = BAND``: the rows at constant offsets from ``near``
     (so that LLVM sees them apart without run-time checks), the sums spelled out."""
     sep = near + _U5 * _L
     r = near + _U5 * _U2 * _L
-    for c in range(_L):  # each lane's products with its half
+    for c in range(nl):  # each lane's products with its half
         a0, a1, a2 = _sep_row(f_sep, 0, 0, x, near, c), _sep_row(f_sep, 0, 1, x, near, c), _sep_row(f_sep, 0, 2, x, near, c)
         a3, a4 = _sep_row(f_sep, 0, 3, x, near, c), _sep_row(f_sep, 0, 4, x, near, c)
         x[r + c], x[r + _L + c], x[r + _U2 * _L + c], x[r + _U3 * _L + c], x[r + _U4 * _L + c] = a0, a1, a2, a3, a4
-    _combine(x, sep, r, BAND)
-    for c in range(_L):
+    _combine(x, sep, r, BAND, nl)
+    for c in range(nl):
         b0, b1, b2 = _sep_row(f_sep, 2, 0, x, r, c), _sep_row(f_sep, 2, 1, x, r, c), _sep_row(f_sep, 2, 2, x, r, c)
         b3, b4 = _sep_row(f_sep, 2, 3, x, r, c), _sep_row(f_sep, 2, 4, x, r, c)
         x[sep + c], x[sep + _L + c], x[sep + _U2 * _L + c], x[sep + _U3 * _L + c], x[sep + _U4 * _L + c] = b0, b1, b2, b3, b4
@@ -193,8 +194,8 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
     factor of ``filtered.factor_filter`` (docs/theory.md §15.2).
 
     Every chain is cut in two halves and a separator; the halves are substituted in
-    lockstep (lane-major scratch: the loop over the lanes is packed SIMD code, and the
-    halves' latency chains overlap), forward, then the separators, then back in place.
+    lockstep (lane-major scratch: the loop over the ``f_sep.shape[3]`` occupied lanes is
+    packed SIMD code, and the halves' latency chains overlap), forward, then the separators, then back in place.
     The stresses go in and out in runs ``f_run[q] = (k, j0, n, a0, da)``: component
     ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``, the rest of the scratch
     zeroed first. ``f_rows``: the back sweep's rows. No allocation.
@@ -216,9 +217,10 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
         else:
             for t in range(np.uint64(f_run[q, 2])):
                 f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
-    _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, False)
+    nl = f_sep.shape[3]
+    _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, nl, False)
     _separators(f_sep, f_x, n_pos, kd)
-    _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, True)
+    _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, nl, True)
     for q in range(n_run):
         k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
         g = f_lb[scale + n_run + q]

@@ -566,7 +566,7 @@ def lgvi_advance(
         Nodes whose state is recorded after every step.
     rec_out : (≥ n_steps, k, 13)
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
-    f_run, f_rows, f_lb, f_sep, f_x : (m, 5) int, (m', 5) int, (2 P (K+1) 16,), (3, K, K, 16), ((4K + 2P + K) 16,)
+    f_run, f_rows, f_lb, f_sep, f_x : (m, 5) int, (P/2,) int, (2 P (K+1) 16 + 2m,), (3, K, K, 2C), ((3K + P) 16,)
         The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
         ``_filtered_kernels.filter_solve``); empty (``lgvi.NO_FILTER``, no chain) for
         ``"lgvi"``: no filter (one compiled kernel for both schemes).

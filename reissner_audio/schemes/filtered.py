@@ -195,8 +195,9 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     energy scaling is folded in: the forward substitution is with ``L̃ = S L S⁻¹``, the
     back one with ``Û = S Lᵀ S⁻¹``.
 
-    Layout (``P`` positions, even; ``K ≥ BAND`` the padded bandwidth; ``LANES`` lanes,
-    chain ``c``'s halves in lanes ``c`` and ``c + LANES/2``; the scratch ``f_x`` flat,
+    Layout (``P`` positions, even; ``K ≥ BAND`` the padded bandwidth; ``2C`` occupied
+    lanes for ``C`` chains, chain ``c``'s halves in lanes ``c`` and ``c + C``, the row
+    stride ``LANES``: the scratch ``f_x`` flat,
     row ``r`` lane ``c`` at ``r LANES + c``): rows ``0 … K−1`` zero, position ``p`` at row
     ``K + p`` (halves end-aligned: padding first), the separator of chain ``c`` at rows
     ``K+P …`` of lane ``c``, ``K`` scratch rows, then the first ``2K + P`` rows reversed
@@ -226,10 +227,10 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     P = max(max(len(t), len(b)) for t, b in halves)
     P = max(P, K)
     P += P % 2  # the substitutions take two positions at a time
-    half = LANES // 2
+    half = len(chains)  # C chains: the kernel's loops run over their 2C halves only
     f_lb = np.zeros((2, P, K + 1, LANES))
     f_lb[:, :, 0, :] = 1.0
-    f_sep = np.zeros((3, K, K, LANES))
+    f_sep = np.zeros((3, K, K, 2 * half))
     dest = np.full((6, n_el), -1, np.int64)
     for c, ((top, bot), sep) in enumerate(zip(halves, seps)):
         order = np.concatenate([top, bot, sep])
