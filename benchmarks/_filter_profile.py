@@ -96,4 +96,21 @@ def profile() -> dict:
         ph = "  ".join(f"{k} {v:.2f}" for k, v in p["phases_us"].items())
         print(f"profile {name:14s} N={p['elements']:3d} step {p['step_us']:.2f} µs ({p['realtime_factor_of_steps']:.2f}x at K=1): {ph} µs;"
               f" filter {p['filter_flops']['useful']} useful flops, {p['filter_gflops_useful']:.2f} GFLOP/s", flush=True)  # fmt: skip
+    out["asm"] = a = packed_counts()
+    print(f"profile compiled sweeps (inspect_asm): {a['vmulpd_ymm']} packed vmulpd ymm, {a['vmulsd']} scalar vmulsd", flush=True)
     return out
+
+
+def packed_counts() -> dict:
+    """Packed (``ymm``) and scalar multiplies in the compiled sweeps of :func:`_phases`
+    (strains, filter solve, forces): the substitutions' lane loops must be packed."""
+    import re
+
+    asm = _phases.inspect_asm(_phases.signatures[0])
+    return {"vmulpd_ymm": len(re.findall(r"vmulpd\s[^\n]*ymm", asm)), "vmulsd": len(re.findall(r"vmulsd\s", asm))}
+
+
+if __name__ == "__main__":  # bench_realtime.py --compare: the profile of another tree, its JSON last
+    import json
+
+    print(json.dumps(profile()))

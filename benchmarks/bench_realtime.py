@@ -21,7 +21,8 @@ For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K
 ``--compare REV`` times ``lgvi-filtered`` also on the package of git revision ``REV``
 (exported with ``git archive`` and run in a subprocess, case by case, interleaved with
 this tree's timings): ``realtime_factor_before``. ``--profile`` adds the phase profile
-of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``); ``--costs`` the bare
+of one ``lgvi-filtered`` step (``benchmarks/_filter_profile.py``; with ``--compare``
+also at ``REV``, ``profile_before``); ``--costs`` the bare
 step of ``lgvi`` and ``lgvi-filtered`` per scene (:func:`step_costs`: the planner's
 ``NODE_STEP_COST``); ``--engine-share`` the engine's share of a render
 (:func:`engine_share`). ``--scenes`` and ``--schemes`` keep only some rows.
@@ -224,6 +225,18 @@ def timing_at(tree: str, scene_name: str, scheme: str, k, duration: float, repea
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def profile_at(tree: str) -> dict:
+    """``_filter_profile.profile()`` with the package of ``tree`` (a subprocess), its lines
+    printed prefixed ``before``."""
+    here = Path(__file__).resolve().parent
+    env = {**os.environ, "PYTHONPATH": f"{tree}{os.pathsep}{here}"}
+    out = subprocess.run([sys.executable, str(here / "_filter_profile.py")], env=env, cwd=tree, capture_output=True, text=True, check=True)
+    lines = out.stdout.strip().splitlines()
+    for line in lines[:-1]:
+        print("before", line, flush=True)
+    return json.loads(lines[-1])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=1.0, help="audio seconds per render (default 1)")
@@ -283,6 +296,9 @@ def main(argv=None):
     if args.profile:
         from _filter_profile import profile
 
+        if args.compare:  # the same profile with the package of REV first (a subprocess)
+            with tempfile.TemporaryDirectory() as tmp:
+                result["profile_before"] = profile_at(export_revision(args.compare, tmp))
         result["profile"] = profile()
     write_result(result, args.out, "bench_realtime.py", argv)
 

@@ -140,9 +140,9 @@ def _banded_reference(A, s, sigma):
     return s * x
 
 
-@pytest.mark.parametrize("beam", [bar(48), bar(2), bar(5, boundary=ra.Boundary("pinned", "free")), CURVED,
+@pytest.mark.parametrize("beam", [bar(48), bar(24), bar(2), bar(5, boundary=ra.Boundary("pinned", "free")), CURVED,
                                   ra.Beam(0.4, ra.Section.circle(0.003), STEEL, elements=88, boundary=ra.Boundary("clamped", "free"))],
-                         ids=["free-48", "free-2", "pinned-5", "curved", "clamped-88"])  # fmt: skip
+                         ids=["free-48", "free-24", "free-2", "pinned-5", "curved", "clamped-88"])  # fmt: skip
 def test_filter_kernel_matches_a_plain_banded_solve(beam):
     """The lockstep kernel (halves, separators, lanes) is the linear map of a plain banded
     Cholesky solve of the same filter matrix, to round-off, on every stress component;
