@@ -202,8 +202,10 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
     """
     kd = f_sep.shape[1]
     n_pos = 2 * f_rows.shape[0]
-    for e in range(f_x.shape[0]):
-        f_x[e] = 0.0  # padding, empty lanes and a narrow chain's extra separator entries: zero (after a NaN too)
+    nl = np.uint64(f_sep.shape[3])
+    for r in range(np.uint64(f_x.shape[0]) // _L):  # the occupied lanes (no loop touches the others)
+        for c in range(nl):
+            f_x[r * _L + c] = 0.0  # padding and a narrow chain's extra separator entries: zero (after a NaN too)
     n_run = f_run.shape[0]
     scale = 2 * n_pos * (kd + 1) * LANES  # each run's 1/s, then its s (the energy scaling)
     k1 = 1.0 + kv
@@ -217,7 +219,6 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
         else:
             for t in range(np.uint64(f_run[q, 2])):
                 f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
-    nl = f_sep.shape[3]
     _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, nl, False)
     _separators(f_sep, f_x, n_pos, kd)
     _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, nl, True)
