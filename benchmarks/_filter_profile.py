@@ -54,10 +54,11 @@ def filter_flops(s: FilteredLieGroupScheme) -> dict:
     f_run, f_rows, f_lb, f_sep, f_x = s._filter
     kd, n_pos = f_sep.shape[1], 2 * len(f_rows)
     n = 6 * s.beam.elements
-    sep_lanes = 2 * sum(1 for c in range(fk.LANES // 2) if np.any(f_sep[2, :, :, c]))
+    lanes = f_sep.shape[3]  # the occupied lanes (the kernel's loops run over them only)
+    sep_lanes = 2 * sum(1 for c in range(lanes // 2) if np.any(f_sep[2, :, :, c]))
     useful = 2 * 11 * n + 3 * 2 * kd * kd * sep_lanes + 2 * n
-    executed = 2 * 11 * fk.LANES * n_pos + 3 * 2 * kd * kd * fk.LANES + 2 * n
-    return {"useful": useful, "executed": executed, "positions": n_pos, "lanes": fk.LANES}
+    executed = 2 * 11 * lanes * n_pos + 3 * 2 * kd * kd * lanes + 2 * n
+    return {"useful": useful, "executed": executed, "positions": n_pos, "lanes": lanes}
 
 
 def step_profile(beam: ra.Beam) -> dict:
@@ -95,4 +96,21 @@ def profile() -> dict:
         ph = "  ".join(f"{k} {v:.2f}" for k, v in p["phases_us"].items())
         print(f"profile {name:14s} N={p['elements']:3d} step {p['step_us']:.2f} µs ({p['realtime_factor_of_steps']:.2f}x at K=1): {ph} µs;"
               f" filter {p['filter_flops']['useful']} useful flops, {p['filter_gflops_useful']:.2f} GFLOP/s", flush=True)  # fmt: skip
+    out["asm"] = a = packed_counts()
+    print(f"profile compiled sweeps (inspect_asm): {a['vmulpd_ymm']} packed vmulpd ymm, {a['vmulsd']} scalar vmulsd", flush=True)
     return out
+
+
+def packed_counts() -> dict:
+    """Packed (``ymm``) and scalar multiplies in the compiled sweeps of :func:`_phases`
+    (strains, filter solve, forces): the substitutions' lane loops must be packed."""
+    import re
+
+    asm = _phases.inspect_asm(_phases.signatures[0])
+    return {"vmulpd_ymm": len(re.findall(r"vmulpd\s[^\n]*ymm", asm)), "vmulsd": len(re.findall(r"vmulsd\s", asm))}
+
+
+if __name__ == "__main__":  # bench_realtime.py --compare: the profile of another tree, its JSON last
+    import json
+
+    print(json.dumps(profile()))
