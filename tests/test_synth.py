@@ -266,3 +266,27 @@ def test_an_axisymmetric_string_plucked_diagonally_runs_planar_turned_onto_its_p
     d, d_ref = synth.diagnostics(), ref.diagnostics()
     assert d.energy_j == pytest.approx(d_ref.energy_j, rel=1e-9)
     assert np.abs(d.linear_momentum - d_ref.linear_momentum).max() < 1e-9 * np.abs(d_ref.linear_momentum).max()
+
+
+def test_a_failing_3d_warm_up_prints_no_traceback_and_raises_where_the_run_leaves_the_plane(monkeypatch):
+    """The 3D twin compiles in a thread at prepare(): a failure there prints no traceback
+    (nothing escapes a thread); the call that takes the run into 3D meets it."""
+    import threading
+
+    from reissner_audio.schemes.lgvi import LieGroupScheme
+
+    escaped = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: escaped.append(args.exc_value))
+
+    def broken(self):
+        raise RuntimeError("3D momenta broken")
+
+    monkeypatch.setattr(LieGroupScheme, "momenta", broken)
+    synth = ra.Synth(planar_scene((0.0, 1.0, 0.0)))
+    synth.prepare(48_000, 256)
+    synth._join_warm_up()
+    assert escaped == [] and synth.scheme_name == "lgvi-planar"
+    synth.strike(0.41, 1e-3, direction=(0.0, 0.0, 1.0))
+    with pytest.raises(RuntimeError, match="3D momenta broken"):  # the free beam's rigid-field refresh
+        synth.process(256)
+    assert synth.scheme_name == "lgvi"

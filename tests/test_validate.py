@@ -295,6 +295,68 @@ def test_allocation_catches_an_nrt_allocation():
     assert not any("peak" in n or "net" in n for n in r.notes)
 
 
+
+@numba.njit(cache=False)
+def _lazy_kernel(x):
+    return x + 1.0
+
+
+_fresh_kernel = numba.njit(cache=False)(_lazy_kernel.py_func)
+
+
+class LazilyCompilingSynth(Synth):
+    """Its first process() call after prepare() compiles a kernel (a real-time glitch)."""
+
+    def prepare(self, *args, **kwargs):
+        self._prepared_once = False
+        super().prepare(*args, **kwargs)
+        self._prepared_once = True
+
+    def process(self, n_frames, force=None, out=None):
+        if self._prepared_once:
+            _lazy_kernel(np.float64(n_frames))
+        return super().process(n_frames, force, out)
+
+
+def test_allocation_catches_a_kernel_compiled_in_process():
+    r = run_one("allocation", overrides=LINEAR, synth=LazilyCompilingSynth)
+    assert failed_with(r, "kernels compiled in process() after prepare(): test_validate._lazy_kernel")
+
+
+def test_allocation_counting_leaves_the_package_globals_alone():
+    """Kernels compiled while the check counts resolve their globals to the real
+    dispatchers (they once were replaced by Python closures: numba's typing failed)."""
+    from numba.core.dispatcher import Dispatcher
+
+    from reissner_audio.audio._filter_kernels import biquad_inplace
+    from reissner_audio.schemes import _planar_kernels
+    from reissner_audio.validate.allocation import _counting_kernels, _nrt_stats
+
+    helper = _planar_kernels.curvature_coupling
+    y, coef, st = np.zeros((4, 1)), np.array([1.0, 0.0, 0.0, 0.0, 0.0]), np.zeros((1, 2))
+    biquad_inplace(y, 4, coef, st)
+    with _nrt_stats(), _counting_kernels() as (counts, compiled):
+        assert _planar_kernels.curvature_coupling is helper and isinstance(helper, Dispatcher)
+        biquad_inplace(y, 4, coef, st)  # counted through the class, with its 3 array arguments
+        _fresh_kernel(3.0)  # a compile meanwhile is noted
+    assert counts["_filter_kernels.biquad_inplace"][:2] == [1, 3]
+    assert compiled == ["test_validate._lazy_kernel"]  # (the py_func's name)
+    assert "__call__" not in vars(Dispatcher)  # numba's own call path again
+
+
+def test_allocation_passes_on_a_small_free_planar_bar():
+    """The flagship's shape (nonlinear, planar, free-free: a rigid-field refresh every
+    few blocks) through the check at strictness 5: nothing compiles in process() (the
+    refresh's momenta kernel once did) and the NRT counts of one window agree (two
+    windows once did not: the refresh grid cuts them into different pieces)."""
+    small = {"beam.elements": 4}
+    s = Synth.from_preset("steel-bar", small)
+    s.prepare(48_000, 64, warm_3d=False)
+    assert s.scheme_name == "lgvi-planar" and s._rigid is not None
+    r = run_one("allocation", strictness=5, overrides=small)
+    assert r.passed, r.notes
+
+
 # -------------------------------------------------------------------------- fuzz
 def test_fuzz_catches_unnamed_refusals_and_other_exceptions():
     from reissner_audio.presets.loader import scene_from_dict

@@ -297,6 +297,8 @@ class Synth:
         self._prepared = True
         self.reset()
         self.process(1)  # compile every kernel now, not in the first real block
+        if self._rigid is not None:  # and the momenta of the rigid-field refresh (process(1) reaches none)
+            self._scheme.momenta()
         if self._scheme_3d is not None:  # and the 3D one a planar run may move into
             self._scheme_3d.set_hammers(scene.hammers)
             self._scheme_3d.set_loads(self._scheme.loads)
@@ -789,6 +791,9 @@ def _warm_up(scheme, n_steps: int, signals: np.ndarray, rec: np.ndarray) -> None
     """Compile ``scheme``'s kernels by one call on scratch arrays, then reset it (its
     scratch too: set_state() restores only the state); its momenta too (a free beam's
     rigid-field refresh reads them in process(): no compilation there)."""
-    scheme.advance(n_steps, signals, rec)
-    scheme.momenta()
+    try:
+        scheme.advance(n_steps, signals, rec)
+        scheme.momenta()
+    except Exception:  # no traceback from a thread: leaving the plane compiles (and raises) in the caller
+        pass
     scheme.reset()

@@ -1,11 +1,11 @@
-"""``allocation``: ``process()`` after ``prepare()``: numba NRT allocations inside kernels (the NRT count minus the one
-MemInfo that unboxing makes per array argument, counted per kernel call) must be 0; tracemalloc: net
-< 64 B per call and peak < 8 KiB per call (a 1024-frame output block is ≥ 8 KiB, so any block-sized
-temporary shows)."""
+"""``allocation``: ``process()`` after ``prepare()``: no kernel compiled (nor loaded from numba's cache); numba NRT
+allocations inside kernels (the NRT count minus the one MemInfo that unboxing makes per array argument, counted per
+kernel call) must be 0; tracemalloc: net < 64 B per call and peak < 8 KiB per call (a 1024-frame output block is
+≥ 8 KiB, so any block-sized temporary shows)."""
 from __future__ import annotations
 
 import contextlib
-import sys
+import threading
 import tracemalloc
 
 import numpy as np
@@ -15,39 +15,54 @@ from ._context import CheckResult, Context, NET_BYTES_PER_CALL, PEAK_BYTES_PER_C
 
 @contextlib.contextmanager
 def _counting_kernels():
-    """Wrap every numba dispatcher that the package's modules call from Python; count,
-    per kernel, calls, array arguments and NRT allocations during the call."""
+    """Count, per package kernel called from Python on this thread, calls, array arguments
+    and NRT allocations during the call; and every kernel compiled (or loaded from the
+    cache) meanwhile, by whatever thread.
+
+    The dispatcher *class* is wrapped (its ``__call__`` and ``compile``), not the module
+    globals: a kernel compiled meanwhile resolves its globals to the real dispatchers
+    (patched globals made such a compile fail: NameError in numba's typing)."""
     from numba.core.dispatcher import Dispatcher
     from numba.core.runtime import rtsys
 
     counts: dict[str, list[int]] = {}  # name -> [calls, array args, nrt allocs]
-    patched = []
+    compiled: list[str] = []
+    me = threading.get_ident()
+    call, compile_ = Dispatcher.__call__, Dispatcher.compile  # (the C slot wrapper; a Python method)
 
-    def wrap(name: str, disp):
-        def counted(*args, **kwargs):
-            before = rtsys.get_allocation_stats().alloc
-            try:
-                return disp(*args, **kwargs)
-            finally:
-                c = counts.setdefault(name, [0, 0, 0])
-                c[0] += 1
-                c[1] += sum(isinstance(a, np.ndarray) for a in (*args, *kwargs.values()))
-                c[2] += rtsys.get_allocation_stats().alloc - before
+    def name(disp) -> str:
+        return f"{disp.py_func.__module__.rsplit('.', 1)[-1]}.{disp.py_func.__name__}"
 
-        return counted
+    def counted(disp, *args, **kwargs):
+        if threading.get_ident() != me or not disp.py_func.__module__.startswith("reissner_audio"):
+            return call(disp, *args, **kwargs)
+        before = rtsys.get_allocation_stats().alloc
+        try:
+            return call(disp, *args, **kwargs)
+        finally:
+            c = counts.setdefault(name(disp), [0, 0, 0])
+            c[0] += 1
+            c[1] += sum(isinstance(a, np.ndarray) for a in (*args, *kwargs.values()))
+            c[2] += rtsys.get_allocation_stats().alloc - before
 
-    for modname, mod in list(sys.modules.items()):
-        if not modname.startswith("reissner_audio") or mod is None:
-            continue
-        for attr, val in list(vars(mod).items()):
-            if isinstance(val, Dispatcher):
-                patched.append((mod, attr, val))
-                setattr(mod, attr, wrap(f"{val.py_func.__module__.rsplit('.', 1)[-1]}.{val.py_func.__name__}", val))
+    def noted(disp, sig):
+        n = len(disp.overloads)
+        try:
+            return compile_(disp, sig)
+        finally:
+            if len(disp.overloads) > n:
+                compiled.append(name(disp))
+
+    own_call = "__call__" in vars(Dispatcher)  # (no: the C slot of numba's base class)
+    Dispatcher.__call__, Dispatcher.compile = counted, noted
     try:
-        yield counts
+        yield counts, compiled
     finally:
-        for mod, attr, val in patched:
-            setattr(mod, attr, val)
+        if own_call:
+            Dispatcher.__call__ = call
+        else:
+            del Dispatcher.__call__
+        Dispatcher.compile = compile_
 
 
 @contextlib.contextmanager
@@ -71,6 +86,7 @@ def check_allocation(ctx: Context) -> CheckResult:
     scene, note = ctx.reduced(ctx.budget / 4, {})
     block = 1024
     synth = ctx.new_synth(scene, max_block=block)
+    synth._join_warm_up()  # a planar run's 3D twin compiles in a thread: prepare()'s work, not process()'s
     ch = synth.n_channels
     out = np.zeros((block, ch))
     big = np.zeros((block * 2 + 77, ch))
@@ -83,18 +99,24 @@ def check_allocation(ctx: Context) -> CheckResult:
     }
     pos, d, imp = _strike_spec(scene)
     synth.strike(pos, imp, d)  # a live event in flight during the measurement
-    for f in calls.values():  # warm up
-        f()
     m = 2 + ctx.strictness
     tally = _Tally()
     internal_total = 0
     args_total = 0
     per_kernel: dict[str, int] = {}
     with _nrt_stats():
-        with _counting_kernels() as counts:
+        with _counting_kernels() as (_, compiled):  # the first calls after prepare(): nothing may compile
+            for f in calls.values():
+                f()
+        # the total and the per-kernel counts of one window: a free beam's pieces end on a
+        # grid of absolute frames, so two windows of the same calls may make a piece more
+        a0 = rtsys.get_allocation_stats()
+        with _counting_kernels() as (counts, more):
             for f in calls.values():
                 for _ in range(m):
                     f()
+        a1 = rtsys.get_allocation_stats()
+        compiled += more
         for name, (n_calls, n_args, n_alloc) in counts.items():
             extra = n_alloc - n_args
             args_total += n_args
@@ -102,13 +124,9 @@ def check_allocation(ctx: Context) -> CheckResult:
             if extra:
                 per_kernel[name] = extra
         n_calls_total = m * len(calls)
-        a0 = rtsys.get_allocation_stats()
-        for f in calls.values():
-            for _ in range(m):
-                f()
-        a1 = rtsys.get_allocation_stats()
     raw = a1.alloc - a0.alloc
     leaked = (a1.alloc - a1.free) - (a0.alloc - a0.free)
+    tally.case(not compiled, "kernels compiled in process() after prepare(): " + ", ".join(dict.fromkeys(compiled)))
     tally.case(internal_total == 0, "NRT allocations inside kernels: " + ", ".join(f"{k} {v / n_calls_total:.2g}/process call" for k, v in per_kernel.items()))
     tally.case(raw == args_total + internal_total, f"NRT count {raw} != {args_total} unboxed arguments + {internal_total} inside kernels")
     tally.case(leaked == 0, f"NRT: {leaked} allocations not freed")
