@@ -462,6 +462,19 @@ def test_cli_exits_1_when_a_check_fails(capsys, monkeypatch):
     assert "FAIL wav" in out and "1 of 1 checks failed (wav)" in out
 
 
+def test_cli_reports_a_check_that_raises_as_one_fail_line(capsys, monkeypatch):
+    def raising(ctx):  # as numba words a typing error: many lines, terminal colours
+        raise RuntimeError("Failed in nopython mode pipeline\n\x1b[1mNameError: name 'x' is not defined\x1b[0m\n")
+
+    monkeypatch.setitem(V.CHECKS, "allocation", raising)
+    assert main(["validate", "steel-bar", "--only", "allocation"]) == 1
+    out = capsys.readouterr()
+    lines = out.out.splitlines()
+    assert len(lines) == 4 and lines[1].startswith("FAIL allocation"), lines  # header, FAIL, its detail, summary
+    assert "could not run: RuntimeError: Failed in nopython mode pipeline NameError: name 'x' is not defined" in lines[1]
+    assert "\x1b" not in out.out and "Traceback" not in out.out + out.err
+
+
 @pytest.mark.parametrize(
     "argv",
     [

@@ -47,6 +47,7 @@ Checks (one module each)
 from __future__ import annotations
 
 import dataclasses
+import re
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 
@@ -109,9 +110,15 @@ def iter_validation(ctx: Context, only: Iterable[str] | None = None) -> Iterator
         try:
             res = CHECKS[name](ctx)
         except Exception as exc:  # a check that cannot run is a failed check
-            res = CheckResult(name, 1, 1, f"could not run: {type(exc).__name__}: {exc}", False,
-                              f"{type(exc).__name__}: {exc}", notes=(f"could not run: {type(exc).__name__}: {exc}",))  # fmt: skip
+            why = f"{type(exc).__name__}: {_one_line(str(exc))}"
+            res = CheckResult(name, 1, 1, f"could not run: {why}", False, why, notes=(f"could not run: {why}",))
         yield dataclasses.replace(res, seconds=time.perf_counter() - t0)
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    """An exception's message on one line (numba's run over many, with terminal colours)."""
+    text = " ".join(re.sub(r"\x1b\[[0-9;]*[A-Za-z]", "", text).split())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def run_validation(preset, overrides: Mapping | None = None, *, seed: int = 0, strictness: int = DEFAULT_STRICTNESS,
