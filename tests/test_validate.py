@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -344,17 +345,33 @@ def test_allocation_counting_leaves_the_package_globals_alone():
     assert "__call__" not in vars(Dispatcher)  # numba's own call path again
 
 
-def test_allocation_passes_on_a_small_free_planar_bar():
-    """The flagship's shape (nonlinear, planar, free-free: a rigid-field refresh every
-    few blocks) through the check at strictness 5: nothing compiles in process() (the
-    refresh's momenta kernel once did) and the NRT counts of one window agree (two
-    windows once did not: the refresh grid cuts them into different pieces)."""
-    small = {"beam.elements": 4}
-    s = Synth.from_preset("steel-bar", small)
-    s.prepare(48_000, 64, warm_3d=False)
-    assert s.scheme_name == "lgvi-planar" and s._rigid is not None
-    r = run_one("allocation", strictness=5, overrides=small)
-    assert r.passed, r.notes
+FRESH_ALLOCATION_CHECK = """
+import sys, reissner_audio as ra, reissner_audio.validate as V
+r = V.CHECKS["allocation"](V.Context(sys.argv[1], {"beam.elements": 4}, strictness=5))
+print(r.passed, r.notes)
+"""
+
+
+@pytest.mark.parametrize("preset, kinds", [("steel-bar", ["strike"]), ("glockenspiel-bar", ["hammer"])])
+def test_allocation_passes_in_a_fresh_process(preset, kinds):
+    """In a fresh process (in this one, other tests have compiled what the check must see
+    compiled). ``steel-bar``: the flagship's shape (nonlinear, planar, free-free: a
+    rigid-field refresh every few blocks) at strictness 5; prepare() now compiles the
+    refresh's momenta kernel, and the NRT counts of one window agree (two windows once did
+    not: the refresh grid cuts them into different pieces). ``glockenspiel-bar``: a
+    hammer-only scene that the check strikes live; prepare() now compiles the strike's
+    signal kernel. Each was compiled in process() before."""
+    import subprocess
+    import sys
+
+    synth = Synth.from_preset(preset, {"beam.elements": 4})
+    synth.prepare(48_000, 64, warm_3d=False)
+    assert synth.scheme_name == "lgvi-planar" and synth._rigid is not None  # free-free: refreshed
+    assert [e.kind for e in synth.scene.excitations] == kinds
+    out = subprocess.run([sys.executable, "-c", FRESH_ALLOCATION_CHECK, preset], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "PYTHONPATH": str(Path(ra.__file__).parents[1])})  # fmt: skip
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip() == "True ()", out.stdout
 
 
 # -------------------------------------------------------------------------- fuzz

@@ -296,8 +296,9 @@ class Synth:
         self._build_loads()
         self._prepared = True
         self.reset()
-        self.process(1)  # compile every kernel now, not in the first real block
-        if self._rigid is not None:  # and the momenta of the rigid-field refresh (process(1) reaches none)
+        self.process(1)  # compile every kernel now, not in the first real block; and those it may not reach:
+        Strike().fill(0, self.dt_s, np.zeros(1))  # a live strike's signal (a scene of hammers has no strike)
+        if self._rigid is not None:  # a free beam's rigid-field refresh
             self._scheme.momenta()
         if self._scheme_3d is not None:  # and the 3D one a planar run may move into
             self._scheme_3d.set_hammers(scene.hammers)
