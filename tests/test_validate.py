@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -295,6 +296,84 @@ def test_allocation_catches_an_nrt_allocation():
     assert not any("peak" in n or "net" in n for n in r.notes)
 
 
+
+@numba.njit(cache=False)
+def _lazy_kernel(x):
+    return x + 1.0
+
+
+_fresh_kernel = numba.njit(cache=False)(_lazy_kernel.py_func)
+
+
+class LazilyCompilingSynth(Synth):
+    """Its first process() call after prepare() compiles a kernel (a real-time glitch)."""
+
+    def prepare(self, *args, **kwargs):
+        self._prepared_once = False
+        super().prepare(*args, **kwargs)
+        self._prepared_once = True
+
+    def process(self, n_frames, force=None, out=None):
+        if self._prepared_once:
+            _lazy_kernel(np.float64(n_frames))
+        return super().process(n_frames, force, out)
+
+
+def test_allocation_catches_a_kernel_compiled_in_process():
+    r = run_one("allocation", overrides=LINEAR, synth=LazilyCompilingSynth)
+    assert failed_with(r, "kernels compiled in process() after prepare(): test_validate._lazy_kernel")
+
+
+def test_allocation_counting_leaves_the_package_globals_alone():
+    """Kernels compiled while the check counts resolve their globals to the real
+    dispatchers (they once were replaced by Python closures: numba's typing failed)."""
+    from numba.core.dispatcher import Dispatcher
+
+    from reissner_audio.audio._filter_kernels import biquad_inplace
+    from reissner_audio.schemes import _planar_kernels
+    from reissner_audio.validate.allocation import _counting_kernels, _nrt_stats
+
+    helper = _planar_kernels.curvature_coupling
+    y, coef, st = np.zeros((4, 1)), np.array([1.0, 0.0, 0.0, 0.0, 0.0]), np.zeros((1, 2))
+    biquad_inplace(y, 4, coef, st)
+    with _nrt_stats(), _counting_kernels() as (counts, compiled):
+        assert _planar_kernels.curvature_coupling is helper and isinstance(helper, Dispatcher)
+        biquad_inplace(y, 4, coef, st)  # counted through the class, with its 3 array arguments
+        _fresh_kernel(3.0)  # a compile meanwhile is noted
+    assert counts["_filter_kernels.biquad_inplace"][:2] == [1, 3]
+    assert compiled == ["test_validate._lazy_kernel"]  # (the py_func's name)
+    assert "__call__" not in vars(Dispatcher)  # numba's own call path again
+
+
+FRESH_ALLOCATION_CHECK = """
+import sys, reissner_audio as ra, reissner_audio.validate as V
+r = V.CHECKS["allocation"](V.Context(sys.argv[1], {"beam.elements": 4}, strictness=5))
+print(r.passed, r.notes)
+"""
+
+
+@pytest.mark.parametrize("preset, kinds", [("steel-bar", ["strike"]), ("glockenspiel-bar", ["hammer"])])
+def test_allocation_passes_in_a_fresh_process(preset, kinds):
+    """In a fresh process (in this one, other tests have compiled what the check must see
+    compiled). ``steel-bar``: the flagship's shape (nonlinear, planar, free-free: a
+    rigid-field refresh every few blocks) at strictness 5; prepare() now compiles the
+    refresh's momenta kernel, and the NRT counts of one window agree (two windows once did
+    not: the refresh grid cuts them into different pieces). ``glockenspiel-bar``: a
+    hammer-only scene that the check strikes live; prepare() now compiles the strike's
+    signal kernel. Each was compiled in process() before."""
+    import subprocess
+    import sys
+
+    synth = Synth.from_preset(preset, {"beam.elements": 4})
+    synth.prepare(48_000, 64, warm_3d=False)
+    assert synth.scheme_name == "lgvi-planar" and synth._rigid is not None  # free-free: refreshed
+    assert [e.kind for e in synth.scene.excitations] == kinds
+    out = subprocess.run([sys.executable, "-c", FRESH_ALLOCATION_CHECK, preset], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "PYTHONPATH": str(Path(ra.__file__).parents[1])})  # fmt: skip
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip() == "True ()", out.stdout
+
+
 # -------------------------------------------------------------------------- fuzz
 def test_fuzz_catches_unnamed_refusals_and_other_exceptions():
     from reissner_audio.presets.loader import scene_from_dict
@@ -398,6 +477,19 @@ def test_cli_exits_1_when_a_check_fails(capsys, monkeypatch):
     assert main(["validate", "steel-bar", "--strictness", "1", "--only", "wav"]) == 1
     out = capsys.readouterr().out
     assert "FAIL wav" in out and "1 of 1 checks failed (wav)" in out
+
+
+def test_cli_reports_a_check_that_raises_as_one_fail_line(capsys, monkeypatch):
+    def raising(ctx):  # as numba words a typing error: many lines, terminal colours
+        raise RuntimeError("Failed in nopython mode pipeline\n\x1b[1mNameError: name 'x' is not defined\x1b[0m\n")
+
+    monkeypatch.setitem(V.CHECKS, "allocation", raising)
+    assert main(["validate", "steel-bar", "--only", "allocation"]) == 1
+    out = capsys.readouterr()
+    lines = out.out.splitlines()
+    assert len(lines) == 4 and lines[1].startswith("FAIL allocation"), lines  # header, FAIL, its detail, summary
+    assert "could not run: RuntimeError: Failed in nopython mode pipeline NameError: name 'x' is not defined" in lines[1]
+    assert "\x1b" not in out.out and "Traceback" not in out.out + out.err
 
 
 @pytest.mark.parametrize(
