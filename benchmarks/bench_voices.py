@@ -158,17 +158,9 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
     return out
 
 
-class _kc_off:
-    """Within: no KC phase (an entry shift below ½·tolerance: nonlinear → linear as before)."""
-
-    def __enter__(self):
-        from reissner_audio.engine import kc_voice
-
-        self.mod, self.was = kc_voice, kc_voice.KC_SHIFT_CENTS
-        kc_voice.KC_SHIFT_CENTS = 1e-9
-
-    def __exit__(self, *exc):
-        self.mod.KC_SHIFT_CENTS = self.was
+def _kc_off(overrides: dict) -> dict:
+    """The overrides with no KC phase (nonlinear → linear at ½·tolerance, as before it)."""
+    return {**overrides, "instrument.kc_shift_cents": 0.0}
 
 
 def phase_costs(preset: str, overrides: dict, note: int, seconds: float = 2.5) -> dict:
@@ -221,11 +213,10 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
                                "linear": share["linear"] / slots,
                                "free": 1 - (share["nonlinear"] + share["kc"] + share["linear"]) / slots}  # fmt: skip
     if share["kc"] > 0:  # the same melody without the KC phase, in the same run
-        with _kc_off():
-            inst0 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
-            inst0.prepare(FS, BLOCK)
-            inst0.preload(notes)
-            _, t0 = play(inst0, events, frames)
+        inst0 = ra.Instrument.from_preset(preset, _kc_off(overrides), voices=8, threads=1, mesh=mesh)
+        inst0.prepare(FS, BLOCK)
+        inst0.preload(notes)
+        _, t0 = play(inst0, events, frames)
         res["rtf_1_thread_without_kc"] = frames / FS / t0.sum()
         res["nonlinear_share_without_kc"] = inst0.voice_time_s()["nonlinear"] / slots
         res["one_voice_rtf_per_phase"] = phase_costs(preset, overrides, notes[0])
@@ -326,16 +317,14 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--kc-shift-cents", type=float, default=None,
                     help="the estimated shift below which a held beam's voice leaves the full scheme for the KC one "
-                         "(engine/kc_voice.KC_SHIFT_CENTS)")  # fmt: skip
+                         "(the preset's [instrument] kc_shift_cents; the same as --set instrument.kc_shift_cents=S)")  # fmt: skip
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
-    if args.kc_shift_cents is not None:
-        from reissner_audio.engine import kc_voice
-
-        kc_voice.KC_SHIFT_CENTS = args.kc_shift_cents
     from reissner_audio.presets.loader import parse_override
 
     overrides = dict(parse_override(s) for s in args.set)
+    if args.kc_shift_cents is not None:
+        overrides["instrument.kc_shift_cents"] = args.kc_shift_cents
     rows = []
     if args.compare_meshes:
         rows = [compare_meshes(p, overrides) for p in args.presets]

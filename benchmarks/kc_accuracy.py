@@ -16,7 +16,6 @@ import time
 import numpy as np
 
 import reissner_audio as ra
-from reissner_audio.engine import kc_voice
 from reissner_audio.validate.instrument import play
 
 FS, BLOCK = 48_000, 256
@@ -80,10 +79,9 @@ def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
     b = play(ref, n, ev, BLOCK)[:, 0]
     t_ref = time.perf_counter() - t
     pk = np.abs(b).max()
-    rows, default = [], kc_voice.KC_SHIFT_CENTS
+    rows = []
     for S in shifts:
-        kc_voice.KC_SHIFT_CENTS = float(S)
-        inst = ra.Instrument.from_preset(preset, voices=1, threads=1)
+        inst = ra.Instrument.from_preset(preset, {"instrument.kc_shift_cents": float(S)}, voices=1, threads=1)
         inst.prepare(FS, BLOCK)
         inst.voice(note)
         t = time.perf_counter()
@@ -108,7 +106,6 @@ def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
               f"(lacks up to {r['linear_phase_lacked_partials_db']:.0f} dB); "
               f"tail diff {r['tail_diff_db']:.1f} dB; "
               f"RTF {r['rtf_switching']:.2f}x vs all-nonlinear {r['rtf_all_nonlinear']:.2f}x", flush=True)  # fmt: skip
-    kc_voice.KC_SHIFT_CENTS = default
     return rows
 
 

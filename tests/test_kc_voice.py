@@ -21,6 +21,7 @@ from _spectra import partial_errors_cents
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
+NO_SOFTENING = np.zeros((1, 1))  # the kernels' "no geometric softening"
 
 
 def _held_beam(elements=16, tension_n=0.0):
@@ -76,7 +77,7 @@ def test_one_mode_glides_at_the_exact_duffing_frequency(shift_cents):
     n = FS // 2
     out = np.zeros((n, 1))
     kc_voice_advance(q, v, A, np.array([0]), np.array([[G11]]), 0.5 * c / FS, np.array([[1.0]]), np.array([[0.0]]),
-                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1))  # fmt: skip
+                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1), NO_SOFTENING, 0.0, 0.0)  # fmt: skip
     y = out[:, 0]
     # upward zero crossings, linearly interpolated: the period
     i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
@@ -109,11 +110,11 @@ def test_the_split_step_conserves_the_energy_and_is_reversible():
     idx, g = np.arange(3), np.zeros(3)
     err = []
     for _ in range(480):
-        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g)
+        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g, NO_SOFTENING, 0.0, 0.0)
         err.append(abs(energy(q, v)[0] / e0 - 1))
     assert max(err) < (omega.max() / FS) ** 2 * stretch / e0
     assert max(err[-48:]) <= 1.5 * max(err[:48])
-    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g)  # 48 000 steps back: round-off only (energy norm)
+    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g, NO_SOFTENING, 0.0, 0.0)  # 48 000 steps back: round-off only (energy norm)
     assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9
 
 
@@ -173,7 +174,7 @@ def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
     inst.reset()
     a = play(inst, FS // 4, ev, 256)
     b = play(_strip(switching=False), FS // 4, ev, 256)
-    assert inst.voice_time_s()["nonlinear"] > first + 0.05  # it ran nonlinear again
+    assert inst.voice_time_s()["nonlinear"] > first + 0.02  # it ran nonlinear again (≥ 4 checks: 11 ms)
     peak = np.abs(b).max()
     assert 20 * np.log10(np.abs(a - b).max() / peak) < -60
 
@@ -189,3 +190,49 @@ def test_kc_voices_are_bit_identical_whatever_the_blocks_and_threads(threads):
     got = play(_strip(threads=threads), 12000, ev, sizes)
     assert np.array_equal(ref, got)
     assert np.abs(ref).max() > 0
+
+
+def _zero_crossing_hz(y):
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    t = i + y[i] / (y[i] - y[i + 1])
+    return (len(t) - 1) / ((t[-1] - t[0]) / FS)
+
+
+def test_one_strip_mode_glides_as_the_full_scheme_and_the_softened_duffing_law():
+    """Lossless (T60 10⁶ s), one sine mode of the pinned strip (D3, N = 32) at an amplitude that
+    shifts it by 100 cents, started in the KC chart (docs/theory.md §10.6): the full
+    scheme glides at the exact Duffing frequency of ``β = EA L G²/2 − Q_kk`` (the
+    stretch less the rotation–curvature and axial-kinetic softening, ``Q_kk = (13/12)
+    ω² G_kk``: (13/72)(κh)² of the stretch) within 0.005 cent (measured 0.001–0.002),
+    where Kirchhoff–Carrier's ``β = EA L G²/2`` alone is 0.015 cent or more off (mode 1:
+    0.021, mode 2: 0.084); the KC voice follows the full scheme within 0.005 cent."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"beam.loss.t60_low_s": 1e6, "beam.loss.t60_high_s": 1e6},
+                                     voices=1, threads=1)  # fmt: skip
+    inst.prepare(FS, 256)
+    v = inst.voice(50)
+    beam = v.scene.beam
+    kc = v.kc
+    for m in (0, 1):  # the lowest two bending modes
+        k, G = int(kc.idx[m]), kc.G[m, 0]
+        w = v.omega[k]
+        kappa2 = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m * G  # (kπ/L)²
+        r_g2 = min(beam.section.second_moments_m4) / beam.section.area_m2  # h²/12
+        # (the discrete ω² and G against the continuum's: within the mesh's (kπ/N)²)
+        assert kc.geo[m, m] / (0.5 * G * G) == pytest.approx(13 / 6 * kappa2 * r_g2, rel=((m + 1) * math.pi / 32) ** 2)
+        beta_kc = 0.5 * kc.ea_l * G * G
+        beta = beta_kc - kc.geo[m, m] * kc.ea_l
+        a = math.sqrt(8 * (2 ** (100 / 1200) - 1) * w * w / (3 * beta_kc))
+        hz = {}
+        for model in ("full", "kc"):
+            v.mode, v.lin_frames, v.switching = "kc", FS, False  # after the preset's strike: free vibration
+            v.qm[:], v.vm[:], v.hp_state[:] = 0.0, 0.0, 0.0
+            v.qm[k] = a
+            if model == "full":
+                v.to_nonlinear()
+            y = np.concatenate([v.process(256, FS + 256 * i)[:, 0].copy() for i in range(57)])
+            hz[model] = _zero_crossing_hz(y[4800:])  # (after the high-pass's start)
+        cents = lambda f, g: 1200 * math.log2(f / g)
+        assert cents(hz["full"], w / (2 * math.pi)) > 80  # it glides
+        assert abs(cents(hz["full"], _duffing_hz(w, beta, a))) < 0.005
+        assert abs(cents(hz["full"], _duffing_hz(w, beta_kc, a))) > 0.015
+        assert abs(cents(hz["kc"], hz["full"])) < 0.005

@@ -4,18 +4,26 @@ stretching force ``−c ē G q``, ``ē = ½ qᵀ G q`` over the coupled modes. A
 preallocated, no allocation."""
 from __future__ import annotations
 
+import math
+
 from .._numba import helper, kernel
 from ._voice_kernels import frame_out
 
 
 @helper
-def _kick(q, v, idx, G, tau_c, g):
-    """``v[idx] −= tau_c · ē · (G q[idx])`` with ``ē = ½ q[idx]ᵀ G q[idx]``: the exact
-    flow, for ``tau_c / c`` seconds, of the stretching potential ``c ē²/2`` (it depends
-    on ``q`` only). ``G (m, m)``, or ``(m, 1)`` its diagonal (a held uniform beam's
-    modes: O(m)). ``g`` scratch ``(≥ len(idx),)``."""
+def _kick(q, v, idx, G, tau_c, g, geo, eta, quart, damp_first):
+    """Half a split step's nonlinear part at fixed ``q``, in place: the exact flow, for
+    ``tau_c / c`` seconds, of the stretching potential ``c ε̄²/2`` (``ε̄ = ē − quart·ē²``,
+    ``ē = ½ q[idx]ᵀ G q[idx]``), of the geometric softening ``−c Σ geo_ab q_a² q_b²/4``
+    (``geo (m, m)``, or ``(1, 1)``: none) and of the stretch's
+    Kelvin–Voigt force ``−c η ė g`` (``g = G q[idx]``, ``ė = gᵀ v[idx]``; exact: the
+    velocity's component along ``g`` decays by ``exp(−tau_c η |g|²)``); the damping
+    before the kicks when ``damp_first``, after them otherwise (so that a step is
+    symmetric). ``G (m, m)``, or ``(m, 1)`` its diagonal (a held uniform beam's modes:
+    O(m)). ``g`` scratch ``(≥ len(idx),)``."""
     m = idx.shape[0]
     e = 0.0
+    gg = 0.0
     for a in range(m):
         if G.shape[1] == 1:
             s = G[a, 0] * q[idx[a]]
@@ -25,32 +33,59 @@ def _kick(q, v, idx, G, tau_c, g):
                 s += G[a, b] * q[idx[b]]
         g[a] = s
         e += q[idx[a]] * s
-    f = tau_c * 0.5 * e
+        gg += s * s
+    if damp_first:
+        _damp(v, idx, tau_c * eta, g, gg)
+    e *= 0.5
+    f = tau_c * (e - quart * e * e) * (1.0 - 2.0 * quart * e)  # tau_c dε̄²/2/dē
+    soft = geo.shape[0] == m
     for a in range(m):
-        v[idx[a]] -= f * g[a]
+        h = 0.0
+        if soft:
+            for b in range(m):
+                x = q[idx[b]]
+                h += geo[a, b] * x * x
+        v[idx[a]] += tau_c * h * q[idx[a]] - f * g[a]
+    if not damp_first:
+        _damp(v, idx, tau_c * eta, g, gg)
 
 
 @helper
-def _split_step(q, v, A, idx, G, half_c, g):
-    """One Strang step in place: half kick, the per-mode 2×2 transition ``A``, half kick."""
-    _kick(q, v, idx, G, half_c, g)
+def _damp(v, idx, t_eta, g, gg):
+    """``v[idx] −= g (gᵀv[idx]/|g|²)(1 − exp(−t_eta |g|²))``: the exact flow of ``v̇ = −c η (gᵀv) g``."""
+    if t_eta == 0.0 or gg == 0.0:
+        return
+    m = idx.shape[0]
+    s = 0.0
+    for a in range(m):
+        s += g[a] * v[idx[a]]
+    k = -math.expm1(-t_eta * gg) * s / gg
+    for a in range(m):
+        v[idx[a]] -= k * g[a]
+
+
+@helper
+def _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart):
+    """One Strang step in place: half kick (then damping), the per-mode 2×2 transition
+    ``A``, (damping, then) half kick."""
+    _kick(q, v, idx, G, half_c, g, geo, eta, quart, False)
     for k in range(q.shape[0]):
         qk, vk = q[k], v[k]
         q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
         v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
-    _kick(q, v, idx, G, half_c, g)
+    _kick(q, v, idx, G, half_c, g, geo, eta, quart, True)
 
 
 @kernel
-def kc_steps(q, v, A, idx, G, half_c, n, g):
+def kc_steps(q, v, A, idx, G, half_c, n, g, geo, eta, quart):
     """``n`` Strang steps (half kick, ``A``, half kick) of the modal state ``q, v (M,)``
     in place, no output (a hand-off's shift in time; ``A`` and ``half_c`` of any sign)."""
     for _ in range(n):
-        _split_step(q, v, A, idx, G, half_c, g)
+        _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart)
 
 
 @kernel
-def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_state, g):
+def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_state, g, geo, eta, quart):
     """Write ``n`` output frames of a tension-modulated voice into ``out[:n]``.
 
     Parameters
@@ -68,14 +103,18 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
         Output weights and high-pass, as the linear voice's.
     g : (≥ m,)
         Scratch.
+    geo : (m, m) or (1, 1), eta : float, quart : float
+        The geometric softening of the coupled modes (``_kick``, over ``c``), the
+        Kelvin–Voigt time (s) of the stretch, and the fourth-order mean strain
+        ``ε̄ = ē − quart·ē²`` (docs/theory.md §10.6).
     """
     for i in range(n):
         frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i)
-        _split_step(q, v, A, idx, G, half_c, g)
+        _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart)
 
 
 @kernel
-def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g):
+def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta, quart):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` split steps
     (``A1`` one step back, ``half_c`` its negative half kick), ``j = L−2 … 0``: a
     decimator's history while the glide goes on (the linear voice's is
@@ -85,4 +124,4 @@ def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g):
     b = v.copy()
     for j in range(hist.shape[0] - 1, -1, -1):
         frame_out(a, b, wq, wv, hp, False, hp_state, hist, j)
-        _split_step(a, b, A1, idx, G, half_c, g)
+        _split_step(a, b, A1, idx, G, half_c, g, geo, eta, quart)

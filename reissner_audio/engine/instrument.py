@@ -226,7 +226,8 @@ class Instrument:
             synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
             synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
             synth.prepare(self.sample_rate_hz, self.max_block)
-            v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching)
+            v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching,
+                      kc_shift_cents=self.settings.kc_shift_cents)  # fmt: skip
             self._evict()
             self._bank.attach(v)
             self._voices[note] = v

@@ -27,13 +27,20 @@ from .carried import compose, quat_matrices
 
 #: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
 #: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
-KC_SHIFT_CENTS = 100.0
+KC_SHIFT_CENTS = 300.0
+#: The largest entry shift a preset may ask (``[instrument] kc_shift_cents``): an octave.
+MAX_KC_SHIFT_CENTS = 1200.0
 #: A mode is coupled when its own stretching ``G_kk`` exceeds this share of the largest.
 G_FLOOR = 1e-9
 #: ``G`` is taken as diagonal when no off-diagonal entry exceeds this share of its largest.
 DIAGONAL_REL = 1e-8
 #: The splitting must stay stable up to this multiple of the entry shift (below).
 STABILITY_MARGIN = 4.0
+#: The two terms beyond Kirchhoff–Carrier (docs/theory.md §10.6), on by default; off
+#: only to measure what each buys (benchmarks/kc_accuracy.py ``--without``).
+GEOMETRIC_SOFTENING = True
+STRETCH_DAMPING = True
+EXACT_STRETCH = True
 
 
 def held(scene) -> bool:
@@ -83,6 +90,53 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     pairs = np.concatenate([shapes[:-1], shapes[1:]], axis=1)  # (N, 12, M): element j's two nodes
     G = np.einsum("jam,jab,jbk->mk", pairs, H, pairs) / beam.length_m
     return 0.5 * (G + G.T)
+
+
+def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """``Q (m, m)`` of the modal potential ``−¼ Σ Q_ab q_a² q_b²`` (s⁻² per unit
+    ``q²``, ``q`` mass-normalised): a pinned beam's softening beyond the stretch, on its
+    sine modes (wavenumbers ``κ_a² = ρA L G_aa``), docs/theory.md §10.6.
+
+    ``Q_aa = (ω_b,a² + ω_a²/12) G_aa``: the rotation–curvature terms of the exact strains
+    (``ω_b,a² = ω_a² − T L G_aa``, the bending part of the mode's stiffness, a pretension
+    ``T`` adding ``T L G_aa``; between two modes they cancel), and the kinetic energy of
+    the axial motion the stretch slaves as the potential with its first-order frequency
+    shift; ``Q_ab = 2 C_ab (ω_a² + ω_b²)`` the same for the axial motion a pair drives,
+    ``C_ab = ρA L G_aa G_bb (L/π)² (1/(n_b−n_a)² + 1/(n_b+n_a)²)/4`` for modes ``n_a ≠ n_b``
+    bending in one plane (``plane``: a label per mode)."""
+    tension = float(beam.boundary.tension_n)
+    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
+    w2 = np.asarray(omega, float) ** 2
+    bend = np.maximum(w2 - tension * beam.length_m * g_diag, 0.0)
+    n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
+    with np.errstate(divide="ignore"):
+        lobes = 1.0 / (n[None, :] - n[:, None]) ** 2 + 1.0 / (n[None, :] + n[:, None]) ** 2
+    C = 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2 * lobes
+    Q = np.where((plane[:, None] == plane[None, :]) & (n[:, None] != n[None, :]), 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
+    Q[np.diag_indices_from(Q)] = (bend + w2 / 12.0) * g_diag
+    return Q
+
+
+def to_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, delta: np.ndarray,
+                ddelta: np.ndarray) -> None:  # fmt: skip
+    """The KC voice's chart (docs/theory.md §10.6), in place: the translation rows of the
+    log map ``delta, ddelta (n, 6)`` replaced by each node's displacement and velocity
+    in the rest frame, ``R0ᵀ(r − r0)`` and ``R0ᵀ R V`` (``V = xi[:, 3:]``): the
+    coordinates the pickups read linearly and the kinetic energy is quadratic in (the
+    Cayley chart's translation mixes in the rotation at second order)."""
+    R = quat_matrices(q)
+    delta[:, 3:] = np.einsum("jba,jb->ja", R0, r - r0)
+    ddelta[:, 3:] = np.einsum("jba,jbc,jc->ja", R0, R, xi[:, 3:])
+
+
+def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, rows_q: np.ndarray,
+                  rows_v: np.ndarray) -> None:  # fmt: skip
+    """The inverse of :func:`to_physical` on a composed state ``(q, r, xi)``, in place:
+    the positions and the body velocities from the translation rows ``rows_q[:, 3:]``,
+    ``rows_v[:, 3:]`` (rest frame), the rotations kept."""
+    R = quat_matrices(q)
+    r[:] = r0 + np.einsum("jab,jb->ja", R0, rows_q[:, 3:])
+    xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:])
 
 
 def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3) -> np.ndarray:
@@ -144,21 +198,29 @@ class KCModel:
         self.diagonal = bool(np.all(np.abs(Gc - np.diag(dc)) <= DIAGONAL_REL * dc.max(initial=0.0)))
         self.G = np.ascontiguousarray(dc[:, None] if self.diagonal else Gc)
         self.ea_l = float(beam.stiffness[3] * beam.length_m)  # EA L (N·m)
+        self.geo = np.zeros((1, 1))
+        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx):
+            shapes = voice.phi.reshape(beam.nodes, 6, -1)[:, 3:, self.idx]  # translations (rest frame)
+            plane = np.argmax(np.abs(shapes).max(axis=0)[1:], axis=0)  # bends along e2 or e3
+            self.geo = np.ascontiguousarray(geometric_softening(beam, w[self.idx], dc, plane) / self.ea_l)
+        self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
+        # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
+        self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
         self.half_c = 0.5 * self.ea_l * tau
         self.K = voice.K
         self.g = np.zeros(max(len(self.idx), 1))
         self.voice = voice
         q = np.zeros(len(w))
-        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g)  # compile now
+        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta, self.quart)  # compile now
         kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
-                         voice.hp, voice.has_hp, voice.hp_state.copy(), self.g)  # fmt: skip
+                         voice.hp, voice.has_hp, voice.hp_state.copy(), self.g, self.geo, self.eta, self.quart)  # fmt: skip
         self.history(q, q, voice.raw_q, voice.raw_v, np.zeros((1, len(voice.raw_q))), voice.gamma)
 
     def advance(self, A: np.ndarray, n: int, out: np.ndarray) -> None:
         """``n`` output frames of the voice's modal state with the transition ``A``."""
         v = self.voice
         kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, self.half_c, v.wq, v.wv, n, out, v.hp, v.has_hp,
-                         v.hp_state, self.g)  # fmt: skip
+                         v.hp_state, self.g, self.geo, self.eta, self.quart)  # fmt: skip
 
     def history(self, qm: np.ndarray, vm: np.ndarray, wq: np.ndarray, wv: np.ndarray, hist: np.ndarray,
                 gamma: np.ndarray | None = None) -> None:  # fmt: skip
@@ -167,7 +229,8 @@ class KCModel:
         (``gamma``: the modes' decay rates, default the voice's now)."""
         v = self.voice
         back = v._transition(v._gamma_now() if gamma is None else gamma, -1)
-        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g)
+        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g,
+                   self.geo, self.eta, self.quart)  # fmt: skip
 
     def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """``(q, q̇)`` moved ``n_steps`` simulation steps (any sign) by the split
@@ -179,7 +242,8 @@ class KCModel:
         frames, rest = divmod(abs(int(n_steps)), self.K)
         g = v._gamma_now()
         if frames:
-            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g)
+            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g, self.geo, self.eta, self.quart)
         if rest:
-            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g)
+            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g,
+                     self.geo, self.eta, self.quart)  # fmt: skip
         return q, p

@@ -36,6 +36,7 @@ from ..errors import ParameterError
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
+from .kc_voice import KC_SHIFT_CENTS, MAX_KC_SHIFT_CENTS
 from .scene import Scene
 
 #: A pitch within this many cents of its target is tuned (the issue asks 0.1).
@@ -73,6 +74,12 @@ class InstrumentSettings:
     steal_ramp_s : float
         A stolen voice fades out over this time (s, 0.0005 … 0.1), a linear ramp short
         enough not to be heard as a note but long enough not to click.
+    kc_shift_cents : float
+        A held beam's voice (both ends pinned or clamped) leaves the full scheme for the
+        tension-modulated (KC) voice when its estimated pitch shift has stayed below this
+        (cents, 0 … 1200; 0: no KC phase, straight to the linear voice at ½·tolerance;
+        docs/theory.md §10.6, docs/instrument.md). The default is the largest entry shift
+        measured to keep the voice within −60 dB of the all-nonlinear one.
     """
 
     a4_hz: float = 440.0
@@ -80,6 +87,7 @@ class InstrumentSettings:
     velocity_range_db: float = 30.0
     damper_t60_s: float = 0.15
     steal_ramp_s: float = 0.005
+    kc_shift_cents: float = KC_SHIFT_CENTS
 
     def __post_init__(self) -> None:
         p = "instrument."
@@ -91,6 +99,8 @@ class InstrumentSettings:
         object.__setattr__(self, "velocity_range_db", _checked(p + "velocity_range_db", self.velocity_range_db, 0.0, 120.0, "a range from 0 to 120 dB"))
         object.__setattr__(self, "damper_t60_s", _checked(p + "damper_t60_s", self.damper_t60_s, 0.005, 60.0, "a decay time from 0.005 to 60 s"))
         object.__setattr__(self, "steal_ramp_s", _checked(p + "steal_ramp_s", self.steal_ramp_s, 0.0005, 0.1, "a ramp from 0.0005 to 0.1 s"))
+        object.__setattr__(self, "kc_shift_cents", _checked(p + "kc_shift_cents", self.kc_shift_cents, 0.0, MAX_KC_SHIFT_CENTS,
+                                                            f"a shift from 0 (no KC phase) to {MAX_KC_SHIFT_CENTS:g} cents"))
 
     @property
     def damper_drag_per_s(self) -> float:

@@ -44,7 +44,7 @@ from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHAN
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
-from .kc_voice import KCModel, held, slave_axial
+from .kc_voice import KCModel, from_physical, held, slave_axial, to_physical
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -94,10 +94,13 @@ class Voice:
     frees : bool
         Free the voice 100 dB below its peak (an instrument's); False keeps it
         sounding, linear, however quiet (a Synth run).
+    kc_shift_cents : float, optional
+        A held beam's entry shift into the tension-modulated voice (docs/theory.md
+        §10.6; default ``kc_voice.KC_SHIFT_CENTS``, 0: no KC phase).
     """
 
     def __init__(self, synth, tolerance_cents: float, damper_drag_per_s: float, switching: bool = True,
-                 frees: bool = True) -> None:  # fmt: skip
+                 frees: bool = True, kc_shift_cents: float | None = None) -> None:  # fmt: skip
         self.synth = synth
         self.frees = bool(frees)
         max_block = synth.max_block
@@ -212,7 +215,8 @@ class Voice:
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
         # a held beam glides on its tension modulation (docs/theory.md §10.6)
-        self.kc = KCModel(self) if self.switching and held(self.scene) and not self.modal else None
+        kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
+        self.kc = KCModel(self, kc_shift_cents) if kc_on else None
         self._compile()
         self.reset()
 
@@ -444,8 +448,9 @@ class Voice:
         self.gain_step = 1.0 / max(int(ramp_frames), 1)
 
     # -------------------------------------------------------------- state maps
-    def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
+    def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's;
+        ``physical``: in the KC voice's chart, ``kc_voice.to_physical``)."""
         st = self.synth._run_state()["scheme"]
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
             M = len(self.omega)
@@ -456,6 +461,8 @@ class Voice:
         D = np.empty((len(delta), 6, 6))
         dcayinv_rows(delta, D)
         ddelta = np.einsum("jik,jk->ji", D, xi)
+        if physical:
+            to_physical(q, r, xi, self.r0, self.R0, delta, ddelta)
         return self.m_phi.T @ delta.ravel(), self.m_phi.T @ ddelta.ravel()
 
     def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -575,7 +582,9 @@ class Voice:
         qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
         q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
         qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
-        if self.mode == KC:  # the axial displacement the stretch slaves, and its rate (§10.6)
+        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
+            from_physical(qq, rr, xi, self.r0, self.R0, rows(qm), rows(vm))
+            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, rows(q_prev), rows(v_prev))
             du = slave_axial(beam, qq, rr)
             xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
         if self.planar:  # in-plane to round-off: make it exactly so
@@ -606,7 +615,7 @@ class Voice:
             elif not self.carries or split.misalignment * turn > SPIN_RAD:
                 return False
         if split is None:
-            qm, vm = self._modal_from_synth()
+            qm, vm = self._modal_from_synth(physical=mode == KC)
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0

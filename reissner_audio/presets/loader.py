@@ -72,6 +72,7 @@ anything else is an error that names the dotted key and suggests the closest kno
     velocity_range_db = 30.0            # velocity 1 is this far below velocity 127
     damper_t60_s = 0.15                 # extra decay after note_off (T60, s)
     steal_ramp_s = 0.005                # fade of a stolen voice (s)
+    kc_shift_cents = 300.0              # a held beam's voice turns tension-modulated below this shift
 
 Errors: an unknown, misplaced or missing key raises :class:`PresetFieldError` (a
 :class:`~reissner_audio.errors.PresetError`); a value of the wrong type raises
@@ -121,7 +122,7 @@ __all__ = [
 # ------------------------------------------------------------------------ the schema
 
 TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render", "instrument")
-INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s")
+INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s", "kc_shift_cents")
 BEAM_KEYS = ("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m", "section", "material", "loss")
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("radius_m",),
@@ -302,7 +303,7 @@ _RENDER_TYPES: dict[str, Validator] = {
 }  # fmt: skip
 _INSTRUMENT_TYPES: dict[str, Validator] = {
     "a4_hz": _number, "pitch_partial": _integer, "velocity_range_db": _number,
-    "damper_t60_s": _number, "steal_ramp_s": _number,
+    "damper_t60_s": _number, "steal_ramp_s": _number, "kc_shift_cents": _number,
 }  # fmt: skip
 
 
