@@ -4,6 +4,7 @@ model at an estimated shift S (cents), its partials below 5 kHz over time agains
 full scheme's. Prints a table and writes benchmarks/results/kc_accuracy.json.
 
     PYTHONPATH=. python3 benchmarks/kc_accuracy.py --presets pinned-strip steel-string
+    PYTHONPATH=. python3 benchmarks/kc_accuracy.py --presets pinned-strip --shifts 700 --without softening damping
 """
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ WINDOW, HOP = 4096, 2048
 MATCH_CENTS = 50.0  # nearest peaks this close are the same partial
 NOTES = {"pinned-strip": 50, "steel-string": 55}
 SECONDS = {"pinned-strip": 2.5, "steel-string": 1.2}
+#: ``--without``: the module switches of engine/kc_voice.py
+TERMS = {"softening": "GEOMETRIC_SOFTENING", "damping": "STRETCH_DAMPING", "exact-stretch": "EXACT_STRETCH"}
 
 
 def window_peaks(x: np.ndarray, f_max: float = 5000.0, rel_db: float = -40.0) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +72,7 @@ def partial_errors(a: np.ndarray, b: np.ndarray, start: int, stop: int) -> dict:
             "lacked_partials_hz": sorted(lacked), "lacked_partials_db": worst_missing}
 
 
-def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
+def one(preset: str, velocity: int, shifts, seconds: float, without=()) -> list[dict]:
     note, n = NOTES[preset], int(seconds * FS)
     ev = [(0, "note_on", (note, velocity))]
     ref = ra.Instrument.from_preset(preset, voices=1, threads=1, switching=False)
@@ -92,7 +95,7 @@ def one(preset: str, velocity: int, shifts, seconds: float) -> list[dict]:
         lin = int(round((share["nonlinear"] + share["kc"]) * FS))
         e = partial_errors(a, b, sw, lin)  # the KC phase
         e_lin = partial_errors(a, b, lin, len(b))  # after it (the linear voice, as without KC)
-        rows.append({"preset": preset, "velocity": velocity, "S_kc_cents": S, "audio_s": seconds,
+        rows.append({"preset": preset, "velocity": velocity, "S_kc_cents": S, "audio_s": seconds, "without": without,
                      "nonlinear_s": share["nonlinear"], "kc_s": share["kc"], "linear_s": share["linear"],
                      "tail_diff_db": 20 * math.log10(max(np.abs(a - b)[sw:].max(), 1e-300) / pk),
                      "rtf_switching": seconds / t_kc, "rtf_all_nonlinear": seconds / t_ref, **e,
@@ -114,12 +117,18 @@ def main() -> None:
     ap.add_argument("--presets", nargs="*", default=list(NOTES))
     ap.add_argument("--velocities", nargs="*", type=int, default=[127, 90])
     ap.add_argument("--shifts", nargs="*", type=float, default=[1, 5, 20, 100, 400])
+    ap.add_argument("--without", nargs="*", default=[], choices=sorted(TERMS),
+                    help="leave these terms beyond Kirchhoff–Carrier out (docs/theory.md §10.6), to measure what each buys")
     ap.add_argument("-o", "--output", default=os.path.join(os.path.dirname(__file__), "results", "kc_accuracy.json"))
     args = ap.parse_args()
+    from reissner_audio.engine import kc_voice
+
+    for term in args.without:
+        setattr(kc_voice, TERMS[term], False)
     rows = []
     for p in args.presets:
         for v in args.velocities:
-            rows += one(p, v, args.shifts, SECONDS[p])
+            rows += one(p, v, args.shifts, SECONDS[p], list(args.without))
     with open(args.output, "w") as fh:
         json.dump(rows, fh, indent=1)
     print("wrote", args.output)

@@ -236,3 +236,21 @@ def test_one_strip_mode_glides_as_the_full_scheme_and_the_softened_duffing_law()
         assert abs(cents(hz["full"], _duffing_hz(w, beta, a))) < 0.005
         assert abs(cents(hz["full"], _duffing_hz(w, beta_kc, a))) > 0.015
         assert abs(cents(hz["kc"], hz["full"])) < 0.005
+
+
+def test_the_entry_shift_is_a_preset_key_checked_before_anything_is_built():
+    """``[instrument] kc_shift_cents``: 0 … 1200 cents (0: no KC phase), else a
+    ParameterError naming the field; the voices enter the KC model at it."""
+    from reissner_audio.engine.tuning import InstrumentSettings
+
+    for bad in (-1.0, 1300.0, float("nan"), True):
+        with pytest.raises(ParameterError, match="instrument.kc_shift_cents"):
+            InstrumentSettings(kc_shift_cents=bad)
+    with pytest.raises(ParameterError, match="instrument.kc_shift_cents"):
+        ra.Instrument.from_preset("pinned-strip", {**STRIP, "instrument.kc_shift_cents": "loud"})
+    assert InstrumentSettings().kc_shift_cents == kc_voice.KC_SHIFT_CENTS
+    for shift, expect in ((0.0, None), (50.0, 50.0)):
+        inst = ra.Instrument.from_preset("pinned-strip", {**STRIP, "instrument.kc_shift_cents": shift}, voices=1, threads=1)
+        inst.prepare(FS, 256)
+        kc = inst.voice(NOTE).kc
+        assert (kc is None) if expect is None else (kc.shift_cents == expect)

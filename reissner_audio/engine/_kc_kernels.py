@@ -1,7 +1,8 @@
 """Numba kernel of a tension-modulated (Kirchhoff–Carrier) modal voice (docs/theory.md
 §10.6): the linear voice's exact per-frame transitions between two half kicks of the
-stretching force ``−c ē G q``, ``ē = ½ qᵀ G q`` over the coupled modes. Array-only,
-preallocated, no allocation."""
+stretching force ``−c ε̄(ē) ε̄'(ē) G q``, ``ē = ½ qᵀ G q`` over the coupled modes, the
+geometric softening and the stretch's Kelvin–Voigt damping. Array-only, preallocated,
+no allocation."""
 from __future__ import annotations
 
 import math

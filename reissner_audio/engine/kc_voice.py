@@ -9,6 +9,13 @@ the extra modal force ``−EA L ē G q``. ``G`` is the Hessian, along the mode s
 the discrete strains' mean axial component (``model._discrete.element_strain``, the
 chart the schemes use), built per element by central differences.
 
+Beyond Kirchhoff–Carrier, for the sine modes of a pinned beam (docs/theory.md §10.6,
+measured first): the rotation–curvature terms of the exact strains and the kinetic
+energy of the slaved axial motion, a softening ``−¼ Σ Q_ab q_a² q_b²``
+(:func:`geometric_softening`), the exact stretch's mean strain ``ε̄ = ē − ē²/4``, the
+stretch's Kelvin–Voigt damping, and a state in the rest frame's displacements
+(:func:`to_physical`), where the pickups are linear.
+
 A voice steps it at the output rate by Strang splitting: half kick, the linear voice's
 exact (or the leapfrog's own) one-frame transition, half kick (``_kc_kernels``).
 """
@@ -37,7 +44,7 @@ DIAGONAL_REL = 1e-8
 #: The splitting must stay stable up to this multiple of the entry shift (below).
 STABILITY_MARGIN = 4.0
 #: The two terms beyond Kirchhoff–Carrier (docs/theory.md §10.6), on by default; off
-#: only to measure what each buys (benchmarks/kc_accuracy.py ``--without``).
+#: only to measure what each buys (``benchmarks/kc_accuracy.py --without``).
 GEOMETRIC_SOFTENING = True
 STRETCH_DAMPING = True
 EXACT_STRETCH = True
