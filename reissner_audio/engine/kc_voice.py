@@ -99,28 +99,26 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     return 0.5 * (G + G.T)
 
 
-def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, plane: np.ndarray) -> np.ndarray:
+def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """``Q (m, m)`` of the modal potential ``−¼ Σ Q_ab q_a² q_b²`` (s⁻² per unit
-    ``q²``, ``q`` mass-normalised): a pinned beam's softening beyond the stretch, on its
-    sine modes (wavenumbers ``κ_a² = ρA L G_aa``), docs/theory.md §10.6.
+    ``q²``, ``q`` mass-normalised): an unstretched pinned beam's softening beyond the
+    stretch, on its sine modes (wavenumbers ``κ_a² = ρA L G_aa``), docs/theory.md §10.6.
 
-    ``Q_aa = (ω_b,a² + ω_a²/12) G_aa``: the rotation–curvature terms of the exact strains
-    (``ω_b,a² = ω_a² − T L G_aa``, the bending part of the mode's stiffness, a pretension
-    ``T`` adding ``T L G_aa``; between two modes they cancel), and the kinetic energy of
-    the axial motion the stretch slaves as the potential with its first-order frequency
-    shift; ``Q_ab = 2 C_ab (ω_a² + ω_b²)`` the same for the axial motion a pair drives,
-    ``C_ab = ρA L G_aa G_bb (L/π)² (1/(n_b−n_a)² + 1/(n_b+n_a)²)/4`` for modes ``n_a ≠ n_b``
-    bending in one plane (``plane``: a label per mode)."""
-    tension = float(beam.boundary.tension_n)
+    ``Q_aa = (1 + 1/12) ω_a² G_aa``: the rotation–curvature terms of the exact strains
+    (between two modes they cancel), and the kinetic energy of the axial motion the
+    stretch slaves as the potential with its first-order frequency shift;
+    ``Q_ab = 2 C_ab (ω_a² + ω_b²)`` the same for the axial motion a pair drives,
+    ``C_ab = ρA L G_aa G_bb (L/π)² (1/(n_b−n_a)² + 1/(n_b+n_a)²)/4 (d_a·d_b)²`` for modes
+    ``n_a ≠ n_b`` bending along the unit transverse directions ``direction (m, 2)`` (the
+    pair's slopes add along ``d_a·d_b``: one plane 1, crossed planes 0)."""
     rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
     w2 = np.asarray(omega, float) ** 2
-    bend = np.maximum(w2 - tension * beam.length_m * g_diag, 0.0)
     n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
     with np.errstate(divide="ignore"):
         lobes = 1.0 / (n[None, :] - n[:, None]) ** 2 + 1.0 / (n[None, :] + n[:, None]) ** 2
-    C = 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2 * lobes
-    Q = np.where((plane[:, None] == plane[None, :]) & (n[:, None] != n[None, :]), 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
-    Q[np.diag_indices_from(Q)] = (bend + w2 / 12.0) * g_diag
+    C = 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2 * lobes * (direction @ direction.T) ** 2
+    Q = np.where(n[:, None] != n[None, :], 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
+    Q[np.diag_indices_from(Q)] = (1.0 + 1.0 / 12.0) * w2 * g_diag
     return Q
 
 
@@ -206,10 +204,13 @@ class KCModel:
         self.G = np.ascontiguousarray(dc[:, None] if self.diagonal else Gc)
         self.ea_l = float(beam.stiffness[3] * beam.length_m)  # EA L (N·m)
         self.geo = np.zeros((1, 1))
-        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx):
-            shapes = voice.phi.reshape(beam.nodes, 6, -1)[:, 3:, self.idx]  # translations (rest frame)
-            plane = np.argmax(np.abs(shapes).max(axis=0)[1:], axis=0)  # bends along e2 or e3
-            self.geo = np.ascontiguousarray(geometric_softening(beam, w[self.idx], dc, plane) / self.ea_l)
+        # (derived without pretension: a string's own T/EA terms are of its order, and measured it made
+        # the string's KC partials 0.05 cent worse, docs/theory.md §10.6)
+        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx) and beam.boundary.tension_n == 0.0:
+            across = voice.phi.reshape(beam.nodes, 6, -1)[:, 4:, self.idx]  # (nodes, e2 e3, m): each mode's bending
+            d = across[np.argmax(np.linalg.norm(across, axis=1), axis=0), :, np.arange(len(self.idx))]
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            self.geo = np.ascontiguousarray(geometric_softening(beam, w[self.idx], dc, d) / self.ea_l)
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
         # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
         self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
