@@ -254,3 +254,42 @@ def test_the_entry_shift_is_a_preset_key_checked_before_anything_is_built():
         inst.prepare(FS, 256)
         kc = inst.voice(NOTE).kc
         assert (kc is None) if expect is None else (kc.shift_cents == expect)
+
+
+def test_the_softened_damped_step_conserves_or_loses_energy_and_is_reversible():
+    """Three coupled modes with the softening ``−c Σ Q q_a² q_b²/4``, the fourth-order
+    stretch ``ε̄ = ē − ē²/4`` and the stretch's Kelvin–Voigt damping (docs/theory.md
+    §10.6): lossless (η = 0) the energy ``½Σ(v² + ω²q²) + c ε̄²/2 − c Σ Q q_a²q_b²/4``
+    stays within the splitting's O((ω_max Δt)²) of the nonlinear share, with η it only
+    falls (every 10 ms), and stepping back undoes stepping on in both cases."""
+    omega = 2 * math.pi * np.array([100.0, 400.0, 900.0])
+    Gd = np.array([[1.0], [4.0], [9.0]])
+    c, quart = 5e8, 0.25
+    # a few % of the stretch's own quartic coefficients c G_a G_b / 2, pair terms smaller
+    Q = 0.05 * 0.5 * (Gd @ Gd.T) * np.array([[1.0, 0.5, 0.2], [0.5, 1.0, 0.3], [0.2, 0.3, 1.0]])
+    A = exact_transitions(omega, np.zeros(3), 1 / FS)[0]
+    B = exact_transitions(omega, np.zeros(3), -1 / FS)[0]
+    q0, v0 = np.array([0.02, 0.01, 0.004]), np.array([0.0, 3.0, -1.0])
+    idx, g = np.arange(3), np.zeros(3)
+
+    def energy(q, v):
+        e = 0.5 * np.sum(Gd[:, 0] * q * q)
+        eps = e - quart * e * e
+        nonlinear = 0.5 * c * eps * eps - 0.25 * c * (q * q) @ Q @ (q * q)
+        return 0.5 * np.sum(v**2 + omega**2 * q**2) + nonlinear, abs(nonlinear)
+
+    e0, share = energy(q0, v0)
+    assert share > 0.05 * e0
+    for eta in (0.0, 1e-6):
+        q, v = q0.copy(), v0.copy()
+        es = [e0]
+        for _ in range(100):
+            kc_steps(q, v, A, idx, Gd, 0.5 * c / FS, FS // 100, g, Q, eta, quart)
+            es.append(energy(q, v)[0])
+        es = np.array(es)
+        if eta == 0.0:
+            assert np.abs(es / e0 - 1).max() < (omega.max() / FS) ** 2 * share / e0
+        else:
+            assert np.all(np.diff(es) < 0) and es[-1] < 0.9 * e0  # (the stretch: 54 of 710 J-units at the start)
+        kc_steps(q, v, B, idx, Gd, -0.5 * c / FS, FS, g, Q, eta, quart)
+        assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9

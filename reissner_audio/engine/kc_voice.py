@@ -43,7 +43,7 @@ G_FLOOR = 1e-9
 DIAGONAL_REL = 1e-8
 #: The splitting must stay stable up to this multiple of the entry shift (below).
 STABILITY_MARGIN = 4.0
-#: The two terms beyond Kirchhoff–Carrier (docs/theory.md §10.6), on by default; off
+#: The terms beyond Kirchhoff–Carrier (docs/theory.md §10.6), on by default; off
 #: only to measure what each buys (``benchmarks/kc_accuracy.py --without``).
 GEOMETRIC_SOFTENING = True
 STRETCH_DAMPING = True
@@ -219,7 +219,8 @@ class KCModel:
         self.g = np.zeros(max(len(self.idx), 1))
         self.voice = voice
         q = np.zeros(len(w))
-        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta, self.quart)  # compile now
+        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta,
+                 self.quart)  # compile now  # fmt: skip
         kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
                          voice.hp, voice.has_hp, voice.hp_state.copy(), self.g, self.geo, self.eta, self.quart)  # fmt: skip
         self.history(q, q, voice.raw_q, voice.raw_v, np.zeros((1, len(voice.raw_q))), voice.gamma)
@@ -250,7 +251,8 @@ class KCModel:
         frames, rest = divmod(abs(int(n_steps)), self.K)
         g = v._gamma_now()
         if frames:
-            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g, self.geo, self.eta, self.quart)
+            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g,
+                     self.geo, self.eta, self.quart)  # fmt: skip
         if rest:
             kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g,
                      self.geo, self.eta, self.quart)  # fmt: skip
