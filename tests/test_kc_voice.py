@@ -290,6 +290,6 @@ def test_the_softened_damped_step_conserves_or_loses_energy_and_is_reversible():
         if eta == 0.0:
             assert np.abs(es / e0 - 1).max() < (omega.max() / FS) ** 2 * share / e0
         else:
-            assert np.all(np.diff(es) < 0) and es[-1] < 0.9 * e0  # (the stretch: 54 of 710 J-units at the start)
+            assert np.all(np.diff(es) < 0) and es[-1] < 0.9 * e0  # (from 710, the stretch 54 of it)
         kc_steps(q, v, B, idx, Gd, -0.5 * c / FS, FS, g, Q, eta, quart)
         assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9
