@@ -78,8 +78,8 @@ class InstrumentSettings:
         A held beam's voice (both ends pinned or clamped) leaves the full scheme for the
         tension-modulated (KC) voice when its estimated pitch shift has stayed below this
         (cents, 0 … 1200; 0: no KC phase, straight to the linear voice at ½·tolerance;
-        docs/theory.md §10.6, docs/instrument.md). The default is the largest entry shift
-        measured to keep the voice within −60 dB of the all-nonlinear one.
+        docs/theory.md §10.6, docs/instrument.md). The default keeps the pinned strip's
+        voice 69 dB or more below its peak from the all-nonlinear one (measured; −60 asked).
     """
 
     a4_hz: float = 440.0
