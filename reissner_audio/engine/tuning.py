@@ -78,8 +78,9 @@ class InstrumentSettings:
         A held beam's voice (both ends pinned or clamped) leaves the full scheme for the
         tension-modulated (KC) voice when its estimated pitch shift has stayed below this
         (cents, 0 … 1200; 0: no KC phase, straight to the linear voice at ½·tolerance;
-        docs/theory.md §10.6, docs/instrument.md). The default keeps the pinned strip's
-        voice 69 dB or more below its peak from the all-nonlinear one (measured; −60 asked).
+        docs/theory.md §10.6, docs/instrument.md). At the default the pinned strip's voice
+        differs from the all-nonlinear one by −69 dB of its peak or less (measured at D3,
+        velocities 90 and 127; −60 asked).
     """
 
     a4_hz: float = 440.0
