@@ -21,6 +21,7 @@ from _spectra import partial_errors_cents
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
+NO_SOFTENING = np.zeros((1, 1))  # the kernels' "no geometric softening"
 
 
 def _held_beam(elements=16, tension_n=0.0):
@@ -76,7 +77,7 @@ def test_one_mode_glides_at_the_exact_duffing_frequency(shift_cents):
     n = FS // 2
     out = np.zeros((n, 1))
     kc_voice_advance(q, v, A, np.array([0]), np.array([[G11]]), 0.5 * c / FS, np.array([[1.0]]), np.array([[0.0]]),
-                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1))  # fmt: skip
+                     n, out, np.zeros(5), False, np.zeros((1, 2)), np.zeros(1), NO_SOFTENING, 0.0, 0.0)  # fmt: skip
     y = out[:, 0]
     # upward zero crossings, linearly interpolated: the period
     i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
@@ -109,11 +110,11 @@ def test_the_split_step_conserves_the_energy_and_is_reversible():
     idx, g = np.arange(3), np.zeros(3)
     err = []
     for _ in range(480):
-        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g)
+        kc_steps(q, v, A, idx, G, 0.5 * c / FS, FS // 480, g, NO_SOFTENING, 0.0, 0.0)
         err.append(abs(energy(q, v)[0] / e0 - 1))
     assert max(err) < (omega.max() / FS) ** 2 * stretch / e0
     assert max(err[-48:]) <= 1.5 * max(err[:48])
-    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g)  # 48 000 steps back: round-off only (energy norm)
+    kc_steps(q, v, B, idx, G, -0.5 * c / FS, FS, g, NO_SOFTENING, 0.0, 0.0)  # 48 000 steps back: round-off only (energy norm)
     assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9
 
 
@@ -173,7 +174,7 @@ def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
     inst.reset()
     a = play(inst, FS // 4, ev, 256)
     b = play(_strip(switching=False), FS // 4, ev, 256)
-    assert inst.voice_time_s()["nonlinear"] > first + 0.05  # it ran nonlinear again
+    assert inst.voice_time_s()["nonlinear"] > first + 0.02  # it ran nonlinear again (≥ 4 checks: 11 ms)
     peak = np.abs(b).max()
     assert 20 * np.log10(np.abs(a - b).max() / peak) < -60
 
@@ -189,3 +190,106 @@ def test_kc_voices_are_bit_identical_whatever_the_blocks_and_threads(threads):
     got = play(_strip(threads=threads), 12000, ev, sizes)
     assert np.array_equal(ref, got)
     assert np.abs(ref).max() > 0
+
+
+def _zero_crossing_hz(y):
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    t = i + y[i] / (y[i] - y[i + 1])
+    return (len(t) - 1) / ((t[-1] - t[0]) / FS)
+
+
+def test_one_strip_mode_glides_as_the_full_scheme_and_the_softened_duffing_law():
+    """Lossless (T60 10⁶ s), one sine mode of the pinned strip (D3, N = 32) at an amplitude that
+    shifts it by 100 cents, started in the KC chart (docs/theory.md §10.6): the full
+    scheme glides at the exact Duffing frequency of ``β = EA L G²/2 − Q_kk`` (the
+    stretch less the rotation–curvature and axial-kinetic softening, ``Q_kk = (13/12)
+    ω² G_kk``: (13/72)(κh)² of the stretch) within 0.005 cent (measured 0.001–0.002),
+    where Kirchhoff–Carrier's ``β = EA L G²/2`` alone is 0.015 cent or more off (mode 1:
+    0.021, mode 2: 0.084); the KC voice follows the full scheme within 0.005 cent."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"beam.loss.t60_low_s": 1e6, "beam.loss.t60_high_s": 1e6},
+                                     voices=1, threads=1)  # fmt: skip
+    inst.prepare(FS, 256)
+    v = inst.voice(50)
+    beam = v.scene.beam
+    kc = v.kc
+    for m in (0, 1):  # the lowest two bending modes
+        k, G = int(kc.idx[m]), kc.G[m, 0]
+        w = v.omega[k]
+        kappa2 = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m * G  # (kπ/L)²
+        r_g2 = min(beam.section.second_moments_m4) / beam.section.area_m2  # h²/12
+        # (the discrete ω² and G against the continuum's: within the mesh's (kπ/N)²)
+        assert kc.geo[m, m] / (0.5 * G * G) == pytest.approx(13 / 6 * kappa2 * r_g2, rel=((m + 1) * math.pi / 32) ** 2)
+        beta_kc = 0.5 * kc.ea_l * G * G
+        beta = beta_kc - kc.geo[m, m] * kc.ea_l
+        a = math.sqrt(8 * (2 ** (100 / 1200) - 1) * w * w / (3 * beta_kc))
+        hz = {}
+        for model in ("full", "kc"):
+            v.mode, v.lin_frames, v.switching = "kc", FS, False  # after the preset's strike: free vibration
+            v.qm[:], v.vm[:], v.hp_state[:] = 0.0, 0.0, 0.0
+            v.qm[k] = a
+            if model == "full":
+                v.to_nonlinear()
+            y = np.concatenate([v.process(256, FS + 256 * i)[:, 0].copy() for i in range(57)])
+            hz[model] = _zero_crossing_hz(y[4800:])  # (after the high-pass's start)
+        cents = lambda f, g: 1200 * math.log2(f / g)
+        assert cents(hz["full"], w / (2 * math.pi)) > 80  # it glides
+        assert abs(cents(hz["full"], _duffing_hz(w, beta, a))) < 0.005
+        assert abs(cents(hz["full"], _duffing_hz(w, beta_kc, a))) > 0.015
+        assert abs(cents(hz["kc"], hz["full"])) < 0.005
+
+
+def test_the_entry_shift_is_a_preset_key_checked_before_anything_is_built():
+    """``[instrument] kc_shift_cents``: 0 … 1200 cents (0: no KC phase), else a
+    ParameterError naming the field; the voices enter the KC model at it."""
+    from reissner_audio.engine.tuning import InstrumentSettings
+
+    for bad in (-1.0, 1300.0, float("nan"), True):
+        with pytest.raises(ParameterError, match="instrument.kc_shift_cents"):
+            InstrumentSettings(kc_shift_cents=bad)
+    with pytest.raises(ParameterError, match="instrument.kc_shift_cents"):
+        ra.Instrument.from_preset("pinned-strip", {**STRIP, "instrument.kc_shift_cents": "loud"})
+    assert InstrumentSettings().kc_shift_cents == kc_voice.KC_SHIFT_CENTS
+    for shift, expect in ((0.0, None), (50.0, 50.0)):
+        inst = ra.Instrument.from_preset("pinned-strip", {**STRIP, "instrument.kc_shift_cents": shift}, voices=1, threads=1)
+        inst.prepare(FS, 256)
+        kc = inst.voice(NOTE).kc
+        assert (kc is None) if expect is None else (kc.shift_cents == expect)
+
+
+def test_the_softened_damped_step_conserves_or_loses_energy_and_is_reversible():
+    """Three coupled modes with the softening ``−c Σ Q q_a² q_b²/4``, the fourth-order
+    stretch ``ε̄ = ē − ē²/4`` and the stretch's Kelvin–Voigt damping (docs/theory.md
+    §10.6): lossless (η = 0) the energy ``½Σ(v² + ω²q²) + c ε̄²/2 − c Σ Q q_a²q_b²/4``
+    stays within the splitting's O((ω_max Δt)²) of the nonlinear share, with η it only
+    falls (every 10 ms), and stepping back undoes stepping on in both cases."""
+    omega = 2 * math.pi * np.array([100.0, 400.0, 900.0])
+    Gd = np.array([[1.0], [4.0], [9.0]])
+    c, quart = 5e8, 0.25
+    # a few % of the stretch's own quartic coefficients c G_a G_b / 2, pair terms smaller
+    Q = 0.05 * 0.5 * (Gd @ Gd.T) * np.array([[1.0, 0.5, 0.2], [0.5, 1.0, 0.3], [0.2, 0.3, 1.0]])
+    A = exact_transitions(omega, np.zeros(3), 1 / FS)[0]
+    B = exact_transitions(omega, np.zeros(3), -1 / FS)[0]
+    q0, v0 = np.array([0.02, 0.01, 0.004]), np.array([0.0, 3.0, -1.0])
+    idx, g = np.arange(3), np.zeros(3)
+
+    def energy(q, v):
+        e = 0.5 * np.sum(Gd[:, 0] * q * q)
+        eps = e - quart * e * e
+        nonlinear = 0.5 * c * eps * eps - 0.25 * c * (q * q) @ Q @ (q * q)
+        return 0.5 * np.sum(v**2 + omega**2 * q**2) + nonlinear, abs(nonlinear)
+
+    e0, share = energy(q0, v0)
+    assert share > 0.05 * e0
+    for eta in (0.0, 1e-6):
+        q, v = q0.copy(), v0.copy()
+        es = [e0]
+        for _ in range(100):
+            kc_steps(q, v, A, idx, Gd, 0.5 * c / FS, FS // 100, g, Q, eta, quart)
+            es.append(energy(q, v)[0])
+        es = np.array(es)
+        if eta == 0.0:
+            assert np.abs(es / e0 - 1).max() < (omega.max() / FS) ** 2 * share / e0
+        else:
+            assert np.all(np.diff(es) < 0) and es[-1] < 0.9 * e0  # (from 710, the stretch 54 of it)
+        kc_steps(q, v, B, idx, Gd, -0.5 * c / FS, FS, g, Q, eta, quart)
+        assert math.sqrt(np.sum((v - v0) ** 2 + omega**2 * (q - q0) ** 2) / (2 * e0)) < 1e-9

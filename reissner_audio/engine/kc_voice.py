@@ -9,6 +9,13 @@ the extra modal force ``−EA L ē G q``. ``G`` is the Hessian, along the mode s
 the discrete strains' mean axial component (``model._discrete.element_strain``, the
 chart the schemes use), built per element by central differences.
 
+Beyond Kirchhoff–Carrier, for the sine modes of a pinned beam (docs/theory.md §10.6,
+measured first): the rotation–curvature terms of the exact strains and the kinetic
+energy of the slaved axial motion, a softening ``−¼ Σ Q_ab q_a² q_b²``
+(:func:`geometric_softening`), the exact stretch's mean strain ``ε̄ = ē − ē²/4``, the
+stretch's Kelvin–Voigt damping, and a state in the rest frame's displacements
+(:func:`to_physical`), where the pickups are linear.
+
 A voice steps it at the output rate by Strang splitting: half kick, the linear voice's
 exact (or the leapfrog's own) one-frame transition, half kick (``_kc_kernels``).
 """
@@ -27,13 +34,20 @@ from .carried import compose, quat_matrices
 
 #: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
 #: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
-KC_SHIFT_CENTS = 100.0
+KC_SHIFT_CENTS = 300.0
+#: The largest entry shift a preset may ask (``[instrument] kc_shift_cents``): an octave.
+MAX_KC_SHIFT_CENTS = 1200.0
 #: A mode is coupled when its own stretching ``G_kk`` exceeds this share of the largest.
 G_FLOOR = 1e-9
 #: ``G`` is taken as diagonal when no off-diagonal entry exceeds this share of its largest.
 DIAGONAL_REL = 1e-8
 #: The splitting must stay stable up to this multiple of the entry shift (below).
 STABILITY_MARGIN = 4.0
+#: The terms beyond Kirchhoff–Carrier (docs/theory.md §10.6), on by default; off
+#: only to measure what each buys (``benchmarks/kc_accuracy.py --without``).
+GEOMETRIC_SOFTENING = True
+STRETCH_DAMPING = True
+EXACT_STRETCH = True
 
 
 def held(scene) -> bool:
@@ -83,6 +97,51 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     pairs = np.concatenate([shapes[:-1], shapes[1:]], axis=1)  # (N, 12, M): element j's two nodes
     G = np.einsum("jam,jab,jbk->mk", pairs, H, pairs) / beam.length_m
     return 0.5 * (G + G.T)
+
+
+def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``Q (m, m)`` of the modal potential ``−¼ Σ Q_ab q_a² q_b²`` (s⁻² per unit
+    ``q²``, ``q`` mass-normalised): an unstretched pinned beam's softening beyond the
+    stretch, on its sine modes (wavenumbers ``κ_a² = ρA L G_aa``), docs/theory.md §10.6.
+
+    ``Q_aa = (1 + 1/12) ω_a² G_aa``: the rotation–curvature terms of the exact strains
+    (between two modes they cancel), and the kinetic energy of the axial motion the
+    stretch slaves as the potential with its first-order frequency shift;
+    ``Q_ab = 2 C_ab (ω_a² + ω_b²)`` the same for the axial motion a pair drives,
+    ``C_ab = ρA L G_aa G_bb (L/π)² (1/(n_b−n_a)² + 1/(n_b+n_a)²)/4 (d_a·d_b)²`` for modes
+    ``n_a ≠ n_b`` bending along the unit transverse directions ``direction (m, 2)`` (the
+    pair's slopes add along ``d_a·d_b``: one plane 1, crossed planes 0)."""
+    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
+    w2 = np.asarray(omega, float) ** 2
+    n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
+    with np.errstate(divide="ignore"):
+        lobes = 1.0 / (n[None, :] - n[:, None]) ** 2 + 1.0 / (n[None, :] + n[:, None]) ** 2
+    C = 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2 * lobes * (direction @ direction.T) ** 2
+    Q = np.where(n[:, None] != n[None, :], 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
+    Q[np.diag_indices_from(Q)] = (1.0 + 1.0 / 12.0) * w2 * g_diag
+    return Q
+
+
+def to_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, delta: np.ndarray,
+                ddelta: np.ndarray) -> None:  # fmt: skip
+    """The KC voice's chart (docs/theory.md §10.6), in place: the translation rows of the
+    log map ``delta, ddelta (n, 6)`` replaced by each node's displacement and velocity
+    in the rest frame, ``R0ᵀ(r − r0)`` and ``R0ᵀ R V`` (``V = xi[:, 3:]``): the
+    coordinates the pickups read linearly and the kinetic energy is quadratic in (the
+    Cayley chart's translation mixes in the rotation at second order)."""
+    R = quat_matrices(q)
+    delta[:, 3:] = np.einsum("jba,jb->ja", R0, r - r0)
+    ddelta[:, 3:] = np.einsum("jba,jbc,jc->ja", R0, R, xi[:, 3:])
+
+
+def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, rows_q: np.ndarray,
+                  rows_v: np.ndarray) -> None:  # fmt: skip
+    """The inverse of :func:`to_physical` on a composed state ``(q, r, xi)``, in place:
+    the positions and the body velocities from the translation rows ``rows_q[:, 3:]``,
+    ``rows_v[:, 3:]`` (rest frame), the rotations kept."""
+    R = quat_matrices(q)
+    r[:] = r0 + np.einsum("jab,jb->ja", R0, rows_q[:, 3:])
+    xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:])
 
 
 def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3) -> np.ndarray:
@@ -144,21 +203,33 @@ class KCModel:
         self.diagonal = bool(np.all(np.abs(Gc - np.diag(dc)) <= DIAGONAL_REL * dc.max(initial=0.0)))
         self.G = np.ascontiguousarray(dc[:, None] if self.diagonal else Gc)
         self.ea_l = float(beam.stiffness[3] * beam.length_m)  # EA L (N·m)
+        self.geo = np.zeros((1, 1))
+        # (derived without pretension: a string's own T/EA terms are of its order, and measured it made
+        # the string's KC partials 0.05 cent worse, docs/theory.md §10.6)
+        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx) and beam.boundary.tension_n == 0.0:
+            across = voice.phi.reshape(beam.nodes, 6, -1)[:, 4:, self.idx]  # (nodes, e2 e3, m): each mode's bending
+            d = across[np.argmax(np.linalg.norm(across, axis=1), axis=0), :, np.arange(len(self.idx))]
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            self.geo = np.ascontiguousarray(geometric_softening(beam, w[self.idx], dc, d) / self.ea_l)
+        self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
+        # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
+        self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
         self.half_c = 0.5 * self.ea_l * tau
         self.K = voice.K
         self.g = np.zeros(max(len(self.idx), 1))
         self.voice = voice
         q = np.zeros(len(w))
-        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g)  # compile now
+        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta,
+                 self.quart)  # compile now  # fmt: skip
         kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
-                         voice.hp, voice.has_hp, voice.hp_state.copy(), self.g)  # fmt: skip
+                         voice.hp, voice.has_hp, voice.hp_state.copy(), self.g, self.geo, self.eta, self.quart)  # fmt: skip
         self.history(q, q, voice.raw_q, voice.raw_v, np.zeros((1, len(voice.raw_q))), voice.gamma)
 
     def advance(self, A: np.ndarray, n: int, out: np.ndarray) -> None:
         """``n`` output frames of the voice's modal state with the transition ``A``."""
         v = self.voice
         kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, self.half_c, v.wq, v.wv, n, out, v.hp, v.has_hp,
-                         v.hp_state, self.g)  # fmt: skip
+                         v.hp_state, self.g, self.geo, self.eta, self.quart)  # fmt: skip
 
     def history(self, qm: np.ndarray, vm: np.ndarray, wq: np.ndarray, wv: np.ndarray, hist: np.ndarray,
                 gamma: np.ndarray | None = None) -> None:  # fmt: skip
@@ -167,7 +238,8 @@ class KCModel:
         (``gamma``: the modes' decay rates, default the voice's now)."""
         v = self.voice
         back = v._transition(v._gamma_now() if gamma is None else gamma, -1)
-        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g)
+        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g,
+                   self.geo, self.eta, self.quart)  # fmt: skip
 
     def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """``(q, q̇)`` moved ``n_steps`` simulation steps (any sign) by the split
@@ -179,7 +251,9 @@ class KCModel:
         frames, rest = divmod(abs(int(n_steps)), self.K)
         g = v._gamma_now()
         if frames:
-            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g)
+            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g,
+                     self.geo, self.eta, self.quart)  # fmt: skip
         if rest:
-            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g)
+            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g,
+                     self.geo, self.eta, self.quart)  # fmt: skip
         return q, p

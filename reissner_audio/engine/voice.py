@@ -45,7 +45,7 @@ from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHAN
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .carried import RigidFrame, anchor_array, carries, compose, point_modes
-from .kc_voice import KCModel, held, slave_axial
+from .kc_voice import KCModel, from_physical, held, slave_axial, to_physical
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -95,10 +95,13 @@ class Voice:
     frees : bool
         Free the voice 100 dB below its peak (an instrument's); False keeps it
         sounding, linear, however quiet (a Synth run).
+    kc_shift_cents : float, optional
+        A held beam's entry shift into the tension-modulated voice (docs/theory.md
+        §10.6; default ``kc_voice.KC_SHIFT_CENTS``, 0: no KC phase).
     """
 
     def __init__(self, synth, tolerance_cents: float, damper_drag_per_s: float, switching: bool = True,
-                 frees: bool = True) -> None:  # fmt: skip
+                 frees: bool = True, kc_shift_cents: float | None = None) -> None:  # fmt: skip
         self.synth = synth
         self.frees = bool(frees)
         max_block = synth.max_block
@@ -222,7 +225,8 @@ class Voice:
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
         # a held beam glides on its tension modulation (docs/theory.md §10.6)
-        self.kc = KCModel(self) if self.switching and held(self.scene) and not self.modal else None
+        kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
+        self.kc = KCModel(self, kc_shift_cents) if kc_on else None
         self._compile()
         self.reset()
 
@@ -462,16 +466,17 @@ class Voice:
         self.gain_step = 1.0 / max(int(ramp_frames), 1)
 
     # -------------------------------------------------------------- state maps
-    def _modal_from_synth(self) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the synth's state now (the log map and dτ⁻¹: a hand-off's)."""
+    def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
         if self.modal:  # the same modes, ascending: ours are the first (the passband's)
-            M = len(self.omega)
-            return self.synth._scheme.qm[:M], self.synth._scheme.vm[:M]
+            return self.synth._scheme.qm[:len(self.omega)], self.synth._scheme.vm[:len(self.omega)]
         q, r, xi = self._scheme_now()  # read in place, into the hand-off's buffers
         delta, D, ddelta = self._delta, self._D, self._ddelta
         rest_log(q, r, self.q0, self.r0, delta)
         dcayinv_rows(delta, D)
         np.einsum("jik,jk->ji", D, xi, out=ddelta)
+        if physical:
+            to_physical(q, r, xi, self.r0, self.R0, delta, ddelta)
         np.matmul(self.m_phi.T, delta.reshape(-1), out=self._qm_now)
         np.matmul(self.m_phi.T, ddelta.reshape(-1), out=self._vm_now)
         return self._qm_now, self._vm_now
@@ -604,7 +609,9 @@ class Voice:
         qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
         q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
         qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
-        if self.mode == KC:  # the axial displacement the stretch slaves, and its rate (§10.6)
+        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
+            from_physical(qq, rr, xi, self.r0, self.R0, rows(qm), rows(vm))
+            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, rows(q_prev), rows(v_prev))
             du = slave_axial(beam, qq, rr)
             xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
         if self.planar:  # in-plane to round-off: make it exactly so
@@ -633,7 +640,7 @@ class Voice:
             elif not self.carries or split.misalignment * turn > SPIN_RAD:
                 return False
         if split is None:
-            qm, vm = self._modal_from_synth()
+            qm, vm = self._modal_from_synth(physical=mode == KC)
         else:
             qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
             qm[~self.elastic] = vm[~self.elastic] = 0.0
