@@ -126,3 +126,20 @@ def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta
     for j in range(hist.shape[0] - 1, -1, -1):
         frame_out(a, b, wq, wv, hp, False, hp_state, hist, j)
         _split_step(a, b, A1, idx, G, half_c, g, geo, eta, quart)
+
+
+@kernel
+def physical_chart(q, r, xi, r0, R0, delta, ddelta):
+    """The KC chart's translation rows in place (docs/theory.md §10.6): ``delta[:, 3:] =
+    R0ᵀ(r − r0)``, ``ddelta[:, 3:] = R0ᵀ R(q) V`` with ``V = xi[:, 3:]``, ``R(q)`` the
+    rotation of the unit quaternion ``q = (w, x, y, z)``; no allocation."""
+    for j in range(q.shape[0]):
+        w, x, y, z = q[j, 0], q[j, 1], q[j, 2], q[j, 3]
+        v0, v1, v2 = xi[j, 3], xi[j, 4], xi[j, 5]
+        s0 = (1 - 2 * (y * y + z * z)) * v0 + 2 * (x * y - w * z) * v1 + 2 * (x * z + w * y) * v2
+        s1 = 2 * (x * y + w * z) * v0 + (1 - 2 * (x * x + z * z)) * v1 + 2 * (y * z - w * x) * v2
+        s2 = 2 * (x * z - w * y) * v0 + 2 * (y * z + w * x) * v1 + (1 - 2 * (x * x + y * y)) * v2
+        d0, d1, d2 = r[j, 0] - r0[j, 0], r[j, 1] - r0[j, 1], r[j, 2] - r0[j, 2]
+        for a in range(3):
+            delta[j, 3 + a] = R0[j, 0, a] * d0 + R0[j, 1, a] * d1 + R0[j, 2, a] * d2
+            ddelta[j, 3 + a] = R0[j, 0, a] * s0 + R0[j, 1, a] * s1 + R0[j, 2, a] * s2

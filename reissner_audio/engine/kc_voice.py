@@ -29,7 +29,7 @@ from ..errors import ParameterError
 from ..model._discrete import compute_strains
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
-from ._kc_kernels import kc_history, kc_steps, kc_voice_advance
+from ._kc_kernels import kc_history, kc_steps, kc_voice_advance, physical_chart
 from .carried import compose, quat_matrices
 
 #: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
@@ -129,9 +129,7 @@ def to_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0
     in the rest frame, ``R0ᵀ(r − r0)`` and ``R0ᵀ R V`` (``V = xi[:, 3:]``): the
     coordinates the pickups read linearly and the kinetic energy is quadratic in (the
     Cayley chart's translation mixes in the rotation at second order)."""
-    R = quat_matrices(q)
-    delta[:, 3:] = np.einsum("jba,jb->ja", R0, r - r0)
-    ddelta[:, 3:] = np.einsum("jba,jbc,jc->ja", R0, R, xi[:, 3:])
+    physical_chart(q, r, xi, r0, R0, delta, ddelta)  # compiled: a hand-off allocates nothing
 
 
 def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, rows_q: np.ndarray,

@@ -165,8 +165,7 @@ class Voice:
         self.q0, self.r0 = rest_configuration(beam)
         self.R0 = np.array([quat_to_matrix(x) for x in self.q0])
         self.planar = syn.scheme_name == "lgvi-planar"
-        # the hop check's buffers (_modal_now): it allocates nothing
-        n = beam.nodes
+        n = beam.nodes  # the hop check's buffers (_modal_now): it allocates nothing
         self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
         self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
         self._ddelta, self._D = np.zeros((n, 6)), np.zeros((n, 6, 6))  # (and the hand-off's, _modal_from_synth)
@@ -259,7 +258,8 @@ class Voice:
         linear_voice_advance(q, v, self.A, self.wq, self.wv, 1, self.buf, self.hp, self.has_hp, hp, self.omega2,
                              np.zeros(4), 1, HOP_FRAMES)  # fmt: skip
         dcayinv_rows(np.zeros((1, 6)), np.empty((1, 6, 6)))
-        rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's
+        rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's (and the KC chart's, below)
+        to_physical(self.q0, self.r0, np.zeros((len(self.q0), 6)), self.r0, self.R0, self._delta, self._ddelta)
         modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
         if self.frame is not None:
