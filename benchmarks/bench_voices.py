@@ -10,7 +10,9 @@ the largest difference in dB of the peak, overall and in the tail), the speed of
 linear voice through the Instrument over a 60 s decay (a free beam's preset strike that
 turns it: its carried voice, then the rest-frame voice of a strike at its middle; the
 median and p99 block), and every note's pitch against
-its target (linear model, and measured from a solo render's spectrum at velocity 1).
+its target (linear model, and measured from a solo render's spectrum at velocity 1 with
+``instrument.velocity_range_db`` = 100: the tuning is defined at small amplitude, and the
+pinned strip at the preset's 30 dB range still glides about 11 cents at velocity 1).
 
 Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/bench_voices.py [--presets P ...]
 [--no-reference] [--decay-only] [--mesh planned] [--compare-meshes] [--set KEY=VALUE]`` (writes
@@ -225,10 +227,11 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["oversample"] = {n: inst1.voice(n).synth.oversample for n in notes}
     else:
         res.update(linear_voice_decay(preset, overrides, notes[0]))
-    # pitch of every note, measured from a solo render at velocity 1 (0.5 s)
+    # pitch of every note at small amplitude: a solo render at velocity 1, 100 dB below 127 (0.5 s)
     worst = 0.0
     for n in notes:
-        s = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1, mesh=mesh)
+        quiet = {**(overrides or {}), "instrument.velocity_range_db": 100.0}
+        s = ra.Instrument.from_preset(preset, quiet, voices=1, threads=1, mesh=mesh)
         s.prepare(FS, BLOCK)
         y, _ = play(s, [(0, "note_on", (n, 1))], FS // 2)
         target = 440.0 * 2 ** ((n - 69) / 12)

@@ -102,14 +102,37 @@ def instrument_linear() -> None:
     instrument({"render.model": "linear"})
 
 
+def instrument_planar() -> None:
+    """The nonlinear voices' own kernels (hop checks, the free beam's split and carried
+    voice, the held beam's KC phase) on the planar scheme, without the 3D twin that a
+    voice's ``prepare`` compiles beside it (group 0 compiles that, then finds these cached)."""
+    from reissner_audio.engine.synth import Synth
+
+    prepare = Synth.prepare
+    Synth.prepare = lambda self, fs=None, max_block=512, warm_3d=True: prepare(self, fs, max_block, warm_3d=False)
+    try:
+        instrument()
+        import reissner_audio as ra
+
+        inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 8, "render.duration_s": 0.5})
+        inst.prepare(48_000, 256)
+        inst.note_on(50, 60)  # reaches its KC phase within the 40 blocks
+        for _ in range(40):
+            inst.process(256)
+        inst.close()
+    finally:
+        Synth.prepare = prepare
+
+
 #: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
 #: compilation (about half of the suite's; one function, it cannot be split), so group 0
 #: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
 #: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
-#: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
+#: (SE(2) scheme, pickups, decimator, linear model, voices, the nonlinear voices' hop checks and
+#: KC phase) are cached by the time group 0 asks.
 GROUPS: tuple[tuple, ...] = (
     (render_3d_schemes, render_presets_auto, live_synth, instrument),
-    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear),
+    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear, instrument_planar),
 )
 
 
