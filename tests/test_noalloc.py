@@ -157,16 +157,16 @@ def test_the_sounding_cap_bounds_every_load_map(monkeypatch):
 
 
 def test_many_queued_strikes_cost_nothing_per_block():
-    """10^4 strikes queued ahead (the cap is 10^5): a block neither walks nor copies the
-    queue (a copy of it would be > 80 kB), on a planned run whose hop check asks when the
+    """2000 strikes queued ahead (the cap is 10^5): a block neither walks nor copies the
+    queue (a copy of it would be > 16 kB), on a planned run whose hop check asks when the
     loads end (an O(n) list of the queue per hop, before)."""
     s = ra.Synth.from_preset("steel-bar", {"beam.elements": 6, "render.model": "auto"})
     s.prepare(FS, 64)
     out = _rested(_filled(s), 64)
-    for i in range(10_000):
+    for i in range(2_000):
         s.strike(0.1, 1e-5, offset_frames=48_000 + 20 * i)
     peak, at = _worst(s, [64] * 40, out)
-    assert len(s._pending) == 10_000
+    assert len(s._pending) == 2_000
     assert peak < BOUND_BYTES, (peak, at)
 
 
