@@ -102,34 +102,14 @@ def instrument_linear() -> None:
     instrument({"render.model": "linear"})
 
 
-def instrument_held() -> None:
-    """A held beam's voice through its KC phase (its kernels) on the planar scheme, without
-    the 3D twin a voice's ``prepare`` compiles beside it (the glockenspiel's, next, does)."""
-    import reissner_audio as ra
-    from reissner_audio.engine.synth import Synth
-
-    prepare = Synth.prepare
-    Synth.prepare = lambda self, fs=None, max_block=512, warm_3d=True: prepare(self, fs, max_block, warm_3d=False)
-    try:
-        inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 8, "render.duration_s": 0.5})
-        inst.prepare(48_000, 256)
-        inst.note_on(50, 60)  # reaches its KC phase within the 40 blocks
-        for _ in range(40):
-            inst.process(256)
-        inst.close()
-    finally:
-        Synth.prepare = prepare
-
-
 #: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
 #: compilation (about half of the suite's; one function, it cannot be split), so group 0
 #: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
-#: Synth's ``warm_3d``); group 1 everything else (SE(2) scheme, pickups, decimator, linear
-#: model, voices, the KC phase) and last the nonlinear Instrument, whose voices' 3D twin is
-#: ``lgvi_advance`` with hammers: a signature of its own, compiled there beside group 0's.
+#: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
+#: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
 GROUPS: tuple[tuple, ...] = (
-    (render_3d_schemes, render_presets_auto, live_synth),
-    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear, instrument_held, instrument),
+    (render_3d_schemes, render_presets_auto, live_synth, instrument),
+    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear),
 )
 
 
