@@ -150,13 +150,13 @@ def main():
     ap.add_argument("--twist", help="only: the twist's growth at K = 1 from the K = 2 state at these times (s)")
     args = ap.parse_args()
     results = {}
+    scene = ra.load_preset("whirling-rod")
+    end = max(e.end_s for e in scene.excitations)  # the strikes' end (s)
     if args.twist:
         results = twist_growth([float(x) for x in args.twist.split(",")])
         write_result({"cases": results}, RESULTS / "filtered_switch_twist.json", "filtered_switch.py", None)
         return
     if args.betas:
-        scene = ra.load_preset("whirling-rod")
-        end = max(e.end_s for e in scene.excitations)
         for beta in (float(x) for x in args.betas.split(",")):
             text, fig = summary(f"losses: K=1, filter_beta {beta:g}", run(scene, 1, 1, None, 0.1, beta=beta), end)
             print(text, flush=True)
@@ -164,8 +164,6 @@ def main():
         write_result({"cases": results}, RESULTS / "filtered_switch_betas.json", "filtered_switch.py", None)
         return
     if args.switch_times:
-        scene = ra.load_preset("whirling-rod")
-        end = max(e.end_s for e in scene.excitations)
         for sw in (float(x) for x in args.switch_times.split(",")):
             r = run(scene, 2, 1, sw, max(args.duration, sw + 0.05))
             text, fig = summary(f"losses: K=2 until {sw:g} s, then K=1", r, end)
@@ -179,11 +177,9 @@ def main():
         write_result({"duration_s": args.duration, "cases": results}, RESULTS / "filtered_switch_times.json",
                      "filtered_switch.py", None)  # fmt: skip
         return
+    lossy_scene = scene
     for lossy in (True, False):
-        scene = ra.load_preset("whirling-rod")
-        if not lossy:
-            scene = dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None))
-        end = max(e.end_s for e in scene.excitations)
+        scene = lossy_scene if lossy else dataclasses.replace(lossy_scene, beam=dataclasses.replace(lossy_scene.beam, losses=None))
         tag = "losses" if lossy else "lossless"
         cases = [("K=1", 1, 1, None), ("K=2", 2, 2, None)]
         cases += [(f"K=2 until strikes end + {m * 1e3:g} ms, then K=1", 2, 1, end + m) for m in (0.0, 2e-3, 5e-3)]
