@@ -132,6 +132,7 @@ class Voice:
         self.modal = syn.scheme_name in MODAL_SCHEMES
         check_scheme(syn.scheme_name)  # a planned one
         self.K = syn.oversample
+        self._kept: dict = {}  # (damped, steps) -> the transitions process() takes (_keep_transitions)
         self.A = self._transition(self.gamma, self.K)
         self.A_damped = self._transition(self.gamma_damped, self.K)
         self.elastic = self.omega > 1e-6 * max(w.max(), 1.0)
@@ -512,9 +513,8 @@ class Voice:
     def _transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         """``(M, 2, 2)``: ``n_steps`` (any sign) steps of the linearised scheme (read only);
         those ``process()`` takes are made beforehand (:meth:`_keep_transitions`)."""
-        kept = self.__dict__.get("_kept", {})
         if gamma is self.gamma or gamma is self.gamma_damped:
-            A = kept.get((gamma is self.gamma_damped, n_steps))
+            A = self._kept.get((gamma is self.gamma_damped, n_steps))
             if A is not None:
                 return A
         return self._make_transition(gamma, n_steps)
@@ -523,10 +523,9 @@ class Voice:
         """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
         r = self.shift_steps % self.K
         steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
-        kept = self.__dict__.setdefault("_kept", {})
         for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
             for n in steps:
-                kept[(damped, n)] = self._make_transition(g, n)
+                self._kept[(damped, n)] = self._make_transition(g, n)
 
     def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
