@@ -23,7 +23,8 @@ from _common import RESULTS, write_result  # noqa: E402
 
 import reissner_audio as ra  # noqa: E402
 from reissner_audio.engine._split_kernels import EST_OMEGA_B, spin_shift  # noqa: E402
-from reissner_audio.engine.carried import spin_cents  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from reference_solutions import spin_cents  # noqa: E402  (the NumPy reference)
 
 
 def main(argv=None) -> None:

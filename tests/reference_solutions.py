@@ -585,3 +585,26 @@ def kirchhoff_carrier_frequency_shift(tension_n, area, young, length_m, mass_per
     exact = f0 * duffing_frequency_ratio(eps_a2)
     first = f0 * (1.0 + 3.0 * eps_a2 / 8.0)
     return KirchhoffCarrierShift(float(exact), float(first))
+
+
+def spin_cents(split, omega_el: np.ndarray, coriolis_el: np.ndarray) -> float:
+    """The shift (cents) a turn at Ω leaves out of a carried linear voice: centrifugal,
+    ``ω² = ω₀² ± 2Ω²`` on the lowest elastic mode (Southwell), and Coriolis to second
+    order, ``δω_i/ω_i = Σ_j G_ij² / 2|ω_i² − ω_j²|`` (``G`` the modal gyroscopic coupling
+    ``coriolis_el (3, E, E)`` of the elastic modes ``omega_el`` (rad/s); a degenerate pair
+    it couples: infinite, no hand-off); ``split`` a ``carried.Split``. The NumPy reference of
+    the hop check's in-place ``_split_kernels.spin_shift`` (tests/test_noalloc.py,
+    benchmarks/bench_hop_check.py)."""
+    w = float(np.linalg.norm(split.omega))
+    if w == 0.0:
+        return 0.0
+    centrifugal = 2.0 * (w / omega_el.min(initial=math.inf)) ** 2
+    G = np.einsum("a,aik->ik", split.R.T @ split.omega, coriolis_el)
+    w2 = omega_el**2
+    gap = np.abs(w2[:, None] - w2[None, :])
+    G2 = G * G
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(G2 > (1e-9 * w) ** 2, G2 / (2.0 * gap), 0.0)  # (round-off couplings: none)
+    np.fill_diagonal(c, 0.0)
+    rel = centrifugal + float(c.sum(axis=1).max(initial=0.0))
+    return 1200.0 * math.log2(1.0 + rel) if math.isfinite(rel) else math.inf

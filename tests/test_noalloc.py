@@ -25,7 +25,7 @@ import pytest
 import reissner_audio as ra
 from reissner_audio.engine import synth as synth_mod
 from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
-from reissner_audio.engine.carried import spin_cents
+from reference_solutions import spin_cents
 
 FS = 48_000
 BOUND_BYTES = 4096

@@ -96,7 +96,7 @@ def split_estimate(q, r, xi, q0, r0, BJ, J, inv_locked, mid, c0, inv_inertia_c, 
 @kernel
 def spin_shift(w_b, coriolis, omega2, G):
     """The relative shift a turn at body angular velocity ``w_b`` leaves out of a carried
-    voice (``carried.spin_cents``): centrifugal ``2 (|Ω|/ω_min)²`` on the lowest elastic
+    voice (its NumPy reference: ``tests/reference_solutions.spin_cents``): centrifugal ``2 (|Ω|/ω_min)²`` on the lowest elastic
     mode plus the largest second-order Coriolis sum ``Σ_k G_ik² / 2|ω_i² − ω_k²|``
     (``G = Σ_a w_a coriolis[a]``, written into ``G``; ``inf``: a degenerate pair it couples).
     ``coriolis (3, E, E)`` and ``omega2 (E,)`` of the elastic modes only."""
