@@ -71,3 +71,27 @@ def test_mean_chart_kernels_compile_one_element_strain():
     assert counts.get("reissner_audio.model._discrete.element_strain") == 1, counts
     assert counts.get("reissner_audio.model._discrete.mean4_energy") == 1, counts
     assert counts.get("reissner_audio.model._discrete.element_forces") == 1, counts
+
+
+#: Modules a CLI render of a planar preset never runs: the Instrument's voices and their
+#: kernels, the studies, validation and batch layers, and the optional or heavy packages.
+NOT_ON_A_RENDER = (
+    "reissner_audio.engine.voice", "reissner_audio.engine.kc_voice", "reissner_audio.engine.carried",
+    "reissner_audio.engine._kc_kernels", "reissner_audio.engine._carried_kernels", "reissner_audio.engine._voice_kernels",
+    "reissner_audio.engine.instrument", "reissner_audio.studies", "reissner_audio.validate", "reissner_audio.batch",
+    "tqdm", "matplotlib", "mido", "dask", "distributed",
+)  # fmt: skip
+
+
+def test_a_cli_render_imports_nothing_it_does_not_run():
+    """``reissner-audio render`` of the steel bar imports none of :data:`NOT_ON_A_RENDER`
+    (each costs its import, and its compilation from source where no bytecode is kept),
+    and the progress bar, asked for with stderr not a terminal, imports no tqdm."""
+    code = ("import os, sys, tempfile; from reissner_audio.cli.main import main; from reissner_audio.cli._common import _progress_bar; "
+            "out = os.path.join(tempfile.mkdtemp(), 'x.wav'); "
+            "assert main(['render', 'steel-bar', '-q', '-o', out, '--set', 'render.duration_s=0.01', '--set', 'beam.elements=8']) == 0; "
+            "assert os.path.getsize(out) > 44; "
+            "assert _progress_bar('render', True) == (None, None); "
+            f"bad = sorted(m for m in sys.modules if m in {NOT_ON_A_RENDER!r} or m.startswith(tuple(p + '.' for p in {NOT_ON_A_RENDER!r}))); "
+            "assert not bad, bad; ")  # fmt: skip
+    _child(code)

@@ -15,14 +15,15 @@ def _overrides(pairs: list[str] | None) -> dict:
 
 
 def _progress_bar(desc: str, enabled: bool):
-    """A tqdm bar on stderr (shown on a TTY) and its ``(frames_done, frames_total)``
-    callback, or ``(None, None)``."""
-    if not enabled:
+    """A tqdm bar on stderr and its ``(frames_done, frames_total)`` callback, or
+    ``(None, None)``: not ``enabled``, or stderr is not a TTY (a bar that would not be
+    shown; tqdm is then not imported)."""
+    if not enabled or not sys.stderr.isatty():
         return None, None
     from tqdm import tqdm
 
     bar = tqdm(total=None, unit="frame", unit_scale=True, desc=desc, file=sys.stderr, leave=False,
-               disable=not sys.stderr.isatty(), mininterval=0.25)  # fmt: skip
+               mininterval=0.25)  # fmt: skip
 
     def progress(done: int, total: int) -> None:
         bar.total = total

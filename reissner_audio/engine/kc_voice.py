@@ -31,12 +31,7 @@ from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ._kc_kernels import kc_history, kc_steps, kc_voice_advance, physical_chart
 from .carried import compose, quat_matrices
-
-#: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
-#: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
-KC_SHIFT_CENTS = 300.0
-#: The largest entry shift a preset may ask (``[instrument] kc_shift_cents``): an octave.
-MAX_KC_SHIFT_CENTS = 1200.0
+from .tuning import KC_SHIFT_CENTS, MAX_KC_SHIFT_CENTS  # noqa: F401 (defined there: a preset reads them)
 #: A mode is coupled when its own stretching ``G_kk`` exceeds this share of the largest.
 G_FLOOR = 1e-9
 #: ``G`` is taken as diagonal when no off-diagonal entry exceeds this share of its largest.

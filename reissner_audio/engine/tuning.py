@@ -36,8 +36,14 @@ from ..errors import ParameterError
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
-from .kc_voice import KC_SHIFT_CENTS, MAX_KC_SHIFT_CENTS
 from .scene import Scene
+
+#: Default largest estimated shift (cents, docs/theory.md §12.2) at which a voice leaves
+#: the full scheme for the tension-modulated one (measured: docs/instrument.md, "KC").
+#: Here, not in ``kc_voice``, so that loading a preset does not import the voices' kernels.
+KC_SHIFT_CENTS = 300.0
+#: The largest entry shift a preset may ask (``[instrument] kc_shift_cents``): an octave.
+MAX_KC_SHIFT_CENTS = 1200.0
 
 #: A pitch within this many cents of its target is tuned (the issue asks 0.1).
 TUNING_CENTS = 0.01
