@@ -109,8 +109,9 @@ def cmd_render(args) -> int:
 
     scene = _scene(args)
     check_outputs(scene, args.output, args.diagnostics, find_preset(args.preset))  # before any work
-    est = scene_info(scene)["estimated_realtime_factor"]
-    bar, progress = _progress_bar("render", not args.quiet and scene.render.duration_s / est > 3.0)
+    # a bar for a long render on a terminal (the estimate plans the scene: not for a pipe)
+    long = not args.quiet and sys.stderr.isatty() and scene.render.duration_s / scene_info(scene)["estimated_realtime_factor"] > 3.0
+    bar, progress = _progress_bar("render", long)
 
     try:
         result = render_to_wav(scene, args.output, progress=progress, diagnostics_path=args.diagnostics)

@@ -34,9 +34,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._memo import memoised
 from ..errors import InstabilityError, ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
-from ..model.linear import linear_model
+from ..model.linear import linear_model, model_settings
 from ..model.loads import node_weights
 from .rigid import excitation_load_map
 from .scene import Scene
@@ -293,6 +294,15 @@ FILTERED_PILOT_MAX_S = 0.1
 FILTERED_PILOT_SAMPLES = 10
 
 
+def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = None, filter_beta: float | None = None):
+    """What :func:`filtered_oversample` reads: the beam, the excitations, the rates, the
+    filter and the pilot's settings (its code is in the memo's key, ``_memo``)."""
+    settings = (FILTERED_STIFF_BOUND, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
+    return (scene.beam, scene.excitations, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
+            settings, model_settings())  # fmt: skip
+
+
+@memoised("filtered-oversample", key=_pilot_key)  # a pilot run per process and call before
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
                         filter_beta: float | None = None) -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
@@ -381,6 +391,7 @@ def nonlinear_shift_cents(scene: Scene, amplitude_m: float) -> float:
     return cents(1 + (amplitude_m / beam.length_m) ** 2)
 
 
+@memoised("band-partials", key=lambda beam, band_hz, inplane=False: (beam, band_hz, inplane, model_settings()))
 def _band_partials(beam, band_hz: float, inplane: bool = False) -> np.ndarray:
     """The linear partials below ``band_hz`` (Hz); ``inplane``: only those of the x–y
     plane (:func:`~reissner_audio.schemes.planar.inplane_modes`), all that a planar

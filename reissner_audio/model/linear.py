@@ -32,6 +32,7 @@ import scipy.linalg
 import scipy.sparse
 
 from .._blas import single_threaded_blas
+from .._memo import memoised
 from ..errors import ParameterError
 from .beam import MAX_ELEMENTS, Beam, rest_configuration
 from ._discrete import CLAMPED, PINNED
@@ -41,6 +42,12 @@ from ._rows import T, element_forces
 DENSE_MAX_ELEMENTS = 256
 #: Most modes the sparse solver computes below a frequency (:meth:`LinearModel.modes`).
 MAX_SPARSE_MODES = 512
+
+
+def model_settings() -> tuple[int, int]:
+    """The module's limits that change how a model's modes are computed, read now (a
+    memoised result that depends on them keys on them: ``_memo``)."""
+    return DENSE_MAX_ELEMENTS, MAX_SPARSE_MODES
 
 
 def _banded_upper(A: scipy.sparse.spmatrix) -> np.ndarray:
@@ -340,6 +347,8 @@ class LinearModel:
             self._require_dense("every mode")
         return self._sparse_modes(float(omega_max_rad_s) ** 2, comps)
 
+    @memoised("omega-max", key=lambda self, components=None: (
+        self.beam, None if components is None else tuple(int(c) for c in components), model_settings()))
     def omega_max_of(self, components=None) -> float:
         """Largest angular frequency (rad/s) of the modes on ``components``: that of the
         dense decomposition up to :data:`DENSE_MAX_ELEMENTS` elements (bit for bit as

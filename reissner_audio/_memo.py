@@ -1,0 +1,183 @@
+"""An on-disk memo of deterministic results that every process of a fixed preset would
+compute again: the planner's pilot runs and mesh partials, a model's highest frequency
+(docs/performance.md §7, "Session 7").
+
+A result is stored under a key of *everything it depends on*: its arguments (encoded
+exactly: floats by their bits, arrays by dtype, shape and bytes, dataclasses field by
+field), the package's source (every module's path, size and modification time, as
+numba's own cache trusts them), the versions of Python, NumPy, SciPy, numba and
+llvmlite, the CPU (LLVM's host name and NumPy's detected features: the compiled
+kernels' and LAPACK's code paths) and the environment variables that change them. A
+result computed again from the same key is bit for bit the one stored, so a hit is
+indistinguishable from a computation; an argument it cannot encode exactly (a function,
+an open file, an unknown object) is computed every time, never cached.
+
+Where: ``$REISSNER_AUDIO_CACHE_DIR``; else ``$NUMBA_CACHE_DIR/reissner_audio``; else
+``__pycache__/memo`` beside the package (as numba keeps its cache beside the source). Set
+``REISSNER_AUDIO_CACHE_DIR=off`` to compute everything. An unwritable folder or an
+unreadable entry is not an error (the result is computed). At most :data:`MAX_ENTRIES`
+entries of at most :data:`MAX_ENTRY_BYTES` each are kept (the oldest are removed).
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+#: Most entries kept on disk (the least recently written are removed beyond).
+MAX_ENTRIES = 512
+#: Largest stored result (bytes); a larger one is kept in this process only.
+MAX_ENTRY_BYTES = 1 << 16
+#: Most results kept in this process.
+MAX_MEMORY_ENTRIES = 256
+#: Environment variables that change compiled code or LAPACK's code path.
+_ENV_KEYS = ("NUMBA_OPT", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_FASTMATH", "NUMBA_BOUNDSCHECK",
+             "OPENBLAS_CORETYPE", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS", "NPY_DISABLE_CPU_FEATURES")  # fmt: skip
+
+_memory: dict[str, np.ndarray] = {}
+
+
+class _Uncacheable(Exception):
+    """An argument the key cannot encode exactly."""
+
+
+def _encode(obj, h) -> None:
+    """Feed an exact, type-tagged encoding of ``obj`` to the hash ``h``."""
+    if obj is None or isinstance(obj, (bool, str)):
+        h.update(f"{type(obj).__name__}:{obj!r};".encode())
+    elif isinstance(obj, (int, np.integer)):
+        h.update(f"{type(obj).__name__}:{int(obj)};".encode())
+    elif isinstance(obj, (float, np.floating)):
+        h.update(f"{type(obj).__name__}:{float(obj).hex()};".encode())
+    elif isinstance(obj, np.ndarray):
+        if obj.dtype.hasobject:
+            raise _Uncacheable(obj.dtype)
+        h.update(f"ndarray:{obj.dtype.str}:{obj.shape};".encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    elif isinstance(obj, (tuple, list)):
+        h.update(f"{type(obj).__name__}:{len(obj)}(".encode())
+        for x in obj:
+            _encode(x, h)
+        h.update(b");")
+    elif isinstance(obj, dict):
+        h.update(f"dict:{len(obj)}(".encode())
+        for k in sorted(obj, key=repr):
+            _encode(k, h)
+            _encode(obj[k], h)
+        h.update(b");")
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        cls = type(obj)
+        h.update(f"{cls.__module__}.{cls.__qualname__}(".encode())
+        for f in dataclasses.fields(obj):
+            h.update(f.name.encode() + b"=")
+            _encode(getattr(obj, f.name), h)
+        h.update(b");")
+    else:
+        raise _Uncacheable(type(obj).__name__)
+
+
+@functools.lru_cache(maxsize=1)
+def environment_digest() -> str:
+    """The source, library versions, CPU and settings every stored result depends on."""
+    import llvmlite
+    import llvmlite.binding as ll
+    import numba
+    import scipy
+
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    stamps = []
+    for path in sorted(root.rglob("*.py")):
+        st = path.stat()
+        stamps.append((path.relative_to(root).as_posix(), st.st_size, st.st_mtime_ns))
+    features = sorted(k for k, on in np._core._multiarray_umath.__cpu_features__.items() if on)
+    _encode((stamps, sys.version, np.__version__, scipy.__version__, numba.__version__, llvmlite.__version__,
+             ll.get_host_cpu_name(), features, [os.environ.get(k) for k in _ENV_KEYS]), h)  # fmt: skip
+    return h.hexdigest()
+
+
+def cache_dir() -> Path | None:
+    """The folder of the stored results (module doc), or None (off)."""
+    given = os.environ.get("REISSNER_AUDIO_CACHE_DIR")
+    if given is not None:
+        return None if given.strip().lower() in ("", "0", "off", "no", "false") else Path(given)
+    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if numba_dir:
+        return Path(numba_dir) / "reissner_audio"
+    return Path(__file__).resolve().parent / "__pycache__" / "memo"
+
+
+def _read(path: Path) -> np.ndarray | None:
+    try:
+        with open(path, "rb") as f:
+            return np.load(f, allow_pickle=False)
+    except Exception:  # absent, truncated or foreign: compute it
+        return None
+
+
+def _write(folder: Path, path: Path, value: np.ndarray) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npy")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.save(f, value, allow_pickle=False)
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+        entries = [e for e in os.scandir(folder) if e.name.endswith(".npy") and not e.name.startswith(".")]
+        if len(entries) > MAX_ENTRIES:
+            entries.sort(key=lambda e: e.stat().st_mtime_ns)
+            for e in entries[: len(entries) - MAX_ENTRIES * 3 // 4]:
+                os.unlink(e.path)
+    except OSError:  # a read-only or full disk: the result is just not kept
+        pass
+
+
+def memoised(kind: str, key=None):
+    """Decorator: keep the result of a deterministic function (module doc).
+
+    ``kind`` names the function in the key and the file name; ``key(*args, **kwargs)``
+    returns what the result depends on (default: all the arguments). The result must
+    be a float, an int or a NumPy array of numbers; it is returned as that type (an
+    array as a fresh copy).
+    """
+
+    def decorate(func):
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            h = hashlib.sha256(f"{kind};".encode())
+            try:
+                _encode(key(*args, **kwargs) if key is not None else (args, kwargs), h)
+                h.update(environment_digest().encode())
+            except _Uncacheable:
+                return func(*args, **kwargs)
+            name = f"{kind}-{h.hexdigest()[:40]}.npy"
+            stored = _memory.get(name)
+            folder = cache_dir()
+            if stored is None and folder is not None:
+                stored = _read(folder / name)
+            if stored is None:
+                value = func(*args, **kwargs)
+                stored = np.array(value)
+                if stored.dtype.kind not in "biuf":
+                    return value  # not a number: not kept
+                if folder is not None and stored.nbytes <= MAX_ENTRY_BYTES:
+                    _write(folder, folder / name, stored)
+            if len(_memory) >= MAX_MEMORY_ENTRIES:
+                _memory.pop(next(iter(_memory)))
+            _memory[name] = stored
+            if stored.ndim == 0:
+                return {"b": bool, "i": int, "u": int}.get(stored.dtype.kind, float)(stored)
+            return stored.copy()
+
+        return wrapper
+
+    return decorate

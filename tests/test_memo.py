@@ -1,0 +1,140 @@
+"""The on-disk memo of deterministic results (``reissner_audio/_memo.py``): a stored
+result is bit for bit the computed one, the key sees every argument and setting it
+depends on, and a bad cache is never an error."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from reissner_audio import _memo
+from reissner_audio.model import linear
+from reissner_audio.model.beam import Beam, Material, Section
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """A fresh cache folder and an empty in-process memo."""
+    monkeypatch.setenv("REISSNER_AUDIO_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(_memo, "_memory", {})
+    return tmp_path
+
+
+def counted():
+    calls = []
+
+    @_memo.memoised("test-count")
+    def f(*args, **kwargs):
+        calls.append(args)
+        return 1.0 + len(calls)
+
+    return f, calls
+
+
+def test_a_stored_result_is_the_computed_one_bit_for_bit(cache):
+    """The planner's in-plane partials of a small bar: computed and stored, then read
+    back in a 'new process' (the in-process memo emptied), equal to a fresh computation
+    to the bit; the arrays handed out are copies (a caller's edit does not reach the memo)."""
+    from reissner_audio.engine.planner import _band_partials
+
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 8)
+    first = _band_partials(beam, 20000.0, True)
+    assert len(list(cache.glob("band-partials-*.npy"))) == 1
+    _memo._memory.clear()
+    again = _band_partials(beam, 20000.0, True)
+    fresh = _band_partials.__wrapped__(beam, 20000.0, True)
+    assert first.tobytes() == again.tobytes() == fresh.tobytes() and len(fresh) > 3
+    again[:] = 0.0
+    assert _band_partials(beam, 20000.0, True).tobytes() == fresh.tobytes()
+    w = linear.LinearModel(beam).omega_max
+    assert w == linear.LinearModel.omega_max_of.__wrapped__(linear.LinearModel(beam)) and isinstance(w, float)
+
+
+def test_the_key_sees_every_argument(cache):
+    """Equal arguments hit; a float one ulp away, −0.0 against 0.0, an int against a
+    float, one array element, a dataclass field each compute again."""
+    f, calls = counted()
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 8)
+    x = np.linspace(0.0, 1.0, 5)
+    args = [(0.1,), (math.nextafter(0.1, 1.0),), (0.0,), (-0.0,), (1,), (1.0,), (x,), (np.where(np.arange(5) == 2, np.nextafter(x, 2.0), x),),
+            (beam,), (dataclasses.replace(beam, elements=9),)]  # fmt: skip
+    for a in args:
+        f(*a)
+    assert len(calls) == len(args)
+    for a in args:
+        f(*a)
+    assert len(calls) == len(args)  # all hits now
+    f(beam, flag=True)
+    assert len(calls) == len(args) + 1
+
+
+def test_the_key_sees_the_module_settings_a_result_depends_on(cache, monkeypatch):
+    """A model's highest frequency beyond the dense limit is the certified one, not the
+    dense one stored before the limit was lowered (``model_settings`` is in the key)."""
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 12)
+    dense = linear.LinearModel(beam).omega_max
+    monkeypatch.setattr(linear, "DENSE_MAX_ELEMENTS", 8)
+    certified = linear.LinearModel(beam).omega_max
+    assert certified != dense and dense <= certified <= dense * (1 + 1e-10)
+
+
+def test_an_argument_it_cannot_encode_is_computed_every_time(cache):
+    f, calls = counted()
+    f(lambda: 0)
+    f(lambda: 0)
+    assert len(calls) == 2 and not list(cache.iterdir())
+
+
+def test_a_bad_or_absent_cache_is_not_an_error(cache, monkeypatch):
+    """A truncated entry is computed again (and replaced); a cache 'folder' that is a
+    file, or the cache turned off, stores nothing and still answers."""
+    f, calls = counted()
+    assert f(3.0) == 2.0
+    (entry,) = cache.glob("test-count-*.npy")
+    entry.write_bytes(b"\x93NUMPY garbage")
+    _memo._memory.clear()
+    assert f(3.0) == 3.0 and len(calls) == 2
+    _memo._memory.clear()
+    assert f(3.0) == 3.0 and len(calls) == 2  # the replaced entry
+    blocker = cache / "a-file"
+    blocker.write_text("")
+    for where in (str(blocker), "off"):
+        monkeypatch.setenv("REISSNER_AUDIO_CACHE_DIR", where)
+        _memo._memory.clear()
+        n = len(calls)
+        assert f(4.0) == n + 2.0 and len(calls) == n + 1
+    assert blocker.read_text() == ""
+
+
+def test_the_cache_is_bounded(cache, monkeypatch):
+    monkeypatch.setattr(_memo, "MAX_ENTRIES", 4)
+    monkeypatch.setattr(_memo, "MAX_MEMORY_ENTRIES", 3)
+    f, calls = counted()
+    for i in range(10):
+        f(float(i))
+    assert 1 <= len(list(cache.glob("*.npy"))) <= 4 and len(_memo._memory) <= 3
+    for name in list(cache.glob("*.npy")):
+        name.unlink()
+
+    @_memo.memoised("test-large")
+    def large(n):
+        return np.arange(float(n))
+
+    assert large(_memo.MAX_ENTRY_BYTES // 8 + 1).size == _memo.MAX_ENTRY_BYTES // 8 + 1  # too large for the disk
+    assert not list(cache.glob("*.npy")) and large(2).tolist() == [0.0, 1.0] and list(cache.glob("*.npy"))
+
+
+def test_the_environment_is_in_the_key(monkeypatch):
+    """A setting that changes compiled code (NUMBA_OPT) is another environment."""
+    _memo.environment_digest.cache_clear()
+    before = _memo.environment_digest()
+    monkeypatch.setenv("NUMBA_OPT", "0")
+    _memo.environment_digest.cache_clear()
+    try:
+        assert _memo.environment_digest() != before
+    finally:
+        monkeypatch.undo()
+        _memo.environment_digest.cache_clear()
+    assert _memo.environment_digest() == before
