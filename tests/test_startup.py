@@ -95,3 +95,24 @@ def test_a_cli_render_imports_nothing_it_does_not_run():
             f"bad = sorted(m for m in sys.modules if m in {NOT_ON_A_RENDER!r} or m.startswith(tuple(p + '.' for p in {NOT_ON_A_RENDER!r}))); "
             "assert not bad, bad; ")  # fmt: skip
     _child(code)
+
+
+def test_a_kernel_makes_its_cache_at_its_first_call_and_a_second_process_loads_it():
+    """``_numba.kernel`` defers numba's per-dispatcher cache set-up to the first call (an
+    imported, never-run kernel makes none) and caches as ``cache=True`` does: a first
+    process compiles and saves, a second one loads."""
+    code = ("import numpy as np; from reissner_audio.audio import _decimate_kernels as d, _filter_kernels as f; "
+            "assert d.decimate_block._cache._cache is None and f.biquad_inplace._cache._cache is None; "
+            "x = np.ones((4, 1)); f.biquad_inplace(x, 4, np.array([0.5, 0.0, 0.0, 0.0, 0.0]), np.zeros((1, 2))); "
+            "assert x.ravel().tolist() == [0.5] * 4, x; "
+            "assert d.decimate_block._cache._cache is None and f.biquad_inplace._cache._cache is not None; "
+            "s = f.biquad_inplace.stats; print(repr({'hits': sum(s.cache_hits.values()), 'misses': sum(s.cache_misses.values())})); ")  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        runs = []
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                                 env={**os.environ, "PYTHONPATH": TREE, "NUMBA_CACHE_DIR": cache})  # fmt: skip
+            assert out.returncode == 0, out.stderr[-3000:]
+            runs.append(eval(out.stdout.strip().splitlines()[-1]))
+        assert any(p.suffix == ".nbi" for p in Path(cache).rglob("*")), list(Path(cache).rglob("*"))
+    assert runs == [{"hits": 0, "misses": 1}, {"hits": 1, "misses": 0}], runs

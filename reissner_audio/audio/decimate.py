@@ -31,6 +31,7 @@ import numpy as np
 
 from ._decimate_kernels import decimate_block
 from ._filter_design import kaiser_lowpass, kaiserord
+from .._memo import memoised
 from ..errors import ParameterError
 
 #: Default upper bound of the passband edge (Hz).
@@ -82,6 +83,7 @@ def _finish_taps(h: np.ndarray) -> np.ndarray:
     return h
 
 
+@memoised("antialias-fir")  # a few ms of design in every prepare
 def design_antialias_fir(
     factor: int,
     sample_rate_hz: float,
