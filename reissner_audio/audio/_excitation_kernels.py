@@ -28,8 +28,8 @@ def one_minus_cosine_cells(t0, duration, amplitude, wavenumber, step0, dt, out):
         if b <= t0 or a >= t_end:
             out[i] = 0.0
             continue
-        a = max(a, t0) - t0
-        b = min(b, t_end) - t0
+        a = (t0 if t0 > a else a) - t0  # max(a, t0) and min(b, t_end), as numba's select them,
+        b = (t_end if t_end < b else b) - t0  # without compiling its max/min overloads
         out[i] = amplitude * ((b - a) - (math.sin(wavenumber * b) - math.sin(wavenumber * a)) / wavenumber) / dt
 
 
