@@ -99,10 +99,15 @@ def main() -> None:
     if "before" in res:
         for k in ("import_s", "cold_render_s", "cold_render_cpu_s", "warm_render_s", "warm_render_cpu_s"):
             print(f"ratio before/after {k}: {res['before'][k] / res['after'][k]:.2f}")
+    write_record("startup.json", res)
+
+
+def write_record(name: str, res: dict) -> None:
+    """``benchmarks/results/<name>``: the command, the load average and ``res``."""
     (HERE / "results").mkdir(exist_ok=True)
     record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "results": res}
-    (HERE / "results" / "startup.json").write_text(json.dumps(record, indent=2))
-    print(f"load average {os.getloadavg()}; wrote benchmarks/results/startup.json")
+    (HERE / "results" / name).write_text(json.dumps(record, indent=2))
+    print(f"load average {os.getloadavg()}; wrote benchmarks/results/{name}")
 
 
 if __name__ == "__main__":

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
-import os
 import sys
 import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from bench_startup import TREE, run  # noqa: E402
+from bench_startup import TREE, run, write_record  # noqa: E402
 
 PRESETS = ("steel-bar", "chime-tube", "glockenspiel-bar", "hammered-string", "pinned-strip", "ruler-twang",
            "spinning-rod", "steel-string", "whirling-rod")  # fmt: skip
@@ -61,10 +59,7 @@ def main() -> None:
     for p, r in res.items():
         same = "same" if len({r[n]["sha"] for n in names}) == 1 else "DIFFERENT"
         print(f"{p:18s}" + "".join(f"{r[n]['wall_s']:13.3f}{r[n]['cpu_s']:12.3f}" for n in names) + f"  {same}")
-    (HERE / "results").mkdir(exist_ok=True)
-    record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "results": res}
-    (HERE / "results" / "warm_presets.json").write_text(json.dumps(record, indent=2))
-    print(f"load average {os.getloadavg()}; wrote benchmarks/results/warm_presets.json")
+    write_record("warm_presets.json", res)
 
 
 if __name__ == "__main__":
