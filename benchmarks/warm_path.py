@@ -1,8 +1,8 @@
 """Where a warm ``render`` spends its CPU time, in one process: the imports (NumPy and
-numba; then the package and what it pulls in), the preset and the planning (``info``'s
-figures, the linear models' eigen-solves), ``Synth.prepare`` (numba's typing and
-lowering registries, installed before the first cached kernel loads, and the loads),
-the synthesis and the WAV. Also every kernel loaded from numba's cache, with its CPU
+numba; numba's typing and lowering registries, which it installs before the first
+cached kernel loads and which import ``scipy.linalg``: numba's floor; then the package),
+the preset and the planning (``info``'s figures, the linear models' eigen-solves or the
+memo's results), ``Synth.prepare`` (the kernel loads), the synthesis and the WAV. Also every kernel loaded from numba's cache, with its CPU
 time. Run it twice: the first run fills the caches (numba's and Python's bytecode).
 
     PYTHONPATH=. python3 benchmarks/warm_path.py steel-bar
@@ -36,6 +36,12 @@ def main() -> None:
     from numba.core import caching
 
     phases["import numpy, numba"] = cpu() - t
+    t = cpu()
+    import scipy.linalg  # noqa: F401  (numba's registries import it to check for BLAS)
+    from numba.core import registry
+
+    registry.cpu_target.target_context.refresh()  # what numba does before its first cached kernel
+    phases["numba's typing and lowering registries (scipy.linalg)"] = cpu() - t
     loads: list[tuple[str, float]] = []
     load_overload = caching.Cache.load_overload
 
@@ -54,14 +60,14 @@ def main() -> None:
     from reissner_audio.presets.loader import load_preset
 
     build_parser()
-    phases["import the package (and SciPy)"] = cpu() - t
+    phases["import the package"] = cpu() - t
     t = cpu()
     scene = load_preset(a.preset, _overrides(a.set))
     scene_info(scene)
     phases["preset, info and planning"] = cpu() - t
     t = cpu()
     Synth(scene).prepare(scene.render.sample_rate_hz, BLOCK_FRAMES, warm_3d=False)
-    phases["Synth.prepare (registries, kernel loads)"] = cpu() - t
+    phases["Synth.prepare (planning, kernel loads)"] = cpu() - t
     out = HERE / "results" / "warm_path.wav"
     out.parent.mkdir(exist_ok=True)
     t = cpu()
@@ -73,7 +79,7 @@ def main() -> None:
         print(f"{v:7.3f}  {k}")
     print(f"{sum(phases.values()):7.3f}  in all; synthesis {result.wall_time_s:.3f} s wall "
           f"({result.audio.shape[0] / result.sample_rate_hz:.2f} s of audio)")
-    print(f"{len(loads)} kernels loaded from numba's cache (the first with numba's registries):")
+    print(f"{len(loads)} kernels loaded from numba's cache:")
     for name, v in loads:
         print(f"{v:7.3f}  {name}")
     record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "numba": numba.__version__,
