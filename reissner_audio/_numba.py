@@ -13,20 +13,35 @@ compilation or cache load instead (:class:`_LazyFunctionCache`), the same
 """
 from __future__ import annotations
 
+import os
+
 import numba
-from numba.core.caching import FunctionCache
+from numba.core.caching import FunctionCache, NullCache
+
+
+def _source_stamp(py_func) -> tuple[float, int] | None:
+    """numba's stamp of a function's source file: its modification time and size."""
+    try:
+        st = os.stat(py_func.__code__.co_filename)
+    except OSError:
+        return None
+    return st.st_mtime, st.st_size
 
 
 class _LazyFunctionCache:
-    """numba's ``FunctionCache`` of ``py_func``, made when the dispatcher first uses it."""
+    """numba's ``FunctionCache`` of ``py_func``, made when the dispatcher first uses it;
+    none (numba's ``NullCache``) if the source file changed since the decoration (what
+    runs is the code imported before: it must not be stored under the new file's stamp)."""
 
     def __init__(self, py_func) -> None:
         self._py_func = py_func
+        self._stamp = _source_stamp(py_func)
         self._cache = None
 
     def __getattr__(self, name: str):
         if self._cache is None:
-            self._cache = FunctionCache(self._py_func)
+            same = self._stamp is not None and _source_stamp(self._py_func) == self._stamp
+            self._cache = FunctionCache(self._py_func) if same else NullCache()
         return getattr(self._cache, name)
 
 

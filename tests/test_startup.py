@@ -116,3 +116,24 @@ def test_a_kernel_makes_its_cache_at_its_first_call_and_a_second_process_loads_i
             runs.append(eval(out.stdout.strip().splitlines()[-1]))
         assert any(p.suffix == ".nbi" for p in Path(cache).rglob("*")), list(Path(cache).rglob("*"))
     assert runs == [{"hits": 0, "misses": 1}, {"hits": 1, "misses": 0}], runs
+
+
+def test_a_kernel_whose_source_changed_since_its_import_is_not_cached(tmp_path, monkeypatch):
+    """The deferred cache is made only if the source file is the one imported (numba's
+    stamp: modification time and size); else the kernel runs uncached, so code compiled
+    from the old source is never stored under the new file's stamp."""
+    import importlib
+
+    (tmp_path / "startup_kernel_mod.py").write_text(
+        "from reissner_audio._numba import kernel\n\n\n@kernel\ndef one(x):\n    return x + 1.0\n\n\n@kernel\ndef two(x):\n    return x + 2.0\n"
+    )  # fmt: skip
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("startup_kernel_mod")
+    try:
+        assert mod.one(1.0) == 2.0 and type(mod.one._cache._cache).__name__ == "FunctionCache"
+        path = tmp_path / "startup_kernel_mod.py"
+        st = path.stat()
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+        assert mod.two(1.0) == 3.0 and type(mod.two._cache._cache).__name__ == "NullCache"
+    finally:
+        sys.modules.pop("startup_kernel_mod", None)
