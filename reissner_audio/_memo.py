@@ -7,7 +7,9 @@ exactly: floats by their bits, arrays by dtype, shape and bytes, dataclasses fie
 field), the package's source (every module's path, size and modification time, as
 numba's own cache trusts them), the versions of Python, NumPy, SciPy, numba and
 llvmlite, the CPU (LLVM's host name and NumPy's detected features: the compiled
-kernels' and LAPACK's code paths) and the environment variables that change them. A
+kernels' and LAPACK's code paths) and the environment variables that change them (a
+module file modified after the package's import is not the running code: then nothing
+is read or stored). A
 result computed again from the same key is bit for bit the one stored, so a hit is
 indistinguishable from a computation; an argument it cannot encode exactly (a function,
 an open file, an unknown object) is computed every time, never cached.
@@ -26,6 +28,7 @@ import hashlib
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +44,9 @@ _ENV_KEYS = ("NUMBA_OPT", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_FASTMAT
              "OPENBLAS_CORETYPE", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS", "NPY_DISABLE_CPU_FEATURES")  # fmt: skip
 
 _memory: dict[str, np.ndarray] = {}
+#: When this process imported the package (ns): a module file modified later is not the
+#: code that runs, so nothing is read or stored (:func:`environment_digest`).
+_IMPORTED_NS = time.time_ns()
 
 
 class _Uncacheable(Exception):
@@ -83,8 +89,9 @@ def _encode(obj, h) -> None:
 
 
 @functools.lru_cache(maxsize=1)
-def environment_digest() -> str:
-    """The source, library versions, CPU and settings every stored result depends on."""
+def environment_digest() -> str | None:
+    """The source, library versions, CPU and settings every stored result depends on;
+    None if a module file changed since the package was imported (then nothing is kept)."""
     import llvmlite
     import llvmlite.binding as ll
     import numba
@@ -95,6 +102,8 @@ def environment_digest() -> str:
     stamps = []
     for path in sorted(root.rglob("*.py")):
         st = path.stat()
+        if st.st_mtime_ns > _IMPORTED_NS:
+            return None
         stamps.append((path.relative_to(root).as_posix(), st.st_size, st.st_mtime_ns))
     features = sorted(k for k, on in np._core._multiarray_umath.__cpu_features__.items() if on)
     _encode((stamps, sys.version, np.__version__, scipy.__version__, numba.__version__, llvmlite.__version__,
@@ -154,9 +163,12 @@ def memoised(kind: str, key=None):
         @functools.wraps(func)
         def wrapper(*args, **kwargs):
             h = hashlib.sha256(f"{kind};".encode())
+            env = environment_digest()
             try:
+                if env is None:
+                    raise _Uncacheable("a module changed since the import")
                 _encode(key(*args, **kwargs) if key is not None else (args, kwargs), h)
-                h.update(environment_digest().encode())
+                h.update(env.encode())
             except _Uncacheable:
                 return func(*args, **kwargs)
             name = f"{kind}-{h.hexdigest()[:40]}.npy"

@@ -138,3 +138,19 @@ def test_the_environment_is_in_the_key(monkeypatch):
         monkeypatch.undo()
         _memo.environment_digest.cache_clear()
     assert _memo.environment_digest() == before
+
+
+def test_nothing_is_kept_when_a_module_changed_since_the_import(cache, monkeypatch):
+    """A module file newer than the package's import is not the code that runs: the
+    result is computed each time and nothing is stored under the new stamps."""
+    monkeypatch.setattr(_memo, "_IMPORTED_NS", 0)  # every file looks modified since
+    _memo.environment_digest.cache_clear()
+    try:
+        assert _memo.environment_digest() is None
+        f, calls = counted()
+        f(5.0)
+        f(5.0)
+        assert len(calls) == 2 and not list(cache.iterdir())
+    finally:
+        monkeypatch.undo()
+        _memo.environment_digest.cache_clear()
