@@ -35,9 +35,12 @@ import numpy as np
 
 #: Most entries kept on disk (the least recently written are removed beyond).
 MAX_ENTRIES = 512
-#: Largest stored result (bytes); a larger one is kept in this process only.
+#: Largest stored result (bytes) of a function that does not say (``memoised(max_bytes=)``);
+#: a larger one is computed again.
 MAX_ENTRY_BYTES = 1 << 16
-#: Most results kept in this process.
+#: Most bytes on disk (the least recently written entries are removed beyond).
+MAX_TOTAL_BYTES = 256 << 20
+#: Most results kept in this process, each of at most :data:`MAX_ENTRY_BYTES`.
 MAX_MEMORY_ENTRIES = 256
 #: Environment variables that change compiled code or LAPACK's code path.
 _ENV_KEYS = ("NUMBA_OPT", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_FASTMATH", "NUMBA_BOUNDSCHECK",
@@ -141,23 +144,28 @@ def _write(folder: Path, path: Path, value: np.ndarray) -> None:
         except BaseException:
             os.unlink(tmp)
             raise
-        entries = [e for e in os.scandir(folder) if e.name.endswith(".npy") and not e.name.startswith(".")]
-        if len(entries) > MAX_ENTRIES:
-            entries.sort(key=lambda e: e.stat().st_mtime_ns)
-            for e in entries[: len(entries) - MAX_ENTRIES * 3 // 4]:
-                os.unlink(e.path)
+        entries = [(e.stat(), e.path) for e in os.scandir(folder) if e.name.endswith(".npy") and not e.name.startswith(".")]
+        total = sum(st.st_size for st, _ in entries)
+        if len(entries) > MAX_ENTRIES or total > MAX_TOTAL_BYTES:
+            entries.sort(key=lambda e: e[0].st_mtime_ns)  # oldest first, down to 3/4 of both bounds
+            while entries and (len(entries) > MAX_ENTRIES * 3 // 4 or total > MAX_TOTAL_BYTES * 3 // 4):
+                st, gone = entries.pop(0)
+                total -= st.st_size
+                os.unlink(gone)
     except OSError:  # a read-only or full disk: the result is just not kept
         pass
 
 
-def memoised(kind: str, key=None):
+def memoised(kind: str, key=None, max_bytes: int | None = None):
     """Decorator: keep the result of a deterministic function (module doc).
 
     ``kind`` names the function in the key and the file name; ``key(*args, **kwargs)``
-    returns what the result depends on (default: all the arguments). The result must
-    be a float, an int or a NumPy array of numbers; it is returned as that type (an
-    array as a fresh copy).
+    returns what the result depends on (default: all the arguments); ``max_bytes``: the
+    largest result stored (default :data:`MAX_ENTRY_BYTES`). The result must be a float,
+    an int or a NumPy array of numbers; it is returned as that type (an array as one
+    the caller owns).
     """
+    limit = MAX_ENTRY_BYTES if max_bytes is None else int(max_bytes)
 
     def decorate(func):
         @functools.wraps(func)
@@ -181,14 +189,18 @@ def memoised(kind: str, key=None):
                 stored = np.array(value)
                 if stored.dtype.kind not in "biuf":
                     return value  # not a number: not kept
-                if folder is not None and stored.nbytes <= MAX_ENTRY_BYTES:
+                if folder is not None and stored.nbytes <= limit:
                     _write(folder, folder / name, stored)
-            if len(_memory) >= MAX_MEMORY_ENTRIES:
-                _memory.pop(next(iter(_memory)))
-            _memory[name] = stored
             if stored.ndim == 0:
-                return {"b": bool, "i": int, "u": int}.get(stored.dtype.kind, float)(stored)
-            return stored.copy()
+                kept = stored
+                stored = {"b": bool, "i": int, "u": int}.get(stored.dtype.kind, float)(stored)
+            else:
+                kept = stored.copy() if stored.nbytes <= MAX_ENTRY_BYTES else None  # a large one: the caller's
+            if kept is not None:
+                if len(_memory) >= MAX_MEMORY_ENTRIES:
+                    _memory.pop(next(iter(_memory)))
+                _memory[name] = kept
+            return stored
 
         return wrapper
 

@@ -11,6 +11,7 @@ import pytest
 
 from reissner_audio import _memo
 from reissner_audio.model import linear
+from reissner_audio.model._rows import element_forces as _rows_forces
 from reissner_audio.model.beam import Beam, Material, Section
 
 
@@ -154,3 +155,25 @@ def test_nothing_is_kept_when_a_module_changed_since_the_import(cache, monkeypat
     finally:
         monkeypatch.undo()
         _memo.environment_digest.cache_clear()
+
+
+def test_a_stored_dense_decomposition_is_the_computed_one_and_a_replaced_function_computes_afresh(cache, monkeypatch):
+    """The dense modes read back from disk (a new model, the in-process memo emptied) are
+    bit for bit the direct decomposition, read-only; replacing a function the model is
+    computed with (as a test does) is another key."""
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 6)
+    direct = linear.LinearModel(beam)._dense_modes_now(None)
+    linear.LinearModel(beam).modes()
+    _memo._memory.clear()
+    w, V = linear.LinearModel(beam).modes()
+    assert w.tobytes() == direct[0].tobytes() and V.tobytes() == direct[1].tobytes()
+    assert not w.flags.writeable and not V.flags.writeable
+    calls = []
+
+    def forces(*args):
+        calls.append(1)
+        return _rows_forces(*args)
+
+    monkeypatch.setattr(linear, "element_forces", forces)
+    linear.LinearModel(beam).modes()
+    assert calls  # computed, not read back

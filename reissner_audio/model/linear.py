@@ -44,10 +44,12 @@ DENSE_MAX_ELEMENTS = 256
 MAX_SPARSE_MODES = 512
 
 
-def model_settings() -> tuple[int, int]:
-    """The module's limits that change how a model's modes are computed, read now (a
-    memoised result that depends on them keys on them: ``_memo``)."""
-    return DENSE_MAX_ELEMENTS, MAX_SPARSE_MODES
+def model_settings() -> tuple:
+    """The module's limits and the functions it computes a model's modes with, read now
+    (a memoised result that depends on them keys on them, ``_memo``: a test that
+    replaces one computes afresh)."""
+    funcs = (element_forces, generalized_modes, rest_configuration)
+    return DENSE_MAX_ELEMENTS, MAX_SPARSE_MODES, tuple(f"{f.__module__}.{f.__qualname__}" for f in funcs)
 
 
 def _banded_upper(A: scipy.sparse.spmatrix) -> np.ndarray:
@@ -274,7 +276,16 @@ class LinearModel:
         return memo[key]
 
     def _dense_modes(self, components) -> tuple[np.ndarray, np.ndarray]:
-        return self._cached(("dense", components), lambda: self._dense_modes_now(components))
+        return self._cached(("dense", components), lambda: self._dense_modes_stored(components))
+
+    def _dense_modes_stored(self, components) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_dense_modes_now`, through the on-disk memo (``_memo``): ω on the first
+        row of one array, the shapes below it."""
+        packed = _packed_dense_modes(self, components)
+        omega, modes = packed[0].copy(), packed[1:]
+        omega.setflags(write=False)
+        modes.setflags(write=False)
+        return omega, modes
 
     def _dense_modes_now(self, components) -> tuple[np.ndarray, np.ndarray]:
         self._require_dense("every mode")
@@ -475,6 +486,17 @@ def generalized_modes(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndar
     lam, V = scipy.linalg.eigh(K, M)
     lam[lam < 1e-13 * lam.max()] = 0.0  # rigid-body modes: ~1e-16 λ_max from round-off
     return lam, V
+
+
+#: Largest dense decomposition stored on disk (bytes): N = 128 in 3D (4.8 MB) and below.
+DENSE_MEMO_BYTES = 8 << 20
+
+
+@memoised("dense-modes", key=lambda model, components: (model.beam, components, model_settings()), max_bytes=DENSE_MEMO_BYTES)
+def _packed_dense_modes(model: LinearModel, components) -> np.ndarray:
+    """``[ω; Φ]`` of :meth:`LinearModel._dense_modes_now` in one array (the memo keeps arrays)."""
+    omega, modes = model._dense_modes_now(components)
+    return np.vstack([omega[None, :], modes])
 
 
 @lru_cache(maxsize=32)
