@@ -39,6 +39,8 @@ class _LazyFunctionCache:
         self._cache = None
 
     def __getattr__(self, name: str):
+        if name in ("_py_func", "_stamp", "_cache"):  # not set yet (a copy being made): no recursion
+            raise AttributeError(name)
         if self._cache is None:
             same = self._stamp is not None and _source_stamp(self._py_func) == self._stamp
             self._cache = FunctionCache(self._py_func) if same else NullCache()
