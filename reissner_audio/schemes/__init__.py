@@ -4,7 +4,7 @@
 :func:`solve` runs one.
 """
 from .base import SCHEMES, Diagnostics, Scheme, Solution, get_scheme, register_scheme
-from . import filtered, intrinsic, lgvi, modal, planar  # noqa: F401  (register "lgvi-filtered", "intrinsic", "lgvi", "modal", "lgvi-planar")
+from . import filtered, intrinsic, lgvi, modal, planar, planar_filtered  # noqa: F401  (register the schemes)
 from .solve import Load, solve
 
 __all__ = ["SCHEMES", "Diagnostics", "Load", "Scheme", "Solution", "get_scheme", "register_scheme", "solve"]

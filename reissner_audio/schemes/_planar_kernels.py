@@ -47,6 +47,7 @@ import numpy as np
 from .._numba import helper, kernel
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, couple_row, coupling_energy_row, curvature_coupling
 from ..audio._excitation_kernels import H_OFF_Y, hammer_force
+from ._filtered_kernels import filter_solve
 from ..model.lie import _BERNOULLI_OVER_FACTORIAL, qrot_s
 
 # ------------------------------------------------------------- planar SE(2) algebra
@@ -394,8 +395,40 @@ def cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv):
 
 
 # rows of the work array (each of length N+1)
-W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V, W_S, W_T = 0, 3, 6, 9, 12, 14, 15, 16, 18, 21
-WORK_ROWS = 24
+W_F, W_G, W_E, W_B, W_U, W_W, W_RUN, W_V, W_S, W_T, W_P = 0, 3, 6, 9, 12, 14, 15, 16, 18, 21, 24
+WORK_ROWS = 27
+
+
+@kernel
+def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, filt):
+    """§3 step 1 of ``"lgvi-planar-filtered"`` (docs/theory.md §15.9): the strains ``hε``
+    into rows ``W_S …`` (``strain_map`` None: Cayley, else the exponential map), their
+    filtered stresses ``φ(Y)σ`` into ``W_T …`` (``_filtered_kernels.filter_solve`` with
+    the in-plane factor ``filt``; the previous strains of the Kelvin–Voigt rate in rows
+    ``W_P …``), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered scene."""
+    f_run, f_rows, f_lb, f_sep, f_x = filt
+    for j in range(n_el):
+        rw, rz, p0, p1 = relative_p(q, r, j)
+        if strain_map is None:
+            x0, x1, x2 = cayinv_p(rw, rz, p0, p1)
+        else:
+            x0, x1, x2 = logrel_p(rw, rz, p0, p1)
+        work[W_S, j] = x0
+        work[W_S + 1, j] = x1
+        work[W_S + 2, j] = x2
+    if kv != 0.0:
+        for k in range(3):
+            for j in range(n_el):
+                work[W_P + k, j] = strain_prev[k, j]
+                strain_prev[k, j] = work[W_S + k, j]
+    filter_solve(work, W_S, W_P, Ch, Ce0, kv, W_T, f_run, f_rows, f_lb, f_sep, f_x)
+    for j in range(n_el):
+        x0, x1, x2 = work[W_S, j], work[W_S + 1, j], work[W_S + 2, j]
+        s0, s1, s2 = work[W_T, j], work[W_T + 1, j], work[W_T + 2, j]
+        if strain_map is None:
+            store_pair(work, j, dcayinvT_pair_p(x0, x1, x2, s0, s1, s2))
+        else:
+            store_pair(work, j, dexpinvT_pair_p(x0, x1, x2, s0, s1, s2))
 
 
 # ------------------------------------------------------------------------ the step
@@ -407,7 +440,7 @@ def planar_advance(
     n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
-    rec_node, rec_out,
+    rec_node, rec_out, filt,
 ):  # fmt: skip
     """Advance the planar beam ``n_steps`` steps (``_lgvi_kernels.lgvi_advance`` on SE(2)).
 
@@ -462,6 +495,11 @@ def planar_advance(
     rec_node : (k,)
     rec_out : (≥ n_steps, k, 13)
         Receives the 3D layout ``r (x, y, 0), q (w, 0, 0, z), ξ (0, 0, ω, v1, v2, 0)``.
+    filt : None or tuple
+        ``None`` for ``"lgvi-planar"``; the in-plane stress filter of
+        ``"lgvi-planar-filtered"`` (``filtered.factor_filter``, docs/theory.md §15.9),
+        swept by :func:`filtered_sweep_p`. Pruned as ``chart``: neither scheme compiles
+        the other's sweep.
 
     Returns
     -------
@@ -521,11 +559,14 @@ def planar_advance(
                     m = c0 * (f * dy) - c1 * (f * dx)
                     node_force[0, ia] += ham_w[i, 0] * m
                     node_force[0, ib] += ham_w[i, 1] * m
-        # 1. element stresses from H^n
-        if chart is None:
-            cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)
+        # 1. element stresses from H^n (filtered: φ(Y)σ, docs/theory.md §15.9)
+        if filt is not None:
+            filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, filt)
         else:
-            element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, h)
+            if chart is None:
+                cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)
+            else:
+                element_sweep_other(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, h)
         # 2. rhs_j h w_j = D(hε_j)ᵀσ_j − D(−hε_{j−1})ᵀσ_{j−1} (a missing element: 0)
         E2[0] = F2[0] - 0.0
         E3[0] = F3[0] - 0.0

@@ -79,6 +79,15 @@ def margin_kept_c(beta: float) -> float:
     return (1.0 / MAX_FILTERED_X - beta) ** 2 / 4.0
 
 
+def filter_coefficients(filter_beta) -> tuple[float | None, float | None]:
+    """``(β, c)`` of a scheme's ``filter_beta`` (``c`` = :func:`margin_kept_c`; None, None:
+    the shipped filter); outside :data:`FILTER_BETA_RANGE` a :class:`ParameterError`."""
+    lo, hi = FILTER_BETA_RANGE
+    if filter_beta is not None and not (isinstance(filter_beta, (int, float)) and lo <= filter_beta <= hi):
+        raise ParameterError("filter_beta", filter_beta, f"a number in [{lo:g}, {hi:g}] (or None)")
+    return (None, None) if filter_beta is None else (float(filter_beta), margin_kept_c(float(filter_beta)))
+
+
 def numerical_phase(z, beta=None, c=None) -> np.ndarray:
     """Phase per step (rad) of an undamped mode with ``ωΔt = z``: ``arccos(1 − z² φ(z²)/2)``
     (``beta``, ``c``: those of :func:`filter_gain`)."""
@@ -163,7 +172,7 @@ def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:
     stored), in runs of consecutive elements with one stride and one ``scale[k, j]``."""
     runs = []
     n_el = dest.shape[1]
-    for k in range(6):
+    for k in range(dest.shape[0]):
         j = 0
         while j < n_el:
             if dest[k, j] < 0:
@@ -181,9 +190,10 @@ def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return np.array(runs, np.int64).reshape(-1, 5)
 
 
-def factor_filter(A: np.ndarray, s: np.ndarray):
+def factor_filter(A: np.ndarray, s: np.ndarray, n_comp: int = 6):
     """Kernel arrays ``(f_in, f_out, f_lb, f_sep, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
-    (``_filtered_kernels.filter_solve``, docs/theory.md §15.2).
+    (``_filtered_kernels.filter_solve``, docs/theory.md §15.2); ``n_comp`` stress
+    components per element (6; the planar twin's 3, ``planar_filtered``).
 
     Each chain of ``A`` (:func:`_chains`, half-bandwidth ``b``) is cut by a separator of
     ``b`` consecutive unknowns into a top and a bottom half, which no longer couple; the
@@ -208,7 +218,7 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     ``f_sep[2, s, t, c]`` (both lanes of the chain): the separator's ``(Û_S L̃_S)⁻¹``.
     ``f_in``/``f_out`` (:func:`_runs`): where each stress goes in and comes out.
     """
-    n_el = len(s) // 6
+    n_el = len(s) // n_comp
     chains = _chains(A)
     halves, seps = [], []
     band = BAND
@@ -231,7 +241,7 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
     f_lb = np.zeros((2, P, K + 1, LANES))
     f_lb[:, :, 0, :] = 1.0
     f_sep = np.zeros((3, K, K, 2 * half))
-    dest = np.full((6, n_el), -1, np.int64)
+    dest = np.full((n_comp, n_el), -1, np.int64)
     for c, ((top, bot), sep) in enumerate(zip(halves, seps)):
         order = np.concatenate([top, bot, sep])
         L = np.linalg.cholesky(A[np.ix_(order, order)])
@@ -243,7 +253,7 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
             m = len(part)
             rows = np.arange(start, start + m)  # in ``order``
             pos = P - m + np.arange(m)  # end-aligned
-            dest[part % 6, part // 6] = (K + pos) * LANES + lane
+            dest[part % n_comp, part // n_comp] = (K + pos) * LANES + lane
             f_lb[0, pos, 0, lane] = f_lb[1, P - 1 - pos, 0, lane] = 1.0 / np.diagonal(L)[rows]
             for d in range(1, K + 1):
                 ok = np.arange(m) >= d
@@ -257,9 +267,9 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
                 f_sep[2, :ns, :ns, lane] = np.linalg.inv(Uh[np.ix_(srows, srows)]) @ np.linalg.inv(Lt[np.ix_(srows, srows)])
             start += m
         srow = K + P + np.arange(ns)
-        dest[sep % 6, sep // 6] = srow * LANES + c
-    runs = _runs(dest, s.reshape(n_el, 6).T)
-    scale = s.reshape(n_el, 6)[runs[:, 1], runs[:, 0]]
+        dest[sep % n_comp, sep // n_comp] = srow * LANES + c
+    runs = _runs(dest, s.reshape(n_el, n_comp).T)
+    scale = s.reshape(n_el, n_comp)[runs[:, 1], runs[:, 0]]
     f_rows = (K + P - 1 - 2 * np.arange(P // 2)) * LANES  # the back sweep's rows, two positions a step
     f_lb = np.concatenate([f_lb.ravel(), 1.0 / scale, scale])
     return runs, f_rows, f_lb, f_sep, np.zeros((3 * K + P) * LANES)
@@ -322,12 +332,9 @@ class FilteredLieGroupScheme(LieGroupScheme):
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
     ) -> None:
-        lo, hi = FILTER_BETA_RANGE
-        if filter_beta is not None and not (isinstance(filter_beta, (int, float)) and lo <= filter_beta <= hi):
-            raise ParameterError("filter_beta", filter_beta, f"a number in [{lo:g}, {hi:g}] (or None)")
+        coefficients = filter_coefficients(filter_beta)  # (checked before any state is built)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
-        self._beta = None if filter_beta is None else float(filter_beta)
-        self._c = None if filter_beta is None else margin_kept_c(self._beta)
+        self._beta, self._c = coefficients
         if check_stability:
             self._check_damped(beam)
         self._A, self._s = filter_operator(beam, self.dt_s, self._beta, self._c)

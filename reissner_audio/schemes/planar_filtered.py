@@ -1,0 +1,143 @@
+"""The step-filtered Lie-group integrator on the plane, scheme ``"lgvi-planar-filtered"``
+(docs/theory.md §15.9): ``"lgvi-filtered"`` restricted to SE(2), as ``"lgvi-planar"`` is
+``"lgvi"`` restricted to it.
+
+A planar rest shape (straight, or curved about e3) is symmetric under ``z → −z``, so the
+filter's operator ``Y = Δt² (C/h) B M⁻¹ Bᵀ`` does not couple the in-plane stresses
+(bending about e3, axial, shear along e2: the components 2, 3, 4) with the others.
+The filtered potential ``V_Δt = ½ Σ h eᵀ [φ(Y) C] e`` restricted to the plane is
+therefore the planar one of the in-plane block of ``Y``, and a planar motion steps as in
+``"lgvi-filtered"`` (to round-off; the same operations in the same order where the
+planar kernels keep them). The step is ``"lgvi-planar"``'s with the element stresses
+filtered, ``σ̃ = φ(Y)σ``, by one banded SPD solve with the in-plane factor
+(``filtered.factor_filter``: two chains, the axial and the in-plane bending family of a
+straight beam). It conserves what ``"lgvi-filtered"`` conserves (momentum exactly, the
+energy ``T + V_Δt`` in a band without drift) and is stable at any step without losses:
+one step per output sample at the planar scheme's cost per node-step.
+
+States, records and diagnostics are ``"lgvi-planar"``'s (the 3D layout with zeros out of
+plane); its 3D twin, when a live event leaves the plane, is ``"lgvi-filtered"`` with the
+same ``filter_beta``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..model.beam import Beam
+from ..model._rows import element_strains
+from .base import register_scheme
+from ..errors import ParameterError
+from ..model.linear import linear_model
+from .filtered import (
+    FilteredLieGroupScheme, factor_filter, filter_coefficients, filter_operator, strain_jacobian,
+)  # fmt: skip
+from .planar import IN_PLANE, PlanarLieGroupScheme
+
+
+def inplane_filter(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, s, A_p, s_p)``: :func:`~reissner_audio.schemes.filtered.filter_operator` of the
+    beam (6 stresses per element) and its in-plane block (3 per element: components 2, 3,
+    4, element-major), which is all of it that a planar motion reads (the two blocks do
+    not couple about a planar rest shape)."""
+    A, s = filter_operator(beam, dt_s, beta, c)
+    idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
+    return A, s, np.ascontiguousarray(A[np.ix_(idx, idx)]), np.ascontiguousarray(s[idx])
+
+
+@register_scheme
+class PlanarFilteredScheme(PlanarLieGroupScheme):
+    """The step-filtered Lie-group integrator on SE(2) (docs/theory.md §15.9).
+
+    ``"lgvi-filtered"`` on planar motion (to round-off) at ``"lgvi-planar"``'s cost per
+    node-step plus one banded solve over the in-plane stresses: exact spatial momentum,
+    symplectic, stable at any step without losses, partials flat by about ``(ωΔt)⁴/576``
+    (β = 1/12), or tuned by ``filter_beta`` (§15.7).
+
+    Parameters
+    ----------
+    beam : Beam
+        Straight along x or curved about e3 only; strain map ``"cayley"`` or ``"exp"``.
+    dt_s : float
+        Time step (s); any step is stable without losses. With losses, a step at which
+        a mode's damped recursion would grow is refused.
+    n_iter : int
+        Most fixed-point iterations of each node's implicit solve.
+    check_stability : bool
+        Refuse a step at which the damped linear recursion is unstable.
+    filter_beta : float, optional
+        The filter's ``β`` in :data:`~reissner_audio.schemes.filtered.FILTER_BETA_RANGE`
+        (``c`` = :func:`~reissner_audio.schemes.filtered.margin_kept_c`); None: 1/12.
+
+    Examples
+    --------
+    >>> import reissner_audio as ra
+    >>> beam = ra.Beam(0.5, ra.Section.circle(0.005), ra.Material.steel(), 32)
+    >>> sol = ra.solve(beam, 0.01, method="lgvi-planar-filtered", dt_s=1 / 48000)  # 480 steps
+    """
+
+    name = "lgvi-planar-filtered"
+    strain_maps = FilteredLieGroupScheme.strain_maps
+    auto_oversample = 1
+    stability_limit_s = None  # the step is free without losses
+    default_step_s = FilteredLieGroupScheme.default_step_s
+    _check_damped = FilteredLieGroupScheme._check_damped
+    filtered_energy = FilteredLieGroupScheme.filtered_energy
+
+    def __init__(
+        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
+    ) -> None:
+        self._beta, self._c = filter_coefficients(filter_beta)  # (refused before any state is built)
+        super().__init__(beam, dt_s, n_iter, check_stability=False)
+        self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c)
+        self._filt = factor_filter(a_p, s_p, n_comp=3)
+        if check_stability:
+            self._check_damped(beam)
+            if beam.boundary.tension_n != 0.0:
+                self._check_prestressed(beam)
+
+    def _check_prestressed(self, beam: Beam) -> None:
+        """A pretensioned beam's geometric stiffness ``K_g`` is not filtered (it comes from
+        the rest stress, ``φ(Y)σ₀ = σ₀``): the linearised step is the leapfrog of
+        ``K_g + Bᵀ S A⁻¹ S B`` (docs/theory.md §15.9). ``K_g`` is indefinite (the
+        tension's coupling of rotation and shear, which the material shear stiffness
+        outweighs and the filter softens), so that sum can have a negative eigenvalue (a
+        mode that grows) or one above ``4/Δt²``. Refused unless every ``p = λΔt²`` is
+        ``≥ 0`` and Jury holds at the largest (dense)."""
+        lm = linear_model(beam)
+        free = lm.free_dofs
+        B = strain_jacobian(beam)[:, free]
+        S = np.sqrt(np.tile(beam.stiffness / beam.spacing_m, beam.elements))
+        K = lm.stiffness_matrix[np.ix_(free, free)]
+        SB = S[:, None] * B
+        K_f = K - SB.T @ SB + SB.T @ scipy.linalg.solve(self._A, SB, assume_a="pos")
+        M = lm.mass_matrix[np.ix_(free, free)]
+        lam = scipy.linalg.eigh(0.5 * (K_f + K_f.T), M, eigvals_only=True) * self.dt_s**2
+        alpha, eta = beam.loss_coefficients
+        worst = lam[-1] * (1.0 + 2.0 * eta / self.dt_s) + 2.0 * alpha * self.dt_s
+        if not (worst < 4.0 and lam[0] >= -1e-9):
+            raise ParameterError(
+                "dt_s", self.dt_s, f"a step at which every damped mode of the pretensioned beam decays (λΔt² in "
+                f"[{lam[0]:.3g}, {lam[-1]:.4g}], Jury {worst:.4g}: need ≥ 0 and < 4)",
+            )  # fmt: skip
+
+    @property
+    def filter_beta(self) -> float | None:
+        """The filter's ``β`` (None: the shipped 1/12)."""
+        return self._beta
+
+    @property
+    def bandwidth(self) -> int:
+        """Half-bandwidth of the factored in-plane filter matrix (its reordered unknowns)."""
+        return int(self._filt[3].shape[1])
+
+    def hidden_potential_ratio(self) -> float:
+        """``V / V_Δt`` of the current strains (as
+        :meth:`FilteredLieGroupScheme.hidden_potential_ratio`; a dense solve, for the
+        pilot of docs/theory.md §15.6)."""
+        b = self.beam
+        e = element_strains(self.q, self.r, b.strain_map_code) / b.spacing_m - b.stress_free_strain[None, :]
+        sigma = (b.stiffness[None, :] * e).ravel()
+        filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
+        v_plain, v_filtered = float(e.ravel() @ sigma), float(e.ravel() @ filtered)
+        return v_plain / v_filtered if v_filtered > 0.0 else 1.0
