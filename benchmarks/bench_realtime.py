@@ -173,7 +173,7 @@ def _live_scheme(name: str, beam, dt_s: float):
     s = get_scheme(name)(beam, dt_s)
     x = np.linspace(0.0, 1.0, beam.nodes)
     v = np.zeros((beam.nodes, 6))
-    if name == "lgvi-planar":  # in its plane: Ω_z, V_x, V_y
+    if name.startswith("lgvi-planar"):  # in its plane: Ω_z, V_x, V_y
         v[:, 2], v[:, 3], v[:, 4] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
     else:
         v[:, 0], v[:, 4], v[:, 5] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)
@@ -184,14 +184,16 @@ def _live_scheme(name: str, beam, dt_s: float):
 
 def step_costs(scene_name: str, steps: int = 2000, runs: int = 7) -> dict:
     """Processor time of one bare step (``advance``, no load) of ``lgvi`` at its own K, of
-    ``lgvi-planar`` at that K and of ``lgvi-filtered`` on the scene's beam, interleaved,
+    ``lgvi-planar`` at that K and of ``lgvi-filtered`` and ``lgvi-planar-filtered`` at one
+    step per sample on the scene's beam, interleaved,
     best of ``runs``; the ratios to ``lgvi`` are the planner's ``NODE_STEP_COST`` (they
     step the same nodes)."""
     beam = SCENES[scene_name]().beam
     fs = 48000.0
     k = max(1, int(np.ceil(1.0 / (fs * get_scheme("lgvi").default_step_s(beam)) - 1e-9)))
     schemes = {"lgvi": _live_scheme("lgvi", beam, 1.0 / (k * fs)), "lgvi-planar": _live_scheme("lgvi-planar", beam, 1.0 / (k * fs)),
-               "lgvi-filtered": _live_scheme("lgvi-filtered", beam, 1.0 / fs)}  # fmt: skip
+               "lgvi-filtered": _live_scheme("lgvi-filtered", beam, 1.0 / fs),
+               "lgvi-planar-filtered": _live_scheme("lgvi-planar-filtered", beam, 1.0 / fs)}  # fmt: skip
     best = dict.fromkeys(schemes, np.inf)
     for _ in range(runs):
         for name, s in schemes.items():
@@ -200,7 +202,9 @@ def step_costs(scene_name: str, steps: int = 2000, runs: int = 7) -> dict:
             best[name] = min(best[name], (time.process_time() - t0) / steps)
     return {"elements": beam.elements, "lgvi_k": k, "lgvi_step_us": best["lgvi"] * 1e6,
             "planar_step_us": best["lgvi-planar"] * 1e6, "planar_cost_ratio": best["lgvi-planar"] / best["lgvi"],
-            "filtered_step_us": best["lgvi-filtered"] * 1e6, "cost_ratio": best["lgvi-filtered"] / best["lgvi"]}  # fmt: skip
+            "filtered_step_us": best["lgvi-filtered"] * 1e6, "cost_ratio": best["lgvi-filtered"] / best["lgvi"],
+            "planar_filtered_step_us": best["lgvi-planar-filtered"] * 1e6,
+            "planar_filtered_cost_ratio": best["lgvi-planar-filtered"] / best["lgvi"]}  # fmt: skip
 
 
 def conservation(scene) -> dict:
@@ -302,7 +306,8 @@ def main(argv=None):
                 rows["step_costs"] = c = step_costs(scene_name)
                 print(f"{scene_name:16s} bare step (CPU): lgvi {c['lgvi_step_us']:.3f} us (K = {c['lgvi_k']}), lgvi-planar "
                       f"{c['planar_step_us']:.3f} us: {c['planar_cost_ratio']:.2f}, lgvi-filtered {c['filtered_step_us']:.3f} us: "
-                      f"{c['cost_ratio']:.2f} lgvi node-steps", flush=True)  # fmt: skip
+                      f"{c['cost_ratio']:.2f}, lgvi-planar-filtered {c['planar_filtered_step_us']:.3f} us: "
+                      f"{c['planar_filtered_cost_ratio']:.2f} lgvi node-steps", flush=True)  # fmt: skip
             results[scene_name] = rows
     result = {"duration_s": args.duration, "repeats": args.repeats, "compare": args.compare, "scenes": results}
     if args.profile:

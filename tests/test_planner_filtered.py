@@ -104,12 +104,14 @@ def test_render_filter_beta_is_checked_and_reaches_the_scheme():
         assert synth._scheme._beta == beta
 
 
-def test_the_nonlinear_default_keeps_a_planar_bar_on_the_planar_scheme():
-    """The shipped steel bar moves in a plane: lgvi-planar, whose sharp step offsets the
-    coarse mesh's flat partials, keeps the planar scheme (β is not searched for a planar
-    scene); the same mesh forced into 3D takes lgvi-filtered with a sharper filter."""
-    assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar"
-    assert nonlinear_scheme(ra.load_preset("steel-bar"))[0] == "lgvi-planar"
+def test_the_nonlinear_default_puts_a_planar_bar_on_the_planar_filtered_scheme():
+    """The shipped steel bar moves in a plane: lgvi-planar-filtered at one step per sample
+    with β planned on its mesh (docs/theory.md §15.9: 0.054 cent at worst against
+    lgvi-planar's 0.54 at K = 9, which it ran before); the same mesh forced into 3D takes
+    lgvi-filtered with a sharper filter."""
+    assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar-filtered"
+    name, k, beta = nonlinear_choice(ra.load_preset("steel-bar"))
+    assert name == "lgvi-planar-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
     name, k, beta = nonlinear_choice(forced_3d_steel_bar())
     assert name == "lgvi-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
 

@@ -32,8 +32,10 @@ def _runs_on(scene, scheme: str) -> tuple[str, int | None]:
 
     if scene.render.model != "nonlinear" or scene.render.scheme is not None:
         return scheme, None
+    from ..schemes import FILTERED_SCHEMES
+
     name, k = nonlinear_scheme(scene)
-    return name, (k if name == "lgvi-filtered" else None)
+    return name, (k if name in FILTERED_SCHEMES else None)
 
 
 def _scene(args) -> "Scene":  # noqa: F821

@@ -40,7 +40,7 @@ from ..model.linear import linear_model
 from ..model.loads import node_weights
 from .rigid import excitation_load_map
 from .scene import Scene
-from ..schemes import SCHEMES
+from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, SCHEMES
 from ..schemes.filtered import FILTER_BETA_RANGE, signed_warp
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
@@ -54,10 +54,14 @@ GLIDE_CENTS = 100.0
 #: Relative cost of one node-step (lgvi = 1, about 40 M node-steps/s on one core), from
 #: benchmarks/bench_lgvi.py, bench_planar.py and bench_intrinsic.py (README "Speed");
 #: lgvi-filtered: its bare step over lgvi's on the same beam, processor time, one run
-#: (1.83, 1.86, 1.85 at N = 32, 48, 88; docs/performance.md §9):
+#: (1.83, 1.86, 1.85 at N = 32, 48, 88; docs/performance.md §9); lgvi-planar-filtered
+#: and lgvi-planar likewise, in one run (0.94, 0.81, 0.85, 0.84, 0.85 and 0.37, 0.45, 0.38,
+#: 0.37, 0.37 at N = 32, 32, 48, 88, 64; the banded solve is most of the filtered step;
+#: lgvi-planar was 0.5 before that run, which would rank a voice's filtered K = 8 below
+#: its planar K = 15, measured 37 % slower):
 #: ``PYTHONPATH=. python3 benchmarks/bench_realtime.py --schemes none --costs``.
-NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.5, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4,
-                  "lgvi-filtered": 1.85}
+NODE_STEP_COST = {"lgvi": 1.0, "lgvi-planar": 0.4, "intrinsic": 15.0, "modal": 0.4, "modal-leapfrog": 0.4,
+                  "lgvi-filtered": 1.85, "lgvi-planar-filtered": 0.85}
 
 def cents(ratio: float) -> float:
     return 1200.0 * math.log2(ratio)
@@ -183,7 +187,7 @@ def excitation_plane_rotation(scene: Scene) -> np.ndarray | None:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
 
 
-def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarray | None] | None:
+def planar_frame(scene: Scene, allow_turn: bool = True, pick=None) -> tuple[Scene, np.ndarray | None] | None:
     """The scene rendered by ``"lgvi-planar"`` and the rotation ``R`` (3×3, new
     direction = R · old) that took it there, or None: as it is if it moves in the x–y
     plane (R is None); else turned a quarter turn (:func:`turn_about_axis`) if it moves in
@@ -194,14 +198,19 @@ def planar_frame(scene: Scene, allow_turn: bool = True) -> tuple[Scene, np.ndarr
     the explicit scheme on the plane, bit for bit in x–y, to round-off once turned (every
     pickup reads the same signal). A :class:`~reissner_audio.Synth`, and so
     :func:`~reissner_audio.render`, runs it at the 3D scheme's step until a live event
-    leaves the plane.
+    leaves the plane. ``pick``: :func:`nonlinear_choice`'s; ``"lgvi-planar-filtered"`` is
+    rendered at its K and β (docs/theory.md §15.9), else ``"lgvi-planar"``.
     """
     if scene.render.model != "nonlinear" or scene.render.scheme is not None:
         return None
     planar, rotation, _ = _in_plane(scene, allow_turn)
     if planar is None:
         return None
-    return dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi-planar")), rotation
+    render = dataclasses.replace(planar.render, scheme="lgvi-planar")
+    if pick is not None and pick[0] == "lgvi-planar-filtered":
+        beta = render.filter_beta if pick[2] is None else pick[2]
+        render = dataclasses.replace(render, scheme=pick[0], oversample=pick[1], filter_beta=beta)
+    return dataclasses.replace(planar, render=render), rotation
 
 
 def _in_plane(scene: Scene, allow_turn: bool = True) -> tuple[Scene | None, np.ndarray | None, str]:
@@ -294,7 +303,7 @@ FILTERED_PILOT_SAMPLES = 10
 
 
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
-                        filter_beta: float | None = None) -> int:
+                        filter_beta: float | None = None, scheme: str = "lgvi-filtered") -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
     ``oversample · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
     stiff modes quiet (docs/theory.md §15.6).
@@ -309,10 +318,9 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
     and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot
     that blows up halves the step. Without excitations (or at ``θ = 0``) it is
-    ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12).
+    ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12);
+    ``scheme``: the pilot's (``"lgvi-planar-filtered"`` for a scene in the x–y plane).
     """
-    from ..schemes.filtered import FilteredLieGroupScheme
-
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
     if not scene.excitations or theta == 0.0:
@@ -322,7 +330,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     k = int(oversample)
     while k < FILTERED_MAX_SUBSTEPS * oversample:
         dt = 1.0 / (k * fs)
-        pilot = FilteredLieGroupScheme(scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
+        pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
         pilot.set_loads(excitation_load_map(scene.beam, loads))
         pilot.set_hammers(scene.hammers)
         # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (it swings
@@ -431,6 +439,7 @@ SIGNED_WARP = {
     "modal": lambda z: 0.0 * z,
     "lgvi-filtered": lambda z: 1200 * np.log1p(signed_warp(z)) / math.log(2),
 }
+SIGNED_WARP["lgvi-planar-filtered"] = SIGNED_WARP["lgvi-filtered"]
 
 
 def filtered_warp_cents(z, filter_beta: float | None = None) -> np.ndarray:
@@ -530,52 +539,58 @@ def plan(
     turned = moved if rotation is not None else None
     reasons.append(("planar: " if planar else "not planar: ") + why)
     candidates = ["modal"] if linear_ok and allow_linear else []
-    candidates += [s for s in ("lgvi-planar", "lgvi", "lgvi-filtered", "intrinsic") if s in SCHEMES and (s != "lgvi-planar" or planar)]
+    candidates += [s for s in ("lgvi-planar", "lgvi-planar-filtered", "lgvi", "lgvi-filtered", "intrinsic")
+                   if s in SCHEMES and (s not in PLANAR_TWINS or planar)]  # fmt: skip
     candidates = [s for s in candidates if schemes is None or s in schemes]
-    candidates = [s for s in candidates if scene.beam.strain_map in SCHEMES[s].strain_maps]  # a scheme steps its charts only
+    candidates = [s for s in candidates if _steps(s, scene.beam)]  # a scheme steps its charts only
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
+    # β is planned on the mesh for both filtered schemes (§12.5; a planar scene weighs the
+    # planar one, docs/theory.md §15.9)
+    search_beta = scene.render.filter_beta == "auto"
+    piloted = {}  # elements → (K for the pitch, K after the filtered schemes' pilot)
+    # where the linear model will do, it is planned first: a step-filtered scheme whose β
+    # offsets a coarse mesh can be cheaper on paper, but a quiet scene needs no more (§12.5)
     best = None
-    # a planar scene keeps the shipped filter: lgvi-planar's sharp step already offsets its
-    # flat mesh (§12.5; choosing β there would move planar scenes off the planar scheme)
-    search_beta = scene.render.filter_beta == "auto" and not planar
-    piloted = {}  # elements → (K for the pitch, K after lgvi-filtered's pilot)
-    for n in ELEMENT_LADDER:
-        if n > max_elements:
+    for names in (["modal"], candidates) if "modal" in candidates else (candidates,):
+        if best is not None:
             break
-        beam = dataclasses.replace(scene.beam, elements=n)
-        if planar:
-            f_band, space = space_errors_cents(dataclasses.replace(plane_beam, elements=n), band, inplane=True)
-        else:
-            f_band, space = space_errors_cents(beam, band)
-        w_band = 2 * math.pi * f_band
-        for name in candidates:
-            cls = SCHEMES[name]
-            bias = nl if not cls.nonlinear else 0.0  # a linear model misses a hardening shift
-            # the planar scheme steps the turned beam: its in-plane modes set the limit
-            own = dataclasses.replace(turned.beam, elements=n) if name == "lgvi-planar" and turned is not None else beam
-            beta = None
-            if name == "lgvi-filtered":  # K and the filter's β together (§15.7)
-                k, beta = _filtered_oversample_for(scene.render.filter_beta_value, search_beta, fs, w_band, space + bias, budget)
+        for n in ELEMENT_LADDER:
+            if n > max_elements:
+                break
+            beam = dataclasses.replace(scene.beam, elements=n)
+            if planar:
+                f_band, space = space_errors_cents(dataclasses.replace(plane_beam, elements=n), band, inplane=True)
             else:
-                k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
-            if k is None:
-                continue
-            cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
-            if name == "lgvi-filtered" and (best is None or cost < best[0]):  # the amplitude's substeps
-                k_pitch = k
-                k = filtered_oversample(dataclasses.replace(scene, beam=beam), k, fs, beta)
-                piloted[n] = (k_pitch, k)
-                if k != k_pitch and search_beta:
-                    beta = best_filter_beta(w_band / (k * fs), space + bias)[0]
-                cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
-                if errors["total"] > budget:
+                f_band, space = space_errors_cents(beam, band)
+            w_band = 2 * math.pi * f_band
+            for name in names:
+                cls = SCHEMES[name]
+                bias = nl if not cls.nonlinear else 0.0  # a linear model misses a hardening shift
+                # the planar scheme steps the turned beam: its in-plane modes set the limit
+                own = dataclasses.replace(turned.beam, elements=n) if name in PLANAR_TWINS and turned is not None else beam
+                beta = None
+                if name in FILTERED_SCHEMES:  # K and the filter's β together (§15.7)
+                    k, beta = _filtered_oversample_for(scene.render.filter_beta_value, search_beta, fs, w_band, space + bias, budget)
+                else:
+                    k = _oversample_for(cls, name, own, fs, w_band, space + bias, budget)
+                if k is None:
                     continue
-            if best is None or cost < best[0]:
-                best = (cost, name, n, k, errors, beta)
-        if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
-            break  # finer meshes only cost more
+                cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
+                if name in FILTERED_SCHEMES and (best is None or cost < best[0]):  # the amplitude's substeps
+                    k_pitch = k
+                    k = filtered_oversample(dataclasses.replace(moved if name in PLANAR_TWINS else scene, beam=own), k, fs, beta, name)
+                    piloted[n] = (k_pitch, k)
+                    if k != k_pitch and search_beta:
+                        beta = best_filter_beta(w_band / (k * fs), space + bias)[0]
+                    cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
+                    if errors["total"] > budget:
+                        continue
+                if best is None or cost < best[0]:
+                    best = (cost, name, n, k, errors, beta)
+            if np.abs(space).max(initial=0.0) < 0.25 * tolerance_cents:
+                break  # finer meshes only cost more
     fallback = best is None
     if fallback:  # the finest mesh allowed, its cheapest scheme at its own step
         best = _fallback(scene, candidates, beam, f_band, space, nl, fs, turned)
@@ -595,18 +610,18 @@ def plan(
             f"scheme {name!r} at oversampling {k} (time warping {errors['time']:.3g} cents; with the mesh's error, "
             f"{errors['total']:.3g} cents at worst, within 80 % of the tolerance) is the cheapest"
         )
-    if name == "lgvi-filtered":
-        reasons.append(f"lgvi-filtered's filter β = {beta if beta is not None else 1 / 12:.4g} (docs/theory.md §15.7)")
-    if name == "lgvi-filtered" and piloted.get(n_pick, (k, k))[0] < k:
-        reasons.append(f"lgvi-filtered's pilot of the excitations asks for K = {k} (the stiff modes it softens would "
+    if name in FILTERED_SCHEMES:
+        reasons.append(f"{name}'s filter β = {beta if beta is not None else 1 / 12:.4g} (docs/theory.md §15.7)")
+    if name in FILTERED_SCHEMES and piloted.get(n_pick, (k, k))[0] < k:
+        reasons.append(f"{name}'s pilot of the excitations asks for K = {k} (the stiff modes it softens would "
                        f"hold strain at K = {piloted[n_pick][0]}: docs/theory.md §15.6)")
-    base = turned if (name == "lgvi-planar" and turned is not None) else scene
+    base = turned if (name in PLANAR_TWINS and turned is not None) else scene
     keep = scene.render.scheme_options if name == scene.render.scheme else ()  # options belong to one scheme
     render = dataclasses.replace(scene.render, model=model, scheme=name, oversample=k, scheme_options=keep,
                                  filter_beta=scene.render.filter_beta if beta is None else beta)
     planned = dataclasses.replace(base, beam=dataclasses.replace(base.beam, elements=n_pick), render=render)
     return Plan(
-        scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name == "lgvi-planar",
+        scene=planned, model=model, scheme=name, elements=n_pick, oversample=k, planar=name in PLANAR_TWINS,
         errors_cents=errors, node_steps_per_s=cost, reasons=reasons, rotation=rotation if base is turned else None,
         filter_beta=beta,
     )  # fmt: skip
@@ -614,7 +629,7 @@ def plan(
 
 #: The schemes ``render.model = "nonlinear"`` picks from when none is given, in order of
 #: preference where the costs tie (docs/theory.md §12.7).
-NONLINEAR_DEFAULTS = ("lgvi-planar", "lgvi", "lgvi-filtered")
+NONLINEAR_DEFAULTS = ("lgvi-planar", "lgvi-planar-filtered", "lgvi", "lgvi-filtered")
 #: Most K :func:`nonlinear_scheme` tries for ``"lgvi-filtered"``'s pitch before the pilot.
 FILTERED_MAX_ACCURACY_K = 4
 #: Largest mesh on which :func:`nonlinear_scheme` weighs the schemes (its filter and the
@@ -630,15 +645,16 @@ def nonlinear_scheme(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
 
 def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tuple[str, int, float | None]:
     """``(scheme, K)`` that a nonlinear scene without a chosen scheme renders with: on its
-    own mesh, the cheapest (:data:`NODE_STEP_COST` × nodes × K) of ``"lgvi-planar"``
-    (planar scenes, at the 3D step it may move into), ``"lgvi"`` and ``"lgvi-filtered"``
-    whose partials below ``min(5 kHz, 0.45 fs)`` stay within 80 % of
-    ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where none does,
-    ``"lgvi-planar"`` or ``"lgvi"`` as before, and so with a given ``render.oversample``
-    (a K is the explicit schemes': a study that doubles it keeps its scheme).
-    ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all).
-    ``"lgvi-filtered"`` is weighed with ``render.filter_beta``; ``"auto"`` on a scene that is not
-    planar: the β of :func:`best_filter_beta` on this mesh (§15.7), returned third (else None)."""
+    own mesh, the cheapest (:data:`NODE_STEP_COST` × nodes × K) of ``"lgvi-planar"`` and
+    ``"lgvi-planar-filtered"`` (planar scenes; the first at the 3D step it may move into),
+    ``"lgvi"`` and ``"lgvi-filtered"`` whose partials below ``min(5 kHz, 0.45 fs)`` stay
+    within 80 % of ``render.tolerance_cents`` (mesh + time warping, as :func:`plan`); where
+    none does, ``"lgvi-planar"`` or ``"lgvi"`` as before, and so with a given
+    ``render.oversample`` (a K is the explicit schemes': a study that doubles it keeps its
+    scheme). ``schemes``: the candidates, a subset of :data:`NONLINEAR_DEFAULTS` (default all).
+    The step-filtered schemes are weighed with ``render.filter_beta``; ``"auto"``: the β of
+    :func:`best_filter_beta` on this mesh (§15.7), returned third (else None), and their K
+    raised by the amplitude pilot (:func:`filtered_oversample`, on the plane for the planar one)."""
     fs = scene.render.sample_rate_hz
     band = min(5000.0, 0.45 * fs)
     moved, rotation, _ = _in_plane(scene)
@@ -653,22 +669,20 @@ def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     budget = 0.8 * scene.render.tolerance_cents
     given = scene.render.oversample != "auto"
     if given:
-        schemes = tuple(n for n in (schemes or NONLINEAR_DEFAULTS) if n != "lgvi-filtered")
+        schemes = tuple(n for n in (schemes or NONLINEAR_DEFAULTS) if n not in FILTERED_SCHEMES)
     best, status_quo = None, None
     beta = scene.render.filter_beta_value  # the scene's (or its plan's) filter; "auto": 1/12
-    search_beta = scene.render.filter_beta == "auto" and moved is None
+    search_beta = scene.render.filter_beta == "auto"
     for name in NONLINEAR_DEFAULTS:
-        if name not in SCHEMES or (name == "lgvi-planar" and moved is None) or (schemes is not None and name not in schemes):
+        if name not in SCHEMES or (name in PLANAR_TWINS and moved is None) or (schemes is not None and name not in schemes):
             continue
-        if scene.beam.strain_map not in SCHEMES[name].strain_maps:
-            continue  # the scheme does not step this chart (it would refuse the scene)
-        if name == "lgvi-filtered":
-            ks = range(1, FILTERED_MAX_ACCURACY_K + 1)
-        else:
-            ks = [k_lgvi]
+        if not _steps(name, scene.beam):
+            continue
+        filtered = name in FILTERED_SCHEMES
+        ks = range(1, FILTERED_MAX_ACCURACY_K + 1) if filtered else [k_lgvi]
         b = None
         for k in ks:
-            if name == "lgvi-filtered":
+            if filtered:
                 b = best_filter_beta(2 * math.pi * f_band / (k * fs), space)[0] if search_beta else beta
             cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, b)
             if errors["total"] <= budget:
@@ -676,17 +690,24 @@ def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
         status_quo = status_quo or (name, k)
         if errors["total"] > budget or (best is not None and cost >= best[0]):
             continue
-        if name == "lgvi-filtered":
-            k_pitch, k = k, filtered_oversample(scene, k, fs, b)
+        if filtered:  # the pilot runs the scene as that scheme steps it (in the x–y plane: moved)
+            k_pitch, k = k, filtered_oversample(moved if name in PLANAR_TWINS else scene, k, fs, b, name)
             if k != k_pitch and search_beta:  # the pilot's substeps: β again at that step
                 b = best_filter_beta(2 * math.pi * f_band / (k * fs), space)[0]
             cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, b)
             if errors["total"] > budget or (best is not None and cost >= best[0]):
                 continue
-        best = (cost, name, k, b if name == "lgvi-filtered" and search_beta else None)
+        best = (cost, name, k, b if filtered and search_beta else None)
     if best is not None:
         return best[1:]
     return None if status_quo is None else (*status_quo, None)
+
+
+def _steps(name: str, beam) -> bool:
+    """Whether scheme ``name`` steps ``beam``: its strain chart, and for a step-filtered
+    scheme no pretension (its geometric stiffness is not filtered: the strings are
+    unstable at one step per sample, docs/theory.md §15.9)."""
+    return beam.strain_map in SCHEMES[name].strain_maps and not (name in FILTERED_SCHEMES and beam.boundary.tension_n != 0.0)
 
 
 def _min_oversample(cls, beam, fs: float) -> int:
@@ -708,7 +729,7 @@ def _costed(name: str, beam, k: int, fs: float, f_band: np.ndarray, space: np.nd
     ``"lgvi-filtered"``'s filter, None the shipped one)."""
     cls = SCHEMES[name]
     z = 2 * math.pi * f_band / (k * fs)
-    warp = filtered_warp_cents(z, filter_beta) if name == "lgvi-filtered" else SIGNED_WARP.get(name, lambda z: 0.0 * z)(z)
+    warp = filtered_warp_cents(z, filter_beta) if name in FILTERED_SCHEMES else SIGNED_WARP.get(name, lambda z: 0.0 * z)(z)
     units = beam.nodes if cls.nonlinear else len(_band_partials(beam, 0.45 * k * fs)) / 3.0
     cost = NODE_STEP_COST.get(name, 1.0) * units * k * fs
     return cost, {
@@ -723,7 +744,7 @@ def _fallback(scene, candidates, beam, f_band, space, nl, fs, turned):
     out = None
     for name in candidates:
         cls = SCHEMES[name]
-        own = dataclasses.replace(turned.beam, elements=beam.elements) if name == "lgvi-planar" and turned is not None else beam
+        own = dataclasses.replace(turned.beam, elements=beam.elements) if name in PLANAR_TWINS and turned is not None else beam
         k = _min_oversample(cls, own, fs)
         cost, errors = _costed(name, beam, k, fs, f_band, space, nl if not cls.nonlinear else 0.0)
         if out is None or cost < out[0]:

@@ -47,7 +47,7 @@ from ..audio.excitation import Excitation, Force, Strike, unit_direction
 from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
 from .scene import Scene
 from .strike_queue import StrikeQueue
-from ..schemes import Diagnostics, get_scheme
+from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
 
 
@@ -213,10 +213,10 @@ class Synth:
 
             free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
             pick = nonlinear_choice(self.scene, self.nonlinear_defaults) if free else None
-            frame = planar_frame(self.scene) if pick is not None and pick[0] == "lgvi-planar" else None
+            frame = planar_frame(self.scene, pick=pick) if pick is not None and pick[0] in PLANAR_TWINS else None
             if frame is not None:  # planar until a live event leaves the plane
                 planar, self._rotation = frame
-                as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme="lgvi"))
+                as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme=PLANAR_TWINS[pick[0]]))
                 self.scene = planar
             elif pick is not None and pick[0] == "lgvi-filtered":  # cheaper, within the tolerance
                 beta = self.scene.render.filter_beta if pick[2] is None else pick[2]  # β planned on this mesh (§15.7)
@@ -227,13 +227,13 @@ class Synth:
         # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
         self.oversample, self.dt_s = (as_3d if planar is not None else scene).oversampling()
         cls = get_scheme(scene.render.scheme_name)
-        if cls.name == "lgvi-filtered":  # substeps where the amplitude needs them (§15.6)
+        if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
             from .planner import filtered_oversample
 
-            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value)
+            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value, cls.name)
             self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
-        if cls.name == "lgvi-filtered" and scene.render.filter_beta != "auto":
+        if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
             options["filter_beta"] = scene.render.filter_beta_value
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold
             options["max_freq_hz"] = 0.45 * self.oversample * self.sample_rate_hz
@@ -241,11 +241,11 @@ class Synth:
         # the 3D scheme a planar run that the user did not choose moves into; a (planned)
         # planar step the 3D scheme cannot take keeps the run planar (an out-of-plane
         # live event is then refused)
-        lgvi = get_scheme("lgvi")
-        promotable = (cls.name == "lgvi-planar" and self._user_scene.render.scheme is None
-                      and self.dt_s < lgvi.stability_limit_s(beam))  # fmt: skip
+        twin = get_scheme(PLANAR_TWINS.get(cls.name, "lgvi"))  # (lgvi-filtered: no explicit limit, the same β)
+        promotable = (cls.name in PLANAR_TWINS and self._user_scene.render.scheme is None
+                      and (twin.stability_limit_s is None or self.dt_s < twin.stability_limit_s(beam)))  # fmt: skip
         self._planar_scheme = self._scheme if promotable else None
-        self._scheme_3d = lgvi(beam, self.dt_s) if promotable else None
+        self._scheme_3d = twin(beam, self.dt_s, **options) if promotable else None
         self.max_block = int(max_block)
         # internal chunks of at most CHUNK_STEPS simulation steps keep the buffers small
         self._chunk_frames = max(1, min(self.max_block, CHUNK_STEPS // self.oversample))
@@ -596,7 +596,7 @@ class Synth:
 
     def _stays_planar(self) -> bool:
         """A planar run that cannot move into 3D (its scheme chosen, or the step too long)."""
-        return self._scheme.name == "lgvi-planar" and self._scheme_3d is None
+        return self._scheme.name in PLANAR_TWINS and self._scheme_3d is None
 
     def _sounding_with(self, e, now: float) -> int:
         """How many live strikes (sounding or waiting) overlap ``e`` in time, each span

@@ -38,7 +38,7 @@ from ..model._rows import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
-from ..schemes.planar import IN_PLANE
+from ..schemes.planar_filtered import IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
@@ -62,7 +62,7 @@ FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
-LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
+LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "lgvi-planar-filtered", "modal-leapfrog")  # (the filtered one: at ω̃)
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
@@ -165,7 +165,7 @@ class Voice:
         self.hp = np.zeros(5) if hp is None else hp
         self.q0, self.r0 = rest_configuration(beam)
         self.R0 = np.array([quat_to_matrix(x) for x in self.q0])
-        self.planar = syn.scheme_name == "lgvi-planar"
+        self.planar = syn.scheme_name in PLANAR_TWINS
         n = beam.nodes  # the hop check's buffers (_modal_now): it allocates nothing
         self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
         self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
@@ -486,7 +486,7 @@ class Voice:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
         in the 3D layout); read only."""
         sch = self.synth._scheme
-        if sch.name != "lgvi-planar":  # (a planar run may have moved into 3D since)
+        if sch.name not in PLANAR_TWINS:  # (a planar run may have moved into 3D since)
             return sch.q, sch.r, sch.xi
         q, r, xi = self._now
         q[:, 0], q[:, 3] = sch.qp
@@ -530,7 +530,7 @@ class Voice:
     def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
-        return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
+        return leapfrog_transitions(self.synth._scheme.linear_step_omega(self.omega), gamma, self.dt, n_steps)
 
     def _advance_modal(self, qm, vm, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         A = self._transition(self._gamma_now(), n_steps)

@@ -83,6 +83,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     default_step_s = FilteredLieGroupScheme.default_step_s
     _check_damped = FilteredLieGroupScheme._check_damped
     filtered_energy = FilteredLieGroupScheme.filtered_energy
+    linear_step_omega = FilteredLieGroupScheme.linear_step_omega
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
@@ -141,3 +142,9 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
         v_plain, v_filtered = float(e.ravel() @ sigma), float(e.ravel() @ filtered)
         return v_plain / v_filtered if v_filtered > 0.0 else 1.0
+
+
+#: Each planar scheme's 3D twin: where a live event that leaves the plane moves its state.
+PLANAR_TWINS = {"lgvi-planar": "lgvi", "lgvi-planar-filtered": "lgvi-filtered"}
+#: The step-filtered schemes (``filter_beta``, the amplitude pilot of docs/theory.md §15.6).
+FILTERED_SCHEMES = ("lgvi-filtered", "lgvi-planar-filtered")

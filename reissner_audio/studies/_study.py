@@ -19,7 +19,7 @@ from ..engine.scene import Scene
 
 #: Model of each scheme name (``render.model``).
 _MODEL = {"lgvi": "nonlinear", "lgvi-planar": "nonlinear", "intrinsic": "nonlinear", "lgvi-filtered": "nonlinear",
-          "modal": "linear", "modal-leapfrog": "linear"}  # fmt: skip
+          "lgvi-planar-filtered": "nonlinear", "modal": "linear", "modal-leapfrog": "linear"}  # fmt: skip
 
 
 # ===================================================================== checks
@@ -122,7 +122,7 @@ def _jsonable(obj):
 def _omega_max(scheme: str, beam) -> float:
     """The ω_max that sets the scheme's step (rad/s): the in-plane one for the planar
     scheme (it moves only the in-plane modes), else the linearised model's."""
-    if scheme == "lgvi-planar":
+    if scheme in ("lgvi-planar", "lgvi-planar-filtered"):
         from ..schemes.planar import inplane_omega_max
 
         return float(inplane_omega_max(beam))

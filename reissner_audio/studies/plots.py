@@ -436,7 +436,8 @@ def orbit(
 
 
 # ============================================================== scheme studies
-_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v", "lgvi-filtered": "P"}
+_SCHEME_MARKERS = {"lgvi": "o", "lgvi-planar": "s", "intrinsic": "^", "modal": "D", "modal-leapfrog": "v", "lgvi-filtered": "P",
+                   "lgvi-planar-filtered": "X"}
 _CELL_COLORS = {"stable": "#4daf4a", "inaccurate": "#ffbf00", "failed": "#e41a1c"}
 
 
