@@ -59,7 +59,9 @@ def test_info_json_gives_the_derived_figures(capsys):
     code, out, _ = run(["info", "steel-bar", "--json"], capsys)
     assert code == 0
     info = json.loads(out)
-    assert info["oversample"] >= 1 and info["omega_max_dt"] <= 1.6 + 1e-9
+    # one step per sample on the planar step-filtered scheme, free of the explicit limit
+    # (docs/theory.md §15.9; before: lgvi-planar at ω_max Δt ≤ 1.6)
+    assert info["runs_on"] == "lgvi-planar-filtered" and info["oversample"] == 1 and info["stability_limit_s"] is None
     assert abs(info["linear_partials_hz"]["bending (y)"][0] - 179.5) < 1.0
     code, out, _ = run(["info", "steel-bar"], capsys)
     assert code == 0 and "omega_max" in out

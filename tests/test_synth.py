@@ -186,11 +186,13 @@ def planar_scene(direction, n=12, duration=0.03):
     return ra.Scene(beam, ex, pk, ra.RenderSettings(duration_s=duration))
 
 
-def live_run(scene, out_of_plane, scheme=None):
-    """600 frames in plane, a live strike (out of the plane if asked), 600 more."""
-    if scheme is not None:
-        scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme=scheme))
+def live_run(scene, out_of_plane, scheme=None, defaults=None, beta="auto", oversample="auto"):
+    """600 frames in plane, a live strike (out of the plane if asked), 600 more
+    (``defaults``: the Synth's ``nonlinear_defaults``; ``beta``, ``oversample``: the render's)."""
+    render = dataclasses.replace(scene.render, filter_beta=beta, oversample=oversample)
+    scene = dataclasses.replace(scene, render=render if scheme is None else dataclasses.replace(render, scheme=scheme))
     synth = ra.Synth(scene)
+    synth.nonlinear_defaults = defaults
     synth.prepare(48_000, 256)
     first = render_blocks(synth, [256, 256, 88])
     before = synth.scheme_name
@@ -199,15 +201,20 @@ def live_run(scene, out_of_plane, scheme=None):
     return np.concatenate([first, second]), before, synth
 
 
+@pytest.mark.parametrize("twins", [("lgvi-planar", "lgvi"), ("lgvi-planar-filtered", "lgvi-filtered")])
 @pytest.mark.parametrize("plane, out_of_plane, exact", [
     ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), True),    # x–y: bit for bit
     ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), False),   # x–z: turned, to round-off
 ])  # fmt: skip
-def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(plane, out_of_plane, exact):
+def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(plane, out_of_plane, exact, twins):
+    """Each planar scheme (the one the planner picks of the pair) and its 3D twin: the
+    same output as the twin chosen from the start (the filtered pair: with the β the
+    planner gave the planar run, docs/theory.md §15.9)."""
     scene = planar_scene(plane)
-    got, before, synth = live_run(scene, out_of_plane)
-    ref, ref_before, ref_synth = live_run(scene, out_of_plane, scheme="lgvi")
-    assert (before, synth.scheme_name) == ("lgvi-planar", "lgvi") and ref_before == "lgvi"
+    got, before, synth = live_run(scene, out_of_plane, defaults=twins)
+    k = "auto" if twins[0] == "lgvi-planar" else synth.oversample  # (a filtered pick's K: none fits this coarse x–z mesh)
+    ref, ref_before, ref_synth = live_run(scene, out_of_plane, scheme=twins[1], beta=synth.scene.render.filter_beta, oversample=k)
+    assert (before, synth.scheme_name) == twins and ref_before == twins[1]
     assert synth.oversample == ref_synth.oversample  # the 3D scheme's step
     if exact:
         assert np.array_equal(got, ref)
@@ -220,9 +227,11 @@ def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(pla
     assert np.abs(d_ref.linear_momentum[[1, 2]]).min() > 1e-6 * scale  # both strikes' directions are there
 
 
-def test_a_planar_synth_returns_to_the_plane_on_reset_and_takes_a_3d_state():
+@pytest.mark.parametrize("twins", [("lgvi-planar", "lgvi"), ("lgvi-planar-filtered", "lgvi-filtered")])
+def test_a_planar_synth_returns_to_the_plane_on_reset_and_takes_a_3d_state(twins):
     scene = planar_scene((0.0, 1.0, 0.0))
     synth = ra.Synth(scene)
+    synth.nonlinear_defaults = twins
     synth.prepare(48_000, 256)
     synth.process(100)
     synth.strike(0.41, 1e-3, direction=(0.0, 0.0, 1.0))
@@ -230,13 +239,14 @@ def test_a_planar_synth_returns_to_the_plane_on_reset_and_takes_a_3d_state():
     snap = synth.get_state()
     tail = synth.process(300).copy()
     synth.reset()
-    assert synth.scheme_name == "lgvi-planar"
+    assert synth.scheme_name == twins[0]
     synth.set_state(snap)  # out of the plane: the synth goes on in 3D
-    assert synth.scheme_name == "lgvi"
+    assert synth.scheme_name == twins[1]
     assert np.array_equal(synth.process(300), tail)
     synth.reset()
     in_plane = render_blocks(synth, [400])
     fresh = ra.Synth(scene)
+    fresh.nonlinear_defaults = twins
     fresh.prepare(48_000, 256)
     assert np.array_equal(in_plane, render_blocks(fresh, [400]))
 
@@ -281,12 +291,12 @@ def test_a_failing_3d_warm_up_prints_no_traceback_and_raises_where_the_run_leave
     def broken(self):
         raise RuntimeError("3D momenta broken")
 
-    monkeypatch.setattr(LieGroupScheme, "momenta", broken)
+    monkeypatch.setattr(LieGroupScheme, "momenta", broken)  # (lgvi-filtered's too)
     synth = ra.Synth(planar_scene((0.0, 1.0, 0.0)))
     synth.prepare(48_000, 256)
     synth._join_warm_up()
-    assert escaped == [] and synth.scheme_name == "lgvi-planar"
+    assert escaped == [] and synth.scheme_name == "lgvi-planar-filtered"  # (lgvi-planar before docs/theory.md §15.9)
     synth.strike(0.41, 1e-3, direction=(0.0, 0.0, 1.0))
     with pytest.raises(RuntimeError, match="3D momenta broken"):  # the free beam's rigid-field refresh
         synth.process(256)
-    assert synth.scheme_name == "lgvi"
+    assert synth.scheme_name == "lgvi-filtered"

@@ -23,7 +23,14 @@ FRAMES = 12_000
 
 
 def synth(switching=True, over=LOUD_DEAD_BAR) -> ra.Synth:
+    """The auto Synth; the all-nonlinear one (``switching=False``) plans on the schemes a
+    switching run can hand over too, so that both run the same discretisation (alone it
+    would plan lgvi-planar-filtered, docs/theory.md §15.9, which no voice hands over)."""
+    from reissner_audio.engine.voice import LEAPFROG_SCHEMES, MODAL_SCHEMES
+
     s = ra.Synth(ra.load_preset("glockenspiel-bar", over), switching=switching)
+    if not switching:
+        s.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES
     s.prepare(FS, 512)
     return s
 

@@ -62,7 +62,7 @@ FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
-LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "lgvi-planar-filtered", "modal-leapfrog")  # (the filtered one: at ω̃)
+LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
@@ -530,7 +530,7 @@ class Voice:
     def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
-        return leapfrog_transitions(self.synth._scheme.linear_step_omega(self.omega), gamma, self.dt, n_steps)
+        return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
 
     def _advance_modal(self, qm, vm, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         A = self._transition(self._gamma_now(), n_steps)

@@ -232,12 +232,6 @@ class Scheme(ABC):
     def _hammers_changed(self) -> None:
         """Hook for schemes that precompute hammer data."""
 
-    def linear_step_omega(self, omega_rad_s: np.ndarray) -> np.ndarray:
-        """The ``ω̃`` whose leapfrog recursion is this scheme's linearisation of the modes
-        ``omega_rad_s`` (an explicit scheme: ``ω``; a step-filtered one ``ω √φ((ωΔt)²)``,
-        docs/theory.md §15.1): what a voice's linear model steps (docs/theory.md §10)."""
-        return np.asarray(omega_rad_s, dtype=float)
-
     def set_extra_drag(self, alpha_per_s: float) -> None:
         """Add ``alpha_per_s`` (1/s, ≥ 0) to the beam's air drag α from now on: every mode
         decays ``α/2`` faster (docs/theory.md §7); 0 restores the beam's own losses. An

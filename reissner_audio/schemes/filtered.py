@@ -354,11 +354,6 @@ class FilteredLieGroupScheme(LieGroupScheme):
         if not worst < 4.0:
             raise ParameterError("dt_s", dt, f"a step at which every damped mode decays (Jury: {worst:.4g} ≥ 4)")
 
-    def linear_step_omega(self, omega_rad_s: np.ndarray) -> np.ndarray:
-        """``ω √φ((ωΔt)²)``: the leapfrog frequency of the filtered stiffness ``Kφ`` (§15.1)."""
-        w = np.asarray(omega_rad_s, dtype=float)
-        return w * np.sqrt(filter_gain((w * self.dt_s) ** 2, self._beta, self._c))
-
     @property
     def bandwidth(self) -> int:
         """Half-bandwidth of the factored filter matrix (in its reordered unknowns)."""

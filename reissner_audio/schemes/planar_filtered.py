@@ -83,7 +83,6 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     default_step_s = FilteredLieGroupScheme.default_step_s
     _check_damped = FilteredLieGroupScheme._check_damped
     filtered_energy = FilteredLieGroupScheme.filtered_energy
-    linear_step_omega = FilteredLieGroupScheme.linear_step_omega
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
