@@ -400,13 +400,12 @@ WORK_ROWS = 27
 
 
 @kernel
-def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, filt):
+def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
     """§3 step 1 of ``"lgvi-planar-filtered"`` (docs/theory.md §15.9): the strains ``hε``
     into rows ``W_S …`` (``strain_map`` None: Cayley, else the exponential map), their
     filtered stresses ``φ(Y)σ`` into ``W_T …`` (``_filtered_kernels.filter_solve`` with
-    the in-plane factor ``filt``; the previous strains of the Kelvin–Voigt rate in rows
-    ``W_P …``), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered scene."""
-    f_run, f_rows, f_lb, f_sep, f_x = filt
+    the in-plane factor ``f_run … f_x``; the previous strains of the Kelvin–Voigt rate in
+    rows ``W_P …``), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered scene."""
     for j in range(n_el):
         rw, rz, p0, p1 = relative_p(q, r, j)
         if strain_map is None:
@@ -440,7 +439,7 @@ def planar_advance(
     n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
-    rec_node, rec_out, filt,
+    rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x,
 ):  # fmt: skip
     """Advance the planar beam ``n_steps`` steps (``_lgvi_kernels.lgvi_advance`` on SE(2)).
 
@@ -495,11 +494,12 @@ def planar_advance(
     rec_node : (k,)
     rec_out : (≥ n_steps, k, 13)
         Receives the 3D layout ``r (x, y, 0), q (w, 0, 0, z), ξ (0, 0, ω, v1, v2, 0)``.
-    filt : None or tuple
+    f_run, f_rows, f_lb, f_sep, f_x : None or arrays
         ``None`` for ``"lgvi-planar"``; the in-plane stress filter of
         ``"lgvi-planar-filtered"`` (``filtered.factor_filter``, docs/theory.md §15.9),
         swept by :func:`filtered_sweep_p`. Pruned as ``chart``: neither scheme compiles
-        the other's sweep.
+        the other's sweep (five arguments, not one tuple: a tuple's arrays are unboxed
+        with a MemInfo each that the allocation check cannot tell from an allocation).
 
     Returns
     -------
@@ -560,8 +560,8 @@ def planar_advance(
                     node_force[0, ia] += ham_w[i, 0] * m
                     node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n (filtered: φ(Y)σ, docs/theory.md §15.9)
-        if filt is not None:
-            filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, filt)
+        if f_run is not None:
+            filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, f_run, f_rows, f_lb, f_sep, f_x)
         else:
             if chart is None:
                 cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)

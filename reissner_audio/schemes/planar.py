@@ -129,7 +129,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
         # the kernel's strain-map argument: None selects the Cayley sweep (planar_advance)
         self._chart = None if beam.strain_map_code == CAYLEY else beam.strain_map_code
-        self._filt = None  # the stress filter of "lgvi-planar-filtered" (planar_filtered.py)
+        self._filt = (None,) * 5  # the stress filter of "lgvi-planar-filtered" (planar_filtered.py)
         self.reset()
 
     def _check_beam(self, beam: Beam) -> None:
@@ -310,7 +310,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
             self.loads.node, self._load_vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
-            self.record_nodes, rec_out, self._filt,
+            self.record_nodes, rec_out, *self._filt,
         )  # fmt: skip
 
     def diagnostics(self) -> Diagnostics:
