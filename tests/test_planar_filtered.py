@@ -69,6 +69,35 @@ def test_a_planar_motion_steps_as_lgvi_filtered(strain_map, losses, boundary, be
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 
+@pytest.mark.parametrize("n, boundary", [(16, ra.Boundary("free", "free")), (40, ra.Boundary("pinned", "clamped"))])
+def test_the_in_plane_filter_is_the_in_plane_block_of_phi_of_y(n, boundary):
+    """One solve with the in-plane factor (the 3D scheme's ``filter_solve``, through its
+    compiled wrapper: strains in rows 0–2, stresses out in rows 6–8) against a dense solve
+    of the in-plane block of the 3D filter, ``σ̃ = S A⁻¹ S⁻¹ σ``, to 1e-13 with junk in the
+    scratch; and that block decouples (the 3D filter couples no in-plane stress with an
+    out-of-plane one about a planar rest shape)."""
+    import scipy.linalg
+
+    from reissner_audio.schemes.filtered import _filter_stresses
+    from reissner_audio.schemes.planar_filtered import inplane_filter
+
+    beam = bar(n, boundary=boundary)
+    A, s6, a_p, s_p = inplane_filter(beam, DT, 0.08, margin_kept_c(0.08))
+    inside = (6 * np.arange(n)[:, None] + [2, 3, 4]).ravel()
+    assert np.abs(A[np.ix_(np.setdiff1d(np.arange(len(s6)), inside), inside)]).max() == 0.0
+    s = PlanarFilteredScheme(beam, DT, filter_beta=0.08)
+    rng = np.random.default_rng(5)
+    ch, ce = beam.stiffness[[2, 3, 4]] / beam.spacing_m, np.zeros(3)
+    for _ in range(2):
+        work = rng.normal(size=(12, beam.nodes))  # strains in rows 0–2, junk elsewhere
+        s._filt[4][:] = np.nan
+        _filter_stresses(work, ch, ce, *s._filt)
+        sigma = (ch[:, None] * work[:3, :n]).T.ravel()
+        want = (s_p * scipy.linalg.solve(a_p, sigma / s_p, assume_a="pos")).reshape(n, 3).T
+        got = work[6:9, :n]
+        assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
+
+
 def test_momentum_is_the_impulse_and_the_angular_momentum_constant():
     """Free bar, lossless, one step per sample: a strike with a moment about z delivers
     its impulse (x, y) exactly and the angular momentum about z stays constant once the
