@@ -51,9 +51,9 @@ class RenderSettings:
         below 5 kHz (:func:`reissner_audio.engine.planner.plan`).
     scheme : str, optional
         A registered scheme; default ``"modal"`` for linear, and for nonlinear ``"lgvi"``
-        here (:attr:`scheme_name`), which a ``Synth`` (and so ``render``) replaces by
-        the cheapest of ``"lgvi-planar"``, ``"lgvi"`` and ``"lgvi-filtered"`` within
-        ``tolerance_cents`` on the scene's mesh (docs/theory.md §12.7).
+        here (:attr:`scheme_name`), which a ``Synth`` (and so ``render``) replaces by the
+        cheapest of ``"lgvi-planar"``, ``"lgvi-planar-filtered"``, ``"lgvi"`` and
+        ``"lgvi-filtered"`` within ``tolerance_cents`` on the scene's mesh (§12.7).
     oversample : "auto" or int
         Simulation steps per output sample, ``Δt = 1/(K fs)``. ``"auto"`` picks the
         smallest K that runs at ``ω_max Δt ≤ 1.6`` (docs/theory.md §8).
@@ -85,12 +85,12 @@ class RenderSettings:
         ``model = "auto"``, and an :class:`~reissner_audio.Instrument` voice's for
         handing a note to the linear model (docs/instrument.md).
     filter_beta : "auto" or float
-        The linear coefficient β of ``"lgvi-filtered"``'s filter ``φ = 1/(1 + βy + cy²)``,
-        0.05 … 0.2, wherever that scheme runs (docs/theory.md §15.7): below 1/12 the
-        step is sharp and offsets a coarse mesh's flat partials. ``"auto"``: the one
-        :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``, and
-        the nonlinear default (no ``scheme``, not planar) on the scene's mesh; else the
-        shipped 1/12.
+        The linear coefficient β of the filtered schemes' filter ``φ = 1/(1 + βy + cy²)``
+        (``"lgvi-filtered"``, ``"lgvi-planar-filtered"``), 0.05 … 0.2 (docs/theory.md §15.7):
+        below 1/12 the step is sharp and offsets a coarse mesh's flat partials. ``"auto"``:
+        the one :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``,
+        and the nonlinear default (no ``scheme``) on the scene's mesh; else the shipped
+        1/12.
     """
 
     sample_rate_hz: float = 48_000.0

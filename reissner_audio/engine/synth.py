@@ -15,15 +15,15 @@ Examples
 >>> synth.strike(position_m=0.25, impulse_ns=1e-3)   # a live event, now
 
 A nonlinear scene without a chosen scheme whose excitations and pickups keep it in a
-plane runs on ``"lgvi-planar"`` (turned a quarter turn about x if the plane is x–z, as
-:func:`~reissner_audio.engine.planner.planar_equivalent`), at the 3D scheme's step, until a
-live event leaves the plane: then the state moves into ``"lgvi"`` and the render goes
-on in 3D. The planar scheme is the 3D one restricted to the plane, so the output is
-that of a 3D ``Synth`` (bit for bit in x–y, to round-off once turned), at about half
-the cost while the motion stays planar. A nonlinear scene without a chosen scheme runs
-on the cheapest of ``"lgvi-planar"``, ``"lgvi"`` and ``"lgvi-filtered"`` whose partials
+plane runs on a planar scheme, ``"lgvi-planar"`` or ``"lgvi-planar-filtered"`` (turned about x
+as :func:`~reissner_audio.engine.planner.planar_equivalent` turns it), until a live event
+leaves the plane: then the state moves into its 3D twin, ``"lgvi"`` or ``"lgvi-filtered"``
+(the same step and β), and the render goes on in 3D. A planar scheme is its twin restricted
+to the plane, so the output is that of a 3D ``Synth`` (bit for bit in x–y, to round-off once
+turned), at a fraction of the cost while the motion stays planar. The scheme is the cheapest
+of ``"lgvi-planar"``, ``"lgvi-planar-filtered"``, ``"lgvi"``, ``"lgvi-filtered"`` whose partials
 stay within ``render.tolerance_cents`` on its mesh
-(:func:`~reissner_audio.engine.planner.nonlinear_scheme`); ``"lgvi-filtered"`` runs at
+(:func:`~reissner_audio.engine.planner.nonlinear_scheme`); a filtered one runs at
 least the K its pilot of the scene's excitations asks for
 (:func:`~reissner_audio.engine.planner.filtered_oversample`, docs/theory.md §15.6).
 :attr:`scheme_name` says which runs, :attr:`oversample` at what K.
