@@ -164,16 +164,13 @@ def test_render_uses_the_planar_scheme_for_a_planar_scene_with_the_same_signal()
 def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
     """``render.model = "auto"`` may plan the scene turned about x (a loud bar struck along
     z runs on the planar scheme in x–y); a live strike along z must land as the same
-    strike: the output equals the 3D scheme's on the unturned scene with that strike (the
-    plan: lgvi-planar-filtered with its β, the 3D twin lgvi-filtered; lgvi-planar/lgvi
-    before docs/theory.md §15.9)."""
+    strike: the output equals the 3D scheme's on the unturned scene with that strike."""
     o = {"render.normalize": "none", "excitation[0].impulse_ns": 2.0}  # 1000×: nonlinear
     auto = ra.Synth(ra.load_preset("steel-bar", {**o, "render.model": "auto"}))
     auto.prepare(48000, 512)
-    assert auto.scene.render.scheme == "lgvi-planar-filtered" and auto._rotation is not None
+    assert auto.scene.render.scheme == "lgvi-planar" and auto._rotation is not None
     ref = ra.Synth(ra.load_preset("steel-bar", {
-        **o, "render.scheme": "lgvi-filtered", "render.oversample": auto.oversample, "beam.elements": auto.scene.beam.elements,
-        "render.filter_beta": auto.scene.render.filter_beta,
+        **o, "render.scheme": "lgvi", "render.oversample": auto.oversample, "beam.elements": auto.scene.beam.elements,
     }))  # fmt: skip
     ref.prepare(48000, 512)
     out = []
@@ -186,5 +183,5 @@ def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
     for synth in (auto, ref):
         synth.strike(0.41, 1e-3, (0.0, 1.0, 0.0), offset_frames=8)
         out.append(np.concatenate([synth.process(480) for _ in range(2)]))
-    assert auto.scheme_name == "lgvi-filtered" and auto.oversample == ref.oversample
+    assert auto.scheme_name == "lgvi"
     assert np.abs(out[2] - out[3]).max() < 1e-9 * np.abs(out[3]).max()

@@ -82,8 +82,10 @@ class ForgetfulDecimatorSynth(Synth):
 
 
 def test_block_sizes_catches_a_decimator_that_forgets_its_state():
+    """At K = 9 (lgvi-planar): as shipped the steel bar runs lgvi-planar-filtered at K = 1,
+    where the decimator passes the samples through and has no state to forget."""
     assert run_one("block-sizes").passed
-    r = run_one("block-sizes", synth=ForgetfulDecimatorSynth)
+    r = run_one("block-sizes", synth=ForgetfulDecimatorSynth, overrides={"render.oversample": 9})
     assert failed_with(r, "blocks 1:") and failed_with(r, "blocks random0")
     assert not any("blocks whole" in n for n in r.notes)  # one call: nothing to forget
 
@@ -151,14 +153,18 @@ def test_sample_rates_catch_a_level_error():
 def test_sample_rates_measure_the_step_sensitivity_of_a_loud_scene_only():
     """The limit grows by the fundamental's own change from K to 2K at 48 kHz: about
     0.1 cent on the pinned strip (its pitch follows its amplitude), ~0 on the nearly
-    linear steel bar, whose limit stays 1 cent (FastClockSynth above is caught there)."""
+    linear steel bar, whose limit stays 1 cent (FastClockSynth above is caught there).
+    The steel bar at its explicit K = 9: at "auto" it now runs lgvi-planar-filtered at
+    K = 1 and the check's 2K run, a given K, lgvi-planar (the nonlinear default weighs no
+    filtered scheme at a given K), so it would measure the two schemes' difference (0.039
+    cent, measured), not a step's. (The pinned strip's figure is main's, 0.099.)"""
     import re
 
-    def sensitivity(preset):
-        r = run_one("sample-rates", preset=preset)
+    def sensitivity(preset, overrides=None):
+        r = run_one("sample-rates", preset=preset, overrides=overrides)
         return float(re.search(r"step sensitivity ([0-9.]+)", r.figure).group(1))
 
-    assert sensitivity("steel-bar") < 0.01
+    assert sensitivity("steel-bar", {"render.oversample": 9}) < 0.01
     assert sensitivity("pinned-strip") > 0.05
 
 
@@ -366,7 +372,8 @@ def test_allocation_passes_in_a_fresh_process(preset, kinds):
 
     synth = Synth.from_preset(preset, {"beam.elements": 4})
     synth.prepare(48_000, 64, warm_3d=False)
-    assert synth.scheme_name == "lgvi-planar" and synth._rigid is not None  # free-free: refreshed
+    # free-free: refreshed; on a planar scheme (glockenspiel-bar: lgvi-planar-filtered, docs/theory.md §15.9)
+    assert synth.scheme_name in ("lgvi-planar", "lgvi-planar-filtered") and synth._rigid is not None
     assert [e.kind for e in synth.scene.excitations] == kinds
     out = subprocess.run([sys.executable, "-c", FRESH_ALLOCATION_CHECK, preset], capture_output=True, text=True,
                          timeout=300, env={**os.environ, "PYTHONPATH": str(Path(ra.__file__).parents[1])})  # fmt: skip
