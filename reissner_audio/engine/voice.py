@@ -38,7 +38,7 @@ from ..model._rows import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
-from ..schemes.planar import IN_PLANE
+from ..schemes.planar_filtered import IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
                                decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
@@ -165,7 +165,7 @@ class Voice:
         self.hp = np.zeros(5) if hp is None else hp
         self.q0, self.r0 = rest_configuration(beam)
         self.R0 = np.array([quat_to_matrix(x) for x in self.q0])
-        self.planar = syn.scheme_name == "lgvi-planar"
+        self.planar = syn.scheme_name in PLANAR_TWINS
         n = beam.nodes  # the hop check's buffers (_modal_now): it allocates nothing
         self._now = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)))
         self._delta, self._m_phiT = np.zeros((n, 6)), np.ascontiguousarray(self.m_phi.T)
@@ -486,7 +486,7 @@ class Voice:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
         in the 3D layout); read only."""
         sch = self.synth._scheme
-        if sch.name != "lgvi-planar":  # (a planar run may have moved into 3D since)
+        if sch.name not in PLANAR_TWINS:  # (a planar run may have moved into 3D since)
             return sch.q, sch.r, sch.xi
         q, r, xi = self._now
         q[:, 0], q[:, 3] = sch.qp
