@@ -43,9 +43,10 @@ from ..audio._pickup_kernels import STRAIN, pickup_signals
 from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
-from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
+from ..audio.excitation import Excitation, Strike, unit_direction
+from .rigid import RigidBodyField, refresh_piece, rest_arm
 from .scene import Scene
+from .loads_map import LoadMapping
 from .strike_queue import StrikeQueue
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -85,7 +86,7 @@ def _exclusive(method):
     return wrapper
 
 
-class Synth:
+class Synth(LoadMapping):
     """A beam instrument with a block-processing API.
 
     Parameters
@@ -350,20 +351,6 @@ class Synth:
             return s.outer_radius_m
         return 0.5 * (s.width_m if pk.direction == "e2" else s.thickness_m)
 
-    def _build_loads(self) -> None:
-        """One signal channel per load excitation (scene first, then live events)."""
-        beam = self.scene.beam
-        self._load_list = list(self.scene.loads) + self._live
-        if self._scheme is self._planar_scheme and not all(
-            self._scheme.directed_in_plane(e.direction) for e in self._live
-        ):  # fmt: skip
-            self._leave_plane()
-        self._scheme.set_loads(excitation_load_map(beam, self._load_list))
-        n_steps = self._chunk_frames * self.oversample
-        if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
-            self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
-        self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
-
     @_exclusive
     def reset(self) -> None:
         """Rest state, time 0, live events dropped; the scene's parameters are kept."""
@@ -615,27 +602,6 @@ class Synth:
         rows = max(len(self.scene.loads) + min(n_live, MAX_SOUNDING_EVENTS), 1)
         if self._signals.shape[0] < rows:
             self._signals = np.zeros((rows, self._signals.shape[1]))
-
-    def _start_due(self, t1: float) -> None:
-        """Move the waiting strikes that start before ``t1`` into the load map."""
-        due = self._pending.pop_due(t1)
-        now = self._frames / self.sample_rate_hz
-        self._live = [x for x in self._live if x.end_s > now] + due
-        self._build_loads()
-
-
-    def set_excitations(self, excitations) -> None:
-        """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
-        this synth's clock) and drop the live events: an instrument's note-on
-        (:class:`~reissner_audio.Instrument`). Hammers start afresh."""
-        self._require_prepared()
-        scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
-        self._to_nonlinear()
-        self.scene = scene
-        self._live = []
-        self._pending.clear()
-        self._scheme.set_hammers(self.scene.hammers)
-        self._build_loads()
 
     def set_extra_drag(self, alpha_per_s: float) -> None:
         """Extra air drag α (1/s) on top of the beam's losses from now on (a damper):

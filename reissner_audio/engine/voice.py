@@ -34,18 +34,18 @@ import numpy as np
 from ..audio.decimate import design_antialias_fir
 from ..errors import ParameterError
 from ..model.beam import rest_configuration
-from ..model._rows import compute_strains
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
 from ..schemes.planar import IN_PLANE
 from ..audio._filter_design import highpass_biquad
-from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, carried_output,
-                               decay_sum, carried_block, pose_at, rest_log)  # fmt: skip
+from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, decay_sum,
+                               carried_block, pose_at, rest_log)  # fmt: skip
 from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
-from .carried import RigidFrame, anchor_array, carries, compose, point_modes
-from .kc_voice import KCModel, from_physical, held, slave_axial, to_physical
+from .handoff import FREE, KC, LINEAR, NONLINEAR, HandOff
+from .carried import RigidFrame, anchor_array, carries, point_modes
+from .kc_voice import KCModel, held, to_physical
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -57,7 +57,6 @@ HOLD_HOPS = 4
 #: A voice is freed this far (dB, energy) below its peak; a mode is zeroed further down.
 FREE_DB, FLUSH_DB = 100.0, 130.0
 
-FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: A free beam that will still turn by more than this (rad) hands off with its rigid
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
@@ -74,7 +73,7 @@ def check_scheme(name: str) -> None:
                              f"a scheme an instrument's voice can hand to its linear model: {sorted(LEAPFROG_SCHEMES + MODAL_SCHEMES)}")  # fmt: skip
 
 
-class Voice:
+class Voice(HandOff):
     """One note (or one auto-switching :class:`~reissner_audio.Synth` run): a prepared
     synth of its scene, the linear model of the same discretisation and where it is in
     its life.
@@ -467,21 +466,6 @@ class Voice:
         self.gain_step = 1.0 / max(int(ramp_frames), 1)
 
     # -------------------------------------------------------------- state maps
-    def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
-        if self.modal:  # the same modes, ascending: ours are the first (the passband's)
-            return self.synth._scheme.qm[:len(self.omega)], self.synth._scheme.vm[:len(self.omega)]
-        q, r, xi = self._scheme_now()  # read in place, into the hand-off's buffers
-        delta, D, ddelta = self._delta, self._D, self._ddelta
-        rest_log(q, r, self.q0, self.r0, delta)
-        dcayinv_rows(delta, D)
-        np.einsum("jik,jk->ji", D, xi, out=ddelta)
-        if physical:
-            to_physical(q, r, xi, self.r0, self.R0, delta, ddelta)
-        np.matmul(self.m_phi.T, delta.reshape(-1), out=self._qm_now)
-        np.matmul(self.m_phi.T, ddelta.reshape(-1), out=self._vm_now)
-        return self._qm_now, self._vm_now
-
     def _scheme_now(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The scheme's ``q, r, xi`` now, not copied (a planar run's written into buffers
         in the 3D layout); read only."""
@@ -539,89 +523,6 @@ class Voice:
     def _shift(self, qm, vm, n_steps: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC."""
         return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps)
-
-    def _nonlinear_state(self) -> dict:
-        """A synth state (at the synth's time of the next frame) from the linear voice:
-        the exp map and the decimator's history from the linear model (module doc)."""
-        qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
-        g = self._gamma_now()
-        beam = self.scene.beam
-        n = beam.nodes
-        state = self.synth._run_state()
-        if self.modal:
-            M = len(self.omega)
-            for key, x in (("qm", qm), ("vm", vm)):
-                state["scheme"][key][:] = 0.0
-                state["scheme"][key][:M] = x
-        else:
-            state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
-        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
-        L = self.taps_len
-        P = len(self.scene.pickups)
-        hist = np.zeros((L - 1, P))
-        back = self._transition(g, -1)
-        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
-            S = self.lin_frames * self.K
-            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
-            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
-            rigid = self._ref_at(S)  # the removed field, at the synth's step
-        else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-            if self.mode == KC:  # the glide goes on in the history too
-                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
-            else:
-                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
-            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
-        state["decimator"]["history"] = hist
-        state["highpass"] = self.hp_state.copy()
-        state["pickup_prev"] = self.vel_w @ vm
-        state["rigid"][:] = rigid
-        # on the synth's clock as if it had run on: frame lin_frames (a re-strike restarts it)
-        state["frames"] = self.lin_frames
-        state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
-        state["rigid"][2 * P] = self.lin_frames * self.K
-        return state
-
-    def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
-        """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
-        steps from ``S0`` on, the pose in closed form at each (a re-strike's decimator history)."""
-        n = len(hist)
-        comp = np.ascontiguousarray(self.comp_hist[-n:].T)
-        carried_output(comp, n, S0, 1, anchor, ref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0,
-                       self.codes, self.dt, hist, np.zeros((POSE_LEN, n)), np.zeros(n))  # fmt: skip
-
-    def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
-        w, c0, c1, c2, v0, v1, v2 = pose_at(float(self.lin_frames * self.K), self.anchor, self.rot)
-        R = self.rot.copy()
-        omega = w / self.dt * self.anchor[AXIS : AXIS + 3]
-        p = np.array([c0, c1, c2]) - R @ self.frame.c0
-        pdot = np.array([v0, v1, v2]) / self.dt - np.cross(omega, R @ self.frame.c0)
-        return R, p, np.concatenate([R.T @ omega, R.T @ pdot])
-
-    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
-        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
-        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
-        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
-        beam = self.scene.beam
-        n = beam.nodes
-        rows = lambda x: (self.phi @ x).reshape(n, 6)
-        qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
-        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
-        qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
-        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
-            from_physical(qq, rr, xi, self.r0, self.R0, rows(qm), rows(vm))
-            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, rows(q_prev), rows(v_prev))
-            du = slave_axial(beam, qq, rr)
-            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
-        if self.planar:  # in-plane to round-off: make it exactly so
-            for a in (qq, qp):
-                a[:, 1:3] = 0.0
-                a /= np.linalg.norm(a, axis=1, keepdims=True)
-            rr[:, 2] = rp[:, 2] = 0.0
-            xi[:, [0, 1, 5]] = 0.0
-        sp = np.zeros((n - 1, 6))
-        compute_strains(qp, rp, beam.strain_map_code, sp)
-        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
     def _to_linear(self, mode: str = LINEAR) -> bool:
         """Hand the voice to the linear model (``mode`` KC: with its tension modulation,

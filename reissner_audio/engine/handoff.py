@@ -1,0 +1,117 @@
+"""The state maps of a :class:`~reissner_audio.engine.voice.Voice`'s hand-offs between the
+nonlinear scheme and the linear model (docs/theory.md §10.2, §10.5, §10.6; a mixin of
+the Voice, whose module doc says what they do).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..model._rows import compute_strains
+from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
+from ._voice_kernels import dcayinv_rows, modal_history
+from .carried import compose
+from .kc_voice import from_physical, slave_axial, to_physical
+
+FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
+
+
+class HandOff:
+    """The state maps of a Voice's hand-offs (mixed into it)."""
+
+    def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
+        if self.modal:  # the same modes, ascending: ours are the first (the passband's)
+            return self.synth._scheme.qm[:len(self.omega)], self.synth._scheme.vm[:len(self.omega)]
+        q, r, xi = self._scheme_now()  # read in place, into the hand-off's buffers
+        delta, D, ddelta = self._delta, self._D, self._ddelta
+        rest_log(q, r, self.q0, self.r0, delta)
+        dcayinv_rows(delta, D)
+        np.einsum("jik,jk->ji", D, xi, out=ddelta)
+        if physical:
+            to_physical(q, r, xi, self.r0, self.R0, delta, ddelta)
+        np.matmul(self.m_phi.T, delta.reshape(-1), out=self._qm_now)
+        np.matmul(self.m_phi.T, ddelta.reshape(-1), out=self._vm_now)
+        return self._qm_now, self._vm_now
+
+    def _nonlinear_state(self) -> dict:
+        """A synth state (at the synth's time of the next frame) from the linear voice:
+        the exp map and the decimator's history from the linear model (module doc)."""
+        qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
+        g = self._gamma_now()
+        beam = self.scene.beam
+        n = beam.nodes
+        state = self.synth._run_state()
+        if self.modal:
+            M = len(self.omega)
+            for key, x in (("qm", qm), ("vm", vm)):
+                state["scheme"][key][:] = 0.0
+                state["scheme"][key][:M] = x
+        else:
+            state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
+        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
+        L = self.taps_len
+        P = len(self.scene.pickups)
+        hist = np.zeros((L - 1, P))
+        back = self._transition(g, -1)
+        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
+            S = self.lin_frames * self.K
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
+            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
+            rigid = self._ref_at(S)  # the removed field, at the synth's step
+        else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
+            if self.mode == KC:  # the glide goes on in the history too
+                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
+            else:
+                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+            rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
+        state["decimator"]["history"] = hist
+        state["highpass"] = self.hp_state.copy()
+        state["pickup_prev"] = self.vel_w @ vm
+        state["rigid"][:] = rigid
+        # on the synth's clock as if it had run on: frame lin_frames (a re-strike restarts it)
+        state["frames"] = self.lin_frames
+        state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
+        state["rigid"][2 * P] = self.lin_frames * self.K
+        return state
+
+    def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
+        """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
+        steps from ``S0`` on, the pose in closed form at each (a re-strike's decimator history)."""
+        n = len(hist)
+        comp = np.ascontiguousarray(self.comp_hist[-n:].T)
+        carried_output(comp, n, S0, 1, anchor, ref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0,
+                       self.codes, self.dt, hist, np.zeros((POSE_LEN, n)), np.zeros(n))  # fmt: skip
+
+    def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
+        w, c0, c1, c2, v0, v1, v2 = pose_at(float(self.lin_frames * self.K), self.anchor, self.rot)
+        R = self.rot.copy()
+        omega = w / self.dt * self.anchor[AXIS : AXIS + 3]
+        p = np.array([c0, c1, c2]) - R @ self.frame.c0
+        pdot = np.array([v0, v1, v2]) / self.dt - np.cross(omega, R @ self.frame.c0)
+        return R, p, np.concatenate([R.T @ omega, R.T @ pdot])
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
+        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
+        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
+        beam = self.scene.beam
+        n = beam.nodes
+        rows = lambda x: (self.phi @ x).reshape(n, 6)
+        qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
+        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
+        qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
+        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
+            from_physical(qq, rr, xi, self.r0, self.R0, rows(qm), rows(vm))
+            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, rows(q_prev), rows(v_prev))
+            du = slave_axial(beam, qq, rr)
+            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
+        if self.planar:  # in-plane to round-off: make it exactly so
+            for a in (qq, qp):
+                a[:, 1:3] = 0.0
+                a /= np.linalg.norm(a, axis=1, keepdims=True)
+            rr[:, 2] = rp[:, 2] = 0.0
+            xi[:, [0, 1, 5]] = 0.0
+        sp = np.zeros((n - 1, 6))
+        compute_strains(qp, rp, beam.strain_map_code, sp)
+        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
