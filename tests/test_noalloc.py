@@ -114,9 +114,9 @@ def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothi
     assert peak < BOUND_BYTES, (peak, at)
 
 
-@pytest.mark.xfail(strict=True, reason="a queued strike that comes due rebuilds the load map inside process "
-                   "(excitation_load_map and every scheme's set_loads allocate: 8.6 kB)")  # fmt: skip
 def test_a_queued_strike_that_comes_due_allocates_nothing(steel):
+    """Its rows are made at its event and the map written into buffers reserved then
+    (engine/loads_map.py; excitation_load_map and the planar scheme's set_loads: 8.6 kB before)."""
     s, out = steel, _rested(steel, 64)
     s.strike(0.1, 1e-3, offset_frames=300)
     peak, at = _worst(s, [64] * 10, out)
@@ -237,9 +237,9 @@ def test_linear_voices_and_their_events_allocate_nothing(glock):
     assert peak < BOUND_BYTES, (peak, at)
 
 
-@pytest.mark.xfail(strict=True, reason="a note-on applied inside process restarts its voice's synth "
-                   "(scaled excitations, a new scene, hammers and the load map: 7.9 kB from free)")  # fmt: skip
 def test_a_note_on_allocates_nothing(glock):
+    """Applied inside process: its excitations and load rows are made at note_on(), the
+    scheme's rest state at build (its reset recomputed the rest configuration: 7.9 kB)."""
     inst, out = glock, _rested(glock, 128)
     inst.note_on(85, 100)
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
@@ -260,7 +260,7 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
     copied the synth's state twice and made them anew: 40 kB)."""
     inst, out = strip, _rested(strip, 128)
     inst.note_on(50, 30)
-    inst.process(1, out=out)  # the note-on (xfail below)
+    inst.process(1, out=out)  # the note-on
     v, seen, worst = inst.voice(50), [], (0, "")
     for i in range(3000):
         if i == 100:
@@ -280,7 +280,7 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
 def test_a_free_beams_hand_off_allocates_nothing(glock):
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
-    inst.process(1, out=out)  # the note-on (xfail above)
+    inst.process(1, out=out)  # the note-on
     v, worst = inst.voice(83), 0
     assert v.mode == "nonlinear"
     for _ in range(40):

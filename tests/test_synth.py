@@ -57,6 +57,17 @@ def test_reset_and_second_prepare_match_a_fresh_instance():
     assert np.array_equal(render_blocks(b, [600]), x)
 
 
+def test_a_second_prepare_for_larger_blocks_matches_a_fresh_instance():
+    """The load signals are of the chunk prepared: a second prepare for larger blocks
+    makes them anew (it kept the first's, and the scheme read past them: garbage)."""
+    a = ra.Synth(bar_scene())
+    a.prepare(48_000, 64)
+    a.prepare(48_000, 512)
+    b = ra.Synth(bar_scene())
+    b.prepare(48_000, 512)
+    assert np.array_equal(render_blocks(a, [512, 88]), render_blocks(b, [512, 88]))
+
+
 def test_state_round_trip_mid_render():
     s = ra.Synth(bar_scene())
     s.prepare(48_000, 256)

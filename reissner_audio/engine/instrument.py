@@ -254,8 +254,9 @@ class Instrument:
         self._require_prepared()
         note, velocity = check_note(note), check_velocity(velocity)
         offset = _frames(offset_frames, "offset_frames")
-        self.voice(note)  # tune and build now: a bad note is refused here
-        self._queue(offset, "on", note, velocity)
+        v = self.voice(note)  # tune and build now: a bad note is refused here
+        # its excitations and load rows made now, not inside process() (docs/instrument.md)
+        self._queue(offset, "on", note, velocity, v.plan_strike(self.settings.velocity_gain(velocity)))
 
     def note_off(self, note: int, offset_frames: int = 0) -> None:
         """Release ``note``: the damper acts (unless the sustain pedal is down)."""
@@ -277,7 +278,7 @@ class Instrument:
 
     def _apply(self, kind: str, args) -> None:
         if kind == "on":
-            note, velocity = args
+            note, velocity, plan = args
             self._held.add(note)
             v = self.voice(note)
             if not v.sounding or note in self._stolen:
@@ -285,7 +286,7 @@ class Instrument:
                 self._make_room(note)
             if _banked(v):
                 self._bank.leave(v)
-            v.strike(self.settings.velocity_gain(velocity))
+            v.strike(self.settings.velocity_gain(velocity), plan)
         elif kind == "off":
             (note,) = args
             self._held.discard(note)

@@ -1,6 +1,11 @@
 """A :class:`~reissner_audio.Synth`'s load map: which excitations load the beam (the
 scene's, then the live strikes), one signal row each, and the sparse map the scheme
 reads (a mixin of :class:`~reissner_audio.engine.synth.Synth`).
+
+A map is rebuilt inside ``process()`` when a queued strike comes due; it allocates
+nothing there: every excitation's rows (nodes, wrenches) are made at its event
+(:meth:`LoadMapping._reserve_loads`, from ``strike()``) and the map is written into
+buffers reserved then, the scheme's derived arrays too (``Scheme.reserve_loads``).
 """
 from __future__ import annotations
 
@@ -8,43 +13,117 @@ import dataclasses
 
 import numpy as np
 
-from ..audio.excitation import Force
-from .rigid import excitation_load_map
+from ..audio.excitation import Force, Hammer
+from ..model.loads import LoadMap
+from .rigid import load_rows
 
 
 class LoadMapping:
     """The load map of a Synth's scene and live strikes (mixed into the Synth)."""
 
+    def _new_load_map(self) -> None:
+        """Forget the rows and buffers of an earlier :meth:`prepare` (its beam, its chunk)."""
+        self._signals = None
+        self._rows: dict[int, tuple] = {}  # id(excitation) -> (excitation, nodes, wrenches)
+        self._map = LoadMap.empty()  # its arrays: views of the buffers below
+        self._map_node, self._map_vec, self._map_chan = np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64)
+        self._strike_rows = 0  # the most rows a live strike has had
+
+    def _rows_of(self, e) -> tuple:
+        """``(e, nodes, wrenches)`` of ``e``'s load, made once (at its event)."""
+        entry = self._rows.get(id(e))
+        if entry is None or entry[0] is not e:
+            entry = (e, *load_rows(self.scene.beam, e))
+            self._rows[id(e)] = entry
+        return entry
+
+    def _reserve_loads(self, e, n_live: int) -> None:
+        """At a live strike's event: its rows, the load signals for ``n_live`` live strikes
+        (:meth:`_reserve_signals`) and room for the largest load map they can make."""
+        self._strike_rows = max(self._strike_rows, len(self._rows_of(e)[1]))
+        self._reserve_signals(n_live)
+        scene_rows = sum(len(self._rows_of(x)[1]) for x in self.scene.loads)
+        self._reserve_map(scene_rows + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)
+
+    def _reserve_map(self, rows: int) -> None:
+        """Room for a load map of ``rows`` rows, here and in every scheme the run may use."""
+        if self._map_node.shape[0] < rows:
+            self._map_node, self._map_vec, self._map_chan = np.zeros(rows, np.int64), np.zeros((rows, 6)), np.zeros(rows, np.int64)
+        for scheme in (self._scheme, self._planar_scheme, self._scheme_3d):
+            if scheme is not None:
+                scheme.reserve_loads(rows)
+
     def _build_loads(self) -> None:
-        """One signal channel per load excitation (scene first, then live events)."""
-        beam = self.scene.beam
+        """One signal channel per load excitation (scene first, then live events), the map
+        written into the reserved buffers (grown here only if an event did not reserve)."""
         self._load_list = list(self.scene.loads) + self._live
         if self._scheme is self._planar_scheme and not all(
             self._scheme.directed_in_plane(e.direction) for e in self._live
         ):  # fmt: skip
             self._leave_plane()
-        self._scheme.set_loads(excitation_load_map(beam, self._load_list))
+        m = 0
+        for e in self._load_list:
+            m += len(self._rows_of(e)[1])
+        if self._map_node.shape[0] < m:
+            self._reserve_map(m)
+        m = 0
+        for i, e in enumerate(self._load_list):
+            _, nodes, vec = self._rows_of(e)
+            k = len(nodes)
+            self._map_node[m : m + k] = nodes
+            self._map_vec[m : m + k] = vec
+            self._map_chan[m : m + k] = i
+            m += k
+        lm = self._map
+        lm.node, lm.vec, lm.chan = self._map_node[:m], self._map_vec[:m], self._map_chan[:m]
+        self._scheme.set_loads(lm)
         n_steps = self._chunk_frames * self.oversample
-        if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
+        if self._signals is None or self._signals.shape[0] < max(len(self._load_list), 1):
             self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
         self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
 
     def _start_due(self, t1: float) -> None:
-        """Move the waiting strikes that start before ``t1`` into the load map."""
+        """Move the waiting strikes that start before ``t1`` into the load map (inside
+        ``process()``; their rows made at their events)."""
         due = self._pending.pop_due(t1)
         now = self._frames / self.sample_rate_hz
+        for x in self._live:
+            if x.end_s <= now:  # over: its rows are no longer needed
+                self._rows.pop(id(x), None)
         self._live = [x for x in self._live if x.end_s > now] + due
         self._build_loads()
 
-    def set_excitations(self, excitations) -> None:
+    def _forget_strikes(self) -> None:
+        """Drop the queued strikes, and the rows of every strike (the scene's kept)."""
+        self._pending.clear()
+        scene = [self._rows_of(x) for x in self.scene.loads]
+        self._rows.clear()
+        for entry in scene:
+            self._rows[id(entry[0])] = entry
+
+    def plan_excitations(self, excitations) -> list:
+        """At an event (an instrument's note-on): the load rows of these excitations and
+        room for their load map and signals, so that :meth:`set_excitations` given them
+        (``planned``) inside ``process()`` makes nothing of their size."""
+        self._require_prepared()
+        planned = [(e, *load_rows(self.scene.beam, e)) for e in excitations if not isinstance(e, Hammer)]
+        if self._signals.shape[0] < len(planned):
+            self._signals = np.zeros((len(planned), self._signals.shape[1]))
+        self._reserve_map(sum(len(nodes) for _, nodes, _ in planned))
+        return planned
+
+    def set_excitations(self, excitations, planned=()) -> None:
         """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
         this synth's clock) and drop the live events: an instrument's note-on
-        (:class:`~reissner_audio.Instrument`). Hammers start afresh."""
+        (:class:`~reissner_audio.Instrument`). Hammers start afresh. ``planned``: their
+        :meth:`plan_excitations`, made at the event."""
         self._require_prepared()
         scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
         self._to_nonlinear()
         self.scene = scene
         self._live = []
-        self._pending.clear()
+        for entry in planned:
+            self._rows[id(entry[0])] = entry
+        self._forget_strikes()
         self._scheme.set_hammers(self.scene.hammers)
         self._build_loads()

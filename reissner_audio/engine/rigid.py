@@ -38,11 +38,20 @@ def rest_arm(beam, position_m: float, offset) -> np.ndarray:
 def excitation_load_map(beam, excitations) -> LoadMap:
     """The load map of these excitations, channel ``i`` for the ``i``-th; off the axis
     the contact's arm ``r`` (:func:`rest_arm`) adds the moment ``r × F``."""
+    rows = [load_rows(beam, e) for e in excitations]
+    if not rows:
+        return LoadMap.empty()
+    chan = [np.full(len(nodes), i, np.int64) for i, (nodes, _) in enumerate(rows)]
+    return LoadMap(np.concatenate([n for n, _ in rows]), np.concatenate([v for _, v in rows]), np.concatenate(chan))
+
+
+def load_rows(beam, e) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of one excitation's load map: its nodes ``(k,)`` and their spatial
+    wrenches per unit signal ``(k, 6)`` (:meth:`~reissner_audio.model.loads.LoadMap.add`)."""
+    arm = rest_arm(beam, e.position_m, (0.0, *e.surface_offset_m))
     lm = LoadMap.empty()
-    for i, e in enumerate(excitations):
-        arm = rest_arm(beam, e.position_m, (0.0, *e.surface_offset_m))
-        lm.add(beam, e.position_m, np.asarray(e.direction), i, e.width_m, e.name + ".position_m", np.cross(arm, e.direction))
-    return lm
+    lm.add(beam, e.position_m, np.asarray(e.direction), 0, e.width_m, e.name + ".position_m", np.cross(arm, e.direction))
+    return lm.node, lm.vec
 
 
 def _hat(v) -> np.ndarray:

@@ -50,6 +50,7 @@ from .loads_map import LoadMapping
 from .strike_queue import StrikeQueue
 from ..schemes import Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
+from ..model.loads import LoadMap
 
 
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
@@ -294,6 +295,7 @@ class Synth(LoadMapping):
         # a free beam's rigid-body motion is taken out of its pickups (rigid.py)
         self._rigid = RigidBodyField(scene) if RigidBodyField.applies(scene) else None
         self._rigid_ref = np.zeros(2 * self.n_channels + 1)  # RigidBodyField.subtract's (v, d, step)
+        self._new_load_map()  # (the signals of an earlier prepare were of its chunk length)
         self._build_loads()
         self._prepared = True
         self.reset()
@@ -303,7 +305,8 @@ class Synth(LoadMapping):
             self._scheme.momenta()
         if self._scheme_3d is not None:  # and the 3D one a planar run may move into
             self._scheme_3d.set_hammers(scene.hammers)
-            self._scheme_3d.set_loads(self._scheme.loads)
+            lm = self._scheme.loads  # (copied: its warm-up thread must not read the synth's buffers)
+            self._scheme_3d.set_loads(LoadMap(lm.node.copy(), lm.vec.copy(), lm.chan.copy()))
             if warm_3d:
                 args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
                 self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
@@ -364,7 +367,7 @@ class Synth(LoadMapping):
 
     def _reset_run(self) -> None:
         """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
-        self._pending.clear()
+        self._forget_strikes()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -573,7 +576,7 @@ class Synth(LoadMapping):
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
-        self._reserve_signals(len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
+        self._reserve_loads(e, len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
             self._pending.push(e)
             return

@@ -301,17 +301,24 @@ class Voice(HandOff):
     def sounding(self) -> bool:
         return self.mode != FREE
 
-    def strike(self, gain: float) -> None:
-        """Note-on with the preset's excitations times ``gain``: the voice (re)starts on
-        the nonlinear scheme, its state carried over (docs/theory.md §10.2)."""
+    def plan_strike(self, gain: float) -> tuple:
+        """What :meth:`strike` at ``gain`` needs made beforehand (at the note-on event): the
+        scaled excitations and their load rows (``Synth.plan_excitations``)."""
         ex = [scaled_excitation(e, gain) for e in self.base_excitations]
+        return ex, self.synth.plan_excitations(ex)
+
+    def strike(self, gain: float, plan: tuple | None = None) -> None:
+        """Note-on with the preset's excitations times ``gain`` (``plan``: its
+        :meth:`plan_strike`, made at the event): the voice (re)starts on the nonlinear
+        scheme, its state carried over (docs/theory.md §10.2)."""
+        ex, planned = self.plan_strike(gain) if plan is None else plan
         syn = self.synth
         if self.mode == FREE:
             syn._reset_run()
-            syn.set_excitations(ex)
+            syn.set_excitations(ex, planned)
         else:
             state = syn._run_state() if self.mode == NONLINEAR else self._nonlinear_state()
-            syn.set_excitations(ex)
+            syn.set_excitations(ex, planned)
             n_h = len(syn.scene.hammers)
             state["rigid"][-1] -= int(np.asarray(state["scheme"]["step_count"]))  # onto the restarted clock
             state["scheme"]["step_count"] = np.array(0)

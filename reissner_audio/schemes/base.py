@@ -21,6 +21,7 @@ import numpy as np
 from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
 from ..model.loads import LoadMap
+from ._load_kernels import nodes_in_range
 
 RECORD_WIDTH = 13
 
@@ -203,9 +204,14 @@ class Scheme(ABC):
 
     def set_loads(self, loads: LoadMap) -> None:
         """Use this sparse load map from now on."""
-        if loads.node.size and (loads.node.min() < 0 or loads.node.max() >= self.beam.nodes):
+        if not nodes_in_range(loads.node, self.beam.nodes):  # (a kernel: no numpy reductions)
             raise ParameterError("loads.node", loads.node, f"node indices in [0, {self.beam.nodes - 1}]")
         self.loads = loads
+
+    def reserve_loads(self, rows: int) -> None:
+        """Room for load maps of up to ``rows`` rows: a later :meth:`set_loads` of at most
+        that many derives what it needs into buffers (allocates nothing of its size;
+        an event reserves, ``process()`` sets). Nothing to reserve here."""
 
     def set_hammers(self, hammers: list) -> None:
         """Couple these :class:`~reissner_audio.audio.excitation.Hammer` s to the beam (each

@@ -118,12 +118,15 @@ class LieGroupScheme(ExplicitLieGroupScheme):
         self._node_loaded = np.zeros(n, dtype=np.bool_)
         self._work = np.zeros((WORK_ROWS, n))  # kernel scratch (component-major rows)
         self._loaded = np.zeros(n, dtype=np.int64)
+        self._rest = None  # the rest state (reset)
         self._filter = NO_FILTER  # the stress filter of "lgvi-filtered" (schemes/filtered.py)
         self.reset()
 
     def reset(self) -> None:
-        q, r = rest_configuration(self.beam)
-        self.set_configuration(q, r)
+        if self._rest is None:  # made once: a reset inside process() (a note-on) allocates nothing
+            self.set_configuration(*rest_configuration(self.beam))
+            self._rest = (self.q.copy(), self.r.copy(), self.strain_prev.copy())
+        self.q[:], self.r[:], self.strain_prev[:] = self._rest
         self.xi[:] = 0.0
         self.ham_state[:] = 0.0
         self._node_force[:] = 0.0  # a blow-up returns mid-step with loads accumulated

@@ -101,7 +101,7 @@ class ModalScheme(Scheme):
         self.qm = np.zeros(M)
         self.vm = np.zeros(M)
         self._force = np.zeros(M)
-        self._load_modal = np.zeros((0, M))
+        self._load_modal = self._load_modal_buf = np.zeros((0, M))  # (set_loads writes into the buffer)
         # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j 𝕁_j φ_j)
         mom = (lm.mass_sparse @ Phi).reshape(beam.nodes, 6, M)
         ang = np.einsum("jab,jbk->ak", self._R0, mom[:, :3])
@@ -164,13 +164,18 @@ class ModalScheme(Scheme):
     def set_loads(self, loads: LoadMap) -> None:
         super().set_loads(loads)
         m = len(loads.node)
-        P = np.zeros((m, len(self.omega)))
+        self.reserve_loads(m)
+        P = self._load_modal_buf[:m]  # (in place: nothing of its size allocated once reserved)
         for i in range(m):
             j = loads.node[i]
             R = self._R0[j]
             body = np.concatenate([R.T @ loads.vec[i, :3], R.T @ loads.vec[i, 3:]])
-            P[i] = body @ self.shapes[6 * j : 6 * j + 6]
+            np.matmul(body, self.shapes[6 * j : 6 * j + 6], out=P[i])
         self._load_modal = P
+
+    def reserve_loads(self, rows: int) -> None:
+        if self._load_modal_buf.shape[0] < rows:
+            self._load_modal_buf = np.zeros((rows, len(self.omega)))
 
     def set_recording(self, nodes) -> None:
         super().set_recording(nodes)

@@ -35,6 +35,7 @@ from ..model.linear import linear_model
 from ..model.loads import LoadMap
 from ..model._discrete import CAYLEY
 from ..model._rows import element_strains
+from ._load_kernels import distinct_nodes, out_of_plane_share
 from ._planar_kernels import WORK_ROWS, planar_advance, planar_diagnostics
 from .base import Diagnostics, register_scheme
 from .lgvi import ExplicitLieGroupScheme
@@ -122,8 +123,13 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self.strain_prev = np.zeros((3, n - 1))
         self._node_force = np.zeros((3, n))
         self._work = np.zeros((WORK_ROWS, n))
+        self._rest = None  # the rest state (reset)
         self._load_vec = np.zeros((0, 3))
         self._loaded = np.zeros(0, np.int64)
+        # what set_loads derives, written in place (reserve_loads grows the first)
+        self._load_vec_buf, self._loaded_buf, self._node_mark = np.zeros((0, 3)), np.zeros(n, np.int64), np.zeros(n, np.bool_)
+        h = beam.spacing_m  # a moment counts as the force couple M/h across an element (set_loads)
+        self._wrench_weights = np.array([1 / h, 1 / h, 1 / h, 1.0, 1.0, 1.0])
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
@@ -214,8 +220,10 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
-        q, r = rest_configuration(self.beam)
-        self.set_configuration(q, r)
+        if self._rest is None:  # made once: a reset inside process() (a note-on) allocates nothing
+            self.set_configuration(*rest_configuration(self.beam))
+            self._rest = (self.qp.copy(), self.rp.copy(), self.strain_prev.copy())
+        self.qp[:], self.rp[:], self.strain_prev[:] = self._rest
         self.xip[:] = 0.0
         self._node_force[:] = 0.0  # scratch: stale only after a failed step
         self.ham_state[:] = 0.0
@@ -271,8 +279,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         in x–y): out-of-plane parts above 1e-12 of the largest component (moments
         counted as the force couple ``M/h`` across an element) are refused."""
         vec = np.asarray(loads.vec, dtype=np.float64).reshape(-1, 6)
-        h = self.beam.spacing_m
-        share = _out_of_plane_share(vec, np.array([1 / h, 1 / h, 1 / h, 1.0, 1.0, 1.0]))
+        share = out_of_plane_share(vec, self._wrench_weights, OUT_OF_PLANE)  # (a kernel: no numpy temporaries)
         if share > PLANAR_TOL:
             i = int(np.argmax(np.abs(vec[:, OUT_OF_PLANE]).max(axis=1)))
             raise ParameterError(
@@ -280,13 +287,20 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
                 "in-plane wrenches (moment about z, force in x–y) for the planar scheme; use 'lgvi'",
             )  # fmt: skip
         super().set_loads(loads)
-        self._load_vec = np.ascontiguousarray(vec[:, IN_PLANE])
+        self.reserve_loads(vec.shape[0])
+        self._load_vec = self._load_vec_buf[: vec.shape[0]]  # (in place: no allocation once reserved)
+        np.take(vec, IN_PLANE, axis=1, out=self._load_vec, mode="clip")  # (mode "raise" buffers out)
         self._loads_changed()
 
+    def reserve_loads(self, rows: int) -> None:
+        if self._load_vec_buf.shape[0] < rows:
+            self._load_vec_buf = np.zeros((rows, 3))
+
     def _loads_changed(self) -> None:
-        """The distinct nodes that loads or hammers reach (the kernel's ``loaded``)."""
+        """The distinct nodes that loads or hammers reach (the kernel's ``loaded``), ascending."""
         self._node_force[:] = 0.0
-        self._loaded = np.unique(np.concatenate([self.loads.node, self.ham_node.ravel()])).astype(np.int64)
+        n = distinct_nodes(self.loads.node, self.ham_node, self._node_mark, self._loaded_buf)
+        self._loaded = self._loaded_buf[:n]
 
     def _hammers_changed(self) -> None:
         self._loads_changed()
