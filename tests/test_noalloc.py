@@ -289,9 +289,9 @@ def test_a_free_beams_hand_off_allocates_nothing(glock):
     assert worst < BOUND_BYTES, worst
 
 
-@pytest.mark.xfail(strict=True, reason="a re-strike of a sounding voice maps its linear state back (exp map, "
-                   "numpy temporaries) and restarts its synth inside process: 37 kB")  # fmt: skip
 def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
+    """Its state mapped back into the synth's arrays (Voice._restart_in_place; it copied
+    the synth's state twice and made the exp map with NumPy temporaries: 37 kB)."""
     inst, out = strip, _rested(strip, 128)
     inst.note_on(50, 30)
     v = inst.voice(50)
@@ -299,3 +299,58 @@ def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
         inst.process(128, out=out)
     inst.note_on(50, 30)
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
+
+
+def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
+    """The allocation-free re-strike of a linear voice renders exactly what the general
+    map back (``_nonlinear_state``, ``_set_run_state``) renders, on two held beams (a
+    free beam's linear voice carries its turn: the general path maps it back)."""
+    from reissner_audio.engine.voice import Voice
+
+    taken = []
+    in_place = Voice._restart_in_place
+    monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
+    for preset, over, note, hold in (("pinned-strip", {"beam.elements": 12}, 50, 3000),
+                                     ("steel-string", {"beam.elements": 12}, 45, 3000)):  # fmt: skip
+        runs = []
+        for general in (False, True):
+            inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
+            inst.prepare(FS, 128)
+            if general:
+                monkeypatch.setattr(inst.voice(note), "_restarts_in_place", lambda: False)
+            inst.note_on(note, 40)
+            out = [inst.process(128).copy()]
+            while inst.voice(note).mode != "linear" and len(out) < hold:
+                out.append(inst.process(128).copy())
+            assert inst.voice(note).mode == "linear"
+            inst.note_on(note, 90, offset_frames=17)
+            out += [inst.process(128).copy() for _ in range(20)]
+            runs.append(np.concatenate(out))
+        assert len(taken) == 1, preset
+        taken.clear()
+        assert np.abs(runs[0]).max() > 0
+        assert np.array_equal(runs[0], runs[1]), preset
+
+
+def test_the_compose_kernel_is_numpys_compose_bit_for_bit():
+    """``cay_compose_rows`` (the in-place re-strike's exp map) against ``carried.compose``
+    on random rest frames and perturbations of every scale: the same bits, planar too."""
+    from reissner_audio.engine._voice_kernels import cay_compose_rows
+    from reissner_audio.engine.carried import compose
+
+    rng = np.random.default_rng(7)
+    n = 9
+    for trial in range(200):
+        q0 = rng.normal(size=(n, 4))
+        q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+        r0, R0 = rng.normal(size=(n, 3)), rng.normal(size=(n, 3, 3))
+        delta = rng.normal(size=(n, 6)) * 10.0 ** rng.uniform(-8, 0)
+        qe, re, _ = compose(q0, r0, R0, delta, np.zeros((n, 6)))
+        planar = trial % 2 == 1
+        if planar:  # as Voice._configuration makes a planar state exactly planar
+            qe[:, 1:3] = 0.0
+            qe /= np.linalg.norm(qe, axis=1, keepdims=True)
+            re[:, 2] = 0.0
+        q, r = np.empty((n, 4)), np.empty((n, 3))
+        cay_compose_rows(q0, r0, R0, delta, planar, q, r)
+        assert np.array_equal(q, qe) and np.array_equal(r, re), trial

@@ -343,11 +343,17 @@ class Decimator:
         ParameterError
             ``"state"`` if the arrays are missing or do not fit this decimator.
         """
-        L = self.n_taps
         history, phase = self.check_state(state)
+        self.set_history(history)
+        self._istate[1] = phase
+
+    def set_history(self, history: np.ndarray) -> None:
+        """Replace the last ``L-1`` input frames ``(L-1, n_channels)``, oldest first, keeping
+        the phase: :meth:`set_state` without its checks, allocating nothing (a voice's
+        re-strike inside ``process()``)."""
+        L = self.n_taps
         # lay the history out as if the last frame had been written at L-1 (next write at 0)
         self._ring[:] = 0.0
         self._ring[:, 1:L] = history.T
         self._ring[:, L + 1 : 2 * L] = history.T
         self._istate[0] = 0
-        self._istate[1] = phase

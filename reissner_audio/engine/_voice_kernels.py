@@ -116,6 +116,36 @@ def dcayinv_rows(delta, D):
 
 
 @kernel
+def cay_compose_rows(q0, r0, R0, delta, planar, q_out, r_out):
+    """``H_j = H0_j τ(δ_j)`` of every node into ``q_out (n, 4)``, ``r_out (n, 3)``: the
+    NumPy rows of ``carried.compose`` (``cay_rows``, ``qmul``, the ``einsum`` of ``R0``),
+    their operations in NumPy's order, so bit for bit; ``planar``: as the voice makes a
+    planar state exactly planar (rotations about z, renormalised; z = 0)."""
+    for j in range(delta.shape[0]):
+        w0, w1, w2, v0, v1, v2 = delta[j, 0], delta[j, 1], delta[j, 2], delta[j, 3], delta[j, 4], delta[j, 5]
+        s = 1.0 / math.sqrt(1.0 + 0.25 * ((w0 * w0 + w1 * w1) + w2 * w2))  # (np.sum of 3: left to right)
+        c = s * s
+        wv = (w0 * v0 + w1 * v1) + w2 * v2
+        t0 = c * ((v0 + 0.5 * (w1 * v2 - w2 * v1)) + 0.25 * w0 * wv)
+        t1 = c * ((v1 + 0.5 * (w2 * v0 - w0 * v2)) + 0.25 * w1 * wv)
+        t2 = c * ((v2 + 0.5 * (w0 * v1 - w1 * v0)) + 0.25 * w2 * wv)
+        b1, b2, b3 = 0.5 * w0 * s, 0.5 * w1 * s, 0.5 * w2 * s
+        aw, a1, a2, a3 = q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3]
+        q_out[j, 0] = aw * s - ((a1 * b1 + a2 * b2) + a3 * b3)
+        q_out[j, 1] = (aw * b1 + s * a1) + (a2 * b3 - a3 * b2)
+        q_out[j, 2] = (aw * b2 + s * a2) + (a3 * b1 - a1 * b3)
+        q_out[j, 3] = (aw * b3 + s * a3) + (a1 * b2 - a2 * b1)
+        for a in range(3):  # (NumPy's einsum of 3 terms adds the first and the last first)
+            r_out[j, a] = r0[j, a] + ((R0[j, a, 0] * t0 + R0[j, a, 2] * t2) + R0[j, a, 1] * t1)
+        if planar:
+            q_out[j, 1] = q_out[j, 2] = 0.0
+            norm = math.sqrt(q_out[j, 0] * q_out[j, 0] + q_out[j, 3] * q_out[j, 3])
+            for k in range(4):
+                q_out[j, k] = q_out[j, k] / norm
+            r_out[j, 2] = 0.0
+
+
+@kernel
 def modal_history(q, v, A1, wq, wv, hist):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` steps by the
     one-step inverse ``A1 (M, 2, 2)``, for ``j = L−2 … 0`` (a decimator's history, oldest

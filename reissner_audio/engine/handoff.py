@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model._discrete import CAYLEY
+from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
-from ._voice_kernels import dcayinv_rows, modal_history
+from ._voice_kernels import cay_compose_rows, dcayinv_rows, modal_history
 from .carried import compose
 from .kc_voice import from_physical, slave_axial, to_physical
 
@@ -17,6 +19,55 @@ FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 
 class HandOff:
     """The state maps of a Voice's hand-offs (mixed into it)."""
+
+    def _restart_buffers(self) -> None:
+        """The buffers of a re-strike mapped back in place (:meth:`_restart_in_place`), at build."""
+        n, M = self.scene.beam.nodes, len(self.omega)
+        self._rs_modal = tuple(np.zeros(M) for _ in range(5))  # q, v shifted; a step earlier; scratch
+        self._rs_rows = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n - 1, 6)))
+        self._rs_hist = np.zeros((self.taps_len - 1, len(self.scene.pickups)))
+        cay_compose_rows(self.q0, self.r0, self.R0, self._delta, self.planar, *self._rs_rows[:2])  # (compiled now)
+        strains_kernel(self.q0, self.r0, self.scene.beam.strain_map_code, self._rs_rows[5])
+
+    def _restarts_in_place(self) -> bool:
+        """A linear voice whose re-strike :meth:`_restart_in_place` maps back (not KC, not
+        carrying a rigid motion, on ``lgvi``/``lgvi-planar``); else ``_nonlinear_state``."""
+        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar")
+
+    def _restart_in_place(self) -> None:
+        """A re-strike of a linear voice inside ``process()``: the synth's run restarted at
+        step 0 on the state :meth:`_nonlinear_state` maps back (the exp map, the
+        decimator's history from the linear model), written into its arrays without
+        copying its state twice (``_run_state``, ``_set_run_state``: 37 kB); the same
+        operations, so the same bits (test). After ``set_excitations`` (it resets the
+        hammers and drops the live events)."""
+        syn, P = self.synth, len(self.scene.pickups)
+        qa, va, qb, vb, tmp = self._rs_modal
+        qq, rr, xi, qp, rp, sp = self._rs_rows
+        delta, ddelta, D = self._delta, self._ddelta, self._D
+        self._advance_modal(self.qm, self.vm, self.shift_steps, (qa, va, tmp))  # (_shift of a linear voice)
+        np.matmul(self.phi, qa, out=delta.reshape(-1))  # (_configuration's rows, then compose)
+        np.matmul(self.phi, va, out=ddelta.reshape(-1))
+        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar, qq, rr)
+        dcayinv_rows(delta, D)
+        xi[:] = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]  # (LAPACK's: one (n, 6) result)
+        self._advance_modal(qa, va, -1, (qb, vb, tmp))  # the state a step earlier: the strains
+        np.matmul(self.phi, qb, out=delta.reshape(-1))
+        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar, qp, rp)
+        if self.planar:
+            xi[:, 0] = xi[:, 1] = xi[:, 5] = 0.0
+        sp[:] = 0.0
+        code = self.scene.beam.strain_map_code  # (the kernel's Cayley strains are the NumPy twin's bits, model/_rows.py)
+        (strains_kernel if code == CAYLEY else compute_strains)(qp, rp, code, sp)
+        syn._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": 0})
+        modal_history(qa, va, self._transition(self._gamma_now(), -1), self.raw_q, self.raw_v, self._rs_hist)
+        syn._decimator.set_history(self._rs_hist)
+        syn._hp_state[:] = self.hp_state
+        np.matmul(self.vel_w, va, out=syn._prev)
+        np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
+        np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
+        syn._rigid_ref[2 * P] = 0.0
+        syn._frames = 0
 
     def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""

@@ -226,6 +226,7 @@ class Voice(HandOff):
         # a held beam glides on its tension modulation (docs/theory.md §10.6)
         kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
         self.kc = KCModel(self, kc_shift_cents) if kc_on else None
+        self._restart_buffers()
         self._compile()
         self.reset()
 
@@ -316,6 +317,9 @@ class Voice(HandOff):
         if self.mode == FREE:
             syn._reset_run()
             syn.set_excitations(ex, planned)
+        elif self._restarts_in_place():  # a linear voice mapped back without copies (allocates nothing)
+            syn.set_excitations(ex, planned)
+            self._restart_in_place()
         else:
             state = syn._run_state() if self.mode == NONLINEAR else self._nonlinear_state()
             syn.set_excitations(ex, planned)
@@ -523,9 +527,15 @@ class Voice(HandOff):
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
         return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
 
-    def _advance_modal(self, qm, vm, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _advance_modal(self, qm, vm, n_steps: int, out=None) -> tuple[np.ndarray, np.ndarray]:
+        """The modal state moved ``n_steps``; ``out``: into its ``(q, v, scratch)`` buffers."""
         A = self._transition(self._gamma_now(), n_steps)
-        return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
+        if out is None:
+            return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
+        q, v, tmp = out
+        np.add(np.multiply(A[:, 0, 0], qm, out=q), np.multiply(A[:, 0, 1], vm, out=tmp), out=q)
+        np.add(np.multiply(A[:, 1, 0], qm, out=v), np.multiply(A[:, 1, 1], vm, out=tmp), out=v)
+        return q, v
 
     def _shift(self, qm, vm, n_steps: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC."""

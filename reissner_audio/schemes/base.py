@@ -190,6 +190,10 @@ class Scheme(ABC):
         (:meth:`check_state`); a non-finite value is taken, and stops the next step with
         an :class:`~reissner_audio.errors.InstabilityError` (the Synth refuses it)."""
         self.check_state(state, finite=False)
+        self._restore(state)
+
+    def _restore(self, state) -> None:
+        """:meth:`set_state` unchecked (a state the engine made itself; allocates nothing)."""
         self._set_state_arrays(state)
         self.step_count = int(state["step_count"])
         if "hammer_state" in state:

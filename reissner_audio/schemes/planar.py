@@ -366,5 +366,6 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         q, r, xi, sp = (np.asarray(state[k], dtype=np.float64) for k in ("q", "r", "xi", "strain_prev"))
         self.qp[0], self.qp[1] = q[:, 0], q[:, 3]
         self.rp[:] = r[:, :2].T
-        self.xip[:] = xi[:, IN_PLANE].T
-        self.strain_prev[:] = sp[:, IN_PLANE].T
+        for i, k in enumerate(IN_PLANE):  # (basic indexing: a fancy index allocates its iterator)
+            self.xip[i] = xi[:, k]
+            self.strain_prev[i] = sp[:, k]
