@@ -275,8 +275,8 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
     assert worst[0] < BOUND_BYTES, worst
 
 
-@pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split, "
-                   "numpy temporaries: 11.2 kB), the linear voice's state bit for bit as before")  # fmt: skip
+@pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split into "
+                   "its scratch: 4.4 kB, 11.2 kB before; NumPy's small einsum/solve calls each hold ~1.5 kB)")  # fmt: skip
 def test_a_free_beams_hand_off_allocates_nothing(glock):
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
@@ -334,9 +334,10 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
 
 def test_the_compose_kernel_is_numpys_compose_bit_for_bit():
     """``cay_compose_rows`` (the in-place re-strike's exp map) against ``carried.compose``
-    on random rest frames and perturbations of every scale: the same bits, planar too."""
+    on random rest frames and perturbations of every scale, and the kernels a free beam's
+    hand-off splits its state with against their NumPy spellings: the same bits."""
     from reissner_audio.engine._voice_kernels import cay_compose_rows
-    from reissner_audio.engine.carried import compose
+    from reissner_audio.engine.carried import compose, cross, qmul, quat_matrices
 
     rng = np.random.default_rng(7)
     n = 9
@@ -354,3 +355,9 @@ def test_the_compose_kernel_is_numpys_compose_bit_for_bit():
         q, r = np.empty((n, 4)), np.empty((n, 3))
         cay_compose_rows(q0, r0, R0, delta, planar, q, r)
         assert np.array_equal(q, qe) and np.array_equal(r, re), trial
+        # the free beam's split in place (RigidFrame.split into its scratch): its rows' kernels
+        a = q0[:1] if planar else q0[::-1].copy()
+        assert np.array_equal(qmul(a, q, np.empty((n, 4))), qmul(a, q)), trial
+        assert np.array_equal(quat_matrices(q, np.empty((n, 3, 3))), quat_matrices(q)), trial
+        assert np.array_equal(cross(r0[0], r, np.empty((n, 3))), cross(r0[0], r)), trial
+        assert np.array_equal(cross(r0, r, np.empty((n, 3))), cross(r0, r)), trial

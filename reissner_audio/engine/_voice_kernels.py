@@ -146,6 +146,42 @@ def cay_compose_rows(q0, r0, R0, delta, planar, q_out, r_out):
 
 
 @kernel
+def qmul_rows(a, b, out):
+    """Quaternion products of rows ``a ⊗ b`` (w first; ``a`` (1, 4) or (n, 4)) into ``out``:
+    ``carried.qmul``'s NumPy operations in their order, so bit for bit."""
+    for j in range(b.shape[0]):
+        i = 0 if a.shape[0] == 1 else j
+        aw, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+        bw, b1, b2, b3 = b[j, 0], b[j, 1], b[j, 2], b[j, 3]
+        out[j, 0] = aw * bw - ((a1 * b1 + a2 * b2) + a3 * b3)
+        out[j, 1] = (aw * b1 + bw * a1) + (a2 * b3 - a3 * b2)
+        out[j, 2] = (aw * b2 + bw * a2) + (a3 * b1 - a1 * b3)
+        out[j, 3] = (aw * b3 + bw * a3) + (a1 * b2 - a2 * b1)
+
+
+@kernel
+def quat_matrix_rows(q, out):
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows into ``out``:
+    ``carried.quat_matrices``'s NumPy operations, so bit for bit."""
+    for j in range(q.shape[0]):
+        w, x, y, z = q[j, 0], q[j, 1], q[j, 2], q[j, 3]
+        out[j, 0, 0], out[j, 0, 1], out[j, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        out[j, 1, 0], out[j, 1, 1], out[j, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        out[j, 2, 0], out[j, 2, 1], out[j, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+@kernel
+def cross_rows(a, b, out):
+    """Row-wise ``a × b`` (``a`` (1, 3) or (n, 3), ``b`` (n, 3)) into ``out`` (``carried.cross``)."""
+    for j in range(b.shape[0]):
+        i = 0 if a.shape[0] == 1 else j
+        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+        out[j, 0] = a1 * b[j, 2] - a2 * b[j, 1]
+        out[j, 1] = a2 * b[j, 0] - a0 * b[j, 2]
+        out[j, 2] = a0 * b[j, 1] - a1 * b[j, 0]
+
+
+@kernel
 def modal_history(q, v, A1, wq, wv, hist):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` steps by the
     one-step inverse ``A1 (M, 2, 2)``, for ``j = L−2 … 0`` (a decimator's history, oldest

@@ -23,18 +23,26 @@ import numpy as np
 from ..model.beam import rest_configuration
 from ..model.lie import matrix_to_quat, quat_to_matrix
 from ._carried_kernels import ANCHOR_LEN, AXIS, CENTRE, OMEGA, ROT, VELOCITY, A_AFTER, A_BEFORE, S_, rigid_newton
-from ._voice_kernels import dcayinv_rows
+from ._voice_kernels import cross_rows, dcayinv_rows, qmul_rows, quat_matrix_rows
 from .rigid import _hat, locked_inertia, rest_adjoints
 
 
-def cross(a, b):
-    """Row-wise ``a × b`` of ``(n, 3)`` arrays (``np.cross`` without its overhead)."""
+def cross(a, b, out=None):
+    """Row-wise ``a × b`` of ``(n, 3)`` arrays (``np.cross`` without its overhead);
+    ``out`` (n, 3): into it (``a`` may be one row)."""
+    if out is not None:  # (a kernel of the same operations: no NumPy temporaries)
+        cross_rows(a.reshape(-1, 3), b, out)
+        return out
     a0, a1, a2, b0, b1, b2 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
 
 
-def qmul(a, b):
-    """Quaternion products of rows ``a ⊗ b`` (w first)."""
+def qmul(a, b, out=None):
+    """Quaternion products of rows ``a ⊗ b`` (w first); ``out``: into it (n, 4), by a
+    kernel of the same operations (``_voice_kernels.qmul_rows``: no NumPy temporaries)."""
+    if out is not None:
+        qmul_rows(np.ascontiguousarray(a), b, out)
+        return out
     aw, av, bw, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
     return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + cross(av, bv)])
 
@@ -53,8 +61,12 @@ def cay_rows(x):
     return np.hstack([s, 0.5 * w * s, t])
 
 
-def quat_matrices(q) -> np.ndarray:
-    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows (``model.lie.quat_to_matrix``)."""
+def quat_matrices(q, out=None) -> np.ndarray:
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows (``model.lie.quat_to_matrix``);
+    ``out``: into it."""
+    if out is not None:  # (a kernel of the same operations: no NumPy temporaries)
+        quat_matrix_rows(q, out)
+        return out
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     return np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
@@ -100,28 +112,44 @@ class RigidFrame:
         self.R0 = quat_matrices(self.q0)
         self.mid = beam.nodes // 2
 
-    def momentum(self, q, r, xi) -> tuple[np.ndarray, np.ndarray]:
-        """Spatial momentum ``(L, P)`` (about the origin) of a state."""
-        mu = np.einsum("jab,jb->ja", self.J, xi)
-        R = quat_matrices(q)
-        P_j = np.einsum("jab,jb->ja", R, mu[:, 3:])
-        return np.einsum("jab,jb->a", R, mu[:, :3]) + cross(r, P_j).sum(0), P_j.sum(0)
+    def momentum(self, q, r, xi, into=None) -> tuple[np.ndarray, np.ndarray]:
+        """Spatial momentum ``(L, P)`` (about the origin) of a state (``into``: the
+        :meth:`scratch` its node-sized arrays are made in)."""
+        b = self.scratch(len(q)) if into is None else into
+        mu = np.einsum("jab,jb->ja", self.J, xi, out=b["mu"])
+        R = quat_matrices(q, b["R"])
+        P_j = np.einsum("jab,jb->ja", R, mu[:, 3:], out=b["P_j"])
+        return np.einsum("jab,jb->a", R, mu[:, :3]) + cross(r, P_j, b["c"]).sum(0), P_j.sum(0)
 
-    def split(self, q, r, xi) -> Split:
-        """Split a state ``q (n, 4), r (n, 3), xi (n, 6)`` (module doc)."""
-        G = np.zeros(7)
-        delta = np.empty((len(q), 6))
+    @staticmethod
+    def scratch(n: int) -> dict:
+        """The node-sized arrays of a :meth:`split` of ``n`` nodes (a voice makes them at
+        build: its hand-off inside ``process()`` then allocates nothing of the mesh's size)."""
+        shapes = {"G": (7,), "delta": (n, 6), "ddelta": (n, 6), "qe": (n, 4), "r_p": (n, 3), "re": (n, 3), "mu": (n, 6),
+                  "R": (n, 3, 3), "P_j": (n, 3), "c": (n, 3), "Re": (n, 3, 3), "w": (n, 3), "v": (n, 3), "xr": (n, 6),
+                  "D": (n, 6, 6)}
+        return {k: np.zeros(s) for k, s in shapes.items()}  # fmt: skip
+
+    def split(self, q, r, xi, into=None) -> Split:
+        """Split a state ``q (n, 4), r (n, 3), xi (n, 6)`` (module doc); ``into``: a
+        :meth:`scratch` to make it in (its ``delta``, ``ddelta`` are the split's then)."""
+        b = self.scratch(len(q)) if into is None else into
+        G, delta = b["G"], b["delta"]
+        G[:] = 0.0
         rigid_newton(q, r, self.q0, self.r0, self.BJ, self.inv_locked, self.mid, 1e-12, G, delta)
         qG, pG = G[None, :4], G[4:]
         RG = quat_to_matrix(G[:4])
-        qe, re = qmul(conj(qG), q), (r - pG) @ RG
-        L, P = self.momentum(q, r, xi)
+        qe, re = qmul(conj(qG), q, b["qe"]), np.matmul(np.subtract(r, pG, out=b["r_p"]), RG, out=b["re"])
+        L, P = self.momentum(q, r, xi, b)
         zeta = self.inv_locked @ np.concatenate([RG.T @ (L - cross(pG, P)), RG.T @ P])
-        Re = quat_matrices(qe)  # E_j = G⁻¹ H_j: Ad_{E⁻¹} ζ = (Rᵀ Ω, Rᵀ (V + Ω × r))
-        rigid = np.hstack([Re.transpose(0, 2, 1) @ zeta[:3], np.einsum("jba,jb->ja", Re, zeta[3:] + cross(zeta[:3], re))])
-        D = np.empty((len(delta), 6, 6))
+        Re = quat_matrices(qe, b["Re"])  # E_j = G⁻¹ H_j: Ad_{E⁻¹} ζ = (Rᵀ Ω, Rᵀ (V + Ω × r))
+        rigid = b["xr"]  # (then xi − rigid, in place)
+        rigid[:, :3] = np.matmul(Re.transpose(0, 2, 1), zeta[:3], out=b["w"])
+        v = np.add(zeta[3:], cross(zeta[:3], re, b["v"]), out=b["v"])
+        rigid[:, 3:] = np.einsum("jba,jb->ja", Re, v, out=b["w"])
+        D = b["D"]
         dcayinv_rows(delta, D)
-        ddelta = np.einsum("jik,jk->ji", D, xi - rigid)
+        ddelta = np.einsum("jik,jk->ji", D, np.subtract(xi, rigid, out=rigid), out=b["ddelta"])
         centre = RG @ self.c0 + pG
         L_c = L - cross(centre, P)
         l_b = RG.T @ L_c

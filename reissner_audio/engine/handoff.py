@@ -26,6 +26,7 @@ class HandOff:
         self._rs_modal = tuple(np.zeros(M) for _ in range(5))  # q, v shifted; a step earlier; scratch
         self._rs_rows = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n - 1, 6)))
         self._rs_hist = np.zeros((self.taps_len - 1, len(self.scene.pickups)))
+        self._split_scratch = None if self.frame is None else self.frame.scratch(n)  # (a free beam's hand-off, _to_linear)
         cay_compose_rows(self.q0, self.r0, self.R0, self._delta, self.planar, *self._rs_rows[:2])  # (compiled now)
         strains_kernel(self.q0, self.r0, self.scene.beam.strain_map_code, self._rs_rows[5])
 

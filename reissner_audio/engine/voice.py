@@ -274,7 +274,7 @@ class Voice(HandOff):
             decay_sum(np.float64(0.0), 0.0, 0.0), pose_at(0.0, anchor, np.zeros((3, 3)))  # a release's re-anchoring
             self._split_now()  # the hop check's, and the hand-off's split
             spin_shift(self._est[EST_OMEGA_B:], self._coriolis_el, self._w2_el, self._G_el)
-            self.frame.split(self.q0, self.r0, np.zeros((len(self.q0), 6)))
+            self.frame.split(self.q0, self.r0, np.zeros((len(self.q0), 6)), into=self._split_scratch)
 
     # ------------------------------------------------------------------ life
     def reset(self) -> None:
@@ -537,9 +537,10 @@ class Voice(HandOff):
         np.add(np.multiply(A[:, 1, 0], qm, out=v), np.multiply(A[:, 1, 1], vm, out=tmp), out=v)
         return q, v
 
-    def _shift(self, qm, vm, n_steps: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
-        """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC."""
-        return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps)
+    def _shift(self, qm, vm, n_steps: int, mode: str, out=None) -> tuple[np.ndarray, np.ndarray]:
+        """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC
+        (``out``: :meth:`_advance_modal`'s buffers, otherwise)."""
+        return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps, out)
 
     def _to_linear(self, mode: str = LINEAR) -> bool:
         """Hand the voice to the linear model (``mode`` KC: with its tension modulation,
@@ -548,7 +549,7 @@ class Voice(HandOff):
         syn = self.synth
         split = None
         if self.frame is not None:  # (the exact split: its linear state is the one the voice goes on from)
-            split = self.frame.split(*self._scheme_now())
+            split = self.frame.split(*self._scheme_now(), into=self._split_scratch)  # (in its buffers)
             alpha = self._drag_now()
             w = float(np.linalg.norm(split.omega))
             turn = w / alpha if alpha > 0 else (math.inf if w > 0 else 0.0)  # rad it will still turn
@@ -559,15 +560,16 @@ class Voice(HandOff):
         if split is None:
             qm, vm = self._modal_from_synth(physical=mode == KC)
         else:
-            qm, vm = self.m_phi.T @ split.delta.ravel(), self.m_phi.T @ split.ddelta.ravel()
-            qm[~self.elastic] = vm[~self.elastic] = 0.0
+            qm = np.matmul(self.m_phi.T, split.delta.reshape(-1), out=self._qm_now)
+            vm = np.matmul(self.m_phi.T, split.ddelta.reshape(-1), out=self._vm_now)
+            qm[self._rigid_modes] = vm[self._rigid_modes] = 0.0
             self.anchor[:] = anchor_array(split, syn._scheme.step_count, alpha * self.dt, self.dt)
             self.cref[:] = syn._rigid_ref
             self.cref_decay[:] = alpha * self.dt
             self.rigid_energy = split.energy_j
         self.lin_frames = syn._frames  # the run's own clock
         self.carried = split is not None
-        self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode)
+        self.qm[:], self.vm[:] = self._shift(qm, vm, -self.shift_steps, mode, self._rs_modal[:2] + self._rs_modal[4:])
         self.hp_state[:] = syn._hp_state
         self.level[0] = self.peak * 10 ** (-FLUSH_DB / 10)
         # 100 dB down an instrument's voice is freed, and an auto Synth's run of a held beam falls silent (its state
