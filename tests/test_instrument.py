@@ -95,7 +95,7 @@ def test_a_spinning_free_bar_hands_off_inaudibly(pickups):
     _hand_off_against_the_all_nonlinear_voice(pickups)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("threads", [1, 2, 3])  # (3: two worker threads, engine/voice_workers.py)
 def test_output_is_bit_identical_whatever_the_blocks_and_threads(threads):
     ev = [(0, "note_on", (81, 90)), (37, "note_on", (84, 127)), (700, "note_off", (81,)), (1500, "note_on", (88, 60)),
           (2100, "sustain", (True,)), (2200, "note_off", (84,)), (2900, "sustain", (False,))]

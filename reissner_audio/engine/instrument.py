@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import heapq
 import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -36,6 +35,7 @@ from ._voice_kernels import gain_ramp
 from .synth import Synth
 from .voice import FREE, HOP_FRAMES, LEAPFROG_SCHEMES, LINEAR, MODAL_SCHEMES, Voice, check_scheme
 from .voice_bank import LinearBank
+from .voice_workers import VoiceWorkers
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -105,7 +105,7 @@ class Instrument:
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
-        self._pool: ThreadPoolExecutor | None = None
+        self._pool: VoiceWorkers | None = None
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
@@ -143,7 +143,7 @@ class Instrument:
         self._heavy: list[Voice] = []  # the nonlinear voices, in note order
         self._out = np.zeros((self.max_block, self.n_channels))
         if self._pool is None and self.threads > 1:
-            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="reissner-voice")
+            self._pool = VoiceWorkers(self.threads)
         self._prepared = True
         self.reset()
 
@@ -165,7 +165,7 @@ class Instrument:
     def close(self) -> None:
         """Stop the worker threads (also at garbage collection)."""
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.close()
             self._pool = None
 
     def __del__(self) -> None:
@@ -389,12 +389,19 @@ class Instrument:
                 self._free(bank.freed_voices())
                 self._changed()
             return
-        futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]] if self._pool is not None else []
-        n_freed = bank.advance(m, f0, HOP_FRAMES)
-        for v in heavy[:1] if futures else heavy:
-            v.process(m, f0)
-        for f in futures:
-            f.result()
+        pool = self._pool if len(heavy) > 1 else None
+        if pool is None:
+            n_freed = bank.advance(m, f0, HOP_FRAMES)
+            for v in heavy:
+                v.process(m, f0)
+        else:  # the workers' share meanwhile (persistent threads woken by a lock: nothing allocated)
+            pool.start(heavy, m, f0)
+            try:
+                n_freed = bank.advance(m, f0, HOP_FRAMES)
+                for k in pool.mine(heavy):
+                    heavy[k].process(m, f0)
+            finally:
+                pool.join()
         self._mix(m, out)
         self._frames += m
         changed = n_freed > 0
