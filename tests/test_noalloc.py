@@ -10,9 +10,9 @@ Numba's bounded per-call store of its own, which grows once tracing starts (~200
 kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
 ``validate/allocation.py`` does.
 
-Paths not yet allocation-free are marked ``xfail(strict=True)`` with the figure measured:
-when one is mended, its test passes and must lose its mark (docs/instrument.md, "What
-process() allocates").
+A path not yet allocation-free is marked ``xfail(strict=True)`` with the figure measured
+(none is now): when one is mended, its test passes and must lose its mark
+(docs/instrument.md, "What process() allocates").
 """
 from __future__ import annotations
 
@@ -275,9 +275,9 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
     assert worst[0] < BOUND_BYTES, worst
 
 
-@pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split into "
-                   "its scratch: 4.4 kB, 11.2 kB before; NumPy's small einsum/solve calls each hold ~1.5 kB)")  # fmt: skip
 def test_a_free_beams_hand_off_allocates_nothing(glock):
+    """Its exact split made in scratch from build (RigidFrame.split(into=), its rows by
+    kernels of NumPy's operations; 11.2 kB before), the linear voice's state bit for bit."""
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
     inst.process(1, out=out)  # the note-on

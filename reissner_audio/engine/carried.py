@@ -47,8 +47,11 @@ def qmul(a, b, out=None):
     return np.hstack([aw * bw - np.sum(av * bv, axis=1, keepdims=True), aw * bv + bw * av + cross(av, bv)])
 
 
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
 def conj(q):
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    return q * _CONJ
 
 
 def cay_rows(x):
@@ -75,7 +78,7 @@ def quat_matrices(q, out=None) -> np.ndarray:
     ], 1)  # fmt: skip
 
 
-@dataclass
+@dataclass(slots=True)  # (no per-instance dict: a hand-off inside process() makes one)
 class Split:
     """A state split at one step: elastic ``delta, ddelta (n, 6)`` in the moving frame
     ``(R, p)`` (``x ↦ R x + p``), its body twist ``zeta (6,)``, and the rigid body:
@@ -126,7 +129,7 @@ class RigidFrame:
         """The node-sized arrays of a :meth:`split` of ``n`` nodes (a voice makes them at
         build: its hand-off inside ``process()`` then allocates nothing of the mesh's size)."""
         shapes = {"G": (7,), "delta": (n, 6), "ddelta": (n, 6), "qe": (n, 4), "r_p": (n, 3), "re": (n, 3), "mu": (n, 6),
-                  "R": (n, 3, 3), "P_j": (n, 3), "c": (n, 3), "Re": (n, 3, 3), "w": (n, 3), "v": (n, 3), "xr": (n, 6),
+                  "R": (n, 3, 3), "P_j": (n, 3), "c": (n, 3), "c1": (1, 3), "Re": (n, 3, 3), "w": (n, 3), "v": (n, 3), "xr": (n, 6),
                   "D": (n, 6, 6)}
         return {k: np.zeros(s) for k, s in shapes.items()}  # fmt: skip
 
@@ -141,7 +144,8 @@ class RigidFrame:
         RG = quat_to_matrix(G[:4])
         qe, re = qmul(conj(qG), q, b["qe"]), np.matmul(np.subtract(r, pG, out=b["r_p"]), RG, out=b["re"])
         L, P = self.momentum(q, r, xi, b)
-        zeta = self.inv_locked @ np.concatenate([RG.T @ (L - cross(pG, P)), RG.T @ P])
+        c1 = b["c1"]  # (a cross product of two 3-vectors by the kernel: NumPy's 0-d temporaries hold ~1 kB)
+        zeta = self.inv_locked @ np.concatenate([RG.T @ (L - cross(pG, P.reshape(1, 3), c1)[0]), RG.T @ P])
         Re = quat_matrices(qe, b["Re"])  # E_j = G⁻¹ H_j: Ad_{E⁻¹} ζ = (Rᵀ Ω, Rᵀ (V + Ω × r))
         rigid = b["xr"]  # (then xi − rigid, in place)
         rigid[:, :3] = np.matmul(Re.transpose(0, 2, 1), zeta[:3], out=b["w"])
@@ -151,11 +155,11 @@ class RigidFrame:
         dcayinv_rows(delta, D)
         ddelta = np.einsum("jik,jk->ji", D, np.subtract(xi, rigid, out=rigid), out=b["ddelta"])
         centre = RG @ self.c0 + pG
-        L_c = L - cross(centre, P)
+        L_c = L - cross(centre, P.reshape(1, 3), c1)[0]
         l_b = RG.T @ L_c
         w_b = np.linalg.solve(self.inertia_c, l_b)
         den = np.linalg.norm(w_b) * np.linalg.norm(l_b)
-        mis = float(np.arcsin(min(1.0, np.linalg.norm(cross(w_b, l_b)) / den))) if den > 0 else 0.0
+        mis = float(np.arcsin(min(1.0, np.linalg.norm(cross(w_b, l_b.reshape(1, 3), c1)[0]) / den))) if den > 0 else 0.0
         energy = 0.5 * (P @ P / self.mass + w_b @ l_b)
         return Split(delta, ddelta, RG, pG, zeta, centre, P / self.mass, RG @ w_b, float(energy), mis)
 
