@@ -123,6 +123,18 @@ def test_a_queued_strike_that_comes_due_allocates_nothing(steel):
     assert peak < BOUND_BYTES, (peak, at)
 
 
+def test_a_queued_strike_restored_by_set_state_comes_due_allocating_nothing(steel):
+    """set_state makes the rows of the strikes it queues (an event), not the block they
+    come due in."""
+    s, out = steel, _rested(steel, 64)
+    s.strike(0.2, 1e-3, width_m=0.05, offset_frames=200)  # (a distributed strike: more rows than a point's)
+    state = s.get_state()
+    s.reset()
+    s.set_state(state)
+    peak, at = _worst(s, [64] * 8, out)
+    assert peak < BOUND_BYTES, (peak, at)
+
+
 def test_signals_for_queued_strikes_are_reserved_at_the_event():
     """The load signals a queued strike needs are grown when it is queued, never in
     process; however many wait, at most MAX_SOUNDING_EVENTS rows (the sounding cap

@@ -37,10 +37,12 @@ class LoadMapping:
             self._rows[id(e)] = entry
         return entry
 
-    def _reserve_loads(self, e, n_live: int) -> None:
-        """At a live strike's event: its rows, the load signals for ``n_live`` live strikes
-        (:meth:`_reserve_signals`) and room for the largest load map they can make."""
-        self._strike_rows = max(self._strike_rows, len(self._rows_of(e)[1]))
+    def _reserve_loads(self, strikes, n_live: int) -> None:
+        """At an event (a live strike, a restored state): the rows of these ``strikes``, the
+        load signals for ``n_live`` live strikes (:meth:`_reserve_signals`) and room for the
+        largest load map they can make."""
+        for e in strikes:
+            self._strike_rows = max(self._strike_rows, len(self._rows_of(e)[1]))
         self._reserve_signals(n_live)
         scene_rows = sum(len(self._rows_of(x)[1]) for x in self.scene.loads)
         self._reserve_map(scene_rows + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)

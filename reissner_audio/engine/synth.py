@@ -576,7 +576,7 @@ class Synth(LoadMapping):
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
-        self._reserve_loads(e, len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
+        self._reserve_loads((e,), len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
             self._pending.push(e)
             return
@@ -689,7 +689,7 @@ class Synth(LoadMapping):
         self._live = [x for x, s in zip(live, soon) if s]
         self._pending.fill([x for x, s in zip(live, soon) if not s])
         self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
-        self._reserve_signals(len(live))
+        self._reserve_loads(live, len(live))  # (the queued ones' rows too: made here, not when due)
         self._build_loads()
 
     def _check_state(self, state) -> tuple[bool, list]:
