@@ -301,6 +301,16 @@ def test_a_free_beams_hand_off_allocates_nothing(glock):
     assert worst < BOUND_BYTES, worst
 
 
+def test_a_re_strike_of_a_nonlinear_voice_allocates_nothing(strip):
+    """Its own state goes on, its clock restarted (it was copied and restored)."""
+    inst, out = strip, _rested(strip, 128)
+    inst.note_on(50, 30)
+    inst.process(128, out=out)
+    assert inst.voice(50).mode == "nonlinear"
+    inst.note_on(50, 30)
+    assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
+
+
 def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
     """Its state mapped back into the synth's arrays (Voice._restart_in_place; it copied
     the synth's state twice and made the exp map with NumPy temporaries: 37 kB)."""
@@ -314,16 +324,19 @@ def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
 
 
 def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
-    """The allocation-free re-strike of a linear voice renders exactly what the general
-    map back (``_nonlinear_state``, ``_set_run_state``) renders, on two held beams (a
-    free beam's linear voice carries its turn: the general path maps it back)."""
+    """The allocation-free re-strike renders exactly what the general map back
+    (``_run_state`` or ``_nonlinear_state``, then ``_set_run_state``) renders: of a linear
+    voice on two held beams (a free beam's linear voice carries its turn: the general
+    path maps it back), of a nonlinear one on a held and a free beam."""
     from reissner_audio.engine.voice import Voice
 
     taken = []
     in_place = Voice._restart_in_place
     monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
     for preset, over, note, hold in (("pinned-strip", {"beam.elements": 12}, 50, 3000),
-                                     ("steel-string", {"beam.elements": 12}, 45, 3000)):  # fmt: skip
+                                     ("steel-string", {"beam.elements": 12}, 45, 3000),
+                                     ("pinned-strip", {"beam.elements": 12}, 50, 3),
+                                     ("glockenspiel-bar", {"beam.elements": 8}, 81, 3)):  # fmt: skip
         runs = []
         for general in (False, True):
             inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
@@ -334,7 +347,7 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
             out = [inst.process(128).copy()]
             while inst.voice(note).mode != "linear" and len(out) < hold:
                 out.append(inst.process(128).copy())
-            assert inst.voice(note).mode == "linear"
+            assert inst.voice(note).mode == ("linear" if hold > 3 else "nonlinear")
             inst.note_on(note, 90, offset_frames=17)
             out += [inst.process(128).copy() for _ in range(20)]
             runs.append(np.concatenate(out))

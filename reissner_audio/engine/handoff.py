@@ -31,18 +31,27 @@ class HandOff:
         strains_kernel(self.q0, self.r0, self.scene.beam.strain_map_code, self._rs_rows[5])
 
     def _restarts_in_place(self) -> bool:
-        """A linear voice whose re-strike :meth:`_restart_in_place` maps back (not KC, not
-        carrying a rigid motion, on ``lgvi``/``lgvi-planar``); else ``_nonlinear_state``."""
+        """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a
+        linear one not KC, not carrying a rigid motion, on ``lgvi``/``lgvi-planar`` (else
+        ``_run_state``/``_nonlinear_state`` and ``_set_run_state``)."""
+        if self.mode == NONLINEAR:
+            return True
         return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar")
 
     def _restart_in_place(self) -> None:
-        """A re-strike of a linear voice inside ``process()``: the synth's run restarted at
-        step 0 on the state :meth:`_nonlinear_state` maps back (the exp map, the
-        decimator's history from the linear model), written into its arrays without
-        copying its state twice (``_run_state``, ``_set_run_state``: 37 kB); the same
-        operations, so the same bits (test). After ``set_excitations`` (it resets the
+        """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own
+        state (a nonlinear voice) or on the state :meth:`_nonlinear_state` maps back (the
+        exp map, the decimator's history from the linear model), written into its arrays
+        without copying its state twice (``_run_state``, ``_set_run_state``: 37 kB); the
+        same operations, so the same bits (test). After ``set_excitations`` (it resets the
         hammers and drops the live events)."""
         syn, P = self.synth, len(self.scene.pickups)
+        if self.mode == NONLINEAR:  # its own state goes on, on a clock restarted at step 0
+            syn._rigid_ref[2 * P] -= syn._scheme.step_count
+            syn._scheme.step_count = 0
+            syn._scheme._failed = None
+            syn._frames = 0
+            return
         qa, va, qb, vb, tmp = self._rs_modal
         qq, rr, xi, qp, rp, sp = self._rs_rows
         delta, ddelta, D = self._delta, self._ddelta, self._D
