@@ -386,3 +386,33 @@ def test_the_compose_kernel_is_numpys_compose_bit_for_bit():
         assert np.array_equal(quat_matrices(q, np.empty((n, 3, 3))), quat_matrices(q)), trial
         assert np.array_equal(cross(r0[0], r, np.empty((n, 3))), cross(r0[0], r)), trial
         assert np.array_equal(cross(r0, r, np.empty((n, 3))), cross(r0, r)), trial
+
+
+#: A dead glockenspiel bar struck hard (tests/test_synth_auto.py): planned nonlinear, handed to its linear model early.
+LOUD_DEAD_BAR = {"render.model": "auto", "render.normalize": "none", "excitation[0].speed_m_s": 100.0,
+                 "excitation[0].position_m": 0.1, "beam.loss.t60_low_s": 0.05, "beam.loss.t60_high_s": 0.03}  # fmt: skip
+
+
+def test_an_auto_synths_queued_strike_maps_its_linear_run_back_allocating_nothing(monkeypatch):
+    """A queued strike coming due on an auto run handed to its linear model maps it back
+    in place (``Voice._restart_in_place`` at the run's own frame, ``Synth._take_soon``):
+    no allocation, and the same bits as the general map back (``_nonlinear_state``,
+    ``_set_run_state``)."""
+    runs = []
+    for general in (False, True):
+        s = ra.Synth(ra.load_preset("glockenspiel-bar", LOUD_DEAD_BAR))
+        s.prepare(FS, 256)
+        if general:
+            monkeypatch.setattr(s._voice, "_restarts_in_place", lambda: False)
+        out = np.zeros((12_000, s.n_channels))
+        for k in range(0, 6_000, 250):
+            s.process(250, out=out[k : k + 250])
+        assert s.model_now == "linear"
+        s.strike(0.15, 0.01, offset_frames=3_000)
+        worst = 0
+        for k in range(6_000, 12_000, 250):
+            worst = max(worst, _peak(lambda: s.process(250, out=out[k : k + 250])))
+        assert s.voice_time_s()["nonlinear"] * FS > 1_000  # it went back
+        runs.append((out, worst))
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1] < BOUND_BYTES < runs[1][1], (runs[0][1], runs[1][1])

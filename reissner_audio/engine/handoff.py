@@ -38,13 +38,14 @@ class HandOff:
             return True
         return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar")
 
-    def _restart_in_place(self) -> None:
+    def _restart_in_place(self, frames: int = 0) -> None:
         """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own
         state (a nonlinear voice) or on the state :meth:`_nonlinear_state` maps back (the
         exp map, the decimator's history from the linear model), written into its arrays
         without copying its state twice (``_run_state``, ``_set_run_state``: 37 kB); the
         same operations, so the same bits (test). After ``set_excitations`` (it resets the
-        hammers and drops the live events)."""
+        hammers and drops the live events). ``frames``: the run's clock instead (a linear
+        voice mapped back at its own frame, an auto Synth's ``to_nonlinear``)."""
         syn, P = self.synth, len(self.scene.pickups)
         if self.mode == NONLINEAR:  # its own state goes on, on a clock restarted at step 0
             syn._rigid_ref[2 * P] -= syn._scheme.step_count
@@ -69,15 +70,15 @@ class HandOff:
         sp[:] = 0.0
         code = self.scene.beam.strain_map_code  # (the kernel's Cayley strains are the NumPy twin's bits, model/_rows.py)
         (strains_kernel if code == CAYLEY else compute_strains)(qp, rp, code, sp)
-        syn._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": 0})
+        syn._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": frames * self.K})
         modal_history(qa, va, self._transition(self._gamma_now(), -1), self.raw_q, self.raw_v, self._rs_hist)
         syn._decimator.set_history(self._rs_hist)
         syn._hp_state[:] = self.hp_state
         np.matmul(self.vel_w, va, out=syn._prev)
         np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
         np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
-        syn._rigid_ref[2 * P] = 0.0
-        syn._frames = 0
+        syn._rigid_ref[2 * P] = frames * self.K
+        syn._frames = frames
 
     def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""

@@ -95,6 +95,15 @@ class LoadMapping:
         self._live = [x for x in self._live if x.end_s > now] + due
         self._build_loads()
 
+    def _take_soon(self) -> None:
+        """The queued strikes due within a block of now join the load map, the map rebuilt:
+        what ``_set_run_state`` does with a state's live events (a run mapped back in place)."""
+        now = self._frames / self.sample_rate_hz
+        due = self._pending.pop_due(now + self.max_block / self.sample_rate_hz)  # (_set_run_state's "soon")
+        if due:
+            self._live = self._live + due
+        self._build_loads()
+
     def _forget_strikes(self) -> None:
         """Drop the queued strikes, and the rows of every strike (the scene's kept)."""
         self._pending.clear()

@@ -396,7 +396,11 @@ class Voice(HandOff):
         auto Synth before a live event or a state change; docs/instrument.md)."""
         if self.mode not in (LINEAR, KC):
             return
-        self.synth._set_run_state(self._nonlinear_state())
+        if self.mode == LINEAR and self._restarts_in_place():  # (allocates nothing: a queued strike inside process())
+            self._restart_in_place(self.lin_frames)
+            self.synth._take_soon()
+        else:
+            self.synth._set_run_state(self._nonlinear_state())
         self.mode = NONLINEAR
         self.hold = 0
         self.carried = False
