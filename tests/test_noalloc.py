@@ -10,9 +10,9 @@ Numba's bounded per-call store of its own, which grows once tracing starts (~200
 kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
 ``validate/allocation.py`` does.
 
-Paths not yet allocation-free are marked ``xfail(strict=True)`` with the figure measured:
-when one is mended, its test passes and must lose its mark (docs/instrument.md, "What
-process() allocates").
+A path not yet allocation-free is marked ``xfail(strict=True)`` with the figure measured
+(none is now): when one is mended, its test passes and must lose its mark
+(docs/instrument.md, "What process() allocates").
 """
 from __future__ import annotations
 
@@ -114,12 +114,24 @@ def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothi
     assert peak < BOUND_BYTES, (peak, at)
 
 
-@pytest.mark.xfail(strict=True, reason="a queued strike that comes due rebuilds the load map inside process "
-                   "(excitation_load_map and every scheme's set_loads allocate: 8.6 kB)")  # fmt: skip
 def test_a_queued_strike_that_comes_due_allocates_nothing(steel):
+    """Its rows are made at its event and the map written into buffers reserved then
+    (engine/loads_map.py; excitation_load_map and the planar scheme's set_loads: 8.6 kB before)."""
     s, out = steel, _rested(steel, 64)
     s.strike(0.1, 1e-3, offset_frames=300)
     peak, at = _worst(s, [64] * 10, out)
+    assert peak < BOUND_BYTES, (peak, at)
+
+
+def test_a_queued_strike_restored_by_set_state_comes_due_allocating_nothing(steel):
+    """set_state makes the rows of the strikes it queues (an event), not the block they
+    come due in."""
+    s, out = steel, _rested(steel, 64)
+    s.strike(0.2, 1e-3, width_m=0.05, offset_frames=200)  # (a distributed strike: more rows than a point's)
+    state = s.get_state()
+    s.reset()
+    s.set_state(state)
+    peak, at = _worst(s, [64] * 8, out)
     assert peak < BOUND_BYTES, (peak, at)
 
 
@@ -237,9 +249,9 @@ def test_linear_voices_and_their_events_allocate_nothing(glock):
     assert peak < BOUND_BYTES, (peak, at)
 
 
-@pytest.mark.xfail(strict=True, reason="a note-on applied inside process restarts its voice's synth "
-                   "(scaled excitations, a new scene, hammers and the load map: 7.9 kB from free)")  # fmt: skip
 def test_a_note_on_allocates_nothing(glock):
+    """Applied inside process: its excitations and load rows are made at note_on(), the
+    scheme's rest state at build (its reset recomputed the rest configuration: 7.9 kB)."""
     inst, out = glock, _rested(glock, 128)
     inst.note_on(85, 100)
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
@@ -260,7 +272,7 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
     copied the synth's state twice and made them anew: 40 kB)."""
     inst, out = strip, _rested(strip, 128)
     inst.note_on(50, 30)
-    inst.process(1, out=out)  # the note-on (xfail below)
+    inst.process(1, out=out)  # the note-on
     v, seen, worst = inst.voice(50), [], (0, "")
     for i in range(3000):
         if i == 100:
@@ -275,12 +287,12 @@ def test_a_held_beams_hand_offs_allocate_nothing(strip):
     assert worst[0] < BOUND_BYTES, worst
 
 
-@pytest.mark.xfail(strict=True, reason="a free beam's hand-off splits its state exactly (RigidFrame.split, "
-                   "numpy temporaries: 11.2 kB), the linear voice's state bit for bit as before")  # fmt: skip
 def test_a_free_beams_hand_off_allocates_nothing(glock):
+    """Its exact split made in scratch from build (RigidFrame.split(into=), its rows by
+    kernels of NumPy's operations; 11.2 kB before), the linear voice's state bit for bit."""
     inst, out = glock, _rested(glock, 128)
     inst.note_on(83, 100)
-    inst.process(1, out=out)  # the note-on (xfail above)
+    inst.process(1, out=out)  # the note-on
     v, worst = inst.voice(83), 0
     assert v.mode == "nonlinear"
     for _ in range(40):
@@ -289,9 +301,19 @@ def test_a_free_beams_hand_off_allocates_nothing(glock):
     assert worst < BOUND_BYTES, worst
 
 
-@pytest.mark.xfail(strict=True, reason="a re-strike of a sounding voice maps its linear state back (exp map, "
-                   "numpy temporaries) and restarts its synth inside process: 37 kB")  # fmt: skip
+def test_a_re_strike_of_a_nonlinear_voice_allocates_nothing(strip):
+    """Its own state goes on, its clock restarted (it was copied and restored)."""
+    inst, out = strip, _rested(strip, 128)
+    inst.note_on(50, 30)
+    inst.process(128, out=out)
+    assert inst.voice(50).mode == "nonlinear"
+    inst.note_on(50, 30)
+    assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
+
+
 def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
+    """Its state mapped back into the synth's arrays (Voice._restart_in_place; it copied
+    the synth's state twice and made the exp map with NumPy temporaries: 37 kB)."""
     inst, out = strip, _rested(strip, 128)
     inst.note_on(50, 30)
     v = inst.voice(50)
@@ -299,3 +321,98 @@ def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
         inst.process(128, out=out)
     inst.note_on(50, 30)
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
+
+
+def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
+    """The allocation-free re-strike renders exactly what the general map back
+    (``_run_state`` or ``_nonlinear_state``, then ``_set_run_state``) renders: of a linear
+    voice on two held beams (a free beam's linear voice carries its turn: the general
+    path maps it back), of a nonlinear one on a held and a free beam."""
+    from reissner_audio.engine.voice import Voice
+
+    taken = []
+    in_place = Voice._restart_in_place
+    monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
+    for preset, over, note, hold in (("pinned-strip", {"beam.elements": 12}, 50, 3000),
+                                     ("steel-string", {"beam.elements": 12}, 45, 3000),
+                                     ("pinned-strip", {"beam.elements": 12}, 50, 3),
+                                     ("glockenspiel-bar", {"beam.elements": 8}, 81, 3)):  # fmt: skip
+        runs = []
+        for general in (False, True):
+            inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
+            inst.prepare(FS, 128)
+            if general:
+                monkeypatch.setattr(inst.voice(note), "_restarts_in_place", lambda: False)
+            inst.note_on(note, 40)
+            out = [inst.process(128).copy()]
+            while inst.voice(note).mode != "linear" and len(out) < hold:
+                out.append(inst.process(128).copy())
+            assert inst.voice(note).mode == ("linear" if hold > 3 else "nonlinear")
+            inst.note_on(note, 90, offset_frames=17)
+            out += [inst.process(128).copy() for _ in range(20)]
+            runs.append(np.concatenate(out))
+        assert len(taken) == 1, preset
+        taken.clear()
+        assert np.abs(runs[0]).max() > 0
+        assert np.array_equal(runs[0], runs[1]), preset
+
+
+def test_the_compose_kernel_is_numpys_compose_bit_for_bit():
+    """``cay_compose_rows`` (the in-place re-strike's exp map) against ``carried.compose``
+    on random rest frames and perturbations of every scale, and the kernels a free beam's
+    hand-off splits its state with against their NumPy spellings: the same bits."""
+    from reissner_audio.engine._voice_kernels import cay_compose_rows
+    from reissner_audio.engine.carried import compose, cross, qmul, quat_matrices
+
+    rng = np.random.default_rng(7)
+    n = 9
+    for trial in range(200):
+        q0 = rng.normal(size=(n, 4))
+        q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+        r0, R0 = rng.normal(size=(n, 3)), rng.normal(size=(n, 3, 3))
+        delta = rng.normal(size=(n, 6)) * 10.0 ** rng.uniform(-8, 0)
+        qe, re, _ = compose(q0, r0, R0, delta, np.zeros((n, 6)))
+        planar = trial % 2 == 1
+        if planar:  # as Voice._configuration makes a planar state exactly planar
+            qe[:, 1:3] = 0.0
+            qe /= np.linalg.norm(qe, axis=1, keepdims=True)
+            re[:, 2] = 0.0
+        q, r = np.empty((n, 4)), np.empty((n, 3))
+        cay_compose_rows(q0, r0, R0, delta, planar, q, r)
+        assert np.array_equal(q, qe) and np.array_equal(r, re), trial
+        # the free beam's split in place (RigidFrame.split into its scratch): its rows' kernels
+        a = q0[:1] if planar else q0[::-1].copy()
+        assert np.array_equal(qmul(a, q, np.empty((n, 4))), qmul(a, q)), trial
+        assert np.array_equal(quat_matrices(q, np.empty((n, 3, 3))), quat_matrices(q)), trial
+        assert np.array_equal(cross(r0[0], r, np.empty((n, 3))), cross(r0[0], r)), trial
+        assert np.array_equal(cross(r0, r, np.empty((n, 3))), cross(r0, r)), trial
+
+
+#: A dead glockenspiel bar struck hard (tests/test_synth_auto.py): planned nonlinear, handed to its linear model early.
+LOUD_DEAD_BAR = {"render.model": "auto", "render.normalize": "none", "excitation[0].speed_m_s": 100.0,
+                 "excitation[0].position_m": 0.1, "beam.loss.t60_low_s": 0.05, "beam.loss.t60_high_s": 0.03}  # fmt: skip
+
+
+def test_an_auto_synths_queued_strike_maps_its_linear_run_back_allocating_nothing(monkeypatch):
+    """A queued strike coming due on an auto run handed to its linear model maps it back
+    in place (``Voice._restart_in_place`` at the run's own frame, ``Synth._take_soon``):
+    no allocation, and the same bits as the general map back (``_nonlinear_state``,
+    ``_set_run_state``)."""
+    runs = []
+    for general in (False, True):
+        s = ra.Synth(ra.load_preset("glockenspiel-bar", LOUD_DEAD_BAR))
+        s.prepare(FS, 256)
+        if general:
+            monkeypatch.setattr(s._voice, "_restarts_in_place", lambda: False)
+        out = np.zeros((12_000, s.n_channels))
+        for k in range(0, 6_000, 250):
+            s.process(250, out=out[k : k + 250])
+        assert s.model_now == "linear"
+        s.strike(0.15, 0.01, offset_frames=3_000)
+        worst = 0
+        for k in range(6_000, 12_000, 250):
+            worst = max(worst, _peak(lambda: s.process(250, out=out[k : k + 250])))
+        assert s.voice_time_s()["nonlinear"] * FS > 1_000  # it went back
+        runs.append((out, worst))
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1] < BOUND_BYTES < runs[1][1], (runs[0][1], runs[1][1])

@@ -116,6 +116,72 @@ def dcayinv_rows(delta, D):
 
 
 @kernel
+def cay_compose_rows(q0, r0, R0, delta, planar, q_out, r_out):
+    """``H_j = H0_j τ(δ_j)`` of every node into ``q_out (n, 4)``, ``r_out (n, 3)``: the
+    NumPy rows of ``carried.compose`` (``cay_rows``, ``qmul``, the ``einsum`` of ``R0``),
+    their operations in NumPy's order, so bit for bit; ``planar``: as the voice makes a
+    planar state exactly planar (rotations about z, renormalised; z = 0)."""
+    for j in range(delta.shape[0]):
+        w0, w1, w2, v0, v1, v2 = delta[j, 0], delta[j, 1], delta[j, 2], delta[j, 3], delta[j, 4], delta[j, 5]
+        s = 1.0 / math.sqrt(1.0 + 0.25 * ((w0 * w0 + w1 * w1) + w2 * w2))  # (np.sum of 3: left to right)
+        c = s * s
+        wv = (w0 * v0 + w1 * v1) + w2 * v2
+        t0 = c * ((v0 + 0.5 * (w1 * v2 - w2 * v1)) + 0.25 * w0 * wv)
+        t1 = c * ((v1 + 0.5 * (w2 * v0 - w0 * v2)) + 0.25 * w1 * wv)
+        t2 = c * ((v2 + 0.5 * (w0 * v1 - w1 * v0)) + 0.25 * w2 * wv)
+        b1, b2, b3 = 0.5 * w0 * s, 0.5 * w1 * s, 0.5 * w2 * s
+        aw, a1, a2, a3 = q0[j, 0], q0[j, 1], q0[j, 2], q0[j, 3]
+        q_out[j, 0] = aw * s - ((a1 * b1 + a2 * b2) + a3 * b3)
+        q_out[j, 1] = (aw * b1 + s * a1) + (a2 * b3 - a3 * b2)
+        q_out[j, 2] = (aw * b2 + s * a2) + (a3 * b1 - a1 * b3)
+        q_out[j, 3] = (aw * b3 + s * a3) + (a1 * b2 - a2 * b1)
+        for a in range(3):  # (NumPy's einsum of 3 terms adds the first and the last first)
+            r_out[j, a] = r0[j, a] + ((R0[j, a, 0] * t0 + R0[j, a, 2] * t2) + R0[j, a, 1] * t1)
+        if planar:
+            q_out[j, 1] = q_out[j, 2] = 0.0
+            norm = math.sqrt(q_out[j, 0] * q_out[j, 0] + q_out[j, 3] * q_out[j, 3])
+            for k in range(4):
+                q_out[j, k] = q_out[j, k] / norm
+            r_out[j, 2] = 0.0
+
+
+@kernel
+def qmul_rows(a, b, out):
+    """Quaternion products of rows ``a ⊗ b`` (w first; ``a`` (1, 4) or (n, 4)) into ``out``:
+    ``carried.qmul``'s NumPy operations in their order, so bit for bit."""
+    for j in range(b.shape[0]):
+        i = 0 if a.shape[0] == 1 else j
+        aw, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+        bw, b1, b2, b3 = b[j, 0], b[j, 1], b[j, 2], b[j, 3]
+        out[j, 0] = aw * bw - ((a1 * b1 + a2 * b2) + a3 * b3)
+        out[j, 1] = (aw * b1 + bw * a1) + (a2 * b3 - a3 * b2)
+        out[j, 2] = (aw * b2 + bw * a2) + (a3 * b1 - a1 * b3)
+        out[j, 3] = (aw * b3 + bw * a3) + (a1 * b2 - a2 * b1)
+
+
+@kernel
+def quat_matrix_rows(q, out):
+    """Rotation matrices ``(n, 3, 3)`` of unit quaternion rows into ``out``:
+    ``carried.quat_matrices``'s NumPy operations, so bit for bit."""
+    for j in range(q.shape[0]):
+        w, x, y, z = q[j, 0], q[j, 1], q[j, 2], q[j, 3]
+        out[j, 0, 0], out[j, 0, 1], out[j, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        out[j, 1, 0], out[j, 1, 1], out[j, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        out[j, 2, 0], out[j, 2, 1], out[j, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+@kernel
+def cross_rows(a, b, out):
+    """Row-wise ``a × b`` (``a`` (1, 3) or (n, 3), ``b`` (n, 3)) into ``out`` (``carried.cross``)."""
+    for j in range(b.shape[0]):
+        i = 0 if a.shape[0] == 1 else j
+        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+        out[j, 0] = a1 * b[j, 2] - a2 * b[j, 1]
+        out[j, 1] = a2 * b[j, 0] - a0 * b[j, 2]
+        out[j, 2] = a0 * b[j, 1] - a1 * b[j, 0]
+
+
+@kernel
 def modal_history(q, v, A1, wq, wv, hist):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` steps by the
     one-step inverse ``A1 (M, 2, 2)``, for ``j = L−2 … 0`` (a decimator's history, oldest

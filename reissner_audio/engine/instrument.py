@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import heapq
 import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -36,6 +35,7 @@ from ._voice_kernels import gain_ramp
 from .synth import Synth
 from .voice import FREE, HOP_FRAMES, LEAPFROG_SCHEMES, LINEAR, MODAL_SCHEMES, Voice, check_scheme
 from .voice_bank import LinearBank
+from .voice_workers import VoiceWorkers
 
 #: Most tuned voices kept (sounding or not) besides the sounding ones.
 CACHE_VOICES = 16
@@ -105,7 +105,7 @@ class Instrument:
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
-        self._pool: ThreadPoolExecutor | None = None
+        self._pool: VoiceWorkers | None = None
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
@@ -143,7 +143,7 @@ class Instrument:
         self._heavy: list[Voice] = []  # the nonlinear voices, in note order
         self._out = np.zeros((self.max_block, self.n_channels))
         if self._pool is None and self.threads > 1:
-            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="reissner-voice")
+            self._pool = VoiceWorkers(self.threads)
         self._prepared = True
         self.reset()
 
@@ -165,7 +165,7 @@ class Instrument:
     def close(self) -> None:
         """Stop the worker threads (also at garbage collection)."""
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.close()
             self._pool = None
 
     def __del__(self) -> None:
@@ -254,8 +254,9 @@ class Instrument:
         self._require_prepared()
         note, velocity = check_note(note), check_velocity(velocity)
         offset = _frames(offset_frames, "offset_frames")
-        self.voice(note)  # tune and build now: a bad note is refused here
-        self._queue(offset, "on", note, velocity)
+        v = self.voice(note)  # tune and build now: a bad note is refused here
+        # its excitations and load rows made now, not inside process() (docs/instrument.md)
+        self._queue(offset, "on", note, velocity, v.plan_strike(self.settings.velocity_gain(velocity)))
 
     def note_off(self, note: int, offset_frames: int = 0) -> None:
         """Release ``note``: the damper acts (unless the sustain pedal is down)."""
@@ -277,7 +278,7 @@ class Instrument:
 
     def _apply(self, kind: str, args) -> None:
         if kind == "on":
-            note, velocity = args
+            note, velocity, plan = args
             self._held.add(note)
             v = self.voice(note)
             if not v.sounding or note in self._stolen:
@@ -285,7 +286,7 @@ class Instrument:
                 self._make_room(note)
             if _banked(v):
                 self._bank.leave(v)
-            v.strike(self.settings.velocity_gain(velocity))
+            v.strike(self.settings.velocity_gain(velocity), plan)
         elif kind == "off":
             (note,) = args
             self._held.discard(note)
@@ -388,12 +389,19 @@ class Instrument:
                 self._free(bank.freed_voices())
                 self._changed()
             return
-        futures = [self._pool.submit(v.process, m, f0) for v in heavy[1:]] if self._pool is not None else []
-        n_freed = bank.advance(m, f0, HOP_FRAMES)
-        for v in heavy[:1] if futures else heavy:
-            v.process(m, f0)
-        for f in futures:
-            f.result()
+        pool = self._pool if len(heavy) > 1 else None
+        if pool is None:
+            n_freed = bank.advance(m, f0, HOP_FRAMES)
+            for v in heavy:
+                v.process(m, f0)
+        else:  # the workers' share meanwhile (persistent threads woken by a lock: nothing allocated)
+            pool.start(heavy, m, f0)
+            try:
+                n_freed = bank.advance(m, f0, HOP_FRAMES)
+                for k in pool.mine(heavy):
+                    heavy[k].process(m, f0)
+            finally:
+                pool.join()
         self._mix(m, out)
         self._frames += m
         changed = n_freed > 0

@@ -43,12 +43,14 @@ from ..audio._pickup_kernels import STRAIN, pickup_signals
 from ..model.beam import rest_configuration
 from ..audio.decimate import Decimator
 from ..errors import ParameterError, ReissnerError
-from ..audio.excitation import Excitation, Force, Strike, unit_direction
-from .rigid import RigidBodyField, excitation_load_map, refresh_piece, rest_arm
+from ..audio.excitation import Excitation, Strike, unit_direction
+from .rigid import RigidBodyField, refresh_piece, rest_arm
 from .scene import Scene
+from .loads_map import LoadMapping
 from .strike_queue import StrikeQueue
 from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
+from ..model.loads import LoadMap
 
 
 CHUNK_STEPS = 16_384  # simulation steps per internal chunk
@@ -85,7 +87,7 @@ def _exclusive(method):
     return wrapper
 
 
-class Synth:
+class Synth(LoadMapping):
     """A beam instrument with a block-processing API.
 
     Parameters
@@ -293,6 +295,7 @@ class Synth:
         # a free beam's rigid-body motion is taken out of its pickups (rigid.py)
         self._rigid = RigidBodyField(scene) if RigidBodyField.applies(scene) else None
         self._rigid_ref = np.zeros(2 * self.n_channels + 1)  # RigidBodyField.subtract's (v, d, step)
+        self._new_load_map()  # (the signals of an earlier prepare were of its chunk length)
         self._build_loads()
         self._prepared = True
         self.reset()
@@ -302,7 +305,8 @@ class Synth:
             self._scheme.momenta()
         if self._scheme_3d is not None:  # and the 3D one a planar run may move into
             self._scheme_3d.set_hammers(scene.hammers)
-            self._scheme_3d.set_loads(self._scheme.loads)
+            lm = self._scheme.loads  # (copied: its warm-up thread must not read the synth's buffers)
+            self._scheme_3d.set_loads(LoadMap(lm.node.copy(), lm.vec.copy(), lm.chan.copy()))
             if warm_3d:
                 args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
                 self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
@@ -350,20 +354,6 @@ class Synth:
             return s.outer_radius_m
         return 0.5 * (s.width_m if pk.direction == "e2" else s.thickness_m)
 
-    def _build_loads(self) -> None:
-        """One signal channel per load excitation (scene first, then live events)."""
-        beam = self.scene.beam
-        self._load_list = list(self.scene.loads) + self._live
-        if self._scheme is self._planar_scheme and not all(
-            self._scheme.directed_in_plane(e.direction) for e in self._live
-        ):  # fmt: skip
-            self._leave_plane()
-        self._scheme.set_loads(excitation_load_map(beam, self._load_list))
-        n_steps = self._chunk_frames * self.oversample
-        if getattr(self, "_signals", None) is None or self._signals.shape[0] < max(len(self._load_list), 1):
-            self._signals = np.zeros((max(len(self._load_list), 1), n_steps))
-        self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
-
     @_exclusive
     def reset(self) -> None:
         """Rest state, time 0, live events dropped; the scene's parameters are kept."""
@@ -377,7 +367,7 @@ class Synth:
 
     def _reset_run(self) -> None:
         """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
-        self._pending.clear()
+        self._forget_strikes()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -586,7 +576,7 @@ class Synth:
             raise ParameterError("strike", f"{MAX_SOUNDING_EVENTS} strikes sounding at {e.time_s:.6g} s",
                                  f"at most {MAX_SOUNDING_EVENTS} live strikes sounding at once")  # fmt: skip
         self._longest_live_s = max(self._longest_live_s, e.end_s - e.time_s)
-        self._reserve_signals(len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
+        self._reserve_loads((e,), len(self._live) + len(self._pending) + 1)  # (process() then never grows them)
         if offset_frames >= self.max_block:  # later: wait in the queue
             self._pending.push(e)
             return
@@ -615,27 +605,6 @@ class Synth:
         rows = max(len(self.scene.loads) + min(n_live, MAX_SOUNDING_EVENTS), 1)
         if self._signals.shape[0] < rows:
             self._signals = np.zeros((rows, self._signals.shape[1]))
-
-    def _start_due(self, t1: float) -> None:
-        """Move the waiting strikes that start before ``t1`` into the load map."""
-        due = self._pending.pop_due(t1)
-        now = self._frames / self.sample_rate_hz
-        self._live = [x for x in self._live if x.end_s > now] + due
-        self._build_loads()
-
-
-    def set_excitations(self, excitations) -> None:
-        """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
-        this synth's clock) and drop the live events: an instrument's note-on
-        (:class:`~reissner_audio.Instrument`). Hammers start afresh."""
-        self._require_prepared()
-        scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
-        self._to_nonlinear()
-        self.scene = scene
-        self._live = []
-        self._pending.clear()
-        self._scheme.set_hammers(self.scene.hammers)
-        self._build_loads()
 
     def set_extra_drag(self, alpha_per_s: float) -> None:
         """Extra air drag α (1/s) on top of the beam's losses from now on (a damper):
@@ -720,7 +689,7 @@ class Synth:
         self._live = [x for x, s in zip(live, soon) if s]
         self._pending.fill([x for x, s in zip(live, soon) if not s])
         self._longest_live_s = max([self._longest_live_s] + [x.end_s - x.time_s for x in live])
-        self._reserve_signals(len(live))
+        self._reserve_loads(live, len(live))  # (the queued ones' rows too: made here, not when due)
         self._build_loads()
 
     def _check_state(self, state) -> tuple[bool, list]:

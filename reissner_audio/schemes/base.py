@@ -21,6 +21,7 @@ import numpy as np
 from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
 from ..model.loads import LoadMap
+from ._load_kernels import nodes_in_range
 
 RECORD_WIDTH = 13
 
@@ -189,6 +190,10 @@ class Scheme(ABC):
         (:meth:`check_state`); a non-finite value is taken, and stops the next step with
         an :class:`~reissner_audio.errors.InstabilityError` (the Synth refuses it)."""
         self.check_state(state, finite=False)
+        self._restore(state)
+
+    def _restore(self, state) -> None:
+        """:meth:`set_state` unchecked (a state the engine made itself; allocates nothing)."""
         self._set_state_arrays(state)
         self.step_count = int(state["step_count"])
         if "hammer_state" in state:
@@ -203,9 +208,14 @@ class Scheme(ABC):
 
     def set_loads(self, loads: LoadMap) -> None:
         """Use this sparse load map from now on."""
-        if loads.node.size and (loads.node.min() < 0 or loads.node.max() >= self.beam.nodes):
+        if not nodes_in_range(loads.node, self.beam.nodes):  # (a kernel: no numpy reductions)
             raise ParameterError("loads.node", loads.node, f"node indices in [0, {self.beam.nodes - 1}]")
         self.loads = loads
+
+    def reserve_loads(self, rows: int) -> None:
+        """Room for load maps of up to ``rows`` rows: a later :meth:`set_loads` of at most
+        that many derives what it needs into buffers (allocates nothing of its size;
+        an event reserves, ``process()`` sets). Nothing to reserve here."""
 
     def set_hammers(self, hammers: list) -> None:
         """Couple these :class:`~reissner_audio.audio.excitation.Hammer` s to the beam (each
