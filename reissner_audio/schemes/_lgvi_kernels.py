@@ -22,7 +22,7 @@ import numpy as np
 
 from .._numba import helper, kernel
 from ..model.lie import (
-    cay_s, cayinv_s, cross_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
+    cay_s, cayinv_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
 from ..model._discrete import (
     CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, half_sum, add_spatial_momentum, bending_couplings, couple_row,
@@ -30,107 +30,7 @@ from ..model._discrete import (
 )  # fmt: skip
 from ..audio._excitation_kernels import add_sparse_loads, hammer_wrench, mark_loaded_nodes
 from ._filtered_kernels import filter_solve, force_sweep
-
-
-@helper
-def cayley_solve_s(a, w0, w1, w2, u0, u1, u2):
-    """``(I + a ω̂)⁻¹ u = (u − a ω×u + a² ω(ω·u)) / (1 + a²|ω|²)``."""
-    c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
-    wu = w0 * u0 + w1 * u1 + w2 * u2
-    den = 1.0 / (1.0 + a * a * (w0 * w0 + w1 * w1 + w2 * w2))
-    return (u0 - a * c0 + a * a * w0 * wu) * den, (u1 - a * c1 + a * a * w1 * wu) * den, (u2 - a * c2 + a * a * w2 * wu) * den
-
-
-@helper
-def node_correction_s(a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, pinned):
-    """One fixed-point correction ``δω`` of the node solve (:func:`solve_node`) at the
-    iterate ``ω`` with ``v = (I + a ω̂)⁻¹ b_f/ρA``, ``a = ½Δt``: the residual of the
-    angular rows ``m + a ω×m + a² ω(ω·m) + a v×b_f − b_m`` over ``J``, ``m = J ω``
-    (a pinned node has ``v = 0`` and drops the ``v×b_f`` term)."""
-    m0, m1, m2 = Jw0 * w0, Jw1 * w1, Jw2 * w2
-    c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
-    wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
-    e0 = e1 = e2 = 0.0
-    if not pinned:
-        e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
-    d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJ0
-    d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJ1
-    d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJ2
-    return d0, d1, d2
-
-
-@helper
-def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, g0, g1, g2, pinned, n_iter):
-    """Solve ``D(Δt ξ)ᵀ J ξ = b`` for ``ξ = (ω, v)`` (§3 step 4).
-
-    The linear rows give ``g = b_f`` exactly, so ``v = (I + ½Δt ω̂)⁻¹ b_f / ρA`` for a
-    given ω; the angular rows are iterated from the guess ``g`` until the correction
-    is at round-off (|δω| ≤ 1e-16 |ω|), at most ``n_iter`` times (bounded cost; at
-    audio steps 2–3 iterations suffice). A pinned node has ``v = 0`` and only the angular rows are solved.
-
-    :func:`lgvi_advance` runs this node by node only for a pinned end; the free nodes
-    go through the same operations sweep-wise, all nodes at once.
-    """
-    a = 0.5 * dt
-    w0, w1, w2 = g0, g1, g2
-    v0 = v1 = v2 = 0.0
-    u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
-    for _ in range(n_iter):
-        if not pinned:
-            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
-        d0, d1, d2 = node_correction_s(a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, pinned)
-        w0 -= d0
-        w1 -= d1
-        w2 -= d2
-        # converged to round-off: stop early (cost stays bounded by n_iter)
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
-            break
-    if not pinned:
-        v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
-    return w0, w1, w2, v0, v1, v2
-
-
-@helper
-def offset_momentum_s(Jw0, Jw1, Jw2, rhoA, c, w0, w1, w2, v0, v1, v2):
-    """``μ = 𝕁 ξ`` of a node whose centre of mass sits at ``c e1`` (an end node with
-    ``"segment"`` lumping, :meth:`Beam.node_mass_matrices`; ``J`` about the node):
-    ``m = J ω + ρA c e1×v``, ``f = ρA (v + ω×c e1)``. ``c = 0``: ``(J ω, ρA v)``."""
-    rc = rhoA * c
-    return Jw0 * w0, Jw1 * w1 - rc * v2, Jw2 * w2 + rc * v1, rhoA * v0, rhoA * v1 + rc * w2, rhoA * v2 - rc * w1
-
-
-@helper
-def solve_offset_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, c, n_iter):
-    """Solve ``D(Δt ξ)ᵀ 𝕁 ξ = b`` for a free node with its centre of mass at ``c e1``.
-
-    The linear rows still give the momentum ``f = (I + ½Δt ω̂)⁻¹ b_f`` for a given ω;
-    then ``v = f/ρA − ω×c e1`` and ``m = J_c ω + c e1×f`` with ``J_c = J − ρA c²`` on
-    the bending axes (the inertia about the centre of mass). The angular rows
-    ``m + a ω×m + a² ω(ω·m) + a v×b_f − b_m`` are iterated over ``J_c`` from the
-    linear solution ``ω = (b_m − c e1×b_f)/J_c`` (:func:`solve_node`'s stopping rule)."""
-    a = 0.5 * dt
-    irhoA = 1.0 / rhoA
-    rc = rhoA * c
-    Jc0, Jc1, Jc2 = Jw0, Jw1 - rc * c, Jw2 - rc * c
-    iJc0, iJc1, iJc2 = 1.0 / Jc0, 1.0 / Jc1, 1.0 / Jc2
-    w0, w1, w2 = b0 * iJc0, (b1 + c * b5) * iJc1, (b2 - c * b4) * iJc2
-    for _ in range(n_iter):
-        p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
-        v0, v1, v2 = p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
-        m0, m1, m2 = Jc0 * w0, Jc1 * w1 - c * p2, Jc2 * w2 + c * p1
-        c0, c1, c2 = cross_s(w0, w1, w2, m0, m1, m2)
-        wm = a * a * (w0 * m0 + w1 * m1 + w2 * m2)
-        e0, e1, e2 = cross_s(v0, v1, v2, b3, b4, b5)
-        d0 = (m0 + a * c0 + wm * w0 + a * e0 - b0) * iJc0
-        d1 = (m1 + a * c1 + wm * w1 + a * e1 - b1) * iJc1
-        d2 = (m2 + a * c2 + wm * w2 + a * e2 - b2) * iJc2
-        w0 -= d0
-        w1 -= d1
-        w2 -= d2
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
-            break
-    p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
-    return w0, w1, w2, p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
+from ._lgvi_solve_kernels import cayley_solve_s, node_correction_s, offset_momentum_s, solve_node, solve_offset_node
 
 
 @kernel
@@ -326,38 +226,41 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
     work[W_E + 5, n_el] = 0.0 - g5
 
 
-@helper
-def element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl):
-    """§3 steps 1–2: the strains into rows ``sn …``, then stresses and rhs into ``W_E …``.
-    One pair of loops per strain map, so its branches fold away and the loops vectorise
-    (all but the exponential map's logarithm, which calls libm; the Kelvin–Voigt branch
-    is the same for every element)."""
-    if strain_map == EXP:
-        strain_sweep(work, sn, n_el, EXP)
-        rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
-    elif strain_map == MEAN:
-        strain_sweep(work, sn, n_el, MEAN)
-        rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
-    elif strain_map >= MEAN4:
-        mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl)
-    else:
+@kernel
+def element_sweep(work, sn, so, n_el, ch, ce, kv, chart, cpl):
+    """§3 steps 1–2 of ``"lgvi"``: the strains into rows ``sn …``, then stresses and rhs
+    into ``W_E …``. One pair of loops per strain map, so its branches fold away and the
+    loops vectorise (all but the exponential map's logarithm, which calls libm; the
+    Kelvin–Voigt branch is the same for every element). ``chart``: ``None`` for Cayley,
+    else the strain-map code; numba prunes the side a ``None`` (an ``int``) cannot take,
+    so a Cayley scene compiles none of the other charts (:func:`lgvi_advance`)."""
+    if chart is None:
         strain_sweep(work, sn, n_el, CAYLEY)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
+    elif chart == EXP:
+        strain_sweep(work, sn, n_el, EXP)
+        rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
+    elif chart == MEAN:
+        strain_sweep(work, sn, n_el, MEAN)
+        rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
+    else:  # MEAN4, MEAN6
+        mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl)
 
 
-@helper
-def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
+@kernel
+def filtered_sweep(work, sn, so, n_el, ch, ce, kv, chart, f_run, f_rows, f_lb, f_sep, f_x):
     """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15): the strains into rows
     ``sn …``, their filtered stresses ``φ(Y)σ`` into ``W_SIG …``, then the rhs from the
-    filtered stresses into ``W_E …``."""
-    if strain_map == EXP:
-        strain_sweep(work, sn, n_el, EXP)
-        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
-        force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
-    else:
+    filtered stresses into ``W_E …``. ``chart``: ``None`` for Cayley, else ``EXP`` (the
+    scheme's only other chart)."""
+    if chart is None:
         strain_sweep(work, sn, n_el, CAYLEY)
         filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
+    else:
+        strain_sweep(work, sn, n_el, EXP)
+        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+        force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
 
 
 @helper
@@ -494,9 +397,143 @@ def undo_after(work, stop, n_el, xo, xn, so, sn, kv):
 
 
 @kernel
+def node_sweeps(work, xo, xn, n_el, dt, h, inv_hw, J, end_c, drag, bc_left, bc_right, n_iter):
+    """§3 steps 3–5 of one step, every node (:func:`lgvi_advance`): ``b`` from the rhs in
+    rows ``W_E …``, the node solves into rows ``xn …``, the runaway guard, the moves.
+    Returns ``(stop, bad)``: the nodes before ``stop`` moved; ``bad`` > 0 if a node ran
+    away. A kernel of its own, called once a step: every variant of :func:`lgvi_advance`
+    (chart, filter) shares its one compilation."""
+    Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
+    iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
+    ad = dt * drag
+    ad0, ad1, ad2, ad3 = ad * Jw0, ad * Jw1, ad * Jw2, ad * rhoA
+    h2 = h * h
+    dt2 = dt * dt
+    a = 0.5 * dt
+    # the moving nodes are lo … hi−1; the free ones (the fixed-point sweep) lo_f … hi_f−1
+    lo = 1 if bc_left == CLAMPED else 0
+    hi = n_el if bc_right == CLAMPED else n_el + 1
+    lo_f = 0 if bc_left == FREE else 1
+    hi_f = n_el + 1 if bc_right == FREE else n_el
+    # free ends with an offset centre of mass are solved on their own (offset_end)
+    off_l = bc_left == FREE and end_c != 0.0
+    off_r = bc_right == FREE and end_c != 0.0
+    if off_l:
+        lo_f = 1
+    if off_r:
+        hi_f = n_el
+    # step 3's range, kept a select of literals (LLVM must see j ≥ 0 to vectorise)
+    lo_b = 1 if bc_left == CLAMPED or off_l else 0
+    hi_b = n_el if bc_right == CLAMPED or off_r else n_el + 1
+    # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
+    #    (an offset end: with 𝕁, in offset_end below)
+    bad = 0
+    for j, off, c in ((0, off_l, end_c), (n_el, off_r, -end_c)):  # one call site: one signature
+        if off:
+            bad += offset_end(work, xo, xn, j, c, dt, inv_hw[j], J, ad, n_iter, dt2, h2)
+    for j in range(lo_b, hi_b):
+        o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
+        u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
+        p = dcayinvT_s(
+            -dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2,
+            Jw0 * o0, Jw1 * o1, Jw2 * o2, rhoA * u0, rhoA * u1, rhoA * u2,
+        )  # fmt: skip
+        c = dt * inv_hw[j]
+        work[W_E, j] = p[0] + c * work[W_E, j] - ad0 * o0
+        work[W_E + 1, j] = p[1] + c * work[W_E + 1, j] - ad1 * o1
+        work[W_E + 2, j] = p[2] + c * work[W_E + 2, j] - ad2 * o2
+        work[W_E + 3, j] = p[3] + c * work[W_E + 3, j] - ad3 * u0
+        work[W_E + 4, j] = p[4] + c * work[W_E + 4, j] - ad3 * u1
+        work[W_E + 5, j] = p[5] + c * work[W_E + 5, j] - ad3 * u2
+    # 4. the local solve into rows xn …: a pinned end on its own (angular rows
+    #    only, v = 0) ...
+    for j, code in ((0, bc_left), (n_el, bc_right)):
+        if code == PINNED:
+            bad += pinned_end(work, xn, j, dt, J, n_iter, dt2, h2)
+    # ... and the free nodes all together, each stopping at its own round-off;
+    # the first iteration starts from the guess ω = b_m / J
+    running = 0
+    for j in range(lo_f, hi_f):
+        b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+        b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+        w0, w1, w2 = b0 * iJ0, b1 * iJ1, b2 * iJ2
+        v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
+        d0, d1, d2 = node_correction_s(
+            a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+        )
+        n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
+        work[xn, j] = n0
+        work[xn + 1, j] = n1
+        work[xn + 2, j] = n2
+        more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2))
+        work[W_RUN, j] = 1.0 if more else 0.0
+        running += 1 if more else 0
+    done = 1  # iterations made by every free node
+    while done < n_iter and running > 0:
+        if running * FEW_RUNNING <= hi_f - lo_f:
+            # few nodes still run (often one that dithers at round-off until
+            # n_iter): finish them one by one, no more sweeps over all nodes
+            finish_one_by_one(work, xn, lo_f, hi_f, n_iter - done, dt, J)
+            break
+        done += 1
+        running = 0
+        for j in range(lo_f, hi_f):
+            b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
+            b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
+            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
+            d0, d1, d2 = node_correction_s(
+                a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
+            )
+            n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
+            go = work[W_RUN, j] != 0.0
+            work[xn, j] = n0 if go else w0
+            work[xn + 1, j] = n1 if go else w1
+            work[xn + 2, j] = n2 if go else w2
+            more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2)))
+            work[W_RUN, j] = 1.0 if more else 0.0
+            running += 1 if more else 0
+    # the velocities from the final ω, and the runaway guard
+    for j in range(lo_f, hi_f):
+        w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+        u0, u1, u2 = work[W_E + 3, j] * irhoA, work[W_E + 4, j] * irhoA, work[W_E + 5, j] * irhoA
+        v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
+        work[xn + 3, j] = v0
+        work[xn + 4, j] = v1
+        work[xn + 5, j] = v2
+        bad += 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
+    stop = hi
+    if bad:
+        for j in range(lo, hi):
+            if runaway(
+                dt2, h2, work[xn, j], work[xn + 1, j], work[xn + 2, j], work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
+            ):
+                stop = j
+                break
+    # 5. H_j^{n+1} = H_j^n τ(Δt ξ_j^n), quaternion renormalised
+    for j in range(lo, stop):
+        w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+        v0, v1, v2 = work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
+        t = cay_s(dt * w0, dt * w1, dt * w2, dt * v0, dt * v1, dt * v2)
+        qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
+        d0, d1, d2 = qrot_s(qw, qx, qy, qz, t[4], t[5], t[6])
+        work[W_R, j] += d0
+        work[W_R + 1, j] += d1
+        work[W_R + 2, j] += d2
+        nw, nx, ny, nz = qmul_s(qw, qx, qy, qz, t[0], t[1], t[2], t[3])
+        # |q ⊗ t| = 1 up to round-off: one Newton step of 1/√n² keeps it there
+        inv = 1.5 - 0.5 * (nw * nw + nx * nx + ny * ny + nz * nz)
+        work[W_Q, j] = nw * inv
+        work[W_Q + 1, j] = nx * inv
+        work[W_Q + 2, j] = ny * inv
+        work[W_Q + 3, j] = nz * inv
+    return stop, bad
+
+
+@kernel
 def lgvi_advance(
     q, r, xi, strain_prev, node_force, node_loaded, work, loaded,
-    n_steps, dt, h, inv_hw, J, end_c, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, strain_map,
+    n_steps, dt, h, inv_hw, J, end_c, C, eps0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart, cpl,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x,
@@ -515,6 +552,13 @@ def lgvi_advance(
     known), so the results are the same bit for bit, including a blow-up: the nodes
     before the failing one have moved, the elements up to it have their new strain, and
     the loads of the later nodes stay in ``node_force``.
+
+    Compile time: each sweep is a kernel of its own, called once a step
+    (:func:`element_sweep` or :func:`filtered_sweep`, then :func:`node_sweeps`), and
+    the tests ``chart is None``, ``cpl is not None``, ``f_run is not None`` on a None
+    argument are pruned by numba before typing: a scene compiles only its own chart's
+    and filter's sweep, and the variants (chart type ×
+    filter) share the compiled node sweeps (docs/performance.md §7, session 7).
 
     Parameters
     ----------
@@ -549,8 +593,13 @@ def lgvi_advance(
         Boundary codes of node 0 and node N.
     n_iter : int
         Fixed-point iterations of the node solve (≥ 1).
-    strain_map : int
-        0 Cayley, 1 exponential, 2 mean, 3 mean4, 4 mean6 (``_discrete.CAYLEY`` …).
+    chart : None or int
+        ``None`` for the Cayley strain map, else its code: 1 exponential, 2 mean, 3 mean4,
+        4 mean6 (``_discrete.EXP`` …).
+    cpl : (4,) tuple of float or None
+        ``"lgvi"``: the ``"mean4"``/``"mean6"`` couplings ``(c₂, l₂, c₃, l₃)``
+        (``_discrete.bending_couplings``; zeros for the other charts); ``None`` for
+        ``"lgvi-filtered"``, which prunes the unfiltered sweep.
     load_node, load_vec, load_chan : (m,), (m, 6), (m,)
         Sparse loads: node ``load_node[i]`` receives the spatial wrench (moment N·m,
         force N) ``load_vec[i] * signals[load_chan[i], step]``.
@@ -568,8 +617,7 @@ def lgvi_advance(
         Receives ``r (3), q (4), xi (6)`` of each recorded node.
     f_run, f_rows, f_lb, f_sep, f_x : (m, 5) int, (P/2,) int, (2 P (K+1) 16 + 2m,), (3, K, K, 2C), ((3K + P) 16,)
         The stress filter of ``"lgvi-filtered"`` (docs/theory.md §15,
-        ``_filtered_kernels.filter_solve``); empty (``lgvi.NO_FILTER``, no chain) for
-        ``"lgvi"``: no filter (one compiled kernel for both schemes).
+        ``_filtered_kernels.filter_solve``); all ``None`` (``lgvi.NO_FILTER``) for ``"lgvi"``.
 
     Returns
     -------
@@ -578,34 +626,13 @@ def lgvi_advance(
         state left its finite range.
     """
     n_el = q.shape[0] - 1
-    Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
-    iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
     # C/h and C ε0 as tuples: no array is allocated inside the kernel
     ch = (C[0] / h, C[1] / h, C[2] / h, C[3] / h, C[4] / h, C[5] / h)
     ce = (C[0] * eps0[0], C[1] * eps0[1], C[2] * eps0[2], C[3] * eps0[3], C[4] * eps0[4], C[5] * eps0[5])
     has_loads = mark_loaded_nodes(node_loaded, load_node, ham_node)
-    ad = dt * drag
-    ad0, ad1, ad2, ad3 = ad * Jw0, ad * Jw1, ad * Jw2, ad * rhoA
-    h2 = h * h
-    dt2 = dt * dt
-    a = 0.5 * dt
     kv = kv_over_dt
-    cpl = bending_couplings(strain_map, C, eps0, h)
-    # the moving nodes are lo … hi−1; the free ones (the fixed-point sweep) lo_f … hi_f−1
     lo = 1 if bc_left == CLAMPED else 0
     hi = n_el if bc_right == CLAMPED else n_el + 1
-    lo_f = 0 if bc_left == FREE else 1
-    hi_f = n_el + 1 if bc_right == FREE else n_el
-    # free ends with an offset centre of mass are solved on their own (offset_end)
-    off_l = bc_left == FREE and end_c != 0.0
-    off_r = bc_right == FREE and end_c != 0.0
-    if off_l:
-        lo_f = 1
-    if off_r:
-        hi_f = n_el
-    # step 3's range, kept a select of literals (LLVM must see j ≥ 0 to vectorise)
-    lo_b = 1 if bc_left == CLAMPED or off_l else 0
-    hi_b = n_el if bc_right == CLAMPED or off_r else n_el + 1
     n_loaded = np.int64(0)
     if has_loads:
         for j in range(lo, hi):
@@ -624,115 +651,17 @@ def lgvi_advance(
                 step0 + step, dt, ham_node, ham_w, ham_dir, ham_par, ham_state,
             )  # fmt: skip
         # 1.–2. element strains and stresses from H^n, rhs_j h w_j of every node
-        if f_run.shape[0] == 0:  # "lgvi": no filter chain
-            element_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, cpl)
-        else:  # "lgvi-filtered": the stresses filtered first
-            filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x)
+        # (numba prunes an ``is None`` test only on a None-typed argument: each scheme
+        # passes None for the other's sweep, ``cpl`` for "lgvi-filtered", ``f_run`` for "lgvi")
+        if cpl is not None:  # "lgvi"
+            element_sweep(work, sn, so, n_el, ch, ce, kv, chart, cpl)
+        if f_run is not None:  # "lgvi-filtered": the stresses filtered first
+            filtered_sweep(work, sn, so, n_el, ch, ce, kv, chart, f_run, f_rows, f_lb, f_sep, f_x)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
         if n_loaded:
             apply_loads(work, node_force, loaded, n_loaded)
-        # 3. b = D(−Δt ξ^{n−1})ᵀ J ξ^{n−1} + Δt (rhs − α J ξ^{n−1}), into rows W_E …
-        #    (an offset end: with 𝕁, in offset_end below)
-        bad = 0
-        for j, off, c in ((0, off_l, end_c), (n_el, off_r, -end_c)):  # one call site: one signature
-            if off:
-                bad += offset_end(work, xo, xn, j, c, dt, inv_hw[j], J, ad, n_iter, dt2, h2)
-        for j in range(lo_b, hi_b):
-            o0, o1, o2 = work[xo, j], work[xo + 1, j], work[xo + 2, j]
-            u0, u1, u2 = work[xo + 3, j], work[xo + 4, j], work[xo + 5, j]
-            p = dcayinvT_s(
-                -dt * o0, -dt * o1, -dt * o2, -dt * u0, -dt * u1, -dt * u2,
-                Jw0 * o0, Jw1 * o1, Jw2 * o2, rhoA * u0, rhoA * u1, rhoA * u2,
-            )  # fmt: skip
-            c = dt * inv_hw[j]
-            work[W_E, j] = p[0] + c * work[W_E, j] - ad0 * o0
-            work[W_E + 1, j] = p[1] + c * work[W_E + 1, j] - ad1 * o1
-            work[W_E + 2, j] = p[2] + c * work[W_E + 2, j] - ad2 * o2
-            work[W_E + 3, j] = p[3] + c * work[W_E + 3, j] - ad3 * u0
-            work[W_E + 4, j] = p[4] + c * work[W_E + 4, j] - ad3 * u1
-            work[W_E + 5, j] = p[5] + c * work[W_E + 5, j] - ad3 * u2
-        # 4. the local solve into rows xn …: a pinned end on its own (angular rows
-        #    only, v = 0) ...
-        for j, code in ((0, bc_left), (n_el, bc_right)):
-            if code == PINNED:
-                bad += pinned_end(work, xn, j, dt, J, n_iter, dt2, h2)
-        # ... and the free nodes all together, each stopping at its own round-off;
-        # the first iteration starts from the guess ω = b_m / J
-        running = 0
-        for j in range(lo_f, hi_f):
-            b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
-            b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
-            w0, w1, w2 = b0 * iJ0, b1 * iJ1, b2 * iJ2
-            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
-            d0, d1, d2 = node_correction_s(
-                a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
-            )
-            n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
-            work[xn, j] = n0
-            work[xn + 1, j] = n1
-            work[xn + 2, j] = n2
-            more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2))
-            work[W_RUN, j] = 1.0 if more else 0.0
-            running += 1 if more else 0
-        done = 1  # iterations made by every free node
-        while done < n_iter and running > 0:
-            if running * FEW_RUNNING <= hi_f - lo_f:
-                # few nodes still run (often one that dithers at round-off until
-                # n_iter): finish them one by one, no more sweeps over all nodes
-                finish_one_by_one(work, xn, lo_f, hi_f, n_iter - done, dt, J)
-                break
-            done += 1
-            running = 0
-            for j in range(lo_f, hi_f):
-                b0, b1, b2 = work[W_E, j], work[W_E + 1, j], work[W_E + 2, j]
-                b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
-                w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
-                v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, b3 * irhoA, b4 * irhoA, b5 * irhoA)
-                d0, d1, d2 = node_correction_s(
-                    a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
-                )
-                n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
-                go = work[W_RUN, j] != 0.0
-                work[xn, j] = n0 if go else w0
-                work[xn + 1, j] = n1 if go else w1
-                work[xn + 2, j] = n2 if go else w2
-                more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2)))
-                work[W_RUN, j] = 1.0 if more else 0.0
-                running += 1 if more else 0
-        # the velocities from the final ω, and the runaway guard
-        for j in range(lo_f, hi_f):
-            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
-            u0, u1, u2 = work[W_E + 3, j] * irhoA, work[W_E + 4, j] * irhoA, work[W_E + 5, j] * irhoA
-            v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
-            work[xn + 3, j] = v0
-            work[xn + 4, j] = v1
-            work[xn + 5, j] = v2
-            bad += 1 if runaway(dt2, h2, w0, w1, w2, v0, v1, v2) else 0
-        stop = hi
-        if bad:
-            for j in range(lo, hi):
-                if runaway(
-                    dt2, h2, work[xn, j], work[xn + 1, j], work[xn + 2, j], work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
-                ):
-                    stop = j
-                    break
-        # 5. H_j^{n+1} = H_j^n τ(Δt ξ_j^n), quaternion renormalised
-        for j in range(lo, stop):
-            w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
-            v0, v1, v2 = work[xn + 3, j], work[xn + 4, j], work[xn + 5, j]
-            t = cay_s(dt * w0, dt * w1, dt * w2, dt * v0, dt * v1, dt * v2)
-            qw, qx, qy, qz = work[W_Q, j], work[W_Q + 1, j], work[W_Q + 2, j], work[W_Q + 3, j]
-            d0, d1, d2 = qrot_s(qw, qx, qy, qz, t[4], t[5], t[6])
-            work[W_R, j] += d0
-            work[W_R + 1, j] += d1
-            work[W_R + 2, j] += d2
-            nw, nx, ny, nz = qmul_s(qw, qx, qy, qz, t[0], t[1], t[2], t[3])
-            # |q ⊗ t| = 1 up to round-off: one Newton step of 1/√n² keeps it there
-            inv = 1.5 - 0.5 * (nw * nw + nx * nx + ny * ny + nz * nz)
-            work[W_Q, j] = nw * inv
-            work[W_Q + 1, j] = nx * inv
-            work[W_Q + 2, j] = ny * inv
-            work[W_Q + 3, j] = nz * inv
+        # 3.–5. b, the node solves, the runaway guard and the moves
+        stop, bad = node_sweeps(work, xo, xn, n_el, dt, h, inv_hw, J, end_c, drag, bc_left, bc_right, n_iter)
         # the loads of the nodes reached are used up
         last = stop if bad else n_el
         for i in range(n_loaded):

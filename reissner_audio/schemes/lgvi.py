@@ -7,17 +7,18 @@ from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from ..model.loads import LoadMap
-from ..model._rows import compute_strains
+from ..model._discrete import CAYLEY
+from ..model._rows import T, compute_strains
 from ._lgvi_kernels import WORK_ROWS, lgvi_advance, lgvi_diagnostics
 from .base import Diagnostics, Scheme, register_scheme
 
 #: The load map of a call whose load signals are all zero: adding a zero load changes
 #: no value (``x + 0 = x``; at most the sign of a zero), so the steps are the same.
 _NO_LOADS = LoadMap.empty()
-#: The kernel's stress-filter arguments when there is no filter (``"lgvi"``): empty
-#: arrays of the filter's types, so that "lgvi" and "lgvi-filtered" share one compiled
-#: kernel (``None`` here made numba compile the big step kernel twice).
-NO_FILTER = (np.zeros((0, 5), np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((3, 0, 0, 0)), np.zeros(0))
+#: The kernel's stress-filter arguments when there is no filter (``"lgvi"``): ``None``,
+#: which numba prunes, so that an "lgvi" scene does not compile the filter's sweep (the
+#: two schemes' step kernels share their compiled node sweeps, docs/performance.md §7).
+NO_FILTER = (None, None, None, None, None)
 
 
 class ExplicitLieGroupScheme(Scheme):
@@ -53,6 +54,8 @@ class ExplicitLieGroupScheme(Scheme):
         self._drag, self._kv_over_dt = alpha, eta / self.dt_s
         self._bc = beam.boundary.codes
         self._diag = np.zeros(7)
+        # None (Cayley) or the strain-map code: the step kernel's pruned chart argument
+        self._chart = None if beam.strain_map_code == CAYLEY else beam.strain_map_code
 
     def set_extra_drag(self, alpha_per_s: float) -> None:
         self._drag = self.beam.loss_coefficients[0] + float(alpha_per_s)
@@ -119,6 +122,8 @@ class LieGroupScheme(ExplicitLieGroupScheme):
         self._work = np.zeros((WORK_ROWS, n))  # kernel scratch (component-major rows)
         self._loaded = np.zeros(n, dtype=np.int64)
         self._filter = NO_FILTER  # the stress filter of "lgvi-filtered" (schemes/filtered.py)
+        # the "mean4"/"mean6" couplings of its unfiltered sweep (the kernel's twin: the same operations)
+        self._cpl = tuple(float(c) for c in T.bending_couplings(beam.strain_map_code, self._C, self._eps0, beam.spacing_m))
         self.reset()
 
     def reset(self) -> None:
@@ -154,7 +159,8 @@ class LieGroupScheme(ExplicitLieGroupScheme):
         return lgvi_advance(
             self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded, self._work, self._loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._end_c, self._C, self._eps0,
-            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, b.strain_map_code,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
+            self._cpl if self._filter is NO_FILTER else None,
             loads.node, loads.vec, loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out, *self._filter,
