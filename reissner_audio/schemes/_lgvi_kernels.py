@@ -253,14 +253,23 @@ def filtered_sweep(work, sn, so, n_el, ch, ce, kv, chart, f_run, f_rows, f_lb, f
     ``sn …``, their filtered stresses ``φ(Y)σ`` into ``W_SIG …``, then the rhs from the
     filtered stresses into ``W_E …``. ``chart``: ``None`` for Cayley, else ``EXP`` (the
     scheme's only other chart)."""
+    ws = np.int64(W_SIG)  # (typed, not a literal: filter_stresses' one signature)
     if chart is None:
         strain_sweep(work, sn, n_el, CAYLEY)
-        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+        filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
     else:
         strain_sweep(work, sn, n_el, EXP)
-        filter_solve(work, sn, so, ch, ce, kv, W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+        filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
         force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
+
+
+@kernel
+def filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
+    """``_filtered_kernels.filter_solve`` as a compiled function of its own (rows ``sn``,
+    ``so``, ``ws``: int64; ``ch``, ``ce``: 6-tuples): :func:`filtered_sweep` and
+    ``filtered._filter_stresses`` (the planner's pilot) share one compilation of it."""
+    filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
 
 
 @helper

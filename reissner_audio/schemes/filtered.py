@@ -47,7 +47,8 @@ from ..model._discrete import EXP, compute_strains
 from ..model.linear import linear_model
 from .base import register_scheme
 from .._numba import kernel
-from ._filtered_kernels import BAND, LANES, filter_solve
+from ._filtered_kernels import BAND, LANES
+from ._lgvi_kernels import filter_stresses
 from .lgvi import LieGroupScheme
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
@@ -268,8 +269,11 @@ def factor_filter(A: np.ndarray, s: np.ndarray):
 @kernel
 def _filter_stresses(work, ch, ce, f_run, f_rows, f_lb, f_sep, f_x):
     """``φ(Y)σ`` of the strains ``hε`` in rows 0–5 of ``work`` into rows 6–11, ``σ = (C/h)
-    hε − Cε0`` (the step's own solve, :func:`filter_solve`; no Kelvin–Voigt rate)."""
-    filter_solve(work, 0, 0, ch, ce, 0.0, 6, f_run, f_rows, f_lb, f_sep, f_x)
+    hε − Cε0`` (the step's own solve, ``_filtered_kernels.filter_solve``, compiled once for both:
+    ``_lgvi_kernels.filter_stresses``; no Kelvin–Voigt rate)."""
+    i0, i6 = np.int64(0), np.int64(6)
+    cht, cet = (ch[0], ch[1], ch[2], ch[3], ch[4], ch[5]), (ce[0], ce[1], ce[2], ce[3], ce[4], ce[5])
+    filter_stresses(work, i0, i0, cht, cet, 0.0, i6, f_run, f_rows, f_lb, f_sep, f_x)
 
 
 @register_scheme
