@@ -66,8 +66,9 @@ def render_intrinsic_and_modal() -> None:
 
 
 def filtered_without_stepping() -> None:
-    """The 3D scheme's other kernels (the pilot's potential ratio, the diagnostics), so
-    that group 0 has only ``lgvi_advance`` left to compile."""
+    """The 3D scheme's other kernels (the pilot's potential ratio, the diagnostics): after
+    :func:`render_3d_schemes`, which compiled the filter solve (``_lgvi_kernels.filter_stresses``)
+    that the potential ratio shares."""
     import reissner_audio as ra
     from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 
@@ -102,14 +103,16 @@ def instrument_linear() -> None:
     instrument({"render.model": "linear"})
 
 
-#: Two groups, disjoint by kernel. The 3D kernel ``lgvi_advance`` is the one long
-#: compilation (about half of the suite's; one function, it cannot be split), so group 0
-#: compiles it first and then what reaches it (the planner's 3D pilot, 3D presets, a live
-#: Synth's ``warm_3d``, the Instrument); group 1 everything else, whose shared kernels
-#: (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time group 0 asks.
+#: Two groups, disjoint by kernel. Group 0 compiles the 3D scheme first (``lgvi_advance``,
+#: its sweeps and the filter solve, ~45 CPU s since session 7) and then what reaches it (the
+#: filter's potential ratio, the planner's 3D pilot, 3D presets, a live Synth's ``warm_3d``,
+#: the Instrument, whose nonlinear voices add ~30 s); group 1 everything else, whose shared
+#: kernels (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time
+#: group 0 asks. Measured by ``benchmarks/warmup_times.py`` (per group and workload, and
+#: the kernels compiled in both groups: none but numba's own ``min``/``max``/``empty``).
 GROUPS: tuple[tuple, ...] = (
-    (render_3d_schemes, render_presets_auto, live_synth, instrument),
-    (render_flat_presets, filtered_without_stepping, render_intrinsic_and_modal, instrument_linear),
+    (render_3d_schemes, filtered_without_stepping, render_presets_auto, live_synth, instrument),
+    (render_flat_presets, render_intrinsic_and_modal, instrument_linear),
 )
 
 
