@@ -227,41 +227,32 @@ def rhs_sweep(work, sn, so, n_el, ch, ce, kv, strain_map):
 
 
 @kernel
-def element_sweep(work, sn, so, n_el, ch, ce, kv, chart, cpl):
-    """§3 steps 1–2 of ``"lgvi"``: the strains into rows ``sn …``, then stresses and rhs
-    into ``W_E …``. One pair of loops per strain map, so its branches fold away and the
-    loops vectorise (all but the exponential map's logarithm, which calls libm; the
-    Kelvin–Voigt branch is the same for every element). ``chart``: ``None`` for Cayley,
-    else the strain-map code; numba prunes the side a ``None`` (an ``int``) cannot take,
-    so a Cayley scene compiles none of the other charts (:func:`lgvi_advance`)."""
-    if chart is None:
-        strain_sweep(work, sn, n_el, CAYLEY)
-        rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
-    elif chart == EXP:
+def element_sweep_other(work, sn, so, n_el, ch, ce, kv, strain_map, cpl):
+    """§3 steps 1–2 of ``"lgvi"`` for every chart but Cayley (exp, mean, ``"mean4"``/``"mean6"``):
+    the strains into rows ``sn …``, then stresses and rhs into ``W_E …``. One pair of
+    loops per strain map, so its branches fold away and the loops vectorise (all but the
+    exponential map's logarithm, which calls libm). A compiled function of its own, which
+    :func:`lgvi_advance` calls once a step and compiles only for a scene on one of these
+    charts (the Cayley sweep is inlined there)."""
+    if strain_map == EXP:
         strain_sweep(work, sn, n_el, EXP)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, EXP)
-    elif chart == MEAN:
+    elif strain_map == MEAN:
         strain_sweep(work, sn, n_el, MEAN)
         rhs_sweep(work, sn, so, n_el, ch, ce, kv, MEAN)
     else:  # MEAN4, MEAN6
         mean4_sweep(work, sn, so, n_el, ch, ce, kv, cpl)
 
 
-@kernel
-def filtered_sweep(work, sn, so, n_el, ch, ce, kv, chart, f_run, f_rows, f_lb, f_sep, f_x):
-    """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15): the strains into rows
-    ``sn …``, their filtered stresses ``φ(Y)σ`` into ``W_SIG …``, then the rhs from the
-    filtered stresses into ``W_E …``. ``chart``: ``None`` for Cayley, else ``EXP`` (the
-    scheme's only other chart)."""
-    ws = np.int64(W_SIG)  # (typed, not a literal: filter_stresses' one signature)
-    if chart is None:
-        strain_sweep(work, sn, n_el, CAYLEY)
-        filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
-        force_sweep(work, sn, n_el, CAYLEY, W_SIG, W_E)
-    else:
-        strain_sweep(work, sn, n_el, EXP)
-        filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
-        force_sweep(work, sn, n_el, EXP, W_SIG, W_E)
+@helper
+def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
+    """Steps 1–2 of ``"lgvi-filtered"`` (docs/theory.md §15) on the chart ``strain_map``
+    (``CAYLEY`` or ``EXP``, a constant at the call): the strains into rows ``sn …``, their
+    filtered stresses ``φ(Y)σ`` into ``W_SIG …`` (:func:`filter_stresses`), then the rhs
+    from the filtered stresses into ``W_E …``."""
+    strain_sweep(work, sn, n_el, strain_map)
+    filter_stresses(work, sn, so, ch, ce, kv, np.int64(W_SIG), f_run, f_rows, f_lb, f_sep, f_x)
+    force_sweep(work, sn, n_el, strain_map, W_SIG, W_E)
 
 
 @kernel
@@ -405,13 +396,12 @@ def undo_after(work, stop, n_el, xo, xn, so, sn, kv):
                 work[sn + k, j] = work[so + k, j]
 
 
-@kernel
+@helper
 def node_sweeps(work, xo, xn, n_el, dt, h, inv_hw, J, end_c, drag, bc_left, bc_right, n_iter):
     """§3 steps 3–5 of one step, every node (:func:`lgvi_advance`): ``b`` from the rhs in
     rows ``W_E …``, the node solves into rows ``xn …``, the runaway guard, the moves.
     Returns ``(stop, bad)``: the nodes before ``stop`` moved; ``bad`` > 0 if a node ran
-    away. A kernel of its own, called once a step: every variant of :func:`lgvi_advance`
-    (chart, filter) shares its one compilation."""
+    away."""
     Jw0, Jw1, Jw2, rhoA = J[0], J[1], J[2], J[3]
     iJ0, iJ1, iJ2, irhoA = 1.0 / Jw0, 1.0 / Jw1, 1.0 / Jw2, 1.0 / rhoA
     ad = dt * drag
@@ -562,12 +552,11 @@ def lgvi_advance(
     before the failing one have moved, the elements up to it have their new strain, and
     the loads of the later nodes stay in ``node_force``.
 
-    Compile time: each sweep is a kernel of its own, called once a step
-    (:func:`element_sweep` or :func:`filtered_sweep`, then :func:`node_sweeps`), and
-    the tests ``chart is None``, ``cpl is not None``, ``f_run is not None`` on a None
-    argument are pruned by numba before typing: a scene compiles only its own chart's
-    and filter's sweep, and the variants (chart type ×
-    filter) share the compiled node sweeps (docs/performance.md §7, session 7).
+    Compile time: numba prunes the tests ``chart is None``, ``cpl is not None`` and
+    ``f_run is not None`` on a None argument before typing, so a scene compiles only its
+    own sweep: the Cayley chart's inlined, the others' (:func:`element_sweep_other`) and
+    the filter solve (:func:`filter_stresses`) kernels of their own, called once a step
+    (docs/performance.md §7, session 7).
 
     Parameters
     ----------
@@ -663,9 +652,16 @@ def lgvi_advance(
         # (numba prunes an ``is None`` test only on a None-typed argument: each scheme
         # passes None for the other's sweep, ``cpl`` for "lgvi-filtered", ``f_run`` for "lgvi")
         if cpl is not None:  # "lgvi"
-            element_sweep(work, sn, so, n_el, ch, ce, kv, chart, cpl)
+            if chart is None:  # Cayley: inlined, so that its loops vectorise with the rest
+                strain_sweep(work, sn, n_el, CAYLEY)
+                rhs_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY)
+            else:
+                element_sweep_other(work, sn, so, n_el, ch, ce, kv, chart, cpl)
         if f_run is not None:  # "lgvi-filtered": the stresses filtered first
-            filtered_sweep(work, sn, so, n_el, ch, ce, kv, chart, f_run, f_rows, f_lb, f_sep, f_x)
+            if chart is None:
+                filtered_sweep(work, sn, so, n_el, ch, ce, kv, CAYLEY, f_run, f_rows, f_lb, f_sep, f_x)
+            else:  # EXP, its only other chart
+                filtered_sweep(work, sn, so, n_el, ch, ce, kv, EXP, f_run, f_rows, f_lb, f_sep, f_x)
         # ... plus the material load (Rᵀ M, Rᵀ F) of a spatial moment M and force F
         if n_loaded:
             apply_loads(work, node_force, loaded, n_loaded)
