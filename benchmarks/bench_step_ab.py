@@ -52,7 +52,7 @@ def worker() -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--before", type=Path, required=True, help="a reference source tree")
+    ap.add_argument("--before", type=Path, help="a reference source tree (required)")
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--cache-dir", type=Path, help="keep the numba caches here (default: a temporary folder)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -60,6 +60,8 @@ def main() -> None:
     if a.worker:
         print(json.dumps(worker()))
         return
+    if a.before is None:
+        ap.error("--before is required")
     trees = [("before", a.before.resolve()), ("after", HERE.parent)]
     res: dict = {name: {k: [] for k in SCHEMES} for name, _ in trees}
     with tempfile.TemporaryDirectory(prefix="bench-step-ab-") as tmp:
