@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import helper
+from .._numba import helper, kernel
 from ..model.lie import dcayinvT_pair_s, dexpinvT_pair_s
 from ..model._discrete import EXP
 
@@ -110,7 +110,9 @@ def _sep_row(f, a, s, x, r0, c):
             + f[a, s, 3, c] * x[r0 + _U3 * _L + c]) + f[a, s, 4, c] * x[r0 + _U4 * _L + c]  # fmt: skip
 
 
-@helper
+# a kernel of its own, not inlined: compiled once for the 3D and the planar filtered sweeps
+# (their cold compile 31.4 -> 21.9 CPU s for a planar bar; docs/performance.md §7)
+@kernel
 def _separators(f_sep, x, n_pos, kd):
     """The chains' separators (``filtered.factor_filter``), all lanes together: ``r = σ_S
     − L̃_{S,top} u_top − L̃_{S,bottom} u_bottom``, ``σ̃_S = (Û_S L̃_S)⁻¹ r``, then ``u ← u −
