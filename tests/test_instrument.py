@@ -300,7 +300,7 @@ def test_the_bank_grows_while_voices_sound_without_changing_the_output():
     assert np.abs(a).max() > 0 and np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("scheme", ["lgvi-planar", "lgvi"])  # the preset's planned scheme, and the 3D one
+@pytest.mark.parametrize("scheme", ["lgvi-planar-filtered", "lgvi"])  # the preset's planned scheme, and the 3D one
 def test_the_hop_check_of_a_held_beam_allocates_no_array(scheme):
     """The hand-off estimate every 128 frames reads the scheme's state in place (docs/instrument.md,
     "Speed"): less memory traced than one copy of its velocities (49 nodes x 6 x 8 bytes)."""
@@ -321,3 +321,66 @@ def test_the_hop_check_of_a_held_beam_allocates_no_array(scheme):
     tracemalloc.stop()
     assert shift == before > 0 and v.energy > 0
     assert peak < 49 * 6 * 8 // 2
+
+
+def _against_the_all_nonlinear_voice(preset, over, note, velocity, frames):
+    """``(switching, all-nonlinear, instrument)`` renders of one note, one thread."""
+    pair = []
+    for switching in (True, False):
+        inst = ra.Instrument.from_preset(preset, over, voices=2, threads=1, switching=switching)
+        inst.prepare(FS, 256)
+        pair.append(_play(inst, frames, [(0, "note_on", (note, velocity))]))
+        if switching:
+            first = inst
+    return pair[0], pair[1], first
+
+
+def _inaudible(a, b, inst, channel=0):
+    """The issue's three criteria after the hand-off (as ``_hand_off_against_the_all_nonlinear_voice``)."""
+    assert np.isfinite(a).all()
+    sw = int(round(inst.voice_time_s()["nonlinear"] * FS))
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
+    errors = partial_errors_cents(a[:, channel], b[:, channel], FS)
+    assert errors and max(abs(e) for e in errors) < 1.0
+    step = np.abs(np.diff(a, axis=0))
+    assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
+
+
+def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudibly():
+    """The steel bar's voice runs lgvi-planar-filtered at K = 1 (docs/theory.md §15.10): its
+    linear model keeps every mode (all sound below Nyquist at θ < π), modes with ωΔt up to
+    21, where the explicit leapfrog at ω (stable only for ωΔt < 2) would grow; stepped at
+    the filtered ω̃ = ω√φ it follows the all-nonlinear voice."""
+    a, b, inst = _against_the_all_nonlinear_voice("steel-bar", {}, 69, 127, FS // 2)
+    v = inst._voices[69]
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1
+    assert (v.omega * v.dt).max() > 2.0  # modes the explicit leapfrog could not step
+    assert inst.voice_time_s()["linear"] > 0.9 * 0.5  # it did hand off, early
+    _inaudible(a, b, inst)
+
+
+STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
+
+
+def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_model_inaudibly():
+    """pinned-strip planned on lgvi-planar-filtered (K = 2): no KC phase there (its glide
+    leaves the KC voice's, docs/theory.md §15.10); nonlinear → linear at ½ the tolerance
+    as inaudible as on the explicit scheme."""
+    a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", STRIP, 62, 70, FS * 2 // 5)
+    v = inst._voices[62]
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.kc is None
+    share = inst.voice_time_s()
+    assert share["kc"] == 0.0 and share["linear"] > 0.1
+    _inaudible(a, b, inst)
+
+
+@pytest.mark.xfail(strict=True, reason="docs/theory.md §15.10: on lgvi-planar-filtered the KC voice entered at 300 "
+                   "cents leaves the full scheme's glide: -54 dB after the hand-off (lgvi-planar: -69 dB), at 100 "
+                   "cents -72 dB but partial 2 1.8 cents off; cause not found (not the axial modes' filtered inertia)")
+def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme(monkeypatch):
+    monkeypatch.setattr(voice_mod, "KC_ON_FILTERED", True)
+    a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", STRIP, 62, 70, FS * 2 // 5)
+    assert inst._voices[62].synth.scheme_name == "lgvi-planar-filtered"
+    assert inst.voice_time_s()["kc"] > 0.02
+    _inaudible(a, b, inst)

@@ -10,7 +10,9 @@ import pytest
 import scipy.special
 
 import reissner_audio as ra
+from reissner_audio.engine import instrument as instrument_mod
 from reissner_audio.engine import kc_voice
+from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine._kc_kernels import kc_steps, kc_voice_advance
 from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
 from reissner_audio.errors import ParameterError
@@ -22,6 +24,15 @@ from reissner_audio.validate.instrument import play
 
 FS = 48_000
 NO_SOFTENING = np.zeros((1, 1))  # the kernels' "no geometric softening"
+EXPLICIT = ("lgvi", "lgvi-planar", "modal-leapfrog")
+
+
+@pytest.fixture(autouse=True)
+def _explicit_voices(monkeypatch):
+    """The KC voice is the explicit schemes' (a held beam's voice on lgvi-planar-filtered,
+    where the planner now puts the strip, hands off straight to the linear model,
+    docs/theory.md §15.10): the instruments here plan on those."""
+    monkeypatch.setattr(instrument_mod, "LEAPFROG_SCHEMES", EXPLICIT)
 
 
 def _held_beam(elements=16, tension_n=0.0):

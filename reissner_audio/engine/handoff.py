@@ -32,11 +32,11 @@ class HandOff:
 
     def _restarts_in_place(self) -> bool:
         """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a
-        linear one not KC, not carrying a rigid motion, on ``lgvi``/``lgvi-planar`` (else
+        linear one not KC, not carrying a rigid motion, on an LGVI scheme, filtered or not (else
         ``_run_state``/``_nonlinear_state`` and ``_set_run_state``)."""
         if self.mode == NONLINEAR:
             return True
-        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar")
+        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar", "lgvi-filtered", "lgvi-planar-filtered")
 
     def _restart_in_place(self, frames: int = 0) -> None:
         """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own

@@ -303,12 +303,13 @@ FILTERED_PILOT_MAX_S = 0.1
 FILTERED_PILOT_SAMPLES = 10
 
 
-def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = None, filter_beta: float | None = None):
+def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = None, filter_beta: float | None = None,
+               scheme: str = "lgvi-filtered"):  # fmt: skip
     """What :func:`filtered_oversample` reads: the beam, the excitations, the rates, the
-    filter and the pilot's settings (its code is in the memo's key, ``_memo``)."""
+    filter, the pilot's scheme and settings (its code is in the memo's key, ``_memo``)."""
     settings = (FILTERED_STIFF_BOUND, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
     return (scene.beam, scene.excitations, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
-            settings, model_settings())  # fmt: skip
+            scheme, settings, model_settings())  # fmt: skip
 
 
 @memoised("filtered-oversample", key=_pilot_key)  # a pilot run per process and call before

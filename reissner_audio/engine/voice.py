@@ -37,7 +37,8 @@ from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes.modal import exact_transitions
-from ..schemes.planar_filtered import IN_PLANE, PLANAR_TWINS
+from ..schemes.filtered import filter_gain
+from ..schemes.planar_filtered import FILTERED_SCHEMES, IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, decay_sum,
                                carried_block, pose_at, rest_log)  # fmt: skip
@@ -61,7 +62,11 @@ FREE_DB, FLUSH_DB = 100.0, 130.0
 #: motion carried (docs/theory.md §10.5); below, the rest frame's error is below 1e-6.
 SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
-LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "modal-leapfrog")
+#: ``lgvi-planar-filtered``'s is the leapfrog of the filtered stiffness (docs/theory.md §15.10).
+LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "lgvi-planar-filtered", "modal-leapfrog")
+#: A held beam's voice on a step-filtered scheme glides on the KC model too (False: it
+#: hands off straight to the linear one; True only to measure, docs/theory.md §15.10).
+KC_ON_FILTERED = False
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
@@ -115,16 +120,24 @@ class Voice(HandOff):
         lm = linear_model(beam)
         self.dt = syn.dt_s
         w = lm.angular_frequencies
+        # a step-filtered scheme's linearisation is the leapfrog at ω̃ = ω√φ((ωΔt)²), its
+        # Kelvin–Voigt rate filtered too (docs/theory.md §15.4, §15.10); an explicit one's at ω
+        sch = syn._scheme
+        filtered = syn.scheme_name in FILTERED_SCHEMES
+        w_step = w * np.sqrt(filter_gain((w * self.dt) ** 2, sch._beta, sch._c)) if filtered else w
         # every mode the decimator lets through: its stopband starts at fs/2 (≥ 100 dB
-        # down above it); the transition band (passband edge to fs/2) at its FIR gain below
-        keep = w < math.pi * self.fs
+        # down above it); the transition band (passband edge to fs/2) at its FIR gain below.
+        # A filtered mode sounds at its phase per step θ (< π: at K = 1 every mode is heard)
+        theta = 2 * np.arcsin(np.minimum(0.5 * w_step * self.dt, 1.0)) if filtered else w * self.dt
+        keep = theta < math.pi * self.fs * self.dt if filtered else w < math.pi * self.fs
         self.omega = w[keep]
+        self.omega_step = w_step[keep]  # the leapfrog's ω (ω, or ω̃ of a filtered scheme)
         self.phi = lm.mode_shapes[:, keep]
         self.m_phi = lm.mass_matrix @ self.phi
         alpha, eta = beam.loss_coefficients
-        self.gamma = 0.5 * alpha + 0.5 * eta * self.omega**2
+        self.gamma = 0.5 * alpha + 0.5 * eta * self.omega_step**2
         self.gamma_damped = self.gamma + 0.5 * self.damper
-        self.omega2 = self.omega**2
+        self.omega2 = self.omega_step**2  # (the leapfrog's energy, acceleration)
         # an explicit scheme's own time map (docs/theory.md §5.4): the voice steps the
         # linearised scheme, K steps per frame, so it keeps the scheme's partials exactly
         self.leapfrog = syn.scheme_name in LEAPFROG_SCHEMES
@@ -156,7 +169,7 @@ class Voice(HandOff):
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
         self._keep_transitions()  # what a hand-off, a re-strike or a release in process() needs
         self.A_mixed = self._mixed()
-        gain = np.abs(np.exp(-1j * np.outer(self.omega * self.dt, np.arange(len(taps)))) @ taps)
+        gain = np.abs(np.exp(-1j * np.outer(theta[keep], np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
         hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
@@ -224,7 +237,9 @@ class Voice(HandOff):
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
         # a held beam glides on its tension modulation (docs/theory.md §10.6)
+        # (not on a step-filtered scheme: its glide leaves the KC voice's, docs/theory.md §15.10)
         kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
+        kc_on = kc_on and (KC_ON_FILTERED or not filtered)
         self.kc = KCModel(self, kc_shift_cents) if kc_on else None
         self._restart_buffers()
         self._compile()
@@ -529,7 +544,7 @@ class Voice(HandOff):
     def _make_transition(self, gamma: np.ndarray, n_steps: int) -> np.ndarray:
         if not self.leapfrog:
             return exact_transitions(self.omega, gamma, n_steps * self.dt)[0]
-        return leapfrog_transitions(self.omega, gamma, self.dt, n_steps)
+        return leapfrog_transitions(self.omega_step, gamma, self.dt, n_steps)
 
     def _advance_modal(self, qm, vm, n_steps: int, out=None) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps``; ``out``: into its ``(q, v, scratch)`` buffers."""
