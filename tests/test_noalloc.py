@@ -259,10 +259,15 @@ def test_a_note_on_allocates_nothing(glock):
 
 @pytest.fixture(scope="module")
 def strip():
-    """A held beam: its voices glide (KC) on their way to the linear model."""
-    inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
-    inst.prepare(FS, 128)
-    inst.preload([50])
+    """A held beam: its voices glide (KC) on their way to the linear model (on the explicit
+    schemes: a voice on lgvi-planar-filtered has no KC phase, docs/theory.md §15.10)."""
+    from reissner_audio.engine import instrument as instrument_mod
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", ("lgvi", "lgvi-planar", "modal-leapfrog"))
+        inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
+        inst.prepare(FS, 128)
+        inst.preload([50])
     return _filled(inst)
 
 

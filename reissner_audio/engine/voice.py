@@ -210,7 +210,7 @@ class Voice(HandOff):
             self.coriolis = 2.0 * np.einsum("j,jci,jacd,jdk->aik", mass, tr, hats, tr)
             # the hop check's buffers (_split_now, _split_kernels): it allocates nothing
             el = self.elastic
-            self._coriolis_el, self._w2_el = np.ascontiguousarray(self.coriolis[:, el][:, :, el]), self.omega2[el].copy()
+            self._coriolis_el, self._w2_el = np.ascontiguousarray(self.coriolis[:, el][:, :, el]), self.omega[el] ** 2  # (physical)
             self._G_el, self._est, self._G7 = np.zeros((int(el.sum()),) * 2), np.zeros(EST_LEN), np.zeros(7)
             self._rigid_modes = np.flatnonzero(~el)
             self._inv_inertia_c = np.linalg.inv(self.frame.inertia_c)
