@@ -10,6 +10,7 @@ import pytest
 import reference_solutions as ref
 import reissner_audio as ra
 from reissner_audio.engine.planner import nonlinear_shift_cents, plan, turn_about_axis
+from reissner_audio.schemes.planar_filtered import FILTERED_SCHEMES, PLANAR_TWINS
 
 
 def bar_scene(impulse_ns, boundary=("free", "free"), n=16):
@@ -168,10 +169,13 @@ def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
     o = {"render.normalize": "none", "excitation[0].impulse_ns": 2.0}  # 1000×: nonlinear
     auto = ra.Synth(ra.load_preset("steel-bar", {**o, "render.model": "auto"}))
     auto.prepare(48000, 512)
-    assert auto.scene.render.scheme == "lgvi-planar" and auto._rotation is not None
-    ref = ra.Synth(ra.load_preset("steel-bar", {
-        **o, "render.scheme": "lgvi", "render.oversample": auto.oversample, "beam.elements": auto.scene.beam.elements,
-    }))  # fmt: skip
+    planned = auto.scene.render
+    assert planned.scheme in PLANAR_TWINS and auto._rotation is not None
+    twin = {"render.scheme": PLANAR_TWINS[planned.scheme], "render.oversample": auto.oversample,
+            "beam.elements": auto.scene.beam.elements}  # fmt: skip
+    if planned.scheme in FILTERED_SCHEMES:  # the 3D twin with the same filter (docs/theory.md §15.9)
+        twin["render.filter_beta"] = planned.filter_beta_value
+    ref = ra.Synth(ra.load_preset("steel-bar", {**o, **twin}))
     ref.prepare(48000, 512)
     out = []
     for synth in (auto, ref):
@@ -183,5 +187,5 @@ def test_an_auto_synth_turns_live_strikes_with_its_planned_scene():
     for synth in (auto, ref):
         synth.strike(0.41, 1e-3, (0.0, 1.0, 0.0), offset_frames=8)
         out.append(np.concatenate([synth.process(480) for _ in range(2)]))
-    assert auto.scheme_name == "lgvi"
+    assert auto.scheme_name == PLANAR_TWINS[planned.scheme]
     assert np.abs(out[2] - out[3]).max() < 1e-9 * np.abs(out[3]).max()
