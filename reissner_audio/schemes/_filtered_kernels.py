@@ -90,7 +90,9 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back):
                 _wide(f, o + w, x, i + _L, kd, nl, False)
 
 
-@helper
+# a kernel, not inlined: the rare wide band (a curved beam's chain) would otherwise be inlined
+# four times into the substitutions (docs/performance.md §7)
+@kernel
 def _wide(f, o, x, i, kd, nl, back):
     """One position of :func:`_substitute` for a bandwidth ``kd > BAND`` (a curved beam's
     single chain): the rows ``kd … 1`` before (``back``: after) row ``i``."""
