@@ -287,8 +287,10 @@ def cmd_validate(args) -> int:
     names = check_names(only)
     ctx = Context(args.preset, _overrides(args.set), seed=args.seed, strictness=args.strictness)
     width = max(len(n) for n in names)
+    scheme, k = _runs_on(ctx.scene, ctx.scene.render.scheme_name)
+    k = ctx.scene.oversampling()[0] if k is None else k
     print(f"validate {ctx.name} ({ctx.path}), strictness {ctx.strictness}, seed {ctx.seed}: "
-          f"{ctx.scene.beam.elements} elements, K = {ctx.scene.oversampling()[0]} at {ctx.scene.render.sample_rate_hz:g} Hz")  # fmt: skip
+          f"{ctx.scene.beam.elements} elements, {scheme} at K = {k}, {ctx.scene.render.sample_rate_hz:g} Hz")  # fmt: skip
     failed = []
     total = 0.0
     for r in iter_validation(ctx, only):
