@@ -13,8 +13,11 @@ from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
 from ._voice_kernels import cay_compose_rows, dcayinv_rows, modal_history
 from .carried import compose
 from .kc_voice import from_physical, slave_axial, to_physical
+from ..schemes.planar_filtered import PLANAR_TWINS
 
 FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
+#: The LGVI schemes, planar and 3D, filtered or not (each planar scheme and its twin).
+LGVI_SCHEMES = frozenset(PLANAR_TWINS) | frozenset(PLANAR_TWINS.values())
 
 
 class HandOff:
@@ -36,7 +39,7 @@ class HandOff:
         ``_run_state``/``_nonlinear_state`` and ``_set_run_state``)."""
         if self.mode == NONLINEAR:
             return True
-        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in ("lgvi", "lgvi-planar", "lgvi-filtered", "lgvi-planar-filtered")
+        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in LGVI_SCHEMES
 
     def _restart_in_place(self, frames: int = 0) -> None:
         """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own
@@ -100,8 +103,6 @@ class HandOff:
         the exp map and the decimator's history from the linear model (module doc)."""
         qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
         g = self._gamma_now()
-        beam = self.scene.beam
-        n = beam.nodes
         state = self.synth._run_state()
         if self.modal:
             M = len(self.omega)
@@ -159,13 +160,13 @@ class HandOff:
         (§10.5); ``vm`` in the scheme's own (half-step) sense."""
         beam = self.scene.beam
         n = beam.nodes
-        rows = lambda x: (self.phi @ x).reshape(n, 6)
-        qq, rr, xi = compose(self.q0, self.r0, self.R0, rows(qm), rows(vm), *(pose or ()))
         q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
-        qp, rp, _ = compose(self.q0, self.r0, self.R0, rows(q_prev), rows(v_prev))  # strains: the frame drops out
+        d, dd, dp, ddp = ((self.phi @ x).reshape(n, 6) for x in (qm, vm, q_prev, v_prev))  # (neither map writes them)
+        qq, rr, xi = compose(self.q0, self.r0, self.R0, d, dd, *(pose or ()))
+        qp, rp, _ = compose(self.q0, self.r0, self.R0, dp, ddp)  # strains: the frame drops out
         if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
-            from_physical(qq, rr, xi, self.r0, self.R0, rows(qm), rows(vm))
-            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, rows(q_prev), rows(v_prev))
+            from_physical(qq, rr, xi, self.r0, self.R0, d, dd)
+            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, dp, ddp)
             du = slave_axial(beam, qq, rr)
             xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
         if self.planar:  # in-plane to round-off: make it exactly so
