@@ -133,8 +133,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
-        # the kernel's strain-map argument: None selects the Cayley sweep (planar_advance)
-        self._chart = None if beam.strain_map_code == CAYLEY else beam.strain_map_code
+        # (self._chart, the kernel's pruned strain-map argument: set by ExplicitLieGroupScheme)
         self._filt = (None,) * 5  # the stress filter of "lgvi-planar-filtered" (planar_filtered.py)
         self.reset()
 
