@@ -82,9 +82,10 @@ def test_the_in_plane_filter_is_the_in_plane_block_of_phi_of_y(n, boundary):
     from reissner_audio.schemes.planar_filtered import inplane_filter
 
     beam = bar(n, boundary=boundary)
-    A, s6, a_p, s_p = inplane_filter(beam, DT, 0.08, margin_kept_c(0.08))
+    A, s6, _, _ = inplane_filter(beam, DT, 0.08, margin_kept_c(0.08))
     inside = (6 * np.arange(n)[:, None] + [2, 3, 4]).ravel()
     assert np.abs(A[np.ix_(np.setdiff1d(np.arange(len(s6)), inside), inside)]).max() == 0.0
+    a_in, s_in = A[np.ix_(inside, inside)], s6[inside]  # the in-plane block cut here, not by inplane_filter
     s = PlanarFilteredScheme(beam, DT, filter_beta=0.08)
     rng = np.random.default_rng(5)
     ch, ce = beam.stiffness[[2, 3, 4]] / beam.spacing_m, np.zeros(3)
@@ -93,7 +94,7 @@ def test_the_in_plane_filter_is_the_in_plane_block_of_phi_of_y(n, boundary):
         s._filt[4][:] = np.nan
         _filter_stresses(work, ch, ce, *s._filt)
         sigma = (ch[:, None] * work[:3, :n]).T.ravel()
-        want = (s_p * scipy.linalg.solve(a_p, sigma / s_p, assume_a="pos")).reshape(n, 3).T
+        want = (s_in * scipy.linalg.solve(a_in, sigma / s_in, assume_a="pos")).reshape(n, 3).T
         got = work[6:9, :n]
         assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
 
