@@ -180,16 +180,18 @@ def memoised(kind: str, key=None, max_bytes: int | None = None):
             except _Uncacheable:
                 return func(*args, **kwargs)
             name = f"{kind}-{h.hexdigest()[:40]}.npy"
-            stored = _memory.get(name)
             folder = cache_dir()
-            if stored is None and folder is not None:
+            if folder is None:  # "off" (or no folder): compute everything, as the module doc says
+                return func(*args, **kwargs)
+            stored = _memory.get(name)
+            if stored is None:
                 stored = _read(folder / name)
             if stored is None:
                 value = func(*args, **kwargs)
                 stored = np.array(value)
                 if stored.dtype.kind not in "biuf":
                     return value  # not a number: not kept
-                if folder is not None and stored.nbytes <= limit:
+                if stored.nbytes <= limit:
                     _write(folder, folder / name, stored)
             if stored.ndim == 0:
                 kept = stored
