@@ -18,7 +18,7 @@ import reissner_audio as ra
 from reissner_audio.engine.planner import _in_plane
 from reissner_audio.model.loads import LoadMap
 from reissner_audio.presets.loader import list_presets
-from reissner_audio.schemes.filtered import FilteredLieGroupScheme, margin_kept_c, numerical_phase
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme, margin_kept_c
 from reissner_audio.schemes.planar import inplane_modes
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.studies.analysis import fit_sinusoids
@@ -141,6 +141,18 @@ def test_filtered_energy_stays_in_a_band_without_drift():
     assert abs(e[-third:].mean() - e[:third].mean()) < 0.2 * np.ptp(e) + 1e-12 * e.mean()
 
 
+def _filtered_phase(z: float, beta: float) -> float:
+    """The phase per step (rad) of a mode at ``ωΔt = z`` from the closed form of
+    docs/theory.md §15.4/§15.7, written out here (not the package's φ): ``cos θ = 1 −
+    xφ(x)/2``, ``x = z²``, ``φ = 1/(1 + βx + cx²)``, with ``c`` the one that keeps the
+    stability margin ``max xφ = 1/(2√c + β)`` at the shipped filter's ``1/(2√c₀ + 1/12)``,
+    ``c₀ = (1 + μ)/144``, ``μ = 0.1``: ``c = (2√c₀ + 1/12 − β)²/4``."""
+    c0 = 1.1 / 144.0
+    c = (2.0 * math.sqrt(c0) + 1.0 / 12.0 - beta) ** 2 / 4.0
+    x = z * z
+    return math.acos(1.0 - 0.5 * x / (1.0 + beta * x + c * x * x))
+
+
 @pytest.mark.parametrize("which", ["bend", "axial", "top"])
 def test_each_linear_mode_steps_at_the_filtered_phase(which):
     """Started in one in-plane mode of the discrete linear model at 0.1 µm, the scheme
@@ -154,7 +166,7 @@ def test_each_linear_mode_steps_at_the_filtered_phase(which):
     axial = np.abs(shapes.reshape(beam.nodes, 6, -1)[:, 3, :]).max(axis=0) > np.abs(shapes.reshape(beam.nodes, 6, -1)[:, 4, :]).max(axis=0)
     k = {"bend": 3, "axial": int(np.flatnonzero(axial)[0]), "top": len(w) - 1}[which]
     beta = 0.08
-    theta = float(numerical_phase(w[k] * DT, beta, margin_kept_c(beta)))
+    theta = _filtered_phase(w[k] * DT, beta)
     if which == "top":
         assert w[k] * DT > 10
     phi = shapes[:, k].reshape(beam.nodes, 6)
