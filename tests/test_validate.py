@@ -303,30 +303,37 @@ def test_allocation_catches_an_nrt_allocation():
 
 
 
-@numba.njit(cache=False)
 def _lazy_kernel(x):
     return x + 1.0
 
 
-_fresh_kernel = numba.njit(cache=False)(_lazy_kernel.py_func)
+def _fresh_kernel():
+    """A new dispatcher of :func:`_lazy_kernel`, not yet compiled: a module-level one
+    compiles at a process's first call only, so a test of it would pass once."""
+    return numba.njit(cache=False)(_lazy_kernel)
 
 
-class LazilyCompilingSynth(Synth):
-    """Its first process() call after prepare() compiles a kernel (a real-time glitch)."""
+def _lazily_compiling_synth() -> type:
+    """A Synth whose first process() call after prepare() compiles a kernel (a real-time
+    glitch), with a kernel of its own."""
+    kernel = _fresh_kernel()
 
-    def prepare(self, *args, **kwargs):
-        self._prepared_once = False
-        super().prepare(*args, **kwargs)
-        self._prepared_once = True
+    class LazilyCompilingSynth(Synth):
+        def prepare(self, *args, **kwargs):
+            self._prepared_once = False
+            super().prepare(*args, **kwargs)
+            self._prepared_once = True
 
-    def process(self, n_frames, force=None, out=None):
-        if self._prepared_once:
-            _lazy_kernel(np.float64(n_frames))
-        return super().process(n_frames, force, out)
+        def process(self, n_frames, force=None, out=None):
+            if self._prepared_once:
+                kernel(np.float64(n_frames))
+            return super().process(n_frames, force, out)
+
+    return LazilyCompilingSynth
 
 
 def test_allocation_catches_a_kernel_compiled_in_process():
-    r = run_one("allocation", overrides=LINEAR, synth=LazilyCompilingSynth)
+    r = run_one("allocation", overrides=LINEAR, synth=_lazily_compiling_synth())
     assert failed_with(r, "kernels compiled in process() after prepare(): test_validate._lazy_kernel")
 
 
@@ -342,10 +349,11 @@ def test_allocation_counting_leaves_the_package_globals_alone():
     helper = _planar_kernels.curvature_coupling
     y, coef, st = np.zeros((4, 1)), np.array([1.0, 0.0, 0.0, 0.0, 0.0]), np.zeros((1, 2))
     biquad_inplace(y, 4, coef, st)
+    fresh = _fresh_kernel()
     with _nrt_stats(), _counting_kernels() as (counts, compiled):
         assert _planar_kernels.curvature_coupling is helper and isinstance(helper, Dispatcher)
         biquad_inplace(y, 4, coef, st)  # counted through the class, with its 3 array arguments
-        _fresh_kernel(3.0)  # a compile meanwhile is noted
+        fresh(3.0)  # a compile meanwhile is noted
     assert counts["_filter_kernels.biquad_inplace"][:2] == [1, 3]
     assert compiled == ["test_validate._lazy_kernel"]  # (the py_func's name)
     assert "__call__" not in vars(Dispatcher)  # numba's own call path again
