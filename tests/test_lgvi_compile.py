@@ -5,15 +5,9 @@ process with an empty numba cache (a cache load would skip the callees' compilat
 it would prove nothing), through the kernels that are compiled functions of their own."""
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import tempfile
-from pathlib import Path
 
-import reissner_audio as ra
-
-TREE = str(Path(ra.__file__).parents[1])
+from _child import child_literal
 
 CHILD = """
 import numpy as np
@@ -30,8 +24,5 @@ print({n: len(getattr(k, n).signatures) for n in ("lgvi_advance", "filter_stress
 
 def test_an_lgvi_cayley_step_compiles_neither_the_filter_nor_the_other_charts():
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
-        out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=600,
-                             env={**os.environ, "PYTHONPATH": TREE, "NUMBA_CACHE_DIR": cache})  # fmt: skip
-    assert out.returncode == 0, out.stderr[-3000:]
-    counts = eval(out.stdout.strip().splitlines()[-1])  # a dict literal printed by the child
+        counts = child_literal(CHILD, NUMBA_CACHE_DIR=cache)  # the dict printed by the child
     assert counts == {"lgvi_advance": 1, "filter_stresses": 0, "element_sweep_other": 0}, counts

@@ -26,16 +26,10 @@ import reissner_audio as ra
 from reissner_audio.engine import synth as synth_mod
 from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
 from reference_solutions import spin_cents
+from _traced import traced_peak as _peak
 
 FS = 48_000
 BOUND_BYTES = 4096
-
-
-def _peak(call) -> int:
-    tracemalloc.reset_peak()
-    before = tracemalloc.get_traced_memory()[0]
-    call()
-    return tracemalloc.get_traced_memory()[1] - before
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -436,13 +436,9 @@ def test_the_filter_designs_are_scipys_bit_for_bit(fs, k):
 def test_a_render_imports_neither_scipy_signal_nor_the_3d_kernel():
     """The start-up path of a planar render (issue 10): no scipy.signal import, and the
     3D scheme's kernel not compiled (its twin is only built)."""
-    import subprocess
-    import sys
+    from _child import run_child
 
     code = ("import sys, reissner_audio as ra; ra.render('steel-bar', {'render.duration_s': 0.01, 'beam.elements': 8}); "
             "from reissner_audio.schemes import _lgvi_kernels as k; "
             "print('scipy.signal' in sys.modules, len(k.lgvi_advance.signatures))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                         env={**__import__("os").environ, "PYTHONPATH": str(__import__("pathlib").Path(ra.__file__).parents[1])})
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["False", "0"]
+    assert run_child(code, timeout_s=300).split() == ["False", "0"]

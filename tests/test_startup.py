@@ -8,14 +8,11 @@ in docs/performance.md §7.
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-import reissner_audio as ra
-
-TREE = str(Path(ra.__file__).parents[1])
+from _child import child_literal
 
 #: Every package dispatcher that holds a signature, and how many (printed by the child).
 SIGNATURES = """
@@ -31,10 +28,7 @@ print(repr(counts))
 
 
 def _child(code: str, **env: str) -> dict:
-    out = subprocess.run([sys.executable, "-c", code + SIGNATURES], capture_output=True, text=True, timeout=600,
-                         env={**os.environ, "PYTHONPATH": TREE, **env})  # fmt: skip
-    assert out.returncode == 0, out.stderr[-3000:]
-    return eval(out.stdout.strip().splitlines()[-1])  # a dict literal printed by SIGNATURES
+    return child_literal(code + SIGNATURES, **env)  # the dict printed by SIGNATURES
 
 
 def test_a_planar_render_asks_one_signature_per_kernel_and_no_voice():
@@ -108,12 +102,7 @@ def test_a_kernel_makes_its_cache_at_its_first_call_and_a_second_process_loads_i
             "assert d.decimate_block._cache._cache is None and f.biquad_inplace._cache._cache is not None; "
             "s = f.biquad_inplace.stats; print(repr({'hits': sum(s.cache_hits.values()), 'misses': sum(s.cache_misses.values())})); ")  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
-        runs = []
-        for _ in range(2):
-            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
-                                 env={**os.environ, "PYTHONPATH": TREE, "NUMBA_CACHE_DIR": cache})  # fmt: skip
-            assert out.returncode == 0, out.stderr[-3000:]
-            runs.append(eval(out.stdout.strip().splitlines()[-1]))
+        runs = [child_literal(code, NUMBA_CACHE_DIR=cache) for _ in range(2)]
         assert any(p.suffix == ".nbi" for p in Path(cache).rglob("*")), list(Path(cache).rglob("*"))
     assert runs == [{"hits": 0, "misses": 1}, {"hits": 1, "misses": 0}], runs
 

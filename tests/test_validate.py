@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import itertools
-import os
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -30,6 +29,7 @@ from reissner_audio.cli.main import main
 from reissner_audio.errors import InstabilityError, PresetError, ReissnerError
 from reissner_audio.presets.loader import list_presets
 from reissner_audio.engine.synth import Synth
+from _child import run_child
 
 # whirling-rod needs 88 elements to be in tune (docs/presets.md §1): spinning-rod (3D lgvi,
 # 32 elements) covers the 3D scheme in full
@@ -375,18 +375,13 @@ def test_allocation_passes_in_a_fresh_process(preset, kinds):
     not: the refresh grid cuts them into different pieces). ``glockenspiel-bar``: a
     hammer-only scene that the check strikes live; prepare() now compiles the strike's
     signal kernel. Each was compiled in process() before."""
-    import subprocess
-    import sys
-
     synth = Synth.from_preset(preset, {"beam.elements": 4})
     synth.prepare(48_000, 64, warm_3d=False)
     # free-free: refreshed; on a planar scheme (glockenspiel-bar: lgvi-planar-filtered, docs/theory.md §15.9)
     assert synth.scheme_name in ("lgvi-planar", "lgvi-planar-filtered") and synth._rigid is not None
     assert [e.kind for e in synth.scene.excitations] == kinds
-    out = subprocess.run([sys.executable, "-c", FRESH_ALLOCATION_CHECK, preset], capture_output=True, text=True,
-                         timeout=300, env={**os.environ, "PYTHONPATH": str(Path(ra.__file__).parents[1])})  # fmt: skip
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.strip() == "True ()", out.stdout
+    out = run_child(FRESH_ALLOCATION_CHECK, preset, timeout_s=300)
+    assert out.strip() == "True ()", out
 
 
 # -------------------------------------------------------------------------- fuzz

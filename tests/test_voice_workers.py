@@ -11,6 +11,7 @@ import tracemalloc
 import pytest
 
 from reissner_audio.engine.voice_workers import VoiceWorkers
+from _traced import traced_peak
 
 
 class _Stub:
@@ -72,10 +73,7 @@ def test_handing_out_a_segment_allocates_nothing():
             _segment(pool, voices)
         worst = 0
         for _ in range(50):
-            tracemalloc.reset_peak()
-            before = tracemalloc.get_traced_memory()[0]
-            _segment(pool, voices)
-            worst = max(worst, tracemalloc.get_traced_memory()[1] - before)
+            worst = max(worst, traced_peak(lambda: _segment(pool, voices)))
     finally:
         tracemalloc.stop()
         pool.close()
