@@ -35,7 +35,8 @@ def nodes_in_range(load_node, n_nodes):
 @kernel
 def out_of_plane_share(vec, weights, out_cols):
     """``max |w·v| over the columns out_cols / max |w·v|`` over the rows of ``vec``
-    (m, 6), ``weights`` (6,); 0 for ``vec = 0`` (the planar scheme's test of a load map)."""
+    (m, 6), ``weights`` (6,); 0 for ``vec = 0`` (the planar scheme's test of a load map, a
+    velocity and a state)."""
     top = 0.0
     out = 0.0
     for i in range(vec.shape[0]):

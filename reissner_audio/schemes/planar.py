@@ -33,7 +33,7 @@ from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from ..model.loads import LoadMap
-from ..model._discrete import CAYLEY
+from ..model._discrete import CLAMPED, PINNED
 from ..model._rows import element_strains
 from ._load_kernels import distinct_nodes, out_of_plane_share
 from ._planar_kernels import WORK_ROWS, planar_advance, planar_diagnostics
@@ -66,13 +66,6 @@ def inplane_omega_max(beam: Beam) -> float:
     certified (never below the true one, :attr:`~reissner_audio.model.linear.LinearModel.omega_max`):
     what limits the planar scheme's step."""
     return linear_model(beam).omega_max_of(IN_PLANE)
-
-
-def _out_of_plane_share(v: np.ndarray, weights: np.ndarray) -> float:
-    """``max |w·v_out| / max |w·v|`` over the rows of ``v`` (…, 6); 0 for v = 0."""
-    a = np.abs(v * weights)
-    top = a.max() if a.size else 0.0
-    return float(a[..., OUT_OF_PLANE].max() / top) if top > 0 else 0.0
 
 
 @register_scheme
@@ -130,6 +123,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self._load_vec_buf, self._loaded_buf, self._node_mark = np.zeros((0, 3)), np.zeros(n, np.int64), np.zeros(n, np.bool_)
         h = beam.spacing_m  # a moment counts as the force couple M/h across an element (set_loads)
         self._wrench_weights = np.array([1 / h, 1 / h, 1 / h, 1.0, 1.0, 1.0])
+        self._velocity_weights = np.sqrt(self._J)  # rad/s and m/s compared as kinetic energy
         # the 3D kernel's C/h and C ε0 (same IEEE operations), in-plane entries
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
@@ -258,7 +252,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         (0, 1, 5) must vanish: above 1e-12 of the largest component (each weighted by
         ``√J``, so rad/s and m/s compare as kinetic energy) they are refused."""
         v = self._body_velocity(body_velocity)
-        share = _out_of_plane_share(v, np.sqrt(self._J))
+        share = out_of_plane_share(np.ascontiguousarray(v), self._velocity_weights, OUT_OF_PLANE)
         if not np.all(np.isfinite(v)) or share > PLANAR_TOL:
             raise ParameterError(
                 "body_velocity", f"out-of-plane share {share:.3g}",
@@ -269,9 +263,9 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
 
     def _zero_held(self) -> None:
         for node, code in ((0, self._bc[0]), (-1, self._bc[1])):
-            if code == 1:
+            if code == CLAMPED:
                 self.xip[:, node] = 0.0
-            elif code == 2:
+            elif code == PINNED:
                 self.xip[1:, node] = 0.0
 
     def set_loads(self, loads: LoadMap) -> None:
@@ -355,7 +349,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         in the plane: rotations about z, z = 0, in-plane velocities (to :data:`PLANAR_TOL`)."""
         q, r, xi = (np.asarray(state[k], dtype=np.float64) for k in ("q", "r", "xi"))
         return not (np.abs(q[:, 1:3]).max() > PLANAR_TOL or np.abs(r[:, 2]).max() > PLANAR_TOL * max(np.abs(r).max(), 1.0)
-                    or _out_of_plane_share(xi, np.sqrt(self._J)) > PLANAR_TOL)  # fmt: skip
+                    or out_of_plane_share(np.ascontiguousarray(xi), self._velocity_weights, OUT_OF_PLANE) > PLANAR_TOL)  # fmt: skip
 
     def check_state(self, state, field: str = "state", finite: bool = True) -> None:
         super().check_state(state, field, finite)
