@@ -99,6 +99,34 @@ def test_the_in_plane_filter_is_the_in_plane_block_of_phi_of_y(n, boundary):
         assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
 
 
+@pytest.mark.parametrize("strain_map, boundary, kappa3", [
+    ("cayley", ra.Boundary("free", "free"), 0.0),
+    ("exp", ra.Boundary("pinned", "clamped"), 1.5),
+])  # fmt: skip
+def test_the_hidden_potential_ratio_is_the_dense_one(strain_map, boundary, kappa3):
+    """The pilot's ``V/V_Δt`` (banded, the in-plane factor) against a dense solve over
+    all 6N stresses with the 3D filter operator (``σ̃ = S A⁻¹ S⁻¹ σ``), to 1e-12, on a
+    large planar motion (strains in the stiff modes: the ratio well above 1), straight or
+    curved about e3 (a stress-free curvature, so ``C ε0`` enters)."""
+    import scipy.linalg
+
+    from reissner_audio.model._rows import element_strains
+    from reissner_audio.schemes.filtered import filter_operator
+
+    beam = bar(20, strain_map=strain_map, boundary=boundary, curvature_per_m=(0.0, 0.0, kappa3), losses=None)
+    s = PlanarFilteredScheme(beam, DT)
+    s.set_velocity(_kick(beam, 20.0))
+    s.advance(3)
+    A, sc = filter_operator(beam, DT)
+    e = element_strains(s.q, s.r, beam.strain_map_code) / beam.spacing_m - beam.stress_free_strain
+    sigma = (beam.stiffness * e).ravel()
+    v_filtered = e.ravel() @ (sc * scipy.linalg.solve(A, sigma / sc, assume_a="pos"))
+    want = (e.ravel() @ sigma) / v_filtered
+    got = s.hidden_potential_ratio()
+    assert want > 1.01, want
+    assert abs(got / want - 1.0) < 1e-12, (got, want)
+
+
 def test_momentum_is_the_impulse_and_the_angular_momentum_constant():
     """Free bar, lossless, one step per sample: a strike with a moment about z delivers
     its impulse (x, y) exactly and the angular momentum about z stays constant once the

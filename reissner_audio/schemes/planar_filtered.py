@@ -27,6 +27,7 @@ import scipy.linalg
 from ..model.beam import Beam
 from ..model._rows import element_strains
 from .base import register_scheme
+from ._lgvi_kernels import filter_stresses
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
@@ -133,13 +134,20 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
 
     def hidden_potential_ratio(self) -> float:
         """``V / V_Δt`` of the current strains (as
-        :meth:`FilteredLieGroupScheme.hidden_potential_ratio`; a dense solve, for the
-        pilot of docs/theory.md §15.6)."""
+        :meth:`FilteredLieGroupScheme.hidden_potential_ratio`, for the pilot of
+        docs/theory.md §15.6): the in-plane stresses filtered by the step's own banded
+        solve (``_lgvi_kernels.filter_stresses`` with the in-plane factor, in the 3D
+        pilot's signature: 6-tuples of which the in-plane factor reads the first three)."""
         b = self.beam
-        e = element_strains(self.q, self.r, b.strain_map_code) / b.spacing_m - b.stress_free_strain[None, :]
-        sigma = (b.stiffness[None, :] * e).ravel()
-        filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
-        v_plain, v_filtered = float(e.ravel() @ sigma), float(e.ravel() @ filtered)
+        he = element_strains(self.q, self.r, b.strain_map_code)[:, IN_PLANE]
+        e = he / b.spacing_m - b.stress_free_strain[IN_PLANE]
+        work = np.zeros((12, b.nodes))
+        work[:3, :-1] = he.T
+        pad = (0.0, 0.0, 0.0)
+        ch, ce = (*self._Ch, *pad), (*self._Ce0, *pad)  # the step's C/h, C ε0 (in-plane)
+        filter_stresses(work, np.int64(0), np.int64(0), ch, ce, 0.0, np.int64(6), *self._filt)
+        v_plain = float(np.sum(e * (b.stiffness[IN_PLANE] * e)))
+        v_filtered = float(np.sum(e.T * work[6:9, :-1]))
         return v_plain / v_filtered if v_filtered > 0.0 else 1.0
 
 
