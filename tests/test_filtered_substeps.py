@@ -74,6 +74,40 @@ def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
     assert np.abs(a - a0).max() <= 1e-9 * np.abs(a0).max() and np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
 
 
+@pytest.mark.parametrize("strain_map", ["cayley", "exp"])
+def test_the_hand_overs_node_forces_are_those_of_a_dense_filter_solve(strain_map):
+    """``node_forces`` (the step's banded factor) against a dense solve over all 6N
+    stresses, ``σ̃ = S A⁻¹ S⁻¹ σ`` with the Kelvin–Voigt rate, summed into node forces
+    here, on a struck, twisting, lossy rod with a stress-free curvature, to 1e-12."""
+    import scipy.linalg
+
+    from reissner_audio.model._rows import element_strains
+    from reissner_audio.model.lie import dcayinvT_pair_s, dexpinvT_pair_s
+    from reissner_audio.schemes.filtered import filter_operator
+    from reissner_audio.schemes.substeps import node_forces
+
+    losses = ra.Losses(t60_low_s=0.5, freq_low_hz=200.0, t60_high_s=0.05, freq_high_hz=5000.0)
+    beam = Beam(0.4, Section.circle(0.003), Material.steel(), 12, strain_map=strain_map, losses=losses,
+                curvature_per_m=(0.3, 0.0, 1.0))  # fmt: skip
+    s = FilteredLieGroupScheme(beam, 1.0 / FS)
+    _strike(beam, s, 30)
+    assert s._kv_over_dt > 0.0
+    prev = s.strain_prev * 0.999  # a rate that differs from the scheme's own
+    he = element_strains(s.q, s.r, beam.strain_map_code)
+    kv = s._kv_over_dt
+    sigma = (beam.stiffness / beam.spacing_m) * ((1.0 + kv) * he - kv * prev) - beam.stiffness * beam.stress_free_strain
+    A, sc = filter_operator(beam, 1.0 / FS)
+    filtered = (sc * scipy.linalg.solve(A, sigma.ravel() / sc, assume_a="pos")).reshape(-1, 6)
+    pair = dexpinvT_pair_s if strain_map == "exp" else dcayinvT_pair_s
+    want = np.zeros((beam.nodes, 6))
+    for j in range(beam.elements):
+        f, g = pair(*he[j], *filtered[j])
+        want[j] += f
+        want[j + 1] -= g
+    got = node_forces(s, prev)
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max(), np.abs(got - want).max() / np.abs(want).max()
+
+
 def test_a_change_to_the_same_step_is_the_step_itself():
     """Δt_a = Δt_b: the Legendre transforms agree, the hand-over changes nothing, and the
     run goes on as if it had not been handed over (a clamped–free rod, with losses)."""

@@ -20,12 +20,11 @@ loads must be off at the switch (the schedule puts it where none acts).
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ParameterError
-from ..model._discrete import EXP, compute_strains
+from ..model._discrete import CLAMPED, EXP, FREE, PINNED, compute_strains
 from ..model.lie import dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s
-from ._lgvi_kernels import offset_momentum_s, solve_node, solve_offset_node
+from ._lgvi_kernels import filter_stresses, offset_momentum_s, solve_node, solve_offset_node
 from .filtered import FilteredLieGroupScheme
 
 #: Iterations of the hand-over's node solves (they stop at round-off, §3.6).
@@ -39,10 +38,13 @@ def node_forces(scheme: FilteredLieGroupScheme, strain_prev: np.ndarray) -> np.n
     b = scheme.beam
     he = np.zeros((b.elements, 6))
     compute_strains(scheme.q, scheme.r, b.strain_map_code, he)
-    kv = scheme._kv_over_dt
-    sigma = (b.stiffness / b.spacing_m)[None, :] * ((1.0 + kv) * he - kv * strain_prev) - (b.stiffness * b.stress_free_strain)[None, :]
-    s = scheme._s
-    filtered = (s * scipy.linalg.solve(scheme._A, sigma.ravel() / s, assume_a="pos")).reshape(-1, 6)
+    # the step's own banded solve (its factor, the kernel the step compiled): h ε in
+    # rows 0–5, h εⁿ⁻¹ in rows 12–17, σ̃ out in rows 6–11
+    work = np.zeros((18, b.nodes))
+    work[:6, :-1], work[12:, :-1] = he.T, strain_prev.T
+    ch, ce = tuple(b.stiffness / b.spacing_m), tuple(b.stiffness * b.stress_free_strain)
+    filter_stresses(work, np.int64(0), np.int64(12), ch, ce, float(scheme._kv_over_dt), np.int64(6), *scheme._filter)
+    filtered = work[6:12, :-1].T
     pair = dexpinvT_pair_s if b.strain_map_code == EXP else dcayinvT_pair_s
     out = np.zeros((b.nodes, 6))
     for j in range(b.elements):
@@ -78,12 +80,12 @@ def change_step(src: FilteredLieGroupScheme, dst: FilteredLieGroupScheme) -> Non
     end_c = b.end_offset_m
     codes = b.boundary.codes
     for j in range(b.nodes):
-        code = codes[0] if j == 0 else (codes[1] if j == b.elements else 0)
-        if code == 1:  # clamped: it does not move
+        code = codes[0] if j == 0 else (codes[1] if j == b.elements else FREE)
+        if code == CLAMPED:  # it does not move
             dst.xi[j] = 0.0
             continue
         c = end_c if j == 0 else (-end_c if j == b.elements else 0.0)
-        c = c if code == 0 else 0.0
+        c = c if code == FREE else 0.0
         x = src.xi[j]
         mu = offset_momentum_s(J[0], J[1], J[2], J[3], c, *x)
         p = np.array(dcayinvT_s(*(-ta * x), *mu))
@@ -94,5 +96,5 @@ def change_step(src: FilteredLieGroupScheme, dst: FilteredLieGroupScheme) -> Non
         else:
             g = target[:3] / J[:3]
             xi = solve_node(*target, -tb, J[0], J[1], J[2], 1.0 / J[0], 1.0 / J[1], 1.0 / J[2], 1.0 / J[3],
-                            g[0], g[1], g[2], code == 2, _N_ITER)  # fmt: skip
+                            g[0], g[1], g[2], code == PINNED, _N_ITER)  # fmt: skip
         dst.xi[j] = xi
