@@ -482,8 +482,9 @@ def planar_advance(
     bc_left, bc_right, n_iter : int
     chart : None or int
         ``None`` for the Cayley strain map (its sweep inlined), else the strain-map code,
-        swept by :func:`element_sweep_other`. numba prunes the branch that a ``None``
-        (or an ``int``) cannot take, so a Cayley scene never compiles the other charts.
+        swept by :func:`element_sweep_other`. numba prunes ``chart is None`` on a ``None``
+        argument only: a Cayley scene never compiles the other charts, but a scene of
+        another chart (an ``int``) compiles the Cayley sweep too, never run.
     load_node, load_vec, load_chan : (m,), (m, 3), (m,)
         Sparse loads: in-plane spatial wrench ``(M_z, F_x, F_y)`` per unit signal.
     signals : (n_channels, ≥ n_steps)
