@@ -78,7 +78,8 @@ def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
 def test_the_hand_overs_node_forces_are_those_of_a_dense_filter_solve(strain_map):
     """``node_forces`` (the step's banded factor) against a dense solve over all 6N
     stresses, ``σ̃ = S A⁻¹ S⁻¹ σ`` with the Kelvin–Voigt rate, summed into node forces
-    here, on a struck, twisting, lossy rod with a stress-free curvature, to 1e-12."""
+    here, on a lossy rod with a stress-free curvature, bent and twisted at random (set,
+    not stepped: no step kernel compiled for the exp chart), to 1e-12."""
     import scipy.linalg
 
     from reissner_audio.model._rows import element_strains
@@ -90,9 +91,10 @@ def test_the_hand_overs_node_forces_are_those_of_a_dense_filter_solve(strain_map
     beam = Beam(0.4, Section.circle(0.003), Material.steel(), 12, strain_map=strain_map, losses=losses,
                 curvature_per_m=(0.3, 0.0, 1.0))  # fmt: skip
     s = FilteredLieGroupScheme(beam, 1.0 / FS)
-    _strike(beam, s, 30)
+    rng = np.random.default_rng(11)
+    s.set_configuration(s.q + 0.02 * rng.normal(size=s.q.shape), s.r + 1e-4 * rng.normal(size=s.r.shape))
     assert s._kv_over_dt > 0.0
-    prev = s.strain_prev * 0.999  # a rate that differs from the scheme's own
+    prev = s.strain_prev * 0.999  # a Kelvin-Voigt rate
     he = element_strains(s.q, s.r, beam.strain_map_code)
     kv = s._kv_over_dt
     sigma = (beam.stiffness / beam.spacing_m) * ((1.0 + kv) * he - kv * prev) - beam.stiffness * beam.stress_free_strain
