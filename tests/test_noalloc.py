@@ -135,6 +135,22 @@ def test_a_queued_strike_restored_by_set_state_comes_due_allocating_nothing(stee
     assert peak < BOUND_BYTES, (peak, at)
 
 
+def test_an_intrinsic_runs_queued_strike_that_comes_due_allocates_nothing():
+    """The intrinsic scheme tracks the nodes its loads reach: the union is made into
+    buffers by a kernel (``_load_kernels.tracked_union``; ``np.unique``, ``np.setdiff1d``
+    and fancy indexing, 4475 B, before). Its plain block peaks at ~3.5 kB (a kernel of
+    ~50 arguments: numba's dispatch), so the strike's own share is what is bounded."""
+    s = ra.Synth.from_preset("steel-bar", {"beam.elements": 12, "render.scheme": "intrinsic"})
+    s.prepare(FS, 64)
+    out = _rested(_filled(s), 64)
+    plain = max(_peak(lambda: s.process(64, out=out)) for _ in range(3))
+    s.strike(0.1, 1e-3, offset_frames=300)
+    peak, at = _worst(s, [64] * 10, out)
+    assert peak < BOUND_BYTES, (peak, at)
+    assert peak - plain < 1024, (peak, plain, at)  # the tracking's share: views and a dict, no array of the scene's size
+    assert s._scheme.tracked_nodes.size > 1  # (the strike's nodes joined the tracked ones)
+
+
 def test_signals_for_queued_strikes_are_reserved_at_the_event():
     """The load signals a queued strike needs are grown when it is queued, never in
     process; however many wait, at most MAX_SOUNDING_EVENTS rows (the sounding cap
@@ -257,6 +273,50 @@ def test_a_note_on_allocates_nothing(glock):
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
 
 
+#: What numba's dispatch of one kernel call holds while it types and boxes its arguments
+#: (1.3–2 kB measured; the module doc): on T threads, T dispatches may be in flight at once.
+DISPATCH_BYTES = 2048
+
+
+def test_a_block_on_two_threads_allocates_no_more_than_a_second_dispatch(glock):
+    """Two voices advanced on two threads at once (the caller's and a worker,
+    engine/voice_workers.py): tracemalloc traces both threads, so a block peaks at what
+    it does on one thread plus at most one more kernel dispatch in flight (numba's own
+    boxing of the other thread's call: 4.3–4.5 kB in all, measured); anything of the
+    scene's size (a state copy, > 10 kB) would show above it."""
+    from reissner_audio.engine.voice_workers import VoiceWorkers
+
+    inst = glock
+
+    def worst() -> int:
+        out = _rested(inst, 128)
+        for n in (81, 83):
+            inst.note_on(n, 127)
+        inst.process(1, out=out)
+        peak = 0
+        for _ in range(12):  # (83 hands off to a linear voice carrying its turn: it steps itself, as a nonlinear one)
+            assert len(inst._heavy) == 2  # both stepped in parallel
+            peak = max(peak, _peak(lambda: inst.process(127 if inst.frames_done % 128 else 128, out=out)))
+        return peak
+
+    one = worst()
+    inst._pool, inst.threads = VoiceWorkers(2), 2
+    try:
+        out = np.zeros((128, inst.n_channels))
+        for _ in range(10):  # numba's store filled by the worker's calls too (_fill_numba_store, two voices)
+            inst.reset()
+            for n in (81, 83):
+                inst.note_on(n, 127)
+            for m in (1,) * 32 + (64, 128, 128):
+                inst.process(m, out=out[:m])
+        two = worst()
+    finally:
+        inst.close()
+        inst.threads = 1
+    assert one < BOUND_BYTES, one
+    assert two < one + DISPATCH_BYTES, (two, one)
+
+
 @pytest.fixture(scope="module")
 def strip():
     """A held beam: its voices glide (KC) on their way to the linear model (on the explicit
@@ -328,38 +388,107 @@ def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
 
 
+def _re_strike_peak(inst, note: int, velocity: int, until: str, blocks: int) -> tuple[int, bool]:
+    """The peak of the block a re-strike of ``note`` comes due in, its voice first run
+    (at most ``blocks`` blocks of 128 frames) until it is ``until`` (and whether it then
+    carried a rigid motion); it goes on nonlinear."""
+    out = _rested(inst, 128)
+    inst.note_on(note, velocity)
+    v = inst.voice(note)
+    for _ in range(blocks):
+        if v.mode == until:
+            break
+        inst.process(128, out=out)
+    assert v.mode == until
+    carried = v.carried
+    inst.note_on(note, velocity)
+    peak = _peak(lambda: inst.process(128, out=out))
+    assert v.mode == "nonlinear"
+    return peak, carried
+
+
+def test_a_re_strike_of_a_kc_voice_allocates_nothing(strip):
+    """A held beam's voice gliding on its tension modulation (KC), struck again: its
+    state mapped back onto the nonlinear scheme in place (37.8 kB before: the general path)."""
+    peak, _ = _re_strike_peak(strip, 50, 30, "kc", 200)
+    assert peak < BOUND_BYTES, peak
+
+
+def test_a_re_strike_of_a_carried_linear_voice_allocates_nothing(glock):
+    """A free beam's linear voice carrying its turn (docs/theory.md §10.5), struck again
+    (20.8 kB before)."""
+    peak, carried = _re_strike_peak(glock, 83, 100, "linear", 60)
+    assert carried
+    assert peak < BOUND_BYTES, peak
+
+
+@pytest.fixture(scope="module")
+def modal_strip():
+    """A held beam on the ``modal`` scheme (its nonlinear run is modal already)."""
+    inst = ra.Instrument.from_preset("pinned-strip", MODAL_STRIP, voices=1, threads=1)
+    inst.prepare(FS, 128)
+    inst.preload([50])
+    return _filled(inst)
+
+
+#: The pinned strip of the ``strip`` fixture.
+KC_STRIP = {"beam.elements": 16}
+#: The pinned strip on the modal scheme.
+MODAL_STRIP = {"beam.elements": 16, "render.model": "linear", "render.scheme": "modal"}
+
+
+def test_a_re_strike_of_a_linear_voice_on_the_modal_scheme_allocates_nothing(modal_strip):
+    """Its modal state written back into the scheme's (``Voice._restart_in_place``; it
+    copied the synth's state twice, ``_nonlinear_state`` and ``_set_run_state``, and the
+    modal scheme recomputed its transitions at ``set_extra_drag(0)``: 14.6 kB)."""
+    peak, _ = _re_strike_peak(modal_strip, 50, 30, "linear", 2000)  # (~500 blocks)
+    assert modal_strip.voice(50).synth.scheme_name == "modal"
+    assert peak < BOUND_BYTES, peak
+
+
 def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
     """The allocation-free re-strike renders exactly what the general map back
     (``_run_state`` or ``_nonlinear_state``, then ``_set_run_state``) renders: of a linear
-    voice on two held beams (a free beam's linear voice carries its turn: the general
-    path maps it back), of a nonlinear one on a held and a free beam."""
+    voice on two held beams, on the modal scheme, on a free beam carrying its turn
+    (docs/theory.md §10.5), of a KC voice (§10.6; on lgvi-planar: a voice on the filtered
+    scheme has no KC phase), of a nonlinear one on a held and a free beam."""
+    from reissner_audio.engine import instrument as instrument_mod
     from reissner_audio.engine.voice import Voice
 
     taken = []
     in_place = Voice._restart_in_place
     monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
-    for preset, over, note, hold in (("pinned-strip", {"beam.elements": 12}, 50, 3000),
-                                     ("steel-string", {"beam.elements": 12}, 45, 3000),
-                                     ("pinned-strip", {"beam.elements": 12}, 50, 3),
-                                     ("glockenspiel-bar", {"beam.elements": 8}, 81, 3)):  # fmt: skip
+    explicit = ("lgvi", "lgvi-planar", "modal-leapfrog")
+    for preset, over, note, until, hold in (("pinned-strip", {"beam.elements": 12}, 50, "linear", 3000),
+                                            ("steel-string", {"beam.elements": 12}, 45, "linear", 3000),
+                                            ("pinned-strip", MODAL_STRIP, 50, "linear", 3000),
+                                            ("glockenspiel-bar", {"beam.elements": 8}, 81, "linear", 3000),
+                                            ("pinned-strip", {"beam.elements": 12}, 50, "kc", 3000),
+                                            ("pinned-strip", {"beam.elements": 12}, 50, "nonlinear", 3),
+                                            ("glockenspiel-bar", {"beam.elements": 8}, 81, "nonlinear", 3)):  # fmt: skip
         runs = []
         for general in (False, True):
-            inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
-            inst.prepare(FS, 128)
+            with pytest.MonkeyPatch.context() as mp:
+                if until == "kc":
+                    mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", explicit)
+                inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
+                inst.prepare(FS, 128)
+            v = inst.voice(note)
             if general:
-                monkeypatch.setattr(inst.voice(note), "_restarts_in_place", lambda: False)
+                monkeypatch.setattr(v, "_restarts_in_place", lambda: False)
             inst.note_on(note, 40)
             out = [inst.process(128).copy()]
-            while inst.voice(note).mode != "linear" and len(out) < hold:
+            while len(out) < hold and (v.mode != until or until == "nonlinear"):  # (a nonlinear voice: `hold` blocks)
                 out.append(inst.process(128).copy())
-            assert inst.voice(note).mode == ("linear" if hold > 3 else "nonlinear")
+            assert v.mode == until, (preset, until)
+            assert v.carried == (preset == "glockenspiel-bar" and until == "linear")
             inst.note_on(note, 90, offset_frames=17)
             out += [inst.process(128).copy() for _ in range(20)]
             runs.append(np.concatenate(out))
-        assert len(taken) == 1, preset
+        assert len(taken) == 1, (preset, until)
         taken.clear()
         assert np.abs(runs[0]).max() > 0
-        assert np.array_equal(runs[0], runs[1]), preset
+        assert np.array_equal(runs[0], runs[1]), (preset, until)
 
 
 def test_the_compose_kernel_is_numpys_compose_bit_for_bit():

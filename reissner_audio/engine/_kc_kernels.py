@@ -115,14 +115,16 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
 
 
 @kernel
-def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta, quart):
+def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta, quart, a, b):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` split steps
     (``A1`` one step back, ``half_c`` its negative half kick), ``j = L−2 … 0``: a
     decimator's history while the glide goes on (the linear voice's is
-    ``_voice_kernels.modal_history``); ``q, v`` are not changed. ``hp``, ``hp_state``:
-    unused placeholders of the pickup sum (no high-pass)."""
-    a = q.copy()
-    b = v.copy()
+    ``_voice_kernels.modal_history``); ``q, v`` are not changed, ``a, b`` (M,) the
+    scratch it steps. ``hp``, ``hp_state``: unused placeholders of the pickup sum (no
+    high-pass)."""
+    for k in range(q.shape[0]):
+        a[k] = q[k]
+        b[k] = v[k]
     for j in range(hist.shape[0] - 1, -1, -1):
         frame_out(a, b, wq, wv, hp, False, hp_state, hist, j)
         _split_step(a, b, A1, idx, G, half_c, g, geo, eta, quart)

@@ -138,11 +138,26 @@ def cay_compose_rows(q0, r0, R0, delta, planar, q_out, r_out):
         for a in range(3):  # (NumPy's einsum of 3 terms adds the first and the last first)
             r_out[j, a] = r0[j, a] + ((R0[j, a, 0] * t0 + R0[j, a, 2] * t2) + R0[j, a, 1] * t1)
         if planar:
-            q_out[j, 1] = q_out[j, 2] = 0.0
-            norm = math.sqrt(q_out[j, 0] * q_out[j, 0] + q_out[j, 3] * q_out[j, 3])
-            for k in range(4):
-                q_out[j, k] = q_out[j, k] / norm
-            r_out[j, 2] = 0.0
+            _in_plane(q_out, r_out, j)
+
+
+@helper
+def _in_plane(q, r, j):
+    """Row ``j`` made exactly planar as the voice makes it (``Voice._configuration``):
+    ``q[j, 1:3] = 0``, ``q[j] /= np.linalg.norm(q[j])`` (its sum of four squares, two
+    of them 0, is NumPy's bits), ``r[j, 2] = 0``."""
+    q[j, 1] = q[j, 2] = 0.0
+    norm = math.sqrt(q[j, 0] * q[j, 0] + q[j, 3] * q[j, 3])
+    for k in range(4):
+        q[j, k] = q[j, k] / norm
+    r[j, 2] = 0.0
+
+
+@kernel
+def in_plane_rows(q, r):
+    """Every row of ``q (n, 4)``, ``r (n, 3)`` made exactly planar (:func:`_in_plane`), in place."""
+    for j in range(q.shape[0]):
+        _in_plane(q, r, j)
 
 
 @kernel
@@ -182,13 +197,15 @@ def cross_rows(a, b, out):
 
 
 @kernel
-def modal_history(q, v, A1, wq, wv, hist):
+def modal_history(q, v, A1, wq, wv, hist, a, b):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` steps by the
     one-step inverse ``A1 (M, 2, 2)``, for ``j = L−2 … 0`` (a decimator's history, oldest
-    first); ``q, v`` are not changed."""
+    first); ``q, v`` are not changed, ``a, b`` (≥ M,) are the scratch it steps (no copy
+    made inside the kernel, where tracemalloc cannot see it)."""
     M, P = q.shape[0], wq.shape[0]
-    a = q.copy()
-    b = v.copy()
+    for k in range(M):
+        a[k] = q[k]
+        b[k] = v[k]
     for j in range(hist.shape[0] - 1, -1, -1):
         for p in range(P):
             y = 0.0

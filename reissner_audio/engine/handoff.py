@@ -10,8 +10,9 @@ from ..model._discrete import CAYLEY
 from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
-from ._voice_kernels import cay_compose_rows, dcayinv_rows, modal_history
-from .carried import compose
+from ._voice_kernels import cay_compose_rows, dcayinv_rows, in_plane_rows, modal_history
+from .carried import compose, cross, qmul, quat_matrices
+from ..model.lie import matrix_to_quat
 from .kc_voice import from_physical, slave_axial, to_physical
 from ..schemes.planar_filtered import PLANAR_TWINS
 
@@ -29,17 +30,27 @@ class HandOff:
         self._rs_modal = tuple(np.zeros(M) for _ in range(5))  # q, v shifted; a step earlier; scratch
         self._rs_rows = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n - 1, 6)))
         self._rs_hist = np.zeros((self.taps_len - 1, len(self.scene.pickups)))
+        self._hist_ab = (np.zeros(M), np.zeros(M))  # the scratch modal_history steps back (not copied in the kernel)
         self._split_scratch = None if self.frame is None else self.frame.scratch(n)  # (a free beam's hand-off, _to_linear)
+        if self.frame is not None:  # a carried voice's re-strike: the composed rows, the pose's terms, its history's
+            L, CP = self.taps_len - 1, self.raw_qc.shape[0]
+            self._rs_carry = (np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4)),
+                              np.zeros((n, 3)))  # fmt: skip
+            self._rs_chist = (np.zeros((CP, L)), np.zeros((POSE_LEN, L)), np.zeros(L))
+            self._rs_pose = (np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(6))
+            self._rs_pose_c = np.zeros((1, 3))
         cay_compose_rows(self.q0, self.r0, self.R0, self._delta, self.planar, *self._rs_rows[:2])  # (compiled now)
+        in_plane_rows(self._rs_rows[0], self._rs_rows[1])
         strains_kernel(self.q0, self.r0, self.scene.beam.strain_map_code, self._rs_rows[5])
 
     def _restarts_in_place(self) -> bool:
         """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a
-        linear one not KC, not carrying a rigid motion, on an LGVI scheme, filtered or not (else
+        linear one (KC, carrying a rigid motion or neither) on an LGVI scheme, filtered or
+        not, or on a modal one (else
         ``_run_state``/``_nonlinear_state`` and ``_set_run_state``)."""
         if self.mode == NONLINEAR:
             return True
-        return self.mode == LINEAR and not self.carried and not self.modal and self.synth._scheme.name in LGVI_SCHEMES
+        return self.mode in (LINEAR, KC) and (self.modal or self.synth._scheme.name in LGVI_SCHEMES)
 
     def _restart_in_place(self, frames: int = 0) -> None:
         """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own
@@ -56,32 +67,78 @@ class HandOff:
             syn._scheme._failed = None
             syn._frames = 0
             return
-        qa, va, qb, vb, tmp = self._rs_modal
+        qa, va, tmp = self._rs_modal[0], self._rs_modal[1], self._rs_modal[4]
+        self._shift(self.qm, self.vm, self.shift_steps, self.mode, (qa, va, tmp))
+        if self.modal:  # the scheme's own modes: ours are its first (_nonlinear_state's)
+            sch, M = syn._scheme, len(self.omega)
+            sch.qm[M:] = sch.vm[M:] = 0.0
+            sch.qm[:M], sch.vm[:M] = qa, va
+            sch.step_count, sch._failed = frames * self.K, None
+        else:
+            self._configure_in_place(qa, va, frames, self._rigid_pose() if self.carried else None)
+        back = self._transition(self._gamma_now(), -1)
+        if self.carried:  # the elastic channels, then the rigid motion they ride on (_nonlinear_state's)
+            S = self.lin_frames * self.K
+            modal_history(qa, va, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
+            self._carried_history(self.anchor, self.cref, self._rs_hist, S - (self.taps_len - 2))
+        elif self.mode == KC:  # the glide goes on in the history too
+            self.kc.history(qa, va, self.raw_q, self.raw_v, self._rs_hist)
+        else:
+            modal_history(qa, va, back, self.raw_q, self.raw_v, self._rs_hist, *self._hist_ab)
+        syn._decimator.set_history(self._rs_hist)
+        syn._hp_state[:] = self.hp_state
+        np.matmul(self.vel_w, va, out=syn._prev)
+        if self.carried:  # the removed field, at the synth's step
+            self._ref_at(S, out=syn._rigid_ref)
+        else:
+            np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
+            np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
+        syn._rigid_ref[2 * P] = frames * self.K
+        syn._frames = frames
+
+    def _configure_in_place(self, qa: np.ndarray, va: np.ndarray, frames: int, pose=None) -> None:
+        """The LGVI scheme's state from the modal one ``qa, va`` (:meth:`_configuration`'s
+        exp map and strains, written into the re-strike's rows: :meth:`_restart_in_place`),
+        carried by the rigid ``pose`` ``(R, p, ζ)`` if given (``carried.compose``'s operations)."""
+        qb, vb, tmp = self._rs_modal[2:]
         qq, rr, xi, qp, rp, sp = self._rs_rows
         delta, ddelta, D = self._delta, self._ddelta, self._D
-        self._advance_modal(self.qm, self.vm, self.shift_steps, (qa, va, tmp))  # (_shift of a linear voice)
         np.matmul(self.phi, qa, out=delta.reshape(-1))  # (_configuration's rows, then compose)
         np.matmul(self.phi, va, out=ddelta.reshape(-1))
-        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar, qq, rr)
+        kc = self.mode == KC
+        qe, re = (qq, rr) if pose is None else self._rs_carry[4:]
+        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar and pose is None and not kc, qe, re)
         dcayinv_rows(delta, D)
         xi[:] = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]  # (LAPACK's: one (n, 6) result)
-        self._advance_modal(qa, va, -1, (qb, vb, tmp))  # the state a step earlier: the strains
+        if pose is not None:
+            R, p, zeta = pose
+            Re, c, a, b = self._rs_carry[:4]
+            quat_matrices(qe, Re)
+            np.add(zeta[3:], cross(zeta[:3], re, c), out=c)
+            np.add(xi[:, :3], np.matmul(Re.transpose(0, 2, 1), zeta[:3], out=a), out=xi[:, :3])
+            np.add(xi[:, 3:], np.einsum("jba,jb->ja", Re, c, out=b), out=xi[:, 3:])
+            qmul(matrix_to_quat(R)[None], qe, qq)
+            np.add(np.matmul(re, R.T, out=rr), p, out=rr)
+        beam, ks = self.scene.beam, self.kc.scratch if kc else None
+        if kc:  # the KC chart, the axial displacement the stretch slaves (_configuration's)
+            from_physical(qq, rr, xi, self.r0, self.R0, delta, ddelta, ks)
+            du = slave_axial(beam, qq, rr, scratch=ks, which=0)
+        self._shift(qa, va, -1, self.mode, (qb, vb, tmp))  # the state a step earlier: the strains
         np.matmul(self.phi, qb, out=delta.reshape(-1))
-        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar, qp, rp)
+        cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar and not kc, qp, rp)
+        if kc:
+            from_physical(qp, rp, None, self.r0, self.R0, delta, None, ks)
+            xi[:, 3] += np.divide(np.subtract(du, slave_axial(beam, qp, rp, scratch=ks, which=1), out=ks.du), self.dt, out=ks.du)
+        if self.planar and (pose is not None or kc):  # (_configuration's: exactly in the plane)
+            in_plane_rows(qq, rr)
+            if kc:
+                in_plane_rows(qp, rp)
         if self.planar:
             xi[:, 0] = xi[:, 1] = xi[:, 5] = 0.0
         sp[:] = 0.0
         code = self.scene.beam.strain_map_code  # (the kernel's Cayley strains are the NumPy twin's bits, model/_rows.py)
         (strains_kernel if code == CAYLEY else compute_strains)(qp, rp, code, sp)
-        syn._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": frames * self.K})
-        modal_history(qa, va, self._transition(self._gamma_now(), -1), self.raw_q, self.raw_v, self._rs_hist)
-        syn._decimator.set_history(self._rs_hist)
-        syn._hp_state[:] = self.hp_state
-        np.matmul(self.vel_w, va, out=syn._prev)
-        np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
-        np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
-        syn._rigid_ref[2 * P] = frames * self.K
-        syn._frames = frames
+        self.synth._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": frames * self.K})
 
     def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
@@ -118,14 +175,14 @@ class HandOff:
         back = self._transition(g, -1)
         if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
             S = self.lin_frames * self.K
-            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist)
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
             self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
             rigid = self._ref_at(S)  # the removed field, at the synth's step
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
             if self.mode == KC:  # the glide goes on in the history too
                 self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
             else:
-                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist)
+                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist, *self._hist_ab)
             rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
@@ -141,18 +198,30 @@ class HandOff:
         """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
         steps from ``S0`` on, the pose in closed form at each (a re-strike's decimator history)."""
         n = len(hist)
-        comp = np.ascontiguousarray(self.comp_hist[-n:].T)
+        if n == self.taps_len - 1:  # (a re-strike's: into buffers)
+            comp, pose, Y = self._rs_chist
+            comp[:] = self.comp_hist.T
+        else:
+            comp, pose, Y = np.ascontiguousarray(self.comp_hist[-n:].T), np.zeros((POSE_LEN, n)), np.zeros(n)
         carried_output(comp, n, S0, 1, anchor, ref, self.cref_decay, self.u, self.axis, self.R0p, self.xp, self.frame.c0,
-                       self.codes, self.dt, hist, np.zeros((POSE_LEN, n)), np.zeros(n))  # fmt: skip
+                       self.codes, self.dt, hist, pose, Y)  # fmt: skip
 
     def _rigid_pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The carried frame ``(R, p)`` and its body twist at the synth's next step."""
+        """The carried frame ``(R, p)`` and its body twist at the synth's next step, into
+        buffers (read only; np.cross's operations, ``carried.cross``: a re-strike inside ``process()``)."""
         w, c0, c1, c2, v0, v1, v2 = pose_at(float(self.lin_frames * self.K), self.anchor, self.rot)
-        R = self.rot.copy()
-        omega = w / self.dt * self.anchor[AXIS : AXIS + 3]
-        p = np.array([c0, c1, c2]) - R @ self.frame.c0
-        pdot = np.array([v0, v1, v2]) / self.dt - np.cross(omega, R @ self.frame.c0)
-        return R, p, np.concatenate([R.T @ omega, R.T @ pdot])
+        R, omega, Rc, p, pdot, zeta = self._rs_pose
+        R[:] = self.rot
+        np.multiply(w / self.dt, self.anchor[AXIS : AXIS + 3], out=omega)
+        np.matmul(R, self.frame.c0, out=Rc)
+        p[0], p[1], p[2] = c0, c1, c2
+        p -= Rc
+        pdot[0], pdot[1], pdot[2] = v0, v1, v2
+        pdot /= self.dt
+        pdot -= cross(omega, Rc[None], self._rs_pose_c)[0]
+        np.matmul(R.T, omega, out=zeta[:3])
+        np.matmul(R.T, pdot, out=zeta[3:])
+        return R, p, zeta
 
     def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
         """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp

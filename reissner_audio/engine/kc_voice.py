@@ -127,30 +127,59 @@ def to_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0
     physical_chart(q, r, xi, r0, R0, delta, ddelta)  # compiled: a hand-off allocates nothing
 
 
-def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, rows_q: np.ndarray,
-                  rows_v: np.ndarray) -> None:  # fmt: skip
+def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray | None, r0: np.ndarray, R0: np.ndarray, rows_q: np.ndarray,
+                  rows_v: np.ndarray, scratch: "KCScratch | None" = None) -> None:  # fmt: skip
     """The inverse of :func:`to_physical` on a composed state ``(q, r, xi)``, in place:
     the positions and the body velocities from the translation rows ``rows_q[:, 3:]``,
-    ``rows_v[:, 3:]`` (rest frame), the rotations kept."""
-    R = quat_matrices(q)
-    r[:] = r0 + np.einsum("jab,jb->ja", R0, rows_q[:, 3:])
-    xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:])
+    ``rows_v[:, 3:]`` (rest frame), the rotations kept (``xi`` None: the positions only).
+    ``scratch``: the same operations into its buffers (a re-strike inside ``process()``)."""
+    if scratch is None:
+        R = quat_matrices(q)
+        r[:] = r0 + np.einsum("jab,jb->ja", R0, rows_q[:, 3:])
+        if xi is not None:
+            xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:])
+        return
+    R, t = quat_matrices(q, scratch.R), scratch.rows
+    np.add(r0, np.einsum("jab,jb->ja", R0, rows_q[:, 3:], out=t), out=r)
+    if xi is not None:
+        xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:], out=t)
 
 
-def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3) -> np.ndarray:
+class KCScratch:
+    """The buffers of :func:`from_physical` and :func:`slave_axial` in place (``n`` nodes)."""
+
+    def __init__(self, n: int) -> None:
+        self.R, self.rows, self.strains = np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n - 1, 6))
+        self.e, self.du, self.totals = np.zeros(n - 1), np.zeros(n), (np.zeros(n), np.zeros(n))
+
+
+def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3, scratch: KCScratch | None = None,
+                which: int = 0) -> np.ndarray:  # fmt: skip
     """Move the interior nodes of a configuration ``(q, r)`` along their axes so that
     every element has the same axial strain (the KC model's quasi-static axial
-    displacement, docs/theory.md §10.6): ``r`` in place; returns the moves (m)."""
+    displacement, docs/theory.md §10.6): ``r`` in place; returns the moves (m).
+    ``scratch``: the same operations into its buffers, the moves into its ``totals[which]``."""
     n_el = beam.elements
-    strains = np.empty((n_el, 6))
-    total = np.zeros(n_el + 1)
-    axes = quat_matrices(q)[:, :, 0]  # each node's e1, spatial
+    if scratch is None:
+        strains, total, R = np.empty((n_el, 6)), np.zeros(n_el + 1), quat_matrices(q)
+    else:
+        strains, total, R = scratch.strains, scratch.totals[which], quat_matrices(q, scratch.R)
+        total[:] = 0.0
+    axes = R[:, :, 0]  # each node's e1, spatial
     for _ in range(iterations):
         compute_strains(q, r, beam.strain_map_code, strains)
-        e = strains[:, 3] - strains[:, 3].mean()
-        du = np.concatenate([[0.0], -np.cumsum(e)])
+        if scratch is None:
+            e = strains[:, 3] - strains[:, 3].mean()
+            du = np.concatenate([[0.0], -np.cumsum(e)])
+        else:  # (the same operations, into buffers)
+            e, du = np.subtract(strains[:, 3], strains[:, 3].mean(), out=scratch.e), scratch.du
+            du[0] = 0.0
+            np.negative(np.cumsum(e, out=du[1:]), out=du[1:])
         du[-1] = 0.0  # (the held end: the mean is taken out, so round-off only)
-        r += du[:, None] * axes
+        if scratch is None:
+            r += du[:, None] * axes
+        else:
+            r += np.multiply(du[:, None], axes, out=scratch.rows)
         total += du
     return total
 
@@ -212,6 +241,9 @@ class KCModel:
         self.g = np.zeros(max(len(self.idx), 1))
         self.voice = voice
         q = np.zeros(len(w))
+        self._hp_unused = np.zeros((len(voice.raw_q), 2))  # (kc_history's placeholder high-pass state)
+        self.scratch = KCScratch(beam.nodes)  # (a re-strike's chart and axial motion, in place)
+        quat_matrices(voice.q0, self.scratch.R)  # (its kernel compiled now: no block compiles)
         kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta,
                  self.quart)  # compile now  # fmt: skip
         kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
@@ -231,15 +263,19 @@ class KCModel:
         (``gamma``: the modes' decay rates, default the voice's now)."""
         v = self.voice
         back = v._transition(v._gamma_now() if gamma is None else gamma, -1)
-        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g,
-                   self.geo, self.eta, self.quart)  # fmt: skip
+        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, self._hp_unused, self.g,
+                   self.geo, self.eta, self.quart, *v._hist_ab)  # fmt: skip
 
-    def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int, out=None) -> tuple[np.ndarray, np.ndarray]:
         """``(q, q̇)`` moved ``n_steps`` simulation steps (any sign) by the split
         dynamics: whole frames, then the remainder (the step reversible, so back is the
-        inverse of on to round-off)."""
+        inverse of on to round-off); ``out``: into its ``(q, q̇)`` buffers."""
         v = self.voice
-        q, p = qm.copy(), vm.copy()
+        if out is None:
+            q, p = qm.copy(), vm.copy()
+        else:
+            q, p = out[0], out[1]
+            q[:], p[:] = qm, vm
         sign = 1 if n_steps >= 0 else -1
         frames, rest = divmod(abs(int(n_steps)), self.K)
         g = v._gamma_now()

@@ -28,6 +28,7 @@ class LoadMapping:
         self._map = LoadMap.empty()  # its arrays: views of the buffers below
         self._map_node, self._map_vec, self._map_chan = np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64)
         self._strike_rows = 0  # the most rows a live strike has had
+        self._scene_rows_of: tuple | None = None  # (scene, rows of its loads): summed once per scene
 
     def _rows_of(self, e) -> tuple:
         """``(e, nodes, wrenches)`` of ``e``'s load, made once (at its event)."""
@@ -44,8 +45,13 @@ class LoadMapping:
         for e in strikes:
             self._strike_rows = max(self._strike_rows, len(self._rows_of(e)[1]))
         self._reserve_signals(n_live)
-        scene_rows = sum(len(self._rows_of(x)[1]) for x in self.scene.loads)
-        self._reserve_map(scene_rows + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)
+        self._reserve_map(self._scene_rows() + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)
+
+    def _scene_rows(self) -> int:
+        """The rows of the running scene's loads, summed once per scene (not at every strike)."""
+        if self._scene_rows_of is None or self._scene_rows_of[0] is not self.scene:
+            self._scene_rows_of = (self.scene, sum(len(self._rows_of(x)[1]) for x in self.scene.loads))
+        return self._scene_rows_of[1]
 
     def _reserve_map(self, rows: int) -> None:
         """Room for a load map of ``rows`` rows, here and in every scheme the run may use."""

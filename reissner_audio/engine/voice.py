@@ -240,8 +240,8 @@ class Voice(HandOff):
         # (not on a step-filtered scheme: its glide leaves the KC voice's, docs/theory.md §15.10)
         kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
         kc_on = kc_on and (KC_ON_FILTERED or not filtered)
+        self._restart_buffers()  # (before the KC model: its history steps in their scratch)
         self.kc = KCModel(self, kc_shift_cents) if kc_on else None
-        self._restart_buffers()
         self._compile()
         self.reset()
 
@@ -277,7 +277,10 @@ class Voice(HandOff):
         rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's (and the KC chart's, below)
         to_physical(self.q0, self.r0, np.zeros((len(self.q0), 6)), self.r0, self.R0, self._delta, self._ddelta)
         modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
-        modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
+        if self.modal and self.damper > 0.0:  # the modal scheme keeps the damper's transitions (a release, a re-strike)
+            self.synth._scheme.set_extra_drag(self.damper)
+            self.synth._scheme.set_extra_drag(0.0)
+        modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])), *self._hist_ab)
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
             anchor[AXIS + 2] = 1.0
@@ -384,10 +387,11 @@ class Voice(HandOff):
         self.cref[:] = self._ref_at(step)
         self.cref_decay[:] = self.cref_decay[1], decay_per_step
 
-    def _ref_at(self, step: int) -> np.ndarray:
-        """The removed rigid field ``(v, d, s)`` moved to ``step`` (``RigidBodyField.rebase``)."""
+    def _ref_at(self, step: int, out: np.ndarray | None = None) -> np.ndarray:
+        """The removed rigid field ``(v, d, s)`` moved to ``step`` (``RigidBodyField.rebase``); ``out``: into it."""
         P = len(self.scene.pickups)
-        ref = self.cref.copy()
+        ref = self.cref.copy() if out is None else out
+        ref[:] = self.cref
         er, sr = decay_sum(step - ref[2 * P], self.cref_decay[0], self.cref_decay[1])
         ref[P : 2 * P] += self.dt * sr * ref[:P]
         ref[:P] *= er
@@ -559,7 +563,9 @@ class Voice(HandOff):
     def _shift(self, qm, vm, n_steps: int, mode: str, out=None) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps`` on: by the split KC dynamics in ``mode`` KC
         (``out``: :meth:`_advance_modal`'s buffers, otherwise)."""
-        return self.kc.shifted(qm, vm, n_steps) if mode == KC else self._advance_modal(qm, vm, n_steps, out)
+        if mode == KC:
+            return self.kc.shifted(qm, vm, n_steps, None if out is None else out[:2])
+        return self._advance_modal(qm, vm, n_steps, out)
 
     def _to_linear(self, mode: str = LINEAR) -> bool:
         """Hand the voice to the linear model (``mode`` KC: with its tension modulation,

@@ -51,6 +51,7 @@ from ._intrinsic_kernels import (
     intrinsic_rhs,
     reconstruct_chain,
 )
+from ._load_kernels import tracked_union
 from .base import Diagnostics, Scheme, register_scheme
 
 TIME_MAPS = {"cn": 0, "pade22": 1, "pade23": 2}
@@ -158,7 +159,11 @@ class IntrinsicScheme(Scheme):
         self._node_loaded = np.zeros(n, dtype=np.bool_)
         self._no_q = np.zeros((n, 4))
         self._diag = np.zeros(7)
-        self._track = np.zeros(1, np.int64)  # node 0 always (anchor of diagnostics)
+        self._track_buf, self._added = np.zeros(n, np.int64), np.zeros(n, np.int64)  # (_update_tracking's buffers)
+        self._mark, self._was = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+        self._track = self._track_buf[:1]  # node 0 always (anchor of diagnostics)
+        tracked_union(self._track, self._track, self.ham_node, self._track, self._mark, self._was, self._track_buf,
+                      self._added)  # (compiled now)  # fmt: skip
         self._factorise()
         self.reset()
 
@@ -439,14 +444,14 @@ class IntrinsicScheme(Scheme):
     def _update_tracking(self) -> None:
         """Track node 0, the recorded nodes and the loaded ones; a node newly tracked
         starts from the configuration integrated along the beam from node 0."""
-        nodes = [np.zeros(1, np.int64), self.record_nodes, self.loads.node, self.ham_node.ravel()]
-        new = np.unique(np.concatenate(nodes)).astype(np.int64)
-        added = np.setdiff1d(new, self._track)
-        if added.size:
+        n, n_added = tracked_union(self.record_nodes, self.loads.node, self.ham_node, self._track, self._mark, self._was,
+                                   self._track_buf, self._added)  # (into buffers: set inside process(), a queued strike)  # fmt: skip
+        if n_added:
             self._reconstruct()
-            self.q[added] = self._qd[added]
-            self.r[added] = self._rd[added]
-        self._track = new
+            for j in self._added[:n_added]:
+                self.q[j] = self._qd[j]
+                self.r[j] = self._rd[j]
+        self._track = self._track_buf[:n]
         self._node_loaded[:] = False
         self._node_force[:] = 0.0
 
@@ -488,7 +493,7 @@ class IntrinsicScheme(Scheme):
         """Every node's configuration into ``_qd, _rd``: node 0's tracked ``H_0`` and
         ``H_{j+1} = H_j τ(h ε_j)`` (or exp, after ``beam.strain_map``)."""
         reconstruct_chain(
-            self.Y, self._er, self._h, self.beam.strain_map_code, self.q[0].copy(), self.r[0].copy(), self._qd, self._rd
+            self.Y, self._er, self._h, self.beam.strain_map_code, self.q[0], self.r[0], self._qd, self._rd
         )
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray]:

@@ -42,6 +42,10 @@ def exact_transitions(omega: np.ndarray, decay: np.ndarray, dt: float) -> tuple[
     return A, B
 
 
+#: Most drags whose transitions a modal scheme keeps (:meth:`ModalScheme.set_extra_drag`).
+MAX_KEPT_DRAGS = 8
+
+
 @register_scheme
 class ModalScheme(Scheme):
     """Modes of the linearised discrete model, each a damped two-pole resonator.
@@ -95,6 +99,7 @@ class ModalScheme(Scheme):
         alpha, eta = beam.loss_coefficients
         self.decay = 0.5 * alpha + 0.5 * eta * w * w
         self._A, self._B = self._transitions()
+        self._drags = {0.0: (self.decay, self._A, self._B)}  # extra drag (1/s) -> (decay, A, B): set_extra_drag
         self._q0, self._r0 = rest_configuration(beam)
         self._R0 = np.array([quat_to_matrix(q) for q in self._q0])
         M = len(w)
@@ -128,9 +133,19 @@ class ModalScheme(Scheme):
         return exact_transitions(w, g, dt)
 
     def set_extra_drag(self, alpha_per_s: float) -> None:
-        alpha, eta = self.beam.loss_coefficients
-        self.decay = 0.5 * (alpha + float(alpha_per_s)) + 0.5 * eta * self.omega**2
-        self._A, self._B = self._transitions()
+        """As :meth:`Scheme.set_extra_drag`; the transitions of each drag are made once and
+        kept (a few: an instrument's damper and none), so setting one again, as a re-strike
+        inside ``process()`` does, allocates nothing."""
+        key = float(alpha_per_s)
+        kept = self._drags.get(key)
+        if kept is None:
+            alpha, eta = self.beam.loss_coefficients
+            self.decay = 0.5 * (alpha + key) + 0.5 * eta * self.omega**2
+            self._A, self._B = self._transitions()
+            if len(self._drags) < MAX_KEPT_DRAGS:
+                self._drags[key] = (self.decay, self._A, self._B)
+        else:
+            self.decay, self._A, self._B = kept
 
     def _hammers_changed(self) -> None:
         # contact position along d: Σ_i w_i d·(r0_i + a_i + R0_i Φ_lin,i q + θ_i × a_i),
