@@ -16,6 +16,11 @@ import numpy as np
 from ..audio.excitation import Force, Hammer
 from ..model.loads import LoadMap
 from .rigid import load_rows
+from .scene import Scene
+
+
+#: The Scene's fields besides its excitations (a planned scene is taken if they are the running scene's).
+_BUT_EXCITATIONS = tuple(f.name for f in dataclasses.fields(Scene) if f.name != "excitations")
 
 
 class LoadMapping:
@@ -118,28 +123,35 @@ class LoadMapping:
         for entry in scene:
             self._rows[id(entry[0])] = entry
 
-    def plan_excitations(self, excitations) -> list:
-        """At an event (an instrument's note-on): the load rows of these excitations and
-        room for their load map and signals, so that :meth:`set_excitations` given them
-        (``planned``) inside ``process()`` makes nothing of their size."""
+    def plan_excitations(self, excitations) -> tuple:
+        """At an event (an instrument's note-on): the load rows of these excitations, room
+        for their load map and signals, and the running scene with them (validated now,
+        with the scene it was made from), so that :meth:`set_excitations` given them
+        (``planned``) inside ``process()`` makes nothing of their size (the scene's
+        validation held 3.7 kB)."""
         self._require_prepared()
         planned = [(e, *load_rows(self.scene.beam, e)) for e in excitations if not isinstance(e, Hammer)]
         if self._signals.shape[0] < len(planned):
             self._signals = np.zeros((len(planned), self._signals.shape[1]))
         self._reserve_map(sum(len(nodes) for _, nodes, _ in planned))
-        return planned
+        return planned, (self.scene, dataclasses.replace(self.scene, excitations=tuple(excitations)))
 
-    def set_excitations(self, excitations, planned=()) -> None:
+    def set_excitations(self, excitations, planned: tuple | None = None) -> None:
         """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
         this synth's clock) and drop the live events: an instrument's note-on
         (:class:`~reissner_audio.Instrument`). Hammers start afresh. ``planned``: their
-        :meth:`plan_excitations`, made at the event."""
+        :meth:`plan_excitations`, made at the event (its scene taken if the running scene
+        is still the one it was made from)."""
         self._require_prepared()
-        scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
+        rows, (base, made) = planned if planned is not None else ((), (None, None))
+        if base is not None and all(getattr(base, f) is getattr(self.scene, f) for f in _BUT_EXCITATIONS):
+            scene = made  # (the running scene but its excitations, as when planned)
+        else:
+            scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
         self._to_nonlinear()
         self.scene = scene
         self._live = []
-        for entry in planned:
+        for entry in rows:
             self._rows[id(entry[0])] = entry
         self._forget_strikes()
         self._scheme.set_hammers(self.scene.hammers)

@@ -322,7 +322,7 @@ class Voice(HandOff):
 
     def plan_strike(self, gain: float) -> tuple:
         """What :meth:`strike` at ``gain`` needs made beforehand (at the note-on event): the
-        scaled excitations and their load rows (``Synth.plan_excitations``)."""
+        scaled excitations, their load rows and the scene with them (``Synth.plan_excitations``)."""
         ex = [scaled_excitation(e, gain) for e in self.base_excitations]
         return ex, self.synth.plan_excitations(ex)
 
