@@ -273,22 +273,20 @@ def test_a_note_on_allocates_nothing(glock):
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
 
 
-#: What numba's dispatch of one kernel call holds while it types and boxes its arguments
-#: (1.3–2 kB measured; the module doc): on T threads, T dispatches may be in flight at once.
-DISPATCH_BYTES = 2048
-
-
-def test_a_block_on_two_threads_allocates_no_more_than_a_second_dispatch(glock):
+def test_a_block_on_two_threads_allocates_no_more_than_the_workers_own_share(glock, monkeypatch):
     """Two voices advanced on two threads at once (the caller's and a worker,
-    engine/voice_workers.py): tracemalloc traces both threads, so a block peaks at what
-    it does on one thread plus at most one more kernel dispatch in flight (numba's own
-    boxing of the other thread's call: 4.3–4.5 kB in all, measured); anything of the
-    scene's size (a state copy, > 10 kB) would show above it."""
+    engine/voice_workers.py): tracemalloc traces both threads, so a block's peak may add
+    the worker's own transient peak — numba's dispatch of its kernel (typing and boxing
+    ~30 arguments, 1.3–2 kB) and a few views — to the caller's: 4.3–5.3 kB in all for
+    three glockenspiel voices (benchmarks/noalloc_figures.py). Bounded by what the same
+    blocks peak at on one thread plus the largest peak of one of the worker's calls,
+    measured alone; anything of the scene's size (a state copy, > 10 kB) would show above."""
+    from reissner_audio.engine.voice import Voice
     from reissner_audio.engine.voice_workers import VoiceWorkers
 
     inst = glock
 
-    def worst() -> int:
+    def blocks(measure: bool) -> int:
         out = _rested(inst, 128)
         for n in (81, 83):
             inst.note_on(n, 127)
@@ -296,10 +294,30 @@ def test_a_block_on_two_threads_allocates_no_more_than_a_second_dispatch(glock):
         peak = 0
         for _ in range(12):  # (83 hands off to a linear voice carrying its turn: it steps itself, as a nonlinear one)
             assert len(inst._heavy) == 2  # both stepped in parallel
-            peak = max(peak, _peak(lambda: inst.process(127 if inst.frames_done % 128 else 128, out=out)))
+            m = 127 if inst.frames_done % 128 else 128
+            if measure:
+                peak = max(peak, _peak(lambda: inst.process(m, out=out)))
+            else:
+                inst.process(m, out=out)
         return peak
 
-    one = worst()
+    one = blocks(True)
+    worker = inst.voice(83)  # (voice 1 of 2: the worker's, engine/voice_workers.py)
+    share, process = [0], Voice.process
+
+    def measured(v, n, f0):
+        if v is not worker:
+            return process(v, n, f0)
+        tracemalloc.reset_peak()
+        before = tracemalloc.get_traced_memory()[0]
+        try:
+            return process(v, n, f0)
+        finally:
+            share[0] = max(share[0], tracemalloc.get_traced_memory()[1] - before)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(Voice, "process", measured)
+        blocks(False)
     inst._pool, inst.threads = VoiceWorkers(2), 2
     try:
         out = np.zeros((128, inst.n_channels))
@@ -309,12 +327,13 @@ def test_a_block_on_two_threads_allocates_no_more_than_a_second_dispatch(glock):
                 inst.note_on(n, 127)
             for m in (1,) * 32 + (64, 128, 128):
                 inst.process(m, out=out[:m])
-        two = worst()
+        two = blocks(True)
     finally:
         inst.close()
         inst.threads = 1
     assert one < BOUND_BYTES, one
-    assert two < one + DISPATCH_BYTES, (two, one)
+    assert 0 < share[0] < BOUND_BYTES, share
+    assert two <= one + share[0], (two, one, share)
 
 
 @pytest.fixture(scope="module")
