@@ -381,3 +381,22 @@ def test_max_freq_hz_drops_the_modes_above_it():
     dt = 10.0 / lm.omega_max
     ModalScheme(beam, dt, time_map="leapfrog", max_freq_hz=f_cut)
     assert 2 * math.pi * f_cut * dt < 2
+
+
+def test_a_drag_set_again_takes_the_transitions_it_made_bit_for_bit():
+    """``set_extra_drag`` keeps the transitions of each drag it is given (an instrument's
+    re-strike sets 0 inside ``process()``: nothing recomputed there); what it takes again
+    are the bits a fresh scheme computes for that drag, and a scheme never given a drag
+    keeps its own (it is not seeded with them: a first drag of 0 sums its decay in another order)."""
+    beam, dt = bar(8, losses=LOSSES), 1e-5
+    s = ModalScheme(beam, dt)
+    own = s._A.copy()
+    for alpha in (3.0, 0.0, 3.0, 0.0):
+        s.set_extra_drag(alpha)
+        ref = ModalScheme(beam, dt)
+        ref.set_extra_drag(alpha)
+        assert np.array_equal(s._A, ref._A) and np.array_equal(s._B, ref._B) and np.array_equal(s.decay, ref.decay)
+    drag = ModalScheme(beam, dt)
+    drag.set_extra_drag(3.0)
+    assert not np.array_equal(drag._A, own)  # (a drag does change them)
+    assert np.array_equal(ModalScheme(beam, dt)._A, own)

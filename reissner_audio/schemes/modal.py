@@ -99,7 +99,9 @@ class ModalScheme(Scheme):
         alpha, eta = beam.loss_coefficients
         self.decay = 0.5 * alpha + 0.5 * eta * w * w
         self._A, self._B = self._transitions()
-        self._drags = {0.0: (self.decay, self._A, self._B)}  # extra drag (1/s) -> (decay, A, B): set_extra_drag
+        # extra drag (1/s) -> (decay, A, B), made by set_extra_drag (not seeded with these: its decay
+        # of 0 is summed in another order, so a first set_extra_drag(0) gives the bits it always gave)
+        self._drags: dict = {}
         self._q0, self._r0 = rest_configuration(beam)
         self._R0 = np.array([quat_to_matrix(q) for q in self._q0])
         M = len(w)
