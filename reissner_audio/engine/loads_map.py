@@ -16,6 +16,11 @@ import numpy as np
 from ..audio.excitation import Force, Hammer
 from ..model.loads import LoadMap
 from .rigid import load_rows
+from .scene import Scene
+
+
+#: The Scene's fields besides its excitations (a planned scene is taken if they are the running scene's).
+_BUT_EXCITATIONS = tuple(f.name for f in dataclasses.fields(Scene) if f.name != "excitations")
 
 
 class LoadMapping:
@@ -28,6 +33,7 @@ class LoadMapping:
         self._map = LoadMap.empty()  # its arrays: views of the buffers below
         self._map_node, self._map_vec, self._map_chan = np.zeros(0, np.int64), np.zeros((0, 6)), np.zeros(0, np.int64)
         self._strike_rows = 0  # the most rows a live strike has had
+        self._scene_rows_of: tuple | None = None  # (scene, rows of its loads): summed once per scene
 
     def _rows_of(self, e) -> tuple:
         """``(e, nodes, wrenches)`` of ``e``'s load, made once (at its event)."""
@@ -44,8 +50,13 @@ class LoadMapping:
         for e in strikes:
             self._strike_rows = max(self._strike_rows, len(self._rows_of(e)[1]))
         self._reserve_signals(n_live)
-        scene_rows = sum(len(self._rows_of(x)[1]) for x in self.scene.loads)
-        self._reserve_map(scene_rows + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)
+        self._reserve_map(self._scene_rows() + (self._signals.shape[0] - len(self.scene.loads)) * self._strike_rows)
+
+    def _scene_rows(self) -> int:
+        """The rows of the running scene's loads, summed once per scene (not at every strike)."""
+        if self._scene_rows_of is None or self._scene_rows_of[0] is not self.scene:
+            self._scene_rows_of = (self.scene, sum(len(self._rows_of(x)[1]) for x in self.scene.loads))
+        return self._scene_rows_of[1]
 
     def _reserve_map(self, rows: int) -> None:
         """Room for a load map of ``rows`` rows, here and in every scheme the run may use."""
@@ -112,28 +123,35 @@ class LoadMapping:
         for entry in scene:
             self._rows[id(entry[0])] = entry
 
-    def plan_excitations(self, excitations) -> list:
-        """At an event (an instrument's note-on): the load rows of these excitations and
-        room for their load map and signals, so that :meth:`set_excitations` given them
-        (``planned``) inside ``process()`` makes nothing of their size."""
+    def plan_excitations(self, excitations) -> tuple:
+        """At an event (an instrument's note-on): the load rows of these excitations, room
+        for their load map and signals, and the running scene with them (validated now,
+        with the scene it was made from), so that :meth:`set_excitations` given them
+        (``planned``) inside ``process()`` makes nothing of their size (the scene's
+        validation held 3.7 kB)."""
         self._require_prepared()
         planned = [(e, *load_rows(self.scene.beam, e)) for e in excitations if not isinstance(e, Hammer)]
         if self._signals.shape[0] < len(planned):
             self._signals = np.zeros((len(planned), self._signals.shape[1]))
         self._reserve_map(sum(len(nodes) for _, nodes, _ in planned))
-        return planned
+        return planned, (self.scene, dataclasses.replace(self.scene, excitations=tuple(excitations)))
 
-    def set_excitations(self, excitations, planned=()) -> None:
+    def set_excitations(self, excitations, planned: tuple | None = None) -> None:
         """Replace the running scene's excitations (in its frame, :attr:`scene`; times on
         this synth's clock) and drop the live events: an instrument's note-on
         (:class:`~reissner_audio.Instrument`). Hammers start afresh. ``planned``: their
-        :meth:`plan_excitations`, made at the event."""
+        :meth:`plan_excitations`, made at the event (its scene taken if the running scene
+        is still the one it was made from)."""
         self._require_prepared()
-        scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
+        rows, (base, made) = planned if planned is not None else ((), (None, None))
+        if base is not None and all(getattr(base, f) is getattr(self.scene, f) for f in _BUT_EXCITATIONS):
+            scene = made  # (the running scene but its excitations, as when planned)
+        else:
+            scene = dataclasses.replace(self.scene, excitations=tuple(excitations))  # validates them
         self._to_nonlinear()
         self.scene = scene
         self._live = []
-        for entry in planned:
+        for entry in rows:
             self._rows[id(entry[0])] = entry
         self._forget_strikes()
         self._scheme.set_hammers(self.scene.hammers)
