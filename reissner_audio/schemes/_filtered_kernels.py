@@ -73,8 +73,8 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back):
                     x[i + c] = y0
                     x[i - _L + c] = y1
             else:
-                _wide(f, o, x, i, kd, nl, True)
-                _wide(f, o + w, x, i - _L, kd, nl, True)
+                _wide(f, o, x, i, kd, nl, back)
+                _wide(f, o + w, x, i - _L, kd, nl, back)
         else:
             i = (k + _U2 * pp) * _L
             if kd == BAND:
@@ -86,8 +86,8 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back):
                     x[i + c] = y0
                     x[i + _L + c] = y1
             else:
-                _wide(f, o, x, i, kd, nl, False)
-                _wide(f, o + w, x, i + _L, kd, nl, False)
+                _wide(f, o, x, i, kd, nl, back)
+                _wide(f, o + w, x, i + _L, kd, nl, back)
 
 
 # a kernel, not inlined: the rare wide band (a curved beam's chain) would otherwise be inlined
@@ -168,25 +168,20 @@ def _combine(x, sep, r, kd, nl):
 @helper
 def _separators_band(f_sep, x, near, nl):
     """:func:`_separators` at ``kd = BAND``: the rows at constant offsets from ``near``
-    (so that LLVM sees them apart without run-time checks), the sums spelled out."""
+    (so that LLVM sees them apart without run-time checks), the ``BAND``-row loops of
+    constant length (LLVM unrolls them; one inlined :func:`_sep_row` each, not five:
+    numba types every inlined copy, docs/performance.md §7, "Session 8")."""
     sep = near + _U5 * _L
     r = near + _U5 * _U2 * _L
-    for c in range(nl):  # each lane's products with its half
-        a0, a1, a2 = _sep_row(f_sep, 0, 0, x, near, c), _sep_row(f_sep, 0, 1, x, near, c), _sep_row(f_sep, 0, 2, x, near, c)
-        a3, a4 = _sep_row(f_sep, 0, 3, x, near, c), _sep_row(f_sep, 0, 4, x, near, c)
-        x[r + c], x[r + _L + c], x[r + _U2 * _L + c], x[r + _U3 * _L + c], x[r + _U4 * _L + c] = a0, a1, a2, a3, a4
+    for c in range(nl):  # each lane's products with its half (rows r …: apart from near …)
+        for s in range(_U5):
+            x[r + s * _L + c] = _sep_row(f_sep, 0, s, x, near, c)
     _combine(x, sep, r, BAND, nl)
     for c in range(nl):
-        b0, b1, b2 = _sep_row(f_sep, 2, 0, x, r, c), _sep_row(f_sep, 2, 1, x, r, c), _sep_row(f_sep, 2, 2, x, r, c)
-        b3, b4 = _sep_row(f_sep, 2, 3, x, r, c), _sep_row(f_sep, 2, 4, x, r, c)
-        x[sep + c], x[sep + _L + c], x[sep + _U2 * _L + c], x[sep + _U3 * _L + c], x[sep + _U4 * _L + c] = b0, b1, b2, b3, b4
-        d0, d1, d2 = _sep_row(f_sep, 1, 0, x, sep, c), _sep_row(f_sep, 1, 1, x, sep, c), _sep_row(f_sep, 1, 2, x, sep, c)
-        d3, d4 = _sep_row(f_sep, 1, 3, x, sep, c), _sep_row(f_sep, 1, 4, x, sep, c)
-        x[near + c] -= d0
-        x[near + _L + c] -= d1
-        x[near + _U2 * _L + c] -= d2
-        x[near + _U3 * _L + c] -= d3
-        x[near + _U4 * _L + c] -= d4
+        for s in range(_U5):  # (reads rows r …, writes sep …)
+            x[sep + s * _L + c] = _sep_row(f_sep, 2, s, x, r, c)
+        for s in range(_U5):  # (reads sep …, writes near …)
+            x[near + s * _L + c] -= _sep_row(f_sep, 1, s, x, sep, c)
 
 
 @helper
@@ -223,9 +218,10 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
         else:
             for t in range(np.uint64(f_run[q, 2])):
                 f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
-    _substitute(f_lb, 0, f_x, f_rows, n_pos, kd, nl, False)
-    _separators(f_sep, f_x, n_pos, kd)
-    _substitute(f_lb, n_pos * (kd + 1) * LANES, f_x, f_rows, n_pos, kd, nl, True)
+    for back in (False, True):  # one inlined substitution for both sweeps (numba types each copy)
+        _substitute(f_lb, n_pos * (kd + 1) * LANES if back else 0, f_x, f_rows, n_pos, kd, nl, back)
+        if not back:
+            _separators(f_sep, f_x, n_pos, kd)
     for q in range(n_run):
         k, j0, a0, da = np.uint64(ws + f_run[q, 0]), np.uint64(f_run[q, 1]), np.uint64(f_run[q, 3]), np.uint64(f_run[q, 4])
         g = f_lb[scale + n_run + q]

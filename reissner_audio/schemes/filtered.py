@@ -42,8 +42,9 @@ import scipy.sparse.csgraph
 
 from ..errors import ParameterError
 from ..model.beam import Beam, rest_configuration
-from ..model.lie import cay_s, dcayinvT_pair_s, dexpinvT_pair_s, qmul_s, qrot_s
+from ..model.lie import cay_s, qmul_s, qrot_s
 from ..model._discrete import EXP, compute_strains
+from ..model._rows import T, element_strains
 from ..model.linear import linear_model
 from .base import register_scheme
 from .._numba import kernel
@@ -114,18 +115,20 @@ def strain_jacobian(beam: Beam) -> np.ndarray:
     force exactly."""
     q, r = rest_configuration(beam)
     x = np.zeros((beam.elements, 6))
-    compute_strains(q, r, beam.strain_map_code, x)
-    pair = dexpinvT_pair_s if beam.strain_map_code == EXP else dcayinvT_pair_s
-    B = np.zeros((6 * beam.elements, 6 * beam.nodes))
+    if beam.strain_map_code == EXP:  # (the NumPy twin's atan2 may differ from libm's by an ulp)
+        compute_strains(q, r, beam.strain_map_code, x)
+    else:  # the kernel's strains bit for bit, without its compilation (model/_rows.py)
+        x[:] = element_strains(q, r, beam.strain_map_code)
+    # D(±x_k)ᵀ e_i of every element k and unit wrench e_i at once: the NumPy twins of the
+    # lie helpers (branch-free: the kernels' IEEE operations, bit for bit; docs/performance.md §7)
+    pair = T.dexpinvT_pair_s if beam.strain_map_code == EXP else T.dcayinvT_pair_s
     eye = np.eye(6)
-    for k in range(beam.elements):
-        DpT = np.zeros((6, 6))
-        DmT = np.zeros((6, 6))
-        for i in range(6):
-            f, g = pair(*x[k], *eye[i])
-            DpT[:, i], DmT[:, i] = f, g
-        B[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = -DpT.T
-        B[6 * k : 6 * k + 6, 6 * k + 6 : 6 * k + 12] = DmT.T
+    args = np.broadcast_arrays(*x.T[:, :, None], *eye.T[:, None, :])  # 12 arrays (N, 6): x_k, e_i
+    f, g = (np.stack([np.broadcast_to(c, (beam.elements, 6)) for c in h]) for h in pair(*(a.copy() for a in args)))
+    B = np.zeros((6 * beam.elements, 6 * beam.nodes))
+    for k in range(beam.elements):  # element k's rows: −D(hε_k) of node k, D(−hε_k) of node k + 1
+        B[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = -f[:, k, :].T
+        B[6 * k : 6 * k + 6, 6 * k + 6 : 6 * k + 12] = g[:, k, :].T
     return B
 
 
