@@ -20,9 +20,9 @@ import argparse  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.sparse  # noqa: E402
 from _common import RESULTS, write_result  # noqa: E402
+from filtered_floor import whirl_at  # noqa: E402
 
 import reissner_audio as ra  # noqa: E402
-from reissner_audio.engine.rigid import excitation_load_map  # noqa: E402
 from reissner_audio.model._discrete import compute_strains  # noqa: E402
 from reissner_audio.model.lie import dcayinvT_pair_s  # noqa: E402
 from reissner_audio.model.linear import linear_model  # noqa: E402
@@ -72,13 +72,8 @@ def main():
     args = ap.parse_args()
     scene = ra.load_preset("whirling-rod")
     beam = scene.beam
-    hi = FilteredLieGroupScheme(beam, 1.0 / (2 * FS))
-    hi.set_loads(excitation_load_map(beam, scene.loads))
+    hi = whirl_at(scene, SWITCH_S, check_stability=True)
     n = int(round(SWITCH_S * 2 * FS))
-    sig = np.zeros((len(scene.loads), n))
-    for i, load in enumerate(scene.loads):
-        load.fill(0, hi.dt_s, sig[i])
-    hi.advance(n, sig)
     bent = BentFilter(beam)
     e = np.zeros((beam.elements, 6))
     results = {}

@@ -293,14 +293,14 @@ def test_energy_band_shrinks_with_the_step():
     assert bands[0] > 1.5 * bands[1] > 1.5 * 1.5 * bands[2], bands
 
 
-@pytest.mark.parametrize("beta", [None, 0.0753])
-def test_off_axis_strike_twists_and_conserves_momentum(beta):
+@pytest.mark.parametrize("beta, floor", [(None, 0.0), (0.0753, 0.0), (None, 2.0)], ids=["shipped", "beta", "floor"])
+def test_off_axis_strike_twists_and_conserves_momentum(beta, floor):
     """A strike off the axis (force along z at 5 mm along y: moment r × F about e1)
     sets the bar twisting; linear momentum ends at the impulse and angular momentum is
-    constant once the load is over, to 1e-9 (with another ``filter_beta`` too: the
-    filtered potential still depends on the strains only)."""
+    constant once the load is over, to 1e-9 (with another ``filter_beta`` or the floored
+    filter of §15.11 too: the filtered potential still depends on the strains only)."""
     beam = bar(24, losses=None)
-    s = FilteredLieGroupScheme(beam, DT, filter_beta=beta)
+    s = FilteredLieGroupScheme(beam, DT, filter_beta=beta, filter_floor=floor)
     lm = LoadMap.empty()
     radius = 0.005
     lm.add(beam, 0.13, (0.0, 0.0, 1.0), 0, moment_nm=(radius * 1.0, 0.0, 0.0))
@@ -331,11 +331,19 @@ def test_stable_at_any_step_without_losses():
     assert devs[0] < 1e-5 and devs[1] < 0.2 * devs[0], devs
 
 
-def invariant_deviation(amp, filter_beta=None):
+def test_the_floored_filter_keeps_its_linearised_invariant():
+    """The same with the floored filter (§15.11; ``filtered_energy()`` applies its numerator):
+    measured 2.8e-5 at 1e-4 and 3.2e-6 at 1e-5 (the stiff modes, kept at x φ = 2, weigh more
+    in the nonlinear error); without the numerator in ``filtered_energy`` 0.46 at 1e-5."""
+    devs = [invariant_deviation(amp, filter_floor=2.0) for amp in (1e-4, 1e-5)]
+    assert devs[0] < 5e-5 and devs[1] < 0.2 * devs[0], devs
+
+
+def invariant_deviation(amp, filter_beta=None, filter_floor=0.0):
     """Largest relative change of ``filtered_energy()`` over 4800 steps of the lossless
     bar at N = 16, Δt = 4/48 kHz, from a random velocity of every node at ``amp``."""
     beam = bar(16, losses=None)
-    s = FilteredLieGroupScheme(beam, 4 * DT, filter_beta=filter_beta)
+    s = FilteredLieGroupScheme(beam, 4 * DT, filter_beta=filter_beta, filter_floor=filter_floor)
     s.set_velocity(amp * np.random.default_rng(0).normal(size=(beam.nodes, 6)))
     e0 = s.filtered_energy()
     dev = 0.0

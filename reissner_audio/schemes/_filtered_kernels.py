@@ -231,6 +231,33 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
         g = f_lb[scale + n_run + q]
         for t in range(np.uint64(f_run[q, 2])):
             work[k, j0 + t] = f_x[a0 + da * t] * g
+    tail = scale + 2 * n_run
+    if f_lb.shape[0] > tail:  # the floored filter's numerator (filtered.numerator_blocks)
+        _numerator(work, ws, f_lb, tail, f_x)
+
+
+# a kernel of its own: compiled once, and only the floored filter calls it
+@kernel
+def _numerator(work, ws, f_lb, tail, f_x):
+    """``σ̃ ← σ̃ + a Y σ̃`` of the rows ``ws …`` (docs/theory.md §15.11), ``a Y`` block-tridiagonal,
+    its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``); ``f_x`` the scratch."""
+    m, n_el = np.uint64(f_lb[tail]), np.uint64(f_lb[tail + 1])
+    for i in range(np.uint64(6) * n_el):
+        f_x[i] = 0.0
+    o = np.uint64(tail) + _U2
+    w = np.uint64(ws)
+    for _ in range(m):
+        r, t, d = np.uint64(f_lb[o]), np.uint64(f_lb[o + _U1]), np.uint64(f_lb[o + _U2])
+        o += _U3
+        lo = _U1 if d == 0 else np.uint64(0)
+        hi = n_el - _U1 if d == 2 else n_el
+        dst = r * n_el
+        for j in range(lo, hi):
+            f_x[dst + j] += f_lb[o + j] * work[w + t, j + d - _U1]
+        o += n_el
+    for r in range(np.uint64(6)):
+        for j in range(n_el):
+            work[w + r, j] += f_x[r * n_el + j]
 
 
 @helper

@@ -56,14 +56,16 @@ FILTER_MARGIN = 0.1
 FILTER_C = (1.0 + FILTER_MARGIN) / 144.0
 
 
-def filter_gain(x, beta=None, c=None):
+def filter_gain(x, beta=None, c=None, a=0.0):
     """``φ(x) = 1/(1 + x/12 + c x²)``, the stiffness filter of a mode with ``x = (ωΔt)²``.
 
     ``beta``, ``c``: other coefficients ``φ = 1/(1 + β x + c x²)`` (None: the shipped
-    ``1/12`` and :data:`FILTER_C`; docs/theory.md §15.7 measures others)."""
+    ``1/12`` and :data:`FILTER_C`; docs/theory.md §15.7 measures others); ``a``: the
+    floored filter's numerator, ``φ = (1 + a x)/(1 + β x + c x²)`` (§15.11)."""
     x = np.asarray(x, dtype=float)
     lin = x / 12.0 if beta is None else beta * x
-    return 1.0 / (1.0 + lin + (FILTER_C if c is None else c) * x * x)
+    gain = 1.0 / (1.0 + lin + (FILTER_C if c is None else c) * x * x)
+    return gain if a == 0.0 else gain * (1.0 + a * x)
 
 
 #: ``max_x x φ(x) = 1/(2√c + 1/12)`` (at ``x = 1/√c``), below the leapfrog limit 4.
@@ -87,6 +89,36 @@ def filter_coefficients(filter_beta) -> tuple[float | None, float | None]:
     if filter_beta is not None and not (isinstance(filter_beta, (int, float)) and lo <= filter_beta <= hi):
         raise ParameterError("filter_beta", filter_beta, f"a number in [{lo:g}, {hi:g}] (or None)")
     return (None, None) if filter_beta is None else (float(filter_beta), margin_kept_c(float(filter_beta)))
+
+
+#: The range of ``filter_floor`` (the stiff modes' ``x φ(x)`` as ``x → ∞``) a scheme accepts.
+FILTER_FLOOR_RANGE = (0.0, 3.8)
+
+
+def floor_coefficients(beta: float | None, floor: float) -> tuple[float, float, float]:
+    """``(a, b, c)`` of the floored filter ``φ(y) = (1 + a y)/(1 + b y + c y²)``
+    (docs/theory.md §15.11): ``b − a = β`` (None: 1/12), ``a = floor · c`` so that the
+    stiff modes keep ``x φ(x) → floor``, and ``c`` the least that keeps ``max x φ(x)`` at
+    :data:`MAX_FILTERED_X` (the shipped margin below 4). ``floor = 0``: ``(0, β, c)`` of
+    :func:`margin_kept_c`."""
+    beta = 1.0 / 12.0 if beta is None else float(beta)
+    if floor == 0.0:
+        return 0.0, beta, margin_kept_c(beta) if beta != 1.0 / 12.0 else FILTER_C
+
+    def peak(c):  # max of x(1 + a x)/(1 + b x + c x²): at the root of 1 + 2a x + (ab − c) x² (if c > ab)
+        a = floor * c
+        b = a + beta
+        if c <= a * b:
+            return floor  # increasing to its limit a/c
+        x = (a + math.sqrt(a * a + c - a * b)) / (c - a * b)
+        return x * (1.0 + a * x) / (1.0 + b * x + c * x * x)
+
+    lo, hi = 1e-6, 1.0
+    for _ in range(200):  # bisection: peak(c) decreases with c
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if peak(mid) > MAX_FILTERED_X else (lo, mid)
+    c = hi
+    return floor * c, floor * c + beta, c
 
 
 def numerical_phase(z, beta=None, c=None) -> np.ndarray:
@@ -135,6 +167,16 @@ def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndar
     ``s`` (``σ̃ = S A⁻¹ S⁻¹ σ``), over the 6N element stresses (element-major).
     ``beta``, ``c``: ``A = I + β Ŷ + c Ŷ²`` instead (:func:`filter_gain`; the scheme
     builds the shipped one)."""
+    Yh, s = scaled_operator(beam, dt_s)
+    lin = Yh / 12.0 if beta is None else beta * Yh
+    A = np.eye(len(s)) + lin + (FILTER_C if c is None else c) * (Yh @ Yh)
+    A[np.abs(A) < 1e-14 * np.abs(A).max()] = 0.0
+    return 0.5 * (A + A.T), s
+
+
+def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ŷ, s)``: ``Ŷ = Δt² S B M⁻¹ Bᵀ S`` (symmetric, element-major) and the scale ``s``
+    (the diagonal of ``S = (C/h)^{1/2}``) of :func:`filter_operator`; ``Y = S Ŷ S⁻¹``."""
     B = strain_jacobian(beam)
     free = linear_model(beam).free_dofs
     n = beam.nodes
@@ -145,11 +187,33 @@ def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndar
     W = Bf @ np.linalg.solve(M[np.ix_(free, free)], Bf.T)
     s = np.tile(np.sqrt(beam.stiffness / beam.spacing_m), beam.elements)
     Yh = dt_s * dt_s * (s[:, None] * W * s[None, :])
-    Yh = 0.5 * (Yh + Yh.T)
-    lin = Yh / 12.0 if beta is None else beta * Yh
-    A = np.eye(len(s)) + lin + (FILTER_C if c is None else c) * (Yh @ Yh)
-    A[np.abs(A) < 1e-14 * np.abs(A).max()] = 0.0
-    return 0.5 * (A + A.T), s
+    return 0.5 * (Yh + Yh.T), s
+
+
+def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -> np.ndarray:
+    """The floored filter's numerator ``σ̃ ← σ̃ + a Y σ̃`` (``Y = S Ŷ S⁻¹``, block-tridiagonal
+    over the elements) as the kernel reads it after ``f_lb``'s scales
+    (``_filtered_kernels.filter_solve``): ``[m, N]``, then per nonzero block entry
+    ``(r, t, d)`` (component ``r`` of element ``j`` from component ``t`` of element
+    ``j + d − 1``) the three codes and the ``N`` coefficients ``a Y[j r, (j+d−1) t]``."""
+    n_el = len(s) // n_comp
+    Y = a * (s[:, None] * Yh / s[None, :])
+    Y[np.abs(Yh) < 1e-14 * np.abs(Yh).max()] = 0.0
+    out = [np.array([0.0, n_el])]
+    m = 0
+    for d in range(3):
+        for r in range(n_comp):
+            for t in range(n_comp):
+                coef = np.zeros(n_el)
+                for j in range(n_el):
+                    k = j + d - 1
+                    if 0 <= k < n_el:
+                        coef[j] = Y[n_comp * j + r, n_comp * k + t]
+                if np.any(coef != 0.0):
+                    out.append(np.concatenate([[r, t, d], coef]))
+                    m += 1
+    out[0][0] = m
+    return np.concatenate(out)
 
 
 def _chains(A: np.ndarray) -> list[np.ndarray]:
@@ -334,15 +398,30 @@ class FilteredLieGroupScheme(LieGroupScheme):
         return 1.0 / 48000.0
 
     def __init__(
-        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
+        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None,
+        filter_floor: float = 0.0,
     ) -> None:
         coefficients = filter_coefficients(filter_beta)  # (checked before any state is built)
+        lo, hi = FILTER_FLOOR_RANGE
+        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
+            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
         super().__init__(beam, dt_s, n_iter, check_stability=False)
         self._beta, self._c = coefficients
+        self._a = 0.0
+        self.filter_floor = float(filter_floor)
+        if filter_floor:  # (1 + a y)/(1 + b y + c y²): the denominator's b = a + β in place of β
+            self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         if check_stability:
             self._check_damped(beam)
         self._A, self._s = filter_operator(beam, self.dt_s, self._beta, self._c)
         self._filter = factor_filter(self._A, self._s)
+        self._aY = None
+        if self._a:
+            Yh, _ = scaled_operator(beam, self.dt_s)
+            self._aY = self._a * (self._s[:, None] * Yh / self._s[None, :])
+            run, rows, lb, sep, x = self._filter
+            lb = np.concatenate([lb, numerator_blocks(Yh, self._s, self._a)])
+            self._filter = (run, rows, lb, sep, np.zeros(max(len(x), 6 * beam.elements)))
 
     def _check_damped(self, beam: Beam) -> None:
         """Jury's criterion for the filtered, damped recursion of every mode (§15):
@@ -353,7 +432,7 @@ class FilteredLieGroupScheme(LieGroupScheme):
         if MAX_FILTERED_X * (1.0 + 2.0 * eta / dt) + 2.0 * alpha * dt < 4.0:
             return
         x = (linear_model(beam).angular_frequencies * dt) ** 2
-        p = x * filter_gain(x, self._beta, self._c)
+        p = x * filter_gain(x, self._beta, self._c, self._a)
         worst = float(np.max(p * (1.0 + 2.0 * eta / dt) + 2.0 * alpha * dt))
         if not worst < 4.0:
             raise ParameterError("dt_s", dt, f"a step at which every damped mode decays (Jury: {worst:.4g} ≥ 4)")
@@ -397,6 +476,8 @@ class FilteredLieGroupScheme(LieGroupScheme):
             e.append(x / b.spacing_m - b.stress_free_strain[None, :])
         sigma = (b.stiffness[None, :] * e[1]).ravel()
         filtered = self._s * scipy.linalg.solve(self._A, sigma / self._s, assume_a="pos")
+        if self._aY is not None:
+            filtered = filtered + self._aY @ filtered
         v_mix = 0.5 * b.spacing_m * float(e[0].ravel() @ filtered)
         v_plain = 0.5 * b.spacing_m * float(np.sum(b.stiffness[None, :] * e[1] * e[1]))
         return self.diagnostics().energy_j - v_plain + v_mix

@@ -1,0 +1,170 @@
+"""Does a floored filter make ``whirling-rod`` stable at one step per sample
+(docs/theory.md §15.11)? ``φ(y) = (1 + a y)/(1 + b y + c y²)`` keeps the stiff modes at
+``x φ(x) → floor`` instead of softening them to ``≈ 1/(c x) → 0``, with the shipped
+margin ``max x φ = 3.874`` and the same ``β = b − a``
+(``FilteredLieGroupScheme(..., filter_floor=F)``). For each floor:
+
+* ``spectrum``: the frozen linearised step about the whirl at its largest curvature
+  (15.4 ms into a K = 2 run with the shipped filter): the eigenvalues of
+  ``Δt² M⁻¹ K_eff`` at K = 1, ``K_eff = −∂rhs/∂δ`` by central differences of the filtered
+  node forces in the nodes' body frames (δ the Cayley perturbation of one node); a real
+  eigenvalue below 0 or above 4 is a leapfrog instability (growth per step ``|r|``, ``r +
+  1/r = 2 − λ``), and at rest the spectrum is ``x φ(x)`` of the modes, in ``[0, 3.874]``;
+* ``from_rest_s``: K = 1 from rest with the preset's strikes (and losses): when it blows up
+  (None: bounded for ``--duration``);
+* ``after_switch_s``: K = 2 (the same floor) to 15.4 ms, then K = 1
+  (``schemes.substeps.change_step``): when it blows up.
+
+Printed and written to ``benchmarks/results/filtered_floor.json``. Run from the repository
+root (about a minute a floor, most of it the spectra)::
+
+    PYTHONPATH=. python3 benchmarks/filtered_floor.py [--floors 0,1,2,3] [--duration 0.1] [--no-spectrum]
+    PYTHONPATH=. python3 benchmarks/filtered_floor.py --costs 2   # the numerator's cost per step
+"""
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import functools  # noqa: E402
+
+import numpy as np  # noqa: E402
+from _common import RESULTS, write_result  # noqa: E402
+
+import filtered_switch  # noqa: E402
+import reissner_audio as ra  # noqa: E402
+from reissner_audio.engine.rigid import excitation_load_map  # noqa: E402
+from reissner_audio.model._discrete import compute_strains  # noqa: E402
+from reissner_audio.model.lie import cay_s, dcayinvT_pair_s, qmul_s, qrot_s  # noqa: E402
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme, _filter_stresses  # noqa: E402
+
+FS = 48000.0
+PEAK_S = 0.0154  # the whirl's largest curvature (docs/theory.md §15.8)
+
+
+def node_rhs(s, q, r):
+    """The filtered node forces ``D(hε_j)ᵀσ̃_j − D(−hε_{j−1})ᵀσ̃_{j−1}`` (body frames) of the
+    configuration ``(q, r)`` with the filter of scheme ``s`` (its kernel's own solve)."""
+    b = s.beam
+    he = np.zeros((b.elements, 6))
+    compute_strains(q, r, b.strain_map_code, he)
+    work = np.zeros((12, b.nodes))
+    work[:6, :-1] = he.T
+    _filter_stresses(work, b.stiffness / b.spacing_m, b.stiffness * b.stress_free_strain, *s._filter)
+    sig = work[6:, :-1].T
+    F = np.zeros((b.nodes, 6))
+    for j in range(b.elements):
+        f, g = dcayinvT_pair_s(*he[j], *sig[j])
+        F[j] += np.array(f)
+        F[j + 1] -= np.array(g)
+    return F
+
+
+def _moved(q, r, j, d):
+    q, r = q.copy(), r.copy()
+    t = cay_s(*d)
+    r[j] = r[j] + np.array(qrot_s(*q[j], *t[4:]))
+    q[j] = np.array(qmul_s(*q[j], *t[:4]))
+    return q, r
+
+
+def frozen_spectrum(s, q, r, eps=1e-7):
+    """Eigenvalues of ``Δt² M⁻¹ K_eff`` of scheme ``s`` about ``(q, r)`` (node 0 clamped)."""
+    b = s.beam
+    n = b.nodes
+    K = np.zeros((6 * n, 6 * n))
+    for j in range(1, n):
+        for k in range(6):
+            d = np.zeros(6)
+            d[k] = eps
+            K[:, 6 * j + k] = -(node_rhs(s, *_moved(q, r, j, d)) - node_rhs(s, *_moved(q, r, j, -d))).ravel() / (2 * eps)
+    M = np.zeros((6 * n, 6 * n))
+    for j, Mj in enumerate(b.node_mass_matrices()):
+        M[6 * j : 6 * j + 6, 6 * j : 6 * j + 6] = Mj
+    free = np.arange(6, 6 * n)
+    return np.linalg.eigvals(np.linalg.solve(M[np.ix_(free, free)], K[np.ix_(free, free)])) * s.dt_s**2
+
+
+def whirl_at(scene, t_s, check_stability=False):
+    """``whirling-rod`` on the shipped filter at K = 2, run from rest to ``t_s`` (the scheme)."""
+    beam = scene.beam
+    s = FilteredLieGroupScheme(beam, 1.0 / (2 * FS), check_stability=check_stability)
+    s.set_loads(excitation_load_map(beam, scene.loads))
+    n = int(round(t_s * 2 * FS))
+    sig = np.zeros((len(scene.loads), n))
+    for i, load in enumerate(scene.loads):
+        load.fill(0, s.dt_s, sig[i])
+    s.advance(n, sig)
+    return s
+
+
+def blow_up_s(scene, floor, k_high, switch_s, duration_s):
+    """``filtered_switch.run`` with the floored filter in both schemes."""
+    real = filtered_switch.FilteredLieGroupScheme
+    filtered_switch.FilteredLieGroupScheme = functools.partial(FilteredLieGroupScheme, filter_floor=floor)
+    try:
+        return filtered_switch.run(scene, k_high, 1, switch_s, duration_s)["blew_up_s"]
+    finally:
+        filtered_switch.FilteredLieGroupScheme = real
+
+
+def step_costs(floor, meshes=(88, 64), steps=4000, repeats=5):
+    """Processor µs per bare step (``advance``, no loads) of the shipped filter and of the
+    floored one on ``whirling-rod``'s beam at each mesh, at K = 1, the two alternating,
+    best of ``repeats``: the numerator sweep's cost."""
+    import dataclasses
+    import time
+
+    beam0 = ra.load_preset("whirling-rod").beam
+    out = {}
+    for n in meshes:
+        beam = dataclasses.replace(beam0, elements=n)
+        schemes = {f: FilteredLieGroupScheme(beam, 1.0 / FS, check_stability=False, filter_floor=f) for f in (0.0, floor)}
+        best = {f: np.inf for f in schemes}
+        for s in schemes.values():
+            s.set_velocity(1e-3 * np.random.default_rng(0).normal(size=(beam.nodes, 6)))
+            s.advance(10)  # compiled
+        for _ in range(repeats):
+            for f, s in schemes.items():
+                t = time.process_time()
+                s.advance(steps)
+                best[f] = min(best[f], (time.process_time() - t) / steps * 1e6)
+        out[n] = best
+        print(f"N = {n}: step {best[0.0]:.2f} µs shipped, {best[floor]:.2f} µs floored ({floor:g})", flush=True)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--floors", default="0,1,1.5,2,2.5,3")
+    ap.add_argument("--duration", type=float, default=0.1, help="seconds of each K = 1 run")
+    ap.add_argument("--no-spectrum", action="store_true")
+    ap.add_argument("--costs", type=float, metavar="FLOOR", help="only the bare step costs with this floor")
+    ap.add_argument("--out", default=str(RESULTS / "filtered_floor.json"))
+    args = ap.parse_args()
+    if args.costs is not None:
+        costs = step_costs(args.costs)
+        write_result({"floor": args.costs, "step_us": {str(k): {str(f): v for f, v in d.items()} for k, d in costs.items()}},
+                     str(RESULTS / "filtered_floor_costs.json"), "filtered_floor.py", None)
+        return
+    scene = ra.load_preset("whirling-rod")
+    floors = [float(f) for f in args.floors.split(",")]
+    whirl = None if args.no_spectrum else whirl_at(scene, PEAK_S)
+    rows = []
+    for fl in floors:
+        row = {"floor": fl}
+        if not args.no_spectrum:
+            lam = frozen_spectrum(FilteredLieGroupScheme(scene.beam, 1.0 / FS, check_stability=False, filter_floor=fl), whirl.q, whirl.r)
+            row.update(re_min=float(lam.real.min()), re_max=float(lam.real.max()), im_max=float(np.abs(lam.imag).max()))
+        row["from_rest_s"] = blow_up_s(scene, fl, 1, None, args.duration)
+        row["after_switch_s"] = blow_up_s(scene, fl, 2, PEAK_S, PEAK_S + args.duration)
+        rows.append(row)
+        spec = "" if args.no_spectrum else f"spectrum at the whirl's peak [{row['re_min']:.3f}, {row['re_max']:.3f}] (|im| ≤ {row['im_max']:.1e})  "
+        print(f"floor {fl:4.2f}: {spec}K = 1 from rest blows up at {row['from_rest_s']}, "
+              f"switched at {PEAK_S * 1e3:.1f} ms at {row['after_switch_s']}", flush=True)  # fmt: skip
+    write_result({"scene": "whirling-rod", "peak_s": PEAK_S, "duration_s": args.duration, "rows": rows}, args.out,
+                 "filtered_floor.py", None)
+
+
+if __name__ == "__main__":
+    main()
