@@ -375,6 +375,12 @@ class FilteredLieGroupScheme(LieGroupScheme):
         margin kept): below ``1/12`` the step is sharp by a ``(ωΔt)²`` term, above it
         flat (docs/theory.md §15.7). ``None`` (default): the shipped ``1/12``, ``FILTER_C``;
         the planner and the pilot know only that one.
+    filter_floor : float
+        ``F`` in :data:`FILTER_FLOOR_RANGE`: the floored filter ``φ = (1 + a y)/(1 + b y +
+        c y²)`` (:func:`floor_coefficients`, docs/theory.md §15.11), which keeps a stiff mode
+        at ``x φ(x) → F`` instead of softening it to 0; the same ``β = b − a`` and margin. 0
+        (default): the shipped filter. An option for study: the planner, the pilot and the
+        presets do not use it (on ``whirling-rod`` it delays the K = 1 blow-up, not prevents it).
 
     Examples
     --------
