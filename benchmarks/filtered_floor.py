@@ -4,8 +4,9 @@
 margin ``max x φ = 3.874`` and the same ``β = b − a``
 (``FilteredLieGroupScheme(..., filter_floor=F)``). For each floor:
 
-* ``spectrum``: the frozen linearised step about the whirl at its largest curvature
-  (15.4 ms into a K = 2 run with the shipped filter): the eigenvalues of
+* ``spectrum``: the frozen linearised step about the whirl at ``--at`` (default 15.4 ms,
+  the largest curvature §15.8 names, and 26.0 ms, the largest curvature at the clamp, 2.3
+  1/m, on the K = 2 run with the shipped filter): the eigenvalues of
   ``Δt² M⁻¹ K_eff`` at K = 1, ``K_eff = −∂rhs/∂δ`` by central differences of the filtered
   node forces in the nodes' body frames (δ the Cayley perturbation of one node); a real
   eigenvalue below 0 or above 4 is a leapfrog instability (growth per step ``|r|``, ``r +
@@ -39,7 +40,8 @@ from reissner_audio.model.lie import cay_s, dcayinvT_pair_s, qmul_s, qrot_s  # n
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme, _filter_stresses  # noqa: E402
 
 FS = 48000.0
-PEAK_S = 0.0154  # the whirl's largest curvature (docs/theory.md §15.8)
+PEAK_S = 0.0154  # the whirl's largest curvature (docs/theory.md §15.8), where the switch is made
+CLAMP_PEAK_S = 0.026  # the largest curvature at the clamp (2.3 1/m) on the K = 2 run
 
 
 def node_rhs(s, q, r):
@@ -139,6 +141,7 @@ def main():
     ap.add_argument("--floors", default="0,1,1.5,2,2.5,3")
     ap.add_argument("--duration", type=float, default=0.1, help="seconds of each K = 1 run")
     ap.add_argument("--no-spectrum", action="store_true")
+    ap.add_argument("--at", default=f"{PEAK_S},{CLAMP_PEAK_S}", help="times (s) of the K = 2 run to linearise about")
     ap.add_argument("--costs", type=float, metavar="FLOOR", help="only the bare step costs with this floor")
     ap.add_argument("--out", default=str(RESULTS / "filtered_floor.json"))
     args = ap.parse_args()
@@ -149,20 +152,26 @@ def main():
         return
     scene = ra.load_preset("whirling-rod")
     floors = [float(f) for f in args.floors.split(",")]
-    whirl = None if args.no_spectrum else whirl_at(scene, PEAK_S)
+    times = [] if args.no_spectrum else [float(t) for t in args.at.split(",")]
+    states = [whirl_at(scene, t) for t in times]
     rows = []
+    for k2, st in zip(times, states):  # the K = 2 step itself, shipped filter, for comparison
+        lam = frozen_spectrum(FilteredLieGroupScheme(scene.beam, 0.5 / FS, check_stability=False), st.q, st.r)
+        print(f"K = 2, shipped filter, about {k2 * 1e3:.1f} ms: [{lam.real.min():.3f}, {lam.real.max():.3f}]", flush=True)
+        rows.append({"floor": 0.0, "K": 2, "spectra": [{"t_s": k2, "re_min": float(lam.real.min()), "re_max": float(lam.real.max())}]})
     for fl in floors:
-        row = {"floor": fl}
-        if not args.no_spectrum:
-            lam = frozen_spectrum(FilteredLieGroupScheme(scene.beam, 1.0 / FS, check_stability=False, filter_floor=fl), whirl.q, whirl.r)
-            row.update(re_min=float(lam.real.min()), re_max=float(lam.real.max()), im_max=float(np.abs(lam.imag).max()))
+        row = {"floor": fl, "K": 1, "spectra": []}
+        for t, st in zip(times, states):
+            lam = frozen_spectrum(FilteredLieGroupScheme(scene.beam, 1.0 / FS, check_stability=False, filter_floor=fl), st.q, st.r)
+            row["spectra"].append({"t_s": t, "re_min": float(lam.real.min()), "re_max": float(lam.real.max()),
+                                   "im_max": float(np.abs(lam.imag).max())})  # fmt: skip
         row["from_rest_s"] = blow_up_s(scene, fl, 1, None, args.duration)
         row["after_switch_s"] = blow_up_s(scene, fl, 2, PEAK_S, PEAK_S + args.duration)
         rows.append(row)
-        spec = "" if args.no_spectrum else f"spectrum at the whirl's peak [{row['re_min']:.3f}, {row['re_max']:.3f}] (|im| ≤ {row['im_max']:.1e})  "
+        spec = "".join(f"spectrum about {d['t_s'] * 1e3:.1f} ms [{d['re_min']:.3f}, {d['re_max']:.3f}]  " for d in row["spectra"])
         print(f"floor {fl:4.2f}: {spec}K = 1 from rest blows up at {row['from_rest_s']}, "
               f"switched at {PEAK_S * 1e3:.1f} ms at {row['after_switch_s']}", flush=True)  # fmt: skip
-    write_result({"scene": "whirling-rod", "peak_s": PEAK_S, "duration_s": args.duration, "rows": rows}, args.out,
+    write_result({"scene": "whirling-rod", "switch_s": PEAK_S, "duration_s": args.duration, "rows": rows}, args.out,
                  "filtered_floor.py", None)
 
 
