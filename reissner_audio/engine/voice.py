@@ -124,7 +124,7 @@ class Voice(HandOff):
         # Kelvin–Voigt rate filtered too (docs/theory.md §15.4, §15.10); an explicit one's at ω
         sch = syn._scheme
         filtered = syn.scheme_name in FILTERED_SCHEMES
-        w_step = w * np.sqrt(filter_gain((w * self.dt) ** 2, sch._beta, sch._c)) if filtered else w
+        w_step = w * np.sqrt(filter_gain((w * self.dt) ** 2, sch._beta, sch._c, sch._a)) if filtered else w
         # every mode the decimator lets through: its stopband starts at fs/2 (≥ 100 dB
         # down above it); the transition band (passband edge to fs/2) at its FIR gain below.
         # A filtered mode sounds at its phase per step θ (< π: at K = 1 every mode is heard)

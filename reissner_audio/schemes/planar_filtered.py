@@ -83,6 +83,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     default_step_s = FilteredLieGroupScheme.default_step_s
     _check_damped = FilteredLieGroupScheme._check_damped
     filtered_energy = FilteredLieGroupScheme.filtered_energy
+    _a, _aY = 0.0, None  # what those two read of the floored filter (docs/theory.md §15.11): none here
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
