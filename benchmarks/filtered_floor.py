@@ -21,6 +21,7 @@ root (about a minute a floor, most of it the spectra)::
 
     PYTHONPATH=. python3 benchmarks/filtered_floor.py [--floors 0,1,2,3] [--duration 0.1] [--no-spectrum]
     PYTHONPATH=. python3 benchmarks/filtered_floor.py --costs 2   # the numerator's cost per step
+    PYTHONPATH=. python3 benchmarks/filtered_floor.py --cells 2   # the stability map's strip cells
 """
 import os
 
@@ -136,6 +137,56 @@ def step_costs(floor, meshes=(88, 64), steps=4000, repeats=5):
     return out
 
 
+def floored_cells(floor, strengths=(0.03, 0.1, 0.3), grid=(16.0, 32.0), duration_s=0.1):
+    """The stability map's pinned-strip cells (N = 8) on ``lgvi-filtered`` with the shipped
+    filter and with ``floor`` (registered under the scheme's name for the map's own Synths
+    and pilot; the memo off, so that nothing floored is stored): status, cents off the
+    ``lgvi`` reference, the K that ran."""
+    from reissner_audio.schemes.base import SCHEMES
+    from reissner_audio.studies.stability import stability_map
+
+    shipped = SCHEMES["lgvi-filtered"]
+
+    class Floored(shipped):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, filter_floor=floor, **kw)
+
+    out = {}
+    for label, cls in (("shipped", shipped), (f"floor {floor:g}", Floored)):
+        SCHEMES["lgvi-filtered"] = cls
+        try:
+            m = stability_map("pinned-strip", "lgvi-filtered", omega_dt=grid, strengths=strengths,
+                              overrides={"beam.elements": 8}, duration_s=duration_s)  # fmt: skip
+        finally:
+            SCHEMES["lgvi-filtered"] = shipped
+        out[label] = [{"omega_dt": c.omega_dt, "strength": c.strength, "status": c.status, "error_cents": c.error_cents,
+                       "oversample": c.oversample} for row in m.cells for c in row]  # fmt: skip
+        for c in out[label]:
+            print(f"{label:10s} strip {c['strength']:<5g} w_max dt {c['omega_dt']:4g}: {c['status']:10s} "
+                  f"{c['error_cents']:8.3f} cents at K = {c['oversample']}", flush=True)
+    return out
+
+
+def crossing_300x(floor, duration_s=1.2):
+    """The lossless steel bar struck twice across at 300× (docs/theory.md §15.5), K = 1, with
+    the shipped filter and with ``floor`` (``filtered_stiff_modes.run``): blow-up, hidden
+    ratio after the pilot window and at the end, largest shear strain."""
+    import filtered_stiff_modes as fsm
+
+    out = {}
+    for fl in (0.0, floor):
+        real = fsm.FilteredLieGroupScheme
+        fsm.FilteredLieGroupScheme = functools.partial(FilteredLieGroupScheme, filter_floor=fl)
+        try:
+            r = fsm.run(fsm.crossing_strikes(300), 1, duration_s, FS)
+        finally:
+            fsm.FilteredLieGroupScheme = real
+        out[str(fl)] = r
+        print(f"crossing strikes 300x, K = 1, floor {fl:g}: blew up at {r['blew_up_s']}, V/V_dt {r['ratio_after_pilot']:.4g} "
+              f"after the pilot window, {r['ratio_at_end']} at the end, shear {r['max_shear_strain']:.2e}", flush=True)  # fmt: skip
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--floors", default="0,1,1.5,2,2.5,3")
@@ -143,8 +194,15 @@ def main():
     ap.add_argument("--no-spectrum", action="store_true")
     ap.add_argument("--at", default=f"{PEAK_S},{CLAMP_PEAK_S}", help="times (s) of the K = 2 run to linearise about")
     ap.add_argument("--costs", type=float, metavar="FLOOR", help="only the bare step costs with this floor")
+    ap.add_argument("--cells", type=float, metavar="FLOOR", help="only the stability map's strip cells, shipped and floored")
     ap.add_argument("--out", default=str(RESULTS / "filtered_floor.json"))
     args = ap.parse_args()
+    if args.cells is not None:
+        os.environ["REISSNER_AUDIO_CACHE_DIR"] = "off"  # (read per call) no floored pilot in the memo
+        cells = floored_cells(args.cells)
+        crossing = crossing_300x(args.cells)
+        write_result({"floor": args.cells, "cells": cells, "crossing_300x": crossing}, str(RESULTS / "filtered_floor_cells.json"), "filtered_floor.py", None)
+        return
     if args.costs is not None:
         costs = step_costs(args.costs)
         write_result({"floor": args.costs, "step_us": {str(k): {str(f): v for f, v in d.items()} for k, d in costs.items()}},
