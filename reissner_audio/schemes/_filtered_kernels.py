@@ -240,7 +240,8 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
 @kernel
 def _numerator(work, ws, f_lb, tail, f_x):
     """``σ̃ ← σ̃ + a Y σ̃`` of the rows ``ws …`` (docs/theory.md §15.11), ``a Y`` block-tridiagonal,
-    its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``); ``f_x`` the scratch."""
+    its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``); ``f_x`` the scratch
+    (≥ 6N). Six stress components: the 3D scheme's (the planar twin has no floor)."""
     m, n_el = np.uint64(f_lb[tail]), np.uint64(f_lb[tail + 1])
     for i in range(np.uint64(6) * n_el):
         f_x[i] = 0.0
