@@ -22,6 +22,7 @@ root (about a minute a floor, most of it the spectra)::
     PYTHONPATH=. python3 benchmarks/filtered_floor.py [--floors 0,1,2,3] [--duration 0.1] [--no-spectrum]
     PYTHONPATH=. python3 benchmarks/filtered_floor.py --costs 2   # the numerator's cost per step
     PYTHONPATH=. python3 benchmarks/filtered_floor.py --cells 2   # the stability map's strip cells
+    PYTHONPATH=. python3 benchmarks/filtered_floor.py --floors 2 --switch-times 0.05,0.1,0.3,1.1   # K = 2, then K = 1
 """
 import os
 
@@ -187,6 +188,30 @@ def crossing_300x(floor, duration_s=1.2):
     return out
 
 
+def switch_runs(floor, switch_times, duration_s=2.5):
+    """``whirling-rod`` (losses as shipped) at K = 2 until each switch time, then K = 1
+    (``change_step``), shipped and floored, to ``duration_s``; and K = 2 throughout (the
+    reference): blow-up, the largest hidden ratio after the switch, the energy at the end."""
+    scene = ra.load_preset("whirling-rod")
+    out = []
+    for fl in (0.0, floor):
+        real = filtered_switch.FilteredLieGroupScheme
+        filtered_switch.FilteredLieGroupScheme = functools.partial(FilteredLieGroupScheme, filter_floor=fl)
+        try:
+            for sw in (None, *switch_times) if fl == 0.0 else switch_times:
+                r = filtered_switch.run(scene, 2, 2 if sw is None else 1, sw, duration_s)
+                after = r["ratio"][int(round((sw or 0.0) / filtered_switch.READ_S)):]
+                row = {"floor": fl, "switch_s": sw, "blew_up_s": r["blew_up_s"], "ratio_max_after": max(after, default=None),
+                       "energy_end_j": r["energy"][-1] if r["blew_up_s"] is None else None}  # fmt: skip
+                out.append(row)
+                print(f"floor {fl:g}, " + ("K = 2 throughout" if sw is None else f"K = 2 to {sw:g} s, then K = 1") +
+                      f": blew up at {row['blew_up_s']}, V/V_dt <= {row['ratio_max_after']}, energy at {duration_s:g} s "
+                      f"{row['energy_end_j']}", flush=True)  # fmt: skip
+        finally:
+            filtered_switch.FilteredLieGroupScheme = real
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--floors", default="0,1,1.5,2,2.5,3")
@@ -195,8 +220,13 @@ def main():
     ap.add_argument("--at", default=f"{PEAK_S},{CLAMP_PEAK_S}", help="times (s) of the K = 2 run to linearise about")
     ap.add_argument("--costs", type=float, metavar="FLOOR", help="only the bare step costs with this floor")
     ap.add_argument("--cells", type=float, metavar="FLOOR", help="only the stability map's strip cells, shipped and floored")
+    ap.add_argument("--switch-times", metavar="T1,T2", help="only K = 2 to each time, then K = 1, shipped and floored (--floors' last)")
     ap.add_argument("--out", default=str(RESULTS / "filtered_floor.json"))
     args = ap.parse_args()
+    if args.switch_times:
+        rows = switch_runs(float(args.floors.split(",")[-1]), [float(t) for t in args.switch_times.split(",")])
+        write_result({"rows": rows}, str(RESULTS / "filtered_floor_switch.json"), "filtered_floor.py", None)
+        return
     if args.cells is not None:
         os.environ["REISSNER_AUDIO_CACHE_DIR"] = "off"  # (read per call) no floored pilot in the memo
         cells = floored_cells(args.cells)
