@@ -61,9 +61,10 @@ def filter_flops(s: FilteredLieGroupScheme) -> dict:
     return {"useful": useful, "executed": executed, "positions": n_pos, "lanes": lanes}
 
 
-def step_profile(beam: ra.Beam) -> dict:
-    """Per-phase time (µs) of one step of ``beam`` at 48 kHz, one step per sample."""
-    s = FilteredLieGroupScheme(beam, DT)
+def step_profile(beam: ra.Beam, filter_floor: float = 0.0) -> dict:
+    """Per-phase time (µs) of one step of ``beam`` at 48 kHz, one step per sample
+    (``filter_floor``: the floored filter's, docs/theory.md §15.11)."""
+    s = FilteredLieGroupScheme(beam, DT, filter_floor=filter_floor)
     v = np.zeros((beam.nodes, 6))
     x = np.linspace(0.0, 1.0, beam.nodes)
     v[:, 0], v[:, 4], v[:, 5] = 2.0 * np.sin(3 * x), 0.3 * np.sin(5 * x), 0.2 * np.cos(4 * x)

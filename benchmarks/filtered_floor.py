@@ -33,6 +33,7 @@ import functools  # noqa: E402
 
 import numpy as np  # noqa: E402
 from _common import RESULTS, write_result  # noqa: E402
+from _filter_profile import step_profile  # noqa: E402
 
 import filtered_switch  # noqa: E402
 import reissner_audio as ra  # noqa: E402
@@ -135,6 +136,10 @@ def step_costs(floor, meshes=(88, 64), steps=4000, repeats=5):
                 best[f] = min(best[f], (time.process_time() - t) / steps * 1e6)
         out[n] = best
         print(f"N = {n}: step {best[0.0]:.2f} µs shipped, {best[floor]:.2f} µs floored ({floor:g})", flush=True)
+        for f in (0.0, floor):  # the filter phase alone (the states differ, so the node solves' iterations may)
+            ph = step_profile(beam, f)["phases_us"]
+            out[f"{n}-phases-{f:g}"] = ph
+            print(f"   phases, floor {f:g}: " + "  ".join(f"{k} {v:.2f}" for k, v in ph.items()) + " µs", flush=True)
     return out
 
 
