@@ -25,9 +25,8 @@ import numpy as np
 import scipy.linalg
 
 from ..model.beam import Beam
-from ..model._rows import element_strains
 from .base import register_scheme
-from ._lgvi_kernels import filter_stresses
+from ._planar_kernels import W_S, W_T, filtered_sweep_p
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
@@ -135,19 +134,15 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     def hidden_potential_ratio(self) -> float:
         """``V / V_Δt`` of the current strains (as
         :meth:`FilteredLieGroupScheme.hidden_potential_ratio`, for the pilot of
-        docs/theory.md §15.6): the in-plane stresses filtered by the step's own banded
-        solve (``_lgvi_kernels.filter_stresses`` with the in-plane factor, in the 3D
-        pilot's signature: 6-tuples of which the in-plane factor reads the first three)."""
+        docs/theory.md §15.6): the strains and their filtered stresses from the step's own
+        sweep (``_planar_kernels.filtered_sweep_p``, its banded in-plane solve, in the
+        step's signature: nothing compiled beyond the step; no Kelvin–Voigt rate)."""
         b = self.beam
-        he = element_strains(self.q, self.r, b.strain_map_code)[:, IN_PLANE]
-        e = he / b.spacing_m - b.stress_free_strain[IN_PLANE]
-        work = np.zeros((12, b.nodes))
-        work[:3, :-1] = he.T
-        pad = (0.0, 0.0, 0.0)
-        ch, ce = (*self._Ch, *pad), (*self._Ce0, *pad)  # the step's C/h, C ε0 (in-plane)
-        filter_stresses(work, np.int64(0), np.int64(0), ch, ce, 0.0, np.int64(6), *self._filt)
-        v_plain = float(np.sum(e * (b.stiffness[IN_PLANE] * e)))
-        v_filtered = float(np.sum(e.T * work[6:9, :-1]))
+        work = np.zeros_like(self._work)
+        filtered_sweep_p(self.qp, self.rp, self.strain_prev, work, b.elements, self._Ch, self._Ce0, 0.0, self._chart, *self._filt)
+        e = work[W_S : W_S + 3, : b.elements] / b.spacing_m - b.stress_free_strain[IN_PLANE, None]
+        v_plain = float(np.sum(e * (b.stiffness[IN_PLANE, None] * e)))
+        v_filtered = float(np.sum(e * work[W_T : W_T + 3, : b.elements]))
         return v_plain / v_filtered if v_filtered > 0.0 else 1.0
 
 
