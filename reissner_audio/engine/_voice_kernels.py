@@ -102,6 +102,28 @@ def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
 
 
 @kernel
+def hop_mismatch(q, v, prev, A, g, inv_w, acc, elastic):
+    """``(b, a)``: how far the linear model's prediction of the last hop missed the state
+    ``q, v (M,)`` from the hop's start ``prev (2, M)`` (``A (M, 2, 2)``: the hop's
+    transitions), as the output difference it would add up to, ``b = Σ g acc |Δz|``, and the
+    output's size ``a = Σ g |z|`` (``|z| = √(q² + (v·inv_w)²)``, elastic modes; ``g``: each
+    mode's largest pickup weight, ``acc``: its remaining hops, ``1/(1 − e^{−γT})``); ``prev`` ← ``(q, v)``
+    (docs/instrument.md, "the linear prediction")."""
+    b = 0.0
+    a = 0.0
+    for k in range(q.shape[0]):
+        if elastic[k]:
+            dq = q[k] - (A[k, 0, 0] * prev[0, k] + A[k, 0, 1] * prev[1, k])
+            dv = (v[k] - (A[k, 1, 0] * prev[0, k] + A[k, 1, 1] * prev[1, k])) * inv_w[k]
+            b += g[k] * acc[k] * math.sqrt(dq * dq + dv * dv)
+            x = v[k] * inv_w[k]
+            a += g[k] * math.sqrt(q[k] * q[k] + x * x)
+        prev[0, k] = q[k]
+        prev[1, k] = v[k]
+    return b, a
+
+
+@kernel
 def dcayinv_rows(delta, D):
     """``D[j] = dτ⁻¹_{δ_j}`` (6×6, right-trivialised, ``model.lie.dcayinv_matrix``) of
     every node's perturbation ``delta (n, 6)``."""

@@ -10,14 +10,20 @@ from ..model._discrete import CAYLEY
 from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
-from ._voice_kernels import cay_compose_rows, dcayinv_rows, modal_history
+from ._voice_kernels import cay_compose_rows, dcayinv_rows, hop_mismatch, modal_history
 from .carried import compose
 from .kc_voice import from_physical, slave_axial, to_physical
-from ..schemes.planar_filtered import PLANAR_TWINS
+from ..schemes.planar_filtered import FILTERED_SCHEMES, PLANAR_TWINS
 
 FREE, NONLINEAR, LINEAR, KC = "free", "nonlinear", "linear", "kc"
 #: The LGVI schemes, planar and 3D, filtered or not (each planar scheme and its twin).
 LGVI_SCHEMES = frozenset(PLANAR_TWINS) | frozenset(PLANAR_TWINS.values())
+#: A voice on a step-filtered scheme hands off only once the linear model has predicted the
+#: last hop's motion so well that what it missed, added up over every mode's remaining
+#: ring, stays this far (dB) below the voice's peak (docs/instrument.md, "the linear prediction").
+PREDICT_DB = 60.0
+#: The most hops a mode's misses are added up over (a lossless mode's ring has no end).
+PREDICT_MAX_HOPS = 1000.0
 
 
 class HandOff:
@@ -32,6 +38,32 @@ class HandOff:
         self._split_scratch = None if self.frame is None else self.frame.scratch(n)  # (a free beam's hand-off, _to_linear)
         cay_compose_rows(self.q0, self.r0, self.R0, self._delta, self.planar, *self._rs_rows[:2])  # (compiled now)
         strains_kernel(self.q0, self.r0, self.scene.beam.strain_map_code, self._rs_rows[5])
+
+    def _prediction_buffers(self, hop_frames: int) -> None:
+        """The hop check's linear prediction (:meth:`_linear_predicts`), at build: on a step-filtered
+        scheme only, whose stiff modes' hidden strain (docs/theory.md §15.6) keeps them nonlinear
+        where the shift estimate (bending) sees none."""
+        self.predicts = self.synth.scheme_name in FILTERED_SCHEMES
+        self.pred, self.pred_valid, self.out_peak = np.zeros((2, len(self.omega))), False, 0.0
+        el, w = self.elastic, self.omega_step
+        self._pred_inv_w = np.where(el, 1.0 / np.where(el, w, 1.0), 0.0)
+        self._pred_g = np.where(el, (np.abs(self.raw_q) + w * np.abs(self.raw_v)).max(axis=0, initial=0.0), 0.0)
+        self._pred_acc = np.minimum(1.0 / -np.expm1(-np.maximum(self.gamma, 1e-300) * hop_frames / self.fs), PREDICT_MAX_HOPS)
+        self._pred_steps = hop_frames * self.K
+
+    def _linear_predicts(self, done: bool) -> bool:
+        """At a hop check of a nonlinear voice (its modal state now in ``_qm_now, _vm_now``, after
+        :meth:`shift_cents`): did the linear model, stepped over the last hop from the state at its
+        start, land on this one so closely that the misses, added up over each mode's remaining
+        ring (``1/(1 − e^{−γT})`` hops) and read by its largest pickup weight, stay
+        :data:`PREDICT_DB` below the voice's peak? Only after a hop with no load (``done`` at both
+        checks), no strike and no release in it. Allocates nothing."""
+        A = self._transition(self._gamma_now(), self._pred_steps)
+        b, a = hop_mismatch(self._qm_now, self._vm_now, self.pred, A, self._pred_g, self._pred_inv_w, self._pred_acc,
+                            self.elastic)  # fmt: skip
+        self.out_peak = max(self.out_peak, a)
+        valid, self.pred_valid = self.pred_valid, bool(done)
+        return valid and b <= self.out_peak * 10 ** (-PREDICT_DB / 20)
 
     def _restarts_in_place(self) -> bool:
         """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a

@@ -42,7 +42,7 @@ from ..schemes.planar_filtered import FILTERED_SCHEMES, IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, decay_sum,
                                carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
+from ._voice_kernels import dcayinv_rows, gain_ramp, hop_mismatch, linear_voice_advance, modal_history, modal_peak_energy
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .handoff import FREE, KC, LINEAR, NONLINEAR, HandOff
 from .carried import RigidFrame, anchor_array, carries, point_modes
@@ -172,6 +172,7 @@ class Voice(HandOff):
         gain = np.abs(np.exp(-1j * np.outer(theta[keep], np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
+        self._prediction_buffers(HOP_FRAMES)  # (a step-filtered scheme's hop check, HandOff._linear_predicts)
         hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
         self.has_hp = hp is not None
         self.hp = np.zeros(5) if hp is None else hp
@@ -277,6 +278,7 @@ class Voice(HandOff):
         rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's (and the KC chart's, below)
         to_physical(self.q0, self.r0, np.zeros((len(self.q0), 6)), self.r0, self.R0, self._delta, self._ddelta)
         modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
+        hop_mismatch(q, v, np.zeros((2, M)), self.A, self._pred_g, self._pred_inv_w, self._pred_acc, self.elastic)
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
@@ -305,6 +307,7 @@ class Voice(HandOff):
         self.peak = 0.0
         self.energy = 0.0
         self.hold = 0
+        self.pred_valid, self.out_peak = False, 0.0  # (the linear prediction's, HandOff._linear_predicts)
         self.released = False
         self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
@@ -351,6 +354,7 @@ class Voice(HandOff):
         self.damper_frames = None
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
         self.gain_target, self.gain_step = 1.0, abs(self.gain_step)
         loads = [e.end_s for e in syn.scene.loads]
         self.excitation_end_s = max(loads, default=0.0)
@@ -360,6 +364,7 @@ class Voice(HandOff):
         if self.released or self.mode == FREE:
             return
         self.released = True
+        self.pred_valid = False  # (a hop with the damper's start in it is not predicted)
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
         else:  # the linear state is shift_steps behind the output: the damper starts that much later
@@ -405,6 +410,7 @@ class Voice(HandOff):
         reset: its excitations, no strike)."""
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
 
     def to_nonlinear(self) -> None:
         """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
@@ -418,6 +424,7 @@ class Voice(HandOff):
             self.synth._set_run_state(self._nonlinear_state())
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
         self.carried = False
         self.damper_frames = None
 
@@ -450,7 +457,8 @@ class Voice(HandOff):
 
     #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
     STATE = ("mode", "qm", "vm", "hp_state", "level", "peak", "energy", "hold", "released", "damper_frames", "damper",
-             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive")  # fmt: skip
+             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive", "pred", "pred_valid",
+             "out_peak")  # fmt: skip
 
     def get_state(self) -> dict:
         """The voice's own state (copies)."""
@@ -467,7 +475,7 @@ class Voice(HandOff):
             raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
         if state["mode"] not in (NONLINEAR, KC, LINEAR) or (state["mode"] == KC and self.kc is None):
             raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r}, {LINEAR!r}" + (f" or {KC!r}" if self.kc else ""))
-        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
+        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay", "pred"):
             ref = getattr(self, k, None)
             if ref is None:
                 continue
@@ -536,7 +544,7 @@ class Voice(HandOff):
     def _keep_transitions(self, damped_only: bool = False) -> None:
         """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
         r = self.shift_steps % self.K
-        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
+        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1, HOP_FRAMES * self.K} - {0}
         for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
             for n in steps:
                 self._kept[(damped, n)] = self._make_transition(g, n)
@@ -646,7 +654,9 @@ class Voice(HandOff):
         shift = self.shift_cents()
         lin = 0.5 * self.tolerance_cents
         limit = lin if self.kc is None or self.mode == KC else max(lin, self.kc.shift_cents)
-        self.hold = self.hold + 1 if (done and shift < limit) else 0
+        # (on a step-filtered scheme: and the linear model predicted the last hop, HandOff._linear_predicts)
+        predicted = self._linear_predicts(done) if self.predicts and self.mode == NONLINEAR else True
+        self.hold = self.hold + 1 if (done and shift < limit and predicted) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             if self.mode == KC:  # the same state: the tension term dropped
                 self.mode = LINEAR
