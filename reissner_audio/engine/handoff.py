@@ -48,7 +48,7 @@ class HandOff:
         el, w = self.elastic, self.omega_step
         self._pred_inv_w = np.where(el, 1.0 / np.where(el, w, 1.0), 0.0)
         self._pred_g = np.where(el, (np.abs(self.raw_q) + w * np.abs(self.raw_v)).max(axis=0, initial=0.0), 0.0)
-        self._pred_acc = np.minimum(1.0 / -np.expm1(-np.maximum(self.gamma, 1e-300) * hop_frames / self.fs), PREDICT_MAX_HOPS)
+        self._pred_acc = np.minimum(1.0 / -np.expm1(-2.0 * np.maximum(self.gamma, 1e-300) * hop_frames / self.fs), PREDICT_MAX_HOPS)
         self._pred_steps = hop_frames * self.K
 
     def _linear_predicts(self, done: bool) -> bool:
@@ -56,14 +56,15 @@ class HandOff:
         :meth:`shift_cents`): did the linear model, stepped over the last hop from the state at its
         start, land on this one so closely that the misses, added up over each mode's remaining
         ring (``1/(1 − e^{−γT})`` hops) and read by its largest pickup weight, stay
-        :data:`PREDICT_DB` below the voice's peak? Only after a hop with no load (``done`` at both
-        checks), no strike and no release in it. Allocates nothing."""
+        :data:`PREDICT_DB` below the voice's peak? A hop with a load in it (not ``done`` at its
+        start), a strike or a release is not judged (True: the hold's next checks judge theirs).
+        Allocates nothing."""
         A = self._transition(self._gamma_now(), self._pred_steps)
         b, a = hop_mismatch(self._qm_now, self._vm_now, self.pred, A, self._pred_g, self._pred_inv_w, self._pred_acc,
                             self.elastic)  # fmt: skip
         self.out_peak = max(self.out_peak, a)
         valid, self.pred_valid = self.pred_valid, bool(done)
-        return valid and b <= self.out_peak * 10 ** (-PREDICT_DB / 20)
+        return not valid or b <= self.out_peak * 10 ** (-PREDICT_DB / 20)
 
     def _restarts_in_place(self) -> bool:
         """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a
