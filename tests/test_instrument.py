@@ -384,3 +384,16 @@ def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme(monkeypatch):
     assert inst._voices[62].synth.scheme_name == "lgvi-planar-filtered"
     assert inst.voice_time_s()["kc"] > 0.02
     _inaudible(a, b, inst)
+
+
+def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_linear_model_predicts_it():
+    """The glockenspiel at its preset mesh on lgvi-planar-filtered K = 1, struck hard off its centre (it turns):
+    the mallet fills the stiff end modes (174 kHz, heard at 3.8 kHz through the filter's warp, docs/theory.md
+    §15.10), whose hidden strain keeps them nonlinear where the bending shift estimate reads 0. Handed off when
+    that estimate allowed it (10.7 ms), the voice was -50 dB from the all-nonlinear one; the hop check's linear
+    prediction (docs/instrument.md) holds it nonlinear until the hand-off is inaudible."""
+    a, b, inst = _against_the_all_nonlinear_voice("glockenspiel-bar", {}, 86, 127, FS * 3 // 10)
+    v = inst._voices[86]
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1 and v.carried
+    assert inst.voice_time_s()["linear"] > 0.1  # it did hand off
+    _inaudible(a, b, inst)
