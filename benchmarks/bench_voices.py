@@ -86,6 +86,41 @@ def cents(a, b):
     return 1200 * math.log2(a / b)
 
 
+def _padded_log_spectrum(x, n=1 << 21):
+    """The Hann-windowed log magnitude of ``x`` zero-padded to ``n`` and its bin spacing (Hz)."""
+    return np.log(np.abs(np.fft.rfft(x * np.hanning(len(x)), n)) + 1e-300), FS / n
+
+
+def _interior_peak_hz(X, df, f0, half_band):
+    """The largest bin of ``X`` within ``f0 ± half_band`` refined by a parabola, or None when it
+    is at the band's edge (the skirt of a larger neighbour, not a peak of its own)."""
+    lo, hi = max(int((f0 - half_band) / df), 1), min(int((f0 + half_band) / df) + 1, len(X) - 1)
+    i = lo + int(np.argmax(X[lo:hi]))
+    if i in (lo, hi - 1):
+        return None
+    return (i + 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])) * df
+
+
+def worst_partial_cents(a, b, f_max=5000.0) -> float:
+    """The largest frequency difference (cents) between the peaks of ``b`` below ``f_max`` (within
+    60 dB of its largest) and the same peaks of ``a``. Each peak is refined inside its own main
+    lobe (±0.5 Hz about the unpadded peak, both renders in the same band, on one padded spectrum each): a
+    local maximum of a 4 s melody's spectrum that is only the skirt of a louder neighbour is not
+    a partial (a ±5 Hz band then picked the band's edge or the neighbour: the "4.13 cents" of
+    docs/instrument.md). A peak of ``a`` that moved out of that lobe is looked for within ±5 Hz
+    (and counts 5 Hz off if it is not there)."""
+    Xa, df = _padded_log_spectrum(a)
+    Xb, _ = _padded_log_spectrum(b)
+    worst = 0.0
+    for f in peaks_hz(b, f_max):
+        fb = _interior_peak_hz(Xb, df, f, 0.5)
+        if fb is None:
+            continue
+        fa = _interior_peak_hz(Xa, df, f, 0.5) or _interior_peak_hz(Xa, df, f, 5.0) or fb + 5.0
+        worst = max(worst, abs(cents(fa, fb)))
+    return worst
+
+
 #: Losses of the 60 s decay: T60 long enough that the voice still sounds after 60 s.
 DECAY_T60 = {"beam.loss.t60_low_s": 60.0, "beam.loss.t60_high_s": 30.0}
 
@@ -247,10 +282,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["diff_db_overall"] = 20 * math.log10(np.abs(a1 - b).max() / pk)
         tail = round((len(MELODY_STEPS) * STEP_S + HOLD_S) * FS)
         res["diff_db_tail"] = 20 * math.log10(np.abs(a1 - b)[tail:].max() / pk)
-        worst = 0.0
-        for f in peaks_hz(b[:, 0]):
-            worst = max(worst, abs(cents(refine_hz(a1[:, 0], f, 5.0), refine_hz(b[:, 0], f, 5.0))))
-        res["worst_partial_cents_vs_all_nonlinear"] = worst
+        res["worst_partial_cents_vs_all_nonlinear"] = worst_partial_cents(a1[:, 0], b[:, 0])
     return res
 
 

@@ -102,25 +102,28 @@ def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
 
 
 @kernel
-def hop_mismatch(q, v, prev, A, g, inv_w, acc, elastic):
-    """``(b, a)``: how far the linear model's prediction of the last hop missed the state
-    ``q, v (M,)`` from the hop's start ``prev (2, M)`` (``A (M, 2, 2)``: the hop's
-    transitions), as the output difference it would add up to, ``b = Σ g acc |Δz|``, and the
-    output's size ``a = Σ g |z|`` (``|z| = √(q² + (v·inv_w)²)``, elastic modes; ``g``: each
-    mode's largest pickup weight, ``acc``: its remaining hops, ``1/(1 − e^{−γT})``); ``prev`` ← ``(q, v)``
-    (docs/instrument.md, "the linear prediction")."""
+def hop_mismatch(q, v, prev, A, w, peak):
+    """Did the linear model, stepped over the last hop from its start ``prev (2, M)`` (``A (M, 2,
+    2)``: the hop's transitions), land on the state ``q, v (M,)`` so closely that the output
+    difference its misses add up to, ``b = Σ g acc |Δz|``, is at most ``peak[1]`` times the
+    output's peak ``peak[0]`` (updated with ``a = Σ g |z|``)? ``|z| = √(q² + (v·inv_w)²)``;
+    ``w (3, M)``: ``g, inv_w, acc`` — each mode's largest pickup weight (0: not counted, a rigid
+    mode), ``1/ω``, and the hops its misses add up over. ``prev`` ← ``(q, v)`` (few arguments:
+    a call from Python allocates per argument; docs/instrument.md, "the linear prediction")."""
     b = 0.0
     a = 0.0
     for k in range(q.shape[0]):
-        if elastic[k]:
+        g, inv_w, acc = w[0, k], w[1, k], w[2, k]
+        if g != 0.0:
             dq = q[k] - (A[k, 0, 0] * prev[0, k] + A[k, 0, 1] * prev[1, k])
-            dv = (v[k] - (A[k, 1, 0] * prev[0, k] + A[k, 1, 1] * prev[1, k])) * inv_w[k]
-            b += g[k] * acc[k] * math.sqrt(dq * dq + dv * dv)
-            x = v[k] * inv_w[k]
-            a += g[k] * math.sqrt(q[k] * q[k] + x * x)
+            dv = (v[k] - (A[k, 1, 0] * prev[0, k] + A[k, 1, 1] * prev[1, k])) * inv_w
+            b += g * acc * math.sqrt(dq * dq + dv * dv)
+            x = v[k] * inv_w
+            a += g * math.sqrt(q[k] * q[k] + x * x)
         prev[0, k] = q[k]
         prev[1, k] = v[k]
-    return b, a
+    peak[0] = max(peak[0], a)
+    return b <= peak[1] * peak[0]
 
 
 @kernel

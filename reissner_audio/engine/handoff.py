@@ -44,11 +44,12 @@ class HandOff:
         scheme only, whose stiff modes' hidden strain (docs/theory.md §15.6) keeps them nonlinear
         where the shift estimate (bending) sees none."""
         self.predicts = self.synth.scheme_name in FILTERED_SCHEMES
-        self.pred, self.pred_valid, self.out_peak = np.zeros((2, len(self.omega))), False, 0.0
+        self.pred, self.pred_valid = np.zeros((2, len(self.omega))), False
+        self.pred_peak = np.array([0.0, 10 ** (-PREDICT_DB / 20)])  # the output's peak so far; the bound's ratio to it
         el, w = self.elastic, self.omega_step
-        self._pred_inv_w = np.where(el, 1.0 / np.where(el, w, 1.0), 0.0)
-        self._pred_g = np.where(el, (np.abs(self.raw_q) + w * np.abs(self.raw_v)).max(axis=0, initial=0.0), 0.0)
-        self._pred_acc = np.minimum(1.0 / -np.expm1(-2.0 * np.maximum(self.gamma, 1e-300) * hop_frames / self.fs), PREDICT_MAX_HOPS)
+        g = np.where(el, (np.abs(self.raw_q) + w * np.abs(self.raw_v)).max(axis=0, initial=0.0), 0.0)
+        acc = np.minimum(1.0 / -np.expm1(-2.0 * np.maximum(self.gamma, 1e-300) * hop_frames / self.fs), PREDICT_MAX_HOPS)
+        self._pred_w = np.ascontiguousarray([g, np.where(el, 1.0 / np.where(el, w, 1.0), 0.0), acc])
         self._pred_steps = hop_frames * self.K
 
     def _linear_predicts(self, done: bool) -> bool:
@@ -60,11 +61,9 @@ class HandOff:
         start), a strike or a release is not judged (True: the hold's next checks judge theirs).
         Allocates nothing."""
         A = self._transition(self._gamma_now(), self._pred_steps)
-        b, a = hop_mismatch(self._qm_now, self._vm_now, self.pred, A, self._pred_g, self._pred_inv_w, self._pred_acc,
-                            self.elastic)  # fmt: skip
-        self.out_peak = max(self.out_peak, a)
-        valid, self.pred_valid = self.pred_valid, bool(done)
-        return not valid or b <= self.out_peak * 10 ** (-PREDICT_DB / 20)
+        close = hop_mismatch(self._qm_now, self._vm_now, self.pred, A, self._pred_w, self.pred_peak)
+        valid, self.pred_valid = self.pred_valid, done
+        return close or not valid
 
     def _restarts_in_place(self) -> bool:
         """A voice whose re-strike :meth:`_restart_in_place` makes: a nonlinear one, or a

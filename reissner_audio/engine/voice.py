@@ -278,7 +278,7 @@ class Voice(HandOff):
         rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's (and the KC chart's, below)
         to_physical(self.q0, self.r0, np.zeros((len(self.q0), 6)), self.r0, self.R0, self._delta, self._ddelta)
         modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
-        hop_mismatch(q, v, np.zeros((2, M)), self.A, self._pred_g, self._pred_inv_w, self._pred_acc, self.elastic)
+        hop_mismatch(q, v, np.zeros((2, M)), self.A, self._pred_w, np.zeros(2))
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])))
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
@@ -307,7 +307,8 @@ class Voice(HandOff):
         self.peak = 0.0
         self.energy = 0.0
         self.hold = 0
-        self.pred_valid, self.out_peak = False, 0.0  # (the linear prediction's, HandOff._linear_predicts)
+        self.pred_valid = False  # (the linear prediction's, HandOff._linear_predicts)
+        self.pred_peak[0] = 0.0
         self.released = False
         self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
@@ -458,7 +459,7 @@ class Voice(HandOff):
     #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
     STATE = ("mode", "qm", "vm", "hp_state", "level", "peak", "energy", "hold", "released", "damper_frames", "damper",
              "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive", "pred", "pred_valid",
-             "out_peak")  # fmt: skip
+             "pred_peak")  # fmt: skip
 
     def get_state(self) -> dict:
         """The voice's own state (copies)."""
@@ -475,7 +476,7 @@ class Voice(HandOff):
             raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
         if state["mode"] not in (NONLINEAR, KC, LINEAR) or (state["mode"] == KC and self.kc is None):
             raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r}, {LINEAR!r}" + (f" or {KC!r}" if self.kc else ""))
-        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay", "pred"):
+        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay", "pred", "pred_peak"):
             ref = getattr(self, k, None)
             if ref is None:
                 continue
