@@ -368,8 +368,12 @@ class Voice(HandOff):
         self.pred_valid = False  # (a hop with the damper's start in it is not predicted)
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
-        else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
+        else:
+            if self.shift_steps < 0 and self.mode == LINEAR:  # no decimator (K = 1): the state is a step ahead of the
+                self._apply(self.A_release, self.qm, self.vm, self._rs_modal[:2] + self._rs_modal[4:])  # output: redone damped
+                self.qm[:], self.vm[:] = self._rs_modal[:2]  # (before: a damper_frames of -1 stepped it a frame per call)
+            else:  # the linear state is shift_steps behind the output: the damper starts that much later
+                self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
             if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
                 self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
 
@@ -401,8 +405,10 @@ class Voice(HandOff):
         return ref
 
     def _mixed(self) -> np.ndarray:
-        """The transition of the frame in which a linear voice's damper starts."""
-        r = self.shift_steps % self.K
+        """The transition of the frame in which a linear voice's damper starts; and
+        (``A_release``) a voice a step ahead of its output's (``shift_steps`` −1) step redone damped."""
+        r, s = self.shift_steps % self.K, self.shift_steps
+        self.A_release = self._transition(self.gamma_damped, -s) @ self._transition(self.gamma, s) if s < 0 else None
         return self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
 
     # ------------------------------------------------- a Synth's own run (auto)
@@ -557,7 +563,11 @@ class Voice(HandOff):
 
     def _advance_modal(self, qm, vm, n_steps: int, out=None) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps``; ``out``: into its ``(q, v, scratch)`` buffers."""
-        A = self._transition(self._gamma_now(), n_steps)
+        return self._apply(self._transition(self._gamma_now(), n_steps), qm, vm, out)
+
+    @staticmethod
+    def _apply(A, qm, vm, out=None) -> tuple[np.ndarray, np.ndarray]:
+        """The transitions ``A (M, 2, 2)`` applied to the modal state; ``out``: into its ``(q, v, scratch)``."""
         if out is None:
             return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
         q, v, tmp = out
