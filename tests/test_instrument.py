@@ -397,3 +397,15 @@ def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_li
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1 and v.carried
     assert inst.voice_time_s()["linear"] > 0.1  # it did hand off
     _inaudible(a, b, inst)
+
+
+def test_a_released_linear_voice_without_a_decimator_steps_whole_blocks():
+    """At K = 1 (no decimator) a linear voice's state is a step ahead of its output: its release redoes that
+    step damped, where a damper_frames of -1 had it stepped one frame per call for the rest of its life."""
+    inst = _instrument(threads=1)
+    _play(inst, 1024, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    assert v.mode == "linear" and v.K == 1 and v.shift_steps < 0
+    ev = [(0, "note_off", (81,))]
+    _play(inst, 512, ev)
+    assert v.damper_frames is None  # (its accuracy: test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would, K = 1)
