@@ -392,7 +392,7 @@ def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_li
     §15.10), whose hidden strain keeps them nonlinear where the bending shift estimate reads 0. Handed off when
     that estimate allowed it (10.7 ms), the voice was -50 dB from the all-nonlinear one; the hop check's linear
     prediction (docs/instrument.md) holds it nonlinear until the hand-off is inaudible."""
-    a, b, inst = _against_the_all_nonlinear_voice("glockenspiel-bar", {}, 86, 127, FS * 3 // 10)
+    a, b, inst = _against_the_all_nonlinear_voice("glockenspiel-bar", {}, 86, 127, FS // 4)
     v = inst._voices[86]
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1 and v.carried
     assert inst.voice_time_s()["linear"] > 0.1  # it did hand off
