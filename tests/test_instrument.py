@@ -384,3 +384,28 @@ def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme(monkeypatch):
     assert inst._voices[62].synth.scheme_name == "lgvi-planar-filtered"
     assert inst.voice_time_s()["kc"] > 0.02
     _inaudible(a, b, inst)
+
+
+def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_linear_model_predicts_it():
+    """The glockenspiel at its preset mesh on lgvi-planar-filtered K = 1, struck hard off its centre (it turns):
+    the mallet fills the stiff end modes (174 kHz, heard at 3.8 kHz through the filter's warp, docs/theory.md
+    §15.10), whose hidden strain keeps them nonlinear where the bending shift estimate reads 0. Handed off when
+    that estimate allowed it (10.7 ms), the voice was -50 dB from the all-nonlinear one; the hop check's linear
+    prediction (docs/instrument.md) holds it nonlinear until the hand-off is inaudible."""
+    a, b, inst = _against_the_all_nonlinear_voice("glockenspiel-bar", {}, 86, 127, FS // 4)
+    v = inst._voices[86]
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1 and v.carried
+    assert inst.voice_time_s()["linear"] > 0.1  # it did hand off
+    _inaudible(a, b, inst)
+
+
+def test_a_released_linear_voice_without_a_decimator_steps_whole_blocks():
+    """At K = 1 (no decimator) a linear voice's state is a step ahead of its output: its release redoes that
+    step damped, where a damper_frames of -1 had it stepped one frame per call for the rest of its life."""
+    inst = _instrument(threads=1)
+    _play(inst, 1024, [(0, "note_on", (81, 127))])
+    v = inst._voices[81]
+    assert v.mode == "linear" and v.K == 1 and v.shift_steps < 0
+    ev = [(0, "note_off", (81,))]
+    _play(inst, 512, ev)
+    assert v.damper_frames is None  # (its accuracy: test_the_damper_of_a_linear_voice_starts_when_the_nonlinear_one_would, K = 1)

@@ -102,6 +102,31 @@ def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
 
 
 @kernel
+def hop_mismatch(q, v, prev, A, w, peak):
+    """Did the linear model, stepped over the last hop from its start ``prev (2, M)`` (``A (M, 2,
+    2)``: the hop's transitions), land on the state ``q, v (M,)`` so closely that the output
+    difference its misses add up to, ``b = Σ g acc |Δz|``, is at most ``peak[1]`` times the
+    output's peak ``peak[0]`` (updated with ``a = Σ g |z|``)? ``|z| = √(q² + (v·inv_w)²)``;
+    ``w (3, M)``: ``g, inv_w, acc`` — each mode's largest pickup weight (0: not counted, a rigid
+    mode), ``1/ω``, and the hops its misses add up over. ``prev`` ← ``(q, v)`` (few arguments:
+    a call from Python allocates per argument; docs/instrument.md, "the linear prediction")."""
+    b = 0.0
+    a = 0.0
+    for k in range(q.shape[0]):
+        g, inv_w, acc = w[0, k], w[1, k], w[2, k]
+        if g != 0.0:
+            dq = q[k] - (A[k, 0, 0] * prev[0, k] + A[k, 0, 1] * prev[1, k])
+            dv = (v[k] - (A[k, 1, 0] * prev[0, k] + A[k, 1, 1] * prev[1, k])) * inv_w
+            b += g * acc * math.sqrt(dq * dq + dv * dv)
+            x = v[k] * inv_w
+            a += g * math.sqrt(q[k] * q[k] + x * x)
+        prev[0, k] = q[k]
+        prev[1, k] = v[k]
+    peak[0] = max(peak[0], a)
+    return b <= peak[1] * peak[0]
+
+
+@kernel
 def dcayinv_rows(delta, D):
     """``D[j] = dτ⁻¹_{δ_j}`` (6×6, right-trivialised, ``model.lie.dcayinv_matrix``) of
     every node's perturbation ``delta (n, 6)``."""

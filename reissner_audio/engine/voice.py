@@ -42,7 +42,7 @@ from ..schemes.planar_filtered import FILTERED_SCHEMES, IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, decay_sum,
                                carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, gain_ramp, linear_voice_advance, modal_history, modal_peak_energy
+from ._voice_kernels import dcayinv_rows, gain_ramp, hop_mismatch, linear_voice_advance, modal_history, modal_peak_energy
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .handoff import FREE, KC, LINEAR, NONLINEAR, HandOff
 from .carried import RigidFrame, anchor_array, carries, point_modes
@@ -172,6 +172,7 @@ class Voice(HandOff):
         gain = np.abs(np.exp(-1j * np.outer(theta[keep], np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
+        self._prediction_buffers(HOP_FRAMES)  # (a step-filtered scheme's hop check, HandOff._linear_predicts)
         hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
         self.has_hp = hp is not None
         self.hp = np.zeros(5) if hp is None else hp
@@ -280,6 +281,7 @@ class Voice(HandOff):
         if self.modal and self.damper > 0.0:  # the modal scheme keeps the damper's transitions (a release, a re-strike)
             self.synth._scheme.set_extra_drag(self.damper)
             self.synth._scheme.set_extra_drag(0.0)
+        hop_mismatch(q, v, np.zeros((2, M)), self.A, self._pred_w, np.zeros(2))
         modal_history(q, v, self.A, self.raw_q, self.raw_v, np.zeros((1, self.raw_q.shape[0])), *self._hist_ab)
         if self.frame is not None:
             anchor = np.zeros(ANCHOR_LEN)
@@ -308,6 +310,8 @@ class Voice(HandOff):
         self.peak = 0.0
         self.energy = 0.0
         self.hold = 0
+        self.pred_valid = False  # (the linear prediction's, HandOff._linear_predicts)
+        self.pred_peak[0] = 0.0
         self.released = False
         self.damper_frames = None  # frames until a linear voice's damper starts
         self.gain, self.gain_step, self.gain_target = 1.0, 0.0, 1.0
@@ -354,6 +358,7 @@ class Voice(HandOff):
         self.damper_frames = None
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
         self.gain_target, self.gain_step = 1.0, abs(self.gain_step)
         loads = [e.end_s for e in syn.scene.loads]
         self.excitation_end_s = max(loads, default=0.0)
@@ -363,10 +368,15 @@ class Voice(HandOff):
         if self.released or self.mode == FREE:
             return
         self.released = True
+        self.pred_valid = False  # (a hop with the damper's start in it is not predicted)
         if self.mode == NONLINEAR:
             self.synth.set_extra_drag(self.damper)
-        else:  # the linear state is shift_steps behind the output: the damper starts that much later
-            self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
+        else:
+            if self.shift_steps < 0 and self.mode == LINEAR:  # no decimator (K = 1): the state is a step ahead of the
+                self._apply(self.A_release, self.qm, self.vm, self._rs_modal[:2] + self._rs_modal[4:])  # output: redone damped
+                self.qm[:], self.vm[:] = self._rs_modal[:2]  # (before: a damper_frames of -1 stepped it a frame per call)
+            else:  # the linear state is shift_steps behind the output: the damper starts that much later
+                self.damper_frames = self.shift_steps // self.K  # (A_mixed: made with the damper, set_drag)
             if self.carried:  # so does the rigid motion's (and the removed field's) faster decay
                 self._reanchor(self.lin_frames * self.K, self._drag_now() * self.dt)
 
@@ -399,8 +409,10 @@ class Voice(HandOff):
         return ref
 
     def _mixed(self) -> np.ndarray:
-        """The transition of the frame in which a linear voice's damper starts."""
-        r = self.shift_steps % self.K
+        """The transition of the frame in which a linear voice's damper starts; and
+        (``A_release``) a voice a step ahead of its output's (``shift_steps`` −1) step redone damped."""
+        r, s = self.shift_steps % self.K, self.shift_steps
+        self.A_release = self._transition(self.gamma_damped, -s) @ self._transition(self.gamma, s) if s < 0 else None
         return self._transition(self.gamma_damped, self.K - r) @ self._transition(self.gamma, r)
 
     # ------------------------------------------------- a Synth's own run (auto)
@@ -409,6 +421,7 @@ class Voice(HandOff):
         reset: its excitations, no strike)."""
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
 
     def to_nonlinear(self) -> None:
         """Map a linear run back onto the nonlinear scheme at the synth's next frame (an
@@ -422,6 +435,7 @@ class Voice(HandOff):
             self.synth._set_run_state(self._nonlinear_state())
         self.mode = NONLINEAR
         self.hold = 0
+        self.pred_valid = False
         self.carried = False
         self.damper_frames = None
 
@@ -454,7 +468,8 @@ class Voice(HandOff):
 
     #: What :meth:`get_state` snapshots (an auto Synth's ``get_state()["voice"]``).
     STATE = ("mode", "qm", "vm", "hp_state", "level", "peak", "energy", "hold", "released", "damper_frames", "damper",
-             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive")  # fmt: skip
+             "carried", "lin_frames", "rigid_energy", "anchor", "cref", "cref_decay", "frames_alive", "pred", "pred_valid",
+             "pred_peak")  # fmt: skip
 
     def get_state(self) -> dict:
         """The voice's own state (copies)."""
@@ -471,7 +486,7 @@ class Voice(HandOff):
             raise ParameterError(field, type(state).__name__, f"a dict with the keys {list(self.STATE)} (from get_state)")
         if state["mode"] not in (NONLINEAR, KC, LINEAR) or (state["mode"] == KC and self.kc is None):
             raise ParameterError(f"{field}.mode", state["mode"], f"{NONLINEAR!r}, {LINEAR!r}" + (f" or {KC!r}" if self.kc else ""))
-        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay"):
+        for k in ("qm", "vm", "hp_state", "level", "anchor", "cref", "cref_decay", "pred", "pred_peak"):
             ref = getattr(self, k, None)
             if ref is None:
                 continue
@@ -540,7 +555,7 @@ class Voice(HandOff):
     def _keep_transitions(self, damped_only: bool = False) -> None:
         """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
         r = self.shift_steps % self.K
-        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1} - {0}
+        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1, HOP_FRAMES * self.K} - {0}
         for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
             for n in steps:
                 self._kept[(damped, n)] = self._make_transition(g, n)
@@ -552,7 +567,11 @@ class Voice(HandOff):
 
     def _advance_modal(self, qm, vm, n_steps: int, out=None) -> tuple[np.ndarray, np.ndarray]:
         """The modal state moved ``n_steps``; ``out``: into its ``(q, v, scratch)`` buffers."""
-        A = self._transition(self._gamma_now(), n_steps)
+        return self._apply(self._transition(self._gamma_now(), n_steps), qm, vm, out)
+
+    @staticmethod
+    def _apply(A, qm, vm, out=None) -> tuple[np.ndarray, np.ndarray]:
+        """The transitions ``A (M, 2, 2)`` applied to the modal state; ``out``: into its ``(q, v, scratch)``."""
         if out is None:
             return A[:, 0, 0] * qm + A[:, 0, 1] * vm, A[:, 1, 0] * qm + A[:, 1, 1] * vm
         q, v, tmp = out
@@ -652,7 +671,9 @@ class Voice(HandOff):
         shift = self.shift_cents()
         lin = 0.5 * self.tolerance_cents
         limit = lin if self.kc is None or self.mode == KC else max(lin, self.kc.shift_cents)
-        self.hold = self.hold + 1 if (done and shift < limit) else 0
+        # (on a step-filtered scheme: and the linear model predicted the last hop, HandOff._linear_predicts)
+        predicted = self._linear_predicts(done) if self.predicts and self.mode == NONLINEAR else True
+        self.hold = self.hold + 1 if (done and shift < limit and predicted) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             if self.mode == KC:  # the same state: the tension term dropped
                 self.mode = LINEAR
