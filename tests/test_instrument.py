@@ -364,10 +364,11 @@ STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s"
 
 
 def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_model_inaudibly():
-    """pinned-strip planned on lgvi-planar-filtered (K = 2): no KC phase there (its glide
-    leaves the KC voice's, docs/theory.md §15.10); nonlinear → linear at ½ the tolerance
-    as inaudible as on the explicit scheme."""
-    a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", STRIP, 62, 70, FS * 2 // 5)
+    """pinned-strip planned on lgvi-planar-filtered (K = 2) without its KC phase
+    (``[instrument] kc_shift_cents = 0``): nonlinear → linear at ½ the tolerance as
+    inaudible as on the explicit scheme."""
+    a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", {**STRIP, "instrument.kc_shift_cents": 0.0}, 62, 70,
+                                                  FS * 2 // 5)  # fmt: skip
     v = inst._voices[62]
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.kc is None
     share = inst.voice_time_s()
@@ -375,11 +376,11 @@ def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_mo
     _inaudible(a, b, inst)
 
 
-@pytest.mark.xfail(strict=True, reason="docs/theory.md §15.10: on lgvi-planar-filtered the KC voice entered at 300 "
-                   "cents leaves the full scheme's glide: -54 dB after the hand-off (lgvi-planar: -69 dB), at 100 "
-                   "cents -72 dB but partial 2 1.8 cents off; cause not found (not the axial modes' filtered inertia)")
-def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme(monkeypatch):
-    monkeypatch.setattr(voice_mod, "KC_ON_FILTERED", True)
+def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme():
+    """The strip's voice on lgvi-planar-filtered (K = 2) glides on the KC model from 300 cents
+    (docs/theory.md §10.6, §15.10): its kicks shifted by half a substep, so that its state is
+    the scheme's own; with Strang's symmetric kicks at the frame its velocity was half a
+    substep's tension kick off the scheme's (−54 dB after the hand-off, now −68)."""
     a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", STRIP, 62, 70, FS * 2 // 5)
     assert inst._voices[62].synth.scheme_name == "lgvi-planar-filtered"
     assert inst.voice_time_s()["kc"] > 0.02

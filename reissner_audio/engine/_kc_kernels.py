@@ -66,27 +66,30 @@ def _damp(v, idx, t_eta, g, gg):
 
 
 @helper
-def _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart):
-    """One Strang step in place: half kick (then damping), the per-mode 2×2 transition
-    ``A``, (damping, then) half kick."""
-    _kick(q, v, idx, G, half_c, g, geo, eta, quart, False)
+def _split_step(q, v, A, idx, G, c_first, c_last, g, geo, eta, quart):
+    """One split step in place: a kick ``c_first`` (then damping), the per-mode 2×2
+    transition ``A``, (damping, then) a kick ``c_last``: Strang's half kicks when they are
+    equal; a leapfrog voice's are shifted by half its substep (docs/theory.md §10.6, "Time
+    step"), so that its state is the full scheme's."""
+    _kick(q, v, idx, G, c_first, g, geo, eta, quart, False)
     for k in range(q.shape[0]):
         qk, vk = q[k], v[k]
         q[k] = A[k, 0, 0] * qk + A[k, 0, 1] * vk
         v[k] = A[k, 1, 0] * qk + A[k, 1, 1] * vk
-    _kick(q, v, idx, G, half_c, g, geo, eta, quart, True)
+    _kick(q, v, idx, G, c_last, g, geo, eta, quart, True)
 
 
 @kernel
-def kc_steps(q, v, A, idx, G, half_c, n, g, geo, eta, quart):
-    """``n`` Strang steps (half kick, ``A``, half kick) of the modal state ``q, v (M,)``
-    in place, no output (a hand-off's shift in time; ``A`` and ``half_c`` of any sign)."""
+def kc_steps(q, v, A, idx, G, c_first, c_last, n, g, geo, eta, quart):
+    """``n`` split steps (kick ``c_first``, ``A``, kick ``c_last``) of the modal state
+    ``q, v (M,)`` in place, no output (a hand-off's shift in time; ``A`` and the kicks of
+    any sign)."""
     for _ in range(n):
-        _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart)
+        _split_step(q, v, A, idx, G, c_first, c_last, g, geo, eta, quart)
 
 
 @kernel
-def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_state, g, geo, eta, quart):
+def kc_voice_advance(q, v, A, idx, G, c_first, c_last, wq, wv, n, out, hp, has_hp, hp_state, g, geo, eta, quart):
     """Write ``n`` output frames of a tension-modulated voice into ``out[:n]``.
 
     Parameters
@@ -98,8 +101,9 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
     idx : (m,) int, G : (m, m) or (m, 1)
         The coupled modes and their stretching matrix (mean axial strain ``½ qᵀ G q``),
         or its diagonal.
-    half_c : float
-        ``EA L Δt_frame / 2`` (N·m·s): one half kick.
+    c_first, c_last : float
+        The kicks before and after ``A`` (N·m·s): ``EA L (τ ± s)/2``, ``τ`` the frame,
+        ``s`` a leapfrog voice's substep (0 for an exact transition).
     wq, wv : (P, M); hp : (5,), has_hp : bool, hp_state : (P, 2)
         Output weights and high-pass, as the linear voice's.
     g : (≥ m,)
@@ -111,13 +115,13 @@ def kc_voice_advance(q, v, A, idx, G, half_c, wq, wv, n, out, hp, has_hp, hp_sta
     """
     for i in range(n):
         frame_out(q, v, wq, wv, hp, has_hp, hp_state, out, i)
-        _split_step(q, v, A, idx, G, half_c, g, geo, eta, quart)
+        _split_step(q, v, A, idx, G, c_first, c_last, g, geo, eta, quart)
 
 
 @kernel
-def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta, quart):
+def kc_history(q, v, A1, idx, G, c_first, c_last, wq, wv, hist, hp, hp_state, g, geo, eta, quart):
     """``hist[j] = wq·q + wv·v`` of the modal state stepped back ``L−2−j`` split steps
-    (``A1`` one step back, ``half_c`` its negative half kick), ``j = L−2 … 0``: a
+    (``A1`` one step back, ``c_first, c_last`` its kicks), ``j = L−2 … 0``: a
     decimator's history while the glide goes on (the linear voice's is
     ``_voice_kernels.modal_history``); ``q, v`` are not changed. ``hp``, ``hp_state``:
     unused placeholders of the pickup sum (no high-pass)."""
@@ -125,7 +129,7 @@ def kc_history(q, v, A1, idx, G, half_c, wq, wv, hist, hp, hp_state, g, geo, eta
     b = v.copy()
     for j in range(hist.shape[0] - 1, -1, -1):
         frame_out(a, b, wq, wv, hp, False, hp_state, hist, j)
-        _split_step(a, b, A1, idx, G, half_c, g, geo, eta, quart)
+        _split_step(a, b, A1, idx, G, c_first, c_last, g, geo, eta, quart)
 
 
 @kernel

@@ -203,25 +203,42 @@ class KCModel:
             across = voice.phi.reshape(beam.nodes, 6, -1)[:, 4:, self.idx]  # (nodes, e2 e3, m): each mode's bending
             d = across[np.argmax(np.linalg.norm(across, axis=1), axis=0), :, np.arange(len(self.idx))]
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-            self.geo = np.ascontiguousarray(geometric_softening(beam, w[self.idx], dc, d) / self.ea_l)
+            self.geo = np.ascontiguousarray(geometric_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
         # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
         self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
-        self.half_c = 0.5 * self.ea_l * tau
         self.K = voice.K
-        self.g = np.zeros(max(len(self.idx), 1))
+        # a leapfrog voice's kicks are shifted by half a substep (docs/theory.md §10.6, "Time step"):
+        # its state is then the full scheme's, (q_n, v_{n-1/2}); an exact transition's are Strang's
+        self.sub_s = voice.dt if voice.leapfrog else 0.0
         self.voice = voice
+        self.kicks = self._kicks(self.K)
+        self.g = np.zeros(max(len(self.idx), 1))
         q = np.zeros(len(w))
-        kc_steps(q, q.copy(), voice.A, self.idx, self.G, self.half_c, 1, self.g, self.geo, self.eta,
+        kc_steps(q, q.copy(), voice.A, self.idx, self.G, *self.kicks, 1, self.g, self.geo, self.eta,
                  self.quart)  # compile now  # fmt: skip
-        kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, self.half_c, voice.wq, voice.wv, 0, voice.buf,
+        kc_voice_advance(q, q.copy(), voice.A, self.idx, self.G, *self.kicks, voice.wq, voice.wv, 0, voice.buf,
                          voice.hp, voice.has_hp, voice.hp_state.copy(), self.g, self.geo, self.eta, self.quart)  # fmt: skip
         self.history(q, q, voice.raw_q, voice.raw_v, np.zeros((1, len(voice.raw_q))), voice.gamma)
+
+    def _kicks(self, n_steps: int) -> tuple[float, float]:
+        """The kicks (N·m·s) before and after ``n_steps`` (any sign) simulation steps of the
+        linear transition: ``EA L (nΔt ± s)/2`` on, ``s`` a leapfrog's substep. The full
+        scheme kicks at the start of each of its steps: over ``n`` steps its kicks are
+        ``(L K_Δt)ⁿ = K_{−Δt/2}(K_{Δt/2} L K_{Δt/2})ⁿ K_{Δt/2}``, a Strang splitting conjugated
+        by half a kick, so these keep the voice's ``(q, v)`` the scheme's own (back: the
+        inverse, the kicks swapped)."""
+        dt = self.voice.dt
+        m = abs(int(n_steps)) * dt
+        half = 0.5 * self.ea_l
+        if n_steps >= 0:
+            return half * (m + self.sub_s), half * (m - self.sub_s)
+        return -half * (m - self.sub_s), -half * (m + self.sub_s)
 
     def advance(self, A: np.ndarray, n: int, out: np.ndarray) -> None:
         """``n`` output frames of the voice's modal state with the transition ``A``."""
         v = self.voice
-        kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, self.half_c, v.wq, v.wv, n, out, v.hp, v.has_hp,
+        kc_voice_advance(v.qm, v.vm, A, self.idx, self.G, *self.kicks, v.wq, v.wv, n, out, v.hp, v.has_hp,
                          v.hp_state, self.g, self.geo, self.eta, self.quart)  # fmt: skip
 
     def history(self, qm: np.ndarray, vm: np.ndarray, wq: np.ndarray, wv: np.ndarray, hist: np.ndarray,
@@ -231,7 +248,7 @@ class KCModel:
         (``gamma``: the modes' decay rates, default the voice's now)."""
         v = self.voice
         back = v._transition(v._gamma_now() if gamma is None else gamma, -1)
-        kc_history(qm, vm, back, self.idx, self.G, -self.half_c / self.K, wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g,
+        kc_history(qm, vm, back, self.idx, self.G, *self._kicks(-1), wq, wv, hist, v.hp, np.zeros((len(wq), 2)), self.g,
                    self.geo, self.eta, self.quart)  # fmt: skip
 
     def shifted(self, qm: np.ndarray, vm: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -244,9 +261,9 @@ class KCModel:
         frames, rest = divmod(abs(int(n_steps)), self.K)
         g = v._gamma_now()
         if frames:
-            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, sign * self.half_c, frames, self.g,
+            kc_steps(q, p, v._transition(g, sign * self.K), self.idx, self.G, *self._kicks(sign * self.K), frames, self.g,
                      self.geo, self.eta, self.quart)  # fmt: skip
         if rest:
-            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, sign * self.half_c * rest / self.K, 1, self.g,
+            kc_steps(q, p, v._transition(g, sign * rest), self.idx, self.G, *self._kicks(sign * rest), 1, self.g,
                      self.geo, self.eta, self.quart)  # fmt: skip
         return q, p

@@ -64,9 +64,6 @@ SPIN_RAD = 1e-6
 #: Schemes whose linearisation is the leapfrog of docs/theory.md §5.4 (its v a half step old).
 #: ``lgvi-planar-filtered``'s is the leapfrog of the filtered stiffness (docs/theory.md §15.10).
 LEAPFROG_SCHEMES = ("lgvi", "lgvi-planar", "lgvi-planar-filtered", "modal-leapfrog")
-#: A held beam's voice on a step-filtered scheme glides on the KC model too (False: it
-#: hands off straight to the linear one; True only to measure, docs/theory.md §15.10).
-KC_ON_FILTERED = False
 #: Schemes whose state is modal already (docs/theory.md §5.3, §5.4).
 MODAL_SCHEMES = ("modal", "modal-leapfrog")
 
@@ -236,10 +233,9 @@ class Voice(HandOff):
             self.cscratch, self.pose = np.zeros((2 * M + 5, max(max_block, M))), np.zeros((POSE_LEN, max_block))
         self.mode = FREE
         self.frames_alive = {FREE: 0, NONLINEAR: 0, KC: 0, LINEAR: 0}
-        # a held beam glides on its tension modulation (docs/theory.md §10.6)
-        # (not on a step-filtered scheme: its glide leaves the KC voice's, docs/theory.md §15.10)
+        # a held beam glides on its tension modulation (docs/theory.md §10.6; on a step-filtered
+        # scheme too: its tension passes the filter, §15.10)
         kc_on = self.switching and held(self.scene) and not self.modal and kc_shift_cents != 0.0
-        kc_on = kc_on and (KC_ON_FILTERED or not filtered)
         self.kc = KCModel(self, kc_shift_cents) if kc_on else None
         self._restart_buffers()
         self._compile()
