@@ -159,6 +159,49 @@ def test_the_pilot_substeps_where_one_step_blows_up():
     assert filtered_oversample(quiet(scene), 1) == 1
 
 
+def _planar_run(scene, oversample, duration_s, beta):
+    """``scene``'s strikes on lgvi-planar-filtered at ``oversample``; True if it stays finite."""
+    from reissner_audio.schemes import SCHEMES
+
+    dt = 1.0 / (oversample * scene.render.sample_rate_hz)
+    s = SCHEMES["lgvi-planar-filtered"](scene.beam, dt, check_stability=False, filter_beta=beta)
+    s.set_loads(excitation_load_map(scene.beam, scene.loads))
+    n = int(round(duration_s / dt))
+    sig = np.zeros((len(scene.loads), n))
+    for i, e in enumerate(scene.loads):
+        e.fill(0, dt, sig[i])
+    try:
+        s.advance(n, sig)
+    except ra.InstabilityError:
+        return False
+    return bool(np.all(np.isfinite(s.xip)))
+
+
+def test_the_pilot_s_steps_for_a_tuned_strip_note_are_the_fewest_its_strike_survives():
+    """The pinned strip tuned to D3 on the preset's mesh (N = 32: 0.18 m, ω_max 1.7× the
+    preset's) gets K = 8 from the pilot (the preset itself 2): not an over-cautious check
+    (its V/V_Δt reading at K = 8 is 1 + 3e-6) but the fewest steps at which the preset's
+    strike — the voice's at velocity 127 — does not blow up: at K/2 the scheme's own run of
+    it raises InstabilityError in 1.1 ms, and at half the impulse K/2 stays finite (the
+    pilot reads the amplitude, docs/theory.md §15.6, docs/instrument.md)."""
+    import reissner_audio.engine.voice as voice_mod
+    from reissner_audio.engine.synth import Synth
+
+    inst = ra.Instrument.from_preset("pinned-strip", None, voices=1, threads=1)
+    inst.prepare(48_000, 256)
+    syn = Synth(inst.tuned(50).scene, switching=False)
+    syn.nonlinear_defaults = voice_mod.LEAPFROG_SCHEMES + voice_mod.MODAL_SCHEMES
+    syn.prepare(48_000, 256)
+    scene, k = syn.scene, syn.oversample
+    assert syn.scheme_name == "lgvi-planar-filtered" and scene.beam.elements == 32 and k == 8
+    beta = scene.render.filter_beta_value
+    assert not _planar_run(scene, k // 2, 0.006, beta)
+    assert _planar_run(scene, k, 0.03, beta)
+    half = dataclasses.replace(scene, excitations=tuple(dataclasses.replace(e, impulse_ns=0.5 * e.impulse_ns)
+                                                        for e in scene.excitations))  # fmt: skip
+    assert _planar_run(half, k // 2, 0.03, beta)
+
+
 def test_stability_map_cells_at_the_longest_step_are_within_5_cents():
     """The stability map's hardest cells (pinned strip, N = 8, ω_max Δt = 32, strengths
     0.1 and 0.3: 36 and ~800 cents off at one step) stay within 5 cents of the lgvi
