@@ -203,6 +203,8 @@ class KCModel:
             across = voice.phi.reshape(beam.nodes, 6, -1)[:, 4:, self.idx]  # (nodes, e2 e3, m): each mode's bending
             d = across[np.argmax(np.linalg.norm(across, axis=1), axis=0), :, np.arange(len(self.idx))]
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            # at the frequencies the modes step at: a filtered scheme's bending stress is φ of the
+            # mode's, its tension unfiltered (docs/theory.md §15.10)
             self.geo = np.ascontiguousarray(geometric_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
         # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
