@@ -212,7 +212,7 @@ def _zero_crossing_hz(y):
 @pytest.mark.parametrize("m", [0, pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=(
     "docs/theory.md §10.6: mode 2 at 100 cents, the full scheme 0.0048 cent below the softened Duffing law and the "
     "KC voice 0.0055 above it (0.0068 at N = 64: not the mesh); it passed while the hand-off's velocity was half a "
-    "substep's kick off (+0.0018, -0.0012), an error that moved with the phase of the hand-off")))])
+    "substep's kick off (then +0.0018 and -0.0012)")))])
 def test_one_strip_mode_glides_as_the_full_scheme_and_the_softened_duffing_law(m):
     """Lossless (T60 10⁶ s), one sine mode of the pinned strip (D3, N = 32) at an amplitude that
     shifts it by 100 cents, started in the KC chart (docs/theory.md §10.6): the full
