@@ -667,8 +667,9 @@ class Voice(HandOff):
         shift = self.shift_cents()
         lin = 0.5 * self.tolerance_cents
         limit = lin if self.kc is None or self.mode == KC else max(lin, self.kc.shift_cents)
-        # (on a step-filtered scheme: and the linear model predicted the last hop, HandOff._linear_predicts)
-        predicted = self._linear_predicts(done) if self.predicts and self.mode == NONLINEAR else True
+        # (on a step-filtered scheme, bound for the linear model: and it predicted the last hop,
+        # HandOff._linear_predicts; a KC voice's glide is not the linear model's)
+        predicted = self._linear_predicts(done) if self.predicts and self.mode == NONLINEAR and self.kc is None else True
         self.hold = self.hold + 1 if (done and shift < limit and predicted) else 0
         if self.hold >= HOLD_HOPS and self.switching:
             if self.mode == KC:  # the same state: the tension term dropped
