@@ -10,6 +10,9 @@ Numba's bounded per-call store of its own, which grows once tracing starts (~200
 kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
 ``validate/allocation.py`` does.
 
+The bound is per thread: tracemalloc traces every thread, and two threads' dispatches
+may overlap (``test_a_block_on_two_threads_…`` bounds what the second adds).
+
 A path not yet allocation-free is marked ``xfail(strict=True)`` with the figure measured
 (none is now): when one is mended, its test passes and must lose its mark
 (docs/instrument.md, "What process() allocates").
