@@ -55,9 +55,10 @@ class HandOff:
     def _restart_in_place(self, frames: int = 0) -> None:
         """A re-strike inside ``process()``: the synth's run restarted at step 0, on its own
         state (a nonlinear voice) or on the state :meth:`_nonlinear_state` maps back (the
-        exp map, the decimator's history from the linear model), written into its arrays
-        without copying its state twice (``_run_state``, ``_set_run_state``: 37 kB); the
-        same operations, so the same bits (test). After ``set_excitations`` (it resets the
+        exp map — of a KC voice in its chart, of a carried one with its rigid pose — or
+        the modal state of a modal scheme, the decimator's history from the linear model),
+        written into its arrays without copying its state twice (``_run_state``,
+        ``_set_run_state``: 15–38 kB); the same operations, so the same bits (test). After ``set_excitations`` (it resets the
         hammers and drops the live events). ``frames``: the run's clock instead (a linear
         voice mapped back at its own frame, an auto Synth's ``to_nonlinear``)."""
         syn, P = self.synth, len(self.scene.pickups)
