@@ -85,9 +85,9 @@ def is_cold(dispatcher) -> bool:
     warm or an uncached one, or where numba's internals are not the ones expected."""
     from numba.core.caching import FunctionCache
 
+    if dispatcher.overloads:
+        return False
     try:
-        if dispatcher.overloads:
-            return False
         cache = dispatcher._cache
         if isinstance(cache, _LazyFunctionCache):
             cache.load_overload  # (resolves it: FunctionCache, or NullCache if the source changed)

@@ -90,7 +90,6 @@ def warm_up() -> list[str]:
     # the tests' reissner_audio (this tree, whatever PYTHONPATH or install found it)
     src = str(Path(reissner_audio.__file__).resolve().parent.parent)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])]))
-    env["REISSNER_AUDIO_COMPILE_CHILD"] = "0"  # the groups are disjoint by kernel; a render's compile child would not be
     t0 = time.perf_counter()
     procs = []
     for g in range(len(_warmup.GROUPS)):
