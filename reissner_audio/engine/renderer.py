@@ -16,10 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._compile_child import is_cold, join_pending, kill_pending
-from .._compile_child import start as start_child
 from ..audio._paths import atomic_write, audio_format, check_output_path
-from ..audio._pickup_kernels import pickup_signals
 from ..audio.wav_io import WavReport, normalize, wav_bytes, write_wav
 from ..errors import ParameterError
 from .scene import Scene
@@ -169,14 +166,7 @@ def render(
         scene = load_preset(preset, overrides)
     synth = Synth(scene)  # a planar scene runs on SE(2), the same signal (Synth docstring)
     fs = scene.render.sample_rate_hz
-    if is_cold(pickup_signals):  # a child compiles every kernel but the step's (_compile_child.py)
-        start_child(_prepare_without_steps, scene, fs, diagnostics_every_s is not None)
-    try:
-        synth.prepare(fs, BLOCK_FRAMES, warm_3d=False)  # every excitation known: no live event leaves the plane
-    except BaseException:
-        kill_pending()
-        raise
-    join_pending()  # (joined after the first step already; here if none was taken)
+    synth.prepare(fs, BLOCK_FRAMES, warm_3d=False)  # every excitation known: no live event leaves the plane
     settings = scene.render
     n_out = int(round(settings.duration_s * fs))
     lead = int(round(synth.latency_frames))  # the anti-alias filter's delay, removed below
@@ -235,15 +225,6 @@ def render(
         normalize=synth.scene.render.normalize,
         ending=ending,
     )
-
-
-def _prepare_without_steps(scene: Scene, fs: float, diagnostics: bool) -> None:
-    """:func:`render`'s preparation in a compile child (steps skipped: every kernel but
-    the step's is compiled into numba's cache; ``_compile_child.py``)."""
-    synth = Synth(scene)
-    synth.prepare(fs, BLOCK_FRAMES, warm_3d=False)
-    if diagnostics:
-        synth.diagnostics()
 
 
 def fade_out(audio: np.ndarray, frames: int) -> None:

@@ -18,7 +18,6 @@ from typing import ClassVar
 
 import numpy as np
 
-from .. import _compile_child
 from ..model.beam import Beam
 from ..errors import InstabilityError, ParameterError
 from ..model.loads import LoadMap
@@ -284,11 +283,7 @@ class Scheme(ABC):
             signals = np.ascontiguousarray(signals, dtype=np.float64)
         if rec_out is None:
             rec_out = np.zeros((n_steps, len(self.record_nodes), RECORD_WIDTH))
-        if _compile_child.skip_steps:
-            return  # a compile child (_compile_child.py): every kernel but the step's
         step, node = self._advance(n_steps, signals, rec_out)
-        if _compile_child.pending is not None:  # the step compiled here: the child's kernels are next
-            _compile_child.join_pending()
         if step >= 0:
             self.step_count += step
             self._failed = InstabilityError(self.step_count, self.time_s, node, self.name)
