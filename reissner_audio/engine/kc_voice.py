@@ -132,13 +132,8 @@ def from_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray | None, r0: np.nd
     """The inverse of :func:`to_physical` on a composed state ``(q, r, xi)``, in place:
     the positions and the body velocities from the translation rows ``rows_q[:, 3:]``,
     ``rows_v[:, 3:]`` (rest frame), the rotations kept (``xi`` None: the positions only).
-    ``scratch``: the same operations into its buffers (a re-strike inside ``process()``)."""
-    if scratch is None:
-        R = quat_matrices(q)
-        r[:] = r0 + np.einsum("jab,jb->ja", R0, rows_q[:, 3:])
-        if xi is not None:
-            xi[:, 3:] = np.einsum("jba,jbc,jc->ja", R, R0, rows_v[:, 3:])
-        return
+    ``scratch``: its buffers (a re-strike inside ``process()``; else made here)."""
+    scratch = KCScratch(len(q)) if scratch is None else scratch
     R, t = quat_matrices(q, scratch.R), scratch.rows
     np.add(r0, np.einsum("jab,jb->ja", R0, rows_q[:, 3:], out=t), out=r)
     if xi is not None:
@@ -158,28 +153,18 @@ def slave_axial(beam, q: np.ndarray, r: np.ndarray, iterations: int = 3, scratch
     """Move the interior nodes of a configuration ``(q, r)`` along their axes so that
     every element has the same axial strain (the KC model's quasi-static axial
     displacement, docs/theory.md §10.6): ``r`` in place; returns the moves (m).
-    ``scratch``: the same operations into its buffers, the moves into its ``totals[which]``."""
-    n_el = beam.elements
-    if scratch is None:
-        strains, total, R = np.empty((n_el, 6)), np.zeros(n_el + 1), quat_matrices(q)
-    else:
-        strains, total, R = scratch.strains, scratch.totals[which], quat_matrices(q, scratch.R)
-        total[:] = 0.0
+    ``scratch``: its buffers, the moves into its ``totals[which]`` (else made here)."""
+    scratch = KCScratch(beam.nodes) if scratch is None else scratch
+    strains, total, R = scratch.strains, scratch.totals[which], quat_matrices(q, scratch.R)
+    total[:] = 0.0
     axes = R[:, :, 0]  # each node's e1, spatial
     for _ in range(iterations):
         compute_strains(q, r, beam.strain_map_code, strains)
-        if scratch is None:
-            e = strains[:, 3] - strains[:, 3].mean()
-            du = np.concatenate([[0.0], -np.cumsum(e)])
-        else:  # (the same operations, into buffers)
-            e, du = np.subtract(strains[:, 3], strains[:, 3].mean(), out=scratch.e), scratch.du
-            du[0] = 0.0
-            np.negative(np.cumsum(e, out=du[1:]), out=du[1:])
+        e, du = np.subtract(strains[:, 3], strains[:, 3].mean(), out=scratch.e), scratch.du
+        du[0] = 0.0
+        np.negative(np.cumsum(e, out=du[1:]), out=du[1:])
         du[-1] = 0.0  # (the held end: the mean is taken out, so round-off only)
-        if scratch is None:
-            r += du[:, None] * axes
-        else:
-            r += np.multiply(du[:, None], axes, out=scratch.rows)
+        r += np.multiply(du[:, None], axes, out=scratch.rows)
         total += du
     return total
 
