@@ -399,4 +399,4 @@ def test_a_drag_set_again_takes_the_transitions_it_made_bit_for_bit():
     drag = ModalScheme(beam, dt)
     drag.set_extra_drag(3.0)
     assert not np.array_equal(drag._A, own)  # (a drag does change them)
-    assert np.array_equal(ModalScheme(beam, dt)._A, own)
+    assert not ModalScheme(beam, dt)._drags  # (not seeded: a fresh scheme has kept no drag's transitions)
