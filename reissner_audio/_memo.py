@@ -108,7 +108,8 @@ def environment_digest() -> str | None:
         if st.st_mtime_ns > _IMPORTED_NS:
             return None
         stamps.append((path.relative_to(root).as_posix(), st.st_size, st.st_mtime_ns))
-    features = sorted(k for k, on in np._core._multiarray_umath.__cpu_features__.items() if on)
+    umath = (getattr(np, "_core", None) or np.core)._multiarray_umath  # (np.core before NumPy 2)
+    features = sorted(k for k, on in umath.__cpu_features__.items() if on)
     _encode((stamps, sys.version, np.__version__, scipy.__version__, numba.__version__, llvmlite.__version__,
              ll.get_host_cpu_name(), features, [os.environ.get(k) for k in _ENV_KEYS]), h)  # fmt: skip
     return h.hexdigest()
@@ -170,6 +171,9 @@ def memoised(kind: str, key=None, max_bytes: int | None = None):
     def decorate(func):
         @functools.wraps(func)
         def wrapper(*args, **kwargs):
+            folder = cache_dir()
+            if folder is None:  # "off" (or no folder): compute everything, as the module doc says
+                return func(*args, **kwargs)
             h = hashlib.sha256(f"{kind};".encode())
             env = environment_digest()
             try:
@@ -180,9 +184,6 @@ def memoised(kind: str, key=None, max_bytes: int | None = None):
             except _Uncacheable:
                 return func(*args, **kwargs)
             name = f"{kind}-{h.hexdigest()[:40]}.npy"
-            folder = cache_dir()
-            if folder is None:  # "off" (or no folder): compute everything, as the module doc says
-                return func(*args, **kwargs)
             stored = _memory.get(name)
             if stored is None:
                 stored = _read(folder / name)
@@ -199,7 +200,7 @@ def memoised(kind: str, key=None, max_bytes: int | None = None):
             else:
                 kept = stored.copy() if stored.nbytes <= MAX_ENTRY_BYTES else None  # a large one: the caller's
             if kept is not None:
-                if len(_memory) >= MAX_MEMORY_ENTRIES:
+                if name not in _memory and len(_memory) >= MAX_MEMORY_ENTRIES:
                     _memory.pop(next(iter(_memory)))
                 _memory[name] = kept
             return stored
