@@ -106,7 +106,7 @@ class StrikeQueue:
         count = seen = 0
         for j in range(i, len(self._chunks)):
             chunk = self._chunks[j]
-            for k in range(bisect.bisect_left(chunk, lo), len(chunk)):  # (0 but in the first)
+            for k in range(bisect.bisect_left(chunk, lo) if j == i else 0, len(chunk)):
                 t, _, x = chunk[k]
                 if t > t1_s + pad_s or seen >= cap:
                     return count
