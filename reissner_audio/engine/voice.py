@@ -397,7 +397,8 @@ class Voice(HandOff):
         """The removed rigid field ``(v, d, s)`` moved to ``step`` (``RigidBodyField.rebase``); ``out``: into it."""
         P = len(self.scene.pickups)
         ref = self.cref.copy() if out is None else out
-        ref[:] = self.cref
+        if out is not None:
+            ref[:] = self.cref
         er, sr = decay_sum(step - ref[2 * P], self.cref_decay[0], self.cref_decay[1])
         ref[P : 2 * P] += self.dt * sr * ref[:P]
         ref[:P] *= er
