@@ -12,7 +12,6 @@ import scipy.special
 import reissner_audio as ra
 from reissner_audio.engine import instrument as instrument_mod
 from reissner_audio.engine import kc_voice
-from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine._kc_kernels import kc_steps, kc_voice_advance
 from reissner_audio.engine.kc_voice import KCModel, stretching_matrix
 from reissner_audio.errors import ParameterError

@@ -447,8 +447,6 @@ def modal_strip():
     return _filled(inst)
 
 
-#: The pinned strip of the ``strip`` fixture.
-KC_STRIP = {"beam.elements": 16}
 #: The pinned strip on the modal scheme.
 MODAL_STRIP = {"beam.elements": 16, "render.model": "linear", "render.scheme": "modal"}
 
