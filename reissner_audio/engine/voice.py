@@ -734,7 +734,7 @@ class Voice(HandOff):
                 self.reset_to_free()
                 return
             # (k >= 0 of a Synth's run: silent from frame k on, its state exactly 0: each block then costs one check)
-            self.damper_frames = None if wait is None or wait == 0 else wait - m
+            self.damper_frames = None if wait is None or wait <= 0 else wait - m  # (a wait < 0: a KC voice at K = 1)
             done += m
 
     def _carried(self, A: np.ndarray, m: int, out: np.ndarray, frame0: int) -> int:
