@@ -24,3 +24,20 @@ def partial_errors_cents(a: np.ndarray, b: np.ndarray, fs: float, f_max: float =
     f = np.fft.rfftfreq(len(b), 1 / fs)
     peaks = [i for i in range(2, len(f) - 1) if f[i] < f_max and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
     return [1200 * np.log2(peak_hz(a, f[i] - 20, f[i] + 20, fs) / peak_hz(b, f[i] - 20, f[i] + 20, fs)) for i in peaks]
+
+
+def unpartnered_peaks(x: np.ndarray, ref: np.ndarray, fs: float, exact_hz: np.ndarray, floor_db: float,
+                      cents: float = 5.0, f_max: float = 20000.0) -> list[tuple[float, float]]:
+    """``(Hz, dB re the loudest)`` of the peaks of ``x`` below ``f_max`` within ``floor_db``
+    of its loudest that have no peak of ``ref`` (searched 20 dB deeper) and no ``exact_hz``
+    within ``cents`` (Blackman–Harris spectra, ``studies.analysis.spectrum_peaks_db``)."""
+    from reissner_audio.studies.analysis import spectrum_peaks_db
+
+    f, lv = spectrum_peaks_db(x, fs, fmin_hz=20.0, fmax_hz=f_max, floor_db=floor_db)
+    fr, _ = spectrum_peaks_db(ref, fs, fmin_hz=20.0, fmax_hz=f_max, floor_db=floor_db - 20.0)
+    partners = np.concatenate([fr, np.asarray(exact_hz, dtype=float)])
+
+    def near(v: float) -> bool:
+        return partners.size > 0 and float(np.min(np.abs(1200 * np.log2(v / partners)))) <= cents
+
+    return [(float(v), float(l)) for v, l in zip(f, lv) if not near(v)]

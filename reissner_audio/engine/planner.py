@@ -42,7 +42,7 @@ from ..model.loads import node_weights
 from .rigid import excitation_load_map
 from .scene import Scene
 from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, SCHEMES
-from ..schemes.filtered import FILTER_BETA_RANGE, signed_warp
+from ..schemes.filtered import FILTER_BETA_RANGE, FOLD_FLOOR_HZ, fold_free_oversample, signed_warp
 
 ELEMENT_LADDER = (8, 12, 16, 24, 32, 48, 64, 96, 128)
 #: ω/ω₀ − 1 per (a/L)² of a cantilever's first mode, a its tip amplitude (docs/theory.md §12.2).
@@ -307,7 +307,7 @@ def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = Non
                scheme: str = "lgvi-filtered"):
     """What :func:`filtered_oversample` reads: the beam, the excitations, the rates, the
     filter, the scheme piloted and the pilot's settings (its code is in the memo's key, ``_memo``)."""
-    settings = (FILTERED_STIFF_BOUND, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
+    settings = (FILTERED_STIFF_BOUND, FOLD_FLOOR_HZ, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
     return (scene.beam, scene.excitations, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
             scheme, settings, model_settings())  # fmt: skip
 
@@ -316,8 +316,10 @@ def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = Non
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
                         filter_beta: float | None = None, scheme: str = "lgvi-filtered") -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
-    ``oversample · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
-    stiff modes quiet (docs/theory.md §15.6).
+    ``K · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
+    stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and the
+    K at which no mode above Nyquist folds into the audible band (§15.11,
+    :func:`~reissner_audio.schemes.filtered.fold_free_oversample`).
 
     The filter softens the stiff (axial, shear, grid-scale) modes by ``φ ≪ 1``; an
     impulsive load or the geometric coupling of a large motion puts strain into them
@@ -334,6 +336,8 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     """
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
+    w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
+    oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta))  # no stiff mode folded in (§15.11)
     if not scene.excitations or theta == 0.0:
         return int(oversample)
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)

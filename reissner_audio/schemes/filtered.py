@@ -107,6 +107,28 @@ def signed_warp(z, beta=None) -> np.ndarray:
         return np.where(z > 1e-3, numerical_phase(z, beta, c) / np.where(z > 1e-3, z, 1.0) - 1.0, small)
 
 
+#: The top of the audible band (Hz): no mode above the output Nyquist may sound below it
+#: (or below 0.45 fs), docs/theory.md §15.11.
+FOLD_FLOOR_HZ = 20000.0
+
+
+def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_beta=None, k_max: int = 64) -> int:
+    """Smallest K (≤ ``k_max``) at which no mode above the output Nyquist sounds below
+    ``min(FOLD_FLOOR_HZ, 0.45 fs)`` (docs/theory.md §15.11). Such a mode steps at
+    ``θ(ωΔt)``, ``cos θ = 1 − xφ(x)/2``, unimodal in ``ω`` (``xφ(x)`` peaks at ``x = 1/√c``):
+    its lowest sound is at an end of ``[π fs, ω_max]``, the highest mode folding lowest,
+    ``θ ≈ 1/(√c ω_max Δt)``, i.e. ``f ≈ K² fs² / (2π √c ω_max)``."""
+    fs = float(sample_rate_hz)
+    floor_hz = min(FOLD_FLOOR_HZ, 0.45 * fs)
+    beta, c = filter_coefficients(filter_beta)
+    for k in range(1, k_max + 1):
+        dt = 1.0 / (k * fs)
+        z = np.array([math.pi / k, max(omega_max_rad_s * dt, math.pi / k)])
+        if numerical_phase(z, beta, c).min() / (2 * math.pi * dt) >= floor_hz:
+            return k
+    return k_max
+
+
 def strain_jacobian(beam: Beam) -> np.ndarray:
     """``B = ∂(hε)/∂δ`` at rest, ``(6N, 6(N+1))``: element ``k`` reads ``−D(hε_k)`` of node
     ``k`` and ``D(−hε_k)`` of node ``k+1`` (the transposes of the operators that turn its
