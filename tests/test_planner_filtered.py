@@ -71,14 +71,15 @@ def test_whirling_rod_runs_on_lgvi_filtered_within_a_cent_of_timoshenko():
 
 def test_the_forced_3d_steel_bar_is_planned_on_lgvi_filtered_within_a_cent():
     """The steel bar struck twice across cannot stay in a plane; planned for 1 cent below
-    5 kHz with a nonlinear scheme it runs on lgvi-filtered at one step per sample with
+    5 kHz with a nonlinear scheme it runs on lgvi-filtered at two steps per sample (one
+    would fold its stiff modes into the audible band, docs/theory.md §15.11) with
     a sharper filter (β < 1/12, docs/theory.md §15.7) that offsets a mesh no finer than
     the shipped one (N ≤ 32), and the render's partials meet the tolerance against exact
     free–free Timoshenko, where that mesh with the shipped filter (β = 1/12) does not."""
     scene = quiet(forced_3d_steel_bar(duration_s=0.12), 1.0)
     p = plan(scene, tolerance_cents=1.0, allow_linear=False, max_elements=48)
     assert p.scheme == "lgvi-filtered" and not p.planar and p.elements <= 32, (p.scheme, p.elements)
-    assert p.oversample == 1 and 0.05 <= p.filter_beta < 1 / 12 and p.scene.render.filter_beta == p.filter_beta
+    assert p.oversample == 2 and 0.05 <= p.filter_beta < 1 / 12 and p.scene.render.filter_beta == p.filter_beta
     exact = exact_partials(scene.beam, "free-free")
     res = ra.render(p.scene)
     assert res.scheme == "lgvi-filtered"
@@ -105,15 +106,15 @@ def test_render_filter_beta_is_checked_and_reaches_the_scheme():
 
 
 def test_the_nonlinear_default_puts_a_planar_bar_on_the_planar_filtered_scheme():
-    """The shipped steel bar moves in a plane: lgvi-planar-filtered at one step per sample
-    with β planned on its mesh (docs/theory.md §15.9: 0.054 cent at worst against
+    """The shipped steel bar moves in a plane: lgvi-planar-filtered at two steps per sample
+    (one folds its stiff modes into the audible band, §15.11) with β planned on its mesh (docs/theory.md §15.9: 0.054 cent at worst against
     lgvi-planar's 0.54 at K = 9, which it ran before); the same mesh forced into 3D takes
     lgvi-filtered with a sharper filter."""
     assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar-filtered"
     name, k, beta = nonlinear_choice(ra.load_preset("steel-bar"))
-    assert name == "lgvi-planar-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
+    assert name == "lgvi-planar-filtered" and k == 2 and 0.05 <= beta < 1 / 12, (name, k, beta)
     name, k, beta = nonlinear_choice(forced_3d_steel_bar())
-    assert name == "lgvi-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
+    assert name == "lgvi-filtered" and k == 2 and 0.05 <= beta < 1 / 12, (name, k, beta)
 
 
 def test_the_nonlinear_default_of_the_forced_3d_bar_is_in_tune_on_its_own_mesh():

@@ -304,22 +304,22 @@ FILTERED_PILOT_SAMPLES = 10
 
 
 def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = None, filter_beta: float | None = None,
-               scheme: str = "lgvi-filtered"):
+               scheme: str = "lgvi-filtered", fold_free: bool = False):
     """What :func:`filtered_oversample` reads: the beam, the excitations, the rates, the
     filter, the scheme piloted and the pilot's settings (its code is in the memo's key, ``_memo``)."""
     settings = (FILTERED_STIFF_BOUND, FOLD_FLOOR_HZ, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
     return (scene.beam, scene.excitations, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
-            scheme, settings, model_settings())  # fmt: skip
+            scheme, bool(fold_free), settings, model_settings())  # fmt: skip
 
 
 @memoised("filtered-oversample", key=_pilot_key)  # a pilot run per process and call before
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
-                        filter_beta: float | None = None, scheme: str = "lgvi-filtered") -> int:
+                        filter_beta: float | None = None, scheme: str = "lgvi-filtered", fold_free: bool = False) -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
     ``K · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
-    stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and the
-    K at which no mode above Nyquist folds into the audible band (§15.11,
-    :func:`~reissner_audio.schemes.filtered.fold_free_oversample`).
+    stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
+    ``fold_free`` (a planned K: not a given one), the K at which no mode above Nyquist
+    folds into the audible band (§15.11, :func:`~reissner_audio.schemes.filtered.fold_free_oversample`).
 
     The filter softens the stiff (axial, shear, grid-scale) modes by ``φ ≪ 1``; an
     impulsive load or the geometric coupling of a large motion puts strain into them
@@ -336,8 +336,9 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     """
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
-    w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
-    oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta))  # no stiff mode folded in (§15.11)
+    if fold_free:  # no stiff mode folded into the audible band (§15.11)
+        w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
+        oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta))
     if not scene.excitations or theta == 0.0:
         return int(oversample)
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
@@ -596,7 +597,8 @@ def plan(
                 cost, errors = _costed(name, beam, k, fs, f_band, space, bias, beta)
                 if name in FILTERED_SCHEMES and (best is None or cost < best[0]):  # the amplitude's substeps
                     k_pitch = k
-                    k = filtered_oversample(dataclasses.replace(moved if name in PLANAR_TWINS else scene, beam=own), k, fs, beta, name)
+                    k = filtered_oversample(dataclasses.replace(moved if name in PLANAR_TWINS else scene, beam=own), k, fs, beta, name,
+                                            fold_free=True)
                     piloted[n] = (k_pitch, k)
                     if k != k_pitch and search_beta:
                         beta = best_filter_beta(w_band / (k * fs), space + bias)[0]
@@ -707,7 +709,7 @@ def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
         if errors["total"] > budget or (best is not None and cost >= best[0]):
             continue
         if filtered:  # the pilot runs the scene as that scheme steps it (in the x–y plane: moved)
-            k_pitch, k = k, filtered_oversample(moved if name in PLANAR_TWINS else scene, k, fs, b, name)
+            k_pitch, k = k, filtered_oversample(moved if name in PLANAR_TWINS else scene, k, fs, b, name, fold_free=True)
             if k != k_pitch and search_beta:  # the pilot's substeps: β again at that step
                 b = best_filter_beta(2 * math.pi * f_band / (k * fs), space)[0]
             cost, errors = _costed(name, scene.beam, k, fs, f_band, space, 0.0, b)

@@ -232,7 +232,8 @@ class Synth(LoadMapping):
         if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
             from .planner import filtered_oversample
 
-            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value, cls.name)
+            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value, cls.name,
+                                                  fold_free=scene.render.oversample == "auto")  # a given K is kept (§15.11)
             self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
