@@ -13,7 +13,7 @@ import reissner_audio as ra
 from _spectra import peak_hz
 
 FS = 48_000
-#: a dead bar struck hard at its centre: planned nonlinear (lgvi-planar-filtered), the hammer's
+#: a dead bar struck hard at its centre: planned nonlinear (lgvi-planar), the hammer's
 #: loud start decays fast (T60 50 / 30 ms), so the hand-off leaves a shift far below the
 #: tolerance (a slowly decaying loud bar hands off with up to half the tolerance left:
 #: docs/instrument.md)
@@ -25,7 +25,7 @@ FRAMES = 12_000
 def synth(switching=True, over=LOUD_DEAD_BAR) -> ra.Synth:
     """The auto Synth; the all-nonlinear one (``switching=False``) plans on the schemes a
     switching run can hand over too, so that both run the same discretisation (both plan
-    lgvi-planar-filtered, docs/theory.md §15.10)."""
+    lgvi-planar, docs/theory.md §15.11)."""
     from reissner_audio.engine.voice import LEAPFROG_SCHEMES, MODAL_SCHEMES
 
     s = ra.Synth(ra.load_preset("glockenspiel-bar", over), switching=switching)
@@ -53,7 +53,8 @@ def _peak_hz(x, lo, hi):
 @pytest.fixture(scope="module")
 def renders():
     a = synth()
-    assert a.scene.render.scheme == "lgvi-planar-filtered" and a._voice is not None  # planned nonlinear: it switches
+    # planned nonlinear: it switches (lgvi-planar since the filtered K folds no stiff mode in, docs/theory.md §15.11)
+    assert a.scene.render.scheme == "lgvi-planar" and a._voice is not None
     b = synth(switching=False)
     assert b.scene.render.scheme == a.scene.render.scheme and b.oversample == a.oversample
     ya, yb = play(a), play(b)
