@@ -84,6 +84,7 @@ def measure(name: str, duration_s: float, floor_db: float, cents: float) -> dict
     f_true, f_sound = folded_modes(scene, filt.oversample, beta)
     res = {"preset": name, "scheme": filt.scheme, "oversample": filt.oversample, "filter_beta": beta,
            "explicit_scheme": expl.scheme, "explicit_oversample": expl.oversample, "elements": scene.beam.elements,
+           "realtime_factor": filt.realtime_factor, "explicit_realtime_factor": expl.realtime_factor,
            "predicted_folded": [{"true_hz": float(a), "sounds_hz": float(b)} for a, b in zip(f_true, f_sound)],
            "pickups": []}  # fmt: skip
     for ch in range(filt.audio.shape[1]):
@@ -118,7 +119,8 @@ def main(argv=None) -> dict:
         r = measure(name, args.duration, args.floor_db, args.cents)
         rows.append(r)
         print(f"\n{name}: {r['scheme']} K = {r['oversample']} (beta {r['filter_beta']}), explicit {r['explicit_scheme']} "
-              f"K = {r['explicit_oversample']}, N = {r['elements']}; {len(r['predicted_folded'])} in-plane modes above "
+              f"K = {r['explicit_oversample']}, N = {r['elements']} (real time x{r['realtime_factor']:.2f} / "
+              f"x{r['explicit_realtime_factor']:.2f}, one run); {len(r['predicted_folded'])} in-plane modes above "
               f"Nyquist fold below 20 kHz: " + ", ".join(f"{p['true_hz'] / 1e3:.0f}k->{p['sounds_hz']:.0f}" for p in r["predicted_folded"][:12]))  # fmt: skip
         for p in r["pickups"]:
             print(f"  pickup {p['pickup']}: {len(p['extra_peaks'])} peaks without a partner, loudest below 16 kHz "
