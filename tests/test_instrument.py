@@ -347,8 +347,36 @@ def _inaudible(a, b, inst, channel=0):
     assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
 
 
-def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudibly():
-    """The steel bar's voice runs lgvi-planar-filtered at K = 1 (docs/theory.md §15.10): its
+def test_a_voice_on_the_filtered_scheme_hands_off_inaudibly():
+    """The steel bar's voice (A4) runs lgvi-planar-filtered at K = 3 (docs/theory.md §15.10;
+    K = 1 folds its stiff modes into the audible band, §15.12): its linear model, stepped at
+    the filtered ω̃ = ω√φ, follows the all-nonlinear voice. (At K = 1 it kept modes with ωΔt
+    up to 21, beyond the explicit leapfrog's ωΔt < 2; at K = 3 every kept mode is below 1.1.)"""
+    a, b, inst = _against_the_all_nonlinear_voice("steel-bar", {}, 69, 127, FS // 2)
+    v = inst._voices[69]
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 3
+    assert inst.voice_time_s()["linear"] > 0.9 * 0.5  # it did hand off, early
+    _inaudible(a, b, inst)
+
+
+STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
+
+
+@pytest.fixture
+def plans_without_the_fold_floor(monkeypatch):
+    """The filtered plans of a scene whose stiff modes fold nowhere audible (docs/theory.md
+    §15.12), made of the shipped ones: the fold-free K off, so the bars plan K = 1 and the
+    strip at N = 12 K = 2 on ``lgvi-planar-filtered`` (the pilot's key reads the floor:
+    nothing memoised under the shipped one). The voice's machinery at those K — no decimator
+    at K = 1 — which a plan reaches where the mesh's highest mode is low enough to fold above
+    20 kHz (below about 33 kHz at 48 kHz, K = 1)."""
+    import reissner_audio.schemes.filtered as filtered
+
+    monkeypatch.setattr(filtered, "FOLD_FLOOR_HZ", 0.0)
+
+
+def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudibly(plans_without_the_fold_floor):
+    """The steel bar's voice on lgvi-planar-filtered at K = 1 (docs/theory.md §15.10): its
     linear model keeps every mode (all sound below Nyquist at θ < π), modes with ωΔt up to
     21, where the explicit leapfrog at ω (stable only for ωΔt < 2) would grow; stepped at
     the filtered ω̃ = ω√φ it follows the all-nonlinear voice."""
@@ -360,10 +388,7 @@ def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudib
     _inaudible(a, b, inst)
 
 
-STRIP = {"beam.elements": 12, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
-
-
-def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_model_inaudibly():
+def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_model_inaudibly(plans_without_the_fold_floor):
     """pinned-strip planned on lgvi-planar-filtered (K = 2) without its KC phase
     (``[instrument] kc_shift_cents = 0``): nonlinear → linear at ½ the tolerance as
     inaudible as on the explicit scheme."""
@@ -376,7 +401,7 @@ def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_mo
     _inaudible(a, b, inst)
 
 
-def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme():
+def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme(plans_without_the_fold_floor):
     """The strip's voice on lgvi-planar-filtered (K = 2) glides on the KC model from 300 cents
     (docs/theory.md §10.6, §15.10): its kicks shifted by half a substep, so that its state is
     the scheme's own; with Strang's symmetric kicks at the frame its velocity was half a
@@ -387,7 +412,8 @@ def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme():
     _inaudible(a, b, inst)
 
 
-def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_linear_model_predicts_it():
+def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_linear_model_predicts_it(
+        plans_without_the_fold_floor):
     """The glockenspiel at its preset mesh on lgvi-planar-filtered K = 1, struck hard off its centre (it turns):
     the mallet fills the stiff end modes (174 kHz, heard at 3.8 kHz through the filter's warp, docs/theory.md
     §15.10), whose hidden strain keeps them nonlinear where the bending shift estimate reads 0. Handed off when
@@ -400,7 +426,7 @@ def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_li
     _inaudible(a, b, inst)
 
 
-def test_a_released_linear_voice_without_a_decimator_steps_whole_blocks():
+def test_a_released_linear_voice_without_a_decimator_steps_whole_blocks(plans_without_the_fold_floor):
     """At K = 1 (no decimator) a linear voice's state is a step ahead of its output: its release redoes that
     step damped, where a damper_frames of -1 had it stepped one frame per call for the rest of its life."""
     inst = _instrument(threads=1)

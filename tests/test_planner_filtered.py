@@ -71,14 +71,15 @@ def test_whirling_rod_runs_on_lgvi_filtered_within_a_cent_of_timoshenko():
 
 def test_the_forced_3d_steel_bar_is_planned_on_lgvi_filtered_within_a_cent():
     """The steel bar struck twice across cannot stay in a plane; planned for 1 cent below
-    5 kHz with a nonlinear scheme it runs on lgvi-filtered at one step per sample with
+    5 kHz with a nonlinear scheme it runs on lgvi-filtered at two steps per sample (one
+    would fold its stiff modes into the audible band, docs/theory.md §15.12) with
     a sharper filter (β < 1/12, docs/theory.md §15.7) that offsets a mesh no finer than
     the shipped one (N ≤ 32), and the render's partials meet the tolerance against exact
     free–free Timoshenko, where that mesh with the shipped filter (β = 1/12) does not."""
     scene = quiet(forced_3d_steel_bar(duration_s=0.12), 1.0)
     p = plan(scene, tolerance_cents=1.0, allow_linear=False, max_elements=48)
     assert p.scheme == "lgvi-filtered" and not p.planar and p.elements <= 32, (p.scheme, p.elements)
-    assert p.oversample == 1 and 0.05 <= p.filter_beta < 1 / 12 and p.scene.render.filter_beta == p.filter_beta
+    assert p.oversample == 2 and 0.05 <= p.filter_beta < 1 / 12 and p.scene.render.filter_beta == p.filter_beta
     exact = exact_partials(scene.beam, "free-free")
     res = ra.render(p.scene)
     assert res.scheme == "lgvi-filtered"
@@ -105,15 +106,15 @@ def test_render_filter_beta_is_checked_and_reaches_the_scheme():
 
 
 def test_the_nonlinear_default_puts_a_planar_bar_on_the_planar_filtered_scheme():
-    """The shipped steel bar moves in a plane: lgvi-planar-filtered at one step per sample
-    with β planned on its mesh (docs/theory.md §15.9: 0.054 cent at worst against
+    """The shipped steel bar moves in a plane: lgvi-planar-filtered at two steps per sample
+    (one folds its stiff modes into the audible band, §15.12) with β planned on its mesh (docs/theory.md §15.9: 0.054 cent at worst against
     lgvi-planar's 0.54 at K = 9, which it ran before); the same mesh forced into 3D takes
     lgvi-filtered with a sharper filter."""
     assert ra.render("steel-bar", {"render.duration_s": 0.01}).scheme == "lgvi-planar-filtered"
     name, k, beta = nonlinear_choice(ra.load_preset("steel-bar"))
-    assert name == "lgvi-planar-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
+    assert name == "lgvi-planar-filtered" and k == 2 and 0.05 <= beta < 1 / 12, (name, k, beta)
     name, k, beta = nonlinear_choice(forced_3d_steel_bar())
-    assert name == "lgvi-filtered" and k == 1 and 0.05 <= beta < 1 / 12, (name, k, beta)
+    assert name == "lgvi-filtered" and k == 2 and 0.05 <= beta < 1 / 12, (name, k, beta)
 
 
 def test_the_nonlinear_default_of_the_forced_3d_bar_is_in_tune_on_its_own_mesh():
@@ -179,11 +180,11 @@ def _planar_run(scene, oversample, duration_s, beta):
 
 def test_the_pilot_s_steps_for_a_tuned_strip_note_are_the_fewest_its_strike_survives():
     """The pinned strip tuned to D3 on the preset's mesh (N = 32: 0.18 m, ω_max 1.7× the
-    preset's) gets K = 8 from the pilot (the preset itself 2): not an over-cautious check
-    (its V/V_Δt reading at K = 8 is 1 + 3e-6) but the fewest steps at which the preset's
-    strike — the voice's at velocity 127 — does not blow up: at K/2 the scheme's own run of
-    it raises InstabilityError in 1.1 ms, and at half the impulse K/2 stays finite (the
-    pilot reads the amplitude, docs/theory.md §15.6, docs/instrument.md)."""
+    preset's) gets K = 6 from the pilot: its ladder starts at the fold-free K = 3
+    (docs/theory.md §15.12) and doubles; 6 is not an over-cautious check but the fewest steps
+    on it at which the preset's strike — the voice's at velocity 127 — does not blow up: at
+    K/2 the scheme's own run of it raises InstabilityError within 6 ms, and at a quarter of
+    the impulse K/2 stays finite (the pilot reads the amplitude, §15.6, docs/instrument.md)."""
     import reissner_audio.engine.voice as voice_mod
     from reissner_audio.engine.synth import Synth
 
@@ -193,13 +194,13 @@ def test_the_pilot_s_steps_for_a_tuned_strip_note_are_the_fewest_its_strike_surv
     syn.nonlinear_defaults = voice_mod.LEAPFROG_SCHEMES + voice_mod.MODAL_SCHEMES
     syn.prepare(48_000, 256)
     scene, k = syn.scene, syn.oversample
-    assert syn.scheme_name == "lgvi-planar-filtered" and scene.beam.elements == 32 and k == 8
+    assert syn.scheme_name == "lgvi-planar-filtered" and scene.beam.elements == 32 and k == 6
     beta = scene.render.filter_beta_value
     assert not _planar_run(scene, k // 2, 0.006, beta)
     assert _planar_run(scene, k, 0.03, beta)
-    half = dataclasses.replace(scene, excitations=tuple(dataclasses.replace(e, impulse_ns=0.5 * e.impulse_ns)
+    weak = dataclasses.replace(scene, excitations=tuple(dataclasses.replace(e, impulse_ns=0.25 * e.impulse_ns)
                                                         for e in scene.excitations))  # fmt: skip
-    assert _planar_run(half, k // 2, 0.03, beta)
+    assert _planar_run(weak, k // 2, 0.03, beta)
 
 
 def test_stability_map_cells_at_the_longest_step_are_within_5_cents():

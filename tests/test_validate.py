@@ -82,8 +82,9 @@ class ForgetfulDecimatorSynth(Synth):
 
 
 def test_block_sizes_catches_a_decimator_that_forgets_its_state():
-    """At K = 9 (lgvi-planar): as shipped the steel bar runs lgvi-planar-filtered at K = 1,
-    where the decimator passes the samples through and has no state to forget."""
+    """At K = 9 (lgvi-planar): as shipped the steel bar runs lgvi-planar-filtered (K = 2,
+    docs/theory.md §15.12; at K = 1 the decimator passed the samples through and had no
+    state to forget); a given K keeps the explicit scheme and its decimator."""
     assert run_one("block-sizes").passed
     r = run_one("block-sizes", synth=ForgetfulDecimatorSynth, overrides={"render.oversample": 9})
     assert failed_with(r, "blocks 1:") and failed_with(r, "blocks random0")
@@ -154,8 +155,8 @@ def test_sample_rates_measure_the_step_sensitivity_of_a_loud_scene_only():
     """The limit grows by the fundamental's own change from K to 2K at 48 kHz: about
     0.1 cent on the pinned strip (its pitch follows its amplitude), ~0 on the nearly
     linear steel bar, whose limit stays 1 cent (FastClockSynth above is caught there).
-    The steel bar at its explicit K = 9: at "auto" it now runs lgvi-planar-filtered at
-    K = 1 and the check's 2K run, a given K, lgvi-planar (the nonlinear default weighs no
+    The steel bar at its explicit K = 9: at "auto" it runs lgvi-planar-filtered (K = 2)
+    and the check's 2K run, a given K, lgvi-planar (the nonlinear default weighs no
     filtered scheme at a given K), so it would measure the two schemes' difference (0.039
     cent, measured), not a step's. (The pinned strip's figure is main's, 0.099.)"""
     import re
