@@ -41,15 +41,21 @@ def _kick(beam, amp):
     return v
 
 
-@pytest.mark.parametrize("strain_map, losses, boundary, beta", [
-    ("cayley", ra.Losses(t60_low_s=1.0, freq_low_hz=200.0, t60_high_s=0.1, freq_high_hz=5000.0), ra.Boundary("free", "free"), 0.0793),
-    ("exp", None, ra.Boundary("clamped", "pinned"), None),
+LOSSES = ra.Losses(t60_low_s=1.0, freq_low_hz=200.0, t60_high_s=0.1, freq_high_hz=5000.0)
+
+
+@pytest.mark.parametrize("strain_map, losses, boundary, beta, floor", [
+    ("cayley", LOSSES, ra.Boundary("free", "free"), 0.0793, 0.0),
+    ("exp", None, ra.Boundary("clamped", "pinned"), None, 0.0),
+    ("cayley", LOSSES, ra.Boundary("free", "free"), 0.0793, 2.0),
+    ("exp", None, ra.Boundary("clamped", "pinned"), None, 3.0),
 ])  # fmt: skip
-def test_a_planar_motion_steps_as_lgvi_filtered(strain_map, losses, boundary, beta):
+def test_a_planar_motion_steps_as_lgvi_filtered(strain_map, losses, boundary, beta, floor):
     """The filtered Lagrangian restricted to the plane is the planar one: on a planar
     motion at large amplitude (sections turned by a degree or more), with Kelvin–Voigt and
-    drag losses or without, both strain maps, a moment and a force load, the planar
-    twin steps as the 3D ``"lgvi-filtered"`` to round-off."""
+    drag losses or without, both strain maps, a moment and a force load, the shipped and
+    the floored filter (``filter_floor``, docs/theory.md §15.11: the planar twin's numerator
+    on the in-plane rows), the planar twin steps as the 3D ``"lgvi-filtered"`` to round-off."""
     beam = bar(16, strain_map=strain_map, boundary=boundary, losses=losses)
     lm = LoadMap.empty()
     lm.add(beam, 0.21, (0.3, 1.0, 0.0), 0, moment_nm=(0.0, 0.0, 0.004))
@@ -57,7 +63,7 @@ def test_a_planar_motion_steps_as_lgvi_filtered(strain_map, losses, boundary, be
     ra.Strike(impulse_ns=0.3, duration_s=20 * DT).fill(0, DT, sig[0])
     runs = []
     for cls in (PlanarFilteredScheme, FilteredLieGroupScheme):
-        s = cls(beam, DT, filter_beta=beta)
+        s = cls(beam, DT, filter_beta=beta, filter_floor=floor)
         s.set_velocity(_kick(beam, 2.0))
         s.set_loads(lm)
         s.advance(600, sig)

@@ -236,12 +236,12 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
 @kernel
 def _numerator(work, ws, f_lb, tail, f_x):
     """``σ̃ ← σ̃ + a Y σ̃`` of the rows ``ws …`` (docs/theory.md §15.11), ``a Y`` block-tridiagonal,
-    its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``); ``f_x`` the scratch
-    (≥ 6N). Six stress components: the 3D scheme's (the planar twin has no floor)."""
-    m, n_el = np.uint64(f_lb[tail]), np.uint64(f_lb[tail + 1])
-    for i in range(np.uint64(6) * n_el):
+    its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``: the number of entries,
+    of elements and of stress components, 6 in 3D and 3 on the plane); ``f_x`` the scratch (≥ 6N)."""
+    m, n_el, n_c = np.uint64(f_lb[tail]), np.uint64(f_lb[tail + 1]), np.uint64(f_lb[tail + 2])
+    for i in range(n_c * n_el):
         f_x[i] = 0.0
-    o = np.uint64(tail) + _U2
+    o = np.uint64(tail) + _U3
     w = np.uint64(ws)
     for _ in range(m):
         r, t, d = np.uint64(f_lb[o]), np.uint64(f_lb[o + _U1]), np.uint64(f_lb[o + _U2])
@@ -252,7 +252,7 @@ def _numerator(work, ws, f_lb, tail, f_x):
         for j in range(lo, hi):
             f_x[dst + j] += f_lb[o + j] * work[w + t, j + d - _U1]
         o += n_el
-    for r in range(np.uint64(6)):
+    for r in range(n_c):
         for j in range(n_el):
             work[w + r, j] += f_x[r * n_el + j]
 

@@ -260,9 +260,9 @@ def filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_
     """``_filtered_kernels.filter_solve`` as a compiled function of its own (rows ``sn``,
     ``so``, ``ws``: int64; ``ch``, ``ce``: 6-tuples): :func:`filtered_sweep` and
     ``filtered._filter_stresses`` (the planner's pilot) share one compilation of it. With
-    the floored filter's numerator (docs/theory.md §15.11) when ``f_lb`` carries it: numba
-    keys this module's cache on this file, not on ``_filtered_kernels.py``, so a change of
-    the solve must touch this file too."""
+    the floored filter's numerator (docs/theory.md §15.11) when ``f_lb`` carries it (its header
+    ``[entries, elements, components]``): numba keys this module's cache on this file, not on
+    ``_filtered_kernels.py``, so a change of the solve must touch this file too."""
     filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x)
 
 

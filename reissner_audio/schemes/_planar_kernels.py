@@ -405,7 +405,9 @@ def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_r
     into rows ``W_S …`` (``strain_map`` None: Cayley, else the exponential map), their
     filtered stresses ``φ(Y)σ`` into ``W_T …`` (``_filtered_kernels.filter_solve`` with
     the in-plane factor ``f_run … f_x``; the previous strains of the Kelvin–Voigt rate in
-    rows ``W_P …``), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered scene."""
+    rows ``W_P …``; the floored filter's numerator on the in-plane rows when ``f_lb`` carries it,
+    docs/theory.md §15.11), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered
+    scene (numba keys this cache on this file: a change of ``filter_solve`` must touch it too)."""
     for j in range(n_el):
         rw, rz, p0, p1 = relative_p(q, r, j)
         if strain_map is None:

@@ -218,13 +218,13 @@ def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
 def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -> np.ndarray:
     """The floored filter's numerator ``σ̃ ← σ̃ + a Y σ̃`` (``Y = S Ŷ S⁻¹``, block-tridiagonal
     over the elements) as the kernel reads it after ``f_lb``'s scales
-    (``_filtered_kernels.filter_solve``): ``[m, N]``, then per nonzero block entry
+    (``_filtered_kernels.filter_solve``): ``[m, N, n_comp]``, then per nonzero block entry
     ``(r, t, d)`` (component ``r`` of element ``j`` from component ``t`` of element
     ``j + d − 1``) the three codes and the ``N`` coefficients ``a Y[j r, (j+d−1) t]``."""
     n_el = len(s) // n_comp
     Y = a * (s[:, None] * Yh / s[None, :])
     Y[np.abs(Yh) < 1e-14 * np.abs(Yh).max()] = 0.0
-    out = [np.array([0.0, n_el])]
+    out = [np.array([0.0, n_el, n_comp])]
     m = 0
     for d in range(3):
         for r in range(n_comp):

@@ -30,7 +30,8 @@ from ._planar_kernels import W_S, W_T, filtered_sweep_p
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
-    FilteredLieGroupScheme, factor_filter, filter_coefficients, filter_operator, strain_jacobian,
+    FILTER_FLOOR_RANGE, FilteredLieGroupScheme, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
+    numerator_blocks, scaled_operator, strain_jacobian,
 )  # fmt: skip
 from .planar import IN_PLANE, PlanarLieGroupScheme
 
@@ -68,6 +69,10 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     filter_beta : float, optional
         The filter's ``β`` in :data:`~reissner_audio.schemes.filtered.FILTER_BETA_RANGE`
         (``c`` = :func:`~reissner_audio.schemes.filtered.margin_kept_c`); None: 1/12.
+    filter_floor : float
+        ``F`` in :data:`~reissner_audio.schemes.filtered.FILTER_FLOOR_RANGE`: the floored filter
+        ``φ = (1 + a y)/(1 + b y + c y²)`` of ``"lgvi-filtered"`` (docs/theory.md §15.11), its
+        numerator on the in-plane block; 0 (default): the shipped filter.
 
     Examples
     --------
@@ -83,15 +88,28 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
     default_step_s = FilteredLieGroupScheme.default_step_s
     _check_damped = FilteredLieGroupScheme._check_damped
     filtered_energy = FilteredLieGroupScheme.filtered_energy
-    _a, _aY = 0.0, None  # what those two read of the floored filter (docs/theory.md §15.11): none here
 
     def __init__(
-        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None
+        self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None,
+        filter_floor: float = 0.0,
     ) -> None:
         self._beta, self._c = filter_coefficients(filter_beta)  # (refused before any state is built)
+        lo, hi = FILTER_FLOOR_RANGE
+        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
+            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
         super().__init__(beam, dt_s, n_iter, check_stability=False)
+        self._a, self._aY, self.filter_floor = 0.0, None, float(filter_floor)
+        if filter_floor:  # (1 + a y)/(1 + b y + c y²), as lgvi-filtered (§15.11)
+            self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c)
         self._filt = factor_filter(a_p, s_p, n_comp=3)
+        if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
+            Yh, _ = scaled_operator(beam, self.dt_s)
+            self._aY = self._a * (self._s[:, None] * Yh / self._s[None, :])
+            idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
+            run, rows, lb, sep, x = self._filt
+            lb = np.concatenate([lb, numerator_blocks(Yh[np.ix_(idx, idx)], s_p, self._a, n_comp=3)])
+            self._filt = (run, rows, lb, sep, np.zeros(max(len(x), 6 * beam.elements)))
         if check_stability:
             self._check_damped(beam)
             if beam.boundary.tension_n != 0.0:
@@ -111,7 +129,10 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         S = np.sqrt(np.tile(beam.stiffness / beam.spacing_m, beam.elements))
         K = lm.stiffness_matrix[np.ix_(free, free)]
         SB = S[:, None] * B
-        K_f = K - SB.T @ SB + SB.T @ scipy.linalg.solve(self._A, SB, assume_a="pos")
+        phi_SB = scipy.linalg.solve(self._A, SB, assume_a="pos")  # φ(Ŷ) S B, Ŷ's numerator if floored
+        if self._aY is not None:
+            phi_SB = phi_SB + self._a * scaled_operator(beam, self.dt_s)[0] @ phi_SB
+        K_f = K - SB.T @ SB + SB.T @ phi_SB
         M = lm.mass_matrix[np.ix_(free, free)]
         lam = scipy.linalg.eigh(0.5 * (K_f + K_f.T), M, eigvals_only=True) * self.dt_s**2
         alpha, eta = beam.loss_coefficients
