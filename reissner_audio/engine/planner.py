@@ -317,7 +317,7 @@ def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = Non
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
                         filter_beta: float | None = None, scheme: str = "lgvi-filtered", fold_free: bool = False) -> int:
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
-    ``K · 2^j`` (at most ×:data:`FILTERED_MAX_SUBSTEPS`) whose pilot keeps the
+    ``K · 2^j`` (below :data:`FILTERED_MAX_SUBSTEPS` × ``oversample``) whose pilot keeps the
     stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
     ``fold_free`` (a planned K: not a given one), the K at which no mode above Nyquist
     folds into the audible band (§15.12, :func:`~reissner_audio.schemes.filtered.fold_free_oversample`).
@@ -337,6 +337,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     """
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
+    k_most = FILTERED_MAX_SUBSTEPS * int(oversample)  # the pilot's bound: the caller's K's, whatever the folds
     if fold_free:  # no stiff mode folded into the audible band (§15.12)
         w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
         oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta))
@@ -345,7 +346,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
     loads = scene.loads
     k = int(oversample)
-    while k < FILTERED_MAX_SUBSTEPS * oversample:
+    while k < k_most:
         dt = 1.0 / (k * fs)
         pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
         pilot.set_loads(excitation_load_map(scene.beam, loads))
