@@ -59,9 +59,10 @@ def test_info_json_gives_the_derived_figures(capsys):
     code, out, _ = run(["info", "steel-bar", "--json"], capsys)
     assert code == 0
     info = json.loads(out)
-    # one step per sample on the planar step-filtered scheme, free of the explicit limit
-    # (docs/theory.md §15.9; before: lgvi-planar at ω_max Δt ≤ 1.6)
-    assert info["runs_on"] == "lgvi-planar-filtered" and info["oversample"] == 1 and info["stability_limit_s"] is None
+    # two steps per sample on the planar step-filtered scheme, free of the explicit limit
+    # (docs/theory.md §15.9; K = 2: at one step its stiff modes fold below 20 kHz, §15.12;
+    # before: lgvi-planar at ω_max Δt ≤ 1.6)
+    assert info["runs_on"] == "lgvi-planar-filtered" and info["oversample"] == 2 and info["stability_limit_s"] is None
     assert abs(info["linear_partials_hz"]["bending (y)"][0] - 179.5) < 1.0
     code, out, _ = run(["info", "steel-bar"], capsys)
     assert code == 0 and "omega_max" in out

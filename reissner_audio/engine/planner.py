@@ -340,7 +340,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     k_most = FILTERED_MAX_SUBSTEPS * int(oversample)  # the pilot's bound: the caller's K's, whatever the folds
     if fold_free:  # no stiff mode folded into the audible band (§15.12)
         w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
-        oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta))
+        oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta, k_max=k_most))  # (bounded as the pilot)
     if not scene.excitations or theta == 0.0:
         return int(oversample)
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
