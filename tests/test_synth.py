@@ -291,10 +291,15 @@ def test_an_axisymmetric_string_plucked_diagonally_runs_planar_turned_onto_its_p
 
 def test_a_failing_3d_warm_up_prints_no_traceback_and_raises_where_the_run_leaves_the_plane(monkeypatch):
     """The 3D twin compiles in a thread at prepare(): a failure there prints no traceback
-    (nothing escapes a thread); the call that takes the run into 3D meets it."""
+    (nothing escapes a thread); the call that takes the run into 3D meets it. (The bar's
+    N = 12 plans lgvi-planar since the fold-free K, docs/theory.md §15.12: without it, as
+    a scene whose modes fold nowhere audible, the filtered twin.)"""
     import threading
 
+    import reissner_audio.schemes.filtered as filtered
     from reissner_audio.schemes.lgvi import LieGroupScheme
+
+    monkeypatch.setattr(filtered, "FOLD_FLOOR_HZ", 0.0)
 
     escaped = []
     monkeypatch.setattr(threading, "excepthook", lambda args: escaped.append(args.exc_value))
