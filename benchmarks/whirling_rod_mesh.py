@@ -7,12 +7,13 @@ pilot asks for at the preset's amplitude (``planner.filtered_oversample``, with 
 
 Run from the repository root (about a minute)::
 
-    PYTHONPATH=. python3 benchmarks/whirling_rod_mesh.py
+    PYTHONPATH=. python3 benchmarks/whirling_rod_mesh.py [--meshes 48,64,88] [--ks 1,2]
 """
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -30,13 +31,18 @@ BAND_HZ = 5000.0
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--meshes", default="48,64,88", help="elements N (comma-separated)")
+    ap.add_argument("--ks", default="1,2", help="steps per sample K (comma-separated)")
+    ap.add_argument("--out", default=str(RESULTS / "whirling_rod_mesh.json"))
+    args = ap.parse_args()
     rows = {}
-    for n in (48, 64, 88):
+    for n in (int(x) for x in args.meshes.split(",")):
         scene = ra.load_preset("whirling-rod", {"beam.elements": n})
         fs = scene.render.sample_rate_hz
         f_band, space = space_errors_cents(scene.beam, BAND_HZ)
         exact = exact_partials(scene.beam, "clamped-free")
-        for k in (1, 2):
+        for k in (int(x) for x in args.ks.split(",")):
             beta, predicted = best_filter_beta(2 * np.pi * np.asarray(f_band) / (k * fs), space)
             q = quiet(dataclasses.replace(scene, render=dataclasses.replace(
                 scene.render, duration_s=0.25, scheme="lgvi-filtered", oversample=k, filter_beta=beta)))  # fmt: skip
@@ -50,7 +56,7 @@ def main():
             print(f"N={n:3d} K={k}  beta {beta:.4f}  predicted worst {predicted:.3f} cent  measured worst "
                   f"{np.abs(err).max():.3f} ({len(f)} partials: {np.round(err, 2)})  pilot K at the preset's "
                   f"strikes {pilot}", flush=True)  # fmt: skip
-    write_result({"rows": rows}, RESULTS / "whirling_rod_mesh.json", "whirling_rod_mesh.py", None)
+    write_result({"rows": rows}, args.out, "whirling_rod_mesh.py", None)
 
 
 if __name__ == "__main__":

@@ -112,3 +112,37 @@ class StepSwitchDecimator:
             take_from(self._high, self.fill_frames - self._since_up, frames, out)
             self._since_up = min(self._since_up + frames, self.fill_frames)
         self._k = k
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> dict:
+        """A copy of the streaming state (both paths, the step now, the frames since up)."""
+        return {"ring": self._ring.copy(), "istate": self._istate.copy(), "line": self._line.copy(),
+                "pos": self._pos.copy(), "since_up": np.array(self._since_up, np.int64), "k": np.array(self._k, np.int64)}  # fmt: skip
+
+    def check_state(self, state, field: str = "state") -> None:
+        """:class:`ParameterError` naming ``field`` unless :meth:`set_state` can restore
+        ``state`` (a :meth:`get_state` of a decimator of this design); changes nothing."""
+        want = {"ring": self._ring, "istate": self._istate, "line": self._line, "pos": self._pos,
+                "since_up": np.zeros((), np.int64), "k": np.zeros((), np.int64)}  # fmt: skip
+        try:
+            arrays = {key: np.asarray(state[key]) for key in want}
+        except (KeyError, TypeError, IndexError):
+            raise ParameterError(field, type(state).__name__, f"a dict with {sorted(want)} (StepSwitchDecimator.get_state)") from None
+        for key, ref in want.items():
+            a = arrays[key]
+            if a.shape != ref.shape or a.dtype.kind != ref.dtype.kind or (a.dtype.kind == "f" and not np.all(np.isfinite(a))):
+                raise ParameterError(f"{field}.{key}", a.shape, f"finite {ref.dtype} of shape {ref.shape}")
+        if int(arrays["k"]) not in (1, self.k_high) or not 0 <= int(arrays["pos"][0]) < self._line.shape[0]:
+            raise ParameterError(field, "k or pos", f"k in (1, {self.k_high}), pos below {self._line.shape[0]}")
+        if not 0 <= int(arrays["since_up"]) <= self.fill_frames or not 0 <= int(arrays["istate"][0]) < self.taps.shape[0]:
+            raise ParameterError(field, "since_up or istate", "a state from get_state")
+
+    def set_state(self, state) -> None:
+        """Restore a :meth:`get_state` snapshot (checked first)."""
+        self.check_state(state)
+        self._ring[:] = state["ring"]
+        self._istate[:] = state["istate"]
+        self._line[:] = state["line"]
+        self._pos[:] = state["pos"]
+        self._since_up = int(state["since_up"])
+        self._k = int(state["k"])

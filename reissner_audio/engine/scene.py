@@ -91,6 +91,11 @@ class RenderSettings:
         the one :func:`~reissner_audio.engine.planner.plan` chooses for ``model = "auto"``,
         and the nonlinear default (no ``scheme``) on the scene's mesh; else the shipped
         1/12.
+    step_switch : bool
+        A ``"lgvi-filtered"`` run whose pilot asks for ``K ≥ 2`` on a beam clamped at an
+        end (no hammer): step at one step per sample, with the floored filter, while a
+        state-computed bound says the motion allows it, and back at ``K`` for every load
+        (docs/theory.md §15.13; ``Synth`` ignores it elsewhere). Default False.
     """
 
     sample_rate_hz: float = 48_000.0
@@ -106,9 +111,12 @@ class RenderSettings:
     fade_s: float = 0.05
     tolerance_cents: float = 1.0
     filter_beta: float | Literal["auto"] = "auto"
+    step_switch: bool = False
 
     def __post_init__(self) -> None:
         p = "render."
+        if not isinstance(self.step_switch, bool):
+            raise ParameterError(p + "step_switch", self.step_switch, "true or false")
         b, (lo, hi) = self.filter_beta, FILTER_BETA_RANGE
         if b != "auto" and (isinstance(b, bool) or not isinstance(b, (int, float)) or not lo <= b <= hi):
             raise ParameterError(p + "filter_beta", b, f"'auto' or a number from {lo:g} to {hi:g}")

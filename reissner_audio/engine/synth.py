@@ -47,6 +47,7 @@ from ..audio.excitation import Excitation, Strike, unit_direction
 from .rigid import RigidBodyField, refresh_piece, rest_arm
 from .scene import Scene
 from .loads_map import LoadMapping
+from .step_switching import StepSwitching
 from .strike_queue import StrikeQueue
 from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, Diagnostics, get_scheme
 from ..schemes.base import RECORD_WIDTH
@@ -130,6 +131,7 @@ class Synth(LoadMapping):
         self._warm_up = None  # the thread compiling the 3D twin (prepare)
         self._pending = StrikeQueue()  # live strikes not yet sounding
         self._longest_live_s = 0.0
+        self._switch = None  # render.step_switch: the step changes of a filtered run (after prepare)
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
         self.nonlinear_defaults: tuple[str, ...] | None = None
@@ -297,6 +299,11 @@ class Synth(LoadMapping):
         self._rigid_ref = np.zeros(2 * self.n_channels + 1)  # RigidBodyField.subtract's (v, d, step)
         self._new_load_map()  # (the signals of an earlier prepare were of its chunk length)
         self._build_loads()
+        self._switch = None
+        if scene.render.step_switch and StepSwitching.applies(self):  # K ⇄ 1 (docs/theory.md §15.13)
+            self._switch = StepSwitching(self, nodes)  # (it adds the held ends' nodes to the records)
+            self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
+            self._decimator = self._switch.decimator
         self._prepared = True
         self.reset()
         self.process(1)  # compile every kernel now, not in the first real block; and those it may not reach:
@@ -368,6 +375,8 @@ class Synth(LoadMapping):
     def _reset_run(self) -> None:
         """:meth:`reset` of the nonlinear run alone (what a voice drives)."""
         self._forget_strikes()
+        if self._switch is not None:
+            self._switch.reset()
         back = self._planar_scheme is not None and self._scheme is not self._planar_scheme
         if back:  # live events are dropped: the run starts in the plane again
             self._run_on(self._planar_scheme)
@@ -463,6 +472,8 @@ class Synth(LoadMapping):
         goes back onto the nonlinear scheme (the voice's exp map)."""
         if self._voice is not None:
             self._voice.to_nonlinear()
+        if self._switch is not None:  # and a switched run to its planned K
+            self._switch.up()
 
     @_exclusive
     def _process(self, n_frames: int, force, out) -> np.ndarray:
@@ -474,6 +485,8 @@ class Synth(LoadMapping):
             m = min(self._chunk_frames, n_frames - done)
             if self._rigid is not None:  # pieces end on the refresh grid, frame by frame under a load
                 m = self._rigid_piece(m)
+            if self._switch is not None:  # and on the step switch's decision grid
+                m = self._switch.piece(m)
             self._process_chunk(m, None if force is None else force[done : done + m], out[done : done + m])
             done += m
         result = out[:n_frames]
@@ -482,16 +495,17 @@ class Synth(LoadMapping):
         return result
 
     def _process_chunk(self, frames: int, force, out) -> None:
-        k = self.oversample
+        k = self.oversample if self._switch is None else self._switch.before(frames)
+        dt = self._scheme.dt_s
         n = frames * k
         step0 = self._frames * k
-        t0, t1 = step0 * self.dt_s, (step0 + n) * self.dt_s
+        t0, t1 = step0 * dt, (step0 + n) * dt
         if self._pending and self._pending[0][0] < t1:
             self._start_due(t1)
         for i, e in enumerate(self._load_list):
             row = self._signals[i, :n]
             if e.time_s < t1 and e.end_s > t0:
-                e.fill(step0, self.dt_s, row)
+                e.fill(step0, dt, row)
             else:
                 row[:] = 0.0
         for i in self._live_force_chan:
@@ -503,11 +517,13 @@ class Synth(LoadMapping):
         self._scheme.advance(n, self._signals, self._rec)
         pickup_signals(
             self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
-            self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
+            self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, dt, self._prev, self._pk,
             self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
         if self._rigid is not None:
             self._remove_rigid(n, frames)
+        if self._switch is not None:
+            self._switch.after(n, frames)
         self._decimator.process(self._pk[:n], out)
         if self._hp_coef is not None:
             biquad_inplace(out, frames, self._hp_coef, self._hp_state)
@@ -639,7 +655,9 @@ class Synth(LoadMapping):
         return st
 
     def _run_state(self) -> dict:
-        """:meth:`get_state` of the nonlinear run alone."""
+        """:meth:`get_state` of the nonlinear run alone (a switched run back at its K first)."""
+        if self._switch is not None:
+            self._switch.up()
         return {
             "scheme": self._scheme.state(),
             "decimator": self._decimator.get_state(),
@@ -676,6 +694,8 @@ class Synth(LoadMapping):
     def _set_run_state(self, state: dict) -> None:
         """:meth:`set_state` of the nonlinear run alone (checked first)."""
         leave_plane, live = self._check_state(state)
+        if self._switch is not None:
+            self._switch.up()
         if leave_plane:  # a 3D state for a planar run: go on in 3D
             self._leave_plane()
         self._scheme.set_state(state["scheme"])

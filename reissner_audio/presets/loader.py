@@ -141,7 +141,7 @@ KIND_KEYS: dict[str, tuple[str, ...]] = {
 }
 PICKUP_KEYS = ("position_m", "quantity", "direction", "surface_offset_m")
 RENDER_KEYS = ("sample_rate_hz", "duration_s", "model", "scheme", "oversample", "normalize", "highpass_hz", "scheme_options",
-               "tail", "max_duration_s", "fade_s", "tolerance_cents", "filter_beta")
+               "tail", "max_duration_s", "fade_s", "tolerance_cents", "filter_beta", "step_switch")
 #: Every registered scheme's scene options (the static tree; each scheme checks its own).
 SCHEME_OPTION_KEYS = tuple(sorted({k for cls in SCHEMES.values() for k in cls.scene_options}))
 
@@ -274,6 +274,12 @@ def _auto_or_int(field: str, value: object) -> object:
     return int(value)
 
 
+def _boolean(field: str, value: object) -> bool:
+    if not isinstance(value, bool):
+        raise ParameterError(field, _what(value), "true or false")
+    return value
+
+
 def _auto_or_number(field: str, value: object) -> object:
     return value if isinstance(value, str) and value == "auto" else _number(field, value)
 
@@ -299,7 +305,7 @@ _RENDER_TYPES: dict[str, Validator] = {
     "highpass_hz": _number,
     "scheme_options": _scheme_options,
     "tail": lambda f, v: _choice(f, v, TAILS), "max_duration_s": _number, "fade_s": _number,
-    "tolerance_cents": _number, "filter_beta": _auto_or_number,
+    "tolerance_cents": _number, "filter_beta": _auto_or_number, "step_switch": _boolean,
 }  # fmt: skip
 _INSTRUMENT_TYPES: dict[str, Validator] = {
     "a4_hz": _number, "pitch_partial": _integer, "velocity_range_db": _number,

@@ -1,0 +1,200 @@
+"""A ``lgvi-filtered`` run that drops from its pilot's ``K`` to one step per sample once the
+motion allows it, and goes back up for every load (docs/theory.md §15.13;
+``render.step_switch``).
+
+The two schemes are the planned one at ``K`` and one at ``K = 1`` with the floored filter
+(``filter_floor`` = :data:`FLOOR`, §15.11), which keeps the stiff modes at ``x φ(x) ≈ F``
+inside the leapfrog's stable interval ``(0, 4)`` instead of softening them to 0. What the
+rest-state filter does not see is the geometric stiffness of the bending moment, which
+shifts that stiff cluster by about ``S·G``, ``G = x₁ max |h κ|`` (``x₁ = (ω_max Δt₁)²`` of
+the ``K = 1`` step, ``κ`` the curvature next to a clamp, where a cantilever's moment
+peaks), ``S`` ≈ 0.1 measured on ``whirling-rod`` (§15.11's frozen spectra). So the run
+
+* goes down at a decision frame (every :data:`DECIDE_FRAMES`) when no load acts or is
+  due within the next piece, none acted over the last :data:`WINDOW_S`, and the largest
+  ``G`` read at every step over the last one to two windows is below :data:`G_DOWN`
+  (``F − S·G`` ≥ 0.5: the stiff cluster off zero);
+* goes up at once (the next piece) when a load is due, a live event or state change
+  comes (``Synth._to_nonlinear``), or ``G`` read over a piece at ``K = 1`` exceeds
+  :data:`G_UP`.
+
+Each change is the variational hand-over ``schemes.substeps.change_step`` (spatial
+momentum unchanged, second order), and the output goes through
+:class:`~reissner_audio.audio.step_switch.StepSwitchDecimator` (one latency for both
+steps: no click). Decisions fall on a grid of frames, so the output does not depend on
+the block partition. It is a measured criterion, not a proof: see §15.13 for the runs it
+separates and what it does not cover.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..audio.step_switch import StepSwitchDecimator
+from ..model._discrete import CLAMPED
+from ..schemes.filtered import FilteredLieGroupScheme
+from ..schemes.substeps import change_step
+from ._switching_kernels import held_end_bending
+
+#: The floored filter's floor ``F`` of the ``K = 1`` scheme (docs/theory.md §15.11).
+FLOOR = 2.0
+#: Go down below this ``G`` (the stiff cluster's shift ``S·G`` ≈ 1.5 at ``S`` = 0.1).
+G_DOWN = 15.0
+#: Go back up above it at ``K = 1`` (§15.13: runs blew up at 23, none below 17.4).
+G_UP = 17.0
+#: The window ``G`` is read over before going down (s): one whirl of ``whirling-rod``.
+WINDOW_S = 0.04
+#: Decisions every this many frames (the pieces of a switching run end on this grid).
+DECIDE_FRAMES = 256
+
+
+class StepSwitching:
+    """The step changes of one :class:`~reissner_audio.engine.synth.Synth` run (it calls
+    :meth:`piece`, :meth:`before`, :meth:`after`, :meth:`up`, :meth:`reset`).
+
+    Attributes
+    ----------
+    k : int
+        The steps per output sample now (the pilot's ``K`` or 1).
+    frames_low : int
+        Output frames rendered at ``K = 1`` since the last reset.
+    switches : list of (int, int)
+        ``(frame, k)`` of every change since the last reset (a record for tests and
+        benchmarks; it grows with the changes only, at most two a window).
+    """
+
+    @staticmethod
+    def applies(synth) -> bool:
+        """A ``lgvi-filtered`` run at ``K ≥ 2`` of a straight beam clamped at an end, with
+        no hammer (their contact state is the high scheme's) and no free rigid motion."""
+        s, b = synth._scheme, synth.scene.beam
+        return (s.name == "lgvi-filtered" and synth.oversample >= 2 and CLAMPED in b.boundary.codes
+                and not np.any(b.stress_free_strain[:3]) and not synth.scene.hammers and synth._rigid is None
+                and not synth._live_force_chan)  # fmt: skip
+
+    def __init__(self, synth, nodes: list) -> None:
+        """``nodes``: the recorded nodes (the pickups'); the held ends' elements are
+        appended to it here (the Synth records them)."""
+        beam, fs = synth.scene.beam, synth.sample_rate_hz
+        self._synth = synth
+        self.high = synth._scheme
+        self.k_high = synth.oversample
+        self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
+        pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []
+        pairs += [(beam.elements - 1, beam.elements)] if beam.boundary.codes[1] == CLAMPED else []
+        for a, b in pairs:
+            nodes += [nd for nd in (a, b) if nd not in nodes]
+        for s in (self.high, self.low):
+            s.set_recording(nodes)
+        self.low.set_loads(self.high.loads)  # (no load acts at K = 1: its signals are zero)
+        self._col_a = np.array([nodes.index(a) for a, _ in pairs], np.int64)
+        self._col_b = np.array([nodes.index(b) for _, b in pairs], np.int64)
+        self._x1 = (FilteredLieGroupScheme.highest_omega(beam) / fs) ** 2
+        self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
+        self.decimator = _SwitchingDecimator(self.k_high, synth.n_channels, fs, synth._chunk_frames, self)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back at ``K`` (the Synth resets the scheme and the decimator)."""
+        self.k = self.k_high
+        self._synth._scheme = self.high
+        self.frames_low = 0
+        self.switches = []
+        self._peak = np.zeros(2)  # the largest G of the current and of the previous window
+        self._window_start = 0
+        self._quiet_since = 0  # the first frame after the last load
+
+    def piece(self, frames: int) -> int:
+        """At most ``frames``, ending on the decision grid."""
+        f = self._synth._frames
+        return min(frames, DECIDE_FRAMES - f % DECIDE_FRAMES)
+
+    def before(self, frames: int) -> int:
+        """Decide the step of the next ``frames`` (within one grid cell); returns it."""
+        syn = self._synth
+        f = syn._frames
+        fs = syn.sample_rate_hz
+        t1 = (f + frames) / fs
+        loaded = any(e.time_s < t1 and e.end_s > f / fs - 1.0 / fs for e in syn._load_list)
+        loaded = loaded or bool(syn._live) or (bool(syn._pending) and syn._pending[0][0] < t1 + DECIDE_FRAMES / fs)
+        if loaded:
+            self._quiet_since = f + frames
+            self._peak[:] = np.inf  # a load: the window starts again after it
+            self.up()
+        elif self.k != 1 and f % DECIDE_FRAMES == 0 and f - self._quiet_since >= self._window \
+                and max(self._peak[0], self._peak[1]) < G_DOWN:  # fmt: skip
+            self._switch(1)
+        return self.k
+
+    def after(self, n_steps: int, frames: int) -> None:
+        """Read ``G`` over the piece just stepped (records ``syn._rec``)."""
+        syn = self._synth
+        g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
+        end = syn._frames + frames
+        if end - self._window_start >= self._window:  # a new window
+            self._peak[1] = self._peak[0]
+            self._peak[0] = 0.0
+            self._window_start = end - end % self._window
+        self._peak[0] = max(self._peak[0], g)
+        if self.k == 1:
+            self.frames_low += frames
+            if g > G_UP:
+                self._peak[:] = np.inf
+                self._quiet_since = end  # a fresh window at K before going down again
+                self.up()
+
+    def up(self) -> None:
+        """Back at ``K`` now (before a load, a live event or a state change)."""
+        if self.k == 1:
+            self._switch(self.k_high)
+
+    def _switch(self, k: int) -> None:
+        syn = self._synth
+        src, dst = (self.high, self.low) if k == 1 else (self.low, self.high)
+        dst._drag = src._drag  # (a damper set meanwhile: Synth.set_extra_drag reaches the high one)
+        change_step(src, dst)
+        syn._scheme = dst
+        self.k = k
+        self.switches.append((syn._frames, k))
+
+
+def _low_beta(synth) -> float | None:
+    """The ``K = 1`` scheme's β: the planner's on this mesh at one step per sample where the
+    run's was planned (the scene's ``filter_beta = "auto"``, the running one a number), else
+    the run's own (None: the shipped 1/12)."""
+    planned = synth._user_scene.render.filter_beta == "auto" and synth.scene.render.filter_beta != "auto"
+    if not planned:
+        return synth.scene.render.filter_beta_value
+    from .planner import best_filter_beta, space_errors_cents
+
+    fs = synth.sample_rate_hz
+    f_band, space = space_errors_cents(synth.scene.beam, min(5000.0, 0.45 * fs))
+    return best_filter_beta(2.0 * math.pi * np.asarray(f_band) / fs, space)[0]
+
+
+class _SwitchingDecimator:
+    """The Synth's decimator for a switching run: ``Decimator``'s interface over a
+    :class:`StepSwitchDecimator` at the run's current ``k``."""
+
+    def __init__(self, k_high, n_channels, fs, max_frames, switching) -> None:
+        self._d = StepSwitchDecimator(k_high, n_channels, fs, max_frames)
+        self._sw = switching
+        #: In :class:`Decimator`'s convention (frame ``m`` carries ``m/fs − D/fs + Δt``):
+        #: ``D_low − 1 + 1/K``, so that :func:`render` trims what it trims at ``K``.
+        self.delay_samples_out = self._d.latency_frames - 1 + 1.0 / k_high
+
+    def process(self, x, out) -> None:
+        self._d.process(x, self._sw.k, out)
+
+    def reset(self) -> None:
+        self._d.reset()
+
+    def get_state(self) -> dict:
+        return self._d.get_state()
+
+    def check_state(self, state, field: str = "state"):
+        return self._d.check_state(state, field)
+
+    def set_state(self, state) -> None:
+        self._d.set_state(state)

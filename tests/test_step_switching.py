@@ -1,0 +1,146 @@
+"""A ``lgvi-filtered`` run that drops from its pilot's K to one step per sample
+(``render.step_switch``, engine/step_switching.py, docs/theory.md §15.13)."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.engine.step_switching import WINDOW_S
+from reissner_audio.engine.synth import Synth
+from reissner_audio.errors import ParameterError
+from test_planner_filtered import cents, exact_partials, measured, quiet
+
+FS = 48000
+#: A small-amplitude run that its pilot would keep at K = 1: at K = 2 by choice.
+AT_K2 = {"render.scheme": "lgvi-filtered", "render.oversample": 2}
+
+
+def run(scene, frames, block=1024, synth=None):
+    """``frames`` output frames of ``scene`` in blocks of ``block``: (synth, audio)."""
+    if synth is None:
+        synth = Synth(scene)
+        synth.prepare(max_block=block)
+    out = np.zeros((frames, synth.n_channels))
+    for i in range(0, frames, block):
+        synth.process(min(block, frames - i), out=out[i : i + block])
+    return synth, out
+
+
+@pytest.fixture(scope="module")
+def whirl():
+    """``whirling-rod`` as shipped (step_switch on) and with it off, 0.4 s."""
+    n = int(0.4 * FS)
+    on = run(ra.load_preset("whirling-rod"), n)
+    off = run(ra.load_preset("whirling-rod", {"render.step_switch": False}), n)
+    return on, off
+
+
+def test_the_whirling_rod_goes_to_one_step_per_sample_once_its_whirl_allows_it(whirl):
+    """The shipped rod runs its strikes and loud whirl at the pilot's K = 2 and, once the
+    clamp's bending stays below the bound for a window, one step per sample, bounded. Until
+    the switch the output is the K = 2 run's bit for bit (the switching decimator's FIR path
+    is the shipped one); then, until the K = 1 run reaches the output (the latency), it is
+    the K = 2 run's frame-end samples, within the FIR's passband ripple (±0.025 dB) of it."""
+    (on, a), (off, b) = whirl
+    assert off._switch is None and on.oversample == 2
+    sw = on._switch
+    assert sw.switches and sw.switches[0][1] == 1, sw.switches
+    first = sw.switches[0][0]
+    strikes_end = max(e.end_s for e in on.scene.excitations)
+    assert first / FS >= strikes_end + WINDOW_S
+    assert sw.frames_low == a.shape[0] - first  # and it stayed down
+    assert np.all(np.isfinite(a))
+    reach = first + sw.decimator._d.latency_frames
+    assert np.array_equal(a[:first], b[:first])
+    assert np.abs(a[first:reach] - b[first:reach]).max() < 3e-3 * np.abs(b[first:reach]).max()
+    assert not np.array_equal(a[reach : reach + 48], b[reach : reach + 48])  # (the test can fail)
+    assert on.latency_frames == off.latency_frames  # render trims the same lead
+
+
+def test_the_switch_makes_no_click(whirl):
+    """Right after the switch reaches the output, the switched run differs from the K = 2 run
+    by less than a third of the K = 2 output's own change per frame: the hand-over and the
+    decimator's two paths line up (a latency off by one frame would give 1; what remains is
+    the velocity pickup's half step, Δt/2, a quarter frame earlier at K = 2)."""
+    (on, a), (off, b) = whirl
+    reach = on._switch.switches[0][0] + on._switch.decimator._d.latency_frames
+    win = slice(reach, reach + 48)  # 1 ms
+    step = np.abs(np.diff(b[reach - 1 : reach + 48], axis=0)).max()
+    assert np.abs(a[win] - b[win]).max() < step / 3.0, (np.abs(a[win] - b[win]).max(), step)
+
+
+def test_the_energy_is_continuous_across_the_switch():
+    """The hand-over keeps the energy: its jump at the switch is within the band the K = 1
+    run's own energy swings in over the next millisecond (§15.3's band)."""
+    scene = ra.load_preset("whirling-rod")
+    synth, _ = run(scene, int(0.25 * FS))
+    sw = synth._switch
+    while not sw.switches:
+        synth.process(256)
+    # the switch came at the last piece's start: step back onto the K = 2 state there
+    frame = sw.switches[0][0]
+    synth2, _ = run(scene, frame)
+    e_before = synth2.diagnostics().energy_j
+    sw2 = synth2._switch
+    sw2._switch(1)
+    e_after = synth2.diagnostics().energy_j
+    band = []
+    for _ in range(48):
+        synth2.process(1)
+        band.append(synth2.diagnostics().energy_j)
+    swing = max(band) - min(band)
+    assert abs(e_after - e_before) <= swing, (e_before, e_after, swing)
+
+
+def test_a_live_strike_takes_a_switched_run_back_to_its_k():
+    """At one step per sample a live strike hands the run back to the pilot's K at once
+    (its load steps there), and the run stays bounded."""
+    synth, _ = run(ra.load_preset("whirling-rod"), int(0.35 * FS))
+    assert synth._switch.k == 1
+    synth.strike(position_m=0.4, impulse_ns=0.05, direction=(0.0, 1.0, 0.0))
+    assert synth._switch.k == 2 and synth._scheme is synth._switch.high
+    _, out = run(None, int(0.05 * FS), synth=synth)
+    assert np.all(np.isfinite(out)) and synth._switch.switches[-1][1] == 2
+
+
+def test_a_switched_run_does_not_depend_on_the_block_partition_and_restores_its_state():
+    """Small amplitude at K = 2 (the bound allows K = 1 once the strikes and a window are over):
+    blocks of 64 and of 1000 frames give the same output bit for bit, and a snapshot taken
+    at one step per sample (the run goes back to K first) restores bit for bit."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, **AT_K2}))
+    n = int(0.12 * FS)
+    s1, a = run(scene, n, block=64)
+    _, b = run(scene, n, block=1000)
+    assert s1._switch.switches[0][1] == 1 and np.array_equal(a, b)
+    state = s1.get_state()
+    assert s1._switch.k == 2
+    _, c = run(None, 2000, synth=s1)
+    s3 = Synth(scene)
+    s3.prepare(max_block=1000)
+    s3.set_state(state)
+    _, d = run(None, 2000, synth=s3)
+    assert np.array_equal(c, d)
+
+
+def test_partials_at_one_step_per_sample_after_the_switch_are_within_a_cent():
+    """The rod at small amplitude at K = 2 handed to K = 1 (the floored filter, β = 1/12 as
+    the K = 2 run's) sounds its bending partials below 5 kHz within the 1-cent tolerance of exact
+    clamped–free Timoshenko, measured on the K = 1 part of the output only."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.2, **AT_K2}))
+    synth, out = run(scene, int(0.2 * FS))
+    first = synth._switch.switches[0][0] + synth._switch.decimator._d.latency_frames
+    assert synth._switch.switches[0][1] == 1 and first / FS < 0.1  # (0.1 s of K = 1 to measure)
+    exact = exact_partials(scene.beam, "clamped-free")
+    k1_part = SimpleNamespace(audio=out[first:], sample_rate_hz=FS)  # (what measured() reads)
+    f = measured(k1_part, scene, exact, 5000.0)
+    assert len(f) >= 6
+    err = cents(f, exact[: len(f)])
+    assert np.abs(err).max() < scene.render.tolerance_cents, np.round(err, 2)
+
+
+def test_step_switch_must_be_a_boolean():
+    with pytest.raises(ParameterError, match="render.step_switch"):
+        ra.load_preset("whirling-rod", {"render.step_switch": "yes"})
+    with pytest.raises(ParameterError, match="render.step_switch"):
+        ra.RenderSettings(step_switch=1)
