@@ -58,6 +58,21 @@ def test_the_whirling_rod_goes_to_one_step_per_sample_once_its_whirl_allows_it(w
     assert on.latency_frames == off.latency_frames  # render trims the same lead
 
 
+def test_the_switched_whirling_rod_stays_bounded_and_loses_energy_over_its_2_5_s():
+    """The preset's whole render switched (most of it at one step per sample): no blow-up,
+    and with the losses on and no load after the strikes the energy falls from every 0.1 s
+    reading to the next (a dissipative system: the reference the scheme did not produce)."""
+    synth = Synth(ra.load_preset("whirling-rod"))
+    synth.prepare(max_block=1024)
+    out = np.zeros((4800, synth.n_channels))
+    energy = []
+    for _ in range(25):
+        synth.process(4800, out=out)
+        energy.append(synth.diagnostics().energy_j)
+    assert synth._switch.frames_low > 0.8 * 25 * 4800 and synth._switch.k == 1
+    assert np.all(np.isfinite(energy)) and np.all(np.diff(energy) < 0.0), np.round(energy, 5)
+
+
 def test_the_switch_makes_no_click(whirl):
     """Right after the switch reaches the output, the switched run differs from the K = 2 run
     by less than a third of the K = 2 output's own change per frame: the hand-over and the
