@@ -85,6 +85,21 @@ def test_the_switch_makes_no_click(whirl):
     assert np.abs(a[win] - b[win]).max() < step / 3.0, (np.abs(a[win] - b[win]).max(), step)
 
 
+def test_an_acceleration_pickup_has_no_outlier_at_the_switch():
+    """An acceleration pickup differences the half-step velocities, which sit half a step
+    after each step: across the switch the last one is moved to the new step's half step, so
+    the first K = 1 frame differs from the K = 2 run no more than the frames after it do (the
+    two runs drift apart by their tuning: measured 1.2× the largest of the next millisecond's
+    differences, the one next to it; unaligned 2.3×)."""
+    over = {"pickup[0].quantity": "acceleration", "render.duration_s": 0.35}
+    n = int(0.32 * FS)
+    on, a = run(ra.load_preset("whirling-rod", over), n)
+    _, b = run(ra.load_preset("whirling-rod", {**over, "render.step_switch": False}), n)
+    reach = on._switch.switches[0][0] + on._switch.decimator._d.latency_frames
+    d = np.abs(a[reach : reach + 48, 0] - b[reach : reach + 48, 0])
+    assert d[0] < 1.5 * d[1:].max(), (d[0], d[1:].max())
+
+
 def test_the_energy_is_continuous_across_the_switch():
     """The hand-over keeps the energy: its jump at the switch is within the band the K = 1
     run's own energy swings in over the next millisecond (§15.3's band)."""

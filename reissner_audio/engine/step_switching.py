@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from ..audio._pickup_kernels import ACCELERATION
 from ..audio.step_switch import StepSwitchDecimator
 from ..model._discrete import CLAMPED
 from ..schemes.filtered import FilteredLieGroupScheme
@@ -104,6 +105,7 @@ class StepSwitching:
         self._peak = np.zeros(2)  # the largest G of the current and of the previous window
         self._window_start = 0
         self._quiet_since = 0  # the first frame after the last load
+        self._last_n = 0  # steps of the last piece (its pickup samples are still in Synth._pk)
 
     def piece(self, frames: int) -> int:
         """At most ``frames``, ending on the decision grid."""
@@ -130,6 +132,7 @@ class StepSwitching:
     def after(self, n_steps: int, frames: int) -> None:
         """Read ``G`` over the piece just stepped (records ``syn._rec``)."""
         syn = self._synth
+        self._last_n = n_steps
         g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
         end = syn._frames + frames
         if end - self._window_start >= self._window:  # a new window
@@ -155,8 +158,22 @@ class StepSwitching:
         dst._drag = src._drag  # (a damper set meanwhile: Synth.set_extra_drag reaches the high one)
         change_step(src, dst)
         syn._scheme = dst
+        self._align_acceleration(k)
         self.k = k
         self.switches.append((syn._frames, k))
+
+    def _align_acceleration(self, k: int) -> None:
+        """An acceleration pickup differences the half-step velocities ``ξⁿ``, which sit
+        ``Δt/2`` after each step: move the last one read to the new step's half step (by the
+        last acceleration read), so that the first difference after the switch spans one step."""
+        syn = self._synth
+        if self._last_n == 0:
+            return
+        fs = syn.sample_rate_hz
+        shift = 0.5 * (1.0 / fs - 1.0 / (self.k_high * fs)) * (-1.0 if k == 1 else 1.0)
+        for p in range(syn._code.shape[0]):
+            if syn._code[p] == ACCELERATION:
+                syn._prev[p] += shift * syn._pk[self._last_n - 1, p]
 
 
 def _low_beta(synth) -> float | None:
