@@ -125,13 +125,16 @@ def test_the_energy_is_continuous_across_the_switch():
 
 def test_a_live_strike_takes_a_switched_run_back_to_its_k():
     """At one step per sample a live strike hands the run back to the pilot's K at once
-    (its load steps there), and the run stays bounded."""
+    (its load steps there), the run stays bounded, and once the strike has ended and the
+    bound holds for a window again it goes back down."""
     synth, _ = run(ra.load_preset("whirling-rod"), int(0.35 * FS))
     assert synth._switch.k == 1
-    synth.strike(position_m=0.4, impulse_ns=0.05, direction=(0.0, 1.0, 0.0))
+    synth.strike(position_m=0.4, impulse_ns=0.01, direction=(0.0, 1.0, 0.0))
     assert synth._switch.k == 2 and synth._scheme is synth._switch.high
-    _, out = run(None, int(0.05 * FS), synth=synth)
-    assert np.all(np.isfinite(out)) and synth._switch.switches[-1][1] == 2
+    _, out = run(None, int(0.02 * FS), synth=synth)
+    assert np.all(np.isfinite(out)) and synth._switch.k == 2
+    _, out = run(None, int(0.12 * FS), synth=synth)
+    assert np.all(np.isfinite(out)) and [k for _, k in synth._switch.switches] == [1, 2, 1]
 
 
 def test_a_switched_run_does_not_depend_on_the_block_partition_and_restores_its_state():

@@ -119,7 +119,7 @@ class StepSwitching:
         fs = syn.sample_rate_hz
         t1 = (f + frames) / fs
         loaded = any(e.time_s < t1 and e.end_s > f / fs - 1.0 / fs for e in syn._load_list)
-        loaded = loaded or bool(syn._live) or (bool(syn._pending) and syn._pending[0][0] < t1 + DECIDE_FRAMES / fs)
+        loaded = loaded or (bool(syn._pending) and syn._pending[0][0] < t1 + DECIDE_FRAMES / fs)  # (live ones: in _load_list)
         if loaded:
             self._quiet_since = f + frames
             self._peak[:] = np.inf  # a load: the window starts again after it
