@@ -647,7 +647,8 @@ class Synth(LoadMapping):
     @_exclusive
     def get_state(self) -> dict:
         """Everything that evolves (copies): restore with :meth:`set_state`. An auto run
-        that switches adds ``"voice"``: where it is in its life, its linear state."""
+        that switches adds ``"voice"``: where it is in its life, its linear state. A run
+        on ``render.step_switch`` at one step per sample goes back to its K first."""
         self._require_prepared()
         st = self._run_state()
         if self._voice is not None:
