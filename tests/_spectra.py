@@ -24,3 +24,32 @@ def partial_errors_cents(a: np.ndarray, b: np.ndarray, fs: float, f_max: float =
     f = np.fft.rfftfreq(len(b), 1 / fs)
     peaks = [i for i in range(2, len(f) - 1) if f[i] < f_max and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
     return [1200 * np.log2(peak_hz(a, f[i] - 20, f[i] + 20, fs) / peak_hz(b, f[i] - 20, f[i] + 20, fs)) for i in peaks]
+
+
+def glide_difference_cents(a: np.ndarray, b: np.ndarray, fs: float, lo: float, hi: float, window: int = 2048,
+                           hop: int = 512, rel_db: float = 40.0) -> float:
+    """The largest difference (cents) between a gliding partial of ``a`` and of the reference
+    ``b`` (1-D), window by window: ``b``'s partial is the largest peak in [lo, hi] in the
+    first window, then followed within ±6 % from window to window, ``a``'s looked for within
+    ±2 % of it; windows where it is more than ``rel_db`` below ``b``'s largest peak are left out."""
+    n = 1 << 16
+
+    def spectrum(x, s):
+        return np.log(np.abs(np.fft.rfft(x[s : s + window] * np.hanning(window), n)) + 1e-300)
+
+    def peak(X, f_lo, f_hi):
+        df = fs / n
+        i0, i1 = max(int(f_lo / df), 1), min(int(f_hi / df) + 1, len(X) - 1)
+        i = i0 + int(np.argmax(X[i0:i1]))
+        return (i + 0.5 * (X[i - 1] - X[i + 1]) / (X[i - 1] - 2 * X[i] + X[i + 1])) * df, X[i]
+
+    worst, f = 0.0, None
+    for s in range(0, len(b) - window, hop):
+        Xb = spectrum(b, s)
+        f, level = peak(Xb, lo, hi) if f is None else peak(Xb, 0.94 * f, 1.06 * f)
+        if level < Xb.max() - rel_db / 20 * np.log(10):
+            continue
+        fb, _ = peak(Xb, 0.98 * f, 1.02 * f)
+        fa, _ = peak(spectrum(a, s), 0.98 * f, 1.02 * f)
+        worst, f = max(worst, abs(1200 * np.log2(fa / fb))), fb
+    return worst

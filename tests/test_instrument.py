@@ -90,7 +90,7 @@ def test_a_spinning_free_bar_hands_off_inaudibly(pickups):
     # the preset's off-centre strike sets the bar turning (4.5 rad/s) and flying: the linear voice carries that motion
     inst = _instrument(pickups, threads=1)
     _play(inst, 1024, [(0, "note_on", (81, 127))])
-    v = inst._voices[81]
+    v = inst.voice(81)
     assert v.carried and np.linalg.norm(v.anchor[voice_mod.OMEGA]) / v.dt > 1.0  # rad/s: it does spin
     _hand_off_against_the_all_nonlinear_voice(pickups)
 
@@ -115,7 +115,7 @@ def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch, over):
     monkeypatch.setattr(voice_mod, "FREE_DB", 1e9)  # never freed: the flush alone keeps it normal
     inst = _instrument(over, threads=1)
     _play(inst, 512, [(0, "note_on", (81, 127))])
-    v = inst._voices[81]
+    v = inst.voice(81)
     assert v.mode == "linear" and v.carried == (over != CENTRE)  # a resting voice in the bank, a turning one carried
     out = np.zeros((FS, inst.n_channels))
     for _ in range(60):
@@ -129,7 +129,7 @@ def test_a_long_linear_decay_has_no_subnormal_state(monkeypatch, over):
 def test_a_voice_is_freed_100_dB_below_its_peak():
     inst = _instrument(threads=1)
     _play(inst, 512, [(0, "note_on", (81, 127))])
-    v = inst._voices[81]
+    v = inst.voice(81)
     peak = v.peak
     while v.sounding:
         inst.process(4096)
@@ -160,8 +160,8 @@ def test_sustain_holds_the_damper_until_the_pedal_is_up():
 def test_stealing_fades_the_quietest_voice_without_a_click():
     inst = _instrument({"instrument.steal_ramp_s": 0.005}, voices=1)
     y = _play(inst, 9600, [(0, "note_on", (84, 127)), (4800, "note_on", (88, 127))])
-    old = inst._voices[84]
-    assert not old.sounding and inst._voices[88].sounding
+    old = inst.voice(84)
+    assert not old.sounding and inst.voice(88).sounding
     ref = _play(_instrument(voices=1), 4800 + 240, [(0, "note_on", (84, 127))])[4800:]
     new = _play(_instrument(voices=1), 240, [(0, "note_on", (88, 127))])
     ramp = 1 - np.arange(1, 241) / 240
@@ -206,7 +206,7 @@ def test_a_re_strike_maps_a_linear_voice_back_onto_the_nonlinear_scheme(over):
     ev = [(0, "note_on", (81, 60)), (12000, "note_on", (81, 127))]
     inst = _instrument(over, threads=1)
     a = _play(inst, 12000, ev[:1])
-    v = inst._voices[81]
+    v = inst.voice(81)
     assert v.mode == "linear"
     a = np.vstack([a, _play(inst, 12000, [(0, "note_on", (81, 127))])])
     assert 0 < inst.voice_time_s()["nonlinear"] * FS - 512 < 12000  # it ran nonlinear again, then linear
@@ -242,8 +242,8 @@ def test_the_bank_steps_linear_voices_bit_for_bit_as_each_voice_alone():
     a, b = _instrument(threads=1), _instrument(threads=1)
     for inst in (a, b):
         _play(inst, 1024, [(0, "note_on", (81, 127)), (0, "note_on", (86, 100))])
-    vb = [b._voices[n] for n in (81, 86)]
-    assert all(v.mode == "linear" for v in [a._voices[81], a._voices[86]] + vb)
+    vb = [b.voice(n) for n in (81, 86)]
+    assert all(v.mode == "linear" for v in [a.voice(81), a.voice(86)] + vb)
     rng = np.random.default_rng(5)
     ya = _play(a, 6000, [(1001, "note_off", (81,))], block=iter(list(rng.integers(1, 256, 200))))
     yb = np.zeros_like(ya)
@@ -296,7 +296,7 @@ def test_the_bank_grows_while_voices_sound_without_changing_the_output():
     a = _play(ahead, 6000, ev)
     late = _instrument(threads=1, voices=8)
     b = _play(late, 6000, ev)  # each voice built at its note-on
-    assert late._bank.S > 4 and all(late._voices[n].mode == "linear" for n in notes[:3])
+    assert late._bank.S > 4 and all(late.voice(n).mode == "linear" for n in notes[:3])
     assert np.abs(a).max() > 0 and np.array_equal(a, b)
 
 
@@ -353,7 +353,7 @@ def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudib
     21, where the explicit leapfrog at ω (stable only for ωΔt < 2) would grow; stepped at
     the filtered ω̃ = ω√φ it follows the all-nonlinear voice."""
     a, b, inst = _against_the_all_nonlinear_voice("steel-bar", {}, 69, 127, FS // 2)
-    v = inst._voices[69]
+    v = inst.voice(69)
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1
     assert (v.omega * v.dt).max() > 2.0  # modes the explicit leapfrog could not step
     assert inst.voice_time_s()["linear"] > 0.9 * 0.5  # it did hand off, early
@@ -369,7 +369,7 @@ def test_a_held_strip_on_the_filtered_scheme_hands_off_straight_to_the_linear_mo
     inaudible as on the explicit scheme."""
     a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", {**STRIP, "instrument.kc_shift_cents": 0.0}, 62, 70,
                                                   FS * 2 // 5)  # fmt: skip
-    v = inst._voices[62]
+    v = inst.voice(62)
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.kc is None
     share = inst.voice_time_s()
     assert share["kc"] == 0.0 and share["linear"] > 0.1
@@ -382,7 +382,7 @@ def test_a_kc_voice_on_the_filtered_scheme_follows_the_full_scheme():
     the scheme's own; with Strang's symmetric kicks at the frame its velocity was half a
     substep's tension kick off the scheme's (−54 dB after the hand-off, now −68)."""
     a, b, inst = _against_the_all_nonlinear_voice("pinned-strip", STRIP, 62, 70, FS * 2 // 5)
-    assert inst._voices[62].synth.scheme_name == "lgvi-planar-filtered"
+    assert inst.voice(62).synth.scheme_name == "lgvi-planar-filtered"
     assert inst.voice_time_s()["kc"] > 0.02
     _inaudible(a, b, inst)
 
@@ -394,7 +394,7 @@ def test_a_loud_spinning_bar_on_the_filtered_scheme_stays_nonlinear_until_the_li
     that estimate allowed it (10.7 ms), the voice was -50 dB from the all-nonlinear one; the hop check's linear
     prediction (docs/instrument.md) holds it nonlinear until the hand-off is inaudible."""
     a, b, inst = _against_the_all_nonlinear_voice("glockenspiel-bar", {}, 86, 127, FS // 4)
-    v = inst._voices[86]
+    v = inst.voice(86)
     assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 1 and v.carried
     assert inst.voice_time_s()["linear"] > 0.1  # it did hand off
     _inaudible(a, b, inst)
@@ -405,7 +405,7 @@ def test_a_released_linear_voice_without_a_decimator_steps_whole_blocks():
     step damped, where a damper_frames of -1 had it stepped one frame per call for the rest of its life."""
     inst = _instrument(threads=1)
     _play(inst, 1024, [(0, "note_on", (81, 127))])
-    v = inst._voices[81]
+    v = inst.voice(81)
     assert v.mode == "linear" and v.K == 1 and v.shift_steps < 0
     ev = [(0, "note_off", (81,))]
     _play(inst, 512, ev)

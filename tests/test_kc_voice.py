@@ -179,7 +179,7 @@ def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
     ev = [(0, "note_on", (NOTE, VELOCITY)), (at, "note_on", (NOTE, VELOCITY))]
     inst = _strip()
     play(inst, at, ev[:1], 256)
-    assert inst._voices[NOTE].mode == "kc"
+    assert inst.voice(NOTE).mode == "kc"
     first = inst.voice_time_s()["nonlinear"]
     inst.reset()
     a = play(inst, FS // 4, ev, 256)

@@ -52,7 +52,7 @@ def _fill_numba_store(obj, out) -> None:
     for _ in range(30):
         obj.reset()
         if isinstance(obj, ra.Instrument):
-            obj.note_on(next(iter(obj._voices)), 127)
+            obj.note_on(next(iter(obj._voices))[0], 127)
         else:
             obj.strike(0.1, 1e-3)
         for m in (1,) * 64 + (64, 128, 128, 128):

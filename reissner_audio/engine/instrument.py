@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .scene import Scene
-from .tuning import InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
+from .tuning import MESHES, InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
 from ._voice_kernels import gain_ramp
 from .synth import Synth
 from .voice import FREE, HOP_FRAMES, LEAPFROG_SCHEMES, LINEAR, MODAL_SCHEMES, Voice, check_scheme
@@ -53,14 +53,20 @@ def _check_arguments(voices, threads, mesh) -> None:
         raise ParameterError("voices", voices, "an integer from 1 to 128")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
         raise ParameterError("threads", threads, "an integer from 1 to 256, or None (one per core)")
-    if not isinstance(mesh, str) or mesh not in ("preset", "planned"):
-        raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh) or 'planned'")
+    if mesh is not None and (not isinstance(mesh, str) or mesh not in MESHES):
+        raise ParameterError("mesh", mesh, "'preset' (every note on the preset's mesh), 'planned' or None (the preset's [instrument] mesh)")
 
 
 def _banked(v: Voice) -> bool:
     """A linear voice the bank steps: one at rest (a voice carrying a turning free beam's
     rigid motion, docs/theory.md §10.5, steps itself, as a nonlinear one)."""
     return v.mode == LINEAR and not v.carried
+
+
+def _finer(v: Voice, than: Voice) -> bool:
+    """Whether ``v`` steps the same scheme as ``than`` at least as finely (so a strike
+    ``than``'s velocity class planned for is stable on it too)."""
+    return v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
 
 
 class Instrument:
@@ -81,7 +87,8 @@ class Instrument:
     switching : bool
         False keeps every voice on the nonlinear scheme for its whole life (the
         reference the hand-off is measured against; costly).
-    mesh : {"preset", "planned"}
+    mesh : {"preset", "planned"}, optional
+        Default (None) the preset's ``[instrument] mesh``.
         ``"preset"``: every note keeps the preset's element count. ``"planned"``: each
         note takes the coarsest mesh, never finer than the preset's, whose partials
         below 5 kHz the planner finds within ``render.tolerance_cents``
@@ -91,7 +98,7 @@ class Instrument:
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
-                 threads: int | None = None, switching: bool = True, mesh: str = "preset") -> None:  # fmt: skip
+                 threads: int | None = None, switching: bool = True, mesh: str | None = None) -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         _check_arguments(voices, threads, mesh)
@@ -101,7 +108,7 @@ class Instrument:
             raise ParameterError("settings", settings, "an InstrumentSettings")
         self.max_voices = int(voices)
         self.switching = bool(switching)
-        self.mesh = mesh
+        self.mesh = self.settings.mesh if mesh is None else mesh
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
@@ -109,7 +116,7 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True, mesh: str = "preset") -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str | None = None) -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
@@ -135,7 +142,8 @@ class Instrument:
         self._scene = dataclasses.replace(self.scene, render=render)
         self.sample_rate_hz = float(fs)
         self.max_block = int(max_block)
-        self._voices: dict[int, Voice] = {}
+        self._voices: dict[tuple[int, int], Voice] = {}  # (note, the velocity class it was built for)
+        self._class_voice: dict[tuple[int, int], tuple[int, int]] = {}  # (note, class) -> the key of its voice
         self._bank = LinearBank(self.n_channels, self.max_block)
         self._bank.advance(0, 0, HOP_FRAMES)  # compile (or load) the kernels now
         self._bank.mix(0, np.zeros((1, self.n_channels)))
@@ -160,7 +168,8 @@ class Instrument:
         self._seq = 0
         self._sustain = False
         self._held: set[int] = set()  # keys down
-        self._stolen: set[int] = set()
+        self._stolen: set[tuple[int, int]] = set()  # voices fading out (stolen, or handed over)
+        self._current: dict[int, tuple[int, int]] = {}  # note -> its voice last struck
 
     def close(self) -> None:
         """Stop the worker threads (also at garbage collection)."""
@@ -216,30 +225,55 @@ class Instrument:
             coarse = dataclasses.replace(coarse, render=dataclasses.replace(coarse.render, filter_beta=planned.filter_beta))
         return tune_scene(coarse, tuned.target_hz, self.settings.pitch_partial, field="note")
 
-    def voice(self, note: int) -> Voice:
-        """The (cached) voice of ``note``; built, and compiled, on first use."""
-        v = self._voices.get(note)
-        if v is None:
-            tuned = self.tuned(note)
-            if tuned.scene.render.model != "auto":  # refused before the costly prepare
-                check_scheme(tuned.scene.render.scheme_name)
-            synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
-            synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
-            synth.prepare(self.sample_rate_hz, self.max_block)
+    def voice(self, note: int, velocity: int | None = None) -> Voice:
+        """The (cached) voice that plays ``note`` at ``velocity``, built and compiled on
+        first use; without a velocity the note's voice last struck (else velocity 127's)."""
+        note = check_note(note)
+        if velocity is None:
+            key = self._current.get(note) if self._prepared else None
+            if key in self._voices:
+                return self._voices[key]
+            velocity = 127
+        return self._voices[self._class_key(note, self.settings.velocity_class(check_velocity(velocity)))]
+
+    def _class_key(self, note: int, velocity_class: int) -> tuple[int, int]:
+        """The key of the voice of ``note`` for a velocity class: its K planned by the
+        amplitude pilot for the class's loudest strength (docs/instrument.md, "K per
+        velocity"); a voice of the note already built on the same scheme and K serves it."""
+        key = self._class_voice.get((note, velocity_class))
+        if key in self._voices:
+            return key
+        tuned = self.tuned(note)
+        if tuned.scene.render.model != "auto":  # refused before the costly prepare
+            check_scheme(tuned.scene.render.scheme_name)
+        synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
+        synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
+        synth.pilot_gain = self.settings.class_gain(velocity_class)
+        synth.prepare(self.sample_rate_hz, self.max_block)
+        same = [k for k, v in self._voices.items() if k[0] == note and v.synth.scheme_name == synth.scheme_name
+                and v.K == synth.oversample]  # fmt: skip
+        if same:
+            key = same[0]
+        else:
             v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching,
                       kc_shift_cents=self.settings.kc_shift_cents)  # fmt: skip
             self._evict()
             self._bank.attach(v)
-            self._voices[note] = v
-        return v
+            key = (note, velocity_class)
+            self._voices[key] = v
+        self._class_voice[(note, velocity_class)] = key
+        return key
 
-    def preload(self, notes) -> None:
-        """Tune and build the voices of these notes now (not at their first note-on)."""
+    def preload(self, notes, velocities=(127,)) -> None:
+        """Tune and build the voices of these notes at these velocities now (not at their
+        first note-on)."""
         for n in notes:
-            self.voice(check_note(n))
+            for vel in velocities:
+                self.voice(check_note(n), check_velocity(vel))
 
     def _evict(self) -> None:
-        idle = [n for n, v in self._voices.items() if not v.sounding]
+        pending = {k for e in self._events for k in (e[3][3] if e[2] == "on" else ())} if self._prepared else set()
+        idle = [k for k, v in self._voices.items() if not v.sounding and k not in pending]
         while len(self._voices) >= CACHE_VOICES + self.max_voices and idle:
             self._bank.detach(self._voices.pop(idle.pop(0)))
 
@@ -254,9 +288,12 @@ class Instrument:
         self._require_prepared()
         note, velocity = check_note(note), check_velocity(velocity)
         offset = _frames(offset_frames, "offset_frames")
-        v = self.voice(note)  # tune and build now: a bad note is refused here
-        # its excitations and load rows made now, not inside process() (docs/instrument.md)
-        self._queue(offset, "on", note, velocity, v.plan_strike(self.settings.velocity_gain(velocity)))
+        key = self._class_key(note, self.settings.velocity_class(velocity))  # tune and build now: a bad note is refused here
+        target, gain = self._voices[key], self.settings.velocity_gain(velocity)
+        # its excitations and load rows made now, not inside process() (docs/instrument.md), for
+        # every voice of the note that may take the strike: the class's, and any of a finer step
+        plans = {k: (v, v.plan_strike(gain)) for k, v in self._voices.items() if k == key or (k[0] == note and _finer(v, target))}
+        self._queue(offset, "on", note, velocity, key, plans)
 
     def note_off(self, note: int, offset_frames: int = 0) -> None:
         """Release ``note``: the damper acts (unless the sustain pedal is down)."""
@@ -278,26 +315,37 @@ class Instrument:
 
     def _apply(self, kind: str, args) -> None:
         if kind == "on":
-            note, velocity, plan = args
+            note, velocity, key, plans = args
             self._held.add(note)
-            v = self.voice(note)
-            if not v.sounding or note in self._stolen:
-                self._stolen.discard(note)
-                self._make_room(note)
+            cur = self._current.get(note)
+            ringing = cur is not None and cur not in self._stolen and self._voices.get(cur) is not None and self._voices[cur].sounding
+            if ringing and cur in plans and plans[cur][0] is self._voices[cur]:
+                key = cur  # re-struck on its own voice: its step takes this strike
+            elif ringing:  # louder than the ringing voice's step allows: that voice fades out (the
+                self._fade(cur)  # steal ramp), the voice of a finer step takes the strike (docs/instrument.md)
+            v, plan = plans[key]
+            if self._voices.get(key) is not v:  # evicted since the note-on (a cache full of pending notes)
+                key = self._class_key(note, self.settings.velocity_class(velocity))
+                v, plan = self._voices[key], None
+            if not v.sounding or key in self._stolen:
+                self._stolen.discard(key)
+                self._make_room(key)
             if _banked(v):
                 self._bank.leave(v)
             v.strike(self.settings.velocity_gain(velocity), plan)
+            self._current[note] = key
         elif kind == "off":
             (note,) = args
             self._held.discard(note)
-            v = self._voices.get(note)
-            if v is not None and not self._sustain:
-                self._release(v)
+            if not self._sustain:
+                for k, v in self._voices.items():
+                    if k[0] == note:
+                        self._release(v)
         elif kind == "sustain":
             (self._sustain,) = args
             if not self._sustain:
-                for n, v in self._voices.items():
-                    if n not in self._held:
+                for k, v in self._voices.items():
+                    if k[0] not in self._held:
                         self._release(v)
         elif kind == "all_off":
             self._held.clear()
@@ -314,20 +362,23 @@ class Instrument:
         else:
             v.release()
 
-    def _make_room(self, note: int) -> None:
+    def _make_room(self, key: tuple[int, int]) -> None:
         """Steal the quietest voice if ``voices`` notes sound already."""
-        live = [n for n, v in sorted(self._voices.items()) if v.sounding and n not in self._stolen and n != note]
+        live = [k for k, v in sorted(self._voices.items()) if v.sounding and k not in self._stolen and k != key]
         if len(live) < self.max_voices:
             return
-        quietest = min(live, key=lambda n: (self._bank.energy(self._voices[n]), n))
-        v = self._voices[quietest]
+        self._fade(min(live, key=lambda k: (self._bank.energy(self._voices[k]), k)))
+
+    def _fade(self, key: tuple[int, int]) -> None:
+        """Fade a voice out over ``steal_ramp_s`` (then it is free)."""
+        v = self._voices[key]
         linear = _banked(v)
         if linear:
             self._bank.leave(v)
         v.fade_out(round(self.settings.steal_ramp_s * self.sample_rate_hz))
         if linear:
             self._bank.enter(v)
-        self._stolen.add(quietest)
+        self._stolen.add(key)
 
     # ----------------------------------------------------------------- process
     def process(self, n_frames: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -429,9 +480,9 @@ class Instrument:
 
     def _changed(self) -> None:
         """A voice changed its mode in a segment: a free one is no longer stolen."""
-        for n, v in self._voices.items():
+        for k, v in self._voices.items():
             if not v.sounding:
-                self._stolen.discard(n)
+                self._stolen.discard(k)
         self._members()
 
     # -------------------------------------------------------------- reporting

@@ -133,6 +133,17 @@ class Synth(LoadMapping):
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
         self.nonlinear_defaults: tuple[str, ...] | None = None
+        #: The step-filtered schemes' amplitude pilot (docs/theory.md §15.6) plans K for the
+        #: scene's excitations times this (an instrument's velocity class; set before :meth:`prepare`).
+        self.pilot_gain = 1.0
+
+    def _piloted(self, scene: Scene) -> Scene:
+        """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
+        if self.pilot_gain == 1.0:
+            return scene
+        from .tuning import scaled_excitation
+
+        return dataclasses.replace(scene, excitations=tuple(scaled_excitation(e, self.pilot_gain) for e in scene.excitations))
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None, switching: bool = True) -> "Synth":
@@ -214,7 +225,7 @@ class Synth(LoadMapping):
             from .planner import nonlinear_choice
 
             free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
-            pick = nonlinear_choice(self.scene, self.nonlinear_defaults) if free else None
+            pick = nonlinear_choice(self._piloted(self.scene), self.nonlinear_defaults) if free else None
             frame = planar_frame(self.scene, pick=pick) if pick is not None and pick[0] in PLANAR_TWINS else None
             if frame is not None:  # planar until a live event leaves the plane
                 planar, self._rotation = frame
@@ -232,7 +243,7 @@ class Synth(LoadMapping):
         if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
             from .planner import filtered_oversample
 
-            self.oversample = filtered_oversample(scene, self.oversample, fs, scene.render.filter_beta_value, cls.name)
+            self.oversample = filtered_oversample(self._piloted(scene), self.oversample, fs, scene.render.filter_beta_value, cls.name)
             self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":

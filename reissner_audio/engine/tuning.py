@@ -45,6 +45,9 @@ KC_SHIFT_CENTS = 300.0
 #: The largest entry shift a preset may ask (``[instrument] kc_shift_cents``): an octave.
 MAX_KC_SHIFT_CENTS = 1200.0
 
+#: ``[instrument] mesh``: the preset's mesh for every note, or each note's planned one.
+MESHES = ("preset", "planned")
+
 #: A pitch within this many cents of its target is tuned (the issue asks 0.1).
 TUNING_CENTS = 0.01
 #: The longest secant iteration; a scene that needs more is refused.
@@ -87,6 +90,15 @@ class InstrumentSettings:
         docs/theory.md §10.6, docs/instrument.md). At the default the pinned strip's voice
         differs from the all-nonlinear one by −69 dB of its peak or less (measured at D3,
         velocities 90 and 127; −60 asked).
+    velocity_class_db : float
+        Width of a velocity class (dB of excitation strength, 0 … 60; 0: none). A voice on a
+        step-filtered scheme takes the step (K) the amplitude pilot (docs/theory.md §15.6)
+        plans for the loudest strength of its note-on's class, not for velocity 127
+        (docs/instrument.md, "K per velocity"); a louder re-strike than its K allows hands
+        the note to a voice of the finer step.
+    mesh : {"preset", "planned"}
+        The mesh every note is tuned on: the preset's element count, or each note's
+        planned mesh (``Instrument(mesh=...)``; docs/instrument.md, "The mesh").
     """
 
     a4_hz: float = 440.0
@@ -95,6 +107,8 @@ class InstrumentSettings:
     damper_t60_s: float = 0.15
     steal_ramp_s: float = 0.005
     kc_shift_cents: float = KC_SHIFT_CENTS
+    velocity_class_db: float = 3.0
+    mesh: str = "preset"
 
     def __post_init__(self) -> None:
         p = "instrument."
@@ -108,6 +122,22 @@ class InstrumentSettings:
         object.__setattr__(self, "steal_ramp_s", _checked(p + "steal_ramp_s", self.steal_ramp_s, 0.0005, 0.1, "a ramp from 0.0005 to 0.1 s"))
         object.__setattr__(self, "kc_shift_cents", _checked(p + "kc_shift_cents", self.kc_shift_cents, 0.0, MAX_KC_SHIFT_CENTS,
                                                             f"a shift from 0 (no KC phase) to {MAX_KC_SHIFT_CENTS:g} cents"))
+        object.__setattr__(self, "velocity_class_db", _checked(p + "velocity_class_db", self.velocity_class_db, 0.0, 60.0,
+                                                               "a class width from 0 (K planned at velocity 127) to 60 dB"))
+        if not isinstance(self.mesh, str) or self.mesh not in MESHES:
+            raise ParameterError(p + "mesh", self.mesh, "'preset' (the preset's element count) or 'planned' (each note's planned mesh)")
+
+    def velocity_class(self, velocity: int) -> int:
+        """The class of a velocity: 0 for the loudest ``velocity_class_db`` below 127, 1 for
+        the next, ...; every velocity is class 0 when ``velocity_class_db`` is 0."""
+        if self.velocity_class_db == 0.0:
+            return 0
+        drop_db = self.velocity_range_db * (127 - velocity) / 126
+        return int(math.floor(drop_db / self.velocity_class_db + 1e-9))
+
+    def class_gain(self, velocity_class: int) -> float:
+        """The loudest strength (factor on the preset's) of a velocity class: what its K is planned for."""
+        return 10.0 ** (-self.velocity_class_db * velocity_class / 20.0)
 
     @property
     def damper_drag_per_s(self) -> float:

@@ -73,6 +73,8 @@ anything else is an error that names the dotted key and suggests the closest kno
     damper_t60_s = 0.15                 # extra decay after note_off (T60, s)
     steal_ramp_s = 0.005                # fade of a stolen voice (s)
     kc_shift_cents = 300.0              # a held beam's voice turns tension-modulated below this shift
+    velocity_class_db = 3.0             # a filtered voice's K planned per velocity class this wide (0: at 127)
+    mesh = "preset"                     # preset | planned: the mesh each note is tuned on
 
 Errors: an unknown, misplaced or missing key raises :class:`PresetFieldError` (a
 :class:`~reissner_audio.errors.PresetError`); a value of the wrong type raises
@@ -122,7 +124,8 @@ __all__ = [
 # ------------------------------------------------------------------------ the schema
 
 TOP_KEYS = ("schema", "name", "description", "beam", "boundary", "excitation", "pickup", "render", "instrument")
-INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s", "kc_shift_cents")
+INSTRUMENT_KEYS = ("a4_hz", "pitch_partial", "velocity_range_db", "damper_t60_s", "steal_ramp_s", "kc_shift_cents",
+                   "velocity_class_db", "mesh")  # fmt: skip
 BEAM_KEYS = ("length_m", "elements", "strain_map", "inertia_lumping", "curvature_per_m", "section", "material", "loss")
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("radius_m",),
@@ -304,6 +307,7 @@ _RENDER_TYPES: dict[str, Validator] = {
 _INSTRUMENT_TYPES: dict[str, Validator] = {
     "a4_hz": _number, "pitch_partial": _integer, "velocity_range_db": _number,
     "damper_t60_s": _number, "steal_ramp_s": _number, "kc_shift_cents": _number,
+    "velocity_class_db": _number, "mesh": lambda f, v: _choice(f, v, ("preset", "planned")),
 }  # fmt: skip
 
 
