@@ -195,6 +195,11 @@ def linear_voice_decay(preset: str, overrides: dict, note: int) -> dict:
     return out
 
 
+def _at_127(overrides: dict) -> dict:
+    """The overrides with every voice's K planned at velocity 127 (no velocity classes, as before them)."""
+    return {**overrides, "instrument.velocity_class_db": 0.0}
+
+
 def _kc_off(overrides: dict) -> dict:
     """The overrides with no KC phase (nonlinear → linear at ½·tolerance, as before it)."""
     return {**overrides, "instrument.kc_shift_cents": 0.0}
@@ -222,18 +227,19 @@ def phase_costs(preset: str, overrides: dict, note: int, seconds: float = 2.5) -
 def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -> dict:
     events = melody(BASE[preset])
     notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
+    velocities = sorted({e[2][1] for e in events if e[1] == "note_on"})
     frames = round((len(MELODY_STEPS) * STEP_S + HOLD_S + TAIL_S) * FS)
     res = {"preset": preset, "overrides": overrides, "mesh": mesh, "notes": notes, "audio_s": frames / FS, "block": BLOCK}
     t0 = time.perf_counter()
     inst1 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
     inst1.prepare(FS, BLOCK)
-    inst1.preload(notes)
+    inst1.preload(notes, velocities)
     res["tune_and_build_s"] = time.perf_counter() - t0
     res["max_cents_linear_model"] = max(abs(inst1.tuned(n).cents_off) for n in notes)
     cores = os.cpu_count() or 1
     instn = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, mesh=mesh)
     instn.prepare(FS, BLOCK)
-    instn.preload(notes)
+    instn.preload(notes, velocities)
     a1, t1 = play(inst1, events, frames)
     an, tn = play(instn, events, frames)
     res["bit_identical_1_vs_all_cores"] = bool(np.array_equal(a1, an))
@@ -249,10 +255,20 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     res["voice_time_share"] = {"nonlinear": share["nonlinear"] / slots, "kc": share["kc"] / slots,
                                "linear": share["linear"] / slots,
                                "free": 1 - (share["nonlinear"] + share["kc"] + share["linear"]) / slots}  # fmt: skip
+    struck = [(e[2][0], e[2][1]) for e in events if e[1] == "note_on"]
+    res["oversample_per_note_on"] = {f"{n}@{v}": inst1.voice(n, v).K for n, v in struck}
+    if any(inst1.voice(n, v).K != inst1.voice(n, 127).K for n, v in struck):  # the same melody at 127's K, same run
+        inst7 = ra.Instrument.from_preset(preset, _at_127(overrides), voices=8, threads=1, mesh=mesh)
+        inst7.prepare(FS, BLOCK)
+        inst7.preload(notes)
+        _, t7 = play(inst7, events, frames)
+        res["rtf_1_thread_k_at_127"] = frames / FS / t7.sum()
+        res["oversample_at_127"] = {n: inst7.voice(n).K for n in notes}
+        res["nonlinear_share_k_at_127"] = inst7.voice_time_s()["nonlinear"] / slots
     if share["kc"] > 0:  # the same melody without the KC phase, in the same run
         inst0 = ra.Instrument.from_preset(preset, _kc_off(overrides), voices=8, threads=1, mesh=mesh)
         inst0.prepare(FS, BLOCK)
-        inst0.preload(notes)
+        inst0.preload(notes, velocities)
         _, t0 = play(inst0, events, frames)
         res["rtf_1_thread_without_kc"] = frames / FS / t0.sum()
         res["nonlinear_share_without_kc"] = inst0.voice_time_s()["nonlinear"] / slots
@@ -273,7 +289,8 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         worst = max(worst, abs(cents(refine_hz(y[2000:, 0] + y[2000:, -1], target), target)))
     res["max_cents_measured"] = worst
     if reference:
-        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False, mesh=mesh)
+        # every voice nonlinear at velocity 127's K (the finest the pilot plans)
+        ref = ra.Instrument.from_preset(preset, _at_127(overrides), voices=8, threads=cores, switching=False, mesh=mesh)
         ref.prepare(FS, BLOCK)
         ref.preload(notes)
         b, tb = play(ref, events, frames)
@@ -387,6 +404,11 @@ def main(argv=None):
             ph = " ".join(f"{k} {x:.2f}x" for k, x in r["one_voice_rtf_per_phase"].items())
             print(f"{'':<17} without the KC phase: RTF {r['rtf_1_thread_without_kc']:.2f}x (1 thread), nonlinear "
                   f"{r['nonlinear_share_without_kc']:.1%} of the voice-time; one voice per phase: {ph}", flush=True)  # fmt: skip
+        if "rtf_1_thread_k_at_127" in r:
+            ks = sorted(set(r["oversample_per_note_on"].values()))
+            print(f"{'':<17} K per velocity {min(ks)}-{max(ks)}; every K at velocity 127's "
+                  f"({min(r['oversample_at_127'].values())}-{max(r['oversample_at_127'].values())}): RTF "
+                  f"{r['rtf_1_thread_k_at_127']:.2f}x (1 thread), nonlinear {r['nonlinear_share_k_at_127']:.1%}", flush=True)  # fmt: skip
         if "elements" in r:
             print(f"{'':<17} planned meshes: elements {min(r['elements'].values())}-{max(r['elements'].values())}, "
                   f"oversampling {min(r['oversample'].values())}-{max(r['oversample'].values())}", flush=True)

@@ -5,7 +5,11 @@ Every note plays the preset's scene scaled to its pitch (:mod:`.tuning`); each s
 note is a :class:`~reissner_audio.engine.voice.Voice` that starts on the scene's
 nonlinear scheme, is handed to the linear model of the same discretisation once its
 amplitude-dependent shift has stayed below half of ``render.tolerance_cents``, and is
-freed 100 dB below its peak. Plugin contract as :class:`~reissner_audio.Synth`:
+freed 100 dB below its peak. A voice on a step-filtered scheme runs the step its note-on's
+velocity class needs (``[instrument] velocity_class_db``: the amplitude pilot at the class's
+loudest strength, docs/theory.md §15.6): one voice per note and step; a louder re-strike than
+the ringing voice's step allows leaves it ringing and strikes the finer one from rest
+(docs/instrument.md, "K per velocity"). Plugin contract as :class:`~reissner_audio.Synth`:
 ``prepare`` allocates, ``process`` takes any block, ``reset`` clears the state. Events
 are sample accurate (``offset_frames`` into the next block); the output is the same bit
 for bit however it is cut into blocks and whatever the thread count: every decision is
@@ -170,6 +174,7 @@ class Instrument:
         self._held: set[int] = set()  # keys down
         self._stolen: set[tuple[int, int]] = set()  # voices fading out (stolen, or handed over)
         self._current: dict[int, tuple[int, int]] = {}  # note -> its voice last struck
+        self._last_on: dict[int, tuple] = {}  # note -> (class key, plans) of its last note_on
 
     def close(self) -> None:
         """Stop the worker threads (also at garbage collection)."""
@@ -227,10 +232,13 @@ class Instrument:
 
     def voice(self, note: int, velocity: int | None = None) -> Voice:
         """The (cached) voice that plays ``note`` at ``velocity``, built and compiled on
-        first use; without a velocity the note's voice last struck (else velocity 127's)."""
+        first use; without a velocity the voice of the note's last ``note_on`` (the one it
+        strikes, or struck; else velocity 127's)."""
         note = check_note(note)
         if velocity is None:
-            key = self._current.get(note) if self._prepared else None
+            key, last = (self._current.get(note), self._last_on.get(note)) if self._prepared else (None, None)
+            if last is not None:  # the ringing voice if it takes the strike (as _apply decides), else the class's
+                key = key if self._ringing(key) and key in last[1] else last[0]
             if key in self._voices:
                 return self._voices[key]
             velocity = 127
@@ -294,6 +302,7 @@ class Instrument:
         # every voice of the note that may take the strike: the class's, and any of a finer step
         plans = {k: (v, v.plan_strike(gain)) for k, v in self._voices.items() if k == key or (k[0] == note and _finer(v, target))}
         self._queue(offset, "on", note, velocity, key, plans)
+        self._last_on[note] = (key, plans)
 
     def note_off(self, note: int, offset_frames: int = 0) -> None:
         """Release ``note``: the damper acts (unless the sustain pedal is down)."""
@@ -318,11 +327,10 @@ class Instrument:
             note, velocity, key, plans = args
             self._held.add(note)
             cur = self._current.get(note)
-            ringing = cur is not None and cur not in self._stolen and self._voices.get(cur) is not None and self._voices[cur].sounding
-            if ringing and cur in plans and plans[cur][0] is self._voices[cur]:
+            if self._ringing(cur) and cur in plans and plans[cur][0] is self._voices[cur]:
                 key = cur  # re-struck on its own voice: its step takes this strike
-            elif ringing:  # louder than the ringing voice's step allows: that voice fades out (the
-                self._fade(cur)  # steal ramp), the voice of a finer step takes the strike (docs/instrument.md)
+            # (else, louder than the ringing voice's step allows: it rings on, and the voice of
+            # the finer step takes the strike from rest, docs/instrument.md "K per velocity")
             v, plan = plans[key]
             if self._voices.get(key) is not v:  # evicted since the note-on (a cache full of pending notes)
                 key = self._class_key(note, self.settings.velocity_class(velocity))
@@ -353,6 +361,11 @@ class Instrument:
             for v in self._voices.values():
                 self._release(v)
         self._members()
+
+    def _ringing(self, key) -> bool:
+        """Whether the voice of ``key`` sounds and is not fading out."""
+        v = self._voices.get(key)
+        return v is not None and v.sounding and key not in self._stolen
 
     def _release(self, v: Voice) -> None:
         if _banked(v):  # the damper countdown runs in the bank

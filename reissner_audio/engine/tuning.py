@@ -94,8 +94,8 @@ class InstrumentSettings:
         Width of a velocity class (dB of excitation strength, 0 … 60; 0: none). A voice on a
         step-filtered scheme takes the step (K) the amplitude pilot (docs/theory.md §15.6)
         plans for the loudest strength of its note-on's class, not for velocity 127
-        (docs/instrument.md, "K per velocity"); a louder re-strike than its K allows hands
-        the note to a voice of the finer step.
+        (docs/instrument.md, "K per velocity"); a louder re-strike than its K allows is
+        struck on a voice of the finer step (the ringing one rings on).
     mesh : {"preset", "planned"}
         The mesh every note is tuned on: the preset's element count, or each note's
         planned mesh (``Instrument(mesh=...)``; docs/instrument.md, "The mesh").
