@@ -289,8 +289,9 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         worst = max(worst, abs(cents(refine_hz(y[2000:, 0] + y[2000:, -1], target), target)))
     res["max_cents_measured"] = worst
     if reference:
-        # every voice nonlinear at velocity 127's K (the finest the pilot plans)
-        ref = ra.Instrument.from_preset(preset, _at_127(overrides), voices=8, threads=cores, switching=False, mesh=mesh)
+        # every voice nonlinear on the same steps (a different K is a different decimator latency:
+        # the K per velocity's own sound is tests/test_velocity_k.py's)
+        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False, mesh=mesh)
         ref.prepare(FS, BLOCK)
         ref.preload(notes)
         b, tb = play(ref, events, frames)

@@ -12,7 +12,8 @@ from reissner_audio.errors import ParameterError
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
-#: the pinned strip on 16 elements with fast losses: note 62 gets K = 4 at velocity 127 and 2 at 70
+#: the pinned strip on 16 elements with fast losses: note 62 gets K = 4 at velocity 127 and 2 at 70 and 40
+#: (the pilot's K = 1 at 40 is floored at 2: a softer class keeps the decimator)
 STRIP = {"beam.elements": 16, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
 NOTE = 62
 AT_127 = {"instrument.velocity_class_db": 0.0}  # every note's K planned at velocity 127
@@ -63,7 +64,7 @@ def test_a_quiet_note_runs_a_smaller_step_and_both_stay_within_the_tolerance_of_
 
 
 def test_a_re_strike_louder_than_its_class_goes_to_a_finer_step_and_the_ringing_voice_rings_on():
-    """Struck at 40 (K = 1), re-struck at 127 while it rings: a voice at 127's K (4) takes the
+    """Struck at 40 (K = 2), re-struck at 127 while it rings: a voice at 127's K (4) takes the
     strike from rest and the ringing voice goes on, so the note is exactly the quiet strike
     alone plus a fresh strike at 127 (their linear superposition: no click, no energy lost;
     the two motions do not couple)."""

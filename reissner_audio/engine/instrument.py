@@ -247,16 +247,21 @@ class Instrument:
     def _class_key(self, note: int, velocity_class: int) -> tuple[int, int]:
         """The key of the voice of ``note`` for a velocity class: its K planned by the
         amplitude pilot for the class's loudest strength (docs/instrument.md, "K per
-        velocity"); a voice of the note already built on the same scheme and K serves it."""
+        velocity"); a voice of the note already built on the same scheme and K serves it.
+        A softer class never drops a decimated step (velocity 127's K ≥ 2) to K = 1: without
+        the decimator every stiff mode of the filtered scheme sounds (folded, docs/theory.md
+        §15.10), the linear voice keeps them all and the output's latency changes by ~39 frames."""
         key = self._class_voice.get((note, velocity_class))
         if key in self._voices:
             return key
+        floor = 2 if velocity_class > 0 and self._voices[self._class_key(note, 0)].K >= 2 else 1
         tuned = self.tuned(note)
         if tuned.scene.render.model != "auto":  # refused before the costly prepare
             check_scheme(tuned.scene.render.scheme_name)
         synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
+        synth.min_oversample = floor
         synth.prepare(self.sample_rate_hz, self.max_block)
         same = [k for k, v in self._voices.items() if k[0] == note and v.synth.scheme_name == synth.scheme_name
                 and v.K == synth.oversample]  # fmt: skip

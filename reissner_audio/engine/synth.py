@@ -136,6 +136,8 @@ class Synth(LoadMapping):
         #: The step-filtered schemes' amplitude pilot (docs/theory.md §15.6) plans K for the
         #: scene's excitations times this (an instrument's velocity class; set before :meth:`prepare`).
         self.pilot_gain = 1.0
+        #: The least K a step-filtered run takes (an instrument's voice keeps its decimator, below).
+        self.min_oversample = 1
 
     def _piloted(self, scene: Scene) -> Scene:
         """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
@@ -243,7 +245,8 @@ class Synth(LoadMapping):
         if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
             from .planner import filtered_oversample
 
-            self.oversample = filtered_oversample(self._piloted(scene), self.oversample, fs, scene.render.filter_beta_value, cls.name)
+            k = max(self.oversample, self.min_oversample)
+            self.oversample = filtered_oversample(self._piloted(scene), k, fs, scene.render.filter_beta_value, cls.name)
             self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
