@@ -485,7 +485,8 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
             with pytest.MonkeyPatch.context() as mp:
                 if until == "kc":
                     mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", explicit)
-                inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
+                # one voice per note (no velocity classes): the re-strike at 90 goes to the voice struck at 40
+                inst = ra.Instrument.from_preset(preset, {**over, "instrument.velocity_class_db": 0.0}, voices=1, threads=1)
                 inst.prepare(FS, 128)
             v = inst.voice(note)
             if general:
