@@ -104,9 +104,9 @@ def check_instrument(ctx: Context) -> CheckResult:
     win = slice(steal - 1, min(frames, steal + ramp + 2))
     added = np.abs(np.diff(stolen - both, axis=0))[win].max()
     own = np.abs(np.diff(alone, axis=0))[steal - 4 * ramp - 1 : steal + ramp + 1].max()
-    ok = added <= STEAL_STEP_LIMIT * own and not one._voices[n0].sounding
+    ok = added <= STEAL_STEP_LIMIT * own and not one.voice(n0).sounding
     tally.case(ok, f"steal: the fade adds a step of {added:.3g} against the voice's own {own:.3g}"
-                   f"{'' if not one._voices[n0].sounding else ' (the stolen voice still sounds)'}")  # fmt: skip
+                   f"{'' if not one.voice(n0).sounding else ' (the stolen voice still sounds)'}")  # fmt: skip
     probe.close()
     figure = (f"notes {n0}, {n1} over {frames} frames: {tally.cases} comparisons (blocks 256/1/random, reset, "
               f"2 threads, a steal adding {added / own if own else math.inf:.2f}× the voice's own step): "
