@@ -4,8 +4,10 @@ For glockenspiel-bar, pinned-strip and steel-string: real-time factor of the
 Instrument on one thread and on all cores, the 99th-percentile block time against the
 block budget, the share of voice-time spent nonlinear / KC (tension-modulated, docs/theory.md
 §10.6) / linear / free, the same melody on one thread without the KC phase, one voice's
-cost per phase of its life, the error against
-the same melody with every voice kept nonlinear (the worst partial below 5 kHz in cents,
+cost per phase of its life, the same melody with every voice's K planned at velocity 127
+(``instrument.velocity_class_db = 0``, when the velocity classes change a K; docs/instrument.md,
+"K per velocity") and each note-on's K, the error against
+the same melody with every voice kept nonlinear on the same steps (the worst partial below 5 kHz in cents,
 the largest difference in dB of the peak, overall and in the tail), the speed of one
 linear voice through the Instrument over a 60 s decay (a free beam's preset strike that
 turns it: its carried voice, then the rest-frame voice of a strike at its middle; the
