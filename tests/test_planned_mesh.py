@@ -4,10 +4,12 @@ sound within ``render.tolerance_cents`` and where it does not (so the default is
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import reissner_audio as ra
 from _spectra import glide_difference_cents
 from reissner_audio.engine.tuning import InstrumentSettings
+from reissner_audio.errors import ParameterError
 from reissner_audio.presets.loader import load_instrument
 from reissner_audio.validate.instrument import play
 
@@ -51,3 +53,13 @@ def test_the_planned_mesh_moves_the_strip_s_glide_beyond_the_tolerance_so_the_de
     worst, inst = _partials_differ("pinned-strip", 64, FS // 4, [(1.3, 2.5)])
     assert worst > inst.scene.render.tolerance_cents
     assert InstrumentSettings().mesh == "preset" and load_instrument("pinned-strip")[1].mesh == "preset"
+
+
+def test_the_preset_key_chooses_the_mesh_and_the_argument_overrides_it():
+    assert ra.Instrument.from_preset("glockenspiel-bar").mesh == "preset"
+    assert ra.Instrument.from_preset("glockenspiel-bar", {"instrument.mesh": "planned"}).mesh == "planned"
+    assert ra.Instrument.from_preset("glockenspiel-bar", {"instrument.mesh": "planned"}, mesh="preset").mesh == "preset"
+    with pytest.raises(ParameterError, match="instrument.mesh"):
+        ra.Instrument.from_preset("glockenspiel-bar", {"instrument.mesh": "fine"})
+    with pytest.raises(ParameterError, match="mesh"):
+        ra.Instrument.from_preset("glockenspiel-bar", mesh="fine")
