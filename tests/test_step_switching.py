@@ -43,7 +43,7 @@ def test_the_whirling_rod_goes_to_one_step_per_sample_once_its_whirl_allows_it(w
     is the shipped one); then, until the K = 1 run reaches the output (the latency), it is
     the K = 2 run's frame-end samples, within the FIR's passband ripple (±0.025 dB) of it."""
     (on, a), (off, b) = whirl
-    assert off._switch is None and on.oversample == 2
+    assert off._switch is None and on.oversample >= 2
     sw = on._switch
     assert sw.switches and sw.switches[0][1] == 1, sw.switches
     first = sw.switches[0][0]

@@ -135,19 +135,14 @@ class Synth(LoadMapping):
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
         self.nonlinear_defaults: tuple[str, ...] | None = None
-        #: The step-filtered schemes' amplitude pilot (docs/theory.md §15.6) plans K for the
-        #: scene's excitations times this (an instrument's velocity class; set before :meth:`prepare`).
-        self.pilot_gain = 1.0
-        #: The least K a step-filtered run takes (an instrument's voice keeps its decimator, below).
-        self.min_oversample = 1
+        #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6)
+        #: plans K for the excitations times ``pilot_gain``, and K is at least ``min_oversample``.
+        self.pilot_gain, self.min_oversample = 1.0, 1
 
     def _piloted(self, scene: Scene) -> Scene:
         """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
-        if self.pilot_gain == 1.0:
-            return scene
-        from .tuning import scaled_excitation
-
-        return dataclasses.replace(scene, excitations=tuple(scaled_excitation(e, self.pilot_gain) for e in scene.excitations))
+        from .tuning import scaled_scene  # (lazily, as the planner: not on the import path)
+        return scaled_scene(scene, self.pilot_gain)
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None, switching: bool = True) -> "Synth":

@@ -185,6 +185,13 @@ def scaled_scene(scene: Scene, length_m: float) -> Scene:
     return dataclasses.replace(scene, beam=beam, excitations=tuple(ex), pickups=tuple(pickups))
 
 
+def scaled_scene(scene, gain: float):
+    """``scene`` with every excitation's strength times ``gain`` (the same object at 1)."""
+    if gain == 1.0:
+        return scene
+    return dataclasses.replace(scene, excitations=tuple(scaled_excitation(e, gain) for e in scene.excitations))
+
+
 def scaled_excitation(e, gain: float):
     """The excitation ``e`` with its strength multiplied by ``gain`` (module doc)."""
     if isinstance(e, Strike):
