@@ -141,8 +141,8 @@ class Synth(LoadMapping):
 
     def _piloted(self, scene: Scene) -> Scene:
         """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
-        from .tuning import scaled_scene  # (lazily, as the planner: not on the import path)
-        return scaled_scene(scene, self.pilot_gain)
+        from .tuning import louder_scene  # (lazily, as the planner: not on the import path)
+        return louder_scene(scene, self.pilot_gain)
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None, switching: bool = True) -> "Synth":

@@ -185,7 +185,7 @@ def scaled_scene(scene: Scene, length_m: float) -> Scene:
     return dataclasses.replace(scene, beam=beam, excitations=tuple(ex), pickups=tuple(pickups))
 
 
-def scaled_scene(scene, gain: float):
+def louder_scene(scene: Scene, gain: float) -> Scene:
     """``scene`` with every excitation's strength times ``gain`` (the same object at 1)."""
     if gain == 1.0:
         return scene
