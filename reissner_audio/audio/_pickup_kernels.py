@@ -15,7 +15,7 @@ DISPLACEMENT, VELOCITY, ACCELERATION, STRAIN = 0, 1, 2, 3
 
 @kernel
 def pickup_signals(
-    rec, n_steps, col_a, col_b, frac, code, axis, direction, surface_m, rest, inv_h, dt, prev, out,
+    rec, n_steps, cols, frac, code, axis, direction, surface_m, rest, inv_h, dt, prev, out,
     linear, rest_qa, rest_qb, rest_ra, rest_rb, offset,
 ):  # fmt: skip
     """Write ``out[i, p]`` for steps ``i < n_steps`` and pickups ``p``.
@@ -24,8 +24,8 @@ def pickup_signals(
     ----------
     rec : (≥ n_steps, k, 13)
         Recorded node rows.
-    col_a, col_b : (P,) int
-        Columns of ``rec`` holding the two nodes around each pickup.
+    cols : (2, P) int
+        Columns of ``rec`` holding the two nodes ``a``, ``b`` around each pickup.
     frac : (P,)
         Interpolation weight of node b.
     code : (P,) int
@@ -56,11 +56,11 @@ def pickup_signals(
         ``R (V + Ω × o)``, at each node, interpolated. A linear model turns the arm by
         the recorded rotation (second order in the state).
     """
-    n_p = col_a.shape[0]
+    n_p = cols.shape[1]
     for i in range(n_steps):
         for p in range(n_p):
-            A = rec[i, col_a[p]]
-            B = rec[i, col_b[p]]
+            A = rec[i, cols[0, p]]
+            B = rec[i, cols[1, p]]
             t = frac[p]
             c = code[p]
             if linear is None:

@@ -265,8 +265,7 @@ class Synth(LoadMapping):
         self._scheme.set_recording(nodes)
         if self._scheme_3d is not None:
             self._scheme_3d.set_recording(nodes)
-        self._col_a = np.array(col_a, np.int64)
-        self._col_b = np.array(col_b, np.int64)
+        self._cols = np.array([col_a, col_b], np.int64).reshape(2, -1)
         self._frac = np.array(frac)
         self._code = np.array([pk.code for pk in scene.pickups], np.int64)
         axes = [pk.axis_vector() for pk in scene.pickups]
@@ -502,7 +501,7 @@ class Synth(LoadMapping):
                 row[:] = force[:, None]
         self._scheme.advance(n, self._signals, self._rec)
         pickup_signals(
-            self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
+            self._rec, n, self._cols, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, self.dt_s, self._prev, self._pk,
             self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
