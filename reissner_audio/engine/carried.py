@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 
 from ..model.beam import rest_configuration
 from ..model.lie import matrix_to_quat, quat_to_matrix
@@ -163,6 +164,15 @@ class RigidFrame:
         energy = 0.5 * (P @ P / self.mass + w_b @ l_b)
         return Split(delta, ddelta, RG, pG, zeta, centre, P / self.mass, RG @ w_b, float(energy), mis)
 
+
+def solve_rows(D, b, out):
+    """``out[j] = D[j]⁻¹ b[j]`` of rows ``D (n, 6, 6)``, ``b (n, 6)`` into ``out (n, 6)``:
+    ``np.linalg.solve``'s LAPACK gufunc, so its bits, without its result array and error
+    state (2.5 kB a call at n = 25, inside ``process()``; ``D = dτ⁻¹`` is never singular)."""
+    _umath_linalg.solve(D, b[:, :, None], out=(out[:, :, None],), signature="dd->d")
+    return out
+
+
 def compose(q0, r0, R0, delta, ddelta, R=None, p=None, zeta=None):
     """The state ``(q, r, xi)`` of rows ``H_j = G H0_j τ(δ_j)``,
     ``ξ_j = (dτ⁻¹_{δ_j})⁻¹ δ̇_j + Ad_{E_j⁻¹} ζ`` (``E_j = H0_j τ(δ_j)``): elastic
@@ -173,7 +183,7 @@ def compose(q0, r0, R0, delta, ddelta, R=None, p=None, zeta=None):
     re = r0 + np.einsum("jab,jb->ja", R0, t[:, 4:])
     D = np.empty((len(delta), 6, 6))
     dcayinv_rows(delta, D)
-    xi = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]
+    xi = solve_rows(D, ddelta, np.empty((len(delta), 6)))
     if R is None:
         return qe, re, xi
     Re = quat_matrices(qe)

@@ -11,7 +11,7 @@ from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
 from ._voice_kernels import cay_compose_rows, dcayinv_rows, hop_mismatch, in_plane_rows, modal_history
-from .carried import compose, cross, qmul, quat_matrices
+from .carried import compose, cross, qmul, quat_matrices, solve_rows
 from ..model.lie import matrix_to_quat
 from .kc_voice import from_physical, slave_axial, to_physical
 from ..schemes.planar_filtered import FILTERED_SCHEMES, PLANAR_TWINS
@@ -142,7 +142,7 @@ class HandOff:
         qe, re = (qq, rr) if pose is None else self._rs_carry[4:]
         cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar and pose is None and not kc, qe, re)
         dcayinv_rows(delta, D)
-        xi[:] = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]  # (LAPACK's: one (n, 6) result)
+        solve_rows(D, ddelta, xi)
         if pose is not None:
             R, p, zeta = pose
             Re, c, a, b = self._rs_carry[:4]
