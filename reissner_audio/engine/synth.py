@@ -61,6 +61,8 @@ MAX_PENDING_EVENTS = 100_000
 MAX_SOUNDING_EVENTS = 256
 #: The keys of a :meth:`Synth.get_state` snapshot.
 STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "rigid", "frames", "live")
+#: The name of the thread in which ``prepare()`` compiles a planar run's 3D twin.
+WARM_3D_THREAD = "reissner-warm-3d"
 
 
 class ConcurrentUseError(ReissnerError):
@@ -308,7 +310,7 @@ class Synth(LoadMapping):
             self._scheme_3d.set_loads(LoadMap(lm.node.copy(), lm.vec.copy(), lm.chan.copy()))
             if warm_3d:
                 args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
-                self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
+                self._warm_up = threading.Thread(target=_warm_up, args=args, name=WARM_3D_THREAD, daemon=True)
                 self._warm_up.start()
         self.reset()
         if self._switching and self._user_scene.render.model == "auto" and cls.nonlinear:
