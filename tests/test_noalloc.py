@@ -2,13 +2,15 @@
 
 Measured with tracemalloc: the peak of memory traced *during* one ``process()`` call
 above what was traced before it. The bound, :data:`BOUND_BYTES` = 4 KiB per call:
-numba's dispatch of a kernel of ~30 arguments holds ~1.3–2 kB while it types and boxes
-them, so a plain block peaks at 2.1–2.5 kB on this code; anything that scales with the
-scene shows above it — one copy of the decimator's history (> 10 kB), a load map rebuilt
-(8.6 kB), a free beam's split of its state (20 kB), one 512-frame mono block (4 kB).
-Numba's bounded per-call store of its own, which grows once tracing starts (~200 B a
-kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
-``validate/allocation.py`` does.
+numba's dispatch of a kernel holds ~64 B per array argument while it unboxes them (one
+MemInfo each: the intrinsic step's 54 arguments, 3.5 kB), so a plain block peaks at
+2.1–2.5 kB on this code; anything that scales with the scene shows above it — one copy
+of the decimator's history (> 10 kB), a load map rebuilt (8.6 kB), a free beam's split
+of its state (20 kB), one 512-frame mono block (4 kB). CPython 3.11's free list of
+20-tuples, which keeps every freed one and never reuses it (cpython#121439: ~200 B a
+call of 20 arguments, up to 2000 tuples), is filled first (``_fill_numba_store``), as
+``validate/allocation.py`` does (no kernel the package calls from Python takes 20 now).
+A prepare()'s 3D warm-up thread is waited for (``_traced.traced_peak``).
 
 The bound is per thread: tracemalloc traces every thread, and two threads' dispatches
 may overlap (``test_a_block_on_two_threads_…`` bounds what the second adds).
@@ -19,7 +21,10 @@ A path not yet allocation-free is marked ``xfail(strict=True)`` with the figure 
 """
 from __future__ import annotations
 
+import importlib
+import inspect
 import math
+import pkgutil
 import tracemalloc
 
 import numpy as np
@@ -46,9 +51,9 @@ def traced():
 
 
 def _fill_numba_store(obj, out) -> None:
-    """Saturate the store (it grows by ~200 B a kernel call, up to ~460 kB, and not by
-    every call alike): 30 times a strike and 512 frames, the first cut into single-frame
-    pieces as a hammer's contact cuts them; then a reset."""
+    """Saturate the store (the 20-tuple free list, module doc): 30 times a strike and 512
+    frames, the first cut into single-frame pieces as a hammer's contact cuts them; then
+    a reset."""
     for _ in range(30):
         obj.reset()
         if isinstance(obj, ra.Instrument):
@@ -81,6 +86,21 @@ def _worst(obj, sizes, out, events=None) -> tuple[int, int]:
             events[i](obj)
         worst = max(worst, (_peak(lambda: obj.process(m, out=out[:m])), i))
     return worst
+
+
+def test_no_kernel_called_from_python_takes_20_arguments():
+    """CPython 3.11 keeps every freed 20-tuple and never reuses one (cpython#121439), so
+    a kernel of 20 arguments adds ~200 B to every ``process()`` call that calls it, up to
+    2000 tuples (module doc; ``pickup_signals`` did). Helpers, inlined into kernels, make
+    no tuple."""
+    twenty = []
+    for info in pkgutil.walk_packages(ra.__path__, "reissner_audio."):
+        if info.name.rsplit(".", 1)[-1].endswith("_kernels"):  # (where the kernels live)
+            for name, obj in vars(importlib.import_module(info.name)).items():
+                if hasattr(obj, "py_func") and obj.targetoptions.get("inline") != "always":
+                    if len(inspect.signature(obj.py_func).parameters) == 20:
+                        twenty.append(f"{info.name}.{name}")
+    assert len(twenty) == 0, twenty
 
 
 # ------------------------------------------------------------------------ Synth
