@@ -109,20 +109,12 @@ class HandOff:
             sch.step_count, sch._failed = frames * self.K, None
         else:
             self._configure_in_place(qa, va, frames, self._rigid_pose() if self.carried else None)
-        back = self._transition(self._gamma_now(), -1)
-        if self.carried:  # the elastic channels, then the rigid motion they ride on (_nonlinear_state's)
-            S = self.lin_frames * self.K
-            modal_history(qa, va, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
-            self._carried_history(self.anchor, self.cref, self._rs_hist, S - (self.taps_len - 2))
-        elif self.mode == KC:  # the glide goes on in the history too
-            self.kc.history(qa, va, self.raw_q, self.raw_v, self._rs_hist)
-        else:
-            modal_history(qa, va, back, self.raw_q, self.raw_v, self._rs_hist, *self._hist_ab)
+        self._history_into(qa, va, self._rs_hist)
         syn._decimator.set_history(self._rs_hist)
         syn._hp_state[:] = self.hp_state
         np.matmul(self.vel_w, va, out=syn._prev)
         if self.carried:  # the removed field, at the synth's step
-            self._ref_at(S, out=syn._rigid_ref)
+            self._ref_at(self.lin_frames * self.K, out=syn._rigid_ref)
         else:
             np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
             np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
@@ -192,7 +184,6 @@ class HandOff:
         """A synth state (at the synth's time of the next frame) from the linear voice:
         the exp map and the decimator's history from the linear model (module doc)."""
         qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
-        g = self._gamma_now()
         state = self.synth._run_state()
         if self.modal:
             M = len(self.omega)
@@ -201,21 +192,12 @@ class HandOff:
                 state["scheme"][key][:M] = x
         else:
             state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
-        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
-        L = self.taps_len
         P = len(self.scene.pickups)
-        hist = np.zeros((L - 1, P))
-        back = self._transition(g, -1)
-        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
-            S = self.lin_frames * self.K
-            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
-            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
-            rigid = self._ref_at(S)  # the removed field, at the synth's step
+        hist = np.zeros((self.taps_len - 1, P))
+        self._history_into(qm, vm, hist)
+        if self.carried:  # the removed field, at the synth's step
+            rigid = self._ref_at(self.lin_frames * self.K)
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-            if self.mode == KC:  # the glide goes on in the history too
-                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
-            else:
-                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist, *self._hist_ab)
             rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
@@ -226,6 +208,21 @@ class HandOff:
         state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
         state["rigid"][2 * P] = self.lin_frames * self.K
         return state
+
+    def _history_into(self, qm: np.ndarray, vm: np.ndarray, hist: np.ndarray) -> None:
+        """The decimator's history of a map back from the modal state ``qm, vm`` into ``hist``
+        (the last L−1 input frames, oldest first, at times T − (L−2−j) Δt): the elastic
+        channels and then the rigid motion they ride on, step by step (a carried voice),
+        the KC glide, or the linear modes stepped back."""
+        back = self._transition(self._gamma_now(), -1)
+        if self.carried:
+            S = self.lin_frames * self.K
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
+            self._carried_history(self.anchor, self.cref, hist, S - (self.taps_len - 2))
+        elif self.mode == KC:  # the glide goes on in the history too
+            self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
+        else:
+            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist, *self._hist_ab)
 
     def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
         """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
