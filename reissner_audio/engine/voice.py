@@ -164,12 +164,12 @@ class Voice(HandOff):
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
+        self._prediction_buffers(HOP_FRAMES)  # (a step-filtered scheme's hop check, HandOff._linear_predicts)
         self._keep_transitions()  # what a hand-off, a re-strike or a release in process() needs
         self.A_mixed = self._mixed()
         gain = np.abs(np.exp(-1j * np.outer(theta[keep], np.arange(len(taps)))) @ taps)
         self.wq = np.ascontiguousarray(self.raw_q * gain)
         self.wv = np.ascontiguousarray(self.raw_v * gain)
-        self._prediction_buffers(HOP_FRAMES)  # (a step-filtered scheme's hop check, HandOff._linear_predicts)
         hp = highpass_biquad(self.scene.render.highpass_hz, self.fs)
         self.has_hp = hp is not None
         self.hp = np.zeros(5) if hp is None else hp
@@ -552,7 +552,7 @@ class Voice(HandOff):
     def _keep_transitions(self, damped_only: bool = False) -> None:
         """The transitions of a hand-off, a re-strike, the damper (undamped and damped; at build, set_drag)."""
         r = self.shift_steps % self.K
-        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1, HOP_FRAMES * self.K} - {0}
+        steps = {self.K, -self.K, r, -r, self.shift_steps, -self.shift_steps, -1, self._pred_steps} - {0}
         for damped, g in ((False, self.gamma), (True, self.gamma_damped))[1 if damped_only else 0 :]:
             for n in steps:
                 self._kept[(damped, n)] = self._make_transition(g, n)
