@@ -1,4 +1,5 @@
-"""Spectral peak measurement shared by the voice tests (test_instrument, test_synth_auto)."""
+"""Spectral peak measurement and the hand-off criteria shared by the voice tests
+(test_instrument, test_synth_auto, test_kc_voice)."""
 from __future__ import annotations
 
 import numpy as np
@@ -24,3 +25,19 @@ def partial_errors_cents(a: np.ndarray, b: np.ndarray, fs: float, f_max: float =
     f = np.fft.rfftfreq(len(b), 1 / fs)
     peaks = [i for i in range(2, len(f) - 1) if f[i] < f_max and X[i] > X[i - 1] and X[i] >= X[i + 1] and X[i] > 1e-3 * X.max()]
     return [1200 * np.log2(peak_hz(a, f[i] - 20, f[i] + 20, fs) / peak_hz(b, f[i] - 20, f[i] + 20, fs)) for i in peaks]
+
+
+def assert_inaudible(a: np.ndarray, b: np.ndarray, fs: float, tail_from: int, switches, channel: int = 0) -> None:
+    """Issue 15's three criteria of hand-offs: ``a`` (the switching voice, finite) against
+    ``b`` (the voice kept nonlinear): their difference from frame ``tail_from`` on below
+    −60 dB of ``b``'s peak; every partial below 5 kHz within 1 cent (``channel``); no step
+    at a hand-off (the frames ``switches``) larger than the signal's own sample-to-sample
+    change over the 200 frames before it."""
+    assert np.isfinite(a).all()
+    peak = np.abs(b).max()
+    assert 20 * np.log10(np.abs(a - b)[tail_from:].max() / peak) < -60
+    errors = partial_errors_cents(a[:, channel], b[:, channel], fs)
+    assert errors and max(abs(e) for e in errors) < 1.0
+    step = np.abs(np.diff(a, axis=0))
+    for s in switches:
+        assert step[s - 1 : s + 1].max() <= step[s - 200 : s - 1].max()

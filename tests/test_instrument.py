@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
-from _spectra import partial_errors_cents, peak_hz
+from _spectra import assert_inaudible, peak_hz
 from reissner_audio.engine import voice as voice_mod
 from reissner_audio.engine.tuning import heard_partials, note_hz, pitch_partial_hz
 from reissner_audio.model.linear import linear_model
@@ -66,18 +66,8 @@ def _hand_off_against_the_all_nonlinear_voice(over):
     inst = _instrument(over, threads=1)
     a = _play(inst, FS // 2, [(0, "note_on", (81, 127))])
     b = _play(_instrument(over, threads=1, switching=False), FS // 2, [(0, "note_on", (81, 127))])
-    share = inst.voice_time_s()
-    assert share["linear"] > 0.9 * 0.5  # it did hand off, early
-    sw = int(round(share["nonlinear"] * FS))
-    peak = np.abs(b).max()
-    # the tail (after the hand-off) within -60 dB of the peak
-    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
-    # every partial below 5 kHz at the same frequency (within the 1-cent tolerance)
-    errors = partial_errors_cents(a[:, 0], b[:, 0], FS)
-    assert errors and max(abs(e) for e in errors) < 1.0
-    # no step at the hand-off larger than the signal's own sample-to-sample change
-    step = np.abs(np.diff(a, axis=0))
-    assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
+    assert inst.voice_time_s()["linear"] > 0.9 * 0.5  # it did hand off, early
+    _inaudible(a, b, inst)
 
 
 def test_the_hand_off_is_inaudible_against_the_all_nonlinear_voice():
@@ -336,15 +326,10 @@ def _against_the_all_nonlinear_voice(preset, over, note, velocity, frames):
 
 
 def _inaudible(a, b, inst, channel=0):
-    """The issue's three criteria after the hand-off (as ``_hand_off_against_the_all_nonlinear_voice``)."""
-    assert np.isfinite(a).all()
+    """The issue's three criteria after the hand-off (``_spectra.assert_inaudible``), at the
+    frame the voice went linear."""
     sw = int(round(inst.voice_time_s()["nonlinear"] * FS))
-    peak = np.abs(b).max()
-    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
-    errors = partial_errors_cents(a[:, channel], b[:, channel], FS)
-    assert errors and max(abs(e) for e in errors) < 1.0
-    step = np.abs(np.diff(a, axis=0))
-    assert step[sw - 1 : sw + 1].max() <= step[sw - 200 : sw - 1].max()
+    assert_inaudible(a, b, FS, sw, (sw,), channel)
 
 
 def test_a_voice_at_one_step_per_sample_on_the_filtered_scheme_hands_off_inaudibly():

@@ -18,7 +18,7 @@ from reissner_audio.errors import ParameterError
 from reissner_audio.model.linear import linear_model
 from reissner_audio.presets import load_preset
 from reissner_audio.schemes.modal import exact_transitions
-from _spectra import partial_errors_cents
+from _spectra import assert_inaudible
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
@@ -161,13 +161,7 @@ def test_the_kc_hand_offs_are_inaudible_against_the_all_nonlinear_voice():
     assert share["kc"] > 0.02 and share["linear"] > 0.02  # both hand-offs happened, early
     sw = int(round(share["nonlinear"] * FS))
     lin = int(round((share["nonlinear"] + share["kc"]) * FS))
-    peak = np.abs(b).max()
-    assert 20 * np.log10(np.abs(a - b)[sw:].max() / peak) < -60
-    errors = partial_errors_cents(a[:, 0], b[:, 0], FS)
-    assert errors and max(abs(e) for e in errors) < 1.0
-    step = np.abs(np.diff(a, axis=0))
-    for s in (sw, lin):
-        assert step[s - 1 : s + 1].max() <= step[s - 200 : s - 1].max()
+    assert_inaudible(a, b, FS, sw, (sw, lin))
 
 
 def test_a_re_strike_maps_a_kc_voice_back_onto_the_full_scheme():
