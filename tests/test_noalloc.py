@@ -325,12 +325,13 @@ def test_a_block_on_two_threads_allocates_no_more_than_the_workers_own_share(glo
     def measured(v, n, f0):
         if v is not worker:
             return process(v, n, f0)
-        tracemalloc.reset_peak()
-        before = tracemalloc.get_traced_memory()[0]
-        try:
-            return process(v, n, f0)
-        finally:
-            share[0] = max(share[0], tracemalloc.get_traced_memory()[1] - before)
+        got = [None]
+
+        def call():
+            got[0] = process(v, n, f0)
+
+        share[0] = max(share[0], _peak(call))
+        return got[0]
 
     with monkeypatch.context() as mp:
         mp.setattr(Voice, "process", measured)
