@@ -18,12 +18,12 @@ from reissner_audio.errors import ParameterError
 from reissner_audio.model.linear import linear_model
 from reissner_audio.presets import load_preset
 from reissner_audio.schemes.modal import exact_transitions
+from _schemes import EXPLICIT
 from _spectra import assert_inaudible
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
 NO_SOFTENING = np.zeros((1, 1))  # the kernels' "no geometric softening"
-EXPLICIT = ("lgvi", "lgvi-planar", "modal-leapfrog")
 
 
 @pytest.fixture(autouse=True)

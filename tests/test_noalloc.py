@@ -34,6 +34,7 @@ import reissner_audio as ra
 from reissner_audio.engine import synth as synth_mod
 from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
 from reference_solutions import spin_cents
+from _schemes import EXPLICIT
 from _traced import traced_peak as _peak
 
 FS = 48_000
@@ -361,7 +362,7 @@ def strip():
     from reissner_audio.engine import instrument as instrument_mod
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", ("lgvi", "lgvi-planar", "modal-leapfrog"))
+        mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", EXPLICIT)
         inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
         inst.prepare(FS, 128)
         inst.preload([50])
@@ -493,7 +494,6 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
     taken = []
     in_place = Voice._restart_in_place
     monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
-    explicit = ("lgvi", "lgvi-planar", "modal-leapfrog")
     for preset, over, note, until, hold in (("pinned-strip", {"beam.elements": 12}, 50, "linear", 3000),
                                             ("steel-string", {"beam.elements": 12}, 45, "linear", 3000),
                                             ("pinned-strip", MODAL_STRIP, 50, "linear", 3000),
@@ -505,7 +505,7 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
         for general in (False, True):
             with pytest.MonkeyPatch.context() as mp:
                 if until == "kc":
-                    mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", explicit)
+                    mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", EXPLICIT)
                 inst = ra.Instrument.from_preset(preset, over, voices=1, threads=1)
                 inst.prepare(FS, 128)
             v = inst.voice(note)

@@ -22,13 +22,13 @@ import pytest
 import scipy.linalg
 
 import reference_solutions as ref
+from _schemes import EXPLICIT
 from reissner_audio.model.linear import linear_model
 from reissner_audio.presets.loader import list_presets, load_preset
 
 BAND_HZ = 5000.0
 TOL_CENTS = 1.0
 FAMILY_UNKNOWNS = {"bend2": (1, 5), "bend3": (2, 4), "torsion": (0,)}  # angular first (§5.1)
-EXPLICIT = ("lgvi", "lgvi-planar", "modal-leapfrog")
 
 
 def family_frequencies_hz(beam, family: str) -> np.ndarray:
