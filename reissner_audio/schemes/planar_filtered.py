@@ -108,9 +108,8 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         lm = linear_model(beam)
         free = lm.free_dofs
         B = strain_jacobian(beam)[:, free]
-        S = np.sqrt(np.tile(beam.stiffness / beam.spacing_m, beam.elements))
         K = lm.stiffness_matrix[np.ix_(free, free)]
-        SB = S[:, None] * B
+        SB = self._s[:, None] * B  # (the filter's scaling S, inplane_filter's)
         K_f = K - SB.T @ SB + SB.T @ scipy.linalg.solve(self._A, SB, assume_a="pos")
         M = lm.mass_matrix[np.ix_(free, free)]
         lam = scipy.linalg.eigh(0.5 * (K_f + K_f.T), M, eigvals_only=True) * self.dt_s**2
