@@ -96,21 +96,24 @@ class LoadMapping:
         self._live_force_chan = [i for i, e in enumerate(self._load_list) if isinstance(e, Force) and e.live]
 
     def _start_due(self, t1: float) -> None:
-        """Move the waiting strikes that start before ``t1`` into the load map (inside
-        ``process()``; their rows made at their events)."""
-        due = self._pending.pop_due(t1)
+        """Move the waiting strikes that start before ``t1`` into the load map, the strikes
+        over out of it (inside ``process()``; their rows made at their events)."""
         now = self._frames / self.sample_rate_hz
         for x in self._live:
             if x.end_s <= now:  # over: its rows are no longer needed
                 self._rows.pop(id(x), None)
-        self._live = [x for x in self._live if x.end_s > now] + due
-        self._build_loads()
+        self._live = [x for x in self._live if x.end_s > now]
+        self._join_due(t1)
 
     def _take_soon(self) -> None:
-        """The queued strikes due within a block of now join the load map, the map rebuilt:
-        what ``_set_run_state`` does with a state's live events (a run mapped back in place)."""
+        """The queued strikes due within a block of now join the load map: what
+        ``_set_run_state`` does with a state's live events (a run mapped back in place)."""
         now = self._frames / self.sample_rate_hz
-        due = self._pending.pop_due(now + self.max_block / self.sample_rate_hz)  # (_set_run_state's "soon")
+        self._join_due(now + self.max_block / self.sample_rate_hz)  # (_set_run_state's "soon")
+
+    def _join_due(self, t1: float) -> None:
+        """The queued strikes that start before ``t1`` join the live ones; the map rebuilt."""
+        due = self._pending.pop_due(t1)
         if due:
             self._live = self._live + due
         self._build_loads()
