@@ -11,7 +11,7 @@ from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
 from ._voice_kernels import cay_compose_rows, dcayinv_rows, hop_mismatch, in_plane_rows, modal_history
-from .carried import compose, cross, qmul, quat_matrices, solve_rows
+from .carried import cross, qmul, quat_matrices, solve_rows
 from ..model.lie import matrix_to_quat
 from .kc_voice import from_physical, slave_axial, to_physical
 from ..schemes.planar_filtered import FILTERED_SCHEMES, PLANAR_TWINS
@@ -122,9 +122,24 @@ class HandOff:
         syn._frames = frames
 
     def _configure_in_place(self, qa: np.ndarray, va: np.ndarray, frames: int, pose=None) -> None:
-        """The LGVI scheme's state from the modal one ``qa, va`` (:meth:`_configuration`'s
-        exp map and strains, written into the re-strike's rows: :meth:`_restart_in_place`),
-        carried by the rigid ``pose`` ``(R, p, ζ)`` if given (``carried.compose``'s operations)."""
+        """The LGVI scheme's state from the modal one ``qa, va`` (:meth:`_configuration_rows`,
+        written into the re-strike's rows: :meth:`_restart_in_place`), at step ``frames·K``."""
+        rows = self._configuration_rows(qa, va, pose)
+        rows["step_count"] = frames * self.K
+        self.synth._scheme._restore(rows)
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (arrays of
+        its own: :meth:`_configuration_rows` copied)."""
+        return {key: rows.copy() for key, rows in self._configuration_rows(qm, vm, pose).items()}
+
+    def _configuration_rows(self, qa: np.ndarray, va: np.ndarray, pose=None) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state ``qa, va``
+        (the exp map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if
+        given (§10.5; ``carried.compose``'s operations); ``va`` in the scheme's own
+        (half-step) sense; a KC voice's in its chart, the axial displacement the stretch
+        slaves and its rate (§10.6); a planar one exactly in the plane. Into the
+        re-strike's rows (allocates nothing)."""
         qb, vb, tmp = self._rs_modal[2:]
         qq, rr, xi, qp, rp, sp = self._rs_rows
         delta, ddelta, D = self._delta, self._ddelta, self._D
@@ -163,7 +178,7 @@ class HandOff:
         sp[:] = 0.0
         code = self.scene.beam.strain_map_code  # (the kernel's Cayley strains are the NumPy twin's bits, model/_rows.py)
         (strains_kernel if code == CAYLEY else compute_strains)(qp, rp, code, sp)
-        self.synth._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": frames * self.K})
+        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
     def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
@@ -252,28 +267,3 @@ class HandOff:
         np.matmul(R.T, omega, out=zeta[:3])
         np.matmul(R.T, pdot, out=zeta[3:])
         return R, p, zeta
-
-    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
-        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
-        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
-        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
-        beam = self.scene.beam
-        n = beam.nodes
-        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
-        d, dd, dp, ddp = ((self.phi @ x).reshape(n, 6) for x in (qm, vm, q_prev, v_prev))  # (neither map writes them)
-        qq, rr, xi = compose(self.q0, self.r0, self.R0, d, dd, *(pose or ()))
-        qp, rp, _ = compose(self.q0, self.r0, self.R0, dp, ddp)  # strains: the frame drops out
-        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
-            from_physical(qq, rr, xi, self.r0, self.R0, d, dd)
-            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, dp, ddp)
-            du = slave_axial(beam, qq, rr)
-            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
-        if self.planar:  # in-plane to round-off: make it exactly so
-            for a in (qq, qp):
-                a[:, 1:3] = 0.0
-                a /= np.linalg.norm(a, axis=1, keepdims=True)
-            rr[:, 2] = rp[:, 2] = 0.0
-            xi[:, [0, 1, 5]] = 0.0
-        sp = np.zeros((n - 1, 6))
-        compute_strains(qp, rp, beam.strain_map_code, sp)
-        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
