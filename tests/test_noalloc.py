@@ -2,13 +2,15 @@
 
 Measured with tracemalloc: the peak of memory traced *during* one ``process()`` call
 above what was traced before it. The bound, :data:`BOUND_BYTES` = 4 KiB per call:
-numba's dispatch of a kernel of ~30 arguments holds ~1.3–2 kB while it types and boxes
-them, so a plain block peaks at 2.1–2.5 kB on this code; anything that scales with the
-scene shows above it — one copy of the decimator's history (> 10 kB), a load map rebuilt
-(8.6 kB), a free beam's split of its state (20 kB), one 512-frame mono block (4 kB).
-Numba's bounded per-call store of its own, which grows once tracing starts (~200 B a
-kernel call, saturating near 460 kB), is filled first (``_fill_numba_store``), as
-``validate/allocation.py`` does.
+numba's dispatch of a kernel holds ~64 B per array argument while it unboxes them (one
+MemInfo each: the intrinsic step's 54 arguments, 3.5 kB), so a plain block peaks at
+2.1–2.5 kB on this code; anything that scales with the scene shows above it — one copy
+of the decimator's history (> 10 kB), a load map rebuilt (8.6 kB), a free beam's split
+of its state (20 kB), one 512-frame mono block (4 kB). CPython 3.11's free list of
+20-tuples, which keeps every freed one and never reuses it (cpython#121439: ~200 B a
+call of 20 arguments, up to 2000 tuples), is filled first (``_fill_numba_store``), as
+``validate/allocation.py`` does (no kernel the package calls from Python takes 20 now).
+A prepare()'s 3D warm-up thread is waited for (``_traced.traced_peak``).
 
 The bound is per thread: tracemalloc traces every thread, and two threads' dispatches
 may overlap (``test_a_block_on_two_threads_…`` bounds what the second adds).
@@ -19,7 +21,10 @@ A path not yet allocation-free is marked ``xfail(strict=True)`` with the figure 
 """
 from __future__ import annotations
 
+import importlib
+import inspect
 import math
+import pkgutil
 import tracemalloc
 
 import numpy as np
@@ -29,6 +34,7 @@ import reissner_audio as ra
 from reissner_audio.engine import synth as synth_mod
 from reissner_audio.engine._split_kernels import EST_ENERGY, EST_OMEGA_B, spin_shift
 from reference_solutions import spin_cents
+from _schemes import EXPLICIT
 from _traced import traced_peak as _peak
 
 FS = 48_000
@@ -46,9 +52,9 @@ def traced():
 
 
 def _fill_numba_store(obj, out) -> None:
-    """Saturate the store (it grows by ~200 B a kernel call, up to ~460 kB, and not by
-    every call alike): 30 times a strike and 512 frames, the first cut into single-frame
-    pieces as a hammer's contact cuts them; then a reset."""
+    """Saturate the store (the 20-tuple free list, module doc): 30 times a strike and 512
+    frames, the first cut into single-frame pieces as a hammer's contact cuts them; then
+    a reset."""
     for _ in range(30):
         obj.reset()
         if isinstance(obj, ra.Instrument):
@@ -81,6 +87,21 @@ def _worst(obj, sizes, out, events=None) -> tuple[int, int]:
             events[i](obj)
         worst = max(worst, (_peak(lambda: obj.process(m, out=out[:m])), i))
     return worst
+
+
+def test_no_kernel_called_from_python_takes_20_arguments():
+    """CPython 3.11 keeps every freed 20-tuple and never reuses one (cpython#121439), so
+    a kernel of 20 arguments adds ~200 B to every ``process()`` call that calls it, up to
+    2000 tuples (module doc; ``pickup_signals`` did). Helpers, inlined into kernels, make
+    no tuple."""
+    twenty = []
+    for info in pkgutil.walk_packages(ra.__path__, "reissner_audio."):
+        if info.name.rsplit(".", 1)[-1].endswith("_kernels"):  # (where the kernels live)
+            for name, obj in vars(importlib.import_module(info.name)).items():
+                if hasattr(obj, "py_func") and obj.targetoptions.get("inline") != "always":
+                    if len(inspect.signature(obj.py_func).parameters) == 20:
+                        twenty.append(f"{info.name}.{name}")
+    assert len(twenty) == 0, twenty
 
 
 # ------------------------------------------------------------------------ Synth
@@ -305,12 +326,13 @@ def test_a_block_on_two_threads_allocates_no_more_than_the_workers_own_share(glo
     def measured(v, n, f0):
         if v is not worker:
             return process(v, n, f0)
-        tracemalloc.reset_peak()
-        before = tracemalloc.get_traced_memory()[0]
-        try:
-            return process(v, n, f0)
-        finally:
-            share[0] = max(share[0], tracemalloc.get_traced_memory()[1] - before)
+        got = [None]
+
+        def call():
+            got[0] = process(v, n, f0)
+
+        share[0] = max(share[0], _peak(call))
+        return got[0]
 
     with monkeypatch.context() as mp:
         mp.setattr(Voice, "process", measured)
@@ -340,7 +362,7 @@ def strip():
     from reissner_audio.engine import instrument as instrument_mod
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", ("lgvi", "lgvi-planar", "modal-leapfrog"))
+        mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", EXPLICIT)
         inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16}, voices=1, threads=1)
         inst.prepare(FS, 128)
         inst.preload([50])
@@ -472,7 +494,6 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
     taken = []
     in_place = Voice._restart_in_place
     monkeypatch.setattr(Voice, "_restart_in_place", lambda v: (taken.append(v), in_place(v)))
-    explicit = ("lgvi", "lgvi-planar", "modal-leapfrog")
     for preset, over, note, until, hold in (("pinned-strip", {"beam.elements": 12}, 50, "linear", 3000),
                                             ("steel-string", {"beam.elements": 12}, 45, "linear", 3000),
                                             ("pinned-strip", MODAL_STRIP, 50, "linear", 3000),
@@ -484,7 +505,7 @@ def test_the_in_place_re_strike_is_the_general_one_bit_for_bit(monkeypatch):
         for general in (False, True):
             with pytest.MonkeyPatch.context() as mp:
                 if until == "kc":
-                    mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", explicit)
+                    mp.setattr(instrument_mod, "LEAPFROG_SCHEMES", EXPLICIT)
                 # one voice per note (no velocity classes): the re-strike at 90 goes to the voice struck at 40
                 inst = ra.Instrument.from_preset(preset, {**over, "instrument.velocity_class_db": 0.0}, voices=1, threads=1)
                 inst.prepare(FS, 128)

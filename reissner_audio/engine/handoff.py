@@ -11,7 +11,7 @@ from ..model._discrete import compute_strains as strains_kernel
 from ..model._rows import compute_strains
 from ._carried_kernels import AXIS, POSE_LEN, carried_output, pose_at, rest_log
 from ._voice_kernels import cay_compose_rows, dcayinv_rows, hop_mismatch, in_plane_rows, modal_history
-from .carried import compose, cross, qmul, quat_matrices
+from .carried import cross, qmul, quat_matrices, solve_rows
 from ..model.lie import matrix_to_quat
 from .kc_voice import from_physical, slave_axial, to_physical
 from ..schemes.planar_filtered import FILTERED_SCHEMES, PLANAR_TWINS
@@ -109,20 +109,12 @@ class HandOff:
             sch.step_count, sch._failed = frames * self.K, None
         else:
             self._configure_in_place(qa, va, frames, self._rigid_pose() if self.carried else None)
-        back = self._transition(self._gamma_now(), -1)
-        if self.carried:  # the elastic channels, then the rigid motion they ride on (_nonlinear_state's)
-            S = self.lin_frames * self.K
-            modal_history(qa, va, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
-            self._carried_history(self.anchor, self.cref, self._rs_hist, S - (self.taps_len - 2))
-        elif self.mode == KC:  # the glide goes on in the history too
-            self.kc.history(qa, va, self.raw_q, self.raw_v, self._rs_hist)
-        else:
-            modal_history(qa, va, back, self.raw_q, self.raw_v, self._rs_hist, *self._hist_ab)
+        self._history_into(qa, va, self._rs_hist)
         syn._decimator.set_history(self._rs_hist)
         syn._hp_state[:] = self.hp_state
         np.matmul(self.vel_w, va, out=syn._prev)
         if self.carried:  # the removed field, at the synth's step
-            self._ref_at(S, out=syn._rigid_ref)
+            self._ref_at(self.lin_frames * self.K, out=syn._rigid_ref)
         else:
             np.matmul(self.rigid_w, va, out=syn._rigid_ref[:P])  # (the rigid part removed, at step 0)
             np.matmul(self.rigid_w, qa, out=syn._rigid_ref[P : 2 * P])
@@ -130,9 +122,24 @@ class HandOff:
         syn._frames = frames
 
     def _configure_in_place(self, qa: np.ndarray, va: np.ndarray, frames: int, pose=None) -> None:
-        """The LGVI scheme's state from the modal one ``qa, va`` (:meth:`_configuration`'s
-        exp map and strains, written into the re-strike's rows: :meth:`_restart_in_place`),
-        carried by the rigid ``pose`` ``(R, p, ζ)`` if given (``carried.compose``'s operations)."""
+        """The LGVI scheme's state from the modal one ``qa, va`` (:meth:`_configuration_rows`,
+        written into the re-strike's rows: :meth:`_restart_in_place`), at step ``frames·K``."""
+        rows = self._configuration_rows(qa, va, pose)
+        rows["step_count"] = frames * self.K
+        self.synth._scheme._restore(rows)
+
+    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (arrays of
+        its own: :meth:`_configuration_rows` copied)."""
+        return {key: rows.copy() for key, rows in self._configuration_rows(qm, vm, pose).items()}
+
+    def _configuration_rows(self, qa: np.ndarray, va: np.ndarray, pose=None) -> dict:
+        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state ``qa, va``
+        (the exp map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if
+        given (§10.5; ``carried.compose``'s operations); ``va`` in the scheme's own
+        (half-step) sense; a KC voice's in its chart, the axial displacement the stretch
+        slaves and its rate (§10.6); a planar one exactly in the plane. Into the
+        re-strike's rows (allocates nothing)."""
         qb, vb, tmp = self._rs_modal[2:]
         qq, rr, xi, qp, rp, sp = self._rs_rows
         delta, ddelta, D = self._delta, self._ddelta, self._D
@@ -142,7 +149,7 @@ class HandOff:
         qe, re = (qq, rr) if pose is None else self._rs_carry[4:]
         cay_compose_rows(self.q0, self.r0, self.R0, delta, self.planar and pose is None and not kc, qe, re)
         dcayinv_rows(delta, D)
-        xi[:] = np.linalg.solve(D, ddelta[:, :, None])[:, :, 0]  # (LAPACK's: one (n, 6) result)
+        solve_rows(D, ddelta, xi)
         if pose is not None:
             R, p, zeta = pose
             Re, c, a, b = self._rs_carry[:4]
@@ -171,7 +178,7 @@ class HandOff:
         sp[:] = 0.0
         code = self.scene.beam.strain_map_code  # (the kernel's Cayley strains are the NumPy twin's bits, model/_rows.py)
         (strains_kernel if code == CAYLEY else compute_strains)(qp, rp, code, sp)
-        self.synth._scheme._restore({"q": qq, "r": rr, "xi": xi, "strain_prev": sp, "step_count": frames * self.K})
+        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}
 
     def _modal_from_synth(self, physical: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Modal ``(q, q̇)`` of the state now, into buffers (a hand-off's; ``physical``: the KC chart, ``to_physical``)."""
@@ -192,7 +199,6 @@ class HandOff:
         """A synth state (at the synth's time of the next frame) from the linear voice:
         the exp map and the decimator's history from the linear model (module doc)."""
         qm, vm = self._shift(self.qm, self.vm, self.shift_steps, self.mode)
-        g = self._gamma_now()
         state = self.synth._run_state()
         if self.modal:
             M = len(self.omega)
@@ -201,21 +207,12 @@ class HandOff:
                 state["scheme"][key][:M] = x
         else:
             state["scheme"].update(self._configuration(qm, vm, self._rigid_pose() if self.carried else None))
-        # decimator history: the last L−1 input frames, oldest first (times T − (L−2−j) Δt)
-        L = self.taps_len
         P = len(self.scene.pickups)
-        hist = np.zeros((L - 1, P))
-        back = self._transition(g, -1)
-        if self.carried:  # the elastic channels, then the rigid motion they ride on, step by step
-            S = self.lin_frames * self.K
-            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
-            self._carried_history(self.anchor, self.cref, hist, S - (L - 2))
-            rigid = self._ref_at(S)  # the removed field, at the synth's step
+        hist = np.zeros((self.taps_len - 1, P))
+        self._history_into(qm, vm, hist)
+        if self.carried:  # the removed field, at the synth's step
+            rigid = self._ref_at(self.lin_frames * self.K)
         else:  # the rigid part of the pickups (engine/rigid.py): field and displacement removed
-            if self.mode == KC:  # the glide goes on in the history too
-                self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
-            else:
-                modal_history(qm, vm, back, self.raw_q, self.raw_v, hist, *self._hist_ab)
             rigid = np.concatenate([self.rigid_w @ vm, self.rigid_w @ qm, [0.0]])  # (its step: below)
         state["decimator"]["history"] = hist
         state["highpass"] = self.hp_state.copy()
@@ -226,6 +223,21 @@ class HandOff:
         state["scheme"]["step_count"] = np.array(self.lin_frames * self.K)
         state["rigid"][2 * P] = self.lin_frames * self.K
         return state
+
+    def _history_into(self, qm: np.ndarray, vm: np.ndarray, hist: np.ndarray) -> None:
+        """The decimator's history of a map back from the modal state ``qm, vm`` into ``hist``
+        (the last L−1 input frames, oldest first, at times T − (L−2−j) Δt): the elastic
+        channels and then the rigid motion they ride on, step by step (a carried voice),
+        the KC glide, or the linear modes stepped back."""
+        back = self._transition(self._gamma_now(), -1)
+        if self.carried:
+            S = self.lin_frames * self.K
+            modal_history(qm, vm, back, self.raw_qc, self.raw_vc, self.comp_hist, *self._hist_ab)
+            self._carried_history(self.anchor, self.cref, hist, S - (self.taps_len - 2))
+        elif self.mode == KC:  # the glide goes on in the history too
+            self.kc.history(qm, vm, self.raw_q, self.raw_v, hist)
+        else:
+            modal_history(qm, vm, back, self.raw_q, self.raw_v, hist, *self._hist_ab)
 
     def _carried_history(self, anchor: np.ndarray, ref: np.ndarray, hist: np.ndarray, S0: int = 0) -> None:
         """``hist``: the pickups of :attr:`comp_hist` (its last ``len(hist)`` rows) at the
@@ -255,28 +267,3 @@ class HandOff:
         np.matmul(R.T, omega, out=zeta[:3])
         np.matmul(R.T, pdot, out=zeta[3:])
         return R, p, zeta
-
-    def _configuration(self, qm: np.ndarray, vm: np.ndarray, pose=None) -> dict:
-        """``q, r, xi, strain_prev`` of the nonlinear scheme from a modal state (the exp
-        map, docs/theory.md §10.2), carried by the rigid ``pose`` ``(R, p, ζ)`` if given
-        (§10.5); ``vm`` in the scheme's own (half-step) sense."""
-        beam = self.scene.beam
-        n = beam.nodes
-        q_prev, v_prev = self._shift(qm, vm, -1, self.mode)
-        d, dd, dp, ddp = ((self.phi @ x).reshape(n, 6) for x in (qm, vm, q_prev, v_prev))  # (neither map writes them)
-        qq, rr, xi = compose(self.q0, self.r0, self.R0, d, dd, *(pose or ()))
-        qp, rp, _ = compose(self.q0, self.r0, self.R0, dp, ddp)  # strains: the frame drops out
-        if self.mode == KC:  # its chart, the axial displacement the stretch slaves and its rate (§10.6)
-            from_physical(qq, rr, xi, self.r0, self.R0, d, dd)
-            from_physical(qp, rp, np.zeros_like(xi), self.r0, self.R0, dp, ddp)
-            du = slave_axial(beam, qq, rr)
-            xi[:, 3] += (du - slave_axial(beam, qp, rp)) / self.dt
-        if self.planar:  # in-plane to round-off: make it exactly so
-            for a in (qq, qp):
-                a[:, 1:3] = 0.0
-                a /= np.linalg.norm(a, axis=1, keepdims=True)
-            rr[:, 2] = rp[:, 2] = 0.0
-            xi[:, [0, 1, 5]] = 0.0
-        sp = np.zeros((n - 1, 6))
-        compute_strains(qp, rp, beam.strain_map_code, sp)
-        return {"q": qq, "r": rr, "xi": xi, "strain_prev": sp}

@@ -62,6 +62,8 @@ MAX_PENDING_EVENTS = 100_000
 MAX_SOUNDING_EVENTS = 256
 #: The keys of a :meth:`Synth.get_state` snapshot.
 STATE_KEYS = ("scheme", "decimator", "highpass", "pickup_prev", "rigid", "frames", "live")
+#: The name of the thread in which ``prepare()`` compiles a planar run's 3D twin.
+WARM_3D_THREAD = "reissner-warm-3d"
 
 
 class ConcurrentUseError(ReissnerError):
@@ -277,8 +279,7 @@ class Synth(LoadMapping):
         self._scheme.set_recording(nodes)
         if self._scheme_3d is not None:
             self._scheme_3d.set_recording(nodes)
-        self._col_a = np.array(col_a, np.int64)
-        self._col_b = np.array(col_b, np.int64)
+        self._cols = np.array([col_a, col_b], np.int64).reshape(2, -1)
         self._frac = np.array(frac)
         self._code = np.array([pk.code for pk in scene.pickups], np.int64)
         axes = [pk.axis_vector() for pk in scene.pickups]
@@ -326,7 +327,7 @@ class Synth(LoadMapping):
             self._scheme_3d.set_loads(LoadMap(lm.node.copy(), lm.vec.copy(), lm.chan.copy()))
             if warm_3d:
                 args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
-                self._warm_up = threading.Thread(target=_warm_up, args=args, name="reissner-warm-3d", daemon=True)
+                self._warm_up = threading.Thread(target=_warm_up, args=args, name=WARM_3D_THREAD, daemon=True)
                 self._warm_up.start()
         self.reset()
         if self._switching and self._user_scene.render.model == "auto" and cls.nonlinear:
@@ -526,7 +527,7 @@ class Synth(LoadMapping):
                 row[:] = force[:, None]
         self._scheme.advance(n, self._signals, self._rec)
         pickup_signals(
-            self._rec, n, self._col_a, self._col_b, self._frac, self._code, self._axis, self._dir,
+            self._rec, n, self._cols, self._frac, self._code, self._axis, self._dir,
             self._surface, self._rest, 1.0 / self.scene.beam.spacing_m, dt, self._prev, self._pk,
             self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip

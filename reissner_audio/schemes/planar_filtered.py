@@ -126,9 +126,8 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         lm = linear_model(beam)
         free = lm.free_dofs
         B = strain_jacobian(beam)[:, free]
-        S = np.sqrt(np.tile(beam.stiffness / beam.spacing_m, beam.elements))
         K = lm.stiffness_matrix[np.ix_(free, free)]
-        SB = S[:, None] * B
+        SB = self._s[:, None] * B  # (the filter's scaling S, inplane_filter's)
         phi_SB = scipy.linalg.solve(self._A, SB, assume_a="pos")  # φ(Ŷ) S B, Ŷ's numerator if floored
         if self._aY is not None:
             phi_SB = phi_SB + self._a * scaled_operator(beam, self.dt_s)[0] @ phi_SB
