@@ -156,8 +156,7 @@ class Synth(LoadMapping):
 
     # ------------------------------------------------------------------ properties
     @property
-    def n_channels(self) -> int:
-        """One channel per pickup."""
+    def n_channels(self) -> int:  # one channel per pickup
         return len(self.scene.pickups)
 
     @property
@@ -276,9 +275,9 @@ class Synth(LoadMapping):
             col_a.append(nodes.index(j))
             col_b.append(nodes.index(j + 1))
             frac.append(t)
-        self._scheme.set_recording(nodes)
-        if self._scheme_3d is not None:
-            self._scheme_3d.set_recording(nodes)
+        for s in (self._scheme, self._scheme_3d):
+            if s is not None:
+                s.set_recording(nodes)
         self._cols = np.array([col_a, col_b], np.int64).reshape(2, -1)
         self._frac = np.array(frac)
         self._code = np.array([pk.code for pk in scene.pickups], np.int64)
