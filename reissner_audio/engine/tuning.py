@@ -168,14 +168,14 @@ def scaled_excitation(e, gain: float):
     return e
 
 
-def pickup_mode_weights(beam, pickups) -> np.ndarray:
+def pickup_mode_weights(beam, pickups, shapes: np.ndarray | None = None) -> np.ndarray:
     """``(P, modes)``: what each pickup reads of each mass-normalised mode's
     displacement, read linearly (rest rotations, docs/theory.md §5.3): the spatial
     direction, or the rest material axis, dotted with the interpolated translation;
     for a strain pickup its linear strain. Displacement units (velocity and acceleration
-    pickups read the same weights on ``q̇``, ``q̈``)."""
-    lm = linear_model(beam)
-    phi = lm.mode_shapes.reshape(beam.nodes, 6, -1)
+    pickups read the same weights on ``q̇``, ``q̈``). ``shapes``: ``(6(N+1), modes)``
+    (default every mode of the linear model)."""
+    phi = (linear_model(beam).mode_shapes if shapes is None else shapes).reshape(beam.nodes, 6, -1)
     q0, _ = rest_configuration(beam)
     W = np.zeros((len(pickups), phi.shape[2]))
     inv_h = 1.0 / beam.spacing_m
