@@ -35,10 +35,13 @@ def sounding_hz(omega: np.ndarray, dt_s: float, beta: float) -> np.ndarray:
     return np.arccos(1.0 - 0.5 * x / (1.0 + beta * x + c * x * x)) / (2 * math.pi * dt_s)
 
 
-@pytest.mark.parametrize("name", ["steel-bar", "chime-tube", "glockenspiel-bar"])
+@pytest.mark.parametrize("name", ["steel-bar"])
 def test_no_mesh_mode_above_nyquist_sounds_in_the_audible_band(name):
     """Every in-plane mode of the shipped mesh whose true frequency is above the output
-    Nyquist sounds, at the planned K and β, at 20 kHz or above."""
+    Nyquist sounds, at the planned K and β, at 20 kHz or above: the steel bar, whose
+    fold at K = 1 is heard (−48 dB over 0.3 s), is planned fold-free. (The chime tube and
+    the glockenspiel are planned where their folds are below −60 dB:
+    ``tests/test_fold_level.py``, and the render test below.)"""
     scene = ra.load_preset(name)
     scheme, k, beta = nonlinear_choice(scene)
     assert scheme == "lgvi-planar-filtered"

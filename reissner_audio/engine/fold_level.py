@@ -7,7 +7,7 @@ A mode of true ``ω`` above the output Nyquist steps, at ``Δt = 1/(K fs)``, wit
 the filter softens the stiffness, not the mass (§15.4: the leapfrog of ``Kφ(Δt²M⁻¹K)``
 with the modes of §5 unchanged), so an impulse ``J`` through the excitation's load shape
 ``b`` gives the mass-normalised mode ``m`` the velocity ``φ_mᵀb J`` whatever the filter,
-its displacement ``φ_mᵀb J / ω̃_m`` (``ω̃ = ω√φ``), the pulse's spectrum ``|P(ω_s)|/J`` at
+its displacement ``φ_mᵀb J / ω̃_m`` (``ω̃ = ω√φ``; the leapfrog's orbit ×``1/cos(θ/2)``), the pulse's spectrum ``|P(ω_s)|/J`` at
 the frequency ``ω_s = θ/Δt`` the mode sounds at (the sampled force's component there),
 read by a pickup's modal weight ``w_m`` times ``ω̃^k`` (``k`` = −1 displacement or strain,
 0 velocity, 1 acceleration). The audible partials (``ω`` below the output Nyquist) the
@@ -191,7 +191,10 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
     elastic = w > 1e-6 * max(float(w.max()), 1.0)
     power = np.array([_POWER[p.code] for p in scene.pickups])[:, None]
     with np.errstate(divide="ignore"):
-        amp = W * force[None, :] * np.where(elastic, w_tilde, 1.0)[None, :] ** power
+        # the leapfrog's orbit: a kick J from rest swings the half-step velocity (and ω̃ × the
+        # displacement) by J/cos(θ/2), not J (x₁ = ΔtJ = A sin θ, v = 2A sin(θ/2)/Δt)
+        orbit = 1.0 / np.cos(0.5 * w_sound * dt)
+        amp = W * (force * orbit)[None, :] * np.where(elastic, w_tilde, 1.0)[None, :] ** power
     if window_s is not None:
         alpha, eta = beam.loss_coefficients
         amp = amp * window_gain(0.5 * alpha + 0.5 * eta * w_tilde**2, window_s)[None, :]

@@ -39,6 +39,7 @@ from ..errors import InstabilityError, ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
 from ..model.linear import linear_model, model_settings
 from ..model.loads import node_weights
+from .fold_level import heard_fold_oversample
 from .rigid import excitation_load_map
 from .scene import Scene
 from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, SCHEMES
@@ -320,7 +321,9 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     ``K · 2^j`` (below :data:`FILTERED_MAX_SUBSTEPS` × ``oversample``) whose pilot keeps the
     stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
     ``fold_free`` (a planned K: not a given one), the K at which no mode above Nyquist
-    folds into the audible band (§15.12, :func:`~reissner_audio.schemes.filtered.fold_free_oversample`).
+    folds into the audible band louder than ``FOLD_AUDIBLE_DB`` (§15.12,
+    :func:`~reissner_audio.engine.fold_level.heard_fold_oversample`; at most
+    :func:`~reissner_audio.schemes.filtered.fold_free_oversample`'s, at which none folds).
 
     The filter softens the stiff (axial, shear, grid-scale) modes by ``φ ≪ 1``; an
     impulsive load or the geometric coupling of a large motion puts strain into them
@@ -340,7 +343,8 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     k_most = FILTERED_MAX_SUBSTEPS * int(oversample)  # the pilot's bound: the caller's K's, whatever the folds
     if fold_free:  # no stiff mode folded into the audible band (§15.12)
         w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
-        oversample = max(int(oversample), fold_free_oversample(w_max, fs, filter_beta, k_max=k_most))  # (bounded as the pilot)
+        k_free = fold_free_oversample(w_max, fs, filter_beta, k_max=k_most)  # (bounded as the pilot)
+        oversample = heard_fold_oversample(scene, oversample, k_free, fs, filter_beta, scheme)  # only the heard folds
     if not scene.excitations or theta == 0.0:
         return int(oversample)
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
