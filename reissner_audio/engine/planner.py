@@ -39,6 +39,7 @@ from ..errors import InstabilityError, ParameterError
 from ..audio.excitation import Force, Hammer, Pluck, Strike
 from ..model.linear import linear_model, model_settings
 from ..model.loads import node_weights
+from . import fold_level as _fold_level
 from .fold_level import heard_fold_oversample
 from .rigid import excitation_load_map
 from .scene import Scene
@@ -308,9 +309,11 @@ FILTERED_PILOT_SAMPLES = 10
 def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = None, filter_beta: float | None = None,
                scheme: str = "lgvi-filtered", fold_free: bool = False):
     """What :func:`filtered_oversample` reads: the beam, the excitations, the rates, the
-    filter, the scheme piloted and the pilot's settings (its code is in the memo's key, ``_memo``)."""
-    settings = (FILTERED_STIFF_BOUND, _filtered.FOLD_FLOOR_HZ, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S, FILTERED_PILOT_SAMPLES)
-    return (scene.beam, scene.excitations, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
+    filter, the scheme piloted, the pickups (the folds' heard level, §15.12) and the pilot's settings
+    (its code is in the memo's key, ``_memo``)."""
+    settings = (FILTERED_STIFF_BOUND, _filtered.FOLD_FLOOR_HZ, FILTERED_MAX_SUBSTEPS, FILTERED_PILOT_AFTER_S, FILTERED_PILOT_MAX_S,
+                FILTERED_PILOT_SAMPLES, _fold_level.FOLD_AUDIBLE_DB, _fold_level.FOLD_HEARD_WINDOW_S)  # fmt: skip
+    return (scene.beam, scene.excitations, scene.pickups, scene.render.sample_rate_hz, oversample, sample_rate_hz, filter_beta,
             scheme, bool(fold_free), settings, model_settings())  # fmt: skip
 
 
