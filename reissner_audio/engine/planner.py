@@ -323,10 +323,8 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
     ``K · 2^j`` (below :data:`FILTERED_MAX_SUBSTEPS` × ``oversample``) whose pilot keeps the
     stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
-    ``fold_free`` (a planned K: not a given one), the K at which no mode above Nyquist
-    folds into the audible band louder than ``FOLD_AUDIBLE_DB`` (§15.12,
-    :func:`~reissner_audio.engine.fold_level.heard_fold_oversample`; at most
-    :func:`~reissner_audio.schemes.filtered.fold_free_oversample`'s, at which none folds).
+    ``fold_free`` (a planned K), the K at which no mode above Nyquist folds into the audible
+    band louder than ``FOLD_AUDIBLE_DB`` (§15.12, :func:`.fold_level.heard_fold_oversample`).
 
     The filter softens the stiff (axial, shear, grid-scale) modes by ``φ ≪ 1``; an
     impulsive load or the geometric coupling of a large motion puts strain into them
@@ -334,25 +332,32 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     and detunes or destabilises the motion. The pilot runs the scene's own excitations
     (and :data:`FILTERED_PILOT_AFTER_S` after) at the step, and the step is kept when
     ``(V/V_Δt − 1) θ² ≤`` :data:`FILTERED_STIFF_BOUND`, with ``V/V_Δt`` the physical over the
-    filtered elastic energy, its mean over those last milliseconds
-    (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
-    and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot
-    that blows up halves the step. Without excitations (or at ``θ = 0``) it is
+    filtered elastic energy, its mean over those last milliseconds (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
+    and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot that blows up halves the step. Without excitations (or at ``θ = 0``) it is
     ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12);
     ``scheme``: the pilot's (``"lgvi-planar-filtered"`` for a scene in the x–y plane).
     """
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
     k_most = FILTERED_MAX_SUBSTEPS * int(oversample)  # the pilot's bound: the caller's K's, whatever the folds
-    if fold_free:  # no stiff mode folded into the audible band (§15.12)
+    starts = [int(oversample)]  # the pilots' first K (the heard folds'; the fold-free one's, §15.12)
+    if fold_free:
         w_max = linear_model(scene.beam).omega_max_of((2, 3, 4) if scheme in PLANAR_TWINS else None)
         k_free = fold_free_oversample(w_max, fs, filter_beta, k_max=k_most)  # (bounded as the pilot)
-        oversample = heard_fold_oversample(scene, oversample, k_free, fs, filter_beta, scheme)  # only the heard folds
+        heard = heard_fold_oversample(scene, oversample, k_free, fs, filter_beta, scheme)
+        starts = [heard] + ([k_free] if k_free > heard else [])
     if not scene.excitations or theta == 0.0:
-        return int(oversample)
+        return starts[0]
+    k = _pilot_ladder(scene, starts[0], k_most, fs, filter_beta, scheme, theta)
+    if len(starts) > 1 and k > starts[1]:  # the fold-free K's ladder may end lower (3, 6 against 2, 4, 8)
+        k = min(k, _pilot_ladder(scene, starts[1], k_most, fs, filter_beta, scheme, theta))
+    return k
+
+
+def _pilot_ladder(scene: Scene, k: int, k_most: int, fs: float, filter_beta, scheme: str, theta: float) -> int:
+    """:func:`filtered_oversample`'s pilot from ``k``: doubled until kept, below ``k_most``."""
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
     loads = scene.loads
-    k = int(oversample)
     while k < k_most:
         dt = 1.0 / (k * fs)
         pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
