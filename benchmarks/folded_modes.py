@@ -8,7 +8,8 @@ render within ``--floor-db`` of its loudest partial that has no partner within
 planes, torsion), is listed with its level (dB relative to the loudest partial, per
 pickup) and the nearest predicted folded mode: each in-plane mesh mode whose true ω lies
 above the output Nyquist sounds at its filtered phase θ/Δt, cos θ = 1 − xφ(x)/2 (§15.4),
-x = (ωΔt)² with the planned β.
+x = (ωΔt)² with the planned β, and the level ``engine/fold_level.predicted_folds`` predicts
+for it over the same window (the planner's criterion, §15.12).
 
 Run from the repository root (a few minutes; the pilot of the pinned strip is most of it)::
 
@@ -32,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the
 
 import reissner_audio as ra  # noqa: E402
 from _spectra import unpartnered_peaks  # noqa: E402
+from reissner_audio.engine.fold_level import predicted_folds  # noqa: E402
 from reissner_audio.engine.planner import planar_equivalent  # noqa: E402
 from reissner_audio.model.linear import linear_model  # noqa: E402
 from reissner_audio.schemes.filtered import filter_coefficients, numerical_phase  # noqa: E402
@@ -87,11 +89,15 @@ def measure(name: str, duration_s: float, floor_db: float, cents: float) -> dict
            "realtime_factor": filt.realtime_factor, "explicit_realtime_factor": expl.realtime_factor,
            "predicted_folded": [{"true_hz": float(a), "sounds_hz": float(b)} for a, b in zip(f_true, f_sound)],
            "pickups": []}  # fmt: skip
+    # the level the planner's criterion predicts for each fold (engine/fold_level.py, §15.12)
+    pred = predicted_folds(moved or scene, filt.oversample, fs, beta, filt.scheme, duration_s)
+    res["predicted_loudest_db"] = None if pred is None else pred.loudest_db
     for ch in range(filt.audio.shape[1]):
         extra = []
         for f, lvl in unpartnered_peaks(filt.audio[:, ch], expl.audio[:, ch], fs, exact, floor_db, cents, AUDIBLE_HZ):
             j = int(np.argmin(np.abs(f_sound - f))) if len(f_sound) else None
-            extra.append({"hz": f, "db": lvl,
+            jp = int(np.argmin(np.abs(pred.sounds_hz - f))) if pred is not None and len(pred.sounds_hz) else None
+            extra.append({"hz": f, "db": lvl, "predicted_db": None if jp is None else float(pred.levels_db[ch, jp]),
                           "nearest_folded_true_hz": None if j is None else float(f_true[j]),
                           "nearest_folded_off_cents": None if j is None else float(1200 * math.log2(f / f_sound[j]))})  # fmt: skip
         below16 = [e["db"] for e in extra if e["hz"] < 16000.0]
@@ -120,7 +126,7 @@ def main(argv=None) -> dict:
         rows.append(r)
         print(f"\n{name}: {r['scheme']} K = {r['oversample']} (beta {r['filter_beta']}), explicit {r['explicit_scheme']} "
               f"K = {r['explicit_oversample']}, N = {r['elements']} (real time x{r['realtime_factor']:.2f} / "
-              f"x{r['explicit_realtime_factor']:.2f}, one run); {len(r['predicted_folded'])} in-plane modes above "
+              f"x{r['explicit_realtime_factor']:.2f}, one run; loudest fold predicted {r['predicted_loudest_db']} dB); {len(r['predicted_folded'])} in-plane modes above "
               f"Nyquist fold below 20 kHz: " + ", ".join(f"{p['true_hz'] / 1e3:.0f}k->{p['sounds_hz']:.0f}" for p in r["predicted_folded"][:12]))  # fmt: skip
         for p in r["pickups"]:
             print(f"  pickup {p['pickup']}: {len(p['extra_peaks'])} peaks without a partner, loudest below 16 kHz "
@@ -128,7 +134,8 @@ def main(argv=None) -> dict:
             for e in sorted(p["extra_peaks"], key=lambda e: -e["db"])[:8]:
                 fold = "" if e["nearest_folded_true_hz"] is None else (
                     f"  nearest fold: {e['nearest_folded_true_hz'] / 1e3:.1f} kHz ({e['nearest_folded_off_cents']:+.0f} c)")
-                print(f"    {e['hz']:9.1f} Hz {e['db']:7.1f} dB{fold}")
+                said = "" if e["predicted_db"] is None else f", predicted {e['predicted_db']:.1f} dB"
+                print(f"    {e['hz']:9.1f} Hz {e['db']:7.1f} dB{fold}{said}")
     result = {"duration_s": args.duration, "fold_floor_hz": args.fold_floor_hz, "floor_db": args.floor_db, "cents": args.cents, "presets": rows}
     write_result(result, args.out, __file__, sys.argv if argv is None else argv)
     return result

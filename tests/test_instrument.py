@@ -348,13 +348,13 @@ def _inaudible(a, b, inst, channel=0):
 
 
 def test_a_voice_on_the_filtered_scheme_hands_off_inaudibly():
-    """The steel bar's voice (A4) runs lgvi-planar-filtered at K = 3 (docs/theory.md §15.10;
-    K = 1 folds its stiff modes into the audible band, §15.12): its linear model, stepped at
-    the filtered ω̃ = ω√φ, follows the all-nonlinear voice. (At K = 1 it kept modes with ωΔt
-    up to 21, beyond the explicit leapfrog's ωΔt < 2; at K = 3 every kept mode is below 1.1.)"""
+    """The steel bar's voice (A4) runs lgvi-planar-filtered at K = 2 (docs/theory.md §15.10;
+    K = 1 folds its stiff modes into the audible band louder than −60 dB, §15.12; the fold-free
+    K was 3): its linear model, stepped at the filtered ω̃ = ω√φ, follows the all-nonlinear
+    voice. (At K = 1 it kept modes with ωΔt up to 21, beyond the explicit leapfrog's ωΔt < 2.)"""
     a, b, inst = _against_the_all_nonlinear_voice("steel-bar", {}, 69, 127, FS // 2)
     v = inst._voices[69]
-    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 3
+    assert v.synth.scheme_name == "lgvi-planar-filtered" and v.K == 2
     assert inst.voice_time_s()["linear"] > 0.9 * 0.5  # it did hand off, early
     _inaudible(a, b, inst)
 
