@@ -90,3 +90,12 @@ def test_a_preset_planned_below_the_fold_free_k_has_no_unpartnered_peak_within_6
     for ch in range(filt.audio.shape[1]):
         extra = unpartnered_peaks(filt.audio[:, ch], expl.audio[:, ch], filt.sample_rate_hz, exact, -60.0, 5.0, 16000.0)
         assert not extra, (ch, [(round(f), round(db, 1)) for f, db in extra])
+
+
+def test_without_a_predicted_level_the_plan_is_the_fold_free_k():
+    """A pluck (no pulse spectrum here) and a mesh past the dense modes are not predicted:
+    the planned K is the fold-free one, not a lower one."""
+    pluck = ra.load_preset("ruler-twang")
+    assert fl.predicted_folds(pluck, 1) is None and fl.heard_fold_oversample(pluck, 1, 3) == 3
+    fine = ra.load_preset("steel-bar", {"beam.elements": 300})
+    assert fl.predicted_folds(fine, 1) is None and fl.heard_fold_oversample(fine, 1, 5) == 5

@@ -168,7 +168,10 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
     if not scene.excitations or not scene.pickups:
         return None
     beam = scene.beam
-    w, phi = linear_model(beam).modes(components=(2, 3, 4) if scheme in PLANAR_TWINS else None)
+    lm = linear_model(beam)
+    if not lm.dense:  # every mode needed (the folds are the highest): beyond the dense limit not predicted
+        return None
+    w, phi = lm.modes(components=(2, 3, 4) if scheme in PLANAR_TWINS else None)
     w = np.asarray(w)
     dt = 1.0 / (int(oversample) * fs)
     beta, c = filter_coefficients(filter_beta)
