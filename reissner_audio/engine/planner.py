@@ -349,7 +349,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     if not scene.excitations or theta == 0.0:
         return starts[0]
     k = _pilot_ladder(scene, starts[0], k_most, fs, filter_beta, scheme, theta)
-    if len(starts) > 1 and k > starts[1]:  # the fold-free K's ladder may end lower (3, 6 against 2, 4, 8)
+    if len(starts) > 1 and starts[1] < k < k_most:  # the fold-free K's may end lower (3, 6 against 2, 4, 8)
         k = min(k, _pilot_ladder(scene, starts[1], k_most, fs, filter_beta, scheme, theta))
     return k
 
