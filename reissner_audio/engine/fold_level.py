@@ -162,14 +162,16 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
     ``scheme``: a planar twin reads the in-plane modes (``scene`` already in the x–y
     plane); ``window_s``: the levels of a spectrum over that long (each mode decaying at
     ``γ = α/2 + ηω̃²/2``, the filtered Kelvin–Voigt rate of §15.10, :func:`window_gain`;
-    None: at the strike, before any decay). None when an excitation has no pulse spectrum here (:func:`pulse_spectrum`)
-    or there is no excitation or pickup: the level is not predicted."""
+    None: at the strike, before any decay). None — the level not predicted — when an
+    excitation has no pulse spectrum here (:func:`pulse_spectrum`), there is no excitation
+    or pickup, or the mesh is past the dense modes (``DENSE_MAX_ELEMENTS``: the folds are
+    the highest modes)."""
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     if not scene.excitations or not scene.pickups:
         return None
     beam = scene.beam
     lm = linear_model(beam)
-    if not lm.dense:  # every mode needed (the folds are the highest): beyond the dense limit not predicted
+    if not lm.dense:
         return None
     w, phi = lm.modes(components=(2, 3, 4) if scheme in PLANAR_TWINS else None)
     w = np.asarray(w)
