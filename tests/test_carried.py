@@ -40,7 +40,7 @@ def test_the_pose_track_stays_within_1e_12_of_the_closed_form_over_60_s(case):
     omega, a_before, a_after, seconds = CASES[case]
     S0, frame0 = 1000, 5  # the anchor 37 steps on (a frame crosses it); not on the grid
     anchor = _anchor(omega, a_before, a_after, S0 + 37)
-    ref_s, ref_decay = S0 + 11, np.array([a_before, a_after]) * DT
+    ref_s, ref_decay = float(S0 + 11), np.array([a_before, a_after]) * DT
     n = FS
     track, exact = np.zeros((ck.POSE_LEN, n)), np.zeros((ck.POSE_LEN, n))
     R = np.zeros((3, 3))
@@ -58,7 +58,7 @@ def test_the_pose_track_stays_within_1e_12_of_the_closed_form_over_60_s(case):
             worst[name] = max(worst[name], float(np.abs(track[rows] - exact[rows]).max()) / scale[name])
         if sec in (0, seconds - 1):  # the closed form is the rigid motion of pose_at
             for i in (0, 1, 777, n - 1):
-                w, *cv = ck.pose_at(S + i * K, anchor, R)
+                w, *cv = ck.pose_at(float(S + i * K), anchor, R)
                 assert np.allclose(exact[ck.P_ROT : ck.P_ROT + 9, i], R.ravel(), rtol=0, atol=1e-15)
                 assert math.isclose(exact[ck.P_W, i], w, rel_tol=1e-15)
                 assert np.allclose(exact[ck.P_CENTRE : ck.P_CENTRE + 6, i], cv, rtol=1e-15, atol=0)
@@ -72,14 +72,14 @@ def test_the_pose_track_is_the_same_whatever_the_calls():
     ref_decay = np.array([0.23, 14.0]) * DT
     n, S0, frame0 = 3000, 300, 70
     whole = np.zeros((ck.POSE_LEN, n))
-    ck.pose_track(S0, K, n, frame0, GRID, anchor, 4000, ref_decay, whole)
+    ck.pose_track(S0, K, n, frame0, GRID, anchor, 4000.0, ref_decay, whole)
     cut = np.zeros((ck.POSE_LEN, n))
     part = np.zeros((ck.POSE_LEN, 400))
     rng = np.random.default_rng(2)
     i = 0
     while i < n:
         m = min(int(rng.integers(0, 400)), n - i)
-        ck.pose_track(S0 + i * K, K, m, frame0 + i, GRID, anchor, 4000, ref_decay, part)
+        ck.pose_track(S0 + i * K, K, m, frame0 + i, GRID, anchor, 4000.0, ref_decay, part)
         cut[:, i : i + m] = part[:, :m]
         i += m
     assert np.array_equal(whole, cut)

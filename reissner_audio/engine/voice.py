@@ -159,8 +159,9 @@ class Voice(HandOff):
         # mass-orthogonal projection onto them is the rigid field of the momentum)
         rigid = np.isin(codes, (0, 1)) & ~self.elastic[None, :] if RigidBodyField.applies(self.scene) else np.zeros_like(W, bool)
         self.rigid_w = np.where(rigid, W, 0.0)
-        self.raw_q = np.where(rigid, 0.0, self.raw_q)
-        self.raw_v = np.where(rigid, 0.0, self.raw_v)
+        # C order whatever W's (F for two or more pickups): one signature of the history kernels
+        self.raw_q = np.ascontiguousarray(np.where(rigid, 0.0, self.raw_q))
+        self.raw_v = np.ascontiguousarray(np.where(rigid, 0.0, self.raw_v))
         taps = design_antialias_fir(syn.oversample, self.fs)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
