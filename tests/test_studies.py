@@ -131,7 +131,7 @@ def test_bench_study_options(tmp_path, capsys):
     assert [c["status"] for c in maps["lgvi"]["cells"][0]] == ["stable", "failed"]
     assert maps["lgvi"]["cells"][0][1]["message"].startswith("refused")  # by the stability limit
     assert set(maps) == {"lgvi", "intrinsic", "modal"}
-    code = main(["bench", PRESET, "--work-precision", "--study-seconds", "0.05", "--elements", "4"])  # one mesh
+    code = main(["bench", PRESET, "--work-precision", "--study-seconds", "0.02", "--elements", "4"])  # one mesh, the shortest render
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "work-precision" in out.out and "intrinsic" in out.out
