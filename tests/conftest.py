@@ -5,7 +5,8 @@ machine with two or more cores:
 
 1. compiles the package's kernels into numba's on-disk cache (``cache=True``) before
    any test runs, in two processes at once (``tests/_warmup.py``: two groups of
-   workloads, disjoint by kernel), so the cold compilation uses both cores;
+   workloads that share no signature, their cache saves serialised), so the cold
+   compilation uses both cores;
 2. then runs the tests on two pytest-xdist workers (``-n 2 --dist loadfile``), which
    load the kernels from that cache.
 
