@@ -158,8 +158,9 @@ def stiffness_kernel() -> None:
 #: serialised (:func:`_serialise_cache_saves`). Measured by ``benchmarks/warmup_times.py``
 #: (per group and workload, and the dispatchers compiled in both groups).
 GROUPS: tuple[tuple, ...] = (
-    (render_3d_schemes, filtered_without_stepping, render_presets_auto, live_synth, instrument, instrument_held),
-    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, stiffness_kernel, other_charts),
+    (render_3d_schemes, filtered_without_stepping, render_presets_auto, live_synth, instrument, instrument_held,
+     stiffness_kernel),
+    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, other_charts),
 )
 
 
