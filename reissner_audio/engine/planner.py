@@ -320,9 +320,9 @@ def _pilot_key(scene: Scene, oversample: int, sample_rate_hz: float | None = Non
 @memoised("filtered-oversample", key=_pilot_key)  # a pilot run per process and call before
 def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | None = None,
                         filter_beta: float | None = None, scheme: str = "lgvi-filtered", fold_free: bool = False) -> int:
-    """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest
-    ``K · 2^j`` (below :data:`FILTERED_MAX_SUBSTEPS` × ``oversample``) whose pilot keeps the
-    stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
+    """The oversampling at which ``"lgvi-filtered"`` renders ``scene``: the smallest K of the
+    ladder ``K · 2^j``, then halfway back to the last refused (below :data:`FILTERED_MAX_SUBSTEPS`
+    × ``oversample``), whose pilot keeps the stiff modes quiet (docs/theory.md §15.6), ``K`` the larger of ``oversample`` and, if
     ``fold_free`` (a planned K), the K at which no mode above Nyquist folds into the audible
     band louder than ``FOLD_AUDIBLE_DB`` (§15.12, :func:`.fold_level.heard_fold_oversample`).
 
@@ -334,8 +334,7 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
     ``(V/V_Δt − 1) θ² ≤`` :data:`FILTERED_STIFF_BOUND`, with ``V/V_Δt`` the physical over the
     filtered elastic energy, its mean over those last milliseconds (:meth:`FilteredLieGroupScheme.hidden_potential_ratio`)
     and ``θ`` the estimated peak rotation (:func:`excitation_rotation_rad`); a pilot that blows up halves the step. Without excitations (or at ``θ = 0``) it is
-    ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12);
-    ``scheme``: the pilot's (``"lgvi-planar-filtered"`` for a scene in the x–y plane).
+    ``oversample``. ``filter_beta``: the pilot's filter (None: the shipped 1/12); ``scheme``: the pilot's.
     """
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     theta = excitation_rotation_rad(scene)
@@ -355,34 +354,36 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
 
 
 def _pilot_ladder(scene: Scene, k: int, k_most: int, fs: float, filter_beta, scheme: str, theta: float) -> int:
-    """:func:`filtered_oversample`'s pilot from ``k``: doubled until kept, below ``k_most``."""
+    """The pilot from ``k``: doubled until kept (below ``k_most``), then once halfway back to the last refused K."""
+    refused = k  # (none refused yet: mid is k)
+    while k < k_most and not _pilot_keeps(scene, k, fs, filter_beta, scheme, theta):
+        refused, k = k, 2 * k
+    mid = (refused + k) // 2
+    return mid if refused < mid < k and _pilot_keeps(scene, mid, fs, filter_beta, scheme, theta) else k
+
+
+def _pilot_keeps(scene: Scene, k: int, fs: float, filter_beta, scheme: str, theta: float) -> bool:
+    """One pilot at ``k`` steps per sample: no blow-up and ``(V/V_Δt − 1) θ² ≤ FILTERED_STIFF_BOUND``."""
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
-    loads = scene.loads
-    while k < k_most:
-        dt = 1.0 / (k * fs)
-        pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
-        pilot.set_loads(excitation_load_map(scene.beam, loads))
-        pilot.set_hammers(scene.hammers)
-        # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (it swings
-        # between the stiff and the resolved modes: their mean is the measure)
-        marks = np.round((end + FILTERED_PILOT_AFTER_S * np.arange(FILTERED_PILOT_SAMPLES + 1) / FILTERED_PILOT_SAMPLES) / dt)
-        signals = np.zeros((max(len(loads), 1), int(marks[-1])))
-        for i, e in enumerate(loads):
-            e.fill(0, dt, signals[i])
-        ratios = []
-        try:
-            done = 0
-            for m in marks[1:].astype(int):
-                pilot.advance(m - done, signals[:, done:m])
-                done = m
-                ratios.append(pilot.hidden_potential_ratio())
-        except InstabilityError:
-            k *= 2
-            continue
-        if (float(np.mean(ratios)) - 1.0) * theta * theta <= FILTERED_STIFF_BOUND:
-            break
-        k *= 2
-    return k
+    loads, dt = scene.loads, 1.0 / (k * fs)
+    pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
+    pilot.set_loads(excitation_load_map(scene.beam, loads))
+    pilot.set_hammers(scene.hammers)
+    # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (their mean: it swings)
+    marks = np.round((end + FILTERED_PILOT_AFTER_S * np.arange(FILTERED_PILOT_SAMPLES + 1) / FILTERED_PILOT_SAMPLES) / dt)
+    signals = np.zeros((max(len(loads), 1), int(marks[-1])))
+    for i, e in enumerate(loads):
+        e.fill(0, dt, signals[i])
+    ratios = []
+    try:
+        done = 0
+        for m in marks[1:].astype(int):
+            pilot.advance(m - done, signals[:, done:m])
+            done = m
+            ratios.append(pilot.hidden_potential_ratio())
+    except InstabilityError:
+        return False
+    return (float(np.mean(ratios)) - 1.0) * theta * theta <= FILTERED_STIFF_BOUND
 
 
 def pluck_overshoot(omega_t: float) -> float:
