@@ -29,6 +29,7 @@ every pickup reads the same signal in the turned scene.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -298,8 +299,7 @@ def _excitation_peaks(scene: Scene) -> tuple[float, float]:
 FILTERED_STIFF_BOUND = 2e-3
 #: Most substeps :func:`filtered_oversample` adds (a factor on the given K).
 FILTERED_MAX_SUBSTEPS = 16
-#: The pilot runs the scene's excitations and this long after the last ends (s), at most
-#: :data:`FILTERED_PILOT_MAX_S` in all.
+#: The pilot runs the scene's excitations and this long after (s), at most :data:`FILTERED_PILOT_MAX_S` in all.
 FILTERED_PILOT_AFTER_S = 5e-3
 FILTERED_PILOT_MAX_S = 0.1
 #: How many times the pilot reads ``V/V_Δt`` over those last :data:`FILTERED_PILOT_AFTER_S`.
@@ -347,19 +347,20 @@ def filtered_oversample(scene: Scene, oversample: int, sample_rate_hz: float | N
         starts = [heard] + ([k_free] if k_free > heard else [])
     if not scene.excitations or theta == 0.0:
         return starts[0]
-    k = _pilot_ladder(scene, starts[0], k_most, fs, filter_beta, scheme, theta)
+    keeps = functools.cache(lambda k_try: _pilot_keeps(scene, k_try, fs, filter_beta, scheme, theta))  # a pilot per K
+    k = _pilot_ladder(keeps, starts[0], k_most)
     if len(starts) > 1 and starts[1] < k < k_most:  # the fold-free K's may end lower (3, 6 against 2, 4, 8)
-        k = min(k, _pilot_ladder(scene, starts[1], k_most, fs, filter_beta, scheme, theta))
+        k = min(k, _pilot_ladder(keeps, starts[1], k_most))
     return k
 
 
-def _pilot_ladder(scene: Scene, k: int, k_most: int, fs: float, filter_beta, scheme: str, theta: float) -> int:
-    """The pilot from ``k``: doubled until kept (below ``k_most``), then once halfway back to the last refused K."""
+def _pilot_ladder(keeps, k: int, k_most: int) -> int:
+    """From ``k``: doubled until ``keeps(k)`` (below ``k_most``), then once halfway back to the last refused K."""
     refused = k  # (none refused yet: mid is k)
-    while k < k_most and not _pilot_keeps(scene, k, fs, filter_beta, scheme, theta):
+    while k < k_most and not keeps(k):
         refused, k = k, 2 * k
     mid = (refused + k) // 2
-    return mid if refused < mid < k and _pilot_keeps(scene, mid, fs, filter_beta, scheme, theta) else k
+    return mid if refused < mid < k and keeps(mid) else k
 
 
 def _pilot_keeps(scene: Scene, k: int, fs: float, filter_beta, scheme: str, theta: float) -> bool:
@@ -578,8 +579,7 @@ def plan(
     budget = 0.8 * tolerance_cents
     # a planar scene excites and hears only the partials of its plane (x–y once turned)
     plane_beam = moved.beam if planar else None
-    # β is planned on the mesh for both filtered schemes (§12.5; a planar scene weighs the
-    # planar one, docs/theory.md §15.9)
+    # β is planned on the mesh for both filtered schemes (§12.5; a planar scene: the planar one, §15.9)
     search_beta = scene.render.filter_beta == "auto"
     piloted = {}  # elements → (K for the pitch, K after the filtered schemes' pilot)
     # where the linear model will do, it is planned first: a step-filtered scheme whose β
