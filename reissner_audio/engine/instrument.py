@@ -174,7 +174,7 @@ class Instrument:
         self._held: set[int] = set()  # keys down
         self._stolen: set[tuple[int, int]] = set()  # voices fading out (stolen, or handed over)
         self._current: dict[int, tuple[int, int]] = {}  # note -> its voice last struck
-        self._last_on: dict[int, tuple] = {}  # note -> (class key, plans) of its last note_on
+        self._last_on: dict[int, tuple] = {}  # note -> (class key, keys of its plans) of its last note_on
 
     def close(self) -> None:
         """Stop the worker threads (also at garbage collection)."""
@@ -307,7 +307,7 @@ class Instrument:
         # every voice of the note that may take the strike: the class's, and any of a finer step
         plans = {k: (v, v.plan_strike(gain)) for k, v in self._voices.items() if k == key or (k[0] == note and _finer(v, target))}
         self._queue(offset, "on", note, velocity, key, plans)
-        self._last_on[note] = (key, plans)
+        self._last_on[note] = (key, frozenset(plans))  # (the keys: an evicted voice is not kept alive)
 
     def note_off(self, note: int, offset_frames: int = 0) -> None:
         """Release ``note``: the damper acts (unless the sustain pedal is down)."""
