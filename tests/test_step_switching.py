@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import reissner_audio as ra
+from reissner_audio.engine import step_switching
 from reissner_audio.engine.step_switching import WINDOW_S
 from reissner_audio.engine.synth import Synth
 from reissner_audio.errors import ParameterError
@@ -106,8 +107,11 @@ def test_the_energy_is_continuous_across_the_switch():
     scene = ra.load_preset("whirling-rod")
     synth, _ = run(scene, int(0.25 * FS))
     sw = synth._switch
-    while not sw.switches:
+    for _ in range(400):  # (bounded: the switch comes at 0.3 s)
+        if sw.switches:
+            break
         synth.process(256)
+    assert sw.switches
     # the switch came at the last piece's start: step back onto the K = 2 state there
     frame = sw.switches[0][0]
     synth2, _ = run(scene, frame)
@@ -177,3 +181,24 @@ def test_step_switch_must_be_a_boolean():
         ra.load_preset("whirling-rod", {"render.step_switch": "yes"})
     with pytest.raises(ParameterError, match="render.step_switch"):
         ra.RenderSettings(step_switch=1)
+
+
+def test_a_step_up_inside_a_piece_writes_every_frame(monkeypatch):
+    """A run at one step per sample whose bending passes ``G_UP`` goes back to its K at
+    once: the piece that read it is still decimated as K = 1 samples (every frame written,
+    finite), the next at K. (The step up had been taken before the decimator read the
+    piece: half its frames were left unwritten.)"""
+    scene = ra.load_preset("whirling-rod")
+    synth, _ = run(scene, int(0.25 * FS))
+    sw = synth._switch
+    for _ in range(400):
+        if sw.k == 1:
+            break
+        synth.process(256)
+    assert sw.k == 1
+    monkeypatch.setattr(step_switching, "G_UP", -1.0)  # any bending sends it up
+    out = np.full((256, synth.n_channels), np.nan)
+    synth.process(256, out=out)
+    assert sw.k == sw.k_high and np.isfinite(out).all()
+    nxt = synth.process(256).copy()
+    assert np.isfinite(nxt).all() and np.abs(nxt).max() > 0

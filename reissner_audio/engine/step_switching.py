@@ -28,11 +28,14 @@ separates and what it does not cover.
 from __future__ import annotations
 
 import math
+from collections import deque
+from collections.abc import Mapping
 
 import numpy as np
 
 from ..audio._pickup_kernels import ACCELERATION
 from ..audio.step_switch import StepSwitchDecimator
+from ..errors import ParameterError
 from ..model._discrete import CLAMPED
 from ..schemes.filtered import FilteredLieGroupScheme
 from ..schemes.substeps import change_step
@@ -48,6 +51,8 @@ G_UP = 17.0
 WINDOW_S = 0.04
 #: Decisions every this many frames (the pieces of a switching run end on this grid).
 DECIDE_FRAMES = 256
+#: The switches :attr:`StepSwitching.switches` keeps (the latest).
+SWITCHES_KEPT = 64
 
 
 class StepSwitching:
@@ -60,9 +65,9 @@ class StepSwitching:
         The steps per output sample now (the pilot's ``K`` or 1).
     frames_low : int
         Output frames rendered at ``K = 1`` since the last reset.
-    switches : list of (int, int)
-        ``(frame, k)`` of every change since the last reset (a record for tests and
-        benchmarks; it grows with the changes only, at most two a window).
+    switches : deque of (int, int)
+        ``(frame, k)`` of the last :data:`SWITCHES_KEPT` changes since the last reset (a
+        record for tests and benchmarks, bounded however long a live session runs).
     """
 
     @staticmethod
@@ -101,7 +106,7 @@ class StepSwitching:
         self.k = self.k_high
         self._synth._scheme = self.high
         self.frames_low = 0
-        self.switches = []
+        self.switches = deque(maxlen=SWITCHES_KEPT)
         self._peak = np.zeros(2)  # the largest G of the current and of the previous window
         self._window_start = 0
         self._quiet_since = 0  # the first frame after the last load
@@ -146,6 +151,22 @@ class StepSwitching:
                 self._peak[:] = np.inf
                 self._quiet_since = end  # a fresh window at K before going down again
                 self.up()
+
+    def decision_state(self) -> np.ndarray:
+        """``(G peak now, G peak of the last window, window start, quiet since, frames at
+        K = 1, the last piece's steps)``: what decides the next switch (a snapshot's)."""
+        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n], float)
+
+    @staticmethod
+    def check_decision_state(state, field: str) -> None:
+        """:class:`ParameterError` naming ``field`` unless ``state`` is a :meth:`decision_state`."""
+        a = np.asarray(state if state is not None else (), float)
+        if a.shape != (6,) or np.isnan(a).any() or (a < 0).any() or not np.isfinite(a[2:]).all():
+            raise ParameterError(field, a.shape, "a step switch's decision state from Synth.get_state()")
+
+    def set_decision_state(self, state) -> None:
+        self._peak[:] = state[:2]
+        self._window_start, self._quiet_since, self.frames_low, self._last_n = (int(x) for x in state[2:])
 
     def up(self) -> None:
         """Back at ``K`` now (before a load, a live event or a state change)."""
@@ -207,11 +228,13 @@ class _SwitchingDecimator:
     def reset(self) -> None:
         self._d.reset()
 
-    def get_state(self) -> dict:
-        return self._d.get_state()
+    def get_state(self) -> dict:  # with the switch's decision state: a restored run goes down when this one would
+        return {**self._d.get_state(), "switch": self._sw.decision_state()}
 
     def check_state(self, state, field: str = "state"):
-        return self._d.check_state(state, field)
+        self._d.check_state(state, field)
+        self._sw.check_decision_state(state.get("switch") if isinstance(state, Mapping) else None, field + ".switch")
 
     def set_state(self, state) -> None:
         self._d.set_state(state)
+        self._sw.set_decision_state(np.asarray(state["switch"], float))

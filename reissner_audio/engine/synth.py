@@ -532,9 +532,9 @@ class Synth(LoadMapping):
         )  # fmt: skip
         if self._rigid is not None:
             self._remove_rigid(n, frames)
-        if self._switch is not None:
-            self._switch.after(n, frames)
         self._decimator.process(self._pk[:n], out)
+        if self._switch is not None:  # after the decimator: a step up there acts from the next piece
+            self._switch.after(n, frames)
         if self._hp_coef is not None:
             biquad_inplace(out, frames, self._hp_coef, self._hp_state)
         self._frames += frames
@@ -705,7 +705,7 @@ class Synth(LoadMapping):
     def _set_run_state(self, state: dict) -> None:
         """:meth:`set_state` of the nonlinear run alone (checked first)."""
         leave_plane, live = self._check_state(state)
-        if self._switch is not None:
+        if self._switch is not None:  # at K (the decimator's state brings the switch's decision state)
             self._switch.up()
         if leave_plane:  # a 3D state for a planar run: go on in 3D
             self._leave_plane()
