@@ -35,7 +35,7 @@ from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
 from ..schemes import PLANAR_TWINS
-from ..schemes.filtered import FOLD_FLOOR_HZ, filter_coefficients, filter_gain, numerical_phase
+from ..schemes.filtered import filter_coefficients, filter_gain, numerical_phase, fold_floor_hz
 from .rigid import load_rows
 from .tuning import pickup_mode_weights
 
@@ -157,7 +157,7 @@ class FoldPrediction:
 
 
 def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None, filter_beta=None,
-                    scheme: str = "lgvi-filtered", window_s: float | None = None) -> FoldPrediction | None:
+                    scheme: str = "lgvi-filtered", window_s: float | None = None, drive=None) -> FoldPrediction | None:
     """The folded modes of ``scene`` stepped ``oversample`` times per sample (module doc);
     ``scheme``: a planar twin reads the in-plane modes (``scene`` already in the x–y
     plane); ``window_s``: the levels of a spectrum over that long (each mode decaying at
@@ -165,34 +165,24 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
     None: at the strike, before any decay). None — the level not predicted — when an
     excitation has no pulse spectrum here (:func:`pulse_spectrum`), there is no excitation
     or pickup, or the mesh is past the dense modes (``DENSE_MAX_ELEMENTS``: the folds are
-    the highest modes)."""
+    the highest modes); ``drive``: :func:`_modal_drive`'s, computed once for many K."""
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
-    if not scene.excitations or not scene.pickups:
+    drive = _modal_drive(scene, scheme) if drive is None else drive
+    if drive is None:
         return None
     beam = scene.beam
-    lm = linear_model(beam)
-    if not lm.dense:
-        return None
-    w, phi = lm.modes(components=(2, 3, 4) if scheme in PLANAR_TWINS else None)
-    w = np.asarray(w)
+    w, kicks, W = drive
     dt = 1.0 / (int(oversample) * fs)
     beta, c = filter_coefficients(filter_beta)
     w_tilde = w * np.sqrt(filter_gain((w * dt) ** 2, beta, c))
     w_sound = numerical_phase(w * dt, beta, c) / dt
     # modal impulse of every excitation: Σ_e |φᵀ b_e| J_e |P_e(ω_s)| (phases ignored: an upper bound)
-    q0, _ = rest_configuration(beam)
     force = np.zeros(len(w))
-    for e in scene.excitations:
+    for e, kick in zip(scene.excitations, kicks):
         spec = pulse_spectrum(e, w_sound)
         if spec is None:
             return None
-        nodes, vec = load_rows(beam, e)
-        b = np.zeros(6 * beam.nodes)
-        for j, v in zip(nodes, vec):
-            R = quat_to_matrix(q0[j])
-            b[6 * j : 6 * j + 6] += np.concatenate([R.T @ v[:3], R.T @ v[3:]])  # body frame, as the shapes
-        force += np.abs(b @ phi) * _impulse_ns(e) * spec
-    W = np.abs(pickup_mode_weights(beam, scene.pickups, phi))
+        force += kick * spec
     elastic = w > 1e-6 * max(float(w.max()), 1.0)
     power = np.array([_POWER[p.code] for p in scene.pickups])[:, None]
     with np.errstate(divide="ignore"):
@@ -204,7 +194,7 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
         alpha, eta = beam.loss_coefficients
         amp = amp * window_gain(0.5 * alpha + 0.5 * eta * w_tilde**2, window_s)[None, :]
     partial = elastic & (w < math.pi * fs)
-    fold = elastic & (w >= math.pi * fs) & (w_sound / (2 * math.pi) < min(FOLD_FLOOR_HZ, 0.45 * fs))
+    fold = elastic & (w >= math.pi * fs) & (w_sound / (2 * math.pi) < fold_floor_hz(fs))
     ref = amp[:, partial].max(axis=1, initial=0.0)[:, None]
     folded = amp[:, fold]
     f_fold = w_sound[fold] / (2 * math.pi)
@@ -216,14 +206,39 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
                           float(lv.max(initial=-math.inf)))  # fmt: skip
 
 
+def _modal_drive(scene, scheme: str):
+    """What :func:`predicted_folds` reads that does not depend on the step: the modes'
+    ``ω``, each excitation's ``|φᵀ b_e| J_e`` and the pickups' ``|weights|``; None without
+    an excitation or pickup, with one that has no pulse spectrum here (neither a strike nor
+    a hammer, :func:`pulse_spectrum`), or past the dense modes."""
+    if not scene.excitations or not scene.pickups or not all(isinstance(e, (Strike, Hammer)) for e in scene.excitations):
+        return None
+    beam = scene.beam
+    lm = linear_model(beam)
+    if not lm.dense:
+        return None
+    w, phi = lm.modes(components=(2, 3, 4) if scheme in PLANAR_TWINS else None)
+    q0, _ = rest_configuration(beam)
+    kicks = []
+    for e in scene.excitations:
+        nodes, vec = load_rows(beam, e)
+        b = np.zeros(6 * beam.nodes)
+        for j, v in zip(nodes, vec):
+            R = quat_to_matrix(q0[j])
+            b[6 * j : 6 * j + 6] += np.concatenate([R.T @ v[:3], R.T @ v[3:]])  # body frame, as the shapes
+        kicks.append(np.abs(b @ phi) * _impulse_ns(e))
+    return np.asarray(w), kicks, np.abs(pickup_mode_weights(beam, scene.pickups, phi))
+
+
 def heard_fold_oversample(scene, oversample: int, k_fold_free: int, sample_rate_hz: float | None = None,
                           filter_beta=None, scheme: str = "lgvi-filtered") -> int:
     """The smallest K from ``oversample`` up to ``k_fold_free`` (the K at which nothing
     folds, :func:`~reissner_audio.schemes.filtered.fold_free_oversample`) whose folded
     modes are all predicted below :data:`FOLD_AUDIBLE_DB`; ``k_fold_free`` where the
     level is not predicted (:func:`predicted_folds` None)."""
+    drive = _modal_drive(scene, scheme)  # (the modes and weights: the same at every K)
     for k in range(int(oversample), int(k_fold_free)):
-        p = predicted_folds(scene, k, sample_rate_hz, filter_beta, scheme, FOLD_HEARD_WINDOW_S)
+        p = predicted_folds(scene, k, sample_rate_hz, filter_beta, scheme, FOLD_HEARD_WINDOW_S, drive) if drive else None
         if p is None:
             return int(k_fold_free)
         if p.loudest_db < FOLD_AUDIBLE_DB:

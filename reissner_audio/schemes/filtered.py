@@ -145,6 +145,11 @@ def signed_warp(z, beta=None) -> np.ndarray:
 FOLD_FLOOR_HZ = 20000.0
 
 
+def fold_floor_hz(sample_rate_hz: float) -> float:
+    """The top of the band a folded mode must not sound in (Hz): ``min(FOLD_FLOOR_HZ, 0.45 fs)``."""
+    return min(FOLD_FLOOR_HZ, 0.45 * float(sample_rate_hz))
+
+
 def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_beta=None, k_max: int = 64) -> int:
     """Smallest K (≤ ``k_max``) at which no mode above the output Nyquist sounds below
     ``min(FOLD_FLOOR_HZ, 0.45 fs)`` (docs/theory.md §15.12). Such a mode steps at
@@ -152,7 +157,7 @@ def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_b
     its lowest sound is at an end of ``[π fs, ω_max]``, the highest mode folding lowest,
     ``θ ≈ 1/(√c ω_max Δt)``, i.e. ``f ≈ K² fs² / (2π √c ω_max)``."""
     fs = float(sample_rate_hz)
-    floor_hz = min(FOLD_FLOOR_HZ, 0.45 * fs)
+    floor_hz = fold_floor_hz(fs)
     beta, c = filter_coefficients(filter_beta)
     for k in range(1, k_max + 1):
         dt = 1.0 / (k * fs)
