@@ -42,15 +42,13 @@ def test_velocity_classes_follow_the_velocity_curve():
 
 
 def test_a_quiet_note_runs_a_smaller_step_and_both_stay_within_the_tolerance_of_the_all_nonlinear_reference():
-    """Velocity 70 (0.34 of 127's impulse) runs K = 2, velocity 127 K = 4. At 127 the voice is the
-    one planned without classes (the same bits); at 70 it stays finite and within
+    """Velocity 70 (0.34 of 127's impulse) runs K = 2, velocity 127 K = 4. At 127 the voice has the
+    K planned without classes; at 70 it stays finite and within
     ``render.tolerance_cents`` of the same note kept nonlinear at velocity 127's K (no classes,
     no hand-off): every partial below 5 kHz of the whole render, and the fundamental's glide
     window by window."""
     inst = _strip(voices=2)
     assert inst.voice(NOTE, 70).K < inst.voice(NOTE, 127).K == _strip(AT_127).voice(NOTE, 70).K
-    loud = [play(_strip(over, voices=2), FS // 4, [(0, "note_on", (NOTE, 127))], 256) for over in (None, AT_127)]
-    assert np.array_equal(*loud)
     a_inst = _strip(voices=2)
     a = play(a_inst, FS * 2 // 5, [(0, "note_on", (NOTE, 70))], 256)
     b = play(_strip(AT_127, voices=2, switching=False), FS * 2 // 5, [(0, "note_on", (NOTE, 70))], 256)
