@@ -278,7 +278,7 @@ class Synth(LoadMapping):
         for s in (self._scheme, self._scheme_3d):
             if s is not None:
                 s.set_recording(nodes)
-        self._cols = np.array([col_a, col_b], np.int64).reshape(2, -1)
+        self._cols = np.array([col_a, col_b], np.int64)  # (2, pickups)
         self._frac = np.array(frac)
         self._code = np.array([pk.code for pk in scene.pickups], np.int64)
         axes = [pk.axis_vector() for pk in scene.pickups]
