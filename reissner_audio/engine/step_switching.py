@@ -28,7 +28,6 @@ separates and what it does not cover.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 
 import numpy as np
@@ -65,9 +64,8 @@ class StepSwitching:
         The steps per output sample now (the pilot's ``K`` or 1).
     frames_low : int
         Output frames rendered at ``K = 1`` since the last reset.
-    switches : deque of (int, int)
-        ``(frame, k)`` of the last :data:`SWITCHES_KEPT` changes since the last reset (a
-        record for tests and benchmarks, bounded however long a live session runs).
+    n_switches : int
+        The changes since the last reset.
     """
 
     @staticmethod
@@ -80,8 +78,8 @@ class StepSwitching:
                 and not synth._live_force_chan)  # fmt: skip
 
     def __init__(self, synth, nodes: list) -> None:
-        """``nodes``: the recorded nodes (the pickups'); the held ends' elements are
-        appended to it here (the Synth records them)."""
+        """``nodes``: the recorded nodes (the pickups'); :attr:`nodes` is them and then the
+        held ends' elements (the Synth records those; ``nodes`` itself is not changed)."""
         beam, fs = synth.scene.beam, synth.sample_rate_hz
         self._synth = synth
         self.high = synth._scheme
@@ -89,14 +87,17 @@ class StepSwitching:
         self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
         pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []
         pairs += [(beam.elements - 1, beam.elements)] if beam.boundary.codes[1] == CLAMPED else []
+        nodes = list(nodes)
         for a, b in pairs:
             nodes += [nd for nd in (a, b) if nd not in nodes]
+        self.nodes = nodes
         for s in (self.high, self.low):
             s.set_recording(nodes)
         self.low.set_loads(self.high.loads)  # (no load acts at K = 1: its signals are zero)
         self._col_a = np.array([nodes.index(a) for a, _ in pairs], np.int64)
         self._col_b = np.array([nodes.index(b) for _, b in pairs], np.int64)
         self._x1 = (FilteredLieGroupScheme.highest_omega(beam) / fs) ** 2
+        self._kept = np.zeros((SWITCHES_KEPT, 2), np.int64)  # a ring of (frame, k): written in process()
         self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
         self.decimator = _SwitchingDecimator(self.k_high, synth.n_channels, fs, synth._chunk_frames, self)
         self.reset()
@@ -106,7 +107,7 @@ class StepSwitching:
         self.k = self.k_high
         self._synth._scheme = self.high
         self.frames_low = 0
-        self.switches = deque(maxlen=SWITCHES_KEPT)
+        self.n_switches = 0
         self._peak = np.zeros(2)  # the largest G of the current and of the previous window
         self._window_start = 0
         self._quiet_since = 0  # the first frame after the last load
@@ -181,7 +182,16 @@ class StepSwitching:
         syn._scheme = dst
         self._align_acceleration(k)
         self.k = k
-        self.switches.append((syn._frames, k))
+        self._kept[self.n_switches % SWITCHES_KEPT] = syn._frames, k
+        self.n_switches += 1
+
+    @property
+    def switches(self) -> list[tuple[int, int]]:
+        """``(frame, k)`` of the last :data:`SWITCHES_KEPT` changes since the last reset,
+        oldest first (a record for tests and benchmarks, bounded however long a live
+        session runs)."""
+        n = min(self.n_switches, SWITCHES_KEPT)
+        return [(int(f), int(k)) for f, k in np.roll(self._kept, -self.n_switches, axis=0)[SWITCHES_KEPT - n :]]
 
     def _align_acceleration(self, k: int) -> None:
         """An acceleration pickup differences the half-step velocities ``ξⁿ``, which sit

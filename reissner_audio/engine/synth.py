@@ -311,8 +311,8 @@ class Synth(LoadMapping):
         self._build_loads()
         self._switch = None
         if scene.render.step_switch and StepSwitching.applies(self):  # K ⇄ 1 (docs/theory.md §15.13)
-            self._switch = StepSwitching(self, nodes)  # (it adds the held ends' nodes to the records)
-            self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
+            self._switch = StepSwitching(self, nodes)  # (it records the held ends' nodes too)
+            self._rec = np.zeros((n_steps, len(self._switch.nodes), RECORD_WIDTH))
             self._decimator = self._switch.decimator
         self._prepared = True
         self.reset()
