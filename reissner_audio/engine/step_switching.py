@@ -155,19 +155,22 @@ class StepSwitching:
 
     def decision_state(self) -> np.ndarray:
         """``(G peak now, G peak of the last window, window start, quiet since, frames at
-        K = 1, the last piece's steps)``: what decides the next switch (a snapshot's)."""
-        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n], float)
+        K = 1, the last piece's steps, k)``: what decides the next switch and the step the
+        run is at (a snapshot's)."""
+        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k], float)
 
-    @staticmethod
-    def check_decision_state(state, field: str) -> None:
+    def check_decision_state(self, state, field: str) -> None:
         """:class:`ParameterError` naming ``field`` unless ``state`` is a :meth:`decision_state`."""
         a = np.asarray(state if state is not None else (), float)
-        if a.shape != (6,) or np.isnan(a).any() or (a < 0).any() or not np.isfinite(a[2:]).all():
+        if a.shape != (7,) or np.isnan(a).any() or (a < 0).any() or not np.isfinite(a[2:]).all() or a[6] not in (1, self.k_high):
             raise ParameterError(field, a.shape, "a step switch's decision state from Synth.get_state()")
 
     def set_decision_state(self, state) -> None:
+        """Restore a :meth:`decision_state` (checked), the run at its step (its scheme's state
+        is the snapshot's: no hand-over)."""
         self._peak[:] = state[:2]
-        self._window_start, self._quiet_since, self.frames_low, self._last_n = (int(x) for x in state[2:])
+        self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k = (int(x) for x in state[2:])
+        self._synth._scheme = self.low if self.k == 1 else self.high
 
     def up(self) -> None:
         """Back at ``K`` now (before a load, a live event or a state change)."""

@@ -658,7 +658,7 @@ class Synth(LoadMapping):
     def get_state(self) -> dict:
         """Everything that evolves (copies): restore with :meth:`set_state`. An auto run
         that switches adds ``"voice"``: where it is in its life, its linear state. A run
-        on ``render.step_switch`` at one step per sample goes back to its K first."""
+        on ``render.step_switch`` stays at its step (the state says which)."""
         self._require_prepared()
         st = self._run_state()
         if self._voice is not None:
@@ -666,9 +666,7 @@ class Synth(LoadMapping):
         return st
 
     def _run_state(self) -> dict:
-        """:meth:`get_state` of the nonlinear run alone (a switched run back at its K first)."""
-        if self._switch is not None:
-            self._switch.up()
+        """:meth:`get_state` of the nonlinear run alone (a step switch's step in its decimator's)."""
         return {
             "scheme": self._scheme.state(),
             "decimator": self._decimator.get_state(),
@@ -705,12 +703,10 @@ class Synth(LoadMapping):
     def _set_run_state(self, state: dict) -> None:
         """:meth:`set_state` of the nonlinear run alone (checked first)."""
         leave_plane, live = self._check_state(state)
-        if self._switch is not None:  # at K (the decimator's state brings the switch's decision state)
-            self._switch.up()
+        self._decimator.set_state(state["decimator"])  # (first: a step switch's brings its step, so its scheme)
         if leave_plane:  # a 3D state for a planar run: go on in 3D
             self._leave_plane()
         self._scheme.set_state(state["scheme"])
-        self._decimator.set_state(state["decimator"])
         self._hp_state[:] = state["highpass"]
         self._prev[:] = state["pickup_prev"]
         self._rigid_ref[:] = state["rigid"]
@@ -752,8 +748,9 @@ class Synth(LoadMapping):
         if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 0:
             raise ParameterError("state.frames", frames, "an integer >= 0")
         steps = int(np.asarray(state["scheme"]["step_count"]))
-        if steps != int(frames) * self.oversample:
-            raise ParameterError("state.frames", frames, f"{steps} / {self.oversample} (the scheme's step count / oversampling)")
+        k = self.oversample if self._switch is None else int(state["decimator"]["switch"][6])  # (checked above)
+        if steps != int(frames) * k:
+            raise ParameterError("state.frames", frames, f"{steps} / {k} (the scheme's step count / oversampling)")
         live = state["live"]
         if not isinstance(live, (list, tuple)):
             raise ParameterError("state.live", type(live).__name__, "a list of live events (from get_state)")
