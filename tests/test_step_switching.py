@@ -207,3 +207,15 @@ def test_a_step_up_inside_a_piece_writes_every_frame(monkeypatch):
     assert sw.k == sw.k_high and np.isfinite(out).all()
     nxt = synth.process(256).copy()
     assert np.isfinite(nxt).all() and np.abs(nxt).max() > 0
+
+
+def test_a_damper_reaches_both_steps_schemes():
+    """``Synth.set_extra_drag`` at one step per sample takes the run back to K and sets the
+    drag of both steps' schemes: the next switch down steps with it (α = the beam's + the extra)."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, **AT_K2}))
+    synth, _ = run(scene, int(0.12 * FS))
+    sw = synth._switch
+    assert sw.k == 1
+    synth.set_extra_drag(3.0)
+    want = scene.beam.loss_coefficients[0] + 3.0
+    assert sw.k == 2 and sw.high._drag == want and sw.low._drag == want

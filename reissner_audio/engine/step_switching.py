@@ -85,6 +85,7 @@ class StepSwitching:
         self.high = synth._scheme
         self.k_high = synth.oversample
         self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
+        self.schemes = (self.high, self.low)  # (Synth.set_extra_drag reaches both)
         pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []
         pairs += [(beam.elements - 1, beam.elements)] if beam.boundary.codes[1] == CLAMPED else []
         nodes = list(nodes)
@@ -180,7 +181,6 @@ class StepSwitching:
     def _switch(self, k: int) -> None:
         syn = self._synth
         src, dst = (self.high, self.low) if k == 1 else (self.low, self.high)
-        dst._drag = src._drag  # (a damper set meanwhile: Synth.set_extra_drag reaches the high one)
         change_step(src, dst)
         syn._scheme = dst
         self._align_acceleration(k)
