@@ -52,7 +52,7 @@ def test_the_whirling_rod_goes_to_one_step_per_sample_once_its_whirl_allows_it(w
     assert first / FS >= strikes_end + WINDOW_S
     assert sw.frames_low == a.shape[0] - first  # and it stayed down
     assert np.all(np.isfinite(a))
-    reach = first + sw.decimator._d.latency_frames
+    reach = first + sw.decimator.latency_frames
     assert np.array_equal(a[:first], b[:first])
     assert np.abs(a[first:reach] - b[first:reach]).max() < 3e-3 * np.abs(b[first:reach]).max()
     assert not np.array_equal(a[reach : reach + 48], b[reach : reach + 48])  # (the test can fail)
@@ -80,7 +80,7 @@ def test_the_switch_makes_no_click(whirl):
     decimator's two paths line up (a latency off by one frame would give 1; what remains is
     the velocity pickup's half step, Δt/2, a quarter frame earlier at K = 2)."""
     (on, a), (off, b) = whirl
-    reach = on._switch.switches[0][0] + on._switch.decimator._d.latency_frames
+    reach = on._switch.switches[0][0] + on._switch.decimator.latency_frames
     win = slice(reach, reach + 48)  # 1 ms
     step = np.abs(np.diff(b[reach - 1 : reach + 48], axis=0)).max()
     assert np.abs(a[win] - b[win]).max() < step / 3.0, (np.abs(a[win] - b[win]).max(), step)
@@ -96,7 +96,7 @@ def test_an_acceleration_pickup_has_no_outlier_at_the_switch():
     n = int(0.32 * FS)
     on, a = run(ra.load_preset("whirling-rod", over), n)
     _, b = run(ra.load_preset("whirling-rod", {**over, "render.step_switch": False}), n)
-    reach = on._switch.switches[0][0] + on._switch.decimator._d.latency_frames
+    reach = on._switch.switches[0][0] + on._switch.decimator.latency_frames
     d = np.abs(a[reach : reach + 48, 0] - b[reach : reach + 48, 0])
     assert d[0] < 1.5 * d[1:].max(), (d[0], d[1:].max())
 
@@ -171,7 +171,7 @@ def test_partials_at_one_step_per_sample_after_the_switch_are_within_a_cent():
     clamped–free Timoshenko, measured on the K = 1 part of the output only."""
     scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.2, **AT_K2}))
     synth, out = run(scene, int(0.2 * FS))
-    first = synth._switch.switches[0][0] + synth._switch.decimator._d.latency_frames
+    first = synth._switch.switches[0][0] + synth._switch.decimator.latency_frames
     assert synth._switch.switches[0][1] == 1 and first / FS < 0.1  # (0.1 s of K = 1 to measure)
     exact = exact_partials(scene.beam, "clamped-free")
     k1_part = SimpleNamespace(audio=out[first:], sample_rate_hz=FS)  # (what measured() reads)

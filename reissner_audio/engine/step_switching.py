@@ -224,30 +224,27 @@ def _low_beta(synth) -> float | None:
     return best_filter_beta(2.0 * math.pi * np.asarray(f_band) / fs, space)[0]
 
 
-class _SwitchingDecimator:
-    """The Synth's decimator for a switching run: ``Decimator``'s interface over a
-    :class:`StepSwitchDecimator` at the run's current ``k``."""
+class _SwitchingDecimator(StepSwitchDecimator):
+    """The Synth's decimator for a switching run: ``Decimator``'s ``process(x, out)`` at the
+    run's current ``k``, its state with the switch's decision state."""
 
     def __init__(self, k_high, n_channels, fs, max_frames, switching) -> None:
-        self._d = StepSwitchDecimator(k_high, n_channels, fs, max_frames)
+        super().__init__(k_high, n_channels, fs, max_frames)
         self._sw = switching
         #: In :class:`Decimator`'s convention (frame ``m`` carries ``m/fs − D/fs + Δt``):
         #: ``D_low − 1 + 1/K``, so that :func:`render` trims what it trims at ``K``.
-        self.delay_samples_out = self._d.latency_frames - 1 + 1.0 / k_high
+        self.delay_samples_out = self.latency_frames - 1 + 1.0 / k_high
 
-    def process(self, x, out) -> None:
-        self._d.process(x, self._sw.k, out)
-
-    def reset(self) -> None:
-        self._d.reset()
+    def process(self, x, out) -> None:  # (Decimator's signature: k is the run's)
+        super().process(x, self._sw.k, out)
 
     def get_state(self) -> dict:  # with the switch's decision state: a restored run goes down when this one would
-        return {**self._d.get_state(), "switch": self._sw.decision_state()}
+        return {**super().get_state(), "switch": self._sw.decision_state()}
 
     def check_state(self, state, field: str = "state"):
-        self._d.check_state(state, field)
+        super().check_state(state, field)
         self._sw.check_decision_state(state.get("switch") if isinstance(state, Mapping) else None, field + ".switch")
 
     def set_state(self, state) -> None:
-        self._d.set_state(state)
+        super().set_state(state)
         self._sw.set_decision_state(np.asarray(state["switch"], float))
