@@ -37,7 +37,7 @@ from ..audio.step_switch import StepSwitchDecimator
 from ..errors import ParameterError
 from ..model._discrete import CLAMPED
 from ..schemes.filtered import FilteredLieGroupScheme
-from ..schemes.substeps import change_step
+from ..schemes.substeps import HandOverScratch, change_step
 from ._switching_kernels import held_end_bending
 
 #: The floored filter's floor ``F`` of the ``K = 1`` scheme (docs/theory.md §15.11).
@@ -86,6 +86,8 @@ class StepSwitching:
         self.k_high = synth.oversample
         self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
         self.schemes = (self.high, self.low)  # (Synth.set_extra_drag reaches both)
+        self._scratch = HandOverScratch(beam)  # a switch inside process() allocates nothing of the beam's size
+        change_step(self.high, self.low, self._scratch)  # its kernels compiled (or loaded) now, not at the first switch
         pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []
         pairs += [(beam.elements - 1, beam.elements)] if beam.boundary.codes[1] == CLAMPED else []
         nodes = list(nodes)
@@ -181,7 +183,7 @@ class StepSwitching:
     def _switch(self, k: int) -> None:
         syn = self._synth
         src, dst = (self.high, self.low) if k == 1 else (self.low, self.high)
-        change_step(src, dst)
+        change_step(src, dst, self._scratch)
         syn._scheme = dst
         self._align_acceleration(k)
         self.k = k

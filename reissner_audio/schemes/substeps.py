@@ -31,22 +31,45 @@ from .filtered import FilteredLieGroupScheme
 _N_ITER = 20
 
 
-def node_forces(scheme: FilteredLieGroupScheme, strain_prev: np.ndarray) -> np.ndarray:
+class HandOverScratch:
+    """The arrays of :func:`change_step` and :func:`node_forces` on ``beam``, made once: given
+    it, a hand-over allocates nothing of the beam's size (a run that switches its step
+    inside ``process()``, engine/step_switching.py) and computes the same bits."""
+
+    def __init__(self, beam) -> None:
+        self.beam = beam
+        self.strains = np.zeros((beam.elements, 6))  # h ε at the configuration
+        self.prev = np.zeros((beam.elements, 6))  # the new step's h εⁿ⁻¹
+        self.work = np.zeros((18, beam.nodes))  # the banded solve's rows (node_forces)
+        self.forces = np.zeros((2, beam.nodes, 6))  # the two steps' node forces
+        self.ch, self.ce = tuple(beam.stiffness / beam.spacing_m), tuple(beam.stiffness * beam.stress_free_strain)
+        self.chart = beam.strain_map_code
+        self.J = beam.node_inertia
+        self.inv_hw = 1.0 / (beam.spacing_m * beam.node_weights)
+        self.end_c = beam.end_offset_m
+        self.codes = beam.boundary.codes
+
+
+def node_forces(scheme: FilteredLieGroupScheme, strain_prev: np.ndarray, scratch: HandOverScratch | None = None,
+                out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """``(N+1, 6)``: the node forces ``D(hε_j)ᵀσ̃_j − D(−hε_{j−1})ᵀσ̃_{j−1}`` (body frame,
     the kernel's ``rhs h w``) of the scheme's filtered stresses at its configuration,
-    with the Kelvin–Voigt rate from ``strain_prev`` (``h εⁿ⁻¹``) at its own step."""
+    with the Kelvin–Voigt rate from ``strain_prev`` (``h εⁿ⁻¹``) at its own step; into
+    ``out`` if given, with the arrays of ``scratch`` (made here if None)."""
     b = scheme.beam
-    he = np.zeros((b.elements, 6))
-    compute_strains(scheme.q, scheme.r, b.strain_map_code, he)
+    sc = HandOverScratch(b) if scratch is None else scratch
+    he = sc.strains
+    compute_strains(scheme.q, scheme.r, sc.chart, he)
     # the step's own banded solve (its factor, the kernel the step compiled): h ε in
     # rows 0–5, h εⁿ⁻¹ in rows 12–17, σ̃ out in rows 6–11
-    work = np.zeros((18, b.nodes))
+    work = sc.work
+    work[:] = 0.0
     work[:6, :-1], work[12:, :-1] = he.T, strain_prev.T
-    ch, ce = tuple(b.stiffness / b.spacing_m), tuple(b.stiffness * b.stress_free_strain)
-    filter_stresses(work, np.int64(0), np.int64(12), ch, ce, float(scheme._kv_over_dt), np.int64(6), *scheme._filter)
+    filter_stresses(work, np.int64(0), np.int64(12), sc.ch, sc.ce, float(scheme._kv_over_dt), np.int64(6), *scheme._filter)
     filtered = work[6:12, :-1].T
-    pair = dexpinvT_pair_s if b.strain_map_code == EXP else dcayinvT_pair_s
-    out = np.zeros((b.nodes, 6))
+    pair = dexpinvT_pair_s if sc.chart == EXP else dcayinvT_pair_s
+    out = np.zeros((b.nodes, 6)) if out is None else out
+    out[:] = 0.0
     for j in range(b.elements):
         f, g = pair(*he[j], *filtered[j])
         out[j] += f
@@ -54,31 +77,35 @@ def node_forces(scheme: FilteredLieGroupScheme, strain_prev: np.ndarray) -> np.n
     return out
 
 
-def change_step(src: FilteredLieGroupScheme, dst: FilteredLieGroupScheme) -> None:
+def change_step(src: FilteredLieGroupScheme, dst: FilteredLieGroupScheme, scratch: HandOverScratch | None = None) -> None:
     """Hand the state of ``src`` (step ``Δt_a``) to ``dst`` (step ``Δt_b``, the same beam)
-    by the variational step change of the module doc; ``src`` is left as it was.
+    by the variational step change of the module doc; ``src`` is left as it was. With
+    ``scratch`` (of that beam) it allocates nothing of the beam's size.
 
     Raises ``ParameterError`` for two schemes of different beams."""
     if dst.beam is not src.beam:
         raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (the same object)")
     b = src.beam
+    sc = HandOverScratch(b) if scratch is None else scratch
+    if sc.beam is not b:
+        raise ParameterError("scratch", "another beam's", "a HandOverScratch of the schemes' beam")
     ta, tb = src.dt_s, dst.dt_s
-    he = np.zeros((b.elements, 6))
-    compute_strains(src.q, src.r, b.strain_map_code, he)
-    # the Kelvin–Voigt rate (εⁿ − εⁿ⁻¹)/Δt kept across the change
-    prev_b = he - (tb / ta) * (he - src.strain_prev)
+    he = sc.strains
+    compute_strains(src.q, src.r, sc.chart, he)
+    # the Kelvin–Voigt rate (εⁿ − εⁿ⁻¹)/Δt kept across the change: prev_b = he − (tb/ta)(he − εⁿ⁻¹)
+    prev_b = sc.prev
+    np.subtract(he, src.strain_prev, out=prev_b)
+    prev_b *= tb / ta
+    np.subtract(he, prev_b, out=prev_b)
     dst.q[:] = src.q
     dst.r[:] = src.r
     dst.strain_prev[:] = prev_b
     dst.ham_state[:] = src.ham_state
     dst.step_count = int(round(src.step_count * ta / tb))  # the same time (a switch on a frame boundary)
     dst._failed = None
-    fa = node_forces(src, src.strain_prev)
-    fb = node_forces(dst, prev_b)
-    J = b.node_inertia
-    inv_hw = 1.0 / (b.spacing_m * b.node_weights)
-    end_c = b.end_offset_m
-    codes = b.boundary.codes
+    fa = node_forces(src, src.strain_prev, sc, sc.forces[0])
+    fb = node_forces(dst, prev_b, sc, sc.forces[1])
+    J, inv_hw, end_c, codes = sc.J, sc.inv_hw, sc.end_c, sc.codes
     for j in range(b.nodes):
         code = codes[0] if j == 0 else (codes[1] if j == b.elements else FREE)
         if code == CLAMPED:  # it does not move
