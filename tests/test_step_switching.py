@@ -1,5 +1,6 @@
 """A ``lgvi-filtered`` run that drops from its pilot's K to one step per sample
 (``render.step_switch``, engine/step_switching.py, docs/theory.md §15.13)."""
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -219,3 +220,18 @@ def test_a_damper_reaches_both_steps_schemes():
     synth.set_extra_drag(3.0)
     want = scene.beam.loss_coefficients[0] + 3.0
     assert sw.k == 2 and sw.high._drag == want and sw.low._drag == want
+
+
+def test_a_switched_render_reports_the_steps_it_took():
+    """``RenderResult`` of a run that went down to one step per sample reports the change and
+    the mean steps per output sample (between 1 and K, the frames at each step counted by
+    the run itself), not the planned K alone; a run at one K reports ``K = ...`` as before."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, "render.tail": "cut", **AT_K2}))
+    r = ra.render(scene)
+    assert r.oversample == 2 and r.n_step_changes == 1 and r.step_changes[0][1] == 1  # (down, and stays)
+    t = r.step_changes[0][0]
+    n = r.audio.shape[0]  # (the run took its latency, 39 frames, more: 0.5 % of n)
+    assert abs(r.steps_per_sample - (2 * t * FS + (n - t * FS)) / n) < 0.01, (r.steps_per_sample, t)
+    assert f"K 2→1 at {t:.3g} s, {r.steps_per_sample:.3g} steps/sample" in r.summary(), r.summary()
+    off = ra.render(dataclasses.replace(scene, render=dataclasses.replace(scene.render, step_switch=False)))
+    assert off.n_step_changes == 0 and off.steps_per_sample == 2.0 and "K = 2 (" in off.summary()

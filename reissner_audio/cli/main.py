@@ -123,7 +123,7 @@ def cmd_render(args) -> int:
     w = result.wav
     msg = (
         f"wrote {w.path}: {w.frames} frames, {w.channels} ch, {result.sample_rate_hz:g} Hz, {w.subtype}; "
-        f"{result.scheme} at {result.oversample}x ({result.dt_s * 1e6:.3g} us), "
+        f"{result.scheme} at {result.step_text(k_suffix='x')}, "
         f"{result.realtime_factor:.2f}x real time; peak {result.peak:.4g}"
     )
     if result.peak == 0.0:

@@ -43,9 +43,10 @@ class RenderResult:
     peak : float
         Peak of the physical signal before normalisation (pickup units).
     oversample : int
-        Simulation steps per output sample.
+        Simulation steps per output sample (a run on ``render.step_switch``: its planned K,
+        the steps it took in :attr:`steps_per_sample`).
     dt_s : float
-        Simulation step (s).
+        Simulation step (s) at ``oversample``.
     scheme : str
     diagnostics : ndarray (n, 8) or None
         Columns ``time_s, energy_j, angular_momentum_x/y/z, linear_momentum_x/y/z``.
@@ -57,6 +58,12 @@ class RenderResult:
     ending : {"decayed", "faded", "cut"}
         How the render ended (``render.tail``; a ``"decay"`` render that reached
         ``max_duration_s`` before decaying is faded).
+    step_changes : tuple of (float, int)
+        A run that changed its step (``render.step_switch``, docs/theory.md §15.13): ``(time_s,
+        k)`` of each change (simulated time; the latest 64 kept), ``n_step_changes`` of them
+        in all; empty for a run at one K.
+    steps_per_sample : float
+        Simulation steps taken per output sample, on average (``oversample`` at one K).
     """
 
     audio: np.ndarray
@@ -71,6 +78,25 @@ class RenderResult:
     normalize: str = "peak"
     wav: WavReport | None = field(default=None)
     ending: str = "cut"
+    step_changes: tuple = ()
+    n_step_changes: int = 0
+    steps_per_sample: float = 0.0
+
+    def steps_taken(self) -> str | None:
+        """A run that changed its step: ``"K 2→1 at 0.299 s, 1.04 steps/sample"`` (its first
+        three changes kept, the mean steps per output sample); None for a run at one K."""
+        if not self.n_step_changes:
+            return None
+        parts = [f"{self.oversample if k == 1 else 1}→{k} at {t:.3g} s" for t, k in self.step_changes[:3]]
+        more = f" (+{self.n_step_changes - len(parts)} more)" if self.n_step_changes > len(parts) else ""
+        return f"K {', '.join(parts)}{more}, {self.steps_per_sample:.3g} steps/sample"
+
+    def step_text(self, k_prefix: str = "", k_suffix: str = "") -> str:
+        """``"{k_prefix}2{k_suffix} (10.4 us)"``, or for a run that changed its step
+        ``"K 2→1 at 0.299 s, 1.04 steps/sample (10.4 us at K = 2)"`` (:meth:`steps_taken`)."""
+        taken = self.steps_taken()
+        us = f"{self.dt_s * 1e6:.3g} us"
+        return f"{k_prefix}{self.oversample}{k_suffix} ({us})" if taken is None else f"{taken} ({us} at K = {self.oversample})"
 
     @property
     def duration_s(self) -> float:
@@ -85,7 +111,7 @@ class RenderResult:
         """One line: scheme, length, channels, rate, step, speed, peak and gain."""
         gain = f", gain {self.gain:.4g}" if self.normalize == "peak" else ", physical units"
         return (f"{self.scheme}: {self.duration_s:.4g} s, {self.audio.shape[1]} ch at {self.sample_rate_hz:g} Hz, "
-                f"K = {self.oversample} ({self.dt_s * 1e6:.3g} us), {self.realtime_factor:.2f}x real time; "
+                f"{self.step_text('K = ')}, {self.realtime_factor:.2f}x real time; "
                 f"peak {self.peak:.4g}{gain}")  # fmt: skip
 
     def _repr_html_(self) -> str:
@@ -212,6 +238,9 @@ def render(
         ending = "faded"
         fade_out(audio, int(round(settings.fade_s * fs)))
     norm = normalize(audio, scene.render.normalize)
+    sw = synth._switch  # (render.step_switch: the steps it took)
+    changes = () if sw is None else tuple((f / fs, k) for f, k in sw.switches)
+    steps = synth.oversample if sw is None else (sw.frames_low + (done - sw.frames_low) * synth.oversample) / max(done, 1)
     return RenderResult(
         audio=norm.audio,
         sample_rate_hz=fs,
@@ -224,6 +253,9 @@ def render(
         wall_time_s=wall,
         normalize=synth.scene.render.normalize,
         ending=ending,
+        step_changes=changes,
+        n_step_changes=0 if sw is None else sw.n_switches,
+        steps_per_sample=float(steps),
     )
 
 
