@@ -326,7 +326,8 @@ class Synth(LoadMapping):
             self._scheme_3d.set_loads(LoadMap(lm.node.copy(), lm.vec.copy(), lm.chan.copy()))
             if warm_3d:
                 args = (self._scheme_3d, self.oversample, np.zeros_like(self._signals), np.zeros_like(self._rec))
-                self._warm_up = threading.Thread(target=_warm_up, args=args, name=WARM_3D_THREAD, daemon=True)
+                # (not a daemon: the interpreter joins it at exit; killed while numba compiles, it dumped a fatal error)
+                self._warm_up = threading.Thread(target=_warm_up, args=args, name=WARM_3D_THREAD, daemon=False)
                 self._warm_up.start()
         self.reset()
         if self._switching and self._user_scene.render.model == "auto" and cls.nonlinear:
