@@ -551,7 +551,7 @@ def plan(
     if isinstance(tolerance_cents, bool) or not isinstance(tolerance_cents, (int, float)) or not tolerance_cents > 0:
         raise ParameterError("tolerance_cents", tolerance_cents, "a positive number of cents")
     fs = scene.render.sample_rate_hz
-    band = min(5000.0, 0.45 * fs) if band_hz is None else float(band_hz)
+    band = scene.render.tolerance_band_hz if band_hz is None else float(band_hz)
     if not 0 < band <= 0.5 * fs:
         raise ParameterError("band_hz", band_hz, f"a frequency in (0, {0.5 * fs:g}] Hz")
     reasons = []
@@ -689,7 +689,7 @@ def nonlinear_choice(scene: Scene, schemes: tuple[str, ...] | None = None) -> tu
     :func:`best_filter_beta` on this mesh (§15.7), returned third (else None), and their K
     raised by the amplitude pilot (:func:`filtered_oversample`, on the plane for the planar one)."""
     fs = scene.render.sample_rate_hz
-    band = min(5000.0, 0.45 * fs)
+    band = scene.render.tolerance_band_hz
     moved, rotation, _ = _in_plane(scene)
     as_lgvi = dataclasses.replace(scene, render=dataclasses.replace(scene.render, scheme="lgvi"))
     k_lgvi = as_lgvi.oversampling()[0]

@@ -190,6 +190,12 @@ class RenderSettings:
         return None if self.filter_beta == "auto" else float(self.filter_beta)
 
     @property
+    def tolerance_band_hz(self) -> float:
+        """The band whose partials ``tolerance_cents`` holds (Hz): 5 kHz, or 0.45 ×
+        ``sample_rate_hz`` below 11.1 kHz (the planner's, and a step switch's K = 1 β)."""
+        return min(5000.0, 0.45 * self.sample_rate_hz)
+
+    @property
     def scheme_name(self) -> str:
         """The scheme that renders: the given one, or the model's default."""
         return self.scheme or MODELS.get(self.model, "lgvi")

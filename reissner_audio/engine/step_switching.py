@@ -222,7 +222,7 @@ def _low_beta(synth) -> float | None:
     from .planner import best_filter_beta, space_errors_cents
 
     fs = synth.sample_rate_hz
-    f_band, space = space_errors_cents(synth.scene.beam, min(5000.0, 0.45 * fs))
+    f_band, space = space_errors_cents(synth.scene.beam, synth.scene.render.tolerance_band_hz)  # (at the prepared rate)
     return best_filter_beta(2.0 * math.pi * np.asarray(f_band) / fs, space)[0]
 
 
