@@ -74,14 +74,12 @@ class LoadMapping:
             self._scheme.directed_in_plane(e.direction) for e in self._live
         ):  # fmt: skip
             self._leave_plane()
-        m = 0
-        for e in self._load_list:
-            m += len(self._rows_of(e)[1])
+        rows = [self._rows_of(e) for e in self._load_list]
+        m = sum(len(nodes) for _, nodes, _ in rows)
         if self._map_node.shape[0] < m:
             self._reserve_map(m)
         m = 0
-        for i, e in enumerate(self._load_list):
-            _, nodes, vec = self._rows_of(e)
+        for i, (_, nodes, vec) in enumerate(rows):
             k = len(nodes)
             self._map_node[m : m + k] = nodes
             self._map_vec[m : m + k] = vec
