@@ -191,13 +191,13 @@ def strain_jacobian(beam: Beam) -> np.ndarray:
     return B
 
 
-def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray]:
+def filter_operator(beam: Beam, dt_s: float, beta=None, c=None, scaled=None) -> tuple[np.ndarray, np.ndarray]:
     """``(A, s)``: the SPD matrix ``A = I + Ŷ/12 + c Ŷ²`` of the filter in the energy
     scaling (``Ŷ = Δt² S B M⁻¹ Bᵀ S``, ``S = (C/h)^{1/2}`` per element) and the scale
     ``s`` (``σ̃ = S A⁻¹ S⁻¹ σ``), over the 6N element stresses (element-major).
     ``beta``, ``c``: ``A = I + β Ŷ + c Ŷ²`` instead (:func:`filter_gain`; the scheme
-    builds the shipped one)."""
-    Yh, s = scaled_operator(beam, dt_s)
+    builds the shipped one). ``scaled``: :func:`scaled_operator` of the beam and step, if made."""
+    Yh, s = scaled_operator(beam, dt_s) if scaled is None else scaled
     lin = Yh / 12.0 if beta is None else beta * Yh
     A = np.eye(len(s)) + lin + (FILTER_C if c is None else c) * (Yh @ Yh)
     A[np.abs(A) < 1e-14 * np.abs(A).max()] = 0.0
@@ -244,6 +244,25 @@ def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -
                     m += 1
     out[0][0] = m
     return np.concatenate(out)
+
+
+def checked_floor(filter_floor) -> float:
+    """``filter_floor`` as a float, or :class:`ParameterError` outside :data:`FILTER_FLOOR_RANGE`."""
+    lo, hi = FILTER_FLOOR_RANGE
+    if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
+        raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+    return float(filter_floor)
+
+
+def with_numerator(filt: tuple, Yh: np.ndarray, s: np.ndarray, a: float, idx=None) -> tuple[tuple, np.ndarray]:
+    """``(filt, aY)``: the factored filter ``filt`` (:func:`factor_filter`'s) with the floored
+    filter's numerator ``σ̃ ← σ̃ + a Y σ̃`` (§15.11) appended, over the stresses ``idx`` of
+    ``Ŷ`` (3 per element: the planar twin's in-plane rows) or all 6; and the full
+    ``a Y = a S Ŷ S⁻¹`` (:meth:`FilteredLieGroupScheme.filtered_energy`'s)."""
+    aY = a * (s[:, None] * Yh / s[None, :])
+    blocks = numerator_blocks(Yh, s, a) if idx is None else numerator_blocks(Yh[np.ix_(idx, idx)], np.ascontiguousarray(s[idx]), a, n_comp=3)
+    run, rows, lb, sep, x = filt
+    return (run, rows, np.concatenate([lb, blocks]), sep, np.zeros(max(len(x), len(s)))), aY
 
 
 def _chains(A: np.ndarray) -> list[np.ndarray]:
@@ -438,26 +457,21 @@ class FilteredLieGroupScheme(LieGroupScheme):
         filter_floor: float = 0.0,
     ) -> None:
         coefficients = filter_coefficients(filter_beta)  # (checked before any state is built)
-        lo, hi = FILTER_FLOOR_RANGE
-        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
-            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+        floor = checked_floor(filter_floor)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
         self._beta, self._c = coefficients
         self._a = 0.0
-        self.filter_floor = float(filter_floor)
-        if filter_floor:  # (1 + a y)/(1 + b y + c y²): the denominator's b = a + β in place of β
+        self.filter_floor = floor
+        if floor:  # (1 + a y)/(1 + b y + c y²): the denominator's b = a + β in place of β
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         if check_stability:
             self._check_damped(beam)
-        self._A, self._s = filter_operator(beam, self.dt_s, self._beta, self._c)
+        scaled = scaled_operator(beam, self.dt_s)
+        self._A, self._s = filter_operator(beam, self.dt_s, self._beta, self._c, scaled)
         self._filter = factor_filter(self._A, self._s)
         self._aY = None
         if self._a:
-            Yh, _ = scaled_operator(beam, self.dt_s)
-            self._aY = self._a * (self._s[:, None] * Yh / self._s[None, :])
-            run, rows, lb, sep, x = self._filter
-            lb = np.concatenate([lb, numerator_blocks(Yh, self._s, self._a)])
-            self._filter = (run, rows, lb, sep, np.zeros(max(len(x), 6 * beam.elements)))
+            self._filter, self._aY = with_numerator(self._filter, scaled[0], self._s, self._a)
 
     def _check_damped(self, beam: Beam) -> None:
         """Jury's criterion for the filtered, damped recursion of every mode (§15):

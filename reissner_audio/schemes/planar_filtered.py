@@ -30,18 +30,18 @@ from ._planar_kernels import W_S, W_T, filtered_sweep_p
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
-    FILTER_FLOOR_RANGE, FilteredLieGroupScheme, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
-    numerator_blocks, scaled_operator, strain_jacobian,
+    FilteredLieGroupScheme, checked_floor, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
+    scaled_operator, strain_jacobian, with_numerator,
 )  # fmt: skip
 from .planar import IN_PLANE, PlanarLieGroupScheme
 
 
-def inplane_filter(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def inplane_filter(beam: Beam, dt_s: float, beta=None, c=None, scaled=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A, s, A_p, s_p)``: :func:`~reissner_audio.schemes.filtered.filter_operator` of the
     beam (6 stresses per element) and its in-plane block (3 per element: components 2, 3,
     4, element-major), which is all of it that a planar motion reads (the two blocks do
-    not couple about a planar rest shape)."""
-    A, s = filter_operator(beam, dt_s, beta, c)
+    not couple about a planar rest shape). ``scaled``: as :func:`filter_operator`'s."""
+    A, s = filter_operator(beam, dt_s, beta, c, scaled)
     idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
     return A, s, np.ascontiguousarray(A[np.ix_(idx, idx)]), np.ascontiguousarray(s[idx])
 
@@ -94,28 +94,23 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         filter_floor: float = 0.0,
     ) -> None:
         self._beta, self._c = filter_coefficients(filter_beta)  # (refused before any state is built)
-        lo, hi = FILTER_FLOOR_RANGE
-        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
-            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+        floor = checked_floor(filter_floor)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
-        self._a, self._aY, self.filter_floor = 0.0, None, float(filter_floor)
-        if filter_floor:  # (1 + a y)/(1 + b y + c y²), as lgvi-filtered (§15.11)
+        self._a, self._aY, self.filter_floor = 0.0, None, floor
+        if floor:  # (1 + a y)/(1 + b y + c y²), as lgvi-filtered (§15.11)
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
-        self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c)
+        scaled = scaled_operator(beam, self.dt_s)  # (once: the filter, its numerator and the prestress check)
+        self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c, scaled)
         self._filt = factor_filter(a_p, s_p, n_comp=3)
         if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
-            Yh, _ = scaled_operator(beam, self.dt_s)
-            self._aY = self._a * (self._s[:, None] * Yh / self._s[None, :])
             idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
-            run, rows, lb, sep, x = self._filt
-            lb = np.concatenate([lb, numerator_blocks(Yh[np.ix_(idx, idx)], s_p, self._a, n_comp=3)])
-            self._filt = (run, rows, lb, sep, np.zeros(max(len(x), 6 * beam.elements)))
+            self._filt, self._aY = with_numerator(self._filt, scaled[0], self._s, self._a, idx)
         if check_stability:
             self._check_damped(beam)
             if beam.boundary.tension_n != 0.0:
-                self._check_prestressed(beam)
+                self._check_prestressed(beam, scaled[0])
 
-    def _check_prestressed(self, beam: Beam) -> None:
+    def _check_prestressed(self, beam: Beam, Yh: np.ndarray) -> None:
         """A pretensioned beam's geometric stiffness ``K_g`` is not filtered (it comes from
         the rest stress, ``φ(Y)σ₀ = σ₀``): the linearised step is the leapfrog of
         ``K_g + Bᵀ S A⁻¹ S B`` (docs/theory.md §15.9). ``K_g`` is indefinite (the
@@ -130,7 +125,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         SB = self._s[:, None] * B  # (the filter's scaling S, inplane_filter's)
         phi_SB = scipy.linalg.solve(self._A, SB, assume_a="pos")  # φ(Ŷ) S B, Ŷ's numerator if floored
         if self._aY is not None:
-            phi_SB = phi_SB + self._a * scaled_operator(beam, self.dt_s)[0] @ phi_SB
+            phi_SB = phi_SB + self._a * Yh @ phi_SB  # (Yh: scaled_operator's Ŷ)
         K_f = K - SB.T @ SB + SB.T @ phi_SB
         M = lm.mass_matrix[np.ix_(free, free)]
         lam = scipy.linalg.eigh(0.5 * (K_f + K_f.T), M, eigvals_only=True) * self.dt_s**2
