@@ -68,3 +68,14 @@ class LoadMap:
         self.node = np.concatenate([self.node, nodes])
         self.vec = np.concatenate([self.vec, w[:, None] * direction[None, :]])
         self.chan = np.concatenate([self.chan, np.full(len(nodes), channel, np.int64)])
+
+
+def body_frame_wrenches(R: np.ndarray, vec: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Load rows' spatial wrenches ``vec`` (m, 6) in the rest body frames ``R`` (m, 3, 3) of
+    their nodes, ``(Rᵀ vec[:3], Rᵀ vec[3:])`` — the frame the modal shapes are in (the
+    linear modes, docs/theory.md §5) — into ``out`` (m, 6), which is returned; nothing else
+    allocated."""
+    Rt = R.transpose(0, 2, 1)
+    np.matmul(Rt, vec[:, :3, None], out=out[:, :3, None])
+    np.matmul(Rt, vec[:, 3:, None], out=out[:, 3:, None])
+    return out

@@ -10,7 +10,7 @@ from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
-from ..model.loads import LoadMap
+from ..model.loads import LoadMap, body_frame_wrenches
 from ._modal_kernels import modal_advance
 from .base import Diagnostics, Scheme, register_scheme
 
@@ -108,7 +108,8 @@ class ModalScheme(Scheme):
         self.qm = np.zeros(M)
         self.vm = np.zeros(M)
         self._force = np.zeros(M)
-        self._load_modal = self._load_modal_buf = np.zeros((0, M))  # (set_loads writes into the buffer)
+        self._load_modal = self._load_modal_buf = np.zeros((0, M))  # (set_loads writes into the buffers)
+        self._load_R_buf, self._load_body_buf, self._load_shape_buf = np.zeros((0, 3, 3)), np.zeros((0, 6)), np.zeros((0, 6, M))
         # spatial momentum per unit modal velocity: Σ_j Ad*_{H0_j⁻¹} (h w_j 𝕁_j φ_j)
         mom = (lm.mass_sparse @ Phi).reshape(beam.nodes, 6, M)
         ang = np.einsum("jab,jbk->ak", self._R0, mom[:, :3])
@@ -183,16 +184,18 @@ class ModalScheme(Scheme):
         m = len(loads.node)
         self.reserve_loads(m)
         P = self._load_modal_buf[:m]  # (in place: nothing of its size allocated once reserved)
-        for i in range(m):
-            j = loads.node[i]
-            R = self._R0[j]
-            body = np.concatenate([R.T @ loads.vec[i, :3], R.T @ loads.vec[i, 3:]])
-            np.matmul(body, self.shapes[6 * j : 6 * j + 6], out=P[i])
+        R, body, S = self._load_R_buf[:m], self._load_body_buf[:m], self._load_shape_buf[:m]
+        np.take(self._R0, loads.node, axis=0, out=R, mode="clip")  # (checked in range: "raise" buffers)
+        body_frame_wrenches(R, loads.vec, body)
+        np.take(self.shapes.reshape(self.beam.nodes, 6, -1), loads.node, axis=0, out=S, mode="clip")
+        np.matmul(body[:, None, :], S, out=P[:, None, :])  # row i: body_i · φ at its node
         self._load_modal = P
 
     def reserve_loads(self, rows: int) -> None:
         if self._load_modal_buf.shape[0] < rows:
-            self._load_modal_buf = np.zeros((rows, len(self.omega)))
+            M = len(self.omega)
+            self._load_modal_buf = np.zeros((rows, M))
+            self._load_R_buf, self._load_body_buf, self._load_shape_buf = np.zeros((rows, 3, 3)), np.zeros((rows, 6)), np.zeros((rows, 6, M))
 
     def set_recording(self, nodes) -> None:
         super().set_recording(nodes)
