@@ -34,6 +34,7 @@ from ..audio.excitation import Hammer, Strike
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
 from ..model.linear import linear_model
+from ..model.loads import body_frame_wrenches
 from ..schemes import PLANAR_TWINS
 from ..schemes.filtered import filter_coefficients, filter_gain, numerical_phase, fold_floor_hz
 from .rigid import load_rows
@@ -222,11 +223,10 @@ def _modal_drive(scene, scheme: str):
     kicks = []
     for e in scene.excitations:
         nodes, vec = load_rows(beam, e)
-        b = np.zeros(6 * beam.nodes)
-        for j, v in zip(nodes, vec):
-            R = quat_to_matrix(q0[j])
-            b[6 * j : 6 * j + 6] += np.concatenate([R.T @ v[:3], R.T @ v[3:]])  # body frame, as the shapes
-        kicks.append(np.abs(b @ phi) * _impulse_ns(e))
+        b = np.zeros((beam.nodes, 6))
+        R = np.array([quat_to_matrix(q0[j]) for j in nodes]).reshape(-1, 3, 3)
+        np.add.at(b, nodes, body_frame_wrenches(R, vec, np.zeros((len(nodes), 6))))  # body frame, as the shapes
+        kicks.append(np.abs(b.ravel() @ phi) * _impulse_ns(e))
     return np.asarray(w), kicks, np.abs(pickup_mode_weights(beam, scene.pickups, phi))
 
 
