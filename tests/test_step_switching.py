@@ -220,6 +220,9 @@ def test_a_damper_reaches_both_steps_schemes():
     synth.set_extra_drag(3.0)
     want = scene.beam.loss_coefficients[0] + 3.0
     assert sw.k == 2 and sw.high._drag == want and sw.low._drag == want
+    nodes = [5, 6]  # (last: this rebinds the synth's schemes) the caller's node list is not extended
+    again = step_switching.StepSwitching(synth, nodes)
+    assert nodes == [5, 6] and again.nodes == [5, 6, 0, 1]
 
 
 def test_a_switched_render_reports_the_steps_it_took():
@@ -235,3 +238,19 @@ def test_a_switched_render_reports_the_steps_it_took():
     assert f"K 2→1 at {t:.3g} s, {r.steps_per_sample:.3g} steps/sample" in r.summary(), r.summary()
     off = ra.render(dataclasses.replace(scene, render=dataclasses.replace(scene.render, step_switch=False)))
     assert off.n_step_changes == 0 and off.steps_per_sample == 2.0 and "K = 2 (" in off.summary()
+
+
+def test_the_switches_kept_are_the_latest_in_order_and_all_are_counted():
+    """A long live session switches without bound: the record keeps the latest
+    ``SWITCHES_KEPT`` ``(frame, k)``, oldest first, and counts every one."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, **AT_K2}))
+    synth, _ = run(scene, int(0.1 * FS))
+    sw = synth._switch
+    made = list(sw.switches)
+    assert made and sw.k == 1
+    for i in range(step_switching.SWITCHES_KEPT + 5):  # (hand-overs at one frame: each its own entry)
+        k = 2 if sw.k == 1 else 1
+        sw._switch(k)
+        made.append((synth._frames, k))
+    assert sw.n_switches == len(made)
+    assert sw.switches == made[-step_switching.SWITCHES_KEPT :]
