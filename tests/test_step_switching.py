@@ -143,11 +143,13 @@ def test_a_live_strike_takes_a_switched_run_back_to_its_k():
 
 
 def test_a_switched_run_does_not_depend_on_the_block_partition_and_restores_its_state():
-    """Small amplitude at K = 2 (the bound allows K = 1 once the strikes and a window are over):
-    blocks of 64 and of 1000 frames give the same output bit for bit; a snapshot taken at one
-    step per sample leaves the run there (it goes on as a run never snapshotted, bit for bit)
-    and restores at that step, bit for bit."""
-    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, **AT_K2}))
+    """Small amplitude at K = 2 (the bound allows K = 1 once the strikes and a window are over),
+    an acceleration pickup: blocks of 64 and of 1000 frames give the same output bit for bit;
+    a snapshot taken at one step per sample leaves the run there (it goes on as a run never
+    snapshotted, bit for bit) and restores at that step, bit for bit, through a live strike
+    at once, whose step up aligns the acceleration pickup by the last sample read (the
+    snapshot's: the restored run has read none)."""
+    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, "pickup[0].quantity": "acceleration", **AT_K2}))
     n = int(0.12 * FS)
     s1, a = run(scene, n, block=64)
     s2, b = run(scene, n, block=1000)
@@ -155,15 +157,16 @@ def test_a_switched_run_does_not_depend_on_the_block_partition_and_restores_its_
     assert s1._switch.k == 1
     state = s1.get_state()
     assert s1._switch.k == 1 and s1._scheme is s1._switch.low
-    _, c = run(None, 2000, synth=s1)
-    _, on = run(None, 2000, synth=s2)  # (no snapshot taken)
-    assert np.array_equal(c, on)
     s3 = Synth(scene)
     s3.prepare(max_block=1000)
     s3.set_state(state)
     assert s3._switch.k == 1 and s3._scheme is s3._switch.low
-    _, d = run(None, 2000, synth=s3)
-    assert np.array_equal(c, d)
+    outs = []
+    for s in (s1, s2, s3):  # (s2: no snapshot taken) a strike at once: the first piece steps at K
+        s.strike(position_m=0.4, impulse_ns=1e-7, direction=(0.0, 1.0, 0.0))
+        assert s._switch.k == 2
+        outs.append(run(None, 2000, synth=s)[1])
+    assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
 
 
 def test_partials_at_one_step_per_sample_after_the_switch_are_within_a_cent():

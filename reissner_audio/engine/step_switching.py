@@ -101,6 +101,7 @@ class StepSwitching:
         self._col_b = np.array([nodes.index(b) for _, b in pairs], np.int64)
         self._x1 = (FilteredLieGroupScheme.highest_omega(beam) / fs) ** 2
         self._kept = np.zeros((SWITCHES_KEPT, 2), np.int64)  # a ring of (frame, k): written in process()
+        self._last_read = np.zeros(synth.n_channels)
         self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
         self.decimator = _SwitchingDecimator(self.k_high, synth.n_channels, fs, synth._chunk_frames, self)
         self.reset()
@@ -114,7 +115,8 @@ class StepSwitching:
         self._peak = np.zeros(2)  # the largest G of the current and of the previous window
         self._window_start = 0
         self._quiet_since = 0  # the first frame after the last load
-        self._last_n = 0  # steps of the last piece (its pickup samples are still in Synth._pk)
+        self._last_n = 0  # steps of the last piece
+        self._last_read[:] = 0.0  # its last pickup sample (an acceleration pickup's alignment)
 
     def piece(self, frames: int) -> int:
         """At most ``frames``, ending on the decision grid."""
@@ -142,6 +144,8 @@ class StepSwitching:
         """Read ``G`` over the piece just stepped (records ``syn._rec``)."""
         syn = self._synth
         self._last_n = n_steps
+        if n_steps:
+            self._last_read[:] = syn._pk[n_steps - 1]
         g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
         end = syn._frames + frames
         if end - self._window_start >= self._window:  # a new window
@@ -158,21 +162,25 @@ class StepSwitching:
 
     def decision_state(self) -> np.ndarray:
         """``(G peak now, G peak of the last window, window start, quiet since, frames at
-        K = 1, the last piece's steps, k)``: what decides the next switch and the step the
-        run is at (a snapshot's)."""
-        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k], float)
+        K = 1, the last piece's steps, k, its last pickup sample per channel)``: what decides
+        the next switch, the step the run is at and what aligns an acceleration pickup at the
+        next switch (a snapshot's)."""
+        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k,
+                         *self._last_read], float)  # fmt: skip
 
     def check_decision_state(self, state, field: str) -> None:
         """:class:`ParameterError` naming ``field`` unless ``state`` is a :meth:`decision_state`."""
         a = np.asarray(state if state is not None else (), float)
-        if a.shape != (7,) or np.isnan(a).any() or (a < 0).any() or not np.isfinite(a[2:]).all() or a[6] not in (1, self.k_high):
+        if a.shape != (7 + self._last_read.shape[0],) or np.isnan(a).any() or (a[:7] < 0).any() or not np.isfinite(a[2:]).all() \
+                or a[6] not in (1, self.k_high):  # fmt: skip
             raise ParameterError(field, a.shape, "a step switch's decision state from Synth.get_state()")
 
     def set_decision_state(self, state) -> None:
         """Restore a :meth:`decision_state` (checked), the run at its step (its scheme's state
         is the snapshot's: no hand-over)."""
         self._peak[:] = state[:2]
-        self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k = (int(x) for x in state[2:])
+        self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k = (int(x) for x in state[2:7])
+        self._last_read[:] = state[7:]
         self._synth._scheme = self.low if self.k == 1 else self.high
 
     def up(self) -> None:
@@ -209,7 +217,7 @@ class StepSwitching:
         shift = 0.5 * (1.0 / fs - 1.0 / (self.k_high * fs)) * (-1.0 if k == 1 else 1.0)
         for p in range(syn._code.shape[0]):
             if syn._code[p] == ACCELERATION:
-                syn._prev[p] += shift * syn._pk[self._last_n - 1, p]
+                syn._prev[p] += shift * self._last_read[p]
 
 
 def _low_beta(synth) -> float | None:
