@@ -3,7 +3,9 @@ tests/test_noalloc.py bounds at 4 KiB, as it measures them (numba's per-call sto
 filled first): the figures of docs/instrument.md, "What process() allocates". Writes
 benchmarks/results/noalloc_figures.json.
 
-Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/noalloc_figures.py``
+Run: ``cd <repo> && PYTHONPATH=. python3 benchmarks/noalloc_figures.py [--step-switch]``
+(``--step-switch``: a ``render.step_switch`` run's switch blocks alone, into
+benchmarks/results/noalloc_step_switch.json).
 """
 import json
 import sys
@@ -49,6 +51,10 @@ def _synth_figures(res: dict, overrides: dict, label: str) -> None:
 def main() -> None:
     tracemalloc.start()
     res = {}
+    for k, peak in sorted(T.step_switch_peaks().items()):  # (render.step_switch: the hand-over's blocks)
+        res[f"step switch {'down to K = 1' if k == 1 else 'back up (a queued strike)'}"] = peak
+    if "--step-switch" in sys.argv:  # those alone
+        return _report(res, "noalloc_step_switch.json")
     _synth_figures(res, {"beam.elements": 12}, "")
     g = ra.Instrument.from_preset("glockenspiel-bar", {"beam.elements": 10}, voices=2, threads=1)
     g.prepare(T.FS, 128)
@@ -93,10 +99,14 @@ def main() -> None:
         res[f"3 voices, {threads} thread{'s' if threads > 1 else ''}"] = max(
             T._peak(lambda: g2.process(127 if g2.frames_done % 128 else 128, out=out)) for _ in range(12))  # fmt: skip
         g2.close()
+    _report(res, "noalloc_figures.json")
+
+
+def _report(res: dict, name: str) -> None:
     for k, x in res.items():
         print(f"{k:38s} {x:6d} B")
     (ROOT / "results").mkdir(exist_ok=True)
-    (ROOT / "results" / "noalloc_figures.json").write_text(json.dumps(res, indent=1))
+    (ROOT / "results" / name).write_text(json.dumps(res, indent=1))
 
 
 if __name__ == "__main__":

@@ -132,21 +132,21 @@ def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothi
     assert peak < BOUND_BYTES, (peak, at)
 
 
-def test_a_step_switch_down_and_back_up_allocates_nothing():
-    """A run on ``render.step_switch`` (docs/theory.md §15.13): the block in which it drops to
-    one step per sample (the hand-over ``change_step``) and the one in which a queued strike
-    takes it back to its K allocate nothing (the hand-over's arrays made at prepare; a switch
-    allocated 36 kB, the first one 416 kB)."""
+def step_switch_peaks() -> dict[int, int]:
+    """``{k: peak}``: the peak (bytes) of the block in which a ``render.step_switch`` run (the
+    whirling rod at small amplitude, K = 2) drops to one step per sample (k = 1), and of the
+    one in which a queued strike takes it back up (k = 2); prepare untraced (10 s traced, 2 s
+    not), numba's store not filled (the hand-over's 20-argument node solve makes one 20-tuple
+    per node, measured not to show)."""
     from test_planner_filtered import quiet
 
     scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, "render.scheme": "lgvi-filtered",
                                                   "render.oversample": 2}))  # fmt: skip
     s = ra.Synth(scene)
-    tracemalloc.stop()  # (prepare untraced: 10 s traced, 2 s not)
+    tracemalloc.stop()
     s.prepare(FS, 256)
     tracemalloc.start()
-    sw, out = s._switch, np.zeros((256, s.n_channels))  # (numba's store not filled: the hand-over's 20-argument
-    # node solve makes one 20-tuple per node, measured not to show)
+    sw, out = s._switch, np.zeros((256, s.n_channels))
     peaks = {}
     for _ in range(60):  # (down at about 0.09 s, 17 blocks)
         n = sw.n_switches
@@ -157,6 +157,15 @@ def test_a_step_switch_down_and_back_up_allocates_nothing():
                 s.strike(0.4, 1e-6, direction=(0.0, 1.0, 0.0), offset_frames=600)
             else:
                 break
+    return peaks
+
+
+def test_a_step_switch_down_and_back_up_allocates_nothing():
+    """A run on ``render.step_switch`` (docs/theory.md §15.13): the block in which it drops to
+    one step per sample (the hand-over ``change_step``) and the one in which a queued strike
+    takes it back to its K allocate nothing (the hand-over's arrays made at prepare; a switch
+    allocated 36 kB, the first one 416 kB)."""
+    peaks = step_switch_peaks()
     assert sorted(peaks) == [1, 2] and max(peaks.values()) < BOUND_BYTES, peaks
 
 
