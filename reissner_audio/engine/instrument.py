@@ -73,6 +73,11 @@ def _finer(v: Voice, than: Voice) -> bool:
     return v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
 
 
+def _step(run) -> tuple[str, int]:
+    """A planned run's scheme and K (two velocity classes of a note with the same share a voice)."""
+    return run.scheme_name, run.oversample
+
+
 class Instrument:
     """A preset played by notes.
 
@@ -262,12 +267,12 @@ class Instrument:
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
         synth.min_oversample = floor
-        synth.prepare(self.sample_rate_hz, self.max_block)
-        same = [k for k, v in self._voices.items() if k[0] == note and v.synth.scheme_name == synth.scheme_name
-                and v.K == synth.oversample]  # fmt: skip
-        if same:
+        run = synth.plan(self.sample_rate_hz)  # the class's scheme and K, nothing allocated yet
+        same = [k for k, v in self._voices.items() if k[0] == note and _step(v.synth.plan(self.sample_rate_hz)) == _step(run)]
+        if same:  # that voice serves this class too: no synth prepared and dropped
             key = same[0]
         else:
+            synth.prepare(self.sample_rate_hz, self.max_block)
             v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching,
                       kc_shift_cents=self.settings.kc_shift_cents)  # fmt: skip
             self._evict()
@@ -336,10 +341,7 @@ class Instrument:
                 key = cur  # re-struck on its own voice: its step takes this strike
             # (else, louder than the ringing voice's step allows: it rings on, and the voice of
             # the finer step takes the strike from rest, docs/instrument.md "K per velocity")
-            v, plan = plans[key]
-            if self._voices.get(key) is not v:  # evicted since the note-on (a cache full of pending notes)
-                key = self._class_key(note, self.settings.velocity_class(velocity))
-                v, plan = self._voices[key], None
+            v, plan = plans[key]  # (built at note_on: _evict keeps every voice a pending note-on may strike)
             if not v.sounding or key in self._stolen:
                 self._stolen.discard(key)
                 self._make_room(key)

@@ -47,6 +47,7 @@ from ..audio.excitation import Excitation, Strike, unit_direction
 from .rigid import RigidBodyField, refresh_piece, rest_arm
 from .scene import Scene
 from .loads_map import LoadMapping
+from .run_plan import RunPlan, plan_run
 from .step_switching import StepSwitching
 from .strike_queue import StrikeQueue
 from ..schemes import FILTERED_SCHEMES, PLANAR_TWINS, Diagnostics, get_scheme
@@ -140,11 +141,16 @@ class Synth(LoadMapping):
         #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6)
         #: plans K for the excitations times ``pilot_gain``, and K is at least ``min_oversample``.
         self.pilot_gain, self.min_oversample = 1.0, 1
+        self._plan = None  # (its key, the RunPlan of plan())
 
-    def _piloted(self, scene: Scene) -> Scene:
-        """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
-        from .tuning import louder_scene  # (lazily, as the planner: not on the import path)
-        return louder_scene(scene, self.pilot_gain)
+    def plan(self, sample_rate_hz: float | None = None) -> RunPlan:
+        """The run :meth:`prepare` makes at ``sample_rate_hz`` (default the scene's), planned
+        without allocating (:mod:`.run_plan`); kept for the same rate and settings."""
+        fs = self._user_scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
+        key = (fs, self.nonlinear_defaults, self.pilot_gain, self.min_oversample)
+        if self._plan is None or self._plan[0] != key:
+            self._plan = key, plan_run(self._user_scene, fs, *key[1:2], self._switching, *key[2:])
+        return self._plan[1]
 
     @classmethod
     def from_preset(cls, name_or_path: str, overrides: dict | None = None, switching: bool = True) -> "Synth":
@@ -204,49 +210,13 @@ class Synth(LoadMapping):
             raise ParameterError("max_block", max_block, "an integer from 1 to 1048576")
         self._join_warm_up()
         self._voice = None
-        self.scene = self._user_scene
-        fs = self.scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
-        if fs != self.scene.render.sample_rate_hz:
-            render = dataclasses.replace(self.scene.render, sample_rate_hz=fs)  # validates fs
-            self.scene = dataclasses.replace(self.scene, render=render)
-        self._rotation = None
-        planar = None
-        if self.scene.render.model == "auto":
-            from .planner import plan
-            from .voice import LEAPFROG_SCHEMES, MODAL_SCHEMES
-
-            # a switching run plans on the schemes it can hand to its linear model (as an instrument's voice)
-            schemes = self.nonlinear_defaults or (LEAPFROG_SCHEMES + MODAL_SCHEMES if self._switching else None)
-            planned = plan(self.scene, self.scene.render.tolerance_cents, schemes=schemes)
-            self.scene, self._rotation = planned.scene, planned.rotation
-        else:
-            from .planner import planar_frame
-
-            from .planner import nonlinear_choice
-
-            free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
-            pick = nonlinear_choice(self._piloted(self.scene), self.nonlinear_defaults) if free else None
-            frame = planar_frame(self.scene, pick=pick) if pick is not None and pick[0] in PLANAR_TWINS else None
-            if frame is not None:  # planar until a live event leaves the plane
-                planar, self._rotation = frame
-                as_3d = dataclasses.replace(planar, render=dataclasses.replace(planar.render, scheme=PLANAR_TWINS[pick[0]]))
-                self.scene = planar
-            elif pick is not None and pick[0] == "lgvi-filtered":  # cheaper, within the tolerance
-                beta = self.scene.render.filter_beta if pick[2] is None else pick[2]  # β planned on this mesh (§15.7)
-                render = dataclasses.replace(self.scene.render, scheme=pick[0], oversample=pick[1], filter_beta=beta)
-                self.scene = dataclasses.replace(self.scene, render=render)
+        fs = self._user_scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
+        run = self.plan(fs)
+        self.scene, self._rotation = run.scene, run.rotation
         scene, beam = self.scene, self.scene.beam
         self.sample_rate_hz = float(fs)
-        # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
-        self.oversample, self.dt_s = (as_3d if planar is not None else scene).oversampling()
-        cls = get_scheme(scene.render.scheme_name)
-        if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
-            from .planner import filtered_oversample
-
-            k = max(self.oversample, self.min_oversample)
-            self.oversample = filtered_oversample(self._piloted(scene), k, fs, scene.render.filter_beta_value, cls.name,
-                                                  fold_free=scene.render.oversample == "auto")  # a given K is kept (§15.12)
-            self.dt_s = 1.0 / (self.oversample * fs)
+        self.oversample, self.dt_s = run.oversample, run.dt_s
+        cls = get_scheme(run.scheme_name)
         options = dict(scene.render.scheme_options)
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
             options["filter_beta"] = scene.render.filter_beta_value

@@ -33,6 +33,7 @@ where it must (``engine.planner.filtered_oversample``, docs/theory.md §15.5–�
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -207,6 +208,16 @@ def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndar
 def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ŷ, s)``: ``Ŷ = Δt² S B M⁻¹ Bᵀ S`` (symmetric, element-major) and the scale ``s``
     (the diagonal of ``S = (C/h)^{1/2}``) of :func:`filter_operator`; ``Y = S Ŷ S⁻¹``."""
+    W = _mass_gram(beam)
+    s = np.tile(np.sqrt(beam.stiffness / beam.spacing_m), beam.elements)
+    Yh = dt_s * dt_s * (s[:, None] * W * s[None, :])
+    return 0.5 * (Yh + Yh.T), s
+
+
+@functools.lru_cache(maxsize=32)
+def _mass_gram(beam: Beam) -> np.ndarray:
+    """``B M⁻¹ Bᵀ`` over the free dofs (read-only; the step only scales it): kept per beam,
+    as its linear model (every pilot and voice of one note builds the filter again)."""
     B = strain_jacobian(beam)
     free = linear_model(beam).free_dofs
     n = beam.nodes
@@ -215,9 +226,8 @@ def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         M[6 * j : 6 * j + 6, 6 * j : 6 * j + 6] = Mj
     Bf = B[:, free]
     W = Bf @ np.linalg.solve(M[np.ix_(free, free)], Bf.T)
-    s = np.tile(np.sqrt(beam.stiffness / beam.spacing_m), beam.elements)
-    Yh = dt_s * dt_s * (s[:, None] * W * s[None, :])
-    return 0.5 * (Yh + Yh.T), s
+    W.flags.writeable = False
+    return W
 
 
 def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -> np.ndarray:
