@@ -25,10 +25,10 @@ def _pair(beam, k_high=2, k_low=1):
     return FilteredLieGroupScheme(beam, 1.0 / (k_high * FS)), FilteredLieGroupScheme(beam, 1.0 / (k_low * FS))
 
 
-def _strike(beam, scheme, steps):
-    """An oblique, off-centre 1 ms strike (it twists the rod and moves it) on ``scheme``
-    from rest; returns its impulse vector (N·s): the load signal summed times Δt."""
-    e = ra.Strike(time_s=0.0, position_m=0.33, direction=(0.0, 0.6, 0.8), impulse_ns=0.02, duration_s=1e-3,
+def strike(beam, scheme, steps, direction=(0.0, 0.6, 0.8)):
+    """An off-centre 1 ms strike (oblique by default: it twists the rod and moves it) on
+    ``scheme`` from rest; returns its impulse vector (N·s): the load signal summed times Δt."""
+    e = ra.Strike(time_s=0.0, position_m=0.33, direction=direction, impulse_ns=0.02, duration_s=1e-3,
                   width_m=0.04, name="s")  # fmt: skip
     scheme.set_loads(excitation_load_map(beam, [e]))
     sig = np.zeros((1, steps))
@@ -40,7 +40,7 @@ def _strike(beam, scheme, steps):
 def test_the_linear_momentum_is_the_impulse_through_changes_of_step():
     beam = _rod()
     hi, lo = _pair(beam)
-    impulse = _strike(beam, hi, int(2e-3 * 2 * FS))  # the strike, then 1 ms at K = 2
+    impulse = strike(beam, hi, int(2e-3 * 2 * FS))  # the strike, then 1 ms at K = 2
     scale = np.linalg.norm(impulse)
     change_step(hi, lo)
     assert np.abs(lo.diagnostics().linear_momentum - impulse).max() <= 1e-9 * scale
@@ -58,20 +58,24 @@ def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
     xi = np.zeros((beam.nodes, 6))
     xi[:, 0] = 300.0  # spin about the axis (rad/s) ...
     xi[:, 4] = 0.5  # ... and drift across it (m/s)
-    hi.set_velocity(xi)
-    hi.advance(50)
-    a0, l0 = hi.momenta()
-    # what a hand-over that kept ξ would miss: ¼ (Δt_lo² − Δt_hi²) |ω|² of the spin's momentum
-    miss = 0.25 * (lo.dt_s**2 - hi.dt_s**2) * 300.0**2
-    assert miss > 1e-6
-    for src, dst in ((hi, lo), (lo, hi), (hi, lo)):
+    assert_momenta_kept(hi, lo, xi, 300.0)
+
+
+def assert_momenta_kept(a, b, xi, spin_rad_s):
+    """Set ``xi`` on ``a``, step, hand over a → b → a → b (stepping between): both momenta
+    unchanged to 1e-9, where a hand-over that kept ξ misses ¼ |Δt_b² − Δt_a²| ω² of the spin's."""
+    a.set_velocity(xi)
+    a.advance(50)
+    a0, l0 = a.momenta()
+    assert 0.25 * abs(b.dt_s**2 - a.dt_s**2) * spin_rad_s**2 > 1e-7
+    for src, dst in ((a, b), (b, a), (a, b)):
         change_step(src, dst)
-        a, lin = dst.momenta()
-        assert np.abs(a - a0).max() <= 1e-9 * np.abs(a0).max()
+        ang, lin = dst.momenta()
+        assert np.abs(ang - a0).max() <= 1e-9 * np.abs(a0).max()
         assert np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
         dst.advance(100)
-    a, lin = lo.momenta()
-    assert np.abs(a - a0).max() <= 1e-9 * np.abs(a0).max() and np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
+    ang, lin = b.momenta()
+    assert np.abs(ang - a0).max() <= 1e-9 * np.abs(a0).max() and np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
 
 
 @pytest.mark.parametrize("strain_map", ["cayley", "exp"])
