@@ -252,7 +252,8 @@ class Instrument:
     def _class_key(self, note: int, velocity_class: int) -> tuple[int, int]:
         """The key of the voice of ``note`` for a velocity class: its K planned by the
         amplitude pilot for the class's loudest strength (docs/instrument.md, "K per
-        velocity"); a voice of the note already built on the same scheme and K serves it.
+        velocity"); a voice of the note already built on the same scheme and K serves it
+        (the class's run planned first, :meth:`Synth.plan`: no synth prepared for it).
         A softer class never drops a decimated step (velocity 127's K ≥ 2) to K = 1: without
         the decimator every stiff mode of the filtered scheme sounds (folded, docs/theory.md
         §15.10), the linear voice keeps them all and the output's latency changes by ~39 frames."""
