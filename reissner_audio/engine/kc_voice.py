@@ -21,6 +21,7 @@ exact (or the leapfrog's own) one-frame transition, half kick (``_kc_kernels``).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -51,11 +52,13 @@ def held(scene) -> bool:
     return b.left in ("pinned", "clamped") and b.right in ("pinned", "clamped")
 
 
+@functools.lru_cache(maxsize=32)
 def element_axial_hessians(beam, step: float = 1e-4) -> np.ndarray:
     """``(N, 12, 12)``: the Hessian of each element's axial strain coordinate
     ``(hε_j)₃`` (m) in the perturbations ``(δ_j, δ_{j+1})`` of its two nodes about the
     rest shape (angular rad, linear m), by central differences (step ``step`` rad,
-    ``step·h`` m); every element at once."""
+    ``step·h`` m); every element at once. Kept per beam (read-only): every velocity class
+    of a note builds its KC voice on the same beam."""
     q0, r0 = rest_configuration(beam)
     R0 = np.array([quat_to_matrix(x) for x in q0])
     n_el, h = beam.elements, beam.spacing_m
@@ -81,6 +84,7 @@ def element_axial_hessians(beam, step: float = 1e-4) -> np.ndarray:
             eb = np.zeros(12)
             eb[b] = s[b]
             H[:, a, b] = H[:, b, a] = (axial(ea + eb) - axial(ea - eb) - axial(eb - ea) + axial(-ea - eb)) / (4 * s[a] * s[b])
+    H.flags.writeable = False
     return H
 
 
