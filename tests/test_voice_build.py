@@ -5,10 +5,12 @@ pending note-on may strike is never evicted."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import reissner_audio as ra
 from reissner_audio.engine import instrument as instrument_mod
 from reissner_audio.engine import synth as synth_mod
+from reissner_audio.errors import ParameterError
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
@@ -68,3 +70,50 @@ def test_a_voice_a_pending_note_on_strikes_is_not_evicted(monkeypatch):
     ref = play(alone, 512, [(0, "note_on", (81, 100))], 512)
     assert np.abs(ref[:200]).max() > 0 and np.array_equal(y[:200], ref[:200])
     assert {k[0] for k in inst._voices} == {81, 84}
+
+
+def test_every_decimated_voice_of_an_instrument_sounds_one_latency():
+    """``common_latency=True``: the anti-alias filter of every K zero-padded to one latency (42 frames at 48 kHz,
+    above every K's own 38.5–41.1): the same taps, a delay of exactly that, so two velocity
+    classes of a note (K = 3 and 2 here) sound at the same time."""
+    from reissner_audio.audio.decimate import antialias_taps, common_latency_frames, design_antialias_fir
+
+    d = common_latency_frames(FS)
+    assert d == 42.0
+    for k in (2, 3, 4, 12, 16, 64):
+        own = design_antialias_fir(k, FS)
+        assert (len(own) - 1) / (2 * k) <= d
+        padded = antialias_taps(k, FS, d)
+        pad = (len(padded) - len(own)) // 2
+        assert len(padded) == 2 * k * d + 1 and np.array_equal(padded[pad : pad + len(own)], own)
+        assert not padded[:pad].any() and not padded[pad + len(own) :].any()
+    assert np.array_equal(antialias_taps(1, FS, d), [1.0])  # K = 1: no decimator, no delay
+    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=True)
+    inst.prepare(FS, 256)
+    ks = {inst.voice(62, v).K for v in (127, 70)}
+    assert len(ks) == 2
+    assert {inst.voice(62, v).synth.latency_frames for v in (127, 70)} == {d} == {inst.latency_frames}
+
+
+def test_a_quiet_note_on_its_step_lines_up_with_the_all_nonlinear_note_on_the_loud_step():
+    """Velocity 70 on its class's K = 2 against the same note kept nonlinear on velocity 127's
+    K = 3, both with ``common_latency``: with one latency the waveforms differ by −35.1 dB of the peak (the steps' own
+    partials and the hand-off; −29.1 dB with each K's own latency, 38.5 against 38.67 frames)."""
+    a_inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=True)
+    a_inst.prepare(FS, 256)
+    a = play(a_inst, FS * 2 // 5, [(0, "note_on", (62, 70))], 256)
+    b_inst = ra.Instrument.from_preset("pinned-strip", {**STRIP, "instrument.velocity_class_db": 0.0}, voices=2, threads=1,
+                                       switching=False, common_latency=True)  # fmt: skip
+    b_inst.prepare(FS, 256)
+    b = play(b_inst, FS * 2 // 5, [(0, "note_on", (62, 70))], 256)
+    assert a_inst.voice(62).K < b_inst.voice(62).K
+    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -33.0
+
+
+def test_without_common_latency_each_k_keeps_its_own_and_a_bad_choice_is_refused():
+    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1)
+    inst.prepare(FS, 256)
+    own = {inst.voice(62, v).synth.latency_frames for v in (127, 70)}
+    assert own == {38.5, 38.0 + 2.0 / 3.0}  # K = 2 and 3: (L − 1)/2K of their own filters
+    with pytest.raises(ParameterError, match="common_latency"):
+        ra.Instrument.from_preset("pinned-strip", STRIP, common_latency="yes")

@@ -157,6 +157,37 @@ def design_antialias_fir(
     )
 
 
+#: The largest K whose filter's delay :func:`common_latency_frames` covers.
+COMMON_LATENCY_MAX_FACTOR = 64
+
+
+def antialias_taps(factor: int, sample_rate_hz: float, latency_frames: float | None = None, **design) -> np.ndarray:
+    """The decimator's taps: :func:`design_antialias_fir`'s (``design``: its other
+    arguments), zero-padded symmetrically to ``2·K·D + 1`` taps for a common latency of
+    ``D = latency_frames`` output frames — the same response, a delay of exactly ``D`` — when
+    ``K ≥ 2``, ``2·K·D`` is an integer and ``D`` is at least the filter's own delay; else the
+    filter's own (a read-only array)."""
+    taps = design_antialias_fir(factor, sample_rate_hz, **design)
+    if latency_frames is not None:
+        latency_frames = _positive_finite("decimator.latency_frames", latency_frames)
+    K, L = int(factor), taps.shape[0]
+    n = 2.0 * K * latency_frames if latency_frames is not None else -1.0
+    if K >= 2 and n.is_integer() and n + 1 > L:
+        pad = (int(n) + 1 - L) // 2  # (L odd, n even: the same on both sides)
+        taps = np.concatenate([np.zeros(pad), taps, np.zeros(pad)])
+    taps.setflags(write=False)
+    return taps
+
+
+def common_latency_frames(sample_rate_hz: float) -> float:
+    """The least whole number of output frames at or above the anti-alias filter's delay for
+    every ``K`` from 2 to :data:`COMMON_LATENCY_MAX_FACTOR` at ``sample_rate_hz``: a latency
+    that every decimated voice of an instrument can be padded to (:func:`antialias_taps`);
+    42 frames at 48 kHz (the filters' own: 38.5 at K = 2 … 41.1)."""
+    return float(math.ceil(max((design_antialias_fir(k, sample_rate_hz).shape[0] - 1) / (2 * k)
+                               for k in range(2, COMMON_LATENCY_MAX_FACTOR + 1))))  # fmt: skip
+
+
 class Decimator:
     """Streaming polyphase anti-alias decimator from ``K·fs`` to ``fs``.
 
@@ -175,6 +206,9 @@ class Decimator:
         Least attenuation (dB) of every input frequency in ``[fs/2, K·fs/2]``.
     passband_ripple_db : float
         Peak-to-peak gain ripple (dB) allowed on ``[0, passband_hz]``.
+    latency_frames : float, optional
+        A common latency (output frames) the filter is zero-padded to
+        (:func:`antialias_taps`); None: the filter's own delay.
 
     Attributes
     ----------
@@ -211,14 +245,16 @@ class Decimator:
         passband_hz: float | None = None,
         stopband_attenuation_db: float = 100.0,
         passband_ripple_db: float = 0.05,
+        latency_frames: float | None = None,
     ) -> None:
         self.factor = _check_factor(factor)
         if isinstance(n_channels, bool) or not isinstance(n_channels, numbers.Integral) or int(n_channels) < 1:
             raise ParameterError("decimator.n_channels", n_channels, "an integer ≥ 1")
         self.n_channels = int(n_channels)
-        taps = design_antialias_fir(  # validates the remaining parameters
-            self.factor, sample_rate_hz, passband_hz, stopband_attenuation_db, passband_ripple_db
-        )
+        taps = antialias_taps(  # validates the remaining parameters
+            self.factor, sample_rate_hz, latency_frames, passband_hz=passband_hz,
+            stopband_attenuation_db=stopband_attenuation_db, passband_ripple_db=passband_ripple_db,
+        )  # fmt: skip
         self.sample_rate_hz = float(sample_rate_hz)
         self.input_rate_hz = self.factor * self.sample_rate_hz
         self.passband_hz = default_passband_hz(self.sample_rate_hz) if passband_hz is None else float(passband_hz)

@@ -32,6 +32,7 @@ import os
 
 import numpy as np
 
+from ..audio.decimate import common_latency_frames
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import MESHES, InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
@@ -51,8 +52,10 @@ def _frames(value, field: str) -> int:
     return int(value)
 
 
-def _check_arguments(voices, threads, mesh) -> None:
-    """Refuse (``ParameterError``) a voice count, thread count or mesh choice out of range."""
+def _check_arguments(voices, threads, mesh, common_latency=False) -> None:
+    """Refuse (``ParameterError``) a voice count, thread count, mesh or latency choice out of range."""
+    if not isinstance(common_latency, (bool, np.bool_)):
+        raise ParameterError("common_latency", common_latency, "True (one latency for every K) or False")
     if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
         raise ParameterError("voices", voices, "an integer from 1 to 128")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
@@ -104,13 +107,19 @@ class Instrument:
         (:func:`~reissner_audio.engine.planner.plan`), and is tuned on it. A note
         tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
         highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
+    common_latency : bool
+        True: every decimated voice's anti-alias filter padded to one latency for every K
+        (:func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 frames at 48 kHz),
+        so velocity classes of different K sound at one time; False (default): each K's own
+        (38.5–40.75 frames). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
-                 threads: int | None = None, switching: bool = True, mesh: str | None = None) -> None:  # fmt: skip
+                 threads: int | None = None, switching: bool = True, mesh: str | None = None,
+                 common_latency: bool = False) -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
-        _check_arguments(voices, threads, mesh)
+        _check_arguments(voices, threads, mesh, common_latency)
         self.scene = scene
         self.settings = settings if settings is not None else InstrumentSettings()
         if not isinstance(self.settings, InstrumentSettings):
@@ -118,6 +127,7 @@ class Instrument:
         self.max_voices = int(voices)
         self.switching = bool(switching)
         self.mesh = self.settings.mesh if mesh is None else mesh
+        self.common_latency = bool(common_latency)
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
@@ -125,14 +135,14 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True, mesh: str | None = None) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str | None = None, common_latency: bool = False) -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
 
-        _check_arguments(voices, threads, mesh)  # before the preset is read: a refused call is cheap
+        _check_arguments(voices, threads, mesh, common_latency)  # before the preset is read: a refused call is cheap
         scene, settings = load_instrument(name_or_path, overrides)
-        return cls(scene, settings, voices, threads, switching, mesh)
+        return cls(scene, settings, voices, threads, switching, mesh, common_latency)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -151,6 +161,7 @@ class Instrument:
         self._scene = dataclasses.replace(self.scene, render=render)
         self.sample_rate_hz = float(fs)
         self.max_block = int(max_block)
+        self._latency = common_latency_frames(self.sample_rate_hz) if self.common_latency else None
         self._voices: dict[tuple[int, int], Voice] = {}  # (note, the velocity class it was built for)
         self._class_voice: dict[tuple[int, int], tuple[int, int]] = {}  # (note, class) -> the key of its voice
         self._bank = LinearBank(self.n_channels, self.max_block)
@@ -199,8 +210,9 @@ class Instrument:
 
     @property
     def latency_frames(self) -> float:
-        """The anti-alias filter's delay (output frames) of every note."""
-        return next(iter(self._voices.values())).synth.latency_frames if self._voices else float("nan")
+        """The anti-alias filter's delay (output frames) of the first voice built (NaN before
+        any is); with ``common_latency`` that of every decimated voice (42 at 48 kHz)."""
+        return next(iter(self._voices.values())).synth.latency_frames if self._prepared and self._voices else float("nan")
 
     # ------------------------------------------------------------------ tuning
     def tuned(self, note: int) -> TunedScene:
@@ -268,6 +280,7 @@ class Instrument:
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
         synth.min_oversample = floor
+        synth.latency_pad_frames = self._latency  # (common_latency: every decimated voice this late, one latency for all K)
         run = synth.plan(self.sample_rate_hz)  # the class's scheme and K, nothing allocated yet
         same = [k for k, v in self._voices.items() if k[0] == note and _step(v.synth.plan(self.sample_rate_hz)) == _step(run)]
         if same:  # that voice serves this class too: no synth prepared and dropped

@@ -141,6 +141,9 @@ class Synth(LoadMapping):
         #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6)
         #: plans K for the excitations times ``pilot_gain``, and K is at least ``min_oversample``.
         self.pilot_gain, self.min_oversample = 1.0, 1
+        #: Set before :meth:`prepare`: a decimated run's filter padded to this latency (output frames,
+        #: an instrument's one for every K, :func:`~reissner_audio.audio.decimate.antialias_taps`); None: its own.
+        self.latency_pad_frames: float | None = None
         self._plan = None  # (its key, the RunPlan of plan())
 
     def plan(self, sample_rate_hz: float | None = None) -> RunPlan:
@@ -270,7 +273,7 @@ class Synth(LoadMapping):
         self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
         self._pk = np.zeros((n_steps, self.n_channels))
         self._out = np.zeros((self.max_block, self.n_channels))
-        self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz)
+        self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz, latency_frames=self.latency_pad_frames)
         self._hp_coef = highpass_biquad(scene.render.highpass_hz, self.sample_rate_hz)
         self._hp_state = np.zeros((self.n_channels, 2))
         self._scheme.set_hammers(scene.hammers)
