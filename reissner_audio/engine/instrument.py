@@ -32,6 +32,7 @@ import os
 
 import numpy as np
 
+from ..audio.decimate import common_latency_frames
 from ..errors import ParameterError
 from .scene import Scene
 from .tuning import MESHES, InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
@@ -51,8 +52,10 @@ def _frames(value, field: str) -> int:
     return int(value)
 
 
-def _check_arguments(voices, threads, mesh) -> None:
-    """Refuse (``ParameterError``) a voice count, thread count or mesh choice out of range."""
+def _check_arguments(voices, threads, mesh, common_latency=False) -> None:
+    """Refuse (``ParameterError``) a voice count, thread count, mesh or latency choice out of range."""
+    if not isinstance(common_latency, (bool, np.bool_)):
+        raise ParameterError("common_latency", common_latency, "True (one latency for every K) or False")
     if isinstance(voices, bool) or not isinstance(voices, (int, np.integer)) or not 1 <= voices <= 128:
         raise ParameterError("voices", voices, "an integer from 1 to 128")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256):
@@ -71,6 +74,11 @@ def _finer(v: Voice, than: Voice) -> bool:
     """Whether ``v`` steps the same scheme as ``than`` at least as finely (so a strike
     ``than``'s velocity class planned for is stable on it too)."""
     return v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
+
+
+def _step(run) -> tuple[str, int]:
+    """A planned run's scheme and K (two velocity classes of a note with the same share a voice)."""
+    return run.scheme_name, run.oversample
 
 
 class Instrument:
@@ -99,13 +107,19 @@ class Instrument:
         (:func:`~reissner_audio.engine.planner.plan`), and is tuned on it. A note
         tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
         highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
+    common_latency : bool
+        True: every decimated voice's anti-alias filter padded to one latency for every K
+        (:func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 frames at 48 kHz),
+        so velocity classes of different K sound at one time; False (default): each K's own
+        (38.5–40.75 frames). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
-                 threads: int | None = None, switching: bool = True, mesh: str | None = None) -> None:  # fmt: skip
+                 threads: int | None = None, switching: bool = True, mesh: str | None = None,
+                 common_latency: bool = False) -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
-        _check_arguments(voices, threads, mesh)
+        _check_arguments(voices, threads, mesh, common_latency)
         self.scene = scene
         self.settings = settings if settings is not None else InstrumentSettings()
         if not isinstance(self.settings, InstrumentSettings):
@@ -113,6 +127,7 @@ class Instrument:
         self.max_voices = int(voices)
         self.switching = bool(switching)
         self.mesh = self.settings.mesh if mesh is None else mesh
+        self.common_latency = bool(common_latency)
         self.threads = int(threads) if threads is not None else max(1, os.cpu_count() or 1)
         self._tuned: dict[tuple[float, int], TunedScene] = {}
         self._prepared = False
@@ -120,14 +135,14 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True, mesh: str | None = None) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str | None = None, common_latency: bool = False) -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument
 
-        _check_arguments(voices, threads, mesh)  # before the preset is read: a refused call is cheap
+        _check_arguments(voices, threads, mesh, common_latency)  # before the preset is read: a refused call is cheap
         scene, settings = load_instrument(name_or_path, overrides)
-        return cls(scene, settings, voices, threads, switching, mesh)
+        return cls(scene, settings, voices, threads, switching, mesh, common_latency)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -146,6 +161,7 @@ class Instrument:
         self._scene = dataclasses.replace(self.scene, render=render)
         self.sample_rate_hz = float(fs)
         self.max_block = int(max_block)
+        self._latency = common_latency_frames(self.sample_rate_hz) if self.common_latency else None
         self._voices: dict[tuple[int, int], Voice] = {}  # (note, the velocity class it was built for)
         self._class_voice: dict[tuple[int, int], tuple[int, int]] = {}  # (note, class) -> the key of its voice
         self._bank = LinearBank(self.n_channels, self.max_block)
@@ -194,8 +210,9 @@ class Instrument:
 
     @property
     def latency_frames(self) -> float:
-        """The anti-alias filter's delay (output frames) of every note."""
-        return next(iter(self._voices.values())).synth.latency_frames if self._voices else float("nan")
+        """The anti-alias filter's delay (output frames) of the first voice built (NaN before
+        any is); with ``common_latency`` that of every decimated voice (42 at 48 kHz)."""
+        return next(iter(self._voices.values())).synth.latency_frames if self._prepared and self._voices else float("nan")
 
     # ------------------------------------------------------------------ tuning
     def tuned(self, note: int) -> TunedScene:
@@ -247,7 +264,8 @@ class Instrument:
     def _class_key(self, note: int, velocity_class: int) -> tuple[int, int]:
         """The key of the voice of ``note`` for a velocity class: its K planned by the
         amplitude pilot for the class's loudest strength (docs/instrument.md, "K per
-        velocity"); a voice of the note already built on the same scheme and K serves it.
+        velocity"); a voice of the note already built on the same scheme and K serves it
+        (the class's run planned first, :meth:`Synth.plan`: no synth prepared for it).
         A softer class never drops a decimated step (velocity 127's K ≥ 2) to K = 1: without
         the decimator every stiff mode of the filtered scheme sounds (folded, docs/theory.md
         §15.10), the linear voice keeps them all and the output's latency changes by ~39 frames."""
@@ -262,12 +280,13 @@ class Instrument:
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
         synth.min_oversample = floor
-        synth.prepare(self.sample_rate_hz, self.max_block)
-        same = [k for k, v in self._voices.items() if k[0] == note and v.synth.scheme_name == synth.scheme_name
-                and v.K == synth.oversample]  # fmt: skip
-        if same:
+        synth.latency_pad_frames = self._latency  # (common_latency: every decimated voice this late, one latency for all K)
+        run = synth.plan(self.sample_rate_hz)  # the class's scheme and K, nothing allocated yet
+        same = [k for k, v in self._voices.items() if k[0] == note and _step(v.synth.plan(self.sample_rate_hz)) == _step(run)]
+        if same:  # that voice serves this class too: no synth prepared and dropped
             key = same[0]
         else:
+            synth.prepare(self.sample_rate_hz, self.max_block)
             v = Voice(synth, self._scene.render.tolerance_cents, self.settings.damper_drag_per_s, self.switching,
                       kc_shift_cents=self.settings.kc_shift_cents)  # fmt: skip
             self._evict()
@@ -336,10 +355,7 @@ class Instrument:
                 key = cur  # re-struck on its own voice: its step takes this strike
             # (else, louder than the ringing voice's step allows: it rings on, and the voice of
             # the finer step takes the strike from rest, docs/instrument.md "K per velocity")
-            v, plan = plans[key]
-            if self._voices.get(key) is not v:  # evicted since the note-on (a cache full of pending notes)
-                key = self._class_key(note, self.settings.velocity_class(velocity))
-                v, plan = self._voices[key], None
+            v, plan = plans[key]  # (built at note_on: _evict keeps every voice a pending note-on may strike)
             if not v.sounding or key in self._stolen:
                 self._stolen.discard(key)
                 self._make_room(key)
