@@ -438,7 +438,7 @@ def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_r
 @kernel
 def planar_advance(
     q, r, xi, strain_prev, node_force, loaded, work,
-    n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart,
+    n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart, plain,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
     rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x,
@@ -487,6 +487,10 @@ def planar_advance(
         swept by :func:`element_sweep_other`. numba prunes ``chart is None`` on a ``None``
         argument only: a Cayley scene never compiles the other charts, but a scene of
         another chart (an ``int``) compiles the Cayley sweep too, never run.
+    plain : None or int
+        ``0`` for ``"lgvi-planar"``; ``None`` for ``"lgvi-planar-filtered"``, whose scene then
+        compiles neither unfiltered sweep (``f_run is not None`` is pruned only where
+        ``f_run`` is ``None``: numba resolves no array argument to a constant).
     load_node, load_vec, load_chan : (m,), (m, 3), (m,)
         Sparse loads: in-plane spatial wrench ``(M_z, F_x, F_y)`` per unit signal.
     signals : (n_channels, ≥ n_steps)
@@ -563,9 +567,9 @@ def planar_advance(
                     node_force[0, ia] += ham_w[i, 0] * m
                     node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n (filtered: φ(Y)σ, docs/theory.md §15.9)
-        if f_run is not None:
+        if f_run is not None:  # pruned for "lgvi-planar" (f_run None)
             filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, f_run, f_rows, f_lb, f_sep, f_x)
-        else:
+        if plain is not None:  # pruned for "lgvi-planar-filtered" (plain None)
             if chart is None:
                 cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)
             else:

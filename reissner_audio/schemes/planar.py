@@ -129,6 +129,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
         # (self._chart, the kernel's pruned strain-map argument: set by ExplicitLieGroupScheme)
         self._filt = (None,) * 5  # the stress filter of "lgvi-planar-filtered" (planar_filtered.py)
+        self._plain = 0  # the kernel's unfiltered sweeps: None for "lgvi-planar-filtered" (pruned)
         self.reset()
 
     def _check_beam(self, beam: Beam) -> None:
@@ -314,7 +315,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         return planar_advance(
             self.qp, self.rp, self.xip, self.strain_prev, self._node_force, self._loaded, self._work,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J[2], self._J[3], self._end_c, self._Ch, self._Ce0,
-            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
+            self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart, self._plain,
             self.loads.node, self._load_vec, self.loads.chan, signals,
             self.step_count, self.ham_node, self.ham_w, self.ham_dir, self.ham_par, self.ham_state,
             self.record_nodes, rec_out, *self._filt,

@@ -103,6 +103,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c)
         self._filt = factor_filter(a_p, s_p, n_comp=3)
+        self._plain = None  # planar_advance prunes its unfiltered sweeps
         if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
             Yh, _ = scaled_operator(beam, self.dt_s)
             self._aY = self._a * (self._s[:, None] * Yh / self._s[None, :])
