@@ -157,14 +157,15 @@ def _write(folder: Path, path: Path, value: np.ndarray) -> None:
         pass
 
 
-def memoised(kind: str, key=None, max_bytes: int | None = None):
+def memoised(kind: str, key=None, max_bytes: int | None = None, as_tuple: bool = False):
     """Decorator: keep the result of a deterministic function (module doc).
 
     ``kind`` names the function in the key and the file name; ``key(*args, **kwargs)``
     returns what the result depends on (default: all the arguments); ``max_bytes``: the
     largest result stored (default :data:`MAX_ENTRY_BYTES`). The result must be a float,
     an int or a NumPy array of numbers; it is returned as that type (an array as one
-    the caller owns).
+    the caller owns). ``as_tuple``: the result is a tuple of floats, kept as an array and
+    returned as a tuple of Python floats.
     """
     limit = MAX_ENTRY_BYTES if max_bytes is None else int(max_bytes)
 
@@ -203,7 +204,7 @@ def memoised(kind: str, key=None, max_bytes: int | None = None):
                 if name not in _memory and len(_memory) >= MAX_MEMORY_ENTRIES:
                     _memory.pop(next(iter(_memory)))
                 _memory[name] = kept
-            return stored
+            return tuple(float(x) for x in stored) if as_tuple else stored
 
         return wrapper
 

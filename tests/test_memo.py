@@ -177,3 +177,21 @@ def test_a_stored_dense_decomposition_is_the_computed_one_and_a_replaced_functio
     monkeypatch.setattr(linear, "element_forces", forces)
     linear.LinearModel(beam).modes()
     assert calls  # computed, not read back
+
+
+def test_the_planners_filter_beta_is_kept_as_a_tuple_of_the_computed_floats(cache):
+    """``planner.best_filter_beta`` (``as_tuple``): stored, then read back in a 'new process'
+    (the in-process memo emptied) as a tuple of Python floats equal to a fresh computation
+    to the bit; another partial's ``z`` computes again."""
+    from reissner_audio.engine.planner import best_filter_beta
+
+    z, other = np.array([0.3, 0.9, 1.7]), np.array([0.2, -0.4, 0.1])
+    first = best_filter_beta(z, other)
+    assert len(list(cache.glob("best-filter-beta-*.npy"))) == 1
+    _memo._memory.clear()
+    again = best_filter_beta(z, other)
+    fresh = best_filter_beta.__wrapped__(z, other)
+    assert type(again) is tuple and all(type(v) is float for v in again), again
+    assert [v.hex() for v in first] == [v.hex() for v in again] == [v.hex() for v in fresh]
+    best_filter_beta(np.array([0.3, 0.9, 1.8]), other)
+    assert len(list(cache.glob("best-filter-beta-*.npy"))) == 2

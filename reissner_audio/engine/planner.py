@@ -481,12 +481,12 @@ def filtered_warp_cents(z, filter_beta: float | None = None) -> np.ndarray:
     return 1200 * np.log1p(signed_warp(z, filter_beta)) / math.log(2)
 
 
+@memoised("best-filter-beta", as_tuple=True)  # (a warm render then imports no scipy.optimize: 0.2-0.4 s)
 def best_filter_beta(z: np.ndarray, other_cents: np.ndarray) -> tuple[float, float]:
-    """``(β, worst)``: the ``filter_beta`` in its range minimising the worst
-    ``|other_cents + warp(β)|`` over the partials at ``z = ωΔt`` (their space error and a
-    missed shift in ``other_cents``), and that worst (cents; docs/theory.md §15.7). Each
-    partial's warp falls with β, so the worst is unimodal: a coarse grid, then a bounded
-    scalar search in the grid cell around its least."""
+    """``(β, worst)``: the ``filter_beta`` in its range minimising the worst ``|other_cents + warp(β)|``
+    over the partials at ``z = ωΔt`` (their space error and a missed shift in ``other_cents``), and that
+    worst (cents; docs/theory.md §15.7). Each partial's warp falls with β, so the worst is unimodal: a
+    coarse grid, then a bounded scalar search in the grid cell around its least."""
     from scipy.optimize import minimize_scalar
 
     def worst(beta: float) -> float:

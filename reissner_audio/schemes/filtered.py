@@ -47,6 +47,7 @@ from ..model._discrete import EXP, compute_strains
 from ..model._rows import T, element_strains
 from ..model.linear import linear_model
 from .base import register_scheme
+from .._blas import single_threaded_blas
 from .._numba import kernel
 from ._filtered_kernels import BAND, LANES
 from ._lgvi_kernels import filter_stresses
@@ -191,6 +192,9 @@ def strain_jacobian(beam: Beam) -> np.ndarray:
     return B
 
 
+# (one BLAS thread: OpenBLAS's pool made these products and the mass solve 10-15x slower on a
+# loaded 2-core machine, 0.1-0.3 s of a warm render; the same results, every preset, checked)
+@single_threaded_blas()
 def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray]:
     """``(A, s)``: the SPD matrix ``A = I + Ŷ/12 + c Ŷ²`` of the filter in the energy
     scaling (``Ŷ = Δt² S B M⁻¹ Bᵀ S``, ``S = (C/h)^{1/2}`` per element) and the scale
@@ -204,6 +208,7 @@ def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndar
     return 0.5 * (A + A.T), s
 
 
+@single_threaded_blas()
 def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ŷ, s)``: ``Ŷ = Δt² S B M⁻¹ Bᵀ S`` (symmetric, element-major) and the scale ``s``
     (the diagonal of ``S = (C/h)^{1/2}``) of :func:`filter_operator`; ``Y = S Ŷ S⁻¹``."""
