@@ -126,3 +126,38 @@ def test_a_kernel_whose_source_changed_since_its_import_is_not_cached(tmp_path, 
         assert mod.two(1.0) == 3.0 and type(mod.two._cache._cache).__name__ == "NullCache"
     finally:
         sys.modules.pop("startup_kernel_mod", None)
+
+
+def _planar_step_callees(cls, monkeypatch) -> set[str]:
+    """The globals that ``planar_advance``'s IR still reaches after numba's dead-branch
+    pruning on the argument types a ``cls`` scheme passes (numba's front end only:
+    nothing compiled), i.e. what its signature compiles."""
+    from numba import typeof
+    from numba.core import ir
+    from numba.core.analysis import compute_cfg_from_blocks, dead_branch_prune
+    from numba.core.compiler import run_frontend
+
+    from reissner_audio.model.beam import Beam, Material, Section
+    from reissner_audio.schemes import planar
+    from reissner_audio.schemes._planar_kernels import planar_advance
+
+    seen = []
+    monkeypatch.setattr(planar, "planar_advance", lambda *a: seen.append(a) or (-1, -1))
+    cls(Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 6), 1e-6).advance(1)
+    func_ir = run_frontend(planar_advance.py_func)
+    dead_branch_prune(func_ir, [typeof(a) for a in seen[0]])
+    live = set(func_ir.blocks) - set(compute_cfg_from_blocks(func_ir.blocks).dead_nodes())
+    return {st.value.name for k in live for st in func_ir.blocks[k].body
+            if isinstance(st, ir.Assign) and isinstance(st.value, (ir.Global, ir.FreeVar))}  # fmt: skip
+
+
+def test_each_planar_scheme_compiles_only_its_own_stress_sweep(monkeypatch):
+    """``"lgvi-planar-filtered"`` prunes the unfiltered Cayley sweep (its ``plain`` argument
+    is None: numba resolves an array ``f_run`` to no constant, so ``f_run is not None`` alone
+    pruned nothing), and ``"lgvi-planar"`` the filtered one."""
+    from reissner_audio.schemes.planar import PlanarLieGroupScheme
+    from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
+
+    sweeps = {"cayley_sweep", "element_sweep_other", "filtered_sweep_p"}
+    assert _planar_step_callees(PlanarFilteredScheme, monkeypatch) & sweeps == {"filtered_sweep_p"}
+    assert _planar_step_callees(PlanarLieGroupScheme, monkeypatch) & sweeps == {"cayley_sweep"}
