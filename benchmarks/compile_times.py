@@ -7,7 +7,11 @@ Run it with an empty cache to see every compilation:
     NUMBA_CACHE_DIR=$(mktemp -d) PYTHONPATH=. python3 benchmarks/compile_times.py render steel-bar -o out/x.wav
 
 Prints a table (CPU time, not wall: the machine is shared) and writes
-``benchmarks/results/compile_times.json``.
+``benchmarks/results/compile_times.json``. ``REISSNER_COMPILE_IR=3`` (an empty cache: a
+loaded kernel keeps no IR) also prints, for the three costliest dispatchers, numba's pass
+times (wall, inclusive of the callees compiled during typing) and the statements of the
+typed IR by the function whose source they come from: every IR-inlined helper is copied
+into its caller and typed again at each call site (docs/performance.md §7, "Session 10").
 """
 from __future__ import annotations
 
@@ -71,7 +75,42 @@ def main() -> int:
         "dispatchers": {n: {"self_cpu_s": times.self_s[n], "incl_cpu_s": times.incl[n], "signatures": times.sigs[n]} for n in rows},
     }  # fmt: skip
     (HERE / "results" / "compile_times.json").write_text(json.dumps(record, indent=2))
+    print_ir(times, int(os.environ.get("REISSNER_COMPILE_IR", "0")))
     return rc
+
+
+def print_ir(times: CompileTimes, top: int) -> None:
+    """Pass times and typed-IR statements by source function of the ``top`` costliest dispatchers."""
+    import inspect
+
+    from numba.core.registry import CPUDispatcher
+
+    dispatchers = {f"{f.py_func.__module__}.{f.py_func.__qualname__}": f
+                   for m in list(sys.modules.values()) if getattr(m, "__name__", "").startswith("reissner_audio")
+                   for f in vars(m).values() if isinstance(f, CPUDispatcher)}  # fmt: skip
+    spans = collections.defaultdict(list)  # file -> (first line, last line, name) of every dispatcher's source
+    for name, f in dispatchers.items():
+        lines, start = inspect.getsourcelines(f.py_func)
+        spans[f.py_func.__code__.co_filename].append((start, start + len(lines), name.rsplit(".", 1)[-1]))
+
+    def owner(loc) -> str:
+        return next((n for a, b, n in spans.get(loc.filename, ()) if a <= loc.line < b), f"{Path(loc.filename).name}:{loc.line}")
+
+    for name in sorted(times.incl, key=lambda n: -times.incl[n])[:top]:
+        f = dispatchers.get(name)
+        for sig in (f.signatures if f is not None else ()):
+            cres = f.overloads[sig]
+            if cres.type_annotation is None:
+                continue
+            passes = collections.Counter()
+            for pipeline in cres.metadata.get("pipeline_times", {}).values():
+                for p, t in pipeline.items():
+                    passes[p.split("_", 1)[-1]] += t.run
+            stmts = collections.Counter(owner(st.loc) for blk in cres.type_annotation.blocks.values() for st in blk.body)
+            print(f"\n{name}: {sum(stmts.values())} typed statements; passes (wall s) "
+                  + ", ".join(f"{p} {t:.2f}" for p, t in passes.most_common(5)))  # fmt: skip
+            for n, c in stmts.most_common(12):
+                print(f"  {c:6d}  {n}")
 
 
 if __name__ == "__main__":
