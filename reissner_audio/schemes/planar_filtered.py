@@ -102,6 +102,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         scaled = scaled_operator(beam, self.dt_s)  # (once: the filter, its numerator and the prestress check)
         self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c, scaled)
         self._filt = factor_filter(a_p, s_p, n_comp=3)
+        self._plain = None  # planar_advance prunes its unfiltered sweeps
         if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
             idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
             self._filt, self._aY = with_numerator(self._filt, scaled[0], self._s, self._a, idx)
