@@ -319,6 +319,9 @@ def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return np.array(runs, np.int64).reshape(-1, 5)
 
 
+# (one BLAS thread: the Cholesky factor and inverses in OpenBLAS depend on its thread count
+# by an ulp, so the step would depend on the machine's cores; tests/test_blas_threads.py)
+@single_threaded_blas()
 def factor_filter(A: np.ndarray, s: np.ndarray, n_comp: int = 6):
     """Kernel arrays ``(f_in, f_out, f_lb, f_sep, f_x)`` of ``σ ← S A⁻¹ S⁻¹ σ``
     (``_filtered_kernels.filter_solve``, docs/theory.md §15.2); ``n_comp`` stress
