@@ -20,6 +20,7 @@ from ..audio._paths import atomic_write, audio_format, check_output_path
 from ..audio.wav_io import WavReport, normalize, wav_bytes, write_wav
 from ..errors import ParameterError
 from .scene import Scene
+from .step_switching import steps_taken
 from .synth import Synth
 
 BLOCK_FRAMES = 1024
@@ -238,9 +239,7 @@ def render(
         ending = "faded"
         fade_out(audio, int(round(settings.fade_s * fs)))
     norm = normalize(audio, scene.render.normalize)
-    sw = synth._switch  # (render.step_switch: the steps it took)
-    changes = () if sw is None else tuple((f / fs, k) for f, k in sw.switches)
-    steps = synth.oversample if sw is None else (sw.frames_low + (done - sw.frames_low) * synth.oversample) / max(done, 1)
+    changes, n_changes, steps = steps_taken(synth, done)  # (render.step_switch: the steps it took)
     return RenderResult(
         audio=norm.audio,
         sample_rate_hz=fs,
@@ -254,8 +253,8 @@ def render(
         normalize=synth.scene.render.normalize,
         ending=ending,
         step_changes=changes,
-        n_step_changes=0 if sw is None else sw.n_switches,
-        steps_per_sample=float(steps),
+        n_step_changes=n_changes,
+        steps_per_sample=steps,
     )
 
 

@@ -206,6 +206,16 @@ class StepSwitching:
         n = min(self.n_switches, SWITCHES_KEPT)
         return [(int(f), int(k)) for f, k in np.roll(self._kept, -self.n_switches, axis=0)[SWITCHES_KEPT - n :]]
 
+    def switch_times(self) -> tuple[tuple[float, int], ...]:
+        """:attr:`switches` in simulated time: ``(time_s, k)``."""
+        fs = self._synth.sample_rate_hz
+        return tuple((f / fs, k) for f, k in self.switches)
+
+    def steps_per_sample(self, frames: int) -> float:
+        """The mean steps per output sample over the first ``frames`` output frames since
+        the last reset (``frames`` ≥ :attr:`frames_low`)."""
+        return (self.frames_low + (frames - self.frames_low) * self.k_high) / max(frames, 1)
+
     def _align_acceleration(self, k: int) -> None:
         """An acceleration pickup differences the half-step velocities ``ξⁿ``, which sit
         ``Δt/2`` after each step: move the last one read to the new step's half step (by the
@@ -218,6 +228,16 @@ class StepSwitching:
         for p in range(syn._code.shape[0]):
             if syn._code[p] == ACCELERATION:
                 syn._prev[p] += shift * self._last_read[p]
+
+
+def steps_taken(synth, frames: int) -> tuple[tuple[tuple[float, int], ...], int, float]:
+    """``(step changes, their number, mean steps per output sample)`` of ``synth``'s first
+    ``frames`` output frames since its reset (:class:`~reissner_audio.engine.renderer.RenderResult`'s
+    ``step_changes``, ``n_step_changes``, ``steps_per_sample``): ``((), 0, K)`` at one K."""
+    sw = synth._switch
+    if sw is None:
+        return (), 0, float(synth.oversample)
+    return sw.switch_times(), sw.n_switches, sw.steps_per_sample(frames)
 
 
 def _low_beta(synth) -> float | None:
