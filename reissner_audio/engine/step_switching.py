@@ -85,7 +85,6 @@ class StepSwitching:
         self.high = synth._scheme
         self.k_high = synth.oversample
         self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
-        self.schemes = (self.high, self.low)  # (Synth.set_extra_drag reaches both)
         self._scratch = HandOverScratch(beam)  # a switch inside process() allocates nothing of the beam's size
         change_step(self.high, self.low, self._scratch)  # its kernels compiled (or loaded) now, not at the first switch
         pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []

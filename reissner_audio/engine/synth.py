@@ -640,8 +640,8 @@ class Synth(LoadMapping):
         self._to_nonlinear()
         if self._voice is not None:
             self._voice.set_drag(alpha_per_s)
-        every = (self._scheme, self._planar_scheme, self._scheme_3d, *getattr(self._switch, "schemes", ()))  # (both steps')
-        for scheme in {id(s): s for s in every if s is not None}.values():
+        both = () if self._switch is None else (self._switch.high, self._switch.low)  # (a step switch's two steps)
+        for scheme in {id(s): s for s in (self._scheme, self._planar_scheme, self._scheme_3d, *both) if s is not None}.values():
             scheme.set_extra_drag(alpha_per_s)
         if self._rigid is not None:  # the momentum decays faster: so does the rigid field removed
             self._rigid.set_extra_drag(self._rigid_ref, self._frames * self.oversample, self.dt_s, alpha_per_s)
