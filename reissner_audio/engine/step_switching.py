@@ -114,8 +114,7 @@ class StepSwitching:
         self._peak = np.zeros(2)  # the largest G of the current and of the previous window
         self._window_start = 0
         self._quiet_since = 0  # the first frame after the last load
-        self._last_n = 0  # steps of the last piece
-        self._last_read[:] = 0.0  # its last pickup sample (an acceleration pickup's alignment)
+        self._last_read[:] = 0.0  # the last pickup sample read (an acceleration pickup's alignment)
 
     def piece(self, frames: int) -> int:
         """At most ``frames``, ending on the decision grid."""
@@ -142,7 +141,6 @@ class StepSwitching:
     def after(self, n_steps: int, frames: int) -> None:
         """Read ``G`` over the piece just stepped (records ``syn._rec``)."""
         syn = self._synth
-        self._last_n = n_steps
         if n_steps:
             self._last_read[:] = syn._pk[n_steps - 1]
         g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
@@ -161,25 +159,24 @@ class StepSwitching:
 
     def decision_state(self) -> np.ndarray:
         """``(G peak now, G peak of the last window, window start, quiet since, frames at
-        K = 1, the last piece's steps, k, its last pickup sample per channel)``: what decides
-        the next switch, the step the run is at and what aligns an acceleration pickup at the
-        next switch (a snapshot's)."""
-        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k,
-                         *self._last_read], float)  # fmt: skip
+        K = 1, k, the last pickup sample read per channel)``: what decides the next switch,
+        the step the run is at and what aligns an acceleration pickup at the next switch (a
+        snapshot's)."""
+        return np.array([*self._peak, self._window_start, self._quiet_since, self.frames_low, self.k, *self._last_read], float)
 
     def check_decision_state(self, state, field: str) -> None:
         """:class:`ParameterError` naming ``field`` unless ``state`` is a :meth:`decision_state`."""
         a = np.asarray(state if state is not None else (), float)
-        if a.shape != (7 + self._last_read.shape[0],) or np.isnan(a).any() or (a[:7] < 0).any() or not np.isfinite(a[2:]).all() \
-                or a[6] not in (1, self.k_high):  # fmt: skip
+        if a.shape != (6 + self._last_read.shape[0],) or np.isnan(a).any() or (a[:6] < 0).any() or not np.isfinite(a[2:]).all() \
+                or a[5] not in (1, self.k_high):  # fmt: skip
             raise ParameterError(field, a.shape, "a step switch's decision state from Synth.get_state()")
 
     def set_decision_state(self, state) -> None:
         """Restore a :meth:`decision_state` (checked), the run at its step (its scheme's state
         is the snapshot's: no hand-over)."""
         self._peak[:] = state[:2]
-        self._window_start, self._quiet_since, self.frames_low, self._last_n, self.k = (int(x) for x in state[2:7])
-        self._last_read[:] = state[7:]
+        self._window_start, self._quiet_since, self.frames_low, self.k = (int(x) for x in state[2:6])
+        self._last_read[:] = state[6:]
         self._synth._scheme = self.low if self.k == 1 else self.high
 
     def up(self) -> None:
@@ -220,8 +217,6 @@ class StepSwitching:
         ``Δt/2`` after each step: move the last one read to the new step's half step (by the
         last acceleration read), so that the first difference after the switch spans one step."""
         syn = self._synth
-        if self._last_n == 0:
-            return
         fs = syn.sample_rate_hz
         shift = 0.5 * (1.0 / fs - 1.0 / (self.k_high * fs)) * (-1.0 if k == 1 else 1.0)
         for p in range(syn._code.shape[0]):

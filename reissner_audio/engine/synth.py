@@ -750,7 +750,7 @@ class Synth(LoadMapping):
         if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 0:
             raise ParameterError("state.frames", frames, "an integer >= 0")
         steps = int(np.asarray(state["scheme"]["step_count"]))
-        k = self.oversample if self._switch is None else int(state["decimator"]["switch"][6])  # (checked above)
+        k = self.oversample if self._switch is None else int(state["decimator"]["switch"][5])  # (checked above)
         if steps != int(frames) * k:
             raise ParameterError("state.frames", frames, f"{steps} / {k} (the scheme's step count / oversampling)")
         live = state["live"]
