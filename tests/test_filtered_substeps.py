@@ -11,7 +11,7 @@ from reissner_audio.engine.rigid import excitation_load_map
 from reissner_audio.errors import ParameterError
 from reissner_audio.model.beam import Beam, Material, Section
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme
-from reissner_audio.schemes.substeps import change_step
+from reissner_audio.schemes.substeps import HandOverScratch, change_step
 
 FS = 48000.0
 
@@ -135,6 +135,18 @@ def test_a_step_change_between_two_beams_is_refused():
     with pytest.raises(ParameterError, match="dst.beam"):
         change_step(hi, other)
     assert np.array_equal(other.xi, before)
+
+
+def test_a_step_change_with_another_beams_scratch_is_refused_and_changes_nothing():
+    beam = _rod()
+    hi, lo = _pair(beam)
+    _strike(beam, hi, 96)  # (moving: a hand-over would change lo)
+    scratch = HandOverScratch(_rod())
+    before, arrays = lo.state(), [a.copy() for a in (scratch.strains, scratch.prev, scratch.work, scratch.forces)]
+    with pytest.raises(ParameterError, match="scratch"):
+        change_step(hi, lo, scratch)
+    assert all(np.array_equal(v, before[k]) for k, v in lo.state().items())
+    assert all(np.array_equal(a, b) for a, b in zip(arrays, (scratch.strains, scratch.prev, scratch.work, scratch.forces)))
 
 
 def test_a_step_change_is_second_order():
