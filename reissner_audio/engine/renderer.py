@@ -84,8 +84,8 @@ class RenderResult:
     steps_per_sample: float = 0.0
 
     def steps_taken(self) -> str | None:
-        """A run that changed its step: ``"K 2→1 at 0.299 s, 1.04 steps/sample"`` (its first
-        three changes kept, the mean steps per output sample); None for a run at one K."""
+        """A run that changed its step: ``"K 2→1 at 0.299 s, 1.1 steps/sample"`` (the first
+        three of the changes kept, the mean steps per output sample); None for a run at one K."""
         if not self.n_step_changes:
             return None
         parts = [f"{self.oversample if k == 1 else 1}→{k} at {t:.3g} s" for t, k in self.step_changes[:3]]
@@ -94,7 +94,7 @@ class RenderResult:
 
     def step_text(self, k_prefix: str = "", k_suffix: str = "") -> str:
         """``"{k_prefix}2{k_suffix} (10.4 us)"``, or for a run that changed its step
-        ``"K 2→1 at 0.299 s, 1.04 steps/sample (10.4 us at K = 2)"`` (:meth:`steps_taken`)."""
+        ``"K 2→1 at 0.299 s, 1.1 steps/sample (10.4 us at K = 2)"`` (:meth:`steps_taken`)."""
         taken = self.steps_taken()
         us = f"{self.dt_s * 1e6:.3g} us"
         return f"{k_prefix}{self.oversample}{k_suffix} ({us})" if taken is None else f"{taken} ({us} at K = {self.oversample})"
