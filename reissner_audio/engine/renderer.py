@@ -20,6 +20,7 @@ from ..audio._paths import atomic_write, audio_format, check_output_path
 from ..audio.wav_io import WavReport, normalize, wav_bytes, write_wav
 from ..errors import ParameterError
 from .scene import Scene
+from .step_switching import steps_taken
 from .synth import Synth
 
 BLOCK_FRAMES = 1024
@@ -83,8 +84,8 @@ class RenderResult:
     steps_per_sample: float = 0.0
 
     def steps_taken(self) -> str | None:
-        """A run that changed its step: ``"K 2→1 at 0.299 s, 1.04 steps/sample"`` (its first
-        three changes kept, the mean steps per output sample); None for a run at one K."""
+        """A run that changed its step: ``"K 2→1 at 0.299 s, 1.1 steps/sample"`` (the first
+        three of the changes kept, the mean steps per output sample); None for a run at one K."""
         if not self.n_step_changes:
             return None
         parts = [f"{self.oversample if k == 1 else 1}→{k} at {t:.3g} s" for t, k in self.step_changes[:3]]
@@ -93,7 +94,7 @@ class RenderResult:
 
     def step_text(self, k_prefix: str = "", k_suffix: str = "") -> str:
         """``"{k_prefix}2{k_suffix} (10.4 us)"``, or for a run that changed its step
-        ``"K 2→1 at 0.299 s, 1.04 steps/sample (10.4 us at K = 2)"`` (:meth:`steps_taken`)."""
+        ``"K 2→1 at 0.299 s, 1.1 steps/sample (10.4 us at K = 2)"`` (:meth:`steps_taken`)."""
         taken = self.steps_taken()
         us = f"{self.dt_s * 1e6:.3g} us"
         return f"{k_prefix}{self.oversample}{k_suffix} ({us})" if taken is None else f"{taken} ({us} at K = {self.oversample})"
@@ -238,9 +239,7 @@ def render(
         ending = "faded"
         fade_out(audio, int(round(settings.fade_s * fs)))
     norm = normalize(audio, scene.render.normalize)
-    sw = synth._switch  # (render.step_switch: the steps it took)
-    changes = () if sw is None else tuple((f / fs, k) for f, k in sw.switches)
-    steps = synth.oversample if sw is None else (sw.frames_low + (done - sw.frames_low) * synth.oversample) / max(done, 1)
+    changes, n_changes, steps = steps_taken(synth, done)  # (render.step_switch: the steps it took)
     return RenderResult(
         audio=norm.audio,
         sample_rate_hz=fs,
@@ -254,8 +253,8 @@ def render(
         normalize=synth.scene.render.normalize,
         ending=ending,
         step_changes=changes,
-        n_step_changes=0 if sw is None else sw.n_switches,
-        steps_per_sample=float(steps),
+        n_step_changes=n_changes,
+        steps_per_sample=steps,
     )
 
 

@@ -613,8 +613,8 @@ class Synth(LoadMapping):
         self._to_nonlinear()
         if self._voice is not None:
             self._voice.set_drag(alpha_per_s)
-        every = (self._scheme, self._planar_scheme, self._scheme_3d, *getattr(self._switch, "schemes", ()))  # (both steps')
-        for scheme in {id(s): s for s in every if s is not None}.values():
+        both = () if self._switch is None else (self._switch.high, self._switch.low)  # (a step switch's two steps)
+        for scheme in {id(s): s for s in (self._scheme, self._planar_scheme, self._scheme_3d, *both) if s is not None}.values():
             scheme.set_extra_drag(alpha_per_s)
         if self._rigid is not None:  # the momentum decays faster: so does the rigid field removed
             self._rigid.set_extra_drag(self._rigid_ref, self._frames * self.oversample, self.dt_s, alpha_per_s)
@@ -723,7 +723,7 @@ class Synth(LoadMapping):
         if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 0:
             raise ParameterError("state.frames", frames, "an integer >= 0")
         steps = int(np.asarray(state["scheme"]["step_count"]))
-        k = self.oversample if self._switch is None else int(state["decimator"]["switch"][6])  # (checked above)
+        k = self.oversample if self._switch is None else int(state["decimator"]["switch"][5])  # (checked above)
         if steps != int(frames) * k:
             raise ParameterError("state.frames", frames, f"{steps} / {k} (the scheme's step count / oversampling)")
         live = state["live"]
