@@ -144,7 +144,7 @@ def test_a_step_change_between_two_beams_is_refused():
 def test_a_step_change_with_another_beams_scratch_is_refused_and_changes_nothing():
     beam = _rod()
     hi, lo = _pair(beam)
-    _strike(beam, hi, 96)  # (moving: a hand-over would change lo)
+    strike(beam, hi, 96)  # (moving: a hand-over would change lo)
     scratch = HandOverScratch(_rod())
     before, arrays = lo.state(), [a.copy() for a in (scratch.strains, scratch.prev, scratch.work, scratch.forces)]
     with pytest.raises(ParameterError, match="scratch"):

@@ -11,6 +11,7 @@ import reissner_audio as ra
 from reissner_audio.errors import ParameterError
 from reissner_audio.model.beam import Beam, Material, Section
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.schemes.substeps import change_step, node_forces
 from test_filtered_substeps import assert_momenta_kept, strike
@@ -112,10 +113,19 @@ def test_a_planar_step_change_is_second_order():
 
 def test_a_change_between_a_planar_and_a_3d_scheme_is_refused_and_changes_nothing():
     beam = _rod()
-    p, s3 = PlanarFilteredScheme(beam, 1.0 / FS), FilteredLieGroupScheme(beam, 1.0 / (2 * FS))
+    p, s3 = PlanarFilteredScheme(beam, 1.0 / FS), FilteredLieGroupScheme(beam, 1.0 / (8 * FS))
     before = s3.get_state()
     with pytest.raises(ParameterError, match="dst"):
         change_step(p, s3)
     with pytest.raises(ParameterError, match="dst"):
         change_step(s3, PlanarFilteredScheme(beam, 1.0 / FS))
     assert all(np.array_equal(before[k], v) for k, v in s3.get_state().items())
+
+
+def test_a_change_to_an_unfiltered_scheme_is_refused_and_changes_nothing():
+    beam = _rod()
+    s3, plain = FilteredLieGroupScheme(beam, 1.0 / FS), LieGroupScheme(beam, 1.0 / (8 * FS))
+    before = plain.get_state()
+    with pytest.raises(ParameterError, match="dst"):
+        change_step(s3, plain)
+    assert all(np.array_equal(before[k], v) for k, v in plain.get_state().items())

@@ -114,7 +114,8 @@ def change_step(src: FilteredLieGroupScheme | PlanarFilteredScheme, dst: Filtere
     if dst.beam is not src.beam:
         raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (the same object)")
     planar = isinstance(src, PlanarFilteredScheme)
-    if planar != isinstance(dst, PlanarFilteredScheme) or not isinstance(src, (FilteredLieGroupScheme, PlanarFilteredScheme)):
+    kind = PlanarFilteredScheme if planar else FilteredLieGroupScheme
+    if not isinstance(src, kind) or not isinstance(dst, kind):
         raise ParameterError("dst", dst.name, f"a scheme of the kind of src ({src.name}): both lgvi-filtered or both planar")
     b = src.beam
     sc = HandOverScratch(b) if scratch is None else scratch
