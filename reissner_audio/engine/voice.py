@@ -31,7 +31,6 @@ import math
 
 import numpy as np
 
-from ..audio.decimate import antialias_taps
 from ..errors import ParameterError
 from ..model.beam import rest_configuration
 from ..model.lie import quat_to_matrix
@@ -162,7 +161,7 @@ class Voice(HandOff):
         # C order whatever W's (F for two or more pickups): one signature of the history kernels
         self.raw_q = np.ascontiguousarray(np.where(rigid, 0.0, self.raw_q))
         self.raw_v = np.ascontiguousarray(np.where(rigid, 0.0, self.raw_v))
-        taps = antialias_taps(syn.oversample, self.fs, syn.latency_pad_frames)  # (the synth's decimator's)
+        taps = syn._decimator.taps  # (read-only; a voice's scheme never switches its step: check_scheme)
         self.taps_len = len(taps)
         self.shift_steps = (len(taps) - 1) // 2 - 1  # D/fs − Δt in steps (L odd)
         self._prediction_buffers(HOP_FRAMES)  # (a step-filtered scheme's hop check, HandOff._linear_predicts)
