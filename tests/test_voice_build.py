@@ -43,7 +43,7 @@ def test_a_class_with_the_step_of_a_built_voice_prepares_no_synth(monkeypatch):
 def test_the_synths_plan_is_the_run_it_prepares_and_is_not_planned_again(monkeypatch):
     planned = []
     real = synth_mod.plan_run
-    monkeypatch.setattr(synth_mod, "plan_run", lambda *a: planned.append(a) or real(*a))
+    monkeypatch.setattr(synth_mod, "plan_run", lambda *a, **k: planned.append((a, k)) or real(*a, **k))
     for name, over in (("pinned-strip", STRIP), ("glockenspiel-bar", {"beam.elements": 8}), ("steel-string", {"beam.elements": 8})):
         synth = ra.Synth.from_preset(name, over)
         run = synth.plan(FS)

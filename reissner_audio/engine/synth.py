@@ -152,7 +152,9 @@ class Synth(LoadMapping):
         fs = self._user_scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
         key = (fs, self.nonlinear_defaults, self.pilot_gain, self.min_oversample)
         if self._plan is None or self._plan[0] != key:
-            self._plan = key, plan_run(self._user_scene, fs, *key[1:2], self._switching, *key[2:])
+            self._plan = key, plan_run(self._user_scene, fs, nonlinear_defaults=self.nonlinear_defaults,
+                                       switching=self._switching, pilot_gain=self.pilot_gain,
+                                       min_oversample=self.min_oversample)  # fmt: skip
         return self._plan[1]
 
     @classmethod
