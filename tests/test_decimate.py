@@ -359,6 +359,24 @@ def test_other_parameter_validation():
         design_antialias_fir(4, FS, passband_hz="x")
 
 
+def test_a_latency_the_padding_cannot_honour_is_refused(monkeypatch):
+    import reissner_audio.audio.decimate as dec
+
+    own = (len(design_antialias_fir(4, FS)) - 1) / 8  # K = 4: the filter's own delay (frames)
+    d = Decimator(4, 1, FS, latency_frames=math.ceil(own))
+    assert d.delay_samples_out == math.ceil(own) and d.n_taps == 8 * math.ceil(own) + 1
+    for bad in (math.floor(own) - 1.0, 0.0, -3.0, math.nan, "x"):
+        with pytest.raises(ParameterError) as e:
+            Decimator(4, 1, FS, latency_frames=bad)
+        assert e.value.field == "decimator.latency_frames"
+    # not a whole multiple of 1/K frames: refused before any filter is designed
+    monkeypatch.setattr(dec, "design_antialias_fir", lambda *a, **k: pytest.fail("designed before validating"))
+    for bad in (math.ceil(own) + 0.1, math.ceil(own) + 1 / 3):
+        with pytest.raises(ParameterError, match="1/4 frames") as e:
+            dec.antialias_taps(4, FS, bad)
+        assert e.value.field == "decimator.latency_frames"
+
+
 def test_block_validation():
     d = Decimator(4, 2, FS)
     out = np.empty((10, 2))

@@ -162,18 +162,30 @@ COMMON_LATENCY_MAX_FACTOR = 64
 
 
 def antialias_taps(factor: int, sample_rate_hz: float, latency_frames: float | None = None, **design) -> np.ndarray:
-    """The decimator's taps: :func:`design_antialias_fir`'s (``design``: its other
-    arguments), zero-padded symmetrically to ``2·K·D + 1`` taps for a common latency of
-    ``D = latency_frames`` output frames — the same response, a delay of exactly ``D`` — when
-    ``K ≥ 2``, ``2·K·D`` is an integer and ``D`` is at least the filter's own delay; else the
-    filter's own (a read-only array)."""
-    taps = design_antialias_fir(factor, sample_rate_hz, **design)
-    if latency_frames is not None:
-        latency_frames = _positive_finite("decimator.latency_frames", latency_frames)
-    K, L = int(factor), taps.shape[0]
-    n = 2.0 * K * latency_frames if latency_frames is not None else -1.0
-    if K >= 2 and n.is_integer() and n + 1 > L:
-        pad = (int(n) + 1 - L) // 2  # (L odd, n even: the same on both sides)
+    """The decimator's taps (a read-only array): :func:`design_antialias_fir`'s
+    (``design``: its other arguments); with ``latency_frames = D`` and ``K ≥ 2``,
+    zero-padded symmetrically to ``2·K·D + 1`` taps: the same response, a delay of exactly
+    ``D`` output frames. At ``K = 1`` (no filter, no delay) ``[1.0]`` whatever ``D``.
+
+    Raises
+    ------
+    ParameterError
+        ``decimator.latency_frames``: ``D`` not a finite number > 0, not a whole multiple
+        of ``1/K`` frames, or below the filter's own delay ``(L − 1)/(2K)``.
+    """
+    K = _check_factor(factor)
+    field = "decimator.latency_frames"
+    if latency_frames is not None:  # (before the design: a refused call costs nothing)
+        D = _positive_finite(field, latency_frames)
+        if K >= 2 and not (K * D).is_integer():
+            raise ParameterError(field, latency_frames, f"a whole multiple of 1/{K} frames (K = {K})")
+    taps = design_antialias_fir(K, sample_rate_hz, **design)
+    L = taps.shape[0]
+    if latency_frames is not None and K >= 2:
+        n = int(round(2 * K * D))  # (even: L odd, the same pad on both sides)
+        if n + 1 < L:
+            raise ParameterError(field, latency_frames, f"at least the filter's own delay {(L - 1) / (2 * K):g} frames (K = {K})")
+        pad = (n + 1 - L) // 2
         taps = np.concatenate([np.zeros(pad), taps, np.zeros(pad)])
     taps.setflags(write=False)
     return taps
