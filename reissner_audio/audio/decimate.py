@@ -273,8 +273,7 @@ class Decimator:
         self.stopband_hz = 0.5 * self.sample_rate_hz
         self.stopband_attenuation_db = float(stopband_attenuation_db)
         self.passband_ripple_db = float(passband_ripple_db)
-        taps.setflags(write=False)
-        self.taps = taps
+        self.taps = taps  # (read-only: antialias_taps')
         L = taps.shape[0]
         self.delay_samples_out = (L - 1) / (2.0 * self.factor)
         self._ring = np.zeros((self.n_channels, 2 * L))
