@@ -24,6 +24,7 @@ Conventions
 """
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
@@ -195,7 +196,12 @@ def common_latency_frames(sample_rate_hz: float) -> float:
     """The least whole number of output frames at or above the anti-alias filter's delay for
     every ``K`` from 2 to :data:`COMMON_LATENCY_MAX_FACTOR` at ``sample_rate_hz``: a latency
     that every decimated voice of an instrument can be padded to (:func:`antialias_taps`);
-    42 frames at 48 kHz (the filters' own: 38.5 at K = 2 … 41.1)."""
+    42 frames at 48 kHz (the filters' own: 38.5 at K = 2 … 41.1). Kept per rate."""
+    return _common_latency_frames(_positive_finite("decimator.sample_rate_hz", sample_rate_hz))
+
+
+@functools.lru_cache(maxsize=8)
+def _common_latency_frames(sample_rate_hz: float) -> float:
     return float(math.ceil(max((design_antialias_fir(k, sample_rate_hz).shape[0] - 1) / (2 * k)
                                for k in range(2, COMMON_LATENCY_MAX_FACTOR + 1))))  # fmt: skip
 
