@@ -111,7 +111,7 @@ class Instrument:
         True: every decimated voice's anti-alias filter padded to one latency for every K
         (:func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 frames at 48 kHz),
         so velocity classes of different K sound at one time; False (default): each K's own
-        (38.5–40.75 frames). docs/instrument.md, "K per velocity".
+        (38.5–41.1 frames for K = 2 … 64 at 48 kHz). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
