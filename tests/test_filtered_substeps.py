@@ -58,16 +58,17 @@ def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
     xi = np.zeros((beam.nodes, 6))
     xi[:, 0] = 300.0  # spin about the axis (rad/s) ...
     xi[:, 4] = 0.5  # ... and drift across it (m/s)
-    assert_momenta_kept(hi, lo, xi, 300.0)
+    assert_momenta_kept(hi, lo, xi, 300.0, least_miss=1e-6)
 
 
-def assert_momenta_kept(a, b, xi, spin_rad_s):
+def assert_momenta_kept(a, b, xi, spin_rad_s, least_miss):
     """Set ``xi`` on ``a``, step, hand over a → b → a → b (stepping between): both momenta
-    unchanged to 1e-9, where a hand-over that kept ξ misses ¼ |Δt_b² − Δt_a²| ω² of the spin's."""
+    unchanged to 1e-9, where a hand-over that kept ξ misses ¼ |Δt_b² − Δt_a²| ω² of the spin's
+    (asserted above ``least_miss``: what the test tells apart)."""
     a.set_velocity(xi)
     a.advance(50)
     a0, l0 = a.momenta()
-    assert 0.25 * abs(b.dt_s**2 - a.dt_s**2) * spin_rad_s**2 > 1e-7
+    assert 0.25 * abs(b.dt_s**2 - a.dt_s**2) * spin_rad_s**2 > least_miss
     for src, dst in ((a, b), (b, a), (a, b)):
         change_step(src, dst)
         ang, lin = dst.momenta()

@@ -79,7 +79,7 @@ def test_a_spinning_planar_rod_keeps_its_momenta_through_changes_of_step():
     xi = np.zeros((beam.nodes, 6))
     xi[:, 2] = 300.0  # spin about z (rad/s) ...
     xi[:, 4] = 0.5  # ... and drift across the rod (m/s)
-    assert_momenta_kept(lo, hi, xi, 300.0)
+    assert_momenta_kept(lo, hi, xi, 300.0, least_miss=1e-7)
 
 
 def test_a_planar_step_change_is_second_order():
