@@ -35,8 +35,8 @@ from .._blas import single_threaded_blas
 from .._memo import memoised
 from ..errors import ParameterError
 from .beam import MAX_ELEMENTS, Beam, rest_configuration
-from ._discrete import CLAMPED, PINNED
-from ._rows import T, element_forces
+from ._discrete import CLAMPED, EXP, PINNED, compute_strains
+from ._rows import T, element_forces, element_strains
 
 #: Largest mesh (elements) with the full dense eigen-decomposition (6(N+1) unknowns).
 DENSE_MAX_ELEMENTS = 256
@@ -128,6 +128,30 @@ def certified_lambda_max(K: scipy.sparse.spmatrix, M: scipy.sparse.spmatrix, rel
     return hi
 
 
+def strain_jacobian(beam: Beam) -> np.ndarray:
+    """``B = ∂(hε)/∂δ`` at rest, ``(6N, 6(N+1))``: element ``k`` reads ``−D(hε_k)`` of node
+    ``k`` and ``D(−hε_k)`` of node ``k+1`` (the transposes of the operators that turn its
+    stress into node forces, ``_discrete.element_stress``), so ``Bᵀσ`` is the kernel's
+    force exactly."""
+    q, r = rest_configuration(beam)
+    x = np.zeros((beam.elements, 6))
+    if beam.strain_map_code == EXP:  # (the NumPy twin's atan2 may differ from libm's by an ulp)
+        compute_strains(q, r, beam.strain_map_code, x)
+    else:  # the kernel's strains bit for bit, without its compilation (model/_rows.py)
+        x[:] = element_strains(q, r, beam.strain_map_code)
+    # D(±x_k)ᵀ e_i of every element k and unit wrench e_i at once: the NumPy twins of the
+    # lie helpers (branch-free: the kernels' IEEE operations, bit for bit; docs/performance.md §7)
+    pair = T.dexpinvT_pair_s if beam.strain_map_code == EXP else T.dcayinvT_pair_s
+    eye = np.eye(6)
+    args = np.broadcast_arrays(*x.T[:, :, None], *eye.T[:, None, :])  # 12 arrays (N, 6): x_k, e_i
+    f, g = (np.stack([np.broadcast_to(c, (beam.elements, 6)) for c in h]) for h in pair(*(a.copy() for a in args)))
+    B = np.zeros((6 * beam.elements, 6 * beam.nodes))
+    for k in range(beam.elements):  # element k's rows: −D(hε_k) of node k, D(−hε_k) of node k + 1
+        B[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = -f[:, k, :].T
+        B[6 * k : 6 * k + 6, 6 * k + 6 : 6 * k + 12] = g[:, k, :].T
+    return B
+
+
 @dataclass(frozen=True)
 class LinearModel:
     """Mass, stiffness and modes of the discrete beam linearised about rest.
@@ -184,6 +208,17 @@ class LinearModel:
         :data:`DENSE_MAX_ELEMENTS` elements)."""
         self._require_dense("the dense mass matrix")
         return scipy.linalg.block_diag(*self.beam.node_mass_matrices())
+
+    @cached_property
+    def strain_mass_gram(self) -> np.ndarray:
+        """``B M⁻¹ Bᵀ`` over the free dofs, ``(6N, 6N)`` (:func:`strain_jacobian`'s ``B``;
+        read-only): the stiffness filter's operator before the step scales it
+        (``schemes.filtered.scaled_operator``, docs/theory.md §15)."""
+        free = self.free_dofs
+        B = strain_jacobian(self.beam)[:, free]
+        W = B @ np.linalg.solve(self.mass_sparse[free][:, free].toarray(), B.T)
+        W.flags.writeable = False
+        return W
 
     @cached_property
     def mass_diagonal(self) -> np.ndarray:

@@ -33,7 +33,6 @@ where it must (``engine.planner.filtered_oversample``, docs/theory.md §15.5–�
 """
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -44,9 +43,8 @@ import scipy.sparse.csgraph
 from ..errors import ParameterError
 from ..model.beam import Beam, rest_configuration
 from ..model.lie import cay_s, qmul_s, qrot_s
-from ..model._discrete import EXP, compute_strains
-from ..model._rows import T, element_strains
-from ..model.linear import linear_model
+from ..model._discrete import compute_strains
+from ..model.linear import linear_model, strain_jacobian  # noqa: F401 (re-exported: the filter's B)
 from .base import register_scheme
 from .._numba import kernel
 from ._filtered_kernels import BAND, LANES
@@ -168,30 +166,6 @@ def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_b
     return k_max
 
 
-def strain_jacobian(beam: Beam) -> np.ndarray:
-    """``B = ∂(hε)/∂δ`` at rest, ``(6N, 6(N+1))``: element ``k`` reads ``−D(hε_k)`` of node
-    ``k`` and ``D(−hε_k)`` of node ``k+1`` (the transposes of the operators that turn its
-    stress into node forces, ``_discrete.element_stress``), so ``Bᵀσ`` is the kernel's
-    force exactly."""
-    q, r = rest_configuration(beam)
-    x = np.zeros((beam.elements, 6))
-    if beam.strain_map_code == EXP:  # (the NumPy twin's atan2 may differ from libm's by an ulp)
-        compute_strains(q, r, beam.strain_map_code, x)
-    else:  # the kernel's strains bit for bit, without its compilation (model/_rows.py)
-        x[:] = element_strains(q, r, beam.strain_map_code)
-    # D(±x_k)ᵀ e_i of every element k and unit wrench e_i at once: the NumPy twins of the
-    # lie helpers (branch-free: the kernels' IEEE operations, bit for bit; docs/performance.md §7)
-    pair = T.dexpinvT_pair_s if beam.strain_map_code == EXP else T.dcayinvT_pair_s
-    eye = np.eye(6)
-    args = np.broadcast_arrays(*x.T[:, :, None], *eye.T[:, None, :])  # 12 arrays (N, 6): x_k, e_i
-    f, g = (np.stack([np.broadcast_to(c, (beam.elements, 6)) for c in h]) for h in pair(*(a.copy() for a in args)))
-    B = np.zeros((6 * beam.elements, 6 * beam.nodes))
-    for k in range(beam.elements):  # element k's rows: −D(hε_k) of node k, D(−hε_k) of node k + 1
-        B[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = -f[:, k, :].T
-        B[6 * k : 6 * k + 6, 6 * k + 6 : 6 * k + 12] = g[:, k, :].T
-    return B
-
-
 def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndarray, np.ndarray]:
     """``(A, s)``: the SPD matrix ``A = I + Ŷ/12 + c Ŷ²`` of the filter in the energy
     scaling (``Ŷ = Δt² S B M⁻¹ Bᵀ S``, ``S = (C/h)^{1/2}`` per element) and the scale
@@ -208,26 +182,10 @@ def filter_operator(beam: Beam, dt_s: float, beta=None, c=None) -> tuple[np.ndar
 def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ŷ, s)``: ``Ŷ = Δt² S B M⁻¹ Bᵀ S`` (symmetric, element-major) and the scale ``s``
     (the diagonal of ``S = (C/h)^{1/2}``) of :func:`filter_operator`; ``Y = S Ŷ S⁻¹``."""
-    W = _mass_gram(beam)
+    W = linear_model(beam).strain_mass_gram  # (kept per beam: the step only scales it)
     s = np.tile(np.sqrt(beam.stiffness / beam.spacing_m), beam.elements)
     Yh = dt_s * dt_s * (s[:, None] * W * s[None, :])
     return 0.5 * (Yh + Yh.T), s
-
-
-@functools.lru_cache(maxsize=32)
-def _mass_gram(beam: Beam) -> np.ndarray:
-    """``B M⁻¹ Bᵀ`` over the free dofs (read-only; the step only scales it): kept per beam,
-    as its linear model (every pilot and voice of one note builds the filter again)."""
-    B = strain_jacobian(beam)
-    free = linear_model(beam).free_dofs
-    n = beam.nodes
-    M = np.zeros((6 * n, 6 * n))
-    for j, Mj in enumerate(beam.node_mass_matrices()):
-        M[6 * j : 6 * j + 6, 6 * j : 6 * j + 6] = Mj
-    Bf = B[:, free]
-    W = Bf @ np.linalg.solve(M[np.ix_(free, free)], Bf.T)
-    W.flags.writeable = False
-    return W
 
 
 def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -> np.ndarray:
