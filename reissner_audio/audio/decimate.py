@@ -24,6 +24,7 @@ Conventions
 """
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
@@ -162,18 +163,30 @@ COMMON_LATENCY_MAX_FACTOR = 64
 
 
 def antialias_taps(factor: int, sample_rate_hz: float, latency_frames: float | None = None, **design) -> np.ndarray:
-    """The decimator's taps: :func:`design_antialias_fir`'s (``design``: its other
-    arguments), zero-padded symmetrically to ``2·K·D + 1`` taps for a common latency of
-    ``D = latency_frames`` output frames — the same response, a delay of exactly ``D`` — when
-    ``K ≥ 2``, ``2·K·D`` is an integer and ``D`` is at least the filter's own delay; else the
-    filter's own (a read-only array)."""
-    taps = design_antialias_fir(factor, sample_rate_hz, **design)
-    if latency_frames is not None:
-        latency_frames = _positive_finite("decimator.latency_frames", latency_frames)
-    K, L = int(factor), taps.shape[0]
-    n = 2.0 * K * latency_frames if latency_frames is not None else -1.0
-    if K >= 2 and n.is_integer() and n + 1 > L:
-        pad = (int(n) + 1 - L) // 2  # (L odd, n even: the same on both sides)
+    """The decimator's taps (a read-only array): :func:`design_antialias_fir`'s
+    (``design``: its other arguments); with ``latency_frames = D`` and ``K ≥ 2``,
+    zero-padded symmetrically to ``2·K·D + 1`` taps: the same response, a delay of exactly
+    ``D`` output frames. At ``K = 1`` (no filter, no delay) ``[1.0]`` whatever ``D``.
+
+    Raises
+    ------
+    ParameterError
+        ``decimator.latency_frames``: ``D`` not a finite number > 0, not a whole multiple
+        of ``1/K`` frames, or below the filter's own delay ``(L − 1)/(2K)``.
+    """
+    K = _check_factor(factor)
+    field = "decimator.latency_frames"
+    if latency_frames is not None:  # (before the design: a refused call costs nothing)
+        D = _positive_finite(field, latency_frames)
+        if K >= 2 and not (K * D).is_integer():
+            raise ParameterError(field, latency_frames, f"a whole multiple of 1/{K} frames (K = {K})")
+    taps = design_antialias_fir(K, sample_rate_hz, **design)
+    L = taps.shape[0]
+    if latency_frames is not None and K >= 2:
+        n = int(round(2 * K * D))  # (even: L odd, the same pad on both sides)
+        if n + 1 < L:
+            raise ParameterError(field, latency_frames, f"at least the filter's own delay {(L - 1) / (2 * K):g} frames (K = {K})")
+        pad = (n + 1 - L) // 2
         taps = np.concatenate([np.zeros(pad), taps, np.zeros(pad)])
     taps.setflags(write=False)
     return taps
@@ -183,7 +196,12 @@ def common_latency_frames(sample_rate_hz: float) -> float:
     """The least whole number of output frames at or above the anti-alias filter's delay for
     every ``K`` from 2 to :data:`COMMON_LATENCY_MAX_FACTOR` at ``sample_rate_hz``: a latency
     that every decimated voice of an instrument can be padded to (:func:`antialias_taps`);
-    42 frames at 48 kHz (the filters' own: 38.5 at K = 2 … 41.1)."""
+    42 frames at 48 kHz (the filters' own: 38.5 at K = 2 … 41.1). Kept per rate."""
+    return _common_latency_frames(_positive_finite("decimator.sample_rate_hz", sample_rate_hz))
+
+
+@functools.lru_cache(maxsize=8)
+def _common_latency_frames(sample_rate_hz: float) -> float:
     return float(math.ceil(max((design_antialias_fir(k, sample_rate_hz).shape[0] - 1) / (2 * k)
                                for k in range(2, COMMON_LATENCY_MAX_FACTOR + 1))))  # fmt: skip
 
@@ -261,8 +279,7 @@ class Decimator:
         self.stopband_hz = 0.5 * self.sample_rate_hz
         self.stopband_attenuation_db = float(stopband_attenuation_db)
         self.passband_ripple_db = float(passband_ripple_db)
-        taps.setflags(write=False)
-        self.taps = taps
+        self.taps = taps  # (read-only: antialias_taps')
         L = taps.shape[0]
         self.delay_samples_out = (L - 1) / (2.0 * self.factor)
         self._ring = np.zeros((self.n_channels, 2 * L))
