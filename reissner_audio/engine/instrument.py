@@ -261,10 +261,10 @@ class Instrument:
         synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
-        synth.min_oversample = floor
+        synth.min_oversample, synth.lower_peak = floor, True  # (a lower filter peak where it saves substeps, §15.14)
         synth.prepare(self.sample_rate_hz, self.max_block)
         same = [k for k, v in self._voices.items() if k[0] == note and v.synth.scheme_name == synth.scheme_name
-                and v.K == synth.oversample]  # fmt: skip
+                and v.K == synth.oversample and v.synth.filter_peak == synth.filter_peak]  # fmt: skip
         if same:
             key = same[0]
         else:

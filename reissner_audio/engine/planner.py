@@ -363,11 +363,11 @@ def _pilot_ladder(keeps, k: int, k_most: int) -> int:
     return mid if refused < mid < k and keeps(mid) else k
 
 
-def _pilot_keeps(scene: Scene, k: int, fs: float, filter_beta, scheme: str, theta: float) -> bool:
-    """One pilot at ``k`` steps per sample: no blow-up and ``(V/V_Δt − 1) θ² ≤ FILTERED_STIFF_BOUND``."""
+def _pilot_keeps(scene: Scene, k: int, fs: float, filter_beta, scheme: str, theta: float, peak=None) -> bool:
+    """One pilot at ``k`` steps per sample (``peak``: the filter's, §15.14): no blow-up and ``(V/V_Δt − 1) θ² ≤ FILTERED_STIFF_BOUND``."""
     end = min(max(e.end_s for e in scene.excitations), FILTERED_PILOT_MAX_S - FILTERED_PILOT_AFTER_S)
     loads, dt = scene.loads, 1.0 / (k * fs)
-    pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta)  # the caller's scheme checks
+    pilot = SCHEMES[scheme](scene.beam, dt, check_stability=False, filter_beta=filter_beta, filter_peak=peak)  # (checked by the caller's)
     pilot.set_loads(excitation_load_map(scene.beam, loads))
     pilot.set_hammers(scene.hammers)
     # the excitations, then FILTERED_PILOT_SAMPLES looks at the hidden strain (their mean: it swings)

@@ -137,9 +137,10 @@ class Synth(LoadMapping):
         #: The schemes a scene without a chosen one may run on, planned (``render.model =
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
         self.nonlinear_defaults: tuple[str, ...] | None = None
-        #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6)
-        #: plans K for the excitations times ``pilot_gain``, and K is at least ``min_oversample``.
-        self.pilot_gain, self.min_oversample = 1.0, 1
+        #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6) plans K for the
+        #: excitations times ``pilot_gain``, K at least ``min_oversample``, with ``lower_peak`` a lower filter peak (§15.14)
+        #: where it saves substeps (``filter_peak``: the one that runs, None the shipped).
+        self.pilot_gain, self.min_oversample, self.lower_peak, self.filter_peak = 1.0, 1, False, None
 
     def _piloted(self, scene: Scene) -> Scene:
         """``scene`` with its excitations at :attr:`pilot_gain` (what the pilot plans for)."""
@@ -220,9 +221,7 @@ class Synth(LoadMapping):
             planned = plan(self.scene, self.scene.render.tolerance_cents, schemes=schemes)
             self.scene, self._rotation = planned.scene, planned.rotation
         else:
-            from .planner import planar_frame
-
-            from .planner import nonlinear_choice
+            from .planner import nonlinear_choice, planar_frame
 
             free = self.scene.render.model == "nonlinear" and self.scene.render.scheme is None
             pick = nonlinear_choice(self._piloted(self.scene), self.nonlinear_defaults) if free else None
@@ -240,14 +239,14 @@ class Synth(LoadMapping):
         # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
         self.oversample, self.dt_s = (as_3d if planar is not None else scene).oversampling()
         cls = get_scheme(scene.render.scheme_name)
-        if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
-            from .planner import filtered_oversample
-
-            k = max(self.oversample, self.min_oversample)
-            self.oversample = filtered_oversample(self._piloted(scene), k, fs, scene.render.filter_beta_value, cls.name,
-                                                  fold_free=scene.render.oversample == "auto")  # a given K is kept (§15.12)
-            self.dt_s = 1.0 / (self.oversample * fs)
         options = dict(scene.render.scheme_options)
+        if cls.name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6; a lower peak, §15.14)
+            from .pilot import piloted_step
+            k = max(self.oversample, self.min_oversample)
+            self.oversample, peak = piloted_step(self._piloted(scene), k, fs, scene.render.filter_beta_value, cls.name,
+                                                 scene.render.oversample == "auto", self.lower_peak * self.min_oversample)
+            self.dt_s, self.filter_peak = 1.0 / (self.oversample * fs), peak.get("filter_peak")
+            options.update(peak)
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
             options["filter_beta"] = scene.render.filter_beta_value
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold

@@ -83,17 +83,39 @@ def margin_kept_c(beta: float) -> float:
     return (1.0 / MAX_FILTERED_X - beta) ** 2 / 4.0
 
 
-def filter_coefficients(filter_beta) -> tuple[float | None, float | None]:
+#: The range of ``filter_peak`` (``max_x x φ(x)``, the stiff modes' highest ``λΔt²``) a scheme accepts.
+FILTER_PEAK_RANGE = (2.0, MAX_FILTERED_X)
+
+
+def filter_coefficients(filter_beta, filter_peak=None) -> tuple[float | None, float | None]:
     """``(β, c)`` of a scheme's ``filter_beta`` (``c`` = :func:`margin_kept_c`; None, None:
-    the shipped filter); outside :data:`FILTER_BETA_RANGE` a :class:`ParameterError`."""
+    the shipped filter); outside :data:`FILTER_BETA_RANGE` a :class:`ParameterError`.
+    ``filter_peak``: a lower ``max x φ(x) = 1/(2√c + β)`` than :data:`MAX_FILTERED_X`, in
+    :data:`FILTER_PEAK_RANGE` (``c = (1/peak − β)²/4``, β None: 1/12; docs/theory.md §15.14)."""
     lo, hi = FILTER_BETA_RANGE
     if filter_beta is not None and not (isinstance(filter_beta, (int, float)) and lo <= filter_beta <= hi):
         raise ParameterError("filter_beta", filter_beta, f"a number in [{lo:g}, {hi:g}] (or None)")
+    if filter_peak is not None:
+        p_lo, p_hi = FILTER_PEAK_RANGE
+        if isinstance(filter_peak, bool) or not (isinstance(filter_peak, (int, float)) and p_lo <= filter_peak <= p_hi):
+            raise ParameterError("filter_peak", filter_peak, f"a number in [{p_lo:g}, {p_hi:.4g}] (or None)")
+        beta = 1.0 / 12.0 if filter_beta is None else float(filter_beta)
+        return beta, (1.0 / float(filter_peak) - beta) ** 2 / 4.0
     return (None, None) if filter_beta is None else (float(filter_beta), margin_kept_c(float(filter_beta)))
 
 
 #: The range of ``filter_floor`` (the stiff modes' ``x φ(x)`` as ``x → ∞``) a scheme accepts.
 FILTER_FLOOR_RANGE = (0.0, 3.8)
+
+
+def check_floor(filter_floor, filter_peak=None) -> None:
+    """A :class:`ParameterError` unless ``filter_floor`` is in :data:`FILTER_FLOOR_RANGE`
+    (and 0 with a ``filter_peak``: the floored filter keeps the shipped peak)."""
+    lo, hi = FILTER_FLOOR_RANGE
+    if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
+        raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+    if filter_floor and filter_peak is not None:
+        raise ParameterError("filter_floor", filter_floor, "0 with a filter_peak (the floored filter keeps the shipped peak)")
 
 
 def floor_coefficients(beta: float | None, floor: float) -> tuple[float, float, float]:
@@ -150,15 +172,17 @@ def fold_floor_hz(sample_rate_hz: float) -> float:
     return min(FOLD_FLOOR_HZ, 0.45 * float(sample_rate_hz))
 
 
-def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_beta=None, k_max: int = 64) -> int:
+def fold_free_oversample(omega_max_rad_s: float, sample_rate_hz: float, filter_beta=None, k_max: int = 64,
+                         filter_peak=None) -> int:
     """Smallest K (≤ ``k_max``) at which no mode above the output Nyquist sounds below
     ``min(FOLD_FLOOR_HZ, 0.45 fs)`` (docs/theory.md §15.12). Such a mode steps at
     ``θ(ωΔt)``, ``cos θ = 1 − xφ(x)/2``, unimodal in ``ω`` (``xφ(x)`` peaks at ``x = 1/√c``):
     its lowest sound is at an end of ``[π fs, ω_max]``, the highest mode folding lowest,
-    ``θ ≈ 1/(√c ω_max Δt)``, i.e. ``f ≈ K² fs² / (2π √c ω_max)``."""
+    ``θ ≈ 1/(√c ω_max Δt)``, i.e. ``f ≈ K² fs² / (2π √c ω_max)``. ``filter_peak``: that of
+    :func:`filter_coefficients`."""
     fs = float(sample_rate_hz)
     floor_hz = fold_floor_hz(fs)
-    beta, c = filter_coefficients(filter_beta)
+    beta, c = filter_coefficients(filter_beta, filter_peak)
     for k in range(1, k_max + 1):
         dt = 1.0 / (k * fs)
         z = np.array([math.pi / k, max(omega_max_rad_s * dt, math.pi / k)])
@@ -411,6 +435,10 @@ class FilteredLieGroupScheme(LieGroupScheme):
         at ``x φ(x) → F`` instead of softening it to 0; the same ``β = b − a`` and margin. 0
         (default): the shipped filter. An option for study: the planner, the pilot and the
         presets do not use it (on ``whirling-rod`` it delays the K = 1 blow-up, not prevents it).
+    filter_peak : float, optional
+        A lower ``max x φ(x)`` than the shipped 3.874, in :data:`FILTER_PEAK_RANGE` (a larger ``c``,
+        the same ``β``; not with a floor): room under the leapfrog's 4 for the geometric stiffness a
+        stretched beam adds to its stiffest modes (docs/theory.md §15.14). None: the shipped margin.
 
     Examples
     --------
@@ -435,16 +463,14 @@ class FilteredLieGroupScheme(LieGroupScheme):
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None,
-        filter_floor: float = 0.0,
+        filter_floor: float = 0.0, filter_peak: float | None = None,
     ) -> None:
-        coefficients = filter_coefficients(filter_beta)  # (checked before any state is built)
-        lo, hi = FILTER_FLOOR_RANGE
-        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
-            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+        coefficients = filter_coefficients(filter_beta, filter_peak)  # (checked before any state is built)
+        check_floor(filter_floor, filter_peak)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
         self._beta, self._c = coefficients
         self._a = 0.0
-        self.filter_floor = float(filter_floor)
+        self.filter_floor, self.filter_peak = float(filter_floor), filter_peak
         if filter_floor:  # (1 + a y)/(1 + b y + c y²): the denominator's b = a + β in place of β
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         if check_stability:

@@ -30,7 +30,7 @@ from ._planar_kernels import W_S, W_T, filtered_sweep_p
 from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
-    FILTER_FLOOR_RANGE, FilteredLieGroupScheme, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
+    FilteredLieGroupScheme, check_floor, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
     numerator_blocks, scaled_operator, strain_jacobian,
 )  # fmt: skip
 from .planar import IN_PLANE, PlanarLieGroupScheme
@@ -73,6 +73,8 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         ``F`` in :data:`~reissner_audio.schemes.filtered.FILTER_FLOOR_RANGE`: the floored filter
         ``φ = (1 + a y)/(1 + b y + c y²)`` of ``"lgvi-filtered"`` (docs/theory.md §15.11), its
         numerator on the in-plane block; 0 (default): the shipped filter.
+    filter_peak : float, optional
+        A lower ``max x φ(x)`` (``"lgvi-filtered"``'s, docs/theory.md §15.14); None: the shipped 3.874.
 
     Examples
     --------
@@ -91,14 +93,12 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None,
-        filter_floor: float = 0.0,
+        filter_floor: float = 0.0, filter_peak: float | None = None,
     ) -> None:
-        self._beta, self._c = filter_coefficients(filter_beta)  # (refused before any state is built)
-        lo, hi = FILTER_FLOOR_RANGE
-        if not (isinstance(filter_floor, (int, float)) and lo <= filter_floor <= hi):
-            raise ParameterError("filter_floor", filter_floor, f"a number in [{lo:g}, {hi:g}]")
+        self._beta, self._c = filter_coefficients(filter_beta, filter_peak)  # (refused before any state is built)
+        check_floor(filter_floor, filter_peak)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
-        self._a, self._aY, self.filter_floor = 0.0, None, float(filter_floor)
+        self._a, self._aY, self.filter_floor, self.filter_peak = 0.0, None, float(filter_floor), filter_peak
         if filter_floor:  # (1 + a y)/(1 + b y + c y²), as lgvi-filtered (§15.11)
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         self._A, self._s, a_p, s_p = inplane_filter(beam, self.dt_s, self._beta, self._c)
