@@ -69,8 +69,10 @@ def _banked(v: Voice) -> bool:
 
 def _finer(v: Voice, than: Voice) -> bool:
     """Whether ``v`` steps the same scheme as ``than`` at least as finely (so a strike
-    ``than``'s velocity class planned for is stable on it too)."""
-    return v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
+    ``than``'s velocity class planned for is stable on it too): with the same filter peak (a
+    lower peak's K and the shipped one's are not ordered, docs/theory.md §15.14)."""
+    return (v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
+            and v.synth.filter_peak == than.synth.filter_peak)  # fmt: skip
 
 
 class Instrument:
