@@ -112,3 +112,17 @@ def test_the_pilot_plans_fewer_substeps_at_the_lower_peak_where_the_stretch_refu
         return True
 
     assert runs(LOWER_PEAK) and not runs(None)
+
+
+def test_a_ringing_voice_takes_a_re_strike_only_at_the_same_filter_peak():
+    """A lower peak's K and the shipped one's are not ordered (the strip's E4: 5 at 3.5, but 8 at
+    3.874 blows up), so a voice is "finer" than a class's only on the same scheme and peak."""
+    from types import SimpleNamespace as NS
+
+    from reissner_audio.engine.instrument import _finer
+
+    def voice(k, peak):
+        return NS(K=k, synth=NS(scheme_name="lgvi-planar-filtered", filter_peak=peak))
+
+    assert _finer(voice(8, None), voice(4, None)) and _finer(voice(5, LOWER_PEAK), voice(4, LOWER_PEAK))
+    assert not _finer(voice(8, None), voice(5, LOWER_PEAK)) and not _finer(voice(5, LOWER_PEAK), voice(4, None))
