@@ -60,8 +60,8 @@ def lower_peak_oversample(scene: Scene, oversample: int, k_shipped: int, sample_
     """The K of the pilot's ladder (:func:`~.planner._pilot_ladder`, from ``oversample``, below
     ``k_shipped``) at the filter peak :data:`LOWER_PEAK`, or 0 if none below ``k_shipped`` is
     kept. A K is kept when it is fold-free at that peak (no mode above Nyquist sounds below
-    the audible top, ``fold_free_oversample``, whatever the shipped plan's fold rule), the lower peak moves none
-    of its linear partials below :data:`PEAK_BAND_HZ` by more than ``PEAK_WARP_SHARE · tolerance``
+    the audible top, ``fold_free_oversample``, whatever the shipped plan's fold rule), the lower
+    peak moves none of its linear partials below :data:`PEAK_BAND_HZ` by more than ``PEAK_WARP_SHARE · tolerance``
     (against the shipped peak at that K: the step's own warp is the planner's, smaller at a larger K
     than at the K it planned) and its pilot keeps it (docs/theory.md §15.6, §15.14)."""
     fs, beam = float(sample_rate_hz), scene.beam
@@ -75,6 +75,7 @@ def lower_peak_oversample(scene: Scene, oversample: int, k_shipped: int, sample_
     budget = PEAK_WARP_SHARE * scene.render.tolerance_cents
     theta = excitation_rotation_rad(scene)
 
+    @functools.cache  # a pilot per K
     def keeps(k: int) -> bool:
         if k >= k_most:
             return False
@@ -83,7 +84,7 @@ def lower_peak_oversample(scene: Scene, oversample: int, k_shipped: int, sample_
             return False
         return _pilot_keeps(scene, k, fs, filter_beta, scheme, theta, peak=LOWER_PEAK)
 
-    k = _pilot_ladder(functools.cache(keeps), start, k_most)
+    k = _pilot_ladder(keeps, start, k_most)
     return k if k < k_most and keeps(k) else 0
 
 
