@@ -72,13 +72,16 @@ def _banked(v: Voice) -> bool:
 
 def _finer(v: Voice, than: Voice) -> bool:
     """Whether ``v`` steps the same scheme as ``than`` at least as finely (so a strike
-    ``than``'s velocity class planned for is stable on it too)."""
-    return v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
+    ``than``'s velocity class planned for is stable on it too): with the same filter peak (a
+    lower peak's K and the shipped one's are not ordered, docs/theory.md §15.14)."""
+    return (v.synth.scheme_name == than.synth.scheme_name and v.K >= than.K
+            and v.synth.filter_peak == than.synth.filter_peak)  # fmt: skip
 
 
-def _step(run) -> tuple[str, int]:
-    """A planned run's scheme and K (two velocity classes of a note with the same share a voice)."""
-    return run.scheme_name, run.oversample
+def _step(run) -> tuple:
+    """A planned run's scheme, K and filter peak (two velocity classes of a note with the same
+    share a voice)."""
+    return run.scheme_name, run.oversample, run.filter_peak
 
 
 class Instrument:
@@ -279,9 +282,9 @@ class Instrument:
         synth = Synth(tuned.scene, switching=False)  # the voice switches, not its synth
         synth.nonlinear_defaults = LEAPFROG_SCHEMES + MODAL_SCHEMES  # the schemes it can hand to its linear model
         synth.pilot_gain = self.settings.class_gain(velocity_class)
-        synth.min_oversample = floor
+        synth.min_oversample, synth.lower_peak = floor, True  # (a lower filter peak where it saves substeps, §15.14)
         synth.latency_pad_frames = self._latency  # (common_latency: every decimated voice this late, one latency for all K)
-        run = synth.plan(self.sample_rate_hz)  # the class's scheme and K, nothing allocated yet
+        run = synth.plan(self.sample_rate_hz)  # the class's scheme, K and filter peak, nothing allocated yet
         same = [k for k, v in self._voices.items() if k[0] == note and _step(v.synth.plan(self.sample_rate_hz)) == _step(run)]
         if same:  # that voice serves this class too: no synth prepared and dropped
             key = same[0]

@@ -32,6 +32,8 @@ class RunPlan:
         Steps per output frame (K).
     dt_s : float
         The step (s).
+    filter_peak : float or None
+        A step-filtered scheme's lower filter peak (docs/theory.md §15.14), None the shipped.
     """
 
     scene: Scene
@@ -39,15 +41,17 @@ class RunPlan:
     scheme_name: str
     oversample: int
     dt_s: float
+    filter_peak: float | None = None
 
 
 def plan_run(user_scene: Scene, fs: float, nonlinear_defaults, switching: bool, pilot_gain: float,
-             min_oversample: int) -> RunPlan:  # fmt: skip
+             min_oversample: int, lower_peak: bool = False) -> RunPlan:  # fmt: skip
     """The run of a synth of ``user_scene`` at ``fs`` (Hz) with the synth's settings
     (:class:`~reissner_audio.engine.synth.Synth`: ``nonlinear_defaults``, ``pilot_gain``,
-    ``min_oversample``; ``switching``: an ``"auto"`` run plans on the schemes it can hand
-    to its linear model)."""
-    from .planner import filtered_oversample, nonlinear_choice, plan, planar_frame
+    ``min_oversample``, ``lower_peak``; ``switching``: an ``"auto"`` run plans on the
+    schemes it can hand to its linear model)."""
+    from .pilot import piloted_step
+    from .planner import nonlinear_choice, plan, planar_frame
     from .tuning import louder_scene  # (lazily, as the planner: not on the import path)
 
     scene = user_scene
@@ -75,9 +79,11 @@ def plan_run(user_scene: Scene, fs: float, nonlinear_defaults, switching: bool, 
     # a planar run takes the 3D scheme's step: the same signal, and it may move into 3D
     oversample, dt_s = (as_3d if as_3d is not None else scene).oversampling()
     name = get_scheme(scene.render.scheme_name).name
-    if name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6)
+    peak = {}
+    if name in FILTERED_SCHEMES:  # substeps where the amplitude needs them (§15.6; a lower peak, §15.14)
         k = max(oversample, min_oversample)
-        oversample = filtered_oversample(louder_scene(scene, pilot_gain), k, fs, scene.render.filter_beta_value, name,
-                                         fold_free=scene.render.oversample == "auto")  # a given K is kept (§15.12)
+        oversample, peak = piloted_step(louder_scene(scene, pilot_gain), k, fs, scene.render.filter_beta_value, name,
+                                        scene.render.oversample == "auto",  # a given K is kept (§15.12)
+                                        lower_peak * min_oversample)  # fmt: skip
         dt_s = 1.0 / (oversample * fs)
-    return RunPlan(scene, rotation, name, int(oversample), float(dt_s))
+    return RunPlan(scene, rotation, name, int(oversample), float(dt_s), peak.get("filter_peak"))

@@ -139,8 +139,9 @@ class Synth(LoadMapping):
         #: "auto"``) or nonlinear (None: any; set before :meth:`prepare`).
         self.nonlinear_defaults: tuple[str, ...] | None = None
         #: Set before :meth:`prepare` (an instrument's velocity class): the filtered schemes' pilot (§15.6)
-        #: plans K for the excitations times ``pilot_gain``, and K is at least ``min_oversample``.
-        self.pilot_gain, self.min_oversample = 1.0, 1
+        #: plans K for the excitations times ``pilot_gain``, K at least ``min_oversample``, with ``lower_peak``
+        #: a lower filter peak (§15.14) where it saves substeps (``filter_peak``: the one that runs, None the shipped).
+        self.pilot_gain, self.min_oversample, self.lower_peak, self.filter_peak = 1.0, 1, False, None
         #: Set before :meth:`prepare`: a decimated run's filter padded to this latency (output frames,
         #: an instrument's one for every K, :func:`~reissner_audio.audio.decimate.antialias_taps`); None: its own.
         self.latency_pad_frames: float | None = None
@@ -150,11 +151,11 @@ class Synth(LoadMapping):
         """The run :meth:`prepare` makes at ``sample_rate_hz`` (default the scene's), planned
         without allocating (:mod:`.run_plan`); kept for the same rate and settings."""
         fs = self._user_scene.render.sample_rate_hz if sample_rate_hz is None else sample_rate_hz
-        key = (fs, self.nonlinear_defaults, self.pilot_gain, self.min_oversample)
+        key = (fs, self.nonlinear_defaults, self.pilot_gain, self.min_oversample, self.lower_peak)
         if self._plan is None or self._plan[0] != key:
             self._plan = key, plan_run(self._user_scene, fs, nonlinear_defaults=self.nonlinear_defaults,
                                        switching=self._switching, pilot_gain=self.pilot_gain,
-                                       min_oversample=self.min_oversample)  # fmt: skip
+                                       min_oversample=self.min_oversample, lower_peak=self.lower_peak)  # fmt: skip
         return self._plan[1]
 
     @classmethod
@@ -223,6 +224,9 @@ class Synth(LoadMapping):
         self.oversample, self.dt_s = run.oversample, run.dt_s
         cls = get_scheme(run.scheme_name)
         options = dict(scene.render.scheme_options)
+        self.filter_peak = run.filter_peak
+        if run.filter_peak is not None:  # (a lower filter peak where it saves substeps, §15.14)
+            options["filter_peak"] = run.filter_peak
         if cls.name in FILTERED_SCHEMES and scene.render.filter_beta != "auto":
             options["filter_beta"] = scene.render.filter_beta_value
         if not cls.nonlinear:  # nothing above the oversampled Nyquist may fold

@@ -73,6 +73,8 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         ``F`` in :data:`~reissner_audio.schemes.filtered.FILTER_FLOOR_RANGE`: the floored filter
         ``φ = (1 + a y)/(1 + b y + c y²)`` of ``"lgvi-filtered"`` (docs/theory.md §15.11), its
         numerator on the in-plane block; 0 (default): the shipped filter.
+    filter_peak : float, optional
+        A lower ``max x φ(x)`` (``"lgvi-filtered"``'s, docs/theory.md §15.14); None: the shipped 3.874.
 
     Examples
     --------
@@ -91,12 +93,12 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
 
     def __init__(
         self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True, filter_beta: float | None = None,
-        filter_floor: float = 0.0,
+        filter_floor: float = 0.0, filter_peak: float | None = None,
     ) -> None:
-        self._beta, self._c = filter_coefficients(filter_beta)  # (refused before any state is built)
-        floor = checked_floor(filter_floor)
+        self._beta, self._c = filter_coefficients(filter_beta, filter_peak)  # (refused before any state is built)
+        floor = checked_floor(filter_floor, filter_peak)
         super().__init__(beam, dt_s, n_iter, check_stability=False)
-        self._a, self._aY, self.filter_floor = 0.0, None, floor
+        self._a, self._aY, self.filter_floor, self.filter_peak = 0.0, None, floor, filter_peak
         if floor:  # (1 + a y)/(1 + b y + c y²), as lgvi-filtered (§15.11)
             self._a, self._beta, self._c = floor_coefficients(self._beta, self.filter_floor)
         scaled = scaled_operator(beam, self.dt_s)  # (once: the filter, its numerator and the prestress check)
