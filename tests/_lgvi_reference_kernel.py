@@ -1,6 +1,6 @@
 """REFERENCE COPY (tests only) of reissner_audio/schemes/_lgvi_kernels.py before the sweep
 restructuring: the fused single-pass kernel, kept verbatim (only the relative imports made
-absolute) so tests/test_lgvi_kernel_equivalence.py can check the new kernel bit for bit.
+absolute, and the node solve's stopping rule updated with the kernel's in session 10) so tests/test_lgvi_kernel_equivalence.py can check the new kernel bit for bit.
 
 Numba kernels of the explicit discrete variational Lie-group integrator (docs/theory.md §3).
 
@@ -43,6 +43,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     w0, w1, w2 = g0, g1, g2
     v0 = v1 = v2 = 0.0
     u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
+    dd_prev = 0.0
     for _ in range(n_iter):
         if not pinned:
             v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
@@ -59,9 +60,12 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         w0 -= d0
         w1 -= d1
         w2 -= d2
-        # converged to round-off: stop early (cost stays bounded by n_iter)
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
+        # converged to round-off, or the next correction predicted below it (session 10's
+        # rule, _lgvi_solve_kernels.converged_s): stop early (cost stays bounded by n_iter)
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        if (dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2)) | (dd * dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2) * dd_prev):
             break
+        dd_prev = dd
     if not pinned:
         v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
     return w0, w1, w2, v0, v1, v2

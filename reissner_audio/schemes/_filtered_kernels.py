@@ -31,6 +31,7 @@ BAND = 5
 LANES = 16
 _L = np.uint64(LANES)
 _U1, _U2, _U3, _U4, _U5, _U6 = (np.uint64(k) for k in range(1, 7))
+_U12 = np.uint64(12)
 
 
 @helper
@@ -237,12 +238,18 @@ def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
 def _numerator(work, ws, f_lb, tail, f_x):
     """``σ̃ ← σ̃ + a Y σ̃`` of the rows ``ws …`` (docs/theory.md §15.11), ``a Y`` block-tridiagonal,
     its nonzero entries from ``f_lb[tail …]`` (``filtered.numerator_blocks``: the number of entries,
-    of elements and of stress components, 6 in 3D and 3 on the plane); ``f_x`` the scratch (≥ 6N)."""
+    of elements and of stress components, 6 in 3D and 3 on the plane, the layout); ``f_x`` the
+    scratch (≥ 6N). A straight beam's entries (layout 1 in 3D, 2 on the plane) go through
+    :func:`_numerator_families`, any other pattern one loop an entry."""
     m, n_el, n_c = np.uint64(f_lb[tail]), np.uint64(f_lb[tail + 1]), np.uint64(f_lb[tail + 2])
+    o = np.uint64(tail) + _U4
+    w = np.uint64(ws)
+    layout = f_lb[tail + 3]
+    if layout != 0.0:
+        _numerator_families(work, w, f_lb, o + _U3, n_el + _U3, n_el, n_c, layout == 2.0, f_x)
+        return
     for i in range(n_c * n_el):
         f_x[i] = 0.0
-    o = np.uint64(tail) + _U3
-    w = np.uint64(ws)
     for _ in range(m):
         r, t, d = np.uint64(f_lb[o]), np.uint64(f_lb[o + _U1]), np.uint64(f_lb[o + _U2])
         o += _U3
@@ -252,6 +259,60 @@ def _numerator(work, ws, f_lb, tail, f_x):
         for j in range(lo, hi):
             f_x[dst + j] += f_lb[o + j] * work[w + t, j + d - _U1]
         o += n_el
+    for r in range(n_c):
+        for j in range(n_el):
+            work[w + r, j] += f_x[r * n_el + j]
+
+
+@helper
+def _pair_at(work, f_lb, o, st, ra, rb, j, jm, jp):
+    """Components ``ra``, ``rb`` of ``a Y σ̃`` at element ``j`` (neighbours ``jm``, ``jp``) from the 12
+    entries ``(ra, ra), (ra, rb), (rb, ra), (rb, rb)`` × ``d`` at ``f_lb[o + e st + j]``; ``ra = rb``:
+    the three entries of a component alone (torsion, axial)."""
+    am, a0, ap = work[ra, jm], work[ra, j], work[ra, jp]
+    ya = (f_lb[o + j] * am + f_lb[o + st + j] * a0) + f_lb[o + _U2 * st + j] * ap
+    if ra == rb:
+        return ya, ya
+    bm, b0, bp = work[rb, jm], work[rb, j], work[rb, jp]
+    ya += (f_lb[o + _U3 * st + j] * bm + f_lb[o + _U4 * st + j] * b0) + f_lb[o + _U5 * st + j] * bp
+    yb = (f_lb[o + _U6 * st + j] * am + f_lb[o + (_U6 + _U1) * st + j] * a0) + f_lb[o + (_U6 + _U2) * st + j] * ap
+    yb += (f_lb[o + (_U6 + _U3) * st + j] * bm + f_lb[o + (_U6 + _U4) * st + j] * b0) + f_lb[o + (_U6 + _U5) * st + j] * bp
+    return ya, yb
+
+
+@helper
+def _family(work, f_lb, o, st, w, ca, cb, n_el, f_x):
+    """:func:`_pair_at` of components ``ca``, ``cb`` (rows ``w + ca``, ``w + cb``) of every element
+    into ``f_x`` (component ``c`` of element ``j`` at ``c N + j``): one loop over the inner elements
+    (LLVM vectorises it: one or two rows written), the two ends apart (their missing neighbour's
+    coefficient is zero)."""
+    ra, rb, xa, xb = w + ca, w + cb, ca * n_el, cb * n_el
+    n1 = n_el - _U1
+    for j in range(_U1, n1):
+        ya, yb = _pair_at(work, f_lb, o, st, ra, rb, j, j - _U1, j + _U1)
+        f_x[xa + j] = ya
+        f_x[xb + j] = yb
+    for j, jm, jp in ((np.uint64(0), np.uint64(0), _U1), (n1, n1 - _U1, n1)):
+        ya, yb = _pair_at(work, f_lb, o, st, ra, rb, j, jm, jp)
+        f_x[xa + j] = ya
+        f_x[xb + j] = yb
+
+
+@kernel
+def _numerator_families(work, w, f_lb, o, st, n_el, n_c, planar, f_x):
+    """:func:`_numerator` on a straight beam (``N ≥ 2``): its entries in the order of
+    ``filtered.STRAIGHT_BLOCKS`` (coefficients of entry ``e`` at ``f_lb[o + e st …]``), one loop a
+    family instead of one an entry — in 3D torsion, axial and the two bending pairs (rows 0, 3, 1–5,
+    2–4), on the plane (``planar``) axial and the bending pair (rows 1, 0–2: the 3D rows 3, 2–4, the
+    same operations) — then ``σ̃ += a Y σ̃`` on the ``n_c`` rows ``w …``."""
+    if planar:
+        _family(work, f_lb, o, st, w, _U1, _U1, n_el, f_x)
+        _family(work, f_lb, o + _U3 * st, st, w, np.uint64(0), _U2, n_el, f_x)
+    else:
+        _family(work, f_lb, o, st, w, np.uint64(0), np.uint64(0), n_el, f_x)
+        _family(work, f_lb, o + _U3 * st, st, w, _U3, _U3, n_el, f_x)
+        _family(work, f_lb, o + _U6 * st, st, w, _U1, _U5, n_el, f_x)
+        _family(work, f_lb, o + (_U6 + _U12) * st, st, w, _U2, _U4, n_el, f_x)
     for r in range(n_c):
         for j in range(n_el):
             work[w + r, j] += f_x[r * n_el + j]

@@ -30,7 +30,7 @@ from ..model._discrete import (
 )  # fmt: skip
 from ..audio._excitation_kernels import add_sparse_loads, hammer_wrench, mark_loaded_nodes
 from ._filtered_kernels import filter_solve, force_sweep
-from ._lgvi_solve_kernels import cayley_solve_s, node_correction_s, offset_momentum_s, solve_node, solve_offset_node
+from ._lgvi_solve_kernels import cayley_solve_s, converged_s, node_correction_s, offset_momentum_s, solve_node, solve_offset_node
 
 
 @kernel
@@ -79,7 +79,7 @@ W_R = 4  # 3 rows: position
 W_X = 7  # 2 × 6 rows: body velocity (Ω, V) of the previous step and of this one
 W_S = 19  # 2 × 6 rows: h ε of the previous step and of this one (element j in column j)
 W_E = 31  # 6 rows: rhs of node j (times h w_j), then its b
-W_RUN = 37  # 1 row: 1.0 while the node's fixed point still runs
+W_RUN = 37  # 1 row: the last |δω|² (> 0) while the node's fixed point still runs, else 0
 W_SIG = 38  # 6 rows: the element stresses, filtered in place ("lgvi-filtered" only)
 WORK_ROWS = 44
 
@@ -373,14 +373,17 @@ def finish_one_by_one(work, xn, lo_f, hi_f, n_more, dt, J):
             b3, b4, b5 = work[W_E + 3, j], work[W_E + 4, j], work[W_E + 5, j]
             u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
             w0, w1, w2 = work[xn, j], work[xn + 1, j], work[xn + 2, j]
+            dd_prev = work[W_RUN, j]
             for _ in range(n_more):
                 v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
                 d0, d1, d2 = node_correction_s(
                     a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
                 )
                 w0, w1, w2 = w0 - d0, w1 - d1, w2 - d2
-                if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
+                dd = d0 * d0 + d1 * d1 + d2 * d2
+                if converged_s(dd, w0 * w0 + w1 * w1 + w2 * w2, dd_prev):
                     break
+                dd_prev = dd
             work[xn, j] = w0
             work[xn + 1, j] = w1
             work[xn + 2, j] = w2
@@ -467,8 +470,9 @@ def node_sweeps(work, xo, xn, n_el, dt, h, inv_hw, J, end_c, drag, bc_left, bc_r
         work[xn, j] = n0
         work[xn + 1, j] = n1
         work[xn + 2, j] = n2
-        more = not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2))
-        work[W_RUN, j] = 1.0 if more else 0.0
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        more = not converged_s(dd, n0 * n0 + n1 * n1 + n2 * n2, 0.0)
+        work[W_RUN, j] = dd if more else 0.0  # (dd > 0 while it runs: the next test's |δω_prev|²)
         running += 1 if more else 0
     done = 1  # iterations made by every free node
     while done < n_iter and running > 0:
@@ -488,12 +492,14 @@ def node_sweeps(work, xo, xn, n_el, dt, h, inv_hw, J, end_c, drag, bc_left, bc_r
                 a, w0, w1, w2, v0, v1, v2, b0, b1, b2, b3, b4, b5, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, False
             )
             n0, n1, n2 = w0 - d0, w1 - d1, w2 - d2
-            go = work[W_RUN, j] != 0.0
+            dd_prev = work[W_RUN, j]
+            go = dd_prev != 0.0
             work[xn, j] = n0 if go else w0
             work[xn + 1, j] = n1 if go else w1
             work[xn + 2, j] = n2 if go else w2
-            more = go & (not (d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (n0 * n0 + n1 * n1 + n2 * n2)))
-            work[W_RUN, j] = 1.0 if more else 0.0
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            more = go & (not converged_s(dd, n0 * n0 + n1 * n1 + n2 * n2, dd_prev))
+            work[W_RUN, j] = dd if more else 0.0
             running += 1 if more else 0
     # the velocities from the final ω, and the runaway guard
     for j in range(lo_f, hi_f):

@@ -9,6 +9,16 @@ from ..model.lie import cross_s
 
 
 @helper
+def converged_s(dd, ww, dd_prev):
+    """The node solve's stopping rule (docs/theory.md §3.6): the correction ``δω`` just
+    applied, ``dd = |δω|²``, is at round-off (``|δω| ≤ 10⁻¹⁵|ω|``, ``ww = |ω|²``), or the
+    next one, predicted from the linear rate ``|δω|/|δω_prev|`` (``dd_prev``: 0 at the first
+    iteration), would be: ``|δω|²/|δω_prev| ≤ 10⁻¹⁵|ω|``. ``|`` not ``or``: no branch. The
+    planar kernels (``_planar_kernels``) share it: their solve is this one's, operation for operation."""
+    return (dd <= 1e-30 * ww) | (dd * dd <= 1e-30 * ww * dd_prev)
+
+
+@helper
 def cayley_solve_s(a, w0, w1, w2, u0, u1, u2):
     """``(I + a ω̂)⁻¹ u = (u − a ω×u + a² ω(ω·u)) / (1 + a²|ω|²)``."""
     c0, c1, c2 = cross_s(w0, w1, w2, u0, u1, u2)
@@ -41,7 +51,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
 
     The linear rows give ``g = b_f`` exactly, so ``v = (I + ½Δt ω̂)⁻¹ b_f / ρA`` for a
     given ω; the angular rows are iterated from the guess ``g`` until the correction
-    is at round-off (|δω| ≤ 1e-16 |ω|), at most ``n_iter`` times (bounded cost; at
+    is at round-off or the next one predicted below it (:func:`converged_s`), at most ``n_iter`` times (bounded cost; at
     audio steps 2–3 iterations suffice). A pinned node has ``v = 0`` and only the angular rows are solved.
 
     :func:`lgvi_advance` runs this node by node only for a pinned end; the free nodes
@@ -51,6 +61,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
     w0, w1, w2 = g0, g1, g2
     v0 = v1 = v2 = 0.0
     u0, u1, u2 = b3 * irhoA, b4 * irhoA, b5 * irhoA
+    dd_prev = 0.0
     for _ in range(n_iter):
         if not pinned:
             v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
@@ -59,8 +70,10 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         w1 -= d1
         w2 -= d2
         # converged to round-off: stop early (cost stays bounded by n_iter)
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        if converged_s(dd, w0 * w0 + w1 * w1 + w2 * w2, dd_prev):
             break
+        dd_prev = dd
     if not pinned:
         v0, v1, v2 = cayley_solve_s(a, w0, w1, w2, u0, u1, u2)
     return w0, w1, w2, v0, v1, v2
@@ -90,6 +103,7 @@ def solve_offset_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, c, n_iter
     Jc0, Jc1, Jc2 = Jw0, Jw1 - rc * c, Jw2 - rc * c
     iJc0, iJc1, iJc2 = 1.0 / Jc0, 1.0 / Jc1, 1.0 / Jc2
     w0, w1, w2 = b0 * iJc0, (b1 + c * b5) * iJc1, (b2 - c * b4) * iJc2
+    dd_prev = 0.0
     for _ in range(n_iter):
         p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
         v0, v1, v2 = p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1
@@ -103,7 +117,9 @@ def solve_offset_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, rhoA, c, n_iter
         w0 -= d0
         w1 -= d1
         w2 -= d2
-        if d0 * d0 + d1 * d1 + d2 * d2 <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2):
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        if converged_s(dd, w0 * w0 + w1 * w1 + w2 * w2, dd_prev):
             break
+        dd_prev = dd
     p0, p1, p2 = cayley_solve_s(a, w0, w1, w2, b3, b4, b5)
     return w0, w1, w2, p0 * irhoA, p1 * irhoA - c * w2, p2 * irhoA + c * w1

@@ -48,6 +48,7 @@ from .._numba import helper, kernel
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, couple_row, coupling_energy_row, curvature_coupling
 from ..audio._excitation_kernels import H_OFF_Y, hammer_force
 from ._filtered_kernels import filter_solve
+from ._lgvi_solve_kernels import converged_s
 from ..model.lie import _BERNOULLI_OVER_FACTORIAL, qrot_s
 
 # ------------------------------------------------------------- planar SE(2) algebra
@@ -198,11 +199,13 @@ def solve_node_p(b2, b3, b4, dt, Jw2, iJ2, irhoA, pinned, n_iter):
     u0, u1 = b3 * irhoA, b4 * irhoA
     if pinned:
         u0 = u1 = b3 = b4 = 0.0
+    dd_prev = 0.0
     for _ in range(n_iter):
         d = solve_correction_p(a, w, u0, u1, b2, b3, b4, Jw2, iJ2)
         w -= d
-        if d * d <= 1e-30 * (w * w):
+        if converged_s(d * d, w * w, dd_prev):
             break
+        dd_prev = d * d
     v0, v1 = cayley_solve_p(a, w, u0, u1)
     return w, v0, v1
 
@@ -229,6 +232,7 @@ def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_
     Jc2 = Jw2 - rc * c
     iJc2 = 1.0 / Jc2
     w = (b2 - c * b4) * iJc2
+    dd_prev = 0.0
     for _ in range(n_iter):
         q0, q1 = cayley_solve_p(a, w, b3, b4)
         v0, v1 = q0 * irhoA, q1 * irhoA - c * w
@@ -237,8 +241,9 @@ def offset_end_p(xw, xv0, xv1, E2, E3, E4, j, c, dt, inv_hw_j, Jw2, rhoA, ad, n_
         e2 = v0 * b4 - v1 * b3
         d = (m2 + wm * w + a * e2 - b2) * iJc2
         w -= d
-        if d * d <= 1e-30 * (w * w):
+        if converged_s(d * d, w * w, dd_prev):
             break
+        dd_prev = d * d
     q0, q1 = cayley_solve_p(a, w, b3, b4)
     W[j] = w
     V0[j] = q0 * irhoA
@@ -407,7 +412,7 @@ def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_r
     the in-plane factor ``f_run … f_x``; the previous strains of the Kelvin–Voigt rate in
     rows ``W_P …``; the floored filter's numerator on the in-plane rows when ``f_lb`` carries it,
     docs/theory.md §15.11), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered
-    scene (numba keys this cache on this file: a change of ``filter_solve`` must touch it too)."""
+    scene (numba keys this cache on this file: a change of ``filter_solve`` or of its ``_numerator`` must touch it too)."""
     for j in range(n_el):
         rw, rz, p0, p1 = relative_p(q, r, j)
         if strain_map is None:
@@ -609,7 +614,7 @@ def planar_advance(
             U0[j] = b3 * irhoA
             U1[j] = b4 * irhoA
             W[j] = b2 * iJ2
-            RUN[j] = 1.0
+            RUN[j] = -1.0  # running, no correction yet (then the last |δω|², _lgvi_solve_kernels.converged_s)
         # a pinned end solves the angular row only: v = 0
         for j, code in ((0, bc_left), (n_el, bc_right)):
             if code == PINNED:
@@ -623,8 +628,8 @@ def planar_advance(
                 wn = w - d
                 go = RUN[j] != 0.0
                 W[j] = wn if go else w
-                more = go and d * d > 1e-30 * (wn * wn)
-                RUN[j] = 1.0 if more else 0.0
+                more = go and not converged_s(d * d, wn * wn, max(RUN[j], 0.0))
+                RUN[j] = d * d if more else 0.0
                 running += 1 if more else 0
             if running == 0:
                 break

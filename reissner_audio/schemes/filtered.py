@@ -220,17 +220,26 @@ def scaled_operator(beam: Beam, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (Yh + Yh.T), s
 
 
+#: The nonzero ``(r, t)`` blocks of a straight beam's ``Y`` in the order
+#: ``_filtered_kernels._numerator_families`` reads them (each at ``d`` = 0, 1, 2), by layout code:
+#: 1 in 3D (torsion, axial, the two bending families), 2 on the plane (axial, the bending family:
+#: the 3D rows 3 and 2, 4, so that the planar twin adds in the 3D scheme's order).
+STRAIGHT_BLOCKS = {1: ((0, 0), (3, 3), (1, 1), (1, 5), (5, 1), (5, 5), (2, 2), (2, 4), (4, 2), (4, 4)),
+                   2: ((1, 1), (0, 0), (0, 2), (2, 0), (2, 2))}  # fmt: skip
+
+
 def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -> np.ndarray:
     """The floored filter's numerator ``σ̃ ← σ̃ + a Y σ̃`` (``Y = S Ŷ S⁻¹``, block-tridiagonal
     over the elements) as the kernel reads it after ``f_lb``'s scales
-    (``_filtered_kernels.filter_solve``): ``[m, N, n_comp]``, then per nonzero block entry
+    (``_filtered_kernels.filter_solve``): ``[m, N, n_comp, layout]``, then per nonzero block entry
     ``(r, t, d)`` (component ``r`` of element ``j`` from component ``t`` of element
-    ``j + d − 1``) the three codes and the ``N`` coefficients ``a Y[j r, (j+d−1) t]``."""
+    ``j + d − 1``) the three codes and the ``N`` coefficients ``a Y[j r, (j+d−1) t]``.
+    ``layout`` 1 (2): exactly the entries of a straight 3D (planar) beam, in the order of
+    :data:`STRAIGHT_BLOCKS` (the kernel's family loops); 0: any other pattern (one loop an entry)."""
     n_el = len(s) // n_comp
     Y = a * (s[:, None] * Yh / s[None, :])
     Y[np.abs(Yh) < 1e-14 * np.abs(Yh).max()] = 0.0
-    out = [np.array([0.0, n_el, n_comp])]
-    m = 0
+    entries = {}
     for d in range(3):
         for r in range(n_comp):
             for t in range(n_comp):
@@ -240,9 +249,14 @@ def numerator_blocks(Yh: np.ndarray, s: np.ndarray, a: float, n_comp: int = 6) -
                     if 0 <= k < n_el:
                         coef[j] = Y[n_comp * j + r, n_comp * k + t]
                 if np.any(coef != 0.0):
-                    out.append(np.concatenate([[r, t, d], coef]))
-                    m += 1
-    out[0][0] = m
+                    entries[r, t, d] = coef
+    layout = {6: 1, 3: 2}.get(n_comp, 0)
+    straight = [(r, t, d) for r, t in STRAIGHT_BLOCKS.get(layout, ()) for d in range(3)]
+    if n_el < 2 or set(entries) != set(straight):
+        layout = 0
+    keys = straight if layout else list(entries)
+    out = [np.array([len(keys), n_el, n_comp, layout], float)]
+    out += [np.concatenate([key, entries[key]]) for key in keys]
     return np.concatenate(out)
 
 
