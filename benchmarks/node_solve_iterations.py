@@ -2,7 +2,7 @@
 ``whirling-rod``, with the stopping rule before session 10 (stop once the correction just
 applied is at round-off, ``|δω| ≤ 10⁻¹⁵|ω|``) and with the kernel's
 (``_lgvi_solve_kernels.converged_s``: also stop once the *next* correction, predicted from
-the linear rate ``|δω|/|δω_prev|``, would be), replayed in numpy on the right-hand sides
+the linear rate ``|δω|/|δω_prev|``, would be, at a rate ≤ 10⁻²), replayed in numpy on the right-hand sides
 ``b`` of live steps (the kernel leaves them in its rows ``W_E``).
 
 Per state: the mean iterations a node, the share of nodes that need more than three, the
@@ -84,7 +84,7 @@ def iterate(a, b, Jw, rhoA, predict, n_iter=8):
         dd, ww = np.sum(d * d, axis=1), np.sum(w * w, axis=1)
         stop = dd <= 1e-30 * ww
         if predict:
-            stop |= dd * dd <= 1e-30 * ww * dd_prev
+            stop |= (dd * dd <= 1e-30 * ww * dd_prev) & (dd <= 1e-4 * dd_prev)
         running &= ~stop
         dd_prev = dd
         if not running.any():

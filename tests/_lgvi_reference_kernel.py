@@ -63,7 +63,7 @@ def solve_node(b0, b1, b2, b3, b4, b5, dt, Jw0, Jw1, Jw2, iJ0, iJ1, iJ2, irhoA, 
         # converged to round-off, or the next correction predicted below it (session 10's
         # rule, _lgvi_solve_kernels.converged_s): stop early (cost stays bounded by n_iter)
         dd = d0 * d0 + d1 * d1 + d2 * d2
-        if (dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2)) | (dd * dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2) * dd_prev):
+        if (dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2)) | ((dd * dd <= 1e-30 * (w0 * w0 + w1 * w1 + w2 * w2) * dd_prev) & (dd <= 1e-4 * dd_prev)):
             break
         dd_prev = dd
     if not pinned:

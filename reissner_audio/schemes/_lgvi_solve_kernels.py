@@ -13,9 +13,11 @@ def converged_s(dd, ww, dd_prev):
     """The node solve's stopping rule (docs/theory.md §3.6): the correction ``δω`` just
     applied, ``dd = |δω|²``, is at round-off (``|δω| ≤ 10⁻¹⁵|ω|``, ``ww = |ω|²``), or the
     next one, predicted from the linear rate ``|δω|/|δω_prev|`` (``dd_prev``: 0 at the first
-    iteration), would be: ``|δω|²/|δω_prev| ≤ 10⁻¹⁵|ω|``. ``|`` not ``or``: no branch. The
-    planar kernels (``_planar_kernels``) share it: their solve is this one's, operation for operation."""
-    return (dd <= 1e-30 * ww) | (dd * dd <= 1e-30 * ww * dd_prev)
+    iteration), would be: ``|δω|²/|δω_prev| ≤ 10⁻¹⁵|ω|`` — trusted only at a rate ``≤ 10⁻²``
+    (``|δω| ≤ 10⁻²|δω_prev|``, audio steps: about 10⁻³), not where the iteration is slow and its
+    ratio may dip (a large step at large amplitude). ``|``, ``&`` not ``or``, ``and``: no branch.
+    The planar kernels (``_planar_kernels``) share it: their solve is this one's, operation for operation."""
+    return (dd <= 1e-30 * ww) | ((dd * dd <= 1e-30 * ww * dd_prev) & (dd <= 1e-4 * dd_prev))
 
 
 @helper
