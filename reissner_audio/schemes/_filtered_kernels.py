@@ -298,21 +298,22 @@ def _family(work, f_lb, o, st, w, ca, cb, n_el, f_x):
         f_x[xb + j] = yb
 
 
+#: The straight beam's families (``filtered.STRAIGHT_BLOCKS``): rows ``ca``, ``cb`` and the first
+#: entry's index ``e``; 3D torsion, axial, the two bending pairs, then the plane's axial and pair.
+_FAMILIES = np.array([[0, 0, 0], [3, 3, 3], [1, 5, 6], [2, 4, 18], [1, 1, 0], [0, 2, 3]], np.uint64)
+
+
 @kernel
 def _numerator_families(work, w, f_lb, o, st, n_el, n_c, planar, f_x):
     """:func:`_numerator` on a straight beam (``N ≥ 2``): its entries in the order of
     ``filtered.STRAIGHT_BLOCKS`` (coefficients of entry ``e`` at ``f_lb[o + e st …]``), one loop a
     family instead of one an entry — in 3D torsion, axial and the two bending pairs (rows 0, 3, 1–5,
     2–4), on the plane (``planar``) axial and the bending pair (rows 1, 0–2: the 3D rows 3, 2–4, the
-    same operations) — then ``σ̃ += a Y σ̃`` on the ``n_c`` rows ``w …``."""
-    if planar:
-        _family(work, f_lb, o, st, w, _U1, _U1, n_el, f_x)
-        _family(work, f_lb, o + _U3 * st, st, w, np.uint64(0), _U2, n_el, f_x)
-    else:
-        _family(work, f_lb, o, st, w, np.uint64(0), np.uint64(0), n_el, f_x)
-        _family(work, f_lb, o + _U3 * st, st, w, _U3, _U3, n_el, f_x)
-        _family(work, f_lb, o + _U6 * st, st, w, _U1, _U5, n_el, f_x)
-        _family(work, f_lb, o + (_U6 + _U12) * st, st, w, _U2, _U4, n_el, f_x)
+    same operations) — then ``σ̃ += a Y σ̃`` on the ``n_c`` rows ``w …``. (One loop over the
+    families, so :func:`_family` is compiled once, not six times: 4 s of a cold render.)"""
+    first, last = (4, 6) if planar else (0, 4)
+    for i in range(first, last):
+        _family(work, f_lb, o + _FAMILIES[i, 2] * st, st, w, _FAMILIES[i, 0], _FAMILIES[i, 1], n_el, f_x)
     for r in range(n_c):
         for j in range(n_el):
             work[w + r, j] += f_x[r * n_el + j]
