@@ -485,6 +485,19 @@ def string_frequencies(n, length_m, tension_n, mass_per_length, young=None, iner
     return k * f0 * np.sqrt(1.0 + b * k * k)
 
 
+def stiff_string_decay_rates(n, length_m, mass_per_length, young, inertia, drag_per_s, kv_time_s):
+    """Amplitude decay rates (1/s) of the first ``n`` partials of a stiff string, pinned
+    ends, with air drag and Kelvin–Voigt damping on the material's stress only:
+    ``mu w_tt = T w_xx − EI (w + eta w_t)_xxxx − alpha mu w_t``. Mode ``k``
+    (wavenumber ``kπ/L``) decays at ``alpha/2 + (eta/2) EI (kπ/L)^4 / mu``: the tension's
+    stiffness ``T (kπ/L)^2`` is held, not a material strain, and is not damped.
+    """
+    n = _check_n(n)
+    _check_positive(length_m=length_m, mass_per_length=mass_per_length, young=young, inertia=inertia)
+    kap = np.arange(1, n + 1, dtype=float) * math.pi / length_m
+    return 0.5 * drag_per_s + 0.5 * kv_time_s * young * inertia * kap**4 / mass_per_length
+
+
 def timoshenko_string_frequencies(n, length_m, density, young, shear_modulus, area, inertia, shear_coeff, tension_n):
     """Transverse partials (Hz) of a pretensioned Timoshenko beam with pinned ends, one plane.
 

@@ -157,3 +157,28 @@ def test_explicit_limit_solves_jurys_criterion_without_cancellation(length_m):
     c = alpha + eta * w * w
     assert dt > 0
     assert (w * w * dt * dt + 2 * c * dt) == pytest.approx(4.0, rel=1e-12)
+
+
+def test_string_decay_rates_damp_the_bending_not_the_tension():
+    """Kelvin–Voigt damping acts on ``C ε̇`` (docs/theory.md §7): a string's partials decay
+    at ``α/2 + (η/2) EI k⁴/μ`` (its tension's stiffness ``T k²`` is not damped), not at
+    ``α/2 + ηω²/2`` — which the modal model used, 2600× too much damping on the steel
+    string's fundamental (issue 15's linear tail). The modal scheme's rates against the
+    closed form, each partial's η part within 1 %; no pretension: ``α/2 + ηω²/2`` exactly."""
+    wire = ra.Section.circle(0.0005)
+    T, L = 600.0, 0.65
+    mu = STEEL.density_kg_m3 * wire.area_m2
+    losses = ra.Losses(4.0, 1.0, 200.0, 4000.0)
+    b = ra.Beam(L, wire, STEEL, elements=48, boundary=ra.Boundary("pinned", "pinned", tension_n=T), losses=losses)
+    alpha, eta = b.loss_coefficients
+    EI = STEEL.young_pa * wire.second_moments_m4[0]
+    exact = ref.stiff_string_decay_rates(8, L, mu, STEEL.young_pa, wire.second_moments_m4[0], alpha, eta)
+    lm = ra.linear_model(b)
+    idx = lm.family_indices("bend3")[:8]
+    sch = ra.get_scheme("modal-leapfrog")(b, ra.get_scheme("modal-leapfrog").default_step_s(b))
+    kv = sch.decay[idx] - 0.5 * alpha
+    np.testing.assert_allclose(kv, exact - 0.5 * alpha, rtol=1e-2)
+    assert np.all(0.5 * eta * sch.omega[idx] ** 2 > 20 * kv)  # (the old rates: 40–2600× too much)
+    free = ra.Beam(L, wire, STEEL, elements=8, losses=losses)
+    w, V = ra.linear_model(free).modes()
+    assert np.array_equal(ra.linear_model(free).decay_rates(w, V), 0.5 * alpha + 0.5 * eta * w * w)

@@ -130,8 +130,7 @@ class Voice(HandOff):
         self.omega_step = w_step[keep]  # the leapfrog's ω (ω, or ω̃ of a filtered scheme)
         self.phi = lm.mode_shapes[:, keep]
         self.m_phi = lm.mass_matrix @ self.phi
-        alpha, eta = beam.loss_coefficients
-        self.gamma = 0.5 * alpha + 0.5 * eta * self.omega_step**2
+        self.gamma = lm.decay_rates(self.omega_step, self.phi)  # (a string's tension is not damped, §7.2)
         self.gamma_damped = self.gamma + 0.5 * self.damper
         self.omega2 = self.omega_step**2  # (the leapfrog's energy, acceleration)
         # an explicit scheme's own time map (docs/theory.md §5.4): the voice steps the

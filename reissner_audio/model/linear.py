@@ -24,7 +24,7 @@ sparse, so that the cost grows like N, not N² or N³:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
 
 import numpy as np
@@ -282,6 +282,35 @@ class LinearModel:
         K = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                     shape=(6 * n, 6 * n))  # fmt: skip
         return K
+
+    @cached_property
+    def material_stiffness_sparse(self) -> scipy.sparse.csr_matrix:
+        """K less the pretension's geometric stiffness: that of the same beam without
+        tension (the same rest shape, ``rest_configuration``; ``σ = C(ε − ε0)`` with no rest
+        stress), the stiffness ``C`` acts through. Kelvin–Voigt damping ``η C ε̇``
+        (docs/theory.md §7) damps a mode through it alone: the held tension is not damped."""
+        b = self.beam
+        if b.boundary.tension_n == 0.0:
+            return self.stiffness_sparse
+        return linear_model(replace(b, boundary=replace(b.boundary, tension_n=0.0))).stiffness_sparse
+
+    def decay_rates(self, omega: np.ndarray, shapes: np.ndarray, extra_drag_per_s: float = 0.0) -> np.ndarray:
+        """Amplitude decay rate (1/s) of each mode at small amplitude, ``(α + α_x)/2 + (η/2) s ω²``
+        with ``s = φᵀ K_mat φ / φᵀ K φ`` the share of its stiffness that Kelvin–Voigt damping
+        acts on (:attr:`material_stiffness_sparse`; docs/theory.md §7.2): 1 without
+        pretension (then ``α/2 + ηω²/2`` exactly, as always), about ``EI k²/(T + EI k²)``
+        for a string's transverse mode of wavenumber ``k``. ``omega`` (rad/s): the ω the
+        rate scales with (a step-filtered scheme's ω̃); ``shapes (6(N+1), modes)``:
+        mass-normalised; ``extra_drag_per_s``: a further drag ``α_x`` (a damper)."""
+        alpha, eta = self.beam.loss_coefficients
+        a, w = alpha + float(extra_drag_per_s), np.asarray(omega, float)
+        if self.beam.boundary.tension_n == 0.0 or eta == 0.0:
+            return 0.5 * a + 0.5 * eta * w * w
+        V = np.asarray(shapes, float)
+        k_all = np.einsum("ik,ik->k", V, self.stiffness_sparse @ V)
+        k_mat = np.einsum("ik,ik->k", V, self.material_stiffness_sparse @ V)
+        share = np.where(k_all > 0.0, k_mat / np.where(k_all > 0.0, k_all, 1.0), 1.0)  # (rigid modes: ω = 0)
+        return 0.5 * a + 0.5 * eta * share * w * w
 
     @cached_property
     def stiffness_matrix(self) -> np.ndarray:

@@ -66,8 +66,10 @@ class ModalScheme(Scheme):
 
     Notes
     -----
-    Losses: mode k decays at ``α/2 + η ω_k²/2``, the same rates as the drag and
-    Kelvin–Voigt damping of the nonlinear scheme (docs/theory.md §7).
+    Losses: mode k decays at ``α/2 + η s_k ω_k²/2``, the same rates as the drag and
+    Kelvin–Voigt damping of the nonlinear scheme (docs/theory.md §7.2), ``s_k`` the share
+    of its stiffness the damping acts on (1 without pretension;
+    :meth:`~reissner_audio.model.linear.LinearModel.decay_rates`).
     """
 
     name = "modal"
@@ -96,8 +98,7 @@ class ModalScheme(Scheme):
         self.time_map = time_map
         self.omega = w
         self.shapes = Phi
-        alpha, eta = beam.loss_coefficients
-        self.decay = 0.5 * alpha + 0.5 * eta * w * w
+        self.decay = lm.decay_rates(w, Phi)  # (Kelvin–Voigt through C alone: a string's tension is not damped)
         self._A, self._B = self._transitions()
         # extra drag (1/s) -> (decay, A, B), made by set_extra_drag (not seeded with these: its decay
         # of 0 is summed in another order, so a first set_extra_drag(0) gives the bits it always gave)
@@ -142,8 +143,7 @@ class ModalScheme(Scheme):
         key = float(alpha_per_s)
         kept = self._drags.get(key)
         if kept is None:
-            alpha, eta = self.beam.loss_coefficients
-            self.decay = 0.5 * (alpha + key) + 0.5 * eta * self.omega**2
+            self.decay = linear_model(self.beam).decay_rates(self.omega, self.shapes, key)
             self._A, self._B = self._transitions()
             if len(self._drags) < MAX_KEPT_DRAGS:
                 self._drags[key] = (self.decay, self._A, self._B)
