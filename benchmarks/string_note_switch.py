@@ -7,7 +7,7 @@ the linear model); prints the largest difference per 0.1 s window in dB of the p
 voice's mode at each window's end. Run from the repository root (or with another tree first
 on PYTHONPATH to measure it, e.g. the commit before this work)::
 
-    PYTHONPATH=. python3 benchmarks/string_note_switch.py [--note 60] [--velocity 127] [--seconds 1.0] [--pluck-m 3e-3] [--tolerance-cents 1]
+    PYTHONPATH=. python3 benchmarks/string_note_switch.py [--note 60] [--velocity 127] [--seconds 1.0] [--pluck-m 3e-3] [--tolerance-cents 1] [--glide --seconds 2.5]
 """
 import os
 
@@ -35,6 +35,26 @@ def render(overrides, note, velocity, seconds, switching):
     return out, modes
 
 
+def peak_hz(x: np.ndarray, near_hz: float) -> float:
+    """The spectral peak of ``x`` (Hann window, 16× zero padding, parabolic on the log) within 3 % of ``near_hz``."""
+    n = 16 * len(x)
+    X = np.abs(np.fft.rfft(x * np.hanning(len(x)), n))
+    f = np.fft.rfftfreq(n, 1.0 / FS)
+    i = int(np.argmax(X * ((f > 0.97 * near_hz) & (f < 1.03 * near_hz))))
+    y0, y1, y2 = np.log(X[i - 1 : i + 2])
+    return float(f[i] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * (f[1] - f[0]))
+
+
+def glide_cents(ref: np.ndarray, sw: np.ndarray, windows_s, partials=(1, 2, 4, 8)) -> None:
+    """Print how far (cents) the kept-nonlinear note's partials sit above the switched one's in each window."""
+    for t0, t1 in windows_s:
+        a, b = ref[int(t0 * FS) : int(t1 * FS), 0], sw[int(t0 * FS) : int(t1 * FS), 0]
+        f1 = peak_hz(a, 261.63)
+        cents = [1200 * np.log2(peak_hz(a, k * f1) / peak_hz(b, k * f1)) for k in partials]
+        print(f"  {t0:g}-{t1:g} s, kept nonlinear above switched (cents), partials {partials}: "
+              + " ".join(f"{c:+.2f}" for c in cents))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--note", type=int, default=60)
@@ -42,6 +62,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--pluck-m", type=float, default=None, help="the pluck's displacement (m; the preset's 3e-3)")
     ap.add_argument("--tolerance-cents", type=float, default=None, help="render.tolerance_cents (the preset's: 1)")
+    ap.add_argument("--glide", action="store_true", help="also the partials' offset (cents) in 0.6-1.5 s and 1.5-2.5 s (C4 only; --seconds >= 2.5)")
     args = ap.parse_args()
     base = {} if args.pluck_m is None else {"excitation[0].displacement_m": args.pluck_m}
     if args.tolerance_cents is not None:
@@ -56,6 +77,8 @@ def main() -> None:
         print(f"note {args.note} v{args.velocity}, {label}: difference per {WINDOW_S:g} s (dB of the peak)")
         print("  " + " ".join(f"{x:6.1f}" for x in per))
         print("  mode " + " ".join(f"{m:>6}" for m in modes))
+        if args.glide:
+            glide_cents(ref, sw, ((0.6, 1.5), (1.5, 2.5)))
 
 
 if __name__ == "__main__":
