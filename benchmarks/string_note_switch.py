@@ -7,7 +7,7 @@ the linear model); prints the largest difference per 0.1 s window in dB of the p
 voice's mode at each window's end. Run from the repository root (or with another tree first
 on PYTHONPATH to measure it, e.g. the commit before this work)::
 
-    PYTHONPATH=. python3 benchmarks/string_note_switch.py [--note 60] [--velocity 127] [--seconds 1.0] [--pluck-m 3e-3] [--tolerance-cents 1] [--glide --seconds 2.5]
+    PYTHONPATH=. python3 benchmarks/string_note_switch.py [--note 60] [--velocity 127] [--seconds 1.0] [--pluck-m 3e-3] [--tolerance-cents 1] [--glide --seconds 2.5] [--stretch]
 """
 import os
 
@@ -55,6 +55,33 @@ def glide_cents(ref: np.ndarray, sw: np.ndarray, windows_s, partials=(1, 2, 4, 8
               + " ".join(f"{c:+.2f}" for c in cents))
 
 
+def stretch_ratio(note: int, velocity: int) -> None:
+    """At the hand-off (kc_shift_cents = 0): the estimate (planner.nonlinear_shift_cents of the largest
+    modal amplitude, one sine) against the string's whole stretch ``Σ_j A_j² ∫|w_j'|² dx`` over every
+    mode, over that one sine's ``(π/L)² L/2 · amp²`` (the tension, hence every partial's shift, is the sum)."""
+    from reissner_audio.engine.planner import nonlinear_shift_cents
+
+    inst = ra.Instrument.from_preset("steel-string", {"instrument.kc_shift_cents": 0.0}, voices=1, threads=1)
+    inst.prepare(FS, BLOCK)
+    inst.note_on(note, velocity)
+    out, t = np.zeros((BLOCK, inst.n_channels)), 0
+    while t < 10 * FS:
+        inst.process(BLOCK, out=out)
+        t += BLOCK
+        v = next(iter(inst._voices.values()))
+        if v.mode == "linear":
+            break
+    beam = v.scene.beam
+    L, h = beam.length_m, beam.spacing_m
+    sh = v.phi.reshape(beam.nodes, 6, -1)[:, 4:6, :]  # the modes' transverse translations
+    s = ((np.diff(sh, axis=0) / h) ** 2).sum(axis=(0, 1)) * h
+    A2 = np.where(v.elastic, v.qm**2 + (v.vm / np.where(v.omega > 0, v.omega, 1.0)) ** 2, 0.0)
+    amp = float((np.sqrt(A2) * v.peak_shape).max())
+    one_sine = (np.pi / L) ** 2 * L / 2 * amp**2
+    print(f"handed off at {t / FS:.3f} s: estimate {nonlinear_shift_cents(v.scene, amp):.3f} cents from {amp:.3e} m; "
+          f"the whole stretch is {float((s * A2).sum()) / one_sine:.2f}x that one sine's")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--note", type=int, default=60)
@@ -63,7 +90,10 @@ def main() -> None:
     ap.add_argument("--pluck-m", type=float, default=None, help="the pluck's displacement (m; the preset's 3e-3)")
     ap.add_argument("--tolerance-cents", type=float, default=None, help="render.tolerance_cents (the preset's: 1)")
     ap.add_argument("--glide", action="store_true", help="also the partials' offset (cents) in 0.6-1.5 s and 1.5-2.5 s (C4 only; --seconds >= 2.5)")
+    ap.add_argument("--stretch", action="store_true", help="only the stretch at the hand-off against the shift estimate's")
     args = ap.parse_args()
+    if args.stretch:
+        return stretch_ratio(args.note, args.velocity)
     base = {} if args.pluck_m is None else {"excitation[0].displacement_m": args.pluck_m}
     if args.tolerance_cents is not None:
         base["render.tolerance_cents"] = args.tolerance_cents
