@@ -254,7 +254,8 @@ class Losses:
     """Frequency-dependent losses given as two T60 targets (docs/theory.md §7).
 
     Air drag ``−α J χ`` (amplitude decay ``α/2``) plus Kelvin–Voigt damping
-    ``σ_d = η C ė`` (decay ``η ω²/2``): the two targets fix ``α`` and ``η``.
+    ``σ_d = η C ė`` (decay ``η ω²/2``; of a pretensioned beam only the material's share of a
+    mode's stiffness is damped, docs/theory.md §7.2): the two targets fix ``α`` and ``η``.
 
     Parameters
     ----------
