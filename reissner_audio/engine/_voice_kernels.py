@@ -102,6 +102,22 @@ def modal_peak_energy(qm, vm, omega, omega2, peak_shape, elastic):
 
 
 @kernel
+def stretch_shift(qm, vm, omega, g, c):
+    """The largest first-order shift ratio of a held beam's modes from its whole stretch
+    (Kirchhoff–Carrier): ``max_k c_k (2 S + g_k a_k²)``, ``S = Σ_j g_j a_j²``,
+    ``a² = q² + (q̇/ω)²`` (``kc_voice.stretch_shift_weights``, docs/theory.md §10.6)."""
+    s = 0.0
+    for k in range(qm.shape[0]):
+        if g[k] > 0.0:
+            s += g[k] * (qm[k] ** 2 + (vm[k] / omega[k]) ** 2)
+    r = 0.0
+    for k in range(qm.shape[0]):
+        if g[k] > 0.0:
+            r = max(r, c[k] * (2.0 * s + g[k] * (qm[k] ** 2 + (vm[k] / omega[k]) ** 2)))
+    return r
+
+
+@kernel
 def hop_mismatch(q, v, prev, A, w, peak):
     """Did the linear model, stepped over the last hop from its start ``prev (2, M)`` (``A (M, 2,
     2)``: the hop's transitions), land on the state ``q, v (M,)`` so closely that the output

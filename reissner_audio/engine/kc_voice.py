@@ -98,6 +98,18 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     return 0.5 * (G + G.T)
 
 
+def stretch_shift_weights(beam, phi: np.ndarray, omega: np.ndarray, elastic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(g, c)`` of a held beam's shift estimate from its whole stretch (docs/theory.md §10.6,
+    "The shift estimate"): ``g`` the diagonal of :func:`stretching_matrix` on the stretching
+    modes (0 elsewhere), ``c = EA L g / (16 ω²)``; mode ``k`` then shifts by the ratio
+    ``c_k (2 Σ_j g_j a_j² + g_k a_k²)`` (``a`` the modal amplitudes, first order)."""
+    d = np.diag(stretching_matrix(beam, phi)).copy()
+    g = np.where(elastic & (d > G_FLOOR * d.max(initial=0.0)), d, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(g > 0, beam.stiffness[3] * beam.length_m * g / (16.0 * omega**2), 0.0)
+    return np.ascontiguousarray(g), np.ascontiguousarray(c)
+
+
 def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """``Q (m, m)`` of the modal potential ``−¼ Σ Q_ab q_a² q_b²`` (s⁻² per unit
     ``q²``, ``q`` mass-normalised): an unstretched pinned beam's softening beyond the

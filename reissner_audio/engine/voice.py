@@ -41,11 +41,12 @@ from ..schemes.planar_filtered import FILTERED_SCHEMES, IN_PLANE, PLANAR_TWINS
 from ..audio._filter_design import highpass_biquad
 from ._carried_kernels import (ANCHOR_LEN, A_AFTER, A_BEFORE, AXIS, CENTRE, CHANNELS, OMEGA, POSE_LEN, ROT, S_, decay_sum,
                                carried_block, pose_at, rest_log)  # fmt: skip
-from ._voice_kernels import dcayinv_rows, gain_ramp, hop_mismatch, linear_voice_advance, modal_history, modal_peak_energy
+from ._voice_kernels import (dcayinv_rows, gain_ramp, hop_mismatch, linear_voice_advance, modal_history, modal_peak_energy,
+                             stretch_shift)  # fmt: skip
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .handoff import FREE, KC, LINEAR, NONLINEAR, HandOff
 from .carried import RigidFrame, anchor_array, carries, point_modes
-from .kc_voice import KCModel, held, to_physical
+from .kc_voice import KCModel, held, stretch_shift_weights, to_physical
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -145,6 +146,8 @@ class Voice(HandOff):
         self.elastic = self.omega > 1e-6 * max(w.max(), 1.0)
         shapes = self.phi.reshape(beam.nodes, 6, -1)
         self.peak_shape = np.abs(shapes[:, 3:, :]).max(axis=(0, 1))
+        # a held beam's shift estimate reads its whole stretch, every mode's (docs/theory.md §10.6)
+        self._stretch = stretch_shift_weights(beam, self.phi, self.omega, self.elastic) if held(self.scene) else None
         # pickups: raw weights (what the decimator is fed) and output weights (its gain)
         W = pickup_mode_weights(beam, self.scene.pickups)[:, keep]
         codes = np.array([p.code for p in self.scene.pickups])[:, None]
@@ -273,6 +276,7 @@ class Voice(HandOff):
         rest_log(self.q0, self.r0, self.q0, self.r0, self._delta)  # the hop check's (and the KC chart's, below)
         to_physical(self.q0, self.r0, np.zeros((len(self.q0), 6)), self.r0, self.R0, self._delta, self._ddelta)
         modal_peak_energy(q, v, self.omega, self.omega2, self.peak_shape, self.elastic)
+        stretch_shift(q, v, self.omega, q, q)
         if self.modal and self.damper > 0.0:  # the modal scheme keeps the damper's transitions (a release, a re-strike)
             self.synth._scheme.set_extra_drag(self.damper)
             self.synth._scheme.set_extra_drag(0.0)
@@ -623,7 +627,8 @@ class Voice(HandOff):
     def shift_cents(self) -> float:
         """Estimated amplitude-dependent shift (cents) of the current state, as the
         planner estimates a scene's (docs/theory.md §12.2): the largest modal amplitude
-        times its mode's largest displacement. A free beam's elastic part is measured
+        times its mode's largest displacement; a held beam's from the stretch of all its
+        modes, the tension every partial feels (Kirchhoff–Carrier, §10.6). A free beam's elastic part is measured
         in the frame that moves with it (§10.5; about rest, a turned beam's log map is
         far from its elastic motion), its energy is the elastic plus the rigid one, and
         its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
@@ -643,6 +648,8 @@ class Voice(HandOff):
         amp, energy = modal_peak_energy(qm, vm, self.omega, self.omega2, self.peak_shape, el)
         self.energy = energy + rigid
         self.peak = max(self.peak, self.energy)
+        if self._stretch is not None:  # a held beam: its whole stretch (Kirchhoff–Carrier, §10.6)
+            return 1200.0 * math.log2(1.0 + stretch_shift(qm, vm, self.omega, *self._stretch))
         return nonlinear_shift_cents(self.scene, amp) + spin_cents
 
     def _split_now(self) -> tuple[np.ndarray, np.ndarray]:
