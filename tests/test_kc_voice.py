@@ -337,3 +337,40 @@ def test_a_leapfrog_voice_s_kicks_keep_its_state_the_full_scheme_s(K):
         assert err["shifted"] < 1e-12 < err["symmetric"]
     else:
         assert err["shifted"] < 0.1 * err["symmetric"]
+
+
+@pytest.mark.parametrize("a2_over_a1", [0.0, 1.0, 0.5])
+def test_a_held_beam_s_shift_estimate_reads_the_whole_stretch(a2_over_a1):
+    """Two sine modes of a pinned Euler–Bernoulli strip, displacement amplitudes ``A₁, A₂``:
+    the tension is ``EA/L ∫ ½ w'² dx`` over both, and mode 1's first-order (Kirchhoff–Carrier)
+    shift is ``3EA/(32 EI) (A₁² + (8/3) A₂²)`` — the Duffing law ``3βa²/8ω²`` of its own
+    amplitude plus the tension mode 2's stretch adds (``2 G₂₂ a₂²`` against ``3 G₁₁ a₁²``,
+    ``G_kk ∝ k²``; mode 2's own shift is smaller, ``3EA/(128 EI)(A₁²/3 + 2A₂²)``). The estimate
+    read off the largest amplitude alone is 3.7× short at ``A₂ = A₁`` (docs/theory.md §10.6).
+    Within 1 %: the preset's N = 32 puts ``G₂₂`` within ``(2π/N)²/8 = 0.5 %`` of the continuum's."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3},
+                                     voices=1, threads=1)  # fmt: skip
+    inst.prepare(FS, 64)
+    inst.note_on(NOTE, VELOCITY)
+    inst.process(64)
+    v = inst.voice(NOTE)
+    beam = v.scene.beam
+    x = beam.spacing_m * np.arange(beam.nodes)
+    sh = v.phi.reshape(beam.nodes, 6, -1)[:, 4:6, :]  # the modes' transverse translations
+    modes, w = [], np.zeros((beam.nodes, 2))
+    for k in (1, 2):  # the weak bending's sine k: the lowest mode that is one
+        s = np.sin(k * math.pi * x / beam.length_m)
+        fit = np.abs(np.einsum("n,ncm->cm", s, sh)) / (np.linalg.norm(s) * np.linalg.norm(sh, axis=0)).clip(1e-300)
+        m = min((j for j in range(sh.shape[2]) if v.omega[j] > 0 and fit[:, j].max() > 0.999), key=lambda j: v.omega[j])
+        modes.append(m)
+        w[:, k - 1] = sh[:, int(np.argmax(fit[:, m])), m]
+    E = beam.material.young_pa
+    EA, EI = E * beam.section.area_m2, E * min(beam.section.second_moments_m4)
+    A1 = 0.2 * math.sqrt(12 * EI / EA)  # a fifth of the strip's thickness: a shift of ~75 cents
+    A = (A1, a2_over_a1 * A1)
+    v.mode = "kc"  # (its shift is read off the modal state itself)
+    v.qm[:] = v.vm[:] = 0.0
+    for i, (k, a) in enumerate(zip(modes, A)):
+        v.qm[k] = a / np.abs(w[:, i]).max()
+    closed = 1200 * math.log2(1 + 3 * EA / (32 * EI) * (A[0] ** 2 + 8 / 3 * A[1] ** 2))
+    assert v.shift_cents() == pytest.approx(closed, rel=0.01)
