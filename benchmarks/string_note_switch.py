@@ -56,8 +56,8 @@ def glide_cents(ref: np.ndarray, sw: np.ndarray, windows_s, partials=(1, 2, 4, 8
 
 
 def stretch_ratio(note: int, velocity: int) -> None:
-    """At the hand-off (kc_shift_cents = 0): the estimate (planner.nonlinear_shift_cents of the largest
-    modal amplitude, one sine) against the string's whole stretch ``Σ_j A_j² ∫|w_j'|² dx`` over every
+    """At the hand-off (kc_shift_cents = 0): the one-sine estimate (planner.nonlinear_shift_cents of the
+    largest modal amplitude, what the voice read before session 10's SHIFT) against the string's whole stretch ``Σ_j A_j² ∫|w_j'|² dx`` over every
     mode, over that one sine's ``(π/L)² L/2 · amp²`` (the tension, hence every partial's shift, is the sum)."""
     from reissner_audio.engine.planner import nonlinear_shift_cents
 
@@ -78,8 +78,12 @@ def stretch_ratio(note: int, velocity: int) -> None:
     A2 = np.where(v.elastic, v.qm**2 + (v.vm / np.where(v.omega > 0, v.omega, 1.0)) ** 2, 0.0)
     amp = float((np.sqrt(A2) * v.peak_shape).max())
     one_sine = (np.pi / L) ** 2 * L / 2 * amp**2
-    print(f"handed off at {t / FS:.3f} s: estimate {nonlinear_shift_cents(v.scene, amp):.3f} cents from {amp:.3e} m; "
-          f"the whole stretch is {float((s * A2).sum()) / one_sine:.2f}x that one sine's")
+    from reissner_audio.engine._voice_kernels import stretch_shift
+
+    whole = 1200 * np.log2(1 + stretch_shift(v.qm, v.vm, v.omega, *v._stretch))
+    print(f"handed off at {t / FS:.3f} s: one-sine estimate {nonlinear_shift_cents(v.scene, amp):.3f} cents from {amp:.3e} m; "
+          f"the whole stretch is {float((s * A2).sum()) / one_sine:.2f}x that one sine's; the voice's estimate "
+          f"(its whole stretch, docs/theory.md §10.6) {whole:.3f} cents")
 
 
 def main() -> None:
