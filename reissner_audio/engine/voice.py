@@ -628,8 +628,8 @@ class Voice(HandOff):
         """Estimated amplitude-dependent shift (cents) of the current state, as the
         planner estimates a scene's (docs/theory.md §12.2): the largest modal amplitude
         times its mode's largest displacement; a held beam's from the stretch of all its
-        modes, the tension every partial feels (Kirchhoff–Carrier, §10.6). A free beam's elastic part is measured
-        in the frame that moves with it (§10.5; about rest, a turned beam's log map is
+        modes, the tension every partial feels (Kirchhoff–Carrier, §10.6). A free beam's
+        elastic part is measured in the frame that moves with it (§10.5; about rest, a turned beam's log map is
         far from its elastic motion), its energy is the elastic plus the rigid one, and
         its turn at Ω adds the centrifugal shift the linear voice leaves out, bounded by
         ``ω² = ω₀² ± 2Ω²`` on its lowest elastic mode (Southwell, docs/theory.md §10.5)."""
