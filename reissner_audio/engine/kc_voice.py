@@ -98,12 +98,13 @@ def stretching_matrix(beam, phi: np.ndarray) -> np.ndarray:
     return 0.5 * (G + G.T)
 
 
-def stretch_shift_weights(beam, phi: np.ndarray, omega: np.ndarray, elastic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def stretch_shift_weights(beam, G: np.ndarray, omega: np.ndarray, elastic: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(g, c)`` of a held beam's shift estimate from its whole stretch (docs/theory.md §10.6,
-    "The shift estimate"): ``g`` the diagonal of :func:`stretching_matrix` on the stretching
-    modes (0 elsewhere), ``c = EA L g / (16 ω²)``; mode ``k`` then shifts by the ratio
-    ``c_k (2 Σ_j g_j a_j² + g_k a_k²)`` (``a`` the modal amplitudes, first order)."""
-    d = np.diag(stretching_matrix(beam, phi)).copy()
+    "The shift estimate"): ``g`` the diagonal of ``G`` (:func:`stretching_matrix` of the
+    voice's modes) on the stretching modes (0 elsewhere), ``c = EA L g / (16 ω²)``; mode ``k``
+    then shifts by the ratio ``c_k (2 Σ_j g_j a_j² + g_k a_k²)`` (``a`` the modal amplitudes,
+    first order)."""
+    d = np.diag(G).copy()
     g = np.where(elastic & (d > G_FLOOR * d.max(initial=0.0)), d, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         c = np.where(g > 0, beam.stiffness[3] * beam.length_m * g / (16.0 * omega**2), 0.0)
@@ -206,7 +207,7 @@ class KCModel:
             raise ParameterError("shift_cents", shift_cents, "a positive number of cents")
         beam = voice.scene.beam
         self.shift_cents = float(shift_cents)
-        G = stretching_matrix(beam, voice.phi)
+        G = voice.stretching  # (stretching_matrix of its modes, built once with the voice)
         d = np.diag(G).copy()
         el = voice.elastic & (d > G_FLOOR * d.max(initial=0.0))
         tau = 1.0 / voice.fs

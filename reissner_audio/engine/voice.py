@@ -46,7 +46,7 @@ from ._voice_kernels import (dcayinv_rows, gain_ramp, hop_mismatch, linear_voice
 from ._split_kernels import EST_ENERGY, EST_LEN, EST_OMEGA_B, leapfrog_transitions, spin_shift, split_estimate
 from .handoff import FREE, KC, LINEAR, NONLINEAR, HandOff
 from .carried import RigidFrame, anchor_array, carries, point_modes
-from .kc_voice import KCModel, held, stretch_shift_weights, to_physical
+from .kc_voice import KCModel, held, stretch_shift_weights, stretching_matrix, to_physical
 from .planner import nonlinear_shift_cents
 from .rigid import RigidBodyField, _hat
 from .tuning import pickup_mode_weights, scaled_excitation
@@ -147,7 +147,9 @@ class Voice(HandOff):
         shapes = self.phi.reshape(beam.nodes, 6, -1)
         self.peak_shape = np.abs(shapes[:, 3:, :]).max(axis=(0, 1))
         # a held beam's shift estimate reads its whole stretch, every mode's (docs/theory.md §10.6)
-        self._stretch = stretch_shift_weights(beam, self.phi, self.omega, self.elastic) if held(self.scene) else None
+        #: A held beam's stretching matrix of its modes (kc_voice.stretching_matrix; None for a free end).
+        self.stretching = stretching_matrix(beam, self.phi) if held(self.scene) else None
+        self._stretch = None if self.stretching is None else stretch_shift_weights(beam, self.stretching, self.omega, self.elastic)
         # pickups: raw weights (what the decimator is fed) and output weights (its gain)
         W = pickup_mode_weights(beam, self.scene.pickups)[:, keep]
         codes = np.array([p.code for p in self.scene.pickups])[:, None]
