@@ -292,7 +292,8 @@ class LinearModel:
         b = self.beam
         if b.boundary.tension_n == 0.0:
             return self.stiffness_sparse
-        return linear_model(replace(b, boundary=replace(b.boundary, tension_n=0.0))).stiffness_sparse
+        # (its own model, not linear_model's: the twin would take a slot of that 32-model cache)
+        return LinearModel(replace(b, boundary=replace(b.boundary, tension_n=0.0))).stiffness_sparse
 
     def decay_rates(self, omega: np.ndarray, shapes: np.ndarray, extra_drag_per_s: float = 0.0) -> np.ndarray:
         """Amplitude decay rate (1/s) of each mode at small amplitude, ``(α + α_x)/2 + (η/2) s ω²``
