@@ -21,6 +21,7 @@ from reissner_audio.schemes.filtered import MAX_FILTERED_X, filter_coefficients
 from reissner_audio.schemes.planar import inplane_modes
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.studies.analysis import fit_sinusoids
+from _schemes import ring_bump
 
 FS = 48000.0
 
@@ -66,17 +67,11 @@ def test_lower_peak_partials_ring_at_their_phase_and_within_a_cent_of_the_shippe
     for peak in (LOWER_PEAK, None):
         s = PlanarFilteredScheme(beam, dt, filter_beta=beta, filter_peak=peak)
         b, c = filter_coefficients(beta, peak)
-        v = np.zeros((beam.nodes, 6))
-        xs = np.arange(beam.nodes) * beam.spacing_m
-        v[:, 4] = 1e-5 * np.exp(-(((xs - 0.02) / 0.02) ** 2))
-        s.set_velocity(v)
-        s.set_recording([3])
         n = 6000
-        rec = np.zeros((n, 1, 13))
-        s.advance(n, rec_out=rec)
+        ringing = ring_bump(s, 1e-5, 0.02, 0.02, 3, n)
         z2 = (w * dt) ** 2
         pred = np.arccos(1 - 0.5 * z2 * gain(z2, b, c)) / (2 * math.pi * dt)
-        f, _ = fit_sinusoids(np.arange(1, n + 1) * dt, rec[:, 0, 11], pred)
+        f, _ = fit_sinusoids(np.arange(1, n + 1) * dt, ringing, pred)
         assert np.max(np.abs(1200 * np.log2(np.asarray(f) / pred))) < 0.05
         rings[peak] = np.asarray(f)
     assert np.max(np.abs(1200 * np.log2(rings[LOWER_PEAK] / rings[None]))) < 1.0

@@ -21,6 +21,7 @@ from reissner_audio.schemes.filtered import (
     MAX_FILTERED_X, FilteredLieGroupScheme, _filter_stresses, floor_coefficients, strain_jacobian,
 )  # fmt: skip
 from reissner_audio.studies.analysis import fit_sinusoids
+from _schemes import ring_bump
 
 STEEL = ra.Material.steel()
 DT = 1.0 / 48000.0
@@ -91,18 +92,12 @@ def test_floored_partials_ring_at_their_closed_form_phase():
     f_lin = np.array([fa[np.argmin(np.abs(fa - e))] for e in exact])  # the bending modes (ten fitted, seven kept)
     dt = 2 * DT  # a long step, so that the two filters' phases differ clearly
     s = FilteredLieGroupScheme(beam, dt, filter_floor=floor)
-    v = np.zeros((beam.nodes, 6))
-    xs = np.arange(beam.nodes) * beam.spacing_m
-    v[:, 4] = 1e-4 * np.exp(-(((xs - 0.03) / 0.03) ** 2))
-    s.set_velocity(v)
-    s.set_recording([0])
     n = 4800
-    rec = np.zeros((n, 1, 13))
-    s.advance(n, rec_out=rec)
+    ringing = ring_bump(s, 1e-4, 0.03, 0.03, 0, n)
     z2 = (2 * math.pi * f_lin * dt) ** 2
     pred = np.arccos(1 - 0.5 * z2 * gain(z2, a, b, c)) / (2 * math.pi * dt)
     shipped = np.arccos(1 - 0.5 * z2 / (1 + z2 / 12 + 1.1 / 144 * z2 * z2)) / (2 * math.pi * dt)
-    f, _ = fit_sinusoids(np.arange(1, n + 1) * dt, rec[:, 0, 11], pred)
+    f, _ = fit_sinusoids(np.arange(1, n + 1) * dt, ringing, pred)
     assert exact[6] < 5000 < exact[7]
     assert np.abs(1200 * np.log2(f / pred))[:7].max() < 0.06
     assert np.abs(1200 * np.log2(shipped / pred))[5:7].min() > 0.5

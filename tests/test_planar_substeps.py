@@ -111,21 +111,13 @@ def test_a_planar_step_change_is_second_order():
     assert np.abs(switched.r[:, 1] - ref).max() <= own
 
 
-def test_a_change_between_a_planar_and_a_3d_scheme_is_refused_and_changes_nothing():
+def test_a_change_to_a_scheme_of_another_kind_is_refused_and_changes_nothing():
+    """planar to 3D, 3D to planar, filtered to unfiltered: refused before the destination is touched."""
     beam = _rod()
     p, s3 = PlanarFilteredScheme(beam, 1.0 / FS), FilteredLieGroupScheme(beam, 1.0 / (8 * FS))
-    before = s3.get_state()
-    with pytest.raises(ParameterError, match="dst"):
-        change_step(p, s3)
-    with pytest.raises(ParameterError, match="dst"):
-        change_step(s3, PlanarFilteredScheme(beam, 1.0 / FS))
-    assert all(np.array_equal(before[k], v) for k, v in s3.get_state().items())
-
-
-def test_a_change_to_an_unfiltered_scheme_is_refused_and_changes_nothing():
-    beam = _rod()
-    s3, plain = FilteredLieGroupScheme(beam, 1.0 / FS), LieGroupScheme(beam, 1.0 / (8 * FS))
-    before = plain.get_state()
-    with pytest.raises(ParameterError, match="dst"):
-        change_step(s3, plain)
-    assert all(np.array_equal(before[k], v) for k, v in plain.get_state().items())
+    plain = LieGroupScheme(beam, 1.0 / (8 * FS))
+    for src, dst in ((p, s3), (s3, PlanarFilteredScheme(beam, 1.0 / FS)), (s3, plain)):
+        before = dst.get_state()
+        with pytest.raises(ParameterError, match="dst"):
+            change_step(src, dst)
+        assert all(np.array_equal(before[k], v) for k, v in dst.get_state().items())
