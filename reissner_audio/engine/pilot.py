@@ -85,7 +85,7 @@ def lower_peak_oversample(scene: Scene, oversample: int, k_shipped: int, sample_
         return _pilot_keeps(scene, k, fs, filter_beta, scheme, theta, peak=LOWER_PEAK)
 
     k = _pilot_ladder(keeps, start, k_most)
-    return k if k < k_most and keeps(k) else 0
+    return k if k < k_most else 0  # (below k_most the ladder returns only a K it kept)
 
 
 def _warp_cents(w_rad_s: np.ndarray, k: int, fs: float, filter_beta, peak) -> np.ndarray:

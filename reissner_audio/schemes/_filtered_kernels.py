@@ -31,7 +31,6 @@ BAND = 5
 LANES = 16
 _L = np.uint64(LANES)
 _U1, _U2, _U3, _U4, _U5, _U6 = (np.uint64(k) for k in range(1, 7))
-_U12 = np.uint64(12)
 
 
 @helper

@@ -77,10 +77,11 @@ MAX_FILTERED_X = 1.0 / (2.0 * math.sqrt(FILTER_C) + 1.0 / 12.0)
 FILTER_BETA_RANGE = (0.05, 0.2)
 
 
-def margin_kept_c(beta: float) -> float:
-    """The ``c`` that keeps ``max x φ(x) = 1/(2√c + β)`` at :data:`MAX_FILTERED_X` for a
-    linear coefficient ``β``: ``c = (1/MAX_FILTERED_X − β)²/4`` (``FILTER_C`` at ``β = 1/12``)."""
-    return (1.0 / MAX_FILTERED_X - beta) ** 2 / 4.0
+def margin_kept_c(beta: float, peak: float = MAX_FILTERED_X) -> float:
+    """The ``c`` that keeps ``max x φ(x) = 1/(2√c + β)`` at ``peak`` (default
+    :data:`MAX_FILTERED_X`) for a linear coefficient ``β``: ``c = (1/peak − β)²/4``
+    (``FILTER_C`` at ``β = 1/12`` and the default peak)."""
+    return (1.0 / peak - beta) ** 2 / 4.0
 
 
 #: The range of ``filter_peak`` (``max_x x φ(x)``, the stiff modes' highest ``λΔt²``) a scheme accepts.
@@ -100,7 +101,7 @@ def filter_coefficients(filter_beta, filter_peak=None) -> tuple[float | None, fl
         if isinstance(filter_peak, bool) or not (isinstance(filter_peak, (int, float)) and p_lo <= filter_peak <= p_hi):
             raise ParameterError("filter_peak", filter_peak, f"a number in [{p_lo:g}, {p_hi:.4g}] (or None)")
         beta = 1.0 / 12.0 if filter_beta is None else float(filter_beta)
-        return beta, (1.0 / float(filter_peak) - beta) ** 2 / 4.0
+        return beta, margin_kept_c(beta, float(filter_peak))
     return (None, None) if filter_beta is None else (float(filter_beta), margin_kept_c(float(filter_beta)))
 
 

@@ -36,13 +36,18 @@ from .filtered import (
 from .planar import IN_PLANE, PlanarLieGroupScheme
 
 
+def inplane_rows(beam: Beam) -> np.ndarray:
+    """The in-plane stresses' rows (components 2, 3, 4 of every element) among the 6N."""
+    return (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
+
+
 def inplane_filter(beam: Beam, dt_s: float, beta=None, c=None, scaled=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A, s, A_p, s_p)``: :func:`~reissner_audio.schemes.filtered.filter_operator` of the
     beam (6 stresses per element) and its in-plane block (3 per element: components 2, 3,
     4, element-major), which is all of it that a planar motion reads (the two blocks do
     not couple about a planar rest shape). ``scaled``: as :func:`filter_operator`'s."""
     A, s = filter_operator(beam, dt_s, beta, c, scaled)
-    idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
+    idx = inplane_rows(beam)
     return A, s, np.ascontiguousarray(A[np.ix_(idx, idx)]), np.ascontiguousarray(s[idx])
 
 
@@ -106,7 +111,7 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         self._filt = factor_filter(a_p, s_p, n_comp=3)
         self._plain = None  # planar_advance prunes its unfiltered sweeps
         if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
-            idx = (6 * np.arange(beam.elements)[:, None] + IN_PLANE[None, :]).ravel()
+            idx = inplane_rows(beam)
             self._filt, self._aY = with_numerator(self._filt, scaled[0], self._s, self._a, idx)
         if check_stability:
             self._check_damped(beam)
