@@ -20,7 +20,7 @@ def _render(switching: bool, seconds: float = 0.3) -> np.ndarray:
     out = np.zeros((n, inst.n_channels))
     for start in range(0, n, BLOCK):
         inst.process(min(BLOCK, n - start), out=out[start:start + BLOCK])
-    assert any(v.mode == "linear" for v in inst._voices.values()) if switching else True
+    assert not switching or any(v.mode == "linear" for v in inst._voices.values())
     return out
 
 

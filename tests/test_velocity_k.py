@@ -12,7 +12,7 @@ from reissner_audio.errors import ParameterError
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
-#: the pinned strip on 16 elements with fast losses: note 62 gets K = 4 at velocity 127 and 2 at 70 and 40
+#: the pinned strip on 16 elements with fast losses: note 62 gets K = 3 at velocity 127 and 2 at 70 and 40
 #: (the pilot's K = 1 at 40 is floored at 2: a softer class keeps the decimator)
 STRIP = {"beam.elements": 16, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
 NOTE = 62
@@ -42,7 +42,7 @@ def test_velocity_classes_follow_the_velocity_curve():
 
 
 def test_a_quiet_note_runs_a_smaller_step_and_both_stay_within_the_tolerance_of_the_all_nonlinear_reference():
-    """Velocity 70 (0.34 of 127's impulse) runs K = 2, velocity 127 K = 4. At 127 the voice has the
+    """Velocity 70 (0.34 of 127's impulse) runs K = 2, velocity 127 K = 3. At 127 the voice has the
     K planned without classes; at 70 it stays finite and within
     ``render.tolerance_cents`` of the same note kept nonlinear at velocity 127's K (no classes,
     no hand-off): every partial below 5 kHz of the whole render, and the fundamental's glide
@@ -62,7 +62,7 @@ def test_a_quiet_note_runs_a_smaller_step_and_both_stay_within_the_tolerance_of_
 
 
 def test_a_re_strike_louder_than_its_class_goes_to_a_finer_step_and_the_ringing_voice_rings_on():
-    """Struck at 40 (K = 2), re-struck at 127 while it rings: a voice at 127's K (4) takes the
+    """Struck at 40 (K = 2), re-struck at 127 while it rings: a voice at 127's K (3) takes the
     strike from rest and the ringing voice goes on, so the note is exactly the quiet strike
     alone plus a fresh strike at 127 (their linear superposition: no click, no energy lost;
     the two motions do not couple)."""

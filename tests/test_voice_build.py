@@ -14,7 +14,7 @@ from reissner_audio.errors import ParameterError
 from reissner_audio.validate.instrument import play
 
 FS = 48_000
-#: note 62 of the strip on 16 elements: K = 4 at velocity 127, 2 at 70 and at 40 (tests/test_velocity_k.py)
+#: note 62 of the strip on 16 elements: K = 3 at velocity 127, 2 at 70 and at 40 (tests/test_velocity_k.py)
 STRIP = {"beam.elements": 16, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
 
 

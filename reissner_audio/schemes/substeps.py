@@ -79,8 +79,10 @@ def node_forces(scheme: FilteredLieGroupScheme | PlanarFilteredScheme, strain_pr
     filter_stresses(work, np.int64(0), np.int64(12), sc.ch, sc.ce, float(scheme._kv_over_dt), np.int64(6), *scheme._filter)
     filtered = work[6:12, :-1].T
     pair = dexpinvT_pair_s if sc.chart == EXP else dcayinvT_pair_s
-    out = np.zeros((b.nodes, 6)) if out is None else out
-    out[:] = 0.0
+    if out is None:
+        out = np.zeros((b.nodes, 6))
+    else:
+        out[:] = 0.0
     for j in range(b.elements):
         f, g = pair(*he[j], *filtered[j])
         out[j] += f
@@ -115,7 +117,9 @@ def change_step(src: FilteredLieGroupScheme | PlanarFilteredScheme, dst: Filtere
         raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (the same object)")
     planar = isinstance(src, PlanarFilteredScheme)
     kind = PlanarFilteredScheme if planar else FilteredLieGroupScheme
-    if not isinstance(src, kind) or not isinstance(dst, kind):
+    if not isinstance(src, kind):
+        raise ParameterError("src", type(src).__name__, "an lgvi-filtered or lgvi-planar-filtered scheme")
+    if not isinstance(dst, kind):
         raise ParameterError("dst", dst.name, f"a scheme of the kind of src ({src.name}): both lgvi-filtered or both planar")
     b = src.beam
     sc = HandOverScratch(b) if scratch is None else scratch
@@ -140,7 +144,7 @@ def _change_planar_step(src: PlanarFilteredScheme, dst: PlanarFilteredScheme, sc
     ta, tb = src.dt_s, dst.dt_s
     state = src.get_state()  # (the 3D layout: zeros out of plane)
     q, r, xi_a, prev_a = state["q"], state["r"], state["xi"], state["strain_prev"]
-    prev_b = _kept_rate_strains(q, r, prev_a, ta, tb, sc).copy()
+    prev_b = _kept_rate_strains(q, r, prev_a, ta, tb, sc)  # (dst copies it in)
     fa = node_forces(src, prev_a)
     dst._set_state_arrays({"q": q, "r": r, "xi": xi_a, "strain_prev": prev_b})  # (the configuration: fb reads it)
     _same_time(src, dst)
