@@ -174,9 +174,7 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
     beam = scene.beam
     w, kicks, W = drive
     dt = 1.0 / (int(oversample) * fs)
-    beta, c = filter_coefficients(filter_beta)
-    w_tilde = w * np.sqrt(filter_gain((w * dt) ** 2, beta, c))
-    w_sound = numerical_phase(w * dt, beta, c) / dt
+    w_tilde, w_sound, orbit = _stepped(w, dt, filter_beta)
     # modal impulse of every excitation: Σ_e |φᵀ b_e| J_e |P_e(ω_s)| (phases ignored: an upper bound)
     force = np.zeros(len(w))
     for e, kick in zip(scene.excitations, kicks):
@@ -184,16 +182,36 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
         if spec is None:
             return None
         force += kick * spec
+    decay = None if window_s is None else _decay_per_s(beam, w_tilde)
+    return _levels(scene, w, w_tilde, w_sound, W * (force * orbit)[None, :], decay, window_s, fs)
+
+
+def _stepped(w: np.ndarray, dt: float, filter_beta):
+    """``(ω̃, ω_s, orbit)`` of the modes ``w`` at the step ``dt``: the filtered frequency
+    ``ω√φ``, the one they sound at (``θ/Δt``) and the leapfrog's orbit ``1/cos(θ/2)``: a kick
+    ``J`` from rest swings the half-step velocity (and ``ω̃`` × the displacement) by
+    ``J/cos(θ/2)``, not ``J`` (``x₁ = ΔtJ = A sin θ``, ``v = 2A sin(θ/2)/Δt``)."""
+    beta, c = filter_coefficients(filter_beta)
+    w_sound = numerical_phase(w * dt, beta, c) / dt
+    return w * np.sqrt(filter_gain((w * dt) ** 2, beta, c)), w_sound, 1.0 / np.cos(0.5 * w_sound * dt)
+
+
+def _decay_per_s(beam, w_tilde: np.ndarray) -> np.ndarray:
+    """``γ = α/2 + ηω̃²/2``: the filtered Kelvin–Voigt rate of §15.10 (1/s)."""
+    alpha, eta = beam.loss_coefficients
+    return 0.5 * alpha + 0.5 * eta * w_tilde**2
+
+
+def _levels(scene, w, w_tilde, w_sound, velocity, decay, window_s, fs) -> FoldPrediction:
+    """The folds' levels of modal half-step velocity amplitudes ``velocity`` ``(pickups,
+    modes)`` (the pickups' weights in): each pickup's ``ω̃`` power, the window's gain at
+    ``decay`` (None: no window), re the loudest partial at that pickup."""
     elastic = w > 1e-6 * max(float(w.max()), 1.0)
     power = np.array([_POWER[p.code] for p in scene.pickups])[:, None]
     with np.errstate(divide="ignore"):
-        # the leapfrog's orbit: a kick J from rest swings the half-step velocity (and ω̃ × the
-        # displacement) by J/cos(θ/2), not J (x₁ = ΔtJ = A sin θ, v = 2A sin(θ/2)/Δt)
-        orbit = 1.0 / np.cos(0.5 * w_sound * dt)
-        amp = W * (force * orbit)[None, :] * np.where(elastic, w_tilde, 1.0)[None, :] ** power
+        amp = velocity * np.where(elastic, w_tilde, 1.0)[None, :] ** power
     if window_s is not None:
-        alpha, eta = beam.loss_coefficients
-        amp = amp * window_gain(0.5 * alpha + 0.5 * eta * w_tilde**2, window_s)[None, :]
+        amp = amp * window_gain(decay, window_s)[None, :]
     partial = elastic & (w < math.pi * fs)
     fold = elastic & (w >= math.pi * fs) & (w_sound / (2 * math.pi) < fold_floor_hz(fs))
     ref = amp[:, partial].max(axis=1, initial=0.0)[:, None]
@@ -205,6 +223,35 @@ def predicted_folds(scene, oversample: int, sample_rate_hz: float | None = None,
         lv = 20.0 * np.log10(folded / np.where(ref > 0, ref, np.inf))
     return FoldPrediction(w[fold] / (2 * math.pi), f_fold, lv,
                           float(lv.max(initial=-math.inf)))  # fmt: skip
+
+
+def switched_folds(scene, k_high: int, switch_s: float, sample_rate_hz: float | None = None, beta_high=None,
+                   beta_low=None, window_s: float = FOLD_HEARD_WINDOW_S, drive=None) -> FoldPrediction | None:
+    """The folds of a run of ``scene`` at ``k_high`` steps per sample (filter ``beta_high``)
+    handed to one step per sample (``beta_low``) at ``switch_s``, after its excitations
+    (docs/theory.md §15.13, "A free beam"): the levels over ``window_s`` from the switch.
+
+    Each mode rings from its excitations at ``k_high``, where no decimator lets a mode above
+    the output Nyquist through, decaying at that step's ``γ`` (:func:`_decay_per_s`) from
+    each pulse's end; from the switch it sounds at the ``K = 1`` phase and rate with the half-step
+    velocity it had (an upper bound: the hand-over keeps the configuration and the velocity,
+    and ``ω̃₁ ≤ ω̃_K``, so the orbit's velocity amplitude does not grow), times the ``K = 1``
+    orbit. The partials the same way. None where :func:`predicted_folds` is (no pulse spectrum)."""
+    fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
+    drive = _modal_drive(scene, "lgvi-filtered") if drive is None else drive
+    if drive is None:
+        return None
+    w, kicks, W = drive
+    wt_h, ws_h, orbit_h = _stepped(w, 1.0 / (int(k_high) * fs), beta_high)
+    decay_h = _decay_per_s(scene.beam, wt_h)
+    w_tilde, w_sound, orbit = _stepped(w, 1.0 / fs, beta_low)
+    velocity = np.zeros(len(w))
+    for e, kick in zip(scene.excitations, kicks):
+        spec = pulse_spectrum(e, ws_h)
+        if spec is None:
+            return None
+        velocity += kick * spec * orbit_h * np.exp(-decay_h * max(float(switch_s) - e.end_s, 0.0))
+    return _levels(scene, w, w_tilde, w_sound, W * (velocity * orbit)[None, :], _decay_per_s(scene.beam, w_tilde), window_s, fs)
 
 
 def _modal_drive(scene, scheme: str):
@@ -244,3 +291,22 @@ def heard_fold_oversample(scene, oversample: int, k_fold_free: int, sample_rate_
         if p.loudest_db < FOLD_AUDIBLE_DB:
             return k
     return max(int(oversample), int(k_fold_free))
+
+
+def quiet_switch_s(scene, k_high: int, sample_rate_hz: float, beta_high, beta_low, step_s: float,
+                   max_s: float = 1.0) -> float | None:
+    """The first ``t = end + i·step_s`` (``end`` the scene's last excitation's end, ``t ≤ end +
+    max_s``) at which a switch from ``k_high`` to one step per sample folds nothing heard
+    (:func:`switched_folds` below :data:`FOLD_AUDIBLE_DB`), or None (never within ``max_s``, or
+    not predicted). ``end`` itself without an excitation."""
+    if not scene.excitations:
+        return 0.0
+    end = max(e.end_s for e in scene.excitations)
+    drive = _modal_drive(scene, "lgvi-filtered")
+    for i in range(int(max_s / step_s) + 1):
+        p = switched_folds(scene, k_high, end + i * step_s, sample_rate_hz, beta_high, beta_low, drive=drive) if drive else None
+        if p is None:
+            return None
+        if p.loudest_db < FOLD_AUDIBLE_DB:
+            return end + i * step_s
+    return None

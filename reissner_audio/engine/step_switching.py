@@ -18,6 +18,16 @@ peaks), ``S`` ≈ 0.1 measured on ``whirling-rod`` (§15.11's frozen spectra). S
   comes (``Synth._to_nonlinear``), or ``G`` read over a piece at ``K = 1`` exceeds
   :data:`G_UP`.
 
+A beam free at both ends (docs/theory.md §15.13, "A free beam") has no held end: its largest
+moment may be anywhere, and its ``K`` was raised by the folds (§15.12), not by the pilot's
+bound. Its ``K = 1`` scheme has the plain filter of the ``K = 1`` plan's β, whose highest mode
+keeps ``m = x₁φ(x₁)`` (:func:`free_margin`) above 0; ``G`` over every element is bounded by the
+elastic energy, ``|hκ_j|² ≤ 2 h V / EI ≤ 2 h E / EI``, read at each decision frame (with
+:data:`ENERGY_BAND` for the band the energy swings in), against the same rule ``m − S·G ≥``
+:data:`KEPT_MARGIN` (down) and :data:`UP_MARGIN` (up); the window is the wait after the
+excitations until one step per sample folds nothing heard (``fold_level.quiet_switch_s``,
+at least one decision cell). Its rigid-body field keeps its time through a switch.
+
 Each change is the variational hand-over ``schemes.substeps.change_step`` (spatial
 momentum unchanged, second order), and the output goes through
 :class:`~reissner_audio.audio.step_switch.StepSwitchDecimator` (one latency for both
@@ -35,17 +45,26 @@ import numpy as np
 from ..audio._pickup_kernels import ACCELERATION
 from ..audio.step_switch import StepSwitchDecimator
 from ..errors import ParameterError
-from ..model._discrete import CLAMPED
-from ..schemes.filtered import FilteredLieGroupScheme
+from ..model._discrete import CLAMPED, FREE
+from ..schemes.filtered import FilteredLieGroupScheme, filter_coefficients, filter_gain
 from ..schemes.substeps import HandOverScratch, change_step
 from ._switching_kernels import held_end_bending
+from .fold_level import quiet_switch_s
 
-#: The floored filter's floor ``F`` of the ``K = 1`` scheme (docs/theory.md §15.11).
+#: The floored filter's floor ``F`` of a clamped beam's ``K = 1`` scheme (docs/theory.md §15.11).
 FLOOR = 2.0
 #: Go down below this ``G`` (the stiff cluster's shift ``S·G`` ≈ 1.5 at ``S`` = 0.1).
 G_DOWN = 15.0
 #: Go back up above it at ``K = 1`` (§15.13: runs blew up at 23, none below 17.4).
 G_UP = 17.0
+#: ``S``: the stiff cluster's shift per unit ``G``, measured on ``whirling-rod`` (§15.11).
+SHIFT_PER_G = 0.1
+#: What the stiff cluster keeps above 0 to go down / before going back up (``F − S·G`` at
+#: :data:`G_DOWN` and :data:`G_UP`); a free beam's bounds are the same rule on its margin.
+KEPT_MARGIN, UP_MARGIN = 0.5, 0.3
+#: A free beam: the elastic energy bound on ``G`` takes this much over the energy read
+#: (the filtered scheme's ``T + V`` swings in a band: 7–10 % measured at K = 1, §15.3).
+ENERGY_BAND = 2.0
 #: The window ``G`` is read over before going down (s): one whirl of ``whirling-rod``.
 WINDOW_S = 0.04
 #: Decisions every this many frames (the pieces of a switching run end on this grid).
@@ -70,12 +89,19 @@ class StepSwitching:
 
     @staticmethod
     def applies(synth) -> bool:
-        """A ``lgvi-filtered`` run at ``K ≥ 2`` of a straight beam clamped at an end, with
-        no hammer (their contact state is the high scheme's) and no free rigid motion."""
+        """A ``lgvi-filtered`` run at ``K ≥ 2`` of a straight beam, with no hammer (their
+        contact state is the high scheme's) and no live force: clamped at an end, or free at
+        both (:func:`free_margin`: the plain ``K = 1`` filter keeps its stiff modes off 0)."""
         s, b = synth._scheme, synth.scene.beam
-        return (s.name == "lgvi-filtered" and synth.oversample >= 2 and CLAMPED in b.boundary.codes
-                and not np.any(b.stress_free_strain[:3]) and not synth.scene.hammers and synth._rigid is None
-                and not synth._live_force_chan)  # fmt: skip
+        if not (s.name == "lgvi-filtered" and synth.oversample >= 2 and not np.any(b.stress_free_strain[:3])
+                and not synth.scene.hammers and not synth._live_force_chan):  # fmt: skip
+            return False
+        if CLAMPED in b.boundary.codes:
+            return synth._rigid is None
+        if not all(c == FREE for c in b.boundary.codes):
+            return False
+        beta = _low_beta(synth)
+        return free_margin(b, synth.sample_rate_hz, beta) > KEPT_MARGIN and math.isfinite(_fold_wait_s(synth, beta))
 
     def __init__(self, synth, nodes: list) -> None:
         """``nodes``: the recorded nodes (the pickups'); :attr:`nodes` is them and then the
@@ -84,7 +110,10 @@ class StepSwitching:
         self._synth = synth
         self.high = synth._scheme
         self.k_high = synth.oversample
-        self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=_low_beta(synth), filter_floor=FLOOR)
+        self.held = CLAMPED in beam.boundary.codes
+        beta_low = _low_beta(synth)
+        # a clamped beam: the floored filter at K = 1 (§15.11); a free one the plain filter (its margin, "A free beam")
+        self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=beta_low, filter_floor=FLOOR if self.held else 0.0)
         self._scratch = HandOverScratch(beam)  # a switch inside process() allocates nothing of the beam's size
         change_step(self.high, self.low, self._scratch)  # its kernels compiled (or loaded) now, not at the first switch
         pairs = [(0, 1)] if beam.boundary.codes[0] == CLAMPED else []
@@ -99,9 +128,15 @@ class StepSwitching:
         self._col_a = np.array([nodes.index(a) for a, _ in pairs], np.int64)
         self._col_b = np.array([nodes.index(b) for _, b in pairs], np.int64)
         self._x1 = (FilteredLieGroupScheme.highest_omega(beam) / fs) ** 2
+        if self.held:
+            self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
+        else:  # G bounded by the energy at each decision frame; the window: until the folds are unheard
+            margin = free_margin(beam, fs, beta_low)
+            self.g_down, self.g_up = (margin - KEPT_MARGIN) / SHIFT_PER_G, (margin - UP_MARGIN) / SHIFT_PER_G
+            self._energy_to_g = self._x1 * math.sqrt(2.0 * ENERGY_BAND * beam.spacing_m / min(beam.stiffness[1:3]))
+            self._window = DECIDE_FRAMES * max(1, math.ceil(_fold_wait_s(synth, beta_low) * fs / DECIDE_FRAMES))
         self._kept = np.zeros((SWITCHES_KEPT, 2), np.int64)  # a ring of (frame, k): written in process()
         self._last_read = np.zeros(synth.n_channels)
-        self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
         self.decimator = _SwitchingDecimator(self.k_high, synth.n_channels, fs, synth._chunk_frames, self)
         self.reset()
 
@@ -134,7 +169,7 @@ class StepSwitching:
             self._peak[:] = np.inf  # a load: the window starts again after it
             self.up()
         elif self.k != 1 and f % DECIDE_FRAMES == 0 and f - self._quiet_since >= self._window \
-                and max(self._peak[0], self._peak[1]) < G_DOWN:  # fmt: skip
+                and max(self._peak[0], self._peak[1]) < (G_DOWN if self.held else self.g_down):  # fmt: skip
             self._switch(1)
         return self.k
 
@@ -143,8 +178,11 @@ class StepSwitching:
         syn = self._synth
         if n_steps:
             self._last_read[:] = syn._pk[n_steps - 1]
-        g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
         end = syn._frames + frames
+        if self.held:  # the clamp's element at every step
+            g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
+        else:  # every element's bound by the energy (V ≥ ½ h EI κ²), read on the decision grid
+            g = self._energy_to_g * math.sqrt(syn._scheme.diagnostics().energy_j) if end % DECIDE_FRAMES == 0 else 0.0
         if end - self._window_start >= self._window:  # a new window
             self._peak[1] = self._peak[0]
             self._peak[0] = 0.0
@@ -152,7 +190,7 @@ class StepSwitching:
         self._peak[0] = max(self._peak[0], g)
         if self.k == 1:
             self.frames_low += frames
-            if g > G_UP:
+            if g > (G_UP if self.held else self.g_up):
                 self._peak[:] = np.inf
                 self._quiet_since = end  # a fresh window at K before going down again
                 self.up()
@@ -189,6 +227,9 @@ class StepSwitching:
         src, dst = (self.high, self.low) if k == 1 else (self.low, self.high)
         change_step(src, dst, self._scratch)
         syn._scheme = dst
+        if syn._rigid is not None:  # the field removed is one of time: its reference step in the new step's count
+            syn._rigid.rebase(syn._rigid_ref, syn._frames * self.k, src.dt_s)
+            syn._rigid_ref[-1] = syn._frames * k
         self._align_acceleration(k)
         self.k = k
         self._kept[self.n_switches % SWITCHES_KEPT] = syn._frames, k
@@ -232,6 +273,24 @@ def steps_taken(synth, frames: int) -> tuple[tuple[tuple[float, int], ...], int,
     if sw is None:
         return (), 0, float(synth.oversample)
     return sw.switch_times(), sw.n_switches, sw.steps_per_sample(frames)
+
+
+def free_margin(beam, sample_rate_hz: float, filter_beta) -> float:
+    """``x φ(x)`` of the highest mode at one step per sample with the plain filter of
+    ``filter_beta``: the least a stiff mode keeps above 0 (``x φ`` falls past its peak), what the
+    geometric shift ``S·G`` may use up (docs/theory.md §15.13, "A free beam")."""
+    x1 = (FilteredLieGroupScheme.highest_omega(beam) / sample_rate_hz) ** 2
+    return float(x1 * filter_gain(x1, *filter_coefficients(filter_beta)))
+
+
+def _fold_wait_s(synth, beta_low) -> float:
+    """How long after the scene's excitations end a free beam waits at ``K`` before one step per
+    sample folds nothing heard (``fold_level.quiet_switch_s`` on the decision grid; at most 1 s,
+    else the run stays at ``K``: an infinite wait)."""
+    scene, fs = synth.scene, synth.sample_rate_hz
+    t = quiet_switch_s(scene, synth.oversample, fs, scene.render.filter_beta_value, beta_low, DECIDE_FRAMES / fs)
+    end = max((e.end_s for e in scene.excitations), default=0.0)
+    return math.inf if t is None else t - end
 
 
 def _low_beta(synth) -> float | None:

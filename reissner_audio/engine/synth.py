@@ -531,10 +531,11 @@ class Synth(LoadMapping):
     def _remove_rigid(self, n: int, frames: int) -> None:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
         the scheme's momentum where :meth:`_rigid_piece` says."""
-        step0 = self._frames * self.oversample
-        self._rigid.subtract(self._pk, n, step0, self._rigid_ref, self.dt_s)
+        dt = self._scheme.dt_s  # (a step switch's step now: its frames at that K)
+        step0 = self._frames * (self.oversample if self._switch is None else self._switch.k)
+        self._rigid.subtract(self._pk, n, step0, self._rigid_ref, dt)
         if self._frames + frames == self._refresh_end:
-            self._rigid.refresh(self._rigid_ref, step0 + n, self.dt_s, *self._scheme.momenta())
+            self._rigid.refresh(self._rigid_ref, step0 + n, dt, *self._scheme.momenta())
 
     # ---------------------------------------------------------------- live events
     def strike(
