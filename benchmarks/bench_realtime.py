@@ -5,7 +5,8 @@ the mesh that keeps its partials below 5 kHz within 1 cent, docs/theory.md §15.
 ``whirling-rod``.
 
 For each scene and scheme (``lgvi`` at its own K, ``intrinsic`` at its default K = 2,
-``lgvi-filtered`` at K = 1 and 2):
+``lgvi-filtered`` at K = 1 and 2, and as the scene plans it, ``@planned``, and with
+``render.step_switch``, ``@switched``: K down to one step per sample, docs/theory.md §15.13):
 
 * ``realtime_factor``: seconds of audio per wall second of ``render()`` of the scene as
   shipped (losses on), best of ``--repeats`` (the machine is shared; compile untimed);
@@ -53,7 +54,10 @@ import reissner_audio as ra
 from reissner_audio.engine.renderer import BLOCK_FRAMES, render
 from reissner_audio.schemes import get_scheme
 
-SCHEMES = (("lgvi", "auto"), ("intrinsic", "auto"), ("lgvi-filtered", 1), ("lgvi-filtered", 2))
+SCHEMES = (("lgvi", "auto"), ("intrinsic", "auto"), ("lgvi-filtered", 1), ("lgvi-filtered", 2), ("lgvi-filtered", "planned"),
+           ("lgvi-filtered", "switched"))
+#: Rows of the scene's own plan (no scheme, K or β given): as planned, and with ``render.step_switch`` (docs/theory.md §15.13).
+PLANNED = ("planned", "switched")
 
 
 def forced_3d_steel_bar(elements: int = 32) -> ra.Scene:
@@ -95,7 +99,11 @@ SCENES = {
 
 
 def _variant(scene, scheme, k, duration, lossless):
-    r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none")
+    if k in PLANNED:  # (the plan is lgvi-filtered's on the 3D scenes)
+        r = dataclasses.replace(scene.render, scheme=None, oversample="auto", filter_beta="auto", step_switch=k == "switched",
+                                duration_s=duration, normalize="none")  # fmt: skip
+    else:
+        r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none")
     beam = dataclasses.replace(scene.beam, losses=None) if lossless else scene.beam
     return dataclasses.replace(scene, beam=beam, render=r)
 
@@ -103,7 +111,7 @@ def _variant(scene, scheme, k, duration, lossless):
 def timing(scene_name: str, scheme: str, k, duration: float, repeats: int) -> dict:
     """Best real-time factor of ``repeats`` renders (compile untimed), or the failure."""
     base = SCENES[scene_name]()
-    k = k if k == "auto" else int(k)
+    k = k if k == "auto" or k in PLANNED else int(k)
     try:
         render(_variant(base, scheme, k, 0.01, lossless=False))  # compile, untimed
         runs = [render(_variant(base, scheme, k, duration, lossless=False)) for _ in range(repeats)]
@@ -113,6 +121,7 @@ def timing(scene_name: str, scheme: str, k, duration: float, repeats: int) -> di
     cpu = min(synthesis_cpu_s(_variant(base, scheme, k, duration, lossless=False)) for _ in range(repeats))
     return {"oversample": best.oversample, "dt_s": best.dt_s, "elements": base.beam.elements,
             "realtime_factor": best.realtime_factor, "realtime_factor_cpu": duration / cpu if cpu > 0 else None,
+            "steps_per_sample": best.steps_per_sample, "step_changes": [list(c) for c in best.step_changes],
             "wall_s": [r.wall_time_s for r in runs]}  # fmt: skip
 
 
@@ -259,7 +268,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=2, help="timed renders per case (best kept)")
     ap.add_argument("--compare", metavar="REV", help="also time lgvi-filtered at this git revision")
     ap.add_argument("--profile", action="store_true", help="add the phase profile of an lgvi-filtered step")
-    ap.add_argument("--schemes", help="only these rows, comma-separated labels: lgvi, intrinsic, lgvi-filtered@1, lgvi-filtered@2")
+    ap.add_argument("--schemes", help="only these rows, comma-separated labels: lgvi, intrinsic, lgvi-filtered@1, lgvi-filtered@2, "
+                    "lgvi-filtered@planned, lgvi-filtered@switched")
     ap.add_argument("--scenes", help=f"only these scenes, comma-separated (of {', '.join(SCENES)})")
     ap.add_argument("--engine-share", action="store_true", help="add the engine's share of a render (processor time per frame)")
     ap.add_argument("--costs", action="store_true", help="add the bare step costs of lgvi and lgvi-filtered (NODE_STEP_COST)")
@@ -291,7 +301,7 @@ def main(argv=None):
                     row.update(conservation(_variant(base, scheme, k, args.duration, lossless=True)))
                 except ra.InstabilityError as exc:
                     row["lossless_failed"] = str(exc)
-                label = f"{scheme}@K={row.get('oversample', k)}"
+                label = f"{scheme}@{k}" if k in PLANNED else f"{scheme}@K={row.get('oversample', k)}"
                 if scheme == "lgvi-filtered":
                     row["filter_beta"] = base.render.filter_beta
                 rows[label] = row
