@@ -103,7 +103,7 @@ def _variant(scene, scheme, k, duration, lossless):
         r = dataclasses.replace(scene.render, scheme=None, oversample="auto", filter_beta="auto", step_switch=k == "switched",
                                 duration_s=duration, normalize="none")  # fmt: skip
     else:
-        r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none")
+        r = dataclasses.replace(scene.render, scheme=scheme, oversample=k, duration_s=duration, normalize="none", step_switch=False)
     beam = dataclasses.replace(scene.beam, losses=None) if lossless else scene.beam
     return dataclasses.replace(scene, beam=beam, render=r)
 

@@ -69,6 +69,9 @@ ENERGY_BAND = 2.0
 WINDOW_S = 0.04
 #: Decisions every this many frames (the pieces of a switching run end on this grid).
 DECIDE_FRAMES = 256
+#: A free beam's pieces at ``K = 1`` (frames): a piece costs ≈ 40 µs beyond its steps, 6 % of
+#: the bar's K = 1 render at 256 frames; the rigid field's refresh grid (``rigid.REFRESH_FRAMES``).
+LOW_CELL_FRAMES = 1024
 #: The switches :attr:`StepSwitching.switches` keeps (the latest).
 SWITCHES_KEPT = 64
 
@@ -152,9 +155,14 @@ class StepSwitching:
         self._last_read[:] = 0.0  # the last pickup sample read (an acceleration pickup's alignment)
 
     def piece(self, frames: int) -> int:
-        """At most ``frames``, ending on the decision grid."""
+        """At most ``frames``, ending on the decision grid (a free beam at ``K = 1``: on the
+        coarser :data:`LOW_CELL_FRAMES` grid, whose points are decision frames too)."""
         f = self._synth._frames
-        return min(frames, DECIDE_FRAMES - f % DECIDE_FRAMES)
+        cell = self._cell()
+        return min(frames, cell - f % cell)
+
+    def _cell(self) -> int:
+        return LOW_CELL_FRAMES if self.k == 1 and not self.held else DECIDE_FRAMES
 
     def before(self, frames: int) -> int:
         """Decide the step of the next ``frames`` (within one grid cell); returns it."""
@@ -162,6 +170,8 @@ class StepSwitching:
         f = syn._frames
         fs = syn.sample_rate_hz
         t1 = (f + frames) / fs
+        if self.k == 1 and not self.held:  # (a free beam at K = 1: a load due in this cell steps up at its start)
+            t1 = (f - f % LOW_CELL_FRAMES + LOW_CELL_FRAMES) / fs
         loaded = any(e.time_s < t1 and e.end_s > f / fs - 1.0 / fs for e in syn._load_list)
         loaded = loaded or (bool(syn._pending) and syn._pending[0][0] < t1 + DECIDE_FRAMES / fs)  # (live ones: in _load_list)
         if loaded:
