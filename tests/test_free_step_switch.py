@@ -106,14 +106,19 @@ def test_momentum_through_the_switch_is_the_impulse():
 
 
 def test_the_switched_bar_does_not_depend_on_the_block_partition_and_restores_its_state():
-    """Blocks of 64 and of 1000 frames: the same output bit for bit through the switch; a snapshot
-    at one step per sample restores there (the rigid field's reference in its step count) and
-    goes on as the run never snapshotted, bit for bit."""
+    """A third strike at 30 ms (after the run went down): blocks of 64 and of 1000 frames give the
+    same output bit for bit through the switches down, up for the strike (at the start of the
+    1024-frame cell it is due in) and down again; a snapshot at one step per sample restores
+    there (the rigid field's reference in its step count) and goes on as the run never
+    snapshotted, bit for bit."""
     scene = bar(duration_s=0.1)
-    n = int(0.05 * FS)
+    third = dataclasses.replace(scene.excitations[0], time_s=0.03, position_m=0.4, name="third")
+    scene = dataclasses.replace(scene, excitations=[*scene.excitations, third])
+    n = int(0.07 * FS)
     s1, a = run(scene, n, block=64)
     s2, b = run(scene, n, block=1000)
-    assert s1._switch.k == 1 and np.array_equal(a, b)
+    assert [k for _, k in s1._switch.switches] == [1, 2, 1] and s1._switch.switches[1][0] % 1024 == 0
+    assert s1._switch.switches == s2._switch.switches and np.array_equal(a, b)
     s3 = Synth(scene)
     s3.prepare(max_block=1000)
     s3.set_state(s1.get_state())
