@@ -132,16 +132,18 @@ def test_the_first_3d_block_after_a_live_strike_leaves_the_plane_allocates_nothi
     assert peak < BOUND_BYTES, (peak, at)
 
 
-def step_switch_peaks() -> dict[int, int]:
+def step_switch_peaks(free: bool = False) -> dict[int, int]:
     """``{k: peak}``: the peak (bytes) of the block in which a ``render.step_switch`` run (the
-    whirling rod at small amplitude, K = 2) drops to one step per sample (k = 1), and of the
+    whirling rod at small amplitude, K = 2; ``free``: the forced-3D steel bar, planned K = 2,
+    its energy read and rigid field) drops to one step per sample (k = 1), and of the
     one in which a queued strike takes it back up (k = 2); prepare untraced (10 s traced, 2 s
     not), numba's store not filled (the hand-over's 20-argument node solve makes one 20-tuple
     per node, measured not to show)."""
+    from test_free_step_switch import bar
     from test_planner_filtered import quiet
 
-    scene = quiet(ra.load_preset("whirling-rod", {"render.duration_s": 0.15, "render.scheme": "lgvi-filtered",
-                                                  "render.oversample": 2}))  # fmt: skip
+    scene = bar(duration_s=0.15) if free else quiet(ra.load_preset("whirling-rod", {
+        "render.duration_s": 0.15, "render.scheme": "lgvi-filtered", "render.oversample": 2}))  # fmt: skip
     s = ra.Synth(scene)
     tracemalloc.stop()
     s.prepare(FS, 256)
@@ -160,12 +162,13 @@ def step_switch_peaks() -> dict[int, int]:
     return peaks
 
 
-def test_a_step_switch_down_and_back_up_allocates_nothing():
+@pytest.mark.parametrize("free", [False, True])
+def test_a_step_switch_down_and_back_up_allocates_nothing(free):
     """A run on ``render.step_switch`` (docs/theory.md §15.13): the block in which it drops to
     one step per sample (the hand-over ``change_step``) and the one in which a queued strike
     takes it back to its K allocate nothing (the hand-over's arrays made at prepare; a switch
-    allocated 36 kB, the first one 416 kB)."""
-    peaks = step_switch_peaks()
+    allocated 36 kB, the first one 416 kB); so on a free beam (§15.13, "A free beam")."""
+    peaks = step_switch_peaks(free)
     assert sorted(peaks) == [1, 2] and max(peaks.values()) < BOUND_BYTES, peaks
 
 
