@@ -152,6 +152,36 @@ def fold_measurement(scene, window_s=0.3):
     return out
 
 
+def spectra(scene, beta_low, scales, times):
+    """The ``K = 1`` step (plain filter, ``beta_low``) linearised about the ``K = 2`` path's states
+    at ``times`` with the strikes × ``scales`` (``filtered_floor.frozen_spectrum``: node 0 held,
+    which removes the rigid modes): the real eigenvalues' range, the largest shift of one (sorted)
+    from its value at rest, and ``G`` there over every element."""
+    from filtered_floor import frozen_spectrum
+
+    from reissner_audio.model.beam import rest_configuration
+
+    lo = FilteredLieGroupScheme(scene.beam, 1.0 / FS, filter_beta=beta_low)
+    rest = np.sort(np.real(frozen_spectrum(lo, *rest_configuration(scene.beam))))
+    print("spectrum at rest", float(rest.min()), float(rest.max()), flush=True)
+    rows = []
+    for scale in scales:
+        ex = [dataclasses.replace(e, impulse_ns=e.impulse_ns * scale) for e in scene.excitations]
+        sc = dataclasses.replace(scene, excitations=ex)
+        hi = FilteredLieGroupScheme(sc.beam, 1.0 / (2 * FS), filter_beta=sc.render.filter_beta_value)
+        hi.set_loads(excitation_load_map(sc.beam, sc.loads))
+        lo = FilteredLieGroupScheme(sc.beam, 1.0 / FS, filter_beta=beta_low)
+        x1 = (FilteredLieGroupScheme.highest_omega(sc.beam) / FS) ** 2
+        for t in times:
+            n = int(round(t * 2 * FS)) - hi.step_count
+            hi.advance(n, signals_for(sc, hi.step_count, n, hi.dt_s))
+            lam = np.sort(np.real(frozen_spectrum(lo, hi.q.copy(), hi.r.copy())))
+            rows.append({"scale": scale, "t_s": t, "G": x1 * bending_max(hi), "lambda_min": float(lam.min()),
+                         "lambda_max": float(lam.max()), "largest_shift": float(np.abs(lam - rest).max())})  # fmt: skip
+            print("spectrum", {k: float(f"{v:.4g}") for k, v in rows[-1].items()}, flush=True)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--after", type=float, default=2.0, help="seconds at K = 1")
@@ -160,12 +190,18 @@ def main():
     ap.add_argument("--read", type=float, default=2.5e-3)
     ap.add_argument("--lossless", action="store_true")
     ap.add_argument("--folds", action="store_true", help="only the folds after a switched render (spectra)")
+    ap.add_argument("--spectra", help="only the K = 1 step's frozen spectra at these strike scales, e.g. 1,30,300")
     ap.add_argument("--out", default=str(RESULTS / "free_switch_criterion.json"))
     args = ap.parse_args()
     scene = planned_forced_3d_steel_bar()
     beta = scene.render.filter_beta if scene.render.filter_beta != "auto" else None
     if args.lossless:
         scene = dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None))
+    if args.spectra:
+        b1 = 0.07497985870349862  # (printed by --folds: the K = 1 plan's β on this mesh)
+        r = spectra(scene, b1, [float(x) for x in args.spectra.split(",")], [0.0033, 0.006, 0.02])
+        write_result({"spectra": r}, args.out, "free_switch_criterion.py", None)
+        return
     if args.folds:
         r = fold_measurement(scene)
         for key, val in r.items():

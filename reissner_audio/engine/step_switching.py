@@ -24,7 +24,9 @@ bound. Its ``K = 1`` scheme has the plain filter of the ``K = 1`` plan's β, who
 keeps ``m = x₁φ(x₁)`` (:func:`free_margin`) above 0; ``G`` over every element is bounded by the
 elastic energy, ``|hκ_j|² ≤ 2 h V / EI ≤ 2 h E / EI``, read at each decision frame (with
 :data:`ENERGY_BAND` for the band the energy swings in), against the same rule ``m − S·G ≥``
-:data:`KEPT_MARGIN` (down) and :data:`UP_MARGIN` (up); the window is the wait after the
+:data:`KEPT_MARGIN` (down) and :data:`UP_MARGIN` (up), and at the top of the spectrum, which the
+shift lifts towards the leapfrog's 4 (measured on the bar: :data:`TOP_SHIFT_PER_G`), ``4 − 3.874 −
+S_top·G ≥`` :data:`TOP_KEPT` / :data:`TOP_UP`; the window is the wait after the
 excitations until one step per sample folds nothing heard (``fold_level.quiet_switch_s``,
 at least one decision cell). Its rigid-body field keeps its time through a switch.
 
@@ -46,7 +48,7 @@ from ..audio._pickup_kernels import ACCELERATION
 from ..audio.step_switch import StepSwitchDecimator
 from ..errors import ParameterError
 from ..model._discrete import CLAMPED, FREE
-from ..schemes.filtered import FilteredLieGroupScheme, filter_coefficients, filter_gain
+from ..schemes.filtered import MAX_FILTERED_X, FilteredLieGroupScheme, filter_coefficients, filter_gain
 from ..schemes.substeps import HandOverScratch, change_step
 from ._switching_kernels import held_end_bending
 from .fold_level import quiet_switch_s
@@ -62,6 +64,12 @@ SHIFT_PER_G = 0.1
 #: What the stiff cluster keeps above 0 to go down / before going back up (``F − S·G`` at
 #: :data:`G_DOWN` and :data:`G_UP`); a free beam's bounds are the same rule on its margin.
 KEPT_MARGIN, UP_MARGIN = 0.5, 0.3
+#: A free beam's top: the leapfrog's 4 above the filter's peak ``max x φ`` = 3.874 is all the room the
+#: stiffest modes have, and the geometric shift lifts them by up to this per unit ``G`` (measured on the
+#: forced-3D bar, its strikes ×30 to ×1000: 0.004–0.021, ``free_switch_criterion.py --spectra``).
+TOP_SHIFT_PER_G = 0.025
+#: What the top keeps below 4 to go down / before going back up.
+TOP_KEPT, TOP_UP = 0.05, 0.02
 #: A free beam: the elastic energy bound on ``G`` takes this much over the energy read
 #: (the filtered scheme's ``T + V`` swings in a band: 7–10 % measured at K = 1, §15.3).
 ENERGY_BAND = 2.0
@@ -134,8 +142,9 @@ class StepSwitching:
         if self.held:
             self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
         else:  # G bounded by the energy at each decision frame; the window: until the folds are unheard
-            margin = free_margin(beam, fs, beta_low)
-            self.g_down, self.g_up = (margin - KEPT_MARGIN) / SHIFT_PER_G, (margin - UP_MARGIN) / SHIFT_PER_G
+            margin, room = free_margin(beam, fs, beta_low), 4.0 - MAX_FILTERED_X  # (bottom, top)
+            self.g_down = min((margin - KEPT_MARGIN) / SHIFT_PER_G, (room - TOP_KEPT) / TOP_SHIFT_PER_G)
+            self.g_up = min((margin - UP_MARGIN) / SHIFT_PER_G, (room - TOP_UP) / TOP_SHIFT_PER_G)
             self._energy_to_g = self._x1 * math.sqrt(2.0 * ENERGY_BAND * beam.spacing_m / min(beam.stiffness[1:3]))
             self._window = DECIDE_FRAMES * max(1, math.ceil(_fold_wait_s(synth, beta_low) * fs / DECIDE_FRAMES))
         self._kept = np.zeros((SWITCHES_KEPT, 2), np.int64)  # a ring of (frame, k): written in process()
