@@ -144,3 +144,15 @@ def test_partials_after_the_switch_are_within_a_cent_of_free_free_timoshenko(mon
     assert len(f) == 7
     err = cents(f, exact[:7])
     assert np.abs(err).max() < scene.render.tolerance_cents, np.round(err, 2)
+
+
+def test_a_lossless_free_bar_stays_at_its_k():
+    """Lossless, the stiff modes the strikes ring never decay: one step per sample would fold a
+    33.7 kHz mode to 18 kHz at −40 dB (predicted), so the fold rule never lets the run down."""
+    scene = bar(duration_s=0.05)
+    synth = Synth(dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None)))
+    synth.prepare(max_block=256)
+    assert synth.oversample == 2 and synth._switch is None
+    lossy = Synth(scene)
+    lossy.prepare(max_block=256)
+    assert lossy._switch is not None  # (the same scene with its losses: the test can fail)
