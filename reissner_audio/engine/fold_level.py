@@ -298,9 +298,9 @@ def quiet_switch_s(scene, k_high: int, sample_rate_hz: float, beta_high, beta_lo
     """The first ``t = end + i·step_s`` (``end`` the scene's last excitation's end, ``t ≤ end +
     max_s``) at which a switch from ``k_high`` to one step per sample folds nothing heard
     (:func:`switched_folds` below :data:`FOLD_AUDIBLE_DB`), or None (never within ``max_s``, or
-    not predicted). ``end`` itself without an excitation."""
+    not predicted: also without an excitation, when nothing says what a live one will ring)."""
     if not scene.excitations:
-        return 0.0
+        return None
     end = max(e.end_s for e in scene.excitations)
     drive = _modal_drive(scene, "lgvi-filtered")
     for i in range(int(max_s / step_s) + 1):

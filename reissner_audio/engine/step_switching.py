@@ -305,7 +305,7 @@ def free_margin(beam, sample_rate_hz: float, filter_beta) -> float:
 def _fold_wait_s(synth, beta_low) -> float:
     """How long after the scene's excitations end a free beam waits at ``K`` before one step per
     sample folds nothing heard (``fold_level.quiet_switch_s`` on the decision grid; at most 1 s,
-    else the run stays at ``K``: an infinite wait)."""
+    else — or without a scene excitation to predict from — the run stays at ``K``: an infinite wait)."""
     scene, fs = synth.scene, synth.sample_rate_hz
     t = quiet_switch_s(scene, synth.oversample, fs, scene.render.filter_beta_value, beta_low, DECIDE_FRAMES / fs)
     end = max((e.end_s for e in scene.excitations), default=0.0)
