@@ -182,6 +182,32 @@ def spectra(scene, beta_low, scales, times):
     return rows
 
 
+def planar_figures():
+    """The planar twin's case, not built (docs/theory.md §15.13): the shipped steel bar on
+    ``lgvi-planar-filtered`` — its plan, the in-plane margin at K = 1, the folds a switch after its
+    strike would leave (``fold_level.switched_folds`` on its in-plane modes) and the CPU real-time
+    factor of 1 s at its K and at one step per sample (``bench_realtime.synthesis_cpu_s``, twice)."""
+    from bench_realtime import synthesis_cpu_s
+
+    from reissner_audio.engine import fold_level
+    from reissner_audio.engine.step_switching import _low_beta, free_margin
+
+    syn = ra.Synth(ra.load_preset("steel-bar", {"render.duration_s": 1.0, "render.normalize": "none"}))
+    syn.prepare(FS, 1024, warm_3d=False)
+    sc, k, bh, b1 = syn.scene, syn.oversample, syn.scene.render.filter_beta_value, _low_beta(syn)
+    drive = fold_level._modal_drive(sc, "lgvi-planar-filtered")
+    end = max(e.end_s for e in sc.excitations)
+    out = {"scheme": syn.scheme_name, "k": k, "beta": bh, "beta_k1": b1, "margin_k1": free_margin(sc.beam, FS, b1),
+           "fold_k1_db": fold_level.predicted_folds(sc, 1, FS, b1, "lgvi-planar-filtered", 0.3, drive).loudest_db,
+           "fold_switched_db": {t: fold_level.switched_folds(sc, k, end + t, FS, bh, b1, drive=drive).loudest_db
+                                for t in (0.0, 0.005, 0.02)}, "cpu_rtf": []}  # fmt: skip
+    for _ in range(2):
+        for kk, beta in ((k, bh), (1, b1)):
+            r = dataclasses.replace(sc.render, scheme="lgvi-planar-filtered", oversample=kk, filter_beta=beta)
+            out["cpu_rtf"].append((kk, 1.0 / synthesis_cpu_s(dataclasses.replace(sc, render=r))))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--after", type=float, default=2.0, help="seconds at K = 1")
@@ -190,6 +216,7 @@ def main():
     ap.add_argument("--read", type=float, default=2.5e-3)
     ap.add_argument("--lossless", action="store_true")
     ap.add_argument("--folds", action="store_true", help="only the folds after a switched render (spectra)")
+    ap.add_argument("--planar", action="store_true", help="only the planar twin's figures (not built)")
     ap.add_argument("--spectra", help="only the K = 1 step's frozen spectra at these strike scales, e.g. 1,30,300")
     ap.add_argument("--out", default=str(RESULTS / "free_switch_criterion.json"))
     args = ap.parse_args()
@@ -197,6 +224,11 @@ def main():
     beta = scene.render.filter_beta if scene.render.filter_beta != "auto" else None
     if args.lossless:
         scene = dataclasses.replace(scene, beam=dataclasses.replace(scene.beam, losses=None))
+    if args.planar:
+        r = planar_figures()
+        print(r, flush=True)
+        write_result(r, args.out, "free_switch_criterion.py", None)
+        return
     if args.spectra:
         b1 = 0.07497985870349862  # (printed by --folds: the K = 1 plan's β on this mesh)
         r = spectra(scene, b1, [float(x) for x in args.spectra.split(",")], [0.0033, 0.006, 0.02])
