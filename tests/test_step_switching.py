@@ -226,12 +226,12 @@ def test_a_damper_reaches_both_steps_schemes():
 
 
 def test_step_switching_records_the_held_end_without_extending_the_callers_nodes():
-    """``StepSwitching(synth, nodes)`` records ``nodes`` and then the clamped end's element
+    """``StepSwitching.for_synth(synth, nodes)`` records ``nodes`` and then the clamped end's element
     (``whirling-rod``: nodes 0 and 1); the caller's list is left as it was."""
     synth = Synth(quiet(ra.load_preset("whirling-rod", AT_K2)))
     synth.prepare()
     nodes = [5, 6]
-    again = step_switching.StepSwitching(synth, nodes)
+    again = step_switching.StepSwitching.for_synth(synth, nodes)
     assert nodes == [5, 6] and again.nodes == [5, 6, 0, 1]
 
 

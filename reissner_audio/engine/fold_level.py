@@ -239,19 +239,34 @@ def switched_folds(scene, k_high: int, switch_s: float, sample_rate_hz: float | 
     orbit. The partials the same way. None where :func:`predicted_folds` is (no pulse spectrum)."""
     fs = scene.render.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
     drive = _modal_drive(scene, "lgvi-filtered") if drive is None else drive
-    if drive is None:
-        return None
+    parts = _switch_parts(scene, k_high, fs, beta_high, beta_low, drive) if drive is not None else None
+    return None if parts is None else _switched_levels(scene, parts, switch_s, window_s, fs)
+
+
+def _switch_parts(scene, k_high, fs, beta_high, beta_low, drive):
+    """What :func:`switched_folds` reads that does not depend on the switch's time: each
+    excitation's velocity at its end and its decay at ``k_high``, the ``K = 1`` phases and
+    orbits; None where an excitation has no pulse spectrum."""
     w, kicks, W = drive
     wt_h, ws_h, orbit_h = _stepped(w, 1.0 / (int(k_high) * fs), beta_high)
     decay_h = _decay_per_s(scene.beam, wt_h)
     w_tilde, w_sound, orbit = _stepped(w, 1.0 / fs, beta_low)
-    velocity = np.zeros(len(w))
+    pulses = []
     for e, kick in zip(scene.excitations, kicks):
         spec = pulse_spectrum(e, ws_h)
         if spec is None:
             return None
-        velocity += kick * spec * orbit_h * np.exp(-decay_h * max(float(switch_s) - e.end_s, 0.0))
-    return _levels(scene, w, w_tilde, w_sound, W * (velocity * orbit)[None, :], _decay_per_s(scene.beam, w_tilde), window_s, fs)
+        pulses.append((kick * spec * orbit_h, e.end_s))
+    return w, W, decay_h, pulses, w_tilde, w_sound, orbit, _decay_per_s(scene.beam, w_tilde)
+
+
+def _switched_levels(scene, parts, switch_s, window_s, fs) -> FoldPrediction:
+    """:func:`switched_folds` at ``switch_s`` from its :func:`_switch_parts`."""
+    w, W, decay_h, pulses, w_tilde, w_sound, orbit, decay_low = parts
+    velocity = np.zeros(len(w))
+    for at_end, end_s in pulses:
+        velocity += at_end * np.exp(-decay_h * max(float(switch_s) - end_s, 0.0))
+    return _levels(scene, w, w_tilde, w_sound, W * (velocity * orbit)[None, :], decay_low, window_s, fs)
 
 
 def _modal_drive(scene, scheme: str):
@@ -303,10 +318,10 @@ def quiet_switch_s(scene, k_high: int, sample_rate_hz: float, beta_high, beta_lo
         return None
     end = max(e.end_s for e in scene.excitations)
     drive = _modal_drive(scene, "lgvi-filtered")
+    parts = _switch_parts(scene, k_high, float(sample_rate_hz), beta_high, beta_low, drive) if drive is not None else None
+    if parts is None:
+        return None
     for i in range(int(max_s / step_s) + 1):
-        p = switched_folds(scene, k_high, end + i * step_s, sample_rate_hz, beta_high, beta_low, drive=drive) if drive else None
-        if p is None:
-            return None
-        if p.loudest_db < FOLD_AUDIBLE_DB:
+        if _switched_levels(scene, parts, end + i * step_s, FOLD_HEARD_WINDOW_S, float(sample_rate_hz)).loudest_db < FOLD_AUDIBLE_DB:
             return end + i * step_s
     return None

@@ -98,31 +98,37 @@ class StepSwitching:
         The changes since the last reset.
     """
 
-    @staticmethod
-    def applies(synth) -> bool:
-        """A ``lgvi-filtered`` run at ``K ≥ 2`` of a straight beam, with no hammer (their
-        contact state is the high scheme's) and no live force: clamped at an end, or free at
-        both (:func:`free_margin`: the plain ``K = 1`` filter keeps its stiff modes off 0)."""
+    @classmethod
+    def for_synth(cls, synth, nodes: list) -> "StepSwitching | None":
+        """The step switch of ``synth`` (``nodes``: its recorded nodes), or None where it does
+        not apply: a ``lgvi-filtered`` run at ``K ≥ 2`` of a straight beam, with no hammer (their
+        contact state is the high scheme's) and no live force, clamped at an end, or free at
+        both (:func:`free_margin`: the plain ``K = 1`` filter keeps its stiff modes off 0, and
+        a finite wait until the folds are unheard)."""
         s, b = synth._scheme, synth.scene.beam
         if not (s.name == "lgvi-filtered" and synth.oversample >= 2 and not np.any(b.stress_free_strain[:3])
                 and not synth.scene.hammers and not synth._live_force_chan):  # fmt: skip
-            return False
+            return None
+        beta_low = _low_beta(synth)
         if CLAMPED in b.boundary.codes:
-            return synth._rigid is None
+            return cls(synth, nodes, beta_low) if synth._rigid is None else None
         if not all(c == FREE for c in b.boundary.codes):
-            return False
-        beta = _low_beta(synth)
-        return free_margin(b, synth.sample_rate_hz, beta) > KEPT_MARGIN and math.isfinite(_fold_wait_s(synth, beta))
+            return None
+        margin = free_margin(b, synth.sample_rate_hz, beta_low)
+        if not margin > KEPT_MARGIN:
+            return None
+        wait = _fold_wait_s(synth, beta_low)
+        return cls(synth, nodes, beta_low, margin, wait) if math.isfinite(wait) else None
 
-    def __init__(self, synth, nodes: list) -> None:
+    def __init__(self, synth, nodes: list, beta_low, margin: float | None = None, fold_wait_s: float | None = None) -> None:
         """``nodes``: the recorded nodes (the pickups'); :attr:`nodes` is them and then the
-        held ends' elements (the Synth records those; ``nodes`` itself is not changed)."""
+        held ends' elements (the Synth records those; ``nodes`` itself is not changed).
+        ``beta_low``, and for a free beam ``margin`` and ``fold_wait_s``: :meth:`for_synth`'s."""
         beam, fs = synth.scene.beam, synth.sample_rate_hz
         self._synth = synth
         self.high = synth._scheme
         self.k_high = synth.oversample
         self.held = CLAMPED in beam.boundary.codes
-        beta_low = _low_beta(synth)
         # a clamped beam: the floored filter at K = 1 (§15.11); a free one the plain filter (its margin, "A free beam")
         self.low = FilteredLieGroupScheme(beam, 1.0 / fs, filter_beta=beta_low, filter_floor=FLOOR if self.held else 0.0)
         self._scratch = HandOverScratch(beam)  # a switch inside process() allocates nothing of the beam's size
@@ -142,11 +148,11 @@ class StepSwitching:
         if self.held:
             self._window = max(DECIDE_FRAMES, int(round(WINDOW_S * fs / DECIDE_FRAMES)) * DECIDE_FRAMES)
         else:  # G bounded by the energy at each decision frame; the window: until the folds are unheard
-            margin, room = free_margin(beam, fs, beta_low), 4.0 - MAX_FILTERED_X  # (bottom, top)
+            room = 4.0 - MAX_FILTERED_X  # (the margin at the bottom, the room at the top)
             self.g_down = min((margin - KEPT_MARGIN) / SHIFT_PER_G, (room - TOP_KEPT) / TOP_SHIFT_PER_G)
             self.g_up = min((margin - UP_MARGIN) / SHIFT_PER_G, (room - TOP_UP) / TOP_SHIFT_PER_G)
             self._energy_to_g = self._x1 * math.sqrt(2.0 * ENERGY_BAND * beam.spacing_m / min(beam.stiffness[1:3]))
-            self._window = DECIDE_FRAMES * max(1, math.ceil(_fold_wait_s(synth, beta_low) * fs / DECIDE_FRAMES))
+            self._window = DECIDE_FRAMES * max(1, math.ceil(fold_wait_s * fs / DECIDE_FRAMES))
         self._kept = np.zeros((SWITCHES_KEPT, 2), np.int64)  # a ring of (frame, k): written in process()
         self._last_read = np.zeros(synth.n_channels)
         self.decimator = _SwitchingDecimator(self.k_high, synth.n_channels, fs, synth._chunk_frames, self)
@@ -178,9 +184,8 @@ class StepSwitching:
         syn = self._synth
         f = syn._frames
         fs = syn.sample_rate_hz
-        t1 = (f + frames) / fs
-        if self.k == 1 and not self.held:  # (a free beam at K = 1: a load due in this cell steps up at its start)
-            t1 = (f - f % LOW_CELL_FRAMES + LOW_CELL_FRAMES) / fs
+        cell = DECIDE_FRAMES if self.held else LOW_CELL_FRAMES
+        t1 = (f - f % cell + cell) / fs  # a load due in this cell: up (or not down) at its start, however blocks cut it
         loaded = any(e.time_s < t1 and e.end_s > f / fs - 1.0 / fs for e in syn._load_list)
         loaded = loaded or (bool(syn._pending) and syn._pending[0][0] < t1 + DECIDE_FRAMES / fs)  # (live ones: in _load_list)
         if loaded:
@@ -201,7 +206,7 @@ class StepSwitching:
         if self.held:  # the clamp's element at every step
             g = self._x1 * held_end_bending(syn._rec, n_steps, self._col_a, self._col_b)
         else:  # every element's bound by the energy (V ≥ ½ h EI κ²), read on the decision grid
-            g = self._energy_to_g * math.sqrt(syn._scheme.diagnostics().energy_j) if end % DECIDE_FRAMES == 0 else 0.0
+            g = self._energy_to_g * math.sqrt(syn._scheme.diagnostics().energy_j) if end % self._cell() == 0 else 0.0
         if end - self._window_start >= self._window:  # a new window
             self._peak[1] = self._peak[0]
             self._peak[0] = 0.0

@@ -288,9 +288,8 @@ class Synth(LoadMapping):
         self._rigid_ref = np.zeros(2 * self.n_channels + 1)  # RigidBodyField.subtract's (v, d, step)
         self._new_load_map()  # (the signals of an earlier prepare were of its chunk length)
         self._build_loads()
-        self._switch = None
-        if scene.render.step_switch and StepSwitching.applies(self):  # K ⇄ 1 (docs/theory.md §15.13)
-            self._switch = StepSwitching(self, nodes)  # (it records the held ends' nodes too)
+        self._switch = StepSwitching.for_synth(self, nodes) if scene.render.step_switch else None  # K ⇄ 1 (§15.13)
+        if self._switch is not None:  # (it records the held ends' nodes too)
             self._rec = np.zeros((n_steps, len(self._switch.nodes), RECORD_WIDTH))
             self._decimator = self._switch.decimator
         self._prepared = True
