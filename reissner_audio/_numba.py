@@ -5,6 +5,13 @@ source, so a second process starts at once) and ``fastmath=False``: the
 conservation tests check round-off-level invariants, and reassociation would
 break the discrete Noether identity (docs/theory.md §3) at the 1e-13 level.
 
+The one exception, :data:`CONTRACT` (:data:`contract_kernel`, :func:`twin`): the 3D
+``"lgvi-filtered"`` step may fuse a multiply and an add into one FMA instruction (LLVM's
+``contract`` flag only: no reassociation, no ``nnan``/``ninf``/``nsz``/``arcp``). Each fused
+operation rounds once instead of twice, a deliberate round-off change of that scheme's
+outputs (its conservation measured unchanged: docs/performance.md §9, session 11); every
+other kernel keeps ``fastmath`` off, bit for bit.
+
 numba makes each dispatcher's on-disk cache when it decorates the function (a folder
 check and a temporary file: ~0.3 ms each, 30 ms for the ~110 dispatchers a render
 imports, most of which it never runs); here it is made at the dispatcher's first
@@ -14,6 +21,7 @@ compilation or cache load instead (:class:`_LazyFunctionCache`), the same
 from __future__ import annotations
 
 import os
+import types
 
 import numba
 from numba.core.caching import FunctionCache, NullCache
@@ -64,3 +72,21 @@ kernel = _cached_njit(fastmath=False, nogil=True, error_model="numpy")
 
 #: Decorator for small helpers called from kernels (inlined by LLVM).
 helper = _cached_njit(fastmath=False, nogil=True, error_model="numpy", inline="always")
+
+#: The fast-math flags of the 3D filtered step (module doc): FMA contraction, nothing else.
+CONTRACT = frozenset({"contract"})
+
+#: :data:`kernel` with :data:`CONTRACT` (the 3D ``"lgvi-filtered"`` kernels only).
+contract_kernel = _cached_njit(fastmath=set(CONTRACT), nogil=True, error_model="numpy")
+
+
+def twin(dispatcher, name: str, decorate=contract_kernel):
+    """A second compiled function of ``dispatcher``'s Python source, named ``name`` (so numba
+    caches it apart: its cache is keyed on the qualified name, not on the flags), compiled by
+    ``decorate``: one source for a kernel that one scheme runs with :data:`CONTRACT` and the
+    others without. Its helpers (``inline="always"``) are inlined into it and compiled with its
+    flags; the kernels it calls keep their own."""
+    f = dispatcher.py_func
+    g = types.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
+    g.__qualname__, g.__module__, g.__doc__ = name, f.__module__, f.__doc__
+    return decorate(g)

@@ -18,6 +18,7 @@ import reissner_audio as ra
 from reissner_audio.engine.planner import _in_plane
 from reissner_audio.model.loads import LoadMap
 from reissner_audio.presets.loader import list_presets
+from reissner_audio.schemes._lgvi_kernels import lgvi_advance
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme, margin_kept_c
 from reissner_audio.schemes.planar import inplane_modes
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
@@ -41,6 +42,15 @@ def _kick(beam, amp):
     return v
 
 
+class _Uncontracted(FilteredLieGroupScheme):
+    """``"lgvi-filtered"`` through ``lgvi_advance``, the 3D step without the FMA contraction
+    the scheme ships with (``_numba.CONTRACT``): the planar twin's rounding, operation for
+    operation, so the two can be compared at round-off (the contracted step rounds each fused
+    multiply-add once, a different round-off that a large motion grows to ~1e-11 in 600 steps)."""
+
+    _step_kernel = staticmethod(lgvi_advance)
+
+
 LOSSES = ra.Losses(t60_low_s=1.0, freq_low_hz=200.0, t60_high_s=0.1, freq_high_hz=5000.0)
 
 
@@ -55,14 +65,15 @@ def test_a_planar_motion_steps_as_lgvi_filtered(strain_map, losses, boundary, be
     motion at large amplitude (sections turned by a degree or more), with Kelvin–Voigt and
     drag losses or without, both strain maps, a moment and a force load, the shipped and
     the floored filter (``filter_floor``, docs/theory.md §15.11: the planar twin's numerator
-    on the in-plane rows), the planar twin steps as the 3D ``"lgvi-filtered"`` to round-off."""
+    on the in-plane rows), the planar twin steps as the 3D ``"lgvi-filtered"`` (its step
+    without FMA contraction, :class:`_Uncontracted`) to round-off."""
     beam = bar(16, strain_map=strain_map, boundary=boundary, losses=losses)
     lm = LoadMap.empty()
     lm.add(beam, 0.21, (0.3, 1.0, 0.0), 0, moment_nm=(0.0, 0.0, 0.004))
     sig = np.zeros((1, 600))
     ra.Strike(impulse_ns=0.3, duration_s=20 * DT).fill(0, DT, sig[0])
     runs = []
-    for cls in (PlanarFilteredScheme, FilteredLieGroupScheme):
+    for cls in (PlanarFilteredScheme, _Uncontracted):
         s = cls(beam, DT, filter_beta=beta, filter_floor=floor)
         s.set_velocity(_kick(beam, 2.0))
         s.set_loads(lm)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import helper, kernel
+from .._numba import helper, kernel, twin
 from ..model.lie import (
     cay_s, cayinv_s, dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s, logrel_s, qconjmul_s, qmul_s, qrot_s, qrotT_s,
 )  # fmt: skip
@@ -259,7 +259,9 @@ def filtered_sweep(work, sn, so, n_el, ch, ce, kv, strain_map, f_run, f_rows, f_
 def filter_stresses(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
     """``_filtered_kernels.filter_solve`` as a compiled function of its own (rows ``sn``,
     ``so``, ``ws``: int64; ``ch``, ``ce``: 6-tuples): :func:`filtered_sweep` and
-    ``filtered._filter_stresses`` (the planner's pilot) share one compilation of it. With
+    ``filtered._filter_stresses`` (the planner's pilot) share one compilation of it (without
+    FMA contraction: the planar twin's solve is the same arithmetic; contracting it measured
+    nothing, docs/performance.md §9, session 11). With
     the floored filter's numerator (docs/theory.md §15.11) when ``f_lb`` carries it (its header
     ``[entries, elements, components]``): numba keys this module's cache on this file, not on
     ``_filtered_kernels.py``, so a change of the solve must touch this file too."""
@@ -701,6 +703,15 @@ def lgvi_advance(
                 rec_out[step, k, 7 + c] = work[xo + c, nd]
     store_state(work, xo, so, q, r, xi, strain_prev)
     return fail_step, fail_node
+
+
+#: :func:`lgvi_advance` of ``"lgvi-filtered"`` (``FilteredLieGroupScheme``): the same source,
+#: compiled with FMA contraction (``_numba.CONTRACT``, docs/performance.md §9, session 11) —
+#: its inlined sweeps (strains, forces, ``b``, the node solves, the moves) fuse multiply-adds;
+#: the kernels it calls keep theirs (the filter solve, :func:`filter_stresses`, has none).
+#: ``"lgvi"`` keeps :func:`lgvi_advance`, bit for bit; ``lgvi_advance`` with the filter's
+#: arguments is the filtered step without contraction (the planar twin's arithmetic).
+lgvi_filtered_advance = twin(lgvi_advance, "lgvi_filtered_advance")
 
 
 @kernel

@@ -49,7 +49,7 @@ from .base import register_scheme
 from .._blas import single_threaded_blas
 from .._numba import kernel
 from ._filtered_kernels import BAND, LANES
-from ._lgvi_kernels import filter_stresses
+from ._lgvi_kernels import filter_stresses, lgvi_filtered_advance
 from .lgvi import LieGroupScheme
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
@@ -458,6 +458,8 @@ class FilteredLieGroupScheme(LieGroupScheme):
     auto_oversample = 1
     #: No explicit stability limit (the step is free without losses; see the constructor).
     stability_limit_s = None
+    #: The step kernel compiled with FMA contraction (``_numba.CONTRACT``; docs/performance.md §9).
+    _step_kernel = staticmethod(lgvi_filtered_advance)
 
     @classmethod
     def default_step_s(cls, beam: Beam) -> float:

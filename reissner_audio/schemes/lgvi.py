@@ -109,6 +109,8 @@ class LieGroupScheme(ExplicitLieGroupScheme):
 
     name = "lgvi"
     nonlinear = True
+    #: The step kernel (``"lgvi-filtered"``: its FMA-contracted twin, ``lgvi_filtered_advance``).
+    _step_kernel = staticmethod(lgvi_advance)
 
     def __init__(self, beam: Beam, dt_s: float, n_iter: int = 8, check_stability: bool = True) -> None:
         super().__init__(beam, dt_s, n_iter, check_stability)
@@ -159,7 +161,7 @@ class LieGroupScheme(ExplicitLieGroupScheme):
     def _advance(self, n_steps, signals, rec_out):
         b = self.beam
         loads = self._call_loads(n_steps, signals)
-        return lgvi_advance(
+        return self._step_kernel(
             self.q, self.r, self.xi, self.strain_prev, self._node_force, self._node_loaded, self._work, self._loaded,
             n_steps, self.dt_s, b.spacing_m, self._inv_hw, self._J, self._end_c, self._C, self._eps0,
             self._kv_over_dt, self._drag, self._bc[0], self._bc[1], self.n_iter, self._chart,
