@@ -16,7 +16,8 @@ short compiled loops (µs a step):
 * ``step`` the whole step (``advance`` from the saved state), ``rest`` = step − the phases.
 
 The loops are compiled with the step kernel's own numba options (``fastmath`` of the tree's
-``lgvi_advance`` dispatcher for the filtered scheme), so a phase runs the code the step runs.
+``lgvi_filtered_advance``, else ``lgvi_advance``), so a phase runs the code the step runs (the filter
+solve's phase calls the step's own kernel, ``filter_stresses``).
 
 Run from the repository root:
     PYTHONPATH=. python3 benchmarks/step_phases.py [--compare REV] [--rounds 3] [--runs 200] [--out PATH]
@@ -71,18 +72,19 @@ def phase_times(path: str, runs: int) -> dict:
     from reissner_audio.schemes import _lgvi_kernels as lk
     from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 
-    opts = {k: v for k, v in lk.lgvi_advance.targetoptions.items() if k in ("fastmath", "error_model")}
+    step_kernel = getattr(lk, "lgvi_filtered_advance", lk.lgvi_advance)  # (the filtered step's own, session 11 on)
+    opts = {k: v for k, v in step_kernel.targetoptions.items() if k in ("fastmath", "error_model")}
     jit = numba.njit(**opts)
     W_E, W_Q = lk.W_E, lk.W_Q
 
     @jit
     def phases(work, upto, n_el, ch, ce, kv, f_run, f_rows, f_lb, f_sep, f_x, reps):
-        sn = lk.W_S + 6
+        sn = np.int64(lk.W_S + 6)
         for _ in range(reps):
             if upto == 0:
                 lk.strain_sweep(work, sn, n_el, 0)
             elif upto == 1:
-                fk.filter_solve(work, sn, lk.W_S, ch, ce, kv, lk.W_SIG, f_run, f_rows, f_lb, f_sep, f_x)
+                lk.filter_stresses(work, sn, np.int64(lk.W_S), ch, ce, kv, np.int64(lk.W_SIG), f_run, f_rows, f_lb, f_sep, f_x)
             else:
                 fk.force_sweep(work, sn, n_el, 0, lk.W_SIG, W_E)
 

@@ -23,3 +23,16 @@ def ring_bump(scheme, amplitude: float, centre_m: float, width_m: float, node: i
     rec = np.zeros((n_steps, 1, 13))
     scheme.advance(n_steps, rec_out=rec)
     return rec[:, 0, 11]
+
+
+def uncontracted_filtered():
+    """``"lgvi-filtered"`` stepping through ``lgvi_advance``: its step without the FMA contraction
+    it ships with (``_numba.CONTRACT``, docs/theory.md §15.3), the arithmetic of ``"lgvi"`` and of
+    the planar twin, operation for operation (a reference the contracted step is compared to)."""
+    from reissner_audio.schemes._lgvi_kernels import lgvi_advance
+    from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+
+    class Uncontracted(FilteredLieGroupScheme):
+        _step_kernel = staticmethod(lgvi_advance)
+
+    return Uncontracted

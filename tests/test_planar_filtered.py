@@ -18,11 +18,12 @@ import reissner_audio as ra
 from reissner_audio.engine.planner import _in_plane
 from reissner_audio.model.loads import LoadMap
 from reissner_audio.presets.loader import list_presets
-from reissner_audio.schemes._lgvi_kernels import lgvi_advance
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme, margin_kept_c
 from reissner_audio.schemes.planar import inplane_modes
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.studies.analysis import fit_sinusoids
+
+from _schemes import uncontracted_filtered
 
 STEEL = ra.Material.steel()
 DT = 1.0 / 48000.0
@@ -42,13 +43,10 @@ def _kick(beam, amp):
     return v
 
 
-class _Uncontracted(FilteredLieGroupScheme):
-    """``"lgvi-filtered"`` through ``lgvi_advance``, the 3D step without the FMA contraction
-    the scheme ships with (``_numba.CONTRACT``): the planar twin's rounding, operation for
-    operation, so the two can be compared at round-off (the contracted step rounds each fused
-    multiply-add once, a different round-off that a large motion grows to ~1e-11 in 600 steps)."""
-
-    _step_kernel = staticmethod(lgvi_advance)
+#: The 3D scheme without the FMA contraction it ships with: the planar twin's rounding, operation for
+#: operation, so the two compare at round-off (the contracted step rounds each fused multiply-add
+#: once, a different round-off that the large motion below grows to ~1e-11 in 600 steps).
+_Uncontracted = uncontracted_filtered()
 
 
 LOSSES = ra.Losses(t60_low_s=1.0, freq_low_hz=200.0, t60_high_s=0.1, freq_high_hz=5000.0)
