@@ -217,16 +217,30 @@ def live_run(scene, out_of_plane, scheme=None, defaults=None, beta="auto", overs
     ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), True),    # x–y: bit for bit
     ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), False),   # x–z: turned, to round-off
 ])  # fmt: skip
-def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(plane, out_of_plane, exact, twins):
+def test_a_planar_synth_leaves_the_plane_with_a_live_strike_and_sounds_as_3d(plane, out_of_plane, exact, twins, monkeypatch):
     """Each planar scheme (the one the planner picks of the pair) and its 3D twin: the
     same output as the twin chosen from the start (the filtered pair: with the β the
-    planner gave the planar run, docs/theory.md §15.9)."""
+    planner gave the planar run, docs/theory.md §15.9). The shipped 3D filtered step fuses
+    multiply-adds (docs/theory.md §15.3), the planar twin does not: in x–y the pair is the same
+    to round-off, and bit for bit with the 3D step's uncontracted arithmetic (``lgvi_advance``)."""
     scene = planar_scene(plane)
-    got, before, synth = live_run(scene, out_of_plane, defaults=twins)
-    k = "auto" if twins[0] == "lgvi-planar" else synth.oversample  # (a filtered pick's K: none fits this coarse x–z mesh)
-    ref, ref_before, ref_synth = live_run(scene, out_of_plane, scheme=twins[1], beta=synth.scene.render.filter_beta, oversample=k)
-    assert (before, synth.scheme_name) == twins and ref_before == twins[1]
-    assert synth.oversample == ref_synth.oversample  # the 3D scheme's step
+
+    def runs():
+        got, before, synth = live_run(scene, out_of_plane, defaults=twins)
+        k = "auto" if twins[0] == "lgvi-planar" else synth.oversample  # (a filtered pick's K: none fits this coarse x–z mesh)
+        ref, ref_before, ref_synth = live_run(scene, out_of_plane, scheme=twins[1], beta=synth.scene.render.filter_beta, oversample=k)
+        assert (before, synth.scheme_name) == twins and ref_before == twins[1]
+        assert synth.oversample == ref_synth.oversample  # the 3D scheme's step
+        return got, ref, synth, ref_synth
+
+    got, ref, synth, ref_synth = runs()
+    if exact and twins[1] == "lgvi-filtered":
+        assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()
+        from reissner_audio.schemes._lgvi_kernels import lgvi_advance
+        from reissner_audio.schemes.filtered import FilteredLieGroupScheme
+
+        monkeypatch.setattr(FilteredLieGroupScheme, "_step_kernel", staticmethod(lgvi_advance))
+        got, ref, synth, ref_synth = runs()
     if exact:
         assert np.array_equal(got, ref)
     else:
