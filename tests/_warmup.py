@@ -131,6 +131,23 @@ def other_charts() -> None:
         s.advance(2)
 
 
+def uncontracted_filtered_step() -> None:
+    """The 3D filtered step without its FMA contraction (``lgvi_advance``'s filtered signature,
+    ``_schemes.uncontracted_filtered``): the reference the planar twin and the contracted step are
+    compared to (docs/theory.md §15.3), after group 0 has cached its callees."""
+    import numpy as np
+
+    import reissner_audio as ra
+    from _schemes import uncontracted_filtered
+
+    beam = ra.load_preset("steel-bar", {"beam.elements": 8}).beam
+    v = np.zeros((beam.nodes, 6))
+    v[:, [2, 3, 4]] = 1e-3
+    s = uncontracted_filtered()(beam, 1.0 / 48_000)
+    s.set_velocity(v)
+    s.advance(2)
+
+
 def stiffness_kernel() -> None:
     """The compiled stiffness forces the NumPy rows (``model/_rows.py``) are checked
     against (``_discrete.element_forces``; the package itself runs the rows)."""
@@ -153,14 +170,15 @@ def stiffness_kernel() -> None:
 #: ``warm_3d``, the Instrument, whose nonlinear voices add ~30 s, a held one's KC voice ~15 s);
 #: group 1 everything else, whose
 #: shared kernels (SE(2) scheme, pickups, decimator, linear model, voices) are cached by the time
-#: group 0 asks, and last the other charts' 3D signature (after group 0 has cached its callees).
+#: group 0 asks, and last the other charts' 3D signature and the uncontracted filtered step's (after
+#: group 0 has cached their callees; session 11 added the latter, ~25 CPU s).
 #: A dispatcher compiled in both groups (a signature each) is safe: the cache saves are
 #: serialised (:func:`_serialise_cache_saves`). Measured by ``benchmarks/warmup_times.py``
 #: (per group and workload, and the dispatchers compiled in both groups).
 GROUPS: tuple[tuple, ...] = (
     (render_3d_schemes, filtered_without_stepping, render_presets_auto, live_synth, instrument, instrument_held,
      stiffness_kernel),
-    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, other_charts),
+    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, other_charts, uncontracted_filtered_step),
 )
 
 
