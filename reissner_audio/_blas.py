@@ -12,22 +12,27 @@ from contextlib import contextmanager
 from functools import lru_cache
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=None)
+def _setter(path: str):
+    """``openblas_set_num_threads_local`` of the OpenBLAS at ``path``, or None."""
+    try:
+        fn = ctypes.CDLL(path).openblas_set_num_threads_local
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
+    return fn
+
+
 def _setters() -> tuple:
-    found = []
+    """The thread-count setters of every OpenBLAS mapped now: read at each call, since
+    SciPy's own OpenBLAS is mapped only once SciPy's ``linalg`` is imported (lazily:
+    reissner_audio/_lazy.py)."""
     try:
         with open("/proc/self/maps") as f:
             paths = {line.split()[-1] for line in f if "openblas" in line and line.rstrip().endswith(".so")}
     except OSError:
         return ()
-    for path in sorted(paths):
-        try:
-            fn = ctypes.CDLL(path).openblas_set_num_threads_local
-        except (OSError, AttributeError):
-            continue
-        fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
-        found.append(fn)
-    return tuple(found)
+    return tuple(fn for fn in map(_setter, sorted(paths)) if fn is not None)
 
 
 @contextmanager

@@ -8,8 +8,13 @@ break the discrete Noether identity (docs/theory.md §3) at the 1e-13 level.
 numba makes each dispatcher's on-disk cache when it decorates the function (a folder
 check and a temporary file: ~0.3 ms each, 30 ms for the ~110 dispatchers a render
 imports, most of which it never runs); here it is made at the dispatcher's first
-compilation or cache load instead (:class:`_LazyFunctionCache`), the same
-``numba.core.caching.FunctionCache`` as ``cache=True`` makes.
+compilation or cache load instead (:class:`_LazyFunctionCache`), numba's
+``numba.core.caching.FunctionCache`` as ``cache=True`` makes, less one cost of a load
+(:class:`_LoadingCache`): numba refreshes its whole typing and lowering registries before
+every cache load (~0.3 s for the first, and they import ``scipy.linalg`` and its
+``array_api_compat``, ~0.25 s more), which only typing and lowering read; a loaded
+nopython kernel needs only numba's runtime (NRT) set up. A compilation still refreshes them
+first (``numba.core.compiler.compile_extra``).
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import os
 
 import numba
 from numba.core.caching import FunctionCache, NullCache
+from numba.core.runtime import rtsys
 
 
 def _source_stamp(py_func) -> tuple[float, int] | None:
@@ -28,8 +34,20 @@ def _source_stamp(py_func) -> tuple[float, int] | None:
     return st.st_mtime, st.st_size
 
 
+class _LoadingCache(FunctionCache):
+    """numba's ``FunctionCache`` whose load sets up numba's runtime only, not the typing
+    and lowering registries (module doc): every kernel of the package is nopython (no
+    object mode, no lifted loop, no parfor initialiser), so a loaded one calls nothing that
+    the registries install; each compilation refreshes them itself."""
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)  # what the refresh did that a loaded kernel needs
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+
 class _LazyFunctionCache:
-    """numba's ``FunctionCache`` of ``py_func``, made when the dispatcher first uses it;
+    """The :class:`_LoadingCache` of ``py_func``, made when the dispatcher first uses it;
     none (numba's ``NullCache``) if the source file changed since the decoration (what
     runs is the code imported before: it must not be stored under the new file's stamp)."""
 
@@ -43,7 +61,7 @@ class _LazyFunctionCache:
             raise AttributeError(name)
         if self._cache is None:
             same = self._stamp is not None and _source_stamp(self._py_func) == self._stamp
-            self._cache = FunctionCache(self._py_func) if same else NullCache()
+            self._cache = _LoadingCache(self._py_func) if same else NullCache()
         return getattr(self._cache, name)
 
 

@@ -195,3 +195,33 @@ def test_the_planners_filter_beta_is_kept_as_a_tuple_of_the_computed_floats(cach
     assert [v.hex() for v in first] == [v.hex() for v in again] == [v.hex() for v in fresh]
     best_filter_beta(np.array([0.3, 0.9, 1.8]), other)
     assert len(list(cache.glob("best-filter-beta-*.npy"))) == 2
+
+
+def test_the_filters_chains_read_back_are_scipys_components_in_reverse_cuthill_mckee_order(cache):
+    """``filtered._chains`` (its order memoised on the nonzero pattern): on a straight
+    bar's filter (four chains) and on a random symmetric pattern (more components than
+    lanes, merged), computed and read back in a 'new process', each equal to SciPy's
+    connected components and reverse Cuthill–McKee order taken here."""
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
+    from reissner_audio.schemes import filtered
+
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 7)
+    A, _ = filtered.filter_operator(beam, 1e-5)
+    rng = np.random.default_rng(3)
+    R = (rng.random((40, 40)) < 0.015).astype(float)  # 17 components, 8 chains
+    R = R + R.T + np.eye(40)
+    for M in (A, R):
+        n, labels = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(M != 0), directed=False)
+        groups = sorted((np.flatnonzero(labels == c) for c in range(n)), key=len)
+        while len(groups) > filtered.LANES // 2:
+            groups = sorted([np.concatenate(groups[:2]), *groups[2:]], key=len)
+        want = [g[scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(M[np.ix_(g, g)]), symmetric_mode=True)]
+                for g in groups]  # fmt: skip
+        computed = filtered._chains(M)
+        _memo._memory.clear()
+        read = filtered._chains(M)
+        assert any(p.name.startswith("filter-chains-") for p in cache.iterdir())
+        for got in (computed, read):
+            assert len(got) == len(want) and all(np.array_equal(g, w) and g.dtype == w.dtype for g, w in zip(got, want))

@@ -119,7 +119,7 @@ def test_a_kernel_whose_source_changed_since_its_import_is_not_cached(tmp_path, 
     monkeypatch.syspath_prepend(str(tmp_path))
     mod = importlib.import_module("startup_kernel_mod")
     try:
-        assert mod.one(1.0) == 2.0 and type(mod.one._cache._cache).__name__ == "FunctionCache"
+        assert mod.one(1.0) == 2.0 and type(mod.one._cache._cache).__name__ == "_LoadingCache"
         path = tmp_path / "startup_kernel_mod.py"
         st = path.stat()
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
@@ -161,3 +161,67 @@ def test_each_planar_scheme_compiles_only_its_own_stress_sweep(monkeypatch):
     sweeps = {"cayley_sweep", "element_sweep_other", "filtered_sweep_p"}
     assert _planar_step_callees(PlanarFilteredScheme, monkeypatch) & sweeps == {"filtered_sweep_p"}
     assert _planar_step_callees(PlanarLieGroupScheme, monkeypatch) & sweeps == {"cayley_sweep"}
+
+
+def test_a_warm_render_imports_no_scipy_subpackage_and_no_numba_registry(tmp_path):
+    """A second render of the steel bar (numba's cache and the memo filled by the first)
+    loads its kernels without numba's typing and lowering registries (``numba.np.arraymath``,
+    which imports ``scipy.linalg``) and calls no SciPy, so it imports no SciPy subpackage
+    (each import of one costs 0.2-0.3 s: ``array_api_compat``); the same WAV both times."""
+    code = ("import hashlib, os, sys, reissner_audio as ra; "
+            "r = ra.render('steel-bar', {'render.duration_s': 0.01, 'beam.elements': 8}); "
+            "bad = sorted(m for m in sys.modules if m.startswith(('scipy.linalg', 'scipy.sparse', 'scipy.optimize', 'scipy.signal', 'numba.np.arraymath'))); "
+            "s = ra.schemes._planar_kernels.planar_advance.stats; "
+            "print(repr((bad, sum(s.cache_hits.values()), hashlib.sha256(r.audio.tobytes()).hexdigest()))); ")  # fmt: skip
+    memo = str(tmp_path / "memo")
+    first = child_literal(code, REISSNER_AUDIO_CACHE_DIR=memo)
+    bad, hits, digest = child_literal(code, REISSNER_AUDIO_CACHE_DIR=memo)
+    assert hits == 1 and bad == [], (bad, hits)
+    assert digest == first[2]
+
+
+#: A kernel that allocates (numba's runtime) and one that calls it (compiled after the load).
+_LOAD_KERNELS = '''
+import numpy as np
+from reissner_audio._numba import kernel
+
+
+@kernel
+def filled(x):
+    out = np.empty(3)
+    out[:] = x + 1.0
+    return out
+
+
+@kernel
+def doubled(x):
+    return 2.0 * filled(x)
+'''
+
+
+def test_a_kernel_loaded_without_numbas_registries_runs_and_a_later_compile_still_types(tmp_path):
+    """``_numba._LoadingCache``: a kernel loaded from the cache in a fresh process (its
+    runtime set up, numba's typing and lowering registries not installed) allocates and
+    returns an array; a kernel compiled afterwards in the same process, which calls it,
+    compiles (numba installs the registries for it) and gives (x + 1) 2."""
+    (tmp_path / "load_kernel_mod.py").write_text(_LOAD_KERNELS)
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import load_kernel_mod as m; "
+            "a = m.filled(2.0).tolist(); loaded = sum(m.filled.stats.cache_hits.values()); "
+            "registries = 'numba.np.arraymath' in sys.modules; "
+            "b = m.doubled(2.0).tolist() if sys.argv[2] == 'both' else None; "
+            "print(repr((a, loaded, registries, b)))")  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        first = child_literal(code, str(tmp_path), "one", NUMBA_CACHE_DIR=cache)
+        second = child_literal(code, str(tmp_path), "both", NUMBA_CACHE_DIR=cache)
+    assert first == ([3.0, 3.0, 3.0], 0, True, None), first  # compiled: numba installed its registries
+    assert second == ([3.0, 3.0, 3.0], 1, False, [6.0, 6.0, 6.0]), second
+
+
+def test_lazy_scipy_imports_its_subpackages_at_the_first_attribute_read():
+    """``_lazy.lazy_scipy``: nothing imported until an attribute is read; then every listed
+    subpackage, and the attribute is SciPy's own."""
+    code = ("import sys; from reissner_audio._lazy import lazy_scipy; "
+            "s = lazy_scipy('scipy.sparse', 'scipy.sparse.csgraph'); before = 'scipy.sparse' in sys.modules; "
+            "f = s.sparse.csgraph.connected_components; import scipy.sparse.csgraph as g; "
+            "print(repr((before, f is g.connected_components, 'scipy.sparse.csgraph' in sys.modules)))")  # fmt: skip
+    assert child_literal(code) == (False, True, True)

@@ -28,15 +28,16 @@ from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
 
+from .._lazy import lazy_scipy
 from .._blas import single_threaded_blas
 from .._memo import memoised
 from ..errors import ParameterError
 from .beam import MAX_ELEMENTS, Beam, rest_configuration
 from ._discrete import CLAMPED, EXP, PINNED, compute_strains
 from ._rows import T, element_forces, element_strains
+
+scipy = lazy_scipy("scipy.linalg", "scipy.sparse")  # imported at its first use (reissner_audio/_lazy.py)
 
 #: Largest mesh (elements) with the full dense eigen-decomposition (6(N+1) unknowns).
 DENSE_MAX_ELEMENTS = 256
@@ -50,6 +51,16 @@ def model_settings() -> tuple:
     replaces one computes afresh)."""
     funcs = (element_forces, generalized_modes, rest_configuration)
     return DENSE_MAX_ELEMENTS, MAX_SPARSE_MODES, tuple(f"{f.__module__}.{f.__qualname__}" for f in funcs)
+
+
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """The dense block-diagonal matrix of ``blocks`` ``[n, b, b]`` (``scipy.linalg.block_diag``'s
+    entries, without importing SciPy: a warm render needs none, reissner_audio/_lazy.py)."""
+    n, b = blocks.shape[0], blocks.shape[1]
+    out = np.zeros((n * b, n * b), dtype=blocks.dtype)
+    for i in range(n):
+        out[i * b : (i + 1) * b, i * b : (i + 1) * b] = blocks[i]
+    return out
 
 
 def _banded_upper(A: scipy.sparse.spmatrix) -> np.ndarray:
@@ -207,7 +218,7 @@ class LinearModel:
         """M over all 6(N+1) unknowns (kg·m², kg·m, kg), block diagonal (dense; up to
         :data:`DENSE_MAX_ELEMENTS` elements)."""
         self._require_dense("the dense mass matrix")
-        return scipy.linalg.block_diag(*self.beam.node_mass_matrices())
+        return _block_diagonal(self.beam.node_mass_matrices())
 
     @cached_property
     def strain_mass_gram(self) -> np.ndarray:
@@ -216,7 +227,7 @@ class LinearModel:
         (``schemes.filtered.scaled_operator``, docs/theory.md §15)."""
         free = self.free_dofs
         B = strain_jacobian(self.beam)[:, free]
-        W = B @ np.linalg.solve(self.mass_sparse[free][:, free].toarray(), B.T)
+        W = B @ np.linalg.solve(_block_diagonal(self.beam.node_mass_matrices())[np.ix_(free, free)], B.T)
         W.flags.writeable = False
         return W
 

@@ -36,10 +36,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
-import scipy.sparse.csgraph
 
+from .._lazy import lazy_scipy
 from ..errors import ParameterError
 from ..model.beam import Beam
 from ..model.lie import cay_s, qmul_s, qrot_s
@@ -47,10 +45,13 @@ from ..model._discrete import compute_strains
 from ..model.linear import linear_model, strain_jacobian  # noqa: F401 (re-exported: the filter's B)
 from .base import register_scheme
 from .._blas import single_threaded_blas
+from .._memo import memoised
 from .._numba import kernel
 from ._filtered_kernels import BAND, LANES
 from ._lgvi_kernels import filter_stresses
 from .lgvi import LieGroupScheme
+
+scipy = lazy_scipy("scipy.linalg", "scipy.sparse", "scipy.sparse.csgraph")  # imported at its first use (reissner_audio/_lazy.py)
 
 #: ``μ`` of ``c = (1 + μ)/144``: the margin of ``max x φ(x)`` below 4 (μ = 0 reaches 4).
 FILTER_MARGIN = 0.1
@@ -274,15 +275,26 @@ def _chains(A: np.ndarray) -> list[np.ndarray]:
     """The unknowns of ``A`` as at most ``LANES // 2`` chains, each in reverse
     Cuthill–McKee order: its connected components (a straight beam: torsion, axial and
     the two bending families), the smallest merged (block-diagonal) if there are more."""
-    n_comp, labels = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(A != 0), directed=False)
+    flat = _chain_order(A != 0)  # [C, C lengths, the unknowns chain after chain]
+    n = int(flat[0])
+    return np.split(flat[1 + n :], np.cumsum(flat[1:n])) if n else []
+
+
+# (on disk: SciPy's graph routines are the only SciPy a warm render of a filtered preset would
+# call, and importing any of SciPy costs it 0.2-0.3 s; docs/performance.md §7, session 11)
+@memoised("filter-chains")
+def _chain_order(pattern: np.ndarray) -> np.ndarray:
+    """:func:`_chains` of a matrix whose nonzeros are ``pattern`` (both SciPy routines read
+    the graph only), flat: the number ``C`` of chains, their ``C`` lengths, their unknowns."""
+    n_comp, labels = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(pattern), directed=False)
     groups = sorted((np.flatnonzero(labels == c) for c in range(n_comp)), key=len)
     while len(groups) > LANES // 2:
         groups = sorted([np.concatenate(groups[:2]), *groups[2:]], key=len)
     chains = []
     for idx in groups:
-        perm = scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(A[np.ix_(idx, idx)]), symmetric_mode=True)
+        perm = scipy.sparse.csgraph.reverse_cuthill_mckee(scipy.sparse.csr_matrix(pattern[np.ix_(idx, idx)]), symmetric_mode=True)
         chains.append(idx[perm])
-    return chains
+    return np.concatenate([[len(chains)], [len(u) for u in chains], *chains]).astype(np.int64)
 
 
 def _runs(dest: np.ndarray, scale: np.ndarray) -> np.ndarray:

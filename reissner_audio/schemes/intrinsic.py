@@ -35,10 +35,8 @@ node 0) carry ``H_j``, moved by their own velocity ``H_j ← H_j τ(Δt χ_j^{n+
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
-from scipy.linalg import lapack
 
+from .._lazy import lazy_scipy
 from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.lie import coad
@@ -53,6 +51,8 @@ from ._intrinsic_kernels import (
 )
 from ._load_kernels import tracked_union
 from .base import Diagnostics, Scheme, register_scheme
+
+scipy = lazy_scipy("scipy.linalg", "scipy.sparse", "scipy.sparse.csgraph")  # imported at its first use (reissner_audio/_lazy.py)
 
 TIME_MAPS = {"cn": 0, "pade22": 1, "pade23": 2}
 _CLAMPED, _PINNED = 1, 2
@@ -312,7 +312,7 @@ class IntrinsicScheme(Scheme):
             if piv:
                 ab = np.zeros((2 * kl + ku + 1, n_c))
                 ab[kl + ku + Mc.row - Mc.col, Mc.col] = Mc.data
-                lu, ipiv, info = lapack.dgbtrf(ab, kl, ku)
+                lu, ipiv, info = scipy.linalg.lapack.dgbtrf(ab, kl, ku)
                 if info != 0:
                     raise ParameterError("dt_s", self.dt_s, f"a step for which the {self.time_map} matrix is regular")
                 kd = kl + ku

@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
+from .._lazy import lazy_scipy
 from ..model.beam import Beam, rest_configuration
 from ..errors import ParameterError
 from ..model.lie import quat_to_matrix
@@ -13,6 +13,8 @@ from ..model.linear import linear_model
 from ..model.loads import LoadMap, body_frame_wrenches
 from ._modal_kernels import modal_advance
 from .base import Diagnostics, Scheme, register_scheme
+
+scipy = lazy_scipy("scipy.linalg")  # imported at its first use (reissner_audio/_lazy.py)
 
 
 def exact_transitions(omega: np.ndarray, decay: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

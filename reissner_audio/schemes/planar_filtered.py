@@ -22,8 +22,8 @@ same ``filter_beta``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
+from .._lazy import lazy_scipy
 from ..model.beam import Beam
 from .base import register_scheme
 from ._planar_kernels import W_S, W_T, filtered_sweep_p
@@ -34,6 +34,8 @@ from .filtered import (
     scaled_operator, strain_jacobian, with_numerator,
 )  # fmt: skip
 from .planar import IN_PLANE, PlanarLieGroupScheme
+
+scipy = lazy_scipy("scipy.linalg")  # imported at its first use (reissner_audio/_lazy.py)
 
 
 def inplane_rows(beam: Beam) -> np.ndarray:
