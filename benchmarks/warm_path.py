@@ -1,6 +1,7 @@
 """Where a warm ``render`` spends its CPU time, in one process: the imports (NumPy and
-numba; numba's typing and lowering registries, which it installs before the first
-cached kernel loads and which import ``scipy.linalg``: numba's floor; then the package),
+numba, then the package; numba's typing and lowering registries, which numba installs
+before a cached kernel loads and which import ``scipy.linalg``, are skipped by the package's
+loader since session 11: the script says whether they or SciPy were imported),
 the preset and the planning (``info``'s figures, the linear models' eigen-solves or the
 memo's results), ``Synth.prepare`` (the kernel loads), the synthesis and the WAV. Also every kernel loaded from numba's cache, with its CPU
 time. Run it twice: the first run fills the caches (numba's and Python's bytecode).
@@ -36,12 +37,6 @@ def main() -> None:
     from numba.core import caching
 
     phases["import numpy, numba"] = cpu() - t
-    t = cpu()
-    import scipy.linalg  # noqa: F401  (numba's registries import it to check for BLAS)
-    from numba.core import registry
-
-    registry.cpu_target.target_context.refresh()  # what numba does before its first cached kernel
-    phases["numba's typing and lowering registries (scipy.linalg)"] = cpu() - t
     loads: list[tuple[str, float]] = []
     load_overload = caching.Cache.load_overload
 
@@ -79,12 +74,14 @@ def main() -> None:
         print(f"{v:7.3f}  {k}")
     print(f"{sum(phases.values()):7.3f}  in all; synthesis {result.wall_time_s:.3f} s wall "
           f"({result.audio.shape[0] / result.sample_rate_hz:.2f} s of audio)")
+    heavy = sorted(m for m in sys.modules if m in ("numba.np.arraymath", "scipy.linalg", "scipy.sparse", "scipy.optimize"))
+    print(f"imported by the render: {', '.join(heavy) or 'none of numba.np.arraymath, scipy.linalg, scipy.sparse, scipy.optimize'}")
     print(f"{len(loads)} kernels loaded from numba's cache:")
     for name, v in loads:
         print(f"{v:7.3f}  {name}")
     record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "numba": numba.__version__,
               "phases_cpu_s": phases, "synthesis_wall_s": result.wall_time_s,
-              "kernel_loads_cpu_s": [[n, v] for n, v in loads]}  # fmt: skip
+              "kernel_loads_cpu_s": [[n, v] for n, v in loads], "heavy_imports": heavy}  # fmt: skip
     (HERE / "results" / "warm_path.json").write_text(json.dumps(record, indent=2))
     print(f"load average {os.getloadavg()}; wrote benchmarks/results/warm_path.json")
 
