@@ -27,6 +27,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("preset", nargs="?", default="steel-bar")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--info", action="store_true",
+                    help="also compute info's figures (the CLI's progress-bar estimate on a terminal; imports scipy.sparse)")
     a = ap.parse_args()
     cpu = time.process_time
     phases: dict[str, float] = {}
@@ -38,7 +40,7 @@ def main() -> None:
 
     phases["import numpy, numba"] = cpu() - t
     loads: list[tuple[str, float]] = []
-    load_overload = caching.Cache.load_overload
+    load_overload = caching.Cache._load_overload  # (the package's loader calls it without numba's refresh)
 
     def timed_load(self, sig, target_context):
         t0 = cpu()
@@ -47,7 +49,7 @@ def main() -> None:
         loads.append((f"{f.__module__}.{f.__qualname__}", cpu() - t0))
         return cres
 
-    caching.Cache.load_overload = timed_load
+    caching.Cache._load_overload = timed_load
     t = cpu()
     from reissner_audio.cli._common import _overrides
     from reissner_audio.cli.main import build_parser, scene_info
@@ -58,8 +60,9 @@ def main() -> None:
     phases["import the package"] = cpu() - t
     t = cpu()
     scene = load_preset(a.preset, _overrides(a.set))
-    scene_info(scene)
-    phases["preset, info and planning"] = cpu() - t
+    if a.info:
+        scene_info(scene)
+    phases["preset" + (", info and planning" if a.info else "")] = cpu() - t
     t = cpu()
     Synth(scene).prepare(scene.render.sample_rate_hz, BLOCK_FRAMES, warm_3d=False)
     phases["Synth.prepare (planning, kernel loads)"] = cpu() - t
