@@ -225,3 +225,27 @@ def test_the_filters_chains_read_back_are_scipys_components_in_reverse_cuthill_m
         assert any(p.name.startswith("filter-chains-") for p in cache.iterdir())
         for got in (computed, read):
             assert len(got) == len(want) and all(np.array_equal(g, w) and g.dtype == w.dtype for g, w in zip(got, want))
+
+
+def test_a_stored_elastic_compliance_is_the_computed_one_and_the_modal_sum(cache):
+    """``LinearModel.elastic_compliance`` (memoised: a held beam's preset load solves it):
+    computed and stored, read back in a 'new process', bit for bit a fresh solve; another
+    load is another entry; and the value is ``Σ (φᵀf)²/ω²`` over the dense elastic modes."""
+    from reissner_audio.model.beam import Boundary
+
+    beam = Beam(0.3, Section.rectangle(0.02, 0.005), Material.steel(), 8, boundary=Boundary("pinned", "clamped"))
+    lm = linear.LinearModel(beam)
+    f = np.zeros(6 * beam.nodes)
+    f[6 * 4 + 4] = 1.0  # a unit force along e2 at the middle node
+    first = lm.elastic_compliance(f)
+    _memo._memory.clear()
+    again = linear.LinearModel(beam).elastic_compliance(f)
+    fresh = linear.LinearModel.elastic_compliance.__wrapped__(lm, f)
+    assert first.hex() == again.hex() == fresh.hex()
+    g = f.copy()
+    g[6 * 4 + 4], g[6 * 3 + 5] = 0.0, 1.0
+    assert lm.elastic_compliance(g) != first
+    assert len(list(cache.glob("elastic-compliance-*.npy"))) == 2
+    w, V = lm.modes(math.inf)
+    el = w > 1e-6 * w.max()
+    assert math.isclose(first, float(np.sum((V[:, el].T @ f) ** 2 / w[el] ** 2)), rel_tol=1e-9)

@@ -446,6 +446,9 @@ class LinearModel:
             return float(self._dense_modes(comps)[0][-1])
         return self._cached(("omega_max", comps), lambda: math.sqrt(certified_lambda_max(*self._restricted(comps)[1:])))
 
+    # (on disk: a held beam's preset load solves it in every process, and it is the only SciPy
+    # a warm render of such a preset would call: 0.2-0.3 s of imports, docs/performance.md §7)
+    @memoised("elastic-compliance", key=lambda self, load: (self.beam, np.asarray(load, float), model_settings()))
     def elastic_compliance(self, load: np.ndarray) -> float:
         """``Σ_k (φ_kᵀ f)²/ω_k²`` over the elastic modes for a load ``f`` on the 6(N+1)
         unknowns (the static work of ``f`` on the beam its supports hold).
