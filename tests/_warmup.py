@@ -131,25 +131,6 @@ def other_charts() -> None:
         s.advance(2)
 
 
-def planar_rare_parts() -> None:
-    """The planar filtered step with its rare parts (``filtered.rare_parts`` 0: the floored
-    numerator, a curved beam's wide band), which the steel bar's signature prunes: the Cayley
-    and the exp chart (``test_planar_filtered``'s floored and curved cases)."""
-    import numpy as np
-
-    import reissner_audio as ra
-    from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
-
-    for strain_map, floor in (("cayley", 2.0), ("exp", 3.0)):
-        beam = ra.load_preset("steel-bar", {"beam.elements": 8, "beam.strain_map": strain_map}).beam
-        v = np.zeros((beam.nodes, 6))
-        v[:, [2, 3, 4]] = 1e-3  # in-plane
-        s = PlanarFilteredScheme(beam, 1e-6, filter_floor=floor)
-        s.set_velocity(v)
-        s.advance(2)
-        s.hidden_potential_ratio()
-
-
 def stiffness_kernel() -> None:
     """The compiled stiffness forces the NumPy rows (``model/_rows.py``) are checked
     against (``_discrete.element_forces``; the package itself runs the rows)."""
@@ -179,7 +160,7 @@ def stiffness_kernel() -> None:
 GROUPS: tuple[tuple, ...] = (
     (render_3d_schemes, filtered_without_stepping, render_presets_auto, live_synth, instrument, instrument_held,
      stiffness_kernel),
-    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, other_charts, planar_rare_parts),
+    (render_flat_presets, render_intrinsic_and_modal, instrument_linear, other_charts),
 )
 
 

@@ -98,7 +98,7 @@ def test_the_in_plane_filter_is_the_in_plane_block_of_phi_of_y(n, boundary):
     for _ in range(2):
         work = rng.normal(size=(12, beam.nodes))  # strains in rows 0–2, junk elsewhere
         s._filt[4][:] = np.nan
-        _filter_stresses(work, ch, ce, *s._filt[:5])  # (the factor; then the planar step's rare_parts)
+        _filter_stresses(work, ch, ce, *s._filt)
         sigma = (ch[:, None] * work[:3, :n]).T.ravel()
         want = (s_in * scipy.linalg.solve(a_in, sigma / s_in, assume_a="pos")).reshape(n, 3).T
         got = work[6:9, :n]

@@ -226,28 +226,3 @@ def test_lazy_scipy_imports_its_subpackages_at_the_first_attribute_read():
             "print(repr((before, f is g.connected_components, 'scipy.sparse.csgraph' in sys.modules)))")  # fmt: skip
     assert child_literal(code) == (False, True, True)
 
-
-def test_only_a_straight_unfloored_planar_filter_prunes_the_wide_band_and_the_numerator():
-    """``filtered.rare_parts``, the planar filtered step's last argument: ``None`` (numba then
-    compiles neither ``_filtered_kernels._wide`` nor ``_numerator``: 2 CPU s of the steel
-    bar's cold render) for the steel bar's filter, whose chains all have the band ``BAND``;
-    ``0`` for the floored filter (a numerator) and for a beam curved in the plane (one wider
-    chain), whose steps need those kernels."""
-    from reissner_audio.schemes._filtered_kernels import BAND
-    from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
-
-    beam = _steel_bar_beam()
-    plain = PlanarFilteredScheme(beam, 1e-6)
-    assert plain.bandwidth == BAND and plain._filt[-1] is None
-    assert PlanarFilteredScheme(beam, 1e-6, filter_floor=2.0)._filt[-1] == 0
-    curved = PlanarFilteredScheme(_steel_bar_beam(curvature_per_m=(0.0, 0.0, 1.5)), 1e-6)
-    assert curved.bandwidth > BAND and curved._filt[-1] == 0
-
-
-def _steel_bar_beam(**changes):
-    """The steel bar's beam at 8 elements (``changes``: dataclass fields replaced)."""
-    import dataclasses
-
-    import reissner_audio as ra
-
-    return dataclasses.replace(ra.load_preset("steel-bar", {"beam.elements": 8}).beam, **changes)

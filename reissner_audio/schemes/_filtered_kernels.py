@@ -45,7 +45,7 @@ def _row(f, o, xi, x5, x4, x3, x2, x1):
 
 
 @helper
-def _substitute(f, f0, x, rows, n_pos, kd, nl, back, rare):
+def _substitute(f, f0, x, rows, n_pos, kd, nl, back):
     """``x ← L⁻¹ x`` of every lane in lockstep for a triangular band ``L``, forward
     (positions ascending) or back (descending), two positions a step: the ``pp``-th pair
     is the rows ``i, i + L`` (forward, ``i = (kd + 2pp) L``) or ``i, i − L`` (back, ``i =
@@ -57,8 +57,7 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back, rare):
     The loop over the ``nl`` occupied lanes (unit stride) is what LLVM vectorises; the second position
     of a pair comes from the first in a register. The back sweep reads its rows from a
     table: LLVM's overlap checks for a loop nest whose addresses descend fail at run
-    time, and it runs the scalar loop. ``rare`` None: every chain has the band ``BAND`` (the
-    wide band's :func:`_wide` pruned, :func:`filter_solve_pruned`)."""
+    time, and it runs the scalar loop."""
     k, nl = np.uint64(kd), np.uint64(nl)
     w = (k + _U1) * _L  # coefficient stride of a position
     for pp in range(np.uint64(n_pos) // _U2):
@@ -73,7 +72,7 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back, rare):
                               x[i + _U2 * _L + c], x[i + _L + c], y0)  # fmt: skip
                     x[i + c] = y0
                     x[i - _L + c] = y1
-            elif rare is not None:
+            else:
                 _wide(f, o, x, i, kd, nl, back)
                 _wide(f, o + w, x, i - _L, kd, nl, back)
         else:
@@ -86,7 +85,7 @@ def _substitute(f, f0, x, rows, n_pos, kd, nl, back, rare):
                               x[i - _U2 * _L + c], x[i - _L + c], y0)  # fmt: skip
                     x[i + c] = y0
                     x[i + _L + c] = y1
-            elif rare is not None:
+            else:
                 _wide(f, o, x, i, kd, nl, back)
                 _wide(f, o + w, x, i + _L, kd, nl, back)
 
@@ -187,12 +186,6 @@ def _separators_band(f_sep, x, near, nl):
 
 @helper
 def filter_solve(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x):
-    """:func:`filter_solve_pruned` with every part compiled (the 3D filter)."""
-    filter_solve_pruned(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x, 0)
-
-
-@helper
-def filter_solve_pruned(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep, f_x, rare):
     """The filtered stresses ``σ̃ = φ(Y) σ`` of the strains ``h ε`` in rows ``sn …`` (the
     previous ones, for the Kelvin–Voigt rate, in rows ``so …``) into rows ``ws …``:
     ``σ = C(ε − ε0) + η C (εⁿ − εⁿ⁻¹)/Δt`` (the arithmetic of ``_discrete.element_stress``)
@@ -205,11 +198,6 @@ def filter_solve_pruned(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep
     The stresses go in and out in runs ``f_run[q] = (k, j0, n, a0, da)``: component
     ``k`` of elements ``j0 … j0+n−1`` at ``f_x[a0 + da t]``, the rest of the scratch
     zeroed first. ``f_rows``: the back sweep's rows. No allocation.
-
-    ``rare``: ``None`` where no chain is wider than ``BAND`` and there is no numerator
-    (``filtered.rare_parts``: a straight beam's unfloored filter); numba then prunes the
-    wide band's and the numerator's kernels (not compiled: 2 CPU s of a cold planar render),
-    so such a factor must never come with ``rare`` None. Else ``0``.
     """
     kd = f_sep.shape[1]
     n_pos = 2 * f_rows.shape[0]
@@ -231,7 +219,7 @@ def filter_solve_pruned(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep
             for t in range(np.uint64(f_run[q, 2])):
                 f_x[a0 + da * t] = (c * work[rn, j0 + t] - e) * g
     for back in (False, True):  # one inlined substitution for both sweeps (numba types each copy)
-        _substitute(f_lb, n_pos * (kd + 1) * LANES if back else 0, f_x, f_rows, n_pos, kd, nl, back, rare)
+        _substitute(f_lb, n_pos * (kd + 1) * LANES if back else 0, f_x, f_rows, n_pos, kd, nl, back)
         if not back:
             _separators(f_sep, f_x, n_pos, kd)
     for q in range(n_run):
@@ -240,7 +228,7 @@ def filter_solve_pruned(work, sn, so, ch, ce, kv, ws, f_run, f_rows, f_lb, f_sep
         for t in range(np.uint64(f_run[q, 2])):
             work[k, j0 + t] = f_x[a0 + da * t] * g
     tail = scale + 2 * n_run
-    if rare is not None and f_lb.shape[0] > tail:  # the floored filter's numerator (filtered.numerator_blocks)
+    if f_lb.shape[0] > tail:  # the floored filter's numerator (filtered.numerator_blocks)
         _numerator(work, ws, f_lb, tail, f_x)
 
 

@@ -47,7 +47,7 @@ import numpy as np
 from .._numba import helper, kernel
 from ..model._discrete import CAYLEY, CLAMPED, EXP, FREE, MEAN, MEAN4, PINNED, couple_row, coupling_energy_row, curvature_coupling
 from ..audio._excitation_kernels import H_OFF_Y, hammer_force
-from ._filtered_kernels import filter_solve_pruned
+from ._filtered_kernels import filter_solve
 from ._lgvi_solve_kernels import converged_s
 from ..model.lie import _BERNOULLI_OVER_FACTORIAL, qrot_s
 
@@ -405,13 +405,13 @@ WORK_ROWS = 27
 
 
 @kernel
-def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x, rare):
+def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_run, f_rows, f_lb, f_sep, f_x):
     """§3 step 1 of ``"lgvi-planar-filtered"`` (docs/theory.md §15.9): the strains ``hε``
     into rows ``W_S …`` (``strain_map`` None: Cayley, else the exponential map), their
     filtered stresses ``φ(Y)σ`` into ``W_T …`` (``_filtered_kernels.filter_solve`` with
     the in-plane factor ``f_run … f_x``; the previous strains of the Kelvin–Voigt rate in
     rows ``W_P …``; the floored filter's numerator on the in-plane rows when ``f_lb`` carries it,
-    docs/theory.md §15.11; ``rare`` None prunes it and the wide band: ``filtered.rare_parts``), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered
+    docs/theory.md §15.11), then ``D(±hε)ᵀσ̃`` into ``W_F``/``W_G``. Compiled only for a filtered
     scene (numba keys this cache on this file: a change of ``filter_solve`` or of its ``_numerator`` must touch it too)."""
     for j in range(n_el):
         rw, rz, p0, p1 = relative_p(q, r, j)
@@ -427,7 +427,7 @@ def filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv, strain_map, f_r
             for j in range(n_el):
                 work[W_P + k, j] = strain_prev[k, j]
                 strain_prev[k, j] = work[W_S + k, j]
-    filter_solve_pruned(work, W_S, W_P, Ch, Ce0, kv, W_T, f_run, f_rows, f_lb, f_sep, f_x, rare)
+    filter_solve(work, W_S, W_P, Ch, Ce0, kv, W_T, f_run, f_rows, f_lb, f_sep, f_x)
     for j in range(n_el):
         x0, x1, x2 = work[W_S, j], work[W_S + 1, j], work[W_S + 2, j]
         s0, s1, s2 = work[W_T, j], work[W_T + 1, j], work[W_T + 2, j]
@@ -446,7 +446,7 @@ def planar_advance(
     n_steps, dt, h, inv_hw, Jw2, rhoA, end_c, Ch, Ce0, kv_over_dt, drag, bc_left, bc_right, n_iter, chart, plain,
     load_node, load_vec, load_chan, signals,
     step0, ham_node, ham_w, ham_dir, ham_par, ham_state,
-    rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x, rare,
+    rec_node, rec_out, f_run, f_rows, f_lb, f_sep, f_x,
 ):  # fmt: skip
     """Advance the planar beam ``n_steps`` steps (``_lgvi_kernels.lgvi_advance`` on SE(2)).
 
@@ -506,10 +506,9 @@ def planar_advance(
     rec_node : (k,)
     rec_out : (≥ n_steps, k, 13)
         Receives the 3D layout ``r (x, y, 0), q (w, 0, 0, z), ξ (0, 0, ω, v1, v2, 0)``.
-    f_run, f_rows, f_lb, f_sep, f_x, rare : None or arrays, None or int
+    f_run, f_rows, f_lb, f_sep, f_x : None or arrays
         ``None`` for ``"lgvi-planar"``; the in-plane stress filter of
-        ``"lgvi-planar-filtered"`` (``filtered.factor_filter``, docs/theory.md §15.9; ``rare``
-        ``filtered.rare_parts``: None, as the steel bar, compiles no wide band and no numerator),
+        ``"lgvi-planar-filtered"`` (``filtered.factor_filter``, docs/theory.md §15.9),
         swept by :func:`filtered_sweep_p`. Pruned as ``chart``: neither scheme compiles
         the other's sweep (five arguments, not one tuple: a tuple's arrays are unboxed
         with a MemInfo each that the allocation check cannot tell from an allocation).
@@ -574,7 +573,7 @@ def planar_advance(
                     node_force[0, ib] += ham_w[i, 1] * m
         # 1. element stresses from H^n (filtered: φ(Y)σ, docs/theory.md §15.9)
         if f_run is not None:  # pruned for "lgvi-planar" (f_run None)
-            filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, f_run, f_rows, f_lb, f_sep, f_x, rare)
+            filtered_sweep_p(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt, chart, f_run, f_rows, f_lb, f_sep, f_x)
         if plain is not None:  # pruned for "lgvi-planar-filtered" (plain None)
             if chart is None:
                 cayley_sweep(q, r, strain_prev, work, n_el, Ch, Ce0, kv_over_dt)

@@ -271,16 +271,6 @@ def with_numerator(filt: tuple, Yh: np.ndarray, s: np.ndarray, a: float, idx=Non
     return (run, rows, np.concatenate([lb, blocks]), sep, np.zeros(max(len(x), len(s)))), aY
 
 
-def rare_parts(filt: tuple) -> int | None:
-    """``None`` if the factored filter ``filt`` (:func:`factor_filter`'s, :func:`with_numerator`'s)
-    has only chains of the band ``BAND`` and no numerator, else ``0``: the last argument of
-    ``_filtered_kernels.filter_solve_pruned``, which with ``None`` compiles neither part."""
-    run, rows, lb, sep, _ = filt
-    kd = sep.shape[1]
-    tail = 2 * (2 * rows.shape[0]) * (kd + 1) * LANES + 2 * run.shape[0]  # filter_solve's numerator offset
-    return None if kd == BAND and lb.shape[0] == tail else 0
-
-
 def _chains(A: np.ndarray) -> list[np.ndarray]:
     """The unknowns of ``A`` as at most ``LANES // 2`` chains, each in reverse
     Cuthill–McKee order: its connected components (a straight beam: torsion, axial and

@@ -128,7 +128,7 @@ class PlanarLieGroupScheme(ExplicitLieGroupScheme):
         self._Ch = np.ascontiguousarray((self._C / beam.spacing_m)[IN_PLANE])
         self._Ce0 = np.ascontiguousarray((self._C * self._eps0)[IN_PLANE])
         # (self._chart, the kernel's pruned strain-map argument: set by ExplicitLieGroupScheme)
-        self._filt = (None,) * 6  # the stress filter of "lgvi-planar-filtered" and its rare_parts (planar_filtered.py)
+        self._filt = (None,) * 5  # the stress filter of "lgvi-planar-filtered" (planar_filtered.py)
         self._plain = 0  # the kernel's unfiltered sweeps: None for "lgvi-planar-filtered" (pruned)
         self.reset()
 

@@ -31,7 +31,7 @@ from ..errors import ParameterError
 from ..model.linear import linear_model
 from .filtered import (
     FilteredLieGroupScheme, checked_floor, factor_filter, filter_coefficients, filter_operator, floor_coefficients,
-    rare_parts, scaled_operator, strain_jacobian, with_numerator,
+    scaled_operator, strain_jacobian, with_numerator,
 )  # fmt: skip
 from .planar import IN_PLANE, PlanarLieGroupScheme
 
@@ -115,7 +115,6 @@ class PlanarFilteredScheme(PlanarLieGroupScheme):
         if self._a:  # the numerator on the in-plane rows; the full aY for filtered_energy
             idx = inplane_rows(beam)
             self._filt, self._aY = with_numerator(self._filt, scaled[0], self._s, self._a, idx)
-        self._filt = (*self._filt, rare_parts(self._filt))  # None (the steel bar): the kernels prune the rest
         if check_stability:
             self._check_damped(beam)
             if beam.boundary.tension_n != 0.0:
