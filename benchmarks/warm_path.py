@@ -1,6 +1,7 @@
 """Where a warm ``render`` spends its CPU time, in one process: the imports (NumPy and
-numba; numba's typing and lowering registries, which it installs before the first
-cached kernel loads and which import ``scipy.linalg``: numba's floor; then the package),
+numba, then the package; numba's typing and lowering registries, which numba installs
+before a cached kernel loads and which import ``scipy.linalg``, are skipped by the package's
+loader since session 11: the script says whether they or SciPy were imported),
 the preset and the planning (``info``'s figures, the linear models' eigen-solves or the
 memo's results), ``Synth.prepare`` (the kernel loads), the synthesis and the WAV. Also every kernel loaded from numba's cache, with its CPU
 time. Run it twice: the first run fills the caches (numba's and Python's bytecode).
@@ -26,6 +27,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("preset", nargs="?", default="steel-bar")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--info", action="store_true",
+                    help="also compute info's figures (the CLI's progress-bar estimate on a terminal; imports scipy.sparse)")
     a = ap.parse_args()
     cpu = time.process_time
     phases: dict[str, float] = {}
@@ -36,14 +39,8 @@ def main() -> None:
     from numba.core import caching
 
     phases["import numpy, numba"] = cpu() - t
-    t = cpu()
-    import scipy.linalg  # noqa: F401  (numba's registries import it to check for BLAS)
-    from numba.core import registry
-
-    registry.cpu_target.target_context.refresh()  # what numba does before its first cached kernel
-    phases["numba's typing and lowering registries (scipy.linalg)"] = cpu() - t
     loads: list[tuple[str, float]] = []
-    load_overload = caching.Cache.load_overload
+    load_overload = caching.Cache._load_overload  # (the package's loader calls it without numba's refresh)
 
     def timed_load(self, sig, target_context):
         t0 = cpu()
@@ -52,7 +49,7 @@ def main() -> None:
         loads.append((f"{f.__module__}.{f.__qualname__}", cpu() - t0))
         return cres
 
-    caching.Cache.load_overload = timed_load
+    caching.Cache._load_overload = timed_load
     t = cpu()
     from reissner_audio.cli._common import _overrides
     from reissner_audio.cli.main import build_parser, scene_info
@@ -63,8 +60,9 @@ def main() -> None:
     phases["import the package"] = cpu() - t
     t = cpu()
     scene = load_preset(a.preset, _overrides(a.set))
-    scene_info(scene)
-    phases["preset, info and planning"] = cpu() - t
+    if a.info:
+        scene_info(scene)
+    phases["preset" + (", info and planning" if a.info else "")] = cpu() - t
     t = cpu()
     Synth(scene).prepare(scene.render.sample_rate_hz, BLOCK_FRAMES, warm_3d=False)
     phases["Synth.prepare (planning, kernel loads)"] = cpu() - t
@@ -79,12 +77,14 @@ def main() -> None:
         print(f"{v:7.3f}  {k}")
     print(f"{sum(phases.values()):7.3f}  in all; synthesis {result.wall_time_s:.3f} s wall "
           f"({result.audio.shape[0] / result.sample_rate_hz:.2f} s of audio)")
+    heavy = sorted(m for m in sys.modules if m in ("numba.np.arraymath", "scipy.linalg", "scipy.sparse", "scipy.optimize"))
+    print(f"imported by the render: {', '.join(heavy) or 'none of numba.np.arraymath, scipy.linalg, scipy.sparse, scipy.optimize'}")
     print(f"{len(loads)} kernels loaded from numba's cache:")
     for name, v in loads:
         print(f"{v:7.3f}  {name}")
     record = {"command": " ".join(sys.argv), "load_average": os.getloadavg(), "numba": numba.__version__,
               "phases_cpu_s": phases, "synthesis_wall_s": result.wall_time_s,
-              "kernel_loads_cpu_s": [[n, v] for n, v in loads]}  # fmt: skip
+              "kernel_loads_cpu_s": [[n, v] for n, v in loads], "heavy_imports": heavy}  # fmt: skip
     (HERE / "results" / "warm_path.json").write_text(json.dumps(record, indent=2))
     print(f"load average {os.getloadavg()}; wrote benchmarks/results/warm_path.json")
 
