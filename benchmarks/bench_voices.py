@@ -123,6 +123,109 @@ def worst_partial_cents(a, b, f_max=5000.0) -> float:
     return worst
 
 
+def _window_partials_hz(X, df, T, f_max, rel_db):
+    """The partials of one window's padded log spectrum ``X`` (bin ``df`` Hz, window ``T`` s):
+    local maxima within ``rel_db`` of its largest, below ``f_max``, each the largest within
+    ±3/T (a Hann window's sidelobes, ±2.5/T and beyond, are not partials), refined in ±1/T."""
+    floor = X.max() - rel_db / 20 * math.log(10)
+    step = max(int(round(1 / (T * df))), 1)  # one unpadded bin
+    Y = X[::step]
+    i = np.flatnonzero((Y[1:-1] > Y[:-2]) & (Y[1:-1] >= Y[2:]) & (Y[1:-1] > floor)) + 1
+    out = []
+    for f in i * step * df:
+        if f >= f_max:
+            break
+        fr = _interior_peak_hz(X, df, f, 1 / T)
+        if fr is None:
+            continue
+        lo, hi = max(int((fr - 3 / T) / df), 0), min(int((fr + 3 / T) / df) + 1, len(X))
+        if X[lo:hi].max() > X[int(round(fr / df))] + 1e-9:
+            continue  # a sidelobe, or the skirt of a louder partial
+        if not out or fr - out[-1] > 1 / T:
+            out.append(fr)
+    return out
+
+
+def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dict:
+    """Every partial of ``b`` (the reference window) below ``f_max`` within ``rel_db`` of its
+    largest, found again in ``a`` (the same window of the other render): ``worst_cents`` (the
+    largest |difference| of the found ones, ``worst_hz`` where), ``missing`` (``(f_hz, level_dB)``
+    of ``b``'s partials ``a`` has no peak of its own for within ``max_cents`` — nor nearer to
+    another partial of ``b`` — reported as missing, not as a number of cents), ``extra`` (``a``'s
+    partials ``b`` lacks, the same way) and ``partials`` (how many ``b`` has). One padded Hann
+    spectrum per render; a peak's frequency is refined on the log spectrum (parabola)."""
+    T = len(b) / fs
+    n = 1 << max(int(math.ceil(math.log2(len(b)))) + 4, 16)
+    Xa = np.log(np.abs(np.fft.rfft(a * np.hanning(len(a)), n)) + 1e-300)
+    Xb = np.log(np.abs(np.fft.rfft(b * np.hanning(len(b)), n)) + 1e-300)
+    df = fs / n
+
+    pa, pb = (_window_partials_hz(X, df, T, f_max + 100.0, rel_db + 20.0) for X in (Xa, Xb))  # (the other's candidates)
+
+    def match(fy, fx, Y):
+        """``(found, missing)``: the partials ``fy`` (of the spectrum ``Y``) with a partial of the
+        other render's ``fx`` within their band (pairs ``(f_other, f)``), or none (``(f, level dB)``)."""
+        found, missing = [], []
+        for k, f in enumerate(fy):
+            gap = min(abs(f - fy[k - 1]) if k else math.inf, abs(fy[k + 1] - f) if k + 1 < len(fy) else math.inf)
+            half = min(max(2 / T, f * (2 ** (max_cents / 1200) - 1)), 0.5 * gap)
+            near = [g for g in fx if abs(g - f) < half]
+            if near:
+                found.append((min(near, key=lambda g: abs(g - f)), f))
+            else:
+                missing.append((f, 20 / math.log(10) * (Y[int(round(f / df))] - Y.max())))
+        return found, missing
+
+    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > Xb.max() - rel_db / 20 * math.log(10)]
+    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > Xa.max() - rel_db / 20 * math.log(10)]
+    found, missing = match(fb, pa, Xb)
+    _, extra = match(fa, pb, Xa)
+    worst, worst_hz = 0.0, None
+    for f_a, f_b in found:
+        if abs(cents(f_a, f_b)) > worst:
+            worst, worst_hz = abs(cents(f_a, f_b)), f_b
+    return {"worst_cents": worst, "worst_hz": worst_hz, "missing": missing, "extra": extra, "partials": len(found) + len(missing)}
+
+
+def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: float = 0.1) -> list[tuple[int, int]]:
+    """The windows ``(start, end)`` frames a note's partials are compared in: from each of its
+    events (note-on, note-off) to its next one, at most ``max_s``, at least ``min_s`` long."""
+    t = sorted({e[0] for e in events if e[2][0] == note})
+    out = []
+    for i, t0 in enumerate(t):
+        t1 = min(t[i + 1] if i + 1 < len(t) else frames, t0 + round(max_s * FS), frames)
+        if t1 - t0 >= min_s * FS:
+            out.append((t0, t1))
+    return out
+
+
+def per_note_partials(sw_notes, ref_notes, notes, events, frames) -> dict:
+    """Each note's partials in each of its windows (:func:`note_windows`), switched against all-nonlinear."""
+    worst, rows, missing, extra = 0.0, [], [], []
+    for k, n in enumerate(notes):
+        for t0, t1 in note_windows(events, n, frames):
+            a, b = sw_notes[k][t0:t1, 0], ref_notes[k][t0:t1, 0]
+            if not np.abs(b).max() > 0:
+                continue
+            r = partial_cents(a, b)
+            rows.append({"note": n, "window_s": [t0 / FS, t1 / FS], **r})
+            missing += [(n, t0 / FS, f, lev) for f, lev in r["missing"]]
+            extra += [(n, t0 / FS, f, lev) for f, lev in r["extra"]]
+            if r["worst_cents"] > worst:
+                worst, at = r["worst_cents"], (n, t0 / FS, r["worst_hz"])
+    return {"worst_cents": worst, "worst_at": at if worst > 0 else None, "missing": missing, "extra": extra, "windows": rows}
+
+
+def play_notes(inst, events, frames, notes) -> list:
+    """Each note's own events alone (``inst.reset()`` before each): the melody note by note."""
+    out = []
+    for n in notes:
+        inst.reset()
+        out.append(play(inst, [e for e in events if e[2][0] == n], frames)[0])
+    inst.reset()
+    return out
+
+
 #: Losses of the 60 s decay: T60 long enough that the voice still sounds after 60 s.
 DECAY_T60 = {"beam.loss.t60_low_s": 60.0, "beam.loss.t60_high_s": 30.0}
 
@@ -302,7 +405,18 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["diff_db_overall"] = 20 * math.log10(np.abs(a1 - b).max() / pk)
         tail = round((len(MELODY_STEPS) * STEP_S + HOLD_S) * FS)
         res["diff_db_tail"] = 20 * math.log10(np.abs(a1 - b)[tail:].max() / pk)
-        res["worst_partial_cents_vs_all_nonlinear"] = worst_partial_cents(a1[:, 0], b[:, 0])
+        # the melody's 4 s spectrum: its local maxima are mostly ripple (re-strikes, dampers, glides), not
+        # partials (benchmarks/string_melody_notes.py; docs/instrument.md, "Measured"): kept for comparison
+        res["melody_spectrum_peaks_cents"] = worst_partial_cents(a1[:, 0], b[:, 0])
+        # each note alone (no voice is stolen in the melody: the notes' sum is the melody), its partials per window
+        a_notes, b_notes = play_notes(inst1, events, frames, notes), play_notes(ref, events, frames, notes)
+        res["notes_sum_is_the_melody"] = bool(np.array_equal(sum(a_notes), a1) and np.array_equal(sum(b_notes), b))
+        pn = per_note_partials(a_notes, b_notes, notes, events, frames)
+        res["worst_partial_cents_vs_all_nonlinear"] = pn["worst_cents"]
+        res["worst_partial_at"] = pn["worst_at"]
+        res["missing_partials"], res["extra_partials"] = pn["missing"], pn["extra"]
+        res["diff_db_per_note"] = {n: 20 * math.log10(max(np.abs(x - y).max(), 1e-300) / pk)
+                                   for n, x, y in zip(notes, a_notes, b_notes)}  # fmt: skip
     return res
 
 
@@ -418,9 +532,14 @@ def main(argv=None):
         else:
             print_decay(p, r)
         if "diff_db_tail" in r:
-            print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial "
-                  f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c, difference {r['diff_db_overall']:.1f} dB overall, "
-                  f"{r['diff_db_tail']:.1f} dB in the tail", flush=True)  # fmt: skip
+            n, t, f = r["worst_partial_at"] or (0, 0.0, 0.0)
+            per = " ".join(f"{k} {x:.1f}" for k, x in r["diff_db_per_note"].items())
+            print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial per note "
+                  f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c (note {n}, window from {t:.3f} s, {f:.0f} Hz), "
+                  f"missing {len(r['missing_partials'])}, extra {len(r['extra_partials'])} (the melody's spectrum peaks: "
+                  f"{r['melody_spectrum_peaks_cents']:.3f} c), difference {r['diff_db_overall']:.1f} dB overall, "
+                  f"{r['diff_db_tail']:.1f} dB in the tail; per note (dB of the peak): {per}; notes' sum is the melody "
+                  f"{r['notes_sum_is_the_melody']}", flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,0 +1,181 @@
+"""Where bench_voices.py's steel-string melody differs from its all-nonlinear render: per note, per peak.
+
+The melody of ``bench_voices.py`` (16 notes, 9 distinct, 8 voices, none stolen: each voice is one
+beam of its own), played note by note: each note's own events (its note-ons and note-offs) through
+one Instrument with switching and one with ``switching=False`` (``reset()`` between notes), so the
+melody is the sum of the notes (checked against the whole melody rendered at once). Prints
+
+* per note: its difference from the all-nonlinear note in dB of the melody's peak (the largest, and
+  per 0.125 s window), and the mode (nonlinear / kc / linear) of its voice per window;
+* per note and partial (its linear model's modes below 5 kHz that its pickups hear, within 40 dB of
+  its loudest): the partial's frequency in both renders over a window after each note-on (the
+  largest peak within ±1 % of the mode, Hann, refined on the log spectrum), the difference in cents;
+* the melody's peaks as ``bench_voices.worst_partial_cents`` reads them (``--peaks``): the largest
+  ``--rows`` differences with the branch that gave each (``lobe``: both renders' maximum within
+  ±0.5 Hz; ``5Hz``: the switched render's within ±5 Hz; ``missing``: none, counted 5 Hz off),
+  and the same for ``bench_voices.partial_cents`` (the per-note measure, docs/instrument.md).
+
+Run: ``PYTHONPATH=. python3 benchmarks/string_melody_notes.py [--preset steel-string] [--cache FILE.npz] [--peaks]``
+(``--cache``: the renders kept in FILE and read from it on the next run).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_voices as bv  # noqa: E402
+
+import reissner_audio as ra  # noqa: E402
+
+WINDOW_S = 0.125
+
+
+def note_events(events, note):
+    """The melody's events that concern ``note``."""
+    return [e for e in events if e[2][0] == note]
+
+
+def render_notes(preset: str, overrides: dict):
+    """``(notes, switched (notes, frames, ch), reference (notes, frames, ch), modes (notes, windows), melody pair)``."""
+    events = bv.melody(bv.BASE[preset])
+    notes = sorted({e[2][0] for e in events if e[1] == "note_on"})
+    vels = sorted({e[2][1] for e in events if e[1] == "note_on"})
+    frames = round((len(bv.MELODY_STEPS) * bv.STEP_S + bv.HOLD_S + bv.TAIL_S) * bv.FS)
+    sw = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1)
+    ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, switching=False)
+    for inst in (sw, ref):
+        inst.prepare(bv.FS, bv.BLOCK)
+        inst.preload(notes, vels)
+    out = {}
+    for name, inst in (("sw", sw), ("ref", ref)):
+        per, modes = [], []
+        for n in notes:
+            inst.reset()
+            y, m = _play_modes(inst, note_events(events, n), frames, n)
+            per.append(y)
+            modes.append(m)
+        inst.reset()
+        whole, _ = bv.play(inst, events, frames)
+        out[name] = (np.array(per), modes, whole)
+    return notes, out
+
+
+def _play_modes(inst, events, frames, note):
+    """``bv.play`` that also records the mode of ``note``'s voice at the end of each window."""
+    y = np.zeros((frames, inst.n_channels))
+    pending, done, modes = list(events), 0, []
+    w = round(WINDOW_S * bv.FS)
+    while done < frames:
+        m = min(bv.BLOCK, frames - done, w - done % w)
+        while pending and pending[0][0] < done + m:
+            f, name, args = pending.pop(0)
+            getattr(inst, name)(*args, offset_frames=f - done)
+        inst.process(m, out=y[done : done + m])
+        done += m
+        if done % w == 0:
+            modes.append(inst.voice(note).mode)
+    return y, modes
+
+
+def partial_rows(preset: str, overrides: dict, notes, sw, ref, events, window_s: float = 0.5):
+    """Per note, per note-on, per partial: ``(note, t_on, mode_hz, f_ref, f_sw, cents, level_db)``."""
+    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+    inst.prepare(bv.FS, bv.BLOCK)
+    rows = []
+    for k, n in enumerate(notes):
+        tuned = inst.tuned(n)
+        f1 = tuned.target_hz
+        ons = [e[0] for e in note_events(events, n) if e[1] == "note_on"]
+        for t_on in ons:
+            a = sw[k, t_on : t_on + round(window_s * bv.FS), 0]
+            b = ref[k, t_on : t_on + round(window_s * bv.FS), 0]
+            Xa, df = bv._padded_log_spectrum(a, 1 << 20)
+            Xb, _ = bv._padded_log_spectrum(b, 1 << 20)
+            top = Xb.max()
+            for p in range(1, int(5000 / f1) + 1):
+                fb = bv._interior_peak_hz(Xb, df, p * f1, 0.01 * p * f1)
+                fa = bv._interior_peak_hz(Xa, df, p * f1, 0.01 * p * f1)
+                if fb is None or fa is None:
+                    continue
+                lev = 20 / math.log(10) * (Xb[round(fb / df)] - top)
+                if lev < -40:
+                    continue
+                rows.append((n, t_on / bv.FS, p * f1, fb, fa, bv.cents(fa, fb), lev))
+    return rows
+
+
+def peak_rows(a, b, rows: int):
+    """The melody's peaks as ``bench_voices.worst_partial_cents`` reads them, worst first."""
+    Xa, df = bv._padded_log_spectrum(a)
+    Xb, _ = bv._padded_log_spectrum(b)
+    top = Xb.max()
+    out = []
+    for f in bv.peaks_hz(b):
+        fb = bv._interior_peak_hz(Xb, df, f, 0.5)
+        if fb is None:
+            continue
+        fa1, fa5 = bv._interior_peak_hz(Xa, df, f, 0.5), bv._interior_peak_hz(Xa, df, f, 5.0)
+        branch = "lobe" if fa1 else "5Hz" if fa5 else "missing"
+        fa = fa1 or fa5 or fb + 5.0
+        lev = 20 / math.log(10) * (Xb[round(fb / df)] - top)
+        out.append((abs(bv.cents(fa, fb)), fb, fa, branch, lev))
+    out.sort(reverse=True)
+    return out[:rows]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="steel-string")
+    ap.add_argument("--cache", default=None, help="an .npz to keep the renders in (read if it exists)")
+    ap.add_argument("--peaks", action="store_true", help="also the melody's peaks as worst_partial_cents reads them")
+    ap.add_argument("--rows", type=int, default=12)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    from reissner_audio.presets.loader import parse_override
+
+    overrides = dict(parse_override(s) for s in args.set)
+    events = bv.melody(bv.BASE[args.preset])
+    if args.cache and Path(args.cache).exists():
+        z = np.load(args.cache, allow_pickle=True)
+        notes, sw, ref, msw, whole_sw, whole_ref = (list(z["notes"]), z["sw"], z["ref"], list(z["modes"]), z["whole_sw"],
+                                                    z["whole_ref"])  # fmt: skip
+    else:
+        notes, r = render_notes(args.preset, overrides)
+        (sw, msw, whole_sw), (ref, _, whole_ref) = r["sw"], r["ref"]
+        if args.cache:
+            np.savez(args.cache, notes=notes, sw=sw, ref=ref, modes=np.array(msw, dtype=object), whole_sw=whole_sw,
+                     whole_ref=whole_ref)  # fmt: skip
+    pk = np.abs(whole_ref).max()
+    print(f"{args.preset}: the notes' sum against the melody at once: switched {20 * math.log10(np.abs(sw.sum(0) - whole_sw).max() / pk + 1e-300):.1f} dB, "
+          f"all-nonlinear {20 * math.log10(np.abs(ref.sum(0) - whole_ref).max() / pk + 1e-300):.1f} dB of the peak")  # fmt: skip
+    d = whole_sw - whole_ref
+    print(f"melody: difference {20 * math.log10(np.abs(d).max() / pk):.1f} dB overall, at {np.abs(d).max(axis=1).argmax() / bv.FS:.3f} s")
+    w = round(WINDOW_S * bv.FS)
+    db = lambda x: 20 * math.log10(max(x, 1e-300) / pk)  # noqa: E731
+    print(f"per note, difference (dB of the melody's peak) per {WINDOW_S} s window; modes k/c/l/f (nonlinear/kc/linear/free)")
+    for k, n in enumerate(notes):
+        dn = np.abs(sw[k] - ref[k]).max(axis=1)
+        ons = ", ".join(f"{e[0] / bv.FS:.3f} s v{e[2][1]}" for e in note_events(events, n) if e[1] == "note_on")
+        per = " ".join(f"{db(dn[i:i + w].max()):5.0f}" for i in range(0, len(dn), w))
+        modes = "".join({"nonlinear": "n", "kc": "c", "linear": "l", "free": "f"}[m] for m in msw[k])
+        print(f"  {n}: {db(dn.max()):6.1f} dB at {dn.argmax() / bv.FS:.3f} s (note-ons {ons}; own peak {db(np.abs(ref[k]).max()):.1f} dB)")
+        print(f"      {per}\n      modes {modes}")
+    rows = partial_rows(args.preset, overrides, notes, sw, ref, events)
+    rows.sort(key=lambda r: -abs(r[5]))
+    print("per note-on, partials below 5 kHz within 40 dB of the note's loudest, 0.5 s after it: worst first")
+    for n, t, fm, fb, fa, c, lev in rows[: args.rows]:
+        print(f"  note {n} on {t:.3f} s, partial near {fm:7.1f} Hz: all-nonlinear {fb:9.3f} Hz, switched {fa:9.3f} Hz, "
+              f"{c:+.3f} cents ({lev:.1f} dB)")
+    if args.peaks:
+        print("the melody's peaks as bench_voices.worst_partial_cents reads them (cents, f_ref, f_sw, branch, level dB):")
+        for c, fb, fa, br, lev in peak_rows(whole_sw[:, 0], whole_ref[:, 0], args.rows):
+            print(f"  {c:7.3f} c  {fb:9.3f} Hz  {fa:9.3f} Hz  {br:<8} {lev:6.1f} dB")
+
+
+if __name__ == "__main__":
+    main()
