@@ -149,7 +149,7 @@ def _window_partials_hz(X, df, T, f_max, rel_db):
 def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dict:
     """Every partial of ``b`` (the reference window) below ``f_max`` within ``rel_db`` of its
     largest, found again in ``a`` (the same window of the other render): ``worst_cents`` (the
-    largest |difference| of the found ones, ``worst_hz`` where), ``missing`` (``(f_hz, level_dB)``
+    largest |difference| of the found ones, ``worst_hz`` where; ``found``: each ``(f_hz, cents)``), ``missing`` (``(f_hz, level_dB)``
     of ``b``'s partials ``a`` has no peak of its own for within ``max_cents`` — nor nearer to
     another partial of ``b`` — reported as missing, not as a number of cents), ``extra`` (``a``'s
     partials ``b`` lacks, the same way) and ``partials`` (how many ``b`` has). One padded Hann
@@ -184,7 +184,8 @@ def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dic
     for f_a, f_b in found:
         if abs(cents(f_a, f_b)) > worst:
             worst, worst_hz = abs(cents(f_a, f_b)), f_b
-    return {"worst_cents": worst, "worst_hz": worst_hz, "missing": missing, "extra": extra, "partials": len(found) + len(missing)}
+    return {"worst_cents": worst, "worst_hz": worst_hz, "missing": missing, "extra": extra, "partials": len(found) + len(missing),
+            "found": [(f_b, cents(f_a, f_b)) for f_a, f_b in found]}  # fmt: skip
 
 
 def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: float = 0.1) -> list[tuple[int, int]]:

@@ -7,13 +7,13 @@ melody is the sum of the notes (checked against the whole melody rendered at onc
 
 * per note: its difference from the all-nonlinear note in dB of the melody's peak (the largest, and
   per 0.125 s window), and the mode (nonlinear / kc / linear) of its voice per window;
-* per note and partial (its linear model's modes below 5 kHz that its pickups hear, within 40 dB of
-  its loudest): the partial's frequency in both renders over a window after each note-on (the
-  largest peak within ±1 % of the mode, Hann, refined on the log spectrum), the difference in cents;
+* per note and window (from each of its events to the next, at most 0.5 s): its partials below 5 kHz
+  in both renders, ``bench_voices.partial_cents`` (missing and extra partials listed as such);
+* per note-on: the switched note's level over the all-nonlinear one's before and after it (a
+  re-strike of a ringing KC or linear voice comes out louder, docs/instrument.md "Caveats");
 * the melody's peaks as ``bench_voices.worst_partial_cents`` reads them (``--peaks``): the largest
   ``--rows`` differences with the branch that gave each (``lobe``: both renders' maximum within
-  ±0.5 Hz; ``5Hz``: the switched render's within ±5 Hz; ``missing``: none, counted 5 Hz off),
-  and the same for ``bench_voices.partial_cents`` (the per-note measure, docs/instrument.md).
+  ±0.5 Hz; ``5Hz``: the switched render's within ±5 Hz; ``missing``: none, counted 5 Hz off).
 
 Run: ``PYTHONPATH=. python3 benchmarks/string_melody_notes.py [--preset steel-string] [--cache FILE.npz] [--peaks]``
 (``--cache``: the renders kept in FILE and read from it on the next run).
@@ -82,30 +82,18 @@ def _play_modes(inst, events, frames, note):
     return y, modes
 
 
-def partial_rows(preset: str, overrides: dict, notes, sw, ref, events, window_s: float = 0.5):
-    """Per note, per note-on, per partial: ``(note, t_on, mode_hz, f_ref, f_sw, cents, level_db)``."""
-    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
-    inst.prepare(bv.FS, bv.BLOCK)
+def restrike_levels(notes, sw, ref, events):
+    """Per note-on: the switched note's level over the all-nonlinear one's (dB, mean square) in the
+    50 ms before it and 10–110 ms after it (a re-strike of a ringing voice: both non-empty)."""
     rows = []
     for k, n in enumerate(notes):
-        tuned = inst.tuned(n)
-        f1 = tuned.target_hz
-        ons = [e[0] for e in note_events(events, n) if e[1] == "note_on"]
-        for t_on in ons:
-            a = sw[k, t_on : t_on + round(window_s * bv.FS), 0]
-            b = ref[k, t_on : t_on + round(window_s * bv.FS), 0]
-            Xa, df = bv._padded_log_spectrum(a, 1 << 20)
-            Xb, _ = bv._padded_log_spectrum(b, 1 << 20)
-            top = Xb.max()
-            for p in range(1, int(5000 / f1) + 1):
-                fb = bv._interior_peak_hz(Xb, df, p * f1, 0.01 * p * f1)
-                fa = bv._interior_peak_hz(Xa, df, p * f1, 0.01 * p * f1)
-                if fb is None or fa is None:
-                    continue
-                lev = 20 / math.log(10) * (Xb[round(fb / df)] - top)
-                if lev < -40:
-                    continue
-                rows.append((n, t_on / bv.FS, p * f1, fb, fa, bv.cents(fa, fb), lev))
+        a, b = sw[k][:, 0], ref[k][:, 0]
+        for f, kind, args in note_events(events, n):
+            if kind != "note_on":
+                continue
+            pre, post = slice(max(f - 2400, 0), f), slice(f + 480, f + 5280)
+            ms = lambda s: 10 * math.log10((a[s] ** 2).mean() / (b[s] ** 2).mean()) if f > 0 and (b[s] ** 2).mean() > 0 else math.nan  # noqa: E731
+            rows.append((n, f / bv.FS, args[1], ms(pre), ms(post)))
     return rows
 
 
@@ -165,12 +153,15 @@ def main(argv=None):
         modes = "".join({"nonlinear": "n", "kc": "c", "linear": "l", "free": "f"}[m] for m in msw[k])
         print(f"  {n}: {db(dn.max()):6.1f} dB at {dn.argmax() / bv.FS:.3f} s (note-ons {ons}; own peak {db(np.abs(ref[k]).max()):.1f} dB)")
         print(f"      {per}\n      modes {modes}")
-    rows = partial_rows(args.preset, overrides, notes, sw, ref, events)
-    rows.sort(key=lambda r: -abs(r[5]))
-    print("per note-on, partials below 5 kHz within 40 dB of the note's loudest, 0.5 s after it: worst first")
-    for n, t, fm, fb, fa, c, lev in rows[: args.rows]:
-        print(f"  note {n} on {t:.3f} s, partial near {fm:7.1f} Hz: all-nonlinear {fb:9.3f} Hz, switched {fa:9.3f} Hz, "
-              f"{c:+.3f} cents ({lev:.1f} dB)")
+    pn = bv.per_note_partials(list(sw), list(ref), [int(n) for n in notes], events, sw.shape[1])
+    print(f"per note and window (bench_voices.partial_cents, partials within 40 dB of the window's largest): worst "
+          f"{pn['worst_cents']:.3f} cents at {pn['worst_at']}; missing {pn['missing']}; extra {pn['extra']}")
+    for w in sorted(pn["windows"], key=lambda w: -w["worst_cents"])[: args.rows]:
+        print(f"  note {w['note']} {w['window_s'][0]:.3f}-{w['window_s'][1]:.3f} s: {w['worst_cents']:.3f} cents at "
+              f"{w['worst_hz'] or 0:.1f} Hz ({w['partials']} partials, {len(w['missing'])} missing, {len(w['extra'])} extra)")
+    print("note-ons: the switched note's level over the all-nonlinear one's (dB), 50 ms before / 10-110 ms after")
+    for n, t, vel, pre, post in restrike_levels(notes, sw, ref, events):
+        print(f"  note {n} on {t:.3f} s v{vel}: before {pre:+.2f}, after {post:+.2f}")
     if args.peaks:
         print("the melody's peaks as bench_voices.worst_partial_cents reads them (cents, f_ref, f_sw, branch, level dB):")
         for c, fb, fa, br, lev in peak_rows(whole_sw[:, 0], whole_ref[:, 0], args.rows):

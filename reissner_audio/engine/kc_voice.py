@@ -44,6 +44,8 @@ STABILITY_MARGIN = 4.0
 GEOMETRIC_SOFTENING = True
 STRETCH_DAMPING = True
 EXACT_STRETCH = True
+#: A tensioned beam's pair beats: ``|1 − r²|`` at least this (:func:`axial_inertia_softening`; a factor ≤ 20).
+AXIAL_RESONANCE_FLOOR = 0.05
 
 
 def held(scene) -> bool:
@@ -111,6 +113,14 @@ def stretch_shift_weights(beam, G: np.ndarray, omega: np.ndarray, elastic: np.nd
     return np.ascontiguousarray(g), np.ascontiguousarray(c)
 
 
+def _pair_base(beam, g_diag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, B)``: the sine modes' wave numbers ``n`` (``κ_a² = ρA L G_aa``) and the pair
+    coefficient ``B_ab = ρA L G_aa G_bb (L/π)²/4`` (``C_ab = B_ab · lobes · (d_a·d_b)²``)."""
+    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
+    n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
+    return n, 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2
+
+
 def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """``Q (m, m)`` of the modal potential ``−¼ Σ Q_ab q_a² q_b²`` (s⁻² per unit
     ``q²``, ``q`` mass-normalised): an unstretched pinned beam's softening beyond the
@@ -123,14 +133,47 @@ def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: 
     ``C_ab = ρA L G_aa G_bb (L/π)² (1/(n_b−n_a)² + 1/(n_b+n_a)²)/4 (d_a·d_b)²`` for modes
     ``n_a ≠ n_b`` bending along the unit transverse directions ``direction (m, 2)`` (the
     pair's slopes add along ``d_a·d_b``: one plane 1, crossed planes 0)."""
-    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
     w2 = np.asarray(omega, float) ** 2
-    n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
+    n, base = _pair_base(beam, g_diag)
     with np.errstate(divide="ignore"):
         lobes = 1.0 / (n[None, :] - n[:, None]) ** 2 + 1.0 / (n[None, :] + n[:, None]) ** 2
-    C = 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2 * lobes * (direction @ direction.T) ** 2
+    C = base * lobes * (direction @ direction.T) ** 2
     Q = np.where(n[:, None] != n[None, :], 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
     Q[np.diag_indices_from(Q)] = (1.0 + 1.0 / 12.0) * w2 * g_diag
+    return Q
+
+
+def axial_inertia_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``Q (m, m)`` as :func:`geometric_softening`, of a tensioned beam (a string): the axial
+    modes' dynamic answer to the stretch's beats only (docs/theory.md §10.6, "A string's axial
+    modes"), not the rotation–curvature terms (a bar's bending, derived without pretension).
+
+    The beat of modes ``a, b`` (``n_a ≠ n_b``) drives the axial modes ``d = |n_a − n_b|`` and
+    ``n_a + n_b`` (``Ω_d = d π √(E/ρ) / L``) at ``ω_a ± ω_b``; each component's share of
+    ``Q_ab = 2 C_ab (ω_a² + ω_b²)`` is ``½ C (ω_a ± ω_b)²`` per lobe, times its resonance
+    ``1/(1 − r²)``, ``r = (ω_a ± ω_b)/Ω_d``: :func:`geometric_softening`'s ``r → 0`` limit is
+    its first order (a string's axial fundamental is only ~16× its transverse one, and the
+    pair of partials 7–8 sums to 0.93 Ω_1). ``|1 − r²|`` is taken at least
+    :data:`AXIAL_RESONANCE_FLOOR` (on a resonance the beat trades energy with the axial mode,
+    which a frequency shift does not describe). ``Q_aa = (1/12) ω_a² G_aa / (1 − (ω_a/(n_a Ω_1))²)``:
+    the axial mode ``2 n_a`` at ``2 ω_a``."""
+    w = np.asarray(omega, float)
+    n, base = _pair_base(beam, g_diag)
+    omega_1 = math.pi * math.sqrt(beam.material.young_pa / beam.material.density_kg_m3) / beam.length_m
+    dd = (direction @ direction.T) ** 2
+
+    def resonance(nu: np.ndarray, d: np.ndarray) -> np.ndarray:
+        one = 1.0 - (nu / np.where(d > 0, d * omega_1, np.inf)) ** 2
+        return 1.0 / np.where(one >= 0, np.maximum(one, AXIAL_RESONANCE_FLOOR), np.minimum(one, -AXIAL_RESONANCE_FLOOR))
+
+    plus, minus = w[:, None] + w[None, :], w[:, None] - w[None, :]
+    Q = np.zeros((len(w), len(w)))
+    for d in (np.abs(n[None, :] - n[:, None]), n[None, :] + n[:, None]):
+        with np.errstate(divide="ignore"):
+            lobe = np.where(d > 0, 1.0 / d**2, 0.0)
+        Q += base * lobe * dd * (plus**2 * resonance(plus, d) + minus**2 * resonance(np.abs(minus), d))
+    Q = np.where(n[:, None] != n[None, :], Q, 0.0)
+    Q[np.diag_indices_from(Q)] = w**2 * g_diag / 12.0 * resonance(w, n)
     return Q
 
 
@@ -228,15 +271,16 @@ class KCModel:
         self.G = np.ascontiguousarray(dc[:, None] if self.diagonal else Gc)
         self.ea_l = float(beam.stiffness[3] * beam.length_m)  # EA L (N·m)
         self.geo = np.zeros((1, 1))
-        # (derived without pretension: a string's own T/EA terms are of its order, and measured it made
-        # the string's KC partials 0.05 cent worse, docs/theory.md §10.6)
-        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx) and beam.boundary.tension_n == 0.0:
+        # (a tensioned beam: only the axial modes' answer, to every order in r: docs/theory.md §10.6,
+        # "A string's axial modes"; the bar's rotation–curvature terms are derived without pretension)
+        if self.diagonal and GEOMETRIC_SOFTENING and len(self.idx):
             across = voice.phi.reshape(beam.nodes, 6, -1)[:, 4:, self.idx]  # (nodes, e2 e3, m): each mode's bending
             d = across[np.argmax(np.linalg.norm(across, axis=1), axis=0), :, np.arange(len(self.idx))]
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
             # at the frequencies the modes step at: a filtered scheme's bending stress is φ of the
             # mode's, its tension unfiltered (docs/theory.md §15.10)
-            self.geo = np.ascontiguousarray(geometric_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
+            soft = geometric_softening if beam.boundary.tension_n == 0.0 else axial_inertia_softening
+            self.geo = np.ascontiguousarray(soft(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
         # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
         self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
