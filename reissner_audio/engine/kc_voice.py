@@ -135,9 +135,9 @@ def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: 
     pair's slopes add along ``d_a·d_b``: one plane 1, crossed planes 0)."""
     w2 = np.asarray(omega, float) ** 2
     n, base = _pair_base(beam, g_diag)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # (n_a = n_b: masked below)
         lobes = 1.0 / (n[None, :] - n[:, None]) ** 2 + 1.0 / (n[None, :] + n[:, None]) ** 2
-    C = base * lobes * (direction @ direction.T) ** 2
+        C = base * lobes * (direction @ direction.T) ** 2
     Q = np.where(n[:, None] != n[None, :], 2.0 * C * (w2[:, None] + w2[None, :]), 0.0)
     Q[np.diag_indices_from(Q)] = (1.0 + 1.0 / 12.0) * w2 * g_diag
     return Q

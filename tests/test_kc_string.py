@@ -1,0 +1,91 @@
+"""The steel string's KC voice against its full scheme: the axial modes' answer to the pair beats
+(docs/theory.md §10.6, "A string's axial modes"; ``kc_voice.axial_inertia_softening``).
+
+The string's axial fundamental is only ~16× its transverse one, so the beat of partials a, b
+(at ω_a + ω_b) drives the axial mode |n_a − n_b| near resonance (partials 7 and 8: r ≈ 0.93).
+Without that answer the KC voice's partials 1–8 sat 0.3–1.1 cent sharp of the full scheme's
+(benchmarks/string_melody_notes.py; A4 at velocity 116: 1.09 cent at 3691 Hz in the first 0.1 s).
+"""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reissner_audio as ra
+from reissner_audio.engine.kc_voice import axial_inertia_softening, geometric_softening
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_voices as bv  # noqa: E402
+
+FS, BLOCK = 48_000, 256
+
+
+def _sine_modes(beam, count):
+    """Sine modes n = 1..count in one plane, then the same in the other: G_kk = (nπ)²/(ρA L³), ω ∝ n."""
+    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
+    n = np.tile(np.arange(1, count + 1), 2).astype(float)
+    g = (n * math.pi) ** 2 / (rho_a_l * beam.length_m**2)
+    direction = np.repeat(np.eye(2), count, axis=0)
+    return n, g, direction
+
+
+def test_the_string_s_axial_answer_tends_to_the_bar_s_pair_term_as_axial_waves_stiffen():
+    """r → 0 (E → ∞ at the same transverse frequencies): the pair terms are geometric_softening's
+    (its first order), the self term its kinetic twelfth; crossed planes do not couple."""
+    scene = ra.load_preset("steel-string")
+    import dataclasses
+
+    beam = scene.beam
+    stiff = dataclasses.replace(beam, material=dataclasses.replace(beam.material, young_pa=beam.material.young_pa * 1e8))
+    n, g, direction = _sine_modes(beam, 6)
+    omega = 2 * math.pi * 196.0 * n
+    Q = axial_inertia_softening(stiff, omega, g, direction)
+    bar = geometric_softening(stiff, omega, g, direction)
+    off = ~np.eye(len(n), dtype=bool)
+    np.testing.assert_allclose(Q[off], bar[off], rtol=1e-6, atol=1e-12 * np.abs(bar).max())
+    np.testing.assert_allclose(np.diag(Q), omega**2 * g / 12.0, rtol=1e-6)
+    assert np.all(Q[:6, 6:] == 0.0)  # (crossed planes)
+
+
+def test_a_pair_below_its_axial_resonance_softens_more_and_above_it_stiffens():
+    """The beat of partials a, a+1 at ω_a + ω_{a+1} against the axial fundamental Ω_1: the resonance
+    factor 1/(1 − r²) on the sum component, r from the continuum's Ω_1 = π√(E/ρ)/L."""
+    beam = ra.load_preset("steel-string").beam
+    n, g, direction = _sine_modes(beam, 10)
+    omega_1 = math.pi * math.sqrt(beam.material.young_pa / beam.material.density_kg_m3) / beam.length_m
+    f_t = 0.9 * omega_1 / 15.0  # partials 7 + 8 beat at 0.9 Ω_1, 8 + 9 at 1.02 Ω_1
+    omega = f_t * n
+    Q = axial_inertia_softening(beam, omega, g, direction)
+    bar = geometric_softening(beam, omega, g, direction)
+    a, b = 6, 7  # partials 7 and 8 (index from 0)
+    base = bar[a, b] / (omega[a] ** 2 + omega[b] ** 2)  # 2 C_ab
+    r_sum = (omega[a] + omega[b]) / omega_1
+    lobe_1, lobe_15 = 1.0, 1.0 / 15.0**2  # the axial modes |Δn| = 1 and Σn = 15 share C_ab's lobes
+    share = lobe_1 / (lobe_1 + lobe_15)
+    want = base * (share * 0.5 * ((omega[a] + omega[b]) ** 2 / (1 - r_sum**2) + (omega[a] - omega[b]) ** 2)
+                   + (1 - share) * (omega[a] ** 2 + omega[b] ** 2))  # fmt: skip
+    assert Q[a, b] == pytest.approx(want, rel=0.02)  # (the Σn lobe's and the difference's r² ≤ 0.01 left out)
+    assert Q[a, b] > 3 * bar[a, b] > 0
+    assert Q[7, 8] < 0 < bar[7, 8]  # 8 + 9 above the resonance: the axial mode lags, the beat stiffens
+
+
+def test_the_string_s_kc_partials_are_within_the_tolerance_of_the_full_scheme():
+    """A4 at velocity 116 (the bench melody's loudest), KC from 10 ms on, against the same note kept
+    on the full scheme: every partial below 5 kHz within 40 dB of the largest, over the first
+    0.1 s, within render.tolerance_cents (1); before the axial answer 1.09 cent at 3691 Hz."""
+    out = {}
+    for switching in (True, False):
+        inst = ra.Instrument.from_preset("steel-string", voices=1, threads=1, switching=switching)
+        inst.prepare(FS, BLOCK)
+        inst.note_on(69, 116)
+        y = np.zeros((FS // 10, inst.n_channels))
+        for i in range(0, len(y), BLOCK):
+            inst.process(min(BLOCK, len(y) - i), out=y[i : i + BLOCK])
+        if switching:
+            assert inst.voice(69).mode == "kc"
+        out[switching] = y[:, 0]
+    r = bv.partial_cents(out[True], out[False])
+    assert r["missing"] == [] and r["extra"] == [] and r["partials"] >= 8
+    assert r["worst_cents"] < 1.0, r["found"]
