@@ -71,10 +71,26 @@ def test_a_pair_below_its_axial_resonance_softens_more_and_above_it_stiffens():
     assert Q[7, 8] < 0 < bar[7, 8]  # 8 + 9 above the resonance: the axial mode lags, the beat stiffens
 
 
+def test_the_kick_s_band_keeps_the_nearest_pairs_of_the_matrix():
+    from reissner_audio.engine.kc_voice import pair_band
+
+    n = np.repeat(np.arange(1.0, 13.0), 2)
+    Q = np.arange(24.0 * 24).reshape(24, 24)
+    B = pair_band(Q, n, 3)
+    w = 7
+    assert B.shape == (24, 2 * w + 1)
+    for a in range(24):
+        for b in range(24):
+            j = b - a + w
+            want = Q[a, b] if abs(n[a] - n[b]) <= 3 else 0.0
+            assert (B[a, j] if 0 <= j <= 2 * w else 0.0) == want
+
+
 def test_the_string_s_kc_partials_are_within_the_tolerance_of_the_full_scheme():
     """A4 at velocity 116 (the bench melody's loudest), KC from 10 ms on, against the same note kept
     on the full scheme: every partial below 5 kHz within 40 dB of the largest, over the first
-    0.1 s, within render.tolerance_cents (1); before the axial answer 1.09 cent at 3691 Hz."""
+    0.1 s, within render.tolerance_cents (1); before the axial answer 1.09 cent at 3691 Hz
+    (0.61 with every pair, 0.69 with the kick's band of |Δn| ≤ 3)."""
     out = {}
     for switching in (True, False):
         inst = ra.Instrument.from_preset("steel-string", voices=1, threads=1, switching=switching)

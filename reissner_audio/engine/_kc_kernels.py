@@ -16,12 +16,13 @@ def _kick(q, v, idx, G, tau_c, g, geo, eta, quart, damp_first):
     """Half a split step's nonlinear part at fixed ``q``, in place: the exact flow, for
     ``tau_c / c`` seconds, of the stretching potential ``c ε̄²/2`` (``ε̄ = ē − quart·ē²``,
     ``ē = ½ q[idx]ᵀ G q[idx]``), of the geometric softening ``−c Σ geo_ab q_a² q_b²/4``
-    (``geo (m, m)``, or ``(1, 1)``: none) and of the stretch's
+    (``geo (m, m)``, a band ``(m, 2w+1)`` with ``2w+1 < m`` whose ``geo[a, j]`` couples ``a`` and
+    ``a − w + j``, or ``(1, 1)``: none) and of the stretch's
     Kelvin–Voigt force ``−c η ė g`` (``g = G q[idx]``, ``ė = gᵀ v[idx]``; exact: the
     velocity's component along ``g`` decays by ``exp(−tau_c η |g|²)``); the damping
     before the kicks when ``damp_first``, after them otherwise (so that a step is
     symmetric). ``G (m, m)``, or ``(m, 1)`` its diagonal (a held uniform beam's modes:
-    O(m)). ``g`` scratch ``(≥ len(idx),)``."""
+    O(m)). ``g`` scratch ``(≥ len(idx),)``, ``(≥ 2 len(idx),)`` with a band."""
     m = idx.shape[0]
     e = 0.0
     gg = 0.0
@@ -40,9 +41,16 @@ def _kick(q, v, idx, G, tau_c, g, geo, eta, quart, damp_first):
     e *= 0.5
     f = tau_c * (e - quart * e * e) * (1.0 - 2.0 * quart * e)  # tau_c dε̄²/2/dē
     soft = geo.shape[0] == m
+    w = geo.shape[1] // 2 if soft and geo.shape[1] < m else -1  # a band (m, 2w+1): geo[a, j] couples a - w + j
+    if w >= 0:  # the squares once, after g (g holds 2m)
+        for a in range(m):
+            g[m + a] = q[idx[a]] * q[idx[a]]
     for a in range(m):
         h = 0.0
-        if soft:
+        if w >= 0:
+            for j in range(max(0, w - a), min(2 * w + 1, m + w - a)):
+                h += geo[a, j] * g[m + a - w + j]
+        elif soft:
             for b in range(m):
                 x = q[idx[b]]
                 h += geo[a, b] * x * x
@@ -106,9 +114,9 @@ def kc_voice_advance(q, v, A, idx, G, c_first, c_last, wq, wv, n, out, hp, has_h
         ``s`` a leapfrog voice's substep (0 for an exact transition).
     wq, wv : (P, M); hp : (5,), has_hp : bool, hp_state : (P, 2)
         Output weights and high-pass, as the linear voice's.
-    g : (≥ m,)
+    g : (≥ m,), (≥ 2m,) with a band
         Scratch.
-    geo : (m, m) or (1, 1), eta : float, quart : float
+    geo : (m, m), a band (m, 2w+1) or (1, 1), eta : float, quart : float
         The geometric softening of the coupled modes (``_kick``, over ``c``), the
         Kelvin–Voigt time (s) of the stretch, and the fourth-order mean strain
         ``ε̄ = ē − quart·ē²`` (docs/theory.md §10.6).

@@ -46,6 +46,8 @@ STRETCH_DAMPING = True
 EXACT_STRETCH = True
 #: A tensioned beam's pair beats: ``|1 − r²|`` at least this (:func:`axial_inertia_softening`; a factor ≤ 20).
 AXIAL_RESONANCE_FLOOR = 0.05
+#: ... and only the pairs ``|n_a − n_b| ≤`` this (a band of the kick's matrix: O(modes), :func:`pair_band`).
+AXIAL_PAIR_BAND = 3
 
 
 def held(scene) -> bool:
@@ -177,6 +179,24 @@ def axial_inertia_softening(beam, omega: np.ndarray, g_diag: np.ndarray, directi
     return Q
 
 
+def pair_band(Q: np.ndarray, n: np.ndarray, max_dn: int) -> np.ndarray:
+    """``Q (m, m)`` kept on the pairs ``|n_a − n_b| ≤ max_dn`` as the kick's band ``(m, 2w+1)``,
+    ``w = 2 max_dn + 1`` (modes ascending, two per wavenumber), ``B[a, j] = Q[a, a − w + j]``;
+    ``Q`` itself (those pairs kept, the rest zeroed) when the band would not be narrower."""
+    m, w = len(n), 2 * max_dn + 1
+    a, b = np.indices((m, m))
+    kept = np.where(np.abs(n[:, None] - n[None, :]) <= max_dn, Q, 0.0)
+    if not np.all(kept[np.abs(a - b) > w] == 0.0):
+        raise ValueError("the modes are not ascending in wavenumber: no band")  # (a string's transverse modes are)
+    if 2 * w + 1 >= m:
+        return kept
+    B = np.zeros((m, 2 * w + 1))
+    j = b - a + w
+    inside = (j >= 0) & (j <= 2 * w)
+    B[a[inside], j[inside]] = kept[inside]
+    return B
+
+
 def to_physical(q: np.ndarray, r: np.ndarray, xi: np.ndarray, r0: np.ndarray, R0: np.ndarray, delta: np.ndarray,
                 ddelta: np.ndarray) -> None:  # fmt: skip
     """The KC voice's chart (docs/theory.md §10.6), in place: the translation rows of the
@@ -279,8 +299,12 @@ class KCModel:
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
             # at the frequencies the modes step at: a filtered scheme's bending stress is φ of the
             # mode's, its tension unfiltered (docs/theory.md §15.10)
-            soft = geometric_softening if beam.boundary.tension_n == 0.0 else axial_inertia_softening
-            self.geo = np.ascontiguousarray(soft(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
+            if beam.boundary.tension_n == 0.0:
+                self.geo = np.ascontiguousarray(geometric_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
+            else:  # the nearest pairs, as a band (the dense m² kick made the string's KC phase 7x slower)
+                n, _ = _pair_base(beam, dc)
+                Q = axial_inertia_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l
+                self.geo = np.ascontiguousarray(pair_band(Q, n, AXIAL_PAIR_BAND))
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
         # the exact stretch's mean strain to fourth order, ε̄ = ē − ē²/4 over sine modes
         self.quart = 0.25 if self.diagonal and EXACT_STRETCH else 0.0
@@ -290,7 +314,7 @@ class KCModel:
         self.sub_s = voice.dt if voice.leapfrog else 0.0
         self.voice = voice
         self.kicks = self._kicks(self.K)
-        self.g = np.zeros(max(len(self.idx), 1))
+        self.g = np.zeros(max(2 * len(self.idx), 1))  # (G q, then a band's squares: _kc_kernels._kick)
         q = np.zeros(len(w))
         self._hp_unused = np.zeros((len(voice.raw_q), 2))  # (kc_history's placeholder high-pass state)
         self.scratch = KCScratch(beam.nodes)  # (a re-strike's chart and axial motion, in place)
