@@ -8,7 +8,8 @@ cost per phase of its life, the same melody with every voice's K planned at velo
 (``instrument.velocity_class_db = 0``, when the velocity classes change a K; docs/instrument.md,
 "K per velocity") and each note-on's K, the error against
 the same melody with every voice kept nonlinear on the same steps (the worst partial below 5 kHz in cents,
-the largest difference in dB of the peak, overall and in the tail), the speed of one
+each note's alone in each window between its events, :func:`partial_cents`, with the partials one render
+lacks listed; the largest difference in dB of the peak, overall, in the tail and per note), the speed of one
 linear voice through the Instrument over a 60 s decay (a free beam's preset strike that
 turns it: its carried voice, then the rest-frame voice of a strike at its middle; the
 median and p99 block), and every note's pitch against
