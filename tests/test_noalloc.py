@@ -463,10 +463,10 @@ def test_a_re_strike_of_a_linear_voice_allocates_nothing(strip):
     assert _peak(lambda: inst.process(128, out=out)) < BOUND_BYTES
 
 
-def _re_strike_peak(inst, note: int, velocity: int, until: str, blocks: int) -> tuple[int, bool]:
-    """The peak of the block a re-strike of ``note`` comes due in, its voice first run
-    (at most ``blocks`` blocks of 128 frames) until it is ``until`` (and whether it then
-    carried a rigid motion); it goes on nonlinear."""
+def _re_strike_peak(inst, note: int, velocity: int, until: str, blocks: int, again: int | None = None) -> tuple[int, bool]:
+    """The peak of the block a re-strike of ``note`` (at ``again``, default ``velocity``) comes
+    due in, its voice first run (at most ``blocks`` blocks of 128 frames) until it is ``until``
+    (and whether it then carried a rigid motion); it goes on nonlinear."""
     out = _rested(inst, 128)
     inst.note_on(note, velocity)
     v = inst.voice(note)
@@ -476,9 +476,9 @@ def _re_strike_peak(inst, note: int, velocity: int, until: str, blocks: int) -> 
         inst.process(128, out=out)
     assert v.mode == until
     carried = v.carried
-    inst.note_on(note, velocity)
+    inst.note_on(note, velocity if again is None else again)
     peak = _peak(lambda: inst.process(128, out=out))
-    assert v.mode == "nonlinear"
+    assert inst.voice(note).mode == "nonlinear"
     return peak, carried
 
 
@@ -495,6 +495,23 @@ def test_a_re_strike_of_a_carried_linear_voice_allocates_nothing(glock):
     peak, carried = _re_strike_peak(glock, 83, 100, "linear", 60)
     assert carried
     assert peak < BOUND_BYTES, peak
+
+
+def test_a_louder_re_strike_handed_to_the_finer_step_allocates_nothing():
+    """A KC voice of the strip (K = 2) re-struck louder (K = 3, ``common_latency``): mapped back,
+    its state handed over (``schemes.substeps.change_step`` with its scratch), the decimator's
+    history resampled, the finer voice struck, inside ``process()`` (engine/restrike.py)."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"beam.elements": 16, "beam.loss.t60_low_s": 0.4,
+                                                      "beam.loss.t60_high_s": 0.3}, voices=2, threads=1, common_latency=True)  # fmt: skip
+    inst.prepare(FS, 128)
+    inst.preload([62], [1, 127])
+    _filled(inst)
+    worst = 0
+    for _ in range(3):
+        peak, _ = _re_strike_peak(inst, 62, 1, "kc", 40, again=127)
+        assert not inst.voice(62, 1).sounding and inst.voice(62, 127).mode == "nonlinear"
+        worst = max(worst, peak)
+    assert worst < BOUND_BYTES, worst
 
 
 @pytest.fixture(scope="module")

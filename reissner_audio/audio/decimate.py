@@ -178,7 +178,7 @@ def antialias_taps(factor: int, sample_rate_hz: float, latency_frames: float | N
     field = "decimator.latency_frames"
     if latency_frames is not None:  # (before the design: a refused call costs nothing)
         D = _positive_finite(field, latency_frames)
-        if K >= 2 and not (K * D).is_integer():
+        if K >= 2 and abs(K * D - round(K * D)) > 1e-9:  # (a whole number of input frames, to round-off)
             raise ParameterError(field, latency_frames, f"a whole multiple of 1/{K} frames (K = {K})")
     taps = design_antialias_fir(K, sample_rate_hz, **design)
     L = taps.shape[0]

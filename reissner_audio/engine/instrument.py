@@ -8,8 +8,9 @@ amplitude-dependent shift has stayed below half of ``render.tolerance_cents``, a
 freed 100 dB below its peak. A voice on a step-filtered scheme runs the step its note-on's
 velocity class needs (``[instrument] velocity_class_db``: the amplitude pilot at the class's
 loudest strength, docs/theory.md §15.6): one voice per note and step; a louder re-strike than
-the ringing voice's step allows leaves it ringing and strikes the finer one from rest
-(docs/instrument.md, "K per velocity"). Plugin contract as :class:`~reissner_audio.Synth`:
+the ringing voice's step allows hands the ringing state to the finer voice, which is struck
+(:mod:`.restrike`; with ``common_latency``, else the finer one strikes from rest and the
+ringing one rings on: docs/instrument.md, "K per velocity"). Plugin contract as :class:`~reissner_audio.Synth`:
 ``prepare`` allocates, ``process`` takes any block, ``reset`` clears the state. Events
 are sample accurate (``offset_frames`` into the next block); the output is the same bit
 for bit however it is cut into blocks and whatever the thread count: every decision is
@@ -35,6 +36,7 @@ import numpy as np
 from ..audio.decimate import common_latency_frames
 from ..errors import ParameterError
 from .scene import Scene
+from .restrike import HandOver
 from .tuning import MESHES, InstrumentSettings, TunedScene, check_note, check_velocity, note_hz, tune_scene
 from ._voice_kernels import gain_ramp
 from .synth import Synth
@@ -167,6 +169,7 @@ class Instrument:
         self._latency = common_latency_frames(self.sample_rate_hz) if self.common_latency else None
         self._voices: dict[tuple[int, int], Voice] = {}  # (note, the velocity class it was built for)
         self._class_voice: dict[tuple[int, int], tuple[int, int]] = {}  # (note, class) -> the key of its voice
+        self._hand_overs: dict[tuple, HandOver] = {}  # (ringing key, struck key) -> its re-strike's hand-over
         self._bank = LinearBank(self.n_channels, self.max_block)
         self._bank.advance(0, 0, HOP_FRAMES)  # compile (or load) the kernels now
         self._bank.mix(0, np.zeros((1, self.n_channels)))
@@ -310,7 +313,9 @@ class Instrument:
         pending = {k for e in self._events for k in (e[3][3] if e[2] == "on" else ())} if self._prepared else set()
         idle = [k for k, v in self._voices.items() if not v.sounding and k not in pending]
         while len(self._voices) >= CACHE_VOICES + self.max_voices and idle:
-            self._bank.detach(self._voices.pop(idle.pop(0)))
+            gone = idle.pop(0)
+            self._bank.detach(self._voices.pop(gone))
+            self._hand_overs = {k: h for k, h in self._hand_overs.items() if gone not in k}
 
     # ------------------------------------------------------------------ events
     def _queue(self, offset_frames: int, kind: str, *args) -> None:
@@ -328,6 +333,9 @@ class Instrument:
         # its excitations and load rows made now, not inside process() (docs/instrument.md), for
         # every voice of the note that may take the strike: the class's, and any of a finer step
         plans = {k: (v, v.plan_strike(gain)) for k, v in self._voices.items() if k == key or (k[0] == note and _finer(v, target))}
+        for k, v in self._voices.items():  # a ringing voice that will not take it: its hand-over to the class's
+            if k[0] == note and k not in plans and (k, key) not in self._hand_overs and HandOver.possible(v, target):
+                self._hand_overs[(k, key)] = HandOver(v, target)
         self._queue(offset, "on", note, velocity, key, plans)
         self._last_on[note] = (key, frozenset(plans))  # (the keys: an evicted voice is not kept alive)
 
@@ -356,8 +364,8 @@ class Instrument:
             cur = self._current.get(note)
             if self._ringing(cur) and cur in plans and plans[cur][0] is self._voices[cur]:
                 key = cur  # re-struck on its own voice: its step takes this strike
-            # (else, louder than the ringing voice's step allows: it rings on, and the voice of
-            # the finer step takes the strike from rest, docs/instrument.md "K per velocity")
+            elif self._ringing(cur):  # louder than its step allows: handed to the class's voice (restrike.py)
+                self._hand_over(cur, key, plans[key][0])
             v, plan = plans[key]  # (built at note_on: _evict keeps every voice a pending note-on may strike)
             if not v.sounding or key in self._stolen:
                 self._stolen.discard(key)
@@ -385,6 +393,17 @@ class Instrument:
             for v in self._voices.values():
                 self._release(v)
         self._members()
+
+    def _hand_over(self, cur: tuple[int, int], key: tuple[int, int], target: Voice) -> None:
+        """The ringing voice of ``cur`` handed to ``target`` (the voice of ``key``, then struck)
+        where it can be; else it rings on and ``target`` strikes from rest (docs/instrument.md,
+        "K per velocity")."""
+        h = self._hand_overs.get((cur, key))
+        if h is None or h.src is not self._voices[cur] or h.dst is not target or not h.applies():
+            return
+        if _banked(h.src):
+            self._bank.leave(h.src)
+        h.apply()
 
     def _ringing(self, key) -> bool:
         """Whether the voice of ``key`` sounds and is not fading out."""

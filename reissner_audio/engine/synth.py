@@ -142,8 +142,9 @@ class Synth(LoadMapping):
         #: plans K for the excitations times ``pilot_gain``, K at least ``min_oversample``, with ``lower_peak``
         #: a lower filter peak (§15.14) where it saves substeps (``filter_peak``: the one that runs, None the shipped).
         self.pilot_gain, self.min_oversample, self.lower_peak, self.filter_peak = 1.0, 1, False, None
-        #: Set before :meth:`prepare`: a decimated run's filter padded to this latency (output frames,
-        #: an instrument's one for every K, :func:`~reissner_audio.audio.decimate.antialias_taps`); None: its own.
+        #: Set before :meth:`prepare`: a decimated run's filter padded to this latency plus one step (output
+        #: frames, :func:`~reissner_audio.audio.decimate.antialias_taps`: frame m then carries the beam at
+        #: (m − latency_pad_frames)/fs whatever K, an instrument's one time for every K); None: its own.
         self.latency_pad_frames: float | None = None
         self._plan = None  # (its key, the RunPlan of plan())
 
@@ -279,7 +280,8 @@ class Synth(LoadMapping):
         self._rec = np.zeros((n_steps, len(nodes), RECORD_WIDTH))
         self._pk = np.zeros((n_steps, self.n_channels))
         self._out = np.zeros((self.max_block, self.n_channels))
-        self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz, latency_frames=self.latency_pad_frames)
+        pad = None if self.latency_pad_frames is None else self.latency_pad_frames + 1.0 / self.oversample  # (the record: a step on)
+        self._decimator = Decimator(self.oversample, self.n_channels, self.sample_rate_hz, latency_frames=pad)
         self._hp_coef = highpass_biquad(scene.render.highpass_hz, self.sample_rate_hz)
         self._hp_state = np.zeros((self.n_channels, 2))
         self._scheme.set_hammers(scene.hammers)

@@ -21,6 +21,9 @@ loads must be off at the switch (the schedule puts it where none acts).
 The planar scheme (docs/theory.md §15.9) is the 3D one restricted to the plane: the same
 hand-over in the 3D layout of its state (zeros out of plane, which every term keeps), its
 forces from its own in-plane sweep (``_planar_kernels.filtered_sweep_p``).
+
+The two schemes may be of two equal beams (``==``: one note's voices at two steps, each
+built from the tuned scene, engine/restrike.py), and of two filters (another peak).
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ from ..errors import ParameterError
 from ..model._discrete import CLAMPED, EXP, FREE, PINNED, compute_strains
 from ..model.lie import dcayinvT_pair_s, dcayinvT_s, dexpinvT_pair_s
 from ._lgvi_kernels import filter_stresses, offset_momentum_s, solve_node, solve_offset_node
-from ._planar_kernels import W_F, W_G, filtered_sweep_p
+from ._planar_kernels import W_F, W_G, WORK_ROWS, filtered_sweep_p
 from .filtered import FilteredLieGroupScheme
 from .planar import IN_PLANE
 from .planar_filtered import PlanarFilteredScheme
@@ -41,8 +44,9 @@ _N_ITER = 20
 
 class HandOverScratch:
     """The arrays of :func:`change_step` and :func:`node_forces` on ``beam``, made once: given
-    it, a 3D hand-over allocates nothing of the beam's size (a run that switches its step
-    inside ``process()``, engine/step_switching.py) and computes the same bits."""
+    it, a hand-over allocates nothing of the beam's size (a run that switches its step
+    inside ``process()``, engine/step_switching.py; a re-strike onto a finer step,
+    engine/restrike.py) and computes the same bits."""
 
     def __init__(self, beam) -> None:
         self.beam = beam
@@ -56,6 +60,9 @@ class HandOverScratch:
         self.inv_hw = 1.0 / (beam.spacing_m * beam.node_weights)
         self.end_c = beam.end_offset_m
         self.codes = beam.boundary.codes
+        n = beam.nodes  # a planar hand-over's 3D layout of its state, its sweep's rows
+        self.planar = (np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((beam.elements, 6)), np.zeros((n, 6)))
+        self.sweep = (np.zeros((WORK_ROWS, n)), np.zeros((3, beam.elements)))
 
 
 def node_forces(scheme: FilteredLieGroupScheme | PlanarFilteredScheme, strain_prev: np.ndarray,
@@ -63,12 +70,12 @@ def node_forces(scheme: FilteredLieGroupScheme | PlanarFilteredScheme, strain_pr
     """``(N+1, 6)``: the node forces ``D(hε_j)ᵀσ̃_j − D(−hε_{j−1})ᵀσ̃_{j−1}`` (body frame,
     the kernel's ``rhs h w``) of the scheme's filtered stresses at its configuration,
     with the Kelvin–Voigt rate from ``strain_prev`` (``h εⁿ⁻¹``, the 3D layout ``(N, 6)``)
-    at its own step; of a planar scheme, in the 3D layout (zeros out of plane). A 3D one
-    writes into ``out`` if given, with the arrays of ``scratch`` (made here if None)."""
-    if isinstance(scheme, PlanarFilteredScheme):
-        return _planar_node_forces(scheme, strain_prev)
+    at its own step; of a planar scheme, in the 3D layout (zeros out of plane). Into
+    ``out`` if given, with the arrays of ``scratch`` (made here if None)."""
     b = scheme.beam
     sc = HandOverScratch(b) if scratch is None else scratch
+    if isinstance(scheme, PlanarFilteredScheme):
+        return _planar_node_forces(scheme, strain_prev, sc, out)
     he = sc.strains
     compute_strains(scheme.q, scheme.r, sc.chart, he)
     # the step's own banded solve (its factor, the kernel the step compiled): h ε in
@@ -90,31 +97,39 @@ def node_forces(scheme: FilteredLieGroupScheme | PlanarFilteredScheme, strain_pr
     return out
 
 
-def _planar_node_forces(scheme: PlanarFilteredScheme, strain_prev: np.ndarray) -> np.ndarray:
+def _planar_node_forces(scheme: PlanarFilteredScheme, strain_prev: np.ndarray, sc: HandOverScratch,
+                        out: np.ndarray | None) -> np.ndarray:  # fmt: skip
     """:func:`node_forces` of the planar scheme: its step's sweep (strains, banded in-plane
-    solve, ``D(±hε)ᵀσ̃``) on a scratch copy of the previous strains (the sweep moves them)."""
+    solve, ``D(±hε)ᵀσ̃``) on a scratch copy of the previous strains (the sweep moves them),
+    in the arrays of ``sc``."""
     b = scheme.beam
-    work = np.zeros_like(scheme._work)
-    prev = np.ascontiguousarray(strain_prev[:, IN_PLANE].T)
+    work, prev = sc.sweep
+    work[:] = 0.0
+    for i, k in enumerate(IN_PLANE):  # (basic indexing: a fancy index allocates)
+        prev[i] = strain_prev[:, k]
     filtered_sweep_p(scheme.qp, scheme.rp, prev, work, b.elements, scheme._Ch, scheme._Ce0, float(scheme._kv_over_dt),
                      scheme._chart, *scheme._filt)  # fmt: skip
-    out = np.zeros((b.nodes, 6))
-    out[:-1, IN_PLANE] += work[W_F : W_F + 3, : b.elements].T
-    out[1:, IN_PLANE] -= work[W_G : W_G + 3, : b.elements].T
+    if out is None:
+        out = np.zeros((b.nodes, 6))
+    else:
+        out[:] = 0.0
+    for i, k in enumerate(IN_PLANE):
+        out[:-1, k] += work[W_F + i, : b.elements]
+        out[1:, k] -= work[W_G + i, : b.elements]
     return out
 
 
 def change_step(src: FilteredLieGroupScheme | PlanarFilteredScheme, dst: FilteredLieGroupScheme | PlanarFilteredScheme,
                 scratch: HandOverScratch | None = None) -> None:  # fmt: skip
-    """Hand the state of ``src`` (step ``Δt_a``) to ``dst`` (step ``Δt_b``, the same beam,
-    the same scheme: both 3D or both planar) by the variational step change of the module
-    doc; ``src`` is left as it was. A 3D hand-over with ``scratch`` (of that beam)
-    allocates nothing of the beam's size; a planar one allocates.
+    """Hand the state of ``src`` (step ``Δt_a``) to ``dst`` (step ``Δt_b``, the same beam
+    or an equal one, the same scheme: both 3D or both planar) by the variational step change
+    of the module doc; ``src`` is left as it was. With ``scratch`` (of that beam) it
+    allocates nothing of the beam's size.
 
     Raises ``ParameterError`` for two schemes of different beams or kinds, or a scratch of
     another beam (nothing changed)."""
-    if dst.beam is not src.beam:
-        raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (the same object)")
+    if dst.beam is not src.beam and dst.beam != src.beam:
+        raise ParameterError("dst.beam", "another beam", "the beam of the scheme handing over (or one equal to it)")
     planar = isinstance(src, PlanarFilteredScheme)
     kind = PlanarFilteredScheme if planar else FilteredLieGroupScheme
     if not isinstance(src, kind):
@@ -123,7 +138,7 @@ def change_step(src: FilteredLieGroupScheme | PlanarFilteredScheme, dst: Filtere
         raise ParameterError("dst", dst.name, f"a scheme of the kind of src ({src.name}): both lgvi-filtered or both planar")
     b = src.beam
     sc = HandOverScratch(b) if scratch is None else scratch
-    if sc.beam is not b:
+    if sc.beam is not b and sc.beam != b:
         raise ParameterError("scratch", "another beam's", "a HandOverScratch of the schemes' beam")
     if planar:
         _change_planar_step(src, dst, sc)
@@ -140,18 +155,22 @@ def change_step(src: FilteredLieGroupScheme | PlanarFilteredScheme, dst: Filtere
 
 
 def _change_planar_step(src: PlanarFilteredScheme, dst: PlanarFilteredScheme, sc: HandOverScratch) -> None:
-    """:func:`change_step` of the planar scheme, in the 3D layout of its state."""
+    """:func:`change_step` of the planar scheme, in the 3D layout of its state (``sc.planar``)."""
     ta, tb = src.dt_s, dst.dt_s
-    state = src.get_state()  # (the 3D layout: zeros out of plane)
-    q, r, xi_a, prev_a = state["q"], state["r"], state["xi"], state["strain_prev"]
+    q, r, xi_a, prev_a, xi_b = sc.planar  # (zeros out of plane)
+    q[:, 0], q[:, 3] = src.qp
+    r[:, 0], r[:, 1] = src.rp
+    for i, k in enumerate(IN_PLANE):
+        xi_a[:, k] = src.xip[i]
+        prev_a[:, k] = src.strain_prev[i]
     prev_b = _kept_rate_strains(q, r, prev_a, ta, tb, sc)  # (dst copies it in)
-    fa = node_forces(src, prev_a)
+    fa = node_forces(src, prev_a, sc, sc.forces[0])
     dst._set_state_arrays({"q": q, "r": r, "xi": xi_a, "strain_prev": prev_b})  # (the configuration: fb reads it)
     _same_time(src, dst)
-    fb = node_forces(dst, prev_b)
-    xi_b = np.zeros_like(xi_a)
+    fb = node_forces(dst, prev_b, sc, sc.forces[1])
     _new_velocities(xi_a, fa, fb, ta, tb, sc, xi_b)
-    dst.xip[:] = xi_b[:, IN_PLANE].T
+    for i, k in enumerate(IN_PLANE):
+        dst.xip[i] = xi_b[:, k]
 
 
 def _kept_rate_strains(q, r, prev_a, ta: float, tb: float, sc: HandOverScratch) -> np.ndarray:
