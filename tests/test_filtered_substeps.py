@@ -133,9 +133,14 @@ def test_a_change_to_the_same_step_is_the_step_itself():
     assert np.abs(b.r - ref.r).max() <= 1e-12 * beam.length_m
 
 
+def _longer_rod():
+    """A rod of the same mesh, 0.5 m long: another beam (an equal one is handed over to, engine/restrike.py)."""
+    return Beam(0.5, Section.circle(0.003), Material.steel(), 16)
+
+
 def test_a_step_change_between_two_beams_is_refused():
     hi = FilteredLieGroupScheme(_rod(), 1.0 / FS)
-    other = FilteredLieGroupScheme(_rod(), 1.0 / FS)
+    other = FilteredLieGroupScheme(_longer_rod(), 1.0 / FS)
     before = other.xi.copy()
     with pytest.raises(ParameterError, match="dst.beam"):
         change_step(hi, other)
@@ -146,7 +151,7 @@ def test_a_step_change_with_another_beams_scratch_is_refused_and_changes_nothing
     beam = _rod()
     hi, lo = _pair(beam)
     strike(beam, hi, 96)  # (moving: a hand-over would change lo)
-    scratch = HandOverScratch(_rod())
+    scratch = HandOverScratch(_longer_rod())
     before, arrays = lo.state(), [a.copy() for a in (scratch.strains, scratch.prev, scratch.work, scratch.forces)]
     with pytest.raises(ParameterError, match="scratch"):
         change_step(hi, lo, scratch)

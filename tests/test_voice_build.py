@@ -74,8 +74,9 @@ def test_a_voice_a_pending_note_on_strikes_is_not_evicted(monkeypatch):
 
 def test_every_decimated_voice_of_an_instrument_sounds_one_latency():
     """``common_latency=True``: the anti-alias filter of every K zero-padded to one latency (42 frames at 48 kHz,
-    above every K's own 38.5–41.1): the same taps, a delay of exactly that, so two velocity
-    classes of a note (K = 3 and 2 here) sound at the same time."""
+    above every K's own 38.5–41.1) plus one step (the record is a step after the frame's start,
+    docs/theory.md §10.4): the same taps, so frame m of every K carries the beam at (m − 42)/fs
+    and two velocity classes of a note (K = 3 and 2 here) sound at the same time."""
     from reissner_audio.audio.decimate import antialias_taps, common_latency_frames, design_antialias_fir
 
     d = common_latency_frames(FS)
@@ -92,13 +93,17 @@ def test_every_decimated_voice_of_an_instrument_sounds_one_latency():
     inst.prepare(FS, 256)
     ks = {inst.voice(62, v).K for v in (127, 70)}
     assert len(ks) == 2
-    assert {inst.voice(62, v).synth.latency_frames for v in (127, 70)} == {d} == {inst.latency_frames}
+    for v in (127, 70):
+        voice = inst.voice(62, v)
+        assert abs(voice.synth.latency_frames - 1.0 / voice.K - d) < 1e-12
+        assert voice.shift_steps == voice.K * d  # (the linear voice this many steps behind its output, §10.4)
 
 
 def test_a_quiet_note_on_its_step_lines_up_with_the_all_nonlinear_note_on_the_loud_step():
     """Velocity 70 on its class's K = 2 against the same note kept nonlinear on velocity 127's
-    K = 3, both with ``common_latency``: with one latency the waveforms differ by −35.1 dB of the peak (the steps' own
-    partials and the hand-off; −29.1 dB with each K's own latency, 38.5 against 38.67 frames)."""
+    K = 3, both with ``common_latency``: frame m of each the beam at (m − 42)/fs, the waveforms differ by −47.3 dB
+    of the peak (the steps' own partials and the hand-off; −35.1 dB with a latency of 42 frames for both, a third
+    of a frame apart, the step of K = 2 against K = 3; −29.1 dB with each K's own, 38.5 against 38.67 frames)."""
     a_inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=True)
     a_inst.prepare(FS, 256)
     a = play(a_inst, FS * 2 // 5, [(0, "note_on", (62, 70))], 256)
@@ -107,7 +112,7 @@ def test_a_quiet_note_on_its_step_lines_up_with_the_all_nonlinear_note_on_the_lo
     b_inst.prepare(FS, 256)
     b = play(b_inst, FS * 2 // 5, [(0, "note_on", (62, 70))], 256)
     assert a_inst.voice(62).K < b_inst.voice(62).K
-    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -33.0
+    assert 20 * np.log10(np.abs(a - b).max() / np.abs(b).max()) < -45.0
 
 
 def test_without_common_latency_each_k_keeps_its_own_and_a_bad_choice_is_refused():

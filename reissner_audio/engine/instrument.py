@@ -113,10 +113,12 @@ class Instrument:
         tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
         highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
     common_latency : bool
-        True: every decimated voice's anti-alias filter padded to one latency for every K
-        (:func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 frames at 48 kHz),
-        so velocity classes of different K sound at one time; False (default): each K's own
-        (38.5–41.1 frames for K = 2 … 64 at 48 kHz). docs/instrument.md, "K per velocity".
+        True: every decimated voice's anti-alias filter padded to a delay of ``D + 1/K``
+        frames (``D`` = :func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 at
+        48 kHz), so that frame m of every K carries the beam at ``(m − D)/fs``: velocity
+        classes of different K sound at one time, and a louder re-strike hands the ringing
+        voice to the finer one (:mod:`.restrike`); False (default): each K's own (38.5–41.1
+        frames for K = 2 … 64 at 48 kHz). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
@@ -217,7 +219,7 @@ class Instrument:
     @property
     def latency_frames(self) -> float:
         """The anti-alias filter's delay (output frames) of the first voice built (NaN before
-        any is); with ``common_latency`` that of every decimated voice (42 at 48 kHz)."""
+        any is); with ``common_latency`` 42 frames and a step at 48 kHz (``D + 1/K``)."""
         return next(iter(self._voices.values())).synth.latency_frames if self._prepared and self._voices else float("nan")
 
     # ------------------------------------------------------------------ tuning
