@@ -14,6 +14,7 @@ import reissner_audio as ra
 from _spectra import partial_errors_cents
 from _traced import traced_peak
 from reissner_audio.engine.restrike import STENCIL, HandOver, history_weights
+from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.schemes.substeps import HandOverScratch, change_step
 from reissner_audio.validate.instrument import play
@@ -120,9 +121,10 @@ def test_the_history_weights_interpolate_exactly_to_their_degree():
 
 
 def test_a_step_change_between_equal_beams_keeps_the_impulse_and_allocates_nothing():
-    """Two equal beams (not one object, as two voices of one note have): the planar hand-over
-    with its scratch is the one between schemes of one beam, bit for bit, keeps the linear
-    momentum of the strike's impulse to 1e-9, and allocates nothing of the beam's size."""
+    """Two equal beams (not one object, as two voices of one note have): the hand-over with
+    its scratch is the one between schemes of one beam, bit for bit, keeps the linear momentum
+    of the strike's impulse to 1e-9 (planar and 3D), and the planar one allocates nothing of
+    the beam's size (4 KiB: the bound of tests/test_noalloc.py)."""
     beam = _rod()
     twin = dataclasses.replace(beam)
     assert twin is not beam and twin == beam
@@ -142,6 +144,15 @@ def test_a_step_change_between_equal_beams_keeps_the_impulse_and_allocates_nothi
     finally:
         tracemalloc.stop()
     assert peak < 4096, peak
+    # in 3D, struck obliquely (it twists): the same, and the linear momentum kept to 1e-9
+    a3 = FilteredLieGroupScheme(beam, 1.0 / (2 * FS))
+    impulse = strike(beam, a3, int(2e-3 * 2 * FS))
+    same, other = FilteredLieGroupScheme(beam, 1.0 / (3 * FS)), FilteredLieGroupScheme(twin, 1.0 / (3 * FS))
+    change_step(a3, same)
+    change_step(a3, other, HandOverScratch(twin))
+    assert np.array_equal(same.xi, other.xi) and np.array_equal(same.strain_prev, other.strain_prev)
+    norm = np.linalg.norm(impulse)
+    assert np.abs(other.diagnostics().linear_momentum - impulse).max() <= 1e-9 * norm
 
 
 def test_a_re_strike_handed_over_is_the_same_for_any_blocks_and_threads():
