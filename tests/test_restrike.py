@@ -68,14 +68,14 @@ def test_a_louder_re_strike_is_the_note_struck_twice_on_the_finer_step(switching
 
 def test_without_the_hand_over_the_two_motions_are_not_the_note():
     """What the test above rules out: the ringing voice left to ring on while a voice at rest
-    takes the strike (the behaviour with ``common_latency=False``) is −12 dB off the note."""
+    takes the strike (the behaviour without ``common_latency``) is −12 dB off the note."""
     at, n = 4864, 9664
     ring = play(_strip(AT_127, voices=2, switching=False), n, [(0, "note_on", (NOTE, 1))], 256)
     fresh = play(_strip(AT_127, voices=2, switching=False), n - at, [(0, "note_on", (NOTE, 127))], 256)
     ref = play(_strip(AT_127, voices=2, switching=False), n, [(0, "note_on", (NOTE, 1)), (at, "note_on", (NOTE, 127))], 256)
     peak = np.abs(ref[at:]).max()
     assert _db(ring[at:], peak) < -40.0 and _db(ring[at:] + fresh - ref[at:], peak) > -20.0
-    old = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=False)  # each K its own
+    old = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1)  # each K its own latency
     old.prepare(FS, 256)
     y = play(old, n, [(0, "note_on", (NOTE, 1)), (at, "note_on", (NOTE, 127))], 256)
     assert old.voice(NOTE, 1).sounding and old.voice(NOTE, 127).sounding and np.isfinite(y).all()

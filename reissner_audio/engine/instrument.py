@@ -9,7 +9,7 @@ freed 100 dB below its peak. A voice on a step-filtered scheme runs the step its
 velocity class needs (``[instrument] velocity_class_db``: the amplitude pilot at the class's
 loudest strength, docs/theory.md §15.6): one voice per note and step; a louder re-strike than
 the ringing voice's step allows hands the ringing state to the finer voice, which is struck
-(:mod:`.restrike`; without ``common_latency`` the finer one strikes from rest and the
+(:mod:`.restrike`; with ``common_latency``, else the finer one strikes from rest and the
 ringing one rings on: docs/instrument.md, "K per velocity"). Plugin contract as :class:`~reissner_audio.Synth`:
 ``prepare`` allocates, ``process`` takes any block, ``reset`` clears the state. Events
 are sample accurate (``offset_frames`` into the next block); the output is the same bit
@@ -54,7 +54,7 @@ def _frames(value, field: str) -> int:
     return int(value)
 
 
-def _check_arguments(voices, threads, mesh, common_latency=True) -> None:
+def _check_arguments(voices, threads, mesh, common_latency=False) -> None:
     """Refuse (``ParameterError``) a voice count, thread count, mesh or latency choice out of range."""
     if not isinstance(common_latency, (bool, np.bool_)):
         raise ParameterError("common_latency", common_latency, "True (one latency for every K) or False")
@@ -113,18 +113,17 @@ class Instrument:
         tuned higher is a shorter beam: with the preset's mesh its elements shrink, its
         highest mode rises and the explicit step with it (docs/instrument.md, "Speed").
     common_latency : bool
-        True (default): every decimated voice's anti-alias filter padded to a delay of ``D + 1/K``
+        True: every decimated voice's anti-alias filter padded to a delay of ``D + 1/K``
         frames (``D`` = :func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 at
         48 kHz), so that frame m of every K carries the beam at ``(m − D)/fs``: velocity
         classes of different K sound at one time, and a louder re-strike hands the ringing
-        voice to the finer one (:mod:`.restrike`); False: each K's own (38.5–41.1 frames for
-        K = 2 … 64 at 48 kHz; a louder re-strike then strikes the finer voice from rest while
-        the ringing one rings on). docs/instrument.md, "K per velocity".
+        voice to the finer one (:mod:`.restrike`); False (default): each K's own (38.5–41.1
+        frames for K = 2 … 64 at 48 kHz). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
                  threads: int | None = None, switching: bool = True, mesh: str | None = None,
-                 common_latency: bool = True) -> None:  # fmt: skip
+                 common_latency: bool = False) -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         _check_arguments(voices, threads, mesh, common_latency)
@@ -143,7 +142,7 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True, mesh: str | None = None, common_latency: bool = True) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str | None = None, common_latency: bool = False) -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument

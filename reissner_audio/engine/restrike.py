@@ -21,8 +21,8 @@ event's frame, allocating nothing):
 
 The two voices' outputs line up only if frame ``m`` of each carries the beam at one time:
 ``(L − 3)/(2K)`` the same for both (``L`` taps; the record is a step after the frame's start,
-docs/theory.md §10.4), which ``Instrument(common_latency=True)`` (the default) gives every
-decimated voice (:func:`aligned`). Otherwise (or a K = 1 voice, a run moved out of its plane, a finer voice
+docs/theory.md §10.4), which ``Instrument(common_latency=True)`` gives every decimated voice
+(:func:`aligned`). Otherwise (or a K = 1 voice, a run moved out of its plane, a finer voice
 sounding already) the finer voice strikes from rest while the ringing one rings on, as before.
 """
 from __future__ import annotations

@@ -96,7 +96,7 @@ class InstrumentSettings:
         plans for the loudest strength of its note-on's class, not for velocity 127
         (docs/instrument.md, "K per velocity"); a louder re-strike than its K allows is
         struck on a voice of the finer step, the ringing voice's state handed to it first
-        (engine/restrike.py; with ``Instrument(common_latency=False)`` the ringing one rings on).
+        (``Instrument(common_latency=True)``, engine/restrike.py; else the ringing one rings on).
     mesh : {"preset", "planned"}
         The mesh every note is tuned on: the preset's element count, or each note's
         planned mesh (``Instrument(mesh=...)``; docs/instrument.md, "The mesh").
