@@ -135,7 +135,7 @@ def _linear_voice(preset: str, overrides: dict, note: int, flush: bool = True):
     flush_db = voice_mod.FLUSH_DB
     voice_mod.FLUSH_DB = flush_db if flush else math.inf
     try:
-        inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+        inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1, common_latency=COMMON_LATENCY[0])
         inst.prepare(FS, BLOCK)
         inst.note_on(note, 127)
         v = inst.voice(note)
@@ -210,7 +210,7 @@ def _kc_off(overrides: dict) -> dict:
 def phase_costs(preset: str, overrides: dict, note: int, seconds: float = 2.5) -> dict:
     """One voice at velocity 127 on one thread: real-time factor of the blocks it spent
     in each phase of its life (a block counts for the phase it started in)."""
-    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1)
+    inst = ra.Instrument.from_preset(preset, overrides, voices=1, threads=1, common_latency=COMMON_LATENCY[0])
     inst.prepare(FS, BLOCK)
     v = inst.voice(note)
     inst.note_on(note, 127)
@@ -233,13 +233,13 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     frames = round((len(MELODY_STEPS) * STEP_S + HOLD_S + TAIL_S) * FS)
     res = {"preset": preset, "overrides": overrides, "mesh": mesh, "notes": notes, "audio_s": frames / FS, "block": BLOCK}
     t0 = time.perf_counter()
-    inst1 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
+    inst1 = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh, common_latency=COMMON_LATENCY[0])
     inst1.prepare(FS, BLOCK)
     inst1.preload(notes, velocities)
     res["tune_and_build_s"] = time.perf_counter() - t0
     res["max_cents_linear_model"] = max(abs(inst1.tuned(n).cents_off) for n in notes)
     cores = os.cpu_count() or 1
-    instn = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, mesh=mesh)
+    instn = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, mesh=mesh, common_latency=COMMON_LATENCY[0])
     instn.prepare(FS, BLOCK)
     instn.preload(notes, velocities)
     a1, t1 = play(inst1, events, frames)
@@ -260,7 +260,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     struck = [(e[2][0], e[2][1]) for e in events if e[1] == "note_on"]
     res["oversample_per_note_on"] = {f"{n}@{v}": inst1.voice(n, v).K for n, v in struck}
     if any(inst1.voice(n, v).K != inst1.voice(n, 127).K for n, v in struck):  # the same melody at 127's K, same run
-        inst7 = ra.Instrument.from_preset(preset, _at_127(overrides), voices=8, threads=1, mesh=mesh)
+        inst7 = ra.Instrument.from_preset(preset, _at_127(overrides), voices=8, threads=1, mesh=mesh, common_latency=COMMON_LATENCY[0])
         inst7.prepare(FS, BLOCK)
         inst7.preload(notes)
         _, t7 = play(inst7, events, frames)
@@ -268,7 +268,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["oversample_at_127"] = {n: inst7.voice(n).K for n in notes}
         res["nonlinear_share_k_at_127"] = inst7.voice_time_s()["nonlinear"] / slots
     if share["kc"] > 0:  # the same melody without the KC phase, in the same run
-        inst0 = ra.Instrument.from_preset(preset, _kc_off(overrides), voices=8, threads=1, mesh=mesh)
+        inst0 = ra.Instrument.from_preset(preset, _kc_off(overrides), voices=8, threads=1, mesh=mesh, common_latency=COMMON_LATENCY[0])
         inst0.prepare(FS, BLOCK)
         inst0.preload(notes, velocities)
         _, t0 = play(inst0, events, frames)
@@ -284,7 +284,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     worst = 0.0
     for n in notes:
         quiet = {**(overrides or {}), "instrument.velocity_range_db": 100.0}
-        s = ra.Instrument.from_preset(preset, quiet, voices=1, threads=1, mesh=mesh)
+        s = ra.Instrument.from_preset(preset, quiet, voices=1, threads=1, mesh=mesh, common_latency=COMMON_LATENCY[0])
         s.prepare(FS, BLOCK)
         y, _ = play(s, [(0, "note_on", (n, 1))], FS // 2)
         target = 440.0 * 2 ** ((n - 69) / 12)
@@ -293,7 +293,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
     if reference:
         # every voice nonlinear on the same steps (a different K is a different decimator latency:
         # the K per velocity's own sound is tests/test_velocity_k.py's)
-        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False, mesh=mesh)
+        ref = ra.Instrument.from_preset(preset, overrides, voices=8, threads=cores, switching=False, mesh=mesh, common_latency=COMMON_LATENCY[0])
         ref.prepare(FS, BLOCK)
         ref.preload(notes)
         b, tb = play(ref, events, frames)
@@ -314,7 +314,7 @@ def compare_meshes(preset: str, overrides: dict) -> dict:
     frames = round((len(MELODY_STEPS) * STEP_S + HOLD_S + TAIL_S) * FS)
     res = {}
     for mesh in ("preset", "planned"):
-        inst = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh)
+        inst = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, mesh=mesh, common_latency=COMMON_LATENCY[0])
         inst.prepare(FS, BLOCK)
         inst.preload(notes)
         _, t = play(inst, events, frames)
@@ -361,6 +361,10 @@ def print_decay(p: str, r: dict) -> None:
           flush=True)  # fmt: skip
 
 
+#: ``Instrument(common_latency=...)`` of every render (``--common-latency``).
+COMMON_LATENCY = [False]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", nargs="*", default=list(BASE))
@@ -373,8 +377,11 @@ def main(argv=None):
     ap.add_argument("--kc-shift-cents", type=float, default=None,
                     help="the estimated shift below which a held beam's voice leaves the full scheme for the KC one "
                          "(the preset's [instrument] kc_shift_cents; the same as --set instrument.kc_shift_cents=S)")  # fmt: skip
+    ap.add_argument("--common-latency", action="store_true",
+                    help="Instrument(common_latency=True): one time for every K, a louder re-strike handed over")
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
+    COMMON_LATENCY[0] = args.common_latency
     from reissner_audio.presets.loader import parse_override
 
     overrides = dict(parse_override(s) for s in args.set)
