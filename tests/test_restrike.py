@@ -156,9 +156,12 @@ def test_a_step_change_between_equal_beams_keeps_the_impulse_and_allocates_nothi
 
 
 def test_a_re_strike_handed_over_is_the_same_for_any_blocks_and_threads():
+    """The same bits for other blocks and threads; one voice per note, so the re-strike steals
+    nothing (one voice in all: the ringing one is not faded out), and the release damps it."""
     ev = [(0, "note_on", (NOTE, 1)), (1900, "note_on", (NOTE, 127)), (3000, "note_off", (NOTE,))]
-    inst = _strip(voices=2)
+    inst = _strip(voices=1)
     ref = play(inst, 4096, ev, 256)
-    assert not inst.voice(NOTE, 1).sounding and inst.voice(NOTE, 127).sounding
+    finer = inst.voice(NOTE, 127)
+    assert not inst.voice(NOTE, 1).sounding and finer.sounding and finer.released and not inst._stolen
     for threads, block in ((1, 97), (2, 64)):
-        assert np.array_equal(play(_strip(voices=2, threads=threads), 4096, ev, block), ref), (threads, block)
+        assert np.array_equal(play(_strip(voices=1, threads=threads), 4096, ev, block), ref), (threads, block)
