@@ -477,8 +477,8 @@ def print_decay(p: str, r: dict) -> None:
           flush=True)  # fmt: skip
 
 
-#: ``Instrument(common_latency=...)`` of every render (``--common-latency``).
-COMMON_LATENCY = [False]
+#: ``Instrument(common_latency=...)`` of every render (the default True; ``--own-latency``: False).
+COMMON_LATENCY = [True]
 
 
 def main(argv=None):
@@ -493,11 +493,11 @@ def main(argv=None):
     ap.add_argument("--kc-shift-cents", type=float, default=None,
                     help="the estimated shift below which a held beam's voice leaves the full scheme for the KC one "
                          "(the preset's [instrument] kc_shift_cents; the same as --set instrument.kc_shift_cents=S)")  # fmt: skip
-    ap.add_argument("--common-latency", action="store_true",
-                    help="Instrument(common_latency=True): one time for every K, a louder re-strike handed over")
+    ap.add_argument("--own-latency", action="store_true",
+                    help="Instrument(common_latency=False): each K's own latency, a louder re-strike struck from rest on its own voice")
     ap.add_argument("-o", "--output", default=str(RESULTS / "voices.json"))
     args = ap.parse_args(argv)
-    COMMON_LATENCY[0] = args.common_latency
+    COMMON_LATENCY[0] = not args.own_latency
     from reissner_audio.presets.loader import parse_override
 
     overrides = dict(parse_override(s) for s in args.set)

@@ -54,6 +54,12 @@ class _LoadingCache(FunctionCache):
             return self._load_overload(sig, target_context)
 
 
+#: The load without the registries relies on two private members of numba's ``FunctionCache``
+#: (numba ≥ 0.59); a numba without them gets its own ``FunctionCache`` (the registries refreshed).
+_CACHE_CLASS = _LoadingCache if all(hasattr(FunctionCache, a) for a in ("_guard_against_spurious_io_errors",
+                                                                         "_load_overload")) else FunctionCache  # fmt: skip
+
+
 class _LazyFunctionCache:
     """The :class:`_LoadingCache` of ``py_func``, made when the dispatcher first uses it;
     none (numba's ``NullCache``) if the source file changed since the decoration (what
@@ -69,7 +75,7 @@ class _LazyFunctionCache:
             raise AttributeError(name)
         if self._cache is None:
             same = self._stamp is not None and _source_stamp(self._py_func) == self._stamp
-            self._cache = _LoadingCache(self._py_func) if same else NullCache()
+            self._cache = _CACHE_CLASS(self._py_func) if same else NullCache()
         return getattr(self._cache, name)
 
 

@@ -62,18 +62,18 @@ def test_a_quiet_note_runs_a_smaller_step_and_both_stay_within_the_tolerance_of_
 
 
 def test_a_re_strike_louder_than_its_class_goes_to_a_finer_step_and_the_ringing_voice_rings_on():
-    """Struck at 40 (K = 2), re-struck at 127 while it rings: a voice at 127's K (3) takes the
+    """``common_latency=False``: struck at 40 (K = 2), re-struck at 127 while it rings: a voice at 127's K (3) takes the
     strike from rest and the ringing voice goes on, so the note is exactly the quiet strike
     alone plus a fresh strike at 127 (their linear superposition: no click, no energy lost;
     the two motions do not couple)."""
     at = 2560  # on the hop grid (128 frames): the new voice checks on the frames a fresh one would
-    inst = _strip(voices=2)
+    inst = _strip(voices=2, common_latency=False)  # (by default the ringing voice is handed over: test_restrike.py)
     y = play(inst, at + 4800, [(0, "note_on", (NOTE, 40)), (at, "note_on", (NOTE, 127))], 256)
     quiet, loud = inst.voice(NOTE, 40), inst.voice(NOTE, 127)
     assert quiet.K < loud.K and inst.voice(NOTE) is loud and quiet.sounding and loud.sounding
     assert np.isfinite(y).all()
-    old = play(_strip(voices=2), at + 4800, [(0, "note_on", (NOTE, 40))], 256)
-    new = play(_strip(voices=2), 4800, [(0, "note_on", (NOTE, 127))], 256)
+    old = play(_strip(voices=2, common_latency=False), at + 4800, [(0, "note_on", (NOTE, 40))], 256)
+    new = play(_strip(voices=2, common_latency=False), 4800, [(0, "note_on", (NOTE, 127))], 256)
     assert np.array_equal(y[:at], old[:at]) and np.array_equal(y[at:], new + old[at:])
     # a softer re-strike stays on the ringing voice (its step is finer than it needs)
     inst = _strip(voices=2)

@@ -54,7 +54,7 @@ def _frames(value, field: str) -> int:
     return int(value)
 
 
-def _check_arguments(voices, threads, mesh, common_latency=False) -> None:
+def _check_arguments(voices, threads, mesh, common_latency=True) -> None:
     """Refuse (``ParameterError``) a voice count, thread count, mesh or latency choice out of range."""
     if not isinstance(common_latency, (bool, np.bool_)):
         raise ParameterError("common_latency", common_latency, "True (one latency for every K) or False")
@@ -117,13 +117,14 @@ class Instrument:
         frames (``D`` = :func:`~reissner_audio.audio.decimate.common_latency_frames`, 42 at
         48 kHz), so that frame m of every K carries the beam at ``(m − D)/fs``: velocity
         classes of different K sound at one time, and a louder re-strike hands the ringing
-        voice to the finer one (:mod:`.restrike`); False (default): each K's own (38.5–41.1
-        frames for K = 2 … 64 at 48 kHz). docs/instrument.md, "K per velocity".
+        voice to the finer one (:mod:`.restrike`) (default); False: each K's own (38.5–41.1
+        frames for K = 2 … 64 at 48 kHz; a louder re-strike then strikes the finer voice from
+        rest and the ringing one rings on). docs/instrument.md, "K per velocity".
     """
 
     def __init__(self, scene: Scene, settings: InstrumentSettings | None = None, voices: int = 8,
                  threads: int | None = None, switching: bool = True, mesh: str | None = None,
-                 common_latency: bool = False) -> None:  # fmt: skip
+                 common_latency: bool = True) -> None:  # fmt: skip
         if not isinstance(scene, Scene):
             raise ParameterError("scene", scene, "a Scene (see reissner_audio.load_preset)")
         _check_arguments(voices, threads, mesh, common_latency)
@@ -142,7 +143,7 @@ class Instrument:
 
     @classmethod
     def from_preset(cls, name_or_path, overrides: dict | None = None, voices: int = 8, threads: int | None = None,
-                    switching: bool = True, mesh: str | None = None, common_latency: bool = False) -> "Instrument":  # fmt: skip
+                    switching: bool = True, mesh: str | None = None, common_latency: bool = True) -> "Instrument":  # fmt: skip
         """From a preset name or TOML path (its ``[instrument]`` table), with dotted-key
         ``overrides`` (``{"instrument.damper_t60_s": 0.3}``)."""
         from ..presets.loader import load_instrument

@@ -2,9 +2,10 @@
 mesh, two notes near its own pitch, sample-accurate events: a strike, a second note, a
 release): bit-identical output for blocks of 256, 1 and random sizes with empty blocks,
 on 1 and on 2 worker threads, and after ``reset()``; and a stolen voice (one voice, a
-second note) fades without a click: the step the steal adds (the one-voice render minus
-the two-voice render, i.e. the stolen voice times the fade) is below ``CLICK_FACTOR``
-times the stolen voice's own largest sample-to-sample step."""
+second note, where the first is at its largest: the worst phase for a cut) fades without a
+click: the step the steal adds (the one-voice render minus the two-voice render, i.e. the
+stolen voice times the fade) is below ``STEAL_STEP_LIMIT`` times the stolen voice's own
+largest sample-to-sample step."""
 from __future__ import annotations
 
 import math
@@ -95,11 +96,14 @@ def check_instrument(ctx: Context) -> CheckResult:
     # stealing: one voice, the second note steals the first
     one = Instrument(base, settings, voices=1, threads=1)
     one.prepare(fs, BLOCK)
-    steal = frames // 2
+    alone = _play(probe, frames, [(0, "note_on", (n0, 110))], BLOCK)
+    # the steal where the voice is largest within a period before mid-render: the worst phase for a cut
+    period = int(math.ceil(fs / probe.tuned(n0).target_hz))
+    half = frames // 2
+    steal = half - period + int(np.argmax(np.abs(alone[half - period : half]).max(axis=1)))
     ev = [(0, "note_on", (n0, 110)), (steal, "note_on", (n1, 110))]
     stolen = _play(one, frames, ev, BLOCK)
     both = _play(probe, frames, ev, BLOCK)
-    alone = _play(probe, frames, ev[:1], BLOCK)
     ramp = max(1, round(settings.steal_ramp_s * fs))
     win = slice(steal - 1, min(frames, steal + ramp + 2))
     added = np.abs(np.diff(stolen - both, axis=0))[win].max()
