@@ -75,7 +75,7 @@ def test_without_the_hand_over_the_two_motions_are_not_the_note():
     ref = play(_strip(AT_127, voices=2, switching=False), n, [(0, "note_on", (NOTE, 1)), (at, "note_on", (NOTE, 127))], 256)
     peak = np.abs(ref[at:]).max()
     assert _db(ring[at:], peak) < -40.0 and _db(ring[at:] + fresh - ref[at:], peak) > -20.0
-    old = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1)  # each K its own latency
+    old = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=False)  # each K its own latency
     old.prepare(FS, 256)
     y = play(old, n, [(0, "note_on", (NOTE, 1)), (at, "note_on", (NOTE, 127))], 256)
     assert old.voice(NOTE, 1).sounding and old.voice(NOTE, 127).sounding and np.isfinite(y).all()

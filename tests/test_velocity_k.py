@@ -80,7 +80,7 @@ def test_a_re_strike_louder_than_its_class_goes_to_a_finer_step_and_the_ringing_
     play(inst, at + 256, [(0, "note_on", (NOTE, 127)), (at, "note_on", (NOTE, 40))], 256)
     assert inst.voice(NOTE) is inst.voice(NOTE, 127) and not inst.voice(NOTE, 40).sounding
     # the note's release damps both
-    inst = _strip(voices=2)
+    inst = _strip(voices=2, common_latency=False)
     play(inst, at + 512, [(0, "note_on", (NOTE, 40)), (at, "note_on", (NOTE, 127)), (at + 256, "note_off", (NOTE,))], 256)
     both = (inst.voice(NOTE, 40), inst.voice(NOTE, 127))
     assert both[0] is not both[1] and all(v.sounding and v.released for v in both)

@@ -116,7 +116,7 @@ def test_a_quiet_note_on_its_step_lines_up_with_the_all_nonlinear_note_on_the_lo
 
 
 def test_without_common_latency_each_k_keeps_its_own_and_a_bad_choice_is_refused():
-    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1)
+    inst = ra.Instrument.from_preset("pinned-strip", STRIP, voices=2, threads=1, common_latency=False)
     inst.prepare(FS, 256)
     own = {inst.voice(62, v).synth.latency_frames for v in (127, 70)}
     assert own == {38.5, 38.0 + 2.0 / 3.0}  # K = 2 and 3: (L − 1)/2K of their own filters
