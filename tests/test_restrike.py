@@ -68,7 +68,7 @@ def test_a_louder_re_strike_is_the_note_struck_twice_on_the_finer_step(switching
 
 def test_without_the_hand_over_the_two_motions_are_not_the_note():
     """What the test above rules out: the ringing voice left to ring on while a voice at rest
-    takes the strike (the behaviour without ``common_latency``) is −12 dB off the note."""
+    takes the strike (the behaviour with ``common_latency=False``) is −12 dB off the note."""
     at, n = 4864, 9664
     ring = play(_strip(AT_127, voices=2, switching=False), n, [(0, "note_on", (NOTE, 1))], 256)
     fresh = play(_strip(AT_127, voices=2, switching=False), n - at, [(0, "note_on", (NOTE, 127))], 256)
