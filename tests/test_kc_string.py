@@ -105,3 +105,38 @@ def test_the_string_s_kc_partials_are_within_the_tolerance_of_the_full_scheme():
     r = bv.partial_cents(out[True], out[False])
     assert r["missing"] == [] and r["extra"] == [] and r["partials"] >= 8
     assert r["worst_cents"] < 1.0, r["found"]
+
+
+def test_the_kick_s_band_takes_its_width_from_two_planes_of_different_frequencies():
+    """Two bending planes of different frequency interleave their wave numbers (not two per n
+    ascending): the band is as wide as the kept pairs spread, dense when it would not be narrower."""
+    from reissner_audio.engine.kc_voice import pair_band
+
+    n = np.array([1.0, 2.0, 1.0, 3.0, 2.0, 4.0, 3.0, 5.0, 4.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0])
+    m = len(n)
+    Q = 1.0 + np.arange(m * m, dtype=float).reshape(m, m)
+    near = np.abs(n[:, None] - n[None, :]) <= 1
+    B = pair_band(Q, n, 1)
+    a, b = np.nonzero(near)
+    w = int(np.abs(a - b).max())  # (n = 2 at 1 and n = 3 at 6: 5 apart)
+    assert w == 5 and B.shape == (m, 2 * w + 1)
+    for i in range(m):
+        for k in range(m):
+            j = k - i + w
+            assert (B[i, j] if 0 <= j <= 2 * w else 0.0) == (Q[i, k] if near[i, k] else 0.0)
+    dense = pair_band(Q, n, 6)  # (the kept pairs spread over the whole matrix)
+    np.testing.assert_array_equal(dense, np.where(np.abs(n[:, None] - n[None, :]) <= 6, Q, 0.0))
+
+
+def test_a_tensioned_strip_plays_its_kc_voice():
+    """pinned-strip under 5 N: its two bending planes ring at different frequencies (the kick's
+    pairs are not a band of the mode order); it refused to build its voice before."""
+    inst = ra.Instrument.from_preset("pinned-strip", {"boundary.tension_n": 5.0}, voices=1, threads=1)
+    inst.prepare(FS, BLOCK)
+    inst.note_on(60, 100)
+    y = np.zeros((int(0.6 * FS), inst.n_channels))
+    for i in range(0, len(y), BLOCK):
+        inst.process(min(BLOCK, len(y) - i), out=y[i : i + BLOCK])
+    assert inst.voice(60).mode == "kc"
+    tail = y[-FS // 20 :]  # (in KC by then)
+    assert np.all(np.isfinite(y)) and np.sqrt(np.mean(tail**2)) > 1e-3 * np.abs(y).max() > 0

@@ -115,12 +115,17 @@ def stretch_shift_weights(beam, G: np.ndarray, omega: np.ndarray, elastic: np.nd
     return np.ascontiguousarray(g), np.ascontiguousarray(c)
 
 
+def _wave_numbers(beam, g_diag: np.ndarray) -> np.ndarray:
+    """The sine modes' wave numbers ``n`` (``κ_a² = ρA L G_aa``, ``κ = nπ/L``)."""
+    rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
+    return np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
+
+
 def _pair_base(beam, g_diag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(n, B)``: the sine modes' wave numbers ``n`` (``κ_a² = ρA L G_aa``) and the pair
+    """``(n, B)``: the sine modes' wave numbers ``n`` (:func:`_wave_numbers`) and the pair
     coefficient ``B_ab = ρA L G_aa G_bb (L/π)²/4`` (``C_ab = B_ab · lobes · (d_a·d_b)²``)."""
     rho_a_l = beam.material.density_kg_m3 * beam.section.area_m2 * beam.length_m
-    n = np.rint(np.sqrt(rho_a_l * np.maximum(g_diag, 0.0)) * beam.length_m / math.pi)
-    return n, 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2
+    return _wave_numbers(beam, g_diag), 0.25 * rho_a_l * np.outer(g_diag, g_diag) * (beam.length_m / math.pi) ** 2
 
 
 def geometric_softening(beam, omega: np.ndarray, g_diag: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -181,13 +186,14 @@ def axial_inertia_softening(beam, omega: np.ndarray, g_diag: np.ndarray, directi
 
 def pair_band(Q: np.ndarray, n: np.ndarray, max_dn: int) -> np.ndarray:
     """``Q (m, m)`` kept on the pairs ``|n_a − n_b| ≤ max_dn`` as the kick's band ``(m, 2w+1)``,
-    ``w = 2 max_dn + 1`` (modes ascending, two per wavenumber), ``B[a, j] = Q[a, a − w + j]``;
-    ``Q`` itself (those pairs kept, the rest zeroed) when the band would not be narrower."""
-    m, w = len(n), 2 * max_dn + 1
+    ``B[a, j] = Q[a, a − w + j]``, ``w`` the largest ``|a − b|`` of a kept nonzero entry (modes
+    ascending, two per wavenumber: ``2 max_dn + 1``); ``Q`` itself (those pairs kept, the rest
+    zeroed) when the band would not be narrower (two planes of different frequencies interleave
+    their wave numbers: the kept pairs spread)."""
+    m = len(n)
     a, b = np.indices((m, m))
     kept = np.where(np.abs(n[:, None] - n[None, :]) <= max_dn, Q, 0.0)
-    if not np.all(kept[np.abs(a - b) > w] == 0.0):
-        raise ValueError("the modes are not ascending in wavenumber: no band")  # (a string's transverse modes are)
+    w = int(np.abs(a - b)[kept != 0.0].max(initial=0))
     if 2 * w + 1 >= m:
         return kept
     B = np.zeros((m, 2 * w + 1))
@@ -302,7 +308,7 @@ class KCModel:
             if beam.boundary.tension_n == 0.0:
                 self.geo = np.ascontiguousarray(geometric_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l)
             else:  # the nearest pairs, as a band (the dense m² kick made the string's KC phase 7x slower)
-                n, _ = _pair_base(beam, dc)
+                n = _wave_numbers(beam, dc)
                 Q = axial_inertia_softening(beam, voice.omega_step[self.idx], dc, d) / self.ea_l
                 self.geo = np.ascontiguousarray(pair_band(Q, n, AXIAL_PAIR_BAND))
         self.eta = float(beam.loss_coefficients[1]) if STRETCH_DAMPING else 0.0
