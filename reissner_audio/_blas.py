@@ -4,13 +4,21 @@ The eigen-solves of the linear model are small and memory bound: OpenBLAS's thre
 only contend for the cores (10× slower on a loaded 2-core machine). OpenBLAS's
 ``openblas_set_num_threads_local`` sets the count for the calling thread only, so other
 threads keep theirs. Without an OpenBLAS in the process this does nothing.
+
+The lazy SciPy (reissner_audio/_lazy.py) maps SciPy's own OpenBLAS at its first use, often
+inside a block: its import calls :func:`note_loaded`, so that library runs one thread there too.
 """
 from __future__ import annotations
 
 import ctypes
+import threading
 from contextlib import contextmanager
 from functools import lru_cache
 
+#: Bumped when a library may have been mapped (:func:`note_loaded`): a block compares it.
+_generation = 0
+#: This thread's blocks: their depth, the generation they have seen, each setter's count to restore.
+_local = threading.local()
 
 @lru_cache(maxsize=None)
 def _setter(path: str):
@@ -24,7 +32,7 @@ def _setter(path: str):
 
 
 def _setters() -> tuple:
-    """The thread-count setters of every OpenBLAS mapped now: read at each call, since
+    """``(path, setter)`` of every OpenBLAS mapped now: read at each call, since
     SciPy's own OpenBLAS is mapped only once SciPy's ``linalg`` is imported (lazily:
     reissner_audio/_lazy.py)."""
     try:
@@ -32,16 +40,53 @@ def _setters() -> tuple:
             paths = {line.split()[-1] for line in f if "openblas" in line and line.rstrip().endswith(".so")}
     except OSError:
         return ()
-    return tuple(fn for fn in map(_setter, sorted(paths)) if fn is not None)
+    return tuple((path, _setter(path)) for path in sorted(paths) if _setter(path) is not None)
+
+
+def _state():
+    st = _local.__dict__
+    if not st:
+        _local.depth, _local.seen, _local.previous = 0, -1, {}
+    return _local
+
+
+def _catch_up(st) -> None:
+    """One thread for every OpenBLAS mapped now that this thread's block has not set yet."""
+    st.seen = _generation
+    for path, fn in _setters():
+        if path not in st.previous:
+            st.previous[path] = fn, fn(1)
+
+
+def note_loaded() -> None:
+    """A library may have been mapped (the lazy SciPy's import, reissner_audio/_lazy.py): a
+    block active in this thread sets it to one thread now, one in another thread at its next
+    :func:`catch_up`."""
+    global _generation
+    _generation += 1
+    catch_up()
+
+
+def catch_up() -> None:
+    """Inside a block: the OpenBLAS libraries mapped since it last looked at one thread too
+    (cheap when none was: a lazy SciPy's every attribute read calls it)."""
+    st = _local
+    if getattr(st, "depth", 0) and st.seen != _generation:
+        _catch_up(st)
 
 
 @contextmanager
 def single_threaded_blas():
-    """Run the block with one BLAS thread in this thread (restored after)."""
-    setters = _setters()
-    previous = [fn(1) for fn in setters]
+    """Run the block with one BLAS thread in this thread (restored after the outermost
+    block): every OpenBLAS mapped at its entry, and those the lazy SciPy maps inside it."""
+    st = _state()
+    st.depth += 1
     try:
+        _catch_up(st)  # (a nested block too: what a plain import mapped since)
         yield
     finally:
-        for fn, p in zip(setters, previous):
-            fn(p)
+        st.depth -= 1
+        if st.depth == 0:
+            for fn, p in st.previous.values():
+                fn(p)
+            st.previous.clear()

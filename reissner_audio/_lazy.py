@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import importlib
 
+from ._blas import catch_up, note_loaded
+
 
 class LazySciPy:
     """Stands for the ``scipy`` package; imports ``modules`` at the first attribute read."""
@@ -31,6 +33,9 @@ class LazySciPy:
             for module in self._modules:
                 importlib.import_module(module)
             scipy = self._scipy = importlib.import_module("scipy")
+            note_loaded()  # (SciPy's own OpenBLAS: one thread now if inside a block)
+        else:
+            catch_up()  # (another thread's import inside this one's block)
         return getattr(scipy, name)
 
 
