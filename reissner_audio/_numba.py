@@ -51,7 +51,11 @@ class _LoadingCache(FunctionCache):
     def load_overload(self, sig, target_context):
         rtsys.initialize(target_context)  # what the refresh did that a loaded kernel needs
         with self._guard_against_spurious_io_errors():
-            return self._load_overload(sig, target_context)
+            try:
+                return self._load_overload(sig, target_context)
+            except Exception:  # (a load that needs the registries after all: numba's own way)
+                target_context.refresh()
+                return self._load_overload(sig, target_context)
 
 
 #: The load without the registries relies on two private members of numba's ``FunctionCache``

@@ -113,13 +113,15 @@ def test_a_kernel_whose_source_changed_since_its_import_is_not_cached(tmp_path, 
     from the old source is never stored under the new file's stamp."""
     import importlib
 
+    from reissner_audio import _numba
+
     (tmp_path / "startup_kernel_mod.py").write_text(
         "from reissner_audio._numba import kernel\n\n\n@kernel\ndef one(x):\n    return x + 1.0\n\n\n@kernel\ndef two(x):\n    return x + 2.0\n"
     )  # fmt: skip
     monkeypatch.syspath_prepend(str(tmp_path))
     mod = importlib.import_module("startup_kernel_mod")
     try:
-        assert mod.one(1.0) == 2.0 and type(mod.one._cache._cache).__name__ == "_LoadingCache"
+        assert mod.one(1.0) == 2.0 and type(mod.one._cache._cache).__name__ == _numba._CACHE_CLASS.__name__
         path = tmp_path / "startup_kernel_mod.py"
         st = path.stat()
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
@@ -215,6 +217,37 @@ def test_a_kernel_loaded_without_numbas_registries_runs_and_a_later_compile_stil
         second = child_literal(code, str(tmp_path), "both", NUMBA_CACHE_DIR=cache)
     assert first == ([3.0, 3.0, 3.0], 0, True, None), first  # compiled: numba installed its registries
     assert second == ([3.0, 3.0, 3.0], 1, False, [6.0, 6.0, 6.0]), second
+
+
+def test_a_cache_load_that_fails_without_the_registries_retries_after_refreshing_them(tmp_path, monkeypatch):
+    """``_numba._LoadingCache.load_overload``: a load that raises without numba's typing and
+    lowering registries is retried once after ``target_context.refresh()`` (numba's own load)."""
+    from reissner_audio import _numba
+
+    (tmp_path / "retry_kernel_mod.py").write_text("def one(x):\n    return x + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import retry_kernel_mod
+
+    calls = []
+
+    class Context:
+        def refresh(self):
+            calls.append("refresh")
+
+    def load(self, sig, target_context):
+        calls.append("load")
+        if "refresh" not in calls:
+            raise KeyError("a typing registry's member")
+        return "overload"
+
+    monkeypatch.setattr(_numba, "rtsys", type("Runtime", (), {"initialize": staticmethod(lambda ctx: None)}))
+    monkeypatch.setattr(_numba._LoadingCache, "_load_overload", load)
+    try:
+        cache = _numba._LoadingCache(retry_kernel_mod.one)
+        assert cache.load_overload(None, Context()) == "overload"
+    finally:
+        sys.modules.pop("retry_kernel_mod", None)
+    assert calls == ["load", "refresh", "load"]
 
 
 def test_lazy_scipy_imports_its_subpackages_at_the_first_attribute_read():
