@@ -69,10 +69,15 @@ def note_loaded() -> None:
 
 def catch_up() -> None:
     """Inside a block: the OpenBLAS libraries mapped since it last looked at one thread too
-    (cheap when none was: a lazy SciPy's every attribute read calls it)."""
-    st = _local
-    if getattr(st, "depth", 0) and st.seen != _generation:
+    (a lazy SciPy's attribute read calls it when the generation moved since this thread's
+    ``seen``; outside a block only ``seen`` is brought up, a block's entry reads them all)."""
+    st = _state()
+    if st.seen == _generation:
+        return
+    if st.depth:
         _catch_up(st)
+    else:
+        st.seen = _generation
 
 
 @contextmanager

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import importlib
 
-from ._blas import catch_up, note_loaded
+from . import _blas
 
 
 class LazySciPy:
@@ -33,9 +33,9 @@ class LazySciPy:
             for module in self._modules:
                 importlib.import_module(module)
             scipy = self._scipy = importlib.import_module("scipy")
-            note_loaded()  # (SciPy's own OpenBLAS: one thread now if inside a block)
-        else:
-            catch_up()  # (another thread's import inside this one's block)
+            _blas.note_loaded()  # (SciPy's own OpenBLAS: one thread now if inside a block)
+        elif _blas._generation != getattr(_blas._local, "seen", _blas._generation):
+            _blas.catch_up()  # (another thread's import, inside this one's block)
         return getattr(scipy, name)
 
 
