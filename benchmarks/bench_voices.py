@@ -147,21 +147,54 @@ def _window_partials_hz(X, df, T, f_max, rel_db):
     return out
 
 
-def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dict:
+def _amplitude_db(X, win_sum):
+    """``X`` (a Hann spectrum's log magnitude) as a sinusoid's amplitude in dB (0 dB: amplitude 1)."""
+    return 20 / math.log(10) * X + 20 * math.log10(2 / win_sum)
+
+
+#: A reading counts at most this many times the shift the difference can hold (:func:`partial_cents`),
+#: where the difference is small enough for the first order (``rho`` below :data:`LINEAR_RHO`).
+SHIFT_MARGIN, LINEAR_RHO = 2.0, 0.5
+
+
+def peak_partial_db(windows) -> float:
+    """The largest partial's amplitude (dB, :func:`_amplitude_db`) over a note's ``windows``."""
+    return max(_amplitude_db(np.log(np.abs(np.fft.rfft(y * np.hanning(len(y)))).max() + 1e-300), np.hanning(len(y)).sum())
+               for y in windows)  # fmt: skip
+
+
+def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0, note_peak_db=None, floor_db=60.0) -> dict:
     """Every partial of ``b`` (the reference window) below ``f_max`` within ``rel_db`` of its
-    largest, found again in ``a`` (the same window of the other render): ``worst_cents`` (the
+    largest — or, given the note's largest partial ``note_peak_db`` (:func:`peak_partial_db`),
+    within ``floor_db`` of that (the issue's tail criterion, −60 dB of the peak: a damped
+    window's quiet partials do not count, a loud window's −50 dB ones do) — found again in ``a`` (the same window of the other render): ``worst_cents`` (the
     largest |difference| of the found ones, ``worst_hz`` where; ``found``: each ``(f_hz, cents)``), ``missing`` (``(f_hz, level_dB)``
     of ``b``'s partials ``a`` has no peak of its own for within ``max_cents`` — nor nearer to
     another partial of ``b`` — reported as missing, not as a number of cents), ``extra`` (``a``'s
     partials ``b`` lacks, the same way) and ``partials`` (how many ``b`` has). One padded Hann
-    spectrum per render; a peak's frequency is refined on the log spectrum (parabola)."""
+    spectrum per render; a peak's frequency is refined on the log spectrum (parabola).
+    A peak's reading counts at most :data:`SHIFT_MARGIN` times the shift the difference ``a − b``
+    can hold there: a shift ``δ`` of a partial from the window's start makes, to first order,
+    ``|A − B| / |B| = 2π·δ·t_c`` at the peak (``t_c = |F[t·b]| / |F[b]|``, the partial's centre of
+    mass in the window, its decay included; an earlier phase difference, or another partial's
+    leakage, only adds to ``|A − B|``, so the bound errs large). Applied only where that ratio is
+    below :data:`LINEAR_RHO` (a larger difference: the reading stands). A gliding note's ripple
+    peaks, where the two renders agree to −70 dB, are then not read as cents (the strip's "10.035
+    cents", docs/instrument.md); such peaks are listed in ``unresolved`` ``(f_hz, reading, bound)``."""
     T = len(b) / fs
     n = 1 << max(int(math.ceil(math.log2(len(b)))) + 4, 16)
-    Xa = np.log(np.abs(np.fft.rfft(a * np.hanning(len(a)), n)) + 1e-300)
-    Xb = np.log(np.abs(np.fft.rfft(b * np.hanning(len(b)), n)) + 1e-300)
+    w = np.hanning(len(b))
+    Xa, Xb, Xd = (np.log(np.abs(np.fft.rfft(x * w, n)) + 1e-300) for x in (a, b, a - b))
+    Xt = np.log(np.abs(np.fft.rfft(b * w * (np.arange(len(b)) / fs), n)) + 1e-300)  # b's first moment in time
     df = fs / n
+    if note_peak_db is None:
+        floor = (Xb.max() - rel_db / 20 * math.log(10),) * 2
+        wide = rel_db + 20.0
+    else:  # the note's floor in each spectrum's log units
+        floor = ((note_peak_db - floor_db - 20 * math.log10(2 / w.sum())) / 20 * math.log(10),) * 2
+        wide = max(floor_db + 20.0 + _amplitude_db(max(Xa.max(), Xb.max()), w.sum()) - note_peak_db, 20.0)
 
-    pa, pb = (_window_partials_hz(X, df, T, f_max + 100.0, rel_db + 20.0) for X in (Xa, Xb))  # (the other's candidates)
+    pa, pb = (_window_partials_hz(X, df, T, f_max + 100.0, wide) for X in (Xa, Xb))  # (the other's candidates)
 
     def match(fy, fx, Y):
         """``(found, missing)``: the partials ``fy`` (of the spectrum ``Y``) with a partial of the
@@ -177,16 +210,24 @@ def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dic
                 missing.append((f, 20 / math.log(10) * (Y[int(round(f / df))] - Y.max())))
         return found, missing
 
-    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > Xb.max() - rel_db / 20 * math.log(10)]
-    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > Xa.max() - rel_db / 20 * math.log(10)]
+    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > floor[1]]
+    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > floor[0]]
     found, missing = match(fb, pa, Xb)
     _, extra = match(fa, pb, Xa)
-    worst, worst_hz = 0.0, None
+    worst, worst_hz, read, unresolved = 0.0, None, [], []
     for f_a, f_b in found:
-        if abs(cents(f_a, f_b)) > worst:
-            worst, worst_hz = abs(cents(f_a, f_b)), f_b
+        c = cents(f_a, f_b)
+        i = int(round(f_b / df))
+        rho = math.exp(Xd[i] - Xb[i])  # |A − B| / |B| at the peak
+        bound = abs(cents(f_b + rho / (2 * math.pi * math.exp(Xt[i] - Xb[i])), f_b))
+        if rho < LINEAR_RHO and abs(c) > SHIFT_MARGIN * bound:
+            unresolved.append((f_b, c, bound))
+            c = math.copysign(SHIFT_MARGIN * bound, c)
+        read.append((f_b, c))
+        if abs(c) > worst:
+            worst, worst_hz = abs(c), f_b
     return {"worst_cents": worst, "worst_hz": worst_hz, "missing": missing, "extra": extra, "partials": len(found) + len(missing),
-            "found": [(f_b, cents(f_a, f_b)) for f_a, f_b in found]}  # fmt: skip
+            "found": read, "unresolved": unresolved}  # fmt: skip
 
 
 def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: float = 0.1) -> list[tuple[int, int]]:
@@ -205,11 +246,13 @@ def per_note_partials(sw_notes, ref_notes, notes, events, frames) -> dict:
     """Each note's partials in each of its windows (:func:`note_windows`), switched against all-nonlinear."""
     worst, rows, missing, extra = 0.0, [], [], []
     for k, n in enumerate(notes):
-        for t0, t1 in note_windows(events, n, frames):
+        windows = [(t0, t1) for t0, t1 in note_windows(events, n, frames) if np.abs(ref_notes[k][t0:t1, 0]).max() > 0]
+        if not windows:
+            continue
+        peak_db = peak_partial_db([ref_notes[k][t0:t1, 0] for t0, t1 in windows])
+        for t0, t1 in windows:
             a, b = sw_notes[k][t0:t1, 0], ref_notes[k][t0:t1, 0]
-            if not np.abs(b).max() > 0:
-                continue
-            r = partial_cents(a, b)
+            r = partial_cents(a, b, note_peak_db=peak_db)
             rows.append({"note": n, "window_s": [t0 / FS, t1 / FS], **r})
             missing += [(n, t0 / FS, f, lev) for f, lev in r["missing"]]
             extra += [(n, t0 / FS, f, lev) for f, lev in r["extra"]]
