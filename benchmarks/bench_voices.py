@@ -153,8 +153,11 @@ def _amplitude_db(X, win_sum):
 
 
 #: A reading counts at most this many times the shift the difference can hold (:func:`partial_cents`),
-#: where the difference is small enough for the first order (``rho`` below :data:`LINEAR_RHO`).
-SHIFT_MARGIN, LINEAR_RHO = 2.0, 0.5
+#: where the difference is small enough for the first order (``rho`` below :data:`LINEAR_RHO`). A
+#: frequency step inside the window (a hand-off) reads up to ~7 times that start-of-window bound
+#: (3.7 at mid-window, 6.8 at 90 %: tests/test_partial_metric.py); the strip's ill-conditioned
+#: readings were 30–18000 times theirs.
+SHIFT_MARGIN, LINEAR_RHO = 10.0, 0.5
 
 
 def peak_partial_db(windows) -> float:
@@ -244,7 +247,7 @@ def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: floa
 
 def per_note_partials(sw_notes, ref_notes, notes, events, frames) -> dict:
     """Each note's partials in each of its windows (:func:`note_windows`), switched against all-nonlinear."""
-    worst, rows, missing, extra = 0.0, [], [], []
+    worst, rows, missing, extra, unresolved = 0.0, [], [], [], []
     for k, n in enumerate(notes):
         windows = [(t0, t1) for t0, t1 in note_windows(events, n, frames) if np.abs(ref_notes[k][t0:t1, 0]).max() > 0]
         if not windows:
@@ -256,9 +259,11 @@ def per_note_partials(sw_notes, ref_notes, notes, events, frames) -> dict:
             rows.append({"note": n, "window_s": [t0 / FS, t1 / FS], **r})
             missing += [(n, t0 / FS, f, lev) for f, lev in r["missing"]]
             extra += [(n, t0 / FS, f, lev) for f, lev in r["extra"]]
+            unresolved += [(n, t0 / FS, f, c, bound) for f, c, bound in r["unresolved"] if abs(c) > 0.1]
             if r["worst_cents"] > worst:
                 worst, at = r["worst_cents"], (n, t0 / FS, r["worst_hz"])
-    return {"worst_cents": worst, "worst_at": at if worst > 0 else None, "missing": missing, "extra": extra, "windows": rows}
+    return {"worst_cents": worst, "worst_at": at if worst > 0 else None, "missing": missing, "extra": extra, "windows": rows,
+            "unresolved": unresolved}  # fmt: skip
 
 
 def play_notes(inst, events, frames, notes) -> list:
@@ -460,6 +465,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["worst_partial_cents_vs_all_nonlinear"] = pn["worst_cents"]
         res["worst_partial_at"] = pn["worst_at"]
         res["missing_partials"], res["extra_partials"] = pn["missing"], pn["extra"]
+        res["unresolved_partials"] = pn["unresolved"]  # (note, window s, Hz, reading, bound): readings > 0.1 c held to the bound
         res["diff_db_per_note"] = {n: 20 * math.log10(max(np.abs(x - y).max(), 1e-300) / pk)
                                    for n, x, y in zip(notes, a_notes, b_notes)}  # fmt: skip
     return res
@@ -588,7 +594,9 @@ def main(argv=None):
             per = " ".join(f"{k} {x:.1f}" for k, x in r["diff_db_per_note"].items())
             print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial per note "
                   f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c (note {n}, window from {t:.3f} s, {f:.0f} Hz), "
-                  f"missing {len(r['missing_partials'])}, extra {len(r['extra_partials'])} (the melody's spectrum peaks: "
+                  f"missing {len(r['missing_partials'])}, extra {len(r['extra_partials'])}, held to the difference's bound "
+                  f"{len(r['unresolved_partials'])} (largest reading {max((abs(u[3]) for u in r['unresolved_partials']), default=0):.3f} c) "
+                  f"(the melody's spectrum peaks: "
                   f"{r['melody_spectrum_peaks_cents']:.3f} c), difference {r['diff_db_overall']:.1f} dB overall, "
                   f"{r['diff_db_tail']:.1f} dB in the tail; per note (dB of the peak): {per}; notes' sum is the melody "
                   f"{r['notes_sum_is_the_melody']}", flush=True)  # fmt: skip

@@ -73,3 +73,75 @@ def test_the_windows_run_from_each_event_of_the_note_to_its_next():
     ev = [(0, "note_on", (60, 90)), (6000, "note_on", (62, 90)), (12000, "note_on", (60, 90)), (60000, "note_off", (60,))]
     assert bv.note_windows(ev, 60, 96000) == [(0, 12000), (12000, 36000), (60000, 84000)]
     assert bv.note_windows(ev, 62, 9000) == []  # shorter than 0.1 s
+
+
+#: A struck note's two windows (0.5 s each): a loud one from the strike, and a late one whose
+#: partials have decayed 30 dB (after a note-off's damper): its largest is 30 dB below the note's.
+T2 = np.arange(int(0.5 * FS)) / FS
+
+
+def _late(shift_k=None, cents=1.5, quiet_db=-30.0, quiet_k=3, late=True, late_db=30.0):
+    """Four partials of 196 Hz's stiff string at 0 / −6 / −12 dB and one (``quiet_k``) at
+    ``quiet_db`` of the note's peak, the others ``late_db`` lower in the late window; ``shift_k`` shifted."""
+    levels_db = [0.0, -6.0, -12.0, quiet_db]
+    x = np.zeros_like(T2)
+    for k, lev in enumerate(levels_db):
+        f = PARTIALS_HZ[k] * (2 ** (cents / 1200) if k == shift_k else 1.0)
+        lev = lev if k == quiet_k else lev - (late_db if late else 0.0)
+        x += 10 ** (lev / 20) * np.exp(-2.0 * T2) * np.sin(2 * np.pi * f * T2 + 0.3 * k)
+    return x
+
+
+def test_a_partial_30_db_below_the_note_shifted_1_5_cents_in_a_late_window_is_caught():
+    peak_db = bv.peak_partial_db([_late(late=False), _late()])
+    r = bv.partial_cents(_late(shift_k=3), _late(), note_peak_db=peak_db)
+    assert r["missing"] == [] and r["extra"] == [] and r["partials"] == 4
+    assert abs(r["worst_cents"] - 1.5) < 0.05 and abs(r["worst_hz"] - PARTIALS_HZ[3]) < 1.0
+
+
+def test_a_partial_80_db_below_the_note_is_not_counted_though_30_db_below_its_window():
+    quiet = {"quiet_db": -80.0, "late_db": 45.0}  # the late window's largest at −45 dB of the note
+    peak_db = bv.peak_partial_db([_late(late=False, **quiet), _late(**quiet)])
+    a, b = _late(shift_k=3, cents=20.0, **quiet), _late(**quiet)
+    r = bv.partial_cents(a, b, note_peak_db=peak_db)
+    assert r["partials"] == 3 and r["worst_cents"] < 0.01
+    # the window's own floor (40 dB below its largest: −85 dB of the note) counts it, 20 cents off
+    assert abs(bv.partial_cents(a, b)["worst_cents"] - 20.0) < 0.5
+
+
+def test_a_decaying_partial_at_the_same_frequency_reads_0_cents_whatever_its_decay():
+    f = PARTIALS_HZ[2]
+    a = np.exp(-40.0 * T2) * np.sin(2 * np.pi * f * T2) + 0.5 * np.exp(-2.0 * T2) * np.sin(2 * np.pi * PARTIALS_HZ[0] * T2)
+    b = np.exp(-25.0 * T2) * np.sin(2 * np.pi * f * T2) + 0.5 * np.exp(-2.0 * T2) * np.sin(2 * np.pi * PARTIALS_HZ[0] * T2)
+    r = bv.partial_cents(a, b, note_peak_db=0.0)
+    assert r["partials"] == 2 and r["missing"] == [] and r["worst_cents"] < 0.05
+
+
+def test_two_close_equal_peaks_whose_larger_flips_read_0_cents_not_their_spacing():
+    # the strip's "10.035 cents" (docs/instrument.md): a flat −35 dB band of a gliding note's
+    # spectrum whose two local maxima 3.3 Hz apart swap by 0.01 dB between renders agreeing to −74 dB;
+    # here 5 Hz apart (resolved, within ±3/T of each other: the smaller is dropped as the larger's skirt)
+    loud = np.sin(2 * np.pi * 615.0 * T2)
+    pair = [0.0178 * np.sin(2 * np.pi * f * T2 + p) for f, p in ((562.0, 0.2), (567.0, 1.1))]
+    b = loud + pair[0] + 1.0012 * pair[1]
+    a = loud + 1.0012 * pair[0] + pair[1]
+    r = bv.partial_cents(a, b, note_peak_db=0.0)
+    off = [(round(f), c) for f, c, _ in r["unresolved"] if abs(c) > 1.0]  # readings the difference cannot hold
+    assert len(off) == 1 and off[0][0] == 567 and abs(off[0][1]) > 10  # 562 → 567 Hz: 15 cents
+    assert r["worst_cents"] < 0.05
+
+
+@pytest.mark.parametrize("step_at", [0.5, 0.8])
+def test_a_3_cent_step_inside_the_window_keeps_its_whole_reading(step_at, monkeypatch):
+    # a hand-off inside the window: the partial shifts 3 cents from ``step_at`` of the window on (phase
+    # continuous); its peak reads the window's average shift, which the difference's bound must not cut
+    f, T = PARTIALS_HZ[3], len(T2) / FS
+    fr = np.where(T2 < step_at * T, f, f * 2 ** (3 / 1200))
+    b = np.exp(-2.0 * T2) * np.sin(2 * np.pi * f * T2)
+    a = np.exp(-2.0 * T2) * np.sin(2 * np.pi * (np.cumsum(fr) / FS - f / FS))
+    r = bv.partial_cents(a, b, note_peak_db=0.0)
+    w = np.hanning(len(T2)) * np.exp(-2.0 * T2)
+    share = w[T2 >= step_at * T].sum() / w.sum()  # of the window's weight, after the step
+    assert r["unresolved"] == [] and 0.3 < r["worst_cents"] / (3.0 * share) < 1.2  # about that share of 3 cents
+    monkeypatch.setattr(bv, "LINEAR_RHO", 0.0)  # no bound at all: the same reading
+    assert bv.partial_cents(a, b, note_peak_db=0.0)["worst_cents"] == r["worst_cents"]
