@@ -15,8 +15,13 @@ melody is the sum of the notes (checked against the whole melody rendered at onc
   ``--rows`` differences with the branch that gave each (``lobe``: both renders' maximum within
   ±0.5 Hz; ``5Hz``: the switched render's within ±5 Hz; ``missing``: none, counted 5 Hz off).
 
-Run: ``PYTHONPATH=. python3 benchmarks/string_melody_notes.py [--preset steel-string] [--cache FILE.npz] [--peaks]``
-(``--cache``: the renders kept in FILE and read from it on the next run).
+``--note N`` renders only note N (both ways) and prints, per window, each partial ``partial_cents`` counts:
+its level in dB of the note's largest partial and of the window's, both renders' refined frequencies,
+the reading counted, and the raw reading with the difference's bound where that held it (the strip's
+"10.035 cents", docs/instrument.md: ``--preset pinned-strip --note 50``, about 1.5 min).
+
+Run: ``PYTHONPATH=. python3 benchmarks/string_melody_notes.py [--preset steel-string] [--cache FILE.npz] [--peaks]
+[--note N]`` (``--cache``: the renders kept in FILE and read from it on the next run).
 """
 from __future__ import annotations
 
@@ -116,6 +121,39 @@ def peak_rows(a, b, rows: int):
     return out[:rows]
 
 
+def note_table(preset: str, overrides: dict, note: int) -> None:
+    """``--note``: one note's partials per window, with their levels and the difference's bound."""
+    events = bv.melody(bv.BASE[preset])
+    vels = sorted({e[2][1] for e in events if e[1] == "note_on"})
+    frames = round((len(bv.MELODY_STEPS) * bv.STEP_S + bv.HOLD_S + bv.TAIL_S) * bv.FS)
+    ys = []
+    for switching in (True, False):
+        inst = ra.Instrument.from_preset(preset, overrides, voices=8, threads=1, switching=switching)
+        inst.prepare(bv.FS, bv.BLOCK)
+        inst.preload([note], vels)
+        ys.append(bv.play_notes(inst, events, frames, [note])[0][:, 0])
+    a, b = ys
+    windows = bv.note_windows(events, note, frames)
+    peak_db = bv.peak_partial_db([b[t0:t1] for t0, t1 in windows])
+    print(f"{preset} note {note}: events {note_events(events, note)}; its largest partial {peak_db:.1f} dB")
+    for t0, t1 in windows:
+        x, y = a[t0:t1], b[t0:t1]
+        r = bv.partial_cents(x, y, note_peak_db=peak_db)
+        T, n = len(y) / bv.FS, 1 << max(int(math.ceil(math.log2(len(y)))) + 4, 16)
+        w, df = np.hanning(len(y)), bv.FS / n
+        Xa, Xb = (np.log(np.abs(np.fft.rfft(z * w, n)) + 1e-300) for z in (x, y))
+        held = {f: (c, bound) for f, c, bound in r["unresolved"]}
+        print(f"  window {t0 / bv.FS:.3f}-{t1 / bv.FS:.3f} s: worst {r['worst_cents']:.4f} c, {r['partials']} partials, "
+              f"missing {r['missing']}, extra {r['extra']}")  # fmt: skip
+        for f, c in r["found"]:
+            i = round(f / df)
+            fa, fb = (bv._interior_peak_hz(X, df, f, 1 / T) or math.nan for X in (Xa, Xb))
+            raw = f"  (reading {held[f][0]:+.3f} c, bound {held[f][1]:.5f} c)" if f in held else ""
+            print(f"    {f:9.2f} Hz {bv._amplitude_db(Xb[i], w.sum()) - peak_db:6.1f} dB of the note "
+                  f"{20 / math.log(10) * (Xb[i] - Xb.max()):6.1f} of the window; ref {fb:.4f} sw {fa:.4f} Hz; "
+                  f"counted {c:+.4f} c{raw}")  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="steel-string")
@@ -123,10 +161,14 @@ def main(argv=None):
     ap.add_argument("--peaks", action="store_true", help="also the melody's peaks as worst_partial_cents reads them")
     ap.add_argument("--rows", type=int, default=12)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--note", type=int, default=None, help="only this note: its partials per window (levels, bound)")
     args = ap.parse_args(argv)
     from reissner_audio.presets.loader import parse_override
 
     overrides = dict(parse_override(s) for s in args.set)
+    if args.note is not None:
+        note_table(args.preset, overrides, args.note)
+        return
     events = bv.melody(bv.BASE[args.preset])
     if args.cache and Path(args.cache).exists():
         z = np.load(args.cache, allow_pickle=True)
@@ -154,7 +196,7 @@ def main(argv=None):
         print(f"  {n}: {db(dn.max()):6.1f} dB at {dn.argmax() / bv.FS:.3f} s (note-ons {ons}; own peak {db(np.abs(ref[k]).max()):.1f} dB)")
         print(f"      {per}\n      modes {modes}")
     pn = bv.per_note_partials(list(sw), list(ref), [int(n) for n in notes], events, sw.shape[1])
-    print(f"per note and window (bench_voices.partial_cents, partials within 40 dB of the window's largest): worst "
+    print(f"per note and window (bench_voices.partial_cents, partials within 60 dB of the note's largest): worst "
           f"{pn['worst_cents']:.3f} cents at {pn['worst_at']}; missing {pn['missing']}; extra {pn['extra']}")
     for w in sorted(pn["windows"], key=lambda w: -w["worst_cents"])[: args.rows]:
         print(f"  note {w['note']} {w['window_s'][0]:.3f}-{w['window_s'][1]:.3f} s: {w['worst_cents']:.3f} cents at "
