@@ -147,21 +147,57 @@ def _window_partials_hz(X, df, T, f_max, rel_db):
     return out
 
 
-def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dict:
+def _amplitude_db(X, win_sum):
+    """``X`` (a Hann spectrum's log magnitude) as a sinusoid's amplitude in dB (0 dB: amplitude 1)."""
+    return 20 / math.log(10) * X + 20 * math.log10(2 / win_sum)
+
+
+#: A reading counts at most this many times the shift the difference can hold (:func:`partial_cents`),
+#: where the difference is small enough for the first order (``rho`` below :data:`LINEAR_RHO`). A
+#: frequency step inside the window (a hand-off) reads up to ~7 times that start-of-window bound
+#: (3.7 at mid-window, 6.8 at 90 %: tests/test_partial_metric.py); the strip's ill-conditioned
+#: readings were 30–18000 times theirs.
+SHIFT_MARGIN, LINEAR_RHO = 10.0, 0.5
+
+
+def peak_partial_db(windows) -> float:
+    """The largest partial's amplitude (dB, :func:`_amplitude_db`) over a note's ``windows``."""
+    return max(_amplitude_db(np.log(np.abs(np.fft.rfft(y * np.hanning(len(y)))).max() + 1e-300), np.hanning(len(y)).sum())
+               for y in windows)  # fmt: skip
+
+
+def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0, note_peak_db=None, floor_db=60.0) -> dict:
     """Every partial of ``b`` (the reference window) below ``f_max`` within ``rel_db`` of its
-    largest, found again in ``a`` (the same window of the other render): ``worst_cents`` (the
+    largest — or, given the note's largest partial ``note_peak_db`` (:func:`peak_partial_db`),
+    within ``floor_db`` of that (the issue's tail criterion, −60 dB of the peak: a damped
+    window's quiet partials do not count, a loud window's −50 dB ones do) — found again in ``a`` (the same window of the other render): ``worst_cents`` (the
     largest |difference| of the found ones, ``worst_hz`` where; ``found``: each ``(f_hz, cents)``), ``missing`` (``(f_hz, level_dB)``
     of ``b``'s partials ``a`` has no peak of its own for within ``max_cents`` — nor nearer to
     another partial of ``b`` — reported as missing, not as a number of cents), ``extra`` (``a``'s
     partials ``b`` lacks, the same way) and ``partials`` (how many ``b`` has). One padded Hann
-    spectrum per render; a peak's frequency is refined on the log spectrum (parabola)."""
+    spectrum per render; a peak's frequency is refined on the log spectrum (parabola).
+    A peak's reading counts at most :data:`SHIFT_MARGIN` times the shift the difference ``a − b``
+    can hold there: a shift ``δ`` of a partial from the window's start makes, to first order,
+    ``|A − B| / |B| = 2π·δ·t_c`` at the peak (``t_c = |F[t·b]| / |F[b]|``, the partial's centre of
+    mass in the window, its decay included; an earlier phase difference, or another partial's
+    leakage, only adds to ``|A − B|``, so the bound errs large). Applied only where that ratio is
+    below :data:`LINEAR_RHO` (a larger difference: the reading stands). A gliding note's ripple
+    peaks, where the two renders agree to −70 dB, are then not read as cents (the strip's "10.035
+    cents", docs/instrument.md); such peaks are listed in ``unresolved`` ``(f_hz, reading, bound)``."""
     T = len(b) / fs
     n = 1 << max(int(math.ceil(math.log2(len(b)))) + 4, 16)
-    Xa = np.log(np.abs(np.fft.rfft(a * np.hanning(len(a)), n)) + 1e-300)
-    Xb = np.log(np.abs(np.fft.rfft(b * np.hanning(len(b)), n)) + 1e-300)
+    w = np.hanning(len(b))
+    Xa, Xb, Xd = (np.log(np.abs(np.fft.rfft(x * w, n)) + 1e-300) for x in (a, b, a - b))
+    Xt = np.log(np.abs(np.fft.rfft(b * w * (np.arange(len(b)) / fs), n)) + 1e-300)  # b's first moment in time
     df = fs / n
+    if note_peak_db is None:
+        floor = (Xb.max() - rel_db / 20 * math.log(10),) * 2
+        wide = rel_db + 20.0
+    else:  # the note's floor in each spectrum's log units
+        floor = ((note_peak_db - floor_db - 20 * math.log10(2 / w.sum())) / 20 * math.log(10),) * 2
+        wide = max(floor_db + 20.0 + _amplitude_db(max(Xa.max(), Xb.max()), w.sum()) - note_peak_db, 20.0)
 
-    pa, pb = (_window_partials_hz(X, df, T, f_max + 100.0, rel_db + 20.0) for X in (Xa, Xb))  # (the other's candidates)
+    pa, pb = (_window_partials_hz(X, df, T, f_max + 100.0, wide) for X in (Xa, Xb))  # (the other's candidates)
 
     def match(fy, fx, Y):
         """``(found, missing)``: the partials ``fy`` (of the spectrum ``Y``) with a partial of the
@@ -177,16 +213,24 @@ def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0) -> dic
                 missing.append((f, 20 / math.log(10) * (Y[int(round(f / df))] - Y.max())))
         return found, missing
 
-    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > Xb.max() - rel_db / 20 * math.log(10)]
-    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > Xa.max() - rel_db / 20 * math.log(10)]
+    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > floor[1]]
+    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > floor[0]]
     found, missing = match(fb, pa, Xb)
     _, extra = match(fa, pb, Xa)
-    worst, worst_hz = 0.0, None
+    worst, worst_hz, read, unresolved = 0.0, None, [], []
     for f_a, f_b in found:
-        if abs(cents(f_a, f_b)) > worst:
-            worst, worst_hz = abs(cents(f_a, f_b)), f_b
+        c = cents(f_a, f_b)
+        i = int(round(f_b / df))
+        rho = math.exp(Xd[i] - Xb[i])  # |A − B| / |B| at the peak
+        bound = abs(cents(f_b + rho / (2 * math.pi * math.exp(Xt[i] - Xb[i])), f_b))
+        if rho < LINEAR_RHO and abs(c) > SHIFT_MARGIN * bound:
+            unresolved.append((f_b, c, bound))
+            c = math.copysign(SHIFT_MARGIN * bound, c)
+        read.append((f_b, c))
+        if abs(c) > worst:
+            worst, worst_hz = abs(c), f_b
     return {"worst_cents": worst, "worst_hz": worst_hz, "missing": missing, "extra": extra, "partials": len(found) + len(missing),
-            "found": [(f_b, cents(f_a, f_b)) for f_a, f_b in found]}  # fmt: skip
+            "found": read, "unresolved": unresolved}  # fmt: skip
 
 
 def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: float = 0.1) -> list[tuple[int, int]]:
@@ -203,19 +247,23 @@ def note_windows(events, note: int, frames: int, max_s: float = 0.5, min_s: floa
 
 def per_note_partials(sw_notes, ref_notes, notes, events, frames) -> dict:
     """Each note's partials in each of its windows (:func:`note_windows`), switched against all-nonlinear."""
-    worst, rows, missing, extra = 0.0, [], [], []
+    worst, rows, missing, extra, unresolved = 0.0, [], [], [], []
     for k, n in enumerate(notes):
-        for t0, t1 in note_windows(events, n, frames):
+        windows = [(t0, t1) for t0, t1 in note_windows(events, n, frames) if np.abs(ref_notes[k][t0:t1, 0]).max() > 0]
+        if not windows:
+            continue
+        peak_db = peak_partial_db([ref_notes[k][t0:t1, 0] for t0, t1 in windows])
+        for t0, t1 in windows:
             a, b = sw_notes[k][t0:t1, 0], ref_notes[k][t0:t1, 0]
-            if not np.abs(b).max() > 0:
-                continue
-            r = partial_cents(a, b)
+            r = partial_cents(a, b, note_peak_db=peak_db)
             rows.append({"note": n, "window_s": [t0 / FS, t1 / FS], **r})
             missing += [(n, t0 / FS, f, lev) for f, lev in r["missing"]]
             extra += [(n, t0 / FS, f, lev) for f, lev in r["extra"]]
+            unresolved += [(n, t0 / FS, f, c, bound) for f, c, bound in r["unresolved"] if abs(c) > 0.1]
             if r["worst_cents"] > worst:
                 worst, at = r["worst_cents"], (n, t0 / FS, r["worst_hz"])
-    return {"worst_cents": worst, "worst_at": at if worst > 0 else None, "missing": missing, "extra": extra, "windows": rows}
+    return {"worst_cents": worst, "worst_at": at if worst > 0 else None, "missing": missing, "extra": extra, "windows": rows,
+            "unresolved": unresolved}  # fmt: skip
 
 
 def play_notes(inst, events, frames, notes) -> list:
@@ -417,6 +465,7 @@ def bench(preset: str, overrides: dict, reference: bool, mesh: str = "preset") -
         res["worst_partial_cents_vs_all_nonlinear"] = pn["worst_cents"]
         res["worst_partial_at"] = pn["worst_at"]
         res["missing_partials"], res["extra_partials"] = pn["missing"], pn["extra"]
+        res["unresolved_partials"] = pn["unresolved"]  # (note, window s, Hz, reading, bound): readings > 0.1 c held to the bound
         res["diff_db_per_note"] = {n: 20 * math.log10(max(np.abs(x - y).max(), 1e-300) / pk)
                                    for n, x, y in zip(notes, a_notes, b_notes)}  # fmt: skip
     return res
@@ -545,7 +594,9 @@ def main(argv=None):
             per = " ".join(f"{k} {x:.1f}" for k, x in r["diff_db_per_note"].items())
             print(f"{'':<17} vs all-nonlinear ({r['rtf_all_nonlinear_all_cores']:.2f}x): worst partial per note "
                   f"{r['worst_partial_cents_vs_all_nonlinear']:.3f} c (note {n}, window from {t:.3f} s, {f:.0f} Hz), "
-                  f"missing {len(r['missing_partials'])}, extra {len(r['extra_partials'])} (the melody's spectrum peaks: "
+                  f"missing {len(r['missing_partials'])}, extra {len(r['extra_partials'])}, held to the difference's bound "
+                  f"{len(r['unresolved_partials'])} (largest reading {max((abs(u[3]) for u in r['unresolved_partials']), default=0):.3f} c) "
+                  f"(the melody's spectrum peaks: "
                   f"{r['melody_spectrum_peaks_cents']:.3f} c), difference {r['diff_db_overall']:.1f} dB overall, "
                   f"{r['diff_db_tail']:.1f} dB in the tail; per note (dB of the peak): {per}; notes' sum is the melody "
                   f"{r['notes_sum_is_the_melody']}", flush=True)  # fmt: skip
