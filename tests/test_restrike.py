@@ -165,3 +165,13 @@ def test_a_re_strike_handed_over_is_the_same_for_any_blocks_and_threads():
     assert not inst.voice(NOTE, 1).sounding and finer.sounding and finer.released and not inst._stolen
     for threads, block in ((1, 97), (2, 64)):
         assert np.array_equal(play(_strip(voices=1, threads=threads), 4096, ev, block), ref), (threads, block)
+
+
+def test_the_history_weights_are_made_once_and_read_only():
+    """Made once per pair of steps (every note-on asks): the same arrays again, read-only."""
+    first = history_weights(2, 170, 3, 254)
+    again = history_weights(2, 170, 3, 254)
+    assert again[0] is first[0] and again[1] is first[1]
+    for a in first:
+        with pytest.raises(ValueError):
+            a[0] = 0

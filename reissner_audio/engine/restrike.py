@@ -27,6 +27,8 @@ sounding already) the finer voice strikes from rest while the ringing one rings 
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..schemes.planar_filtered import FILTERED_SCHEMES
@@ -39,12 +41,14 @@ from .handoff import FREE, NONLINEAR
 STENCIL = 8
 
 
+@functools.lru_cache(maxsize=32)
 def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.ndarray, np.ndarray]:
     """``(starts (n_dst,), weights (n_dst, STENCIL))``: row ``k`` of a history of ``n_dst``
     frames at ``k_dst·fs`` (oldest first, the newest at the switch's time ``t0``) as the
     Lagrange interpolation of ``STENCIL`` frames from ``starts[k]`` on of one of ``n_src``
     frames at ``k_src·fs`` (the same newest time); centred where it can be, one-sided at
-    the ends; a frame at a time the source holds is copied (weight 1)."""
+    the ends; a frame at a time the source holds is copied (weight 1). Cached (14–340 ms
+    to make, every note-on and voice pair): the arrays returned are read-only, shared."""
     p = STENCIL
     starts, weights = np.zeros(n_dst, np.int64), np.zeros((n_dst, p))
     for k in range(n_dst):
@@ -60,6 +64,8 @@ def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.
             else:
                 others = np.delete(nodes, i)
                 weights[k, i] = np.prod((s - others) / (nodes[i] - others))
+    starts.setflags(write=False)
+    weights.setflags(write=False)
     return starts, weights
 
 
