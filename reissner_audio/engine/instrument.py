@@ -368,7 +368,7 @@ class Instrument:
             if self._ringing(cur) and cur in plans and plans[cur][0] is self._voices[cur]:
                 key = cur  # re-struck on its own voice: its step takes this strike
             elif self._ringing(cur):  # louder than its step allows: handed to the class's voice (restrike.py)
-                self._hand_over(cur, key, plans[key][0])
+                self._hand_over(cur, key)
             v, plan = plans[key]  # (built at note_on: _evict keeps every voice a pending note-on may strike)
             if not v.sounding or key in self._stolen:
                 self._stolen.discard(key)
@@ -397,12 +397,12 @@ class Instrument:
                 self._release(v)
         self._members()
 
-    def _hand_over(self, cur: tuple[int, int], key: tuple[int, int], target: Voice) -> None:
-        """The ringing voice of ``cur`` handed to ``target`` (the voice of ``key``, then struck)
-        where it can be; else it rings on and ``target`` strikes from rest (docs/instrument.md,
-        "K per velocity")."""
+    def _hand_over(self, cur: tuple[int, int], key: tuple[int, int]) -> None:
+        """The ringing voice of ``cur`` handed to the voice of ``key`` (then struck) where it
+        can be; else it rings on and that voice strikes from rest (docs/instrument.md, "K per
+        velocity"). A hand-over kept holds its keys' voices (``_evict`` drops it with either)."""
         h = self._hand_overs.get((cur, key))
-        if h is None or h.src is not self._voices[cur] or h.dst is not target or not h.applies():
+        if h is None or not h.applies():
             return
         if _banked(h.src):
             self._bank.leave(h.src)

@@ -108,8 +108,8 @@ class HandOver:
     def applies(self) -> bool:
         """Whether the hand-over is made now: ``src`` rings (and is not fading), ``dst`` is free."""
         src = self.src
-        return (self.dst.mode == FREE and src.sounding and src.gain_target == 1.0 and src.gain == 1.0
-                and (src.mode == NONLINEAR or src._restarts_in_place()) and self._same_kind())  # fmt: skip
+        return (self.dst.mode == FREE and src.gain_target == 1.0 and src.gain == 1.0 and src._restarts_in_place()
+                and self._same_kind())  # fmt: skip
 
     def apply(self) -> None:
         """Hand ``src``'s state to ``dst`` (module doc, steps 1–4); ``dst`` is then nonlinear at
@@ -118,7 +118,6 @@ class HandOver:
         a, b = src.synth, dst.synth
         if src.mode != NONLINEAR:  # the exp map, at the linear voice's own clock
             src._restart_in_place(src.lin_frames)
-            src.mode = NONLINEAR
         change_step(a._scheme, b._scheme, self.scratch)
         d = a._decimator
         resample_history(d._ring, d._istate[0], self.starts, self.weights, self.history)
