@@ -25,6 +25,7 @@ FS = 48_000
 #: note 62 of the strip on 16 elements: K = 2 at velocity 1 (the floor), 3 at 127 (tests/test_velocity_k.py)
 STRIP = {"beam.elements": 16, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
 NOTE = 62
+OTHER = 69  # a second note (its own voice)
 AT_127 = {"instrument.velocity_class_db": 0.0}  # every note's K planned at velocity 127: one voice
 
 
@@ -156,15 +157,24 @@ def test_a_step_change_between_equal_beams_keeps_the_impulse_and_allocates_nothi
 
 
 def test_a_re_strike_handed_over_is_the_same_for_any_blocks_and_threads():
-    """The same bits for other blocks and threads; one voice per note, so the re-strike steals
-    nothing (one voice in all: the ringing one is not faded out), and the release damps it."""
-    ev = [(0, "note_on", (NOTE, 1)), (1900, "note_on", (NOTE, 127)), (3000, "note_off", (NOTE,))]
-    inst = _strip(voices=1)
+    """The same bits for other blocks and threads, a second note held through the re-strike
+    (two nonlinear voices at once: the workers share them, counted); a voice per note, so the
+    re-strike steals nothing (the ringing one is not faded out), and the release damps it."""
+    ev = [(0, "note_on", (NOTE, 1)), (1850, "note_on", (OTHER, 127)), (1900, "note_on", (NOTE, 127)),
+          (3000, "note_off", (NOTE,))]  # fmt: skip
+    inst = _strip(voices=2)
     ref = play(inst, 4096, ev, 256)
     finer = inst.voice(NOTE, 127)
     assert not inst.voice(NOTE, 1).sounding and finer.sounding and finer.released and not inst._stolen
+    assert inst.voice(OTHER).sounding and not inst.voice(OTHER).released
     for threads, block in ((1, 97), (2, 64)):
-        assert np.array_equal(play(_strip(voices=1, threads=threads), 4096, ev, block), ref), (threads, block)
+        inst = _strip(voices=2, threads=threads)
+        shared = []  # the voices of each segment the workers share
+        if threads > 1:
+            start = inst._pool.start
+            inst._pool.start = lambda voices, m, f0: (shared.append(len(voices)), start(voices, m, f0))
+        assert np.array_equal(play(inst, 4096, ev, block), ref), (threads, block)
+        assert (threads == 1) == (not shared) and min(shared, default=2) >= 2, shared
 
 
 def test_the_history_weights_are_made_once_and_read_only():
