@@ -185,3 +185,24 @@ def test_the_history_weights_are_made_once_and_read_only():
     for a in first:
         with pytest.raises(ValueError):
             a[0] = 0
+
+
+def test_a_free_finer_voice_left_in_3d_by_an_earlier_life_takes_the_hand_over():
+    """The finer voice free, its run left in 3D by an earlier life (an out-of-plane live strike
+    moves a planar run there, ``Synth._build_loads``; a free voice keeps its synth as it is):
+    it goes back to its plane at the note-on and takes the hand-over, the same bits as a voice
+    that never left it."""
+    ev = [(0, "note_on", (NOTE, 1)), (1900, "note_on", (NOTE, 127))]
+    fresh = _strip(voices=2)
+    fresh.preload([NOTE], [1, 127])
+    ref = play(fresh, 3000, ev, 256)
+    assert not fresh.voice(NOTE, 1).sounding  # (handed over)
+    inst = _strip(voices=2)
+    inst.preload([NOTE], [1, 127])
+    finer = inst.voice(NOTE, 127)
+    planar = finer.synth.scheme_name
+    finer.synth._leave_plane()
+    assert finer.synth.scheme_name != planar and not finer.sounding
+    y = play(inst, 3000, ev, 256)
+    assert not inst.voice(NOTE, 1).sounding and finer.synth.scheme_name == planar
+    assert np.array_equal(y, ref)

@@ -69,6 +69,11 @@ def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.
     return starts, weights
 
 
+def _planned(synth):
+    """The scheme a run starts on: its plane's, where it may leave it (``Synth._reset_run``)."""
+    return synth._scheme if synth._planar_scheme is None else synth._planar_scheme
+
+
 def aligned(src, dst) -> bool:
     """Whether two voices' output frames carry the beam at the same time: both decimated
     (``K ≥ 2``) with ``(L − 3)/(2K)`` equal (``common_latency``)."""
@@ -84,14 +89,16 @@ class HandOver:
     @staticmethod
     def possible(src, dst) -> bool:
         """Whether ``src`` can be handed to ``dst`` at all (checked at the note-on): two
-        voices of one step-filtered scheme of equal beams, lined up in time, no step switch."""
+        voices of one step-filtered scheme of equal beams (``dst`` on its planned one: :meth:`ready`),
+        lined up in time, no step switch."""
         a, b = src.synth, dst.synth
-        return (src is not dst and a.scheme_name == b.scheme_name and a.scheme_name in FILTERED_SCHEMES
+        return (src is not dst and a.scheme_name == _planned(b).name and a.scheme_name in FILTERED_SCHEMES
                 and a.scene.beam == b.scene.beam and a.n_channels == b.n_channels and aligned(src, dst)
                 and a._switch is None and b._switch is None)  # fmt: skip
 
     def __init__(self, src, dst) -> None:
         self.src, self.dst = src, dst
+        self.ready()
         self.scratch = HandOverScratch(dst.synth._scheme.beam)
         n_src, n_dst = src.synth._decimator.n_taps - 1, dst.synth._decimator.n_taps - 1
         self.starts, self.weights = history_weights(src.K, n_src, dst.K, n_dst)
@@ -100,6 +107,13 @@ class HandOver:
         resample_history(d._ring, d._istate[0], self.starts, self.weights, self.history)  # (compiled now)
         if dst.mode == FREE and self._same_kind():  # the step change's kernels compiled now (dst's state is free)
             change_step(src.synth._scheme, dst.synth._scheme, self.scratch)
+
+    def ready(self) -> None:
+        """At the note-on (it allocates): a free ``dst`` whose run left its plane in an earlier
+        life goes back to it now, as its strike from free would (``Synth._reset_run``)."""
+        b = self.dst.synth
+        if self.dst.mode == FREE and b._scheme is not _planned(b):
+            b._reset_run()
 
     def _same_kind(self) -> bool:
         """Both runs on their planned scheme (a live event may have moved one into 3D)."""
