@@ -22,8 +22,10 @@ event's frame, allocating nothing):
 The two voices' outputs line up only if frame ``m`` of each carries the beam at one time:
 ``(L − 3)/(2K)`` the same for both (``L`` taps; the record is a step after the frame's start,
 docs/theory.md §10.4), which ``Instrument(common_latency=True)`` gives every decimated voice
-(:func:`aligned`). Otherwise (or a K = 1 voice, a run moved out of its plane, a finer voice
-sounding already) the finer voice strikes from rest while the ringing one rings on, as before.
+(:func:`aligned`). Otherwise (or a K = 1 voice, a ringing run moved out of its plane, a finer
+voice sounding already) the finer voice strikes from rest while the ringing one rings on, as
+before; a free finer voice left off its plane by an earlier life goes back on it at the note-on
+(:meth:`HandOver.ready`).
 """
 from __future__ import annotations
 
