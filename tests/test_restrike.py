@@ -25,6 +25,7 @@ FS = 48_000
 #: note 62 of the strip on 16 elements: K = 2 at velocity 1 (the floor), 3 at 127 (tests/test_velocity_k.py)
 STRIP = {"beam.elements": 16, "beam.loss.t60_low_s": 0.4, "beam.loss.t60_high_s": 0.3}
 NOTE = 62
+OTHER = 69  # a second note (its own voice)
 AT_127 = {"instrument.velocity_class_db": 0.0}  # every note's K planned at velocity 127: one voice
 
 
@@ -156,12 +157,52 @@ def test_a_step_change_between_equal_beams_keeps_the_impulse_and_allocates_nothi
 
 
 def test_a_re_strike_handed_over_is_the_same_for_any_blocks_and_threads():
-    """The same bits for other blocks and threads; one voice per note, so the re-strike steals
-    nothing (one voice in all: the ringing one is not faded out), and the release damps it."""
-    ev = [(0, "note_on", (NOTE, 1)), (1900, "note_on", (NOTE, 127)), (3000, "note_off", (NOTE,))]
-    inst = _strip(voices=1)
+    """The same bits for other blocks and threads, a second note held through the re-strike
+    (two nonlinear voices at once: the workers share them, counted); a voice per note, so the
+    re-strike steals nothing (the ringing one is not faded out), and the release damps it."""
+    ev = [(0, "note_on", (NOTE, 1)), (1850, "note_on", (OTHER, 127)), (1900, "note_on", (NOTE, 127)),
+          (3000, "note_off", (NOTE,))]  # fmt: skip
+    inst = _strip(voices=2)
     ref = play(inst, 4096, ev, 256)
     finer = inst.voice(NOTE, 127)
     assert not inst.voice(NOTE, 1).sounding and finer.sounding and finer.released and not inst._stolen
+    assert inst.voice(OTHER).sounding and not inst.voice(OTHER).released
     for threads, block in ((1, 97), (2, 64)):
-        assert np.array_equal(play(_strip(voices=1, threads=threads), 4096, ev, block), ref), (threads, block)
+        inst = _strip(voices=2, threads=threads)
+        shared = []  # the voices of each segment the workers share
+        if threads > 1:
+            start = inst._pool.start
+            inst._pool.start = lambda voices, m, f0: (shared.append(len(voices)), start(voices, m, f0))
+        assert np.array_equal(play(inst, 4096, ev, block), ref), (threads, block)
+        assert (threads == 1) == (not shared) and min(shared, default=2) >= 2, shared
+
+
+def test_the_history_weights_are_made_once_and_read_only():
+    """Made once per pair of steps (every note-on asks): the same arrays again, read-only."""
+    first = history_weights(2, 170, 3, 254)
+    again = history_weights(2, 170, 3, 254)
+    assert again[0] is first[0] and again[1] is first[1]
+    for a in first:
+        with pytest.raises(ValueError):
+            a[0] = 0
+
+
+def test_a_free_finer_voice_left_in_3d_by_an_earlier_life_takes_the_hand_over():
+    """The finer voice free, its run left in 3D by an earlier life (an out-of-plane live strike
+    moves a planar run there, ``Synth._build_loads``; a free voice keeps its synth as it is):
+    it goes back to its plane at the note-on and takes the hand-over, the same bits as a voice
+    that never left it."""
+    ev = [(0, "note_on", (NOTE, 1)), (1900, "note_on", (NOTE, 127))]
+    fresh = _strip(voices=2)
+    fresh.preload([NOTE], [1, 127])
+    ref = play(fresh, 3000, ev, 256)
+    assert not fresh.voice(NOTE, 1).sounding  # (handed over)
+    inst = _strip(voices=2)
+    inst.preload([NOTE], [1, 127])
+    finer = inst.voice(NOTE, 127)
+    planar = finer.synth.scheme_name
+    finer.synth._leave_plane()
+    assert finer.synth.scheme_name != planar and not finer.sounding
+    y = play(inst, 3000, ev, 256)
+    assert not inst.voice(NOTE, 1).sounding and finer.synth.scheme_name == planar
+    assert np.array_equal(y, ref)

@@ -22,10 +22,14 @@ event's frame, allocating nothing):
 The two voices' outputs line up only if frame ``m`` of each carries the beam at one time:
 ``(L − 3)/(2K)`` the same for both (``L`` taps; the record is a step after the frame's start,
 docs/theory.md §10.4), which ``Instrument(common_latency=True)`` gives every decimated voice
-(:func:`aligned`). Otherwise (or a K = 1 voice, a run moved out of its plane, a finer voice
-sounding already) the finer voice strikes from rest while the ringing one rings on, as before.
+(:func:`aligned`). Otherwise (or a K = 1 voice, a ringing run moved out of its plane, a finer
+voice sounding already) the finer voice strikes from rest while the ringing one rings on, as
+before; a free finer voice left off its plane by an earlier life goes back on it at the note-on
+(:meth:`HandOver.ready`).
 """
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -39,12 +43,14 @@ from .handoff import FREE, NONLINEAR
 STENCIL = 8
 
 
+@functools.lru_cache(maxsize=32)
 def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.ndarray, np.ndarray]:
     """``(starts (n_dst,), weights (n_dst, STENCIL))``: row ``k`` of a history of ``n_dst``
     frames at ``k_dst·fs`` (oldest first, the newest at the switch's time ``t0``) as the
     Lagrange interpolation of ``STENCIL`` frames from ``starts[k]`` on of one of ``n_src``
     frames at ``k_src·fs`` (the same newest time); centred where it can be, one-sided at
-    the ends; a frame at a time the source holds is copied (weight 1)."""
+    the ends; a frame at a time the source holds is copied (weight 1). Cached (14–340 ms
+    to make, every note-on and voice pair): the arrays returned are read-only, shared."""
     p = STENCIL
     starts, weights = np.zeros(n_dst, np.int64), np.zeros((n_dst, p))
     for k in range(n_dst):
@@ -60,7 +66,14 @@ def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.
             else:
                 others = np.delete(nodes, i)
                 weights[k, i] = np.prod((s - others) / (nodes[i] - others))
+    starts.setflags(write=False)
+    weights.setflags(write=False)
     return starts, weights
+
+
+def _planned(synth):
+    """The scheme a run starts on: its plane's, where it may leave it (``Synth._reset_run``)."""
+    return synth._scheme if synth._planar_scheme is None else synth._planar_scheme
 
 
 def aligned(src, dst) -> bool:
@@ -78,14 +91,16 @@ class HandOver:
     @staticmethod
     def possible(src, dst) -> bool:
         """Whether ``src`` can be handed to ``dst`` at all (checked at the note-on): two
-        voices of one step-filtered scheme of equal beams, lined up in time, no step switch."""
+        voices of one step-filtered scheme of equal beams (``dst`` on its planned one: :meth:`ready`),
+        lined up in time, no step switch."""
         a, b = src.synth, dst.synth
-        return (src is not dst and a.scheme_name == b.scheme_name and a.scheme_name in FILTERED_SCHEMES
+        return (src is not dst and a.scheme_name == _planned(b).name and a.scheme_name in FILTERED_SCHEMES
                 and a.scene.beam == b.scene.beam and a.n_channels == b.n_channels and aligned(src, dst)
                 and a._switch is None and b._switch is None)  # fmt: skip
 
     def __init__(self, src, dst) -> None:
         self.src, self.dst = src, dst
+        self.ready()
         self.scratch = HandOverScratch(dst.synth._scheme.beam)
         n_src, n_dst = src.synth._decimator.n_taps - 1, dst.synth._decimator.n_taps - 1
         self.starts, self.weights = history_weights(src.K, n_src, dst.K, n_dst)
@@ -95,6 +110,13 @@ class HandOver:
         if dst.mode == FREE and self._same_kind():  # the step change's kernels compiled now (dst's state is free)
             change_step(src.synth._scheme, dst.synth._scheme, self.scratch)
 
+    def ready(self) -> None:
+        """At the note-on (it allocates): a free ``dst`` whose run left its plane in an earlier
+        life goes back to it now, as its strike from free would (``Synth._reset_run``)."""
+        b = self.dst.synth
+        if self.dst.mode == FREE and b._scheme is not _planned(b):
+            b._reset_run()
+
     def _same_kind(self) -> bool:
         """Both runs on their planned scheme (a live event may have moved one into 3D)."""
         return type(self.src.synth._scheme) is type(self.dst.synth._scheme)
@@ -102,8 +124,8 @@ class HandOver:
     def applies(self) -> bool:
         """Whether the hand-over is made now: ``src`` rings (and is not fading), ``dst`` is free."""
         src = self.src
-        return (self.dst.mode == FREE and src.sounding and src.gain_target == 1.0 and src.gain == 1.0
-                and (src.mode == NONLINEAR or src._restarts_in_place()) and self._same_kind())  # fmt: skip
+        return (self.dst.mode == FREE and src.gain_target == 1.0 and src.gain == 1.0 and src._restarts_in_place()
+                and self._same_kind())  # fmt: skip
 
     def apply(self) -> None:
         """Hand ``src``'s state to ``dst`` (module doc, steps 1–4); ``dst`` is then nonlinear at
@@ -112,7 +134,6 @@ class HandOver:
         a, b = src.synth, dst.synth
         if src.mode != NONLINEAR:  # the exp map, at the linear voice's own clock
             src._restart_in_place(src.lin_frames)
-            src.mode = NONLINEAR
         change_step(a._scheme, b._scheme, self.scratch)
         d = a._decimator
         resample_history(d._ring, d._istate[0], self.starts, self.weights, self.history)
