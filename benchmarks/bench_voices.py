@@ -166,8 +166,14 @@ def peak_partial_db(windows) -> float:
                for y in windows)  # fmt: skip
 
 
-def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0, note_peak_db=None, floor_db=60.0) -> dict:
-    """Every partial of ``b`` (the reference window) below ``f_max`` within ``rel_db`` of its
+#: The lowest frequency a partial is compared at (Hz): the audible band.
+AUDIBLE_HZ = 20.0
+
+
+def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0, note_peak_db=None, floor_db=60.0,
+                  f_min=AUDIBLE_HZ) -> dict:
+    """Every partial of ``b`` (the reference window) from ``f_min`` (the audible band: a free
+    bar's rigid sway, the glockenspiel's 6 Hz, is no partial) below ``f_max`` within ``rel_db`` of its
     largest — or, given the note's largest partial ``note_peak_db`` (:func:`peak_partial_db`),
     within ``floor_db`` of that (the issue's tail criterion, −60 dB of the peak: a damped
     window's quiet partials do not count, a loud window's −50 dB ones do) — found again in ``a`` (the same window of the other render): ``worst_cents`` (the
@@ -213,8 +219,8 @@ def partial_cents(a, b, fs=FS, f_max=5000.0, rel_db=40.0, max_cents=25.0, note_p
                 missing.append((f, 20 / math.log(10) * (Y[int(round(f / df))] - Y.max())))
         return found, missing
 
-    fb = [f for f in pb if f < f_max and Xb[int(round(f / df))] > floor[1]]
-    fa = [f for f in pa if f < f_max and Xa[int(round(f / df))] > floor[0]]
+    fb = [f for f in pb if f_min <= f < f_max and Xb[int(round(f / df))] > floor[1]]
+    fa = [f for f in pa if f_min <= f < f_max and Xa[int(round(f / df))] > floor[0]]
     found, missing = match(fb, pa, Xb)
     _, extra = match(fa, pb, Xa)
     worst, worst_hz, read, unresolved = 0.0, None, [], []

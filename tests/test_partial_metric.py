@@ -145,3 +145,14 @@ def test_a_3_cent_step_inside_the_window_keeps_its_whole_reading(step_at, monkey
     assert r["unresolved"] == [] and 0.3 < r["worst_cents"] / (3.0 * share) < 1.2  # about that share of 3 cents
     monkeypatch.setattr(bv, "LINEAR_RHO", 0.0)  # no bound at all: the same reading
     assert bv.partial_cents(a, b, note_peak_db=0.0)["worst_cents"] == r["worst_cents"]
+
+
+def test_a_sway_below_the_audible_band_is_no_partial():
+    """A free bar's rigid sway (the glockenspiel's 6 Hz, read 5.8 cents across a 0.5 s window
+    it does not resolve) is not compared; an audible partial beside it still is."""
+    sway = 0.3 * np.sin(2 * np.pi * 6.0 * T)
+    moved = 0.3 * np.sin(2 * np.pi * 6.0 * 2 ** (40 / 1200) * T)
+    r = bv.partial_cents(_note() + moved, _note() + sway)
+    assert r["partials"] == len(PARTIALS_HZ) and r["worst_cents"] < 0.01 and r["missing"] == [] and r["extra"] == []
+    r = bv.partial_cents(_note(shift=0) + moved, _note() + sway)
+    assert abs(r["worst_cents"] - 1.5) < 0.05
