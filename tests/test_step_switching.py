@@ -195,8 +195,9 @@ def test_step_switch_must_be_a_boolean():
 def test_a_step_up_inside_a_piece_writes_every_frame(monkeypatch):
     """A run at one step per sample whose bending passes ``G_UP`` goes back to its K at
     once: the piece that read it is still decimated as K = 1 samples (every frame written,
-    finite), the next at K. (The step up had been taken before the decimator read the
-    piece: half its frames were left unwritten.)"""
+    finite), the next at K, and the switch is recorded at that piece's end. (The step up had
+    been taken before the decimator read the piece: half its frames were left unwritten; and
+    it was recorded at the piece's start.)"""
     scene = ra.load_preset("whirling-rod")
     synth, _ = run(scene, int(0.25 * FS))
     sw = synth._switch
@@ -207,8 +208,10 @@ def test_a_step_up_inside_a_piece_writes_every_frame(monkeypatch):
     assert sw.k == 1
     monkeypatch.setattr(step_switching, "G_UP", -1.0)  # any bending sends it up
     out = np.full((256, synth.n_channels), np.nan)
+    f0 = synth._frames
     synth.process(256, out=out)
     assert sw.k == sw.k_high and np.isfinite(out).all()
+    assert sw.switches[-1] == ((f0 // 256 + 1) * 256, sw.k_high)  # recorded at the end of the piece that read it
     nxt = synth.process(256).copy()
     assert np.isfinite(nxt).all() and np.abs(nxt).max() > 0
 

@@ -217,7 +217,7 @@ class StepSwitching:
             if g > (G_UP if self.held else self.g_up):
                 self._peak[:] = np.inf
                 self._quiet_since = end  # a fresh window at K before going down again
-                self.up()
+                self.up(end)  # (at the piece's end: the Synth advances its frame count after this)
 
     def decision_state(self) -> np.ndarray:
         """``(G peak now, G peak of the last window, window start, quiet since, frames at
@@ -241,22 +241,24 @@ class StepSwitching:
         self._last_read[:] = state[6:]
         self._synth._scheme = self.low if self.k == 1 else self.high
 
-    def up(self) -> None:
-        """Back at ``K`` now (before a load, a live event or a state change)."""
+    def up(self, frame: int | None = None) -> None:
+        """Back at ``K`` now (before a load, a live event or a state change), at output frame
+        ``frame`` (default the Synth's: a piece's start)."""
         if self.k == 1:
-            self._switch(self.k_high)
+            self._switch(self.k_high, frame)
 
-    def _switch(self, k: int) -> None:
+    def _switch(self, k: int, frame: int | None = None) -> None:
         syn = self._synth
+        f = syn._frames if frame is None else frame
         src, dst = (self.high, self.low) if k == 1 else (self.low, self.high)
         change_step(src, dst, self._scratch)
         syn._scheme = dst
         if syn._rigid is not None:  # the field removed is one of time: its reference step in the new step's count
-            syn._rigid.rebase(syn._rigid_ref, syn._frames * self.k, src.dt_s)
-            syn._rigid_ref[-1] = syn._frames * k
+            syn._rigid.rebase(syn._rigid_ref, f * self.k, src.dt_s)
+            syn._rigid_ref[-1] = f * k
         self._align_acceleration(k)
         self.k = k
-        self._kept[self.n_switches % SWITCHES_KEPT] = syn._frames, k
+        self._kept[self.n_switches % SWITCHES_KEPT] = f, k
         self.n_switches += 1
 
     @property
