@@ -336,11 +336,11 @@ class Instrument:
         # its excitations and load rows made now, not inside process() (docs/instrument.md), for
         # every voice of the note that may take the strike: the class's, and any of a finer step
         plans = {k: (v, v.plan_strike(gain)) for k, v in self._voices.items() if k == key or (k[0] == note and _finer(v, target))}
+        for h in [h for (_, k), h in self._hand_overs.items() if k == key]:
+            h.ready()  # (a free target back on its plane now, not inside process(); a new hand-over readies itself)
         for k, v in self._voices.items():  # a ringing voice that will not take it: its hand-over to the class's
             if k[0] == note and k not in plans and (k, key) not in self._hand_overs and HandOver.possible(v, target):
                 self._hand_overs[(k, key)] = HandOver(v, target)
-        for h in [h for (_, k), h in self._hand_overs.items() if k == key]:
-            h.ready()  # (a free target back on its plane now, not inside process())
         self._queue(offset, "on", note, velocity, key, plans)
         self._last_on[note] = (key, frozenset(plans))  # (the keys: an evicted voice is not kept alive)
 

@@ -49,23 +49,19 @@ def history_weights(k_src: int, n_src: int, k_dst: int, n_dst: int) -> tuple[np.
     frames at ``k_dst·fs`` (oldest first, the newest at the switch's time ``t0``) as the
     Lagrange interpolation of ``STENCIL`` frames from ``starts[k]`` on of one of ``n_src``
     frames at ``k_src·fs`` (the same newest time); centred where it can be, one-sided at
-    the ends; a frame at a time the source holds is copied (weight 1). Cached (14–340 ms
-    to make, every note-on and voice pair): the arrays returned are read-only, shared."""
+    the ends; a frame at a time the source holds is copied (weight 1). Cached (made once per
+    pair of steps): the arrays returned are read-only, shared."""
     p = STENCIL
-    starts, weights = np.zeros(n_dst, np.int64), np.zeros((n_dst, p))
-    for k in range(n_dst):
-        num = (n_src - 1) * k_dst - (n_dst - 1 - k) * k_src  # the source position times k_dst (exact)
-        base, frac = divmod(num, k_dst)
-        i0 = min(max(base - p // 2 + 1, 0), n_src - p)
-        starts[k] = i0
-        s = base + frac / k_dst
-        nodes = np.arange(i0, i0 + p, dtype=np.float64)
-        for i in range(p):
-            if frac == 0:
-                weights[k, i] = 1.0 if i0 + i == base else 0.0
-            else:
-                others = np.delete(nodes, i)
-                weights[k, i] = np.prod((s - others) / (nodes[i] - others))
+    k = np.arange(n_dst, dtype=np.int64)
+    base, frac = np.divmod((n_src - 1) * k_dst - (n_dst - 1 - k) * k_src, k_dst)  # the source positions × k_dst (exact)
+    starts = np.clip(base - p // 2 + 1, 0, n_src - p)
+    s = base + frac / k_dst
+    others = np.array([np.delete(np.arange(p), i) for i in range(p)])  # (p, p − 1): the stencil less each node
+    nodes = (starts[:, None] + np.arange(p)).astype(np.float64)  # (n_dst, p)
+    o = starts[:, None, None] + others[None, :, :]  # (n_dst, p, p − 1)
+    weights = np.prod((s[:, None, None] - o) / (nodes[:, :, None] - o), axis=2)
+    exact = frac == 0  # a frame at a time the source holds: copied
+    weights[exact] = (nodes[exact] == base[exact, None]).astype(np.float64)
     starts.setflags(write=False)
     weights.setflags(write=False)
     return starts, weights
