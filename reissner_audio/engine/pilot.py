@@ -16,7 +16,6 @@ the tolerance.
 """
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -46,7 +45,7 @@ def piloted_step(scene: Scene, oversample: int, sample_rate_hz: float, filter_be
     if lower_from < 1 or k <= lower_from:
         return k, {}
     low = lower_peak_oversample(scene, int(lower_from), k, sample_rate_hz, filter_beta, scheme)
-    return (low, {"filter_peak": LOWER_PEAK}) if 0 < low < k else (k, {})
+    return (low, {"filter_peak": LOWER_PEAK}) if low else (k, {})  # (0, or a K below the shipped one)
 
 
 def _peak_key(scene, oversample, k_shipped, sample_rate_hz, filter_beta, scheme):
@@ -75,8 +74,7 @@ def lower_peak_oversample(scene: Scene, oversample: int, k_shipped: int, sample_
     budget = PEAK_WARP_SHARE * scene.render.tolerance_cents
     theta = excitation_rotation_rad(scene)
 
-    @functools.cache  # a pilot per K
-    def keeps(k: int) -> bool:
+    def keeps(k: int) -> bool:  # (the ladder asks each K once)
         if k >= k_most:
             return False
         moved = _warp_cents(w, k, fs, filter_beta, LOWER_PEAK) - _warp_cents(w, k, fs, filter_beta, None)

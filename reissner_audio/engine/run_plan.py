@@ -84,6 +84,6 @@ def plan_run(user_scene: Scene, fs: float, nonlinear_defaults, switching: bool, 
         k = max(oversample, min_oversample)
         oversample, peak = piloted_step(louder_scene(scene, pilot_gain), k, fs, scene.render.filter_beta_value, name,
                                         scene.render.oversample == "auto",  # a given K is kept (§15.12)
-                                        lower_peak * min_oversample)  # fmt: skip
+                                        min_oversample if lower_peak else 0)  # fmt: skip
         dt_s = 1.0 / (oversample * fs)
     return RunPlan(scene, rotation, name, int(oversample), float(dt_s), peak.get("filter_peak"))
