@@ -109,11 +109,12 @@ class StepSwitching:
         if not (s.name == "lgvi-filtered" and synth.oversample >= 2 and not np.any(b.stress_free_strain[:3])
                 and not synth.scene.hammers and not synth._live_force_chan):  # fmt: skip
             return None
+        held = CLAMPED in b.boundary.codes  # (a clamped beam has no rigid field: rigid.RigidBodyField.applies)
+        if not (held or all(c == FREE for c in b.boundary.codes)):
+            return None  # (before the K = 1 β, which may plan meshes)
         beta_low = _low_beta(synth)
-        if CLAMPED in b.boundary.codes:
-            return cls(synth, nodes, beta_low) if synth._rigid is None else None
-        if not all(c == FREE for c in b.boundary.codes):
-            return None
+        if held:
+            return cls(synth, nodes, beta_low)
         margin = free_margin(b, synth.sample_rate_hz, beta_low)
         if not margin > KEPT_MARGIN:
             return None

@@ -512,7 +512,7 @@ class Synth(LoadMapping):
             self._pk_linear, self._rest_qa, self._rest_qb, self._rest_ra, self._rest_rb, self._offset,
         )  # fmt: skip
         if self._rigid is not None:
-            self._remove_rigid(n, frames)
+            self._remove_rigid(n, frames, step0, dt)
         self._decimator.process(self._pk[:n], out)
         if self._switch is not None:  # after the decimator: a step up there acts from the next piece
             self._switch.after(n, frames)
@@ -529,11 +529,9 @@ class Synth(LoadMapping):
                                              self._pending, hammers)  # fmt: skip
         return m
 
-    def _remove_rigid(self, n: int, frames: int) -> None:
+    def _remove_rigid(self, n: int, frames: int, step0: int, dt: float) -> None:
         """Subtract the rigid-body field from this piece's pickup signals; refresh it from
         the scheme's momentum where :meth:`_rigid_piece` says."""
-        dt = self._scheme.dt_s  # (a step switch's step now: its frames at that K)
-        step0 = self._frames * (self.oversample if self._switch is None else self._switch.k)
         self._rigid.subtract(self._pk, n, step0, self._rigid_ref, dt)
         if self._frames + frames == self._refresh_end:
             self._rigid.refresh(self._rigid_ref, step0 + n, dt, *self._scheme.momenta())
