@@ -96,13 +96,13 @@ import threading
 from reissner_audio import _blas
 from reissner_audio._lazy import lazy_scipy
 
-mine, theirs = lazy_scipy("scipy.linalg"), lazy_scipy("scipy.linalg")
+theirs = lazy_scipy("scipy.linalg")
 cold = "scipy.linalg" not in sys.modules
 with _blas.single_threaded_blas():
     t = threading.Thread(target=lambda: theirs.linalg)  # (another thread maps SciPy's OpenBLAS)
     t.start()
     t.join()
-    mine.linalg  # (this thread's next read of a lazy SciPy)
+    theirs.linalg  # (this thread's next read of the lazy SciPy the other thread resolved: no import here)
     seen = [counts()]
 print(json.dumps({"cold": cold, "seen": seen, "after": counts()}))
 """

@@ -7,6 +7,7 @@ the impulse a strike delivers (the spatial momentum it must equal, discrete Noet
 """
 from __future__ import annotations
 
+import llvmlite.binding
 import numpy as np
 
 import reissner_audio as ra
@@ -17,13 +18,15 @@ from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from _schemes import uncontracted_filtered
 
 DT = 1.0 / 48000.0
+#: numba compiles for the host CPU: without FMA, contraction fuses nothing.
+HOST_FMA = "fma" in llvmlite.binding.get_host_cpu_features().flatten()
 _Uncontracted = uncontracted_filtered()
 
 
 def test_only_the_filtered_step_contracts_and_nothing_but_contraction():
     assert lk.lgvi_filtered_advance.targetoptions["fastmath"] == {"contract"}
     assert FilteredLieGroupScheme._step_kernel is lk.lgvi_filtered_advance
-    for shared in (lk.lgvi_advance, lk.filter_stresses, lk.finish_one_by_one):  # lgvi's, the pilot's, the planar twin's
+    for shared in (lk.lgvi_advance, lk.filter_stresses, lk.finish_one_by_one):  # lgvi's, the pilot's, lgvi's node finish
         assert not shared.targetoptions["fastmath"]
 
 
@@ -48,4 +51,4 @@ def test_the_contracted_step_is_the_uncontracted_one_to_round_off_and_keeps_the_
         assert np.abs(p - impulse).max() <= 1e-12 * np.linalg.norm(impulse), (cls.__name__, p, impulse)
         runs.append(np.concatenate([s.q.ravel(), s.r.ravel(), s.xi.ravel() * DT]))
     diff = np.abs(runs[0] - runs[1]).max()
-    assert 0.0 < diff <= 1e-12 * np.abs(runs[1]).max(), diff
+    assert (0.0 < diff or not HOST_FMA) and diff <= 1e-12 * np.abs(runs[1]).max(), diff  # (no FMA: the same bits)

@@ -13,6 +13,8 @@ from reissner_audio.model.beam import Beam, Material, Section
 from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from reissner_audio.schemes.substeps import HandOverScratch, change_step
 
+from _schemes import assert_momenta_kept, strike
+
 FS = 48000.0
 
 
@@ -23,18 +25,6 @@ def _rod(elements=16, boundary=None):
 
 def _pair(beam, k_high=2, k_low=1):
     return FilteredLieGroupScheme(beam, 1.0 / (k_high * FS)), FilteredLieGroupScheme(beam, 1.0 / (k_low * FS))
-
-
-def strike(beam, scheme, steps, direction=(0.0, 0.6, 0.8)):
-    """An off-centre 1 ms strike (oblique by default: it twists the rod and moves it) on
-    ``scheme`` from rest; returns its impulse vector (N·s): the load signal summed times Δt."""
-    e = ra.Strike(time_s=0.0, position_m=0.33, direction=direction, impulse_ns=0.02, duration_s=1e-3,
-                  width_m=0.04, name="s")  # fmt: skip
-    scheme.set_loads(excitation_load_map(beam, [e]))
-    sig = np.zeros((1, steps))
-    e.fill(0, scheme.dt_s, sig[0])
-    scheme.advance(steps, sig)
-    return float(np.sum(sig[0])) * scheme.dt_s * np.array(e.direction) / np.linalg.norm(e.direction)
 
 
 def test_the_linear_momentum_is_the_impulse_through_changes_of_step():
@@ -59,24 +49,6 @@ def test_a_spinning_rod_keeps_its_momentum_through_changes_of_step():
     xi[:, 0] = 300.0  # spin about the axis (rad/s) ...
     xi[:, 4] = 0.5  # ... and drift across it (m/s)
     assert_momenta_kept(hi, lo, xi, 300.0, least_miss=1e-6)
-
-
-def assert_momenta_kept(a, b, xi, spin_rad_s, least_miss):
-    """Set ``xi`` on ``a``, step, hand over a → b → a → b (stepping between): both momenta
-    unchanged to 1e-9, where a hand-over that kept ξ misses ¼ |Δt_b² − Δt_a²| ω² of the spin's
-    (asserted above ``least_miss``: what the test tells apart)."""
-    a.set_velocity(xi)
-    a.advance(50)
-    a0, l0 = a.momenta()
-    assert 0.25 * abs(b.dt_s**2 - a.dt_s**2) * spin_rad_s**2 > least_miss
-    for src, dst in ((a, b), (b, a), (a, b)):
-        change_step(src, dst)
-        ang, lin = dst.momenta()
-        assert np.abs(ang - a0).max() <= 1e-9 * np.abs(a0).max()
-        assert np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
-        dst.advance(100)
-    ang, lin = b.momenta()
-    assert np.abs(ang - a0).max() <= 1e-9 * np.abs(a0).max() and np.abs(lin - l0).max() <= 1e-9 * np.abs(l0).max()
 
 
 @pytest.mark.parametrize("strain_map", ["cayley", "exp"])

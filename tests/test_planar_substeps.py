@@ -14,7 +14,7 @@ from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from reissner_audio.schemes.lgvi import LieGroupScheme
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.schemes.substeps import change_step, node_forces
-from test_filtered_substeps import assert_momenta_kept, strike
+from _schemes import assert_momenta_kept, strike
 
 FS = 48000.0
 LOSSES = ra.Losses(t60_low_s=0.5, freq_low_hz=200.0, t60_high_s=0.05, freq_high_hz=5000.0)

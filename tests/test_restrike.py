@@ -18,7 +18,7 @@ from reissner_audio.schemes.filtered import FilteredLieGroupScheme
 from reissner_audio.schemes.planar_filtered import PlanarFilteredScheme
 from reissner_audio.schemes.substeps import HandOverScratch, change_step
 from reissner_audio.validate.instrument import play
-from test_filtered_substeps import strike
+from _schemes import strike
 from test_planar_substeps import _rod
 
 FS = 48_000

@@ -81,6 +81,7 @@ def test_every_decimated_voice_of_an_instrument_sounds_one_latency():
 
     d = common_latency_frames(FS)
     assert d == 42.0
+    assert max((len(design_antialias_fir(k, FS)) - 1) / (2 * k) for k in range(2, 65)) > d - 1  # the least whole number
     for k in (2, 3, 4, 12, 16, 64):
         own = design_antialias_fir(k, FS)
         assert (len(own) - 1) / (2 * k) <= d
